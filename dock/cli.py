@@ -1,0 +1,79 @@
+"""The `dock` command: one Typer app over the three packages.
+
+Error conventions: bad input prints one line (what, where, why) and exits 2; an internal error
+prints one line and exits 1 (the traceback only with --debug). Commands that find a plan unsafe or
+unconverged exit 3.
+"""
+
+from __future__ import annotations
+
+import sys
+from importlib import metadata
+
+import typer
+
+import sim
+from analytics.cli import analyze
+from planner_service.cli import map_app
+from sim.errors import InputError
+
+app = typer.Typer(
+    name="dock",
+    help=(
+        "Optimal-control docking for autonomous ferries (after Molven 2020, milliAmpere).\n\n"
+        "Exit codes: 0 ok, 1 internal error, 2 bad input, 3 plan unsafe or not converged.\n"
+        "Add --debug anywhere for a traceback on internal errors."
+    ),
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+app.add_typer(map_app, name="map", short_help="Harbour maps: info, show, import.  e.g. dock map info maps/trondheim.json")
+app.command("analyze", short_help="Analyze a sea-trial log.  e.g. dock analyze trial.mcap")(analyze)
+
+
+@app.command("version", short_help="Versions of the tool and its key libraries.  e.g. dock version")
+def version() -> None:
+    """Print the tool's version and those of casadi, rerun-sdk and duckdb."""
+    typer.echo(f"dock {sim.__version__}")
+    for dist in ("casadi", "rerun-sdk", "duckdb", "shapely", "numpy"):
+        try:
+            typer.echo(f"{dist} {metadata.version(dist)}")
+        except metadata.PackageNotFoundError:
+            typer.echo(f"{dist} not installed")
+
+
+def _run(argv: list[str], prog: str) -> int:
+    """Run the app in Typer's standalone mode (usage errors exit 2) and map our errors to codes."""
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
+    try:
+        app(args=argv, prog_name=prog)
+        return 0
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    except InputError as exc:
+        typer.echo(f"{prog}: error: {exc}", err=True)
+        return InputError.exit_code
+    except KeyboardInterrupt:
+        typer.echo(f"{prog}: interrupted", err=True)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the one place that turns bugs into exit 1
+        if debug:
+            raise
+        typer.echo(f"{prog}: internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)", err=True)
+        return 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    code = _run(list(sys.argv[1:] if argv is None else argv), "dock")
+    sys.exit(code) if argv is None else None
+    return code
+
+
+def analyze_main(argv: list[str] | None = None) -> int:
+    """The `analyze` console script, equal to `dock analyze`."""
+    args = ["analyze", *list(sys.argv[1:] if argv is None else argv)]
+    code = _run(args, "analyze")
+    sys.exit(code) if argv is None else None
+    return code

@@ -1,0 +1,286 @@
+"""Harbour maps: land polygons in a local NED frame (shared/DESIGN.md §3, §5).
+
+Two inputs are read, detected by content: the project's map JSON (polygons of [north, east]
+vertices) and GeoJSON in lon/lat, converted to NED at a given origin with pymap3d (the tangent
+plane, as milliAmpere's `piren` frame is defined). Shapely geometries use x = north, y = east.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import pymap3d
+import shapely
+from shapely.geometry import Point, Polygon
+from shapely.strtree import STRtree
+from shapely.validation import explain_validity
+
+from sim.errors import InputError
+
+MAP_FORMAT = "dock-map/1"
+PIREN_ORIGIN = (63.4389029083, 10.39908278)  # lat, lon of milliAmpere's `piren` NED frame
+KINDS = ("land", "quay", "pontoon", "vessel")
+
+
+@dataclass(frozen=True)
+class LandPolygon:
+    id: str
+    kind: str
+    vertices: np.ndarray  # (k, 2) [north, east], not closed
+
+    @cached_property
+    def shape(self) -> Polygon:
+        return Polygon(self.vertices)
+
+
+@dataclass(frozen=True)
+class HarbourMap:
+    name: str
+    frame: str
+    origin: tuple[float, float]  # lat, lon [deg]
+    polygons: tuple[LandPolygon, ...]
+    provenance: dict = field(default_factory=dict, compare=False)
+    sha256: str = field(default="", compare=False)
+
+    @cached_property
+    def _tree(self) -> STRtree:
+        return STRtree([p.shape for p in self.polygons])
+
+    def polygon_at(self, north: float, east: float) -> LandPolygon | None:
+        """The land polygon containing the point, if any."""
+        pt = Point(north, east)
+        for idx in self._tree.query(pt, predicate="intersects"):
+            return self.polygons[int(idx)]
+        return None
+
+    def nearest(self, north: float, east: float) -> tuple[LandPolygon, float]:
+        """The nearest land polygon and the distance [m] to its boundary (0 inside)."""
+        pt = Point(north, east)
+        idx = int(self._tree.nearest(pt))
+        return self.polygons[idx], float(self.polygons[idx].shape.distance(pt))
+
+    def polygons_near(self, geometry, distance: float) -> list[LandPolygon]:
+        """Polygons within `distance` of a shapely geometry."""
+        idx = self._tree.query(geometry, predicate="dwithin", distance=distance)
+        return [self.polygons[int(i)] for i in sorted(idx)]
+
+    def clearance(self, geometry) -> tuple[float, str]:
+        """Distance [m] from a shapely geometry to the nearest land and that polygon's id."""
+        idx = int(self._tree.nearest(geometry))
+        poly = self.polygons[idx]
+        return float(poly.shape.distance(geometry)), poly.id
+
+    def info(self) -> dict:
+        allv = np.concatenate([p.vertices for p in self.polygons])
+        return {
+            "name": self.name,
+            "frame": self.frame,
+            "origin": {"lat": self.origin[0], "lon": self.origin[1]},
+            "polygons": len(self.polygons),
+            "vertices": int(len(allv)),
+            "extent": {
+                "north_min": float(allv[:, 0].min()),
+                "north_max": float(allv[:, 0].max()),
+                "east_min": float(allv[:, 1].min()),
+                "east_max": float(allv[:, 1].max()),
+            },
+            "land_area_m2": float(sum(p.shape.area for p in self.polygons)),
+            "kinds": {k: sum(p.kind == k for p in self.polygons) for k in KINDS},
+            "sha256": self.sha256,
+        }
+
+
+# --- validation --------------------------------------------------------------------------------
+
+
+def make_polygon(pid: str, kind: str, vertices, where: str) -> LandPolygon:
+    """Validate one polygon's vertices and build it; errors name the polygon and the reason."""
+    try:
+        v = np.asarray(vertices, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: polygon {pid}: vertices must be [north, east] number pairs") from None
+    if v.ndim != 2 or v.shape[1] != 2:
+        raise InputError(f"{where}: polygon {pid}: vertices must be [north, east] pairs")
+    if not np.isfinite(v).all():
+        raise InputError(f"{where}: polygon {pid}: vertex coordinates contain NaN or inf")
+    if len(v) >= 2 and np.array_equal(v[0], v[-1]):
+        v = v[:-1]  # a duplicated closing vertex is accepted
+    if len(v) < 3:
+        raise InputError(f"{where}: polygon {pid}: has {len(v)} distinct vertices, needs at least 3")
+    if kind not in KINDS:
+        raise InputError(f"{where}: polygon {pid}: kind {kind!r} is not one of {', '.join(KINDS)}")
+    poly = LandPolygon(pid, kind, v)
+    if not poly.shape.is_valid:
+        raise InputError(f"{where}: polygon {pid}: invalid geometry ({explain_validity(poly.shape)})")
+    if poly.shape.area <= 0.0:
+        raise InputError(f"{where}: polygon {pid}: has zero area")
+    return poly
+
+
+# --- reading and writing -----------------------------------------------------------------------
+
+
+def sha256_file(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def load_map(path: str | Path, origin: tuple[float, float] | None = None) -> HarbourMap:
+    """Load a project map JSON or a lon/lat GeoJSON file (by content, not by extension).
+
+    GeoJSON is converted to NED at `origin` (default: the `piren` origin).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InputError(f"{path}: map file not found") from None
+    except (IsADirectoryError, UnicodeDecodeError):
+        raise InputError(f"{path}: not a map file (expected JSON text)") from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    digest = hashlib.sha256(text.encode()).hexdigest()
+    if isinstance(doc, dict) and doc.get("type") == "FeatureCollection":
+        return from_geojson(doc, str(path), origin or PIREN_ORIGIN, sha256=digest)
+    if not isinstance(doc, dict) or "polygons" not in doc:
+        raise InputError(f"{path}: neither a map JSON (no 'polygons') nor a GeoJSON FeatureCollection")
+    return _from_map_json(doc, str(path), digest)
+
+
+def _from_map_json(doc: dict, where: str, digest: str) -> HarbourMap:
+    frame = doc.get("frame") or {}
+    try:
+        origin = (float(frame["origin"]["lat"]), float(frame["origin"]["lon"]))
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"{where}: frame.origin must hold numeric lat and lon") from None
+    if not isinstance(doc["polygons"], list) or not doc["polygons"]:
+        raise InputError(f"{where}: 'polygons' must be a non-empty list")
+    polys, seen = [], set()
+    for k, p in enumerate(doc["polygons"]):
+        if not isinstance(p, dict) or "vertices" not in p:
+            raise InputError(f"{where}: polygon #{k}: must be an object with 'vertices'")
+        pid = str(p.get("id", f"#{k}"))
+        if pid in seen:
+            raise InputError(f"{where}: polygon {pid}: duplicate id")
+        seen.add(pid)
+        polys.append(make_polygon(pid, str(p.get("kind", "land")), p["vertices"], where))
+    return HarbourMap(
+        name=str(doc.get("name", Path(where).stem)),
+        frame=str(frame.get("name", "ned")),
+        origin=origin,
+        polygons=tuple(polys),
+        provenance=dict(doc.get("provenance", {})),
+        sha256=digest,
+    )
+
+
+def classify(poly: Polygon) -> str:
+    """Heuristic kind for imported polygons: big areas are land, small rectangles are pontoons."""
+    if poly.area >= 20_000.0:
+        return "land"
+    if len(poly.exterior.coords) - 1 == 4:
+        return "pontoon"
+    return "quay"
+
+
+def from_geojson(
+    doc: dict,
+    where: str,
+    origin: tuple[float, float] = PIREN_ORIGIN,
+    crop: tuple[float, float, float, float] | None = None,
+    name: str | None = None,
+    frame: str = "piren",
+    sha256: str = "",
+) -> HarbourMap:
+    """Convert GeoJSON polygons (lon/lat) to NED at `origin`, optionally cropped.
+
+    `crop` = (north_min, north_max, east_min, east_max); polygons are clipped to it, so a large land
+    mass becomes the part of it inside the working area.
+    """
+    lat0, lon0 = origin
+    polys = []
+    for k, feat in enumerate(doc.get("features", [])):
+        geom = (feat or {}).get("geometry") or {}
+        props = (feat or {}).get("properties") or {}
+        base = str(props.get("id", props.get("index", k)))
+        rings = []
+        if geom.get("type") == "Polygon":
+            rings = [geom["coordinates"][0]]
+        elif geom.get("type") == "MultiPolygon":
+            rings = [c[0] for c in geom["coordinates"]]
+        else:
+            continue
+        for j, ring in enumerate(rings):
+            pid = base if len(rings) == 1 else f"{base}.{j}"
+            ll = np.asarray(ring, dtype=float)
+            if ll.ndim != 2 or ll.shape[1] < 2 or not np.isfinite(ll).all():
+                raise InputError(f"{where}: feature {pid}: coordinates must be finite lon/lat pairs")
+            n, e, _ = pymap3d.geodetic2ned(ll[:, 1], ll[:, 0], 0.0, lat0, lon0, 0.0)
+            shape = Polygon(np.c_[n, e])
+            if not shape.is_valid:
+                raise InputError(f"{where}: feature {pid}: invalid geometry ({explain_validity(shape)})")
+            parts = [shape]
+            if crop is not None:
+                clipped = shapely.clip_by_rect(shape, crop[0], crop[2], crop[1], crop[3])
+                parts = [g for g in getattr(clipped, "geoms", [clipped]) if g.geom_type == "Polygon"]
+                parts = [g for g in parts if not g.is_empty and g.area > 0.0]
+            for i, part in enumerate(parts):
+                part = shapely.set_precision(part, 0.001)  # mm grid keeps clipped rings valid
+                for sub in getattr(part, "geoms", [part]):
+                    if sub.is_empty or sub.area <= 0.0:
+                        continue
+                    sid = pid if len(parts) == 1 else f"{pid}-{i}"
+                    coords = np.round(np.asarray(sub.exterior.coords)[:-1], 3)
+                    polys.append(make_polygon(sid, classify(sub), coords, where))
+    if not polys:
+        raise InputError(f"{where}: no polygons (inside the crop)")
+    return HarbourMap(
+        name=name or Path(where).stem,
+        frame=frame,
+        origin=(lat0, lon0),
+        polygons=tuple(polys),
+        provenance={
+            "source": where,
+            "source_credit": doc.get("source", ""),
+            "crop_n_n_e_e_m": list(crop) if crop else None,
+        },
+        sha256=sha256,
+    )
+
+
+def map_to_json(m: HarbourMap) -> dict:
+    return {
+        "format": MAP_FORMAT,
+        "name": m.name,
+        "frame": {"name": m.frame, "origin": {"lat": m.origin[0], "lon": m.origin[1]}},
+        "provenance": m.provenance,
+        "polygons": [
+            {"id": p.id, "kind": p.kind, "vertices": [[float(a), float(b)] for a, b in p.vertices]}
+            for p in m.polygons
+        ],
+    }
+
+
+def save_map(m: HarbourMap, path: str | Path) -> None:
+    """Write the project map JSON atomically (no half-written file on failure)."""
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(map_to_json(m), separators=(",", ":")) + "\n")
+    tmp.replace(path)
+
+
+def parse_origin(text: str) -> tuple[float, float]:
+    try:
+        lat, lon = (float(x) for x in text.split(","))
+    except ValueError:
+        raise InputError(f"--origin {text!r}: expected LAT,LON in degrees") from None
+    if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180):
+        raise InputError(f"--origin {text!r}: latitude must be in [-90, 90], longitude in [-180, 180]")
+    return lat, lon

@@ -1,0 +1,48 @@
+"""Matplotlib drawings of maps and plans (east to the right, north up, equal axes)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from planner_service.maps import HarbourMap  # noqa: E402
+
+KIND_COLOURS = {"land": "#c9b98f", "quay": "#a89a7a", "pontoon": "#8a8f99", "vessel": "#7f6a9a"}
+
+
+def draw_map(ax, harbour: HarbourMap, around=None, radius=None, labels=False) -> None:
+    ax.set_facecolor("#dceaf5")
+    for p in harbour.polygons:
+        v = p.vertices
+        ax.fill(v[:, 1], v[:, 0], color=KIND_COLOURS.get(p.kind, "#c9b98f"), ec="k", lw=0.4)
+        if labels:
+            c = p.shape.representative_point()
+            if around is None or np.hypot(c.x - around[0], c.y - around[1]) < radius:
+                ax.text(c.y, c.x, p.id, fontsize=6, ha="center")
+    if around is not None and radius is not None:
+        ax.set_xlim(around[1] - radius, around[1] + radius)
+        ax.set_ylim(around[0] - radius, around[0] + radius)
+    ax.set_aspect("equal")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.grid(True, lw=0.3)
+
+
+def draw_pose(ax, outline_ne: np.ndarray, colour: str, lw: float = 1.0, fill: bool = False) -> None:
+    """Draw a hull outline given as (k, 2) [north, east] vertices."""
+    ring = np.vstack([outline_ne, outline_ne[:1]])
+    if fill:
+        ax.fill(ring[:, 1], ring[:, 0], color=colour, alpha=0.5, lw=0)
+    ax.plot(ring[:, 1], ring[:, 0], color=colour, lw=lw)
+
+
+def save_figure(fig, path) -> None:
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def new_figure(size=(8, 8)):
+    return plt.subplots(figsize=size)

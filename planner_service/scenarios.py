@@ -1,0 +1,139 @@
+"""Docking scenarios (scenarios/*.toml): a map, a start state, a goal state and a time limit.
+
+Files state headings in degrees and yaw rates in deg/s (a user-facing edge, DESIGN §3); the
+`Scenario` holds SI states [north, east, heading(rad), u, v, r(rad/s)].
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from shapely.geometry import Point
+
+from planner_service.maps import HarbourMap, load_map
+from sim.errors import InputError
+
+STATE_FIELDS = ("north", "east", "heading_deg", "u", "v", "r_dps")
+MAX_COORD_M = 1.0e6  # a NED coordinate beyond 1000 km is not a harbour position
+MAX_SPEED_MPS = 5.0
+MAX_YAW_RATE_DPS = 60.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    title: str
+    map_path: Path
+    start: np.ndarray  # SI state (6,)
+    goal: np.ndarray  # SI state (6,)
+    max_time_s: float
+    docking: bool
+    notes: str
+    path: Path | None = None
+    thesis_table: str = ""
+
+
+def state_from_values(values, where: str) -> np.ndarray:
+    """Validate [north, east, heading_deg, u, v, r_dps] (missing velocities = 0) into an SI state."""
+    vals = list(values)
+    if len(vals) not in (3, 6):
+        raise InputError(f"{where}: expected N,E,HDG or N,E,HDG,U,V,R, got {len(vals)} values")
+    vals = vals + [0.0] * (6 - len(vals))
+    out = []
+    for name, raw in zip(STATE_FIELDS, vals):
+        try:
+            x = float(raw)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}.{name}: {raw!r} is not a number") from None
+        if not math.isfinite(x):
+            raise InputError(f"{where}.{name}: must be finite, got {raw!r}")
+        out.append(x)
+    n, e, hdg, u, v, r = out
+    if abs(n) > MAX_COORD_M or abs(e) > MAX_COORD_M:
+        raise InputError(f"{where}: position ({n}, {e}) is out of bounds (|coordinate| <= {MAX_COORD_M:g} m)")
+    if abs(hdg) > 720.0:
+        raise InputError(f"{where}.heading_deg: {hdg} is out of bounds (|heading| <= 720 deg)")
+    if max(abs(u), abs(v)) > MAX_SPEED_MPS:
+        raise InputError(f"{where}: speed ({u}, {v}) m/s is out of bounds (<= {MAX_SPEED_MPS} m/s)")
+    if abs(r) > MAX_YAW_RATE_DPS:
+        raise InputError(f"{where}.r_dps: {r} is out of bounds (<= {MAX_YAW_RATE_DPS} deg/s)")
+    heading = math.remainder(math.radians(hdg), 2.0 * math.pi)
+    return np.array([n, e, heading, u, v, math.radians(r)])
+
+
+def parse_state(text: str, option: str) -> np.ndarray:
+    """Parse a CLI state 'N,E,HDG[,U,V,R]' (degrees, deg/s)."""
+    parts = [p.strip() for p in str(text).split(",")]
+    return state_from_values(parts, option)
+
+
+def _state_table(doc: dict, key: str, where: str) -> np.ndarray:
+    table = doc.get(key)
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: missing [{key}] table")
+    for k in ("north", "east", "heading_deg"):
+        if k not in table:
+            raise InputError(f"{where}: [{key}] lacks {k}")
+    unknown = set(table) - set(STATE_FIELDS)
+    if unknown:
+        raise InputError(f"{where}: [{key}] has unknown field(s) {', '.join(sorted(unknown))}")
+    return state_from_values([table.get(k, 0.0) for k in STATE_FIELDS], f"{where}:{key}")
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: scenario file not found") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    where = str(path)
+    if "map" not in doc:
+        raise InputError(f"{where}: missing 'map' (path of the harbour map, relative to the scenario)")
+    try:
+        max_time = float(doc.get("max_time_s", float("nan")))
+    except (TypeError, ValueError):
+        max_time = float("nan")
+    if not (math.isfinite(max_time) and 0.0 < max_time <= 3600.0):
+        raise InputError(f"{where}: max_time_s must be a number in (0, 3600] s")
+    return Scenario(
+        name=str(doc.get("name", path.stem)),
+        title=str(doc.get("title", "")),
+        map_path=(path.parent / str(doc["map"])).resolve(),
+        start=_state_table(doc, "start", where),
+        goal=_state_table(doc, "goal", where),
+        max_time_s=max_time,
+        docking=bool(doc.get("docking", False)),
+        notes=str(doc.get("notes", "")),
+        path=path,
+        thesis_table=str(doc.get("thesis_table", "")),
+    )
+
+
+def check_in_water(harbour: HarbourMap, state: np.ndarray, label: str) -> float:
+    """Raise if the state's position is inside land; return its clearance to land [m]."""
+    n, e = float(state[0]), float(state[1])
+    poly = harbour.polygon_at(n, e)
+    if poly is not None:
+        depth = poly.shape.exterior.distance(Point(n, e))
+        raise InputError(
+            f"{label} ({n:.2f}, {e:.2f}) is inside land polygon {poly.id} ({poly.kind}), "
+            f"{depth:.2f} m from its edge"
+        )
+    return harbour.clearance(Point(n, e))[0]
+
+
+def load_checked(path: str | Path) -> tuple[Scenario, HarbourMap, dict]:
+    """Load a scenario and its map, check start and goal are in water; return clearances too."""
+    sc = load_scenario(path)
+    harbour = load_map(sc.map_path)
+    clearance = {
+        "start_m": check_in_water(harbour, sc.start, f"{sc.path}: start"),
+        "goal_m": check_in_water(harbour, sc.goal, f"{sc.path}: goal"),
+    }
+    return sc, harbour, clearance

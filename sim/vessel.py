@@ -1,0 +1,276 @@
+"""The 3-DOF vessel model, thesis (3.1)-(3.7): eta_dot = R(psi) nu, M nu_dot + C(nu) nu + D(nu) nu = tau.
+
+The one definition of the vessel equations in the project. Every function here evaluates on numpy
+arrays (shape (6,) or (6, K) for K states at once) and on CasADi symbols (SX/MX column vectors), so
+the planner's OCP, the simulator and the verification all integrate exactly the same model.
+
+State x = [north, east, heading, u, v, r] (NED, SI units, heading in rad clockwise from north).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from sim.errors import InputError
+
+STATE_NAMES = ("north", "east", "heading", "u", "v", "r")
+
+
+@dataclass(frozen=True)
+class Thruster:
+    """One azimuth thruster: position in the body frame and its actuator limits."""
+
+    name: str
+    x_m: float
+    y_m: float
+    max_thrust_n: float
+    max_rpm: float
+    max_rpm_rate: float  # rpm/s
+    max_azimuth_rate_dps: float
+    rpm_time_constant_s: float
+    azimuth_time_constant_s: float
+    k_forward: float  # N/rpm^2, T = k n|n| for n >= 0
+    k_reverse: float  # N/rpm^2, for n < 0
+    k_power: float  # W/rpm^3, P_mech = k_power |n|^3 (thesis 3.9b)
+    home_azimuth_deg: float = 0.0
+
+    def thrust(self, rpm):
+        """Thrust [N] from propeller speed [rpm]: T = k n|n| (numpy)."""
+        rpm = np.asarray(rpm, dtype=float)
+        k = np.where(rpm >= 0.0, self.k_forward, self.k_reverse)
+        return k * rpm * np.abs(rpm)
+
+    def rpm_for_thrust(self, thrust):
+        """Inverse of `thrust` (numpy)."""
+        thrust = np.asarray(thrust, dtype=float)
+        k = np.where(thrust >= 0.0, self.k_forward, self.k_reverse)
+        return np.sign(thrust) * np.sqrt(np.abs(thrust) / k)
+
+    def mechanical_power(self, rpm):
+        """Mechanical shaft power [W] (thesis 3.9b), always >= 0."""
+        return self.k_power * np.abs(np.asarray(rpm, dtype=float)) ** 3
+
+
+@dataclass(frozen=True)
+class VesselParams:
+    """Typed, immutable vessel parameters, loaded from a vessel TOML file."""
+
+    name: str
+    length_m: float
+    beam_m: float
+    inertia: dict[str, float]
+    damping: dict[str, float]
+    max_surge_mps: float
+    max_sway_mps: float
+    max_yaw_rate_dps: float
+    nominal_voltage_v: float
+    internal_resistance_ohm: float
+    drive_efficiency: float
+    thrusters: tuple[Thruster, ...]
+    source: str = ""
+    M: np.ndarray = field(init=False, repr=False, compare=False)
+    M_inv: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        i = self.inertia
+        M = np.array(
+            [[i["m11"], 0.0, 0.0], [0.0, i["m22"], i["m23"]], [0.0, i["m32"], i["m33"]]]
+        )
+        object.__setattr__(self, "M", M)
+        object.__setattr__(self, "M_inv", np.linalg.inv(M))
+
+    @property
+    def n_thrusters(self) -> int:
+        return len(self.thrusters)
+
+    @property
+    def max_thrust(self) -> np.ndarray:
+        return np.array([t.max_thrust_n for t in self.thrusters])
+
+
+_INERTIA_KEYS = ("m11", "m22", "m23", "m32", "m33")
+_DAMPING_KEYS = (
+    "X_u X_absu_u X_uuu Y_v Y_absv_v Y_absr_v Y_vvv Y_r Y_absv_r Y_absr_r "
+    "N_v N_absv_v N_absr_v N_r N_absv_r N_absr_r N_rrr"
+).split()
+
+
+def default_vessel_path() -> Path:
+    return Path(str(resources.files("sim") / "data" / "milliampere.toml"))
+
+
+def load_vessel(path: str | Path | None = None) -> VesselParams:
+    """Load a vessel TOML file (default: the bundled milliAmpere) into `VesselParams`."""
+    path = Path(path) if path is not None else default_vessel_path()
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: vessel file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+
+    def section(name: str, keys) -> dict[str, float]:
+        table = raw.get(name, {})
+        missing = [k for k in keys if k not in table]
+        if missing:
+            raise InputError(f"{path}: [{name}] lacks {', '.join(missing)}")
+        values = {k: float(table[k]) for k in keys}
+        bad = [k for k, v in values.items() if not np.isfinite(v)]
+        if bad:
+            raise InputError(f"{path}: [{name}] {', '.join(bad)} must be finite")
+        return values
+
+    vessel = raw.get("vessel", {})
+    limits = section("limits", ("max_surge_mps", "max_sway_mps", "max_yaw_rate_dps"))
+    electrical = section(
+        "electrical", ("nominal_voltage_v", "internal_resistance_ohm", "drive_efficiency")
+    )
+    thrusters = []
+    for k, t in enumerate(raw.get("thrusters", [])):
+        try:
+            thrusters.append(Thruster(**{key: (v if key == "name" else float(v)) for key, v in t.items()}))
+        except TypeError as exc:
+            raise InputError(f"{path}: thruster {k}: {exc}") from None
+    if not thrusters:
+        raise InputError(f"{path}: no [[thrusters]] defined")
+    return VesselParams(
+        name=str(vessel.get("name", path.stem)),
+        length_m=float(vessel.get("length_m", 5.0)),
+        beam_m=float(vessel.get("beam_m", 2.8)),
+        inertia=section("inertia", _INERTIA_KEYS),
+        damping=section("damping", _DAMPING_KEYS),
+        thrusters=tuple(thrusters),
+        source=str(path),
+        **limits,
+        **electrical,
+    )
+
+
+# --- backend-neutral helpers -------------------------------------------------------------------
+
+
+def _is_symbolic(x) -> bool:
+    return isinstance(x, (ca.SX, ca.MX, ca.DM))
+
+
+def _sin_cos(psi):
+    if _is_symbolic(psi):
+        return ca.sin(psi), ca.cos(psi)
+    return np.sin(psi), np.cos(psi)
+
+
+def _stack(parts, like):
+    return ca.vertcat(*parts) if _is_symbolic(like) else np.stack(np.broadcast_arrays(*parts))
+
+
+def make_abs(smoothing: float = 0.0):
+    """|z|, or the smooth sqrt(z^2 + d^2) when smoothing d > 0 (the OCP needs it: DESIGN §4)."""
+    if smoothing <= 0.0:
+        return abs
+    d2 = smoothing**2
+
+    def smooth_abs(z):  # ** works on numpy and CasADi values alike
+        return (z * z + d2) ** 0.5
+
+    return smooth_abs
+
+
+# --- the model ---------------------------------------------------------------------------------
+
+
+def configuration_matrix(params: VesselParams) -> np.ndarray:
+    """Thrust configuration matrix T (3 x 2n) mapping [F1x, F1y, F2x, F2y, ...] to tau (thesis 3.5)."""
+    cols = []
+    for t in params.thrusters:
+        cols.append([1.0, 0.0, -t.y_m])  # a force along x at lateral offset y turns the vessel
+        cols.append([0.0, 1.0, t.x_m])
+    return np.array(cols).T
+
+
+def rotation(psi):
+    """R(psi) from body to NED (thesis 3.3), numpy 3x3."""
+    c, s = np.cos(psi), np.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def damping_force(params: VesselParams, u, v, r, abs_fn=abs):
+    """D(nu) nu, thesis (2.10)-(2.11), as three components."""
+    d = params.damping
+    au, av, ar = abs_fn(u), abs_fn(v), abs_fn(r)
+    d11 = -d["X_u"] - d["X_absu_u"] * au - d["X_uuu"] * u * u
+    d22 = -d["Y_v"] - d["Y_absv_v"] * av - d["Y_absr_v"] * ar - d["Y_vvv"] * v * v
+    d23 = -d["Y_r"] - d["Y_absv_r"] * av - d["Y_absr_r"] * ar
+    d32 = -d["N_v"] - d["N_absv_v"] * av - d["N_absr_v"] * ar
+    d33 = -d["N_r"] - d["N_absv_r"] * av - d["N_absr_r"] * ar - d["N_rrr"] * r * r
+    return d11 * u, d22 * v + d23 * r, d32 * v + d33 * r
+
+
+def coriolis_force(params: VesselParams, u, v, r):
+    """C(nu) nu with c13 = -m22 v - m23 r, c23 = m11 u (thesis 2.8-2.9)."""
+    i = params.inertia
+    c13 = -i["m22"] * v - i["m23"] * r
+    c23 = i["m11"] * u
+    return c13 * r, c23 * r, -c13 * u - c23 * v
+
+
+def body_acceleration(params: VesselParams, nu, tau, abs_fn=abs):
+    """nu_dot = M^-1 (tau - C(nu) nu - D(nu) nu), for nu and tau as 3-vectors (or 3 x K)."""
+    u, v, r = nu[0], nu[1], nu[2]
+    cx, cy, cn = coriolis_force(params, u, v, r)
+    dx, dy, dn = damping_force(params, u, v, r, abs_fn)
+    rhs = (tau[0] - cx - dx, tau[1] - cy - dy, tau[2] - cn - dn)
+    Mi = params.M_inv
+    return [Mi[k, 0] * rhs[0] + Mi[k, 1] * rhs[1] + Mi[k, 2] * rhs[2] for k in range(3)]
+
+
+def dynamics(params: VesselParams, x, tau, abs_fn=abs, tau_env=None):
+    """x_dot = f(x, tau), thesis (3.7). `tau` is the body-frame force [X, Y, N].
+
+    `tau_env` (optional) adds environmental loads (wind) in the body frame.
+    """
+    if tau_env is not None:
+        tau = [tau[k] + tau_env[k] for k in range(3)]
+    psi, u, v, r = x[2], x[3], x[4], x[5]
+    s, c = _sin_cos(psi)
+    ud, vd, rd = body_acceleration(params, (u, v, r), tau, abs_fn)
+    return _stack([c * u - s * v, s * u + c * v, r, ud, vd, rd], like=x)
+
+
+def tau_from_forces(params: VesselParams, forces):
+    """tau = T f for per-thruster body-frame forces f = [F1x, F1y, F2x, F2y, ...] (thesis 3.6)."""
+    X = Y = N = 0.0
+    for k, t in enumerate(params.thrusters):
+        fx, fy = forces[2 * k], forces[2 * k + 1]
+        X = X + fx
+        Y = Y + fy
+        N = N + t.x_m * fy - t.y_m * fx
+    return [X, Y, N]
+
+
+def rk4_step(f, x, u, h):
+    """One classic Runge-Kutta 4 step of x_dot = f(x, u) (numpy or CasADi)."""
+    k1 = f(x, u)
+    k2 = f(x + 0.5 * h * k1, u)
+    k3 = f(x + 0.5 * h * k2, u)
+    k4 = f(x + h * k3, u)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def kinetic_energy(params: VesselParams, nu) -> np.ndarray:
+    """0.5 nu^T M_sym nu, with the symmetric part of M (numpy, nu shape (3,) or (3, K))."""
+    Ms = 0.5 * (params.M + params.M.T)
+    nu = np.asarray(nu, dtype=float)
+    return 0.5 * np.einsum("i...,ij,j...->...", nu, Ms, nu)
+
+
+def wrap_angle(a):
+    """Wrap to (-pi, pi]."""
+    a = np.asarray(a, dtype=float)
+    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+    return np.where(w == -np.pi, np.pi, w)
