@@ -64,6 +64,7 @@ class VesselParams:
     name: str
     length_m: float
     beam_m: float
+    hull_chamfer_m: float
     inertia: dict[str, float]
     damping: dict[str, float]
     max_surge_mps: float
@@ -143,6 +144,7 @@ def load_vessel(path: str | Path | None = None) -> VesselParams:
         name=str(vessel.get("name", path.stem)),
         length_m=float(vessel.get("length_m", 5.0)),
         beam_m=float(vessel.get("beam_m", 2.8)),
+        hull_chamfer_m=float(vessel.get("hull_chamfer_m", 0.7)),
         inertia=section("inertia", _INERTIA_KEYS),
         damping=section("damping", _DAMPING_KEYS),
         thrusters=tuple(thrusters),
@@ -267,6 +269,21 @@ def kinetic_energy(params: VesselParams, nu) -> np.ndarray:
     Ms = 0.5 * (params.M + params.M.T)
     nu = np.asarray(nu, dtype=float)
     return 0.5 * np.einsum("i...,ij,j...->...", nu, Ms, nu)
+
+
+def hull_outline(params: VesselParams) -> np.ndarray:
+    """The hull as an octagon in the body frame, (8, 2) [x forward, y starboard] (thesis GUI)."""
+    a, b, c = params.length_m / 2.0, params.beam_m / 2.0, params.hull_chamfer_m
+    return np.array(
+        [[a, -b + c], [a, b - c], [a - c, b], [-a + c, b], [-a, b - c], [-a, -b + c], [-a + c, -b], [a - c, -b]]
+    )
+
+
+def hull_in_ned(params: VesselParams, north: float, east: float, heading: float) -> np.ndarray:
+    """Hull outline at a pose, (8, 2) [north, east]."""
+    body = hull_outline(params)
+    c, s = np.cos(heading), np.sin(heading)
+    return np.c_[north + c * body[:, 0] - s * body[:, 1], east + s * body[:, 0] + c * body[:, 1]]
 
 
 def wrap_angle(a):

@@ -1,0 +1,135 @@
+"""A* warm start (thesis §2.7, §3.3): a shortest grid path, post-processed into an initial guess.
+
+Nodes are integer NED points of an `IllegalGrid`; each node discovers 16 neighbours (the 8 adjacent
+ones and the 8 knight moves of thesis Fig. 2.7), moves cost their Euclidean length, and the
+heuristic is the Euclidean distance to the goal (admissible, so the path is cost-optimal).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+
+from planner_service.obstacles import IllegalGrid
+
+MOVES = tuple(
+    (di, dj, math.hypot(di, dj))
+    for di, dj in [
+        (1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1),
+        (2, 1), (2, -1), (-2, 1), (-2, -1), (1, 2), (1, -2), (-1, 2), (-1, -2),
+    ]
+)  # fmt: skip
+
+
+def _neighbours(illegal: bytes, width: int, height: int, i: int, j: int):
+    """Legal 16-neighbours. A knight move also needs the cell it passes over (its rounded
+    midpoint, an adjacent cell) to be legal, so no move jumps a one-cell-thin wall."""
+    for di, dj, cost in MOVES:
+        ni, nj = i + di, j + dj
+        if not (0 <= ni < height and 0 <= nj < width) or illegal[ni * width + nj]:
+            continue
+        if abs(di) + abs(dj) == 3:
+            mi, mj = i + (di // 2 if abs(di) == 2 else 0), j + (dj // 2 if abs(dj) == 2 else 0)
+            if illegal[mi * width + mj]:
+                continue
+        yield ni, nj, cost
+
+
+def astar(grid: IllegalGrid, start: tuple[int, int], goal: tuple[int, int], heuristic: bool = True):
+    """Least-cost grid path from start to goal as a list of (i, j), or None if unreachable.
+
+    With `heuristic=False` this is Dijkstra's algorithm (used to test optimality).
+    """
+    height, width = grid.shape
+    illegal = grid.illegal.tobytes()
+    gi, gj = goal
+    if illegal[start[0] * width + start[1]] or illegal[gi * width + gj]:
+        return None
+    h = (lambda i, j: math.hypot(i - gi, j - gj)) if heuristic else (lambda i, j: 0.0)
+    g = {start: 0.0}
+    parent = {start: None}
+    open_heap = [(h(*start), 0.0, start)]
+    closed = set()
+    while open_heap:
+        _, gc, node = heapq.heappop(open_heap)
+        if node in closed:
+            continue
+        if node == goal:
+            path = []
+            while node is not None:
+                path.append(node)
+                node = parent[node]
+            return path[::-1]
+        closed.add(node)
+        for ni, nj, cost in _neighbours(illegal, width, height, *node):
+            nxt = (ni, nj)
+            if nxt in closed:
+                continue
+            ng = gc + cost
+            if ng < g.get(nxt, math.inf):
+                g[nxt] = ng
+                parent[nxt] = node
+                heapq.heappush(open_heap, (ng + h(ni, nj), ng, nxt))
+    return None
+
+
+def path_cost(path) -> float:
+    return float(sum(math.hypot(a[0] - b[0], a[1] - b[1]) for a, b in zip(path, path[1:])))
+
+
+def reduce_waypoints(grid: IllegalGrid, pts: np.ndarray) -> np.ndarray:
+    """Line-of-sight waypoint reduction: from each kept waypoint jump to the farthest visible one."""
+    kept = [0]
+    i = 0
+    while i < len(pts) - 1:
+        j = len(pts) - 1
+        while j > i + 1 and not grid.segment_free(pts[i], pts[j]):
+            j -= 1
+        kept.append(j)
+        i = j
+    return pts[kept]
+
+
+def refine_corners(grid: IllegalGrid, pts: np.ndarray, rounds: int = 3) -> np.ndarray:
+    """Path refinement: cut each corner by the largest fraction that keeps the path free."""
+    for _ in range(rounds):
+        out = [pts[0]]
+        for k in range(1, len(pts) - 1):
+            w, prev, nxt = pts[k], out[-1], pts[k + 1]
+            for t in (0.5, 0.25, 0.125):
+                p, q = w + t * (prev - w), w + t * (nxt - w)
+                if grid.segment_free(prev, p) and grid.segment_free(p, q) and grid.segment_free(q, nxt):
+                    out += [p, q]
+                    break
+            else:
+                out.append(w)
+        pts = reduce_waypoints(grid, np.array(out + [pts[-1]]))
+    return pts
+
+
+def path_length(pts: np.ndarray) -> float:
+    return float(np.hypot(*np.diff(pts, axis=0).T).sum())
+
+
+def resample(pts: np.ndarray, n_points: int) -> np.ndarray:
+    """n_points positions evenly spaced in arc length along a polyline."""
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    s = np.r_[0.0, np.cumsum(seg)]
+    if s[-1] <= 0.0:
+        return np.repeat(pts[:1], n_points, axis=0)
+    q = np.linspace(0.0, s[-1], n_points)
+    return np.c_[np.interp(q, s, pts[:, 0]), np.interp(q, s, pts[:, 1])]
+
+
+def initial_guess(waypoints: np.ndarray, heading0: float, heading_goal: float, n_steps: int) -> np.ndarray:
+    """Initial trajectory guess of thesis (3.28): (6, N+1) states along the path at constant speed,
+    heading turned smoothly (smoothstep) the short way from start to goal, velocities zero."""
+    pos = resample(waypoints, n_steps + 1)
+    tau = np.linspace(0.0, 1.0, n_steps + 1)
+    dpsi = math.remainder(heading_goal - heading0, 2.0 * math.pi)
+    psi = heading0 + dpsi * (3 * tau**2 - 2 * tau**3)
+    x = np.zeros((6, n_steps + 1))
+    x[0], x[1], x[2] = pos[:, 0], pos[:, 1], psi
+    return x

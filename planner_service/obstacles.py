@@ -1,0 +1,241 @@
+"""Rectangle obstacles from map polygons (thesis §2.6.1, §3.1.3, §3.2).
+
+Every polygon edge becomes a rotatable rectangle (north_c, east_c, a, b, alpha): centre at the edge
+midpoint, alpha the edge direction (clockwise from north, like a heading), a = half the edge length
+plus the length padding, b = the half-width. In the rectangle's own frame (x along the edge, y
+across it) the thesis function (3.13) is
+
+    C = |x/a + y/b| + |x/a - y/b| - 2 = 2 max(|x|/a, |y|/b) - 2,
+
+negative exactly inside the rectangle. Only rectangles of edges inside a sector around start and
+goal are used, fenced by four rectangles (§3.2.4); the illegal integer grid points of the sector are
+precomputed once so that A* checks a point in O(1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import box
+
+from planner_service.maps import HarbourMap
+
+# Columns of a rectangle array (n, 5).
+NC, EC, A, B, ALPHA = range(5)
+
+
+def edge_rectangles(vertices: np.ndarray, half_width: float, padding: float) -> np.ndarray:
+    """One rectangle per edge of a closed polygon ring (k, 2) -> (k, 5)."""
+    p0 = vertices
+    p1 = np.roll(vertices, -1, axis=0)
+    d = p1 - p0
+    length = np.hypot(d[:, 0], d[:, 1])
+    keep = length > 1e-9
+    mid = 0.5 * (p0 + p1)
+    alpha = np.arctan2(d[:, 1], d[:, 0])
+    rects = np.c_[mid[:, 0], mid[:, 1], 0.5 * length + padding, np.full(len(d), half_width), alpha]
+    return rects[keep]
+
+
+def to_rect_frame(rects: np.ndarray, north, east):
+    """Coordinates (x along, y across) of points in each rectangle's frame.
+
+    `north`, `east` broadcast against the rectangles: pass (m, 1) points against (n,) rects for an
+    (m, n) result.
+    """
+    dn = north - rects[:, NC]
+    de = east - rects[:, EC]
+    c, s = np.cos(rects[:, ALPHA]), np.sin(rects[:, ALPHA])
+    return c * dn + s * de, -s * dn + c * de
+
+
+def constraint_value(rects: np.ndarray, north, east) -> np.ndarray:
+    """The thesis obstacle function (3.13): < 0 exactly inside a rectangle (numpy)."""
+    x, y = to_rect_frame(rects, north, east)
+    a, b = rects[:, A], rects[:, B]
+    return np.abs(x / a + y / b) + np.abs(x / a - y / b) - 2.0
+
+
+def distance_to_rects(rects: np.ndarray, north, east) -> np.ndarray:
+    """Euclidean distance [m] from points to rectangles (0 inside), broadcasting as above."""
+    x, y = to_rect_frame(rects, north, east)
+    dx = np.maximum(np.abs(x) - rects[:, A], 0.0)
+    dy = np.maximum(np.abs(y) - rects[:, B], 0.0)
+    return np.hypot(dx, dy)
+
+
+def rect_corners(rects: np.ndarray) -> np.ndarray:
+    """(n, 4, 2) corner points [north, east] of each rectangle."""
+    sx = np.array([1, -1, -1, 1])
+    sy = np.array([1, 1, -1, -1])
+    x = sx[None, :] * rects[:, A, None]
+    y = sy[None, :] * rects[:, B, None]
+    c, s = np.cos(rects[:, ALPHA])[:, None], np.sin(rects[:, ALPHA])[:, None]
+    return np.stack([rects[:, NC, None] + c * x - s * y, rects[:, EC, None] + s * x + c * y], axis=-1)
+
+
+@dataclass
+class ObstacleSet:
+    """The rectangles of one planning problem and where they came from."""
+
+    rects: np.ndarray  # (n, 5)
+    polygon_ids: list[str]  # per rectangle; "fence" for the four sector walls
+    sector: tuple[float, float, float, float]  # north_min, north_max, east_min, east_max
+    relaxed: list[int]  # indices of rectangles relaxed for docking
+
+    @property
+    def n(self) -> int:
+        return len(self.rects)
+
+
+def sector_box(points: np.ndarray, margin: float) -> tuple[float, float, float, float]:
+    """Axis-aligned sector covering the points plus a margin [m]."""
+    return (
+        float(points[:, 0].min() - margin),
+        float(points[:, 0].max() + margin),
+        float(points[:, 1].min() - margin),
+        float(points[:, 1].max() + margin),
+    )
+
+
+def fence_rectangles(sector, half_width: float) -> np.ndarray:
+    """Four rectangles walling the sector in, their inner faces on the sector's edges."""
+    n0, n1, e0, e1 = sector
+    nm, em = 0.5 * (n0 + n1), 0.5 * (e0 + e1)
+    ln, le = 0.5 * (n1 - n0) + 2 * half_width, 0.5 * (e1 - e0) + 2 * half_width
+    return np.array(
+        [
+            [n0 - half_width, em, le, half_width, np.pi / 2],  # south wall, along east
+            [n1 + half_width, em, le, half_width, np.pi / 2],  # north wall
+            [nm, e0 - half_width, ln, half_width, 0.0],  # west wall, along north
+            [nm, e1 + half_width, ln, half_width, 0.0],  # east wall
+        ]
+    )
+
+
+def sector_obstacles(
+    harbour: HarbourMap, sector, half_width: float = 3.0, padding: float = 3.0, everything: bool = False
+) -> ObstacleSet:
+    """Rectangles of every polygon edge that reaches into the sector, plus the fence.
+
+    `everything=True` takes every edge of the whole map (the naive configuration of the benchmark).
+    """
+    n0, n1, e0, e1 = sector
+    reach = half_width + padding
+    area = box(n0 - reach, e0 - reach, n1 + reach, e1 + reach)
+    rects, ids = [], []
+    polys = harbour.polygons if everything else harbour.polygons_near(area, 0.0)
+    for poly in polys:
+        r = edge_rectangles(poly.vertices, half_width, padding)
+        if not everything:
+            mid_in = (r[:, NC] >= n0 - reach - r[:, A]) & (r[:, NC] <= n1 + reach + r[:, A])
+            mid_in &= (r[:, EC] >= e0 - reach - r[:, A]) & (r[:, EC] <= e1 + reach + r[:, A])
+            r = r[mid_in]
+            if len(r):
+                segs = rect_corners(r)
+                hit = shapely.intersects(shapely.polygons(segs), area)
+                r = r[hit]
+        rects.append(r)
+        ids += [poly.id] * len(r)
+    rects.append(fence_rectangles(sector, half_width))
+    ids += ["fence"] * 4
+    return ObstacleSet(np.vstack(rects), ids, tuple(sector), [])
+
+
+def relax_for_docking(obstacles: ObstacleSet, goal: np.ndarray, clearance: float) -> list[int]:
+    """Shrink just the rectangles that hold the goal, so that a berth at a quay can be reached.
+
+    A berth is closer to its quay than the obstacle half-width, so the goal lies inside the band of
+    the quay's edge rectangles. Only rectangles that contain the goal or come within `clearance`
+    [m] of it are touched (they are within b + padding of the goal by construction); the rest of the
+    map keeps its full width. A rectangle the goal faces gets its half-width b cut; one whose end
+    padding holds the goal gets its length a cut, each so the goal keeps `clearance` to it. The hull
+    itself is then checked by the verification against the true polygons. Returns the indices changed.
+    """
+    r = obstacles.rects
+    gn, ge = float(goal[0]), float(goal[1])
+    x, y = to_rect_frame(r, gn, ge)
+    near = distance_to_rects(r, gn, ge) < clearance
+    changed = []
+    for i in np.flatnonzero(near):
+        if obstacles.polygon_ids[i] == "fence":
+            continue
+        if abs(y[i]) - clearance > 0.05:
+            r[i, B] = abs(y[i]) - clearance  # the goal faces this edge: narrow the band
+        elif abs(x[i]) - clearance > 0.05:
+            r[i, A] = abs(x[i]) - clearance  # the goal is beyond the edge's end: cut the padding
+        else:
+            r[i, B] = 0.05  # the goal sits on the edge line itself: keep a sliver
+        changed.append(int(i))
+    obstacles.relaxed = changed
+    return changed
+
+
+class IllegalGrid:
+    """Integer NED grid over the sector; True where a point is inside a rectangle or land.
+
+    Stored as a boolean array, so a lookup is O(1) (the thesis used a set of illegal points).
+    """
+
+    def __init__(self, obstacles: ObstacleSet, harbour: HarbourMap | None = None, resolution: float = 1.0):
+        n0, n1, e0, e1 = obstacles.sector
+        self.res = resolution
+        self.n0 = np.floor(n0)
+        self.e0 = np.floor(e0)
+        self.shape = (int(np.ceil((n1 - self.n0) / resolution)) + 1, int(np.ceil((e1 - self.e0) / resolution)) + 1)
+        grid = np.zeros(self.shape, dtype=bool)
+        ns = self.n0 + resolution * np.arange(self.shape[0])
+        es = self.e0 + resolution * np.arange(self.shape[1])
+        corners = rect_corners(obstacles.rects)
+        for k, rect in enumerate(obstacles.rects):
+            cn, ce = corners[k, :, 0], corners[k, :, 1]
+            i0, i1 = np.searchsorted(ns, cn.min()), np.searchsorted(ns, cn.max(), side="right")
+            j0, j1 = np.searchsorted(es, ce.min()), np.searchsorted(es, ce.max(), side="right")
+            if i0 >= i1 or j0 >= j1:
+                continue
+            sub_n, sub_e = np.meshgrid(ns[i0:i1], es[j0:j1], indexing="ij")
+            inside = constraint_value(rect[None, :], sub_n[..., None], sub_e[..., None])[..., 0] < 0.0
+            grid[i0:i1, j0:j1] |= inside
+        if harbour is not None:  # land interiors, so no path starts or ends inside a polygon
+            gn, ge = np.meshgrid(ns, es, indexing="ij")
+            area = box(ns[0], es[0], ns[-1], es[-1])
+            for poly in harbour.polygons_near(area, 0.0):
+                grid |= shapely.contains_xy(poly.shape, gn, ge)
+        grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = True
+        self.illegal = grid
+
+    def to_index(self, north: float, east: float) -> tuple[int, int]:
+        return int(round((north - self.n0) / self.res)), int(round((east - self.e0) / self.res))
+
+    def to_ned(self, i, j):
+        return self.n0 + self.res * np.asarray(i), self.e0 + self.res * np.asarray(j)
+
+    def legal(self, i: int, j: int) -> bool:
+        return 0 <= i < self.shape[0] and 0 <= j < self.shape[1] and not self.illegal[i, j]
+
+    def nearest_legal(self, north: float, east: float, max_dist: float = 3.0):
+        """The legal grid point nearest to (north, east) within max_dist [m], or None."""
+        i, j = self.to_index(north, east)
+        best, best_d = None, np.inf
+        k = int(np.ceil(max_dist / self.res)) + 1
+        for di in range(-k, k + 1):
+            for dj in range(-k, k + 1):
+                if self.legal(i + di, j + dj):
+                    n, e = self.to_ned(i + di, j + dj)
+                    d = float(np.hypot(n - north, e - east))
+                    if d < best_d and d <= max_dist:
+                        best, best_d = (i + di, j + dj), d
+        return best
+
+    def segment_free(self, p: np.ndarray, q: np.ndarray, step: float = 0.25) -> bool:
+        """True when every point of segment p-q (sampled every `step` m) rounds to a legal cell."""
+        n = max(int(np.ceil(np.hypot(*(q - p)) / step)), 1)
+        s = np.linspace(0.0, 1.0, n + 1)[:, None]
+        pts = p[None, :] + s * (q - p)[None, :]
+        i = np.rint((pts[:, 0] - self.n0) / self.res).astype(int)
+        j = np.rint((pts[:, 1] - self.e0) / self.res).astype(int)
+        if (i < 0).any() or (j < 0).any() or (i >= self.shape[0]).any() or (j >= self.shape[1]).any():
+            return False
+        return not self.illegal[i, j].any()

@@ -1,0 +1,204 @@
+"""The energy-optimal docking OCP (thesis §3.1), transcribed by multiple shooting, solved by IPOPT.
+
+Built in named sections, like the CasADi example scripts: options, variables, objective, dynamics,
+path constraints, boundary conditions, initial guess, solve, post-processing. Everything is CasADi
+SX and vectorised with `Function.map`, so building the NLP costs little next to solving it.
+
+Obstacle constraints (3.13)-(3.14) are given as (node, rectangle) pairs chosen by the caller: the
+planner passes, for each node, only the rectangles near it and re-solves with more if the exact
+check of every rectangle at every node finds a violation (planner_service.planner).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from planner_service.obstacles import A, ALPHA, B, EC, NC
+from sim.vessel import VesselParams, dynamics, make_abs, rk4_step, tau_from_forces
+
+
+@dataclass(frozen=True)
+class OcpOptions:
+    """Every knob of the OCP and of IPOPT, in one documented place."""
+
+    time_step_s: float = 2.0  # h, thesis §3.3
+    rk4_substeps: int = 1  # RK4 steps per shooting interval
+    damping_abs_smoothing: float = 0.01  # d in sqrt(z^2 + d^2) for |u|, |v|, |r| (DESIGN §4)
+    cost_epsilon_n: float = 1.0  # epsilon of the cost (3.12) [N]
+    obstacle_abs_smoothing: float = 1e-3  # conservative smoothing of the |.| in (3.13)
+    max_iter: int = 1500
+    max_solve_time_s: float = 60.0
+    tol: float = 1e-6
+    constr_viol_tol: float = 1e-6
+    acceptable_tol: float = 1e-4
+    acceptable_iter: int = 10
+    mu_strategy: str = "adaptive"  # cut iterations ~15x against "monotone" on this problem
+    linear_solver: str = "mumps"  # ma27 is not available here
+    print_level: int = 0
+    symbolic: str = "MX"  # MX builds ~10x faster than SX here (mapped functions stay unexpanded)
+
+    def ipopt(self) -> dict:
+        return {
+            "ipopt.max_iter": self.max_iter,
+            "ipopt.max_cpu_time": self.max_solve_time_s,
+            "ipopt.tol": self.tol,
+            "ipopt.constr_viol_tol": self.constr_viol_tol,
+            "ipopt.acceptable_tol": self.acceptable_tol,
+            "ipopt.acceptable_iter": self.acceptable_iter,
+            "ipopt.mu_strategy": self.mu_strategy,
+            "ipopt.linear_solver": self.linear_solver,
+            "ipopt.print_level": self.print_level,
+            "ipopt.sb": "yes",
+            "print_time": False,
+        }
+
+
+@dataclass
+class OcpProblem:
+    """Numbers that define one OCP instance (SI units, NED)."""
+
+    x0: np.ndarray  # (6,) initial state, fixed
+    xf: np.ndarray  # (6,) final state, fixed (at rest at the goal)
+    n_steps: int
+    rects: np.ndarray  # (n, 5) obstacle rectangles
+    pairs: np.ndarray  # (m, 2) int: (node k, rectangle j) obstacle constraints
+    guess_x: np.ndarray  # (6, N+1)
+    guess_u: np.ndarray | None = None  # (2 n_thr, N) [N]
+
+
+@dataclass
+class OcpResult:
+    status: str
+    converged: bool
+    iterations: int
+    solve_time_s: float
+    build_time_s: float
+    objective: float  # the energy (3.12) [N^1.5 s]
+    x: np.ndarray  # (6, N+1)
+    u: np.ndarray  # (2 n_thr, N) body-frame forces [N]
+    max_violation: float  # largest violation of dynamics, thruster and obstacle constraints
+    worst: list[str] = field(default_factory=list)  # what is violated most at the returned iterate
+
+
+def energy(u: np.ndarray, h: float, epsilon: float = 1.0) -> float:
+    """The cost (3.12)/(3.20): h * sum_k sum_i (Fx^2 + Fy^2 + eps^2)^(3/4) (numpy)."""
+    fx, fy = u[0::2], u[1::2]
+    return float(h * np.sum((fx**2 + fy**2 + epsilon**2) ** 0.75))
+
+
+def solve_ocp(params: VesselParams, prob: OcpProblem, opts: OcpOptions = OcpOptions()) -> OcpResult:
+    t_build = time.perf_counter()
+    N, h = prob.n_steps, opts.time_step_s
+    nthr = params.n_thrusters
+    nu = 2 * nthr
+    fmax = float(params.max_thrust.max())
+    origin = prob.x0[:2].copy()  # positions relative to the start keep the numbers small
+
+    # --- variables: w = [x0, u0, x1, u1, ..., x_{N-1}, u_{N-1}, x_N] (thesis 3.16); u scaled by fmax
+    sym = ca.MX if opts.symbolic == "MX" else ca.SX
+    w = sym.sym("w", (6 + nu) * N + 6)
+    stages = ca.reshape(w[: (6 + nu) * N], 6 + nu, N)  # column k = [x_k; u_k]
+    X = ca.horzcat(stages[:6, :], w[(6 + nu) * N :])
+    U = stages[6:, :]
+
+    # --- objective: energy (3.12), forward Euler (3.20), scaled by fmax^1.5
+    eps_s = opts.cost_epsilon_n / fmax
+    uu = U[0::2, :] ** 2 + U[1::2, :] ** 2
+    J = h * ca.sum1(ca.sum2((uu + eps_s**2) ** 0.75))
+
+    # --- dynamics: multiple shooting with RK4 on the shared vessel model, smooth |.|
+    xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", nu)
+    abs_fn = make_abs(opts.damping_abs_smoothing)
+    forces = [fmax * us[i] for i in range(nu)]
+    f = ca.Function("f", [xs, us], [dynamics(params, xs, tau_from_forces(params, forces), abs_fn)])
+    xn = xs
+    for _ in range(opts.rk4_substeps):
+        xn = rk4_step(f, xn, us, h / opts.rk4_substeps)
+    step = ca.Function("step", [xs, us], [xn]).map(N)
+    g_dyn = ca.vec(X[:, 1:] - step(X[:, :-1], U))
+
+    # --- path constraints: thruster discs |F_i| <= F_max, obstacles C(x_k, rect_j) >= 0 (3.13-3.14)
+    g_thr = ca.vec(uu)
+    pairs = np.asarray(prob.pairs, dtype=int).reshape(-1, 2)
+    if len(pairs):
+        p, rc = ca.SX.sym("p", 2), ca.SX.sym("rect", 5)
+        dn, de = p[0] - rc[NC], p[1] - rc[EC]
+        ca_, sa = ca.cos(rc[ALPHA]), ca.sin(rc[ALPHA])
+        xr, yr = (ca_ * dn + sa * de) / rc[A], (-sa * dn + ca_ * de) / rc[B]
+        d = opts.obstacle_abs_smoothing
+        c_smooth = ca.sqrt((xr + yr) ** 2 + d**2) + ca.sqrt((xr - yr) ** 2 + d**2) - 2.0 - 2.0 * d
+        cfun = ca.Function("C", [p, rc], [c_smooth]).map(len(pairs))
+        rects = prob.rects[pairs[:, 1]].copy()
+        rects[:, NC] -= origin[0]
+        rects[:, EC] -= origin[1]
+        g_obs = cfun(X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(rects.T)).T
+    else:
+        g_obs = sym(0, 1)
+    g = ca.vertcat(g_dyn, g_thr, g_obs)
+    lbg = np.r_[np.zeros(g_dyn.shape[0]), np.full(g_thr.shape[0], -np.inf), np.zeros(g_obs.shape[0])]
+    ubg = np.r_[np.zeros(g_dyn.shape[0]), np.ones(g_thr.shape[0]), np.full(g_obs.shape[0], np.inf)]
+
+    # --- boundary conditions and bounds: x_0 and x_N fixed (3.18), speed and yaw-rate limits
+    vmax = np.array([np.inf, np.inf, np.inf, params.max_surge_mps, params.max_sway_mps, np.radians(params.max_yaw_rate_dps)])
+    lbx_x = np.tile(-vmax[:, None], (1, N + 1))
+    ubx_x = np.tile(vmax[:, None], (1, N + 1))
+    x0 = prob.x0.copy()
+    x0[:2] -= origin
+    xf = prob.xf.copy()
+    xf[:2] -= origin
+    xf[2] = x0[2] + np.remainder(xf[2] - x0[2] + np.pi, 2 * np.pi) - np.pi  # turn the short way
+    lbx_x[:, 0] = ubx_x[:, 0] = x0
+    lbx_x[:, N] = ubx_x[:, N] = xf
+    lbu, ubu = -np.ones((nu, N)), np.ones((nu, N))
+
+    def interleave(xpart, upart):
+        return np.concatenate([np.r_[xpart[:, k], upart[:, k]] for k in range(N)] + [xpart[:, N]])
+
+    lbx, ubx = interleave(lbx_x, lbu), interleave(ubx_x, ubu)
+
+    # --- initial guess: the A* guess of (3.28), or a previous solution
+    gx = prob.guess_x.copy()
+    gx[:2] -= origin[:, None]
+    gx[2] = gx[2] - prob.guess_x[2, 0] + x0[2]
+    gu = np.zeros((nu, N)) if prob.guess_u is None else np.clip(prob.guess_u / fmax, -1, 1)
+    w0 = np.clip(interleave(gx, gu), lbx, ubx)
+
+    # --- solve
+    solver = ca.nlpsol("ocp", "ipopt", {"x": w, "f": J, "g": g}, opts.ipopt())
+    build_time = time.perf_counter() - t_build
+    t0 = time.perf_counter()
+    sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    solve_time = time.perf_counter() - t0
+    stats = solver.stats()
+
+    # --- post-processing: back to physical units and the absolute frame
+    wopt = np.asarray(sol["x"]).ravel()
+    stride = 6 + nu
+    xo = np.stack([wopt[k * stride : k * stride + 6] for k in range(N)] + [wopt[N * stride :]], axis=1)
+    uo = np.stack([wopt[k * stride + 6 : (k + 1) * stride] for k in range(N)], axis=1) * fmax
+    xo[:2] += origin[:, None]
+    gval = np.asarray(sol["g"]).ravel()
+    viol = np.maximum(lbg - gval, 0.0) + np.maximum(gval - ubg, 0.0)
+    nd, nt = g_dyn.shape[0], g_thr.shape[0]
+    worst = []
+    groups = [("dynamics gap", viol[:nd]), ("thruster force disc", viol[nd : nd + nt]), ("obstacle", viol[nd + nt :])]
+    for name, v in groups:
+        if len(v) and v.max() > 1e-6:
+            worst.append(f"{name}: max violation {v.max():.3g} ({int((v > 1e-6).sum())} constraints)")
+    status = str(stats.get("return_status", "unknown"))
+    return OcpResult(
+        status=status,
+        converged=bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level",
+        iterations=int(stats.get("iter_count", -1)),
+        solve_time_s=solve_time,
+        build_time_s=build_time,
+        objective=energy(uo, h, opts.cost_epsilon_n),
+        x=xo,
+        u=uo,
+        max_violation=float(viol.max()) if len(viol) else 0.0,
+        worst=worst,
+    )

@@ -1,0 +1,308 @@
+"""The OCP-TP planner: validate, build obstacles, A* warm start, solve the OCP, verify.
+
+`plan()` is the in-process API used by `dock plan` and by the gRPC service. It never returns an
+unconverged or unverified result as valid: a result with `ok == False` carries the reason.
+
+Obstacle constraints are added lazily (the cost of the NLP is in nodes x rectangles): each node
+starts with the rectangles within `activation_distance_m` of its A* guess position; after a solve
+every sector rectangle is checked exactly at every node, and the violated (node, rectangle) pairs,
+plus those near the new solution, are added before solving again (at most `max_constraint_rounds`).
+
+Retry policy: if IPOPT does not converge, the problem is solved once more with 25 % more time steps
+(the same h, so more time), as long as that stays within the time limit.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from shapely.geometry import Point
+
+from planner_service.astar import astar, initial_guess, path_length, reduce_waypoints, refine_corners
+from planner_service.maps import HarbourMap
+from planner_service.obstacles import (
+    IllegalGrid,
+    ObstacleSet,
+    constraint_value,
+    distance_to_rects,
+    relax_for_docking,
+    sector_box,
+    sector_obstacles,
+)
+from planner_service.ocp import OcpOptions, OcpProblem, OcpResult, energy, solve_ocp
+from planner_service.scenarios import check_in_water
+from planner_service.verify import VerificationReport, verify_plan
+from sim.errors import InputError
+from sim.vessel import VesselParams
+
+METHODS = ("ocp",)
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """Options of one planning request (the CLI and the gRPC request expose them)."""
+
+    method: str = "ocp"
+    time_step_s: float = 2.0  # h
+    average_speed_mps: float = 0.5  # sets N from the A* path length (thesis §3.3)
+    obstacle_half_width_m: float = 3.0  # b
+    length_padding_m: float = 3.0
+    sector_margin_m: float = 30.0
+    docking: bool = True  # allow the docking relaxation at the goal
+    docking_clearance_m: float = 0.3  # the goal's distance to the relaxed rectangles
+    activation_distance_m: float = 15.0
+    max_constraint_rounds: int = 4
+    max_solve_time_s: float = 60.0
+    max_time_s: float = 0.0  # 0 = no limit on t_f
+    warm_start: str = "astar"  # or "straight" (the naive benchmark configuration)
+    all_rectangles: bool = False  # every rectangle of the map (the naive benchmark configuration)
+
+    def validate(self) -> None:
+        checks = [
+            ("method", self.method in METHODS, f"one of {', '.join(METHODS)}"),
+            ("time_step_s", 0.1 <= self.time_step_s <= 10.0, "in [0.1, 10] s"),
+            ("average_speed_mps", 0.05 <= self.average_speed_mps <= 1.0, "in [0.05, 1] m/s"),
+            ("obstacle_half_width_m", 0.5 <= self.obstacle_half_width_m <= 20.0, "in [0.5, 20] m"),
+            ("length_padding_m", 0.0 <= self.length_padding_m <= 20.0, "in [0, 20] m"),
+            ("sector_margin_m", 5.0 <= self.sector_margin_m <= 500.0, "in [5, 500] m"),
+            ("max_solve_time_s", 0.1 <= self.max_solve_time_s <= 3600.0, "in [0.1, 3600] s"),
+            ("max_time_s", 0.0 <= self.max_time_s <= 3600.0, "in [0, 3600] s"),
+            ("warm_start", self.warm_start in ("astar", "straight"), "astar or straight"),
+        ]
+        for name, ok, expected in checks:
+            value = getattr(self, name)
+            if not ok or (isinstance(value, float) and not math.isfinite(value)):
+                raise InputError(f"option {name}={value!r}: must be {expected}")
+
+
+@dataclass
+class Timing:
+    astar_s: float = 0.0
+    build_s: float = 0.0
+    solve_s: float = 0.0
+    verify_s: float = 0.0
+    total_s: float = 0.0
+
+
+@dataclass
+class PlanResult:
+    ok: bool
+    reason: str
+    t: np.ndarray
+    x: np.ndarray  # (6, N+1)
+    u: np.ndarray  # (2 n_thr, N)
+    astar_path: np.ndarray  # (k, 2) reduced and refined waypoints
+    guess_x: np.ndarray
+    ocp: OcpResult | None
+    verification: VerificationReport | None
+    obstacles: ObstacleSet
+    timing: Timing
+    attempts: int
+    n_obstacle_constraints: int
+    energy: float
+    guess_energy: float = float("nan")
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def n_steps(self) -> int:
+        return self.x.shape[1] - 1
+
+    def summary(self) -> dict:
+        v = self.verification
+        return {
+            "status": self.ocp.status if self.ocp else "not solved",
+            "converged": bool(self.ocp and self.ocp.converged),
+            "safe": bool(v and v.safe),
+            "duration_s": float(self.t[-1]),
+            "n_steps": self.n_steps,
+            "energy": self.energy,
+            "min_clearance_m": v.min_clearance_m if v else None,
+            "astar_time_s": self.timing.astar_s,
+            "solve_time_s": self.timing.solve_s,
+            "build_time_s": self.timing.build_s,
+            "total_time_s": self.timing.total_s,
+            "iterations": self.ocp.iterations if self.ocp else 0,
+            "attempts": self.attempts,
+            "ok": self.ok,
+            "reason": self.reason,
+        }
+
+
+ProgressFn = "callable[[str, dict], None]"
+
+
+def _check_endpoint(harbour, obstacles: ObstacleSet, state, label: str, allow_docking: bool) -> float:
+    """Exit-2 checks for a start or goal: in water, and outside the obstacle band."""
+    clearance = check_in_water(harbour, state, label)
+    real = [i for i, pid in enumerate(obstacles.polygon_ids) if pid != "fence"]
+    c = constraint_value(obstacles.rects[real], state[0], state[1])
+    if (c < 0).any() and not allow_docking:
+        j = real[int(np.argmin(c))]
+        poly, dist = harbour.nearest(float(state[0]), float(state[1]))
+        raise InputError(
+            f"{label} ({state[0]:.2f}, {state[1]:.2f}) is inside the {obstacles.rects[j, 3]:g} m obstacle band "
+            f"of polygon {obstacles.polygon_ids[j]}, {dist:.2f} m from its edge"
+            + (" (docking relaxation applies only to the goal)" if "start" in label else " (docking is off)")
+        )
+    return clearance
+
+
+def plan(
+    params: VesselParams,
+    harbour: HarbourMap,
+    start: np.ndarray,
+    goal: np.ndarray,
+    options: PlanOptions = PlanOptions(),
+    progress=None,
+) -> PlanResult:
+    """Plan an energy-optimal trajectory from `start` to rest at `goal` (SI states)."""
+    t_all = time.perf_counter()
+    options.validate()
+    notify = progress or (lambda stage, info: None)
+    start = np.asarray(start, dtype=float).copy()
+    goal = np.asarray(goal, dtype=float).copy()
+    goal[3:] = 0.0  # x_N is at rest at the goal
+    timing = Timing()
+    notes: list[str] = []
+
+    # --- obstacles in the sector around start and goal (thesis §3.2.4)
+    pts = np.array([start[:2], goal[:2]])
+    sector = sector_box(pts, options.sector_margin_m)
+    obstacles = sector_obstacles(
+        harbour, sector, options.obstacle_half_width_m, options.length_padding_m, everything=options.all_rectangles
+    )
+    _check_endpoint(harbour, obstacles, start, "start", allow_docking=False)
+    goal_clear = _check_endpoint(harbour, obstacles, goal, "goal", allow_docking=options.docking)
+    min_berth = 0.5 * params.beam_m + 0.1
+    if goal_clear < min_berth:
+        poly, dist = harbour.nearest(float(goal[0]), float(goal[1]))
+        raise InputError(
+            f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is {dist:.2f} m from polygon {poly.id}: the hull needs "
+            f"at least {min_berth:.2f} m (half the beam plus 0.1 m)"
+        )
+    relaxed = relax_for_docking(obstacles, goal, options.docking_clearance_m) if options.docking else []
+    if relaxed:
+        ids = sorted({obstacles.polygon_ids[i] for i in relaxed})
+        notes.append(f"docking relaxation: {len(relaxed)} rectangle(s) of polygon(s) {', '.join(ids)} shrunk")
+
+    # --- A* warm start (thesis §3.3)
+    t0 = time.perf_counter()
+    grid = IllegalGrid(obstacles, harbour)
+    s_ij = grid.nearest_legal(start[0], start[1])
+    g_ij = grid.nearest_legal(goal[0], goal[1])
+    path_ij = astar(grid, s_ij, g_ij) if s_ij and g_ij else None
+    if path_ij is None:
+        raise InputError(
+            f"goal unreachable from start: no obstacle-free grid path in the sector "
+            f"(north {sector[0]:.0f}..{sector[1]:.0f}, east {sector[2]:.0f}..{sector[3]:.0f}; "
+            f"try a larger sector margin than {options.sector_margin_m:g} m)"
+        )
+    ij = np.array(path_ij, dtype=float)
+    grid_pts = np.c_[grid.to_ned(ij[:, 0], ij[:, 1])]
+    raw = np.vstack([start[:2], grid_pts, goal[:2]])
+    waypoints = refine_corners(grid, reduce_waypoints(grid, raw))
+    timing.astar_s = time.perf_counter() - t0
+    notify("astar", {"waypoints": waypoints, "time_s": timing.astar_s})
+
+    h = options.time_step_s
+    length = path_length(waypoints)
+    n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), 5)
+    n_cap = int(math.floor(options.max_time_s / h)) if options.max_time_s > 0 else 10**6
+    if n_steps > n_cap:
+        notes.append(f"N cut from {n_steps} to {n_cap} by the time limit of {options.max_time_s:g} s")
+        n_steps = n_cap
+    guide = waypoints if options.warm_start == "astar" else pts
+
+    # --- OCP with lazily added obstacle constraints, and the retry policy
+    ocp_opts = OcpOptions(time_step_s=h, max_solve_time_s=options.max_solve_time_s)
+    attempts, result, guess_x = 0, None, None
+    while True:
+        attempts += 1
+        guess_x = initial_guess(guide, start[2], goal[2], n_steps)
+        guess_x[3:, 0] = start[3:]
+        result, n_pairs = _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify)
+        if result.converged or attempts >= 2:
+            break
+        bigger = int(math.ceil(1.25 * n_steps))
+        if bigger > n_cap:
+            break
+        notes.append(f"attempt {attempts} ended with {result.status}: retrying with N = {bigger}")
+        n_steps = bigger
+
+    t = h * np.arange(n_steps + 1)
+    guess_energy = float("nan")
+    t0 = time.perf_counter()
+    report = verify_plan(params, harbour, t, result.x, result.u, goal)
+    timing.verify_s = time.perf_counter() - t0
+    timing.total_s = time.perf_counter() - t_all
+    ok, reason = True, ""
+    if not result.converged:
+        ok, reason = False, f"solver did not converge ({result.status}); " + "; ".join(result.worst or ["no detail"])
+    elif not report.safe:
+        ok, reason = False, "verification failed: " + "; ".join(
+            f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations[:5]
+        )
+    return PlanResult(
+        ok=ok,
+        reason=reason,
+        t=t,
+        x=result.x,
+        u=result.u,
+        astar_path=waypoints,
+        guess_x=guess_x,
+        ocp=result,
+        verification=report,
+        obstacles=obstacles,
+        timing=timing,
+        attempts=attempts,
+        n_obstacle_constraints=n_pairs,
+        energy=energy(result.u, h, ocp_opts.cost_epsilon_n),
+        guess_energy=guess_energy,
+        notes=notes,
+    )
+
+
+def _pairs_near(obstacles: ObstacleSet, positions: np.ndarray, distance: float) -> set[tuple[int, int]]:
+    """(node, rectangle) pairs with the node within `distance` of the rectangle; nodes 1..N-1."""
+    d = distance_to_rects(obstacles.rects, positions[0, 1:-1, None], positions[1, 1:-1, None])
+    k, j = np.nonzero(d <= distance)
+    return set(zip((k + 1).tolist(), j.tolist()))
+
+
+def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify):
+    pairs = _pairs_near(obstacles, guess_x, options.activation_distance_m)
+    guess_u = None
+    result = None
+    for round_ in range(options.max_constraint_rounds):
+        prob = OcpProblem(
+            x0=start, xf=goal, n_steps=n_steps, rects=obstacles.rects,
+            pairs=np.array(sorted(pairs), dtype=int).reshape(-1, 2), guess_x=guess_x, guess_u=guess_u,
+        )  # fmt: skip
+        result = solve_ocp(params, prob, ocp_opts)
+        timing.build_s += result.build_time_s
+        timing.solve_s += result.solve_time_s
+        notify("solve", {"round": round_, "status": result.status, "iterations": result.iterations,
+                         "objective": result.objective, "pairs": len(pairs)})  # fmt: skip
+        c = constraint_value(obstacles.rects, result.x[0, 1:-1, None], result.x[1, 1:-1, None])
+        k, j = np.nonzero(c < -1e-6)
+        missing = set(zip((k + 1).tolist(), j.tolist())) - pairs
+        if not missing or not result.converged:
+            break
+        pairs |= missing | _pairs_near(obstacles, result.x, options.activation_distance_m)
+        guess_x, guess_u = result.x, result.u
+    return result, len(pairs)
+
+
+def plan_summary_dict(result: PlanResult) -> dict:
+    return result.summary()
+
+
+def options_dict(options: PlanOptions) -> dict:
+    return asdict(options)
+
+
+def point_clearance(harbour: HarbourMap, north: float, east: float) -> float:
+    return harbour.clearance(Point(north, east))[0]

@@ -1,0 +1,191 @@
+"""Independent verification of a planned trajectory (planner issue item 6).
+
+Nothing here trusts the optimiser: the planned inputs are re-integrated with a fine RK4 (exact |.|,
+zero-order hold), every bound is checked on the plan, and the hull outline (the octagon of the
+thesis GUI) is swept along the re-integrated motion at fine time samples against the true land
+polygons, not the rectangles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import shapely
+from shapely.geometry import LineString
+
+from planner_service.maps import HarbourMap
+from sim.vessel import VesselParams, dynamics, hull_outline, rk4_step, tau_from_forces, wrap_angle
+
+BOUND_TOL = 1e-3  # relative slack on bounds (solver tolerance)
+
+
+@dataclass
+class Violation:
+    kind: str
+    detail: str
+    value: float
+    time_s: float
+
+
+@dataclass
+class VerificationReport:
+    safe: bool
+    min_clearance_m: float
+    nearest_polygon_id: str
+    max_dynamics_error_m: float
+    open_loop_drift_m: float
+    bounds_ok: bool
+    max_speed_mps: float
+    max_yaw_rate_dps: float
+    max_thruster_force_n: float
+    final_position_error_m: float
+    final_heading_error_deg: float
+    integrator_dt_s: float
+    sample_dt_s: float
+    max_allowed_dynamics_error_m: float
+    violations: list[Violation] = field(default_factory=list)
+
+
+_INTEGRATORS: dict = {}
+
+
+def _interval_integrator(params: VesselParams, h: float, n_sub: int):
+    """CasADi Function: RK4 over one interval of length h in n_sub steps, forces held constant.
+
+    Returns (x_end, all n_sub sub-step states). Built from the shared sim dynamics with the exact
+    |.|; cached per vessel and step, since building it takes longer than using it.
+    """
+    key = (id(params), round(h, 9), n_sub)
+    if key not in _INTEGRATORS:
+        nu = 2 * params.n_thrusters
+        xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", nu)
+        f = ca.Function("f", [xs, us], [dynamics(params, xs, tau_from_forces(params, [us[i] for i in range(nu)]))])
+        states, state = [], xs
+        for _ in range(n_sub):
+            state = rk4_step(f, state, us, h / n_sub)
+            states.append(state)
+        _INTEGRATORS[key] = ca.Function("interval", [xs, us], [state, ca.horzcat(*states)])
+    return _INTEGRATORS[key]
+
+
+def reintegrate(params: VesselParams, t: np.ndarray, x: np.ndarray, u: np.ndarray, dt: float, from_nodes: bool):
+    """Integrate the planned inputs (held over each interval) with RK4 steps <= dt.
+
+    from_nodes=True restarts every interval at the planned node state x_k (the shooting defect: how
+    well the plan obeys the dynamics between nodes); False integrates open loop from x_0 only (the
+    drift a vessel without feedback would see). Returns (times, states (6, K)); uniform grids only.
+    """
+    h = float(t[1] - t[0])
+    if not np.allclose(np.diff(t), h, rtol=0, atol=1e-9):
+        raise ValueError("reintegrate needs a uniform time grid")
+    n_sub = max(int(np.ceil(h / dt - 1e-9)), 1)
+    n = len(t) - 1
+    interval = _interval_integrator(params, h, n_sub)
+    if from_nodes:
+        _, sub = interval.map(n)(x[:, :-1], u)
+    else:
+        _, sub = interval.mapaccum("run", n)(x[:, 0], u)
+    states = np.c_[x[:, :1], np.asarray(sub)]
+    times = t[0] + (h / n_sub) * np.arange(n * n_sub + 1)
+    return times, states
+
+
+def hull_polygons(params: VesselParams, states: np.ndarray):
+    """Shapely hull octagons (x = north, y = east) for states (6, K)."""
+    body = hull_outline(params)
+    c, s = np.cos(states[2])[:, None], np.sin(states[2])[:, None]
+    n = states[0][:, None] + c * body[None, :, 0] - s * body[None, :, 1]
+    e = states[1][:, None] + s * body[None, :, 0] + c * body[None, :, 1]
+    return shapely.polygons(np.stack([n, e], axis=-1))
+
+
+def verify_plan(
+    params: VesselParams,
+    harbour: HarbourMap,
+    t: np.ndarray,
+    x: np.ndarray,
+    u: np.ndarray,
+    goal: np.ndarray,
+    integrator_dt: float = 0.05,
+    sample_dt: float = 0.1,
+    max_dynamics_error_m: float = 0.1,
+    goal_tolerance_m: float = 0.05,
+) -> VerificationReport:
+    violations: list[Violation] = []
+
+    # 1. dynamics: re-integrate each interval finely from its node and compare with the next node
+    times, fine = reintegrate(params, t, x, u, integrator_dt, from_nodes=True)
+    node_idx = np.searchsorted(times, t - 1e-9)
+    dev = np.hypot(fine[0, node_idx] - x[0], fine[1, node_idx] - x[1])
+    max_dev = float(dev.max())
+    if max_dev > max_dynamics_error_m:
+        k = int(dev.argmax())
+        violations.append(Violation("dynamics", "re-integrated position deviates from the plan", max_dev, float(t[k])))
+    _, open_loop = reintegrate(params, t, x, u, integrator_dt, from_nodes=False)
+    drift = float(np.hypot(open_loop[0, node_idx] - x[0], open_loop[1, node_idx] - x[1]).max())
+
+    # 2. bounds on the plan: speeds, yaw rate, thruster force discs
+    speed = np.abs(x[3:5])
+    yaw = np.degrees(np.abs(x[5]))
+    limits = [
+        ("surge speed", speed[0], params.max_surge_mps, t),
+        ("sway speed", speed[1], params.max_sway_mps, t),
+        ("yaw rate [deg/s]", yaw, params.max_yaw_rate_dps, t),
+    ]
+    fmag = np.hypot(u[0::2], u[1::2])
+    for i, thr in enumerate(params.thrusters):
+        limits.append((f"thruster {thr.name} force [N]", fmag[i], thr.max_thrust_n, t[:-1]))
+    bounds_ok = True
+    for name, values, limit, tt in limits:
+        k = int(np.argmax(values))
+        if values[k] > limit * (1 + BOUND_TOL) + 1e-9:
+            bounds_ok = False
+            violations.append(Violation("bound", f"{name} exceeds {limit:g}", float(values[k]), float(tt[k])))
+
+    # 3. end state: at rest at the goal
+    final_pos_err = float(np.hypot(x[0, -1] - goal[0], x[1, -1] - goal[1]))
+    final_hdg_err = float(np.degrees(abs(wrap_angle(x[2, -1] - goal[2]))))
+    if final_pos_err > goal_tolerance_m or final_hdg_err > 0.5:
+        violations.append(Violation("goal", "plan does not end at the goal", final_pos_err, float(t[-1])))
+
+    # 4. hull sweep along the re-integrated motion against the true land polygons
+    stride = max(int(round(sample_dt / (times[1] - times[0]))), 1) if len(times) > 1 else 1
+    samples = fine[:, ::stride]
+    sample_t = times[::stride]
+    hulls = hull_polygons(params, samples)
+    track = LineString(samples[:2].T) if samples.shape[1] > 1 else shapely.Point(samples[:2, 0])
+    near = harbour.polygons_near(track, 50.0)
+    min_clear, nearest_id = np.inf, ""
+    for poly in near:
+        d = shapely.distance(hulls, poly.shape)
+        k = int(np.argmin(d))
+        if d[k] < min_clear:
+            min_clear, nearest_id = float(d[k]), poly.id
+        hit = np.flatnonzero(shapely.intersects(hulls, poly.shape))
+        if len(hit):
+            violations.append(
+                Violation("collision", f"hull intersects polygon {poly.id} ({poly.kind})", 0.0, float(sample_t[hit[0]]))
+            )
+    if not near:
+        min_clear, nearest_id = float(harbour.clearance(track)[0]), harbour.clearance(track)[1]
+
+    safe = not any(v.kind in ("collision", "dynamics", "bound", "goal") for v in violations)
+    return VerificationReport(
+        safe=safe,
+        min_clearance_m=float(min_clear),
+        nearest_polygon_id=nearest_id,
+        max_dynamics_error_m=max_dev,
+        open_loop_drift_m=drift,
+        bounds_ok=bounds_ok,
+        max_speed_mps=float(np.hypot(x[3], x[4]).max()),
+        max_yaw_rate_dps=float(yaw.max()),
+        max_thruster_force_n=float(fmag.max()) if fmag.size else 0.0,
+        final_position_error_m=final_pos_err,
+        final_heading_error_deg=final_hdg_err,
+        integrator_dt_s=float(integrator_dt),
+        sample_dt_s=float(sample_dt),
+        max_allowed_dynamics_error_m=max_dynamics_error_m,
+        violations=violations,
+    )
