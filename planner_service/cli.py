@@ -11,6 +11,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from planner_service import DEFAULT_MAP
+from planner_service.maps import sha256_file
 from planner_service.maps import PIREN_ORIGIN, from_geojson, load_map, parse_origin, save_map
 from sim.errors import InputError
 
@@ -100,8 +101,6 @@ def map_import(
 
     Example: dock map import trondheim.geojson -o maps/trondheim.json --crop=-1500,1500,-1500,2500
     """
-    from planner_service.maps import sha256_file
-
     box = None
     if crop:
         try:
@@ -124,3 +123,111 @@ def map_import(
     save_map(harbour, output)
     info = load_map(output).info()
     typer.echo(f"wrote {output}: {info['polygons']} polygons, {info['vertices']} vertices")
+
+
+def plan(
+    scenario: Path = typer.Option(None, "--scenario", "-s", help="Scenario TOML (map, start, goal, time limit)."),
+    map_file: Path = typer.Option(None, "--map", help="Map JSON or GeoJSON (default: the scenario's, else the bundled map)."),
+    start: str = typer.Option(None, "--start", help="Start N,E,HDG[,U,V,R] [m, deg, m/s, deg/s]."),
+    goal: str = typer.Option(None, "--goal", help="Goal N,E,HDG [m, deg]; the plan ends at rest there."),
+    output: Path = typer.Option(..., "-o", "--output", help="Trajectory file to write (*.traj.json)."),
+    method: str = typer.Option("ocp", help="Planning method."),
+    time_step: float = typer.Option(2.0, help="OCP time step h [s]."),
+    speed: float = typer.Option(0.5, help="Average speed [m/s] that sets N from the A* path length."),
+    obstacle_width: float = typer.Option(3.0, help="Obstacle half-width b [m]."),
+    padding: float = typer.Option(3.0, help="Obstacle length padding [m]."),
+    sector_margin: float = typer.Option(30.0, help="Margin [m] of the obstacle sector around start and goal."),
+    max_time: float = typer.Option(None, help="Limit on the trajectory duration [s] (default: the scenario's)."),
+    max_solve_time: float = typer.Option(60.0, help="IPOPT time limit per solve [s]."),
+    dock: bool = typer.Option(None, "--dock/--no-dock", help="Allow the docking relaxation at the goal (default: on, or the scenario's)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
+    plot: Path = typer.Option(None, "--plot", help="Draw map, A* guess, trajectory and hull poses to a PNG."),
+) -> None:
+    """Plan an energy-optimal docking trajectory (A* warm start + OCP) and verify it.
+
+    Examples:
+      dock plan --scenario scenarios/s2.toml -o s2.traj.json
+      dock plan --map maps/trondheim.json --start=-452,-334,48.5 --goal=-420.15,-329.34,-45 -o out.traj.json
+
+    Exit codes: 0 planned and verified safe; 2 bad input; 3 not converged or unsafe (the report says why).
+    """
+    from planner_service.planner import PlanOptions, plan_request_msg, to_trajectory
+    from planner_service.planner import plan as run_plan
+    from planner_service.scenarios import load_scenario, parse_state
+    from planner_service.trajectory import write_trajectory
+    from sim.vessel import load_vessel
+
+    out = Console(stderr=True) if as_json else console
+    sc = load_scenario(scenario) if scenario else None
+    if sc is None and (start is None or goal is None):
+        raise InputError("give --scenario, or --start and --goal (with --map)")
+    x0 = parse_state(start, "--start") if start else sc.start
+    xf = parse_state(goal, "--goal") if goal else sc.goal
+    harbour = load_map(map_file or (sc.map_path if sc else DEFAULT_MAP))
+    options = PlanOptions(
+        method=method, time_step_s=time_step, average_speed_mps=speed, obstacle_half_width_m=obstacle_width,
+        length_padding_m=padding, sector_margin_m=sector_margin, max_solve_time_s=max_solve_time,
+        max_time_s=max_time if max_time is not None else (sc.max_time_s if sc else 0.0),
+        docking=dock if dock is not None else (sc.docking if sc else True),
+    )  # fmt: skip
+    params = load_vessel()
+
+    with out.status("planning: A* warm start ...") as status:
+
+        def progress(stage: str, info: dict) -> None:
+            if stage == "astar":
+                out.print(f"A* path ready: {len(info['waypoints'])} waypoints in {info['time_s']:.3f} s")
+                status.update("planning: solving the OCP with IPOPT ...")
+            elif stage == "solve":
+                out.print(
+                    f"solve round {info['round'] + 1}: {info['status']}, {info['iterations']} iterations, "
+                    f"energy {info['objective']:.0f}, {info['pairs']} obstacle constraints"
+                )
+
+        result = run_plan(params, harbour, x0, xf, options, progress=progress)
+
+    request = plan_request_msg(harbour, x0, xf, options, scenario=sc.name if sc else "")
+    traj = to_trajectory(result, params, harbour, request, sha256_file(scenario) if scenario else "")
+    summary = result.summary()
+    converged = summary["converged"]
+    if converged:
+        write_trajectory(traj, output)  # written even when unsafe: the report inside says why
+        written = str(output)
+    else:
+        rejected = output.with_name(output.name + ".failed.json")
+        write_trajectory(traj, rejected)  # the best iterate, never under the requested name
+        written = str(rejected)
+    if plot:
+        from planner_service.plotting import plot_plan
+
+        plot_plan(plot, harbour, params, result.t, result.x, result.astar_path,
+                  title=f"{sc.name if sc else 'plan'}: {summary['status']}, safe={summary['safe']}")  # fmt: skip
+    summary["output"] = written
+    if as_json:
+        typer.echo(json.dumps(summary))
+    else:
+        _print_summary(summary, result)
+    if not result.ok:
+        typer.echo(f"dock plan: {result.reason}", err=True)
+        raise typer.Exit(3)
+
+
+def _print_summary(summary: dict, result) -> None:
+    t = Table(title="plan", show_header=False)
+    v = result.verification
+    rows = [
+        ("status", f"{summary['status']} (converged {summary['converged']}, safe {summary['safe']})"),
+        ("duration", f"{summary['duration_s']:.1f} s, N = {summary['n_steps']}"),
+        ("energy (3.12)", f"{summary['energy']:.0f} N^1.5 s"),
+        ("min hull clearance", f"{summary['min_clearance_m']:.2f} m (polygon {v.nearest_polygon_id})"),
+        ("max dynamics error", f"{v.max_dynamics_error_m:.4f} m"),
+        ("A* time", f"{summary['astar_time_s']:.3f} s"),
+        ("solve time", f"{summary['solve_time_s']:.3f} s ({summary['iterations']} iterations, build {summary['build_time_s']:.3f} s)"),
+        ("total time", f"{summary['total_time_s']:.3f} s"),
+        ("written", summary["output"]),
+    ]
+    for note in result.notes:
+        rows.append(("note", note))
+    for k, val in rows:
+        t.add_row(escape(k), escape(val))
+    console.print(t)

@@ -19,7 +19,6 @@ import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from shapely.geometry import Point
 
 from planner_service.astar import astar, initial_guess, path_length, reduce_waypoints, refine_corners
 from planner_service.maps import HarbourMap
@@ -33,7 +32,9 @@ from planner_service.obstacles import (
     sector_obstacles,
 )
 from planner_service.ocp import OcpOptions, OcpProblem, OcpResult, energy, solve_ocp
+from planner_service.proto import docking_pb2 as pb
 from planner_service.scenarios import check_in_water
+from planner_service.trajectory import SCHEMA_VERSION, fill_states_inputs, new_provenance, state_msg, vessel_msg
 from planner_service.verify import VerificationReport, verify_plan
 from sim.errors import InputError
 from sim.vessel import VesselParams
@@ -103,7 +104,6 @@ class PlanResult:
     attempts: int
     n_obstacle_constraints: int
     energy: float
-    guess_energy: float = float("nan")
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -129,9 +129,6 @@ class PlanResult:
             "ok": self.ok,
             "reason": self.reason,
         }
-
-
-ProgressFn = "callable[[str, dict], None]"
 
 
 def _check_endpoint(harbour, obstacles: ObstacleSet, state, label: str, allow_docking: bool) -> float:
@@ -233,7 +230,6 @@ def plan(
         n_steps = bigger
 
     t = h * np.arange(n_steps + 1)
-    guess_energy = float("nan")
     t0 = time.perf_counter()
     report = verify_plan(params, harbour, t, result.x, result.u, goal)
     timing.verify_s = time.perf_counter() - t0
@@ -260,7 +256,6 @@ def plan(
         attempts=attempts,
         n_obstacle_constraints=n_pairs,
         energy=energy(result.u, h, ocp_opts.cost_epsilon_n),
-        guess_energy=guess_energy,
         notes=notes,
     )
 
@@ -296,13 +291,49 @@ def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, op
     return result, len(pairs)
 
 
-def plan_summary_dict(result: PlanResult) -> dict:
-    return result.summary()
+PROTO_OPTION_FIELDS = (
+    "method", "time_step_s", "average_speed_mps", "obstacle_half_width_m", "length_padding_m",
+    "sector_margin_m", "docking", "max_solve_time_s", "max_time_s",
+)  # fmt: skip
 
 
-def options_dict(options: PlanOptions) -> dict:
-    return asdict(options)
+def options_to_msg(options: PlanOptions) -> pb.PlanOptions:
+    return pb.PlanOptions(**{k: getattr(options, k) for k in PROTO_OPTION_FIELDS})
 
 
-def point_clearance(harbour: HarbourMap, north: float, east: float) -> float:
-    return harbour.clearance(Point(north, east))[0]
+def plan_request_msg(harbour: HarbourMap, start, goal, options: PlanOptions, scenario: str = "") -> pb.PlanRequest:
+    return pb.PlanRequest(
+        map_id=harbour.name, start=state_msg(start), goal=state_msg(goal),
+        options=options_to_msg(options), scenario=scenario,
+    )  # fmt: skip
+
+
+def to_trajectory(result: PlanResult, params: VesselParams, harbour: HarbourMap, request: pb.PlanRequest,
+                  scenario_sha256: str = "") -> pb.Trajectory:  # fmt: skip
+    """The trajectory file message of a plan, with its solver and verification reports."""
+    traj = pb.Trajectory(
+        schema_version=SCHEMA_VERSION,
+        provenance=new_provenance(harbour, request, request.scenario, scenario_sha256),
+        vessel=vessel_msg(params),
+        frame=pb.Frame(name=harbour.frame, origin_lat_deg=harbour.origin[0], origin_lon_deg=harbour.origin[1]),
+        method=request.options.method or "ocp",
+        start=request.start,
+        goal=request.goal,
+        energy=result.energy,
+    )
+    fill_states_inputs(traj, result.t, result.x, result.u)
+    traj.astar_path.extend(pb.Point2(north=p[0], east=p[1]) for p in result.astar_path)
+    o = result.ocp
+    traj.solver.CopyFrom(
+        pb.SolverReport(
+            solver="ipopt (mumps)", status=o.status, converged=o.converged, iterations=o.iterations,
+            solve_time_s=result.timing.solve_s, build_time_s=result.timing.build_s,
+            astar_time_s=result.timing.astar_s, total_time_s=result.timing.total_s, objective=o.objective,
+            attempts=result.attempts, n_obstacle_constraints=result.n_obstacle_constraints,
+            n_rectangles=result.obstacles.n, max_constraint_violation=o.max_violation, notes=result.notes,
+        )  # fmt: skip
+    )
+    v = asdict(result.verification)
+    violations = v.pop("violations")
+    traj.verification.CopyFrom(pb.VerificationReport(**v, violations=[pb.Violation(**w) for w in violations]))
+    return traj

@@ -46,3 +46,24 @@ def save_figure(fig, path) -> None:
 
 def new_figure(size=(8, 8)):
     return plt.subplots(figsize=size)
+
+
+def plot_plan(path, harbour: HarbourMap, params, t, x, astar_path, title: str = "", every_s: float = 15.0) -> None:
+    """Map, A* guess, planned trajectory and hull poses every `every_s` seconds."""
+    from sim.vessel import hull_in_ned
+
+    fig, ax = new_figure((9, 9))
+    pts = np.c_[x[0], x[1]]
+    centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    radius = 0.5 * float((pts.max(axis=0) - pts.min(axis=0)).max()) + 25.0
+    draw_map(ax, harbour, centre, radius)
+    ax.plot(astar_path[:, 1], astar_path[:, 0], "o--", color="tab:blue", ms=3, lw=1, label="A* guess")
+    ax.plot(x[1], x[0], "-", color="tab:red", lw=1.5, label="planned trajectory")
+    for tk in np.arange(0.0, t[-1] + 1e-9, every_s):
+        st = np.array([np.interp(tk, t, x[i]) for i in range(3)])
+        draw_pose(ax, hull_in_ned(params, *st), "tab:red", lw=0.8)
+    draw_pose(ax, hull_in_ned(params, *x[:3, 0]), "tab:blue", lw=1.2, fill=True)
+    draw_pose(ax, hull_in_ned(params, *x[:3, -1]), "tab:green", lw=1.2, fill=True)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title or "plan")
+    save_figure(fig, path)

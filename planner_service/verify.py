@@ -19,6 +19,7 @@ from planner_service.maps import HarbourMap
 from sim.vessel import VesselParams, dynamics, hull_outline, rk4_step, tau_from_forces, wrap_angle
 
 BOUND_TOL = 1e-3  # relative slack on bounds (solver tolerance)
+CORRIDOR_M = 30.0  # land farther than this from the track cannot touch the hull
 
 
 @dataclass
@@ -156,20 +157,25 @@ def verify_plan(
     sample_t = times[::stride]
     hulls = hull_polygons(params, samples)
     track = LineString(samples[:2].T) if samples.shape[1] > 1 else shapely.Point(samples[:2, 0])
-    near = harbour.polygons_near(track, 50.0)
+    # Land is clipped to a corridor around the track first: the distance of a hull to the clipped
+    # part equals that to the whole polygon whenever it is below CORRIDOR_M - hull radius.
+    corridor = track.buffer(CORRIDOR_M)
     min_clear, nearest_id = np.inf, ""
-    for poly in near:
-        d = shapely.distance(hulls, poly.shape)
+    for poly in harbour.polygons_near(track, CORRIDOR_M):
+        part = poly.shape.intersection(corridor)
+        if part.is_empty:
+            continue
+        d = shapely.distance(hulls, part)
         k = int(np.argmin(d))
         if d[k] < min_clear:
             min_clear, nearest_id = float(d[k]), poly.id
-        hit = np.flatnonzero(shapely.intersects(hulls, poly.shape))
+        hit = np.flatnonzero(d <= 0.0)
         if len(hit):
             violations.append(
                 Violation("collision", f"hull intersects polygon {poly.id} ({poly.kind})", 0.0, float(sample_t[hit[0]]))
             )
-    if not near:
-        min_clear, nearest_id = float(harbour.clearance(track)[0]), harbour.clearance(track)[1]
+    if not np.isfinite(min_clear):  # nothing within the corridor: report the nearest land anyway
+        min_clear, nearest_id = harbour.clearance(track)
 
     safe = not any(v.kind in ("collision", "dynamics", "bound", "goal") for v in violations)
     return VerificationReport(

@@ -1,0 +1,258 @@
+from google.protobuf.internal import containers as _containers
+from google.protobuf import descriptor as _descriptor
+from google.protobuf import message as _message
+from collections.abc import Iterable as _Iterable, Mapping as _Mapping
+from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
+
+DESCRIPTOR: _descriptor.FileDescriptor
+
+class State(_message.Message):
+    __slots__ = ("north", "east", "heading", "u", "v", "r")
+    NORTH_FIELD_NUMBER: _ClassVar[int]
+    EAST_FIELD_NUMBER: _ClassVar[int]
+    HEADING_FIELD_NUMBER: _ClassVar[int]
+    U_FIELD_NUMBER: _ClassVar[int]
+    V_FIELD_NUMBER: _ClassVar[int]
+    R_FIELD_NUMBER: _ClassVar[int]
+    north: float
+    east: float
+    heading: float
+    u: float
+    v: float
+    r: float
+    def __init__(self, north: _Optional[float] = ..., east: _Optional[float] = ..., heading: _Optional[float] = ..., u: _Optional[float] = ..., v: _Optional[float] = ..., r: _Optional[float] = ...) -> None: ...
+
+class ThrusterForce(_message.Message):
+    __slots__ = ("fx", "fy")
+    FX_FIELD_NUMBER: _ClassVar[int]
+    FY_FIELD_NUMBER: _ClassVar[int]
+    fx: float
+    fy: float
+    def __init__(self, fx: _Optional[float] = ..., fy: _Optional[float] = ...) -> None: ...
+
+class Input(_message.Message):
+    __slots__ = ("thrusters",)
+    THRUSTERS_FIELD_NUMBER: _ClassVar[int]
+    thrusters: _containers.RepeatedCompositeFieldContainer[ThrusterForce]
+    def __init__(self, thrusters: _Optional[_Iterable[_Union[ThrusterForce, _Mapping]]] = ...) -> None: ...
+
+class Point2(_message.Message):
+    __slots__ = ("north", "east")
+    NORTH_FIELD_NUMBER: _ClassVar[int]
+    EAST_FIELD_NUMBER: _ClassVar[int]
+    north: float
+    east: float
+    def __init__(self, north: _Optional[float] = ..., east: _Optional[float] = ...) -> None: ...
+
+class Frame(_message.Message):
+    __slots__ = ("name", "origin_lat_deg", "origin_lon_deg")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    ORIGIN_LAT_DEG_FIELD_NUMBER: _ClassVar[int]
+    ORIGIN_LON_DEG_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    origin_lat_deg: float
+    origin_lon_deg: float
+    def __init__(self, name: _Optional[str] = ..., origin_lat_deg: _Optional[float] = ..., origin_lon_deg: _Optional[float] = ...) -> None: ...
+
+class ThrusterInfo(_message.Message):
+    __slots__ = ("name", "x_m", "y_m", "max_thrust_n")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    X_M_FIELD_NUMBER: _ClassVar[int]
+    Y_M_FIELD_NUMBER: _ClassVar[int]
+    MAX_THRUST_N_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    x_m: float
+    y_m: float
+    max_thrust_n: float
+    def __init__(self, name: _Optional[str] = ..., x_m: _Optional[float] = ..., y_m: _Optional[float] = ..., max_thrust_n: _Optional[float] = ...) -> None: ...
+
+class VesselInfo(_message.Message):
+    __slots__ = ("name", "length_m", "beam_m", "thrusters", "config_sha256")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    LENGTH_M_FIELD_NUMBER: _ClassVar[int]
+    BEAM_M_FIELD_NUMBER: _ClassVar[int]
+    THRUSTERS_FIELD_NUMBER: _ClassVar[int]
+    CONFIG_SHA256_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    length_m: float
+    beam_m: float
+    thrusters: _containers.RepeatedCompositeFieldContainer[ThrusterInfo]
+    config_sha256: str
+    def __init__(self, name: _Optional[str] = ..., length_m: _Optional[float] = ..., beam_m: _Optional[float] = ..., thrusters: _Optional[_Iterable[_Union[ThrusterInfo, _Mapping]]] = ..., config_sha256: _Optional[str] = ...) -> None: ...
+
+class PlanOptions(_message.Message):
+    __slots__ = ("method", "time_step_s", "average_speed_mps", "obstacle_half_width_m", "length_padding_m", "sector_margin_m", "docking", "max_solve_time_s", "max_time_s")
+    METHOD_FIELD_NUMBER: _ClassVar[int]
+    TIME_STEP_S_FIELD_NUMBER: _ClassVar[int]
+    AVERAGE_SPEED_MPS_FIELD_NUMBER: _ClassVar[int]
+    OBSTACLE_HALF_WIDTH_M_FIELD_NUMBER: _ClassVar[int]
+    LENGTH_PADDING_M_FIELD_NUMBER: _ClassVar[int]
+    SECTOR_MARGIN_M_FIELD_NUMBER: _ClassVar[int]
+    DOCKING_FIELD_NUMBER: _ClassVar[int]
+    MAX_SOLVE_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    MAX_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    method: str
+    time_step_s: float
+    average_speed_mps: float
+    obstacle_half_width_m: float
+    length_padding_m: float
+    sector_margin_m: float
+    docking: bool
+    max_solve_time_s: float
+    max_time_s: float
+    def __init__(self, method: _Optional[str] = ..., time_step_s: _Optional[float] = ..., average_speed_mps: _Optional[float] = ..., obstacle_half_width_m: _Optional[float] = ..., length_padding_m: _Optional[float] = ..., sector_margin_m: _Optional[float] = ..., docking: _Optional[bool] = ..., max_solve_time_s: _Optional[float] = ..., max_time_s: _Optional[float] = ...) -> None: ...
+
+class PlanRequest(_message.Message):
+    __slots__ = ("map_id", "map_json", "start", "goal", "options", "scenario")
+    MAP_ID_FIELD_NUMBER: _ClassVar[int]
+    MAP_JSON_FIELD_NUMBER: _ClassVar[int]
+    START_FIELD_NUMBER: _ClassVar[int]
+    GOAL_FIELD_NUMBER: _ClassVar[int]
+    OPTIONS_FIELD_NUMBER: _ClassVar[int]
+    SCENARIO_FIELD_NUMBER: _ClassVar[int]
+    map_id: str
+    map_json: str
+    start: State
+    goal: State
+    options: PlanOptions
+    scenario: str
+    def __init__(self, map_id: _Optional[str] = ..., map_json: _Optional[str] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., options: _Optional[_Union[PlanOptions, _Mapping]] = ..., scenario: _Optional[str] = ...) -> None: ...
+
+class Provenance(_message.Message):
+    __slots__ = ("tool", "tool_version", "created_utc", "map_name", "map_sha256", "scenario", "scenario_sha256", "request", "library_versions")
+    class LibraryVersionsEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: str
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[str] = ...) -> None: ...
+    TOOL_FIELD_NUMBER: _ClassVar[int]
+    TOOL_VERSION_FIELD_NUMBER: _ClassVar[int]
+    CREATED_UTC_FIELD_NUMBER: _ClassVar[int]
+    MAP_NAME_FIELD_NUMBER: _ClassVar[int]
+    MAP_SHA256_FIELD_NUMBER: _ClassVar[int]
+    SCENARIO_FIELD_NUMBER: _ClassVar[int]
+    SCENARIO_SHA256_FIELD_NUMBER: _ClassVar[int]
+    REQUEST_FIELD_NUMBER: _ClassVar[int]
+    LIBRARY_VERSIONS_FIELD_NUMBER: _ClassVar[int]
+    tool: str
+    tool_version: str
+    created_utc: str
+    map_name: str
+    map_sha256: str
+    scenario: str
+    scenario_sha256: str
+    request: PlanRequest
+    library_versions: _containers.ScalarMap[str, str]
+    def __init__(self, tool: _Optional[str] = ..., tool_version: _Optional[str] = ..., created_utc: _Optional[str] = ..., map_name: _Optional[str] = ..., map_sha256: _Optional[str] = ..., scenario: _Optional[str] = ..., scenario_sha256: _Optional[str] = ..., request: _Optional[_Union[PlanRequest, _Mapping]] = ..., library_versions: _Optional[_Mapping[str, str]] = ...) -> None: ...
+
+class SolverReport(_message.Message):
+    __slots__ = ("solver", "status", "converged", "iterations", "solve_time_s", "build_time_s", "astar_time_s", "total_time_s", "objective", "attempts", "n_obstacle_constraints", "n_rectangles", "max_constraint_violation", "notes")
+    SOLVER_FIELD_NUMBER: _ClassVar[int]
+    STATUS_FIELD_NUMBER: _ClassVar[int]
+    CONVERGED_FIELD_NUMBER: _ClassVar[int]
+    ITERATIONS_FIELD_NUMBER: _ClassVar[int]
+    SOLVE_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    BUILD_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    ASTAR_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    TOTAL_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    OBJECTIVE_FIELD_NUMBER: _ClassVar[int]
+    ATTEMPTS_FIELD_NUMBER: _ClassVar[int]
+    N_OBSTACLE_CONSTRAINTS_FIELD_NUMBER: _ClassVar[int]
+    N_RECTANGLES_FIELD_NUMBER: _ClassVar[int]
+    MAX_CONSTRAINT_VIOLATION_FIELD_NUMBER: _ClassVar[int]
+    NOTES_FIELD_NUMBER: _ClassVar[int]
+    solver: str
+    status: str
+    converged: bool
+    iterations: int
+    solve_time_s: float
+    build_time_s: float
+    astar_time_s: float
+    total_time_s: float
+    objective: float
+    attempts: int
+    n_obstacle_constraints: int
+    n_rectangles: int
+    max_constraint_violation: float
+    notes: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, solver: _Optional[str] = ..., status: _Optional[str] = ..., converged: _Optional[bool] = ..., iterations: _Optional[int] = ..., solve_time_s: _Optional[float] = ..., build_time_s: _Optional[float] = ..., astar_time_s: _Optional[float] = ..., total_time_s: _Optional[float] = ..., objective: _Optional[float] = ..., attempts: _Optional[int] = ..., n_obstacle_constraints: _Optional[int] = ..., n_rectangles: _Optional[int] = ..., max_constraint_violation: _Optional[float] = ..., notes: _Optional[_Iterable[str]] = ...) -> None: ...
+
+class Violation(_message.Message):
+    __slots__ = ("kind", "detail", "value", "time_s")
+    KIND_FIELD_NUMBER: _ClassVar[int]
+    DETAIL_FIELD_NUMBER: _ClassVar[int]
+    VALUE_FIELD_NUMBER: _ClassVar[int]
+    TIME_S_FIELD_NUMBER: _ClassVar[int]
+    kind: str
+    detail: str
+    value: float
+    time_s: float
+    def __init__(self, kind: _Optional[str] = ..., detail: _Optional[str] = ..., value: _Optional[float] = ..., time_s: _Optional[float] = ...) -> None: ...
+
+class VerificationReport(_message.Message):
+    __slots__ = ("safe", "min_clearance_m", "nearest_polygon_id", "max_dynamics_error_m", "open_loop_drift_m", "bounds_ok", "max_speed_mps", "max_yaw_rate_dps", "max_thruster_force_n", "final_position_error_m", "final_heading_error_deg", "integrator_dt_s", "sample_dt_s", "max_allowed_dynamics_error_m", "violations")
+    SAFE_FIELD_NUMBER: _ClassVar[int]
+    MIN_CLEARANCE_M_FIELD_NUMBER: _ClassVar[int]
+    NEAREST_POLYGON_ID_FIELD_NUMBER: _ClassVar[int]
+    MAX_DYNAMICS_ERROR_M_FIELD_NUMBER: _ClassVar[int]
+    OPEN_LOOP_DRIFT_M_FIELD_NUMBER: _ClassVar[int]
+    BOUNDS_OK_FIELD_NUMBER: _ClassVar[int]
+    MAX_SPEED_MPS_FIELD_NUMBER: _ClassVar[int]
+    MAX_YAW_RATE_DPS_FIELD_NUMBER: _ClassVar[int]
+    MAX_THRUSTER_FORCE_N_FIELD_NUMBER: _ClassVar[int]
+    FINAL_POSITION_ERROR_M_FIELD_NUMBER: _ClassVar[int]
+    FINAL_HEADING_ERROR_DEG_FIELD_NUMBER: _ClassVar[int]
+    INTEGRATOR_DT_S_FIELD_NUMBER: _ClassVar[int]
+    SAMPLE_DT_S_FIELD_NUMBER: _ClassVar[int]
+    MAX_ALLOWED_DYNAMICS_ERROR_M_FIELD_NUMBER: _ClassVar[int]
+    VIOLATIONS_FIELD_NUMBER: _ClassVar[int]
+    safe: bool
+    min_clearance_m: float
+    nearest_polygon_id: str
+    max_dynamics_error_m: float
+    open_loop_drift_m: float
+    bounds_ok: bool
+    max_speed_mps: float
+    max_yaw_rate_dps: float
+    max_thruster_force_n: float
+    final_position_error_m: float
+    final_heading_error_deg: float
+    integrator_dt_s: float
+    sample_dt_s: float
+    max_allowed_dynamics_error_m: float
+    violations: _containers.RepeatedCompositeFieldContainer[Violation]
+    def __init__(self, safe: _Optional[bool] = ..., min_clearance_m: _Optional[float] = ..., nearest_polygon_id: _Optional[str] = ..., max_dynamics_error_m: _Optional[float] = ..., open_loop_drift_m: _Optional[float] = ..., bounds_ok: _Optional[bool] = ..., max_speed_mps: _Optional[float] = ..., max_yaw_rate_dps: _Optional[float] = ..., max_thruster_force_n: _Optional[float] = ..., final_position_error_m: _Optional[float] = ..., final_heading_error_deg: _Optional[float] = ..., integrator_dt_s: _Optional[float] = ..., sample_dt_s: _Optional[float] = ..., max_allowed_dynamics_error_m: _Optional[float] = ..., violations: _Optional[_Iterable[_Union[Violation, _Mapping]]] = ...) -> None: ...
+
+class Trajectory(_message.Message):
+    __slots__ = ("schema_version", "provenance", "vessel", "frame", "method", "t", "states", "inputs", "astar_path", "solver", "verification", "start", "goal", "energy")
+    SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
+    PROVENANCE_FIELD_NUMBER: _ClassVar[int]
+    VESSEL_FIELD_NUMBER: _ClassVar[int]
+    FRAME_FIELD_NUMBER: _ClassVar[int]
+    METHOD_FIELD_NUMBER: _ClassVar[int]
+    T_FIELD_NUMBER: _ClassVar[int]
+    STATES_FIELD_NUMBER: _ClassVar[int]
+    INPUTS_FIELD_NUMBER: _ClassVar[int]
+    ASTAR_PATH_FIELD_NUMBER: _ClassVar[int]
+    SOLVER_FIELD_NUMBER: _ClassVar[int]
+    VERIFICATION_FIELD_NUMBER: _ClassVar[int]
+    START_FIELD_NUMBER: _ClassVar[int]
+    GOAL_FIELD_NUMBER: _ClassVar[int]
+    ENERGY_FIELD_NUMBER: _ClassVar[int]
+    schema_version: int
+    provenance: Provenance
+    vessel: VesselInfo
+    frame: Frame
+    method: str
+    t: _containers.RepeatedScalarFieldContainer[float]
+    states: _containers.RepeatedCompositeFieldContainer[State]
+    inputs: _containers.RepeatedCompositeFieldContainer[Input]
+    astar_path: _containers.RepeatedCompositeFieldContainer[Point2]
+    solver: SolverReport
+    verification: VerificationReport
+    start: State
+    goal: State
+    energy: float
+    def __init__(self, schema_version: _Optional[int] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., vessel: _Optional[_Union[VesselInfo, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., method: _Optional[str] = ..., t: _Optional[_Iterable[float]] = ..., states: _Optional[_Iterable[_Union[State, _Mapping]]] = ..., inputs: _Optional[_Iterable[_Union[Input, _Mapping]]] = ..., astar_path: _Optional[_Iterable[_Union[Point2, _Mapping]]] = ..., solver: _Optional[_Union[SolverReport, _Mapping]] = ..., verification: _Optional[_Union[VerificationReport, _Mapping]] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., energy: _Optional[float] = ...) -> None: ...

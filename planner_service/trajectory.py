@@ -1,0 +1,157 @@
+"""Trajectory files (*.traj.json): the `docking.v1.Trajectory` protobuf in canonical JSON form.
+
+The writer is atomic (temp file, then rename); the reader validates schema version, lengths,
+finiteness and monotonic time, and returns the message plus numpy arrays.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+from google.protobuf import json_format
+
+import sim
+from planner_service.proto import docking_pb2 as pb
+from sim.errors import InputError
+
+SCHEMA_VERSION = 1
+LIBRARIES = ("casadi", "numpy", "shapely", "protobuf", "pymap3d")
+
+
+def library_versions() -> dict[str, str]:
+    out = {}
+    for name in LIBRARIES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def state_msg(x) -> pb.State:
+    return pb.State(north=x[0], east=x[1], heading=x[2], u=x[3], v=x[4], r=x[5])
+
+
+def state_array(s: pb.State) -> np.ndarray:
+    return np.array([s.north, s.east, s.heading, s.u, s.v, s.r])
+
+
+def vessel_msg(params) -> pb.VesselInfo:
+    digest = hashlib.sha256(Path(params.source).read_bytes()).hexdigest() if params.source else ""
+    return pb.VesselInfo(
+        name=params.name,
+        length_m=params.length_m,
+        beam_m=params.beam_m,
+        thrusters=[pb.ThrusterInfo(name=t.name, x_m=t.x_m, y_m=t.y_m, max_thrust_n=t.max_thrust_n) for t in params.thrusters],
+        config_sha256=digest,
+    )
+
+
+def fill_states_inputs(traj: pb.Trajectory, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> None:
+    traj.t.extend(float(v) for v in t)
+    traj.states.extend(state_msg(x[:, k]) for k in range(x.shape[1]))
+    n_thr = u.shape[0] // 2
+    for k in range(u.shape[1]):
+        traj.inputs.append(
+            pb.Input(thrusters=[pb.ThrusterForce(fx=u[2 * i, k], fy=u[2 * i + 1, k]) for i in range(n_thr)])
+        )
+
+
+def new_provenance(harbour, request: pb.PlanRequest, scenario: str = "", scenario_sha256: str = "") -> pb.Provenance:
+    return pb.Provenance(
+        tool="dock plan",
+        tool_version=sim.__version__,
+        created_utc=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        map_name=harbour.name,
+        map_sha256=harbour.sha256,
+        scenario=scenario,
+        scenario_sha256=scenario_sha256,
+        request=request,
+        library_versions=library_versions(),
+    )
+
+
+def to_json(traj: pb.Trajectory) -> str:
+    return json_format.MessageToJson(
+        traj, preserving_proto_field_name=True, always_print_fields_with_no_presence=True, indent=1
+    )
+
+
+def write_trajectory(traj: pb.Trajectory, path: str | Path) -> None:
+    """Write atomically: a failure never leaves a half-written trajectory file."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(to_json(traj) + "\n")
+    tmp.replace(path)
+
+
+@dataclass
+class LoadedTrajectory:
+    message: pb.Trajectory
+    t: np.ndarray  # (N+1,)
+    x: np.ndarray  # (6, N+1)
+    u: np.ndarray  # (2 n_thr, N)
+    sha256: str
+    path: Path | None = None
+
+
+def parse_trajectory(text: str, where: str) -> LoadedTrajectory:
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{where}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"{where}: not a trajectory file (expected a JSON object)")
+    version = doc.get("schema_version")
+    if version != SCHEMA_VERSION:
+        raise InputError(f"{where}: schema_version {version!r} is not supported (expected {SCHEMA_VERSION})")
+    try:
+        msg = json_format.ParseDict(doc, pb.Trajectory())
+    except json_format.ParseError as exc:
+        raise InputError(f"{where}: does not match the Trajectory schema ({exc})") from None
+    n = len(msg.t)
+    if n < 2:
+        raise InputError(f"{where}: t has {n} entries, needs at least 2")
+    if len(msg.states) != n:
+        raise InputError(f"{where}: states has {len(msg.states)} entries, t has {n} (must be equal)")
+    if len(msg.inputs) != n - 1:
+        raise InputError(f"{where}: inputs has {len(msg.inputs)} entries, must be len(t) - 1 = {n - 1}")
+    t = np.array(msg.t)
+    x = np.stack([state_array(s) for s in msg.states], axis=1)
+    n_thr = len(msg.inputs[0].thrusters)
+    if n_thr == 0 or any(len(i.thrusters) != n_thr for i in msg.inputs):
+        raise InputError(f"{where}: every input must give the same, non-zero number of thrusters")
+    u = np.array([[c for th in i.thrusters for c in (th.fx, th.fy)] for i in msg.inputs]).T
+    for name, arr in (("t", t), ("states", x), ("inputs", u)):
+        if not np.isfinite(arr).all():
+            k = int(np.argwhere(~np.isfinite(np.atleast_2d(arr)))[0][-1])
+            raise InputError(f"{where}: {name}[{k}] holds NaN or inf")
+    if not (np.diff(t) > 0).all():
+        k = int(np.argmax(np.diff(t) <= 0))
+        raise InputError(f"{where}: t is not strictly increasing at index {k + 1} ({t[k]} -> {t[k + 1]})")
+    digest = hashlib.sha256(text.encode()).hexdigest()
+    return LoadedTrajectory(msg, t, x, u, digest)
+
+
+def read_trajectory(path: str | Path) -> LoadedTrajectory:
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InputError(f"{path}: trajectory file not found") from None
+    except (IsADirectoryError, UnicodeDecodeError):
+        raise InputError(f"{path}: not a trajectory file (expected JSON text)") from None
+    loaded = parse_trajectory(text, str(path))
+    loaded.path = path
+    return loaded
+
+
+def finite_or_zero(v: float) -> float:
+    return float(v) if v is not None and math.isfinite(v) else 0.0
