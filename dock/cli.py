@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 from importlib import metadata
+from pathlib import Path
 
 import typer
 
@@ -43,6 +44,50 @@ def version() -> None:
             typer.echo(f"{dist} {metadata.version(dist)}")
         except metadata.PackageNotFoundError:
             typer.echo(f"{dist} not installed")
+
+
+@app.command("demo", short_help="The main job on the bundled data: checks, map info, plans.  e.g. dock demo --out out")
+def demo(
+    out_dir: Path = typer.Option(Path("out"), "--out", help="Folder for the trajectory files and plots."),
+    scenarios: list[str] = typer.Option(["s1", "s2", "s3"], "--scenario", help="Bundled scenario names."),
+) -> None:
+    """Check the bundled map and scenarios, then plan every scenario into OUT/.
+
+    Example: dock demo --out out
+    """
+    from rich.console import Console
+
+    from planner_service import DEFAULT_MAP, SCENARIOS_DIR
+    from planner_service.cli import map_info, plan_to_file
+    from planner_service.planner import PlanOptions
+    from planner_service.scenarios import load_checked
+
+    console = Console()
+    map_info(DEFAULT_MAP, as_json=False)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    failed = []
+    for name in scenarios:
+        sc, harbour, clearance = load_checked(SCENARIOS_DIR / f"{name}.toml")
+        console.rule(f"{sc.name}: {sc.title}")
+        console.print(
+            f"start and goal in water: clearance to land {clearance['start_m']:.2f} m and {clearance['goal_m']:.2f} m"
+        )
+        options = PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking)
+        summary, result = plan_to_file(
+            harbour, sc.start, sc.goal, options, out_dir / f"{name}.traj.json", console,
+            scenario=sc, plot=out_dir / f"{name}.plan.png",
+        )  # fmt: skip
+        console.print(
+            f"{name}: {summary['status']}, safe {summary['safe']}, {summary['duration_s']:.0f} s, "
+            f"energy {summary['energy']:.0f}, min clearance {summary['min_clearance_m']:.2f} m, "
+            f"planned in {summary['total_time_s']:.2f} s -> {summary['output']}"
+        )
+        if not result.ok:
+            failed.append(f"{name}: {result.reason}")
+    if failed:
+        for f in failed:
+            typer.echo(f"dock demo: {f}", err=True)
+        raise typer.Exit(3)
 
 
 def _run(argv: list[str], prog: str) -> int:

@@ -68,14 +68,27 @@ def map_show(
     around: str = typer.Option(None, "--around", help="Centre N,E [m] of the view."),
     radius: float = typer.Option(None, "--radius", help="Half-size [m] of the view (with --around)."),
     labels: bool = typer.Option(False, "--labels", help="Write polygon ids."),
+    scenario: Path = typer.Option(None, "--scenario", help="Draw this scenario's start (blue) and goal (green) hulls."),
 ) -> None:
-    """Draw the map (east right, north up).
+    """Draw the map (east right, north up), optionally with a scenario.
 
-    Example: dock map show maps/trondheim.json -o map.png --around -460,-330 --radius 80
+    Examples:
+      dock map show maps/trondheim.json -o map.png --around=-460,-330 --radius 80
+      dock map show --scenario scenarios/s2.toml -o s2.png --labels
     """
-    from planner_service.plotting import draw_map, new_figure, save_figure
+    from planner_service.plotting import draw_map, draw_pose, new_figure, save_figure
+    from planner_service.scenarios import load_checked
+    from sim.vessel import hull_in_ned, load_vessel
 
-    harbour = load_map(map_file)
+    sc = None
+    if scenario:
+        sc, harbour, _ = load_checked(scenario)
+        if around is None:
+            mid = 0.5 * (sc.start[:2] + sc.goal[:2])
+            around = f"{mid[0]},{mid[1]}"
+            radius = 0.5 * float(abs(sc.start[:2] - sc.goal[:2]).max()) + 30.0
+    else:
+        harbour = load_map(map_file)
     centre = _parse_pair(around, "--around") if around else None
     if (centre is None) != (radius is None):
         raise InputError("--around and --radius go together")
@@ -84,6 +97,13 @@ def map_show(
     fig, ax = new_figure()
     draw_map(ax, harbour, centre, radius, labels=labels)
     ax.set_title(f"{harbour.name} ({harbour.frame} NED frame)")
+    if sc is not None:
+        params = load_vessel()
+        draw_pose(ax, hull_in_ned(params, *sc.start[:3]), "tab:blue", fill=True)
+        draw_pose(ax, hull_in_ned(params, *sc.goal[:3]), "tab:green", fill=True)
+        ax.annotate("", xy=(sc.goal[1], sc.goal[0]), xytext=(sc.start[1], sc.start[0]),
+                    arrowprops={"arrowstyle": "->", "color": "0.3", "ls": "--"})  # fmt: skip
+        ax.set_title(f"{sc.name}: {sc.title}", fontsize=10)
     save_figure(fig, output)
     typer.echo(f"wrote {output}")
 
@@ -151,11 +171,8 @@ def plan(
 
     Exit codes: 0 planned and verified safe; 2 bad input; 3 not converged or unsafe (the report says why).
     """
-    from planner_service.planner import PlanOptions, plan_request_msg, to_trajectory
-    from planner_service.planner import plan as run_plan
+    from planner_service.planner import PlanOptions
     from planner_service.scenarios import load_scenario, parse_state
-    from planner_service.trajectory import write_trajectory
-    from sim.vessel import load_vessel
 
     out = Console(stderr=True) if as_json else console
     sc = load_scenario(scenario) if scenario else None
@@ -170,8 +187,25 @@ def plan(
         max_time_s=max_time if max_time is not None else (sc.max_time_s if sc else 0.0),
         docking=dock if dock is not None else (sc.docking if sc else True),
     )  # fmt: skip
-    params = load_vessel()
+    summary, result = plan_to_file(harbour, x0, xf, options, output, out, scenario=sc, plot=plot)
+    if as_json:
+        typer.echo(json.dumps(summary))
+    else:
+        _print_summary(summary, result)
+    if not result.ok:
+        typer.echo(f"dock plan: {result.reason}", err=True)
+        raise typer.Exit(3)
 
+
+def plan_to_file(harbour, x0, xf, options, output: Path, out: Console, scenario=None, plot: Path | None = None):
+    """Plan with live progress on `out`, write the trajectory file (or, unconverged, a .failed.json
+    beside it) and the optional plot; return (summary dict, PlanResult)."""
+    from planner_service.planner import plan as run_plan
+    from planner_service.planner import plan_request_msg, to_trajectory
+    from planner_service.trajectory import write_trajectory
+    from sim.vessel import load_vessel
+
+    params = load_vessel()
     with out.status("planning: A* warm start ...") as status:
 
         def progress(stage: str, info: dict) -> None:
@@ -186,30 +220,23 @@ def plan(
 
         result = run_plan(params, harbour, x0, xf, options, progress=progress)
 
-    request = plan_request_msg(harbour, x0, xf, options, scenario=sc.name if sc else "")
-    traj = to_trajectory(result, params, harbour, request, sha256_file(scenario) if scenario else "")
+    request = plan_request_msg(harbour, x0, xf, options, scenario=scenario.name if scenario else "")
+    scenario_sha = sha256_file(scenario.path) if scenario and scenario.path else ""
+    traj = to_trajectory(result, params, harbour, request, scenario_sha)
     summary = result.summary()
-    converged = summary["converged"]
-    if converged:
+    if summary["converged"]:
         write_trajectory(traj, output)  # written even when unsafe: the report inside says why
-        written = str(output)
+        summary["output"] = str(output)
     else:
         rejected = output.with_name(output.name + ".failed.json")
         write_trajectory(traj, rejected)  # the best iterate, never under the requested name
-        written = str(rejected)
+        summary["output"] = str(rejected)
     if plot:
         from planner_service.plotting import plot_plan
 
-        plot_plan(plot, harbour, params, result.t, result.x, result.astar_path,
-                  title=f"{sc.name if sc else 'plan'}: {summary['status']}, safe={summary['safe']}")  # fmt: skip
-    summary["output"] = written
-    if as_json:
-        typer.echo(json.dumps(summary))
-    else:
-        _print_summary(summary, result)
-    if not result.ok:
-        typer.echo(f"dock plan: {result.reason}", err=True)
-        raise typer.Exit(3)
+        title = f"{scenario.name if scenario else 'plan'}: {summary['status']}, safe={summary['safe']}"
+        plot_plan(plot, harbour, params, result.t, result.x, result.astar_path, title=title)
+    return summary, result
 
 
 def _print_summary(summary: dict, result) -> None:

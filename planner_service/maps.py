@@ -28,11 +28,20 @@ PIREN_ORIGIN = (63.4389029083, 10.39908278)  # lat, lon of milliAmpere's `piren`
 KINDS = ("land", "quay", "pontoon", "vessel")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LandPolygon:
     id: str
     kind: str
     vertices: np.ndarray  # (k, 2) [north, east], not closed
+
+    def __eq__(self, other) -> bool:
+        return (
+            isinstance(other, LandPolygon)
+            and (self.id, self.kind) == (other.id, other.kind)
+            and np.array_equal(self.vertices, other.vertices)
+        )
+
+    __hash__ = None
 
     @cached_property
     def shape(self) -> Polygon:
@@ -232,7 +241,8 @@ def from_geojson(
                 parts = [g for g in getattr(clipped, "geoms", [clipped]) if g.geom_type == "Polygon"]
                 parts = [g for g in parts if not g.is_empty and g.area > 0.0]
             for i, part in enumerate(parts):
-                part = shapely.set_precision(part, 0.001)  # mm grid keeps clipped rings valid
+                if crop is not None:
+                    part = shapely.set_precision(part, 0.001)  # mm grid keeps clipped rings valid
                 for sub in getattr(part, "geoms", [part]):
                     if sub.is_empty or sub.area <= 0.0:
                         continue

@@ -1,0 +1,60 @@
+"""Shared fixtures: the bundled vessel, map and scenarios, and one real plan per scenario."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from planner_service import DEFAULT_MAP, REPO_ROOT, SCENARIOS_DIR
+from planner_service.maps import load_map
+from planner_service.planner import PlanOptions, plan
+from planner_service.scenarios import load_scenario
+from sim.vessel import load_vessel
+
+SHARED = REPO_ROOT.parent / "shared"
+SCENARIO_NAMES = ("s1", "s2", "s3")
+
+
+@pytest.fixture(scope="session")
+def params():
+    return load_vessel()
+
+
+@pytest.fixture(scope="session")
+def harbour():
+    return load_map(DEFAULT_MAP)
+
+
+@pytest.fixture(scope="session")
+def scenarios():
+    return {name: load_scenario(SCENARIOS_DIR / f"{name}.toml") for name in SCENARIO_NAMES}
+
+
+@pytest.fixture(scope="session")
+def plans(params, harbour, scenarios):
+    """One real IPOPT plan per bundled scenario, shared by the tests that inspect plans."""
+    return {
+        name: plan(params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking))
+        for name, sc in scenarios.items()
+    }
+
+
+@pytest.fixture
+def run_cli(capsys):
+    """Run `dock ARGS...` in-process; returns (exit code, stdout, stderr)."""
+    from dock.cli import main
+
+    def run(*args: str):
+        code = main([str(a) for a in args])
+        out = capsys.readouterr()
+        return code, out.out, out.err
+
+    return run
+
+
+def shared_path(*parts: str) -> Path:
+    path = SHARED.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"shared data {path} not present")
+    return path

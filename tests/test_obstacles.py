@@ -1,0 +1,125 @@
+"""Rectangle obstacles (thesis 2.34-2.39, 3.13) and the A* warm start (thesis §2.7)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from planner_service.astar import astar, path_cost
+from planner_service.obstacles import (
+    IllegalGrid,
+    ObstacleSet,
+    constraint_value,
+    distance_to_rects,
+    edge_rectangles,
+    fence_rectangles,
+    rect_corners,
+    relax_for_docking,
+    sector_obstacles,
+)
+
+
+def test_constraint_negative_exactly_inside_rectangle():
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        rect = np.array([rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(0.5, 20), rng.uniform(0.5, 5), rng.uniform(-np.pi, np.pi)])
+        pts = rect[:2] + rng.uniform(-25, 25, (50, 2))
+        # ground truth: coordinates along and across the rectangle's axis
+        d = pts - rect[:2]
+        along = d[:, 0] * math.cos(rect[4]) + d[:, 1] * math.sin(rect[4])
+        across = -d[:, 0] * math.sin(rect[4]) + d[:, 1] * math.cos(rect[4])
+        inside = (np.abs(along) < rect[2]) & (np.abs(across) < rect[3])
+        c = constraint_value(rect[None, :], pts[:, 0:1], pts[:, 1:2])[:, 0]
+        np.testing.assert_array_equal(c < 0, inside)
+        # and C = 2 max(|x|/a, |y|/b) - 2 (thesis 2.34 rewritten)
+        np.testing.assert_allclose(c, 2 * np.maximum(np.abs(along) / rect[2], np.abs(across) / rect[3]) - 2, atol=1e-12)
+
+
+def test_edge_rectangles_follow_the_edges():
+    square = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], dtype=float)
+    r = edge_rectangles(square, half_width=3.0, padding=3.0)
+    assert r.shape == (4, 5)
+    np.testing.assert_allclose(r[0, :2], [5, 0])  # midpoint of the first edge
+    np.testing.assert_allclose(r[:, 2], 8.0)  # 5 m half-length + 3 m padding
+    np.testing.assert_allclose(r[:, 3], 3.0)
+    # every vertex and every edge point lies inside some rectangle: the fence is closed
+    t = np.linspace(0, 1, 41)[:, None]
+    edge_pts = np.vstack([square[k] + t * (square[(k + 1) % 4] - square[k]) for k in range(4)])
+    c = constraint_value(r, edge_pts[:, 0:1], edge_pts[:, 1:2])
+    assert (c.min(axis=1) < 0).all()
+
+
+def test_distance_to_rectangles():
+    rect = np.array([[0.0, 0.0, 5.0, 1.0, 0.0]])
+    assert distance_to_rects(rect, 0.0, 4.0)[0] == pytest.approx(3.0)
+    assert distance_to_rects(rect, 8.0, 5.0)[0] == pytest.approx(5.0)
+    assert distance_to_rects(rect, 1.0, 0.5)[0] == 0.0
+
+
+def test_fence_walls_the_sector():
+    sector = (0.0, 100.0, -50.0, 50.0)
+    f = fence_rectangles(sector, 3.0)
+    inside = constraint_value(f, np.array([[50.0]]), np.array([[0.0]]))
+    assert (inside >= 0).all()
+    for n, e in [(-1.0, 0.0), (101.0, 0.0), (50.0, -51.0), (50.0, 51.0), (-1.0, -51.0)]:
+        assert constraint_value(f, np.array([[n]]), np.array([[e]])).min() < 0
+
+
+def test_sector_takes_only_nearby_edges(harbour):
+    sector = (-470.0, -400.0, -360.0, -300.0)
+    near = sector_obstacles(harbour, sector)
+    everything = sector_obstacles(harbour, sector, everything=True)
+    assert 4 < near.n < everything.n / 10
+    assert near.polygon_ids.count("fence") == 4
+    corners = rect_corners(near.rects[:-4])
+    assert (corners[..., 0].max(axis=1) > sector[0] - 6).all() and (corners[..., 0].min(axis=1) < sector[1] + 6).all()
+
+
+def test_docking_relaxation_touches_only_the_goal_rectangles(harbour, scenarios):
+    sc = scenarios["s3"]
+    obs = sector_obstacles(harbour, (-450.0, -410.0, -370.0, -320.0))
+    before = obs.rects.copy()
+    assert constraint_value(obs.rects, sc.goal[0], sc.goal[1]).min() < 0  # the berth is in the band
+    changed = relax_for_docking(obs, sc.goal, clearance=0.3)
+    assert 1 <= len(changed) <= 3
+    assert all(obs.polygon_ids[i] == "26" for i in changed)
+    assert distance_to_rects(obs.rects, sc.goal[0], sc.goal[1]).min() == pytest.approx(0.3, abs=1e-6)
+    untouched = np.setdiff1d(np.arange(obs.n), changed)
+    np.testing.assert_array_equal(obs.rects[untouched], before[untouched])
+
+
+def _random_grid(rng, shape, density):
+    obs = ObstacleSet(np.zeros((0, 5)), [], (0.0, shape[0] - 1.0, 0.0, shape[1] - 1.0), [])
+    grid = IllegalGrid(obs)
+    grid.illegal = rng.random(grid.shape) < density
+    grid.illegal[0, :] = grid.illegal[-1, :] = grid.illegal[:, 0] = grid.illegal[:, -1] = True
+    return grid
+
+
+def test_astar_is_cost_optimal_against_dijkstra():
+    rng = np.random.default_rng(11)
+    solved = 0
+    for _ in range(40):
+        grid = _random_grid(rng, (int(rng.integers(8, 25)), int(rng.integers(8, 25))), rng.uniform(0.1, 0.35))
+        free = np.argwhere(~grid.illegal)
+        if len(free) < 2:
+            continue
+        s, g = (tuple(int(v) for v in free[k]) for k in rng.choice(len(free), 2, replace=False))
+        a = astar(grid, s, g)
+        d = astar(grid, s, g, heuristic=False)
+        assert (a is None) == (d is None)
+        if a is not None:
+            solved += 1
+            assert a[0] == s and a[-1] == g
+            assert path_cost(a) == pytest.approx(path_cost(d), abs=1e-9)
+            assert all(not grid.illegal[i, j] for i, j in a)
+    assert solved > 20
+
+
+def test_astar_uses_knight_moves():
+    obs = ObstacleSet(np.zeros((0, 5)), [], (0.0, 10.0, 0.0, 10.0), [])
+    grid = IllegalGrid(obs)
+    path = astar(grid, (2, 2), (4, 3))
+    assert path == [(2, 2), (4, 3)]  # one knight move of cost sqrt(5)
