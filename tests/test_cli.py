@@ -1,0 +1,57 @@
+"""CLI conventions: help with examples, versions, one-line errors, exit codes."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+
+def test_help_lists_subcommands_with_examples(run_cli):
+    code, out, _ = run_cli("--help")
+    assert code == 0
+    for sub in ("plan", "map", "demo", "analyze", "version"):
+        assert sub in out
+    assert out.count("e.g.") >= 5  # one example per subcommand
+
+
+@pytest.mark.parametrize("sub", [["plan"], ["map", "info"], ["map", "show"], ["map", "import"], ["demo"]])
+def test_each_command_help_shows_an_example(run_cli, sub):
+    code, out, _ = run_cli(*sub, "--help")
+    assert code == 0
+    assert "Example" in out and "dock " in out
+
+
+def test_version_prints_library_versions(run_cli):
+    code, out, _ = run_cli("version")
+    assert code == 0
+    for lib in ("dock ", "casadi ", "rerun-sdk ", "duckdb "):
+        assert lib in out
+
+
+def test_usage_error_exits_2(run_cli):
+    code, _, err = run_cli("plan", "--no-such-option")
+    assert code == 2
+
+
+def test_internal_error_exits_1_without_traceback(run_cli, monkeypatch):
+    import planner_service.cli as pcli
+
+    def boom(*a, **k):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(pcli, "load_map", boom)
+    code, _, err = run_cli("map", "info")
+    assert code == 1
+    assert "internal error: RuntimeError: boom" in err and "Traceback" not in err
+    with pytest.raises(RuntimeError):
+        run_cli("map", "info", "--debug")
+
+
+def test_console_scripts_are_installed():
+    bindir = __import__("pathlib").Path(sys.executable).parent
+    out = subprocess.run([bindir / "dock", "map", "info", "--json"], capture_output=True, text=True)
+    assert out.returncode == 0 and '"polygons"' in out.stdout
+    out = subprocess.run([bindir / "analyze", "x.mcap"], capture_output=True, text=True)
+    assert out.returncode == 1 and "not yet available" in out.stderr

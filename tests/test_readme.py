@@ -1,0 +1,45 @@
+"""The README's two Quickstart commands work on a fresh clone (slow: real pip installs)."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+
+import pytest
+
+from planner_service import REPO_ROOT
+
+README = REPO_ROOT / "README.md"
+
+
+def quickstart_commands() -> list[str]:
+    text = README.read_text()
+    section = text.split("## Quickstart", 1)[1].split("\n## ", 1)[0]
+    return [m.strip() for m in re.findall(r"^ {7}(\S.*)$", section, flags=re.M)]
+
+
+def test_readme_has_two_commands_and_ci_runs_the_second_verbatim():
+    cmds = quickstart_commands()
+    assert len(cmds) == 2
+    assert cmds[1] in (REPO_ROOT / ".ci" / "run").read_text().splitlines()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("DOCK_README_TEST") == "inner", reason="already inside the README test")
+def test_quickstart_on_a_fresh_clone(tmp_path):
+    if not (REPO_ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", str(REPO_ROOT), str(clone)], check=True)
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("VIRTUAL_ENV", "PYTHON"))}
+    env["PATH"] = ":".join(p for p in env.get("PATH", "").split(":") if ".venv" not in p)
+    env["DOCK_README_TEST"] = "inner"
+    main_job, tests = quickstart_commands()
+    run = subprocess.run(["bash", "-c", main_job], cwd=clone, env=env, capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    for name in ("s1", "s2", "s3"):
+        assert (clone / "out" / f"{name}.traj.json").exists()
+    run = subprocess.run(["bash", "-c", tests], cwd=clone, env=env, capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    assert " passed" in run.stdout
