@@ -60,6 +60,7 @@ class PlanOptions:
     max_time_s: float = 0.0  # 0 = no limit on t_f
     warm_start: str = "astar"  # or "straight" (the naive benchmark configuration)
     all_rectangles: bool = False  # every rectangle of the map (the naive benchmark configuration)
+    lazy_constraints: bool = True  # False: every node carries every rectangle (the dense configuration)
 
     def validate(self) -> None:
         checks = [
@@ -268,7 +269,8 @@ def _pairs_near(obstacles: ObstacleSet, positions: np.ndarray, distance: float) 
 
 
 def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify):
-    pairs = _pairs_near(obstacles, guess_x, options.activation_distance_m)
+    reach = options.activation_distance_m if options.lazy_constraints else np.inf
+    pairs = _pairs_near(obstacles, guess_x, reach)
     guess_u = None
     result = None
     for round_ in range(options.max_constraint_rounds):
