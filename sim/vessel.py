@@ -231,16 +231,23 @@ def body_acceleration(params: VesselParams, nu, tau, abs_fn=abs):
     return [Mi[k, 0] * rhs[0] + Mi[k, 1] * rhs[1] + Mi[k, 2] * rhs[2] for k in range(3)]
 
 
-def dynamics(params: VesselParams, x, tau, abs_fn=abs, tau_env=None):
+def dynamics(params: VesselParams, x, tau, abs_fn=abs, tau_env=None, current_ned=None):
     """x_dot = f(x, tau), thesis (3.7). `tau` is the body-frame force [X, Y, N].
 
-    `tau_env` (optional) adds environmental loads (wind) in the body frame.
+    `tau_env` (optional) adds environmental loads (wind) in the body frame. `current_ned` (optional,
+    [north, east] m/s) is a constant, irrotational current: damping and Coriolis act on the velocity
+    relative to the water, nu_r = nu - R(psi)^T v_c, while the kinematics use nu (a common low-speed
+    approximation that neglects the rotation of v_c in the body frame).
     """
     if tau_env is not None:
         tau = [tau[k] + tau_env[k] for k in range(3)]
     psi, u, v, r = x[2], x[3], x[4], x[5]
     s, c = _sin_cos(psi)
-    ud, vd, rd = body_acceleration(params, (u, v, r), tau, abs_fn)
+    ur, vr = u, v
+    if current_ned is not None:
+        ur = u - (c * current_ned[0] + s * current_ned[1])
+        vr = v - (-s * current_ned[0] + c * current_ned[1])
+    ud, vd, rd = body_acceleration(params, (ur, vr, r), tau, abs_fn)
     return _stack([c * u - s * v, s * u + c * v, r, ud, vd, rd], like=x)
 
 
@@ -287,7 +294,5 @@ def hull_in_ned(params: VesselParams, north: float, east: float, heading: float)
 
 
 def wrap_angle(a):
-    """Wrap to (-pi, pi]."""
-    a = np.asarray(a, dtype=float)
-    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
-    return np.where(w == -np.pi, np.pi, w)
+    """Wrap to (-pi, pi] (numpy; scalars stay scalars)."""
+    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)

@@ -1,0 +1,69 @@
+"""The DP controller of milliAmpere (thesis §3.6, after Bitar et al.): PID feedback plus feed-forward.
+
+    tau   = tau_ff + tau_fb
+    tau_ff = M nu_dot_d + D(nu_d) nu_d
+    tau_fb = -R(psi)^T (K_p eta_err + K_i int(eta_err) + K_d eta_err_dot)
+
+with eta_err = eta - eta_d (heading error wrapped) and eta_err_dot = R(psi) nu - eta_dot_d. The
+integral's contribution K_i int(eta_err) is clamped to +-[150 N, 150 N, 200 N m] (anti-windup: the
+integrator stops where the clamp binds). The references come in NED from the trajectory publisher
+and are turned into body-frame nu_d and nu_dot_d at the reference heading.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.publisher import Reference
+from sim.vessel import VesselParams, damping_force, wrap_angle
+
+
+@dataclass(frozen=True)
+class DpGains:
+    kp: tuple[float, float, float] = (100.0, 100.0, 200.0)
+    ki: tuple[float, float, float] = (10.0, 10.0, 20.0)
+    kd: tuple[float, float, float] = (1000.0, 1000.0, 1500.0)
+    integral_limit: tuple[float, float, float] = (150.0, 150.0, 200.0)  # N, N, N m
+    rate_hz: float = 10.0
+
+
+@dataclass
+class DpController:
+    params: VesselParams
+    gains: DpGains = field(default_factory=DpGains)
+
+    def __post_init__(self) -> None:
+        self.kp = np.array(self.gains.kp)
+        self.ki = np.array(self.gains.ki)
+        self.kd = np.array(self.gains.kd)
+        self.limit = np.array(self.gains.integral_limit)
+        self.integral = np.zeros(3)  # int(eta_err) dt, NED
+        self.last_feedforward = np.zeros(3)
+        self.last_feedback = np.zeros(3)
+
+    def integral_term(self) -> np.ndarray:
+        return self.ki * self.integral
+
+    def update(self, state: np.ndarray, ref: Reference, dt: float) -> np.ndarray:
+        psi = state[2]
+        c, s = np.cos(psi), np.sin(psi)
+        err = np.array([state[0] - ref.pose[0], state[1] - ref.pose[1], wrap_angle(psi - ref.pose[2])])
+        eta_dot = np.array([c * state[3] - s * state[4], s * state[3] + c * state[4], state[5]])
+        err_dot = eta_dot - ref.velocity
+        # integrate with anti-windup: the contribution K_i * integral stays within the limit
+        self.integral = np.clip(self.integral + err * dt, -self.limit / self.ki, self.limit / self.ki)
+        pid_ned = self.kp * err + self.ki * self.integral + self.kd * err_dot
+        tau_fb = -np.array([c * pid_ned[0] + s * pid_ned[1], -s * pid_ned[0] + c * pid_ned[1], pid_ned[2]])
+        # feed-forward at the reference heading, in the body frame
+        cd, sd = np.cos(ref.pose[2]), np.sin(ref.pose[2])
+        vn, ve, r = ref.velocity
+        an, ae, rdot = ref.acceleration
+        u_d, v_d = cd * vn + sd * ve, -sd * vn + cd * ve
+        udot_d = cd * an + sd * ae + r * v_d  # d/dt (R^T v) = R^T a + r [v_b, -u_b]
+        vdot_d = -sd * an + cd * ae - r * u_d
+        nu_dot_d = np.array([udot_d, vdot_d, rdot])
+        tau_ff = self.params.M @ nu_dot_d + np.array(damping_force(self.params, u_d, v_d, r))
+        self.last_feedforward, self.last_feedback = tau_ff, tau_fb
+        return tau_ff + tau_fb

@@ -1,0 +1,129 @@
+"""The closed loop: trajectory publisher -> DP controller -> NSCA -> thrusters -> vessel, with wind.
+
+Physics at 100 Hz (RK4, one compiled CasADi function per control period), DP and allocation at
+10 Hz, logging at 10 Hz (configurable). Deterministic for a given seed and inputs: the wind and the
+sensor faults draw from separate generators spawned from the seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.allocation import AllocationWeights, NscaAllocator
+from sim.controller import DpController, DpGains
+from sim.electrical import ElectricalConfig, MotorSensors, mech_power_index
+from sim.environment import CurrentConfig, Wind, WindConfig
+from sim.fastcall import FastFunction
+from sim.physics import build_plant
+from sim.publisher import TrajectoryPublisher
+from sim.vessel import VesselParams, wrap_angle
+
+SEA_TRIAL_EPOCH_NS = 1_592_222_400 * 10**9  # 2020-06-15T12:00:00Z: the simulated clock's start
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    physics_hz: float = 100.0
+    control_hz: float = 10.0
+    log_hz: float = 10.0
+    extra_time_s: float = 30.0  # simulated after the end of the plan (settling at the goal)
+    seed: int = 0
+    wind: WindConfig = field(default_factory=WindConfig)
+    current: CurrentConfig = field(default_factory=CurrentConfig)
+    electrical: ElectricalConfig = field(default_factory=ElectricalConfig)
+    gains: DpGains = field(default_factory=DpGains)
+    allocation: AllocationWeights = field(default_factory=AllocationWeights)
+    start_time_ns: int = SEA_TRIAL_EPOCH_NS
+
+    def validate(self) -> None:
+        steps = self.physics_hz / self.control_hz
+        every = self.control_hz / self.log_hz
+        if self.control_hz <= 0 or self.log_hz <= 0 or abs(steps - round(steps)) > 1e-9 or steps < 1:
+            raise ValueError("physics_hz must be a whole multiple of control_hz")
+        if abs(every - round(every)) > 1e-9 or every < 1:
+            raise ValueError("control_hz must be a whole multiple of log_hz")
+        if self.extra_time_s < 0:
+            raise ValueError("extra_time_s must be >= 0")
+
+
+@dataclass
+class SimLog:
+    """Everything the log writer needs, sampled at the log rate (arrays (., K))."""
+
+    t: np.ndarray
+    state: np.ndarray  # (6, K)
+    ref_pose: np.ndarray  # (3, K)
+    ref_vel: np.ndarray  # (3, K) NED
+    ref_acc: np.ndarray  # (3, K) NED
+    tau: np.ndarray  # (3, K) commanded
+    rpm: np.ndarray  # (m, K) actual propeller speed
+    azimuth: np.ndarray  # (m, K) actual azimuth [rad]
+    rpm_cmd: np.ndarray  # (m, K)
+    azimuth_cmd: np.ndarray  # (m, K)
+    voltage: np.ndarray  # (m, K) measured
+    current: np.ndarray  # (m, K) measured
+    power: np.ndarray  # (m, K) true electrical power
+    wind_load: np.ndarray  # (3, K)
+    goal: np.ndarray  # (3,) final reference pose
+    start_time_ns: int = SEA_TRIAL_EPOCH_NS
+
+    def summary(self, max_rpm: np.ndarray) -> dict:
+        dt = np.diff(self.t)
+        err = np.hypot(self.state[0] - self.ref_pose[0], self.state[1] - self.ref_pose[1])
+        p_mech = mech_power_index(self.rpm, max_rpm)
+        p_elec = self.power.sum(axis=0)
+        trap = lambda y: float(np.sum(0.5 * (y[1:] + y[:-1]) * dt))  # noqa: E731
+        return {
+            "duration_s": float(self.t[-1] - self.t[0]),
+            "final_position_error_m": float(np.hypot(*(self.state[:2, -1] - self.goal[:2]))),
+            "final_heading_error_deg": float(np.degrees(abs(wrap_angle(self.state[2, -1] - self.goal[2])))),
+            "max_position_error_m": float(err.max()),
+            "E_mech": trap(p_mech),
+            "E_elec_kJ": trap(p_elec) / 1000.0,
+        }
+
+
+def simulate(params: VesselParams, t_plan: np.ndarray, x_plan: np.ndarray, cfg: SimConfig = SimConfig(),
+             progress=None) -> SimLog:  # fmt: skip
+    """Fly a planned trajectory (times (N+1,), states (6, N+1)) in closed loop; return the log."""
+    cfg.validate()
+    m = params.n_thrusters
+    dt = 1.0 / cfg.control_hz
+    plant = FastFunction(build_plant(params, dt, int(round(cfg.physics_hz / cfg.control_hz))))
+    publisher = TrajectoryPublisher(t_plan, x_plan)
+    controller = DpController(params, cfg.gains)
+    allocator = NscaAllocator(params, cfg.allocation)
+    wind_rng, sensor_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(2))
+    wind = Wind(cfg.wind, wind_rng, dt)
+    sensors = MotorSensors(params, cfg.electrical, sensor_rng)
+    current = cfg.current.ned
+
+    z = np.r_[x_plan[:, 0], np.zeros(m), np.radians([t.home_azimuth_deg for t in params.thrusters])]
+    t_end = float(t_plan[-1] - t_plan[0]) + cfg.extra_time_s
+    n_ctrl = int(round(t_end / dt))
+    log_every = int(round(cfg.control_hz / cfg.log_hz))
+    rows: dict[str, list] = {k: [] for k in SimLog.__dataclass_fields__ if k not in ("goal", "start_time_ns")}
+    for k in range(n_ctrl + 1):
+        t = k * dt
+        ref = publisher(t_plan[0] + t)
+        tau = controller.update(z[:6], ref, dt)
+        alloc = allocator.allocate(tau, azimuth_now=z[6 + m :])
+        tau_env = wind.load(z[:6])
+        if k % log_every == 0:
+            v, i, p = sensors.measure(z[6 : 6 + m])
+            for key, val in (("t", t), ("state", z[:6].copy()), ("ref_pose", ref.pose), ("ref_vel", ref.velocity),
+                             ("ref_acc", ref.acceleration), ("tau", tau), ("rpm", z[6 : 6 + m].copy()),
+                             ("azimuth", z[6 + m :].copy()), ("rpm_cmd", alloc.rpm), ("azimuth_cmd", alloc.azimuth),
+                             ("voltage", v), ("current", i), ("power", p), ("wind_load", tau_env)):  # fmt: skip
+                rows[key].append(val)
+            if progress and k % 100 == 0:
+                progress(k / n_ctrl)
+        if k == n_ctrl:
+            break
+        z = plant(z, np.concatenate([alloc.rpm, alloc.azimuth]), tau_env, current)[0].copy()
+        wind.step()
+    arrays = {key: (np.array(val) if key == "t" else np.array(val).T) for key, val in rows.items()}
+    final = publisher(float(t_plan[-1]) + 1.0).pose
+    return SimLog(**arrays, goal=final, start_time_ns=cfg.start_time_ns)

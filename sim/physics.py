@@ -1,0 +1,80 @@
+"""The plant: vessel dynamics plus thruster actuator dynamics, integrated with RK4.
+
+State z = [north, east, heading, u, v, r, n_1..n_m (rpm), alpha_1..alpha_m (rad)].
+Each thruster's propeller speed and azimuth follow first-order lags towards their commands, rate
+limited (rpm/s, deg/s) and saturated (|n| <= max_rpm). Thrust T = k n|n| with the forward or reverse
+coefficient; the force acts along the azimuth in the body frame. The whole control period (e.g.
+0.1 s of 100 Hz RK4 steps) is one compiled CasADi function, built from the shared vessel model,
+so the Python loop runs once per control period, not once per physics step.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from sim.vessel import VesselParams, dynamics, rk4_step, tau_from_forces
+
+
+def _clip(x, lo, hi):
+    return ca.fmin(ca.fmax(x, lo), hi)
+
+
+def thruster_forces(params: VesselParams, rpm, azimuth):
+    """Body-frame forces [F1x, F1y, F2x, F2y, ...] from propeller speeds and azimuths (CasADi or numpy)."""
+    out = []
+    for i, t in enumerate(params.thrusters):
+        n = rpm[i]
+        if isinstance(n, (ca.SX, ca.MX)):
+            k = ca.if_else(n >= 0, t.k_forward, t.k_reverse)
+            T = k * n * ca.fabs(n)
+            out += [T * ca.cos(azimuth[i]), T * ca.sin(azimuth[i])]
+        else:
+            T = t.thrust(n)
+            out += [T * np.cos(azimuth[i]), T * np.sin(azimuth[i])]
+    return out
+
+
+_PLANTS: dict = {}
+
+
+def build_plant(params: VesselParams, period_s: float, steps: int) -> ca.Function:
+    """Cached `make_plant`: building the function costs more than a short simulation."""
+    key = (id(params), round(period_s, 12), steps)
+    if key not in _PLANTS:
+        _PLANTS[key] = (params, make_plant(params, period_s, steps))  # keep params alive with its key
+    return _PLANTS[key][1]
+
+
+def make_plant(params: VesselParams, period_s: float, steps: int) -> ca.Function:
+    """plant(z, cmd, tau_env, current_ned) -> z after `period_s`, integrated in `steps` RK4 steps.
+
+    cmd = [n_cmd_1..m (rpm), alpha_cmd_1..m (rad)], held over the period; tau_env (body frame) and
+    the current are held too.
+    """
+    m = params.n_thrusters
+    z = ca.SX.sym("z", 6 + 2 * m)
+    cmd = ca.SX.sym("cmd", 2 * m)
+    tau_env = ca.SX.sym("tau_env", 3)
+    cur = ca.SX.sym("current", 2)
+
+    def f(zz, _):
+        x, n, a = zz[:6], zz[6 : 6 + m], zz[6 + m :]
+        forces = thruster_forces(params, [n[i] for i in range(m)], [a[i] for i in range(m)])
+        xdot = dynamics(params, x, tau_from_forces(params, forces), tau_env=tau_env, current_ned=cur)
+        ndot, adot = [], []
+        for i, t in enumerate(params.thrusters):
+            n_cmd = _clip(cmd[i], -t.max_rpm, t.max_rpm)
+            ndot.append(_clip((n_cmd - n[i]) / t.rpm_time_constant_s, -t.max_rpm_rate, t.max_rpm_rate))
+            err = ca.atan2(ca.sin(cmd[m + i] - a[i]), ca.cos(cmd[m + i] - a[i]))
+            rate = np.radians(t.max_azimuth_rate_dps)
+            adot.append(_clip(err / t.azimuth_time_constant_s, -rate, rate))
+        return ca.vertcat(xdot, *ndot, *adot)
+
+    h = period_s / steps
+    zn = z
+    for _ in range(steps):
+        zn = rk4_step(f, zn, None, h)
+    # keep azimuths in (-pi, pi]
+    zn = ca.vertcat(zn[: 6 + m], ca.atan2(ca.sin(zn[6 + m :]), ca.cos(zn[6 + m :])))
+    return ca.Function("plant", [z, cmd, tau_env, cur], [zn], {"cse": True})

@@ -1,0 +1,43 @@
+"""Trajectory publisher (thesis §3.4): references at the controller's rate from a coarse plan.
+
+The plan gives states at t_k (every h = 2 s). The publisher interpolates pose and velocity linearly
+(heading unwrapped first), gives the velocity and acceleration references in NED (the acceleration
+is the derivative of the piecewise-linear NED velocity, constant over each interval), and holds the
+final pose at rest after the end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Reference:
+    pose: np.ndarray  # [north, east, heading]
+    velocity: np.ndarray  # NED [north_dot, east_dot, heading_rate]
+    acceleration: np.ndarray  # NED [north_ddot, east_ddot, heading_acc]
+
+
+class TrajectoryPublisher:
+    def __init__(self, t: np.ndarray, x: np.ndarray):
+        self.t = np.asarray(t, dtype=float)
+        x = np.asarray(x, dtype=float)
+        heading = np.unwrap(x[2])
+        c, s = np.cos(x[2]), np.sin(x[2])
+        # body velocities of the plan -> NED rates (eta_dot = R(psi) nu)
+        self.pose = np.vstack([x[0], x[1], heading])
+        self.vel = np.vstack([c * x[3] - s * x[4], s * x[3] + c * x[4], x[5]])
+        self.acc = np.diff(self.vel, axis=1) / np.diff(self.t)
+        self.end = float(self.t[-1])
+
+    def __call__(self, t: float) -> Reference:
+        if t >= self.end:
+            return Reference(self.pose[:, -1].copy(), np.zeros(3), np.zeros(3))
+        t = max(t, float(self.t[0]))
+        k = min(int(np.searchsorted(self.t, t, side="right")) - 1, len(self.t) - 2)
+        w = (t - self.t[k]) / (self.t[k + 1] - self.t[k])
+        pose = (1 - w) * self.pose[:, k] + w * self.pose[:, k + 1]
+        vel = (1 - w) * self.vel[:, k] + w * self.vel[:, k + 1]
+        return Reference(pose, vel, self.acc[:, k].copy())
