@@ -17,6 +17,7 @@ import sim
 from analytics.cli import analyze
 from planner_service.cli import map_app
 from planner_service.cli import plan as plan_command
+from dock.simulate import simulate_command
 from sim.errors import InputError
 
 app = typer.Typer(
@@ -32,6 +33,9 @@ app = typer.Typer(
 )
 app.add_typer(map_app, name="map", short_help="Harbour maps: info, show, import.  e.g. dock map info maps/trondheim.json")
 app.command("plan", short_help="Plan a docking trajectory.  e.g. dock plan --scenario scenarios/s2.toml -o s2.traj.json")(plan_command)
+app.command("simulate", short_help="Fly a plan in closed loop, write a log.  e.g. dock simulate s2.traj.json -o s2.mcap")(
+    simulate_command
+)
 app.command("analyze", short_help="Analyze a sea-trial log.  e.g. dock analyze trial.mcap")(analyze)
 
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from sim.fastcall import FastFunction
+from sim.fastcall import FastFunction, compiled
 from sim.vessel import VesselParams
 
 
@@ -104,7 +104,7 @@ class NscaAllocator:
         rpm = np.sign(thrust) * np.sqrt(np.abs(thrust) / k)
         self.previous = az.copy()
         tau_ach = np.array([fx.sum(), fy.sum(), self.L * (fy[0] - fy[1])])
-        return Allocation(np.c_[fx, fy], rpm, az, tau_ach, saturated)
+        return Allocation(np.stack([fx, fy], axis=1), rpm, az, tau_ach, saturated)
 
     def _build_candidates(self) -> FastFunction:
         """CasADi function: for G candidate values of F1x, the cost J and each thruster's azimuth
@@ -128,7 +128,7 @@ class NscaAllocator:
             az.append(a)
             thrust.append(ca.if_else(use_rev, -mag, mag))
         fn = ca.Function("nsca_candidates", [f1x, q], [J, ca.horzcat(*az).T, ca.horzcat(*thrust).T], {"cse": True})
-        return FastFunction(fn)
+        return FastFunction(compiled(fn))
 
     def _evaluate(self, X, f1y, f2y, f1x: np.ndarray):
         q = np.array([X, f1y, f2y, self.previous[0], self.previous[1]])

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import math
+
 import numpy as np
 
 from sim.publisher import Reference
-from sim.vessel import VesselParams, damping_force, wrap_angle
+from sim.vessel import VesselParams, damping_force
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,7 @@ class DpController:
         self.kd = np.array(self.gains.kd)
         self.limit = np.array(self.gains.integral_limit)
         self.integral = np.zeros(3)  # int(eta_err) dt, NED
+        self._int_max = self.limit / self.ki
         self.last_feedforward = np.zeros(3)
         self.last_feedback = np.zeros(3)
 
@@ -47,23 +50,28 @@ class DpController:
         return self.ki * self.integral
 
     def update(self, state: np.ndarray, ref: Reference, dt: float) -> np.ndarray:
-        psi = state[2]
-        c, s = np.cos(psi), np.sin(psi)
-        err = np.array([state[0] - ref.pose[0], state[1] - ref.pose[1], wrap_angle(psi - ref.pose[2])])
-        eta_dot = np.array([c * state[3] - s * state[4], s * state[3] + c * state[4], state[5]])
-        err_dot = eta_dot - ref.velocity
+        # scalar arithmetic on purpose: this runs at 10 Hz in every simulated second
+        n, e, psi, u, v, r = (float(a) for a in state)
+        c, s = math.cos(psi), math.sin(psi)
+        err = np.array([n - ref.pose[0], e - ref.pose[1], math.remainder(psi - ref.pose[2], 2 * math.pi)])
+        err_dot = np.array([c * u - s * v, s * u + c * v, r]) - ref.velocity
         # integrate with anti-windup: the contribution K_i * integral stays within the limit
-        self.integral = np.clip(self.integral + err * dt, -self.limit / self.ki, self.limit / self.ki)
-        pid_ned = self.kp * err + self.ki * self.integral + self.kd * err_dot
-        tau_fb = -np.array([c * pid_ned[0] + s * pid_ned[1], -s * pid_ned[0] + c * pid_ned[1], pid_ned[2]])
+        self.integral = np.clip(self.integral + err * dt, -self._int_max, self._int_max)
+        pn, pe, pr = self.kp * err + self.ki * self.integral + self.kd * err_dot
+        tau_fb = np.array([-(c * pn + s * pe), -(-s * pn + c * pe), -pr])
         # feed-forward at the reference heading, in the body frame
-        cd, sd = np.cos(ref.pose[2]), np.sin(ref.pose[2])
-        vn, ve, r = ref.velocity
-        an, ae, rdot = ref.acceleration
+        cd, sd = math.cos(ref.pose[2]), math.sin(ref.pose[2])
+        vn, ve, rd = (float(a) for a in ref.velocity)
+        an, ae, rdot = (float(a) for a in ref.acceleration)
         u_d, v_d = cd * vn + sd * ve, -sd * vn + cd * ve
-        udot_d = cd * an + sd * ae + r * v_d  # d/dt (R^T v) = R^T a + r [v_b, -u_b]
-        vdot_d = -sd * an + cd * ae - r * u_d
-        nu_dot_d = np.array([udot_d, vdot_d, rdot])
-        tau_ff = self.params.M @ nu_dot_d + np.array(damping_force(self.params, u_d, v_d, r))
+        udot_d = cd * an + sd * ae + rd * v_d  # d/dt (R^T v) = R^T a + r [v_b, -u_b]
+        vdot_d = -sd * an + cd * ae - rd * u_d
+        M = self.params.M
+        dx, dy, dn = damping_force(self.params, u_d, v_d, rd)
+        tau_ff = np.array([
+            M[0, 0] * udot_d + dx,
+            M[1, 1] * vdot_d + M[1, 2] * rdot + dy,
+            M[2, 1] * vdot_d + M[2, 2] * rdot + dn,
+        ])  # fmt: skip
         self.last_feedforward, self.last_feedback = tau_ff, tau_fb
         return tau_ff + tau_fb

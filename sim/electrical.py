@@ -42,11 +42,12 @@ class MotorSensors:
         self.params = params
         self.cfg = cfg
         self.rng = rng
+        self.k_power = np.array([t.k_power for t in params.thrusters])
 
     def true_values(self, rpm: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """(bus voltage, per-drive current, per-drive electrical power) for propeller speeds."""
         p = self.params
-        shaft = np.array([t.mechanical_power(n) for t, n in zip(p.thrusters, rpm)])
+        shaft = self.k_power * np.abs(rpm) ** 3  # Thruster.mechanical_power, for all at once
         p_elec = shaft / p.drive_efficiency + self.cfg.idle_power_w
         v0, r = p.nominal_voltage_v, p.internal_resistance_ohm
         disc = max(v0**2 - 4.0 * r * float(p_elec.sum()), 0.0)
@@ -57,8 +58,9 @@ class MotorSensors:
         """Noisy per-drive (voltage, current, power) with occasional wild points and NaNs."""
         volts, amps, power = self.true_values(rpm)
         m = len(amps)
-        v = volts + self.cfg.voltage_noise_v * self.rng.standard_normal(m)
-        i = amps + self.cfg.current_noise_a * self.rng.standard_normal(m)
+        noise = self.rng.standard_normal(2 * m)
+        v = volts + self.cfg.voltage_noise_v * noise[:m]
+        i = amps + self.cfg.current_noise_a * noise[m:]
         if self.cfg.enabled_faults:
             u = self.rng.random((4, m))  # wild?, which wild value, NaN? (voltage, current)
             for arr, wild, (a, b) in ((v, WILD_VOLTS, (0, 1)), (i, WILD_AMPS, (2, 3))):

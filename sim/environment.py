@@ -100,3 +100,31 @@ class Wind:
             -q * c.c_y * math.sin(gamma) * c.lateral_area_m2,
             -q * c.c_n * math.sin(2 * gamma) * c.lateral_area_m2 * c.length_m,
         ])  # fmt: skip
+
+
+def _parse_speed_at(text: str, option: str) -> tuple[float, float]:
+    from sim.errors import InputError
+
+    try:
+        speed, deg = (float(x) for x in str(text).split("@"))
+    except ValueError:
+        raise InputError(f"{option} {text!r}: expected SPEED@DEGREES, e.g. 5@270") from None
+    if not (math.isfinite(speed) and math.isfinite(deg)) or not 0.0 <= speed <= 30.0:
+        raise InputError(f"{option} {text!r}: speed must be finite and in [0, 30] m/s, the angle finite")
+    return speed, deg % 360.0
+
+
+def parse_wind(text: str) -> WindConfig:
+    """`SPEED@FROM_DEG`: mean wind speed [m/s] and the direction it blows from [deg]."""
+    speed, from_deg = _parse_speed_at(text, "--wind")
+    return WindConfig(speed_mps=speed, from_deg=from_deg)
+
+
+def parse_current(text: str) -> CurrentConfig:
+    """`SPEED@TO_DEG`: current speed [m/s] and the direction it flows towards [deg]."""
+    speed, to_deg = _parse_speed_at(text, "--current")
+    if speed > 3.0:
+        from sim.errors import InputError
+
+        raise InputError(f"--current {text!r}: speed must be <= 3 m/s")
+    return CurrentConfig(speed_mps=speed, to_deg=to_deg)

@@ -28,3 +28,42 @@ class FastFunction:
             a[:] = x if np.ndim(x) <= 1 else np.ravel(x, order="F")
         self._eval()
         return self.res
+
+
+def compiled(fn: ca.Function) -> ca.Function:
+    """`fn` compiled to machine code with the system C compiler, cached on disk; `fn` itself when
+    no compiler is available or DOCK_NO_COMPILE=1 (the results agree to rounding).
+
+    The shared library is keyed by the SHA-256 of the generated C code, so a changed model never
+    loads a stale build; it lives in $XDG_CACHE_HOME/ferry-dock (default ~/.cache/ferry-dock).
+    """
+    import hashlib
+    import os
+    import shutil
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    if os.environ.get("DOCK_NO_COMPILE") == "1":
+        return fn
+    cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+    if cc is None:
+        return fn
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ferry-dock"
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            src = Path(tmp) / f"{fn.name()}.c"
+            cg = ca.CodeGenerator(src.name, {"with_header": False})
+            cg.add(fn)
+            cg.generate(tmp + os.sep)
+            digest = hashlib.sha256(src.read_bytes()).hexdigest()[:16]
+            lib = cache / f"{fn.name()}-{digest}.so"
+            if not lib.exists():
+                cache.mkdir(parents=True, exist_ok=True)
+                out = Path(tmp) / lib.name
+                subprocess.run([cc, "-O2", "-fPIC", "-shared", str(src), "-o", str(out), "-lm"],
+                               check=True, capture_output=True, timeout=120)  # fmt: skip
+                shutil.move(str(out), lib)  # atomic enough: a reader sees the whole file or none
+        return ca.external(fn.name(), str(lib))
+    except (OSError, subprocess.SubprocessError, RuntimeError):
+        return fn

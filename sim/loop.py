@@ -15,7 +15,7 @@ from sim.allocation import AllocationWeights, NscaAllocator
 from sim.controller import DpController, DpGains
 from sim.electrical import ElectricalConfig, MotorSensors, mech_power_index
 from sim.environment import CurrentConfig, Wind, WindConfig
-from sim.fastcall import FastFunction
+from sim.fastcall import FastFunction, compiled
 from sim.physics import build_plant
 from sim.publisher import TrajectoryPublisher
 from sim.vessel import VesselParams, wrap_angle
@@ -91,7 +91,7 @@ def simulate(params: VesselParams, t_plan: np.ndarray, x_plan: np.ndarray, cfg: 
     cfg.validate()
     m = params.n_thrusters
     dt = 1.0 / cfg.control_hz
-    plant = FastFunction(build_plant(params, dt, int(round(cfg.physics_hz / cfg.control_hz))))
+    plant = FastFunction(compiled(build_plant(params, dt, int(round(cfg.physics_hz / cfg.control_hz)))))
     publisher = TrajectoryPublisher(t_plan, x_plan)
     controller = DpController(params, cfg.gains)
     allocator = NscaAllocator(params, cfg.allocation)

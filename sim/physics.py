@@ -71,10 +71,12 @@ def make_plant(params: VesselParams, period_s: float, steps: int) -> ca.Function
             adot.append(_clip(err / t.azimuth_time_constant_s, -rate, rate))
         return ca.vertcat(xdot, *ndot, *adot)
 
-    h = period_s / steps
+    # one RK4 step built with Python operator overloading (slow), then composed `steps` times by
+    # calling it symbolically, which CasADi does in C++ (fast)
+    step = ca.Function("rk4_step", [z, cmd, tau_env, cur], [rk4_step(f, z, None, period_s / steps)])
     zn = z
     for _ in range(steps):
-        zn = rk4_step(f, zn, None, h)
+        zn = step(zn, cmd, tau_env, cur)
     # keep azimuths in (-pi, pi]
     zn = ca.vertcat(zn[: 6 + m], ca.atan2(ca.sin(zn[6 + m :]), ca.cos(zn[6 + m :])))
     return ca.Function("plant", [z, cmd, tau_env, cur], [zn], {"cse": True})

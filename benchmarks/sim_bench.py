@@ -1,0 +1,68 @@
+"""Simulator benchmark: real-time factor of simulating S3 (plan + 30 s settling) with logging.
+
+Plans S3 once, then runs the closed loop and writes the MCAP log `--runs` times (and once as a ROS 1
+bag), reporting the median wall time of each stage and the real-time factor (simulated seconds per
+wall second) on one core. Usage: .venv/bin/python benchmarks/sim_bench.py [--runs 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from planner_service import SCENARIOS_DIR  # noqa: E402
+from planner_service.planner import PlanOptions, plan  # noqa: E402
+from planner_service.scenarios import load_checked  # noqa: E402
+from sim.logwriter import write_bag, write_mcap  # noqa: E402
+from sim.loop import SimConfig, simulate  # noqa: E402
+from sim.vessel import load_vessel  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=5)
+    args = ap.parse_args()
+    try:
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core, as the target says
+    except (AttributeError, OSError):
+        pass
+    params = load_vessel()
+    sc, harbour, _ = load_checked(SCENARIOS_DIR / "s3.toml")
+    r = plan(params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=True))
+    cfg = SimConfig()
+    simulate(params, r.t, r.x, cfg)  # warm-up: builds (and compiles, first time only) the plant
+    sim_s, mcap_s, bag_s = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(args.runs):
+            t0 = time.perf_counter()
+            log = simulate(params, r.t, r.x, cfg)
+            t1 = time.perf_counter()
+            n = write_mcap(Path(tmp) / "s3.mcap", log, {"dock": {"bench": "1"}})
+            t2 = time.perf_counter()
+            sim_s.append(t1 - t0)
+            mcap_s.append(t2 - t1)
+            if k == 0:
+                t3 = time.perf_counter()
+                write_bag(Path(tmp) / "s3.bag", log, {"dock": {"bench": "1"}})
+                bag_s.append(time.perf_counter() - t3)
+    simulated = float(log.t[-1])
+    sim_m, mcap_m = statistics.median(sim_s), statistics.median(mcap_s)
+    print(f"S3: {simulated:.0f} s simulated (plan {r.t[-1]:.0f} s + {cfg.extra_time_s:.0f} s settling), "
+          f"{len(log.t)} log ticks, {n} messages")  # fmt: skip
+    print("| stage | wall [s] (median of %d) | real-time factor |" % args.runs)
+    print("|---|---|---|")
+    print(f"| closed loop (100 Hz physics, 10 Hz DP) | {sim_m:.3f} | {simulated / sim_m:.0f}x |")
+    print(f"| + MCAP log (zstd, indexed) | {sim_m + mcap_m:.3f} | {simulated / (sim_m + mcap_m):.0f}x (target >= 200x) |")
+    print(f"| + ROS 1 bag log instead (1 run) | {sim_m + bag_s[0]:.3f} | {simulated / (sim_m + bag_s[0]):.0f}x |")
+    print(f"| MCAP writing alone | {mcap_m:.3f} | {n / mcap_m:.0f} messages/s |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,107 @@
+"""`dock simulate`: fly a trajectory file in the closed-loop simulator and write a sea-trial-like log.
+
+This command lives in the top-level app because it crosses packages: the trajectory file is read
+with planner_service's reader, and sim/ only ever sees arrays (shared/DESIGN.md §2).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from importlib import metadata
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+import sim
+from sim.errors import InputError
+
+
+def simulate_command(
+    trajectory: Path = typer.Argument(..., help="Trajectory file (*.traj.json) from `dock plan`."),
+    output: Path = typer.Option(..., "-o", "--output", help="Log file to write (.mcap or .bag)."),
+    wind: str = typer.Option(None, "--wind", help="Mean wind SPEED@FROM_DEG [m/s, deg], with gusts."),
+    current: str = typer.Option(None, "--current", help="Constant current SPEED@TO_DEG [m/s, deg]."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the wind gusts and sensor noise."),
+    log_format: str = typer.Option("mcap", "--format", help="mcap (ROS 2) or bag (ROS 1)."),
+    extra_time: float = typer.Option(30.0, "--extra-time", help="Seconds simulated after the plan ends."),
+    allow_unsafe: bool = typer.Option(False, "--allow-unsafe", help="Fly a plan whose verification failed."),
+    no_faults: bool = typer.Option(False, "--no-faults", help="No wild points or NaN dropouts in current/voltage."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
+) -> None:
+    """Simulate the closed loop (publisher, DP with feed-forward, NSCA, thrusters, wind) on a plan.
+
+    Examples:
+      dock simulate s2.traj.json -o s2.mcap
+      dock simulate s3.traj.json -o s3-wind.bag --format bag --wind 5@270 --seed 7
+    """
+    from planner_service.trajectory import read_trajectory
+    from sim.electrical import ElectricalConfig
+    from sim.environment import CurrentConfig, WindConfig, parse_current, parse_wind
+    from sim.logwriter import LOG_FORMATS, write_bag, write_mcap
+    from sim.loop import SimConfig, simulate
+    from sim.vessel import load_vessel
+
+    if log_format not in LOG_FORMATS:
+        raise InputError(f"--format {log_format!r}: must be one of {', '.join(LOG_FORMATS)}")
+    if not 0.0 <= extra_time <= 3600.0:
+        raise InputError(f"--extra-time {extra_time}: must be in [0, 3600] s")
+    if not output.parent.exists():
+        raise InputError(f"{output}: folder {output.parent} does not exist")
+    wind_cfg = parse_wind(wind) if wind else WindConfig()
+    current_cfg = parse_current(current) if current else CurrentConfig()
+    traj = read_trajectory(trajectory)
+    msg = traj.message
+    if not msg.verification.safe and not allow_unsafe:
+        raise InputError(f"{trajectory}: the plan's verification marked it unsafe (pass --allow-unsafe to fly it anyway)")
+    params = load_vessel()
+    if [t.name for t in msg.vessel.thrusters] not in ([], [t.name for t in params.thrusters]):
+        raise InputError(f"{trajectory}: planned for thrusters {[t.name for t in msg.vessel.thrusters]}, "
+                         f"the vessel has {[t.name for t in params.thrusters]}")  # fmt: skip
+    cfg = SimConfig(extra_time_s=extra_time, seed=seed, wind=wind_cfg, current=current_cfg,
+                    electrical=ElectricalConfig(enabled_faults=not no_faults))  # fmt: skip
+
+    out = Console(stderr=True)
+    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=out,
+                  transient=True) as bar:  # fmt: skip
+        task = bar.add_task("simulating", total=1.0)
+        log = simulate(params, traj.t, traj.x, cfg, progress=lambda f: bar.update(task, completed=f))
+        bar.update(task, completed=1.0, description=f"writing {output.name}")
+        record = {
+            "tool": "dock simulate", "tool_version": sim.__version__,
+            "scenario": msg.provenance.scenario, "method": msg.method or "ocp",
+            "trajectory_file": str(trajectory), "trajectory_sha256": traj.sha256,
+            "map_name": msg.provenance.map_name, "map_sha256": msg.provenance.map_sha256,
+            "frame": msg.frame.name, "seed": str(seed),
+            "wind": json.dumps(dataclasses.asdict(wind_cfg)), "current": json.dumps(dataclasses.asdict(current_cfg)),
+            "sensor_faults": str(not no_faults), "extra_time_s": str(extra_time),
+            "start_time_ns": str(cfg.start_time_ns),
+        }  # fmt: skip
+        for lib in ("casadi", "numpy", "rosbags", "mcap"):
+            record[f"version_{lib}"] = metadata.version(lib)
+        writer = write_mcap if log_format == "mcap" else write_bag
+        n_messages = writer(output, log, {"dock": record}, mode=f"{msg.method or 'ocp'}-tp")
+    summary = log.summary(params_max_rpm(params))
+    summary.update(messages=n_messages, output=str(output))
+    if as_json:
+        typer.echo(json.dumps(summary))
+        return
+    t = Table(title=f"simulation of {trajectory.name}", show_header=False)
+    for key, label, fmt in (
+        ("duration_s", "duration", "{:.1f} s"), ("final_position_error_m", "final position error", "{:.3f} m"),
+        ("final_heading_error_deg", "final heading error", "{:.2f} deg"),
+        ("max_position_error_m", "max tracking error", "{:.3f} m"), ("E_mech", "E_mech (5.9, scaled)", "{:.3f}"),
+        ("E_elec_kJ", "E_elec (true power)", "{:.2f} kJ"), ("messages", "messages", "{}"), ("output", "written", "{}"),
+    ):  # fmt: skip
+        t.add_row(escape(label), escape(fmt.format(summary[key])))
+    Console().print(t)
+
+
+def params_max_rpm(params):
+    import numpy as np
+
+    return np.array([t.max_rpm for t in params.thrusters])

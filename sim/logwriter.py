@@ -1,0 +1,257 @@
+"""Write a simulation log like a milliAmpere sea-trial log (shared/DESIGN.md §6).
+
+ROS 2 MCAP (default): one .mcap file, zstd-compressed chunks, summary with statistics and chunk and
+message indexes, schemas as ros2msg text with their dependencies, CDR messages, and MCAP metadata
+records for provenance. ROS 1 .bag on request: written by rosbags' rosbag1 writer with the message
+definitions and MD5 sums in the connection headers. Both also carry the provenance as one JSON
+std_msgs/String on `/dock/provenance`, since ROS 1 bags have no metadata records.
+
+Messages are serialised by rosbags. Because a log holds tens of thousands of messages of a few
+fixed-size types, `FixedLayout` serialises one template per type with rosbags and then writes the
+numbers of every message into copies of it with numpy (tests check the bytes equal rosbags' own).
+
+Custom message types (package `dock_msgs`, definitions included in the files):
+  NorthEastHeading: std_msgs/Header header, float64 north, float64 east, float64 heading
+  MotorState:       std_msgs/Header header, float64 motor_voltage [V], float64 motor_current [A],
+                    float64 motor_power [W, electrical input], float64 motor_speed [rpm]
+Actuator topics are numbered from 1 in the vessel file's thruster order; azimuths are in degrees.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from sim.loop import SimLog
+
+CUSTOM_MSGS = {
+    "dock_msgs/msg/NorthEastHeading": "std_msgs/Header header\nfloat64 north\nfloat64 east\nfloat64 heading\n",
+    "dock_msgs/msg/MotorState": (
+        "std_msgs/Header header\nfloat64 motor_voltage\nfloat64 motor_current\nfloat64 motor_power\nfloat64 motor_speed\n"
+    ),
+}
+FRAME_ID = "piren"
+LOG_FORMATS = ("mcap", "bag")
+
+
+def make_typestore(ros_version: int):
+    store = get_typestore(Stores.ROS2_HUMBLE if ros_version == 2 else Stores.ROS1_NOETIC)
+    types = {}
+    for name, text in CUSTOM_MSGS.items():
+        types.update(get_types_from_msg(text, name))
+    store.register(types)
+    return store
+
+
+def topics(n_thrusters: int) -> dict[str, str]:
+    """Topic -> message type of a log (DESIGN §6)."""
+    out = {
+        "/navigation/pose": "geometry_msgs/msg/PoseStamped",
+        "/navigation/twist_body": "geometry_msgs/msg/TwistStamped",
+        "/guidance/reference/pose": "dock_msgs/msg/NorthEastHeading",
+        "/guidance/reference/velocity": "dock_msgs/msg/NorthEastHeading",
+        "/guidance/reference/acceleration": "dock_msgs/msg/NorthEastHeading",
+        "/guidance/waypoint": "dock_msgs/msg/NorthEastHeading",
+        "/dynamic_positioning/control_action": "geometry_msgs/msg/Wrench",
+        "/supervisor/mode": "std_msgs/msg/String",
+        "/dock/provenance": "std_msgs/msg/String",
+    }
+    for i in range(1, n_thrusters + 1):
+        out[f"/actuators/actuator_{i}/azimuth_angle"] = "std_msgs/msg/Float64"
+        out[f"/actuators/actuator_{i}/thruster/motor_state"] = "dock_msgs/msg/MotorState"
+    return out
+
+
+# --- message construction ------------------------------------------------------------------------
+
+
+class MessageFactory:
+    """Builds message objects of one typestore from flat field dicts (the same code for ROS 1 and 2)."""
+
+    def __init__(self, store):
+        self.T = store.types
+        self.ros1 = "seq" in self.T["std_msgs/msg/Header"].__dataclass_fields__
+
+    def header(self, f):
+        stamp = self.T["builtin_interfaces/msg/Time"](sec=f["sec"], nanosec=f["nanosec"])
+        if self.ros1:  # ROS 1 headers carry a sequence number
+            return self.T["std_msgs/msg/Header"](seq=f["seq"], stamp=stamp, frame_id=FRAME_ID)
+        return self.T["std_msgs/msg/Header"](stamp=stamp, frame_id=FRAME_ID)
+
+    def vec(self, x, y, z):
+        return self.T["geometry_msgs/msg/Vector3"](x=x, y=y, z=z)
+
+    def build(self, msgtype: str, f: dict):
+        T = self.T
+        if msgtype == "geometry_msgs/msg/PoseStamped":
+            pose = T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=f["x"], y=f["y"], z=0.0),
+                orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=f["qz"], w=f["qw"]),
+            )
+            return T[msgtype](header=self.header(f), pose=pose)
+        if msgtype == "geometry_msgs/msg/TwistStamped":
+            twist = T["geometry_msgs/msg/Twist"](linear=self.vec(f["u"], f["v"], 0.0), angular=self.vec(0.0, 0.0, f["r"]))
+            return T[msgtype](header=self.header(f), twist=twist)
+        if msgtype == "dock_msgs/msg/NorthEastHeading":
+            return T[msgtype](header=self.header(f), north=f["north"], east=f["east"], heading=f["heading"])
+        if msgtype == "dock_msgs/msg/MotorState":
+            return T[msgtype](header=self.header(f), **{k: f[k] for k in MOTOR_FIELDS})
+        if msgtype == "geometry_msgs/msg/Wrench":
+            return T[msgtype](force=self.vec(f["X"], f["Y"], 0.0), torque=self.vec(0.0, 0.0, f["N"]))
+        if msgtype == "std_msgs/msg/Float64":
+            return T[msgtype](data=f["data"])
+        if msgtype == "std_msgs/msg/String":
+            return T[msgtype](data=f["data"])
+        raise KeyError(msgtype)
+
+
+MOTOR_FIELDS = ("motor_voltage", "motor_current", "motor_power", "motor_speed")
+INT_FIELDS = ("sec", "nanosec", "seq")
+
+
+class FixedLayout:
+    """Serialise many messages of one fixed-size type quickly, byte-identical to rosbags.
+
+    rosbags serialises the message once with a distinct sentinel in every numeric field; the
+    sentinels' byte offsets locate the fields; each message is then a copy of that template with
+    its numbers written in by numpy.
+    """
+
+    def __init__(self, factory: MessageFactory, serialize, msgtype: str, fields: tuple[str, ...]):
+        sentinels = {}
+        for k, name in enumerate(fields):
+            sentinels[name] = 0x5A5A0000 + k if name in INT_FIELDS else -1.2345678901234e300 + k * 1e286
+        template = bytes(serialize(factory.build(msgtype, sentinels), msgtype))
+        dtypes, offsets = [], []
+        for name in fields:
+            raw = np.array([sentinels[name]], dtype="<u4" if name in INT_FIELDS else "<f8").tobytes()
+            at = template.find(raw)
+            if at < 0 or template.find(raw, at + 1) >= 0:
+                raise ValueError(f"{msgtype}.{name}: sentinel not found exactly once")
+            dtypes.append("<u4" if name in INT_FIELDS else "<f8")
+            offsets.append(at)
+        self.fields = fields
+        self.template = np.frombuffer(template, dtype=np.uint8)
+        self.dtype = np.dtype({"names": list(fields), "formats": dtypes, "offsets": offsets, "itemsize": len(template)})
+
+    def encode(self, columns: dict[str, np.ndarray]) -> list[bytes]:
+        n = len(next(iter(columns.values())))
+        buf = np.tile(self.template, n)
+        rec = buf.view(self.dtype)
+        for name in self.fields:
+            rec[name] = columns[name]
+        size = self.dtype.itemsize
+        raw = buf.tobytes()
+        return [raw[i * size : (i + 1) * size] for i in range(n)]
+
+
+def _columns(log: SimLog) -> list[tuple[str, str, dict[str, np.ndarray], np.ndarray]]:
+    """(topic, type, field columns, tick indices) for every fixed-size topic of the log."""
+    K = len(log.t)
+    ticks = np.arange(K)
+    stamps = log.start_time_ns + np.round(log.t * 1e9).astype(np.int64)
+    sec, nsec = (stamps // 10**9).astype(np.uint32), (stamps % 10**9).astype(np.uint32)
+    x = log.state
+    out = [
+        ("/navigation/pose", "geometry_msgs/msg/PoseStamped",
+         {"x": x[0], "y": x[1], "qz": np.sin(0.5 * x[2]), "qw": np.cos(0.5 * x[2])}, ticks),
+        ("/navigation/twist_body", "geometry_msgs/msg/TwistStamped", {"u": x[3], "v": x[4], "r": x[5]}, ticks),
+    ]  # fmt: skip
+    for name, arr in (("pose", log.ref_pose), ("velocity", log.ref_vel), ("acceleration", log.ref_acc)):
+        out.append((f"/guidance/reference/{name}", "dock_msgs/msg/NorthEastHeading",
+                    {"north": arr[0], "east": arr[1], "heading": arr[2]}, ticks))  # fmt: skip
+    out.append(("/dynamic_positioning/control_action", "geometry_msgs/msg/Wrench",
+                {"X": log.tau[0], "Y": log.tau[1], "N": log.tau[2]}, ticks))  # fmt: skip
+    for i in range(log.rpm.shape[0]):
+        out.append((f"/actuators/actuator_{i + 1}/azimuth_angle", "std_msgs/msg/Float64",
+                    {"data": np.degrees(log.azimuth[i])}, ticks))  # fmt: skip
+        motor = dict(zip(MOTOR_FIELDS, (log.voltage[i], log.current[i], log.power[i], log.rpm[i])))
+        out.append((f"/actuators/actuator_{i + 1}/thruster/motor_state", "dock_msgs/msg/MotorState", motor, ticks))
+    slow = ticks[::10]  # 1 Hz
+    g = log.goal
+    out.append(("/guidance/waypoint", "dock_msgs/msg/NorthEastHeading",
+                {"north": np.full(len(slow), g[0]), "east": np.full(len(slow), g[1]),
+                 "heading": np.full(len(slow), g[2])}, slow))  # fmt: skip
+    for topic, msgtype, cols, idx in out:
+        if "Stamped" in msgtype or msgtype.startswith("dock_msgs"):
+            cols.update(sec=sec[idx], nanosec=nsec[idx])
+    return out
+
+
+def encoded_messages(log: SimLog, store, serialize, mode: str, provenance: dict) -> list[tuple[int, str, bytes]]:
+    """Every message of the log as (log_time_ns, topic, serialised bytes), in time order."""
+    factory = MessageFactory(store)
+    stamps = log.start_time_ns + np.round(log.t * 1e9).astype(np.int64)
+    per_tick: list[list[tuple[str, bytes]]] = [[] for _ in range(len(log.t))]
+    seq = 0
+    for topic, msgtype, cols, idx in _columns(log):
+        if factory.ros1 and "sec" in cols:
+            cols["seq"] = np.arange(seq + 1, seq + 1 + len(idx), dtype=np.uint32)
+            seq += len(idx)
+        layout = FixedLayout(factory, serialize, msgtype, tuple(cols))
+        for k, data in zip(idx.tolist(), layout.encode(cols)):
+            per_tick[k].append((topic, data))
+    string = "std_msgs/msg/String"
+    prov = bytes(serialize(factory.build(string, {"data": json.dumps(provenance, sort_keys=True)}), string))
+    mode_msg = bytes(serialize(factory.build(string, {"data": mode}), string))
+    out = [(int(stamps[0]), "/dock/provenance", prov)]
+    for k, msgs in enumerate(per_tick):
+        ns = int(stamps[k])
+        out += [(ns, topic, data) for topic, data in msgs]
+        if k % 10 == 0:
+            out.append((ns, "/supervisor/mode", mode_msg))
+    return out
+
+
+# --- writers -------------------------------------------------------------------------------------
+
+
+def write_mcap(path: str | Path, log: SimLog, metadata: dict[str, dict[str, str]], mode: str = "ocp-tp") -> int:
+    """Write a ROS 2 MCAP file atomically; returns the message count."""
+    from mcap.writer import CompressionType, Writer
+
+    store = make_typestore(2)
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    provenance = {k: v for rec in metadata.values() for k, v in rec.items()}
+    messages = encoded_messages(log, store, store.serialize_cdr, mode, provenance)
+    with tmp.open("wb") as stream:
+        writer = Writer(stream, compression=CompressionType.ZSTD, chunk_size=1024 * 1024)
+        writer.start(profile="ros2", library="ferry-dock sim")
+        channels = {}
+        for topic, msgtype in topics(log.rpm.shape[0]).items():
+            text, _ = store.generate_msgdef(msgtype, ros_version=2)
+            schema = writer.register_schema(name=msgtype, encoding="ros2msg", data=text.encode())
+            channels[topic] = writer.register_channel(topic=topic, message_encoding="cdr", schema_id=schema)
+        for ns, topic, data in messages:
+            writer.add_message(channels[topic], log_time=ns, data=data, publish_time=ns)
+        for name, record in metadata.items():
+            writer.add_metadata(name, {k: str(v) for k, v in record.items()})
+        writer.finish()
+    tmp.replace(path)
+    return len(messages)
+
+
+def write_bag(path: str | Path, log: SimLog, metadata: dict[str, dict[str, str]], mode: str = "ocp-tp",
+              compression: str | None = None) -> int:  # fmt: skip
+    """Write a ROS 1 bag atomically; returns the message count. `compression`: None, "bz2" or "lz4"."""
+    from rosbags.rosbag1 import Writer
+
+    store = make_typestore(1)
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp.bag")
+    tmp.unlink(missing_ok=True)
+    provenance = {k: v for rec in metadata.values() for k, v in rec.items()}
+    messages = encoded_messages(log, store, store.serialize_ros1, mode, provenance)
+    with Writer(tmp) as writer:
+        if compression:
+            writer.set_compression(getattr(Writer.CompressionFormat, compression.upper()))
+        conns = {topic: writer.add_connection(topic, msgtype, typestore=store)
+                 for topic, msgtype in topics(log.rpm.shape[0]).items()}  # fmt: skip
+        for ns, topic, data in messages:
+            writer.write(conns[topic], ns, data)
+    tmp.replace(path)
+    return len(messages)
