@@ -7,7 +7,9 @@ from pathlib import Path
 import typer
 
 
-def analyze(log: Path = typer.Argument(..., help="Sea-trial log (ROS 2 MCAP, rosbag2 directory, ROS 1 .bag).")) -> None:
+def analyze(
+    log: Path = typer.Argument(..., help="Sea-trial log (ROS 2 MCAP, rosbag2 directory, ROS 1 .bag)."),
+) -> None:
     """Analyze a sea-trial log (not yet available)."""
     typer.echo("analyze: not yet available (the analytics issue has not landed)", err=True)
     raise typer.Exit(1)

@@ -42,7 +42,9 @@ def main() -> None:
     args = ap.parse_args()
     params = load_vessel()
     rows = []
-    print(f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}")
+    print(
+        f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}"
+    )
     for name in args.scenarios.split(","):
         sc, harbour, _ = load_checked(SCENARIOS_DIR / f"{name}.toml")
         for cfg in args.configs.split(","):
@@ -51,7 +53,10 @@ def main() -> None:
             for _ in range(args.runs):
                 r = plan(params, harbour, sc.start, sc.goal, opts)
                 runs.append(r)
-            med = {k: statistics.median(getattr(r.timing, k) for r in runs) for k in ("astar_s", "build_s", "solve_s", "total_s")}
+            med = {
+                k: statistics.median(getattr(r.timing, k) for r in runs)
+                for k in ("astar_s", "build_s", "solve_s", "total_s")
+            }
             last = runs[-1]
             cell = {
                 "scenario": name, "config": cfg, **med,
@@ -62,7 +67,9 @@ def main() -> None:
             print(json.dumps(cell), flush=True)
             rows.append(cell)
     print()
-    print("| scenario | config | A* [s] | build [s] | solve [s] | total [s] | × default | iterations | obstacle constraints | converged & safe | target |")
+    print(
+        "| scenario | config | A* [s] | build [s] | solve [s] | total [s] | × default | iterations | obstacle constraints | converged & safe | target |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for cell in rows:
         base = next(c for c in rows if c["scenario"] == cell["scenario"] and c["config"] == "default")

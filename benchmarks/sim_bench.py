@@ -56,11 +56,15 @@ def main() -> None:
     sim_m, mcap_m = statistics.median(sim_s), statistics.median(mcap_s)
     print(f"S3: {simulated:.0f} s simulated (plan {r.t[-1]:.0f} s + {cfg.extra_time_s:.0f} s settling), "
           f"{len(log.t)} log ticks, {n} messages")  # fmt: skip
-    print("| stage | wall [s] (median of %d) | real-time factor |" % args.runs)
+    print(f"| stage | wall [s] (median of {args.runs}) | real-time factor |")
     print("|---|---|---|")
     print(f"| closed loop (100 Hz physics, 10 Hz DP) | {sim_m:.3f} | {simulated / sim_m:.0f}x |")
-    print(f"| + MCAP log (zstd, indexed) | {sim_m + mcap_m:.3f} | {simulated / (sim_m + mcap_m):.0f}x (target >= 200x) |")
-    print(f"| + ROS 1 bag log instead (1 run) | {sim_m + bag_s[0]:.3f} | {simulated / (sim_m + bag_s[0]):.0f}x |")
+    print(
+        f"| + MCAP log (zstd, indexed) | {sim_m + mcap_m:.3f} | {simulated / (sim_m + mcap_m):.0f}x (target >= 200x) |"
+    )
+    print(
+        f"| + ROS 1 bag log instead (1 run) | {sim_m + bag_s[0]:.3f} | {simulated / (sim_m + bag_s[0]):.0f}x |"
+    )
     print(f"| MCAP writing alone | {mcap_m:.3f} | {n / mcap_m:.0f} messages/s |")
 
 

@@ -15,9 +15,9 @@ import typer
 
 import sim
 from analytics.cli import analyze
+from dock.simulate import simulate_command
 from planner_service.cli import map_app
 from planner_service.cli import plan as plan_command
-from dock.simulate import simulate_command
 from sim.errors import InputError
 
 app = typer.Typer(
@@ -31,11 +31,19 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     add_completion=False,
 )
-app.add_typer(map_app, name="map", short_help="Harbour maps: info, show, import.  e.g. dock map info maps/trondheim.json")
-app.command("plan", short_help="Plan a docking trajectory.  e.g. dock plan --scenario scenarios/s2.toml -o s2.traj.json")(plan_command)
-app.command("simulate", short_help="Fly a plan in closed loop, write a log.  e.g. dock simulate s2.traj.json -o s2.mcap")(
-    simulate_command
+app.add_typer(
+    map_app,
+    name="map",
+    short_help="Harbour maps: info, show, import.  e.g. dock map info maps/trondheim.json",
 )
+app.command(
+    "plan",
+    short_help="Plan a docking trajectory.  e.g. dock plan --scenario scenarios/s2.toml -o s2.traj.json",
+)(plan_command)
+app.command(
+    "simulate",
+    short_help="Fly a plan in closed loop, write a log.  e.g. dock simulate s2.traj.json -o s2.mcap",
+)(simulate_command)
 app.command("analyze", short_help="Analyze a sea-trial log.  e.g. dock analyze trial.mcap")(analyze)
 
 
@@ -50,7 +58,10 @@ def version() -> None:
             typer.echo(f"{dist} not installed")
 
 
-@app.command("demo", short_help="The main job on the bundled data: checks, plans, simulations.  e.g. dock demo --out out")
+@app.command(
+    "demo",
+    short_help="The main job on the bundled data: checks, plans, simulations.  e.g. dock demo --out out",
+)
 def demo(
     out_dir: Path = typer.Option(Path("out"), "--out", help="Folder for the trajectory files and plots."),
     scenarios: list[str] = typer.Option(["s1", "s2", "s3"], "--scenario", help="Bundled scenario names."),
@@ -116,7 +127,9 @@ def _run(argv: list[str], prog: str) -> int:
     except Exception as exc:  # noqa: BLE001 - the one place that turns bugs into exit 1
         if debug:
             raise
-        typer.echo(f"{prog}: internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)", err=True)
+        typer.echo(
+            f"{prog}: internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)", err=True
+        )
         return 1
 
 

@@ -30,7 +30,9 @@ def simulate_command(
     log_format: str = typer.Option("mcap", "--format", help="mcap (ROS 2) or bag (ROS 1)."),
     extra_time: float = typer.Option(30.0, "--extra-time", help="Seconds simulated after the plan ends."),
     allow_unsafe: bool = typer.Option(False, "--allow-unsafe", help="Fly a plan whose verification failed."),
-    no_faults: bool = typer.Option(False, "--no-faults", help="No wild points or NaN dropouts in current/voltage."),
+    no_faults: bool = typer.Option(
+        False, "--no-faults", help="No wild points or NaN dropouts in current/voltage."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
 ) -> None:
     """Simulate the closed loop (publisher, DP with feed-forward, NSCA, thrusters, wind) on a plan.
@@ -57,7 +59,9 @@ def simulate_command(
     traj = read_trajectory(trajectory)
     msg = traj.message
     if not msg.verification.safe and not allow_unsafe:
-        raise InputError(f"{trajectory}: the plan's verification marked it unsafe (pass --allow-unsafe to fly it anyway)")
+        raise InputError(
+            f"{trajectory}: the plan's verification marked it unsafe (pass --allow-unsafe to fly it anyway)"
+        )
     params = load_vessel()
     if [t.name for t in msg.vessel.thrusters] not in ([], [t.name for t in params.thrusters]):
         raise InputError(f"{trajectory}: planned for thrusters {[t.name for t in msg.vessel.thrusters]}, "

@@ -11,8 +11,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from planner_service import DEFAULT_MAP
-from planner_service.maps import sha256_file
-from planner_service.maps import PIREN_ORIGIN, from_geojson, load_map, parse_origin, save_map
+from planner_service.maps import PIREN_ORIGIN, from_geojson, load_map, parse_origin, save_map, sha256_file
 from sim.errors import InputError
 
 console = Console()
@@ -31,7 +30,9 @@ def _parse_pair(text: str, option: str) -> tuple[float, float]:
     return a, b
 
 
-@map_app.command("info", short_help="Polygon and vertex counts, extent, land area.  e.g. dock map info maps/trondheim.json")
+@map_app.command(
+    "info", short_help="Polygon and vertex counts, extent, land area.  e.g. dock map info maps/trondheim.json"
+)
 def map_info(
     map_file: Path = typer.Argument(DEFAULT_MAP, help="Map JSON or GeoJSON."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
@@ -61,14 +62,19 @@ def map_info(
     console.print(t)
 
 
-@map_app.command("show", short_help="Draw a map to PNG.  e.g. dock map show maps/trondheim.json -o map.png --around -460,-330 --radius 80")
+@map_app.command(
+    "show",
+    short_help="Draw a map to PNG.  e.g. dock map show maps/trondheim.json -o map.png --around -460,-330 --radius 80",
+)
 def map_show(
     map_file: Path = typer.Argument(DEFAULT_MAP, help="Map JSON or GeoJSON."),
     output: Path = typer.Option(..., "-o", "--output", help="PNG file to write."),
     around: str = typer.Option(None, "--around", help="Centre N,E [m] of the view."),
     radius: float = typer.Option(None, "--radius", help="Half-size [m] of the view (with --around)."),
     labels: bool = typer.Option(False, "--labels", help="Write polygon ids."),
-    scenario: Path = typer.Option(None, "--scenario", help="Draw this scenario's start (blue) and goal (green) hulls."),
+    scenario: Path = typer.Option(
+        None, "--scenario", help="Draw this scenario's start (blue) and goal (green) hulls."
+    ),
 ) -> None:
     """Draw the map (east right, north up), optionally with a scenario.
 
@@ -108,7 +114,10 @@ def map_show(
     typer.echo(f"wrote {output}")
 
 
-@map_app.command("import", short_help="Convert lon/lat GeoJSON to a map JSON.  e.g. dock map import harbour.geojson -o maps/x.json")
+@map_app.command(
+    "import",
+    short_help="Convert lon/lat GeoJSON to a map JSON.  e.g. dock map import harbour.geojson -o maps/x.json",
+)
 def map_import(
     geojson: Path = typer.Argument(..., help="GeoJSON FeatureCollection of land polygons (lon/lat)."),
     output: Path = typer.Option(..., "-o", "--output", help="Map JSON to write."),
@@ -146,8 +155,12 @@ def map_import(
 
 
 def plan(
-    scenario: Path = typer.Option(None, "--scenario", "-s", help="Scenario TOML (map, start, goal, time limit)."),
-    map_file: Path = typer.Option(None, "--map", help="Map JSON or GeoJSON (default: the scenario's, else the bundled map)."),
+    scenario: Path = typer.Option(
+        None, "--scenario", "-s", help="Scenario TOML (map, start, goal, time limit)."
+    ),
+    map_file: Path = typer.Option(
+        None, "--map", help="Map JSON or GeoJSON (default: the scenario's, else the bundled map)."
+    ),
     start: str = typer.Option(None, "--start", help="Start N,E,HDG[,U,V,R] [m, deg, m/s, deg/s]."),
     goal: str = typer.Option(None, "--goal", help="Goal N,E,HDG [m, deg]; the plan ends at rest there."),
     output: Path = typer.Option(..., "-o", "--output", help="Trajectory file to write (*.traj.json)."),
@@ -156,10 +169,18 @@ def plan(
     speed: float = typer.Option(0.5, help="Average speed [m/s] that sets N from the A* path length."),
     obstacle_width: float = typer.Option(3.0, help="Obstacle half-width b [m]."),
     padding: float = typer.Option(3.0, help="Obstacle length padding [m]."),
-    sector_margin: float = typer.Option(30.0, help="Margin [m] of the obstacle sector around start and goal."),
-    max_time: float = typer.Option(None, help="Limit on the trajectory duration [s] (default: the scenario's)."),
+    sector_margin: float = typer.Option(
+        30.0, help="Margin [m] of the obstacle sector around start and goal."
+    ),
+    max_time: float = typer.Option(
+        None, help="Limit on the trajectory duration [s] (default: the scenario's)."
+    ),
     max_solve_time: float = typer.Option(60.0, help="IPOPT time limit per solve [s]."),
-    dock: bool = typer.Option(None, "--dock/--no-dock", help="Allow the docking relaxation at the goal (default: on, or the scenario's)."),
+    dock: bool = typer.Option(
+        None,
+        "--dock/--no-dock",
+        help="Allow the docking relaxation at the goal (default: on, or the scenario's).",
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
     plot: Path = typer.Option(None, "--plot", help="Draw map, A* guess, trajectory and hull poses to a PNG."),
 ) -> None:
@@ -197,7 +218,9 @@ def plan(
         raise typer.Exit(3)
 
 
-def plan_to_file(harbour, x0, xf, options, output: Path, out: Console, scenario=None, plot: Path | None = None):
+def plan_to_file(
+    harbour, x0, xf, options, output: Path, out: Console, scenario=None, plot: Path | None = None
+):
     """Plan with live progress on `out`, write the trajectory file (or, unconverged, a .failed.json
     beside it) and the optional plot; return (summary dict, PlanResult)."""
     from planner_service.planner import plan as run_plan
@@ -249,7 +272,10 @@ def _print_summary(summary: dict, result) -> None:
         ("min hull clearance", f"{summary['min_clearance_m']:.2f} m (polygon {v.nearest_polygon_id})"),
         ("max dynamics error", f"{v.max_dynamics_error_m:.4f} m"),
         ("A* time", f"{summary['astar_time_s']:.3f} s"),
-        ("solve time", f"{summary['solve_time_s']:.3f} s ({summary['iterations']} iterations, build {summary['build_time_s']:.3f} s)"),
+        (
+            "solve time",
+            f"{summary['solve_time_s']:.3f} s ({summary['iterations']} iterations, build {summary['build_time_s']:.3f} s)",
+        ),
         ("total time", f"{summary['total_time_s']:.3f} s"),
         ("written", summary["output"]),
     ]

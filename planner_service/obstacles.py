@@ -184,7 +184,10 @@ class IllegalGrid:
         self.res = resolution
         self.n0 = np.floor(n0)
         self.e0 = np.floor(e0)
-        self.shape = (int(np.ceil((n1 - self.n0) / resolution)) + 1, int(np.ceil((e1 - self.e0) / resolution)) + 1)
+        self.shape = (
+            int(np.ceil((n1 - self.n0) / resolution)) + 1,
+            int(np.ceil((e1 - self.e0) / resolution)) + 1,
+        )
         grid = np.zeros(self.shape, dtype=bool)
         ns = self.n0 + resolution * np.arange(self.shape[0])
         es = self.e0 + resolution * np.arange(self.shape[1])

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from planner_service.obstacles import A, ALPHA, B, EC, NC
+from planner_service.obstacles import ALPHA, EC, NC, A, B
 from sim.vessel import VesselParams, dynamics, make_abs, rk4_step, tau_from_forces
 
 
@@ -143,7 +143,16 @@ def solve_ocp(params: VesselParams, prob: OcpProblem, opts: OcpOptions = OcpOpti
     ubg = np.r_[np.zeros(g_dyn.shape[0]), np.ones(g_thr.shape[0]), np.full(g_obs.shape[0], np.inf)]
 
     # --- boundary conditions and bounds: x_0 and x_N fixed (3.18), speed and yaw-rate limits
-    vmax = np.array([np.inf, np.inf, np.inf, params.max_surge_mps, params.max_sway_mps, np.radians(params.max_yaw_rate_dps)])
+    vmax = np.array(
+        [
+            np.inf,
+            np.inf,
+            np.inf,
+            params.max_surge_mps,
+            params.max_sway_mps,
+            np.radians(params.max_yaw_rate_dps),
+        ]
+    )
     lbx_x = np.tile(-vmax[:, None], (1, N + 1))
     ubx_x = np.tile(vmax[:, None], (1, N + 1))
     x0 = prob.x0.copy()
@@ -185,7 +194,11 @@ def solve_ocp(params: VesselParams, prob: OcpProblem, opts: OcpOptions = OcpOpti
     viol = np.maximum(lbg - gval, 0.0) + np.maximum(gval - ubg, 0.0)
     nd, nt = g_dyn.shape[0], g_thr.shape[0]
     worst = []
-    groups = [("dynamics gap", viol[:nd]), ("thruster force disc", viol[nd : nd + nt]), ("obstacle", viol[nd + nt :])]
+    groups = [
+        ("dynamics gap", viol[:nd]),
+        ("thruster force disc", viol[nd : nd + nt]),
+        ("obstacle", viol[nd + nt :]),
+    ]
     for name, v in groups:
         if len(v) and v.max() > 1e-6:
             worst.append(f"{name}: max violation {v.max():.3g} ({int((v > 1e-6).sum())} constraints)")

@@ -34,7 +34,13 @@ from planner_service.obstacles import (
 from planner_service.ocp import OcpOptions, OcpProblem, OcpResult, energy, solve_ocp
 from planner_service.proto import docking_pb2 as pb
 from planner_service.scenarios import check_in_water
-from planner_service.trajectory import SCHEMA_VERSION, fill_states_inputs, new_provenance, state_msg, vessel_msg
+from planner_service.trajectory import (
+    SCHEMA_VERSION,
+    fill_states_inputs,
+    new_provenance,
+    state_msg,
+    vessel_msg,
+)
 from planner_service.verify import VerificationReport, verify_plan
 from sim.errors import InputError
 from sim.vessel import VesselParams
@@ -170,7 +176,11 @@ def plan(
     pts = np.array([start[:2], goal[:2]])
     sector = sector_box(pts, options.sector_margin_m)
     obstacles = sector_obstacles(
-        harbour, sector, options.obstacle_half_width_m, options.length_padding_m, everything=options.all_rectangles
+        harbour,
+        sector,
+        options.obstacle_half_width_m,
+        options.length_padding_m,
+        everything=options.all_rectangles,
     )
     _check_endpoint(harbour, obstacles, start, "start", allow_docking=False)
     goal_clear = _check_endpoint(harbour, obstacles, goal, "goal", allow_docking=options.docking)
@@ -221,7 +231,9 @@ def plan(
         attempts += 1
         guess_x = initial_guess(guide, start[2], goal[2], n_steps)
         guess_x[3:, 0] = start[3:]
-        result, n_pairs = _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify)
+        result, n_pairs = _solve_lazily(
+            params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify
+        )
         if result.converged or attempts >= 2:
             break
         bigger = int(math.ceil(1.25 * n_steps))
@@ -237,10 +249,17 @@ def plan(
     timing.total_s = time.perf_counter() - t_all
     ok, reason = True, ""
     if not result.converged:
-        ok, reason = False, f"solver did not converge ({result.status}); " + "; ".join(result.worst or ["no detail"])
+        ok, reason = (
+            False,
+            f"solver did not converge ({result.status}); " + "; ".join(result.worst or ["no detail"]),
+        )
     elif not report.safe:
-        ok, reason = False, "verification failed: " + "; ".join(
-            f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations[:5]
+        ok, reason = (
+            False,
+            "verification failed: "
+            + "; ".join(
+                f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations[:5]
+            ),
         )
     return PlanResult(
         ok=ok,
@@ -303,7 +322,9 @@ def options_to_msg(options: PlanOptions) -> pb.PlanOptions:
     return pb.PlanOptions(**{k: getattr(options, k) for k in PROTO_OPTION_FIELDS})
 
 
-def plan_request_msg(harbour: HarbourMap, start, goal, options: PlanOptions, scenario: str = "") -> pb.PlanRequest:
+def plan_request_msg(
+    harbour: HarbourMap, start, goal, options: PlanOptions, scenario: str = ""
+) -> pb.PlanRequest:
     return pb.PlanRequest(
         map_id=harbour.name, start=state_msg(start), goal=state_msg(goal),
         options=options_to_msg(options), scenario=scenario,
@@ -317,7 +338,9 @@ def to_trajectory(result: PlanResult, params: VesselParams, harbour: HarbourMap,
         schema_version=SCHEMA_VERSION,
         provenance=new_provenance(harbour, request, request.scenario, scenario_sha256),
         vessel=vessel_msg(params),
-        frame=pb.Frame(name=harbour.frame, origin_lat_deg=harbour.origin[0], origin_lon_deg=harbour.origin[1]),
+        frame=pb.Frame(
+            name=harbour.frame, origin_lat_deg=harbour.origin[0], origin_lon_deg=harbour.origin[1]
+        ),
         method=request.options.method or "ocp",
         start=request.start,
         goal=request.goal,
@@ -328,11 +351,20 @@ def to_trajectory(result: PlanResult, params: VesselParams, harbour: HarbourMap,
     o = result.ocp
     traj.solver.CopyFrom(
         pb.SolverReport(
-            solver="ipopt (mumps)", status=o.status, converged=o.converged, iterations=o.iterations,
-            solve_time_s=result.timing.solve_s, build_time_s=result.timing.build_s,
-            astar_time_s=result.timing.astar_s, total_time_s=result.timing.total_s, objective=o.objective,
-            attempts=result.attempts, n_obstacle_constraints=result.n_obstacle_constraints,
-            n_rectangles=result.obstacles.n, max_constraint_violation=o.max_violation, notes=result.notes,
+            solver="ipopt (mumps)",
+            status=o.status,
+            converged=o.converged,
+            iterations=o.iterations,
+            solve_time_s=result.timing.solve_s,
+            build_time_s=result.timing.build_s,
+            astar_time_s=result.timing.astar_s,
+            total_time_s=result.timing.total_s,
+            objective=o.objective,
+            attempts=result.attempts,
+            n_obstacle_constraints=result.n_obstacle_constraints,
+            n_rectangles=result.obstacles.n,
+            max_constraint_violation=o.max_violation,
+            notes=result.notes,
         )  # fmt: skip
     )
     v = asdict(result.verification)

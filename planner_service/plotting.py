@@ -48,7 +48,9 @@ def new_figure(size=(8, 8)):
     return plt.subplots(figsize=size)
 
 
-def plot_plan(path, harbour: HarbourMap, params, t, x, astar_path, title: str = "", every_s: float = 15.0) -> None:
+def plot_plan(
+    path, harbour: HarbourMap, params, t, x, astar_path, title: str = "", every_s: float = 15.0
+) -> None:
     """Map, A* guess, planned trajectory and hull poses every `every_s` seconds."""
     from sim.vessel import hull_in_ned
 

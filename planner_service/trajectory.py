@@ -49,7 +49,10 @@ def vessel_msg(params) -> pb.VesselInfo:
         name=params.name,
         length_m=params.length_m,
         beam_m=params.beam_m,
-        thrusters=[pb.ThrusterInfo(name=t.name, x_m=t.x_m, y_m=t.y_m, max_thrust_n=t.max_thrust_n) for t in params.thrusters],
+        thrusters=[
+            pb.ThrusterInfo(name=t.name, x_m=t.x_m, y_m=t.y_m, max_thrust_n=t.max_thrust_n)
+            for t in params.thrusters
+        ],
         config_sha256=digest,
     )
 
@@ -64,7 +67,9 @@ def fill_states_inputs(traj: pb.Trajectory, t: np.ndarray, x: np.ndarray, u: np.
         )
 
 
-def new_provenance(harbour, request: pb.PlanRequest, scenario: str = "", scenario_sha256: str = "") -> pb.Provenance:
+def new_provenance(
+    harbour, request: pb.PlanRequest, scenario: str = "", scenario_sha256: str = ""
+) -> pb.Provenance:
     return pb.Provenance(
         tool="dock plan",
         tool_version=sim.__version__,

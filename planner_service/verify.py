@@ -62,7 +62,9 @@ def _interval_integrator(params: VesselParams, h: float, n_sub: int):
     if key not in _INTEGRATORS:
         nu = 2 * params.n_thrusters
         xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", nu)
-        f = ca.Function("f", [xs, us], [dynamics(params, xs, tau_from_forces(params, [us[i] for i in range(nu)]))])
+        f = ca.Function(
+            "f", [xs, us], [dynamics(params, xs, tau_from_forces(params, [us[i] for i in range(nu)]))]
+        )
         states, state = [], xs
         for _ in range(n_sub):
             state = rk4_step(f, state, us, h / n_sub)
@@ -71,7 +73,9 @@ def _interval_integrator(params: VesselParams, h: float, n_sub: int):
     return _INTEGRATORS[key]
 
 
-def reintegrate(params: VesselParams, t: np.ndarray, x: np.ndarray, u: np.ndarray, dt: float, from_nodes: bool):
+def reintegrate(
+    params: VesselParams, t: np.ndarray, x: np.ndarray, u: np.ndarray, dt: float, from_nodes: bool
+):
     """Integrate the planned inputs (held over each interval) with RK4 steps <= dt.
 
     from_nodes=True restarts every interval at the planned node state x_k (the shooting defect: how
@@ -123,7 +127,9 @@ def verify_plan(
     max_dev = float(dev.max())
     if max_dev > max_dynamics_error_m:
         k = int(dev.argmax())
-        violations.append(Violation("dynamics", "re-integrated position deviates from the plan", max_dev, float(t[k])))
+        violations.append(
+            Violation("dynamics", "re-integrated position deviates from the plan", max_dev, float(t[k]))
+        )
     _, open_loop = reintegrate(params, t, x, u, integrator_dt, from_nodes=False)
     drift = float(np.hypot(open_loop[0, node_idx] - x[0], open_loop[1, node_idx] - x[1]).max())
 
@@ -172,7 +178,12 @@ def verify_plan(
         hit = np.flatnonzero(d <= 0.0)
         if len(hit):
             violations.append(
-                Violation("collision", f"hull intersects polygon {poly.id} ({poly.kind})", 0.0, float(sample_t[hit[0]]))
+                Violation(
+                    "collision",
+                    f"hull intersects polygon {poly.id} ({poly.kind})",
+                    0.0,
+                    float(sample_t[hit[0]]),
+                )
             )
     if not np.isfinite(min_clear):  # nothing within the corridor: report the nearest land anyway
         min_clear, nearest_id = harbour.clearance(track)

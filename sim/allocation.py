@@ -127,7 +127,9 @@ class NscaAllocator:
             J += mag**1.5 + self.w.turn * turn**2 + self.w.home * wrap(a - self.home[i]) ** 2
             az.append(a)
             thrust.append(ca.if_else(use_rev, -mag, mag))
-        fn = ca.Function("nsca_candidates", [f1x, q], [J, ca.horzcat(*az).T, ca.horzcat(*thrust).T], {"cse": True})
+        fn = ca.Function(
+            "nsca_candidates", [f1x, q], [J, ca.horzcat(*az).T, ca.horzcat(*thrust).T], {"cse": True}
+        )
         return FastFunction(compiled(fn))
 
     def _evaluate(self, X, f1y, f2y, f1x: np.ndarray):

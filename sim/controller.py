@@ -12,9 +12,8 @@ and are turned into body-frame nu_d and nu_dot_d at the reference heading.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 

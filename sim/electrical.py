@@ -16,7 +16,6 @@ import numpy as np
 
 from sim.vessel import VesselParams
 
-
 WILD_VOLTS = np.array([0.0, 48.0, 255.0])  # outside App. A's 20-30 V window
 WILD_AMPS = np.array([-400.0, 300.0, 6553.5])  # outside -100..100 A
 

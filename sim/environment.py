@@ -71,7 +71,9 @@ class Wind:
         phi = math.exp(-self.dt / c.gust_time_constant_s)
         sd = math.sqrt(1.0 - phi**2)
         self.gust = phi * self.gust + sd * c.gust_intensity * c.speed_mps * self.rng.standard_normal()
-        self.dir_dev = phi * self.dir_dev + sd * math.radians(c.direction_std_deg) * self.rng.standard_normal()
+        self.dir_dev = (
+            phi * self.dir_dev + sd * math.radians(c.direction_std_deg) * self.rng.standard_normal()
+        )
 
     def velocity_ned(self) -> np.ndarray:
         """Air velocity over ground [north, east] (where the air goes, i.e. opposite to 'from')."""

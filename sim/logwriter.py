@@ -93,7 +93,9 @@ class MessageFactory:
             )
             return T[msgtype](header=self.header(f), pose=pose)
         if msgtype == "geometry_msgs/msg/TwistStamped":
-            twist = T["geometry_msgs/msg/Twist"](linear=self.vec(f["u"], f["v"], 0.0), angular=self.vec(0.0, 0.0, f["r"]))
+            twist = T["geometry_msgs/msg/Twist"](
+                linear=self.vec(f["u"], f["v"], 0.0), angular=self.vec(0.0, 0.0, f["r"])
+            )
             return T[msgtype](header=self.header(f), twist=twist)
         if msgtype == "dock_msgs/msg/NorthEastHeading":
             return T[msgtype](header=self.header(f), north=f["north"], east=f["east"], heading=f["heading"])
@@ -135,7 +137,9 @@ class FixedLayout:
             offsets.append(at)
         self.fields = fields
         self.template = np.frombuffer(template, dtype=np.uint8)
-        self.dtype = np.dtype({"names": list(fields), "formats": dtypes, "offsets": offsets, "itemsize": len(template)})
+        self.dtype = np.dtype(
+            {"names": list(fields), "formats": dtypes, "offsets": offsets, "itemsize": len(template)}
+        )
 
     def encode(self, columns: dict[str, np.ndarray]) -> list[bytes]:
         n = len(next(iter(columns.values())))
@@ -169,19 +173,23 @@ def _columns(log: SimLog) -> list[tuple[str, str, dict[str, np.ndarray], np.ndar
         out.append((f"/actuators/actuator_{i + 1}/azimuth_angle", "std_msgs/msg/Float64",
                     {"data": np.degrees(log.azimuth[i])}, ticks))  # fmt: skip
         motor = dict(zip(MOTOR_FIELDS, (log.voltage[i], log.current[i], log.power[i], log.rpm[i])))
-        out.append((f"/actuators/actuator_{i + 1}/thruster/motor_state", "dock_msgs/msg/MotorState", motor, ticks))
+        out.append(
+            (f"/actuators/actuator_{i + 1}/thruster/motor_state", "dock_msgs/msg/MotorState", motor, ticks)
+        )
     slow = ticks[::10]  # 1 Hz
     g = log.goal
     out.append(("/guidance/waypoint", "dock_msgs/msg/NorthEastHeading",
                 {"north": np.full(len(slow), g[0]), "east": np.full(len(slow), g[1]),
                  "heading": np.full(len(slow), g[2])}, slow))  # fmt: skip
-    for topic, msgtype, cols, idx in out:
+    for _topic, msgtype, cols, idx in out:
         if "Stamped" in msgtype or msgtype.startswith("dock_msgs"):
             cols.update(sec=sec[idx], nanosec=nsec[idx])
     return out
 
 
-def encoded_messages(log: SimLog, store, serialize, mode: str, provenance: dict) -> list[tuple[int, str, bytes]]:
+def encoded_messages(
+    log: SimLog, store, serialize, mode: str, provenance: dict
+) -> list[tuple[int, str, bytes]]:
     """Every message of the log as (log_time_ns, topic, serialised bytes), in time order."""
     factory = MessageFactory(store)
     stamps = log.start_time_ns + np.round(log.t * 1e9).astype(np.int64)
@@ -209,7 +217,9 @@ def encoded_messages(log: SimLog, store, serialize, mode: str, provenance: dict)
 # --- writers -------------------------------------------------------------------------------------
 
 
-def write_mcap(path: str | Path, log: SimLog, metadata: dict[str, dict[str, str]], mode: str = "ocp-tp") -> int:
+def write_mcap(
+    path: str | Path, log: SimLog, metadata: dict[str, dict[str, str]], mode: str = "ocp-tp"
+) -> int:
     """Write a ROS 2 MCAP file atomically; returns the message count."""
     from mcap.writer import CompressionType, Writer
 

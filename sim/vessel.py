@@ -80,9 +80,7 @@ class VesselParams:
 
     def __post_init__(self) -> None:
         i = self.inertia
-        M = np.array(
-            [[i["m11"], 0.0, 0.0], [0.0, i["m22"], i["m23"]], [0.0, i["m32"], i["m33"]]]
-        )
+        M = np.array([[i["m11"], 0.0, 0.0], [0.0, i["m22"], i["m23"]], [0.0, i["m32"], i["m33"]]])
         object.__setattr__(self, "M", M)
         object.__setattr__(self, "M_inv", np.linalg.inv(M))
 
@@ -129,9 +127,7 @@ def load_vessel(path: str | Path | None = None) -> VesselParams:
 
     vessel = raw.get("vessel", {})
     limits = section("limits", ("max_surge_mps", "max_sway_mps", "max_yaw_rate_dps"))
-    electrical = section(
-        "electrical", ("nominal_voltage_v", "internal_resistance_ohm", "drive_efficiency")
-    )
+    electrical = section("electrical", ("nominal_voltage_v", "internal_resistance_ohm", "drive_efficiency"))
     thrusters = []
     for k, t in enumerate(raw.get("thrusters", [])):
         try:
@@ -282,7 +278,16 @@ def hull_outline(params: VesselParams) -> np.ndarray:
     """The hull as an octagon in the body frame, (8, 2) [x forward, y starboard] (thesis GUI)."""
     a, b, c = params.length_m / 2.0, params.beam_m / 2.0, params.hull_chamfer_m
     return np.array(
-        [[a, -b + c], [a, b - c], [a - c, b], [-a + c, b], [-a, b - c], [-a, -b + c], [-a + c, -b], [a - c, -b]]
+        [
+            [a, -b + c],
+            [a, b - c],
+            [a - c, b],
+            [-a + c, b],
+            [-a, b - c],
+            [-a, -b + c],
+            [-a + c, -b],
+            [a - c, -b],
+        ]
     )
 
 

@@ -35,7 +35,9 @@ def scenarios():
 def plans(params, harbour, scenarios):
     """One real IPOPT plan per bundled scenario, shared by the tests that inspect plans."""
     return {
-        name: plan(params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking))
+        name: plan(
+            params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking)
+        )
         for name, sc in scenarios.items()
     }
 

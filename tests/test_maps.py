@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import shared_path
+
 from planner_service import DEFAULT_MAP
 from planner_service.maps import PIREN_ORIGIN, from_geojson, load_map, map_to_json, save_map
 from sim.errors import InputError
@@ -84,7 +84,9 @@ def _write_map(tmp_path, polygons):
     ],
 )
 def test_invalid_polygons_name_the_polygon(tmp_path, run_cli, vertices, reason):
-    path = _write_map(tmp_path, [{"id": "ok", "vertices": [[0, 0], [0, 5], [5, 5]]}, {"id": "pier-7", "vertices": vertices}])
+    path = _write_map(
+        tmp_path, [{"id": "ok", "vertices": [[0, 0], [0, 5], [5, 5]]}, {"id": "pier-7", "vertices": vertices}]
+    )
     with pytest.raises(InputError, match=f"polygon pier-7: .*({reason})"):
         load_map(path)
     code, out, err = run_cli("map", "info", path)

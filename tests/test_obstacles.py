@@ -24,7 +24,15 @@ from planner_service.obstacles import (
 def test_constraint_negative_exactly_inside_rectangle():
     rng = np.random.default_rng(7)
     for _ in range(200):
-        rect = np.array([rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(0.5, 20), rng.uniform(0.5, 5), rng.uniform(-np.pi, np.pi)])
+        rect = np.array(
+            [
+                rng.uniform(-50, 50),
+                rng.uniform(-50, 50),
+                rng.uniform(0.5, 20),
+                rng.uniform(0.5, 5),
+                rng.uniform(-np.pi, np.pi),
+            ]
+        )
         pts = rect[:2] + rng.uniform(-25, 25, (50, 2))
         # ground truth: coordinates along and across the rectangle's axis
         d = pts - rect[:2]
@@ -34,7 +42,9 @@ def test_constraint_negative_exactly_inside_rectangle():
         c = constraint_value(rect[None, :], pts[:, 0:1], pts[:, 1:2])[:, 0]
         np.testing.assert_array_equal(c < 0, inside)
         # and C = 2 max(|x|/a, |y|/b) - 2 (thesis 2.34 rewritten)
-        np.testing.assert_allclose(c, 2 * np.maximum(np.abs(along) / rect[2], np.abs(across) / rect[3]) - 2, atol=1e-12)
+        np.testing.assert_allclose(
+            c, 2 * np.maximum(np.abs(along) / rect[2], np.abs(across) / rect[3]) - 2, atol=1e-12
+        )
 
 
 def test_edge_rectangles_follow_the_edges():
@@ -74,7 +84,9 @@ def test_sector_takes_only_nearby_edges(harbour):
     assert 4 < near.n < everything.n / 10
     assert near.polygon_ids.count("fence") == 4
     corners = rect_corners(near.rects[:-4])
-    assert (corners[..., 0].max(axis=1) > sector[0] - 6).all() and (corners[..., 0].min(axis=1) < sector[1] + 6).all()
+    assert (corners[..., 0].max(axis=1) > sector[0] - 6).all() and (
+        corners[..., 0].min(axis=1) < sector[1] + 6
+    ).all()
 
 
 def test_docking_relaxation_touches_only_the_goal_rectangles(harbour, scenarios):

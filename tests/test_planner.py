@@ -58,7 +58,11 @@ def _inverse_dynamics_forces(params, x, h, nu_start):
     nu = np.stack([c * eta_dot[0] + s * eta_dot[1], -s * eta_dot[0] + c * eta_dot[1], eta_dot[2]])
     nu[:, 0], nu[:, -1] = nu_start, 0.0
     nu_mid, nu_dot = 0.5 * (nu[:, 1:] + nu[:, :-1]), np.diff(nu, axis=1) / h
-    tau = params.M @ nu_dot + np.stack(coriolis_force(params, *nu_mid)) + np.stack(damping_force(params, *nu_mid))
+    tau = (
+        params.M @ nu_dot
+        + np.stack(coriolis_force(params, *nu_mid))
+        + np.stack(damping_force(params, *nu_mid))
+    )
     return np.linalg.pinv(configuration_matrix(params)) @ tau
 
 
@@ -95,7 +99,9 @@ def test_verification_catches_dynamics_and_bounds(plans, params, harbour, scenar
 def test_plan_cli_writes_a_verified_trajectory(run_cli, tmp_path):
     out = tmp_path / "s1.traj.json"
     plot = tmp_path / "s1.png"
-    code, stdout, err = run_cli("plan", "--scenario", SCENARIOS_DIR / "s1.toml", "-o", out, "--json", "--plot", plot)
+    code, stdout, err = run_cli(
+        "plan", "--scenario", SCENARIOS_DIR / "s1.toml", "-o", out, "--json", "--plot", plot
+    )
     assert code == 0, err
     summary = json.loads(stdout)
     for key in ("status", "converged", "safe", "duration_s", "n_steps", "energy", "min_clearance_m",
@@ -119,7 +125,20 @@ def test_negative_coordinates_both_ways(run_cli, tmp_path, style):
     assert json.loads(stdout)["safe"]
 
 
-C_SHAPE = [[0, 0], [40, 0], [40, 40], [22, 40], [22, 30], [30, 30], [30, 10], [10, 10], [10, 30], [18, 30], [18, 40], [0, 40]]
+C_SHAPE = [
+    [0, 0],
+    [40, 0],
+    [40, 40],
+    [22, 40],
+    [22, 30],
+    [30, 30],
+    [30, 10],
+    [10, 10],
+    [10, 30],
+    [18, 30],
+    [18, 40],
+    [0, 40],
+]
 
 
 @pytest.mark.parametrize(
@@ -127,8 +146,14 @@ C_SHAPE = [[0, 0], [40, 0], [40, 40], [22, 40], [22, 30], [30, 30], [30, 10], [1
     [
         (["--start=-452,-368,0", "--goal=-420,-329,0"], "start (-452.00, -368.00) is inside land polygon 26"),
         (["--start=-452,-334,0", "--goal=-452,-368,0"], "goal (-452.00, -368.00) is inside land polygon 26"),
-        (["--start=-426.13,-345.15,0", "--goal=-452,-334,0"], "start (-426.13, -345.15) is inside the 3 m obstacle band of polygon 26"),
-        (["--start=-452,-334,0", "--goal=-426.13,-345.15,50", "--no-dock"], "inside the 3 m obstacle band of polygon 26"),
+        (
+            ["--start=-426.13,-345.15,0", "--goal=-452,-334,0"],
+            "start (-426.13, -345.15) is inside the 3 m obstacle band of polygon 26",
+        ),
+        (
+            ["--start=-452,-334,0", "--goal=-426.13,-345.15,50", "--no-dock"],
+            "inside the 3 m obstacle band of polygon 26",
+        ),
         (["--start=-452,-334,0", "--goal=-425.52,-345.66,50"], "the hull needs at least 1.50 m"),
         (["--start=nan,-334,0", "--goal=-420,-329,0"], "--start.north: must be finite"),
         (["--start=-452,-334,0", "--goal=-420,inf,0"], "--goal.east: must be finite"),
@@ -153,14 +178,18 @@ def test_unreachable_goal_exits_2(run_cli, tmp_path):
          "polygons": [{"id": "c-quay", "vertices": C_SHAPE}]}  # fmt: skip
     path = tmp_path / "pocket.json"
     path.write_text(json.dumps(m))
-    code, _, err = run_cli("plan", "--map", path, "--start=-20,20,0", "--goal=20,20,0", "-o", tmp_path / "x.json")
+    code, _, err = run_cli(
+        "plan", "--map", path, "--start=-20,20,0", "--goal=20,20,0", "-o", tmp_path / "x.json"
+    )
     assert code == 2
     assert "goal unreachable from start" in err
 
 
 def test_unconverged_solve_is_not_written_as_a_trajectory(run_cli, tmp_path):
     out = tmp_path / "s2.traj.json"
-    code, _, err = run_cli("plan", "--scenario", SCENARIOS_DIR / "s2.toml", "-o", out, "--max-solve-time", "0.1")
+    code, _, err = run_cli(
+        "plan", "--scenario", SCENARIOS_DIR / "s2.toml", "-o", out, "--max-solve-time", "0.1"
+    )
     assert code == 3
     assert "did not converge" in err
     assert not out.exists()

@@ -27,7 +27,9 @@ def test_scenarios_are_thesis_analogues(scenarios):
     s1, s2, s3 = scenarios["s1"], scenarios["s2"], scenarios["s3"]
     d1 = s1.goal[:2] - s1.start[:2]
     assert d1[0] == pytest.approx(32, abs=2) and d1[1] == pytest.approx(5, abs=2)
-    assert np.degrees(abs(np.remainder(s1.goal[2] - s1.start[2] + np.pi, 2 * np.pi) - np.pi)) == pytest.approx(94, abs=2)
+    assert np.degrees(
+        abs(np.remainder(s1.goal[2] - s1.start[2] + np.pi, 2 * np.pi) - np.pi)
+    ) == pytest.approx(94, abs=2)
     d2 = s2.goal[:2] - s2.start[:2]
     assert d2[0] == pytest.approx(67, abs=3) and d2[1] == pytest.approx(-27, abs=3)
     assert s3.start[3] == 1.0 and np.hypot(*(s3.goal[:2] - s3.start[:2])) == pytest.approx(120, abs=5)
@@ -46,7 +48,9 @@ def test_start_inside_land_names_the_polygon(tmp_path):
     text = (SCENARIOS_DIR / "s1.toml").read_text().replace("north = -452.0", "north = -452.0\n#", 1)
     text = text.replace("east = -334.0", "east = -368.0", 1)
     path = tmp_path / "bad.toml"
-    path.write_text(text.replace('"../maps/trondheim.json"', f'"{SCENARIOS_DIR.parent / "maps" / "trondheim.json"}"'))
+    path.write_text(
+        text.replace('"../maps/trondheim.json"', f'"{SCENARIOS_DIR.parent / "maps" / "trondheim.json"}"')
+    )
     with pytest.raises(InputError, match=r"start .* inside land polygon 26"):
         load_checked(path)
 

@@ -88,7 +88,9 @@ def test_allocation_reproduces_feasible_tau_exactly(params):
         # the commands reproduce the forces: thrust(rpm) along the azimuth
         for i, t in enumerate(params.thrusters):
             thrust = t.thrust(a.rpm[i])
-            np.testing.assert_allclose(thrust * np.array([np.cos(a.azimuth[i]), np.sin(a.azimuth[i])]), a.forces[i], atol=1e-6)
+            np.testing.assert_allclose(
+                thrust * np.array([np.cos(a.azimuth[i]), np.sin(a.azimuth[i])]), a.forces[i], atol=1e-6
+            )
             assert abs(a.rpm[i]) <= t.max_rpm + 1e-9
 
 
@@ -125,7 +127,10 @@ def test_fixed_layout_bytes_equal_rosbags(flights):
                 cols["seq"] = np.arange(1, len(idx) + 1, dtype=np.uint32)
             fast = FixedLayout(factory, ser, msgtype, tuple(cols)).encode(cols)
             for k in (0, len(idx) // 2, len(idx) - 1):
-                row = {name: (int(c[k]) if name in ("sec", "nanosec", "seq") else float(c[k])) for name, c in cols.items()}
+                row = {
+                    name: (int(c[k]) if name in ("sec", "nanosec", "seq") else float(c[k]))
+                    for name, c in cols.items()
+                }
                 assert fast[k] == bytes(ser(factory.build(msgtype, row), msgtype)), (version, topic)
 
 
@@ -187,9 +192,12 @@ def test_mcap_is_chunked_indexed_and_readable_by_mcap(written_logs):
         names = {m.name: m.metadata for m in reader.iter_metadata()}
         assert names["dock"]["seed"] == "1"
         count = sum(1 for _ in reader.iter_decoded_messages(topics=["/navigation/twist_body"]))
-        assert count == summary.statistics.channel_message_counts[
-            next(cid for cid, ch in summary.channels.items() if ch.topic == "/navigation/twist_body")
-        ]
+        assert (
+            count
+            == summary.statistics.channel_message_counts[
+                next(cid for cid, ch in summary.channels.items() if ch.topic == "/navigation/twist_body")
+            ]
+        )
 
 
 def test_same_seed_same_log(plans, params, tmp_path):
@@ -221,7 +229,9 @@ def s1_traj(plans, params, harbour, scenarios, tmp_path_factory):
     from planner_service.trajectory import write_trajectory
 
     sc = scenarios["s1"]
-    req = plan_request_msg(harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=False), "s1")
+    req = plan_request_msg(
+        harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=False), "s1"
+    )
     path = tmp_path_factory.mktemp("sim") / "s1.traj.json"
     write_trajectory(to_trajectory(plans["s1"], params, harbour, req), path)
     return path
@@ -232,7 +242,14 @@ def test_simulate_cli_json_summary(run_cli, s1_traj, tmp_path):
     code, stdout, err = run_cli("simulate", s1_traj, "-o", out, "--json", "--wind", "3@45", "--seed", "2")
     assert code == 0, err
     summary = json.loads(stdout)
-    for key in ("duration_s", "final_position_error_m", "final_heading_error_deg", "max_position_error_m", "E_mech", "E_elec_kJ"):
+    for key in (
+        "duration_s",
+        "final_position_error_m",
+        "final_heading_error_deg",
+        "max_position_error_m",
+        "E_mech",
+        "E_elec_kJ",
+    ):
         assert isinstance(summary[key], float)
     assert out.exists() and not list(tmp_path.glob("*.tmp"))
 

@@ -22,7 +22,9 @@ def s1_file(plans, params, harbour, scenarios, tmp_path_factory):
     sc = scenarios["s1"]
     from planner_service.planner import PlanOptions
 
-    req = plan_request_msg(harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=False), "s1")
+    req = plan_request_msg(
+        harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=False), "s1"
+    )
     path = tmp_path_factory.mktemp("traj") / "s1.traj.json"
     write_trajectory(to_trajectory(plans["s1"], params, harbour, req), path)
     return path
@@ -42,7 +44,18 @@ def test_round_trip(s1_file, plans):
 
 def test_json_keeps_proto_field_names(s1_file):
     doc = json.loads(s1_file.read_text())
-    for key in ("schema_version", "provenance", "vessel", "frame", "t", "states", "inputs", "astar_path", "solver", "verification"):
+    for key in (
+        "schema_version",
+        "provenance",
+        "vessel",
+        "frame",
+        "t",
+        "states",
+        "inputs",
+        "astar_path",
+        "solver",
+        "verification",
+    ):
         assert key in doc
     assert set(doc["states"][0]) == {"north", "east", "heading", "u", "v", "r"}
     assert set(doc["inputs"][0]["thrusters"][0]) == {"fx", "fy"}
@@ -89,4 +102,6 @@ def test_generated_code_matches_the_proto(tmp_path):
            f"--pyi_out={tmp_path}", str(PROTO_DIR / "docking.proto")]  # fmt: skip
     subprocess.run(cmd, check=True)
     for name in ("docking_pb2.py", "docking_pb2.pyi"):
-        assert (tmp_path / name).read_text() == (PROTO_DIR / name).read_text(), f"{name} is stale: regenerate it"
+        assert (tmp_path / name).read_text() == (PROTO_DIR / name).read_text(), (
+            f"{name} is stale: regenerate it"
+        )

@@ -33,7 +33,9 @@ def test_parameters_match_design(params):
     assert params.M[1, 2] == pytest.approx(62.386) and params.M[2, 1] == pytest.approx(28.141)
     assert params.n_thrusters == 2
     assert [t.x_m for t in params.thrusters] == [1.8, -1.8]
-    with pytest.raises(Exception):
+    from dataclasses import FrozenInstanceError
+
+    with pytest.raises(FrozenInstanceError):
         params.name = "other"  # immutable
 
 
@@ -51,9 +53,16 @@ def test_numpy_and_casadi_dynamics_agree(params):
         abs_fn = make_abs(smoothing)
         f = ca.Function("f", [X, T], [dynamics(params, X, T, abs_fn)])
         for _ in range(50):
-            x = np.r_[rng.uniform(-500, 500, 2), rng.uniform(-np.pi, np.pi), rng.uniform(-2, 2, 2), rng.uniform(-0.3, 0.3)]
+            x = np.r_[
+                rng.uniform(-500, 500, 2),
+                rng.uniform(-np.pi, np.pi),
+                rng.uniform(-2, 2, 2),
+                rng.uniform(-0.3, 0.3),
+            ]
             tau = rng.uniform(-1000, 1000, 3)
-            np.testing.assert_allclose(np.asarray(f(x, tau)).ravel(), dynamics(params, x, tau, abs_fn), rtol=0, atol=1e-9)
+            np.testing.assert_allclose(
+                np.asarray(f(x, tau)).ravel(), dynamics(params, x, tau, abs_fn), rtol=0, atol=1e-9
+            )
 
 
 def test_batch_evaluation_matches_single(params):
