@@ -1,10 +1,8 @@
-from collections.abc import Iterable as _Iterable
-from collections.abc import Mapping as _Mapping
-from typing import ClassVar as _ClassVar
-
+from google.protobuf.internal import containers as _containers
 from google.protobuf import descriptor as _descriptor
 from google.protobuf import message as _message
-from google.protobuf.internal import containers as _containers
+from collections.abc import Iterable as _Iterable, Mapping as _Mapping
+from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 
 DESCRIPTOR: _descriptor.FileDescriptor
 
@@ -22,7 +20,7 @@ class State(_message.Message):
     u: float
     v: float
     r: float
-    def __init__(self, north: float | None = ..., east: float | None = ..., heading: float | None = ..., u: float | None = ..., v: float | None = ..., r: float | None = ...) -> None: ...
+    def __init__(self, north: _Optional[float] = ..., east: _Optional[float] = ..., heading: _Optional[float] = ..., u: _Optional[float] = ..., v: _Optional[float] = ..., r: _Optional[float] = ...) -> None: ...
 
 class ThrusterForce(_message.Message):
     __slots__ = ("fx", "fy")
@@ -30,13 +28,13 @@ class ThrusterForce(_message.Message):
     FY_FIELD_NUMBER: _ClassVar[int]
     fx: float
     fy: float
-    def __init__(self, fx: float | None = ..., fy: float | None = ...) -> None: ...
+    def __init__(self, fx: _Optional[float] = ..., fy: _Optional[float] = ...) -> None: ...
 
 class Input(_message.Message):
     __slots__ = ("thrusters",)
     THRUSTERS_FIELD_NUMBER: _ClassVar[int]
     thrusters: _containers.RepeatedCompositeFieldContainer[ThrusterForce]
-    def __init__(self, thrusters: _Iterable[ThrusterForce | _Mapping] | None = ...) -> None: ...
+    def __init__(self, thrusters: _Optional[_Iterable[_Union[ThrusterForce, _Mapping]]] = ...) -> None: ...
 
 class Point2(_message.Message):
     __slots__ = ("north", "east")
@@ -44,7 +42,7 @@ class Point2(_message.Message):
     EAST_FIELD_NUMBER: _ClassVar[int]
     north: float
     east: float
-    def __init__(self, north: float | None = ..., east: float | None = ...) -> None: ...
+    def __init__(self, north: _Optional[float] = ..., east: _Optional[float] = ...) -> None: ...
 
 class Frame(_message.Message):
     __slots__ = ("name", "origin_lat_deg", "origin_lon_deg")
@@ -54,7 +52,7 @@ class Frame(_message.Message):
     name: str
     origin_lat_deg: float
     origin_lon_deg: float
-    def __init__(self, name: str | None = ..., origin_lat_deg: float | None = ..., origin_lon_deg: float | None = ...) -> None: ...
+    def __init__(self, name: _Optional[str] = ..., origin_lat_deg: _Optional[float] = ..., origin_lon_deg: _Optional[float] = ...) -> None: ...
 
 class ThrusterInfo(_message.Message):
     __slots__ = ("name", "x_m", "y_m", "max_thrust_n")
@@ -66,7 +64,7 @@ class ThrusterInfo(_message.Message):
     x_m: float
     y_m: float
     max_thrust_n: float
-    def __init__(self, name: str | None = ..., x_m: float | None = ..., y_m: float | None = ..., max_thrust_n: float | None = ...) -> None: ...
+    def __init__(self, name: _Optional[str] = ..., x_m: _Optional[float] = ..., y_m: _Optional[float] = ..., max_thrust_n: _Optional[float] = ...) -> None: ...
 
 class VesselInfo(_message.Message):
     __slots__ = ("name", "length_m", "beam_m", "thrusters", "config_sha256")
@@ -80,7 +78,7 @@ class VesselInfo(_message.Message):
     beam_m: float
     thrusters: _containers.RepeatedCompositeFieldContainer[ThrusterInfo]
     config_sha256: str
-    def __init__(self, name: str | None = ..., length_m: float | None = ..., beam_m: float | None = ..., thrusters: _Iterable[ThrusterInfo | _Mapping] | None = ..., config_sha256: str | None = ...) -> None: ...
+    def __init__(self, name: _Optional[str] = ..., length_m: _Optional[float] = ..., beam_m: _Optional[float] = ..., thrusters: _Optional[_Iterable[_Union[ThrusterInfo, _Mapping]]] = ..., config_sha256: _Optional[str] = ...) -> None: ...
 
 class PlanOptions(_message.Message):
     __slots__ = ("method", "time_step_s", "average_speed_mps", "obstacle_half_width_m", "length_padding_m", "sector_margin_m", "docking", "max_solve_time_s", "max_time_s")
@@ -102,7 +100,7 @@ class PlanOptions(_message.Message):
     docking: bool
     max_solve_time_s: float
     max_time_s: float
-    def __init__(self, method: str | None = ..., time_step_s: float | None = ..., average_speed_mps: float | None = ..., obstacle_half_width_m: float | None = ..., length_padding_m: float | None = ..., sector_margin_m: float | None = ..., docking: bool | None = ..., max_solve_time_s: float | None = ..., max_time_s: float | None = ...) -> None: ...
+    def __init__(self, method: _Optional[str] = ..., time_step_s: _Optional[float] = ..., average_speed_mps: _Optional[float] = ..., obstacle_half_width_m: _Optional[float] = ..., length_padding_m: _Optional[float] = ..., sector_margin_m: _Optional[float] = ..., docking: _Optional[bool] = ..., max_solve_time_s: _Optional[float] = ..., max_time_s: _Optional[float] = ...) -> None: ...
 
 class PlanRequest(_message.Message):
     __slots__ = ("map_id", "map_json", "start", "goal", "options", "scenario")
@@ -118,7 +116,7 @@ class PlanRequest(_message.Message):
     goal: State
     options: PlanOptions
     scenario: str
-    def __init__(self, map_id: str | None = ..., map_json: str | None = ..., start: State | _Mapping | None = ..., goal: State | _Mapping | None = ..., options: PlanOptions | _Mapping | None = ..., scenario: str | None = ...) -> None: ...
+    def __init__(self, map_id: _Optional[str] = ..., map_json: _Optional[str] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., options: _Optional[_Union[PlanOptions, _Mapping]] = ..., scenario: _Optional[str] = ...) -> None: ...
 
 class Provenance(_message.Message):
     __slots__ = ("tool", "tool_version", "created_utc", "map_name", "map_sha256", "scenario", "scenario_sha256", "request", "library_versions")
@@ -128,7 +126,7 @@ class Provenance(_message.Message):
         VALUE_FIELD_NUMBER: _ClassVar[int]
         key: str
         value: str
-        def __init__(self, key: str | None = ..., value: str | None = ...) -> None: ...
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[str] = ...) -> None: ...
     TOOL_FIELD_NUMBER: _ClassVar[int]
     TOOL_VERSION_FIELD_NUMBER: _ClassVar[int]
     CREATED_UTC_FIELD_NUMBER: _ClassVar[int]
@@ -147,7 +145,7 @@ class Provenance(_message.Message):
     scenario_sha256: str
     request: PlanRequest
     library_versions: _containers.ScalarMap[str, str]
-    def __init__(self, tool: str | None = ..., tool_version: str | None = ..., created_utc: str | None = ..., map_name: str | None = ..., map_sha256: str | None = ..., scenario: str | None = ..., scenario_sha256: str | None = ..., request: PlanRequest | _Mapping | None = ..., library_versions: _Mapping[str, str] | None = ...) -> None: ...
+    def __init__(self, tool: _Optional[str] = ..., tool_version: _Optional[str] = ..., created_utc: _Optional[str] = ..., map_name: _Optional[str] = ..., map_sha256: _Optional[str] = ..., scenario: _Optional[str] = ..., scenario_sha256: _Optional[str] = ..., request: _Optional[_Union[PlanRequest, _Mapping]] = ..., library_versions: _Optional[_Mapping[str, str]] = ...) -> None: ...
 
 class SolverReport(_message.Message):
     __slots__ = ("solver", "status", "converged", "iterations", "solve_time_s", "build_time_s", "astar_time_s", "total_time_s", "objective", "attempts", "n_obstacle_constraints", "n_rectangles", "max_constraint_violation", "notes")
@@ -179,7 +177,7 @@ class SolverReport(_message.Message):
     n_rectangles: int
     max_constraint_violation: float
     notes: _containers.RepeatedScalarFieldContainer[str]
-    def __init__(self, solver: str | None = ..., status: str | None = ..., converged: bool | None = ..., iterations: int | None = ..., solve_time_s: float | None = ..., build_time_s: float | None = ..., astar_time_s: float | None = ..., total_time_s: float | None = ..., objective: float | None = ..., attempts: int | None = ..., n_obstacle_constraints: int | None = ..., n_rectangles: int | None = ..., max_constraint_violation: float | None = ..., notes: _Iterable[str] | None = ...) -> None: ...
+    def __init__(self, solver: _Optional[str] = ..., status: _Optional[str] = ..., converged: _Optional[bool] = ..., iterations: _Optional[int] = ..., solve_time_s: _Optional[float] = ..., build_time_s: _Optional[float] = ..., astar_time_s: _Optional[float] = ..., total_time_s: _Optional[float] = ..., objective: _Optional[float] = ..., attempts: _Optional[int] = ..., n_obstacle_constraints: _Optional[int] = ..., n_rectangles: _Optional[int] = ..., max_constraint_violation: _Optional[float] = ..., notes: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class Violation(_message.Message):
     __slots__ = ("kind", "detail", "value", "time_s")
@@ -191,7 +189,7 @@ class Violation(_message.Message):
     detail: str
     value: float
     time_s: float
-    def __init__(self, kind: str | None = ..., detail: str | None = ..., value: float | None = ..., time_s: float | None = ...) -> None: ...
+    def __init__(self, kind: _Optional[str] = ..., detail: _Optional[str] = ..., value: _Optional[float] = ..., time_s: _Optional[float] = ...) -> None: ...
 
 class VerificationReport(_message.Message):
     __slots__ = ("safe", "min_clearance_m", "nearest_polygon_id", "max_dynamics_error_m", "open_loop_drift_m", "bounds_ok", "max_speed_mps", "max_yaw_rate_dps", "max_thruster_force_n", "final_position_error_m", "final_heading_error_deg", "integrator_dt_s", "sample_dt_s", "max_allowed_dynamics_error_m", "violations")
@@ -225,7 +223,7 @@ class VerificationReport(_message.Message):
     sample_dt_s: float
     max_allowed_dynamics_error_m: float
     violations: _containers.RepeatedCompositeFieldContainer[Violation]
-    def __init__(self, safe: bool | None = ..., min_clearance_m: float | None = ..., nearest_polygon_id: str | None = ..., max_dynamics_error_m: float | None = ..., open_loop_drift_m: float | None = ..., bounds_ok: bool | None = ..., max_speed_mps: float | None = ..., max_yaw_rate_dps: float | None = ..., max_thruster_force_n: float | None = ..., final_position_error_m: float | None = ..., final_heading_error_deg: float | None = ..., integrator_dt_s: float | None = ..., sample_dt_s: float | None = ..., max_allowed_dynamics_error_m: float | None = ..., violations: _Iterable[Violation | _Mapping] | None = ...) -> None: ...
+    def __init__(self, safe: _Optional[bool] = ..., min_clearance_m: _Optional[float] = ..., nearest_polygon_id: _Optional[str] = ..., max_dynamics_error_m: _Optional[float] = ..., open_loop_drift_m: _Optional[float] = ..., bounds_ok: _Optional[bool] = ..., max_speed_mps: _Optional[float] = ..., max_yaw_rate_dps: _Optional[float] = ..., max_thruster_force_n: _Optional[float] = ..., final_position_error_m: _Optional[float] = ..., final_heading_error_deg: _Optional[float] = ..., integrator_dt_s: _Optional[float] = ..., sample_dt_s: _Optional[float] = ..., max_allowed_dynamics_error_m: _Optional[float] = ..., violations: _Optional[_Iterable[_Union[Violation, _Mapping]]] = ...) -> None: ...
 
 class Trajectory(_message.Message):
     __slots__ = ("schema_version", "provenance", "vessel", "frame", "method", "t", "states", "inputs", "astar_path", "solver", "verification", "start", "goal", "energy")
@@ -257,4 +255,4 @@ class Trajectory(_message.Message):
     start: State
     goal: State
     energy: float
-    def __init__(self, schema_version: int | None = ..., provenance: Provenance | _Mapping | None = ..., vessel: VesselInfo | _Mapping | None = ..., frame: Frame | _Mapping | None = ..., method: str | None = ..., t: _Iterable[float] | None = ..., states: _Iterable[State | _Mapping] | None = ..., inputs: _Iterable[Input | _Mapping] | None = ..., astar_path: _Iterable[Point2 | _Mapping] | None = ..., solver: SolverReport | _Mapping | None = ..., verification: VerificationReport | _Mapping | None = ..., start: State | _Mapping | None = ..., goal: State | _Mapping | None = ..., energy: float | None = ...) -> None: ...
+    def __init__(self, schema_version: _Optional[int] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., vessel: _Optional[_Union[VesselInfo, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., method: _Optional[str] = ..., t: _Optional[_Iterable[float]] = ..., states: _Optional[_Iterable[_Union[State, _Mapping]]] = ..., inputs: _Optional[_Iterable[_Union[Input, _Mapping]]] = ..., astar_path: _Optional[_Iterable[_Union[Point2, _Mapping]]] = ..., solver: _Optional[_Union[SolverReport, _Mapping]] = ..., verification: _Optional[_Union[VerificationReport, _Mapping]] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., energy: _Optional[float] = ...) -> None: ...
