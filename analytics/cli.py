@@ -1,15 +1,186 @@
-"""`analyze` subcommands (analytics/). Ingestion and metrics are not built yet."""
+"""`analyze` and `dock compare` (analytics/)."""
 
 from __future__ import annotations
 
+import json
+import math
 from pathlib import Path
 
 import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from sim.errors import InputError
+
+COLUMNS = (("E_elec_kJ", "E_elec [kJ]"), ("E_mech", "E_mech"), ("IAE", "IAE"), ("IAEW", "IAEW"),
+           ("DNO_min_m", "DNO min [m]"), ("clearance_min_m", "clearance min [m]"), ("C", "C"), ("AWT", "AWT"))  # fmt: skip
+
+
+def _fmt(v) -> str:
+    return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.2f}"
 
 
 def analyze(
-    log: Path = typer.Argument(..., help="Sea-trial log (ROS 2 MCAP, rosbag2 directory, ROS 1 .bag)."),
+    log: Path = typer.Argument(
+        ..., help="Sea-trial log: ROS 2 MCAP, rosbag2 directory (sqlite3 or MCAP), ROS 1 .bag."
+    ),
+    db: Path = typer.Option(Path("trials.duckdb"), "--db", help="DuckDB database to ingest into."),
+    map_file: Path = typer.Option(
+        None, "--map", help="Harbour map for DNO and clearance (default: bundled, if the frame matches)."
+    ),
+    topics: Path = typer.Option(None, "--topics", help="Topic-map TOML overriding the built-in one."),
+    scenario: str = typer.Option(
+        None, "--scenario", help="Scenario label (default: from the log's metadata)."
+    ),
+    method: str = typer.Option(None, "--method", help="Method label (default: from the log's metadata)."),
+    nominal_voltage: float = typer.Option(
+        None, "--nominal-voltage", help="Assume this voltage [V] where a voltage channel has no valid sample."
+    ),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+    plots: Path = typer.Option(None, "--plots", help="Write PNG figures into this folder."),
+    export_parquet: Path = typer.Option(
+        None, "--export-parquet", help="Write one Parquet file per topic into this folder."
+    ),
+    salvage: bool = typer.Option(
+        False, "--salvage", help="Ingest the readable part of a truncated log, marked partial."
+    ),
 ) -> None:
-    """Analyze a sea-trial log (not yet available)."""
-    typer.echo("analyze: not yet available (the analytics issue has not landed)", err=True)
-    raise typer.Exit(1)
+    """Ingest a sea-trial log into DuckDB, filter current/voltage (App. A), compute the docking metrics.
+
+    Examples:
+      analyze trial.mcap
+      analyze out/s2.mcap --db trials.duckdb --plots figs/ --json
+      analyze ../shared/external/bags/ros2/rosbag2-talker-mcap --export-parquet pq/
+    """
+    from analytics.analyze import analyze_run, metadata_frame, store_metrics
+    from analytics.ingest import connect, ingest, run_sql
+    from analytics.ingest import export_parquet as export
+    from analytics.topicmap import load_topic_map
+    from planner_service import DEFAULT_MAP
+    from planner_service.maps import load_map
+    from sim.vessel import load_vessel
+
+    if nominal_voltage is not None and not (0.0 < nominal_voltage < 1000.0):
+        raise InputError(f"--nominal-voltage {nominal_voltage}: must be in (0, 1000) V")
+    tmap = load_topic_map(topics)
+    harbour = load_map(map_file) if map_file else None
+    out = Console(stderr=True) if as_json else Console()
+    con = connect(db)
+    try:
+        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                      console=Console(stderr=True), transient=True) as bar:  # fmt: skip
+            task = bar.add_task(f"ingesting {log.name}")
+            labels = {"scenario": scenario or "", "method": method or ""}
+            result = ingest(con, log, salvage=salvage, labels=labels,
+                            progress=lambda n: bar.update(task, description=f"ingesting {log.name}: {n} messages"))  # fmt: skip
+            if not result.new and (scenario or method):
+                run_sql(con, "UPDATE runs SET scenario = coalesce(nullif(?, ''), scenario), "
+                        "method = coalesce(nullif(?, ''), method) WHERE run_id = ?", [scenario or "", method or "", result.run_id])  # fmt: skip
+            bar.update(task, description="computing metrics")
+            harbour_reason = ""
+            if harbour is None:
+                frame = metadata_frame(con, result.run_id)
+                bundled = load_map(DEFAULT_MAP)
+                if frame == bundled.frame:
+                    harbour = bundled
+                else:
+                    harbour_reason = (f"no --map given and the log's frame {frame!r} is not the bundled map's "
+                                      f"{bundled.frame!r}")  # fmt: skip
+            analysis = analyze_run(
+                con, result.run_id, tmap, load_vessel(), harbour, nominal_voltage, harbour_reason
+            )
+            store_metrics(con, analysis)
+            written = export(con, result.run_id, export_parquet) if export_parquet else []
+        if plots:
+            from analytics.plots import write_plots
+
+            figures = write_plots(analysis, harbour, load_vessel(), plots)
+    finally:
+        con.close()
+
+    doc = analysis.to_json()
+    doc["run"].update(new=result.new, topic_counts=result.topic_counts, db=str(db))
+    if as_json:
+        typer.echo(json.dumps(doc, default=str))
+        return
+    run = analysis.run
+    label = " / ".join(x for x in (run["scenario"], run["method"]) if x) or Path(run["file"]).name
+    status = "ingested" if result.new else "already in the database"
+    out.print(f"run {run['run_id']} ({status}): {escape(str(log))}, {run['format']}, {run['message_count']} messages"
+              + (" [partial]" if run["partial"] else ""))  # fmt: skip
+    t = Table(title=f"end values of the metrics (thesis §5.2): {escape(label)}")
+    t.add_column("run")
+    for _, title in COLUMNS:
+        t.add_column(title, justify="right")
+    t.add_row(escape(label), *(_fmt(analysis.metrics.get(k)) for k, _ in COLUMNS))
+    out.print(t)
+    for k, reason in analysis.unavailable.items():
+        out.print(f"unavailable: {k}: {escape(reason)}")
+    for k, f in analysis.filter.items():
+        if f["replaced"]:
+            out.print(f"App. A filter: {k}: {f['replaced']} of {f['samples']} samples replaced")
+    if analysis.signals["missing"]:
+        out.print(
+            "missing signals: "
+            + escape(", ".join(f"{k} ({v})" for k, v in analysis.signals["missing"].items()))
+        )
+    for n in analysis.notes:
+        out.print(f"note: {escape(n)}")
+    if export_parquet:
+        out.print(f"wrote {len(written)} Parquet files to {export_parquet}")
+    if plots:
+        out.print(f"wrote {len(figures)} figures to {plots}")
+
+
+def compare(
+    db: Path = typer.Option(Path("trials.duckdb"), "--db", help="DuckDB database of analysed runs."),
+    scenario: str = typer.Option(None, "--scenario", help="Only this scenario."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Compare the analysed runs, grouped by scenario and method; the best value of each column is marked.
+
+    Example: dock compare --db trials.duckdb --scenario s1
+    """
+    from analytics.ingest import connect, run_sql
+
+    if not db.exists():
+        raise InputError(f"{db}: no such database (run `analyze LOG --db {db}` first)")
+    con = connect(db, read_only=True)
+    try:
+        rows = run_sql(con, """
+            SELECT r.scenario, r.method, r.run_id, m.name, m.value FROM runs r JOIN metrics m USING (run_id)
+            WHERE (? IS NULL OR r.scenario = ?) ORDER BY r.scenario, r.method, r.run_id""", [scenario, scenario])  # fmt: skip
+    finally:
+        con.close()
+    if not rows:
+        raise InputError(f"{db}: no analysed runs" + (f" for scenario {scenario!r}" if scenario else ""))
+    table: dict[tuple, dict] = {}
+    for sc, me, rid, name, value in rows:
+        table.setdefault((sc or "-", me or "-", rid), {})[name] = value
+    if as_json:
+        typer.echo(json.dumps({"runs": [{"scenario": k[0], "method": k[1], "run_id": k[2], "metrics": v}
+                                        for k, v in table.items()]}))  # fmt: skip
+        return
+    console = Console()
+    for sc in sorted({k[0] for k in table}):
+        keys = [k for k in table if k[0] == sc]
+        best = {}
+        for col, _ in COLUMNS:
+            vals = [table[k].get(col) for k in keys if table[k].get(col) is not None]
+            if vals:  # lower is better for every metric except the distances to obstacles
+                best[col] = max(vals) if col in ("DNO_min_m", "clearance_min_m") else min(vals)
+        t = Table(title=f"scenario {sc} (* = best)")
+        t.add_column("method")
+        t.add_column("run", justify="right")
+        for _, title in COLUMNS:
+            t.add_column(title, justify="right")
+        for k in keys:
+            cells = []
+            for col, _ in COLUMNS:
+                v = table[k].get(col)
+                mark = "*" if v is not None and len(keys) > 1 and v == best.get(col) else ""
+                cells.append(f"[bold green]{_fmt(v)}{mark}[/]" if mark else _fmt(v))
+            t.add_row(escape(k[1]), str(k[2]), *cells)
+        console.print(t)

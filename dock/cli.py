@@ -14,7 +14,7 @@ from pathlib import Path
 import typer
 
 import sim
-from analytics.cli import analyze
+from analytics.cli import analyze, compare
 from dock.simulate import simulate_command
 from planner_service.cli import map_app
 from planner_service.cli import plan as plan_command
@@ -44,7 +44,13 @@ app.command(
     "simulate",
     short_help="Fly a plan in closed loop, write a log.  e.g. dock simulate s2.traj.json -o s2.mcap",
 )(simulate_command)
-app.command("analyze", short_help="Analyze a sea-trial log.  e.g. dock analyze trial.mcap")(analyze)
+app.command(
+    "analyze", short_help="Ingest a sea-trial log, compute the docking metrics.  e.g. dock analyze trial.mcap"
+)(analyze)
+app.command(
+    "compare",
+    short_help="Compare analysed runs by scenario and method.  e.g. dock compare --db trials.duckdb",
+)(compare)
 
 
 @app.command("version", short_help="Versions of the tool and its key libraries.  e.g. dock version")

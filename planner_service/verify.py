@@ -106,6 +106,39 @@ def hull_polygons(params: VesselParams, states: np.ndarray):
     return shapely.polygons(np.stack([n, e], axis=-1))
 
 
+def hull_clearance(
+    params: VesselParams, harbour: HarbourMap, states: np.ndarray
+) -> tuple[np.ndarray, list[str]]:
+    """Distance [m] from the hull outline at each state (6, K) to the nearest land polygon (0 when
+    they touch or overlap), and that polygon's id.
+
+    Land is clipped to a corridor around the track first: the distance of a hull to the clipped part
+    equals that to the whole polygon whenever it is below CORRIDOR_M minus the hull's radius; beyond
+    the corridor the clearance is reported as the track's distance to the nearest land.
+    """
+    hulls = hull_polygons(params, states)
+    track = LineString(states[:2].T) if states.shape[1] > 1 else shapely.Point(states[:2, 0])
+    corridor = track.buffer(CORRIDOR_M)
+    best = np.full(states.shape[1], np.inf)
+    ids = [""] * states.shape[1]
+    for poly in harbour.polygons_near(track, CORRIDOR_M):
+        part = poly.shape.intersection(corridor)
+        if part.is_empty:
+            continue
+        d = shapely.distance(hulls, part)
+        closer = d < best
+        best[closer] = d[closer]
+        for j in np.flatnonzero(closer):
+            ids[j] = poly.id
+    if not np.isfinite(best).all():
+        far, far_id = harbour.clearance(track)
+        missing = ~np.isfinite(best)
+        best[missing] = max(far, CORRIDOR_M)
+        for j in np.flatnonzero(missing):
+            ids[j] = far_id
+    return best, ids
+
+
 def verify_plan(
     params: VesselParams,
     harbour: HarbourMap,
@@ -161,32 +194,17 @@ def verify_plan(
     stride = max(int(round(sample_dt / (times[1] - times[0]))), 1) if len(times) > 1 else 1
     samples = fine[:, ::stride]
     sample_t = times[::stride]
-    hulls = hull_polygons(params, samples)
-    track = LineString(samples[:2].T) if samples.shape[1] > 1 else shapely.Point(samples[:2, 0])
-    # Land is clipped to a corridor around the track first: the distance of a hull to the clipped
-    # part equals that to the whole polygon whenever it is below CORRIDOR_M - hull radius.
-    corridor = track.buffer(CORRIDOR_M)
-    min_clear, nearest_id = np.inf, ""
-    for poly in harbour.polygons_near(track, CORRIDOR_M):
-        part = poly.shape.intersection(corridor)
-        if part.is_empty:
-            continue
-        d = shapely.distance(hulls, part)
-        k = int(np.argmin(d))
-        if d[k] < min_clear:
-            min_clear, nearest_id = float(d[k]), poly.id
-        hit = np.flatnonzero(d <= 0.0)
-        if len(hit):
-            violations.append(
-                Violation(
-                    "collision",
-                    f"hull intersects polygon {poly.id} ({poly.kind})",
-                    0.0,
-                    float(sample_t[hit[0]]),
-                )
+    clear, ids = hull_clearance(params, harbour, samples)
+    k = int(np.argmin(clear))
+    min_clear, nearest_id = float(clear[k]), ids[k]
+    for kind_id in sorted({ids[j] for j in np.flatnonzero(clear <= 0.0)}):
+        j = int(np.flatnonzero((clear <= 0.0) & (np.array(ids) == kind_id))[0])
+        poly = next(p for p in harbour.polygons if p.id == kind_id)
+        violations.append(
+            Violation(
+                "collision", f"hull intersects polygon {poly.id} ({poly.kind})", 0.0, float(sample_t[j])
             )
-    if not np.isfinite(min_clear):  # nothing within the corridor: report the nearest land anyway
-        min_clear, nearest_id = harbour.clearance(track)
+        )
 
     safe = not any(v.kind in ("collision", "dynamics", "bound", "goal") for v in violations)
     return VerificationReport(

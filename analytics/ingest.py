@@ -1,0 +1,279 @@
+"""Generic ingestion of any log into DuckDB: one table per topic, flattened typed columns.
+
+Every message type is flattened by walking its first message: nested fields become columns named
+`a.b.c`, primitive arrays become LIST columns, sequences of messages a JSON text column; each row
+carries `run_id` and `log_time_ns`. Catalog tables:
+
+  runs    run_id, file, sha256 (unique), format, start/end [ns], message_count, topic_counts (JSON),
+          metadata (JSON: MCAP metadata records and /dock/provenance), scenario, method, partial, ...
+  topics  run_id, topic, msgtype, table_name, message_count, first_ns, last_ns
+
+A log already in the database (same SHA-256) is not ingested again. Each run is written in one
+transaction: a failure leaves the database as it was.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import duckdb
+import numpy as np
+import pyarrow as pa
+
+import sim
+from analytics.reader import LogReader
+from sim.errors import InputError
+
+CATALOG = """
+CREATE SEQUENCE IF NOT EXISTS run_ids START 1;
+CREATE TABLE IF NOT EXISTS runs (
+    run_id INTEGER PRIMARY KEY, file VARCHAR, sha256 VARCHAR UNIQUE, format VARCHAR,
+    start_ns BIGINT, end_ns BIGINT, message_count BIGINT, topic_counts VARCHAR, metadata VARCHAR,
+    scenario VARCHAR, method VARCHAR, partial BOOLEAN, partial_reason VARCHAR,
+    ingested_utc VARCHAR, tool_version VARCHAR);
+CREATE TABLE IF NOT EXISTS topics (
+    run_id INTEGER, topic VARCHAR, msgtype VARCHAR, table_name VARCHAR, message_count BIGINT,
+    first_ns BIGINT, last_ns BIGINT);
+CREATE TABLE IF NOT EXISTS tables (table_name VARCHAR PRIMARY KEY, topic VARCHAR, msgtype VARCHAR);
+CREATE TABLE IF NOT EXISTS metrics (
+    run_id INTEGER, name VARCHAR, value DOUBLE, unit VARCHAR, unavailable VARCHAR, computed_utc VARCHAR);
+"""
+
+
+def run_sql(con, sql: str, params=None) -> list:
+    """Execute and fetch everything: DuckDB 2 refuses new work while a result is unread."""
+    return con.execute(sql, params).fetchall() if params is not None else con.execute(sql).fetchall()
+
+
+def connect(db: str | Path, read_only: bool = False) -> duckdb.DuckDBPyConnection:
+    try:
+        con = duckdb.connect(str(db), read_only=read_only)
+    except duckdb.Error as exc:
+        raise InputError(f"{db}: cannot open the DuckDB database ({exc})") from None
+    if not read_only:
+        for stmt in filter(str.strip, CATALOG.split(";")):
+            run_sql(con, stmt)
+    return con
+
+
+# --- flattening ------------------------------------------------------------------------------
+
+
+def _is_msg(v) -> bool:
+    return hasattr(v, "__dataclass_fields__")
+
+
+def _to_plain(v):
+    if _is_msg(v):
+        return {k: _to_plain(getattr(v, k)) for k in v.__dataclass_fields__ if k != "__msgtype__"}
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (list, tuple)):
+        return [_to_plain(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def _json(v) -> str:
+    return json.dumps(_to_plain(v))
+
+
+def make_flattener(sample) -> tuple[list[str], Callable]:
+    """Column names and a function message -> tuple of column values, from one sample message."""
+    names, exprs = [], []
+
+    def walk(obj, path: list[str]):
+        for key in obj.__dataclass_fields__:
+            if key == "__msgtype__":
+                continue
+            val = getattr(obj, key)
+            p = path + [key]
+            access = "m." + ".".join(p)
+            if _is_msg(val):
+                walk(val, p)
+                continue
+            names.append(".".join(p))
+            if isinstance(val, np.ndarray):
+                exprs.append(f"{access}.tolist()")
+            elif isinstance(val, (list, tuple)) and (len(val) == 0 or _is_msg(val[0])):
+                exprs.append(f"_json({access})")
+            else:
+                exprs.append(access)
+
+    walk(sample, [])
+    code = "lambda m: (" + "".join(e + ", " for e in exprs) + ")"
+    return names, eval(code, {"_json": _json})  # noqa: S307 - generated from field names only
+
+
+def table_name_for(con, topic: str, msgtype: str) -> str:
+    """A table per (topic, message type); the plain topic name when it is free."""
+    base = "t_" + (re.sub(r"[^0-9A-Za-z]+", "_", topic).strip("_") or "root")
+    for name in (base, f"{base}__{re.sub(r'[^0-9A-Za-z]+', '_', msgtype)}"):
+        found = run_sql(con, "SELECT msgtype FROM tables WHERE table_name = ?", [name])
+        row = found[0] if found else None
+        if row is None:
+            run_sql(con, "INSERT INTO tables VALUES (?, ?, ?)", [name, topic, msgtype])
+            return name
+        if row[0] == msgtype:
+            return name
+    raise InputError(f"topic {topic}: cannot find a table name for type {msgtype}")
+
+
+@dataclass
+class IngestResult:
+    run_id: int
+    new: bool
+    message_count: int
+    topic_counts: dict[str, int]
+    partial: bool
+    partial_reason: str
+    format: str
+    sha256: str
+    metadata: dict
+
+
+def _arrow_column(values: list):
+    try:
+        return pa.array(values)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError):
+        return pa.array([None if v is None else json.dumps(_to_plain(v)) for v in values], type=pa.string())
+
+
+def ingest(
+    con, path: str | Path, salvage: bool = False, labels: dict | None = None, progress=None
+) -> IngestResult:
+    """Ingest one log into the database (once per SHA-256)."""
+    reader = LogReader(path, salvage=salvage)
+    c = reader.contents
+    found = run_sql(
+        con,
+        "SELECT run_id, message_count, topic_counts, partial, partial_reason, metadata FROM runs WHERE sha256 = ?",
+        [c.sha256],
+    )
+    if found:
+        row = found[0]
+        return IngestResult(row[0], False, row[1], json.loads(row[2]), row[3], row[4] or "", c.format, c.sha256,
+                            json.loads(row[5]))  # fmt: skip
+
+    rows: dict[int, list] = {}
+    times: dict[int, list] = {}
+    flatteners: dict[int, tuple] = {}
+    decoders: dict[int, Callable] = {}
+    count = 0
+    for conn, t, raw in reader.messages():
+        dec = decoders.get(conn.id)
+        if dec is None:
+            dec = decoders[conn.id] = reader.decoder(conn)
+        msg = dec(raw)
+        fl = flatteners.get(conn.id)
+        if fl is None:
+            fl = flatteners[conn.id] = make_flattener(msg)
+            rows[conn.id], times[conn.id] = [], []
+        rows[conn.id].append(fl[1](msg))
+        times[conn.id].append(t)
+        count += 1
+        if progress and count % 20000 == 0:
+            progress(count)
+    if count == 0:
+        topics = ", ".join(sorted({x.topic for x in c.connections.values()})) or "none"
+        raise InputError(f"{path}: no messages (topics: {topics})")
+
+    metadata = dict(c.metadata)
+    topic_counts = {conn.topic: 0 for conn in c.connections.values()}
+    for cid, ts in times.items():
+        topic_counts[c.connections[cid].topic] += len(ts)
+    prov = next((cid for cid, conn in c.connections.items() if conn.topic == "/dock/provenance"), None)
+    if prov is not None and rows.get(prov):
+        try:
+            metadata["dock_provenance"] = json.loads(rows[prov][0][0])
+        except (json.JSONDecodeError, IndexError, TypeError):
+            pass
+    labels = labels or {}
+    dock_meta = metadata.get("dock") or metadata.get("dock_provenance") or {}
+    scenario = labels.get("scenario") or dock_meta.get("scenario") or ""
+    method = labels.get("method") or dock_meta.get("method") or ""
+    all_t = [ts for ts in times.values() if ts]
+    start_ns, end_ns = min(min(ts) for ts in all_t), max(max(ts) for ts in all_t)
+
+    con.begin()
+    try:
+        run_id = run_sql(con, "SELECT nextval('run_ids')")[0][0]
+        for cid, conn in sorted(c.connections.items()):
+            n = len(times.get(cid, []))
+            table = table_name_for(con, conn.topic, conn.msgtype) if n else ""
+            if n:
+                names, _ = flatteners[cid]
+                order = np.argsort(np.asarray(times[cid], dtype=np.int64), kind="stable")
+                cols = list(zip(*rows[cid])) if names else []
+                arrays = {"run_id": pa.array(np.full(n, run_id, dtype=np.int32)),
+                          "log_time_ns": pa.array(np.asarray(times[cid], dtype=np.int64)[order])}  # fmt: skip
+                for name, col in zip(names, cols):
+                    arrays[name] = _arrow_column([col[i] for i in order])
+                _append(con, table, pa.table(arrays))
+            run_sql(
+                con,
+                "INSERT INTO topics VALUES (?, ?, ?, ?, ?, ?, ?)",
+                [run_id, conn.topic, conn.msgtype, table, n,
+                 min(times[cid]) if n else None, max(times[cid]) if n else None],
+            )  # fmt: skip
+        run_sql(
+            con,
+            "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            [run_id, str(Path(path).resolve()), c.sha256, c.format, int(start_ns), int(end_ns), count,
+             json.dumps(topic_counts), json.dumps(metadata, default=str), scenario, method, c.partial,
+             c.partial_reason, dt.datetime.now(dt.UTC).isoformat(timespec="seconds"), sim.__version__],
+        )  # fmt: skip
+        con.commit()
+    except BaseException:
+        con.rollback()
+        raise
+    return IngestResult(
+        run_id, True, count, topic_counts, c.partial, c.partial_reason, c.format, c.sha256, metadata
+    )
+
+
+def _append(con, table: str, data: pa.Table) -> None:
+    con.register("incoming", data)
+    try:
+        exists = run_sql(con, "SELECT count(*) FROM information_schema.tables WHERE table_name = ?", [table])[
+            0
+        ][0]
+        if not exists:
+            run_sql(con, f'CREATE TABLE "{table}" AS SELECT * FROM incoming')
+            return
+        have = {
+            r[0]
+            for r in run_sql(
+                con, "SELECT column_name FROM information_schema.columns WHERE table_name = ?", [table]
+            )
+        }
+        for f in data.schema:
+            if f.name not in have:
+                typ = run_sql(con, f'SELECT typeof("{f.name}") FROM incoming LIMIT 1')[0][0]
+                run_sql(con, f'ALTER TABLE "{table}" ADD COLUMN "{f.name}" {typ}')
+        run_sql(con, f'INSERT INTO "{table}" BY NAME SELECT * FROM incoming')
+    finally:
+        con.unregister("incoming")
+
+
+def export_parquet(con, run_id: int, out_dir: str | Path) -> list[Path]:
+    """One Parquet file per topic of a run."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for _topic, table in run_sql(
+        con,
+        "SELECT topic, table_name FROM topics WHERE run_id = ? AND message_count > 0 ORDER BY topic",
+        [run_id],
+    ):
+        target = out / f"{table[2:]}.parquet"
+        run_sql(con, f"COPY (SELECT * FROM \"{table}\" WHERE run_id = {int(run_id)} ORDER BY log_time_ns) "
+                    f"TO '{target.as_posix()}' (FORMAT PARQUET)")  # fmt: skip
+        written.append(target)
+    return written

@@ -1,0 +1,105 @@
+"""The docking metrics of thesis §5.2 (shared/DESIGN.md §7) as pure functions on numpy arrays.
+
+Every metric is a cumulative time series over t (seconds from the start of the run); its end value
+is the last sample. Normalising constants are those of thesis Tables 5.1-5.3.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from planner_service.obstacles import rect_corners
+from sim.electrical import mech_power_index
+
+VOLTAGE_RANGE = (20.0, 30.0)  # thesis Table A.1
+CURRENT_RANGE = (-100.0, 100.0)
+P_E_MAX_M = 3.0  # Table 5.1
+PSI_E_MAX_RAD = np.radians(30.0)
+U_DOT_LIM, V_DOT_LIM, R_DOT_LIM = 1.1, 1.1, 0.2  # Table 5.2 [m/s^2, m/s^2, rad/s^2]
+N_DOT_MAX, ALPHA_DOT_MAX = 650.0, np.radians(55.0)  # Table 5.3 [rpm/s, rad/s]
+
+
+def app_a_filter(values: np.ndarray, valid_range: tuple[float, float]) -> tuple[np.ndarray | None, int]:
+    """Thesis App. A: samples outside the range, or NaN, are replaced by linear interpolation of their
+    valid neighbours (the nearest valid value at the ends). Returns (filtered, number replaced), or
+    (None, n) when no sample is valid."""
+    v = np.asarray(values, dtype=float)
+    ok = np.isfinite(v) & (v >= valid_range[0]) & (v <= valid_range[1])
+    bad = int((~ok).sum())
+    if not ok.any():
+        return None, bad
+    if bad == 0:
+        return v.copy(), 0
+    idx = np.arange(len(v))
+    out = v.copy()
+    out[~ok] = np.interp(idx[~ok], idx[ok], v[ok])
+    return out, bad
+
+
+def cumulative(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Cumulative trapezoidal integral of y(t), starting at 0."""
+    if len(t) < 2:
+        return np.zeros(len(t))
+    return np.r_[0.0, np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))]
+
+
+def e_elec(t: np.ndarray, volts: list[np.ndarray], amps: list[np.ndarray]) -> np.ndarray:
+    """E_elec(t) = int sum_i V_i I_i dt (thesis 5.5-5.6) [J]."""
+    return cumulative(t, sum(v * i for v, i in zip(volts, amps)))
+
+
+def e_mech(t: np.ndarray, rpm: np.ndarray, max_rpm: np.ndarray) -> np.ndarray:
+    """E_mech(t) = int sum_i (|n_i| / n_max)^3 dt (thesis 5.7-5.9, speeds as fractions of full speed)."""
+    return cumulative(t, mech_power_index(rpm, max_rpm))
+
+
+def tracking_error(north, east, heading, ref_north, ref_east, ref_heading) -> tuple[np.ndarray, np.ndarray]:
+    """Planar distance to the reference [m] and absolute wrapped heading error [rad] (thesis 5.10-5.11)."""
+    p_e = np.hypot(north - ref_north, east - ref_east)
+    psi_e = np.abs(np.remainder(heading - ref_heading + np.pi, 2 * np.pi) - np.pi)
+    return p_e, psi_e
+
+
+def iae(t: np.ndarray, p_e: np.ndarray, psi_e: np.ndarray) -> np.ndarray:
+    """IAE(t) = int (p_e / 3 m + |psi_e| / 30 deg) dt (thesis 5.12-5.13)."""
+    return cumulative(t, p_e / P_E_MAX_M + psi_e / PSI_E_MAX_RAD)
+
+
+def comfort(t: np.ndarray, u: np.ndarray, v: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """C(t) = int (|u_dot|/1.1 + |v_dot|/1.1 + |r_dot|/0.2) dt (thesis 5.17), derivatives by differences."""
+    if len(t) < 3:
+        return np.zeros(len(t))
+    d = [np.abs(np.gradient(x, t)) for x in (u, v, r)]
+    return cumulative(t, d[0] / U_DOT_LIM + d[1] / V_DOT_LIM + d[2] / R_DOT_LIM)
+
+
+def wear_and_tear(t: np.ndarray, rpm: np.ndarray, azimuth: np.ndarray) -> np.ndarray:
+    """AWT(t) = int sum_i (|n_dot_i|/650 rpm/s + |alpha_dot_i|/55 deg/s) dt (thesis 5.18); rpm and
+    azimuth [rad] are (m, K) on the time base t; azimuths are unwrapped before differencing."""
+    if len(t) < 3:
+        return np.zeros(len(t))
+    n_dot = np.abs(np.gradient(rpm, t, axis=1))
+    a_dot = np.abs(np.gradient(np.unwrap(azimuth, axis=1), t, axis=1))
+    return cumulative(t, (n_dot / N_DOT_MAX + a_dot / ALPHA_DOT_MAX).sum(axis=0))
+
+
+def obstacle_points(rects: np.ndarray, spacing: float = 0.1) -> np.ndarray:
+    """Points every `spacing` m along the perimeters of the rectangles (thesis 5.16), (P, 2)."""
+    corners = rect_corners(rects)
+    pts = []
+    for c in corners:
+        ring = np.vstack([c, c[:1]])
+        for a, b in zip(ring[:-1], ring[1:]):
+            n = max(int(np.ceil(np.hypot(*(b - a)) / spacing)), 1)
+            s = np.arange(n)[:, None] / n
+            pts.append(a + s * (b - a))
+    return np.vstack(pts) if pts else np.zeros((0, 2))
+
+
+def dno(north: np.ndarray, east: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """DNO(t): distance from the vessel position to the nearest obstacle point (thesis 5.15)."""
+    if len(points) == 0:
+        return np.full(len(north), np.inf)
+    d, _ = cKDTree(points).query(np.c_[north, east])
+    return d

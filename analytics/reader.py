@@ -1,0 +1,276 @@
+"""One reader for every common log container, detected by content, never by extension.
+
+- ROS 2 MCAP files, any valid variant: read with the `mcap` library's indexed reader when the summary
+  and indexes can be used, else streamed record by record (chunked or not, any compression, with or
+  without summary). A file that breaks part-way raises `TruncatedLog` with what was read and where.
+- rosbag2 directories: the storage files themselves (sqlite3 or MCAP, found by content) are read;
+  metadata.yaml is never trusted alone (its QoS text can differ from the storage's, which makes
+  readers that match on it yield nothing).
+- ROS 1 bags (uncompressed, bz2, lz4, chunks in any time order), read with rosbags.
+
+Messages are deserialised by a rosbags typestore built from the definitions inside the log (as
+rosbags' AnyReader does); connections without definitions fall back to the ROS 2 Humble types.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+
+from sim.errors import InputError
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+BAG_MAGIC = b"#ROSBAG V2.0\n"
+SQLITE_MAGIC = b"SQLite format 3\x00"
+
+
+class TruncatedLog(InputError):
+    """The log breaks part-way; `messages_read` were readable before `where`."""
+
+    def __init__(self, message: str, messages_read: int, where: str):
+        super().__init__(message)
+        self.messages_read = messages_read
+        self.where = where
+
+
+@dataclass
+class Connection:
+    id: int
+    topic: str
+    msgtype: str
+    msgdef: str  # message definition text ("" when the log has none)
+    msgdef_format: str  # "msg", "idl" or ""
+    encoding: str  # "cdr" or "ros1"
+
+
+@dataclass
+class LogContents:
+    """What a reader found: the files, their format, connections, metadata and messages."""
+
+    path: Path
+    format: str  # mcap | rosbag2-mcap | rosbag2-sqlite3 | ros1-bag
+    storage_files: list[Path]
+    sha256: str
+    connections: dict[int, Connection] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    partial: bool = False
+    partial_reason: str = ""
+
+
+def sniff(path: Path) -> str:
+    """'mcap', 'bag', 'sqlite' or 'unknown' from the first bytes of a file."""
+    with open(path, "rb") as fh:
+        head = fh.read(16)
+    if head.startswith(MCAP_MAGIC):
+        return "mcap"
+    if head.startswith(BAG_MAGIC):
+        return "bag"
+    if head.startswith(SQLITE_MAGIC):
+        return "sqlite"
+    return "unknown"
+
+
+def sha256_of(paths: list[Path]) -> str:
+    h = hashlib.sha256()
+    for p in sorted(paths):
+        with open(p, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+    return h.hexdigest()
+
+
+class LogReader:
+    """Open a log by content. `messages()` yields (connection, log_time_ns, raw bytes)."""
+
+    def __init__(self, path: str | Path, salvage: bool = False):
+        self.path = Path(path)
+        self.salvage = salvage
+        if not self.path.exists():
+            raise InputError(f"{self.path}: no such file or directory")
+        if self.path.is_dir():
+            files = [p for p in sorted(self.path.iterdir()) if p.is_file() and sniff(p) in ("mcap", "sqlite")]
+            if not files:
+                raise InputError(
+                    f"{self.path}: a directory without any MCAP or sqlite3 storage file (not a rosbag2)"
+                )
+            kinds = {sniff(p) for p in files}
+            if len(kinds) > 1:
+                raise InputError(f"{self.path}: mixes MCAP and sqlite3 storage files")
+            fmt = "rosbag2-mcap" if kinds == {"mcap"} else "rosbag2-sqlite3"
+        else:
+            kind = sniff(self.path)
+            if kind == "unknown":
+                raise InputError(
+                    f"{self.path}: not a log (neither MCAP, ROS 1 bag, nor sqlite3 rosbag2 storage)"
+                )
+            files = [self.path]
+            fmt = {"mcap": "mcap", "bag": "ros1-bag", "sqlite": "rosbag2-sqlite3"}[kind]
+        self.contents = LogContents(self.path, fmt, files, sha256_of(files))
+        self._typestore = None
+        self._schemas: dict = {}  # (file, schema id) -> MCAP schema record
+
+    # --- messages ----------------------------------------------------------------------------
+
+    def messages(self) -> Iterator[tuple[Connection, int, bytes]]:
+        fmt = self.contents.format
+        if fmt in ("mcap", "rosbag2-mcap"):
+            for offset, f in enumerate(self.contents.storage_files):
+                yield from self._mcap_messages(f, id_offset=offset * 100_000)
+        else:
+            for offset, f in enumerate(self.contents.storage_files):
+                yield from self._rosbags_messages(f, ros1=(fmt == "ros1-bag"), id_offset=offset * 100_000)
+
+    def _add_connection(self, conn: Connection) -> None:
+        self.contents.connections[conn.id] = conn
+        self._typestore = None
+
+    def _mcap_messages(self, path: Path, id_offset: int):
+        """Indexed reading when the summary is usable; streaming otherwise, and on any index error."""
+        from mcap.exceptions import McapError
+        from mcap.reader import make_reader
+
+        with open(path, "rb") as fh:
+            try:
+                reader = make_reader(fh)
+                summary = reader.get_summary()
+                usable = summary is not None and summary.chunk_indexes and summary.channels
+                if usable:
+                    for schema in summary.schemas.values():
+                        self._schemas[(path, schema.id)] = schema
+                    for ch in summary.channels.values():
+                        self._mcap_channel(path, ch, id_offset)
+                    messages = []
+                    for _, ch, msg in reader.iter_messages(log_time_order=False):
+                        messages.append(
+                            (self.contents.connections[ch.id + id_offset], msg.log_time, msg.data)
+                        )
+                    self._mcap_metadata(reader)
+                    yield from messages
+                    return
+            except (McapError, KeyError, ValueError, EOFError, OSError, AssertionError):
+                pass  # fall through to streaming
+        yield from self._mcap_stream(path, id_offset)
+
+    def _mcap_channel(self, path, ch, id_offset: int) -> None:
+        schema = self._schemas.get((path, ch.schema_id))
+        name = schema.name if schema else ch.topic
+        enc = (schema.encoding if schema else "") or ""
+        text = schema.data.decode(errors="replace") if schema else ""
+        fmt = {"ros2msg": "msg", "ros2idl": "idl", "ros1msg": "msg"}.get(enc, "")
+        self._add_connection(
+            Connection(ch.id + id_offset, ch.topic, _norm_type(name), text, fmt,
+                       "ros1" if ch.message_encoding == "ros1" else "cdr")
+        )  # fmt: skip
+
+    def _mcap_metadata(self, reader) -> None:
+        try:
+            for m in reader.iter_metadata():
+                self.contents.metadata[m.name] = dict(m.metadata)
+        except Exception:  # noqa: BLE001 - metadata is optional; a broken index must not stop the read
+            pass
+
+    def _mcap_stream(self, path: Path, id_offset: int):
+        from mcap import records
+        from mcap.stream_reader import StreamReader
+
+        count = 0
+        with open(path, "rb") as fh:
+            try:
+                for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
+                    if isinstance(rec, records.Schema):
+                        self._schemas[(path, rec.id)] = rec
+                    elif isinstance(rec, records.Channel):
+                        if rec.id + id_offset not in self.contents.connections:
+                            self._mcap_channel(path, rec, id_offset)
+                    elif isinstance(rec, records.Message):
+                        conn = self.contents.connections.get(rec.channel_id + id_offset)
+                        if conn is None:
+                            raise ValueError(f"message on unknown channel {rec.channel_id}")
+                        count += 1
+                        yield conn, rec.log_time, rec.data
+                    elif isinstance(rec, records.Metadata):
+                        self.contents.metadata[rec.name] = dict(rec.metadata)
+            except Exception as exc:  # noqa: BLE001 - any decoding failure means the file is broken
+                where = f"byte {fh.tell()} of {os.path.getsize(path)}"
+                reason = f"{path}: truncated or corrupt after {count} messages at {where} ({type(exc).__name__}: {exc})"
+                if not self.salvage:
+                    raise TruncatedLog(
+                        reason + "; --salvage ingests the readable part", count, where
+                    ) from None
+                self.contents.partial, self.contents.partial_reason = True, reason
+
+    def _rosbags_messages(self, path: Path, ros1: bool, id_offset: int):
+        from rosbags.rosbag1 import Reader as Reader1
+        from rosbags.rosbag1 import ReaderError as ReaderError1
+        from rosbags.rosbag2 import Reader as Reader2
+        from rosbags.rosbag2 import ReaderError as ReaderError2
+
+        suffix = ".bag" if ros1 else ".db3"
+        with tempfile.TemporaryDirectory() as tmp:
+            target = path
+            if path.suffix != suffix:  # rosbags picks its storage plugin by suffix: give it one
+                target = Path(tmp) / f"storage{suffix}"
+                target.symlink_to(path.resolve())
+            try:
+                reader = Reader1(target) if ros1 else Reader2(target)
+                with reader:
+                    ids = {}
+                    for k, c in enumerate(reader.connections):
+                        fmt = c.msgdef.format.name.lower() if hasattr(c.msgdef, "format") else "msg"
+                        text = c.msgdef.data if hasattr(c.msgdef, "data") else str(c.msgdef)
+                        conn = Connection(k + id_offset, c.topic, c.msgtype, text, "" if fmt == "none" else fmt,
+                                          "ros1" if ros1 else "cdr")  # fmt: skip
+                        self._add_connection(conn)
+                        ids[id(c)] = conn
+                    by_key = {(c.topic, c.msgtype, c.id): ids[id(c)] for c in reader.connections}
+                    count = 0
+                    for c, t, raw in reader.messages():
+                        count += 1
+                        yield by_key[(c.topic, c.msgtype, c.id)], t, bytes(raw)
+            except (ReaderError1, ReaderError2, OSError, ValueError, KeyError) as exc:
+                kind = "ROS 1 bag" if ros1 else "sqlite3 storage"
+                raise InputError(f"{path}: unreadable {kind} ({type(exc).__name__}: {exc})") from None
+
+    # --- decoding ----------------------------------------------------------------------------
+
+    @property
+    def typestore(self):
+        if self._typestore is None:
+            types: dict = {}
+            for c in self.contents.connections.values():
+                if not c.msgdef:
+                    continue
+                try:
+                    if c.msgdef_format == "idl":
+                        types.update(get_types_from_idl(c.msgdef))
+                    else:
+                        types.update(get_types_from_msg(c.msgdef, c.msgtype))
+                except Exception:  # noqa: BLE001 - a broken definition: fall back to the defaults
+                    continue
+            store = get_typestore(Stores.EMPTY)  # the log's own definitions win over the defaults
+            store.register({**get_typestore(Stores.ROS2_HUMBLE).fielddefs, **types})
+            self._typestore = store
+        return self._typestore
+
+    def decoder(self, conn: Connection):
+        """A function raw bytes -> message object for this connection."""
+        store = self.typestore
+        if conn.msgtype not in store.fielddefs:
+            raise InputError(
+                f"{self.path}: no definition for message type {conn.msgtype} (topic {conn.topic})"
+            )
+        if conn.encoding == "ros1":
+            return lambda raw: store.deserialize_ros1(raw, conn.msgtype)
+        return lambda raw: store.deserialize_cdr(raw, conn.msgtype)
+
+
+def _norm_type(name: str) -> str:
+    """'pkg/Type' -> 'pkg/msg/Type' (ROS 1 and some MCAP writers omit the 'msg' level)."""
+    parts = name.split("/")
+    return f"{parts[0]}/msg/{parts[1]}" if len(parts) == 2 else name

@@ -1,0 +1,150 @@
+"""Topic maps: which topic and field carry each signal, and loading signals from DuckDB.
+
+Signals are matched by topic and field path, never by message type name (real logs use their own
+package names). Loaded series are sorted by time, duplicated stamps collapsed (the last sample wins)
+and converted to SI units.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from analytics.ingest import run_sql
+from sim.errors import InputError
+
+
+@dataclass(frozen=True)
+class SignalSpec:
+    topic: str
+    field: str
+    unit: str = ""
+    transform: str = ""
+
+
+@dataclass(frozen=True)
+class TopicMap:
+    signals: dict[str, SignalSpec]
+    thruster_signals: dict[str, SignalSpec]  # topic/field with "{i}"
+    thruster_count: str | int
+    max_rpm: float
+    source: str
+
+
+def _spec(entry, where: str) -> SignalSpec:
+    if not isinstance(entry, dict) or "topic" not in entry or "field" not in entry:
+        raise InputError(f"{where}: each signal needs a topic and a field")
+    unknown = set(entry) - {"topic", "field", "unit", "transform"}
+    if unknown:
+        raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
+    if entry.get("transform", "") not in ("", "quaternion_yaw"):
+        raise InputError(f"{where}: transform must be 'quaternion_yaw' or absent")
+    return SignalSpec(
+        str(entry["topic"]), str(entry["field"]), str(entry.get("unit", "")), str(entry.get("transform", ""))
+    )
+
+
+def load_topic_map(override: str | Path | None = None) -> TopicMap:
+    """The built-in map, with an optional TOML override merged over it."""
+    doc = tomllib.loads((resources.files("analytics") / "data" / "default_topics.toml").read_text())
+    source = "built-in"
+    if override is not None:
+        path = Path(override)
+        try:
+            extra = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise InputError(f"{path}: topic map not found") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"{path}: not valid TOML ({exc})") from None
+        unknown = set(extra) - {"signals", "thrusters"}
+        if unknown:
+            raise InputError(
+                f"{path}: unknown table(s) {', '.join(sorted(unknown))} (expected [signals], [thrusters])"
+            )
+        for table in ("signals", "thrusters"):
+            doc[table].update(extra.get(table, {}))
+        source = f"built-in + {path}"
+    signals = {k: _spec(v, f"topic map [signals].{k}") for k, v in doc["signals"].items()}
+    th = dict(doc["thrusters"])
+    count = th.pop("count", "auto")
+    max_rpm = float(th.pop("max_rpm", 1000.0))
+    if count != "auto" and not (isinstance(count, int) and 0 <= count <= 16):
+        raise InputError("topic map [thrusters].count must be 'auto' or a number of thrusters (0-16)")
+    thr = {k: _spec(v, f"topic map [thrusters].{k}") for k, v in th.items()}
+    return TopicMap(signals, thr, count, max_rpm, source)
+
+
+def thruster_indices(tmap: TopicMap, topics: set[str]) -> list[int]:
+    """Thruster numbers whose topics exist (or 1..count when the count is given)."""
+    if tmap.thruster_count != "auto":
+        return list(range(1, int(tmap.thruster_count) + 1))
+    specs = list(tmap.thruster_signals.values())
+    return [i for i in range(0, 17) if any(s.topic.format(i=i) in topics for s in specs)]
+
+
+@dataclass
+class Series:
+    t_ns: np.ndarray  # int64
+    values: np.ndarray  # float64 (SI units)
+
+
+def _columns(con, table: str) -> set[str]:
+    return {
+        r[0]
+        for r in run_sql(
+            con, "SELECT column_name FROM information_schema.columns WHERE table_name = ?", [table]
+        )
+    }
+
+
+def load_series(con, run_id: int, spec: SignalSpec, keep_nan: bool = False) -> tuple[Series | None, str]:
+    """(series, "") or (None, reason) for one signal of a run."""
+    found = run_sql(
+        con,
+        "SELECT table_name, message_count FROM topics WHERE run_id = ? AND topic = ?",
+        [run_id, spec.topic],
+    )
+    if not found:
+        return None, f"topic {spec.topic} not in the log"
+    table, n = found[0]
+    if not n:
+        return None, f"topic {spec.topic} has no messages"
+    cols = _columns(con, table)
+    if spec.transform == "quaternion_yaw":
+        need = [f"{spec.field}.{c}" for c in "xyzw"]
+    else:
+        need = [spec.field]
+    missing = [c for c in need if c not in cols]
+    if missing:
+        return None, f"topic {spec.topic} has no field {missing[0]}"
+    sel = ", ".join(f'CAST("{c}" AS DOUBLE)' for c in need)
+    try:
+        rows = con.execute(
+            f'SELECT log_time_ns, {sel} FROM "{table}" WHERE run_id = ? ORDER BY log_time_ns', [run_id]
+        ).fetchnumpy()
+    except Exception as exc:  # noqa: BLE001 - a non-numeric field
+        return None, f"topic {spec.topic} field {spec.field} is not numeric ({type(exc).__name__})"
+    keys = list(rows)
+    t = np.asarray(rows[keys[0]], dtype=np.int64)
+    vals = [np.asarray(rows[k], dtype=float) for k in keys[1:]]
+    if spec.transform == "quaternion_yaw":
+        x, y, z, w = vals
+        v = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    else:
+        v = vals[0]
+    if spec.unit == "deg":
+        v = np.radians(v)
+    # duplicated stamps: keep the last sample of each
+    if len(t) > 1:
+        keep = np.r_[t[1:] != t[:-1], True]
+        t, v = t[keep], v[keep]
+    if not keep_nan:
+        ok = np.isfinite(v)
+        t, v = t[ok], v[ok]
+        if len(t) == 0:
+            return None, f"topic {spec.topic} field {spec.field} has no finite values"
+    return Series(t, v), ""
