@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import typer
@@ -70,7 +71,7 @@ def analyze(
     con = connect(db)
     try:
         with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                      console=Console(stderr=True), transient=True) as bar:  # fmt: skip
+                      console=Console(stderr=True), transient=True, disable=not sys.stderr.isatty()) as bar:  # fmt: skip
             task = bar.add_task(f"ingesting {log.name}")
             labels = {"scenario": scenario or "", "method": method or ""}
             result = ingest(con, log, salvage=salvage, labels=labels,

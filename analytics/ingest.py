@@ -28,6 +28,7 @@ import pyarrow as pa
 import sim
 from analytics.reader import LogReader
 from sim.errors import InputError
+from sim.fixedlayout import FixedLayout
 
 CATALOG = """
 CREATE SEQUENCE IF NOT EXISTS run_ids START 1;
@@ -138,11 +139,36 @@ class IngestResult:
     metadata: dict
 
 
-def _arrow_column(values: list):
+def _arrow_column(values, order: np.ndarray):
+    """An Arrow column in time order: numpy columns as they are, Python lists typed by Arrow."""
+    if isinstance(values, np.ndarray):
+        return pa.array(values[order])
+    values = [values[i] for i in order]
     try:
         return pa.array(values)
     except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError):
         return pa.array([None if v is None else json.dumps(_to_plain(v)) for v in values], type=pa.string())
+
+
+def decode_columns(reader, conn, messages: list[bytes]) -> dict[str, object]:
+    """Flattened columns of one connection's messages: numpy arrays through the fixed byte layout
+    when every message fits it (sim.fixedlayout), else per message through rosbags."""
+    decode = reader.decoder(conn)
+    sample = decode(messages[0])
+    names, flatten = make_flattener(sample)
+    store = reader.typestore
+    try:
+        serialize = store.serialize_ros1 if conn.encoding == "ros1" else store.serialize_cdr
+        layout = FixedLayout(store, serialize, conn.msgtype, sample)
+        fixed = layout.decode(messages)
+    except (ValueError, KeyError, TypeError):
+        fixed = None
+    if fixed is not None:
+        first = flatten(sample)
+        return {name: fixed[name] if name in fixed else np.full(len(messages), first[k], dtype=object)
+                for k, name in enumerate(names)}  # fmt: skip
+    rows = [flatten(decode(m)) for m in messages]
+    return {name: list(col) for name, col in zip(names, zip(*rows))} if names else {}
 
 
 def ingest(
@@ -161,37 +187,31 @@ def ingest(
         return IngestResult(row[0], False, row[1], json.loads(row[2]), row[3], row[4] or "", c.format, c.sha256,
                             json.loads(row[5]))  # fmt: skip
 
-    rows: dict[int, list] = {}
-    times: dict[int, list] = {}
-    flatteners: dict[int, tuple] = {}
-    decoders: dict[int, Callable] = {}
+    raws: dict[int, list[bytes]] = {}
+    times: dict[int, list[int]] = {}
     count = 0
     for conn, t, raw in reader.messages():
-        dec = decoders.get(conn.id)
-        if dec is None:
-            dec = decoders[conn.id] = reader.decoder(conn)
-        msg = dec(raw)
-        fl = flatteners.get(conn.id)
-        if fl is None:
-            fl = flatteners[conn.id] = make_flattener(msg)
-            rows[conn.id], times[conn.id] = [], []
-        rows[conn.id].append(fl[1](msg))
+        if conn.id not in raws:
+            raws[conn.id], times[conn.id] = [], []
+        raws[conn.id].append(raw)
         times[conn.id].append(t)
         count += 1
-        if progress and count % 20000 == 0:
+        if progress and count % 50000 == 0:
             progress(count)
     if count == 0:
         topics = ", ".join(sorted({x.topic for x in c.connections.values()})) or "none"
         raise InputError(f"{path}: no messages (topics: {topics})")
+    columns = {cid: decode_columns(reader, c.connections[cid], msgs) for cid, msgs in raws.items()}
+    raws.clear()
 
     metadata = dict(c.metadata)
     topic_counts = {conn.topic: 0 for conn in c.connections.values()}
     for cid, ts in times.items():
         topic_counts[c.connections[cid].topic] += len(ts)
     prov = next((cid for cid, conn in c.connections.items() if conn.topic == "/dock/provenance"), None)
-    if prov is not None and rows.get(prov):
+    if prov is not None and columns.get(prov):
         try:
-            metadata["dock_provenance"] = json.loads(rows[prov][0][0])
+            metadata["dock_provenance"] = json.loads(columns[prov]["data"][0])
         except (json.JSONDecodeError, IndexError, TypeError):
             pass
     labels = labels or {}
@@ -208,13 +228,14 @@ def ingest(
             n = len(times.get(cid, []))
             table = table_name_for(con, conn.topic, conn.msgtype) if n else ""
             if n:
-                names, _ = flatteners[cid]
-                order = np.argsort(np.asarray(times[cid], dtype=np.int64), kind="stable")
-                cols = list(zip(*rows[cid])) if names else []
-                arrays = {"run_id": pa.array(np.full(n, run_id, dtype=np.int32)),
-                          "log_time_ns": pa.array(np.asarray(times[cid], dtype=np.int64)[order])}  # fmt: skip
-                for name, col in zip(names, cols):
-                    arrays[name] = _arrow_column([col[i] for i in order])
+                t_ns = np.asarray(times[cid], dtype=np.int64)
+                order = np.argsort(t_ns, kind="stable")
+                arrays = {
+                    "run_id": pa.array(np.full(n, run_id, dtype=np.int32)),
+                    "log_time_ns": pa.array(t_ns[order]),
+                }
+                for name, col in columns[cid].items():
+                    arrays[name] = _arrow_column(col, order)
                 _append(con, table, pa.table(arrays))
             run_sql(
                 con,

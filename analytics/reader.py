@@ -131,10 +131,16 @@ class LogReader:
         self._typestore = None
 
     def _mcap_messages(self, path: Path, id_offset: int):
-        """Indexed reading when the summary is usable; streaming otherwise, and on any index error."""
+        """Three ways, fastest first: rosbags' MCAP storage reader (needs a summary and chunk
+        indexes), the `mcap` library's indexed reader, and streaming record by record, which reads
+        every valid variant and says where a broken file breaks."""
         from mcap.exceptions import McapError
         from mcap.reader import make_reader
 
+        fast = self._rosbags_mcap(path, id_offset)
+        if fast is not None:
+            yield from fast
+            return
         with open(path, "rb") as fh:
             try:
                 reader = make_reader(fh)
@@ -156,6 +162,43 @@ class LogReader:
             except (McapError, KeyError, ValueError, EOFError, OSError, AssertionError):
                 pass  # fall through to streaming
         yield from self._mcap_stream(path, id_offset)
+
+    def _rosbags_mcap(self, path: Path, id_offset: int):
+        """All messages via rosbags, or None when rosbags cannot read this variant."""
+        from mcap.reader import make_reader
+        from rosbags.rosbag2 import Reader as Reader2
+
+        try:
+            with open(path, "rb") as fh:  # rosbags needs a summary: check before trusting it
+                summary = make_reader(fh).get_summary()
+                if summary is None or not summary.chunk_indexes or not summary.statistics:
+                    return None
+                if summary.statistics.message_count != sum(
+                    summary.statistics.channel_message_counts.values()
+                ):
+                    return None
+                expected = summary.statistics.message_count
+                self._mcap_metadata(make_reader(fh))
+            with tempfile.TemporaryDirectory() as tmp:
+                target = path
+                if path.suffix != ".mcap":  # rosbags picks its storage plugin by suffix
+                    target = Path(tmp) / "storage.mcap"
+                    target.symlink_to(path.resolve())
+                with Reader2(target) as reader:
+                    conns = {}
+                    for c in reader.connections:
+                        conn = Connection(c.id + id_offset, c.topic, c.msgtype, c.msgdef.data,
+                                          c.msgdef.format.name.lower().replace("none", ""), "cdr")  # fmt: skip
+                        self._add_connection(conn)
+                        conns[c.id] = conn
+                    out = [(conns[c.id], t, bytes(raw)) for c, t, raw in reader.messages()]
+            if len(out) != expected:
+                return None
+            return out
+        except Exception:  # noqa: BLE001 - any failure here only means: use the other readers
+            for cid in [k for k in self.contents.connections if id_offset <= k < id_offset + 100_000]:
+                del self.contents.connections[cid]
+            return None
 
     def _mcap_channel(self, path, ch, id_offset: int) -> None:
         schema = self._schemas.get((path, ch.schema_id))

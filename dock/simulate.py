@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 from importlib import metadata
 from pathlib import Path
 
@@ -71,7 +72,7 @@ def simulate_command(
 
     out = Console(stderr=True)
     with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=out,
-                  transient=True) as bar:  # fmt: skip
+                  transient=True, disable=not sys.stderr.isatty()) as bar:  # fmt: skip
         task = bar.add_task("simulating", total=1.0)
         log = simulate(params, traj.t, traj.x, cfg, progress=lambda f: bar.update(task, completed=f))
         bar.update(task, completed=1.0, description=f"writing {output.name}")

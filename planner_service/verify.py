@@ -106,6 +106,17 @@ def hull_polygons(params: VesselParams, states: np.ndarray):
     return shapely.polygons(np.stack([n, e], axis=-1))
 
 
+def _corridor(points: np.ndarray, width: float, step: float = 5.0):
+    """A region holding every point within `width` of the track: discs around track points kept
+    `step` m apart (cheap even for an hour of 10 Hz samples, where buffering the line is not)."""
+    kept = [points[0]]
+    for p in points[1:]:
+        if np.hypot(*(p - kept[-1])) >= step:
+            kept.append(p)
+    kept.append(points[-1])
+    return shapely.union_all(shapely.buffer(shapely.points(np.array(kept)), width + step))
+
+
 def hull_clearance(
     params: VesselParams, harbour: HarbourMap, states: np.ndarray
 ) -> tuple[np.ndarray, list[str]]:
@@ -118,7 +129,7 @@ def hull_clearance(
     """
     hulls = hull_polygons(params, states)
     track = LineString(states[:2].T) if states.shape[1] > 1 else shapely.Point(states[:2, 0])
-    corridor = track.buffer(CORRIDOR_M)
+    corridor = _corridor(states[:2].T, CORRIDOR_M)
     best = np.full(states.shape[1], np.inf)
     ids = [""] * states.shape[1]
     for poly in harbour.polygons_near(track, CORRIDOR_M):

@@ -6,9 +6,9 @@ records for provenance. ROS 1 .bag on request: written by rosbags' rosbag1 write
 definitions and MD5 sums in the connection headers. Both also carry the provenance as one JSON
 std_msgs/String on `/dock/provenance`, since ROS 1 bags have no metadata records.
 
-Messages are serialised by rosbags. Because a log holds tens of thousands of messages of a few
-fixed-size types, `FixedLayout` serialises one template per type with rosbags and then writes the
-numbers of every message into copies of it with numpy (tests check the bytes equal rosbags' own).
+Messages are serialised by rosbags; since a log holds tens of thousands of messages of a few
+fixed-size types, each type's template is serialised once and the numbers written into copies of it
+(sim.fixedlayout; tests check the bytes equal rosbags' own).
 
 Custom message types (package `dock_msgs`, definitions included in the files):
   NorthEastHeading: std_msgs/Header header, float64 north, float64 east, float64 heading
@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from sim.fixedlayout import FixedLayout
 from sim.loop import SimLog
 
 CUSTOM_MSGS = {
@@ -111,64 +112,27 @@ class MessageFactory:
 
 
 MOTOR_FIELDS = ("motor_voltage", "motor_current", "motor_power", "motor_speed")
-INT_FIELDS = ("sec", "nanosec", "seq")
-
-
-class FixedLayout:
-    """Serialise many messages of one fixed-size type quickly, byte-identical to rosbags.
-
-    rosbags serialises the message once with a distinct sentinel in every numeric field; the
-    sentinels' byte offsets locate the fields; each message is then a copy of that template with
-    its numbers written in by numpy.
-    """
-
-    def __init__(self, factory: MessageFactory, serialize, msgtype: str, fields: tuple[str, ...]):
-        sentinels = {}
-        for k, name in enumerate(fields):
-            sentinels[name] = 0x5A5A0000 + k if name in INT_FIELDS else -1.2345678901234e300 + k * 1e286
-        template = bytes(serialize(factory.build(msgtype, sentinels), msgtype))
-        dtypes, offsets = [], []
-        for name in fields:
-            raw = np.array([sentinels[name]], dtype="<u4" if name in INT_FIELDS else "<f8").tobytes()
-            at = template.find(raw)
-            if at < 0 or template.find(raw, at + 1) >= 0:
-                raise ValueError(f"{msgtype}.{name}: sentinel not found exactly once")
-            dtypes.append("<u4" if name in INT_FIELDS else "<f8")
-            offsets.append(at)
-        self.fields = fields
-        self.template = np.frombuffer(template, dtype=np.uint8)
-        self.dtype = np.dtype(
-            {"names": list(fields), "formats": dtypes, "offsets": offsets, "itemsize": len(template)}
-        )
-
-    def encode(self, columns: dict[str, np.ndarray]) -> list[bytes]:
-        n = len(next(iter(columns.values())))
-        buf = np.tile(self.template, n)
-        rec = buf.view(self.dtype)
-        for name in self.fields:
-            rec[name] = columns[name]
-        size = self.dtype.itemsize
-        raw = buf.tobytes()
-        return [raw[i * size : (i + 1) * size] for i in range(n)]
 
 
 def _columns(log: SimLog) -> list[tuple[str, str, dict[str, np.ndarray], np.ndarray]]:
-    """(topic, type, field columns, tick indices) for every fixed-size topic of the log."""
+    """(topic, type, columns by field path, tick indices) for every fixed-size topic of the log."""
     K = len(log.t)
     ticks = np.arange(K)
     stamps = log.start_time_ns + np.round(log.t * 1e9).astype(np.int64)
-    sec, nsec = (stamps // 10**9).astype(np.uint32), (stamps % 10**9).astype(np.uint32)
+    sec, nsec = (stamps // 10**9).astype(np.int64), (stamps % 10**9).astype(np.int64)
     x = log.state
+    pose = {"pose.position.x": x[0], "pose.position.y": x[1],
+            "pose.orientation.z": np.sin(0.5 * x[2]), "pose.orientation.w": np.cos(0.5 * x[2])}  # fmt: skip
+    twist = {"twist.linear.x": x[3], "twist.linear.y": x[4], "twist.angular.z": x[5]}
     out = [
-        ("/navigation/pose", "geometry_msgs/msg/PoseStamped",
-         {"x": x[0], "y": x[1], "qz": np.sin(0.5 * x[2]), "qw": np.cos(0.5 * x[2])}, ticks),
-        ("/navigation/twist_body", "geometry_msgs/msg/TwistStamped", {"u": x[3], "v": x[4], "r": x[5]}, ticks),
-    ]  # fmt: skip
+        ("/navigation/pose", "geometry_msgs/msg/PoseStamped", pose, ticks),
+        ("/navigation/twist_body", "geometry_msgs/msg/TwistStamped", twist, ticks),
+    ]
     for name, arr in (("pose", log.ref_pose), ("velocity", log.ref_vel), ("acceleration", log.ref_acc)):
         out.append((f"/guidance/reference/{name}", "dock_msgs/msg/NorthEastHeading",
                     {"north": arr[0], "east": arr[1], "heading": arr[2]}, ticks))  # fmt: skip
     out.append(("/dynamic_positioning/control_action", "geometry_msgs/msg/Wrench",
-                {"X": log.tau[0], "Y": log.tau[1], "N": log.tau[2]}, ticks))  # fmt: skip
+                {"force.x": log.tau[0], "force.y": log.tau[1], "torque.z": log.tau[2]}, ticks))  # fmt: skip
     for i in range(log.rpm.shape[0]):
         out.append((f"/actuators/actuator_{i + 1}/azimuth_angle", "std_msgs/msg/Float64",
                     {"data": np.degrees(log.azimuth[i])}, ticks))  # fmt: skip
@@ -183,8 +147,13 @@ def _columns(log: SimLog) -> list[tuple[str, str, dict[str, np.ndarray], np.ndar
                  "heading": np.full(len(slow), g[2])}, slow))  # fmt: skip
     for _topic, msgtype, cols, idx in out:
         if "Stamped" in msgtype or msgtype.startswith("dock_msgs"):
-            cols.update(sec=sec[idx], nanosec=nsec[idx])
+            cols.update({"header.stamp.sec": sec[idx], "header.stamp.nanosec": nsec[idx]})
     return out
+
+
+SAMPLE = {"sec": 0, "nanosec": 0, "seq": 0, "x": 0.0, "y": 0.0, "qz": 0.0, "qw": 1.0, "u": 0.0, "v": 0.0, "r": 0.0,
+          "north": 0.0, "east": 0.0, "heading": 0.0, "X": 0.0, "Y": 0.0, "N": 0.0, "data": 0.0,
+          **dict.fromkeys(MOTOR_FIELDS, 0.0)}  # fmt: skip
 
 
 def encoded_messages(
@@ -196,10 +165,10 @@ def encoded_messages(
     per_tick: list[list[tuple[str, bytes]]] = [[] for _ in range(len(log.t))]
     seq = 0
     for topic, msgtype, cols, idx in _columns(log):
-        if factory.ros1 and "sec" in cols:
-            cols["seq"] = np.arange(seq + 1, seq + 1 + len(idx), dtype=np.uint32)
+        if factory.ros1 and "header.stamp.sec" in cols:
+            cols["header.seq"] = np.arange(seq + 1, seq + 1 + len(idx), dtype=np.int64)
             seq += len(idx)
-        layout = FixedLayout(factory, serialize, msgtype, tuple(cols))
+        layout = FixedLayout(store, serialize, msgtype, factory.build(msgtype, SAMPLE))
         for k, data in zip(idx.tolist(), layout.encode(cols)):
             per_tick[k].append((topic, data))
     string = "std_msgs/msg/String"
@@ -218,9 +187,10 @@ def encoded_messages(
 
 
 def write_mcap(
-    path: str | Path, log: SimLog, metadata: dict[str, dict[str, str]], mode: str = "ocp-tp"
+    path: str | Path, log: SimLog, metadata: dict[str, dict[str, str]], mode: str = "ocp-tp", **writer_options
 ) -> int:
-    """Write a ROS 2 MCAP file atomically; returns the message count."""
+    """Write a ROS 2 MCAP file atomically; returns the message count. `writer_options` go to
+    `mcap.writer.Writer` (default: zstd chunks of 1 MiB with every index and the statistics)."""
     from mcap.writer import CompressionType, Writer
 
     store = make_typestore(2)
@@ -229,7 +199,8 @@ def write_mcap(
     provenance = {k: v for rec in metadata.values() for k, v in rec.items()}
     messages = encoded_messages(log, store, store.serialize_cdr, mode, provenance)
     with tmp.open("wb") as stream:
-        writer = Writer(stream, compression=CompressionType.ZSTD, chunk_size=1024 * 1024)
+        options = {"compression": CompressionType.ZSTD, "chunk_size": 1024 * 1024, **writer_options}
+        writer = Writer(stream, **options)
         writer.start(profile="ros2", library="ferry-dock sim")
         channels = {}
         for topic, msgtype in topics(log.rpm.shape[0]).items():

@@ -53,5 +53,8 @@ def test_console_scripts_are_installed():
     bindir = __import__("pathlib").Path(sys.executable).parent
     out = subprocess.run([bindir / "dock", "map", "info", "--json"], capture_output=True, text=True)
     assert out.returncode == 0 and '"polygons"' in out.stdout
-    out = subprocess.run([bindir / "analyze", "x.mcap"], capture_output=True, text=True)
-    assert out.returncode == 1 and "not yet available" in out.stderr
+    out = subprocess.run([bindir / "analyze", "missing.mcap"], capture_output=True, text=True)
+    assert (
+        out.returncode == 2
+        and out.stderr.strip() == "analyze: error: missing.mcap: no such file or directory"
+    )

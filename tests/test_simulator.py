@@ -11,7 +11,8 @@ import pytest
 from sim.allocation import NscaAllocator
 from sim.controller import DpController
 from sim.environment import WindConfig
-from sim.logwriter import FixedLayout, MessageFactory, _columns, make_typestore, topics, write_bag, write_mcap
+from sim.fixedlayout import FixedLayout
+from sim.logwriter import SAMPLE, MessageFactory, _columns, make_typestore, topics, write_bag, write_mcap
 from sim.loop import SimConfig, simulate
 from sim.publisher import TrajectoryPublisher
 from sim.vessel import configuration_matrix, wrap_angle
@@ -117,21 +118,27 @@ def test_saturation_priority_yaw_then_sway_then_surge(params):
 
 
 def test_fixed_layout_bytes_equal_rosbags(flights):
+    """The fast encoder writes exactly what rosbags writes, and decodes back to the same numbers."""
+    from sim.fixedlayout import _replace
+
     log = flights["s1"]
     for version in (1, 2):
         store = make_typestore(version)
         ser = store.serialize_ros1 if version == 1 else store.serialize_cdr
         factory = MessageFactory(store)
         for topic, msgtype, cols, idx in _columns(log):
-            if factory.ros1 and "sec" in cols:
-                cols["seq"] = np.arange(1, len(idx) + 1, dtype=np.uint32)
-            fast = FixedLayout(factory, ser, msgtype, tuple(cols)).encode(cols)
+            if factory.ros1 and "header.stamp.sec" in cols:
+                cols["header.seq"] = np.arange(1, len(idx) + 1)
+            layout = FixedLayout(store, ser, msgtype, factory.build(msgtype, SAMPLE))
+            fast = layout.encode(cols)
             for k in (0, len(idx) // 2, len(idx) - 1):
-                row = {
-                    name: (int(c[k]) if name in ("sec", "nanosec", "seq") else float(c[k]))
-                    for name, c in cols.items()
-                }
-                assert fast[k] == bytes(ser(factory.build(msgtype, row), msgtype)), (version, topic)
+                row = {name: c[k].item() for name, c in cols.items()}
+                row = {n: int(v) if "stamp" in n or "seq" in n else float(v) for n, v in row.items()}
+                slow = bytes(ser(_replace(factory.build(msgtype, SAMPLE), row), msgtype))
+                assert fast[k] == slow, (version, topic)
+            back = layout.decode(fast)
+            for name, c in cols.items():
+                np.testing.assert_array_equal(back[name], c)
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,95 @@
+"""The log reader on every MCAP variant, on truncated and broken files."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from golden.test_closed_form import META, synthetic_log
+from mcap.writer import CompressionType, IndexType
+
+from sim.logwriter import write_bag, write_mcap
+
+VARIANTS = {
+    "zstd-indexed": {},
+    "lz4": {"compression": CompressionType.LZ4},
+    "uncompressed-chunks": {"compression": CompressionType.NONE},
+    "small-chunks": {"chunk_size": 2048},
+    "unchunked": {"use_chunking": False},
+    "no-summary-repeats": {"repeat_channels": False, "repeat_schemas": False},
+    "no-indexes": {"index_types": IndexType.NONE},
+    "no-statistics-no-offsets": {"use_statistics": False, "use_summary_offsets": False},
+    "bare": {"use_chunking": False, "index_types": IndexType.NONE, "repeat_channels": False, "repeat_schemas": False,
+             "use_statistics": False, "use_summary_offsets": False},
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_every_mcap_variant_reads_the_same(run_cli, tmp_path, variant):
+    log = synthetic_log(rpm_rate=2.0)
+    ref = tmp_path / "ref.mcap"
+    write_mcap(ref, log, META)
+    path = tmp_path / f"{variant}.mcap"
+    write_mcap(path, log, META, **VARIANTS[variant])
+    docs = []
+    for p in (ref, path):
+        code, out, err = run_cli("analyze", p, "--db", tmp_path / f"{p.stem}.duckdb", "--json")
+        assert code == 0, err
+        docs.append(json.loads(out))
+    assert docs[0]["run"]["topic_counts"] == docs[1]["run"]["topic_counts"]
+    assert docs[0]["metrics"] == docs[1]["metrics"]
+
+
+@pytest.mark.parametrize("fraction", [0.05, 0.3, 0.6, 0.95, 0.9995])
+def test_truncated_mcap_exits_2_or_salvages(run_cli, tmp_path, fraction):
+    whole = tmp_path / "whole.mcap"
+    n_all = write_mcap(whole, synthetic_log(), META, chunk_size=4096)
+    data = whole.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * fraction)])
+    db = tmp_path / "cut.duckdb"
+    code, out, err = run_cli("analyze", cut, "--db", db, "--json")
+    assert code == 2
+    assert "truncated or corrupt after" in err and "at byte" in err and "--salvage" in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    code, out, err = run_cli("analyze", cut, "--db", db, "--json", "--salvage")
+    if code == 2:  # nothing readable before the break: said so, never a silent success
+        assert "no messages" in err
+        return
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["run"]["partial"] is True and doc["run"]["partial_reason"]
+    assert 0 < doc["run"]["message_count"] <= n_all
+
+
+@pytest.mark.parametrize("fraction", [0.1, 0.5, 0.99])
+def test_truncated_bag_exits_2(run_cli, tmp_path, fraction):
+    whole = tmp_path / "whole.bag"
+    write_bag(whole, synthetic_log(), META)
+    data = whole.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: int(len(data) * fraction)])
+    code, _, err = run_cli("analyze", cut, "--db", tmp_path / "b.duckdb")
+    assert code == 2
+    assert "cut.bag" in err and "Traceback" not in err
+
+
+def test_not_a_log_and_empty_logs(run_cli, tmp_path):
+    junk = tmp_path / "notes.mcap"
+    junk.write_text("hello")
+    code, _, err = run_cli("analyze", junk, "--db", tmp_path / "x.duckdb")
+    assert code == 2 and "not a log" in err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    code, _, err = run_cli("analyze", empty, "--db", tmp_path / "x.duckdb")
+    assert code == 2 and "without any MCAP or sqlite3 storage file" in err
+    from mcap.writer import Writer
+
+    nothing = tmp_path / "nothing.mcap"
+    with open(nothing, "wb") as fh:
+        w = Writer(fh)
+        w.start()
+        w.register_channel("/x", "cdr", 0)
+        w.finish()
+    code, _, err = run_cli("analyze", nothing, "--db", tmp_path / "x.duckdb")
+    assert code == 2 and "no messages" in err and "/x" in err
