@@ -66,13 +66,13 @@ def version() -> None:
 
 @app.command(
     "demo",
-    short_help="The main job on the bundled data: checks, plans, simulations.  e.g. dock demo --out out",
+    short_help="The main job on bundled data: plan, simulate, analyze.  e.g. dock demo --out out",
 )
 def demo(
     out_dir: Path = typer.Option(Path("out"), "--out", help="Folder for the trajectory files and plots."),
     scenarios: list[str] = typer.Option(["s1", "s2", "s3"], "--scenario", help="Bundled scenario names."),
 ) -> None:
-    """Check the bundled map and scenarios, then plan and simulate every scenario into OUT/.
+    """Check the bundled map and scenarios, then plan, simulate and analyze every scenario into OUT/.
 
     Example: dock demo --out out
     """
@@ -109,6 +109,8 @@ def demo(
         log_path = out_dir / f"{name}.mcap"
         simulate_command(out_dir / f"{name}.traj.json", log_path, wind=None, current=None, seed=0, log_format="mcap",
                          extra_time=30.0, allow_unsafe=False, no_faults=False, as_json=False)  # fmt: skip
+        analyze(log_path, db=out_dir / "trials.duckdb", map_file=None, topics=None, scenario=name, method="ocp",
+                nominal_voltage=None, as_json=False, plots=None, export_parquet=None, salvage=False)  # fmt: skip
     if failed:
         for f in failed:
             typer.echo(f"dock demo: {f}", err=True)
