@@ -42,6 +42,24 @@ def plans(params, harbour, scenarios):
     }
 
 
+@pytest.fixture(scope="session")
+def s1_traj_file(plans, params, harbour, scenarios, tmp_path_factory):
+    """The S1 plan written as a trajectory file, as `dock plan` writes it."""
+    from planner_service.planner import plan_request_msg, to_trajectory
+    from planner_service.trajectory import write_trajectory
+
+    sc = scenarios["s1"]
+    options = PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking)
+    path = tmp_path_factory.mktemp("traj") / "s1.traj.json"
+    write_trajectory(
+        to_trajectory(
+            plans["s1"], params, harbour, plan_request_msg(harbour, sc.start, sc.goal, options, "s1")
+        ),
+        path,
+    )
+    return path
+
+
 @pytest.fixture
 def run_cli(capsys):
     """Run `dock ARGS...` in-process; returns (exit code, stdout, stderr)."""

@@ -230,23 +230,11 @@ def test_same_seed_same_log(plans, params, tmp_path):
 # --- CLI ------------------------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def s1_traj(plans, params, harbour, scenarios, tmp_path_factory):
-    from planner_service.planner import PlanOptions, plan_request_msg, to_trajectory
-    from planner_service.trajectory import write_trajectory
-
-    sc = scenarios["s1"]
-    req = plan_request_msg(
-        harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=False), "s1"
-    )
-    path = tmp_path_factory.mktemp("sim") / "s1.traj.json"
-    write_trajectory(to_trajectory(plans["s1"], params, harbour, req), path)
-    return path
-
-
-def test_simulate_cli_json_summary(run_cli, s1_traj, tmp_path):
+def test_simulate_cli_json_summary(run_cli, s1_traj_file, tmp_path):
     out = tmp_path / "s1.mcap"
-    code, stdout, err = run_cli("simulate", s1_traj, "-o", out, "--json", "--wind", "3@45", "--seed", "2")
+    code, stdout, err = run_cli(
+        "simulate", s1_traj_file, "-o", out, "--json", "--wind", "3@45", "--seed", "2"
+    )
     assert code == 0, err
     summary = json.loads(stdout)
     for key in (
@@ -280,8 +268,8 @@ def _edit(src: Path, dst: Path, fn) -> Path:
         (None, ["--format", "csv"], "--format 'csv'"),
     ],
 )
-def test_simulate_bad_input_exits_2(run_cli, s1_traj, tmp_path, edit, args, message):
-    traj = _edit(s1_traj, tmp_path / "t.traj.json", edit) if edit else s1_traj
+def test_simulate_bad_input_exits_2(run_cli, s1_traj_file, tmp_path, edit, args, message):
+    traj = _edit(s1_traj_file, tmp_path / "t.traj.json", edit) if edit else s1_traj_file
     out = tmp_path / "x.mcap"
     code, _, err = run_cli("simulate", traj, "-o", out, *args)
     assert code == 2
@@ -289,7 +277,7 @@ def test_simulate_bad_input_exits_2(run_cli, s1_traj, tmp_path, edit, args, mess
     assert not out.exists()
 
 
-def test_allow_unsafe_flies_an_unsafe_plan(run_cli, s1_traj, tmp_path):
-    traj = _edit(s1_traj, tmp_path / "u.traj.json", lambda d: d["verification"].update(safe=False))
+def test_allow_unsafe_flies_an_unsafe_plan(run_cli, s1_traj_file, tmp_path):
+    traj = _edit(s1_traj_file, tmp_path / "u.traj.json", lambda d: d["verification"].update(safe=False))
     code, _, err = run_cli("simulate", traj, "-o", tmp_path / "u.mcap", "--allow-unsafe", "--extra-time", "0")
     assert code == 0, err

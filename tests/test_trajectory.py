@@ -10,28 +10,14 @@ import numpy as np
 import pytest
 
 from planner_service import REPO_ROOT
-from planner_service.planner import plan_request_msg, to_trajectory
 from planner_service.trajectory import parse_trajectory, read_trajectory, to_json, write_trajectory
 from sim.errors import InputError
 
 PROTO_DIR = REPO_ROOT / "planner_service" / "proto"
 
 
-@pytest.fixture(scope="module")
-def s1_file(plans, params, harbour, scenarios, tmp_path_factory):
-    sc = scenarios["s1"]
-    from planner_service.planner import PlanOptions
-
-    req = plan_request_msg(
-        harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=False), "s1"
-    )
-    path = tmp_path_factory.mktemp("traj") / "s1.traj.json"
-    write_trajectory(to_trajectory(plans["s1"], params, harbour, req), path)
-    return path
-
-
-def test_round_trip(s1_file, plans):
-    loaded = read_trajectory(s1_file)
+def test_round_trip(s1_traj_file, plans):
+    loaded = read_trajectory(s1_traj_file)
     r = plans["s1"]
     np.testing.assert_array_equal(loaded.t, r.t)
     np.testing.assert_array_equal(loaded.x, r.x)
@@ -42,8 +28,8 @@ def test_round_trip(s1_file, plans):
     assert msg.provenance.request.scenario == "s1"
 
 
-def test_json_keeps_proto_field_names(s1_file):
-    doc = json.loads(s1_file.read_text())
+def test_json_keeps_proto_field_names(s1_traj_file):
+    doc = json.loads(s1_traj_file.read_text())
     for key in (
         "schema_version",
         "provenance",
@@ -83,13 +69,13 @@ def _mutated(path, fn):
         (lambda d: d.update(bogus=1), "does not match the Trajectory schema"),
     ],
 )
-def test_reader_rejects_broken_files(s1_file, mutate, message):
+def test_reader_rejects_broken_files(s1_traj_file, mutate, message):
     with pytest.raises(InputError, match=message.replace("[", r"\[").replace("]", r"\]")):
-        parse_trajectory(_mutated(s1_file, mutate), "x.traj.json")
+        parse_trajectory(_mutated(s1_traj_file, mutate), "x.traj.json")
 
 
-def test_writer_is_atomic(s1_file, tmp_path):
-    loaded = read_trajectory(s1_file)
+def test_writer_is_atomic(s1_traj_file, tmp_path):
+    loaded = read_trajectory(s1_traj_file)
     target = tmp_path / "t.traj.json"
     write_trajectory(loaded.message, target)
     assert target.read_text() == to_json(loaded.message) + "\n"
