@@ -218,34 +218,33 @@ def plan(
         raise typer.Exit(3)
 
 
-def plan_to_file(
-    harbour, x0, xf, options, output: Path, out: Console, scenario=None, plot: Path | None = None
-):
-    """Plan with live progress on `out`, write the trajectory file (or, unconverged, a .failed.json
-    beside it) and the optional plot; return (summary dict, PlanResult)."""
-    from planner_service.planner import plan as run_plan
-    from planner_service.planner import plan_request_msg, to_trajectory
+class PlanProgress:
+    """Live progress of a plan on a console: A* ready, solver iterations, each solve round."""
+
+    def __init__(self, out: Console, status):
+        self.out, self.status = out, status
+
+    def __call__(self, stage: str, info: dict) -> None:
+        if stage == "astar":
+            self.out.print(f"A* path ready: {len(info['waypoints'])} waypoints in {info['time_s']:.3f} s")
+            self.status.update("planning: solving the OCP with IPOPT ...")
+        elif stage == "iteration":
+            self.status.update(
+                f"planning: IPOPT round {info['round'] + 1}, iteration {info['iteration']}, "
+                f"energy {info['objective']:.0f}, constraint violation {info['violation']:.1e}"
+            )
+        elif stage == "solve":
+            self.out.print(
+                f"solve round {info['round'] + 1}: {info['status']}, {info['iterations']} iterations, "
+                f"energy {info['objective']:.0f}, {info['pairs']} obstacle constraints"
+            )
+
+
+def write_plan_outputs(traj, result, output: Path, harbour, plot: Path | None, title: str) -> dict:
+    """Write the trajectory file (or, unconverged, a .failed.json beside it) and the optional plot;
+    return the summary with the path written."""
     from planner_service.trajectory import write_trajectory
-    from sim.vessel import load_vessel
 
-    params = load_vessel()
-    with out.status("planning: A* warm start ...") as status:
-
-        def progress(stage: str, info: dict) -> None:
-            if stage == "astar":
-                out.print(f"A* path ready: {len(info['waypoints'])} waypoints in {info['time_s']:.3f} s")
-                status.update("planning: solving the OCP with IPOPT ...")
-            elif stage == "solve":
-                out.print(
-                    f"solve round {info['round'] + 1}: {info['status']}, {info['iterations']} iterations, "
-                    f"energy {info['objective']:.0f}, {info['pairs']} obstacle constraints"
-                )
-
-        result = run_plan(params, harbour, x0, xf, options, progress=progress)
-
-    request = plan_request_msg(harbour, x0, xf, options, scenario=scenario.name if scenario else "")
-    scenario_sha = sha256_file(scenario.path) if scenario and scenario.path else ""
-    traj = to_trajectory(result, params, harbour, request, scenario_sha)
     summary = result.summary()
     if summary["converged"]:
         write_trajectory(traj, output)  # written even when unsafe: the report inside says why
@@ -256,9 +255,25 @@ def plan_to_file(
         summary["output"] = str(rejected)
     if plot:
         from planner_service.plotting import plot_plan
+        from sim.vessel import load_vessel
 
-        title = f"{scenario.name if scenario else 'plan'}: {summary['status']}, safe={summary['safe']}"
-        plot_plan(plot, harbour, params, result.t, result.x, result.astar_path, title=title)
+        plot_plan(plot, harbour, load_vessel(), result.t, result.x, result.astar_path,
+                  title=f"{title}: {summary['status']}, safe={summary['safe']}")  # fmt: skip
+    return summary
+
+
+def plan_to_file(harbour, x0, xf, options, output: Path, out: Console, scenario=None, plot: Path | None = None):
+    """Plan in-process with live progress on `out` and write the outputs; return (summary, PlanResult)."""
+    from planner_service.planner import plan_trajectory
+    from sim.vessel import load_vessel
+
+    with out.status("planning: A* warm start ...") as status:
+        traj, result = plan_trajectory(
+            load_vessel(), harbour, x0, xf, options, scenario=scenario.name if scenario else "",
+            scenario_sha256=sha256_file(scenario.path) if scenario and scenario.path else "",
+            progress=PlanProgress(out, status),
+        )  # fmt: skip
+    summary = write_plan_outputs(traj, result, output, harbour, plot, scenario.name if scenario else "plan")
     return summary, result
 
 

@@ -90,7 +90,48 @@ def energy(u: np.ndarray, h: float, epsilon: float = 1.0) -> float:
     return float(h * np.sum((fx**2 + fy**2 + epsilon**2) ** 0.75))
 
 
-def solve_ocp(params: VesselParams, prob: OcpProblem, opts: OcpOptions = OcpOptions()) -> OcpResult:
+class _IterationHook(ca.Callback):
+    """IPOPT iteration callback: reports (iteration, objective, constraint violation) to `hook`;
+    `hook` returning True stops the solver (User_Requested_Stop), used for cancellation."""
+
+    def __init__(self, nx: int, lbg: np.ndarray, ubg: np.ndarray, scale: float, hook):
+        ca.Callback.__init__(self)
+        self.nx, self.lbg, self.ubg, self.scale, self.hook, self.it = nx, lbg, ubg, scale, hook, 0
+        self.construct("ocp_iteration", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "stop"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(len(self.lbg))
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        g = np.asarray(arg[ca.nlpsol_out().index("g")]).ravel()
+        viol = float(np.max(np.maximum(self.lbg - g, 0.0) + np.maximum(g - self.ubg, 0.0), initial=0.0))
+        stop = bool(self.hook(self.it, float(arg[ca.nlpsol_out().index("f")]) * self.scale, viol))
+        self.it += 1
+        return [1 if stop else 0]
+
+
+def solve_ocp(params: VesselParams, prob: OcpProblem, opts: OcpOptions = OcpOptions(), iteration_hook=None) -> OcpResult:
+    """Build and solve one OCP. `iteration_hook(iteration, objective, violation) -> stop?` is
+    called at every IPOPT iteration when given."""
     t_build = time.perf_counter()
     N, h = prob.n_steps, opts.time_step_s
     nthr = params.n_thrusters
@@ -177,7 +218,12 @@ def solve_ocp(params: VesselParams, prob: OcpProblem, opts: OcpOptions = OcpOpti
     w0 = np.clip(interleave(gx, gu), lbx, ubx)
 
     # --- solve
-    solver = ca.nlpsol("ocp", "ipopt", {"x": w, "f": J, "g": g}, opts.ipopt())
+    solver_opts = opts.ipopt()
+    hook = None
+    if iteration_hook is not None:
+        hook = _IterationHook(w.shape[0], lbg, ubg, fmax**1.5, iteration_hook)
+        solver_opts["iteration_callback"] = hook
+    solver = ca.nlpsol("ocp", "ipopt", {"x": w, "f": J, "g": g}, solver_opts)
     build_time = time.perf_counter() - t_build
     t0 = time.perf_counter()
     sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)

@@ -48,6 +48,13 @@ from sim.vessel import VesselParams
 METHODS = ("ocp",)
 
 
+def _silent(stage, info) -> None:
+    pass
+
+
+_silent.wants_iterations = False  # no iteration callback (it costs a copy per iteration) when nobody listens
+
+
 @dataclass(frozen=True)
 class PlanOptions:
     """Options of one planning request (the CLI and the gRPC request expose them)."""
@@ -161,11 +168,16 @@ def plan(
     goal: np.ndarray,
     options: PlanOptions = PlanOptions(),
     progress=None,
+    should_stop=None,
 ) -> PlanResult:
-    """Plan an energy-optimal trajectory from `start` to rest at `goal` (SI states)."""
+    """Plan an energy-optimal trajectory from `start` to rest at `goal` (SI states).
+
+    `progress(stage, info)` hears "astar", "iteration" and "solve" events; `should_stop()` returning
+    True stops IPOPT at its next iteration (the result is then not converged).
+    """
     t_all = time.perf_counter()
     options.validate()
-    notify = progress or (lambda stage, info: None)
+    notify = progress or _silent
     start = np.asarray(start, dtype=float).copy()
     goal = np.asarray(goal, dtype=float).copy()
     goal[3:] = 0.0  # x_N is at rest at the goal
@@ -232,9 +244,9 @@ def plan(
         guess_x = initial_guess(guide, start[2], goal[2], n_steps)
         guess_x[3:, 0] = start[3:]
         result, n_pairs = _solve_lazily(
-            params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify
+            params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify, should_stop
         )
-        if result.converged or attempts >= 2:
+        if result.converged or attempts >= 2 or (should_stop and should_stop()):
             break
         bigger = int(math.ceil(1.25 * n_steps))
         if bigger > n_cap:
@@ -280,6 +292,10 @@ def plan(
     )
 
 
+def progress_wanted(notify) -> bool:
+    return getattr(notify, "wants_iterations", True)
+
+
 def _pairs_near(obstacles: ObstacleSet, positions: np.ndarray, distance: float) -> set[tuple[int, int]]:
     """(node, rectangle) pairs with the node within `distance` of the rectangle; nodes 1..N-1."""
     d = distance_to_rects(obstacles.rects, positions[0, 1:-1, None], positions[1, 1:-1, None])
@@ -287,7 +303,7 @@ def _pairs_near(obstacles: ObstacleSet, positions: np.ndarray, distance: float) 
     return set(zip((k + 1).tolist(), j.tolist()))
 
 
-def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify):
+def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify, should_stop):
     reach = options.activation_distance_m if options.lazy_constraints else np.inf
     pairs = _pairs_near(obstacles, guess_x, reach)
     guess_u = None
@@ -297,7 +313,11 @@ def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, op
             x0=start, xf=goal, n_steps=n_steps, rects=obstacles.rects,
             pairs=np.array(sorted(pairs), dtype=int).reshape(-1, 2), guess_x=guess_x, guess_u=guess_u,
         )  # fmt: skip
-        result = solve_ocp(params, prob, ocp_opts)
+        def hook(it, objective, violation, round_=round_):
+            notify("iteration", {"round": round_, "iteration": it, "objective": objective, "violation": violation})
+            return bool(should_stop and should_stop())
+
+        result = solve_ocp(params, prob, ocp_opts, iteration_hook=hook if (progress_wanted(notify) or should_stop) else None)
         timing.build_s += result.build_time_s
         timing.solve_s += result.solve_time_s
         notify("solve", {"round": round_, "status": result.status, "iterations": result.iterations,
@@ -371,3 +391,20 @@ def to_trajectory(result: PlanResult, params: VesselParams, harbour: HarbourMap,
     violations = v.pop("violations")
     traj.verification.CopyFrom(pb.VerificationReport(**v, violations=[pb.Violation(**w) for w in violations]))
     return traj
+
+
+def options_from_msg(msg: pb.PlanOptions, base: PlanOptions = PlanOptions()) -> PlanOptions:
+    """Proto options over the defaults; unset fields keep the defaults."""
+    from dataclasses import replace
+
+    return replace(base, **{k: getattr(msg, k) for k in PROTO_OPTION_FIELDS if msg.HasField(k)})
+
+
+def plan_trajectory(params: VesselParams, harbour: HarbourMap, start, goal, options: PlanOptions,
+                    scenario: str = "", scenario_sha256: str = "", progress=None, should_stop=None):  # fmt: skip
+    """Plan and build the trajectory file message: the one path for `dock plan` in-process and the
+    gRPC service, so both write the same file. Returns (Trajectory, PlanResult)."""
+    result = plan(params, harbour, start, goal, options, progress=progress, should_stop=should_stop)
+    request = plan_request_msg(harbour, start, goal, options, scenario)
+    request.scenario_sha256 = scenario_sha256
+    return to_trajectory(result, params, harbour, request, scenario_sha256), result

@@ -84,10 +84,10 @@ def test_writer_is_atomic(s1_traj_file, tmp_path):
 
 def test_generated_code_matches_the_proto(tmp_path):
     pytest.importorskip("grpc_tools")
-    cmd = [sys.executable, "-m", "grpc_tools.protoc", f"-I{PROTO_DIR}", f"--python_out={tmp_path}",
-           f"--pyi_out={tmp_path}", str(PROTO_DIR / "docking.proto")]  # fmt: skip
-    subprocess.run(cmd, check=True)
-    for name in ("docking_pb2.py", "docking_pb2.pyi"):
-        assert (tmp_path / name).read_text() == (PROTO_DIR / name).read_text(), (
-            f"{name} is stale: regenerate it"
-        )
+    # the command that made the committed code, run from the repository root
+    cmd = [sys.executable, "-m", "grpc_tools.protoc", "-I.", f"--python_out={tmp_path}", f"--pyi_out={tmp_path}",
+           f"--grpc_python_out={tmp_path}", "planner_service/proto/docking.proto"]  # fmt: skip
+    subprocess.run(cmd, check=True, cwd=REPO_ROOT)
+    for name in ("docking_pb2.py", "docking_pb2.pyi", "docking_pb2_grpc.py"):
+        fresh = (tmp_path / "planner_service" / "proto" / name).read_text()
+        assert fresh == (PROTO_DIR / name).read_text(), f"{name} is stale: regenerate it"

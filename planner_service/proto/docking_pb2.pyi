@@ -103,20 +103,22 @@ class PlanOptions(_message.Message):
     def __init__(self, method: _Optional[str] = ..., time_step_s: _Optional[float] = ..., average_speed_mps: _Optional[float] = ..., obstacle_half_width_m: _Optional[float] = ..., length_padding_m: _Optional[float] = ..., sector_margin_m: _Optional[float] = ..., docking: _Optional[bool] = ..., max_solve_time_s: _Optional[float] = ..., max_time_s: _Optional[float] = ...) -> None: ...
 
 class PlanRequest(_message.Message):
-    __slots__ = ("map_id", "map_json", "start", "goal", "options", "scenario")
+    __slots__ = ("map_id", "map_json", "start", "goal", "options", "scenario", "scenario_sha256")
     MAP_ID_FIELD_NUMBER: _ClassVar[int]
     MAP_JSON_FIELD_NUMBER: _ClassVar[int]
     START_FIELD_NUMBER: _ClassVar[int]
     GOAL_FIELD_NUMBER: _ClassVar[int]
     OPTIONS_FIELD_NUMBER: _ClassVar[int]
     SCENARIO_FIELD_NUMBER: _ClassVar[int]
+    SCENARIO_SHA256_FIELD_NUMBER: _ClassVar[int]
     map_id: str
     map_json: str
     start: State
     goal: State
     options: PlanOptions
     scenario: str
-    def __init__(self, map_id: _Optional[str] = ..., map_json: _Optional[str] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., options: _Optional[_Union[PlanOptions, _Mapping]] = ..., scenario: _Optional[str] = ...) -> None: ...
+    scenario_sha256: str
+    def __init__(self, map_id: _Optional[str] = ..., map_json: _Optional[str] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., options: _Optional[_Union[PlanOptions, _Mapping]] = ..., scenario: _Optional[str] = ..., scenario_sha256: _Optional[str] = ...) -> None: ...
 
 class Provenance(_message.Message):
     __slots__ = ("tool", "tool_version", "created_utc", "map_name", "map_sha256", "scenario", "scenario_sha256", "request", "library_versions")
@@ -256,3 +258,89 @@ class Trajectory(_message.Message):
     goal: State
     energy: float
     def __init__(self, schema_version: _Optional[int] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., vessel: _Optional[_Union[VesselInfo, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., method: _Optional[str] = ..., t: _Optional[_Iterable[float]] = ..., states: _Optional[_Iterable[_Union[State, _Mapping]]] = ..., inputs: _Optional[_Iterable[_Union[Input, _Mapping]]] = ..., astar_path: _Optional[_Iterable[_Union[Point2, _Mapping]]] = ..., solver: _Optional[_Union[SolverReport, _Mapping]] = ..., verification: _Optional[_Union[VerificationReport, _Mapping]] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., energy: _Optional[float] = ...) -> None: ...
+
+class PlanResponse(_message.Message):
+    __slots__ = ("trajectory", "ok", "reason", "request_id", "summary_json")
+    TRAJECTORY_FIELD_NUMBER: _ClassVar[int]
+    OK_FIELD_NUMBER: _ClassVar[int]
+    REASON_FIELD_NUMBER: _ClassVar[int]
+    REQUEST_ID_FIELD_NUMBER: _ClassVar[int]
+    SUMMARY_JSON_FIELD_NUMBER: _ClassVar[int]
+    trajectory: Trajectory
+    ok: bool
+    reason: str
+    request_id: str
+    summary_json: str
+    def __init__(self, trajectory: _Optional[_Union[Trajectory, _Mapping]] = ..., ok: _Optional[bool] = ..., reason: _Optional[str] = ..., request_id: _Optional[str] = ..., summary_json: _Optional[str] = ...) -> None: ...
+
+class Queued(_message.Message):
+    __slots__ = ("position",)
+    POSITION_FIELD_NUMBER: _ClassVar[int]
+    position: int
+    def __init__(self, position: _Optional[int] = ...) -> None: ...
+
+class Accepted(_message.Message):
+    __slots__ = ("worker",)
+    WORKER_FIELD_NUMBER: _ClassVar[int]
+    worker: str
+    def __init__(self, worker: _Optional[str] = ...) -> None: ...
+
+class AstarReady(_message.Message):
+    __slots__ = ("path", "time_s")
+    PATH_FIELD_NUMBER: _ClassVar[int]
+    TIME_S_FIELD_NUMBER: _ClassVar[int]
+    path: _containers.RepeatedCompositeFieldContainer[Point2]
+    time_s: float
+    def __init__(self, path: _Optional[_Iterable[_Union[Point2, _Mapping]]] = ..., time_s: _Optional[float] = ...) -> None: ...
+
+class SolverProgress(_message.Message):
+    __slots__ = ("round", "iteration", "objective", "constraint_violation")
+    ROUND_FIELD_NUMBER: _ClassVar[int]
+    ITERATION_FIELD_NUMBER: _ClassVar[int]
+    OBJECTIVE_FIELD_NUMBER: _ClassVar[int]
+    CONSTRAINT_VIOLATION_FIELD_NUMBER: _ClassVar[int]
+    round: int
+    iteration: int
+    objective: float
+    constraint_violation: float
+    def __init__(self, round: _Optional[int] = ..., iteration: _Optional[int] = ..., objective: _Optional[float] = ..., constraint_violation: _Optional[float] = ...) -> None: ...
+
+class PlanEvent(_message.Message):
+    __slots__ = ("request_id", "queued", "accepted", "astar", "progress", "result")
+    REQUEST_ID_FIELD_NUMBER: _ClassVar[int]
+    QUEUED_FIELD_NUMBER: _ClassVar[int]
+    ACCEPTED_FIELD_NUMBER: _ClassVar[int]
+    ASTAR_FIELD_NUMBER: _ClassVar[int]
+    PROGRESS_FIELD_NUMBER: _ClassVar[int]
+    RESULT_FIELD_NUMBER: _ClassVar[int]
+    request_id: str
+    queued: Queued
+    accepted: Accepted
+    astar: AstarReady
+    progress: SolverProgress
+    result: PlanResponse
+    def __init__(self, request_id: _Optional[str] = ..., queued: _Optional[_Union[Queued, _Mapping]] = ..., accepted: _Optional[_Union[Accepted, _Mapping]] = ..., astar: _Optional[_Union[AstarReady, _Mapping]] = ..., progress: _Optional[_Union[SolverProgress, _Mapping]] = ..., result: _Optional[_Union[PlanResponse, _Mapping]] = ...) -> None: ...
+
+class ListMapsRequest(_message.Message):
+    __slots__ = ()
+    def __init__(self) -> None: ...
+
+class MapInfo(_message.Message):
+    __slots__ = ("id", "name", "frame", "polygons", "sha256")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    FRAME_FIELD_NUMBER: _ClassVar[int]
+    POLYGONS_FIELD_NUMBER: _ClassVar[int]
+    SHA256_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    name: str
+    frame: str
+    polygons: int
+    sha256: str
+    def __init__(self, id: _Optional[str] = ..., name: _Optional[str] = ..., frame: _Optional[str] = ..., polygons: _Optional[int] = ..., sha256: _Optional[str] = ...) -> None: ...
+
+class ListMapsResponse(_message.Message):
+    __slots__ = ("maps",)
+    MAPS_FIELD_NUMBER: _ClassVar[int]
+    maps: _containers.RepeatedCompositeFieldContainer[MapInfo]
+    def __init__(self, maps: _Optional[_Iterable[_Union[MapInfo, _Mapping]]] = ...) -> None: ...
