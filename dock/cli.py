@@ -18,6 +18,7 @@ from analytics.cli import analyze, compare
 from dock.simulate import simulate_command
 from planner_service.cli import map_app
 from planner_service.cli import plan as plan_command
+from planner_service.cli import serve as serve_command
 from sim.errors import InputError
 
 app = typer.Typer(
@@ -40,6 +41,9 @@ app.command(
     "plan",
     short_help="Plan a docking trajectory.  e.g. dock plan --scenario scenarios/s2.toml -o s2.traj.json",
 )(plan_command)
+app.command("serve", short_help="Serve the planner over gRPC.  e.g. dock serve --port 50051 --workers 2")(
+    serve_command
+)
 app.command(
     "simulate",
     short_help="Fly a plan in closed loop, write a log.  e.g. dock simulate s2.traj.json -o s2.mcap",
@@ -94,7 +98,7 @@ def demo(
             f"start and goal in water: clearance to land {clearance['start_m']:.2f} m and {clearance['goal_m']:.2f} m"
         )
         options = PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking)
-        summary, result = plan_to_file(
+        summary, ok, reason, _, _ = plan_to_file(
             harbour, sc.start, sc.goal, options, out_dir / f"{name}.traj.json", console,
             scenario=sc, plot=out_dir / f"{name}.plan.png",
         )  # fmt: skip
@@ -103,8 +107,8 @@ def demo(
             f"energy {summary['energy']:.0f}, min clearance {summary['min_clearance_m']:.2f} m, "
             f"planned in {summary['total_time_s']:.2f} s -> {summary['output']}"
         )
-        if not result.ok:
-            failed.append(f"{name}: {result.reason}")
+        if not ok:
+            failed.append(f"{name}: {reason}")
             continue
         log_path = out_dir / f"{name}.mcap"
         simulate_command(out_dir / f"{name}.traj.json", log_path, wind=None, current=None, seed=0, log_format="mcap",

@@ -183,12 +183,16 @@ def plan(
     ),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
     plot: Path = typer.Option(None, "--plot", help="Draw map, A* guess, trajectory and hull poses to a PNG."),
+    server: str = typer.Option(
+        None, "--server", help="Plan on a `dock serve` at HOST:PORT instead of in-process."
+    ),
 ) -> None:
     """Plan an energy-optimal docking trajectory (A* warm start + OCP) and verify it.
 
     Examples:
       dock plan --scenario scenarios/s2.toml -o s2.traj.json
       dock plan --map maps/trondheim.json --start=-452,-334,48.5 --goal=-420.15,-329.34,-45 -o out.traj.json
+      dock plan --server 127.0.0.1:50051 --scenario scenarios/s1.toml -o s1.traj.json
 
     Exit codes: 0 planned and verified safe; 2 bad input; 3 not converged or unsafe (the report says why).
     """
@@ -208,13 +212,19 @@ def plan(
         max_time_s=max_time if max_time is not None else (sc.max_time_s if sc else 0.0),
         docking=dock if dock is not None else (sc.docking if sc else True),
     )  # fmt: skip
-    summary, result = plan_to_file(harbour, x0, xf, options, output, out, scenario=sc, plot=plot)
+    if server:
+        summary, ok, reason, notes, traj = plan_via_server(server, harbour, map_file, x0, xf, options, output, out,
+                                                           scenario=sc, plot=plot)  # fmt: skip
+    else:
+        summary, ok, reason, notes, traj = plan_to_file(
+            harbour, x0, xf, options, output, out, scenario=sc, plot=plot
+        )
     if as_json:
         typer.echo(json.dumps(summary))
     else:
-        _print_summary(summary, result)
-    if not result.ok:
-        typer.echo(f"dock plan: {result.reason}", err=True)
+        _print_summary(summary, traj.verification, notes)
+    if not ok:
+        typer.echo(f"dock plan: {reason}", err=True)
         raise typer.Exit(3)
 
 
@@ -240,12 +250,14 @@ class PlanProgress:
             )
 
 
-def write_plan_outputs(traj, result, output: Path, harbour, plot: Path | None, title: str) -> dict:
+def write_plan_outputs(traj, summary: dict, output: Path, harbour, plot: Path | None, title: str) -> dict:
     """Write the trajectory file (or, unconverged, a .failed.json beside it) and the optional plot;
-    return the summary with the path written."""
-    from planner_service.trajectory import write_trajectory
+    return the summary with the path written. The same for in-process and remote plans."""
+    import numpy as np
 
-    summary = result.summary()
+    from planner_service.trajectory import state_array, write_trajectory
+
+    summary = dict(summary)
     if summary["converged"]:
         write_trajectory(traj, output)  # written even when unsafe: the report inside says why
         summary["output"] = str(output)
@@ -257,13 +269,17 @@ def write_plan_outputs(traj, result, output: Path, harbour, plot: Path | None, t
         from planner_service.plotting import plot_plan
         from sim.vessel import load_vessel
 
-        plot_plan(plot, harbour, load_vessel(), result.t, result.x, result.astar_path,
+        x = np.stack([state_array(st) for st in traj.states], axis=1)
+        astar = np.array([[p.north, p.east] for p in traj.astar_path]).reshape(-1, 2)
+        plot_plan(plot, harbour, load_vessel(), np.array(traj.t), x, astar,
                   title=f"{title}: {summary['status']}, safe={summary['safe']}")  # fmt: skip
     return summary
 
 
-def plan_to_file(harbour, x0, xf, options, output: Path, out: Console, scenario=None, plot: Path | None = None):
-    """Plan in-process with live progress on `out` and write the outputs; return (summary, PlanResult)."""
+def plan_to_file(
+    harbour, x0, xf, options, output: Path, out: Console, scenario=None, plot: Path | None = None
+):
+    """Plan in-process with live progress on `out` and write the outputs; return (summary, ok, reason)."""
     from planner_service.planner import plan_trajectory
     from sim.vessel import load_vessel
 
@@ -273,13 +289,53 @@ def plan_to_file(harbour, x0, xf, options, output: Path, out: Console, scenario=
             scenario_sha256=sha256_file(scenario.path) if scenario and scenario.path else "",
             progress=PlanProgress(out, status),
         )  # fmt: skip
-    summary = write_plan_outputs(traj, result, output, harbour, plot, scenario.name if scenario else "plan")
-    return summary, result
+    summary = write_plan_outputs(
+        traj, result.summary(), output, harbour, plot, scenario.name if scenario else "plan"
+    )
+    return summary, result.ok, result.reason, result.notes, traj
 
 
-def _print_summary(summary: dict, result) -> None:
+def plan_via_server(address: str, harbour, map_file: Path | None, x0, xf, options, output: Path, out: Console,
+                    scenario=None, plot: Path | None = None, timeout: float | None = None):  # fmt: skip
+    """The same as `plan_to_file`, planned by a `dock serve` at `address` with streamed progress."""
+    from planner_service.client import ServiceError, plan_remote
+    from planner_service.planner import plan_request_msg
+
+    request = plan_request_msg(harbour, x0, xf, options, scenario.name if scenario else "")
+    if scenario and scenario.path:
+        request.scenario_sha256 = sha256_file(scenario.path)
+    if map_file is not None:
+        request.map_json = Path(map_file).read_text()  # an explicit map travels with the request
+    with out.status(f"planning on {address}: queued ...") as status:
+        progress = PlanProgress(out, status)
+
+        def on_event(ev):
+            kind = ev.WhichOneof("event")
+            if kind == "queued":
+                status.update(f"planning on {address}: queued (position {ev.queued.position})")
+            elif kind == "accepted":
+                status.update(f"planning on {address}: {ev.accepted.worker} runs A* ...")
+            elif kind == "astar":
+                progress("astar", {"waypoints": list(ev.astar.path), "time_s": ev.astar.time_s})
+            elif kind == "progress":
+                p = ev.progress
+                progress("iteration", {"round": p.round, "iteration": p.iteration, "objective": p.objective,
+                                       "violation": p.constraint_violation})  # fmt: skip
+
+        try:
+            response = plan_remote(address, request, on_event, timeout=timeout)
+        except ServiceError as exc:
+            code = 2 if exc.code.name in ("INVALID_ARGUMENT", "NOT_FOUND") else 1
+            if code == 2:
+                raise InputError(f"server: {exc.details}") from None
+            raise RuntimeError(f"server {address}: {exc}") from None
+    summary = write_plan_outputs(response.trajectory, json.loads(response.summary_json), output, harbour, plot,
+                                 scenario.name if scenario else "plan")  # fmt: skip
+    return summary, response.ok, response.reason, list(response.trajectory.solver.notes), response.trajectory
+
+
+def _print_summary(summary: dict, v, notes) -> None:
     t = Table(title="plan", show_header=False)
-    v = result.verification
     rows = [
         ("status", f"{summary['status']} (converged {summary['converged']}, safe {summary['safe']})"),
         ("duration", f"{summary['duration_s']:.1f} s, N = {summary['n_steps']}"),
@@ -294,8 +350,49 @@ def _print_summary(summary: dict, result) -> None:
         ("total time", f"{summary['total_time_s']:.3f} s"),
         ("written", summary["output"]),
     ]
-    for note in result.notes:
+    for note in notes:
         rows.append(("note", note))
     for k, val in rows:
         t.add_row(escape(k), escape(val))
     console.print(t)
+
+
+def serve(
+    host: str = typer.Option("127.0.0.1", help="Address to bind (loopback unless told otherwise)."),
+    port: int = typer.Option(50051, help="Port (0: let the OS choose; the chosen one is printed)."),
+    maps: Path = typer.Option(
+        None, "--maps", help="Folder of map JSON files, registered by file stem (default: bundled maps/)."
+    ),
+    workers: int = typer.Option(2, help="Planner worker processes."),
+    queue_size: int = typer.Option(
+        8, "--queue", help="Requests that may wait for a worker before RESOURCE_EXHAUSTED."
+    ),
+    grace: float = typer.Option(30.0, help="Seconds in-flight requests may take to finish after SIGTERM."),
+) -> None:
+    """Serve the planner over gRPC (docking.v1.DockingPlanner, health, reflection).
+
+    Example: dock serve --port 50051 --workers 2
+    """
+    import logging
+    import signal
+    import threading
+
+    from planner_service import MAPS_DIR
+    from planner_service.server import start_server
+
+    if not 1 <= workers <= 64:
+        raise InputError(f"--workers {workers}: must be in 1..64")
+    if not 0 <= queue_size <= 1000:
+        raise InputError(f"--queue {queue_size}: must be in 0..1000")
+    if not 0 <= port <= 65535:
+        raise InputError(f"--port {port}: must be in 0..65535")
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    running = start_server(host, port, maps or MAPS_DIR, workers, queue_size)
+    print(f"dock serve: listening on {host}:{running.port} with {workers} workers", flush=True)
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    stop.wait()
+    print("dock serve: draining in-flight requests ...", flush=True)
+    running.stop(grace)
+    print("dock serve: stopped", flush=True)

@@ -151,16 +151,21 @@ def load_map(path: str | Path, origin: tuple[float, float] | None = None) -> Har
         raise InputError(f"{path}: map file not found") from None
     except (IsADirectoryError, UnicodeDecodeError):
         raise InputError(f"{path}: not a map file (expected JSON text)") from None
+    return parse_map_text(text, str(path), origin)
+
+
+def parse_map_text(text: str, where: str, origin: tuple[float, float] | None = None) -> HarbourMap:
+    """A map from JSON text (project map JSON or GeoJSON); `where` names it in errors."""
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        raise InputError(f"{where}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
     digest = hashlib.sha256(text.encode()).hexdigest()
     if isinstance(doc, dict) and doc.get("type") == "FeatureCollection":
-        return from_geojson(doc, str(path), origin or PIREN_ORIGIN, sha256=digest)
+        return from_geojson(doc, where, origin or PIREN_ORIGIN, sha256=digest)
     if not isinstance(doc, dict) or "polygons" not in doc:
-        raise InputError(f"{path}: neither a map JSON (no 'polygons') nor a GeoJSON FeatureCollection")
-    return _from_map_json(doc, str(path), digest)
+        raise InputError(f"{where}: neither a map JSON (no 'polygons') nor a GeoJSON FeatureCollection")
+    return _from_map_json(doc, where, digest)
 
 
 def _from_map_json(doc: dict, where: str, digest: str) -> HarbourMap:

@@ -129,7 +129,9 @@ class _IterationHook(ca.Callback):
         return [1 if stop else 0]
 
 
-def solve_ocp(params: VesselParams, prob: OcpProblem, opts: OcpOptions = OcpOptions(), iteration_hook=None) -> OcpResult:
+def solve_ocp(
+    params: VesselParams, prob: OcpProblem, opts: OcpOptions = OcpOptions(), iteration_hook=None
+) -> OcpResult:
     """Build and solve one OCP. `iteration_hook(iteration, objective, violation) -> stop?` is
     called at every IPOPT iteration when given."""
     t_build = time.perf_counter()

@@ -303,7 +303,9 @@ def _pairs_near(obstacles: ObstacleSet, positions: np.ndarray, distance: float) 
     return set(zip((k + 1).tolist(), j.tolist()))
 
 
-def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify, should_stop):
+def _solve_lazily(
+    params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify, should_stop
+):
     reach = options.activation_distance_m if options.lazy_constraints else np.inf
     pairs = _pairs_near(obstacles, guess_x, reach)
     guess_u = None
@@ -313,11 +315,17 @@ def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, op
             x0=start, xf=goal, n_steps=n_steps, rects=obstacles.rects,
             pairs=np.array(sorted(pairs), dtype=int).reshape(-1, 2), guess_x=guess_x, guess_u=guess_u,
         )  # fmt: skip
+
         def hook(it, objective, violation, round_=round_):
-            notify("iteration", {"round": round_, "iteration": it, "objective": objective, "violation": violation})
+            notify(
+                "iteration",
+                {"round": round_, "iteration": it, "objective": objective, "violation": violation},
+            )
             return bool(should_stop and should_stop())
 
-        result = solve_ocp(params, prob, ocp_opts, iteration_hook=hook if (progress_wanted(notify) or should_stop) else None)
+        result = solve_ocp(
+            params, prob, ocp_opts, iteration_hook=hook if (progress_wanted(notify) or should_stop) else None
+        )
         timing.build_s += result.build_time_s
         timing.solve_s += result.solve_time_s
         notify("solve", {"round": round_, "status": result.status, "iterations": result.iterations,

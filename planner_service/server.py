@@ -1,0 +1,372 @@
+"""The gRPC planning service `docking.v1.DockingPlanner` (`dock serve`).
+
+Solves are CPU-bound, so they run in worker processes (spawned before the server starts) fed from a
+bounded queue; a request that finds the queue full gets RESOURCE_EXHAUSTED. A client's deadline or
+cancellation stops its solve at the next IPOPT iteration (the worker checks a per-worker cancel slot
+that holds the id of the job to stop), so the worker is free again at once. Every request is
+validated before it is queued (INVALID_ARGUMENT naming the field, NOT_FOUND for an unknown map);
+errors reach clients as one line, tracebacks only the server log, tagged with the request id.
+The standard health service and server reflection are served; SIGTERM drains in-flight requests.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import logging
+import math
+import multiprocessing as mp
+import queue
+import signal
+import threading
+import time
+import traceback
+import uuid
+from concurrent import futures
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import grpc
+import numpy as np
+from grpc_health.v1 import health, health_pb2, health_pb2_grpc
+from grpc_reflection.v1alpha import reflection
+
+from planner_service.maps import HarbourMap, load_map, parse_map_text
+from planner_service.proto import docking_pb2 as pb
+from planner_service.proto import docking_pb2_grpc as pb_grpc
+from sim.errors import InputError
+
+log = logging.getLogger("dock.serve")
+SERVICE = pb.DESCRIPTOR.services_by_name["DockingPlanner"].full_name
+MAX_REQUEST_BYTES = 8 * 1024 * 1024  # an inline map of the whole Trondheim crop is ~0.2 MB
+MAX_RESPONSE_BYTES = 64 * 1024 * 1024
+NO_JOB = -1
+
+
+# --- worker processes ------------------------------------------------------------------------------
+
+
+def _worker_main(index: int, jobs, events, cancel, map_paths: dict[str, str]) -> None:
+    """Plan jobs until told to stop. Runs in its own process."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server decides when workers stop
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    from planner_service.planner import options_from_msg, plan_trajectory
+    from planner_service.trajectory import state_array
+    from sim.vessel import load_vessel
+
+    params = load_vessel()
+    maps = {k: load_map(p) for k, p in map_paths.items()}
+    while True:
+        job = jobs.get()
+        if job is None:
+            return
+        job_id, request_id, raw, max_solve = job
+        if cancel[index] == job_id:
+            events.put((job_id, "error", (grpc.StatusCode.CANCELLED.name, "cancelled before it started")))
+            continue
+        events.put((job_id, "accepted", f"worker-{index}"))
+        try:
+            req = pb.PlanRequest.FromString(raw)
+            harbour = (
+                maps[req.map_id]
+                if req.WhichOneof("map") == "map_id"
+                else parse_map_text(req.map_json, "map_json")
+            )
+            options = options_from_msg(req.options)
+            if max_solve is not None:
+                from dataclasses import replace
+
+                options = replace(
+                    options, max_solve_time_s=max(0.1, min(options.max_solve_time_s, max_solve))
+                )
+
+            def progress(stage, info, job_id=job_id):
+                if stage == "astar":
+                    pts = [(float(p[0]), float(p[1])) for p in info["waypoints"]]
+                    events.put((job_id, "astar", (pts, info["time_s"])))
+                elif stage == "iteration":
+                    events.put(
+                        (
+                            job_id,
+                            "progress",
+                            (info["round"], info["iteration"], info["objective"], info["violation"]),
+                        )
+                    )
+
+            traj, result = plan_trajectory(
+                params, harbour, state_array(req.start), state_array(req.goal), options, scenario=req.scenario,
+                scenario_sha256=req.scenario_sha256, progress=progress, should_stop=lambda j=job_id: cancel[index] == j,
+            )  # fmt: skip
+            if cancel[index] == job_id:
+                events.put((job_id, "error", (grpc.StatusCode.CANCELLED.name, "cancelled")))
+                continue
+            summary = json.dumps(result.summary())
+            events.put((job_id, "result", (traj.SerializeToString(), result.ok, result.reason, summary)))
+        except InputError as exc:
+            events.put((job_id, "error", (grpc.StatusCode.INVALID_ARGUMENT.name, str(exc))))
+        except Exception:  # noqa: BLE001 - reported to the client as INTERNAL with the request id
+            events.put((job_id, "crash", traceback.format_exc()))
+
+
+# --- the service -----------------------------------------------------------------------------------
+
+
+@dataclass
+class Job:
+    id: int
+    request_id: str
+    events: queue.Queue = field(default_factory=queue.Queue)
+    worker: int | None = None
+    done: bool = False
+    cancelled_early: bool = False
+
+
+class PlannerPool:
+    """N worker processes, a bounded queue of waiting jobs, and per-job event routing."""
+
+    def __init__(self, map_paths: dict[str, str], workers: int, queue_size: int):
+        ctx = mp.get_context("spawn")
+        self.jobs = ctx.Queue()
+        self.events = ctx.Queue()
+        self.cancel = ctx.Array("q", [NO_JOB] * workers, lock=False)
+        self.workers = [
+            ctx.Process(
+                target=_worker_main, args=(i, self.jobs, self.events, self.cancel, map_paths), daemon=True
+            )
+            for i in range(workers)
+        ]
+        for p in self.workers:
+            p.start()
+        self.capacity = workers + queue_size
+        self.live: dict[int, Job] = {}
+        self.lock = threading.Lock()
+        self.ids = itertools.count(1)
+        self.stats = {"completed": 0, "cancelled": 0, "failed": 0}
+        self.router = threading.Thread(target=self._route, name="dock-events", daemon=True)
+        self.router.start()
+
+    def submit(self, request_id: str, raw: bytes, max_solve: float | None) -> Job | None:
+        """Queue a job, or None when the queue is full."""
+        with self.lock:
+            if len(self.live) >= self.capacity:
+                return None
+            job = Job(next(self.ids), request_id)
+            self.live[job.id] = job
+            position = max(len(self.live) - len(self.workers), 0)
+        self.jobs.put((job.id, request_id, raw, max_solve))
+        job.events.put(("queued", position))
+        return job
+
+    def cancel_job(self, job: Job) -> None:
+        with self.lock:
+            if job.done:
+                return
+            if job.worker is not None:
+                self.cancel[job.worker] = job.id  # the worker stops at its next IPOPT iteration
+            else:
+                job.cancelled_early = True
+
+    def finish(self, job: Job) -> None:
+        with self.lock:
+            job.done = True
+            self.live.pop(job.id, None)
+
+    def _route(self) -> None:
+        while True:
+            item = self.events.get()
+            if item is None:
+                return
+            job_id, kind, payload = item
+            with self.lock:
+                if kind == "result":
+                    self.stats["completed"] += 1
+                elif kind == "error" and payload[0] == grpc.StatusCode.CANCELLED.name:
+                    self.stats["cancelled"] += 1
+                elif kind in ("error", "crash"):
+                    self.stats["failed"] += 1
+                job = self.live.get(job_id)
+                if job is not None and kind == "accepted":
+                    job.worker = int(payload.split("-")[1])
+                    if job.cancelled_early:
+                        self.cancel[job.worker] = job.id
+            if job is not None:
+                job.events.put((kind, payload))
+
+    def close(self, timeout: float = 5.0) -> None:
+        for _ in self.workers:
+            self.jobs.put(None)
+        deadline = time.monotonic() + timeout
+        for p in self.workers:
+            p.join(max(deadline - time.monotonic(), 0.1))
+            if p.is_alive():
+                p.terminate()
+        self.events.put(None)
+
+
+def _check_state(s: pb.State, name: str) -> None:
+    for f in ("north", "east", "heading", "u", "v", "r"):
+        v = getattr(s, f)
+        if not math.isfinite(v):
+            raise InputError(f"{name}.{f}: must be finite, got {v}")
+    if abs(s.north) > 1e6 or abs(s.east) > 1e6:
+        raise InputError(f"{name}: position ({s.north}, {s.east}) is out of bounds")
+    if max(abs(s.u), abs(s.v)) > 5.0 or abs(s.r) > 1.0:
+        raise InputError(f"{name}: velocity ({s.u}, {s.v}, {s.r}) is out of bounds")
+
+
+class DockingPlannerService(pb_grpc.DockingPlannerServicer):
+    def __init__(self, maps: dict[str, HarbourMap], map_paths: dict[str, str], pool: PlannerPool):
+        self.maps, self.map_paths, self.pool = maps, map_paths, pool
+
+    def _validate(self, req: pb.PlanRequest, context) -> HarbourMap:
+        """Check a request before it is queued; aborts the RPC with the right code."""
+        from planner_service.planner import options_from_msg
+        from planner_service.scenarios import check_in_water
+
+        try:
+            if not req.HasField("start") or not req.HasField("goal"):
+                raise InputError("start and goal are required")
+            _check_state(req.start, "start")
+            _check_state(req.goal, "goal")
+            which = req.WhichOneof("map")
+            if which is None:
+                raise InputError("map: give map_id or map_json")
+            if which == "map_id":
+                if req.map_id not in self.maps:
+                    context.abort(grpc.StatusCode.NOT_FOUND, f"map_id {req.map_id!r} is not registered "
+                                  f"(known: {', '.join(sorted(self.maps)) or 'none'})")  # fmt: skip
+                harbour = self.maps[req.map_id]
+            else:
+                harbour = parse_map_text(req.map_json, "map_json")
+            options_from_msg(req.options).validate()
+            for name, s in (("start", req.start), ("goal", req.goal)):
+                check_in_water(harbour, np.array([s.north, s.east, s.heading, s.u, s.v, s.r]), name)
+            return harbour
+        except InputError as exc:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(exc))
+
+    def _run(self, req: pb.PlanRequest, context):
+        request_id = uuid.uuid4().hex[:12]
+        context.set_trailing_metadata((("request-id", request_id),))
+        self._validate(req, context)
+        remaining = context.time_remaining()
+        job = self.pool.submit(request_id, req.SerializeToString(), remaining)
+        if job is None:
+            context.abort(
+                grpc.StatusCode.RESOURCE_EXHAUSTED, "all planners are busy and the queue is full; retry later"
+            )
+        log.info("request %s: job %d queued", request_id, job.id)
+        context.add_callback(lambda: self.pool.cancel_job(job))  # fires on cancellation and deadline
+        try:
+            while True:
+                try:
+                    kind, payload = job.events.get(timeout=0.2)
+                except queue.Empty:
+                    if not context.is_active():
+                        self.pool.cancel_job(job)
+                        return
+                    continue
+                if kind == "crash":
+                    log.error("request %s failed:\n%s", request_id, payload)
+                    context.abort(grpc.StatusCode.INTERNAL, f"internal error (request id {request_id})")
+                if kind == "error":
+                    code, message = payload
+                    log.info("request %s: %s %s", request_id, code, message)
+                    context.abort(getattr(grpc.StatusCode, code), message)
+                yield request_id, kind, payload
+                if kind == "result":
+                    log.info("request %s: done (ok=%s)", request_id, payload[1])
+                    return
+        finally:
+            self.pool.finish(job)
+
+    @staticmethod
+    def _event(request_id, kind, payload) -> pb.PlanEvent:
+        ev = pb.PlanEvent(request_id=request_id)
+        if kind == "queued":
+            ev.queued.position = payload
+        elif kind == "accepted":
+            ev.accepted.worker = payload
+        elif kind == "astar":
+            ev.astar.path.extend(pb.Point2(north=n, east=e) for n, e in payload[0])
+            ev.astar.time_s = payload[1]
+        elif kind == "progress":
+            r, it, obj, viol = payload
+            ev.progress.CopyFrom(
+                pb.SolverProgress(round=r, iteration=it, objective=obj, constraint_violation=viol)
+            )
+        elif kind == "result":
+            ev.result.CopyFrom(DockingPlannerService._response(request_id, payload))
+        return ev
+
+    @staticmethod
+    def _response(request_id, payload) -> pb.PlanResponse:
+        raw, ok, reason, summary = payload
+        return pb.PlanResponse(trajectory=pb.Trajectory.FromString(raw), ok=ok, reason=reason,
+                               request_id=request_id, summary_json=summary)  # fmt: skip
+
+    def Plan(self, request, context):  # noqa: N802 - gRPC method name
+        for request_id, kind, payload in self._run(request, context):
+            if kind == "result":
+                return self._response(request_id, payload)
+        return pb.PlanResponse()
+
+    def PlanStream(self, request, context):  # noqa: N802
+        for request_id, kind, payload in self._run(request, context):
+            yield self._event(request_id, kind, payload)
+
+    def ListMaps(self, request, context):  # noqa: N802
+        return pb.ListMapsResponse(maps=[
+            pb.MapInfo(id=k, name=m.name, frame=m.frame, polygons=len(m.polygons), sha256=m.sha256)
+            for k, m in sorted(self.maps.items())
+        ])  # fmt: skip
+
+
+def discover_maps(folder: Path) -> dict[str, str]:
+    """Map id (file stem) -> path for every map JSON in a folder."""
+    if not folder.is_dir():
+        raise InputError(f"--maps {folder}: not a folder")
+    found = {p.stem: str(p) for p in sorted(folder.glob("*.json"))}
+    if not found:
+        raise InputError(f"--maps {folder}: no map JSON files")
+    return found
+
+
+@dataclass
+class RunningServer:
+    server: grpc.Server
+    port: int
+    pool: PlannerPool
+    health: health.HealthServicer
+
+    def stop(self, grace: float = 10.0) -> None:
+        """Stop taking requests, let in-flight ones finish (up to `grace` s), then stop the workers."""
+        self.health.enter_graceful_shutdown()
+        self.server.stop(grace).wait()
+        self.pool.close()
+
+
+def start_server(host: str, port: int, maps_dir: Path, workers: int, queue_size: int) -> RunningServer:
+    map_paths = discover_maps(maps_dir)
+    maps = {k: load_map(p) for k, p in map_paths.items()}
+    pool = PlannerPool(map_paths, workers, queue_size)  # workers first: never fork a gRPC process
+    server = grpc.server(
+        futures.ThreadPoolExecutor(max_workers=workers + queue_size + 8, thread_name_prefix="dock-rpc"),
+        options=[
+            ("grpc.max_receive_message_length", MAX_REQUEST_BYTES),
+            ("grpc.max_send_message_length", MAX_RESPONSE_BYTES),
+        ],  # fmt: skip
+        maximum_concurrent_rpcs=workers + queue_size + 8,
+    )
+    pb_grpc.add_DockingPlannerServicer_to_server(DockingPlannerService(maps, map_paths, pool), server)
+    health_servicer = health.HealthServicer()
+    health_pb2_grpc.add_HealthServicer_to_server(health_servicer, server)
+    for name in ("", SERVICE):
+        health_servicer.set(name, health_pb2.HealthCheckResponse.SERVING)
+    reflection.enable_server_reflection((SERVICE, health.SERVICE_NAME, reflection.SERVICE_NAME), server)
+    bound = server.add_insecure_port(f"{host}:{port}")
+    if bound == 0:
+        pool.close()
+        raise InputError(f"cannot listen on {host}:{port}")
+    server.start()
+    return RunningServer(server, bound, pool, health_servicer)

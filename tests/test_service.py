@@ -1,0 +1,235 @@
+"""The gRPC planning service against a real server on 127.0.0.1 with an OS-chosen port."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import grpc
+import pytest
+from grpc_health.v1 import health_pb2, health_pb2_grpc
+
+from planner_service import MAPS_DIR
+from planner_service.planner import PlanOptions, plan_request_msg
+from planner_service.proto import docking_pb2 as pb
+from planner_service.proto import docking_pb2_grpc as pb_grpc
+from planner_service.server import start_server
+
+
+@pytest.fixture(scope="module")
+def server():
+    running = start_server("127.0.0.1", 0, MAPS_DIR, workers=2, queue_size=2)
+    yield running
+    running.stop(2.0)
+
+
+@pytest.fixture
+def stub(server):
+    with grpc.insecure_channel(f"127.0.0.1:{server.port}") as ch:
+        yield pb_grpc.DockingPlannerStub(ch)
+
+
+def request_for(scenarios, harbour, name, **options):
+    sc = scenarios[name]
+    opts = PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking, **options)
+    return plan_request_msg(harbour, sc.start, sc.goal, opts, name)
+
+
+def test_unary_plan(stub, scenarios, harbour):
+    resp = stub.Plan(request_for(scenarios, harbour, "s1"), timeout=120)
+    assert resp.ok, resp.reason
+    assert resp.trajectory.verification.safe and resp.trajectory.solver.converged
+    assert json.loads(resp.summary_json)["n_steps"] == len(resp.trajectory.inputs)
+    assert resp.request_id
+
+
+def test_streamed_plan_reports_progress(stub, scenarios, harbour):
+    kinds = [
+        ev.WhichOneof("event") for ev in stub.PlanStream(request_for(scenarios, harbour, "s2"), timeout=120)
+    ]
+    assert kinds[0] == "queued" and kinds[1] == "accepted" and kinds[2] == "astar"
+    assert "progress" in kinds and kinds[-1] == "result"
+    assert kinds.index("astar") < kinds.index("progress")
+
+
+def test_concurrent_requests(server, scenarios, harbour):
+    results = []
+
+    def one():
+        with grpc.insecure_channel(f"127.0.0.1:{server.port}") as ch:
+            results.append(
+                pb_grpc.DockingPlannerStub(ch).Plan(request_for(scenarios, harbour, "s1"), timeout=120).ok
+            )
+
+    threads = [threading.Thread(target=one) for _ in range(4)]  # 2 run, 2 wait in the queue
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert results == [True] * 4
+
+
+def test_deadline_mid_solve_frees_the_worker(server, stub, scenarios, harbour):
+    before = server.pool.stats["cancelled"]
+    with pytest.raises(grpc.RpcError) as err:
+        stub.Plan(request_for(scenarios, harbour, "s3"), timeout=0.5)
+    assert err.value.code() == grpc.StatusCode.DEADLINE_EXCEEDED
+    resp = stub.Plan(request_for(scenarios, harbour, "s1"), timeout=120)  # served right after
+    assert resp.ok
+    deadline = time.monotonic() + 30
+    while server.pool.stats["cancelled"] == before and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert server.pool.stats["cancelled"] > before  # the S3 solve was stopped, not left to finish
+
+
+def test_cancellation_stops_the_solve(server, stub, scenarios, harbour):
+    before = server.pool.stats["cancelled"]
+    call = stub.PlanStream(request_for(scenarios, harbour, "s3"), timeout=120)
+    for ev in call:
+        if ev.WhichOneof("event") == "progress":
+            call.cancel()
+            break
+    deadline = time.monotonic() + 30
+    while server.pool.stats["cancelled"] == before and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert server.pool.stats["cancelled"] == before + 1
+    assert stub.Plan(request_for(scenarios, harbour, "s1"), timeout=120).ok
+    assert not server.pool.live
+
+
+@pytest.mark.parametrize(
+    "edit, code, message",
+    [
+        (
+            lambda r: setattr(r.start, "north", math.nan),
+            grpc.StatusCode.INVALID_ARGUMENT,
+            "start.north: must be finite",
+        ),
+        (
+            lambda r: setattr(r.goal, "east", math.inf),
+            grpc.StatusCode.INVALID_ARGUMENT,
+            "goal.east: must be finite",
+        ),
+        (
+            lambda r: setattr(r.options, "time_step_s", 0.0),
+            grpc.StatusCode.INVALID_ARGUMENT,
+            "option time_step_s",
+        ),
+        (lambda r: setattr(r.options, "method", "magic"), grpc.StatusCode.INVALID_ARGUMENT, "option method"),
+        (
+            lambda r: setattr(r, "map_id", "atlantis"),
+            grpc.StatusCode.NOT_FOUND,
+            "map_id 'atlantis' is not registered",
+        ),
+        (lambda r: r.ClearField("map_id"), grpc.StatusCode.INVALID_ARGUMENT, "give map_id or map_json"),
+        (
+            lambda r: setattr(r, "map_json", "{not json"),
+            grpc.StatusCode.INVALID_ARGUMENT,
+            "map_json: not valid JSON",
+        ),
+        (
+            lambda r: setattr(r.start, "east", -368.0),
+            grpc.StatusCode.INVALID_ARGUMENT,
+            "inside land polygon 26",
+        ),
+        (lambda r: setattr(r, "map_json", " " * (9 * 1024 * 1024)), grpc.StatusCode.RESOURCE_EXHAUSTED, ""),
+    ],
+)
+def test_bad_requests(stub, scenarios, harbour, edit, code, message):
+    req = request_for(scenarios, harbour, "s1")
+    req.start.north, req.start.east = -452.0, -334.0
+    edit(req)
+    with pytest.raises(grpc.RpcError) as err:
+        stub.Plan(req, timeout=30)
+    assert err.value.code() == code
+    assert message in err.value.details()
+    assert "Traceback" not in (err.value.details() or "")
+
+
+def test_planner_errors_reach_the_client_as_invalid_argument(stub, scenarios, harbour):
+    req = request_for(scenarios, harbour, "s1")
+    req.start.north, req.start.east = -426.13, -345.15  # in water, inside the quay's obstacle band
+    with pytest.raises(grpc.RpcError) as err:
+        stub.Plan(req, timeout=30)
+    assert err.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+    assert "obstacle band of polygon 26" in err.value.details()
+
+
+def test_health_and_maps(server, stub):
+    with grpc.insecure_channel(f"127.0.0.1:{server.port}") as ch:
+        health = health_pb2_grpc.HealthStub(ch)
+        for service in ("", "docking.v1.DockingPlanner"):
+            resp = health.Check(health_pb2.HealthCheckRequest(service=service), timeout=5)
+            assert resp.status == health_pb2.HealthCheckResponse.SERVING
+    maps = stub.ListMaps(pb.ListMapsRequest(), timeout=5).maps
+    assert [m.id for m in maps] == ["trondheim"] and maps[0].frame == "piren"
+
+
+def test_full_queue_answers_resource_exhausted(scenarios, harbour):
+    running = start_server("127.0.0.1", 0, MAPS_DIR, workers=1, queue_size=0)
+    try:
+        with grpc.insecure_channel(f"127.0.0.1:{running.port}") as ch:
+            stub = pb_grpc.DockingPlannerStub(ch)
+            busy = stub.PlanStream(request_for(scenarios, harbour, "s3"), timeout=120)
+            next(busy)  # queued: the only worker is taken
+            with pytest.raises(grpc.RpcError) as err:
+                stub.Plan(request_for(scenarios, harbour, "s1"), timeout=30)
+            assert err.value.code() == grpc.StatusCode.RESOURCE_EXHAUSTED
+            assert [ev.WhichOneof("event") for ev in busy][-1] == "result"
+    finally:
+        running.stop(2.0)
+
+
+def test_sigterm_drains_in_flight_requests(scenarios, harbour):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "dock", "serve", "--port", "0", "--workers", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip
+    try:
+        line = proc.stdout.readline()
+        assert "listening on 127.0.0.1:" in line, line + proc.stderr.read()
+        port = int(line.split("127.0.0.1:")[1].split()[0])
+        with grpc.insecure_channel(f"127.0.0.1:{port}") as ch:
+            call = pb_grpc.DockingPlannerStub(ch).PlanStream(
+                request_for(scenarios, harbour, "s3"), timeout=120
+            )
+            for ev in call:
+                if ev.WhichOneof("event") == "accepted":
+                    proc.send_signal(signal.SIGTERM)
+                    break
+            kinds = [ev.WhichOneof("event") for ev in call]
+            assert kinds[-1] == "result"
+        assert proc.wait(timeout=60) == 0
+        assert "stopped" in proc.stdout.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_cli_plan_via_server_writes_the_same_file(server, run_cli, tmp_path):
+    from planner_service import SCENARIOS_DIR
+
+    remote, local = tmp_path / "remote.traj.json", tmp_path / "local.traj.json"
+    code, _, err = run_cli(
+        "plan", "--server", f"127.0.0.1:{server.port}", "--scenario", SCENARIOS_DIR / "s2.toml", "-o", remote
+    )
+    assert code == 0, err
+    code, _, err = run_cli("plan", "--scenario", SCENARIOS_DIR / "s2.toml", "-o", local)
+    assert code == 0, err
+
+    def without_timing(path):
+        d = json.loads(path.read_text())
+        d["provenance"].pop("created_utc")
+        for k in ("solve_time_s", "build_time_s", "astar_time_s", "total_time_s"):
+            d["solver"].pop(k)
+        return d
+
+    assert without_timing(remote) == without_timing(local)
+    code, _, err = run_cli("plan", "--server", f"127.0.0.1:{server.port}", "--scenario", SCENARIOS_DIR / "s1.toml",
+                           "--start=-452,-368,0", "-o", tmp_path / "x.json")  # fmt: skip
+    assert code == 2 and "inside land polygon 26" in err
