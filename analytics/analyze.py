@@ -199,6 +199,14 @@ def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour:
         unavailable(
             "AWT", pose_reason if not pose_ok else "needs every thruster's motor_speed and azimuth_angle"
         )
+    if pose_ok and all(sig[k] is not None for k in ("tau_x", "tau_y", "tau_n")):
+        a.series["tau"] = np.vstack([_interp(t_ns, sig[k]) for k in ("tau_x", "tau_y", "tau_n")])
+    if all(sig[k] is not None for k in ("waypoint_north", "waypoint_east", "waypoint_heading")):
+        a.series["waypoint"] = np.array(
+            [sig[k].values[-1] for k in ("waypoint_north", "waypoint_east", "waypoint_heading")]
+        )
+    if pose_ok and volts and len(volts) == len(amps):
+        a.series["P_elec_W"] = sum(v * i for v, i in zip(volts, amps))
     if rpm:
         a.series["rpm"] = np.array(rpm)
     if az:

@@ -47,6 +47,8 @@ def analyze(
     salvage: bool = typer.Option(
         False, "--salvage", help="Ingest the readable part of a truncated log, marked partial."
     ),
+    rrd: Path = typer.Option(None, "--rrd", help="Write the Rerun views to this .rrd file."),
+    spawn: bool = typer.Option(False, "--spawn", help="Show the Rerun views in a viewer on 127.0.0.1."),
 ) -> None:
     """Ingest a sea-trial log into DuckDB, filter current/voltage (App. A), compute the docking metrics.
 
@@ -54,6 +56,7 @@ def analyze(
       analyze trial.mcap
       analyze out/s2.mcap --db trials.duckdb --plots figs/ --json
       analyze ../shared/external/bags/ros2/rosbag2-talker-mcap --export-parquet pq/
+      analyze out/s3.mcap --rrd s3.rrd
     """
     from analytics.analyze import analyze_run, metadata_frame, store_metrics
     from analytics.ingest import connect, ingest, run_sql
@@ -98,6 +101,8 @@ def analyze(
             from analytics.plots import write_plots
 
             figures = write_plots(analysis, harbour, load_vessel(), plots)
+        if rrd or spawn:
+            show_analysis(analysis, harbour, rrd, spawn, Path(log).name)
     finally:
         con.close()
 
@@ -185,3 +190,81 @@ def compare(
                 cells.append(f"[bold green]{_fmt(v)}{mark}[/]" if mark else _fmt(v))
             t.add_row(escape(k[1]), str(k[2]), *cells)
         console.print(t)
+
+
+def show_analysis(analysis, harbour, rrd: Path | None, spawn: bool, name: str) -> list[str]:
+    from analytics import views
+    from sim.vessel import load_vessel
+
+    params = load_vessel()
+    data = views.from_analysis(analysis, params, name)
+    return views.record(data, params, harbour, views.obstacles_for(data, harbour), rrd=rrd, spawn=spawn)
+
+
+def is_trajectory_file(path: Path) -> bool:
+    if not path.is_file():
+        return False
+    with open(path, "rb") as fh:
+        head = fh.read(4096).lstrip()
+    return head.startswith(b"{") and b"schema_version" in head
+
+
+def view(
+    file: Path = typer.Argument(..., help="A trajectory file (*.traj.json) or a log that `analyze` reads."),
+    rrd: Path = typer.Option(None, "--rrd", help="Write the views to this .rrd file."),
+    spawn: bool = typer.Option(False, "--spawn", help="Show the views in a Rerun viewer bound to 127.0.0.1."),
+    map_file: Path = typer.Option(
+        None, "--map", help="Harbour map (default: the bundled one when the frame matches)."
+    ),
+    db: Path = typer.Option(None, "--db", help="DuckDB database for a log (default: a temporary one)."),
+    topics: Path = typer.Option(None, "--topics", help="Topic-map TOML overriding the built-in one."),
+) -> None:
+    """Open the thesis GUI views in Rerun: map, reference monitor, power, metrics, thrusters.
+
+    Examples:
+      dock view out/s2.traj.json --rrd s2-plan.rrd
+      dock view out/s2.mcap --spawn
+    """
+    import tempfile
+
+    from analytics import views
+    from planner_service import DEFAULT_MAP
+    from planner_service.maps import load_map
+    from sim.vessel import load_vessel
+
+    if not rrd and not spawn:
+        raise InputError("give --rrd FILE and/or --spawn")
+    if not file.exists():
+        raise InputError(f"{file}: no such file or directory")
+    params = load_vessel()
+    if is_trajectory_file(file):
+        from planner_service.trajectory import read_trajectory
+
+        loaded = read_trajectory(file)
+        harbour = load_map(map_file) if map_file else load_map(DEFAULT_MAP)
+        if not map_file and loaded.message.frame.name != harbour.frame:
+            harbour = None
+        data = views.from_trajectory(loaded, params, file.name)
+        logged = views.record(data, params, harbour, views.obstacles_for(data, harbour), rrd=rrd, spawn=spawn)
+    else:
+        from analytics.analyze import analyze_run, metadata_frame
+        from analytics.ingest import connect, ingest
+        from analytics.topicmap import load_topic_map
+
+        with tempfile.TemporaryDirectory() as tmp:
+            con = connect(db or Path(tmp) / "view.duckdb")
+            try:
+                result = ingest(con, file)
+                harbour = load_map(map_file) if map_file else load_map(DEFAULT_MAP)
+                if not map_file and metadata_frame(con, result.run_id) != harbour.frame:
+                    harbour = None
+                analysis = analyze_run(con, result.run_id, load_topic_map(topics), params, harbour)
+            finally:
+                con.close()
+        data = views.from_analysis(analysis, params, file.name)
+        logged = views.record(data, params, harbour, views.obstacles_for(data, harbour), rrd=rrd, spawn=spawn)
+    if data.missing:
+        typer.echo("views without data: " + "; ".join(data.missing), err=True)
+    typer.echo(
+        f"logged {len(logged)} entities" + (f" to {rrd}" if rrd else "") + (" to the viewer" if spawn else "")
+    )

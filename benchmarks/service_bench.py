@@ -59,8 +59,15 @@ def random_requests(n: int, seed: int = 1):
         goal = sc.goal.copy()
         goal[:2] += rng.uniform(-6.0, 6.0, 2)
         goal[2] = rng.uniform(-np.pi, np.pi)
-        if constraint_value(obstacles.rects, goal[0], goal[1]).min() > 0.2 and harbour.polygon_at(*goal[:2]) is None:
-            out.append(plan_request_msg(harbour, sc.start, goal, PlanOptions(max_time_s=80.0, docking=False), "s1-like"))
+        if (
+            constraint_value(obstacles.rects, goal[0], goal[1]).min() > 0.2
+            and harbour.polygon_at(*goal[:2]) is None
+        ):
+            out.append(
+                plan_request_msg(
+                    harbour, sc.start, goal, PlanOptions(max_time_s=80.0, docking=False), "s1-like"
+                )
+            )
     return out
 
 

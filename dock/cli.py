@@ -7,6 +7,8 @@ unconverged exit 3.
 
 from __future__ import annotations
 
+import functools
+import inspect
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -14,7 +16,7 @@ from pathlib import Path
 import typer
 
 import sim
-from analytics.cli import analyze, compare
+from analytics.cli import analyze, compare, view
 from dock.simulate import simulate_command
 from planner_service.cli import map_app
 from planner_service.cli import plan as plan_command
@@ -37,10 +39,36 @@ app.add_typer(
     name="map",
     short_help="Harbour maps: info, show, import.  e.g. dock map info maps/trondheim.json",
 )
+
+
+def with_views(command):
+    """`command` (which writes a file named by its `output` option) plus --rrd/--spawn, which show
+    that file's Rerun views. Wired here because planner_service never imports analytics."""
+    sig = inspect.signature(command)
+    extra = [
+        inspect.Parameter("rrd", inspect.Parameter.KEYWORD_ONLY, annotation=Path,
+                          default=typer.Option(None, "--rrd", help="Also write the Rerun views to this .rrd file.")),
+        inspect.Parameter("spawn", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
+                          default=typer.Option(False, "--spawn", help="Show the Rerun views in a viewer on 127.0.0.1.")),
+    ]  # fmt: skip
+
+    @functools.wraps(command)
+    def wrapper(*args, rrd: Path | None = None, spawn: bool = False, **kwargs):
+        try:
+            command(*args, **kwargs)
+        finally:  # an unsafe plan (exit 3) is written too, and worth looking at
+            output = Path(kwargs["output"])
+            if (rrd or spawn) and output.exists():
+                view(output, rrd=rrd, spawn=spawn, map_file=None, db=None, topics=None)
+
+    wrapper.__signature__ = sig.replace(parameters=[*sig.parameters.values(), *extra])
+    return wrapper
+
+
 app.command(
     "plan",
     short_help="Plan a docking trajectory.  e.g. dock plan --scenario scenarios/s2.toml -o s2.traj.json",
-)(plan_command)
+)(with_views(plan_command))
 app.command("serve", short_help="Serve the planner over gRPC.  e.g. dock serve --port 50051 --workers 2")(
     serve_command
 )
@@ -51,6 +79,9 @@ app.command(
 app.command(
     "analyze", short_help="Ingest a sea-trial log, compute the docking metrics.  e.g. dock analyze trial.mcap"
 )(analyze)
+app.command("view", short_help="Rerun views of a plan or a log.  e.g. dock view out/s2.mcap --rrd s2.rrd")(
+    view
+)
 app.command(
     "compare",
     short_help="Compare analysed runs by scenario and method.  e.g. dock compare --db trials.duckdb",
@@ -112,9 +143,11 @@ def demo(
             continue
         log_path = out_dir / f"{name}.mcap"
         simulate_command(out_dir / f"{name}.traj.json", log_path, wind=None, current=None, seed=0, log_format="mcap",
-                         extra_time=30.0, allow_unsafe=False, no_faults=False, as_json=False)  # fmt: skip
+                         extra_time=30.0, allow_unsafe=False, no_faults=False, as_json=False, rrd=None,
+                         spawn=False)  # fmt: skip
         analyze(log_path, db=out_dir / "trials.duckdb", map_file=None, topics=None, scenario=name, method="ocp",
-                nominal_voltage=None, as_json=False, plots=None, export_parquet=None, salvage=False)  # fmt: skip
+                nominal_voltage=None, as_json=False, plots=None, export_parquet=None, salvage=False,
+                rrd=out_dir / f"{name}.rrd", spawn=False)  # fmt: skip
     if failed:
         for f in failed:
             typer.echo(f"dock demo: {f}", err=True)

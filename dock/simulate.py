@@ -12,6 +12,7 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.markup import escape
@@ -35,12 +36,17 @@ def simulate_command(
         False, "--no-faults", help="No wild points or NaN dropouts in current/voltage."
     ),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
+    rrd: Path = typer.Option(None, "--rrd", help="Also write the Rerun views of the run to this .rrd file."),
+    spawn: bool = typer.Option(
+        False, "--spawn", help="Stream to a Rerun viewer on 127.0.0.1 while simulating."
+    ),
 ) -> None:
     """Simulate the closed loop (publisher, DP with feed-forward, NSCA, thrusters, wind) on a plan.
 
     Examples:
       dock simulate s2.traj.json -o s2.mcap
       dock simulate s3.traj.json -o s3-wind.bag --format bag --wind 5@270 --seed 7
+      dock simulate s2.traj.json -o s2.mcap --rrd s2.rrd
     """
     from planner_service.trajectory import read_trajectory
     from sim.electrical import ElectricalConfig
@@ -74,7 +80,10 @@ def simulate_command(
     with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=out,
                   transient=True, disable=not sys.stderr.isatty()) as bar:  # fmt: skip
         task = bar.add_task("simulating", total=1.0)
-        log = simulate(params, traj.t, traj.x, cfg, progress=lambda f: bar.update(task, completed=f))
+        live = LiveView(params, traj.message.provenance.scenario or trajectory.name) if spawn else None
+        log = simulate(
+            params, traj.t, traj.x, cfg, progress=lambda f: bar.update(task, completed=f), observer=live
+        )
         bar.update(task, completed=1.0, description=f"writing {output.name}")
         record = {
             "tool": "dock simulate", "tool_version": sim.__version__,
@@ -92,6 +101,8 @@ def simulate_command(
         n_messages = writer(output, log, {"dock": record}, mode=f"{msg.method or 'ocp'}-tp")
     summary = log.summary(params_max_rpm(params))
     summary.update(messages=n_messages, output=str(output))
+    if rrd or spawn:
+        show_log(output, rrd, spawn)
     if as_json:
         typer.echo(json.dumps(summary))
         return
@@ -107,6 +118,40 @@ def simulate_command(
 
 
 def params_max_rpm(params):
-    import numpy as np
-
     return np.array([t.max_rpm for t in params.thrusters])
+
+
+class LiveView:
+    """Streams the vessel and reference poses to a Rerun viewer (127.0.0.1) while simulating."""
+
+    def __init__(self, params, name: str, every_s: float = 0.5):
+        import rerun as rr
+
+        from analytics.views import spawn_viewer
+
+        self.rr, self.params, self.every, self.next_t = rr, params, every_s, 0.0
+        spawn_viewer()
+        rr.init("ferry-dock", recording_id=f"{name}-live")
+        rr.connect_grpc("rerun+http://127.0.0.1:9876/proxy")
+
+    def __call__(self, t, state, ref_pose, tau) -> None:
+        if t < self.next_t:
+            return
+        from analytics.views import BLUE, RED, _hull_strips
+
+        self.next_t = t + self.every
+        self.rr.set_time("time", duration=t)
+        self.rr.log(
+            "live/vessel", self.rr.LineStrips2D(_hull_strips(self.params, state[:3, None]), colors=[BLUE])
+        )
+        self.rr.log(
+            "live/reference",
+            self.rr.LineStrips2D(_hull_strips(self.params, np.asarray(ref_pose)[:, None]), colors=[RED]),
+        )
+
+
+def show_log(log_path: Path, rrd: Path | None, spawn: bool) -> None:
+    """The full views of a written log (through the analytics, so the metrics are there too)."""
+    from analytics.cli import view
+
+    view(log_path, rrd=rrd, spawn=spawn, map_file=None, db=None, topics=None)

@@ -86,8 +86,12 @@ class SimLog:
 
 
 def simulate(params: VesselParams, t_plan: np.ndarray, x_plan: np.ndarray, cfg: SimConfig = SimConfig(),
-             progress=None) -> SimLog:  # fmt: skip
-    """Fly a planned trajectory (times (N+1,), states (6, N+1)) in closed loop; return the log."""
+             progress=None, observer=None) -> SimLog:  # fmt: skip
+    """Fly a planned trajectory (times (N+1,), states (6, N+1)) in closed loop; return the log.
+
+    `progress(fraction)` is called now and then; `observer(t, state, ref_pose, tau)` at every log
+    tick (live displays use it).
+    """
     cfg.validate()
     m = params.n_thrusters
     dt = 1.0 / cfg.control_hz
@@ -120,6 +124,8 @@ def simulate(params: VesselParams, t_plan: np.ndarray, x_plan: np.ndarray, cfg: 
                 rows[key].append(val)
             if progress and k % 100 == 0:
                 progress(k / n_ctrl)
+            if observer:
+                observer(t, z[:6].copy(), ref.pose, tau)
         if k == n_ctrl:
             break
         z = plant(z, np.concatenate([alloc.rpm, alloc.azimuth]), tau_env, current)[0].copy()

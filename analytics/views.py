@@ -1,0 +1,364 @@
+"""The thesis GUI (Ch. 4) in the Rerun viewer: trajectory map, reference monitor, power, metrics,
+thrusters — for a trajectory file, a simulation or a sea-trial log.
+
+Series are logged column-wise (`send_columns`) on a `time` timeline (seconds from the start of the
+run) and, for logs, a `wall_clock` timeline. 2D views show east to the right and north up (Rerun's
+2D y axis points down, so y = -north).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from planner_service.maps import HarbourMap
+from sim.vessel import VesselParams, hull_outline
+
+BLUE, RED, GREEN, GREY, TAN, LIGHT = (
+    (30, 90, 220),
+    (220, 40, 40),
+    (30, 170, 60),
+    (120, 120, 130),
+    (150, 120, 70),
+    (90, 160, 255),
+)
+FORCE_SCALE_N_PER_M = 50.0  # reference monitor: 1 m of arrow per 50 N (moments: per 50 N at half a length)
+POWER_WINDOW_S = 90.0  # thesis Fig. 4.7
+
+
+@dataclass
+class ViewData:
+    """Everything the views show, from whichever source."""
+
+    name: str
+    t: np.ndarray  # s from the start
+    pose: np.ndarray | None = None  # (3, K) north, east, heading
+    ref: np.ndarray | None = None  # (3, K)
+    waypoint: np.ndarray | None = None  # (3,)
+    tau: np.ndarray | None = None  # (3, K) X, Y, N
+    rpm: np.ndarray | None = None  # (m, K)
+    azimuth: np.ndarray | None = None  # (m, K) rad
+    power_pct: np.ndarray | None = None
+    power_label: str = ""
+    metrics: dict[str, np.ndarray] = field(default_factory=dict)
+    plan: np.ndarray | None = None  # (3, N+1) planned poses
+    plan_t: np.ndarray | None = None
+    astar: np.ndarray | None = None  # (k, 2)
+    wall_start_ns: int | None = None
+    missing: list[str] = field(default_factory=list)
+
+
+def _xy(north, east) -> np.ndarray:
+    return np.c_[np.asarray(east), -np.asarray(north)]
+
+
+def _hull_strips(params: VesselParams, pose: np.ndarray) -> list[np.ndarray]:
+    """Per pose: the octagon and a forward triangle, as two closed strips in view coordinates."""
+    body = hull_outline(params)
+    a, b = params.length_m / 2, params.beam_m / 2
+    tri = np.array([[a - 0.2, 0.0], [a - 1.4, -0.5 * b], [a - 1.4, 0.5 * b]])
+    n, e, psi = (np.asarray(v, dtype=float)[:, None] for v in pose)
+    c, s = np.cos(psi), np.sin(psi)
+    rings = []
+    for shape in (body, tri):
+        ring = np.vstack([shape, shape[:1]])
+        rn = n + c * ring[:, 0] - s * ring[:, 1]
+        re = e + s * ring[:, 0] + c * ring[:, 1]
+        rings.append(np.stack([re, -rn], axis=-1))  # (K, points, 2) in view coordinates
+    return [r for pair in zip(rings[0], rings[1]) for r in pair]
+
+
+def _time_columns(d: ViewData, idx: np.ndarray | None = None):
+    t = d.t if idx is None else d.t[idx]
+    cols = [rr.TimeColumn("time", duration=t)]
+    if d.wall_start_ns is not None:
+        cols.append(
+            rr.TimeColumn(
+                "wall_clock", timestamp=(d.wall_start_ns + np.round(t * 1e9)).astype("datetime64[ns]")
+            )
+        )
+    return cols
+
+
+def _strips_over_time(entity: str, d: ViewData, strips: list[np.ndarray], per_row: int, idx, colour) -> None:
+    rr.send_columns(
+        entity,
+        indexes=_time_columns(d, idx),
+        columns=[*rr.LineStrips2D.columns(strips=strips).partition([per_row] * (len(strips) // per_row)),
+                 *rr.LineStrips2D.columns(colors=[colour] * len(idx))],
+    )  # fmt: skip
+
+
+def _series(entity: str, d: ViewData, values: np.ndarray) -> None:
+    ok = np.isfinite(values)
+    if ok.any():
+        rr.send_columns(
+            entity,
+            indexes=_time_columns(d, np.flatnonzero(ok)),
+            columns=rr.Scalars.columns(scalars=values[ok]),
+        )
+
+
+def log_views(
+    d: ViewData, params: VesselParams, harbour: HarbourMap | None, obstacles: np.ndarray | None
+) -> list[str]:
+    """Log every view the data allow into the current recording; returns the entity paths logged."""
+    logged: list[str] = []
+    rr.log("info", rr.TextDocument(f"# {d.name}\n\nmissing: {', '.join(d.missing) or 'nothing'}",
+                                   media_type=rr.MediaType.MARKDOWN), static=True)  # fmt: skip
+    points = [p for p in (d.pose, d.ref, d.plan) if p is not None]
+    if points:
+        allp = np.hstack([p[:2] for p in points])
+        lo, hi = allp.min(axis=1) - 60.0, allp.max(axis=1) + 60.0
+    # --- map
+    if harbour is not None and points:
+        from shapely.geometry import box
+
+        area = box(lo[0], lo[1], hi[0], hi[1])
+        strips = []
+        for poly in harbour.polygons_near(area, 0.0):
+            part = poly.shape.intersection(area.buffer(100.0))
+            for g in getattr(part, "geoms", [part]):
+                if g.geom_type == "Polygon":
+                    ring = np.asarray(g.exterior.coords)
+                    strips.append(_xy(ring[:, 0], ring[:, 1]))
+        rr.log("map/land", rr.LineStrips2D(strips, colors=[TAN], radii=0.15), static=True)
+        logged.append("map/land")
+    if obstacles is not None and len(obstacles):
+        from planner_service.obstacles import rect_corners
+
+        rings = [np.vstack([c, c[:1]]) for c in rect_corners(obstacles)]
+        rr.log(
+            "map/obstacles",
+            rr.LineStrips2D([_xy(r[:, 0], r[:, 1]) for r in rings], colors=[GREY], radii=0.05),
+            static=True,
+        )
+        logged.append("map/obstacles")
+    if d.astar is not None and len(d.astar):
+        rr.log(
+            "map/astar",
+            rr.LineStrips2D([_xy(d.astar[:, 0], d.astar[:, 1])], colors=[LIGHT], radii=0.1),
+            static=True,
+        )
+        logged.append("map/astar")
+    if d.plan is not None:
+        rr.log(
+            "map/plan", rr.LineStrips2D([_xy(d.plan[0], d.plan[1])], colors=[RED], radii=0.08), static=True
+        )
+        logged.append("map/plan")
+    if d.waypoint is not None:
+        rr.log(
+            "map/goal",
+            rr.LineStrips2D(_hull_strips(params, d.waypoint[:, None]), colors=[GREEN], radii=0.06),
+            static=True,
+        )
+        logged.append("map/goal")
+    every = max(int(round(1.0 / max(np.median(np.diff(d.t)), 1e-3))), 1) if len(d.t) > 1 else 1  # ~1 Hz
+    slow = np.arange(0, len(d.t), every)
+    if d.pose is not None:
+        rr.log(
+            "map/track", rr.LineStrips2D([_xy(d.pose[0], d.pose[1])], colors=[BLUE], radii=0.05), static=True
+        )
+        _strips_over_time("map/vessel", d, _hull_strips(params, d.pose[:, slow]), 2, slow, BLUE)
+        logged += ["map/track", "map/vessel"]
+    if d.ref is not None:
+        _strips_over_time("map/reference", d, _hull_strips(params, d.ref[:, slow]), 2, slow, RED)
+        logged.append("map/reference")
+        route = d.plan if d.plan is not None else d.ref
+        route_t = d.plan_t if d.plan is not None else d.t
+        stride = max(len(route_t) // 200, 1)  # at most ~200 points a strip: an hour of 10 Hz is 36 000
+        route, route_t = route[:, ::stride], route_t[::stride]
+        remaining = []
+        for k in slow:
+            j = int(np.searchsorted(route_t, d.t[k]))
+            rest = route[:, j:] if j < route.shape[1] - 1 else route[:, -2:]
+            remaining.append(_xy(rest[0], rest[1]))
+        _strips_over_time("map/remaining", d, remaining, 1, slow, RED)
+        logged.append("map/remaining")
+    # --- reference monitor (thesis §4.1): reference-centred, NED and body-frame variants
+    if d.pose is not None and d.ref is not None:
+        dn, de = d.pose[0] - d.ref[0], d.pose[1] - d.ref[1]
+        cr, sr = np.cos(d.ref[2]), np.sin(d.ref[2])
+        surge, sway = cr * dn + sr * de, -sr * dn + cr * de
+        yaw = np.degrees(np.remainder(d.pose[2] - d.ref[2] + np.pi, 2 * np.pi) - np.pi)
+        for name, values in (("surge_m", surge), ("sway_m", sway), ("yaw_deg", yaw)):
+            _series(f"monitor/deviation/{name}", d, values)
+        logged.append("monitor/deviation")
+        for frame in ("ned", "body"):
+            rel_pose = (
+                np.vstack([dn, de, d.pose[2] - d.ref[2]])
+                if frame == "body"
+                else np.vstack([dn, de, d.pose[2]])
+            )
+            if frame == "body":  # rotate into the reference's body frame
+                rel_pose[0], rel_pose[1] = surge, sway
+            zero_ref = np.vstack(
+                [np.zeros(len(d.t)), np.zeros(len(d.t)), np.zeros(len(d.t)) if frame == "body" else d.ref[2]]
+            )
+            _strips_over_time(
+                f"monitor/{frame}/reference", d, _hull_strips(params, zero_ref[:, slow]), 2, slow, RED
+            )
+            _strips_over_time(
+                f"monitor/{frame}/vessel", d, _hull_strips(params, rel_pose[:, slow]), 2, slow, BLUE
+            )
+            if d.waypoint is not None:
+                wn, we = d.waypoint[0] - d.ref[0, slow], d.waypoint[1] - d.ref[1, slow]
+                wpsi = np.full(len(slow), d.waypoint[2])
+                if frame == "body":
+                    c, s = cr[slow], sr[slow]
+                    wn, we, wpsi = c * wn + s * we, -s * wn + c * we, wpsi - d.ref[2, slow]
+                _strips_over_time(
+                    f"monitor/{frame}/waypoint",
+                    d,
+                    _hull_strips(params, np.vstack([wn, we, wpsi])),
+                    2,
+                    slow,
+                    GREEN,
+                )
+            if d.tau is not None:
+                psi = rel_pose[2][slow]
+                c, s = np.cos(psi), np.sin(psi)
+                X, Y, N = d.tau[:, slow]
+                fn, fe = (c * X - s * Y) / FORCE_SCALE_N_PER_M, (s * X + c * Y) / FORCE_SCALE_N_PER_M
+                origin = _xy(rel_pose[0][slow], rel_pose[1][slow])
+                bow = _xy(
+                    rel_pose[0][slow] + c * params.length_m / 2, rel_pose[1][slow] + s * params.length_m / 2
+                )
+                m = N / (params.length_m / 2) / FORCE_SCALE_N_PER_M  # the moment as a force at the bow
+                rr.send_columns(f"monitor/{frame}/force", indexes=_time_columns(d, slow),
+                                columns=rr.Arrows2D.columns(origins=origin, vectors=np.c_[fe, -fn], colors=[(250, 150, 0)] * len(slow)))  # fmt: skip
+                rr.send_columns(f"monitor/{frame}/moment", indexes=_time_columns(d, slow),
+                                columns=rr.Arrows2D.columns(origins=bow, vectors=np.c_[c * m, s * m], colors=[(160, 60, 200)] * len(slow)))  # fmt: skip
+            logged.append(f"monitor/{frame}")
+    # --- power, metrics, thrusters
+    if d.power_pct is not None:
+        _series("power/percent_of_max", d, d.power_pct)
+        logged.append("power/percent_of_max")
+    for name, values in d.metrics.items():
+        _series(f"metrics/{name}", d, values)
+        logged.append(f"metrics/{name}")
+    for label, arr, scale in (("rpm", d.rpm, 1.0), ("azimuth_deg", d.azimuth, 180 / np.pi)):
+        if arr is not None:
+            for i, row in enumerate(arr):
+                _series(f"thrusters/{i + 1}/{label}", d, row * scale)
+            logged.append(f"thrusters/*/{label}")
+    return logged
+
+
+def blueprint(d: ViewData) -> rrb.Blueprint:
+    return rrb.Blueprint(
+        rrb.Tabs(
+            rrb.Spatial2DView(name="Map", origin="map"),
+            rrb.Horizontal(
+                rrb.Spatial2DView(name="Reference monitor (NED)", origin="monitor/ned"),
+                rrb.Spatial2DView(name="Reference monitor (body)", origin="monitor/body"),
+                rrb.TimeSeriesView(name="Deviations", origin="monitor/deviation"),
+                name="Reference monitor",
+            ),
+            rrb.TimeSeriesView(
+                name="Power",
+                origin="power",
+                time_ranges=rrb.VisibleTimeRange(
+                    "time",
+                    start=rrb.TimeRangeBoundary.cursor_relative(seconds=-POWER_WINDOW_S),
+                    end=rrb.TimeRangeBoundary.cursor_relative(),
+                ),
+            ),  # fmt: skip
+            rrb.TimeSeriesView(name="Metrics", origin="metrics"),
+            rrb.TimeSeriesView(name="Thrusters", origin="thrusters"),
+            rrb.TextDocumentView(name="Info", origin="info"),
+        ),
+        collapse_panels=False,
+    )
+
+
+def record(d: ViewData, params, harbour, obstacles, rrd: Path | None = None, spawn: bool = False,
+           port: int = 9876) -> list[str]:  # fmt: skip
+    """Log the views into an .rrd file and/or a viewer spawned on 127.0.0.1."""
+    rec = rr.RecordingStream("ferry-dock", recording_id=d.name)
+    with rec:
+        if spawn:
+            spawn_viewer(port)
+            rr.connect_grpc(f"rerun+http://127.0.0.1:{port}/proxy", default_blueprint=blueprint(d))
+        if rrd is not None:
+            rr.save(str(rrd), default_blueprint=blueprint(d))
+        logged = log_views(d, params, harbour, obstacles)
+        rec.flush()
+    rec.disconnect()
+    return logged
+
+
+def spawn_viewer(port: int = 9876) -> None:
+    """Start the viewer bound to 127.0.0.1 only (the SDK's own spawn listens on every interface)."""
+    import shutil
+    import subprocess
+    import sys
+    import time
+
+    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    subprocess.Popen([exe, "--bind", "127.0.0.1", "--port", str(port)], stdout=subprocess.DEVNULL,
+                     stderr=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+    time.sleep(1.0)
+
+
+METRIC_SERIES = ("E_elec_kJ", "E_mech", "IAE", "IAEW", "DNO_m", "C", "AWT")
+
+
+def from_trajectory(loaded, params: VesselParams, name: str) -> ViewData:
+    """A plan as the vessel would fly it exactly: planned poses are both vessel and reference."""
+    from sim.electrical import mech_power_index
+    from sim.vessel import tau_from_forces
+
+    t, x, u = loaded.t, loaded.x, loaded.u
+    u_nodes = np.c_[u, u[:, -1:]]  # inputs are held over intervals; repeat the last for the end node
+    tau = np.array(tau_from_forces(params, [u_nodes[i] for i in range(u.shape[0])]))
+    thrust = np.hypot(u_nodes[0::2], u_nodes[1::2])
+    rpm = np.vstack([th.rpm_for_thrust(thrust[i]) for i, th in enumerate(params.thrusters)])
+    azimuth = np.arctan2(u_nodes[1::2], u_nodes[0::2])
+    max_rpm = np.array([th.max_rpm for th in params.thrusters])
+    msg = loaded.message
+    astar = np.array([[p.north, p.east] for p in msg.astar_path]).reshape(-1, 2)
+    return ViewData(
+        name=name, t=t, pose=x[:3], ref=x[:3], waypoint=x[:3, -1], tau=tau, rpm=rpm, azimuth=azimuth,
+        power_pct=100.0 * mech_power_index(rpm, max_rpm) / len(max_rpm), power_label="planned shaft power",
+        plan=x[:3], plan_t=t, astar=astar,
+        missing=["measured pose (a plan shows the planned one)", "electrical power"],
+    )  # fmt: skip
+
+
+def from_analysis(a, params: VesselParams, name: str) -> ViewData:
+    """An analysed log: pose, reference, commands, thrusters, power and the metrics over time."""
+    from sim.electrical import mech_power_index
+
+    s = a.series
+    pose = np.vstack([s["north"], s["east"], s["heading"]]) if "north" in s else None
+    ref = np.vstack([s["ref_north"], s["ref_east"], s["ref_heading"]]) if "ref_north" in s else None
+    max_rpm = np.array([th.max_rpm for th in params.thrusters])
+    power, label = None, ""
+    if "P_elec_W" in s:
+        p_max = sum(th.k_power * th.max_rpm**3 for th in params.thrusters) / params.drive_efficiency
+        power, label = 100.0 * s["P_elec_W"] / p_max, "electrical power"
+    elif "rpm" in s and len(s["rpm"]) == len(max_rpm):
+        power, label = 100.0 * mech_power_index(s["rpm"], max_rpm) / len(max_rpm), "shaft power from rpm"
+    missing = list(a.signals["missing"]) + [f"metric {k}: {v}" for k, v in a.unavailable.items()]
+    return ViewData(
+        name=name, t=a.t, pose=pose, ref=ref, waypoint=s.get("waypoint"), tau=s.get("tau"), rpm=s.get("rpm"),
+        azimuth=s.get("azimuth"), power_pct=power, power_label=label,
+        metrics={k: s[k] for k in METRIC_SERIES if k in s},
+        wall_start_ns=int(a.run["start_ns"]) if a.run.get("start_ns") is not None else None, missing=missing,
+    )  # fmt: skip
+
+
+def obstacles_for(d: ViewData, harbour: HarbourMap | None) -> np.ndarray | None:
+    """The obstacle rectangles of the area the data cover (thesis §3.2 defaults), fence excluded."""
+    from planner_service.obstacles import sector_box, sector_obstacles
+
+    pts = [p[:2].T for p in (d.pose, d.ref, d.plan) if p is not None]
+    if harbour is None or not pts:
+        return None
+    obs = sector_obstacles(harbour, sector_box(np.vstack(pts), 30.0))
+    return obs.rects[[pid != "fence" for pid in obs.polygon_ids]]

@@ -1,0 +1,109 @@
+"""Rerun views: written .rrd files hold the expected entities and rows, and `rerun rrd verify` accepts them."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import rerun as rr
+import rerun.chunk as rc
+
+from golden.test_closed_form import META, synthetic_log
+from sim.logwriter import write_mcap
+
+
+@pytest.fixture(autouse=True)
+def strict_rerun():
+    rr.set_strict_mode(True)
+    yield
+    rr.set_strict_mode(False)
+
+
+def rows_per_entity(path: Path) -> Counter:
+    rows = Counter()
+    for chunk in rc.RrdReader(path).store().stream():
+        rows[chunk.entity_path] += chunk.num_rows
+    return rows
+
+
+def verify(path: Path) -> None:
+    exe = Path(sys.executable).with_name("rerun")
+    out = subprocess.run([exe, "rrd", "verify", str(path)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_view_of_a_trajectory_file(run_cli, s1_traj_file, tmp_path):
+    rrd = tmp_path / "plan.rrd"
+    code, out, err = run_cli("view", s1_traj_file, "--rrd", rrd)
+    assert code == 0, err
+    rows = rows_per_entity(rrd)
+    for entity in ("/map/land", "/map/obstacles", "/map/astar", "/map/plan", "/map/goal", "/map/vessel",
+                   "/monitor/ned/vessel", "/monitor/body/force", "/power/percent_of_max", "/thrusters/1/rpm"):  # fmt: skip
+        assert rows[entity] > 0, entity
+    n_nodes = 34  # S1: N = 33 steps
+    assert rows["/thrusters/2/azimuth_deg"] == n_nodes and rows["/monitor/deviation/yaw_deg"] == n_nodes
+    assert rows["/map/obstacles"] == 1  # static, one row holding every rectangle
+    verify(rrd)
+    assert "views without data" in err and "electrical power" in err
+
+
+def test_view_of_a_simulated_log(run_cli, plans, params, tmp_path):
+    from sim.loop import SimConfig, simulate
+
+    log = simulate(params, plans["s1"].t, plans["s1"].x, SimConfig(seed=2, extra_time_s=5.0))
+    path = tmp_path / "s1.mcap"
+    write_mcap(path, log, {"dock": {"scenario": "s1", "frame": "piren"}})
+    rrd = tmp_path / "s1.rrd"
+    code, _, err = run_cli("view", path, "--rrd", rrd)
+    assert code == 0, err
+    rows = rows_per_entity(rrd)
+    K = len(log.t)
+    for name in ("E_elec_kJ", "E_mech", "IAE", "IAEW", "DNO_m", "C", "AWT"):
+        assert rows[f"/metrics/{name}"] == K, name
+    assert rows["/power/percent_of_max"] == K and rows["/thrusters/1/rpm"] == K
+    assert rows["/map/vessel"] == len(range(0, K, 10))  # spatial views at 1 Hz
+    assert rows["/map/remaining"] == rows["/map/vessel"] and rows["/monitor/ned/force"] == rows["/map/vessel"]
+    verify(rrd)
+
+
+def test_a_log_with_missing_signals_still_gets_its_views(run_cli, tmp_path, monkeypatch):
+    import sim.logwriter as lw
+
+    keep = {tp: mt for tp, mt in lw.topics(2).items() if "motor_state" not in tp and "reference" not in tp}
+    monkeypatch.setattr(lw, "topics", lambda n: keep)
+    original = lw.encoded_messages
+    monkeypatch.setattr(
+        lw, "encoded_messages", lambda *a, **k: [m for m in original(*a, **k) if m[1] in keep]
+    )
+    path = tmp_path / "partial.mcap"
+    lw.write_mcap(path, synthetic_log(), META)
+    rrd = tmp_path / "partial.rrd"
+    code, _, err = run_cli("view", path, "--rrd", rrd)
+    assert code == 0, err
+    rows = rows_per_entity(rrd)
+    assert rows["/map/vessel"] > 0 and rows["/map/track"] == 1 and rows["/metrics/C"] > 0
+    assert "/map/reference" not in rows and "/power/percent_of_max" not in rows and "/metrics/IAE" not in rows
+    assert "voltage_1" in err and "ref_north" in err  # says what is missing
+    verify(rrd)
+
+
+def test_rrd_options_on_plan_simulate_and_analyze(run_cli, s1_traj_file, tmp_path):
+    from planner_service import SCENARIOS_DIR
+
+    code, _, err = run_cli("plan", "--scenario", SCENARIOS_DIR / "s1.toml", "-o", tmp_path / "p.traj.json",
+                           "--rrd", tmp_path / "plan.rrd")  # fmt: skip
+    assert code == 0, err
+    code, _, err = run_cli("simulate", s1_traj_file, "-o", tmp_path / "s.mcap", "--extra-time", "2",
+                           "--rrd", tmp_path / "sim.rrd")  # fmt: skip
+    assert code == 0, err
+    code, _, err = run_cli(
+        "analyze", tmp_path / "s.mcap", "--db", tmp_path / "a.duckdb", "--rrd", tmp_path / "an.rrd"
+    )
+    assert code == 0, err
+    for name in ("plan.rrd", "sim.rrd", "an.rrd"):
+        assert rows_per_entity(tmp_path / name)["/map/vessel"] > 0
+    code, _, err = run_cli("view", s1_traj_file)
+    assert code == 2 and "--rrd" in err
