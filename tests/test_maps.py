@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-from conftest import shared_path
 
+from conftest import shared_path
 from planner_service import DEFAULT_MAP
 from planner_service.maps import PIREN_ORIGIN, from_geojson, load_map, map_to_json, save_map
 from sim.errors import InputError

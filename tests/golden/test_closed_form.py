@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import shared_path
 
 from analytics.ingest import connect, run_sql
+from conftest import shared_path
 from sim.logwriter import encoded_messages, make_typestore, topics, write_bag, write_mcap
 from sim.loop import SimLog
 
