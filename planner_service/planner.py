@@ -45,7 +45,8 @@ from planner_service.verify import VerificationReport, verify_plan
 from sim.errors import InputError
 from sim.vessel import VesselParams
 
-METHODS = ("ocp",)
+METHODS = ("ocp", "trf", "app")  # the OCP-TP, and the thesis's TRF and A-PP (planner_service.methods)
+METHOD_NAMES = {"ocp": "OCP-TP", "trf": "TRF", "app": "A-PP", "mpc": "MPC"}
 
 
 def _silent(stage, info) -> None:
@@ -161,29 +162,10 @@ def _check_endpoint(harbour, obstacles: ObstacleSet, state, label: str, allow_do
     return clearance
 
 
-def plan(
-    params: VesselParams,
-    harbour: HarbourMap,
-    start: np.ndarray,
-    goal: np.ndarray,
-    options: PlanOptions = PlanOptions(),
-    progress=None,
-    should_stop=None,
-) -> PlanResult:
-    """Plan an energy-optimal trajectory from `start` to rest at `goal` (SI states).
-
-    `progress(stage, info)` hears "astar", "iteration" and "solve" events; `should_stop()` returning
-    True stops IPOPT at its next iteration (the result is then not converged).
-    """
-    t_all = time.perf_counter()
-    options.validate()
-    notify = progress or _silent
-    start = np.asarray(start, dtype=float).copy()
-    goal = np.asarray(goal, dtype=float).copy()
-    goal[3:] = 0.0  # x_N is at rest at the goal
-    timing = Timing()
-    notes: list[str] = []
-
+def prepare(params: VesselParams, harbour: HarbourMap, start, goal, options: PlanOptions, timing: Timing,
+            notes: list[str]):  # fmt: skip
+    """Obstacles of the sector, the exit-2 checks of start and goal, the docking relaxation and the
+    reduced, refined A* path: what every planning method starts from."""
     # --- obstacles in the sector around start and goal (thesis §3.2.4)
     pts = np.array([start[:2], goal[:2]])
     sector = sector_box(pts, options.sector_margin_m)
@@ -225,7 +207,38 @@ def plan(
     raw = np.vstack([start[:2], grid_pts, goal[:2]])
     waypoints = refine_corners(grid, reduce_waypoints(grid, raw))
     timing.astar_s = time.perf_counter() - t0
+    return obstacles, waypoints, pts
+
+
+def plan(
+    params: VesselParams,
+    harbour: HarbourMap,
+    start: np.ndarray,
+    goal: np.ndarray,
+    options: PlanOptions = PlanOptions(),
+    progress=None,
+    should_stop=None,
+) -> PlanResult:
+    """Plan an energy-optimal trajectory from `start` to rest at `goal` (SI states).
+
+    `progress(stage, info)` hears "astar", "iteration" and "solve" events; `should_stop()` returning
+    True stops IPOPT at its next iteration (the result is then not converged).
+    """
+    t_all = time.perf_counter()
+    options.validate()
+    notify = progress or _silent
+    start = np.asarray(start, dtype=float).copy()
+    goal = np.asarray(goal, dtype=float).copy()
+    goal[3:] = 0.0  # x_N is at rest at the goal
+    timing = Timing()
+    notes: list[str] = []
+
+    obstacles, waypoints, pts = prepare(params, harbour, start, goal, options, timing, notes)
     notify("astar", {"waypoints": waypoints, "time_s": timing.astar_s})
+    if options.method != "ocp":
+        return _reference_method(
+            params, harbour, start, goal, options, obstacles, waypoints, timing, notes, t_all
+        )
 
     h = options.time_step_s
     length = path_length(waypoints)
@@ -290,6 +303,43 @@ def plan(
         energy=energy(result.u, h, ocp_opts.cost_epsilon_n),
         notes=notes,
     )
+
+
+def _reference_method(params, harbour, start, goal, options, obstacles, waypoints, timing, notes, t_all):
+    """TRF or A-PP: a reference trajectory, its inverse-dynamics forces, and the same verification
+    (the interval re-integration is reported, not enforced: these methods do not plan inputs)."""
+    from planner_service import methods
+
+    t0 = time.perf_counter()
+    if options.method == "trf":
+        t, x = methods.trf(params, start, goal, obstacles, options.max_time_s)
+        status = "reference filter (3rd order)"
+    else:
+        t, x = methods.app(params, start, goal, waypoints)
+        status = "A* path planner"
+    u = methods.inverse_dynamics(params, t, x)
+    timing.solve_s = time.perf_counter() - t0
+    if options.max_time_s > 0 and t[-1] > options.max_time_s:
+        notes.append(
+            f"{METHOD_NAMES[options.method]} needs {t[-1]:.0f} s, more than the {options.max_time_s:g} s limit"
+        )
+    e = float(
+        np.sum(np.diff(t) * ((u[0::2] ** 2 + u[1::2] ** 2 + 1.0) ** 0.75).sum(axis=0))
+    )  # (3.12), any grid
+    result = OcpResult(status=status, converged=True, iterations=0, solve_time_s=timing.solve_s, build_time_s=0.0,
+                       objective=e, x=x, u=u, max_violation=0.0)  # fmt: skip
+    t0 = time.perf_counter()
+    report = verify_plan(params, harbour, t, x, u, goal, max_dynamics_error_m=float("inf"))
+    timing.verify_s = time.perf_counter() - t0
+    timing.total_s = time.perf_counter() - t_all
+    ok, reason = report.safe, ""
+    if not ok:
+        reason = "verification failed: " + "; ".join(
+            f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations[:5]
+        )
+    return PlanResult(ok=ok, reason=reason, t=t, x=x, u=u, astar_path=waypoints, guess_x=x, ocp=result,
+                      verification=report, obstacles=obstacles, timing=timing, attempts=1,
+                      n_obstacle_constraints=0, energy=e, notes=notes)  # fmt: skip
 
 
 def progress_wanted(notify) -> bool:

@@ -1,0 +1,184 @@
+"""The thesis's comparison methods that produce a trajectory file (thesis §5.1).
+
+- TRF (§5.1.1): a 3rd-order reference filter in north, east and yaw from the start to the goal,
+  with the NED speed saturated at the vessel's limit. No obstacle avoidance: it refuses (exit 2) when
+  its straight-line motion would cross an obstacle band.
+- A-PP (§5.1.3): the reduced and refined A* path, timed with a trapezoidal speed profile
+  (acceleration and deceleration margins), the heading along the path tangent under a maximum
+  heading rate, and a final turn to the goal heading at rest.
+
+Both give poses and body velocities; the thruster forces of the file come from inverse dynamics of
+the shared vessel model (least-norm allocation over the thrusters), so the feed-forward and the
+energy estimate are consistent with the OCP's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner_service.obstacles import ObstacleSet, constraint_value
+from sim.errors import InputError
+from sim.vessel import VesselParams, configuration_matrix, coriolis_force, damping_force
+
+
+@dataclass(frozen=True)
+class TrfOptions:
+    omega_position: float = 0.2  # rad/s, natural frequency of the north/east filters
+    omega_yaw: float = 0.2  # rad/s
+    zeta: float = 1.0
+    dt: float = 0.05  # integration step [s]
+    sample_s: float = 0.5  # spacing of the trajectory file's grid [s]
+    settle_m: float = 0.02  # the filter has arrived when this close and nearly at rest
+
+
+@dataclass(frozen=True)
+class AppOptions:
+    cruise_mps: float = 0.5
+    accel_mps2: float = 0.05
+    max_heading_rate_dps: float = 5.0
+    sample_s: float = 0.5
+    corner_rounds: int = 4  # Chaikin corner-cutting rounds on the path (keeps its ends)
+    align_margin_m: float = 8.0  # the heading has turned to the goal heading this far before the goal
+
+
+def body_velocities(t: np.ndarray, pose: np.ndarray, nu0: np.ndarray) -> np.ndarray:
+    """Body velocities (3, K) of a pose history by central differences; the first is nu0, the last rest."""
+    eta_dot = np.gradient(pose, t, axis=1)
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    nu = np.stack([c * eta_dot[0] + s * eta_dot[1], -s * eta_dot[0] + c * eta_dot[1], eta_dot[2]])
+    nu[:, 0], nu[:, -1] = nu0, 0.0
+    return nu
+
+
+def inverse_dynamics(params: VesselParams, t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Per-interval thruster forces (2m, K-1) that make the vessel follow states x (6, K): tau =
+    M nu_dot + C(nu)nu + D(nu)nu at the interval's mean velocity, allocated least-norm."""
+    nu = x[3:]
+    dt = np.diff(t)
+    nu_mid, nu_dot = 0.5 * (nu[:, 1:] + nu[:, :-1]), np.diff(nu, axis=1) / dt
+    tau = (
+        params.M @ nu_dot
+        + np.stack(coriolis_force(params, *nu_mid))
+        + np.stack(damping_force(params, *nu_mid))
+    )
+    return np.linalg.pinv(configuration_matrix(params)) @ tau
+
+
+def _check_straight_line(obstacles: ObstacleSet, start, goal, what: str) -> None:
+    """Refuse a method without obstacle avoidance when the straight line crosses an obstacle band."""
+    s = np.linspace(0.0, 1.0, 400)[:, None]
+    pts = start[None, :2] + s * (goal[:2] - start[:2])[None, :]
+    real = [i for i, pid in enumerate(obstacles.polygon_ids) if pid != "fence" and i not in obstacles.relaxed]
+    c = constraint_value(obstacles.rects[real], pts[:, 0:1], pts[:, 1:2])
+    hit = np.argwhere(c < 0)
+    if len(hit):
+        k, j = hit[0]
+        raise InputError(
+            f"{what} cannot guarantee obstacle avoidance here: its straight path from start to goal crosses "
+            f"the obstacle band of polygon {obstacles.polygon_ids[real[j]]} at ({pts[k, 0]:.1f}, {pts[k, 1]:.1f}); "
+            f"use --method ocp or app"
+        )
+
+
+def trf(params: VesselParams, start: np.ndarray, goal: np.ndarray, obstacles: ObstacleSet, max_time_s: float,
+        opts: TrfOptions = TrfOptions()) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Times (K,) and states (6, K) of the 3rd-order reference filter from start to goal."""
+    _check_straight_line(obstacles, start, goal, "TRF")
+    target = np.array([goal[0], goal[1], start[2] + math.remainder(goal[2] - start[2], 2 * math.pi)])
+    w = np.array([opts.omega_position, opts.omega_position, opts.omega_yaw])
+    a1, a2 = (2 * opts.zeta + 1) * w, (2 * opts.zeta + 1) * w**2
+    eta = start[:3].copy()
+    c, s = math.cos(start[2]), math.sin(start[2])
+    vel = np.array([c * start[3] - s * start[4], s * start[3] + c * start[4], start[5]])
+    acc = np.zeros(3)
+    vmax, rmax = params.max_surge_mps, math.radians(params.max_yaw_rate_dps)
+    every = int(round(opts.sample_s / opts.dt))
+    times, poses = [0.0], [eta.copy()]
+    limit = 2.0 * max(max_time_s, 60.0)
+    k = 0
+    while True:
+        jerk = w**3 * (target - eta) - a2 * vel - a1 * acc
+        acc = acc + opts.dt * jerk
+        vel = vel + opts.dt * acc
+        speed = math.hypot(vel[0], vel[1])
+        if speed > vmax:  # saturate the NED speed (the filter's velocity limit)
+            vel[:2] *= vmax / speed
+        vel[2] = float(np.clip(vel[2], -rmax, rmax))
+        eta = eta + opts.dt * vel
+        k += 1
+        if k % every == 0:
+            times.append(k * opts.dt)
+            poses.append(eta.copy())
+            arrived = np.hypot(*(eta[:2] - target[:2])) < opts.settle_m and abs(eta[2] - target[2]) < 1e-3
+            if (arrived and np.abs(vel).max() < 1e-3) or times[-1] >= limit:
+                break
+    pose = np.array(poses).T
+    pose[:, -1] = target  # the last sample is the goal itself, at rest
+    t = np.array(times)
+    return t, np.vstack([pose, body_velocities(t, pose, start[3:])])
+
+
+def chaikin(pts: np.ndarray) -> np.ndarray:
+    """One round of Chaikin's corner cutting; the first and last points stay."""
+    if len(pts) < 3:
+        return pts
+    a, b = pts[:-1], pts[1:]
+    cut = np.empty((2 * len(a), 2))
+    cut[0::2], cut[1::2] = 0.75 * a + 0.25 * b, 0.25 * a + 0.75 * b
+    return np.vstack([pts[:1], cut[1:-1], pts[-1:]])
+
+
+def app(params: VesselParams, start: np.ndarray, goal: np.ndarray, waypoints: np.ndarray,
+        opts: AppOptions = AppOptions()) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Times (K,) and states (6, K) of the A* path planner's trajectory."""
+    for _ in range(opts.corner_rounds):
+        waypoints = chaikin(waypoints)
+    seg = np.hypot(*np.diff(waypoints, axis=0).T)
+    s_cum = np.r_[0.0, np.cumsum(seg)]
+    length = float(s_cum[-1])
+    v0 = float(np.hypot(start[3], start[4]))
+    dt = opts.sample_s
+    # trapezoidal speed profile: from the start speed to cruise, cruise, brake to rest at the end
+    s, v, ts, ss = 0.0, v0, [0.0], [0.0]
+    while s < length - 1e-6:
+        brake = v * v / (2 * opts.accel_mps2)
+        if length - s <= brake + 1e-9:
+            v = max(v - opts.accel_mps2 * dt, 0.0)
+            if v == 0.0:
+                s = length
+        else:
+            v = (
+                min(v + opts.accel_mps2 * dt, opts.cruise_mps)
+                if v <= opts.cruise_mps
+                else max(v - opts.accel_mps2 * dt, opts.cruise_mps)
+            )
+        s = min(s + v * dt, length)
+        ts.append(ts[-1] + dt)
+        ss.append(s)
+        if len(ts) > 100_000:
+            raise InputError("A-PP: the speed profile does not reach the goal")
+    ss = np.array(ss)
+    north, east = np.interp(ss, s_cum, waypoints[:, 0]), np.interp(ss, s_cum, waypoints[:, 1])
+    seg_idx = np.clip(np.searchsorted(s_cum, ss, side="right") - 1, 0, len(seg) - 1)
+    tangent = np.arctan2(np.diff(waypoints[:, 1]), np.diff(waypoints[:, 0]))[seg_idx]
+    # a berth needs the goal heading before the hull gets there: start the turn early enough to finish it
+    turn_s = abs(math.remainder(goal[2] - tangent[-1], 2 * math.pi)) / math.radians(opts.max_heading_rate_dps)
+    align_m = opts.align_margin_m + turn_s * opts.cruise_mps
+    tangent = np.where(length - ss <= align_m, goal[2], tangent)
+    # heading along the tangent, rate limited, starting from the start heading
+    rate = math.radians(opts.max_heading_rate_dps) * dt
+    psi = [float(start[2])]
+    for target in tangent[1:]:
+        psi.append(psi[-1] + float(np.clip(math.remainder(target - psi[-1], 2 * math.pi), -rate, rate)))
+    # at rest at the goal: turn to the goal heading at the same rate
+    while abs(math.remainder(goal[2] - psi[-1], 2 * math.pi)) > 1e-9:
+        psi.append(psi[-1] + float(np.clip(math.remainder(goal[2] - psi[-1], 2 * math.pi), -rate, rate)))
+        north, east = np.r_[north, north[-1]], np.r_[east, east[-1]]
+        ts.append(ts[-1] + dt)
+    t = np.array(ts)
+    pose = np.vstack([north, east, np.array(psi)])
+    pose[:, -1] = [goal[0], goal[1], pose[2, -1]]
+    return t, np.vstack([pose, body_velocities(t, pose, start[3:])])
