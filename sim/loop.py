@@ -85,6 +85,76 @@ class SimLog:
         }
 
 
+class ClosedLoop:
+    """The closed loop as an object, for drivers that change the trajectory on the way (an MPC).
+
+    The loop's clock starts at 0; trajectories are given on that clock. `run_until` advances it.
+    """
+
+    def __init__(self, params: VesselParams, t_plan: np.ndarray, x_plan: np.ndarray, cfg: SimConfig = SimConfig(),
+                 observer=None):  # fmt: skip
+        cfg.validate()
+        self.params, self.cfg, self.observer = params, cfg, observer
+        self.m = m = params.n_thrusters
+        self.dt = 1.0 / cfg.control_hz
+        self.plant = FastFunction(compiled(build_plant(params, self.dt, int(round(cfg.physics_hz / cfg.control_hz)))))
+        self.controller = DpController(params, cfg.gains)
+        self.allocator = NscaAllocator(params, cfg.allocation)
+        wind_rng, sensor_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(2))
+        self.wind = Wind(cfg.wind, wind_rng, self.dt)
+        self.sensors = MotorSensors(params, cfg.electrical, sensor_rng)
+        self.current = cfg.current.ned
+        self.z = np.r_[x_plan[:, 0], np.zeros(m), np.radians([t.home_azimuth_deg for t in params.thrusters])]
+        self.log_every = int(round(cfg.control_hz / cfg.log_hz))
+        self.k = 0
+        self.rows: dict[str, list] = {k: [] for k in SimLog.__dataclass_fields__ if k not in ("goal", "start_time_ns")}
+        self.set_trajectory(t_plan, x_plan)
+
+    @property
+    def t(self) -> float:
+        return self.k * self.dt
+
+    @property
+    def state(self) -> np.ndarray:
+        return self.z[:6].copy()
+
+    def set_trajectory(self, t_plan: np.ndarray, x_plan: np.ndarray) -> None:
+        """Follow this trajectory from now on (times on the loop's clock)."""
+        self.publisher = TrajectoryPublisher(t_plan, x_plan)
+        self.goal = self.publisher(float(t_plan[-1]) + 1.0).pose
+
+    def run_until(self, t_end: float, progress=None) -> None:
+        m, z = self.m, self.z
+        n_end = int(round(t_end / self.dt))
+        while True:
+            k, t = self.k, self.k * self.dt
+            ref = self.publisher(t)
+            tau = self.controller.update(z[:6], ref, self.dt)
+            alloc = self.allocator.allocate(tau, azimuth_now=z[6 + m :])
+            tau_env = self.wind.load(z[:6])
+            if k % self.log_every == 0 and (not self.rows["t"] or self.rows["t"][-1] < t):
+                v, i, p = self.sensors.measure(z[6 : 6 + m])
+                for key, val in (("t", t), ("state", z[:6].copy()), ("ref_pose", ref.pose), ("ref_vel", ref.velocity),
+                                 ("ref_acc", ref.acceleration), ("tau", tau), ("rpm", z[6 : 6 + m].copy()),
+                                 ("azimuth", z[6 + m :].copy()), ("rpm_cmd", alloc.rpm), ("azimuth_cmd", alloc.azimuth),
+                                 ("voltage", v), ("current", i), ("power", p), ("wind_load", tau_env)):  # fmt: skip
+                    self.rows[key].append(val)
+                if progress and k % 100 == 0:
+                    progress(k / max(n_end, 1))
+                if self.observer:
+                    self.observer(t, z[:6].copy(), ref.pose, tau)
+            if k >= n_end:
+                break
+            z = self.plant(z, np.concatenate([alloc.rpm, alloc.azimuth]), tau_env, self.current)[0].copy()
+            self.wind.step()
+            self.k += 1
+        self.z = z
+
+    def log(self) -> SimLog:
+        arrays = {key: (np.array(val) if key == "t" else np.array(val).T) for key, val in self.rows.items()}
+        return SimLog(**arrays, goal=self.goal, start_time_ns=self.cfg.start_time_ns)
+
+
 def simulate(params: VesselParams, t_plan: np.ndarray, x_plan: np.ndarray, cfg: SimConfig = SimConfig(),
              progress=None, observer=None) -> SimLog:  # fmt: skip
     """Fly a planned trajectory (times (N+1,), states (6, N+1)) in closed loop; return the log.
@@ -92,44 +162,7 @@ def simulate(params: VesselParams, t_plan: np.ndarray, x_plan: np.ndarray, cfg: 
     `progress(fraction)` is called now and then; `observer(t, state, ref_pose, tau)` at every log
     tick (live displays use it).
     """
-    cfg.validate()
-    m = params.n_thrusters
-    dt = 1.0 / cfg.control_hz
-    plant = FastFunction(compiled(build_plant(params, dt, int(round(cfg.physics_hz / cfg.control_hz)))))
-    publisher = TrajectoryPublisher(t_plan, x_plan)
-    controller = DpController(params, cfg.gains)
-    allocator = NscaAllocator(params, cfg.allocation)
-    wind_rng, sensor_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(2))
-    wind = Wind(cfg.wind, wind_rng, dt)
-    sensors = MotorSensors(params, cfg.electrical, sensor_rng)
-    current = cfg.current.ned
-
-    z = np.r_[x_plan[:, 0], np.zeros(m), np.radians([t.home_azimuth_deg for t in params.thrusters])]
-    t_end = float(t_plan[-1] - t_plan[0]) + cfg.extra_time_s
-    n_ctrl = int(round(t_end / dt))
-    log_every = int(round(cfg.control_hz / cfg.log_hz))
-    rows: dict[str, list] = {k: [] for k in SimLog.__dataclass_fields__ if k not in ("goal", "start_time_ns")}
-    for k in range(n_ctrl + 1):
-        t = k * dt
-        ref = publisher(t_plan[0] + t)
-        tau = controller.update(z[:6], ref, dt)
-        alloc = allocator.allocate(tau, azimuth_now=z[6 + m :])
-        tau_env = wind.load(z[:6])
-        if k % log_every == 0:
-            v, i, p = sensors.measure(z[6 : 6 + m])
-            for key, val in (("t", t), ("state", z[:6].copy()), ("ref_pose", ref.pose), ("ref_vel", ref.velocity),
-                             ("ref_acc", ref.acceleration), ("tau", tau), ("rpm", z[6 : 6 + m].copy()),
-                             ("azimuth", z[6 + m :].copy()), ("rpm_cmd", alloc.rpm), ("azimuth_cmd", alloc.azimuth),
-                             ("voltage", v), ("current", i), ("power", p), ("wind_load", tau_env)):  # fmt: skip
-                rows[key].append(val)
-            if progress and k % 100 == 0:
-                progress(k / n_ctrl)
-            if observer:
-                observer(t, z[:6].copy(), ref.pose, tau)
-        if k == n_ctrl:
-            break
-        z = plant(z, np.concatenate([alloc.rpm, alloc.azimuth]), tau_env, current)[0].copy()
-        wind.step()
-    arrays = {key: (np.array(val) if key == "t" else np.array(val).T) for key, val in rows.items()}
-    final = publisher(float(t_plan[-1]) + 1.0).pose
-    return SimLog(**arrays, goal=final, start_time_ns=cfg.start_time_ns)
+    t_plan = np.asarray(t_plan, dtype=float)
+    loop = ClosedLoop(params, t_plan - t_plan[0], x_plan, cfg, observer)
+    loop.run_until(float(t_plan[-1] - t_plan[0]) + cfg.extra_time_s, progress)
+    return loop.log()
