@@ -90,6 +90,43 @@ def energy(u: np.ndarray, h: float, epsilon: float = 1.0) -> float:
     return float(h * np.sum((fx**2 + fy**2 + epsilon**2) ** 0.75))
 
 
+def shooting_variables(N: int, nu: int, sym=ca.MX):
+    """w = [x_0, u_0, ..., x_{N-1}, u_{N-1}, x_N] (thesis 3.16) and views X (6, N+1), U (nu, N)."""
+    w = sym.sym("w", (6 + nu) * N + 6)
+    stages = ca.reshape(w[: (6 + nu) * N], 6 + nu, N)  # column k = [x_k; u_k]
+    return w, ca.horzcat(stages[:6, :], w[(6 + nu) * N :]), stages[6:, :]
+
+
+def shooting_gaps(params: VesselParams, X, U, h: float, opts: OcpOptions):
+    """Multiple-shooting gaps x_{k+1} - F(x_k, u_k) with RK4 on the shared model (smooth |.|);
+    U is scaled by the largest thrust."""
+    nu, N = U.shape
+    fmax = float(params.max_thrust.max())
+    xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", nu)
+    abs_fn = make_abs(opts.damping_abs_smoothing)
+    forces = [fmax * us[i] for i in range(nu)]
+    f = ca.Function("f", [xs, us], [dynamics(params, xs, tau_from_forces(params, forces), abs_fn)])
+    xn = xs
+    for _ in range(opts.rk4_substeps):
+        xn = rk4_step(f, xn, us, h / opts.rk4_substeps)
+    step = ca.Function("step", [xs, us], [xn]).map(N)
+    return ca.vec(X[:, 1:] - step(X[:, :-1], U))
+
+
+def unpack(wopt: np.ndarray, N: int, nu: int) -> tuple[np.ndarray, np.ndarray]:
+    """States (6, N+1) and scaled inputs (nu, N) from a solution vector."""
+    stride = 6 + nu
+    x = np.stack([wopt[k * stride : k * stride + 6] for k in range(N)] + [wopt[N * stride :]], axis=1)
+    u = np.stack([wopt[k * stride + 6 : (k + 1) * stride] for k in range(N)], axis=1)
+    return x, u
+
+
+def interleave(xpart: np.ndarray, upart: np.ndarray) -> np.ndarray:
+    """Stage-by-stage vector [x_0, u_0, ..., x_N] of per-stage arrays (bounds, guesses)."""
+    N = upart.shape[1]
+    return np.concatenate([np.r_[xpart[:, k], upart[:, k]] for k in range(N)] + [xpart[:, N]])
+
+
 class _IterationHook(ca.Callback):
     """IPOPT iteration callback: reports (iteration, objective, constraint violation) to `hook`;
     `hook` returning True stops the solver (User_Requested_Stop), used for cancellation."""
@@ -142,11 +179,7 @@ def solve_ocp(
     origin = prob.x0[:2].copy()  # positions relative to the start keep the numbers small
 
     # --- variables: w = [x0, u0, x1, u1, ..., x_{N-1}, u_{N-1}, x_N] (thesis 3.16); u scaled by fmax
-    sym = ca.MX if opts.symbolic == "MX" else ca.SX
-    w = sym.sym("w", (6 + nu) * N + 6)
-    stages = ca.reshape(w[: (6 + nu) * N], 6 + nu, N)  # column k = [x_k; u_k]
-    X = ca.horzcat(stages[:6, :], w[(6 + nu) * N :])
-    U = stages[6:, :]
+    w, X, U = shooting_variables(N, nu, ca.MX if opts.symbolic == "MX" else ca.SX)
 
     # --- objective: energy (3.12), forward Euler (3.20), scaled by fmax^1.5
     eps_s = opts.cost_epsilon_n / fmax
@@ -154,15 +187,7 @@ def solve_ocp(
     J = h * ca.sum1(ca.sum2((uu + eps_s**2) ** 0.75))
 
     # --- dynamics: multiple shooting with RK4 on the shared vessel model, smooth |.|
-    xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", nu)
-    abs_fn = make_abs(opts.damping_abs_smoothing)
-    forces = [fmax * us[i] for i in range(nu)]
-    f = ca.Function("f", [xs, us], [dynamics(params, xs, tau_from_forces(params, forces), abs_fn)])
-    xn = xs
-    for _ in range(opts.rk4_substeps):
-        xn = rk4_step(f, xn, us, h / opts.rk4_substeps)
-    step = ca.Function("step", [xs, us], [xn]).map(N)
-    g_dyn = ca.vec(X[:, 1:] - step(X[:, :-1], U))
+    g_dyn = shooting_gaps(params, X, U, h, opts)
 
     # --- path constraints: thruster discs |F_i| <= F_max, obstacles C(x_k, rect_j) >= 0 (3.13-3.14)
     g_thr = ca.vec(uu)
@@ -180,7 +205,7 @@ def solve_ocp(
         rects[:, EC] -= origin[1]
         g_obs = cfun(X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(rects.T)).T
     else:
-        g_obs = sym(0, 1)
+        g_obs = type(X)(0, 1)
     g = ca.vertcat(g_dyn, g_thr, g_obs)
     lbg = np.r_[np.zeros(g_dyn.shape[0]), np.full(g_thr.shape[0], -np.inf), np.zeros(g_obs.shape[0])]
     ubg = np.r_[np.zeros(g_dyn.shape[0]), np.ones(g_thr.shape[0]), np.full(g_obs.shape[0], np.inf)]
@@ -207,9 +232,6 @@ def solve_ocp(
     lbx_x[:, N] = ubx_x[:, N] = xf
     lbu, ubu = -np.ones((nu, N)), np.ones((nu, N))
 
-    def interleave(xpart, upart):
-        return np.concatenate([np.r_[xpart[:, k], upart[:, k]] for k in range(N)] + [xpart[:, N]])
-
     lbx, ubx = interleave(lbx_x, lbu), interleave(ubx_x, ubu)
 
     # --- initial guess: the A* guess of (3.28), or a previous solution
@@ -233,10 +255,8 @@ def solve_ocp(
     stats = solver.stats()
 
     # --- post-processing: back to physical units and the absolute frame
-    wopt = np.asarray(sol["x"]).ravel()
-    stride = 6 + nu
-    xo = np.stack([wopt[k * stride : k * stride + 6] for k in range(N)] + [wopt[N * stride :]], axis=1)
-    uo = np.stack([wopt[k * stride + 6 : (k + 1) * stride] for k in range(N)], axis=1) * fmax
+    xo, uo = unpack(np.asarray(sol["x"]).ravel(), N, nu)
+    uo = uo * fmax
     xo[:2] += origin[:, None]
     gval = np.asarray(sol["g"]).ravel()
     viol = np.maximum(lbg - gval, 0.0) + np.maximum(gval - ubg, 0.0)
