@@ -24,7 +24,9 @@ from sim.errors import InputError
 
 
 def simulate_command(
-    trajectory: Path = typer.Argument(..., help="Trajectory file (*.traj.json) from `dock plan`."),
+    trajectory: Path = typer.Argument(
+        None, help="Trajectory file (*.traj.json) from `dock plan` (not with --method mpc)."
+    ),
     output: Path = typer.Option(..., "-o", "--output", help="Log file to write (.mcap or .bag)."),
     wind: str = typer.Option(None, "--wind", help="Mean wind SPEED@FROM_DEG [m/s, deg], with gusts."),
     current: str = typer.Option(None, "--current", help="Constant current SPEED@TO_DEG [m/s, deg]."),
@@ -36,6 +38,10 @@ def simulate_command(
         False, "--no-faults", help="No wild points or NaN dropouts in current/voltage."
     ),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
+    method: str = typer.Option(
+        "plan", "--method", help="plan: fly the trajectory file; mpc: dock with the docking MPC."
+    ),
+    scenario: Path = typer.Option(None, "--scenario", help="Scenario TOML for --method mpc."),
     rrd: Path = typer.Option(None, "--rrd", help="Also write the Rerun views of the run to this .rrd file."),
     spawn: bool = typer.Option(
         False, "--spawn", help="Stream to a Rerun viewer on 127.0.0.1 while simulating."
@@ -47,6 +53,7 @@ def simulate_command(
       dock simulate s2.traj.json -o s2.mcap
       dock simulate s3.traj.json -o s3-wind.bag --format bag --wind 5@270 --seed 7
       dock simulate s2.traj.json -o s2.mcap --rrd s2.rrd
+      dock simulate --method mpc --scenario scenarios/s1.toml -o s1-mpc.mcap
     """
     from planner_service.trajectory import read_trajectory
     from sim.electrical import ElectricalConfig
@@ -63,18 +70,28 @@ def simulate_command(
         raise InputError(f"{output}: folder {output.parent} does not exist")
     wind_cfg = parse_wind(wind) if wind else WindConfig()
     current_cfg = parse_current(current) if current else CurrentConfig()
+    params = load_vessel()
+    cfg = SimConfig(extra_time_s=extra_time, seed=seed, wind=wind_cfg, current=current_cfg,
+                    electrical=ElectricalConfig(enabled_faults=not no_faults))  # fmt: skip
+    if method not in ("plan", "mpc"):
+        raise InputError(f"--method {method!r}: must be plan or mpc")
+    if method == "mpc":
+        if scenario is None or trajectory is not None:
+            raise InputError(
+                "--method mpc needs --scenario and no trajectory file (the MPC plans as it goes)"
+            )
+        return _simulate_mpc(params, scenario, output, cfg, log_format, as_json, rrd, spawn)
+    if trajectory is None:
+        raise InputError("give a trajectory file (or --method mpc --scenario FILE)")
     traj = read_trajectory(trajectory)
     msg = traj.message
     if not msg.verification.safe and not allow_unsafe:
         raise InputError(
             f"{trajectory}: the plan's verification marked it unsafe (pass --allow-unsafe to fly it anyway)"
         )
-    params = load_vessel()
     if [t.name for t in msg.vessel.thrusters] not in ([], [t.name for t in params.thrusters]):
         raise InputError(f"{trajectory}: planned for thrusters {[t.name for t in msg.vessel.thrusters]}, "
                          f"the vessel has {[t.name for t in params.thrusters]}")  # fmt: skip
-    cfg = SimConfig(extra_time_s=extra_time, seed=seed, wind=wind_cfg, current=current_cfg,
-                    electrical=ElectricalConfig(enabled_faults=not no_faults))  # fmt: skip
 
     out = Console(stderr=True)
     with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=out,
@@ -85,20 +102,16 @@ def simulate_command(
             params, traj.t, traj.x, cfg, progress=lambda f: bar.update(task, completed=f), observer=live
         )
         bar.update(task, completed=1.0, description=f"writing {output.name}")
-        record = {
-            "tool": "dock simulate", "tool_version": sim.__version__,
-            "scenario": msg.provenance.scenario, "method": msg.method or "ocp",
+        record = run_record(cfg, msg.provenance.scenario, msg.method or "ocp", seed, {
             "trajectory_file": str(trajectory), "trajectory_sha256": traj.sha256,
-            "map_name": msg.provenance.map_name, "map_sha256": msg.provenance.map_sha256,
-            "frame": msg.frame.name, "seed": str(seed),
-            "wind": json.dumps(dataclasses.asdict(wind_cfg)), "current": json.dumps(dataclasses.asdict(current_cfg)),
-            "sensor_faults": str(not no_faults), "extra_time_s": str(extra_time),
-            "start_time_ns": str(cfg.start_time_ns),
-        }  # fmt: skip
-        for lib in ("casadi", "numpy", "rosbags", "mcap"):
-            record[f"version_{lib}"] = metadata.version(lib)
+            "map_name": msg.provenance.map_name, "map_sha256": msg.provenance.map_sha256, "frame": msg.frame.name,
+        })  # fmt: skip
         writer = write_mcap if log_format == "mcap" else write_bag
         n_messages = writer(output, log, {"dock": record}, mode=f"{msg.method or 'ocp'}-tp")
+    _report(log, params, n_messages, output, trajectory.name, as_json, rrd, spawn)
+
+
+def _report(log, params, n_messages, output, name, as_json, rrd, spawn) -> None:
     summary = log.summary(params_max_rpm(params))
     summary.update(messages=n_messages, output=str(output))
     if rrd or spawn:
@@ -106,7 +119,7 @@ def simulate_command(
     if as_json:
         typer.echo(json.dumps(summary))
         return
-    t = Table(title=f"simulation of {trajectory.name}", show_header=False)
+    t = Table(title=f"simulation of {name}", show_header=False)
     for key, label, fmt in (
         ("duration_s", "duration", "{:.1f} s"), ("final_position_error_m", "final position error", "{:.3f} m"),
         ("final_heading_error_deg", "final heading error", "{:.2f} deg"),
@@ -115,6 +128,37 @@ def simulate_command(
     ):  # fmt: skip
         t.add_row(escape(label), escape(fmt.format(summary[key])))
     Console().print(t)
+
+
+def run_record(cfg, scenario: str, method: str, seed: int, extra: dict) -> dict:
+    """The provenance record of a simulated log (MCAP metadata and /dock/provenance)."""
+    record = {
+        "tool": "dock simulate", "tool_version": sim.__version__, "scenario": scenario, "method": method,
+        "seed": str(seed), "wind": json.dumps(dataclasses.asdict(cfg.wind)),
+        "current": json.dumps(dataclasses.asdict(cfg.current)), "sensor_faults": str(cfg.electrical.enabled_faults),
+        "extra_time_s": str(cfg.extra_time_s), "start_time_ns": str(cfg.start_time_ns), **extra,
+    }  # fmt: skip
+    for lib in ("casadi", "numpy", "rosbags", "mcap"):
+        record[f"version_{lib}"] = metadata.version(lib)
+    return record
+
+
+def _simulate_mpc(params, scenario_path: Path, output: Path, cfg, log_format, as_json, rrd, spawn) -> None:
+    from planner_service.maps import sha256_file
+    from planner_service.mpc import run_mpc
+    from planner_service.scenarios import load_checked
+    from sim.logwriter import write_bag, write_mcap
+
+    sc, harbour, _ = load_checked(scenario_path)
+    log, report = run_mpc(params, harbour, sc.start, sc.goal, sc.max_time_s, cfg)
+    record = run_record(cfg, sc.name, "mpc", cfg.seed, {
+        "scenario_file": str(scenario_path), "scenario_sha256": sha256_file(scenario_path),
+        "map_name": harbour.name, "map_sha256": harbour.sha256, "frame": harbour.frame,
+        "mpc_replans": str(report["replans"]), "mpc_statuses": ",".join(report["statuses"]),
+    })  # fmt: skip
+    writer = write_mcap if log_format == "mcap" else write_bag
+    n = writer(output, log, {"dock": record}, mode="mpc")
+    _report(log, params, n, output, f"{sc.name} (MPC)", as_json, rrd, spawn)
 
 
 def params_max_rpm(params):

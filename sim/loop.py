@@ -97,7 +97,9 @@ class ClosedLoop:
         self.params, self.cfg, self.observer = params, cfg, observer
         self.m = m = params.n_thrusters
         self.dt = 1.0 / cfg.control_hz
-        self.plant = FastFunction(compiled(build_plant(params, self.dt, int(round(cfg.physics_hz / cfg.control_hz)))))
+        self.plant = FastFunction(
+            compiled(build_plant(params, self.dt, int(round(cfg.physics_hz / cfg.control_hz))))
+        )
         self.controller = DpController(params, cfg.gains)
         self.allocator = NscaAllocator(params, cfg.allocation)
         wind_rng, sensor_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(2))
@@ -107,7 +109,9 @@ class ClosedLoop:
         self.z = np.r_[x_plan[:, 0], np.zeros(m), np.radians([t.home_azimuth_deg for t in params.thrusters])]
         self.log_every = int(round(cfg.control_hz / cfg.log_hz))
         self.k = 0
-        self.rows: dict[str, list] = {k: [] for k in SimLog.__dataclass_fields__ if k not in ("goal", "start_time_ns")}
+        self.rows: dict[str, list] = {
+            k: [] for k in SimLog.__dataclass_fields__ if k not in ("goal", "start_time_ns")
+        }
         self.set_trajectory(t_plan, x_plan)
 
     @property
