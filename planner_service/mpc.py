@@ -65,8 +65,9 @@ def convex_region(harbour: HarbourMap, position: np.ndarray, radius: float, grow
         n = np.array([q.x - p.x, q.y - p.y]) / max(dists[k], 1e-9)
         b = float(n @ [q.x, q.y])
         planes.append([n[0], n[1], b])
-        half = shapely.Polygon(_halfplane_box(n, b))
-        land = [g.intersection(half) for j, g in enumerate(land) if j != k]
+        # keep what is still on the vessel's side (a non-convex shore can reach around the plane)
+        half = shapely.Polygon(_halfplane_box(n, b - 1e-6))
+        land = [g.intersection(half) for g in land]
         land = [g for g in land if not g.is_empty and g.area > 1e-6]
     return np.array(planes, dtype=float)
 

@@ -1,0 +1,27 @@
+"""The golden logs (2 Hz S1 logs of the study's four methods, tests/golden/*.mcap) re-analyse to the
+metrics recorded when they were made (make_golden.py)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).resolve().parent
+EXPECTED = json.loads((HERE / "expected.json").read_text())
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_golden_log_metrics(run_cli, tmp_path, name):
+    code, out, err = run_cli("analyze", HERE / name, "--db", tmp_path / "g.duckdb", "--json")
+    assert code == 0, err
+    got = json.loads(out)["metrics"]
+    for key, want in EXPECTED[name].items():
+        assert got[key] == pytest.approx(want, rel=1e-6, abs=1e-9), key
+
+
+def test_golden_logs_keep_the_thesis_ranking():
+    """OCP-TP is the lowest-energy automatic method in S1, as in thesis Table 5.10."""
+    e = {name.split("-")[1].split(".")[0]: m["E_mech"] for name, m in EXPECTED.items()}
+    assert e["ocp"] == min(e.values())
