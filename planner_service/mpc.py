@@ -18,7 +18,6 @@ trajectory publisher of sim's closed loop (planner_service drives sim, never the
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -28,7 +27,14 @@ import shapely.ops
 from shapely.geometry import Point, box
 
 from planner_service.maps import HarbourMap
-from planner_service.ocp import OcpOptions, interleave, shooting_gaps, shooting_variables, unpack
+from planner_service.ocp import (
+    OcpOptions,
+    interleave,
+    shooting_gaps,
+    shooting_variables,
+    unpack,
+    velocity_limits,
+)
 from sim.errors import InputError
 from sim.loop import ClosedLoop, SimConfig, SimLog
 from sim.vessel import VesselParams, wrap_angle
@@ -128,16 +134,7 @@ class DockingMpc:
         nd, n0, nt, nr, nq = self.ng
         self.lbg = np.r_[np.zeros(nd + n0), np.full(nt, -np.inf), np.full(nr, -np.inf), -np.ones(nq)]
         self.ubg = np.r_[np.zeros(nd + n0), np.ones(nt), np.zeros(nr), np.ones(nq)]
-        vmax = np.array(
-            [
-                np.inf,
-                np.inf,
-                np.inf,
-                params.max_surge_mps,
-                params.max_sway_mps,
-                math.radians(params.max_yaw_rate_dps),
-            ]
-        )
+        vmax = velocity_limits(params)
         lbx = interleave(np.tile(-vmax[:, None], (1, N + 1)), -np.ones((nu, N)))
         ubx = interleave(np.tile(vmax[:, None], (1, N + 1)), np.ones((nu, N)))
         self.lbx, self.ubx = np.r_[lbx, np.zeros(N + 1)], np.r_[ubx, np.full(N + 1, np.inf)]

@@ -90,6 +90,12 @@ def energy(u: np.ndarray, h: float, epsilon: float = 1.0) -> float:
     return float(h * np.sum((fx**2 + fy**2 + epsilon**2) ** 0.75))
 
 
+def velocity_limits(params: VesselParams) -> np.ndarray:
+    """|x| bounds per state: positions and heading free; surge, sway and yaw rate limited (3.18c-d)."""
+    return np.array([np.inf, np.inf, np.inf, params.max_surge_mps, params.max_sway_mps,
+                     np.radians(params.max_yaw_rate_dps)])  # fmt: skip
+
+
 def shooting_variables(N: int, nu: int, sym=ca.MX):
     """w = [x_0, u_0, ..., x_{N-1}, u_{N-1}, x_N] (thesis 3.16) and views X (6, N+1), U (nu, N)."""
     w = sym.sym("w", (6 + nu) * N + 6)
@@ -211,16 +217,7 @@ def solve_ocp(
     ubg = np.r_[np.zeros(g_dyn.shape[0]), np.ones(g_thr.shape[0]), np.full(g_obs.shape[0], np.inf)]
 
     # --- boundary conditions and bounds: x_0 and x_N fixed (3.18), speed and yaw-rate limits
-    vmax = np.array(
-        [
-            np.inf,
-            np.inf,
-            np.inf,
-            params.max_surge_mps,
-            params.max_sway_mps,
-            np.radians(params.max_yaw_rate_dps),
-        ]
-    )
+    vmax = velocity_limits(params)
     lbx_x = np.tile(-vmax[:, None], (1, N + 1))
     ubx_x = np.tile(vmax[:, None], (1, N + 1))
     x0 = prob.x0.copy()

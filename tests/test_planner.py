@@ -9,9 +9,10 @@ import pytest
 
 from planner_service import DEFAULT_MAP, SCENARIOS_DIR
 from planner_service.astar import initial_guess
+from planner_service.methods import body_velocities, inverse_dynamics
 from planner_service.ocp import energy
 from planner_service.verify import verify_plan
-from sim.vessel import configuration_matrix, coriolis_force, damping_force, wrap_angle
+from sim.vessel import wrap_angle
 
 
 @pytest.mark.parametrize("name", ["s1", "s2", "s3"])
@@ -49,29 +50,14 @@ def test_s2_goes_around_the_pontoon(plans, harbour):
     assert len(r.astar_path) > 2
 
 
-def _inverse_dynamics_forces(params, x, h, nu_start):
-    """Forces that make the vessel follow the guess: body velocities at the nodes by central
-    differences (the boundary nodes keep the start velocity and rest at the goal), then per interval
-    tau = M dnu/dt + C(nu)nu + D(nu)nu at the mean velocity, allocated least-norm to the thrusters."""
-    eta_dot = np.gradient(x[:3], h, axis=1)
-    c, s = np.cos(x[2]), np.sin(x[2])
-    nu = np.stack([c * eta_dot[0] + s * eta_dot[1], -s * eta_dot[0] + c * eta_dot[1], eta_dot[2]])
-    nu[:, 0], nu[:, -1] = nu_start, 0.0
-    nu_mid, nu_dot = 0.5 * (nu[:, 1:] + nu[:, :-1]), np.diff(nu, axis=1) / h
-    tau = (
-        params.M @ nu_dot
-        + np.stack(coriolis_force(params, *nu_mid))
-        + np.stack(damping_force(params, *nu_mid))
-    )
-    return np.linalg.pinv(configuration_matrix(params)) @ tau
-
-
 def test_ocp_uses_less_energy_than_the_timed_astar_guess(plans, params, scenarios):
     for name, r in plans.items():
         sc = scenarios[name]
         h = r.t[1] - r.t[0]
         guess = initial_guess(r.astar_path, sc.start[2], sc.goal[2], r.n_steps)
-        e_guess = energy(_inverse_dynamics_forces(params, guess, h, sc.start[3:]), h)
+        t = h * np.arange(guess.shape[1])
+        guess[3:] = body_velocities(t, guess[:3], sc.start[3:])  # timed at constant speed, from rest to rest
+        e_guess = energy(inverse_dynamics(params, t, guess), h)
         print(name, "OCP", r.energy, "A* guess", e_guess)
         assert r.energy < e_guess
 
