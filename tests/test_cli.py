@@ -58,3 +58,11 @@ def test_console_scripts_are_installed():
         out.returncode == 2
         and out.stderr.strip() == "analyze: error: missing.mcap: no such file or directory"
     )
+
+
+def test_demo_plans_simulates_and_analyzes(run_cli, tmp_path):
+    code, out, err = run_cli("demo", "--out", tmp_path, "--scenario", "s1")
+    assert code == 0, err
+    for name in ("s1.traj.json", "s1.plan.png", "s1.mcap", "s1.rrd", "trials.duckdb"):
+        assert (tmp_path / name).exists(), name
+    assert "end values of the metrics" in out
