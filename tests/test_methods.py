@@ -62,7 +62,7 @@ def test_mpc_docks_s1_in_closed_loop(run_cli, tmp_path):
 
 def test_convex_region_excludes_land_and_holds_the_start(harbour, scenarios):
     import numpy as np
-    from shapely.geometry import Polygon
+    from shapely.geometry import Point
 
     from planner_service.mpc import convex_region, inside
 
@@ -74,11 +74,8 @@ def test_convex_region_excludes_land_and_holds_the_start(harbour, scenarios):
     pts = start[:2] + rng.uniform(-60, 60, (4000, 2))
     pts = pts[[inside(planes, p) for p in pts]]
     assert len(pts) > 100
-    from shapely.geometry import Point
-
     near = [p for p in pts if harbour.clearance(Point(*p))[0] < 3.0 - 1e-6]
     assert not near
-    assert isinstance(Polygon, type)
 
 
 def test_reduced_study_runs_and_reports(run_cli, tmp_path):
