@@ -108,7 +108,7 @@ def log_views(
 ) -> list[str]:
     """Log every view the data allow into the current recording; returns the entity paths logged."""
     logged: list[str] = []
-    rr.log("info", rr.TextDocument(f"# {d.name}\n\nmissing: {', '.join(d.missing) or 'nothing'}",
+    rr.log("info", rr.TextDocument(f"# {d.name}\n\npower view: {d.power_label or 'none'}\n\nmissing: {', '.join(d.missing) or 'nothing'}",
                                    media_type=rr.MediaType.MARKDOWN), static=True)  # fmt: skip
     points = [p for p in (d.pose, d.ref, d.plan) if p is not None]
     if points:

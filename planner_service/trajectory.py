@@ -9,7 +9,6 @@ from __future__ import annotations
 import datetime as dt
 import hashlib
 import json
-import math
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -156,7 +155,3 @@ def read_trajectory(path: str | Path) -> LoadedTrajectory:
     loaded = parse_trajectory(text, str(path))
     loaded.path = path
     return loaded
-
-
-def finite_or_zero(v: float) -> float:
-    return float(v) if v is not None and math.isfinite(v) else 0.0

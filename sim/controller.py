@@ -26,8 +26,11 @@ class DpGains:
     kp: tuple[float, float, float] = (100.0, 100.0, 200.0)
     ki: tuple[float, float, float] = (10.0, 10.0, 20.0)
     kd: tuple[float, float, float] = (1000.0, 1000.0, 1500.0)
-    integral_limit: tuple[float, float, float] = (150.0, 150.0, 200.0)  # N, N, N m
-    rate_hz: float = 10.0
+    integral_limit: tuple[float, float, float] = (
+        150.0,
+        150.0,
+        200.0,
+    )  # N, N, N m (the rate: SimConfig.control_hz)
 
 
 @dataclass
@@ -42,8 +45,6 @@ class DpController:
         self.limit = np.array(self.gains.integral_limit)
         self.integral = np.zeros(3)  # int(eta_err) dt, NED
         self._int_max = self.limit / self.ki
-        self.last_feedforward = np.zeros(3)
-        self.last_feedback = np.zeros(3)
 
     def integral_term(self) -> np.ndarray:
         return self.ki * self.integral
@@ -72,5 +73,4 @@ class DpController:
             M[1, 1] * vdot_d + M[1, 2] * rdot + dy,
             M[2, 1] * vdot_d + M[2, 2] * rdot + dn,
         ])  # fmt: skip
-        self.last_feedforward, self.last_feedback = tau_ff, tau_fb
         return tau_ff + tau_fb
