@@ -153,7 +153,20 @@ def _fmt(v, digits=2) -> str:
 
 def write_report(out_dir: Path, records: list[dict]) -> Path:
     """report.md with the tables, the thesis's numbers, the ratios, the findings and the figures."""
+    import datetime as dt
+    from importlib import metadata
+
+    import sim
+    from planner_service import DEFAULT_MAP
+    from planner_service.maps import sha256_file
+
+    versions = ", ".join(
+        f"{lib} {metadata.version(lib)}" for lib in ("casadi", "numpy", "rosbags", "mcap", "duckdb")
+    )
     lines = ["# Simulation study: the OCP-TP against TRF, A-PP and the docking MPC", "",
+             f"Made by `dock study` (ferry-dock {sim.__version__}) on {dt.datetime.now(dt.UTC):%Y-%m-%d %H:%M} UTC; "
+             f"map sha256 {sha256_file(DEFAULT_MAP)[:16]}…, seed 0, {versions}. Logs, trajectory files and the "
+             "DuckDB database are written beside this file (not committed).", "",
              "Thesis §5.3-5.4 on the bundled Trondheim harbour (scenarios in `scenarios/`). Every run was planned,",
              "simulated in closed loop (DP with feed-forward, NSCA, thruster dynamics, sensor faults) and analysed",
              "from its MCAP log like a sea trial. E_mech = ∫Σ(|n_i|/n_max)³ dt; the thesis's E_mech is in its own",
