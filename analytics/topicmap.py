@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from analytics.ingest import run_sql
-from sim.errors import InputError
+from sim.errors import InputError, read_toml
 
 
 @dataclass(frozen=True)
@@ -54,12 +54,7 @@ def load_topic_map(override: str | Path | None = None) -> TopicMap:
     source = "built-in"
     if override is not None:
         path = Path(override)
-        try:
-            extra = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise InputError(f"{path}: topic map not found") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"{path}: not valid TOML ({exc})") from None
+        extra = read_toml(path, "topic map")
         unknown = set(extra) - {"signals", "thrusters"}
         if unknown:
             raise InputError(

@@ -12,7 +12,7 @@ from rich.table import Table
 
 from planner_service import DEFAULT_MAP
 from planner_service.maps import PIREN_ORIGIN, from_geojson, load_map, parse_origin, save_map, sha256_file
-from sim.errors import InputError
+from sim.errors import InputError, read_text
 
 console = Console()
 
@@ -139,10 +139,8 @@ def map_import(
         if len(box) != 4 or box[0] >= box[1] or box[2] >= box[3]:
             raise InputError(f"--crop {crop!r}: expected N_MIN,N_MAX,E_MIN,E_MAX with min < max")
     try:
-        doc = json.loads(Path(geojson).read_text())
-    except FileNotFoundError:
-        raise InputError(f"{geojson}: file not found") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        doc = json.loads(read_text(geojson, "GeoJSON file"))
+    except json.JSONDecodeError as exc:
         raise InputError(f"{geojson}: not valid JSON ({exc})") from None
     harbour = from_geojson(
         doc, geojson.name, parse_origin(origin), crop=box, name=name or output.stem, frame=frame

@@ -21,7 +21,7 @@ from shapely.geometry import Point, Polygon
 from shapely.strtree import STRtree
 from shapely.validation import explain_validity
 
-from sim.errors import InputError
+from sim.errors import InputError, read_text
 
 MAP_FORMAT = "dock-map/1"
 PIREN_ORIGIN = (63.4389029083, 10.39908278)  # lat, lon of milliAmpere's `piren` NED frame
@@ -145,13 +145,7 @@ def load_map(path: str | Path, origin: tuple[float, float] | None = None) -> Har
     GeoJSON is converted to NED at `origin` (default: the `piren` origin).
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputError(f"{path}: map file not found") from None
-    except (IsADirectoryError, UnicodeDecodeError):
-        raise InputError(f"{path}: not a map file (expected JSON text)") from None
-    return parse_map_text(text, str(path), origin)
+    return parse_map_text(read_text(path, "map file"), str(path), origin)
 
 
 def parse_map_text(text: str, where: str, origin: tuple[float, float] | None = None) -> HarbourMap:

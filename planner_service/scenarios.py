@@ -7,7 +7,6 @@ Files state headings in degrees and yaw rates in deg/s (a user-facing edge, DESI
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,7 +14,7 @@ import numpy as np
 from shapely.geometry import Point
 
 from planner_service.maps import HarbourMap, load_map
-from sim.errors import InputError
+from sim.errors import InputError, read_toml
 
 STATE_FIELDS = ("north", "east", "heading_deg", "u", "v", "r_dps")
 MAX_COORD_M = 1.0e6  # a NED coordinate beyond 1000 km is not a harbour position
@@ -86,12 +85,7 @@ def _state_table(doc: dict, key: str, where: str) -> np.ndarray:
 
 def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: scenario file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    doc = read_toml(path, "scenario file")
     where = str(path)
     if "map" not in doc:
         raise InputError(f"{where}: missing 'map' (path of the harbour map, relative to the scenario)")

@@ -18,7 +18,7 @@ from google.protobuf import json_format
 
 import sim
 from planner_service.proto import docking_pb2 as pb
-from sim.errors import InputError
+from sim.errors import InputError, read_text
 
 SCHEMA_VERSION = 1
 LIBRARIES = ("casadi", "numpy", "shapely", "protobuf", "pymap3d")
@@ -146,12 +146,7 @@ def parse_trajectory(text: str, where: str) -> LoadedTrajectory:
 
 def read_trajectory(path: str | Path) -> LoadedTrajectory:
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputError(f"{path}: trajectory file not found") from None
-    except (IsADirectoryError, UnicodeDecodeError):
-        raise InputError(f"{path}: not a trajectory file (expected JSON text)") from None
+    text = read_text(path, "trajectory file")
     loaded = parse_trajectory(text, str(path))
     loaded.path = path
     return loaded

@@ -9,7 +9,6 @@ State x = [north, east, heading, u, v, r] (NED, SI units, heading in rad clockwi
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -17,7 +16,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from sim.errors import InputError
+from sim.errors import InputError, read_toml
 
 STATE_NAMES = ("north", "east", "heading", "u", "v", "r")
 
@@ -107,12 +106,7 @@ def default_vessel_path() -> Path:
 def load_vessel(path: str | Path | None = None) -> VesselParams:
     """Load a vessel TOML file (default: the bundled milliAmpere) into `VesselParams`."""
     path = Path(path) if path is not None else default_vessel_path()
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: vessel file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    raw = read_toml(path, "vessel file")
 
     def section(name: str, keys) -> dict[str, float]:
         table = raw.get(name, {})
