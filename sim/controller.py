@@ -1,13 +1,18 @@
 """The DP controller of milliAmpere (thesis §3.6, after Bitar et al.): PID feedback plus feed-forward.
 
     tau   = tau_ff + tau_fb
-    tau_ff = M nu_dot_d + D(nu_d) nu_d
+    tau_ff = M nu_dot_d + D(nu_d) nu_d                          (feedforward="thesis", 3.30 as printed)
+    tau_ff = M nu_dot_d + C(nu_r) nu_r + D(nu_r) nu_r - tau_wind  (feedforward="full", DESIGN §7b)
     tau_fb = -R(psi)^T (K_p eta_err + K_i int(eta_err) + K_d eta_err_dot)
 
 with eta_err = eta - eta_d (heading error wrapped) and eta_err_dot = R(psi) nu - eta_dot_d. The
 integral's contribution K_i int(eta_err) is clamped to +-[150 N, 150 N, 200 N m] (anti-windup: the
 integrator stops where the clamp binds). The references come in NED from the trajectory publisher
 and are turned into body-frame nu_d and nu_dot_d at the reference heading.
+
+The full feed-forward is the shared model's inverse dynamics (sim.vessel.required_force) with the
+Coriolis term the thesis leaves out, nu_r relative to the forecast current, and the forecast's mean
+wind load taken off, so the integrator is left with the gusts and the model errors, not the mean.
 """
 
 from __future__ import annotations
@@ -17,8 +22,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.environment import Forecast
 from sim.publisher import Reference
-from sim.vessel import VesselParams, damping_force
+from sim.vessel import VesselParams, damping_force, required_force
+
+FEEDFORWARDS = ("full", "thesis")
 
 
 @dataclass(frozen=True)
@@ -37,8 +45,12 @@ class DpGains:
 class DpController:
     params: VesselParams
     gains: DpGains = field(default_factory=DpGains)
+    feedforward: str = "full"
+    forecast: Forecast = field(default_factory=Forecast)
 
     def __post_init__(self) -> None:
+        if self.feedforward not in FEEDFORWARDS:
+            raise ValueError(f"feedforward {self.feedforward!r}: must be one of {FEEDFORWARDS}")
         self.kp = np.array(self.gains.kp)
         self.ki = np.array(self.gains.ki)
         self.kd = np.array(self.gains.kd)
@@ -66,6 +78,13 @@ class DpController:
         u_d, v_d = cd * vn + sd * ve, -sd * vn + cd * ve
         udot_d = cd * an + sd * ae + rd * v_d  # d/dt (R^T v) = R^T a + r [v_b, -u_b]
         vdot_d = -sd * an + cd * ae - rd * u_d
+        if self.feedforward == "full":
+            f = self.forecast
+            tau_ff = np.array(required_force(self.params, ref.pose[2], (u_d, v_d, rd), (udot_d, vdot_d, rdot),
+                                             current_ned=f.current_ned()))  # fmt: skip
+            if f.wind.speed_mps > 0.0:
+                tau_ff -= np.array(f.load(ref.pose[2], u_d, v_d))
+            return tau_ff + tau_fb
         M = self.params.M
         dx, dy, dn = damping_force(self.params, u_d, v_d, rd)
         tau_ff = np.array([

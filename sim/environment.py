@@ -21,7 +21,7 @@ relative velocity in the vessel model (sim.vessel.dynamics).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -83,25 +83,85 @@ class Wind:
         return speed * np.array([math.cos(towards), math.sin(towards)])
 
     def load(self, state: np.ndarray) -> np.ndarray:
-        c = self.cfg
-        if c.speed_mps <= 0.0:
+        if self.cfg.speed_mps <= 0.0:
             return np.zeros(3)
-        psi, u, v = state[2], state[3], state[4]
-        cs, sn = math.cos(psi), math.sin(psi)
         wn, we = self.velocity_ned()
-        # air velocity relative to the vessel, in the body frame
-        ua = cs * wn + sn * we - u
-        va = -sn * wn + cs * we - v
-        v_rw = math.hypot(ua, va)
-        if v_rw < 1e-9:
-            return np.zeros(3)
-        gamma = math.atan2(-va, -ua)  # angle the relative wind comes from, 0 = from ahead
-        q = 0.5 * RHO_AIR * v_rw**2
-        return np.array([
-            -q * c.c_x * math.cos(gamma) * c.frontal_area_m2,
-            -q * c.c_y * math.sin(gamma) * c.lateral_area_m2,
-            -q * c.c_n * math.sin(2 * gamma) * c.lateral_area_m2 * c.length_m,
-        ])  # fmt: skip
+        return np.array([float(f) for f in wind_load(self.cfg, wn, we, state[2], state[3], state[4])])
+
+
+def wind_load(cfg: WindConfig, wind_north, wind_east, psi, u, v, smoothing: float = 0.0):
+    """Body-frame wind load [X, Y, N] for the air velocity over ground (wind_north, wind_east).
+
+    The module docstring's formulas with cos(gamma) = -u_a/V, sin(gamma) = -v_a/V, so no angle is
+    needed: X = 1/2 rho c_x A_F u_a V, Y = 1/2 rho c_y A_L v_a V, N = -rho c_n A_L L u_a v_a, where
+    (u_a, v_a) is the air velocity relative to the vessel in the body frame and V its magnitude.
+    Evaluates on numpy and CasADi values alike; `smoothing` > 0 uses V = sqrt(u_a^2 + v_a^2 + d^2)
+    (the OCP needs derivatives at V = 0).
+    """
+    if _symbolic(psi):
+        import casadi as ca
+
+        c, s = ca.cos(psi), ca.sin(psi)
+    else:
+        c, s = math.cos(psi), math.sin(psi)
+    ua = c * wind_north + s * wind_east - u
+    va = -s * wind_north + c * wind_east - v
+    speed = (ua * ua + va * va + smoothing**2) ** 0.5
+    half_rho = 0.5 * RHO_AIR
+    return (
+        half_rho * cfg.c_x * cfg.frontal_area_m2 * ua * speed,
+        half_rho * cfg.c_y * cfg.lateral_area_m2 * va * speed,
+        -RHO_AIR * cfg.c_n * cfg.lateral_area_m2 * cfg.length_m * ua * va,
+    )
+
+
+def _symbolic(x) -> bool:
+    return type(x).__module__.startswith("casadi")
+
+
+@dataclass(frozen=True)
+class Forecast:
+    """The weather a plan is made for: mean wind and current, no gusts (DESIGN §7b).
+
+    The planner puts `load(psi, u, v)` and `current` into the OCP's dynamics and its verification;
+    the DP controller's full feed-forward adds the same mean load.
+    """
+
+    wind: WindConfig = field(default_factory=WindConfig)
+    current: CurrentConfig = field(default_factory=CurrentConfig)
+
+    @property
+    def calm(self) -> bool:
+        return self.wind.speed_mps <= 0.0 and self.current.speed_mps <= 0.0
+
+    def wind_ned(self) -> tuple[float, float]:
+        towards = math.radians(self.wind.from_deg) + math.pi
+        return self.wind.speed_mps * math.cos(towards), self.wind.speed_mps * math.sin(towards)
+
+    def load(self, psi, u, v, smoothing: float = 0.0):
+        """Mean wind load [X, Y, N] (numpy or CasADi), zeros in calm air."""
+        if self.wind.speed_mps <= 0.0:
+            return (0.0 * u, 0.0 * u, 0.0 * u)
+        wn, we = self.wind_ned()
+        return wind_load(self.wind, wn, we, psi, u, v, smoothing)
+
+    def current_ned(self):
+        """[north, east] current for `sim.vessel.dynamics`, or None when there is none."""
+        return None if self.current.speed_mps <= 0.0 else self.current.ned
+
+    def describe(self) -> str:
+        parts = []
+        if self.wind.speed_mps > 0:
+            parts.append(f"wind {self.wind.speed_mps:g}@{self.wind.from_deg:g}")
+        if self.current.speed_mps > 0:
+            parts.append(f"current {self.current.speed_mps:g}@{self.current.to_deg:g}")
+        return ", ".join(parts) or "calm"
+
+
+# The forecast a plan may be made for: the wind-load coefficients are for a small craft at moderate
+# wind, and the vessel (2 x 500 N) cannot hold station much beyond these (DESIGN §4 validity).
+FORECAST_MAX_WIND_MPS = 20.0
+FORECAST_MAX_CURRENT_MPS = 1.0
 
 
 def _parse_speed_at(text: str, option: str) -> tuple[float, float]:
@@ -120,6 +180,22 @@ def parse_wind(text: str) -> WindConfig:
     """`SPEED@FROM_DEG`: mean wind speed [m/s] and the direction it blows from [deg]."""
     speed, from_deg = _parse_speed_at(text, "--wind")
     return WindConfig(speed_mps=speed, from_deg=from_deg)
+
+
+def parse_forecast(wind: str | None, current: str | None) -> Forecast:
+    """`--wind`/`--current` of `dock plan`: the syntax of `dock simulate`, within the forecast limits."""
+    from sim.errors import InputError
+
+    w = parse_wind(wind) if wind else WindConfig()
+    c = parse_current(current) if current else CurrentConfig()
+    if w.speed_mps > FORECAST_MAX_WIND_MPS:
+        raise InputError(f"--wind {wind!r}: a forecast above {FORECAST_MAX_WIND_MPS:g} m/s is outside the "
+                         "wind model's validity")  # fmt: skip
+    if c.speed_mps > FORECAST_MAX_CURRENT_MPS:
+        raise InputError(f"--current {current!r}: a forecast above {FORECAST_MAX_CURRENT_MPS:g} m/s is outside "
+                         "what the planner's vessel model covers")  # fmt: skip
+    return Forecast(wind=WindConfig(speed_mps=w.speed_mps, from_deg=w.from_deg, gust_intensity=0.0,
+                                    direction_std_deg=0.0), current=c)  # fmt: skip
 
 
 def parse_current(text: str) -> CurrentConfig:

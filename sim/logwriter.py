@@ -14,6 +14,11 @@ Custom message types (package `dock_msgs`, definitions included in the files):
   NorthEastHeading: std_msgs/Header header, float64 north, float64 east, float64 heading
   MotorState:       std_msgs/Header header, float64 motor_voltage [V], float64 motor_current [A],
                     float64 motor_power [W, electrical input], float64 motor_speed [rpm]
+  Contact:          std_msgs/Header header (stamp = first touch), float64 north, float64 east,
+                    float64 impact_speed [m/s], float64 penetration [m], float64 duration [s]
+  Replan:           std_msgs/Header header, float64 solve_time_s, string status
+`/sim/contact` is in a log simulated with contact checks (a map), with one message per event (none
+when the hull never touched); `/guidance/replan` is in a log simulated with re-planning.
 Actuator topics are numbered from 1 in the vessel file's thruster order; azimuths are in degrees.
 """
 
@@ -33,7 +38,13 @@ CUSTOM_MSGS = {
     "dock_msgs/msg/MotorState": (
         "std_msgs/Header header\nfloat64 motor_voltage\nfloat64 motor_current\nfloat64 motor_power\nfloat64 motor_speed\n"
     ),
+    "dock_msgs/msg/Contact": (
+        "std_msgs/Header header\nfloat64 north\nfloat64 east\nfloat64 impact_speed\nfloat64 penetration\n"
+        "float64 duration\n"
+    ),
+    "dock_msgs/msg/Replan": "std_msgs/Header header\nfloat64 solve_time_s\nstring status\n",
 }
+CONTACT_FIELDS = ("north", "east", "impact_speed", "penetration", "duration")
 FRAME_ID = "piren"
 LOG_FORMATS = ("mcap", "bag")
 
@@ -47,8 +58,8 @@ def make_typestore(ros_version: int):
     return store
 
 
-def topics(n_thrusters: int) -> dict[str, str]:
-    """Topic -> message type of a log (DESIGN §6)."""
+def topics(n_thrusters: int, contact: bool = False, replan: bool = False) -> dict[str, str]:
+    """Topic -> message type of a log (DESIGN §6); `contact`/`replan`: the simulator's event topics."""
     out = {
         "/navigation/pose": "geometry_msgs/msg/PoseStamped",
         "/navigation/twist_body": "geometry_msgs/msg/TwistStamped",
@@ -63,7 +74,15 @@ def topics(n_thrusters: int) -> dict[str, str]:
     for i in range(1, n_thrusters + 1):
         out[f"/actuators/actuator_{i}/azimuth_angle"] = "std_msgs/msg/Float64"
         out[f"/actuators/actuator_{i}/thruster/motor_state"] = "dock_msgs/msg/MotorState"
+    if contact:
+        out["/sim/contact"] = "dock_msgs/msg/Contact"
+    if replan:
+        out["/guidance/replan"] = "dock_msgs/msg/Replan"
     return out
+
+
+def log_topics(log: SimLog) -> dict[str, str]:
+    return topics(log.rpm.shape[0], contact=log.min_clearance_m is not None, replan=bool(log.replans))
 
 
 # --- message construction ------------------------------------------------------------------------
@@ -104,6 +123,10 @@ class MessageFactory:
             return T[msgtype](header=self.header(f), **{k: f[k] for k in MOTOR_FIELDS})
         if msgtype == "geometry_msgs/msg/Wrench":
             return T[msgtype](force=self.vec(f["X"], f["Y"], 0.0), torque=self.vec(0.0, 0.0, f["N"]))
+        if msgtype == "dock_msgs/msg/Contact":
+            return T[msgtype](header=self.header(f), **{k: f[k] for k in CONTACT_FIELDS})
+        if msgtype == "dock_msgs/msg/Replan":
+            return T[msgtype](header=self.header(f), solve_time_s=f["solve_time_s"], status=f["status"])
         if msgtype == "std_msgs/msg/Float64":
             return T[msgtype](data=f["data"])
         if msgtype == "std_msgs/msg/String":
@@ -180,6 +203,20 @@ def encoded_messages(
         out += [(ns, topic, data) for topic, data in msgs]
         if k % 10 == 0:
             out.append((ns, "/supervisor/mode", mode_msg))
+    events = []  # sparse, timed between ticks: serialised one by one, then merged in time order
+    for c in log.contacts:
+        events.append((c.t_start, "/sim/contact", "dock_msgs/msg/Contact", {
+            "north": c.north, "east": c.east, "impact_speed": c.impact_speed, "penetration": c.penetration,
+            "duration": c.t_end - c.t_start}))  # fmt: skip
+    for r in log.replans:
+        events.append((r.t, "/guidance/replan", "dock_msgs/msg/Replan",
+                       {"solve_time_s": r.solve_time_s, "status": r.status}))  # fmt: skip
+    for t, topic, msgtype, fields in events:
+        ns = log.start_time_ns + int(round(t * 1e9))
+        seq += 1
+        header = {"sec": ns // 10**9, "nanosec": ns % 10**9, "seq": seq}
+        out.append((ns, topic, bytes(serialize(factory.build(msgtype, {**header, **fields}), msgtype))))
+    out.sort(key=lambda m: m[0])  # stable: ticks keep their order
     return out
 
 
@@ -203,7 +240,7 @@ def write_mcap(
         writer = Writer(stream, **options)
         writer.start(profile="ros2", library="ferry-dock sim")
         channels = {}
-        for topic, msgtype in topics(log.rpm.shape[0]).items():
+        for topic, msgtype in log_topics(log).items():
             text, _ = store.generate_msgdef(msgtype, ros_version=2)
             schema = writer.register_schema(name=msgtype, encoding="ros2msg", data=text.encode())
             channels[topic] = writer.register_channel(topic=topic, message_encoding="cdr", schema_id=schema)
@@ -231,7 +268,7 @@ def write_bag(path: str | Path, log: SimLog, metadata: dict[str, dict[str, str]]
         if compression:
             writer.set_compression(getattr(Writer.CompressionFormat, compression.upper()))
         conns = {topic: writer.add_connection(topic, msgtype, typestore=store)
-                 for topic, msgtype in topics(log.rpm.shape[0]).items()}  # fmt: skip
+                 for topic, msgtype in log_topics(log).items()}  # fmt: skip
         for ns, topic, data in messages:
             writer.write(conns[topic], ns, data)
     tmp.replace(path)

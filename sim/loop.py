@@ -12,9 +12,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.allocation import AllocationWeights, NscaAllocator
-from sim.controller import DpController, DpGains
+from sim.contact import ContactEvent, ContactRecorder, LandContact
+from sim.controller import FEEDFORWARDS, DpController, DpGains
 from sim.electrical import ElectricalConfig, MotorSensors, mech_power_index
-from sim.environment import CurrentConfig, Wind, WindConfig
+from sim.environment import CurrentConfig, Forecast, Wind, WindConfig
+from sim.errors import InputError
 from sim.fastcall import FastFunction, compiled
 from sim.physics import build_plant
 from sim.publisher import TrajectoryPublisher
@@ -35,17 +37,30 @@ class SimConfig:
     electrical: ElectricalConfig = field(default_factory=ElectricalConfig)
     gains: DpGains = field(default_factory=DpGains)
     allocation: AllocationWeights = field(default_factory=AllocationWeights)
+    feedforward: str = "full"  # or "thesis": (3.30) as printed (sim.controller)
+    forecast: Forecast = field(default_factory=Forecast)  # the plan's weather, for the full feed-forward
     start_time_ns: int = SEA_TRIAL_EPOCH_NS
 
     def validate(self) -> None:
         steps = self.physics_hz / self.control_hz
         every = self.control_hz / self.log_hz
         if self.control_hz <= 0 or self.log_hz <= 0 or abs(steps - round(steps)) > 1e-9 or steps < 1:
-            raise ValueError("physics_hz must be a whole multiple of control_hz")
+            raise InputError("simulation: physics_hz must be a whole multiple of control_hz")
         if abs(every - round(every)) > 1e-9 or every < 1:
-            raise ValueError("control_hz must be a whole multiple of log_hz")
+            raise InputError("simulation: control_hz must be a whole multiple of log_hz")
         if self.extra_time_s < 0:
-            raise ValueError("extra_time_s must be >= 0")
+            raise InputError("simulation: extra_time_s must be >= 0")
+        if self.feedforward not in FEEDFORWARDS:
+            raise InputError(f"--feedforward {self.feedforward!r}: must be one of {', '.join(FEEDFORWARDS)}")
+
+
+@dataclass
+class ReplanRecord:
+    """One re-plan in the loop (logged on /guidance/replan)."""
+
+    t: float
+    solve_time_s: float
+    status: str  # "ok", or why the current plan was kept
 
 
 @dataclass
@@ -68,6 +83,16 @@ class SimLog:
     wind_load: np.ndarray  # (3, K)
     goal: np.ndarray  # (3,) final reference pose
     start_time_ns: int = SEA_TRIAL_EPOCH_NS
+    contacts: list[ContactEvent] = field(default_factory=list)
+    min_clearance_m: float | None = None  # hull to land at the log ticks; None without a map
+    replans: list[ReplanRecord] = field(default_factory=list)
+    NOT_SAMPLED = (
+        "goal",
+        "start_time_ns",
+        "contacts",
+        "min_clearance_m",
+        "replans",
+    )  # the rest: one row a tick
 
     def summary(self, max_rpm: np.ndarray) -> dict:
         dt = np.diff(self.t)
@@ -82,6 +107,13 @@ class SimLog:
             "max_position_error_m": float(err.max()),
             "E_mech": trap(p_mech),
             "E_elec_kJ": trap(p_elec) / 1000.0,
+            "contacts": len(self.contacts),
+            "max_impact_speed_mps": max((c.impact_speed for c in self.contacts), default=0.0),
+            "max_penetration_m": max((c.penetration for c in self.contacts), default=0.0),
+            "min_clearance_m": self.min_clearance_m,
+            "replans": sum(r.status == "ok" for r in self.replans),
+            "replan_failures": sum(r.status != "ok" for r in self.replans),
+            "replan_time_max_s": max((r.solve_time_s for r in self.replans), default=0.0),
         }
 
 
@@ -89,18 +121,29 @@ class ClosedLoop:
     """The closed loop as an object, for drivers that change the trajectory on the way (an MPC).
 
     The loop's clock starts at 0; trajectories are given on that clock. `run_until` advances it.
+
+    With `land`, the hull is checked against the land at every physics step wherever it could touch
+    within the control period (LandContact.reach); there the period is integrated step by step with
+    the fender's reaction added to the loads. Far from land one compiled call does the whole period.
     """
 
     def __init__(self, params: VesselParams, t_plan: np.ndarray, x_plan: np.ndarray, cfg: SimConfig = SimConfig(),
-                 observer=None):  # fmt: skip
+                 observer=None, land: LandContact | None = None):  # fmt: skip
         cfg.validate()
-        self.params, self.cfg, self.observer = params, cfg, observer
+        self.params, self.cfg, self.observer, self.land = params, cfg, observer, land
         self.m = m = params.n_thrusters
         self.dt = 1.0 / cfg.control_hz
-        self.plant = FastFunction(
-            compiled(build_plant(params, self.dt, int(round(cfg.physics_hz / cfg.control_hz))))
+        self.substeps = int(round(cfg.physics_hz / cfg.control_hz))
+        self.plant = FastFunction(compiled(build_plant(params, self.dt, self.substeps)))
+        self.plant_step = (
+            FastFunction(compiled(build_plant(params, self.dt / self.substeps, 1))) if land else None
         )
-        self.controller = DpController(params, cfg.gains)
+        self.contact = ContactRecorder()
+        self.safe_distance = (
+            0.0  # a lower bound on the hull's clearance now (contact checks skip while > reach)
+        )
+        self.replans: list[ReplanRecord] = []
+        self.controller = DpController(params, cfg.gains, cfg.feedforward, cfg.forecast)
         self.allocator = NscaAllocator(params, cfg.allocation)
         wind_rng, sensor_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(2))
         self.wind = Wind(cfg.wind, wind_rng, self.dt)
@@ -110,7 +153,7 @@ class ClosedLoop:
         self.log_every = int(round(cfg.control_hz / cfg.log_hz))
         self.k = 0
         self.rows: dict[str, list] = {
-            k: [] for k in SimLog.__dataclass_fields__ if k not in ("goal", "start_time_ns")
+            k: [] for k in SimLog.__dataclass_fields__ if k not in SimLog.NOT_SAMPLED
         }
         self.set_trajectory(t_plan, x_plan)
 
@@ -149,24 +192,47 @@ class ClosedLoop:
                     self.observer(t, z[:6].copy(), ref.pose, tau)
             if k >= n_end:
                 break
-            z = self.plant(z, np.concatenate([alloc.rpm, alloc.azimuth]), tau_env, self.current)[0].copy()
+            cmd = np.concatenate([alloc.rpm, alloc.azimuth])
+            if self.land is not None and self._may_touch(z):
+                z = self._step_with_contact(z, cmd, tau_env, t)
+            else:
+                z = self.plant(z, cmd, tau_env, self.current)[0].copy()
             self.wind.step()
             self.k += 1
         self.z = z
 
+    def _may_touch(self, z: np.ndarray) -> bool:
+        reach = self.land.reach(z, self.dt)
+        if self.safe_distance <= reach:
+            self.safe_distance = self.land.clearance(z)
+        self.safe_distance -= reach
+        return self.safe_distance <= 0.0
+
+    def _step_with_contact(self, z: np.ndarray, cmd: np.ndarray, tau_env: np.ndarray, t: float) -> np.ndarray:
+        h = self.dt / self.substeps
+        for j in range(self.substeps):
+            load, touches = self.land.load(z[:6])
+            self.contact.record(t + j * h, touches)
+            z = self.plant_step(z, cmd, tau_env + load, self.current)[0].copy()
+        return z
+
     def log(self) -> SimLog:
         arrays = {key: (np.array(val) if key == "t" else np.array(val).T) for key, val in self.rows.items()}
-        return SimLog(**arrays, goal=self.goal, start_time_ns=self.cfg.start_time_ns)
+        clearance = float(self.land.clearances(arrays["state"]).min()) if self.land is not None else None
+        if self.contact.events:
+            clearance = 0.0
+        return SimLog(**arrays, goal=self.goal, start_time_ns=self.cfg.start_time_ns,
+                      contacts=list(self.contact.events), min_clearance_m=clearance, replans=list(self.replans))  # fmt: skip
 
 
 def simulate(params: VesselParams, t_plan: np.ndarray, x_plan: np.ndarray, cfg: SimConfig = SimConfig(),
-             progress=None, observer=None) -> SimLog:  # fmt: skip
+             progress=None, observer=None, land: LandContact | None = None) -> SimLog:  # fmt: skip
     """Fly a planned trajectory (times (N+1,), states (6, N+1)) in closed loop; return the log.
 
     `progress(fraction)` is called now and then; `observer(t, state, ref_pose, tau)` at every log
-    tick (live displays use it).
+    tick (live displays use it); `land` adds contact with the land (sim.contact).
     """
     t_plan = np.asarray(t_plan, dtype=float)
-    loop = ClosedLoop(params, t_plan - t_plan[0], x_plan, cfg, observer)
+    loop = ClosedLoop(params, t_plan - t_plan[0], x_plan, cfg, observer, land)
     loop.run_until(float(t_plan[-1] - t_plan[0]) + cfg.extra_time_s, progress)
     return loop.log()

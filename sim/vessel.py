@@ -221,6 +221,33 @@ def body_acceleration(params: VesselParams, nu, tau, abs_fn=abs):
     return [Mi[k, 0] * rhs[0] + Mi[k, 1] * rhs[1] + Mi[k, 2] * rhs[2] for k in range(3)]
 
 
+def water_relative(psi, u, v, current_ned=None):
+    """Body velocities relative to the water, (u_r, v_r) = (u, v) - R(psi)^T v_c (numpy or CasADi)."""
+    if current_ned is None:
+        return u, v
+    s, c = _sin_cos(psi)
+    return u - (c * current_ned[0] + s * current_ned[1]), v - (-s * current_ned[0] + c * current_ned[1])
+
+
+def required_force(params: VesselParams, psi, nu, nu_dot, abs_fn=abs, current_ned=None):
+    """The inverse of the kinetics: tau = M nu_dot + C(nu_r) nu_r + D(nu_r) nu_r, as three components.
+
+    nu_r is the velocity relative to the water (`current_ned`, as in `dynamics`). The DP controller's
+    full feed-forward and the comparison methods' input forces both use it.
+    """
+    u, v, r = nu[0], nu[1], nu[2]
+    ur, vr = water_relative(psi, u, v, current_ned)
+    cx, cy, cn = coriolis_force(params, ur, vr, r)
+    dx, dy, dn = damping_force(params, ur, vr, r, abs_fn)
+    M = params.M
+    ud, vd, rd = nu_dot[0], nu_dot[1], nu_dot[2]
+    return (
+        M[0, 0] * ud + M[0, 1] * vd + M[0, 2] * rd + cx + dx,
+        M[1, 0] * ud + M[1, 1] * vd + M[1, 2] * rd + cy + dy,
+        M[2, 0] * ud + M[2, 1] * vd + M[2, 2] * rd + cn + dn,
+    )
+
+
 def dynamics(params: VesselParams, x, tau, abs_fn=abs, tau_env=None, current_ned=None):
     """x_dot = f(x, tau), thesis (3.7). `tau` is the body-frame force [X, Y, N].
 
@@ -233,10 +260,7 @@ def dynamics(params: VesselParams, x, tau, abs_fn=abs, tau_env=None, current_ned
         tau = [tau[k] + tau_env[k] for k in range(3)]
     psi, u, v, r = x[2], x[3], x[4], x[5]
     s, c = _sin_cos(psi)
-    ur, vr = u, v
-    if current_ned is not None:
-        ur = u - (c * current_ned[0] + s * current_ned[1])
-        vr = v - (-s * current_ned[0] + c * current_ned[1])
+    ur, vr = water_relative(psi, u, v, current_ned)
     ud, vd, rd = body_acceleration(params, (ur, vr, r), tau, abs_fn)
     return _stack([c * u - s * v, s * u + c * v, r, ud, vd, rd], like=x)
 
