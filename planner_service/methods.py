@@ -20,8 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner_service.obstacles import ObstacleSet, constraint_value
+from sim.environment import Forecast
 from sim.errors import InputError
-from sim.vessel import VesselParams, configuration_matrix, coriolis_force, damping_force
+from sim.vessel import VesselParams, configuration_matrix, required_force
 
 
 @dataclass(frozen=True)
@@ -53,17 +54,17 @@ def body_velocities(t: np.ndarray, pose: np.ndarray, nu0: np.ndarray) -> np.ndar
     return nu
 
 
-def inverse_dynamics(params: VesselParams, t: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Per-interval thruster forces (2m, K-1) that make the vessel follow states x (6, K): tau =
-    M nu_dot + C(nu)nu + D(nu)nu at the interval's mean velocity, allocated least-norm."""
-    nu = x[3:]
+def inverse_dynamics(
+    params: VesselParams, t: np.ndarray, x: np.ndarray, forecast: Forecast = Forecast()
+) -> np.ndarray:
+    """Per-interval thruster forces (2m, K-1) that make the vessel follow states x (6, K): the shared
+    model's inverse (sim.vessel.required_force) at the interval's mean state, less the forecast's mean
+    wind load, allocated least-norm."""
     dt = np.diff(t)
-    nu_mid, nu_dot = 0.5 * (nu[:, 1:] + nu[:, :-1]), np.diff(nu, axis=1) / dt
-    tau = (
-        params.M @ nu_dot
-        + np.stack(coriolis_force(params, *nu_mid))
-        + np.stack(damping_force(params, *nu_mid))
-    )
+    mid = 0.5 * (x[:, 1:] + x[:, :-1])
+    nu_dot = np.diff(x[3:], axis=1) / dt
+    tau = np.stack(required_force(params, mid[2], mid[3:], nu_dot, current_ned=forecast.current_ned()))
+    tau = tau - np.stack(forecast.load(mid[2], mid[3], mid[4]))
     return np.linalg.pinv(configuration_matrix(params)) @ tau
 
 

@@ -51,11 +51,71 @@ def to_rect_frame(rects: np.ndarray, north, east):
     return c * dn + s * de, -s * dn + c * de
 
 
+def obstacle_function(rect, north, east, smoothing: float = 0.0):
+    """The thesis obstacle function (3.13) of one rectangle's columns `rect` [nc, ec, a, b, alpha]
+    at a point; the one definition, evaluated on numpy arrays (broadcasting) and on CasADi symbols.
+
+    `smoothing` d > 0 replaces |z| by sqrt(z^2 + d^2) - d, which is <= |z|: the smooth C is never
+    larger than the exact one, so a point it accepts is outside the rectangle (conservative).
+    """
+    nc, ec, a, b, alpha = (rect[k] for k in range(5))
+    if isinstance(north, np.ndarray) or isinstance(nc, np.ndarray) or isinstance(north, float):
+        cos, sin = np.cos, np.sin
+    else:  # CasADi
+        import casadi as ca
+
+        cos, sin = ca.cos, ca.sin
+    dn, de = north - nc, east - ec
+    c, s = cos(alpha), sin(alpha)
+    xr, yr = (c * dn + s * de) / a, (-s * dn + c * de) / b
+    if smoothing > 0.0:
+        d2 = smoothing**2
+        return ((xr + yr) ** 2 + d2) ** 0.5 + ((xr - yr) ** 2 + d2) ** 0.5 - 2.0 - 2.0 * smoothing
+    return abs(xr + yr) + abs(xr - yr) - 2.0
+
+
 def constraint_value(rects: np.ndarray, north, east) -> np.ndarray:
-    """The thesis obstacle function (3.13): < 0 exactly inside a rectangle (numpy)."""
-    x, y = to_rect_frame(rects, north, east)
-    a, b = rects[:, A], rects[:, B]
-    return np.abs(x / a + y / b) + np.abs(x / a - y / b) - 2.0
+    """The thesis obstacle function (3.13): < 0 exactly inside a rectangle (numpy, broadcasting
+    points (m, 1) against rectangles (n,) to (m, n))."""
+    return obstacle_function(rects.T, north, east)
+
+
+def hull_points_ned(hull_body: np.ndarray, north, east, heading):
+    """Hull vertices (body frame (P, 2)) at a pose, as lists of north and east values (numpy or
+    CasADi): what the berth constraints check."""
+    if isinstance(heading, (float, np.ndarray)):
+        c, s = np.cos(heading), np.sin(heading)
+    else:
+        import casadi as ca
+
+        c, s = ca.cos(heading), ca.sin(heading)
+    ns = [north + c * bx - s * by for bx, by in hull_body]
+    es = [east + s * bx + c * by for bx, by in hull_body]
+    return ns, es
+
+
+def berth_rectangles(obstacles: ObstacleSet, goal: np.ndarray, padding: float, margin: float,
+                     depth: float = 1.5) -> np.ndarray:  # fmt: skip
+    """One-sided rectangles behind the quay edges the docking relaxation narrowed, for the hull.
+
+    A relaxed rectangle lets the vessel's centre come close to its quay edge, so the hull itself must
+    be kept out of the land there: each such edge gets a rectangle `depth` deep on the land side
+    (the side away from the goal) whose water-side face is `margin` off the edge line, spanning the
+    edge's true length. The planner constrains every hull vertex to stay outside them.
+    """
+    out = []
+    for i in obstacles.relaxed:
+        r = obstacles.rects[i].copy()
+        x, y = to_rect_frame(r[None, :], float(goal[0]), float(goal[1]))
+        side = 1.0 if float(y[0]) >= 0.0 else -1.0  # the goal's (water) side of the edge line
+        shift = side * (margin - depth)  # centre across the edge, in the rectangle's frame
+        c, s = np.cos(r[ALPHA]), np.sin(r[ALPHA])
+        r[NC] += -s * shift
+        r[EC] += c * shift
+        r[A] = max(r[A] - padding, 0.05)
+        r[B] = depth
+        out.append(r)
+    return np.array(out).reshape(-1, 5)
 
 
 def distance_to_rects(rects: np.ndarray, north, east) -> np.ndarray:

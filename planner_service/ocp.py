@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from planner_service.obstacles import ALPHA, EC, NC, A, B
+from planner_service.obstacles import EC, NC, hull_points_ned, obstacle_function
+from sim.environment import Forecast
 from sim.vessel import VesselParams, dynamics, make_abs, rk4_step, tau_from_forces
 
 
@@ -68,6 +69,12 @@ class OcpProblem:
     pairs: np.ndarray  # (m, 2) int: (node k, rectangle j) obstacle constraints
     guess_x: np.ndarray  # (6, N+1)
     guess_u: np.ndarray | None = None  # (2 n_thr, N) [N]
+    forecast: Forecast = field(default_factory=Forecast)  # mean wind and current in the dynamics
+    berth_rects: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))  # obstacles.berth_rectangles
+    hull_pairs: np.ndarray = field(
+        default_factory=lambda: np.zeros((0, 2), dtype=int)
+    )  # (node k, berth rect j)
+    hull_body: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # hull vertices, body frame
 
 
 @dataclass
@@ -82,6 +89,14 @@ class OcpResult:
     u: np.ndarray  # (2 n_thr, N) body-frame forces [N]
     max_violation: float  # largest violation of dynamics, thruster and obstacle constraints
     worst: list[str] = field(default_factory=list)  # what is violated most at the returned iterate
+
+
+def _relative(rects: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    """Rectangles with their centres relative to `origin` (the NLP works relative to the start)."""
+    rects = rects.copy()
+    rects[:, NC] -= origin[0]
+    rects[:, EC] -= origin[1]
+    return rects
 
 
 def energy(u: np.ndarray, h: float, epsilon: float = 1.0) -> float:
@@ -103,15 +118,23 @@ def shooting_variables(N: int, nu: int, sym=ca.MX):
     return w, ca.horzcat(stages[:6, :], w[(6 + nu) * N :]), stages[6:, :]
 
 
-def shooting_gaps(params: VesselParams, X, U, h: float, opts: OcpOptions):
+def shooting_gaps(params: VesselParams, X, U, h: float, opts: OcpOptions, forecast: Forecast = Forecast()):
     """Multiple-shooting gaps x_{k+1} - F(x_k, u_k) with RK4 on the shared model (smooth |.|);
-    U is scaled by the largest thrust."""
+    U is scaled by the largest thrust. A forecast adds its mean wind load (smoothed like the
+    damping) and its current, through the same functions the simulator uses."""
     nu, N = U.shape
     fmax = float(params.max_thrust.max())
     xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", nu)
     abs_fn = make_abs(opts.damping_abs_smoothing)
     forces = [fmax * us[i] for i in range(nu)]
-    f = ca.Function("f", [xs, us], [dynamics(params, xs, tau_from_forces(params, forces), abs_fn)])
+    wind = (
+        forecast.load(xs[2], xs[3], xs[4], smoothing=opts.damping_abs_smoothing)
+        if not forecast.calm
+        else None
+    )
+    xdot = dynamics(params, xs, tau_from_forces(params, forces), abs_fn, tau_env=wind,
+                    current_ned=forecast.current_ned())  # fmt: skip
+    f = ca.Function("f", [xs, us], [xdot])
     xn = xs
     for _ in range(opts.rk4_substeps):
         xn = rk4_step(f, xn, us, h / opts.rk4_substeps)
@@ -193,25 +216,30 @@ def solve_ocp(
     J = h * ca.sum1(ca.sum2((uu + eps_s**2) ** 0.75))
 
     # --- dynamics: multiple shooting with RK4 on the shared vessel model, smooth |.|
-    g_dyn = shooting_gaps(params, X, U, h, opts)
+    g_dyn = shooting_gaps(params, X, U, h, opts, prob.forecast)
 
     # --- path constraints: thruster discs |F_i| <= F_max, obstacles C(x_k, rect_j) >= 0 (3.13-3.14)
     g_thr = ca.vec(uu)
     pairs = np.asarray(prob.pairs, dtype=int).reshape(-1, 2)
+    d = opts.obstacle_abs_smoothing
+    p, rc = ca.SX.sym("p", 2), ca.SX.sym("rect", 5)
     if len(pairs):
-        p, rc = ca.SX.sym("p", 2), ca.SX.sym("rect", 5)
-        dn, de = p[0] - rc[NC], p[1] - rc[EC]
-        ca_, sa = ca.cos(rc[ALPHA]), ca.sin(rc[ALPHA])
-        xr, yr = (ca_ * dn + sa * de) / rc[A], (-sa * dn + ca_ * de) / rc[B]
-        d = opts.obstacle_abs_smoothing
-        c_smooth = ca.sqrt((xr + yr) ** 2 + d**2) + ca.sqrt((xr - yr) ** 2 + d**2) - 2.0 - 2.0 * d
-        cfun = ca.Function("C", [p, rc], [c_smooth]).map(len(pairs))
-        rects = prob.rects[pairs[:, 1]].copy()
-        rects[:, NC] -= origin[0]
-        rects[:, EC] -= origin[1]
+        cfun = ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], d)]).map(len(pairs))
+        rects = _relative(prob.rects[pairs[:, 1]], origin)
         g_obs = cfun(X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(rects.T)).T
     else:
         g_obs = type(X)(0, 1)
+    # berth constraints: every hull vertex outside the one-sided rectangles behind a docking quay
+    hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
+    if len(hull_pairs):
+        pose = ca.SX.sym("pose", 3)
+        ns, es = hull_points_ned(prob.hull_body, pose[0], pose[1], pose[2])
+        hfun = ca.Function(
+            "C_hull", [pose, rc], [ca.vertcat(*[obstacle_function(rc, n, e, d) for n, e in zip(ns, es)])]
+        )
+        rects = _relative(prob.berth_rects[hull_pairs[:, 1]], origin)
+        g_hull = ca.vec(hfun.map(len(hull_pairs))(X[0:3, :][:, hull_pairs[:, 0].tolist()], ca.DM(rects.T)))
+        g_obs = ca.vertcat(g_obs, g_hull)
     g = ca.vertcat(g_dyn, g_thr, g_obs)
     lbg = np.r_[np.zeros(g_dyn.shape[0]), np.full(g_thr.shape[0], -np.inf), np.zeros(g_obs.shape[0])]
     ubg = np.r_[np.zeros(g_dyn.shape[0]), np.ones(g_thr.shape[0]), np.full(g_obs.shape[0], np.inf)]

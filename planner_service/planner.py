@@ -25,8 +25,10 @@ from planner_service.maps import HarbourMap
 from planner_service.obstacles import (
     IllegalGrid,
     ObstacleSet,
+    berth_rectangles,
     constraint_value,
     distance_to_rects,
+    hull_points_ned,
     relax_for_docking,
     sector_box,
     sector_obstacles,
@@ -37,13 +39,15 @@ from planner_service.scenarios import check_in_water
 from planner_service.trajectory import (
     SCHEMA_VERSION,
     fill_states_inputs,
+    forecast_msg,
     new_provenance,
     state_msg,
     vessel_msg,
 )
 from planner_service.verify import VerificationReport, verify_plan
+from sim.environment import Forecast
 from sim.errors import InputError
-from sim.vessel import VesselParams
+from sim.vessel import VesselParams, hull_outline
 
 METHODS = ("ocp", "trf", "app")  # the OCP-TP, and the thesis's TRF and A-PP (planner_service.methods)
 METHOD_NAMES = {"ocp": "OCP-TP", "trf": "TRF", "app": "A-PP", "mpc": "MPC"}
@@ -75,6 +79,8 @@ class PlanOptions:
     warm_start: str = "astar"  # or "straight" (the naive benchmark configuration)
     all_rectangles: bool = False  # every rectangle of the map (the naive benchmark configuration)
     lazy_constraints: bool = True  # False: every node carries every rectangle (the dense configuration)
+    berth_margin_m: float = 0.2  # hull vertices keep this off a docking quay's edge line (at most half the
+    # goal hull's own clearance), so the hull stays clear between the nodes too
 
     def validate(self) -> None:
         checks = [
@@ -163,9 +169,10 @@ def _check_endpoint(harbour, obstacles: ObstacleSet, state, label: str, allow_do
 
 
 def prepare(params: VesselParams, harbour: HarbourMap, start, goal, options: PlanOptions, timing: Timing,
-            notes: list[str]):  # fmt: skip
+            notes: list[str], start_in_band_ok: bool = False):  # fmt: skip
     """Obstacles of the sector, the exit-2 checks of start and goal, the docking relaxation and the
-    reduced, refined A* path: what every planning method starts from."""
+    reduced, refined A* path: what every planning method starts from. `start_in_band_ok`: a re-plan
+    starts where the vessel is, which may be inside an obstacle band near the berth."""
     # --- obstacles in the sector around start and goal (thesis §3.2.4)
     pts = np.array([start[:2], goal[:2]])
     sector = sector_box(pts, options.sector_margin_m)
@@ -176,7 +183,7 @@ def prepare(params: VesselParams, harbour: HarbourMap, start, goal, options: Pla
         options.length_padding_m,
         everything=options.all_rectangles,
     )
-    _check_endpoint(harbour, obstacles, start, "start", allow_docking=False)
+    _check_endpoint(harbour, obstacles, start, "start", allow_docking=start_in_band_ok)
     goal_clear = _check_endpoint(harbour, obstacles, goal, "goal", allow_docking=options.docking)
     min_berth = 0.5 * params.beam_m + 0.1
     if goal_clear < min_berth:
@@ -218,11 +225,16 @@ def plan(
     options: PlanOptions = PlanOptions(),
     progress=None,
     should_stop=None,
+    forecast: Forecast = Forecast(),
+    warm_start: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> PlanResult:
     """Plan an energy-optimal trajectory from `start` to rest at `goal` (SI states).
 
     `progress(stage, info)` hears "astar", "iteration" and "solve" events; `should_stop()` returning
-    True stops IPOPT at its next iteration (the result is then not converged).
+    True stops IPOPT at its next iteration (the result is then not converged). `forecast`: the mean
+    wind and current the OCP and the verification include (calm by default). `warm_start` = (states
+    (6, N+1), inputs (2m, N)) re-plans in the loop: N and the initial guess come from it (a
+    time-shifted previous plan), the start may lie in an obstacle band, and there is no retry.
     """
     t_all = time.perf_counter()
     options.validate()
@@ -233,11 +245,13 @@ def plan(
     timing = Timing()
     notes: list[str] = []
 
-    obstacles, waypoints, pts = prepare(params, harbour, start, goal, options, timing, notes)
+    forecast.validate()
+    obstacles, waypoints, pts = prepare(params, harbour, start, goal, options, timing, notes,
+                                        start_in_band_ok=warm_start is not None)  # fmt: skip
     notify("astar", {"waypoints": waypoints, "time_s": timing.astar_s})
     if options.method != "ocp":
         return _reference_method(
-            params, harbour, start, goal, options, obstacles, waypoints, timing, notes, t_all
+            params, harbour, start, goal, options, obstacles, waypoints, timing, notes, t_all, forecast
         )
 
     h = options.time_step_s
@@ -248,18 +262,24 @@ def plan(
         notes.append(f"N cut from {n_steps} to {n_cap} by the time limit of {options.max_time_s:g} s")
         n_steps = n_cap
     guide = waypoints if options.warm_start == "astar" else pts
+    if warm_start is not None:
+        n_steps = warm_start[0].shape[1] - 1
 
     # --- OCP with lazily added obstacle constraints, and the retry policy
     ocp_opts = OcpOptions(time_step_s=h, max_solve_time_s=options.max_solve_time_s)
     attempts, result, guess_x = 0, None, None
     while True:
         attempts += 1
-        guess_x = initial_guess(guide, start[2], goal[2], n_steps)
-        guess_x[3:, 0] = start[3:]
-        result, n_pairs = _solve_lazily(
-            params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify, should_stop
-        )
-        if result.converged or attempts >= 2 or (should_stop and should_stop()):
+        guess_u = None
+        if warm_start is not None:
+            guess_x, guess_u = np.array(warm_start[0], dtype=float), np.array(warm_start[1], dtype=float)
+            guess_x[:, 0] = start
+        else:
+            guess_x = initial_guess(guide, start[2], goal[2], n_steps)
+            guess_x[3:, 0] = start[3:]
+        result, n_pairs = _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing,
+                                        notify, should_stop, forecast, guess_u)  # fmt: skip
+        if result.converged or attempts >= 2 or warm_start is not None or (should_stop and should_stop()):
             break
         bigger = int(math.ceil(1.25 * n_steps))
         if bigger > n_cap:
@@ -269,7 +289,7 @@ def plan(
 
     t = h * np.arange(n_steps + 1)
     t0 = time.perf_counter()
-    report = verify_plan(params, harbour, t, result.x, result.u, goal)
+    report = verify_plan(params, harbour, t, result.x, result.u, goal, forecast=forecast)
     timing.verify_s = time.perf_counter() - t0
     timing.total_s = time.perf_counter() - t_all
     ok, reason = True, ""
@@ -305,7 +325,8 @@ def plan(
     )
 
 
-def _reference_method(params, harbour, start, goal, options, obstacles, waypoints, timing, notes, t_all):
+def _reference_method(params, harbour, start, goal, options, obstacles, waypoints, timing, notes, t_all,
+                      forecast: Forecast):  # fmt: skip
     """TRF or A-PP: a reference trajectory, its inverse-dynamics forces, and the same verification
     (the interval re-integration is reported, not enforced: these methods do not plan inputs)."""
     from planner_service import methods
@@ -317,7 +338,7 @@ def _reference_method(params, harbour, start, goal, options, obstacles, waypoint
     else:
         t, x = methods.app(params, start, goal, waypoints)
         status = "A* path planner"
-    u = methods.inverse_dynamics(params, t, x)
+    u = methods.inverse_dynamics(params, t, x, forecast)
     timing.solve_s = time.perf_counter() - t0
     if options.max_time_s > 0 and t[-1] > options.max_time_s:
         notes.append(
@@ -329,7 +350,7 @@ def _reference_method(params, harbour, start, goal, options, obstacles, waypoint
     result = OcpResult(status=status, converged=True, iterations=0, solve_time_s=timing.solve_s, build_time_s=0.0,
                        objective=e, x=x, u=u, max_violation=0.0)  # fmt: skip
     t0 = time.perf_counter()
-    report = verify_plan(params, harbour, t, x, u, goal, max_dynamics_error_m=float("inf"))
+    report = verify_plan(params, harbour, t, x, u, goal, max_dynamics_error_m=float("inf"), forecast=forecast)
     timing.verify_s = time.perf_counter() - t0
     timing.total_s = time.perf_counter() - t_all
     ok, reason = report.safe, ""
@@ -353,17 +374,50 @@ def _pairs_near(obstacles: ObstacleSet, positions: np.ndarray, distance: float) 
     return set(zip((k + 1).tolist(), j.tolist()))
 
 
-def _solve_lazily(
-    params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify, should_stop
-):
+def _berth_violations(hull_body, berth: np.ndarray, x: np.ndarray) -> set[tuple[int, int]]:
+    """(node, berth rectangle) pairs where a hull vertex is inside the rectangle; nodes 1..N-1."""
+    if not len(berth):
+        return set()
+    ns, es = hull_points_ned(hull_body, x[0, 1:-1, None], x[1, 1:-1, None], x[2, 1:-1, None])
+    worst = np.min([constraint_value(berth, n, e) for n, e in zip(ns, es)], axis=0)  # (N-1, nb)
+    k, j = np.nonzero(worst < -1e-6)
+    return set(zip((k + 1).tolist(), j.tolist()))
+
+
+def _berth_pairs_near(berth: np.ndarray, x: np.ndarray, distance: float) -> set[tuple[int, int]]:
+    if not len(berth):
+        return set()
+    d = distance_to_rects(berth, x[0, 1:-1, None], x[1, 1:-1, None])
+    k, j = np.nonzero(d <= distance)
+    return set(zip((k + 1).tolist(), j.tolist()))
+
+
+BERTH_ACTIVATION_M = (
+    8.0  # nodes this close to a berth rectangle get the hull-vertex constraints from the start
+)
+
+
+def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify, should_stop,
+                  forecast: Forecast, guess_u=None):  # fmt: skip
     reach = options.activation_distance_m if options.lazy_constraints else np.inf
     pairs = _pairs_near(obstacles, guess_x, reach)
-    guess_u = None
+    hull_body = hull_outline(params)
+    berth = np.zeros((0, 5))
+    if obstacles.relaxed:
+        ns, es = hull_points_ned(hull_body, float(goal[0]), float(goal[1]), float(goal[2]))
+        goal_hull = berth_rectangles(obstacles, goal, options.length_padding_m, 0.0)
+        dist = distance_to_rects(goal_hull, np.array(ns)[:, None], np.array(es)[:, None]).min()
+        berth = berth_rectangles(
+            obstacles, goal, options.length_padding_m, min(options.berth_margin_m, 0.5 * dist)
+        )
+    hull_pairs = _berth_pairs_near(berth, guess_x, BERTH_ACTIVATION_M)
     result = None
     for round_ in range(options.max_constraint_rounds):
         prob = OcpProblem(
             x0=start, xf=goal, n_steps=n_steps, rects=obstacles.rects,
             pairs=np.array(sorted(pairs), dtype=int).reshape(-1, 2), guess_x=guess_x, guess_u=guess_u,
+            forecast=forecast, berth_rects=berth, hull_pairs=np.array(sorted(hull_pairs), dtype=int).reshape(-1, 2),
+            hull_body=hull_body,
         )  # fmt: skip
 
         def hook(it, objective, violation, round_=round_):
@@ -383,11 +437,13 @@ def _solve_lazily(
         c = constraint_value(obstacles.rects, result.x[0, 1:-1, None], result.x[1, 1:-1, None])
         k, j = np.nonzero(c < -1e-6)
         missing = set(zip((k + 1).tolist(), j.tolist())) - pairs
-        if not missing or not result.converged:
+        missing_hull = _berth_violations(hull_body, berth, result.x) - hull_pairs
+        if not (missing or missing_hull) or not result.converged:
             break
         pairs |= missing | _pairs_near(obstacles, result.x, options.activation_distance_m)
+        hull_pairs |= missing_hull | _berth_pairs_near(berth, result.x, BERTH_ACTIVATION_M)
         guess_x, guess_u = result.x, result.u
-    return result, len(pairs)
+    return result, len(pairs) + len(hull_pairs)
 
 
 PROTO_OPTION_FIELDS = (
@@ -401,12 +457,20 @@ def options_to_msg(options: PlanOptions) -> pb.PlanOptions:
 
 
 def plan_request_msg(
-    harbour: HarbourMap, start, goal, options: PlanOptions, scenario: str = ""
+    harbour: HarbourMap,
+    start,
+    goal,
+    options: PlanOptions,
+    scenario: str = "",
+    forecast: Forecast = Forecast(),
 ) -> pb.PlanRequest:
-    return pb.PlanRequest(
+    request = pb.PlanRequest(
         map_id=harbour.name, start=state_msg(start), goal=state_msg(goal),
         options=options_to_msg(options), scenario=scenario,
     )  # fmt: skip
+    if not forecast.calm:
+        request.forecast.CopyFrom(forecast_msg(forecast))
+    return request
 
 
 def to_trajectory(result: PlanResult, params: VesselParams, harbour: HarbourMap, request: pb.PlanRequest,
@@ -424,6 +488,8 @@ def to_trajectory(result: PlanResult, params: VesselParams, harbour: HarbourMap,
         goal=request.goal,
         energy=result.energy,
     )
+    if request.HasField("forecast"):
+        traj.forecast.CopyFrom(request.forecast)
     fill_states_inputs(traj, result.t, result.x, result.u)
     traj.astar_path.extend(pb.Point2(north=p[0], east=p[1]) for p in result.astar_path)
     o = result.ocp
@@ -459,10 +525,12 @@ def options_from_msg(msg: pb.PlanOptions, base: PlanOptions = PlanOptions()) -> 
 
 
 def plan_trajectory(params: VesselParams, harbour: HarbourMap, start, goal, options: PlanOptions,
-                    scenario: str = "", scenario_sha256: str = "", progress=None, should_stop=None):  # fmt: skip
+                    scenario: str = "", scenario_sha256: str = "", progress=None, should_stop=None,
+                    forecast: Forecast = Forecast()):  # fmt: skip
     """Plan and build the trajectory file message: the one path for `dock plan` in-process and the
     gRPC service, so both write the same file. Returns (Trajectory, PlanResult)."""
-    result = plan(params, harbour, start, goal, options, progress=progress, should_stop=should_stop)
-    request = plan_request_msg(harbour, start, goal, options, scenario)
+    result = plan(params, harbour, start, goal, options, progress=progress, should_stop=should_stop,
+                  forecast=forecast)  # fmt: skip
+    request = plan_request_msg(harbour, start, goal, options, scenario, forecast)
     request.scenario_sha256 = scenario_sha256
     return to_trajectory(result, params, harbour, request, scenario_sha256), result

@@ -42,6 +42,25 @@ def state_array(s: pb.State) -> np.ndarray:
     return np.array([s.north, s.east, s.heading, s.u, s.v, s.r])
 
 
+def forecast_msg(forecast) -> pb.Forecast:
+    """`sim.environment.Forecast` -> proto."""
+    return pb.Forecast(wind_speed_mps=forecast.wind.speed_mps, wind_from_deg=forecast.wind.from_deg,
+                       current_speed_mps=forecast.current.speed_mps, current_towards_deg=forecast.current.to_deg)  # fmt: skip
+
+
+def forecast_from_msg(msg: pb.Forecast):
+    """Proto -> `sim.environment.Forecast` (mean loads, no gusts), validated."""
+    from sim.environment import CurrentConfig, Forecast, WindConfig
+
+    forecast = Forecast(
+        wind=WindConfig(speed_mps=msg.wind_speed_mps, from_deg=msg.wind_from_deg % 360.0, gust_intensity=0.0,
+                        direction_std_deg=0.0),
+        current=CurrentConfig(speed_mps=msg.current_speed_mps, to_deg=msg.current_towards_deg % 360.0),
+    )  # fmt: skip
+    forecast.validate("forecast")
+    return forecast
+
+
 def vessel_msg(params) -> pb.VesselInfo:
     digest = hashlib.sha256(Path(params.source).read_bytes()).hexdigest() if params.source else ""
     return pb.VesselInfo(

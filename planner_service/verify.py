@@ -16,6 +16,7 @@ import shapely
 from shapely.geometry import LineString
 
 from planner_service.maps import HarbourMap
+from sim.environment import Forecast
 from sim.vessel import VesselParams, dynamics, hull_outline, rk4_step, tau_from_forces, wrap_angle
 
 BOUND_TOL = 1e-3  # relative slack on bounds (solver tolerance)
@@ -52,19 +53,21 @@ class VerificationReport:
 _INTEGRATORS: dict = {}
 
 
-def _interval_integrator(params: VesselParams, h: float, n_sub: int):
+def _interval_integrator(params: VesselParams, h: float, n_sub: int, forecast: Forecast = Forecast()):
     """CasADi Function: RK4 over one interval of length h in n_sub steps, forces held constant.
 
     Returns (x_end, all n_sub sub-step states). Built from the shared sim dynamics with the exact
-    |.|; cached per vessel and step, since building it takes longer than using it.
+    |.| (and the forecast's exact mean wind load and current); cached per vessel, step and forecast,
+    since building it takes longer than using it.
     """
-    key = (id(params), round(h, 9), n_sub)
+    key = (id(params), round(h, 9), n_sub, forecast)
     if key not in _INTEGRATORS:
         nu = 2 * params.n_thrusters
         xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", nu)
-        f = ca.Function(
-            "f", [xs, us], [dynamics(params, xs, tau_from_forces(params, [us[i] for i in range(nu)]))]
-        )
+        wind = forecast.load(xs[2], xs[3], xs[4]) if not forecast.calm else None
+        xdot = dynamics(params, xs, tau_from_forces(params, [us[i] for i in range(nu)]), tau_env=wind,
+                        current_ned=forecast.current_ned())  # fmt: skip
+        f = ca.Function("f", [xs, us], [xdot])
         states, state = [], xs
         for _ in range(n_sub):
             state = rk4_step(f, state, us, h / n_sub)
@@ -74,8 +77,9 @@ def _interval_integrator(params: VesselParams, h: float, n_sub: int):
 
 
 def reintegrate(
-    params: VesselParams, t: np.ndarray, x: np.ndarray, u: np.ndarray, dt: float, from_nodes: bool
-):
+    params: VesselParams, t: np.ndarray, x: np.ndarray, u: np.ndarray, dt: float, from_nodes: bool,
+    forecast: Forecast = Forecast(),
+):  # fmt: skip
     """Integrate the planned inputs (held over each interval) with RK4 steps <= dt.
 
     from_nodes=True restarts every interval at the planned node state x_k (the shooting defect: how
@@ -87,7 +91,7 @@ def reintegrate(
         raise ValueError("reintegrate needs a uniform time grid")
     n_sub = max(int(np.ceil(h / dt - 1e-9)), 1)
     n = len(t) - 1
-    interval = _interval_integrator(params, h, n_sub)
+    interval = _interval_integrator(params, h, n_sub, forecast)
     if from_nodes:
         _, sub = interval.map(n)(x[:, :-1], u)
     else:
@@ -161,11 +165,13 @@ def verify_plan(
     sample_dt: float = 0.1,
     max_dynamics_error_m: float = 0.1,
     goal_tolerance_m: float = 0.05,
+    forecast: Forecast = Forecast(),
 ) -> VerificationReport:
+    """Verify a plan in the weather it was made for (`forecast`; calm water by default)."""
     violations: list[Violation] = []
 
     # 1. dynamics: re-integrate each interval finely from its node and compare with the next node
-    times, fine = reintegrate(params, t, x, u, integrator_dt, from_nodes=True)
+    times, fine = reintegrate(params, t, x, u, integrator_dt, from_nodes=True, forecast=forecast)
     node_idx = np.searchsorted(times, t - 1e-9)
     dev = np.hypot(fine[0, node_idx] - x[0], fine[1, node_idx] - x[1])
     max_dev = float(dev.max())
@@ -174,7 +180,7 @@ def verify_plan(
         violations.append(
             Violation("dynamics", "re-integrated position deviates from the plan", max_dev, float(t[k]))
         )
-    _, open_loop = reintegrate(params, t, x, u, integrator_dt, from_nodes=False)
+    _, open_loop = reintegrate(params, t, x, u, integrator_dt, from_nodes=False, forecast=forecast)
     drift = float(np.hypot(open_loop[0, node_idx] - x[0], open_loop[1, node_idx] - x[1]).max())
 
     # 2. bounds on the plan: speeds, yaw rate, thruster force discs

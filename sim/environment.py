@@ -103,7 +103,7 @@ def wind_load(cfg: WindConfig, wind_north, wind_east, psi, u, v, smoothing: floa
 
         c, s = ca.cos(psi), ca.sin(psi)
     else:
-        c, s = math.cos(psi), math.sin(psi)
+        c, s = np.cos(psi), np.sin(psi)
     ua = c * wind_north + s * wind_east - u
     va = -s * wind_north + c * wind_east - v
     speed = (ua * ua + va * va + smoothing**2) ** 0.5
@@ -149,6 +149,22 @@ class Forecast:
         """[north, east] current for `sim.vessel.dynamics`, or None when there is none."""
         return None if self.current.speed_mps <= 0.0 else self.current.ned
 
+    def validate(self, where: str = "forecast") -> None:
+        """Refuse a forecast outside the models' validity (InputError naming the limit)."""
+        from sim.errors import InputError
+
+        w, c = self.wind, self.current
+        for name, value in (("wind speed", w.speed_mps), ("wind direction", w.from_deg),
+                            ("current speed", c.speed_mps), ("current direction", c.to_deg)):  # fmt: skip
+            if not math.isfinite(value):
+                raise InputError(f"{where}: {name} {value!r} must be finite")
+        if not 0.0 <= w.speed_mps <= FORECAST_MAX_WIND_MPS:
+            raise InputError(f"{where}: wind {w.speed_mps:g} m/s is outside the wind model's validity "
+                             f"(0..{FORECAST_MAX_WIND_MPS:g} m/s)")  # fmt: skip
+        if not 0.0 <= c.speed_mps <= FORECAST_MAX_CURRENT_MPS:
+            raise InputError(f"{where}: current {c.speed_mps:g} m/s is outside what the planner's vessel model "
+                             f"covers (0..{FORECAST_MAX_CURRENT_MPS:g} m/s)")  # fmt: skip
+
     def describe(self) -> str:
         parts = []
         if self.wind.speed_mps > 0:
@@ -184,18 +200,12 @@ def parse_wind(text: str) -> WindConfig:
 
 def parse_forecast(wind: str | None, current: str | None) -> Forecast:
     """`--wind`/`--current` of `dock plan`: the syntax of `dock simulate`, within the forecast limits."""
-    from sim.errors import InputError
-
     w = parse_wind(wind) if wind else WindConfig()
     c = parse_current(current) if current else CurrentConfig()
-    if w.speed_mps > FORECAST_MAX_WIND_MPS:
-        raise InputError(f"--wind {wind!r}: a forecast above {FORECAST_MAX_WIND_MPS:g} m/s is outside the "
-                         "wind model's validity")  # fmt: skip
-    if c.speed_mps > FORECAST_MAX_CURRENT_MPS:
-        raise InputError(f"--current {current!r}: a forecast above {FORECAST_MAX_CURRENT_MPS:g} m/s is outside "
-                         "what the planner's vessel model covers")  # fmt: skip
-    return Forecast(wind=WindConfig(speed_mps=w.speed_mps, from_deg=w.from_deg, gust_intensity=0.0,
-                                    direction_std_deg=0.0), current=c)  # fmt: skip
+    forecast = Forecast(wind=WindConfig(speed_mps=w.speed_mps, from_deg=w.from_deg, gust_intensity=0.0,
+                                        direction_std_deg=0.0), current=c)  # fmt: skip
+    forecast.validate("--wind/--current")
+    return forecast
 
 
 def parse_current(text: str) -> CurrentConfig:
