@@ -46,6 +46,26 @@ def simulate_command(
     spawn: bool = typer.Option(
         False, "--spawn", help="Stream to a Rerun viewer on 127.0.0.1 while simulating."
     ),
+    map_file: Path = typer.Option(
+        None,
+        "--map",
+        help="Land for the contact checks (default: the plan's map, found by hash among the "
+        "bundled maps, or the bundled map for the piren frame).",
+    ),
+    force_map: bool = typer.Option(
+        False, "--force-map", help="Use --map even if its hash differs from the plan's."
+    ),
+    feedforward: str = typer.Option(
+        "full",
+        "--feedforward",
+        help="DP feed-forward: full (inverse dynamics with C(nu)nu and the plan's "
+        "forecast), thesis ((3.30) as printed) or anemometer (full with the measured wind load).",
+    ),
+    replan_every: float = typer.Option(
+        None,
+        "--replan-every",
+        help="Re-solve the OCP from the measured state every SECONDS (>= the plan's step).",
+    ),
 ) -> None:
     """Simulate the closed loop (publisher, DP with feed-forward, NSCA, thrusters, wind) on a plan.
 
@@ -53,7 +73,11 @@ def simulate_command(
       dock simulate s2.traj.json -o s2.mcap
       dock simulate s3.traj.json -o s3-wind.bag --format bag --wind 5@270 --seed 7
       dock simulate s2.traj.json -o s2.mcap --rrd s2.rrd
+      dock simulate s3-wind.traj.json -o s3.mcap --wind 6@315 --replan-every 10 --json
       dock simulate --method mpc --scenario scenarios/s1.toml -o s1-mpc.mcap
+
+    The hull is checked against the map's land at every physics step near land; a touch is a
+    contact (fender spring-damper reaction, logged on /sim/contact, counted in the summary).
     """
     from planner_service.trajectory import read_trajectory
     from sim.electrical import ElectricalConfig
@@ -70,9 +94,14 @@ def simulate_command(
         raise InputError(f"{output}: folder {output.parent} does not exist")
     wind_cfg = parse_wind(wind) if wind else WindConfig()
     current_cfg = parse_current(current) if current else CurrentConfig()
+    if seed < 0:
+        raise InputError(f"--seed {seed}: must be >= 0")
+    if replan_every is not None and not replan_every > 0:
+        raise InputError(f"--replan-every {replan_every:g}: must be > 0 s")
     params = load_vessel()
     cfg = SimConfig(extra_time_s=extra_time, seed=seed, wind=wind_cfg, current=current_cfg,
-                    electrical=ElectricalConfig(enabled_faults=not no_faults))  # fmt: skip
+                    electrical=ElectricalConfig(enabled_faults=not no_faults), feedforward=feedforward)  # fmt: skip
+    cfg.validate()
     if method not in ("plan", "mpc"):
         raise InputError(f"--method {method!r}: must be plan or mpc")
     if method == "mpc":
@@ -80,11 +109,18 @@ def simulate_command(
             raise InputError(
                 "--method mpc needs --scenario and no trajectory file (the MPC plans as it goes)"
             )
+        if replan_every is not None:
+            raise InputError("--replan-every re-plans an OCP-TP trajectory file; the MPC re-plans by itself")
         return _simulate_mpc(params, scenario, output, cfg, log_format, as_json, rrd, spawn)
     if trajectory is None:
         raise InputError("give a trajectory file (or --method mpc --scenario FILE)")
     traj = read_trajectory(trajectory)
     msg = traj.message
+    harbour = resolve_map(msg, map_file, force_map, trajectory)
+    forecast = plan_forecast(msg)
+    cfg = dataclasses.replace(cfg, forecast=forecast)
+    if replan_every is not None and (msg.method or "ocp") != "ocp":
+        raise InputError(f"--replan-every re-solves the OCP; {trajectory} was planned with {msg.method!r}")
     if not msg.verification.safe and not allow_unsafe:
         raise InputError(
             f"{trajectory}: the plan's verification marked it unsafe (pass --allow-unsafe to fly it anyway)"
@@ -98,17 +134,64 @@ def simulate_command(
                   transient=True, disable=not sys.stderr.isatty()) as bar:  # fmt: skip
         task = bar.add_task("simulating", total=1.0)
         live = LiveView(params, traj.message.provenance.scenario or trajectory.name) if spawn else None
-        log = simulate(
-            params, traj.t, traj.x, cfg, progress=lambda f: bar.update(task, completed=f), observer=live
-        )
+        land = land_contact(params, harbour)
+        progress = lambda f: bar.update(task, completed=f)  # noqa: E731
+        if replan_every is not None:
+            from dock.replan import fly_with_replanning
+            from planner_service.planner import options_from_msg
+
+            log = fly_with_replanning(params, harbour, traj.t, traj.x, traj.u, options_from_msg(msg.provenance.request.options),
+                                      cfg, replan_every, forecast, land, progress, live)  # fmt: skip
+        else:
+            log = simulate(params, traj.t, traj.x, cfg, progress=progress, observer=live, land=land)
         bar.update(task, completed=1.0, description=f"writing {output.name}")
         record = run_record(cfg, msg.provenance.scenario, msg.method or "ocp", seed, {
             "trajectory_file": str(trajectory), "trajectory_sha256": traj.sha256,
             "map_name": msg.provenance.map_name, "map_sha256": msg.provenance.map_sha256, "frame": msg.frame.name,
+            "contact_map_sha256": harbour.sha256 if harbour else "", "forecast": forecast.describe(),
+            "replan_every_s": str(replan_every or ""),
         })  # fmt: skip
         writer = write_mcap if log_format == "mcap" else write_bag
         n_messages = writer(output, log, {"dock": record}, mode=f"{msg.method or 'ocp'}-tp")
     _report(log, params, n_messages, output, trajectory.name, as_json, rrd, spawn)
+
+
+def resolve_map(msg, map_file: Path | None, force: bool, where: Path):
+    """The land a plan is flown against: --map (checked against the plan's map hash unless --force-map),
+    else the bundled map with the plan's hash, else the bundled map when the frame is `piren`."""
+    from planner_service import MAPS_DIR
+    from planner_service.maps import load_map
+
+    want = msg.provenance.map_sha256
+    if map_file is not None:
+        harbour = load_map(map_file)
+        if want and harbour.sha256 != want and not force:
+            raise InputError(f"--map {map_file}: its SHA-256 {harbour.sha256[:12]}... differs from the map {where} was "
+                             f"planned on ({want[:12]}...); pass --force-map to use it anyway")  # fmt: skip
+        return harbour
+    bundled = sorted(MAPS_DIR.glob("*.json"))
+    for path in bundled:
+        harbour = load_map(path)
+        if want and harbour.sha256 == want:
+            return harbour
+    if msg.frame.name == "piren" and bundled:
+        return load_map(MAPS_DIR / "trondheim.json")
+    raise InputError(f"{where}: its map ({msg.provenance.map_name or 'unnamed'}) is not bundled and its frame is "
+                     f"{msg.frame.name!r}: give --map for the contact checks")  # fmt: skip
+
+
+def land_contact(params, harbour):
+    from sim.contact import LandContact
+
+    return LandContact(params, [p.vertices for p in harbour.polygons])
+
+
+def plan_forecast(msg):
+    """The weather a trajectory file was planned for (calm when it names none)."""
+    from planner_service.trajectory import forecast_from_msg
+    from sim.environment import Forecast
+
+    return forecast_from_msg(msg.forecast) if msg.HasField("forecast") else Forecast()
 
 
 def _report(log, params, n_messages, output, name, as_json, rrd, spawn) -> None:
@@ -124,8 +207,14 @@ def _report(log, params, n_messages, output, name, as_json, rrd, spawn) -> None:
         ("duration_s", "duration", "{:.1f} s"), ("final_position_error_m", "final position error", "{:.3f} m"),
         ("final_heading_error_deg", "final heading error", "{:.2f} deg"),
         ("max_position_error_m", "max tracking error", "{:.3f} m"), ("E_mech", "E_mech (5.9, scaled)", "{:.3f}"),
-        ("E_elec_kJ", "E_elec (true power)", "{:.2f} kJ"), ("messages", "messages", "{}"), ("output", "written", "{}"),
+        ("E_elec_kJ", "E_elec (true power)", "{:.2f} kJ"), ("contacts", "contacts with land", "{}"),
+        ("max_impact_speed_mps", "max impact speed", "{:.3f} m/s"), ("max_penetration_m", "max penetration", "{:.3f} m"),
+        ("min_clearance_m", "min hull clearance", "{:.3f} m"), ("replans", "re-plans (ok)", "{}"),
+        ("replan_failures", "re-plans kept back", "{}"), ("replan_time_max_s", "longest re-plan", "{:.3f} s"),
+        ("messages", "messages", "{}"), ("output", "written", "{}"),
     ):  # fmt: skip
+        if summary.get(key) is None or (key.startswith("replan") and not log.replans):
+            continue
         t.add_row(escape(label), escape(fmt.format(summary[key])))
     Console().print(t)
 
@@ -150,7 +239,9 @@ def _simulate_mpc(params, scenario_path: Path, output: Path, cfg, log_format, as
     from sim.logwriter import write_bag, write_mcap
 
     sc, harbour, _ = load_checked(scenario_path)
-    log, report = run_mpc(params, harbour, sc.start, sc.goal, sc.max_time_s, cfg)
+    log, report = run_mpc(
+        params, harbour, sc.start, sc.goal, sc.max_time_s, cfg, land=land_contact(params, harbour)
+    )
     record = run_record(cfg, sc.name, "mpc", cfg.seed, {
         "scenario_file": str(scenario_path), "scenario_sha256": sha256_file(scenario_path),
         "map_name": harbour.name, "map_sha256": harbour.sha256, "frame": harbour.frame,

@@ -184,6 +184,12 @@ def plan(
     server: str = typer.Option(
         None, "--server", help="Plan on a `dock serve` at HOST:PORT instead of in-process."
     ),
+    wind: str = typer.Option(
+        None, "--wind", help="Forecast mean wind SPEED@FROM_DEG [m/s, deg] (<= 20 m/s) the plan is made for."
+    ),
+    current: str = typer.Option(
+        None, "--current", help="Forecast current SPEED@TO_DEG [m/s, deg] (<= 1 m/s) the plan is made for."
+    ),
 ) -> None:
     """Plan an energy-optimal docking trajectory (A* warm start + OCP) and verify it.
 
@@ -191,13 +197,19 @@ def plan(
       dock plan --scenario scenarios/s2.toml -o s2.traj.json
       dock plan --map maps/trondheim.json --start=-452,-334,48.5 --goal=-420.15,-329.34,-45 -o out.traj.json
       dock plan --server 127.0.0.1:50051 --scenario scenarios/s1.toml -o s1.traj.json
+      dock plan --scenario scenarios/s3.toml --wind 6@315 --current 0.2@90 -o s3-wind.traj.json
+
+    A forecast (--wind, --current) puts the mean wind load and the current into the OCP's dynamics and
+    its verification (no gusts); the trajectory file records it, and `dock simulate` feeds it forward.
 
     Exit codes: 0 planned and verified safe; 2 bad input; 3 not converged or unsafe (the report says why).
     """
     from planner_service.planner import PlanOptions
     from planner_service.scenarios import load_scenario, parse_state
+    from sim.environment import parse_forecast
 
     out = Console(stderr=True) if as_json else console
+    forecast = parse_forecast(wind, current)
     sc = load_scenario(scenario) if scenario else None
     if sc is None and (start is None or goal is None):
         raise InputError("give --scenario, or --start and --goal (with --map)")
@@ -212,10 +224,10 @@ def plan(
     )  # fmt: skip
     if server:
         summary, ok, reason, notes, traj = plan_via_server(server, harbour, map_file, x0, xf, options, output, out,
-                                                           scenario=sc, plot=plot)  # fmt: skip
+                                                           scenario=sc, plot=plot, forecast=forecast)  # fmt: skip
     else:
         summary, ok, reason, notes, traj = plan_to_file(
-            harbour, x0, xf, options, output, out, scenario=sc, plot=plot
+            harbour, x0, xf, options, output, out, scenario=sc, plot=plot, forecast=forecast
         )
     if as_json:
         typer.echo(json.dumps(summary))
@@ -275,7 +287,15 @@ def write_plan_outputs(traj, summary: dict, output: Path, harbour, plot: Path | 
 
 
 def plan_to_file(
-    harbour, x0, xf, options, output: Path, out: Console, scenario=None, plot: Path | None = None
+    harbour,
+    x0,
+    xf,
+    options,
+    output: Path,
+    out: Console,
+    scenario=None,
+    plot: Path | None = None,
+    forecast=None,
 ):
     """Plan in-process with live progress on `out` and write the outputs; return (summary, ok, reason)."""
     from planner_service.planner import plan_trajectory
@@ -285,7 +305,7 @@ def plan_to_file(
         traj, result = plan_trajectory(
             load_vessel(), harbour, x0, xf, options, scenario=scenario.name if scenario else "",
             scenario_sha256=sha256_file(scenario.path) if scenario and scenario.path else "",
-            progress=PlanProgress(out, status),
+            progress=PlanProgress(out, status), **({"forecast": forecast} if forecast is not None else {}),
         )  # fmt: skip
     summary = write_plan_outputs(
         traj, result.summary(), output, harbour, plot, scenario.name if scenario else "plan"
@@ -294,12 +314,15 @@ def plan_to_file(
 
 
 def plan_via_server(address: str, harbour, map_file: Path | None, x0, xf, options, output: Path, out: Console,
-                    scenario=None, plot: Path | None = None, timeout: float | None = None):  # fmt: skip
+                    scenario=None, plot: Path | None = None, timeout: float | None = None, forecast=None):  # fmt: skip
     """The same as `plan_to_file`, planned by a `dock serve` at `address` with streamed progress."""
     from planner_service.client import ServiceError, plan_remote
     from planner_service.planner import plan_request_msg
+    from sim.environment import Forecast
 
-    request = plan_request_msg(harbour, x0, xf, options, scenario.name if scenario else "")
+    request = plan_request_msg(
+        harbour, x0, xf, options, scenario.name if scenario else "", forecast or Forecast()
+    )
     if scenario and scenario.path:
         request.scenario_sha256 = sha256_file(scenario.path)
     if map_file is not None:

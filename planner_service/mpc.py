@@ -161,8 +161,10 @@ class DockingMpc:
 
 
 def run_mpc(params: VesselParams, harbour: HarbourMap, start: np.ndarray, goal: np.ndarray, max_time_s: float,
-            cfg: SimConfig = SimConfig(), opts: MpcOptions = MpcOptions(), progress=None) -> tuple[SimLog, dict]:  # fmt: skip
-    """Dock with the MPC in sim's closed loop; returns the log and a report of the re-plans."""
+            cfg: SimConfig = SimConfig(), opts: MpcOptions = MpcOptions(), progress=None,
+            land=None) -> tuple[SimLog, dict]:  # fmt: skip
+    """Dock with the MPC in sim's closed loop; returns the log and a report of the re-plans.
+    `land` (sim.contact.LandContact) adds the contact checks."""
     grow = 0.5 * params.length_m + opts.land_margin_m
     planes = convex_region(harbour, start, opts.region_radius_m, grow)
     if not inside(planes, goal):
@@ -172,7 +174,7 @@ def run_mpc(params: VesselParams, harbour: HarbourMap, start: np.ndarray, goal: 
         )
     mpc = DockingMpc(params, goal, opts)
     t_plan, x_plan, _, status = mpc.solve(start, planes)
-    loop = ClosedLoop(params, t_plan, x_plan, cfg)
+    loop = ClosedLoop(params, t_plan, x_plan, cfg, land=land)
     statuses = [status]
     t_end = max_time_s + cfg.extra_time_s
     while loop.t + 1e-9 < t_end:

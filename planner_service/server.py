@@ -51,7 +51,8 @@ def _worker_main(index: int, jobs, events, cancel, map_paths: dict[str, str]) ->
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server decides when workers stop
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     from planner_service.planner import options_from_msg, plan_trajectory
-    from planner_service.trajectory import state_array
+    from planner_service.trajectory import forecast_from_msg, state_array
+    from sim.environment import Forecast
     from sim.vessel import load_vessel
 
     params = load_vessel()
@@ -96,6 +97,7 @@ def _worker_main(index: int, jobs, events, cancel, map_paths: dict[str, str]) ->
             traj, result = plan_trajectory(
                 params, harbour, state_array(req.start), state_array(req.goal), options, scenario=req.scenario,
                 scenario_sha256=req.scenario_sha256, progress=progress, should_stop=lambda j=job_id: cancel[index] == j,
+                forecast=forecast_from_msg(req.forecast) if req.HasField("forecast") else Forecast(),
             )  # fmt: skip
             if cancel[index] == job_id:
                 events.put((job_id, "error", (grpc.StatusCode.CANCELLED.name, "cancelled")))
@@ -239,6 +241,10 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
             else:
                 harbour = parse_map_text(req.map_json, "map_json")
             options_from_msg(req.options).validate()
+            if req.HasField("forecast"):
+                from planner_service.trajectory import forecast_from_msg
+
+                forecast_from_msg(req.forecast)  # validates: finite, within the models' limits
             for name, s in (("start", req.start), ("goal", req.goal)):
                 check_in_water(harbour, np.array([s.north, s.east, s.heading, s.u, s.v, s.r]), name)
             return harbour

@@ -3,6 +3,7 @@
     tau   = tau_ff + tau_fb
     tau_ff = M nu_dot_d + D(nu_d) nu_d                          (feedforward="thesis", 3.30 as printed)
     tau_ff = M nu_dot_d + C(nu_r) nu_r + D(nu_r) nu_r - tau_wind  (feedforward="full", DESIGN §7b)
+    feedforward="anemometer": "full" with tau_wind from the measured wind (lagged), not the forecast
     tau_fb = -R(psi)^T (K_p eta_err + K_i int(eta_err) + K_d eta_err_dot)
 
 with eta_err = eta - eta_d (heading error wrapped) and eta_err_dot = R(psi) nu - eta_dot_d. The
@@ -13,6 +14,9 @@ and are turned into body-frame nu_d and nu_dot_d at the reference heading.
 The full feed-forward is the shared model's inverse dynamics (sim.vessel.required_force) with the
 Coriolis term the thesis leaves out, nu_r relative to the forecast current, and the forecast's mean
 wind load taken off, so the integrator is left with the gusts and the model errors, not the mean.
+"anemometer" goes beyond the design: the wind load of the measured wind, through a first-order lag
+(ANEMOMETER_LAG_S), replaces the forecast mean, as DP systems with a wind sensor do; it takes the
+gusts off the integrator too (measured: it removes the berth contacts that gusts cause, README).
 """
 
 from __future__ import annotations
@@ -26,7 +30,8 @@ from sim.environment import Forecast
 from sim.publisher import Reference
 from sim.vessel import VesselParams, damping_force, required_force
 
-FEEDFORWARDS = ("full", "thesis")
+FEEDFORWARDS = ("full", "thesis", "anemometer")
+ANEMOMETER_LAG_S = 1.0  # first-order lag of the measured wind load (sensor and filter)
 
 
 @dataclass(frozen=True)
@@ -57,11 +62,16 @@ class DpController:
         self.limit = np.array(self.gains.integral_limit)
         self.integral = np.zeros(3)  # int(eta_err) dt, NED
         self._int_max = self.limit / self.ki
+        self.wind_measured = np.zeros(3)  # lagged measured wind load (feedforward="anemometer")
 
     def integral_term(self) -> np.ndarray:
         return self.ki * self.integral
 
-    def update(self, state: np.ndarray, ref: Reference, dt: float) -> np.ndarray:
+    def update(
+        self, state: np.ndarray, ref: Reference, dt: float, wind_load: np.ndarray | None = None
+    ) -> np.ndarray:
+        """tau for this control period; `wind_load` is the wind's load now (what an anemometer and the
+        wind model give; used by feedforward="anemometer" only)."""
         # scalar arithmetic on purpose: this runs at 10 Hz in every simulated second
         n, e, psi, u, v, r = (float(a) for a in state)
         c, s = math.cos(psi), math.sin(psi)
@@ -78,11 +88,14 @@ class DpController:
         u_d, v_d = cd * vn + sd * ve, -sd * vn + cd * ve
         udot_d = cd * an + sd * ae + rd * v_d  # d/dt (R^T v) = R^T a + r [v_b, -u_b]
         vdot_d = -sd * an + cd * ae - rd * u_d
-        if self.feedforward == "full":
+        if self.feedforward != "thesis":
             f = self.forecast
             tau_ff = np.array(required_force(self.params, ref.pose[2], (u_d, v_d, rd), (udot_d, vdot_d, rdot),
                                              current_ned=f.current_ned()))  # fmt: skip
-            if f.wind.speed_mps > 0.0:
+            if self.feedforward == "anemometer" and wind_load is not None:
+                self.wind_measured += (dt / (ANEMOMETER_LAG_S + dt)) * (wind_load - self.wind_measured)
+                tau_ff -= self.wind_measured
+            elif f.wind.speed_mps > 0.0:
                 tau_ff -= np.array(f.load(ref.pose[2], u_d, v_d))
             return tau_ff + tau_fb
         M = self.params.M

@@ -37,7 +37,7 @@ class SimConfig:
     electrical: ElectricalConfig = field(default_factory=ElectricalConfig)
     gains: DpGains = field(default_factory=DpGains)
     allocation: AllocationWeights = field(default_factory=AllocationWeights)
-    feedforward: str = "full"  # or "thesis": (3.30) as printed (sim.controller)
+    feedforward: str = "full"  # or "thesis": (3.30) as printed, or "anemometer" (sim.controller)
     forecast: Forecast = field(default_factory=Forecast)  # the plan's weather, for the full feed-forward
     start_time_ns: int = SEA_TRIAL_EPOCH_NS
 
@@ -176,9 +176,9 @@ class ClosedLoop:
         while True:
             k, t = self.k, self.k * self.dt
             ref = self.publisher(t)
-            tau = self.controller.update(z[:6], ref, self.dt)
-            alloc = self.allocator.allocate(tau, azimuth_now=z[6 + m :])
             tau_env = self.wind.load(z[:6])
+            tau = self.controller.update(z[:6], ref, self.dt, tau_env)
+            alloc = self.allocator.allocate(tau, azimuth_now=z[6 + m :])
             if k % self.log_every == 0 and (not self.rows["t"] or self.rows["t"][-1] < t):
                 v, i, p = self.sensors.measure(z[6 : 6 + m])
                 for key, val in (("t", t), ("state", z[:6].copy()), ("ref_pose", ref.pose), ("ref_vel", ref.velocity),

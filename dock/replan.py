@@ -1,0 +1,77 @@
+"""Re-planning in the loop (thesis Ch. 6, further work): run the OCP-TP again as the vessel moves.
+
+Every `period_s` the OCP is solved again from the measured state to the same goal, on the same map
+and for the same forecast, warm-started from the current plan shifted in time (its states and inputs
+at the new time grid). The new trajectory starts at the measured state, so the reference moves by at
+most the tracking error at that moment. A re-plan that fails, is refused or takes longer than its
+period keeps the current plan; it is counted and logged (/guidance/replan), and the run goes on.
+
+This driver lives in the top-level app: it uses planner_service (the planner) and sim (the loop),
+which never import each other that way round (DESIGN §2).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from planner_service.maps import HarbourMap
+from planner_service.planner import PlanOptions, plan
+from sim.contact import LandContact
+from sim.environment import Forecast
+from sim.errors import InputError
+from sim.loop import ClosedLoop, ReplanRecord, SimConfig, SimLog
+from sim.vessel import VesselParams
+
+MIN_REMAINING_STEPS = 3  # closer to the end than this many plan steps, the current plan is kept
+
+
+def shifted_plan(
+    t: np.ndarray, x: np.ndarray, u: np.ndarray, times: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The plan (t (N+1,), x (6, N+1), u (2m, N)) at new times: states interpolated (held at rest
+    after the end), inputs held as planned (zero-order hold)."""
+    xs = np.stack([np.interp(times, t, x[i]) for i in range(6)])
+    k = np.clip(np.searchsorted(t, times[:-1], side="right") - 1, 0, u.shape[1] - 1)
+    return xs, u[:, k]
+
+
+def fly_with_replanning(params: VesselParams, harbour: HarbourMap, t: np.ndarray, x: np.ndarray, u: np.ndarray,
+                        options: PlanOptions, cfg: SimConfig, period_s: float, forecast: Forecast = Forecast(),
+                        land: LandContact | None = None, progress=None, observer=None) -> SimLog:  # fmt: skip
+    """Fly a plan in closed loop and re-plan it every `period_s` seconds (see the module docstring)."""
+    t = np.asarray(t, dtype=float) - float(t[0])
+    h = float(t[1] - t[0])
+    if not period_s > 0 or period_s < h - 1e-9:
+        raise InputError(f"--replan-every {period_s:g}: must be at least the plan's time step ({h:g} s)")
+    loop = ClosedLoop(params, t, x, cfg, observer, land)
+    goal = x[:, -1].copy()
+    options = replace(options, max_solve_time_s=period_s)
+    current = (t, x, u)
+    t_end = float(t[-1])
+    t_next = period_s
+    while t_end - t_next >= MIN_REMAINING_STEPS * h - 1e-9:
+        loop.run_until(
+            t_next, progress and (lambda f, tn=t_next: progress(f * tn / (t_end + cfg.extra_time_s)))
+        )
+        n_steps = int(round((t_end - t_next) / h))
+        times = t_next + h * np.arange(n_steps + 1)
+        guess = shifted_plan(*current, times)
+        started = time.perf_counter()
+        try:
+            result = plan(params, harbour, loop.state, goal, options, forecast=forecast, warm_start=guess)
+            status = "ok" if result.ok else f"failed: {result.reason}"
+        except InputError as exc:
+            result, status = None, f"refused: {exc}"
+        solve_s = time.perf_counter() - started
+        if status == "ok" and solve_s > period_s:
+            status = f"late: {solve_s:.2f} s > {period_s:g} s"
+        if status == "ok":
+            current = (times, result.x, result.u)
+            loop.set_trajectory(times, result.x)
+        loop.replans.append(ReplanRecord(t_next, solve_s, status))
+        t_next += period_s
+    loop.run_until(t_end + cfg.extra_time_s, progress)
+    return loop.log()
