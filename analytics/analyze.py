@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analytics import metrics as M
+from analytics.berthing import berthing_metrics, gentle
 from analytics.ingest import run_sql
 from analytics.topicmap import TopicMap, load_series, thruster_indices
 from planner_service.maps import HarbourMap
@@ -20,9 +21,12 @@ from planner_service.obstacles import sector_box, sector_obstacles
 from planner_service.verify import hull_clearance
 from sim.vessel import VesselParams
 
-METRIC_KEYS = ("E_elec_kJ", "E_mech", "IAE", "IAEW", "DNO_min_m", "clearance_min_m", "C", "AWT")
+METRIC_KEYS = ("E_elec_kJ", "E_mech", "IAE", "IAEW", "DNO_min_m", "clearance_min_m", "C", "AWT",
+               "contacts", "impact_speed_max_mps", "berthing_speed_mps")  # fmt: skip
 UNITS = {"E_elec_kJ": "kJ", "E_mech": "s (full-speed equivalent)", "IAE": "s", "IAEW": "s kJ",
-         "DNO_min_m": "m", "clearance_min_m": "m", "C": "s", "AWT": "s"}  # fmt: skip
+         "DNO_min_m": "m", "clearance_min_m": "m", "C": "s", "AWT": "s", "contacts": "events",
+         "impact_speed_max_mps": "m/s", "berthing_speed_mps": "m/s"}  # fmt: skip
+BERTHING_KEYS = ("contacts", "impact_speed_max_mps", "berthing_speed_mps")
 
 
 @dataclass
@@ -35,11 +39,13 @@ class RunAnalysis:
     filter: dict[str, dict] = field(default_factory=dict)
     signals: dict[str, dict] = field(default_factory=lambda: {"found": {}, "missing": {}})
     notes: list[str] = field(default_factory=list)
+    contacts: list[dict] = field(default_factory=list)  # analytics.berthing events
 
     def to_json(self) -> dict:
         return {
             "run": self.run,
             "metrics": {k: self.metrics.get(k) for k in METRIC_KEYS},
+            "contacts": self.contacts,
             "unavailable": {k: v for k, v in self.unavailable.items() if k in METRIC_KEYS},
             "filter": self.filter,
             "signals": self.signals,
@@ -57,6 +63,17 @@ def run_info(con, run_id: int) -> dict:
 def _interp(t_ns: np.ndarray, s, unwrap: bool = False) -> np.ndarray:
     v = np.unwrap(s.values) if unwrap else s.values
     return np.interp(t_ns.astype(float), s.t_ns.astype(float), v)
+
+
+def body_velocity_from_pose(
+    t: np.ndarray, north: np.ndarray, east: np.ndarray, heading: np.ndarray
+) -> np.ndarray:
+    """(u, v, r) from differentiated poses (3, K)."""
+    if len(t) < 2:
+        return np.zeros((3, len(t)))
+    vn, ve, r = (np.gradient(x, t) for x in (north, east, heading))
+    c, s = np.cos(heading), np.sin(heading)
+    return np.vstack([c * vn + s * ve, -s * vn + c * ve, r])
 
 
 def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour: HarbourMap | None,
@@ -180,10 +197,22 @@ def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour:
         states[0], states[1], states[2] = north, east, heading
         clear, _ = hull_clearance(params, harbour, states)
         a.series["clearance_m"], a.metrics["clearance_min_m"] = clear, float(clear.min())
+        if all(sig[k] is not None for k in ("u", "v", "r")):
+            states[3:] = [_interp(t_ns, sig[k]) for k in ("u", "v", "r")]
+        else:  # no body velocity in the log: from the pose
+            states[3:] = body_velocity_from_pose(t, north, east, heading)
+            a.notes.append("berthing speeds from differentiated poses (no body velocity in the log)")
+        berth, why, a.contacts = berthing_metrics(params, harbour, t, states, clear)
+        a.metrics.update(berth)
+        a.unavailable.update(why)
+        if a.metrics.get("berthing_speed_mps") is not None:
+            a.notes.append(
+                f"berthing speed {a.metrics['berthing_speed_mps']:.3f} m/s: {gentle(a.metrics['berthing_speed_mps'])}"
+            )
     else:
         reason = pose_reason if not pose_ok else harbour_reason or "no map"
-        unavailable("DNO_min_m", reason)
-        unavailable("clearance_min_m", reason)
+        for key in ("DNO_min_m", "clearance_min_m", *BERTHING_KEYS):
+            unavailable(key, reason)
 
     # --- comfort and wear
     if pose_ok and all(sig[k] is not None for k in ("u", "v", "r")):

@@ -16,7 +16,9 @@ from rich.table import Table
 from sim.errors import InputError
 
 COLUMNS = (("E_elec_kJ", "E_elec [kJ]"), ("E_mech", "E_mech"), ("IAE", "IAE"), ("IAEW", "IAEW"),
-           ("DNO_min_m", "DNO min [m]"), ("clearance_min_m", "clearance min [m]"), ("C", "C"), ("AWT", "AWT"))  # fmt: skip
+           ("DNO_min_m", "DNO min [m]"), ("clearance_min_m", "clearance min [m]"), ("C", "C"), ("AWT", "AWT"),
+           ("contacts", "contacts"), ("impact_speed_max_mps", "impact [m/s]"),
+           ("berthing_speed_mps", "berthing [m/s]"))  # fmt: skip
 
 
 def _fmt(v) -> str:
@@ -268,47 +270,3 @@ def view(
     typer.echo(
         f"logged {len(logged)} entities" + (f" to {rrd}" if rrd else "") + (" to the viewer" if spawn else "")
     )
-
-
-def study(
-    out: Path = typer.Option(
-        Path("report"), "--out", help="Folder for the logs, the database, report.md and figures."
-    ),
-    jobs: int = typer.Option(2, "--jobs", help="Runs flown in parallel."),
-    only: str = typer.Option(None, "--only", help="A part of the matrix, e.g. s1:ocp,s1:trf or s3:ocp:wind."),
-    as_json: bool = typer.Option(False, "--json", help='Print {"runs": [...]} as one JSON object.'),
-) -> None:
-    """Run the thesis's simulation study: S1 OCP-TP/TRF/A-PP/MPC, S2 OCP-TP/A-PP, S3 OCP-TP/A-PP and OCP-TP in wind.
-
-    Examples:
-      dock study --out report --jobs 2
-      dock study --only s1:ocp,s1:app --json
-    """
-    from rich.progress import BarColumn
-
-    from analytics.study import parse_only, records_json, run_study, write_report
-
-    if not 1 <= jobs <= 32:
-        raise InputError(f"--jobs {jobs}: must be in 1..32")
-    runs = parse_only(only)
-    console = Console(stderr=True)
-    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=console,
-                  disable=not sys.stderr.isatty()) as bar:  # fmt: skip
-        task = bar.add_task(f"study: {len(runs)} runs", total=len(runs))
-        records = run_study(
-            out, runs, jobs, progress=lambda r: bar.update(task, advance=1, description=f"flown {r.key}")
-        )
-    report = write_report(out, records)
-    if as_json:
-        typer.echo(records_json(records))
-        return
-    t = Table(title=f"study ({report})")
-    t.add_column("scenario")
-    t.add_column("method")
-    for _, title in COLUMNS:
-        t.add_column(title, justify="right")
-    for r in records:
-        label = r["method"] + (" wind" if r["wind"] else "")
-        t.add_row(r["scenario"], label, *(_fmt(r["metrics"].get(k)) for k, _ in COLUMNS))
-    Console().print(t)
-    Console().print(f"report: {report}")

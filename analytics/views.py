@@ -50,6 +50,7 @@ class ViewData:
     astar: np.ndarray | None = None  # (k, 2)
     wall_start_ns: int | None = None
     missing: list[str] = field(default_factory=list)
+    contacts: list[dict] = field(default_factory=list)  # analytics.berthing events (t_s, north, east, ...)
 
 
 def _xy(north, east) -> np.ndarray:
@@ -157,6 +158,11 @@ def log_views(
             static=True,
         )
         logged.append("map/goal")
+    if d.contacts:  # where the hull touched land, labelled with the impact speed
+        rr.log("map/contacts", rr.Points2D([_xy(c["north"], c["east"])[0] for c in d.contacts], colors=[RED], radii=0.4,
+                                           labels=[f"contact {c['impact_speed_mps']:.2f} m/s" for c in d.contacts]),
+               static=True)  # fmt: skip
+        logged.append("map/contacts")
     every = max(int(round(1.0 / max(np.median(np.diff(d.t)), 1e-3))), 1) if len(d.t) > 1 else 1  # ~1 Hz
     slow = np.arange(0, len(d.t), every)
     if d.pose is not None:
@@ -350,6 +356,7 @@ def from_analysis(a, params: VesselParams, name: str) -> ViewData:
         azimuth=s.get("azimuth"), power_pct=power, power_label=label,
         metrics={k: s[k] for k in METRIC_SERIES if k in s},
         wall_start_ns=int(a.run["start_ns"]) if a.run.get("start_ns") is not None else None, missing=missing,
+        contacts=list(a.contacts),
     )  # fmt: skip
 
 

@@ -16,8 +16,9 @@ from pathlib import Path
 import typer
 
 import sim
-from analytics.cli import analyze, compare, study, view
+from analytics.cli import analyze, compare, view
 from dock.simulate import simulate_command
+from dock.study import study_command
 from planner_service.cli import map_app
 from planner_service.cli import plan as plan_command
 from planner_service.cli import serve as serve_command
@@ -80,7 +81,7 @@ app.command(
     "analyze", short_help="Ingest a sea-trial log, compute the docking metrics.  e.g. dock analyze trial.mcap"
 )(analyze)
 app.command("study", short_help="The thesis's simulation study, as a report.  e.g. dock study --out report")(
-    study
+    study_command
 )
 app.command("view", short_help="Rerun views of a plan or a log.  e.g. dock view out/s2.mcap --rrd s2.rrd")(
     view

@@ -79,6 +79,10 @@ class HarbourMap:
         idx = self._tree.query(geometry, predicate="dwithin", distance=distance)
         return [self.polygons[int(i)] for i in sorted(idx)]
 
+    def nearest_polygon(self, geometry) -> LandPolygon:
+        """The land polygon nearest a shapely geometry."""
+        return self.polygons[int(self._tree.nearest(geometry))]
+
     def clearance(self, geometry) -> tuple[float, str]:
         """Distance [m] from a shapely geometry to the nearest land and that polygon's id."""
         idx = int(self._tree.nearest(geometry))

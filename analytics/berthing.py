@@ -1,0 +1,88 @@
+"""Berthing metrics (DESIGN §7b) from pose, body velocity and the map, so real logs get them too.
+
+- `contacts`: events where the hull outline touches a land polygon (clearance 0), a new event after
+  at least sim.contact.CONTACT_MERGE_S clear (the simulator counts its /sim/contact events alike).
+- `impact_speed_max_mps`: the largest speed of the hull towards the land at the last sample before
+  each contact: the velocity of the hull point nearest the land (from u, v, r) along the direction
+  to the nearest land point. 0 when there is no contact.
+- `berthing_speed_mps`: that speed when the clearance first drops below BERTH_APPROACH_M, for a run
+  that ends at a quay (final clearance below BERTH_END_M); unavailable otherwise.
+
+Threshold reported against: BERTHING_SPEED_LIMIT_MPS = 0.3 m/s. PIANC WG33 (2002), *Guidelines for
+the design of fender systems*, Fig. 4.2.1 (after Brolsma et al. 1977), gives design berthing speeds
+of about 0.1-0.3 m/s for small vessels in sheltered water with an easy approach; we take the upper
+end. A contact below it is a gentle one; reports say which.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import shapely
+from shapely.ops import nearest_points
+
+from planner_service.maps import HarbourMap
+from sim.contact import CONTACT_MERGE_S
+from sim.vessel import VesselParams, hull_in_ned
+
+BERTH_APPROACH_M = 0.5
+BERTH_END_M = 1.0
+BERTHING_SPEED_LIMIT_MPS = 0.3
+
+
+def contact_onsets(t: np.ndarray, clearance: np.ndarray) -> list[int]:
+    """Indices where a contact event starts (clearance 0 after >= CONTACT_MERGE_S clear)."""
+    onsets, last_touch = [], -math.inf
+    for k in np.flatnonzero(clearance <= 0.0):
+        if t[k] - last_touch >= CONTACT_MERGE_S:
+            onsets.append(int(k))
+        last_touch = t[k]
+    return onsets
+
+
+def approach_speed(params: VesselParams, harbour: HarbourMap, state: np.ndarray) -> float:
+    """Speed [m/s] of the hull point nearest the land towards that land (positive = closing)."""
+    n, e, psi, u, v, r = (float(a) for a in state[:6])
+    hull = shapely.Polygon(hull_in_ned(params, n, e, psi))
+    poly = harbour.nearest_polygon(hull)
+    p_hull, p_land = nearest_points(hull, poly.shape)
+    d = np.array([p_land.x - p_hull.x, p_land.y - p_hull.y])
+    dist = float(np.hypot(*d))
+    if dist < 1e-9:  # touching already: use the direction from the hull centre
+        d, dist = np.array([p_land.x - n, p_land.y - e]), float(np.hypot(p_land.x - n, p_land.y - e))
+    c, s = math.cos(psi), math.sin(psi)
+    dn, de = p_hull.x - n, p_hull.y - e
+    vn, ve = c * u - s * v - r * de, s * u + c * v + r * dn
+    return float((vn * d[0] + ve * d[1]) / max(dist, 1e-9))
+
+
+def berthing_metrics(params: VesselParams, harbour: HarbourMap, t: np.ndarray, states: np.ndarray,
+                     clearance: np.ndarray) -> tuple[dict[str, float | None], dict[str, str], list[dict]]:  # fmt: skip
+    """(metrics, unavailable reasons, contact events) for states (6, K) with u, v, r filled in."""
+    events = []
+    for k in contact_onsets(t, clearance):
+        before = max(k - 1, 0)
+        events.append({"t_s": float(t[k]), "north": float(states[0, k]), "east": float(states[1, k]),
+                       "impact_speed_mps": max(approach_speed(params, harbour, states[:, before]), 0.0)})  # fmt: skip
+    metrics: dict[str, float | None] = {
+        "contacts": len(events),
+        "impact_speed_max_mps": max((ev["impact_speed_mps"] for ev in events), default=0.0),
+    }
+    unavailable = {}
+    if clearance[-1] >= BERTH_END_M:
+        metrics["berthing_speed_mps"] = None
+        unavailable["berthing_speed_mps"] = (
+            f"the run does not end at a quay (final clearance {clearance[-1]:.2f} m)"
+        )
+    else:
+        close = np.flatnonzero(clearance < BERTH_APPROACH_M)
+        metrics["berthing_speed_mps"] = max(approach_speed(params, harbour, states[:, close[0]]), 0.0)
+    return metrics, unavailable, events
+
+
+def gentle(speed: float | None) -> str:
+    if speed is None:
+        return ""
+    verdict = "gentle" if speed <= BERTHING_SPEED_LIMIT_MPS else "HARD"
+    return f"{verdict} (limit {BERTHING_SPEED_LIMIT_MPS:g} m/s, PIANC WG33 2002)"

@@ -1,0 +1,518 @@
+"""`dock study`: the thesis's simulation study (§5.3-5.4, Tables 5.10-5.12) on the bundled harbour.
+
+Every run of the matrix is planned (OCP-TP, TRF, A-PP) or flown by the docking MPC, simulated in
+closed loop, written as an MCAP log, ingested and analysed like a sea-trial log; the report puts the
+metrics beside the thesis's numbers, gives each method's ratio to OCP-TP, draws the figures and
+states, per scenario, whether OCP-TP used the least energy and by how much.
+
+Beside the thesis matrix (flown with the thesis's feed-forward (3.30), for its tables) the study
+flies every calm run again with the full feed-forward, and a wind block: S1 and S3 in 6 and 10 m/s
+from 315° with a calm plan + thesis FF, a calm plan + full FF, a forecast-aware plan + full FF, the
+same re-planned every 10 s, and a forecast-aware plan + anemometer FF. Every run is checked for
+contact with the land (sim.contact) and gets the berthing metrics.
+
+It lives in the top-level app: it plans (planner_service), flies (sim, dock.replan) and analyses
+(analytics), which only the app may all import (DESIGN §2).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from sim.errors import InputError
+
+METHOD_NAMES = {"ocp": "OCP-TP", "trf": "TRF", "app": "A-PP", "mpc": "MPC"}
+THESIS = {  # DESIGN §8: thesis Tables 5.10-5.12 (simulation end values)
+    ("s1", "ocp"): (0.56, 9.5), ("s1", "trf"): (0.68, 6.6), ("s1", "app"): (1.16, 13.7), ("s1", "mpc"): (1.07, 11.4),
+    ("s2", "ocp"): (1.2, 21.4), ("s2", "app"): (2.6, 33.2),
+    ("s3", "ocp"): (1.45, 27.3), ("s3", "app"): (2.30, 30.7),
+}  # fmt: skip
+S3_WIND = "6@315"  # S3 in wind: 6 m/s mean from the north-west, with gusts
+REPLAN_S = 10.0
+THESIS_MATRIX = [("s1", "ocp", None), ("s1", "trf", None), ("s1", "app", None), ("s1", "mpc", None),
+                 ("s2", "ocp", None), ("s2", "app", None),
+                 ("s3", "ocp", None), ("s3", "app", None), ("s3", "ocp", S3_WIND)]  # fmt: skip
+WIND_BLOCK_VARIANTS = (  # (feed-forward, forecast-aware plan, re-plan period)
+    ("thesis", False, None), ("full", False, None), ("full", True, None), ("full", True, REPLAN_S),
+    ("anemometer", True, None),
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Run:
+    scenario: str
+    method: str
+    wind: str | None
+    feedforward: str = "thesis"
+    forecast: bool = False  # plan for the run's wind
+    replan_s: float | None = None
+
+    @property
+    def block(self) -> str:
+        """thesis (the thesis's tables), full (the same with the full feed-forward), or wind."""
+        if self.wind and (self.scenario, self.wind, self.feedforward, self.forecast, self.replan_s) != (
+            "s3",
+            S3_WIND,
+            "thesis",
+            False,
+            None,
+        ):
+            return "wind"
+        return "thesis" if self.feedforward == "thesis" else "full"
+
+    @property
+    def key(self) -> str:
+        if self.block == "thesis":
+            return f"{self.scenario}-{self.method}" + ("-wind" if self.wind else "")
+        if self.block == "full":
+            return f"{self.scenario}-{self.method}-full"
+        speed = self.wind.split("@")[0]
+        return (f"{self.scenario}-{self.method}-w{speed}-{'forecast' if self.forecast else 'calm'}-{self.feedforward}"
+                + (f"-replan{self.replan_s:g}" if self.replan_s else ""))  # fmt: skip
+
+    @property
+    def label(self) -> str:
+        if self.block == "wind":
+            return (f"{'forecast' if self.forecast else 'calm'} plan + {self.feedforward} FF"
+                    + (f" + re-plan {self.replan_s:g} s" if self.replan_s else ""))  # fmt: skip
+        return (
+            METHOD_NAMES[self.method]
+            + (" (wind)" if self.wind else "")
+            + (" full FF" if self.block == "full" else "")
+        )
+
+
+def full_matrix() -> list[Run]:
+    runs = [Run(*m) for m in THESIS_MATRIX]
+    runs += [Run(sc, m, None, "full") for sc, m, w in THESIS_MATRIX if w is None]
+    for sc in ("s1", "s3"):
+        for speed in (6, 10):
+            for ff, forecast, replan in WIND_BLOCK_VARIANTS:
+                run = Run(sc, "ocp", f"{speed}@315", ff, forecast, replan)
+                if run.key != "s3-ocp-wind" and run not in runs:
+                    runs.append(run)
+    return runs
+
+
+MATRIX = full_matrix()
+
+
+def parse_only(text: str | None) -> list[Run]:
+    from sim.errors import InputError
+
+    runs = list(MATRIX)
+    if not text:
+        return runs
+    chosen = []
+    for part in (p.strip() for p in text.split(",")):
+        by_key = [r for r in runs if r.key == part]
+        bits = part.split(":")
+        if by_key:
+            chosen += by_key
+            continue
+        if len(bits) not in (2, 3) or bits[1] not in METHOD_NAMES or (len(bits) == 3 and bits[2] != "wind"):
+            raise InputError(f"--only {part!r}: expected SCENARIO:METHOD[:wind] (method one of "
+                             f"{', '.join(METHOD_NAMES)}) or a run key such as s3-ocp-w6-forecast-full")  # fmt: skip
+        match = [r for r in runs if r.block == "thesis" and (r.scenario, r.method, r.wind is not None)
+                 == (bits[0], bits[1], len(bits) == 3)]  # fmt: skip
+        if not match:
+            raise InputError(f"--only {part!r}: not in the thesis matrix (e.g. TRF and MPC only run S1)")
+        chosen += match
+    return list(dict.fromkeys(chosen))
+
+
+def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0) -> dict:
+    """Plan (or MPC) and simulate one run with contact checks; write its trajectory file and MCAP log.
+    In a worker process."""
+    from dock.replan import fly_with_replanning
+    from dock.simulate import land_contact
+    from planner_service import SCENARIOS_DIR
+    from planner_service.maps import sha256_file
+    from planner_service.planner import PlanOptions, plan_trajectory
+    from planner_service.scenarios import load_checked
+    from planner_service.trajectory import write_trajectory
+    from sim.environment import Forecast, WindConfig, parse_forecast, parse_wind
+    from sim.logwriter import write_mcap
+    from sim.loop import SimConfig, simulate
+    from sim.vessel import load_vessel
+
+    out = Path(out_dir)
+    params = load_vessel()
+    scenario_path = SCENARIOS_DIR / f"{run.scenario}.toml"
+    sc, harbour, _ = load_checked(scenario_path)
+    land = land_contact(params, harbour)
+    forecast = parse_forecast(run.wind, None) if run.forecast else Forecast()
+    cfg = SimConfig(seed=seed, wind=parse_wind(run.wind) if run.wind else WindConfig(), log_hz=log_hz,
+                    feedforward=run.feedforward, forecast=forecast)  # fmt: skip
+    record = {**provenance_record("dock study", seed), "scenario": run.scenario, "method": run.method,
+              "wind": run.wind or "", "feedforward": run.feedforward, "forecast": forecast.describe(),
+              "replan_every_s": str(run.replan_s or ""), "frame": harbour.frame, "map_sha256": harbour.sha256,
+              "scenario_sha256": sha256_file(scenario_path)}  # fmt: skip
+    log_path = out / f"{run.key}.mcap"
+    info = {"run": run.__dict__, "log": str(log_path)}
+    if run.method == "mpc":
+        from planner_service.mpc import run_mpc
+
+        log, report = run_mpc(params, harbour, sc.start, sc.goal, sc.max_time_s, cfg, land=land)
+        info["plan"] = {"replans": report["replans"], "statuses": report["statuses"]}
+    else:
+        options = PlanOptions(method=run.method, max_time_s=sc.max_time_s, docking=sc.docking)
+        traj, result = plan_trajectory(params, harbour, sc.start, sc.goal, options, scenario=run.scenario,
+                                       forecast=forecast)  # fmt: skip
+        if not result.ok:
+            return {**info, "error": f"plan failed: {result.reason}"}
+        traj_path = out / f"{run.key}.traj.json"
+        write_trajectory(traj, traj_path)
+        info["plan"] = result.summary()
+        info["trajectory"] = str(traj_path)
+        if run.replan_s:
+            log = fly_with_replanning(params, harbour, result.t, result.x, result.u, options, cfg, run.replan_s,
+                                      forecast, land)  # fmt: skip
+        else:
+            log = simulate(params, result.t, result.x, cfg, land=land)
+    write_mcap(log_path, log, {"dock": record}, mode=f"{run.method}")
+    info["sim"] = log.summary(np.array([t.max_rpm for t in params.thrusters]))
+    return info
+
+
+def provenance_record(tool: str, seed: int) -> dict[str, str]:
+    """Tool and library versions and the seed, for a log's metadata."""
+    from importlib import metadata
+
+    import sim
+
+    out = {"tool": tool, "tool_version": sim.__version__, "seed": str(seed)}
+    for lib in ("casadi", "numpy", "rosbags", "mcap", "shapely"):
+        out[f"version_{lib}"] = metadata.version(lib)
+    return out
+
+
+def run_study(out_dir: Path, runs: list[Run], jobs: int, progress=None) -> list[dict]:
+    """Fly every run (in parallel), then ingest and analyse the logs; returns one record per run."""
+    from analytics.analyze import analyze_run, store_metrics
+    from analytics.ingest import connect, ingest
+    from analytics.topicmap import load_topic_map
+    from planner_service import DEFAULT_MAP
+    from planner_service.maps import load_map
+    from sim.vessel import load_vessel
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    flown: dict[str, dict] = {}
+    with ProcessPoolExecutor(max_workers=max(jobs, 1), mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(fly, r, str(out_dir)): r for r in runs}
+        for fut in as_completed(futures):
+            r = futures[fut]
+            flown[r.key] = fut.result()
+            if progress:
+                progress(r)
+    params, harbour, tmap = load_vessel(), load_map(DEFAULT_MAP), load_topic_map()
+    con = connect(out_dir / "study.duckdb")
+    records = []
+    try:
+        for r in runs:
+            info = flown[r.key]
+            rec = {"scenario": r.scenario, "method": r.method, "wind": r.wind, "key": r.key, "block": r.block,
+                   "label": r.label, "feedforward": r.feedforward, "forecast": r.forecast, "replan_s": r.replan_s}  # fmt: skip
+            if "error" in info:
+                rec.update(error=info["error"], metrics={})
+                records.append(rec)
+                continue
+            res = ingest(con, info["log"], labels={"scenario": r.scenario, "method": r.label})
+            a = analyze_run(con, res.run_id, tmap, params, harbour)
+            store_metrics(con, a)
+            rec.update(metrics=a.to_json()["metrics"], unavailable=a.to_json()["unavailable"], plan=info.get("plan"),
+                       sim=info["sim"], log=info["log"], run_id=res.run_id, analysis=a)  # fmt: skip
+            records.append(rec)
+    finally:
+        con.close()
+    return records
+
+
+def _fmt(v, digits=2) -> str:
+    return "–" if v is None else f"{v:.{digits}f}"
+
+
+def write_report(out_dir: Path, records: list[dict]) -> Path:
+    """report.md with the tables, the thesis's numbers, the ratios, the findings and the figures."""
+    import datetime as dt
+    from importlib import metadata
+
+    import sim
+    from planner_service import DEFAULT_MAP
+    from planner_service.maps import sha256_file
+
+    versions = ", ".join(
+        f"{lib} {metadata.version(lib)}" for lib in ("casadi", "numpy", "rosbags", "mcap", "duckdb")
+    )
+    lines = ["# Simulation study: the OCP-TP against TRF, A-PP and the docking MPC", "",
+             f"Made by `dock study` (ferry-dock {sim.__version__}) on {dt.datetime.now(dt.UTC):%Y-%m-%d %H:%M} UTC; "
+             f"map sha256 {sha256_file(DEFAULT_MAP)[:16]}…, seed 0, {versions}. Logs, trajectory files and the "
+             "DuckDB database are written beside this file (not committed).", "",
+             "Thesis §5.3-5.4 on the bundled Trondheim harbour (scenarios in `scenarios/`). Every run was planned,",
+             "simulated in closed loop (DP with feed-forward, NSCA, thruster dynamics, sensor faults) and analysed",
+             "from its MCAP log like a sea trial. E_mech = ∫Σ(|n_i|/n_max)³ dt; the thesis's E_mech is in its own",
+             "units, so compare ratios, not absolute values (DESIGN §8).", ""]  # fmt: skip
+    thesis_rows = [r for r in records if r.get("block", "thesis") == "thesis"]
+    for sc in sorted({r["scenario"] for r in thesis_rows}):
+        rows = [r for r in thesis_rows if r["scenario"] == sc]
+        base = next((r for r in rows if r["method"] == "ocp" and not r["wind"] and r.get("metrics")), None)
+        lines += [f"## Scenario {sc[1:]}", ""]
+        lines += ["| method | E_mech | ratio to OCP-TP | thesis E_mech (ratio) | IAE | thesis IAE | E_elec [kJ] | IAEW | C | AWT | DNO min [m] | clearance min [m] |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        for r in rows:
+            label = METHOD_NAMES[r["method"]] + (f" (wind {r['wind']})" if r["wind"] else "")
+            if r.get("error"):
+                lines.append(f"| {label} | {r['error']} |" + " |" * 10)
+                continue
+            m = r["metrics"]
+            ratio = (
+                m["E_mech"] / base["metrics"]["E_mech"]
+                if base and m["E_mech"] and base["metrics"]["E_mech"]
+                else None
+            )
+            th = THESIS.get((sc, r["method"])) if not r["wind"] else None
+            th_ratio = th[0] / THESIS[(sc, "ocp")][0] if th else None
+            thesis_e = f"{th[0]:.2f} ({th_ratio:.2f})" if th else "–"
+            lines.append(
+                f"| {label} | {_fmt(m['E_mech'])} | {_fmt(ratio)} | {thesis_e} | {_fmt(m['IAE'], 1)} | "
+                f"{th[1] if th else '–'} | {_fmt(m['E_elec_kJ'])} | {_fmt(m['IAEW'], 1)} | {_fmt(m['C'])} | "
+                f"{_fmt(m['AWT'], 1)} | {_fmt(m['DNO_min_m'])} | {_fmt(m['clearance_min_m'])} |"
+            )
+        lines += ["", _finding(sc, rows)]
+        for r in rows:
+            m = r.get("metrics") or {}
+            if m.get("clearance_min_m") is not None and m["clearance_min_m"] <= 0.0:
+                label = METHOD_NAMES[r["method"]] + (" in wind" if r["wind"] else "")
+                lines.append(f"\n**Contact**: in closed loop the hull of {label} touched land (clearance 0): the plan "
+                             f"was verified clear, the tracking errors of the DP at the berth were not.")  # fmt: skip
+        lines.append("")
+        figs = write_figures(out_dir, sc, rows)
+        lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
+    lines += feedforward_section(records) + wind_section(records)
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _m(r: dict, key: str):
+    return (r.get("metrics") or {}).get(key)
+
+
+def feedforward_section(records: list[dict]) -> list[str]:
+    """Calm runs with the thesis's feed-forward (3.30) beside the full one (inverse dynamics with C)."""
+    pairs = []
+    for r in records:
+        if r.get("block") == "full":
+            twin = next((t for t in records if t.get("block") == "thesis" and not t["wind"]
+                         and (t["scenario"], t["method"]) == (r["scenario"], r["method"])), None)  # fmt: skip
+            if twin:
+                pairs.append((twin, r))
+    if not pairs:
+        return []
+    lines = ["## Feed-forward: thesis (3.30) against full (with C(ν_d)ν_d)", "",
+             "The same plans flown with the two feed-forwards of `dock simulate --feedforward` (calm water).", "",
+             "| scenario | method | IAE thesis | IAE full | E_elec thesis [kJ] | E_elec full [kJ] | contacts thesis | contacts full |",
+             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    better = 0
+    for a, b in pairs:
+        lines.append(f"| {a['scenario']} | {METHOD_NAMES[a['method']]} | {_fmt(_m(a, 'IAE'), 1)} | {_fmt(_m(b, 'IAE'), 1)} | "
+                     f"{_fmt(_m(a, 'E_elec_kJ'))} | {_fmt(_m(b, 'E_elec_kJ'))} | {_fmt(_m(a, 'contacts'), 0)} | "
+                     f"{_fmt(_m(b, 'contacts'), 0)} |")  # fmt: skip
+        if _m(a, "IAE") is not None and _m(b, "IAE") is not None and _m(b, "IAE") < _m(a, "IAE"):
+            better += 1
+    lines += [
+        "",
+        f"**Finding**: the full feed-forward tracked better (lower IAE) in {better} of {len(pairs)} runs.",
+        "",
+    ]
+    return lines
+
+
+def wind_section(records: list[dict]) -> list[str]:
+    """S1 and S3 in 6 and 10 m/s from 315°: plan and feed-forward variants, contacts first."""
+    rows = [r for r in records if r.get("block") == "wind" or r.get("key") == "s3-ocp-wind"]
+    if not rows:
+        return []
+    from analytics.berthing import BERTHING_SPEED_LIMIT_MPS
+
+    lines = ["## Wind block: calm and forecast-aware plans, feed-forward and re-planning", "",
+             "OCP-TP in a gusty wind from 315° (gusts 20 % of the mean, 8 s), seed 0. A contact is any touch of the "
+             f"hull with land (fender reaction in the simulator); impacts below {BERTHING_SPEED_LIMIT_MPS:g} m/s are "
+             "gentle (PIANC WG33 2002). The anemometer variant feeds forward the measured wind load (1 s lag) "
+             "instead of the forecast mean: it goes beyond the design document.", "",
+             "| scenario | wind [m/s] | variant | contacts | max impact [m/s] | berthing [m/s] | clearance min [m] | E_elec [kJ] | IAE | re-plans ok/kept |",
+             "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    order = {v: i for i, v in enumerate(WIND_BLOCK_VARIANTS)}
+    rows.sort(key=lambda r: (r["scenario"], float(r["wind"].split("@")[0]),
+                             order.get((r["feedforward"], r["forecast"], r["replan_s"]), 99)))  # fmt: skip
+    for r in rows:
+        label = (f"{'forecast' if r['forecast'] else 'calm'} plan + {r['feedforward']} FF"
+                 + (f" + re-plan {r['replan_s']:g} s" if r["replan_s"] else ""))  # fmt: skip
+        if r.get("error"):
+            lines.append(
+                f"| {r['scenario']} | {r['wind'].split('@')[0]} | {label} | {r['error']} |" + " |" * 6
+            )
+            continue
+        sim_s = r.get("sim") or {}
+        replans = f"{sim_s.get('replans', 0)}/{sim_s.get('replan_failures', 0)}" if r["replan_s"] else "–"
+        lines.append(f"| {r['scenario']} | {r['wind'].split('@')[0]} | {label} | {_fmt(_m(r, 'contacts'), 0)} | "
+                     f"{_fmt(_m(r, 'impact_speed_max_mps'))} | {_fmt(_m(r, 'berthing_speed_mps'))} | "
+                     f"{_fmt(_m(r, 'clearance_min_m'))} | {_fmt(_m(r, 'E_elec_kJ'))} | {_fmt(_m(r, 'IAE'), 1)} | {replans} |")  # fmt: skip
+    lines += ["", _wind_finding(rows), ""]
+    return lines
+
+
+def _wind_finding(rows: list[dict]) -> str:
+    done = [r for r in rows if _m(r, "contacts") is not None]
+    if not done:
+        return "**Finding**: no wind run finished."
+    parts = []
+    for ff, forecast, replan in WIND_BLOCK_VARIANTS:
+        group = [
+            r for r in done if (r["feedforward"], r["forecast"], r["replan_s"]) == (ff, forecast, replan)
+        ]
+        if group:
+            touched = sum(_m(r, "contacts") > 0 for r in group)
+            worst = max(_m(r, "impact_speed_max_mps") or 0.0 for r in group)
+            label = f"{'forecast' if forecast else 'calm'} plan + {ff} FF" + (
+                f" + re-plan {replan:g} s" if replan else ""
+            )
+            parts.append(f"{label}: {touched} of {len(group)} runs touched (max impact {worst:.2f} m/s)")
+    return "**Finding** (counted from the table): " + "; ".join(parts) + "."
+
+
+def _finding(sc: str, rows: list[dict]) -> str:
+    calm = [r for r in rows if not r["wind"] and r.get("metrics") and r["metrics"].get("E_mech") is not None]
+    ocp = next((r for r in calm if r["method"] == "ocp"), None)
+    others = [r for r in calm if r["method"] != "ocp"]
+    if ocp is None or not others:
+        return "**Finding**: not enough runs in this scenario to compare."
+    best = min(others, key=lambda r: r["metrics"]["E_mech"])
+    e0, e1 = ocp["metrics"]["E_mech"], best["metrics"]["E_mech"]
+    el0, el1 = ocp["metrics"].get("E_elec_kJ"), best["metrics"].get("E_elec_kJ")
+    dur = {r["method"]: r["sim"]["duration_s"] for r in calm}
+    if e0 <= e1:
+        text = (f"**Finding**: the thesis's result holds here: OCP-TP used the least mechanical energy of the automatic "
+                f"methods, {100 * (1 - e0 / e1):.0f} % less than the next best ({METHOD_NAMES[best['method']]}, "
+                f"{e1:.2f} against {e0:.2f})")  # fmt: skip
+        if el0 is not None and el1 is not None:
+            text += f"; electrical energy {el0:.1f} kJ against {el1:.1f} kJ"
+        return text + "."
+    return (f"**Finding**: the thesis's result does not hold here: {METHOD_NAMES[best['method']]} used "
+            f"{100 * (1 - e1 / e0):.0f} % less mechanical energy than OCP-TP ({e1:.2f} against {e0:.2f}). Runs "
+            f"lasted {', '.join(f'{METHOD_NAMES[k]} {v:.0f} s' for k, v in dur.items())}; the OCP-TP minimises its "
+            f"model's energy for a fixed duration, so a method that takes longer, or a closed loop whose DP "
+            f"corrections cost more than planned, can come out lower.")  # fmt: skip
+
+
+def write_figures(out_dir: Path, sc: str, rows: list[dict]) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    from planner_service import DEFAULT_MAP
+    from planner_service.maps import load_map
+    from planner_service.plotting import draw_map, new_figure, save_figure
+
+    ok = [r for r in rows if r.get("analysis") is not None and "north" in r["analysis"].series]
+    if not ok:
+        return []
+    colours = {"ocp": "tab:red", "trf": "tab:orange", "app": "tab:blue", "mpc": "tab:purple"}
+    figs = []
+    fig, ax = new_figure((8, 8))
+    pts = np.vstack([np.c_[r["analysis"].series["north"], r["analysis"].series["east"]] for r in ok])
+    centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    draw_map(ax, load_map(DEFAULT_MAP), centre, 0.5 * float(np.ptp(pts, axis=0).max()) + 20)
+    for r in ok:
+        s = r["analysis"].series
+        ax.plot(s["east"], s["north"], color=colours[r["method"]], ls="--" if r["wind"] else "-",
+                label=METHOD_NAMES[r["method"]] + (" wind" if r["wind"] else ""))  # fmt: skip
+    ax.legend(fontsize=8)
+    ax.set_title(f"Scenario {sc[1:]}: trajectories")
+    figs.append(out_dir / f"{sc}_trajectories.png")
+    save_figure(fig, figs[-1])
+    panels = [("north", "north [m]", 1), ("east", "east [m]", 1), ("heading", "heading [deg]", 180 / np.pi),
+              ("E_mech", "E_mech", 1), ("DNO_m", "DNO [m]", 1), ("IAE", "IAE", 1)]  # fmt: skip
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 13), sharex=True)
+    for ax, (key, label, scale) in zip(axes, panels):
+        for r in ok:
+            s = r["analysis"].series
+            if key in s:
+                ax.plot(r["analysis"].t, s[key] * scale, color=colours[r["method"]], ls="--" if r["wind"] else "-",
+                        label=METHOD_NAMES[r["method"]] + (" wind" if r["wind"] else ""))  # fmt: skip
+        ax.set_ylabel(label)
+        ax.grid(True, lw=0.3)
+    axes[0].legend(fontsize=8, ncol=4)
+    axes[-1].set_xlabel("time [s]")
+    axes[0].set_title(f"Scenario {sc[1:]}: pose, accumulated energy, DNO and IAE")
+    figs.append(out_dir / f"{sc}_series.png")
+    save_figure(fig, figs[-1])
+    return figs
+
+
+RECORD_KEYS = ("key", "scenario", "method", "wind", "block", "feedforward", "forecast", "replan_s", "metrics",
+               "unavailable", "error")  # fmt: skip
+
+
+def records_json(records: list[dict]) -> str:
+    out = []
+    for r in records:
+        rec = {k: r.get(k) for k in RECORD_KEYS}
+        sim_summary = r.get("sim") or {}
+        rec["sim"] = {k: sim_summary.get(k) for k in ("contacts", "max_impact_speed_mps", "max_penetration_m",
+                                                      "min_clearance_m", "replans", "replan_failures", "replan_time_max_s")}  # fmt: skip
+        out.append(rec)
+    return json.dumps({"runs": out})
+
+
+def study_command(
+    out: Path = typer.Option(
+        Path("report"), "--out", help="Folder for the logs, the database, report.md and figures."
+    ),
+    jobs: int = typer.Option(2, "--jobs", help="Runs flown in parallel."),
+    only: str = typer.Option(None, "--only", help="A part of the matrix, e.g. s1:ocp,s1:trf or s3:ocp:wind."),
+    as_json: bool = typer.Option(False, "--json", help='Print {"runs": [...]} as one JSON object.'),
+) -> None:
+    """Run the thesis's simulation study (S1 OCP-TP/TRF/A-PP/MPC, S2 OCP-TP/A-PP, S3 OCP-TP/A-PP and
+    OCP-TP in wind), the same with the full feed-forward, and the wind block (S1, S3 in 6 and 10 m/s).
+
+    Examples:
+      dock study --out report --jobs 2
+      dock study --only s1:ocp,s1:app --json
+      dock study --only s3-ocp-w6-forecast-full,s3-ocp-w6-forecast-anemometer
+    """
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.table import Table
+
+    from analytics.cli import COLUMNS, _fmt
+
+    if not 1 <= jobs <= 32:
+        raise InputError(f"--jobs {jobs}: must be in 1..32")
+    runs = parse_only(only)
+    console = Console(stderr=True)
+    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=console,
+                  disable=not sys.stderr.isatty()) as bar:  # fmt: skip
+        task = bar.add_task(f"study: {len(runs)} runs", total=len(runs))
+        records = run_study(
+            out, runs, jobs, progress=lambda r: bar.update(task, advance=1, description=f"flown {r.key}")
+        )
+    report = write_report(out, records)
+    if as_json:
+        typer.echo(records_json(records))
+        return
+    t = Table(title=f"study ({report})")
+    t.add_column("scenario")
+    t.add_column("method")
+    for _, title in COLUMNS:
+        t.add_column(title, justify="right")
+    for r in records:
+        t.add_row(r["scenario"], r["key"], *(_fmt(r["metrics"].get(k)) for k, _ in COLUMNS))
+    Console().print(t)
+    Console().print(f"report: {report}")
