@@ -16,9 +16,9 @@ from rich.table import Table
 from sim.errors import InputError
 
 COLUMNS = (("E_elec_kJ", "E_elec [kJ]"), ("E_mech", "E_mech"), ("IAE", "IAE"), ("IAEW", "IAEW"),
-           ("DNO_min_m", "DNO min [m]"), ("clearance_min_m", "clearance min [m]"), ("C", "C"), ("AWT", "AWT"),
-           ("contacts", "contacts"), ("impact_speed_max_mps", "impact [m/s]"),
-           ("berthing_speed_mps", "berthing [m/s]"))  # fmt: skip
+           ("DNO_min_m", "DNO min [m]"), ("clearance_min_m", "clearance min [m]"), ("C", "C"), ("AWT", "AWT"))  # fmt: skip
+BERTH_COLUMNS = (("contacts", "contacts"), ("impact_speed_max_mps", "max impact [m/s]"),
+                 ("berthing_speed_mps", "berthing speed [m/s]"))  # fmt: skip
 
 
 def _fmt(v) -> str:
@@ -124,6 +124,7 @@ def analyze(
         t.add_column(title, justify="right")
     t.add_row(escape(label), *(_fmt(analysis.metrics.get(k)) for k, _ in COLUMNS))
     out.print(t)
+    out.print(berthing_table(analysis.metrics, label))
     for k, reason in analysis.unavailable.items():
         out.print(f"unavailable: {k}: {escape(reason)}")
     for k, f in analysis.filter.items():
@@ -140,6 +141,20 @@ def analyze(
         out.print(f"wrote {len(written)} Parquet files to {export_parquet}")
     if plots:
         out.print(f"wrote {len(figures)} figures to {plots}")
+
+
+def berthing_table(metrics: dict, label: str) -> Table:
+    """Contacts, impact and berthing speed (DESIGN §7b), with the threshold they are judged by."""
+    from analytics.berthing import BERTHING_SPEED_LIMIT_MPS
+
+    t = Table(title=f"berthing (gentle below {BERTHING_SPEED_LIMIT_MPS:g} m/s, PIANC WG33 2002)")
+    t.add_column("run")
+    for _, title in BERTH_COLUMNS:
+        t.add_column(title, justify="right")
+    cells = [f"{int(v)}" if k == "contacts" and v is not None else _fmt(v) for k, v in
+             ((k, metrics.get(k)) for k, _ in BERTH_COLUMNS)]  # fmt: skip
+    t.add_row(escape(label), *cells)
+    return t
 
 
 def compare(
@@ -192,6 +207,10 @@ def compare(
                 cells.append(f"[bold green]{_fmt(v)}{mark}[/]" if mark else _fmt(v))
             t.add_row(escape(k[1]), str(k[2]), *cells)
         console.print(t)
+        for k in keys:
+            if table[k].get("contacts"):
+                console.print(f"{escape(k[1])} run {k[2]}: {int(table[k]['contacts'])} contact(s) with land, max impact "
+                              f"{_fmt(table[k].get('impact_speed_max_mps'))} m/s")  # fmt: skip
 
 
 def show_analysis(analysis, harbour, rrd: Path | None, spawn: bool, name: str) -> list[str]:

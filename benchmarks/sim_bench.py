@@ -2,7 +2,9 @@
 
 Plans S3 once, then runs the closed loop and writes the MCAP log `--runs` times (and once as a ROS 1
 bag), reporting the median wall time of each stage and the real-time factor (simulated seconds per
-wall second) on one core. Usage: .venv/bin/python benchmarks/sim_bench.py [--runs 5]
+wall second) on one core; side by side in the same run, the closed loop with the contact checks
+against the bundled map, and with re-planning every 10 s (re-plan solve times p50/p95/max).
+Usage: .venv/bin/python benchmarks/sim_bench.py [--runs 5]
 """
 
 from __future__ import annotations
@@ -17,6 +19,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import numpy as np  # noqa: E402
+
+from dock.replan import fly_with_replanning  # noqa: E402
+from dock.simulate import land_contact  # noqa: E402
 from planner_service import SCENARIOS_DIR  # noqa: E402
 from planner_service.planner import PlanOptions, plan  # noqa: E402
 from planner_service.scenarios import load_checked  # noqa: E402
@@ -38,9 +44,19 @@ def main() -> None:
     r = plan(params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=True))
     cfg = SimConfig()
     simulate(params, r.t, r.x, cfg)  # warm-up: builds (and compiles, first time only) the plant
-    sim_s, mcap_s, bag_s = [], [], []
+    land = land_contact(params, harbour)
+    simulate(params, r.t, r.x, cfg, land=land)  # warm-up of the per-step plant
+    sim_s, mcap_s, bag_s, contact_s, replan_s, solves = [], [], [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.runs):
+            t0 = time.perf_counter()
+            simulate(params, r.t, r.x, cfg, land=land)
+            contact_s.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            rlog = fly_with_replanning(params, harbour, r.t, r.x, r.u, PlanOptions(max_time_s=sc.max_time_s),
+                                       cfg, 10.0, land=land)  # fmt: skip
+            replan_s.append(time.perf_counter() - t0)
+            solves += [rec.solve_time_s for rec in rlog.replans]
             t0 = time.perf_counter()
             log = simulate(params, r.t, r.x, cfg)
             t1 = time.perf_counter()
@@ -66,6 +82,16 @@ def main() -> None:
         f"| + ROS 1 bag log instead (1 run) | {sim_m + bag_s[0]:.3f} | {simulated / (sim_m + bag_s[0]):.0f}x |"
     )
     print(f"| MCAP writing alone | {mcap_m:.3f} | {n / mcap_m:.0f} messages/s |")
+    con_m, rep_m = statistics.median(contact_s), statistics.median(replan_s)
+    print(f"| closed loop with contact checks (bundled map) | {con_m:.3f} | {simulated / con_m:.0f}x "
+          f"({con_m / sim_m:.2f}x the loop without) |")  # fmt: skip
+    print(
+        f"| closed loop with contact checks + re-planning every 10 s | {rep_m:.3f} | {simulated / rep_m:.0f}x |"
+    )
+    q = np.percentile(solves, [50, 95, 100])
+    bad = sum(rec.status != "ok" for rec in rlog.replans)
+    print(f"re-plans: {len(solves)} solves over {args.runs} runs ({len(rlog.replans)} a run, {bad} kept back in the "
+          f"last run); solve time p50 {q[0]:.3f} s, p95 {q[1]:.3f} s, max {q[2]:.3f} s (period 10 s)")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -148,7 +148,8 @@ def demo(
         log_path = out_dir / f"{name}.mcap"
         simulate_command(out_dir / f"{name}.traj.json", log_path, wind=None, current=None, seed=0, log_format="mcap",
                          extra_time=30.0, allow_unsafe=False, no_faults=False, as_json=False, method="plan",
-                         scenario=None, rrd=None, spawn=False)  # fmt: skip
+                         scenario=None, rrd=None, spawn=False, map_file=None, force_map=False, feedforward="full",
+                         replan_every=None)  # fmt: skip
         analyze(log_path, db=out_dir / "trials.duckdb", map_file=None, topics=None, scenario=name, method="ocp",
                 nominal_voltage=None, as_json=False, plots=None, export_parquet=None, salvage=False,
                 rrd=out_dir / f"{name}.rrd", spawn=False)  # fmt: skip

@@ -124,7 +124,9 @@ def parse_only(text: str | None) -> list[Run]:
         match = [r for r in runs if r.block == "thesis" and (r.scenario, r.method, r.wind is not None)
                  == (bits[0], bits[1], len(bits) == 3)]  # fmt: skip
         if not match:
-            raise InputError(f"--only {part!r}: not in the thesis matrix (e.g. TRF and MPC only run S1)")
+            raise InputError(
+                f"--only {part!r}: not every run is in the thesis matrix (e.g. TRF and MPC only run S1)"
+            )
         chosen += match
     return list(dict.fromkeys(chosen))
 
@@ -491,7 +493,7 @@ def study_command(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
 
-    from analytics.cli import COLUMNS, _fmt
+    from analytics.cli import BERTH_COLUMNS, COLUMNS, _fmt
 
     if not 1 <= jobs <= 32:
         raise InputError(f"--jobs {jobs}: must be in 1..32")
@@ -510,9 +512,9 @@ def study_command(
     t = Table(title=f"study ({report})")
     t.add_column("scenario")
     t.add_column("method")
-    for _, title in COLUMNS:
+    for _, title in COLUMNS + BERTH_COLUMNS:
         t.add_column(title, justify="right")
     for r in records:
-        t.add_row(r["scenario"], r["key"], *(_fmt(r["metrics"].get(k)) for k, _ in COLUMNS))
+        t.add_row(r["scenario"], r["key"], *(_fmt(r["metrics"].get(k)) for k, _ in COLUMNS + BERTH_COLUMNS))
     Console().print(t)
     Console().print(f"report: {report}")

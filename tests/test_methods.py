@@ -95,6 +95,9 @@ def test_reduced_study_runs_and_reports(run_cli, tmp_path):
             "clearance_min_m",
             "C",
             "AWT",
+            "contacts",
+            "impact_speed_max_mps",
+            "berthing_speed_mps",
         }
     report = (tmp_path / "report" / "report.md").read_text()
     assert "| OCP-TP |" in report and "0.56 (1.00)" in report and "**Finding**" in report

@@ -73,7 +73,7 @@ def test_a_log_with_missing_signals_still_gets_its_views(run_cli, tmp_path, monk
     import sim.logwriter as lw
 
     keep = {tp: mt for tp, mt in lw.topics(2).items() if "motor_state" not in tp and "reference" not in tp}
-    monkeypatch.setattr(lw, "topics", lambda n: keep)
+    monkeypatch.setattr(lw, "topics", lambda n, **_: keep)
     original = lw.encoded_messages
     monkeypatch.setattr(
         lw, "encoded_messages", lambda *a, **k: [m for m in original(*a, **k) if m[1] in keep]

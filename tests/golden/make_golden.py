@@ -13,8 +13,8 @@ sys.path.insert(0, str(HERE.parents[1]))
 
 from analytics.analyze import analyze_run  # noqa: E402
 from analytics.ingest import connect, ingest  # noqa: E402
-from dock.study import Run, fly  # noqa: E402
 from analytics.topicmap import load_topic_map  # noqa: E402
+from dock.study import Run, fly  # noqa: E402
 from planner_service import DEFAULT_MAP  # noqa: E402
 from planner_service.maps import load_map  # noqa: E402
 from sim.vessel import load_vessel  # noqa: E402

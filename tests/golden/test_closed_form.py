@@ -128,7 +128,7 @@ def test_missing_signals_are_listed_and_their_metrics_unavailable(run_cli, tmp_p
     import sim.logwriter as lw
 
     keep = {tp: mt for tp, mt in lw.topics(2).items() if "motor_state" not in tp}
-    monkeypatch.setattr(lw, "topics", lambda n: keep)
+    monkeypatch.setattr(lw, "topics", lambda n, **_: keep)
     original = lw.encoded_messages
     monkeypatch.setattr(lw, "encoded_messages",
                         lambda *a, **k: [m for m in original(*a, **k) if "motor_state" not in m[1]])  # fmt: skip
