@@ -49,6 +49,17 @@ def test_unary_plan(stub, scenarios, harbour):
     assert resp.request_id
 
 
+def test_forecast_aware_plan_over_grpc(stub, scenarios, harbour):
+    """The optional forecast of a request reaches the planner and is recorded in the trajectory."""
+    req = request_for(scenarios, harbour, "s1")
+    req.forecast.CopyFrom(pb.Forecast(wind_speed_mps=6.0, wind_from_deg=315.0))
+    resp = stub.Plan(req, timeout=120)
+    assert resp.ok, resp.reason
+    assert resp.trajectory.forecast.wind_speed_mps == 6.0
+    calm = stub.Plan(request_for(scenarios, harbour, "s1"), timeout=120)
+    assert resp.trajectory.energy > calm.trajectory.energy  # the wind costs energy the calm plan does not see
+
+
 def test_streamed_plan_reports_progress(stub, scenarios, harbour):
     kinds = [
         ev.WhichOneof("event") for ev in stub.PlanStream(request_for(scenarios, harbour, "s2"), timeout=120)
@@ -139,6 +150,16 @@ def test_cancellation_stops_the_solve(server, stub, scenarios, harbour):
             "inside land polygon 26",
         ),
         (lambda r: setattr(r, "map_json", " " * (9 * 1024 * 1024)), grpc.StatusCode.RESOURCE_EXHAUSTED, ""),
+        (
+            lambda r: setattr(r.forecast, "wind_speed_mps", 25.0),
+            grpc.StatusCode.INVALID_ARGUMENT,
+            "outside the wind model's validity (0..20 m/s)",
+        ),
+        (
+            lambda r: setattr(r.forecast, "current_towards_deg", math.nan),
+            grpc.StatusCode.INVALID_ARGUMENT,
+            "current direction nan must be finite",
+        ),
     ],
 )
 def test_bad_requests(stub, scenarios, harbour, edit, code, message):
