@@ -44,7 +44,7 @@ def main() -> None:
     r = plan(params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=True))
     cfg = SimConfig()
     simulate(params, r.t, r.x, cfg)  # warm-up: builds (and compiles, first time only) the plant
-    land = land_contact(params, harbour)
+    land = land_contact(params, harbour, r.x[:2].T)
     simulate(params, r.t, r.x, cfg, land=land)  # warm-up of the per-step plant
     sim_s, mcap_s, bag_s, contact_s, replan_s, solves = [], [], [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:

@@ -134,7 +134,7 @@ def simulate_command(
                   transient=True, disable=not sys.stderr.isatty()) as bar:  # fmt: skip
         task = bar.add_task("simulating", total=1.0)
         live = LiveView(params, traj.message.provenance.scenario or trajectory.name) if spawn else None
-        land = land_contact(params, harbour)
+        land = land_contact(params, harbour, traj.x[:2].T)
         progress = lambda f: bar.update(task, completed=f)  # noqa: E731
         if replan_every is not None:
             from dock.replan import fly_with_replanning
@@ -180,10 +180,13 @@ def resolve_map(msg, map_file: Path | None, force: bool, where: Path):
                      f"{msg.frame.name!r}: give --map for the contact checks")  # fmt: skip
 
 
-def land_contact(params, harbour):
-    from sim.contact import LandContact
+def land_contact(params, harbour, track=None):
+    """The contact checks against a map's land, clipped to 100 m around `track` ((K, 2) [north,
+    east]: the plan, or start and goal) when given."""
+    from sim.contact import LandContact, around_track
 
-    return LandContact(params, [p.vertices for p in harbour.polygons])
+    region = around_track(np.asarray(track, dtype=float)) if track is not None else None
+    return LandContact(params, [p.vertices for p in harbour.polygons], region=region)
 
 
 def plan_forecast(msg):
@@ -240,7 +243,13 @@ def _simulate_mpc(params, scenario_path: Path, output: Path, cfg, log_format, as
 
     sc, harbour, _ = load_checked(scenario_path)
     log, report = run_mpc(
-        params, harbour, sc.start, sc.goal, sc.max_time_s, cfg, land=land_contact(params, harbour)
+        params,
+        harbour,
+        sc.start,
+        sc.goal,
+        sc.max_time_s,
+        cfg,
+        land=land_contact(params, harbour, np.array([sc.start[:2], sc.goal[:2]])),
     )
     record = run_record(cfg, sc.name, "mpc", cfg.seed, {
         "scenario_file": str(scenario_path), "scenario_sha256": sha256_file(scenario_path),

@@ -150,7 +150,6 @@ def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0) -> dict:
     params = load_vessel()
     scenario_path = SCENARIOS_DIR / f"{run.scenario}.toml"
     sc, harbour, _ = load_checked(scenario_path)
-    land = land_contact(params, harbour)
     forecast = parse_forecast(run.wind, None) if run.forecast else Forecast()
     cfg = SimConfig(seed=seed, wind=parse_wind(run.wind) if run.wind else WindConfig(), log_hz=log_hz,
                     feedforward=run.feedforward, forecast=forecast)  # fmt: skip
@@ -163,6 +162,9 @@ def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0) -> dict:
     if run.method == "mpc":
         from planner_service.mpc import run_mpc
 
+        land = land_contact(
+            params, harbour, np.array([sc.start[:2], sc.goal[:2]])
+        )  # the MPC's region is 60 m
         log, report = run_mpc(params, harbour, sc.start, sc.goal, sc.max_time_s, cfg, land=land)
         info["plan"] = {"replans": report["replans"], "statuses": report["statuses"]}
     else:
@@ -175,6 +177,7 @@ def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0) -> dict:
         write_trajectory(traj, traj_path)
         info["plan"] = result.summary()
         info["trajectory"] = str(traj_path)
+        land = land_contact(params, harbour, result.x[:2].T)
         if run.replan_s:
             log = fly_with_replanning(params, harbour, result.t, result.x, result.u, options, cfg, run.replan_s,
                                       forecast, land)  # fmt: skip

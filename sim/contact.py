@@ -85,15 +85,25 @@ class LandContact:
     """The land polygons a hull can touch, with a spatial index, and the contact law.
 
     `polygons` are (K, 2) arrays of [north, east] vertices (sim never sees a map file: the caller
-    passes the polygons).
+    passes the polygons). `region` (north_min, north_max, east_min, east_max) clips them to where the
+    vessel can be: a quay that is a long polygon costs a distance computation per vertex, and
+    clipping keeps the per-step checks cheap (the cut edges lie at the region's border, far from the
+    track; see `around_track`).
     """
 
     params: VesselParams
     polygons: list[np.ndarray]
     fender: FenderModel = field(default_factory=FenderModel)
+    region: tuple[float, float, float, float] | None = None
 
     def __post_init__(self) -> None:
-        self.shapes = [shapely.Polygon(np.asarray(p, dtype=float)) for p in self.polygons]
+        shapes = [shapely.Polygon(np.asarray(p, dtype=float)) for p in self.polygons]
+        if self.region is not None:
+            n0, n1, e0, e1 = self.region
+            clip = shapely.box(n0, e0, n1, e1)
+            parts = [shapely.intersection(s, clip) for s in shapes if s.intersects(clip)]
+            shapes = [g for part in parts for g in getattr(part, "geoms", [part]) if g.geom_type == "Polygon"]
+        self.shapes = [shapely.Polygon(s.exterior) for s in shapes if not s.is_empty]
         self.tree = STRtree(self.shapes)
         self.boundaries = [s.exterior for s in self.shapes]
         self.vertices = [np.asarray(s.exterior.coords)[:-1] for s in self.shapes]
@@ -128,6 +138,18 @@ class LandContact:
         out = np.full(states.shape[1], np.inf)
         np.minimum.at(out, i_hull, dist)
         return out
+
+    def min_clearance(self, states: np.ndarray) -> float:
+        """The smallest hull clearance over states (6, K), exactly, computing hull distances only
+        where they can be smallest: a hull is never nearer land than its centre's distance less the
+        hull radius, nor farther than its centre's distance."""
+        if not self.shapes or states.shape[1] == 0:
+            return math.inf
+        _, centre = self.tree.query_nearest(
+            shapely.points(states[:2].T), return_distance=True, all_matches=False
+        )
+        candidates = np.flatnonzero(centre <= centre.min() + self.radius)
+        return float(self.clearances(states[:, candidates]).min())
 
     def touches(self, state) -> list[_Touch]:
         """Every penetrating point of the hull at `state`, with its push-out normal and depth."""
@@ -183,6 +205,12 @@ class LandContact:
         headroom for acceleration): land farther than this cannot be touched within the period."""
         speed = math.hypot(float(state[3]), float(state[4])) + abs(float(state[5])) * self.radius
         return 2.0 * (speed + 0.5) * dt + 0.02
+
+
+def around_track(points: np.ndarray, margin_m: float = 100.0) -> tuple[float, float, float, float]:
+    """A `LandContact.region` holding every point (K, 2) [north, east] with `margin_m` to spare."""
+    lo, hi = points.min(axis=0) - margin_m, points.max(axis=0) + margin_m
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
 def _nearest_on_ring(corners: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float]:

@@ -218,7 +218,7 @@ class ClosedLoop:
 
     def log(self) -> SimLog:
         arrays = {key: (np.array(val) if key == "t" else np.array(val).T) for key, val in self.rows.items()}
-        clearance = float(self.land.clearances(arrays["state"]).min()) if self.land is not None else None
+        clearance = self.land.min_clearance(arrays["state"]) if self.land is not None else None
         if self.contact.events:
             clearance = 0.0
         return SimLog(**arrays, goal=self.goal, start_time_ns=self.cfg.start_time_ns,

@@ -211,3 +211,8 @@ def test_forecast_travels_in_the_trajectory_file_and_into_the_feedforward(run_cl
     assert traj.message.forecast.wind_speed_mps == 6.0 and traj.message.forecast.wind_from_deg == 315.0
     assert traj.message.provenance.request.forecast.wind_speed_mps == 6.0
     assert plan_forecast(traj.message).wind.gust_intensity == 0.0  # a forecast is the mean, no gusts
+
+
+def test_min_clearance_shortcut_is_exact(plans, land):
+    for r in plans.values():
+        assert land.min_clearance(r.x) == pytest.approx(float(land.clearances(r.x).min()), abs=1e-12)
