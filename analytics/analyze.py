@@ -14,6 +14,14 @@ import numpy as np
 
 from analytics import metrics as M
 from analytics.berthing import berthing_metrics, gentle
+from analytics.electrical import (
+    PLAUSIBILITY_FACTOR,
+    RANGES,
+    TURNING_RPM,
+    choose_channel,
+    plausibility,
+    shaft_estimate_w,
+)
 from analytics.ingest import run_sql
 from analytics.topicmap import TopicMap, load_series, thruster_indices
 from planner_service.maps import HarbourMap
@@ -113,53 +121,32 @@ def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour:
         dict.fromkeys(missing[k] for k in ("north", "east", "heading") if k in missing)
     )
 
-    # --- thrusters: App. A filter on current and voltage, speeds and azimuths
+    # --- thrusters: live electrical channels (analytics.electrical), App. A filter, speeds, azimuths
     idx = thruster_indices(tmap, topics)
-    volts, amps, rpm, az = [], [], [], []
-    elec_reason = "" if idx else "no thruster topics found"
+    rpm, az = [], []
     for i in idx:
-        specs = {
-            k: type(s)(s.topic.format(i=i), s.field, s.unit, s.transform)
-            for k, s in tmap.thruster_signals.items()
-        }
-        for key, rng in (("voltage", M.VOLTAGE_RANGE), ("current", M.CURRENT_RANGE)):
-            s = get(f"{key}_{i}", specs[key], keep_nan=True)
-            if s is None:
-                elec_reason = elec_reason or missing[f"{key}_{i}"]
-                continue
-            filtered, replaced = M.app_a_filter(s.values, rng)
-            a.filter[f"{key}_{i}"] = {
-                "replaced": replaced,
-                "samples": len(s.values),
-                "valid_range": list(rng),
-            }
-            if filtered is None and key == "voltage" and nominal_voltage is not None:
-                filtered = np.full(len(s.values), float(nominal_voltage))
-                a.notes.append(f"voltage_{i}: no valid sample; assumed the nominal {nominal_voltage:g} V")
-                a.filter[f"{key}_{i}"]["assumed_nominal_v"] = float(nominal_voltage)
-            if filtered is None:
-                elec_reason = elec_reason or (f"{key}_{i}: no valid sample in {rng[0]:g}..{rng[1]:g}"
-                                              + (" (pass --nominal-voltage V to assume one)" if key == "voltage" else ""))  # fmt: skip
-                continue
-            series = type(s)(s.t_ns, filtered)
-            (volts if key == "voltage" else amps).append(_interp(t_ns, series))
+        specs = {k: s.for_thruster(i) for k, s in tmap.thruster_signals.items()}
         s = get(f"speed_{i}", specs["speed"])
         if s is not None:
             rpm.append(_interp(t_ns, s))
         s = get(f"azimuth_{i}", specs["azimuth"])
         if s is not None:
             az.append(_interp(t_ns, s, unwrap=True))
-
-    if pose_ok and not elec_reason and len(volts) == len(amps) == len(idx):
-        e = M.e_elec(t, volts, amps) / 1000.0
-        a.series["E_elec_kJ"] = e
+    power, elec_reason = _electrical_power(con, run_id, tmap, params, idx, t_ns, t, rpm, nominal_voltage, a)
+    if pose_ok and power is not None:
+        e = M.cumulative(t, power) / 1000.0
+        a.series["E_elec_kJ"], a.series["P_elec_W"] = e, power
         a.metrics["E_elec_kJ"] = float(e[-1])
-        if any("assumed" in n for n in a.notes):
+        sources = a.signals["electrical"]
+        if any(src.get("assumed_nominal_v") for src in sources.values()):
             a.notes.append("E_elec is computed with an assumed voltage")
+        for i, src in sources.items():
+            if src.get("plausibility", {}).get("flagged"):
+                a.notes.append(f"E_elec: thruster {i}'s electrical energy is {src['plausibility']['ratio']:.1f}x its "
+                               f"shaft-power estimate (k_P|n|^3/eta; plausible within {PLAUSIBILITY_FACTOR:g}x): "
+                               f"check {src['power']} (a bank's total current logged per motor?)")  # fmt: skip
     else:
-        unavailable(
-            "E_elec_kJ", pose_reason if not pose_ok else elec_reason or "current/voltage channels missing"
-        )
+        unavailable("E_elec_kJ", pose_reason if not pose_ok else elec_reason)
     if pose_ok and idx and len(rpm) == len(idx):
         e = M.e_mech(t, np.array(rpm), np.full(len(idx), tmap.max_rpm))
         a.series["E_mech"], a.metrics["E_mech"] = e, float(e[-1])
@@ -234,13 +221,73 @@ def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour:
         a.series["waypoint"] = np.array(
             [sig[k].values[-1] for k in ("waypoint_north", "waypoint_east", "waypoint_heading")]
         )
-    if pose_ok and volts and len(volts) == len(amps):
-        a.series["P_elec_W"] = sum(v * i for v, i in zip(volts, amps))
     if rpm:
         a.series["rpm"] = np.array(rpm)
     if az:
         a.series["azimuth"] = np.array(az)
     return a
+
+
+def _electrical_power(con, run_id, tmap, params, idx, t_ns, t, rpm, nominal_voltage, a):
+    """(sum of the thrusters' electrical power on t, "") or (None, why): analytics.electrical."""
+    if not idx:
+        return None, "no thruster topics found"
+    total, reasons = np.zeros(len(t)), []
+    a.signals["electrical"] = {}
+    for n, i in enumerate(idx):
+        specs = {k: s.for_thruster(i) for k, s in tmap.thruster_signals.items()}
+        speed = rpm[n] if n < len(rpm) else None
+        turning = speed is not None and bool(np.any(np.abs(speed) > TURNING_RPM))
+
+        def load(spec):
+            return load_series(con, run_id, spec, keep_nan=True)
+
+        ch = {
+            k: choose_channel(load, specs[k].alternatives(), k, turning)
+            for k in ("voltage", "current", "power")
+        }
+        info: dict = {"dead": {f"{k}.{f}": why for k, c in ch.items() for f, why in c.dead.items()}}
+        for k in ("voltage", "current"):
+            if ch[k].values is None and not ch[k].dead:  # not dead, simply not there
+                a.signals["missing"][f"{k}_{i}"] = next(iter(ch[k].missing.values()), "not in the log")
+            elif ch[k].values is not None:
+                a.signals["found"][f"{k}_{i}"] = f"{specs[k].topic} {ch[k].source}"
+        for k in ("voltage", "current"):
+            if ch[k].values is not None:
+                a.filter[f"{k}_{i}"] = {"replaced": ch[k].replaced, "samples": ch[k].samples, "source": ch[k].source,
+                                        "valid_range": list(RANGES[k])}  # fmt: skip
+        v, c, p = ch["voltage"], ch["current"], ch["power"]
+        if c.values is not None and v.values is None and nominal_voltage is not None:
+            volts = np.full(len(t), float(nominal_voltage))
+            info.update(
+                power=f"assumed {nominal_voltage:g} V x {c.source}", assumed_nominal_v=float(nominal_voltage)
+            )
+            a.notes.append(f"voltage_{i}: no live channel; assumed the nominal {nominal_voltage:g} V")
+            p_i = volts * np.interp(t_ns.astype(float), c.t_ns.astype(float), c.values)
+        elif v.values is not None and c.values is not None:
+            info["power"] = f"{v.source} x {c.source}"
+            p_i = np.interp(t_ns.astype(float), v.t_ns.astype(float), v.values) * np.interp(
+                t_ns.astype(float), c.t_ns.astype(float), c.values)  # fmt: skip
+        elif p.values is not None:
+            info["power"] = p.source
+            p_i = np.interp(t_ns.astype(float), p.t_ns.astype(float), p.values)
+        else:
+            k = "voltage" if v.values is None else "current"
+            why = "; ".join(f"{f}: {d}" for f, d in {**ch[k].missing, **ch[k].dead}.items()) or "no channel"
+            reasons.append(f"{k}_{i}: no live channel ({why})"
+                           + (" (pass --nominal-voltage V to assume one)" if k == "voltage" else ""))  # fmt: skip
+            a.signals["electrical"][str(i)] = info
+            continue
+        if speed is not None:
+            th = params.thrusters[i - 1] if 0 < i <= params.n_thrusters else params.thrusters[0]
+            info["plausibility"] = plausibility(
+                t, p_i, shaft_estimate_w(speed, th.k_power, params.drive_efficiency)
+            )
+        a.signals["electrical"][str(i)] = info
+        total += p_i
+    if reasons:
+        return None, reasons[0]
+    return total, ""
 
 
 def store_metrics(con, a: RunAnalysis) -> None:
@@ -252,6 +299,15 @@ def store_metrics(con, a: RunAnalysis) -> None:
         for k in METRIC_KEYS:
             run_sql(con, "INSERT INTO metrics VALUES (?, ?, ?, ?, ?, ?)",
                     [a.run["run_id"], k, a.metrics.get(k), UNITS[k], a.unavailable.get(k), now])  # fmt: skip
+        run_sql(
+            con,
+            "CREATE TABLE IF NOT EXISTS signal_sources (run_id INTEGER, thruster VARCHAR, source VARCHAR)",
+        )
+        run_sql(con, "DELETE FROM signal_sources WHERE run_id = ?", [a.run["run_id"]])
+        for i, info in a.signals.get("electrical", {}).items():
+            run_sql(
+                con, "INSERT INTO signal_sources VALUES (?, ?, ?)", [a.run["run_id"], i, json.dumps(info)]
+            )
         con.commit()
     except BaseException:
         con.rollback()

@@ -130,6 +130,11 @@ def analyze(
     for k, f in analysis.filter.items():
         if f["replaced"]:
             out.print(f"App. A filter: {k}: {f['replaced']} of {f['samples']} samples replaced")
+    for i, src in analysis.signals.get("electrical", {}).items():
+        dead = ", ".join(f"{k} ({why})" for k, why in src.get("dead", {}).items())
+        ratio = (src.get("plausibility") or {}).get("ratio")
+        out.print(f"thruster {i}: power = {escape(src.get('power', 'unavailable'))}" + (f"; dead: {escape(dead)}" if dead else "")
+                  + (f"; {ratio:.2f}x the shaft-power estimate" if ratio is not None else ""))  # fmt: skip
     if analysis.signals["missing"]:
         out.print(
             "missing signals: "

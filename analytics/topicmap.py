@@ -21,9 +21,17 @@ from sim.errors import InputError, read_toml
 @dataclass(frozen=True)
 class SignalSpec:
     topic: str
-    field: str
+    field: str  # the first field path
     unit: str = ""
     transform: str = ""
+    fallbacks: tuple[str, ...] = ()  # further field paths, tried in order when `field` is dead
+
+    def alternatives(self) -> list[SignalSpec]:
+        """One spec per field path, in the order they are tried."""
+        return [SignalSpec(self.topic, f, self.unit, self.transform) for f in (self.field, *self.fallbacks)]
+
+    def for_thruster(self, i: int) -> SignalSpec:
+        return SignalSpec(self.topic.format(i=i), self.field, self.unit, self.transform, self.fallbacks)
 
 
 @dataclass(frozen=True)
@@ -43,9 +51,11 @@ def _spec(entry, where: str) -> SignalSpec:
         raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
     if entry.get("transform", "") not in ("", "quaternion_yaw"):
         raise InputError(f"{where}: transform must be 'quaternion_yaw' or absent")
-    return SignalSpec(
-        str(entry["topic"]), str(entry["field"]), str(entry.get("unit", "")), str(entry.get("transform", ""))
-    )
+    fields = entry["field"] if isinstance(entry["field"], list) else [entry["field"]]
+    if not fields or not all(isinstance(f, str) and f for f in fields):
+        raise InputError(f"{where}: field must be a field path or a list of them (tried in order)")
+    return SignalSpec(str(entry["topic"]), fields[0], str(entry.get("unit", "")), str(entry.get("transform", "")),
+                      tuple(fields[1:]))  # fmt: skip
 
 
 def load_topic_map(override: str | Path | None = None) -> TopicMap:
