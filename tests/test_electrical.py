@@ -47,7 +47,7 @@ def write_milliampere_log(path, current_a: list[float], motor_voltage=math.nan, 
             text, _ = store.generate_msgdef(msgtype, ros_version=2)
             sid = w.register_schema(name=msgtype, encoding="ros2msg", data=text.encode())
             chans[topic] = (w.register_channel(topic=topic, message_encoding="cdr", schema_id=sid), msgtype)
-        for k, tk in enumerate(t):
+        for tk in t:
             ns = 1_700_000_000 * 10**9 + int(round(tk * 1e9))
             stamp = T_["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
             header = T_["std_msgs/msg/Header"](stamp=stamp, frame_id="piren")
