@@ -27,6 +27,7 @@ from analytics.topicmap import TopicMap, load_series, thruster_indices
 from planner_service.maps import HarbourMap
 from planner_service.obstacles import sector_box, sector_obstacles
 from planner_service.verify import hull_clearance
+from sim.errors import InputError
 from sim.vessel import VesselParams
 
 METRIC_KEYS = ("E_elec_kJ", "E_mech", "IAE", "IAEW", "DNO_min_m", "clearance_min_m", "C", "AWT",
@@ -48,12 +49,14 @@ class RunAnalysis:
     signals: dict[str, dict] = field(default_factory=lambda: {"found": {}, "missing": {}})
     notes: list[str] = field(default_factory=list)
     contacts: list[dict] = field(default_factory=list)  # analytics.berthing events
+    window: dict = field(default_factory=dict)  # the IAE window actually used
 
     def to_json(self) -> dict:
         return {
             "run": self.run,
             "metrics": {k: self.metrics.get(k) for k in METRIC_KEYS},
             "contacts": self.contacts,
+            "window": self.window,
             "unavailable": {k: v for k, v in self.unavailable.items() if k in METRIC_KEYS},
             "filter": self.filter,
             "signals": self.signals,
@@ -73,6 +76,15 @@ def _interp(t_ns: np.ndarray, s, unwrap: bool = False) -> np.ndarray:
     return np.interp(t_ns.astype(float), s.t_ns.astype(float), v)
 
 
+def _goal(sig, series) -> np.ndarray | None:
+    """The run's goal pose: its last waypoint, else its final reference pose."""
+    if all(sig.get(k) is not None for k in ("waypoint_north", "waypoint_east", "waypoint_heading")):
+        return np.array([sig[k].values[-1] for k in ("waypoint_north", "waypoint_east", "waypoint_heading")])
+    if "ref_north" in series:
+        return np.array([series["ref_north"][-1], series["ref_east"][-1], series["ref_heading"][-1]])
+    return None
+
+
 def body_velocity_from_pose(
     t: np.ndarray, north: np.ndarray, east: np.ndarray, heading: np.ndarray
 ) -> np.ndarray:
@@ -84,8 +96,61 @@ def body_velocity_from_pose(
     return np.vstack([c * vn + s * ve, -s * vn + c * ve, r])
 
 
+ARRIVAL_M, ARRIVAL_DEG = 0.5, 5.0  # the IAE window's "arrival": within 0.5 m and 5 deg of the goal
+
+
+@dataclass(frozen=True)
+class Window:
+    """The time window [s from the first pose] IAE (and IAEW) are integrated over. `end` None is the
+    end of the run; `end_at_arrival` ends it at the first sample within ARRIVAL_M and ARRIVAL_DEG of
+    the goal (the log's waypoint, else the final reference pose): one rule for every method."""
+
+    start: float = 0.0
+    end: float | None = None
+    end_at_arrival: bool = False
+
+    def describe(self) -> str:
+        end = (
+            "arrival (0.5 m, 5 deg)"
+            if self.end_at_arrival
+            else ("end of run" if self.end is None else f"{self.end:g} s")
+        )
+        return f"{self.start:g} s to {end}"
+
+
+def parse_window(text: str) -> Window:
+    """`START:END` in seconds; END may be `arrival` or empty (the end of the run), START empty = 0."""
+    try:
+        start_s, end_s = text.split(":")
+        start = float(start_s) if start_s.strip() else 0.0
+        end = None if end_s.strip() in ("", "arrival") else float(end_s)
+    except ValueError:
+        raise InputError(
+            f"--window {text!r}: expected START:END in seconds, END a number, 'arrival' or empty"
+        ) from None
+    if not np.isfinite(start) or start < 0 or (end is not None and not (np.isfinite(end) and end > start)):
+        raise InputError(f"--window {text!r}: needs 0 <= START < END, both finite")
+    return Window(start, end, end_s.strip() == "arrival")
+
+
+def _window_bounds(w: Window, t, north, east, heading, goal) -> tuple[float, float, str]:
+    end, note = (float(t[-1]) if w.end is None else min(w.end, float(t[-1]))), ""
+    if w.end_at_arrival:
+        if goal is None:
+            return w.start, end, "no goal in the log: the IAE window runs to the end"
+        d = np.hypot(north - goal[0], east - goal[1])
+        h = np.degrees(np.abs(np.remainder(heading - goal[2] + np.pi, 2 * np.pi) - np.pi))
+        hit = np.flatnonzero((d < ARRIVAL_M) & (h < ARRIVAL_DEG) & (t >= w.start))
+        if len(hit):
+            end = float(t[hit[0]])
+        else:
+            note = "never arrived within 0.5 m and 5 deg: the IAE window runs to the end"
+    return w.start, max(end, w.start), note
+
+
 def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour: HarbourMap | None,
-                nominal_voltage: float | None = None, harbour_reason: str = "") -> RunAnalysis:  # fmt: skip
+                nominal_voltage: float | None = None, harbour_reason: str = "",
+                window: Window = Window()) -> RunAnalysis:  # fmt: skip
     info = run_info(con, run_id)
     topics = {r[0] for r in run_sql(con, "SELECT topic FROM topics WHERE run_id = ?", [run_id])}
     found, missing = {}, {}
@@ -161,10 +226,18 @@ def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour:
         a.series.update(p_e=p_e, psi_e=psi_e, ref_north=_interp(t_ns, sig["ref_north"]),
                         ref_east=_interp(t_ns, sig["ref_east"]), ref_heading=_interp(t_ns, sig["ref_heading"], unwrap=True))  # fmt: skip
         v = M.iae(t, p_e, psi_e)
-        a.series["IAE"], a.metrics["IAE"] = v, float(v[-1])
+        goal = _goal(sig, a.series)
+        t0w, t1w, note = _window_bounds(window, t, north, east, np.remainder(heading, 2 * np.pi), goal)
+        a.window = {"start_s": t0w, "end_s": t1w, "rule": window.describe()}
+        if note:
+            a.notes.append(note)
+        iae_w = float(np.interp(t1w, t, v) - np.interp(t0w, t, v))
+        a.series["IAE"], a.metrics["IAE"] = v, iae_w
         if "E_elec_kJ" in a.series:
-            w = v * a.series["E_elec_kJ"]
-            a.series["IAEW"], a.metrics["IAEW"] = w, float(w[-1])
+            e = a.series["E_elec_kJ"]
+            w = v * e
+            a.series["IAEW"] = w
+            a.metrics["IAEW"] = iae_w * float(np.interp(t1w, t, e) - np.interp(t0w, t, e))
         else:
             unavailable("IAEW", "needs E_elec: " + a.unavailable["E_elec_kJ"])
     else:

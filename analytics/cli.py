@@ -51,16 +51,26 @@ def analyze(
     ),
     rrd: Path = typer.Option(None, "--rrd", help="Write the Rerun views to this .rrd file."),
     spawn: bool = typer.Option(False, "--spawn", help="Show the Rerun views in a viewer on 127.0.0.1."),
+    window: str = typer.Option(
+        None,
+        "--window",
+        help="IAE window START:END [s from the first pose]; END a number, 'arrival' (within "
+        "0.5 m and 5 deg of the goal) or empty (end of run). Default: the whole run.",
+    ),
 ) -> None:
     """Ingest a sea-trial log into DuckDB, filter current/voltage (App. A), compute the docking metrics.
+
+    IAE (and IAEW) are integrated over --window (default: the whole run); `dock study` uses 0:arrival
+    for every method, so runs that end at different times are compared over the same rule.
 
     Examples:
       analyze trial.mcap
       analyze out/s2.mcap --db trials.duckdb --plots figs/ --json
       analyze ../shared/external/bags/ros2/rosbag2-talker-mcap --export-parquet pq/
       analyze out/s3.mcap --rrd s3.rrd
+      analyze out/s1.mcap --window 0:arrival --json
     """
-    from analytics.analyze import analyze_run, metadata_frame, store_metrics
+    from analytics.analyze import Window, analyze_run, metadata_frame, parse_window, store_metrics
     from analytics.ingest import connect, ingest, run_sql
     from analytics.ingest import export_parquet as export
     from analytics.topicmap import load_topic_map
@@ -70,6 +80,7 @@ def analyze(
 
     if nominal_voltage is not None and not (0.0 < nominal_voltage < 1000.0):
         raise InputError(f"--nominal-voltage {nominal_voltage}: must be in (0, 1000) V")
+    iae_window = parse_window(window) if window else Window()
     tmap = load_topic_map(topics)
     harbour = load_map(map_file) if map_file else None
     out = Console(stderr=True) if as_json else Console()
@@ -95,7 +106,7 @@ def analyze(
                     harbour_reason = (f"no --map given and the log's frame {frame!r} is not the bundled map's "
                                       f"{bundled.frame!r}")  # fmt: skip
             analysis = analyze_run(
-                con, result.run_id, tmap, load_vessel(), harbour, nominal_voltage, harbour_reason
+                con, result.run_id, tmap, load_vessel(), harbour, nominal_voltage, harbour_reason, iae_window
             )
             store_metrics(con, analysis)
             written = export(con, result.run_id, export_parquet) if export_parquet else []

@@ -152,7 +152,7 @@ def demo(
                          replan_every=None)  # fmt: skip
         analyze(log_path, db=out_dir / "trials.duckdb", map_file=None, topics=None, scenario=name, method="ocp",
                 nominal_voltage=None, as_json=False, plots=None, export_parquet=None, salvage=False,
-                rrd=out_dir / f"{name}.rrd", spawn=False)  # fmt: skip
+                rrd=out_dir / f"{name}.rrd", spawn=False, window=None)  # fmt: skip
     if failed:
         for f in failed:
             typer.echo(f"dock demo: {f}", err=True)

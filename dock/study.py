@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
+from analytics.analyze import Window
 from sim.errors import InputError
 
 METHOD_NAMES = {"ocp": "OCP-TP", "trf": "TRF", "app": "A-PP", "mpc": "MPC"}
@@ -37,6 +38,9 @@ THESIS = {  # DESIGN §8: thesis Tables 5.10-5.12 (simulation end values)
 }  # fmt: skip
 S3_WIND = "6@315"  # S3 in wind: 6 m/s mean from the north-west, with gusts
 REPLAN_S = 10.0
+
+
+IAE_WINDOW = Window(start=0.0, end_at_arrival=True)  # the same rule for every method and scenario
 THESIS_MATRIX = [("s1", "ocp", None), ("s1", "trf", None), ("s1", "app", None), ("s1", "mpc", None),
                  ("s2", "ocp", None), ("s2", "app", None),
                  ("s3", "ocp", None), ("s3", "app", None), ("s3", "ocp", S3_WIND)]  # fmt: skip
@@ -231,9 +235,9 @@ def run_study(out_dir: Path, runs: list[Run], jobs: int, progress=None) -> list[
                 records.append(rec)
                 continue
             res = ingest(con, info["log"], labels={"scenario": r.scenario, "method": r.label})
-            a = analyze_run(con, res.run_id, tmap, params, harbour)
+            a = analyze_run(con, res.run_id, tmap, params, harbour, window=IAE_WINDOW)
             store_metrics(con, a)
-            rec.update(metrics=a.to_json()["metrics"], unavailable=a.to_json()["unavailable"], plan=info.get("plan"),
+            rec.update(window=a.window, metrics=a.to_json()["metrics"], unavailable=a.to_json()["unavailable"], plan=info.get("plan"),
                        sim=info["sim"], log=info["log"], run_id=res.run_id, analysis=a)  # fmt: skip
             records.append(rec)
     finally:
@@ -264,7 +268,9 @@ def write_report(out_dir: Path, records: list[dict]) -> Path:
              "Thesis §5.3-5.4 on the bundled Trondheim harbour (scenarios in `scenarios/`). Every run was planned,",
              "simulated in closed loop (DP with feed-forward, NSCA, thruster dynamics, sensor faults) and analysed",
              "from its MCAP log like a sea trial. E_mech = ∫Σ(|n_i|/n_max)³ dt; the thesis's E_mech is in its own",
-             "units, so compare ratios, not absolute values (DESIGN §8).", ""]  # fmt: skip
+             "units, so compare ratios, not absolute values (DESIGN §8).",
+             f"IAE window, the same for every run: {IAE_WINDOW.describe()} (`analyze --window 0:arrival`);",
+             "the other metrics cover the whole run (plan + 30 s).", ""]  # fmt: skip
     thesis_rows = [r for r in records if r.get("block", "thesis") == "thesis"]
     for sc in sorted({r["scenario"] for r in thesis_rows}):
         rows = [r for r in thesis_rows if r["scenario"] == sc]
@@ -301,10 +307,52 @@ def write_report(out_dir: Path, records: list[dict]) -> Path:
         lines.append("")
         figs = write_figures(out_dir, sc, rows)
         lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
-    lines += feedforward_section(records) + wind_section(records)
+    lines += deviations_section(records) + feedforward_section(records) + wind_section(records)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def deviations_section(records: list[dict]) -> list[str]:
+    """Where the numbers differ from the thesis's, and the measured cause."""
+    from planner_service import SCENARIOS_DIR
+    from planner_service.methods import TrfOptions
+    from planner_service.mpc import MpcOptions, cost_term_magnitudes
+    from planner_service.scenarios import load_scenario
+    from sim.vessel import load_vessel
+
+    by = {r["key"]: r for r in records if r.get("metrics")}
+    lines = ["## Deviations from the thesis and their measured causes", ""]
+    ocp = by.get("s1-ocp")
+    trf, mpc = by.get("s1-trf"), by.get("s1-mpc")
+    if ocp and trf:
+        o = TrfOptions()
+        lines.append(f"- **TRF** (S1 E_mech ratio {_m(trf, 'E_mech') / _m(ocp, 'E_mech'):.2f}, thesis 1.21): the thesis "
+                     f"gives no filter parameters. Assumed: ω = {o.omega_position:g} rad/s, ζ = {o.zeta:g}, velocity "
+                     f"and acceleration ({o.max_accel_mps2:g} m/s²) limited inside the filter, published at 10 Hz with "
+                     "the filter's own velocities, so the reference never asks more than the 0.13 m/s² the thesis saw "
+                     "at sea (§5.6.5). With ω = 0.2 rad/s and only the velocity clipped the ratio was 2.76.")  # fmt: skip
+    if ocp and mpc:
+        sc = load_scenario(SCENARIOS_DIR / "s1.toml")
+        c = cost_term_magnitudes(load_vessel(), sc.start, sc.goal)
+        o = MpcOptions()
+        lines.append(f"- **MPC** (S1 E_mech ratio {_m(mpc, 'E_mech') / _m(ocp, 'E_mech'):.2f}, thesis 1.91): the cost "
+                     f"(5.2)-(5.3) as printed, with u in newtons, weighs the inputs at most {c['input_max_per_s']:.3f} "
+                     f"per second (every force at the {o.max_thrust_n:g} N bound) against a Huber term of "
+                     f"{c['huber_per_s']:.0f} per second at the start {c['distance_m']:.0f} m away: the input share is "
+                     f"{100 * c['input_share']:.3f} %, so the plan is in effect minimum-time and rides its bounds. The "
+                     "thesis's energy ratio does not follow from the printed cost; its bounds are not given. Used "
+                     f"(assumptions): |u|, |v| ≤ {o.max_speed_mps:g} m/s, |r| ≤ {o.max_yaw_rate_dps:g} °/s, "
+                     f"|F_i| ≤ {o.max_thrust_n:g} N, the terminal stage weighted by h, no slew limit.")  # fmt: skip
+    lines.append(
+        "- **IAE**: runs end at different times (plan length + 30 s), and a settle period adds integrator "
+        "unwinding to the IAE; the window here ends at arrival (0.5 m, 5°) for every run."
+    )
+    lines.append(
+        "- **Feed-forward**: (3.30) as printed leaves out C(ν_d)ν_d, which the plant has; the block below "
+        "shows what putting it in changes."
+    )
+    return lines + [""]
 
 
 def _m(r: dict, key: str):
@@ -461,8 +509,8 @@ def write_figures(out_dir: Path, sc: str, rows: list[dict]) -> list[Path]:
     return figs
 
 
-RECORD_KEYS = ("key", "scenario", "method", "wind", "block", "feedforward", "forecast", "replan_s", "metrics",
-               "unavailable", "error")  # fmt: skip
+RECORD_KEYS = ("key", "scenario", "method", "wind", "block", "feedforward", "forecast", "replan_s", "window",
+               "metrics", "unavailable", "error")  # fmt: skip
 
 
 def records_json(records: list[dict]) -> str:

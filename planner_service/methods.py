@@ -1,8 +1,10 @@
 """The thesis's comparison methods that produce a trajectory file (thesis §5.1).
 
 - TRF (§5.1.1): a 3rd-order reference filter in north, east and yaw from the start to the goal,
-  with the NED speed saturated at the vessel's limit. No obstacle avoidance: it refuses (exit 2) when
-  its straight-line motion would cross an obstacle band.
+  with its velocity and acceleration limited inside the filter (so position, velocity and
+  acceleration stay consistent when a limit binds), sampled at the publisher's 10 Hz with the
+  filter's own velocities. No obstacle avoidance: it refuses (exit 2) when its straight-line motion
+  would cross an obstacle band.
 - A-PP (§5.1.3): the reduced and refined A* path, timed with a trapezoidal speed profile
   (acceleration and deceleration margins), the heading along the path tangent under a maximum
   heading rate, and a final turn to the goal heading at rest.
@@ -27,11 +29,17 @@ from sim.vessel import VesselParams, configuration_matrix, required_force
 
 @dataclass(frozen=True)
 class TrfOptions:
-    omega_position: float = 0.2  # rad/s, natural frequency of the north/east filters
-    omega_yaw: float = 0.2  # rad/s
+    """The thesis gives no filter parameters; these are assumptions. omega = 0.1 rad/s with the
+    acceleration limit keeps the reference's surge acceleration within 0.13 m/s^2, the most the
+    thesis saw any method use at sea (§5.6.5); omega = 0.2 asked 0.30 m/s^2 on S1's 32 m step."""
+
+    omega_position: float = 0.1  # rad/s, natural frequency of the north/east filters
+    omega_yaw: float = 0.1  # rad/s
     zeta: float = 1.0
+    max_accel_mps2: float = 0.12  # planar NED acceleration limit, inside the filter
+    max_yaw_accel_dps2: float = 2.0
     dt: float = 0.05  # integration step [s]
-    sample_s: float = 0.5  # spacing of the trajectory file's grid [s]
+    sample_s: float = 0.1  # spacing of the trajectory file's grid [s]: the publisher's (control) rate
     settle_m: float = 0.02  # the filter has arrived when this close and nearly at rest
 
 
@@ -96,30 +104,42 @@ def trf(params: VesselParams, start: np.ndarray, goal: np.ndarray, obstacles: Ob
     vel = np.array([c * start[3] - s * start[4], s * start[3] + c * start[4], start[5]])
     acc = np.zeros(3)
     vmax, rmax = params.max_surge_mps, math.radians(params.max_yaw_rate_dps)
+    amax, rdmax = opts.max_accel_mps2, math.radians(opts.max_yaw_accel_dps2)
     every = int(round(opts.sample_s / opts.dt))
-    times, poses = [0.0], [eta.copy()]
-    limit = 2.0 * max(max_time_s, 60.0)
+    times, poses, vels = [0.0], [eta.copy()], [vel.copy()]
+    distance = float(np.hypot(*(target[:2] - eta[:2])))
+    limit = max(2.0 * max_time_s, 3.0 * distance / vmax + 120.0)  # generous: the filter settles long before
     k = 0
     while True:
         jerk = w**3 * (target - eta) - a2 * vel - a1 * acc
         acc = acc + opts.dt * jerk
-        vel = vel + opts.dt * acc
-        speed = math.hypot(vel[0], vel[1])
-        if speed > vmax:  # saturate the NED speed (the filter's velocity limit)
-            vel[:2] *= vmax / speed
-        vel[2] = float(np.clip(vel[2], -rmax, rmax))
+        norm = math.hypot(acc[0], acc[1])
+        if norm > amax:  # the acceleration limit, on the filter's own state
+            acc[:2] *= amax / norm
+        acc[2] = float(np.clip(acc[2], -rdmax, rdmax))
+        new = vel + opts.dt * acc
+        speed = math.hypot(new[0], new[1])
+        if speed > vmax:  # the velocity limit: the acceleration state becomes what the velocity really does
+            new[:2] *= vmax / speed
+        new[2] = float(np.clip(new[2], -rmax, rmax))
+        acc = (new - vel) / opts.dt
+        vel = new
         eta = eta + opts.dt * vel
         k += 1
         if k % every == 0:
             times.append(k * opts.dt)
             poses.append(eta.copy())
+            vels.append(vel.copy())
             arrived = np.hypot(*(eta[:2] - target[:2])) < opts.settle_m and abs(eta[2] - target[2]) < 1e-3
-            if (arrived and np.abs(vel).max() < 1e-3) or times[-1] >= limit:
+            if arrived and np.abs(vel).max() < 1e-3:
                 break
-    pose = np.array(poses).T
-    pose[:, -1] = target  # the last sample is the goal itself, at rest
-    t = np.array(times)
-    return t, np.vstack([pose, body_velocities(t, pose, start[3:])])
+            if times[-1] >= limit:
+                raise InputError(f"TRF: the reference filter did not settle at the goal within {limit:.0f} s")
+    pose, ned = np.array(poses).T, np.array(vels).T
+    pose[:, -1], ned[:, -1] = target, 0.0  # the last sample is the goal itself, at rest
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    nu = np.vstack([c * ned[0] + s * ned[1], -s * ned[0] + c * ned[1], ned[2]])  # the filter's own velocities
+    return np.array(times), np.vstack([pose, nu])
 
 
 def chaikin(pts: np.ndarray) -> np.ndarray:

@@ -6,8 +6,10 @@ state with the cost (5.2)
     F = H(p - p_f) + 20 (1 - cos(psi - psi_f)) + 10 v^2 + 10 r^2 + u^T u / m11^2 + k_s^T s,
     H(a) = delta^2 (sqrt(1 + a^T a / delta^2) - 1),  delta = 10 m   (pseudo-Huber, 5.3)
 
-on the shared vessel model (multiple shooting, RK4), thruster discs |F_i| <= 500 N, a slew limit on
-each force component (what the thrusters' rpm and azimuth lags can follow), speed and yaw-rate limits, and positions kept in a convex feasible region built from the surrounding land
+on the shared vessel model (multiple shooting, RK4), with the terminal stage weighted by h like the
+others, and operator-style plan bounds (MpcOptions: |u|, |v| <= 0.5 m/s, |r| <= 5 deg/s, |F_i| <=
+250 N, half the thrusters' force, so the DP keeps authority to correct), and positions kept in a
+convex feasible region built from the surrounding land
 (thesis Fig. 5.1) with slack s. The region: starting from a box around the vessel, the nearest point
 of the land (grown by half a hull length plus a margin) gives a half-plane that excludes it; land
 wholly beyond it is dropped and the next nearest taken, until no land is left inside. Any waypoint in
@@ -50,7 +52,25 @@ class MpcOptions:
     land_margin_m: float = 0.5  # beyond half a hull length
     slack_weight: float = 1000.0
     max_solve_time_s: float = 10.0
-    force_rate_n_per_s: float = 50.0  # slew of each force component: what rpm and azimuth lags can follow
+    # Operator-style plan bounds (assumptions: the thesis gives none). With the printed cost the input
+    # term u^T u / m11^2 is tiny against the Huber term, so the plan rides whatever bounds it has;
+    # these are a docking pilot's: half the thrust, half the speed limit, a slow turn.
+    max_speed_mps: float = 0.5
+    max_yaw_rate_dps: float = 5.0
+    max_thrust_n: float = 250.0
+
+
+def cost_term_magnitudes(
+    params: VesselParams, start: np.ndarray, goal: np.ndarray, opts: MpcOptions = MpcOptions()
+) -> dict:
+    """The printed cost's terms per second at the start (5.2-5.3), to show what the plan optimises:
+    the Huber term at the start's distance, and the input term u^T u / m11^2 at the plan's thrust bound
+    (every force component at its disc's limit, the largest it can be)."""
+    d = float(np.hypot(*(np.asarray(start[:2]) - np.asarray(goal[:2]))))
+    huber = opts.delta_m**2 * (np.sqrt(1.0 + d**2 / opts.delta_m**2) - 1.0)
+    inputs = params.n_thrusters * opts.max_thrust_n**2 / params.inertia["m11"] ** 2
+    return {"distance_m": d, "huber_per_s": float(huber), "input_max_per_s": float(inputs),
+            "input_share": float(inputs / (huber + inputs))}  # fmt: skip
 
 
 def convex_region(harbour: HarbourMap, position: np.ndarray, radius: float, grow: float) -> np.ndarray:
@@ -116,25 +136,28 @@ class DockingMpc:
         m11 = params.inertia["m11"]
         stage = huber + 20 * (1 - ca.cos(X[2, :] - gpsi)) + 10 * X[4, :] ** 2 + 10 * X[5, :] ** 2
         inputs = ca.sum1((fmax * U) ** 2) / m11**2
-        J = h * (ca.sum2(stage[:, :-1]) + ca.sum2(inputs) + opts.slack_weight * ca.sum1(S[:-1]))
-        J += stage[:, -1] + opts.slack_weight * S[-1]
+        J = h * (
+            ca.sum2(stage) + ca.sum2(inputs) + opts.slack_weight * ca.sum1(S)
+        )  # terminal stage weighted by h too
         g_dyn = shooting_gaps(params, X, U, h, OcpOptions(time_step_s=h))
         g_x0 = X[:, 0] - x0
-        g_thr = ca.vec(U[0::2, :] ** 2 + U[1::2, :] ** 2)
-        g_rate = ca.vec(U[:, 1:] - U[:, :-1]) * fmax / (opts.force_rate_n_per_s * h)  # in [-1, 1]
+        g_thr = (
+            ca.vec(U[0::2, :] ** 2 + U[1::2, :] ** 2) * (fmax / opts.max_thrust_n) ** 2
+        )  # |F_i| <= max_thrust_n
         g_reg = ca.vec(
             ca.mtimes(planes[:2, :].T, X[0:2, :])
             - ca.repmat(planes[2, :].T, 1, N + 1)
             - ca.repmat(S.T, max_planes, 1)
         )
-        self.ng = (g_dyn.shape[0], g_x0.shape[0], g_thr.shape[0], g_reg.shape[0], g_rate.shape[0])
-        nlp = {"x": ca.vertcat(w, S), "f": J, "g": ca.vertcat(g_dyn, g_x0, g_thr, g_reg, g_rate), "p": P}
+        self.ng = (g_dyn.shape[0], g_x0.shape[0], g_thr.shape[0], g_reg.shape[0])
+        nlp = {"x": ca.vertcat(w, S), "f": J, "g": ca.vertcat(g_dyn, g_x0, g_thr, g_reg), "p": P}
         self.solver = ca.nlpsol("mpc", "ipopt", nlp, {**OcpOptions(max_solve_time_s=opts.max_solve_time_s).ipopt(),
                                                       "ipopt.warm_start_init_point": "yes"})  # fmt: skip
-        nd, n0, nt, nr, nq = self.ng
-        self.lbg = np.r_[np.zeros(nd + n0), np.full(nt, -np.inf), np.full(nr, -np.inf), -np.ones(nq)]
-        self.ubg = np.r_[np.zeros(nd + n0), np.ones(nt), np.zeros(nr), np.ones(nq)]
-        vmax = velocity_limits(params)
+        nd, n0, nt, nr = self.ng
+        self.lbg = np.r_[np.zeros(nd + n0), np.full(nt, -np.inf), np.full(nr, -np.inf)]
+        self.ubg = np.r_[np.zeros(nd + n0), np.ones(nt), np.zeros(nr)]
+        vmax = np.minimum(velocity_limits(params), [np.inf, np.inf, np.inf, opts.max_speed_mps, opts.max_speed_mps,
+                                                    np.radians(opts.max_yaw_rate_dps)])  # fmt: skip
         lbx = interleave(np.tile(-vmax[:, None], (1, N + 1)), -np.ones((nu, N)))
         ubx = interleave(np.tile(vmax[:, None], (1, N + 1)), np.ones((nu, N)))
         self.lbx, self.ubx = np.r_[lbx, np.zeros(N + 1)], np.r_[ubx, np.full(N + 1, np.inf)]
