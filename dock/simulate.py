@@ -121,6 +121,12 @@ def simulate_command(
     cfg = dataclasses.replace(cfg, forecast=forecast)
     if replan_every is not None and (msg.method or "ocp") != "ocp":
         raise InputError(f"--replan-every re-solves the OCP; {trajectory} was planned with {msg.method!r}")
+    problems = reverify(params, harbour, traj, forecast)
+    if problems and not allow_unsafe:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise InputError(f"{trajectory}: refused: {problems[0]}{more}; pass --allow-unsafe to fly it anyway")
+    for p in problems:
+        typer.echo(f"dock simulate: warning: flying an unsafe plan: {p}", err=True)
     if not msg.verification.safe and not allow_unsafe:
         raise InputError(
             f"{trajectory}: the plan's verification marked it unsafe (pass --allow-unsafe to fly it anyway)"
@@ -149,11 +155,32 @@ def simulate_command(
             "trajectory_file": str(trajectory), "trajectory_sha256": traj.sha256,
             "map_name": msg.provenance.map_name, "map_sha256": msg.provenance.map_sha256, "frame": msg.frame.name,
             "contact_map_sha256": harbour.sha256 if harbour else "", "forecast": forecast.describe(),
-            "replan_every_s": str(replan_every or ""),
+            "replan_every_s": str(replan_every or ""), "unsafe_flown": json.dumps(problems),
         })  # fmt: skip
         writer = write_mcap if log_format == "mcap" else write_bag
         n_messages = writer(output, log, {"dock": record}, mode=f"{msg.method or 'ocp'}-tp")
     _report(log, params, n_messages, output, trajectory.name, as_json, rrd, spawn)
+
+
+def reverify(params, harbour, traj, forecast) -> list[str]:
+    """Why a trajectory file must not be flown, trusting nothing in it: the solver's own status, an
+    independent re-run of the verification (hull against the map between nodes, jumps, bounds, end
+    state, dynamics for OCP plans) and the file's safe flag. Empty when it may fly."""
+    from planner_service.trajectory import state_array
+    from planner_service.verify import verify_plan
+
+    msg = traj.message
+    problems = []
+    if not msg.solver.converged:
+        problems.append(f"the solver did not converge ({msg.solver.status or 'no status'}): an unconverged iterate")
+    ocp = (msg.method or "ocp") == "ocp"
+    report = verify_plan(params, harbour, traj.t - traj.t[0], traj.x, traj.u, state_array(msg.goal) if
+                         msg.HasField("goal") else traj.x[:, -1], forecast=forecast,
+                         max_dynamics_error_m=0.1 if ocp else float("inf"))  # fmt: skip
+    problems += [f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations]
+    if not msg.verification.safe:
+        problems.append("the plan's verification marked it unsafe")
+    return problems
 
 
 def resolve_map(msg, map_file: Path | None, force: bool, where: Path):

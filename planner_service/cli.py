@@ -275,6 +275,12 @@ def write_plan_outputs(traj, summary: dict, output: Path, harbour, plot: Path | 
         rejected = output.with_name(output.name + ".failed.json")
         write_trajectory(traj, rejected)  # the best iterate, never under the requested name
         summary["output"] = str(rejected)
+        if output.exists():  # a plan from an earlier request must not pass for this one's
+            previous = output.with_name(output.name + ".previous")
+            output.replace(previous)
+            summary["previous"] = str(previous)
+            typer.echo(f"dock plan: moved the earlier {output} to {previous}: this request produced no valid plan",
+                       err=True)  # fmt: skip
     if plot:
         from planner_service.plotting import plot_plan
         from sim.vessel import load_vessel

@@ -44,7 +44,7 @@ from planner_service.trajectory import (
     state_msg,
     vessel_msg,
 )
-from planner_service.verify import VerificationReport, verify_plan
+from planner_service.verify import VerificationReport, Violation, verify_plan
 from sim.environment import Forecast
 from sim.errors import InputError
 from sim.vessel import VesselParams, hull_outline
@@ -293,7 +293,9 @@ def plan(
     timing.verify_s = time.perf_counter() - t0
     timing.total_s = time.perf_counter() - t_all
     ok, reason = True, ""
-    if not result.converged:
+    if not result.converged:  # an unconverged iterate is never marked safe, whatever its geometry
+        report.safe = False
+        report.violations.insert(0, Violation("solver", f"not converged ({result.status})", 0.0, 0.0))
         ok, reason = (
             False,
             f"solver did not converge ({result.status}); " + "; ".join(result.worst or ["no detail"]),

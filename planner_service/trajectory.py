@@ -21,6 +21,8 @@ from planner_service.proto import docking_pb2 as pb
 from sim.errors import InputError, read_text
 
 SCHEMA_VERSION = 1
+MAX_DURATION_S = 3600.0  # a docking trajectory longer than an hour is refused (memory and sense)
+MAX_COORDINATE_M = 1.0e6  # |north|, |east| of any state
 LIBRARIES = ("casadi", "numpy", "shapely", "protobuf", "pymap3d")
 
 
@@ -159,6 +161,13 @@ def parse_trajectory(text: str, where: str) -> LoadedTrajectory:
     if not (np.diff(t) > 0).all():
         k = int(np.argmax(np.diff(t) <= 0))
         raise InputError(f"{where}: t is not strictly increasing at index {k + 1} ({t[k]} -> {t[k + 1]})")
+    if t[-1] - t[0] > MAX_DURATION_S:
+        raise InputError(f"{where}: lasts {t[-1] - t[0]:.6g} s, more than the {MAX_DURATION_S:g} s a trajectory may")
+    far = np.abs(x[:2]) > MAX_COORDINATE_M
+    if far.any():
+        k = int(np.argwhere(far)[0][1])
+        raise InputError(f"{where}: states[{k}] lies {np.abs(x[:2, k]).max():.3g} m from the origin (limit "
+                         f"{MAX_COORDINATE_M:g} m)")  # fmt: skip
     digest = hashlib.sha256(text.encode()).hexdigest()
     return LoadedTrajectory(msg, t, x, u, digest)
 

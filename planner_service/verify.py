@@ -17,6 +17,7 @@ from shapely.geometry import LineString
 
 from planner_service.maps import HarbourMap
 from sim.environment import Forecast
+from sim.errors import InputError
 from sim.vessel import VesselParams, dynamics, hull_outline, rk4_step, tau_from_forces, wrap_angle
 
 BOUND_TOL = 1e-3  # relative slack on bounds (solver tolerance)
@@ -25,7 +26,7 @@ CORRIDOR_M = 30.0  # land farther than this from the track cannot touch the hull
 
 @dataclass
 class Violation:
-    kind: str
+    kind: str  # dynamics | bound | jump | goal | collision | solver
     detail: str
     value: float
     time_s: float
@@ -87,8 +88,8 @@ def reintegrate(
     drift a vessel without feedback would see). Returns (times, states (6, K)); uniform grids only.
     """
     h = float(t[1] - t[0])
-    if not np.allclose(np.diff(t), h, rtol=0, atol=1e-9):
-        raise ValueError("reintegrate needs a uniform time grid")
+    if not np.allclose(np.diff(t), h, rtol=0, atol=1e-6):
+        raise InputError("the time grid t is not uniform (the verification re-integrates fixed steps)")
     n_sub = max(int(np.ceil(h / dt - 1e-9)), 1)
     n = len(t) - 1
     interval = _interval_integrator(params, h, n_sub, forecast)
@@ -201,6 +202,14 @@ def verify_plan(
             bounds_ok = False
             violations.append(Violation("bound", f"{name} exceeds {limit:g}", float(values[k]), float(tt[k])))
 
+    # 2b. consistency: no jump between consecutive states larger than the speed limit allows
+    step = np.hypot(np.diff(x[0]), np.diff(x[1]))
+    allowed = np.hypot(params.max_surge_mps, params.max_sway_mps) * np.diff(t) * (1 + BOUND_TOL) + 1e-6
+    if np.any(step > allowed):
+        k = int(np.argmax(step - allowed))
+        violations.append(Violation("jump", f"states {k} -> {k + 1} are {step[k]:.3g} m apart, more than the speed "
+                                            f"limit allows in {t[k + 1] - t[k]:.3g} s", float(step[k]), float(t[k])))  # fmt: skip
+
     # 3. end state: at rest at the goal
     final_pos_err = float(np.hypot(x[0, -1] - goal[0], x[1, -1] - goal[1]))
     final_hdg_err = float(np.degrees(abs(wrap_angle(x[2, -1] - goal[2]))))
@@ -223,7 +232,7 @@ def verify_plan(
             )
         )
 
-    safe = not any(v.kind in ("collision", "dynamics", "bound", "goal") for v in violations)
+    safe = not any(v.kind in ("collision", "dynamics", "bound", "goal", "jump") for v in violations)
     return VerificationReport(
         safe=safe,
         min_clearance_m=float(min_clear),

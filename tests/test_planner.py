@@ -171,13 +171,30 @@ def test_unreachable_goal_exits_2(run_cli, tmp_path):
     assert "goal unreachable from start" in err
 
 
+# slow by construction: a 0.1 s step at 0.05 m/s gives thousands of nodes, far beyond 0.1 s of IPOPT
+SLOW = ("--time-step", "0.1", "--speed", "0.05", "--max-solve-time", "0.1")
+
+
 def test_unconverged_solve_is_not_written_as_a_trajectory(run_cli, tmp_path):
     out = tmp_path / "s2.traj.json"
-    code, _, err = run_cli(
-        "plan", "--scenario", SCENARIOS_DIR / "s2.toml", "-o", out, "--max-solve-time", "0.1"
-    )
+    code, _, err = run_cli("plan", "--scenario", SCENARIOS_DIR / "s2.toml", "-o", out, *SLOW)
     assert code == 3
     assert "did not converge" in err
     assert not out.exists()
     failed = json.loads((tmp_path / "s2.traj.json.failed.json").read_text())
     assert failed["solver"]["converged"] is False
+    assert failed["verification"]["safe"] is False  # an unconverged iterate is never marked safe
+    assert failed["verification"]["violations"][0]["kind"] == "solver"
+    code, _, err = run_cli("simulate", tmp_path / "s2.traj.json.failed.json", "-o", tmp_path / "f.mcap")
+    assert code == 2 and "the solver did not converge" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "f.mcap").exists()
+
+
+def test_a_failed_replan_moves_the_previous_plan_aside(run_cli, tmp_path):
+    out = tmp_path / "s1.traj.json"
+    assert run_cli("plan", "--scenario", SCENARIOS_DIR / "s1.toml", "-o", out)[0] == 0
+    code, _, err = run_cli("plan", "--scenario", SCENARIOS_DIR / "s1.toml", "-o", out, *SLOW)
+    assert code == 3 and "moved the earlier" in err
+    assert not out.exists()  # the requested name holds no plan this request did not produce
+    previous = json.loads((tmp_path / "s1.traj.json.previous").read_text())
+    assert previous["solver"]["converged"] is True
