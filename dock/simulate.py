@@ -172,7 +172,9 @@ def reverify(params, harbour, traj, forecast) -> list[str]:
     msg = traj.message
     problems = []
     if not msg.solver.converged:
-        problems.append(f"the solver did not converge ({msg.solver.status or 'no status'}): an unconverged iterate")
+        problems.append(
+            f"the solver did not converge ({msg.solver.status or 'no status'}): an unconverged iterate"
+        )
     ocp = (msg.method or "ocp") == "ocp"
     report = verify_plan(params, harbour, traj.t - traj.t[0], traj.x, traj.u, state_array(msg.goal) if
                          msg.HasField("goal") else traj.x[:, -1], forecast=forecast,

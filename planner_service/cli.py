@@ -184,6 +184,7 @@ def plan(
     server: str = typer.Option(
         None, "--server", help="Plan on a `dock serve` at HOST:PORT instead of in-process."
     ),
+    timeout: float = typer.Option(300.0, "--timeout", help="With --server: give up after this many seconds."),
     wind: str = typer.Option(
         None, "--wind", help="Forecast mean wind SPEED@FROM_DEG [m/s, deg] (<= 20 m/s) the plan is made for."
     ),
@@ -210,6 +211,8 @@ def plan(
 
     out = Console(stderr=True) if as_json else console
     forecast = parse_forecast(wind, current)
+    if not 0.1 <= timeout <= 86400:
+        raise InputError(f"--timeout {timeout:g}: must be in [0.1, 86400] s")
     sc = load_scenario(scenario) if scenario else None
     if sc is None and (start is None or goal is None):
         raise InputError("give --scenario, or --start and --goal (with --map)")
@@ -224,7 +227,8 @@ def plan(
     )  # fmt: skip
     if server:
         summary, ok, reason, notes, traj = plan_via_server(server, harbour, map_file, x0, xf, options, output, out,
-                                                           scenario=sc, plot=plot, forecast=forecast)  # fmt: skip
+                                                           scenario=sc, plot=plot, forecast=forecast,
+                                                           timeout=timeout)  # fmt: skip
     else:
         summary, ok, reason, notes, traj = plan_to_file(
             harbour, x0, xf, options, output, out, scenario=sc, plot=plot, forecast=forecast
@@ -355,6 +359,8 @@ def plan_via_server(address: str, harbour, map_file: Path | None, x0, xf, option
             code = 2 if exc.code.name in ("INVALID_ARGUMENT", "NOT_FOUND") else 1
             if code == 2:
                 raise InputError(f"server: {exc.details}") from None
+            if exc.code.name == "DEADLINE_EXCEEDED":
+                raise RuntimeError(f"server {address}: no plan within --timeout {timeout:g} s") from None
             raise RuntimeError(f"server {address}: {exc}") from None
     summary = write_plan_outputs(response.trajectory, json.loads(response.summary_json), output, harbour, plot,
                                  scenario.name if scenario else "plan")  # fmt: skip

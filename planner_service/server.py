@@ -7,6 +7,10 @@ that holds the id of the job to stop), so the worker is free again at once. Ever
 validated before it is queued (INVALID_ARGUMENT naming the field, NOT_FOUND for an unknown map);
 errors reach clients as one line, tracebacks only the server log, tagged with the request id.
 The standard health service and server reflection are served; SIGTERM drains in-flight requests.
+
+Workers are supervised: a worker that dies (killed, out of memory) is noticed within
+SUPERVISE_S; its in-flight request is answered at once with UNAVAILABLE and the request id, and a
+replacement is started. Health says NOT_SERVING while no worker is ready.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ SERVICE = pb.DESCRIPTOR.services_by_name["DockingPlanner"].full_name
 MAX_REQUEST_BYTES = 8 * 1024 * 1024  # an inline map of the whole Trondheim crop is ~0.2 MB
 MAX_RESPONSE_BYTES = 64 * 1024 * 1024
 NO_JOB = -1
+SUPERVISE_S = 0.2  # how often the pool looks for dead workers
 
 
 # --- worker processes ------------------------------------------------------------------------------
@@ -57,6 +62,7 @@ def _worker_main(index: int, jobs, events, cancel, map_paths: dict[str, str]) ->
 
     params = load_vessel()
     maps = {k: load_map(p) for k, p in map_paths.items()}
+    events.put((NO_JOB, "ready", index))
     while True:
         job = jobs.get()
         if job is None:
@@ -126,26 +132,68 @@ class Job:
 class PlannerPool:
     """N worker processes, a bounded queue of waiting jobs, and per-job event routing."""
 
-    def __init__(self, map_paths: dict[str, str], workers: int, queue_size: int):
-        ctx = mp.get_context("spawn")
+    def __init__(self, map_paths: dict[str, str], workers: int, queue_size: int, on_health=None):
+        self.ctx = ctx = mp.get_context("spawn")
+        self.map_paths = map_paths
         self.jobs = ctx.Queue()
         self.events = ctx.Queue()
         self.cancel = ctx.Array("q", [NO_JOB] * workers, lock=False)
-        self.workers = [
-            ctx.Process(
-                target=_worker_main, args=(i, self.jobs, self.events, self.cancel, map_paths), daemon=True
-            )
-            for i in range(workers)
-        ]
-        for p in self.workers:
-            p.start()
+        self.workers = [self._spawn(i) for i in range(workers)]
+        self.ready: set[int] = set()
+        self.on_health = on_health or (lambda serving: None)
         self.capacity = workers + queue_size
         self.live: dict[int, Job] = {}
         self.lock = threading.Lock()
         self.ids = itertools.count(1)
-        self.stats = {"completed": 0, "cancelled": 0, "failed": 0}
+        self.stats = {"completed": 0, "cancelled": 0, "failed": 0, "workers_replaced": 0}
+        self.closing = False
         self.router = threading.Thread(target=self._route, name="dock-events", daemon=True)
         self.router.start()
+        self.supervisor = threading.Thread(target=self._supervise, name="dock-supervisor", daemon=True)
+        self.supervisor.start()
+
+    def _spawn(self, index: int):
+        p = self.ctx.Process(target=_worker_main, args=(index, self.jobs, self.events, self.cancel, self.map_paths),
+                             daemon=True, name=f"dock-worker-{index}")  # fmt: skip
+        p.start()
+        return p
+
+    def wait_ready(self, timeout: float = 60.0) -> bool:
+        """Block until every worker has loaded its maps (or the timeout)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self.lock:
+                if len(self.ready) == len(self.workers):
+                    return True
+            time.sleep(0.05)
+        return False
+
+    def _supervise(self) -> None:
+        while not self.closing:
+            time.sleep(SUPERVISE_S)
+            for i, p in enumerate(list(self.workers)):
+                if p.is_alive() or self.closing:
+                    continue
+                with self.lock:
+                    self.ready.discard(i)
+                    orphans = [j for j in self.live.values() if j.worker == i and not j.done]
+                    serving = bool(self.ready)
+                    self.stats["workers_replaced"] += 1
+                    self.stats["failed"] += len(orphans)
+                    self.cancel[i] = NO_JOB
+                self.on_health(serving)
+                for job in orphans:
+                    log.error(
+                        "request %s: worker-%d died (exit code %s) while solving",
+                        job.request_id,
+                        i,
+                        p.exitcode,
+                    )
+                    job.events.put(("error", (grpc.StatusCode.UNAVAILABLE.name,
+                                              f"the planner worker died while solving (request id {job.request_id}); "
+                                              "retry")))  # fmt: skip
+                log.warning("worker-%d died (exit code %s): starting a replacement", i, p.exitcode)
+                self.workers[i] = self._spawn(i)
 
     def submit(self, request_id: str, raw: bytes, max_solve: float | None) -> Job | None:
         """Queue a job, or None when the queue is full."""
@@ -179,6 +227,11 @@ class PlannerPool:
             if item is None:
                 return
             job_id, kind, payload = item
+            if kind == "ready":
+                with self.lock:
+                    self.ready.add(int(payload))
+                self.on_health(True)
+                continue
             with self.lock:
                 if kind == "result":
                     self.stats["completed"] += 1
@@ -195,6 +248,7 @@ class PlannerPool:
                 job.events.put((kind, payload))
 
     def close(self, timeout: float = 5.0) -> None:
+        self.closing = True
         for _ in self.workers:
             self.jobs.put(None)
         deadline = time.monotonic() + timeout
@@ -355,7 +409,17 @@ class RunningServer:
 def start_server(host: str, port: int, maps_dir: Path, workers: int, queue_size: int) -> RunningServer:
     map_paths = discover_maps(maps_dir)
     maps = {k: load_map(p) for k, p in map_paths.items()}
-    pool = PlannerPool(map_paths, workers, queue_size)  # workers first: never fork a gRPC process
+    health_servicer = health.HealthServicer()
+
+    def on_health(serving: bool) -> None:
+        status = (
+            health_pb2.HealthCheckResponse.SERVING if serving else health_pb2.HealthCheckResponse.NOT_SERVING
+        )
+        for name in ("", SERVICE):
+            health_servicer.set(name, status)
+
+    on_health(False)  # until a worker is ready
+    pool = PlannerPool(map_paths, workers, queue_size, on_health)  # workers first: never fork a gRPC process
     server = grpc.server(
         futures.ThreadPoolExecutor(max_workers=workers + queue_size + 8, thread_name_prefix="dock-rpc"),
         options=[
@@ -365,11 +429,11 @@ def start_server(host: str, port: int, maps_dir: Path, workers: int, queue_size:
         maximum_concurrent_rpcs=workers + queue_size + 8,
     )
     pb_grpc.add_DockingPlannerServicer_to_server(DockingPlannerService(maps, map_paths, pool), server)
-    health_servicer = health.HealthServicer()
     health_pb2_grpc.add_HealthServicer_to_server(health_servicer, server)
-    for name in ("", SERVICE):
-        health_servicer.set(name, health_pb2.HealthCheckResponse.SERVING)
     reflection.enable_server_reflection((SERVICE, health.SERVICE_NAME, reflection.SERVICE_NAME), server)
+    if not pool.wait_ready():
+        pool.close()
+        raise RuntimeError("the planner workers did not start within 60 s")
     bound = server.add_insecure_port(f"{host}:{port}")
     if bound == 0:
         pool.close()

@@ -162,7 +162,9 @@ def parse_trajectory(text: str, where: str) -> LoadedTrajectory:
         k = int(np.argmax(np.diff(t) <= 0))
         raise InputError(f"{where}: t is not strictly increasing at index {k + 1} ({t[k]} -> {t[k + 1]})")
     if t[-1] - t[0] > MAX_DURATION_S:
-        raise InputError(f"{where}: lasts {t[-1] - t[0]:.6g} s, more than the {MAX_DURATION_S:g} s a trajectory may")
+        raise InputError(
+            f"{where}: lasts {t[-1] - t[0]:.6g} s, more than the {MAX_DURATION_S:g} s a trajectory may"
+        )
     far = np.abs(x[:2]) > MAX_COORDINATE_M
     if far.any():
         k = int(np.argwhere(far)[0][1])

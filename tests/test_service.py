@@ -86,10 +86,15 @@ def test_concurrent_requests(server, scenarios, harbour):
     assert results == [True] * 4
 
 
+def slow_request(scenarios, harbour):
+    """Slow by construction, on any machine: 0.1 s steps at 0.05 m/s make ~6400 nodes for S1."""
+    return request_for(scenarios, harbour, "s1", time_step_s=0.1, average_speed_mps=0.05, max_time_s=0.0)
+
+
 def test_deadline_mid_solve_frees_the_worker(server, stub, scenarios, harbour):
     before = server.pool.stats["cancelled"]
     with pytest.raises(grpc.RpcError) as err:
-        stub.Plan(request_for(scenarios, harbour, "s3"), timeout=0.5)
+        stub.Plan(slow_request(scenarios, harbour), timeout=2.0)
     assert err.value.code() == grpc.StatusCode.DEADLINE_EXCEEDED
     resp = stub.Plan(request_for(scenarios, harbour, "s1"), timeout=120)  # served right after
     assert resp.ok
@@ -254,3 +259,42 @@ def test_cli_plan_via_server_writes_the_same_file(server, run_cli, tmp_path):
     code, _, err = run_cli("plan", "--server", f"127.0.0.1:{server.port}", "--scenario", SCENARIOS_DIR / "s1.toml",
                            "--start=-452,-368,0", "-o", tmp_path / "x.json")  # fmt: skip
     assert code == 2 and "inside land polygon 26" in err
+
+
+def test_a_killed_worker_is_noticed_answered_and_replaced(scenarios, harbour):
+    running = start_server("127.0.0.1", 0, MAPS_DIR, workers=2, queue_size=2)
+    try:
+        with grpc.insecure_channel(f"127.0.0.1:{running.port}") as ch:
+            stub = pb_grpc.DockingPlannerStub(ch)
+            health_stub = health_pb2_grpc.HealthStub(ch)
+            call = stub.PlanStream(slow_request(scenarios, harbour), timeout=60)
+            worker = None
+            with pytest.raises(grpc.RpcError) as err:
+                for ev in call:
+                    if ev.WhichOneof("event") == "accepted" and worker is None:
+                        worker = int(ev.accepted.worker.split("-")[1])
+                        os.kill(running.pool.workers[worker].pid, signal.SIGKILL)
+            # answered by the supervisor, long before the call's 60 s deadline
+            assert err.value.code() == grpc.StatusCode.UNAVAILABLE
+            assert "worker died" in err.value.details() and "request id" in err.value.details()
+            assert running.pool.wait_ready(60)  # a replacement took its place ...
+            assert stub.Plan(request_for(scenarios, harbour, "s1"), timeout=120).ok  # ... and serves
+            # with every worker dead, health says NOT_SERVING until a replacement is ready
+            seen = set()
+            for p in list(running.pool.workers):
+                os.kill(p.pid, signal.SIGKILL)
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline:
+                status = health_stub.Check(health_pb2.HealthCheckRequest(service=""), timeout=5).status
+                seen.add(status)
+                if (
+                    health_pb2.HealthCheckResponse.NOT_SERVING in seen
+                    and status == health_pb2.HealthCheckResponse.SERVING
+                ):
+                    break
+                time.sleep(0.02)
+            assert health_pb2.HealthCheckResponse.NOT_SERVING in seen
+            assert status == health_pb2.HealthCheckResponse.SERVING
+            assert running.pool.stats["workers_replaced"] == 3
+    finally:
+        running.stop(2.0)

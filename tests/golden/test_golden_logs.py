@@ -1,5 +1,8 @@
 """The golden logs (2 Hz S1 logs of the study's four methods, tests/golden/*.mcap) re-analyse to the
-metrics recorded when they were made (make_golden.py)."""
+metrics recorded when they were made (make_golden.py).
+
+These detect change, not correctness: the expected numbers come from the same code. The closed-form
+tests (test_closed_form.py) are the correctness tests of the metrics."""
 
 from __future__ import annotations
 
@@ -18,7 +21,10 @@ def test_golden_log_metrics(run_cli, tmp_path, name):
     assert code == 0, err
     got = json.loads(out)["metrics"]
     for key, want in EXPECTED[name].items():
-        assert got[key] == pytest.approx(want, rel=1e-6, abs=1e-9), key
+        if want is None:  # unavailable when made (e.g. berthing speed: S1 does not end at a quay)
+            assert got[key] is None, key
+        else:
+            assert got[key] == pytest.approx(want, rel=1e-6, abs=1e-9), key
 
 
 def test_golden_logs_keep_the_thesis_ranking():
