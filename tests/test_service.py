@@ -88,7 +88,9 @@ def test_concurrent_requests(server, scenarios, harbour):
 
 def slow_request(scenarios, harbour):
     """Slow by construction, on any machine: 0.1 s steps at 0.05 m/s make ~6400 nodes for S1."""
-    return request_for(scenarios, harbour, "s1", time_step_s=0.1, average_speed_mps=0.05, max_time_s=0.0)
+    req = request_for(scenarios, harbour, "s1", time_step_s=0.1, average_speed_mps=0.05)
+    req.options.max_time_s = 0.0  # no cap on N
+    return req
 
 
 def test_deadline_mid_solve_frees_the_worker(server, stub, scenarios, harbour):
