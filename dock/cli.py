@@ -169,7 +169,7 @@ def _run(argv: list[str], prog: str) -> int:
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except InputError as exc:
-        typer.echo(f"{prog}: error: {exc}", err=True)
+        typer.echo(f"{prog}: error: {' '.join(str(exc).split())}", err=True)  # one line, always
         return InputError.exit_code
     except KeyboardInterrupt:
         typer.echo(f"{prog}: interrupted", err=True)
@@ -177,9 +177,8 @@ def _run(argv: list[str], prog: str) -> int:
     except Exception as exc:  # noqa: BLE001 - the one place that turns bugs into exit 1
         if debug:
             raise
-        typer.echo(
-            f"{prog}: internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)", err=True
-        )
+        typer.echo(f"{prog}: internal error: {type(exc).__name__}: {' '.join(str(exc).split())} (rerun with --debug "
+                   "for details)", err=True)  # fmt: skip
         return 1
 
 

@@ -20,7 +20,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 import sim
-from sim.errors import InputError
+from sim.errors import InputError, output_path
 
 
 def simulate_command(
@@ -90,8 +90,8 @@ def simulate_command(
         raise InputError(f"--format {log_format!r}: must be one of {', '.join(LOG_FORMATS)}")
     if not 0.0 <= extra_time <= 3600.0:
         raise InputError(f"--extra-time {extra_time}: must be in [0, 3600] s")
-    if not output.parent.exists():
-        raise InputError(f"{output}: folder {output.parent} does not exist")
+    output = output_path(output, "-o")
+    rrd = output_path(rrd, "--rrd") if rrd else None
     wind_cfg = parse_wind(wind) if wind else WindConfig()
     current_cfg = parse_current(current) if current else CurrentConfig()
     if seed < 0:
@@ -123,8 +123,9 @@ def simulate_command(
         raise InputError(f"--replan-every re-solves the OCP; {trajectory} was planned with {msg.method!r}")
     problems = reverify(params, harbour, traj, forecast)
     if problems and not allow_unsafe:
-        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise InputError(f"{trajectory}: refused: {problems[0]}{more}; pass --allow-unsafe to fly it anyway")
+        kinds = ", ".join(dict.fromkeys(p.split(" ")[0] for p in problems))
+        raise InputError(f"{trajectory}: refused ({len(problems)} problem(s): {kinds}): {problems[0]}; pass "
+                         "--allow-unsafe to fly it anyway")  # fmt: skip
     for p in problems:
         typer.echo(f"dock simulate: warning: flying an unsafe plan: {p}", err=True)
     if not msg.verification.safe and not allow_unsafe:
@@ -181,7 +182,7 @@ def reverify(params, harbour, traj, forecast) -> list[str]:
                          max_dynamics_error_m=0.1 if ocp else float("inf"))  # fmt: skip
     problems += [f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations]
     if not msg.verification.safe:
-        problems.append("the plan's verification marked it unsafe")
+        problems.append("flag: the plan's verification marked it unsafe")
     return problems
 
 

@@ -12,7 +12,7 @@ from rich.table import Table
 
 from planner_service import DEFAULT_MAP
 from planner_service.maps import PIREN_ORIGIN, from_geojson, load_map, parse_origin, save_map, sha256_file
-from sim.errors import InputError, read_text
+from sim.errors import InputError, output_path, read_text
 
 console = Console()
 
@@ -142,6 +142,7 @@ def map_import(
         doc = json.loads(read_text(geojson, "GeoJSON file"))
     except json.JSONDecodeError as exc:
         raise InputError(f"{geojson}: not valid JSON ({exc})") from None
+    output = output_path(output, "-o")
     harbour = from_geojson(
         doc, geojson.name, parse_origin(origin), crop=box, name=name or output.stem, frame=frame
     )
@@ -210,14 +211,16 @@ def plan(
     from sim.environment import parse_forecast
 
     out = Console(stderr=True) if as_json else console
+    output = output_path(output, "-o")
+    plot = output_path(plot, "--plot") if plot else None
     forecast = parse_forecast(wind, current)
     if not 0.1 <= timeout <= 86400:
         raise InputError(f"--timeout {timeout:g}: must be in [0.1, 86400] s")
     sc = load_scenario(scenario) if scenario else None
     if sc is None and (start is None or goal is None):
         raise InputError("give --scenario, or --start and --goal (with --map)")
-    x0 = parse_state(start, "--start") if start else sc.start
-    xf = parse_state(goal, "--goal") if goal else sc.goal
+    x0 = parse_state(start, "--start") if start is not None else sc.start
+    xf = parse_state(goal, "--goal") if goal is not None else sc.goal
     harbour = load_map(map_file or (sc.map_path if sc else DEFAULT_MAP))
     options = PlanOptions(
         method=method, time_step_s=time_step, average_speed_mps=speed, obstacle_half_width_m=obstacle_width,
@@ -407,9 +410,11 @@ def serve(
     Example: dock serve --port 50051 --workers 2
     """
     import logging
+    import os
     import signal
     import threading
 
+    os.environ.setdefault("GRPC_VERBOSITY", "NONE")  # gRPC's C core would print its own multi-line errors
     from planner_service import MAPS_DIR
     from planner_service.server import start_server
 
@@ -419,6 +424,13 @@ def serve(
         raise InputError(f"--queue {queue_size}: must be in 0..1000")
     if not 0 <= port <= 65535:
         raise InputError(f"--port {port}: must be in 0..65535")
+    import ipaddress
+
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        if host != "localhost":
+            raise InputError(f"--host {host!r}: not an IP address (e.g. 127.0.0.1)") from None
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     running = start_server(host, port, maps or MAPS_DIR, workers, queue_size)
     print(f"dock serve: listening on {host}:{running.port} with {workers} workers", flush=True)

@@ -188,9 +188,15 @@ def _from_map_json(doc: dict, where: str, digest: str) -> HarbourMap:
         frame=str(frame.get("name", "ned")),
         origin=origin,
         polygons=tuple(polys),
-        provenance=dict(doc.get("provenance", {})),
+        provenance=_provenance(doc.get("provenance", {}), where),
         sha256=digest,
     )
+
+
+def _provenance(value, where: str) -> dict:
+    if not isinstance(value, dict):
+        raise InputError(f"{where}: provenance must be an object, got {type(value).__name__}")
+    return dict(value)
 
 
 def classify(poly: Polygon) -> str:
@@ -218,22 +224,37 @@ def from_geojson(
     """
     lat0, lon0 = origin
     polys = []
-    for k, feat in enumerate(doc.get("features", [])):
-        geom = (feat or {}).get("geometry") or {}
-        props = (feat or {}).get("properties") or {}
+    features = doc.get("features", [])
+    if not isinstance(features, list):
+        raise InputError(f"{where}: 'features' must be a list, got {type(features).__name__}")
+    for k, feat in enumerate(features):
+        if not isinstance(feat, dict):
+            raise InputError(f"{where}: feature #{k}: must be an object, got {type(feat).__name__}")
+        geom = feat.get("geometry") or {}
+        props = feat.get("properties") or {}
+        if not isinstance(geom, dict) or not isinstance(props, dict):
+            raise InputError(f"{where}: feature #{k}: geometry and properties must be objects")
         base = str(props.get("id", props.get("index", k)))
-        rings = []
-        if geom.get("type") == "Polygon":
-            rings = [geom["coordinates"][0]]
-        elif geom.get("type") == "MultiPolygon":
-            rings = [c[0] for c in geom["coordinates"]]
-        else:
+        if geom.get("type") not in ("Polygon", "MultiPolygon"):
             continue
+        coords = geom.get("coordinates")
+        try:
+            rings = [coords[0]] if geom["type"] == "Polygon" else [c[0] for c in coords]
+        except (TypeError, IndexError, KeyError):
+            raise InputError(f"{where}: feature {base}: {geom['type']} needs non-empty 'coordinates'") from None
         for j, ring in enumerate(rings):
             pid = base if len(rings) == 1 else f"{base}.{j}"
-            ll = np.asarray(ring, dtype=float)
+            try:
+                ll = np.asarray(ring, dtype=float)
+            except (TypeError, ValueError):
+                ll = np.zeros((0, 0))
             if ll.ndim != 2 or ll.shape[1] < 2 or not np.isfinite(ll).all():
                 raise InputError(f"{where}: feature {pid}: coordinates must be finite lon/lat pairs")
+            if len(ll) < 4:
+                raise InputError(f"{where}: feature {pid}: a ring needs at least 4 positions (closed), has {len(ll)}")
+            if (np.abs(ll[:, 1]) > 90.0).any() or (np.abs(ll[:, 0]) > 180.0).any():
+                raise InputError(f"{where}: feature {pid}: latitude must be in [-90, 90] and longitude in "
+                                 "[-180, 180] degrees")  # fmt: skip
             n, e, _ = pymap3d.geodetic2ned(ll[:, 1], ll[:, 0], 0.0, lat0, lon0, 0.0)
             shape = Polygon(np.c_[n, e])
             if not shape.is_valid:

@@ -83,6 +83,12 @@ def _state_table(doc: dict, key: str, where: str) -> np.ndarray:
     return state_from_values([table.get(k, 0.0) for k in STATE_FIELDS], f"{where}:{key}")
 
 
+def _bool(value, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise InputError(f"{where} must be true or false (a TOML boolean), got {value!r}")
+    return value
+
+
 def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
     doc = read_toml(path, "scenario file")
@@ -102,7 +108,7 @@ def load_scenario(path: str | Path) -> Scenario:
         start=_state_table(doc, "start", where),
         goal=_state_table(doc, "goal", where),
         max_time_s=max_time,
-        docking=bool(doc.get("docking", False)),
+        docking=_bool(doc.get("docking", False), f"{where}: docking"),
         notes=str(doc.get("notes", "")),
         path=path,
         thesis_table=str(doc.get("thesis_table", "")),

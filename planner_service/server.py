@@ -223,7 +223,10 @@ class PlannerPool:
 
     def _route(self) -> None:
         while True:
-            item = self.events.get()
+            try:
+                item = self.events.get()
+            except (EOFError, OSError):  # the queue was torn down with the pool
+                return
             if item is None:
                 return
             job_id, kind, payload = item
@@ -257,6 +260,7 @@ class PlannerPool:
             if p.is_alive():
                 p.terminate()
         self.events.put(None)
+        self.router.join(timeout)
 
 
 def _check_state(s: pb.State, name: str) -> None:
@@ -425,6 +429,7 @@ def start_server(host: str, port: int, maps_dir: Path, workers: int, queue_size:
         options=[
             ("grpc.max_receive_message_length", MAX_REQUEST_BYTES),
             ("grpc.max_send_message_length", MAX_RESPONSE_BYTES),
+            ("grpc.so_reuseport", 0),  # a port in use is an error, not a second server on it
         ],  # fmt: skip
         maximum_concurrent_rpcs=workers + queue_size + 8,
     )
@@ -434,9 +439,12 @@ def start_server(host: str, port: int, maps_dir: Path, workers: int, queue_size:
     if not pool.wait_ready():
         pool.close()
         raise RuntimeError("the planner workers did not start within 60 s")
-    bound = server.add_insecure_port(f"{host}:{port}")
+    try:
+        bound = server.add_insecure_port(f"{host}:{port}")
+    except RuntimeError:
+        bound = 0
     if bound == 0:
         pool.close()
-        raise InputError(f"cannot listen on {host}:{port}")
+        raise InputError(f"cannot listen on {host}:{port} (address not valid here, or the port is in use)")
     server.start()
     return RunningServer(server, bound, pool, health_servicer)

@@ -32,3 +32,31 @@ def read_toml(path, what: str) -> dict:
         return tomllib.loads(read_text(path, what))
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
+
+
+def output_path(path, option: str, kind: str = "file"):
+    """Check where a command will write before it does any work; returns the path to write.
+
+    Refuses (InputError) an empty name, a missing or unwritable folder, and an existing folder where
+    a file is wanted. A symlink is written through: the path returned is its target, so the link
+    stays. `kind="folder"` accepts an existing folder or one whose parent exists.
+    """
+    import os
+    from pathlib import Path
+
+    text = str(path)
+    if not text.strip() or Path(text).name in ("", ".", ".."):
+        raise InputError(f"{option} {text!r}: needs a {kind} name")
+    p = Path(text)
+    if p.is_symlink():
+        p = p.resolve()
+    if kind == "file" and p.is_dir():
+        raise InputError(f"{option} {text}: is a folder, not a file")
+    if kind == "folder" and p.exists() and not p.is_dir():
+        raise InputError(f"{option} {text}: exists and is not a folder")
+    parent = p.parent if not (kind == "folder" and p.is_dir()) else p
+    if not parent.is_dir():
+        raise InputError(f"{option} {text}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise InputError(f"{option} {text}: folder {parent} is not writable")
+    return p

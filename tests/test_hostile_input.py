@@ -1,0 +1,160 @@
+"""Careless and hostile input (issue 14): every user mistake exits 2 with one line, nothing is left
+half-written, and `dock simulate` trusts nothing in a trajectory file."""
+
+from __future__ import annotations
+
+import json
+import socket
+from pathlib import Path
+
+import pytest
+
+from planner_service import DEFAULT_MAP, SCENARIOS_DIR
+
+S1 = SCENARIOS_DIR / "s1.toml"
+MAP = json.loads(DEFAULT_MAP.read_text())
+RING = [[10.39, 63.43], [10.40, 63.43], [10.40, 63.44], [10.39, 63.43]]
+
+
+def feature(coords=RING, geometry=True):
+    geom = {"type": "Polygon", "coordinates": coords} if coords is not None else {"type": "Polygon"}
+    return {"type": "Feature", "geometry": geom if geometry else None, "properties": {"id": "q"}}
+
+
+def fc(features):
+    return {"type": "FeatureCollection", "features": features}
+
+
+FILES = {
+    "prov-list.json": {**MAP, "provenance": ["x"]},
+    "prov-str.json": {**MAP, "provenance": "x"},
+    "features-5.geojson": fc(5),
+    "feature-str.geojson": fc(["a"]),
+    "coords-empty.geojson": fc([feature([])]),
+    "coords-missing.geojson": fc([feature(None)]),
+    "ring-2pt.geojson": fc([feature([[[10.39, 63.43], [10.40, 63.43]]])]),
+    "lat-95.geojson": fc([feature([[[10.39, 95.0], [10.40, 63.43], [10.40, 63.44], [10.39, 95.0]]])]),
+}
+
+
+@pytest.fixture
+def files(tmp_path):
+    for name, doc in FILES.items():
+        (tmp_path / name).write_text(json.dumps(doc))
+    (tmp_path / "a-folder").mkdir()
+    scenario = S1.read_text().replace('map = "../maps/trondheim.json"', f'map = "{DEFAULT_MAP.as_posix()}"')
+    (tmp_path / "docking-string.toml").write_text(
+        "\n".join('docking = "false"' if ln.startswith("docking") else ln for ln in scenario.splitlines())
+    )
+    return tmp_path
+
+
+# (argv with {d} for the test's folder, message fragment)
+CASES = [
+    (["plan", "--start=", "--goal=1,2,3", "-o", "{d}/x.json"], "--start: expected N,E,HDG"),
+    (["map", "info", "{d}/prov-list.json"], "provenance must be an object, got list"),
+    (["map", "info", "{d}/prov-str.json"], "provenance must be an object, got str"),
+    (["map", "import", "{d}/features-5.geojson", "-o", "{d}/m.json"], "'features' must be a list"),
+    (["map", "import", "{d}/feature-str.geojson", "-o", "{d}/m.json"], "feature #0: must be an object"),
+    (["map", "import", "{d}/coords-empty.geojson", "-o", "{d}/m.json"], "needs non-empty 'coordinates'"),
+    (["map", "import", "{d}/coords-missing.geojson", "-o", "{d}/m.json"], "needs non-empty 'coordinates'"),
+    (["map", "import", "{d}/ring-2pt.geojson", "-o", "{d}/m.json"], "a ring needs at least 4 positions"),
+    (["map", "import", "{d}/lat-95.geojson", "-o", "{d}/m.json"], "latitude must be in [-90, 90]"),
+    (["map", "info", "{d}/coords-empty.geojson"], "needs non-empty 'coordinates'"),
+    (["plan", "--map", "{d}/ring-2pt.geojson", "--start=0,0,0", "--goal=5,5,0", "-o", "{d}/x.json"], "a ring needs"),
+    (["plan", "-s", str(S1), "-o", "{d}/missing/x.json"], "folder {d}/missing does not exist"),
+    (["plan", "-s", str(S1), "-o", "{d}/a-folder"], "is a folder, not a file"),
+    (["plan", "-s", str(S1), "-o", ""], "needs a file name"),
+    (["plan", "-s", str(S1), "-o", "{d}/x.json", "--plot", "{d}/missing/x.png"], "--plot"),
+    (["plan", "-s", "{d}/docking-string.toml", "-o", "{d}/x.json"], "docking must be true or false"),
+    (["simulate", "{traj}", "-o", "{d}/a-folder"], "is a folder, not a file"),
+    (["simulate", "{traj}", "-o", "{d}/x.mcap", "--seed", "-1"], "--seed -1: must be >= 0"),
+    (["serve", "--host", "256.1.1.1", "--port", "0"], "--host '256.1.1.1': not an IP address"),
+    (["plan", "-s", str(S1), "-o", "{d}/x.json", "--server", "127.0.0.1:1", "--timeout", "0"], "--timeout 0"),
+]
+
+
+@pytest.mark.parametrize("argv, message", CASES, ids=[" ".join(c[0][:3]) for c in CASES])
+def test_user_mistakes_exit_2_with_one_line(run_cli, files, s1_traj_file, argv, message):
+    fill = {"d": str(files), "traj": str(s1_traj_file)}
+    code, _, err = run_cli(*[a.format(**fill) for a in argv])
+    assert code == 2, err
+    assert message.format(**fill) in err and len(err.strip().splitlines()) == 1, err
+    assert not list(files.rglob("*.tmp")) and not (files / "x.json").exists() and not (files / "m.json").exists()
+
+
+def test_serve_on_a_port_in_use_exits_2(run_cli):
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        sock.listen()
+        port = sock.getsockname()[1]
+        code, _, err = run_cli("serve", "--port", str(port), "--workers", "1")
+    assert code == 2 and "the port is in use" in err and len(err.strip().splitlines()) == 1
+
+
+def test_plan_onto_a_symlink_writes_through_it(run_cli, tmp_path):
+    target, link = tmp_path / "real.traj.json", tmp_path / "link.traj.json"
+    target.write_text("{}")
+    link.symlink_to(target)
+    code, _, err = run_cli("plan", "-s", S1, "-o", link)
+    assert code == 0, err
+    assert link.is_symlink() and json.loads(target.read_text())["schema_version"] == 1
+
+
+def _edited(src: Path, dst: Path, fn) -> Path:
+    doc = json.loads(src.read_text())
+    fn(doc)
+    dst.write_text(json.dumps(doc))
+    return dst
+
+
+def _shift_into_land(doc):
+    """The S1 plan moved onto the land nearest its middle; every flag left as it was."""
+    from shapely.geometry import Point
+    from shapely.ops import nearest_points
+
+    from planner_service.maps import load_map
+
+    harbour = load_map(DEFAULT_MAP)
+    mid = doc["states"][len(doc["states"]) // 2]
+    p = Point(mid["north"], mid["east"])
+    _, q = nearest_points(p, harbour.nearest_polygon(p).shape)
+    dn, de = q.x - p.x, q.y - p.y
+    for s in doc["states"]:
+        s["north"], s["east"] = s["north"] + 1.2 * dn, s["east"] + 1.2 * de
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (_shift_into_land, "collision"),
+        (lambda d: d["states"][10].update(north=d["states"][10]["north"] + 1000.0), "jump"),
+        (lambda d: d["states"][10].update(north=1e300), "limit 1e+06 m"),
+        (lambda d: d.update(t=[v * 1e5 for v in d["t"]]), "more than the 3600 s a trajectory may"),
+        (lambda d: d["solver"].update(converged=False), "the solver did not converge"),
+        (lambda d: d["states"][5].update(u=3.0), "bound"),
+        (lambda d: d.update(bogus_field=1), "has no field named"),
+    ],
+    ids=["crosses-land", "teleport", "far-away", "too-long", "unconverged", "over-speed", "unknown-field"],
+)
+def test_simulate_reverifies_what_it_is_given(run_cli, s1_traj_file, tmp_path, edit, message):
+    traj = _edited(s1_traj_file, tmp_path / "e.traj.json", edit)
+    out = tmp_path / "x.mcap"
+    code, _, err = run_cli("simulate", traj, "-o", out)
+    assert code == 2, err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+
+
+def test_allow_unsafe_flies_it_and_records_every_violation(run_cli, s1_traj_file, tmp_path):
+    from mcap.reader import make_reader
+
+    traj = _edited(s1_traj_file, tmp_path / "e.traj.json", _shift_into_land)
+    out = tmp_path / "x.mcap"
+    code, _, err = run_cli("simulate", traj, "-o", out, "--allow-unsafe", "--extra-time", "0")
+    assert code == 0, err
+    assert "warning: flying an unsafe plan: collision" in err
+    with out.open("rb") as f:
+        meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    recorded = json.loads(meta["dock"]["unsafe_flown"])
+    assert recorded and any(p.startswith("collision") for p in recorded)
