@@ -168,6 +168,8 @@ def parse_map_text(text: str, where: str, origin: tuple[float, float] | None = N
 
 def _from_map_json(doc: dict, where: str, digest: str) -> HarbourMap:
     frame = doc.get("frame") or {}
+    if not isinstance(frame, dict):
+        raise InputError(f"{where}: frame must be an object with name and origin")
     try:
         origin = (float(frame["origin"]["lat"]), float(frame["origin"]["lon"]))
     except (KeyError, TypeError, ValueError):
@@ -241,7 +243,9 @@ def from_geojson(
         try:
             rings = [coords[0]] if geom["type"] == "Polygon" else [c[0] for c in coords]
         except (TypeError, IndexError, KeyError):
-            raise InputError(f"{where}: feature {base}: {geom['type']} needs non-empty 'coordinates'") from None
+            raise InputError(
+                f"{where}: feature {base}: {geom['type']} needs non-empty 'coordinates'"
+            ) from None
         for j, ring in enumerate(rings):
             pid = base if len(rings) == 1 else f"{base}.{j}"
             try:
@@ -251,7 +255,9 @@ def from_geojson(
             if ll.ndim != 2 or ll.shape[1] < 2 or not np.isfinite(ll).all():
                 raise InputError(f"{where}: feature {pid}: coordinates must be finite lon/lat pairs")
             if len(ll) < 4:
-                raise InputError(f"{where}: feature {pid}: a ring needs at least 4 positions (closed), has {len(ll)}")
+                raise InputError(
+                    f"{where}: feature {pid}: a ring needs at least 4 positions (closed), has {len(ll)}"
+                )
             if (np.abs(ll[:, 1]) > 90.0).any() or (np.abs(ll[:, 0]) > 180.0).any():
                 raise InputError(f"{where}: feature {pid}: latitude must be in [-90, 90] and longitude in "
                                  "[-180, 180] degrees")  # fmt: skip

@@ -51,8 +51,24 @@ SUPERVISE_S = 0.2  # how often the pool looks for dead workers
 # --- worker processes ------------------------------------------------------------------------------
 
 
-def _worker_main(index: int, jobs, events, cancel, map_paths: dict[str, str]) -> None:
-    """Plan jobs until told to stop. Runs in its own process."""
+class _Pipe:
+    """A worker's end of its own pipe, with the queue-like calls the worker uses. Each worker has its
+    own pipe: a worker killed mid-write can then break only its own channel, never wedge a lock
+    that every worker shares (as a multiprocessing.Queue's would)."""
+
+    def __init__(self, conn):
+        self.conn = conn
+
+    def get(self):
+        return self.conn.recv()
+
+    def put(self, item) -> None:
+        self.conn.send(item)
+
+
+def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
+    """Plan jobs until told to stop. Runs in its own process; talks over its own pipe."""
+    jobs = events = _Pipe(conn)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server decides when workers stop
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     from planner_service.planner import options_from_msg, plan_trajectory
@@ -130,33 +146,39 @@ class Job:
 
 
 class PlannerPool:
-    """N worker processes, a bounded queue of waiting jobs, and per-job event routing."""
+    """N worker processes, each on its own pipe, a bounded queue of waiting jobs dispatched to idle
+    workers, and per-job event routing. The router thread waits on every pipe at once: a worker that
+    dies closes its pipe, which the router sees at once (SUPERVISE_S at most for a hung pipe)."""
 
     def __init__(self, map_paths: dict[str, str], workers: int, queue_size: int, on_health=None):
         self.ctx = ctx = mp.get_context("spawn")
         self.map_paths = map_paths
-        self.jobs = ctx.Queue()
-        self.events = ctx.Queue()
         self.cancel = ctx.Array("q", [NO_JOB] * workers, lock=False)
-        self.workers = [self._spawn(i) for i in range(workers)]
+        self.lock = threading.Lock()
+        self.conns: list = [None] * workers
+        self.workers: list = [None] * workers
+        self.busy: dict[int, Job | None] = {}
         self.ready: set[int] = set()
+        for i in range(workers):
+            self._spawn(i)
         self.on_health = on_health or (lambda serving: None)
         self.capacity = workers + queue_size
         self.live: dict[int, Job] = {}
-        self.lock = threading.Lock()
+        self.pending: list[tuple[Job, bytes, float | None]] = []
         self.ids = itertools.count(1)
         self.stats = {"completed": 0, "cancelled": 0, "failed": 0, "workers_replaced": 0}
         self.closing = False
         self.router = threading.Thread(target=self._route, name="dock-events", daemon=True)
         self.router.start()
-        self.supervisor = threading.Thread(target=self._supervise, name="dock-supervisor", daemon=True)
-        self.supervisor.start()
 
-    def _spawn(self, index: int):
-        p = self.ctx.Process(target=_worker_main, args=(index, self.jobs, self.events, self.cancel, self.map_paths),
-                             daemon=True, name=f"dock-worker-{index}")  # fmt: skip
+    def _spawn(self, index: int) -> None:
+        parent, child = self.ctx.Pipe()
+        p = self.ctx.Process(target=_worker_main, args=(index, child, self.cancel, self.map_paths), daemon=True,
+                             name=f"dock-worker-{index}")  # fmt: skip
         p.start()
-        return p
+        child.close()
+        self.conns[index], self.workers[index] = parent, p
+        self.busy[index] = None
 
     def wait_ready(self, timeout: float = 60.0) -> bool:
         """Block until every worker has loaded its maps (or the timeout)."""
@@ -168,33 +190,6 @@ class PlannerPool:
             time.sleep(0.05)
         return False
 
-    def _supervise(self) -> None:
-        while not self.closing:
-            time.sleep(SUPERVISE_S)
-            for i, p in enumerate(list(self.workers)):
-                if p.is_alive() or self.closing:
-                    continue
-                with self.lock:
-                    self.ready.discard(i)
-                    orphans = [j for j in self.live.values() if j.worker == i and not j.done]
-                    serving = bool(self.ready)
-                    self.stats["workers_replaced"] += 1
-                    self.stats["failed"] += len(orphans)
-                    self.cancel[i] = NO_JOB
-                self.on_health(serving)
-                for job in orphans:
-                    log.error(
-                        "request %s: worker-%d died (exit code %s) while solving",
-                        job.request_id,
-                        i,
-                        p.exitcode,
-                    )
-                    job.events.put(("error", (grpc.StatusCode.UNAVAILABLE.name,
-                                              f"the planner worker died while solving (request id {job.request_id}); "
-                                              "retry")))  # fmt: skip
-                log.warning("worker-%d died (exit code %s): starting a replacement", i, p.exitcode)
-                self.workers[i] = self._spawn(i)
-
     def submit(self, request_id: str, raw: bytes, max_solve: float | None) -> Job | None:
         """Queue a job, or None when the queue is full."""
         with self.lock:
@@ -202,10 +197,30 @@ class PlannerPool:
                 return None
             job = Job(next(self.ids), request_id)
             self.live[job.id] = job
+            self.pending.append((job, raw, max_solve))
             position = max(len(self.live) - len(self.workers), 0)
-        self.jobs.put((job.id, request_id, raw, max_solve))
-        job.events.put(("queued", position))
+            job.events.put(("queued", position))
+            self._dispatch()
         return job
+
+    def _dispatch(self) -> None:
+        """Hand waiting jobs to ready, idle workers (under the lock)."""
+        while self.pending:
+            idle = [i for i in sorted(self.ready) if self.busy.get(i) is None]
+            if not idle:
+                return
+            job, raw, max_solve = self.pending.pop(0)
+            if job.cancelled_early or job.done:
+                continue
+            i = idle[0]
+            self.busy[i], job.worker = job, i
+            try:
+                self.conns[i].send((job.id, job.request_id, raw, max_solve))
+            except OSError:  # it died just now: the router will notice; the job waits for another worker
+                self.busy[i], job.worker = None, None
+                self.pending.insert(0, (job, raw, max_solve))
+                self.ready.discard(i)
+                return
 
     def cancel_job(self, job: Job) -> None:
         with self.lock:
@@ -222,20 +237,30 @@ class PlannerPool:
             self.live.pop(job.id, None)
 
     def _route(self) -> None:
-        while True:
-            try:
-                item = self.events.get()
-            except (EOFError, OSError):  # the queue was torn down with the pool
-                return
-            if item is None:
-                return
-            job_id, kind, payload = item
-            if kind == "ready":
-                with self.lock:
-                    self.ready.add(int(payload))
-                self.on_health(True)
-                continue
+        from multiprocessing.connection import wait
+
+        while not self.closing:
             with self.lock:
+                conns = {c: i for i, c in enumerate(self.conns) if c is not None}
+            for conn in wait(list(conns), timeout=SUPERVISE_S):
+                i = conns[conn]
+                try:
+                    item = conn.recv()
+                except (EOFError, OSError):
+                    self._replace(i)
+                    continue
+                self._deliver(i, *item)
+            for i, p in enumerate(list(self.workers)):  # a worker gone without closing its pipe
+                if not self.closing and p is not None and not p.is_alive() and p.exitcode is not None:
+                    self._replace(i)
+
+    def _deliver(self, i: int, job_id: int, kind: str, payload) -> None:
+        job = None
+        with self.lock:
+            if kind == "ready":
+                self.ready.add(i)
+                self._dispatch()
+            else:
                 if kind == "result":
                     self.stats["completed"] += 1
                 elif kind == "error" and payload[0] == grpc.StatusCode.CANCELLED.name:
@@ -243,24 +268,55 @@ class PlannerPool:
                 elif kind in ("error", "crash"):
                     self.stats["failed"] += 1
                 job = self.live.get(job_id)
-                if job is not None and kind == "accepted":
-                    job.worker = int(payload.split("-")[1])
-                    if job.cancelled_early:
-                        self.cancel[job.worker] = job.id
-            if job is not None:
-                job.events.put((kind, payload))
+                if kind in ("result", "error", "crash"):
+                    self.busy[i] = None
+                    self.cancel[i] = NO_JOB
+                    self._dispatch()
+        if kind == "ready":
+            self.on_health(True)
+        elif job is not None:
+            job.events.put((kind, payload))
+
+    def _replace(self, i: int) -> None:
+        """Worker i died: answer its request, start a replacement, report health."""
+        if self.closing:
+            return
+        with self.lock:
+            p, job = self.workers[i], self.busy.get(i)
+            self.ready.discard(i)
+            try:
+                self.conns[i].close()
+            except OSError:
+                pass
+            self.stats["workers_replaced"] += 1
+            if job is not None and not job.done:
+                self.stats["failed"] += 1
+            self.cancel[i] = NO_JOB
+            p.join(1.0)
+            self._spawn(i)
+            serving = bool(self.ready)
+        self.on_health(serving)
+        log.warning("worker-%d died (exit code %s): started a replacement", i, p.exitcode)
+        if job is not None and not job.done:
+            log.error("request %s: worker-%d died while solving", job.request_id, i)
+            job.events.put(("error", (grpc.StatusCode.UNAVAILABLE.name,
+                                      f"the planner worker died while solving (request id {job.request_id}); retry")))  # fmt: skip
 
     def close(self, timeout: float = 5.0) -> None:
         self.closing = True
-        for _ in self.workers:
-            self.jobs.put(None)
+        for c in self.conns:
+            try:
+                c.send(None)
+            except OSError:
+                pass
         deadline = time.monotonic() + timeout
         for p in self.workers:
             p.join(max(deadline - time.monotonic(), 0.1))
             if p.is_alive():
                 p.terminate()
-        self.events.put(None)
         self.router.join(timeout)
+        for c in self.conns:
+            c.close()
 
 
 def _check_state(s: pb.State, name: str) -> None:
@@ -272,6 +328,12 @@ def _check_state(s: pb.State, name: str) -> None:
         raise InputError(f"{name}: position ({s.north}, {s.east}) is out of bounds")
     if max(abs(s.u), abs(s.v)) > 5.0 or abs(s.r) > 1.0:
         raise InputError(f"{name}: velocity ({s.u}, {s.v}, {s.r}) is out of bounds")
+    if abs(s.heading) > 4.0 * math.pi:  # the CLI's +-720 deg, in rad
+        raise InputError(f"{name}.heading: {s.heading:g} rad is out of bounds (|heading| <= 4 pi)")
+
+
+class _MapNotFound(InputError):
+    """A request names a map the server does not have (NOT_FOUND, not INVALID_ARGUMENT)."""
 
 
 class DockingPlannerService(pb_grpc.DockingPlannerServicer):
@@ -283,6 +345,7 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
         from planner_service.planner import options_from_msg
         from planner_service.scenarios import check_in_water
 
+        code, message = None, ""
         try:
             if not req.HasField("start") or not req.HasField("goal"):
                 raise InputError("start and goal are required")
@@ -293,8 +356,8 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
                 raise InputError("map: give map_id or map_json")
             if which == "map_id":
                 if req.map_id not in self.maps:
-                    context.abort(grpc.StatusCode.NOT_FOUND, f"map_id {req.map_id!r} is not registered "
-                                  f"(known: {', '.join(sorted(self.maps)) or 'none'})")  # fmt: skip
+                    raise _MapNotFound(f"map_id {req.map_id!r} is not registered "
+                                       f"(known: {', '.join(sorted(self.maps)) or 'none'})")  # fmt: skip
                 harbour = self.maps[req.map_id]
             else:
                 harbour = parse_map_text(req.map_json, "map_json")
@@ -306,8 +369,18 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
             for name, s in (("start", req.start), ("goal", req.goal)):
                 check_in_water(harbour, np.array([s.north, s.east, s.heading, s.u, s.v, s.r]), name)
             return harbour
+        except _MapNotFound as exc:
+            code, message = grpc.StatusCode.NOT_FOUND, str(exc)
         except InputError as exc:
-            context.abort(grpc.StatusCode.INVALID_ARGUMENT, str(exc))
+            code, message = grpc.StatusCode.INVALID_ARGUMENT, " ".join(str(exc).split())
+        except Exception:  # noqa: BLE001 - never a Python exception text as UNKNOWN: INTERNAL with an id
+            request_id = uuid.uuid4().hex[:12]
+            log.error("request %s: validation failed:\n%s", request_id, traceback.format_exc())
+            code, message = (
+                grpc.StatusCode.INTERNAL,
+                f"internal error while validating (request id {request_id})",
+            )
+        context.abort(code, message)  # outside the try: abort raises
 
     def _run(self, req: pb.PlanRequest, context):
         request_id = uuid.uuid4().hex[:12]

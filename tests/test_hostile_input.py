@@ -61,7 +61,10 @@ CASES = [
     (["map", "import", "{d}/ring-2pt.geojson", "-o", "{d}/m.json"], "a ring needs at least 4 positions"),
     (["map", "import", "{d}/lat-95.geojson", "-o", "{d}/m.json"], "latitude must be in [-90, 90]"),
     (["map", "info", "{d}/coords-empty.geojson"], "needs non-empty 'coordinates'"),
-    (["plan", "--map", "{d}/ring-2pt.geojson", "--start=0,0,0", "--goal=5,5,0", "-o", "{d}/x.json"], "a ring needs"),
+    (
+        ["plan", "--map", "{d}/ring-2pt.geojson", "--start=0,0,0", "--goal=5,5,0", "-o", "{d}/x.json"],
+        "a ring needs",
+    ),
     (["plan", "-s", str(S1), "-o", "{d}/missing/x.json"], "folder {d}/missing does not exist"),
     (["plan", "-s", str(S1), "-o", "{d}/a-folder"], "is a folder, not a file"),
     (["plan", "-s", str(S1), "-o", ""], "needs a file name"),
@@ -80,7 +83,9 @@ def test_user_mistakes_exit_2_with_one_line(run_cli, files, s1_traj_file, argv, 
     code, _, err = run_cli(*[a.format(**fill) for a in argv])
     assert code == 2, err
     assert message.format(**fill) in err and len(err.strip().splitlines()) == 1, err
-    assert not list(files.rglob("*.tmp")) and not (files / "x.json").exists() and not (files / "m.json").exists()
+    assert (
+        not list(files.rglob("*.tmp")) and not (files / "x.json").exists() and not (files / "m.json").exists()
+    )
 
 
 def test_serve_on_a_port_in_use_exits_2(run_cli):

@@ -157,6 +157,17 @@ def test_cancellation_stops_the_solve(server, stub, scenarios, harbour):
             "inside land polygon 26",
         ),
         (lambda r: setattr(r, "map_json", " " * (9 * 1024 * 1024)), grpc.StatusCode.RESOURCE_EXHAUSTED, ""),
+        (lambda r: setattr(r.start, "heading", 1e300), grpc.StatusCode.INVALID_ARGUMENT, "start.heading"),
+        (
+            lambda r: setattr(r, "map_json", json.dumps({"frame": "x", "polygons": [1]})),
+            grpc.StatusCode.INVALID_ARGUMENT,
+            "frame must be an object",
+        ),
+        (
+            lambda r: setattr(r, "map_json", json.dumps({"type": "FeatureCollection", "features": 5})),
+            grpc.StatusCode.INVALID_ARGUMENT,
+            "'features' must be a list",
+        ),
         (
             lambda r: setattr(r.forecast, "wind_speed_mps", 25.0),
             grpc.StatusCode.INVALID_ARGUMENT,
