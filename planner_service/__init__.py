@@ -3,11 +3,22 @@
 Depends on sim (the vessel model) only (shared/DESIGN.md §2).
 """
 
+from importlib import resources
 from pathlib import Path
 
 __version__ = "0.1.0"
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+
+def bundled_root() -> Path:
+    """Where the bundled maps/ and scenarios/ are: the repository in a source checkout (or an editable
+    install), else the copy a wheel ships as planner_service/bundled/."""
+    repo = Path(__file__).resolve().parents[1]
+    if (repo / "maps" / "trondheim.json").is_file() and (repo / "scenarios").is_dir():
+        return repo
+    return Path(str(resources.files("planner_service") / "bundled"))
+
+
+REPO_ROOT = bundled_root()
 MAPS_DIR = REPO_ROOT / "maps"
 SCENARIOS_DIR = REPO_ROOT / "scenarios"
 DEFAULT_MAP = MAPS_DIR / "trondheim.json"
