@@ -23,6 +23,7 @@ from analytics.electrical import (
     shaft_estimate_w,
 )
 from analytics.ingest import run_sql
+from analytics.sql import ident
 from analytics.topicmap import TopicMap, load_series, thruster_indices
 from planner_service.maps import HarbourMap
 from planner_service.obstacles import sector_box, sector_obstacles
@@ -399,7 +400,7 @@ def metadata_frame(con, run_id: int) -> str:
     if found and found[0][0]:
         try:
             rows = run_sql(
-                con, f'SELECT "header.frame_id" FROM "{found[0][0]}" WHERE run_id = ? LIMIT 1', [run_id]
+                con, f'SELECT "header.frame_id" FROM {ident(found[0][0])} WHERE run_id = ? LIMIT 1', [run_id]
             )
             return str(rows[0][0]) if rows else ""
         except Exception:  # noqa: BLE001 - a pose type without a header

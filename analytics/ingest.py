@@ -27,6 +27,7 @@ import pyarrow as pa
 
 import sim
 from analytics.reader import LogReader
+from analytics.sql import ident, literal
 from sim.errors import InputError
 from sim.fixedlayout import FixedLayout
 
@@ -266,7 +267,7 @@ def _append(con, table: str, data: pa.Table) -> None:
             0
         ][0]
         if not exists:
-            run_sql(con, f'CREATE TABLE "{table}" AS SELECT * FROM incoming')
+            run_sql(con, f"CREATE TABLE {ident(table)} AS SELECT * FROM incoming")
             return
         have = {
             r[0]
@@ -276,9 +277,9 @@ def _append(con, table: str, data: pa.Table) -> None:
         }
         for f in data.schema:
             if f.name not in have:
-                typ = run_sql(con, f'SELECT typeof("{f.name}") FROM incoming LIMIT 1')[0][0]
-                run_sql(con, f'ALTER TABLE "{table}" ADD COLUMN "{f.name}" {typ}')
-        run_sql(con, f'INSERT INTO "{table}" BY NAME SELECT * FROM incoming')
+                typ = run_sql(con, f"SELECT typeof({ident(f.name)}) FROM incoming LIMIT 1")[0][0]
+                run_sql(con, f"ALTER TABLE {ident(table)} ADD COLUMN {ident(f.name)} {typ}")
+        run_sql(con, f"INSERT INTO {ident(table)} BY NAME SELECT * FROM incoming")
     finally:
         con.unregister("incoming")
 
@@ -294,7 +295,7 @@ def export_parquet(con, run_id: int, out_dir: str | Path) -> list[Path]:
         [run_id],
     ):
         target = out / f"{table[2:]}.parquet"
-        run_sql(con, f"COPY (SELECT * FROM \"{table}\" WHERE run_id = {int(run_id)} ORDER BY log_time_ns) "
-                    f"TO '{target.as_posix()}' (FORMAT PARQUET)")  # fmt: skip
+        run_sql(con, f"COPY (SELECT * FROM {ident(table)} WHERE run_id = {int(run_id)} ORDER BY log_time_ns) "
+                    f"TO {literal(target.as_posix())} (FORMAT PARQUET)")  # fmt: skip
         written.append(target)
     return written

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from analytics.ingest import run_sql
+from analytics.sql import ident
 from sim.errors import InputError, read_toml
 
 
@@ -126,10 +127,10 @@ def load_series(con, run_id: int, spec: SignalSpec, keep_nan: bool = False) -> t
     missing = [c for c in need if c not in cols]
     if missing:
         return None, f"topic {spec.topic} has no field {missing[0]}"
-    sel = ", ".join(f'CAST("{c}" AS DOUBLE)' for c in need)
+    sel = ", ".join(f"CAST({ident(c)} AS DOUBLE)" for c in need)
     try:
         rows = con.execute(
-            f'SELECT log_time_ns, {sel} FROM "{table}" WHERE run_id = ? ORDER BY log_time_ns', [run_id]
+            f"SELECT log_time_ns, {sel} FROM {ident(table)} WHERE run_id = ? ORDER BY log_time_ns", [run_id]
         ).fetchnumpy()
     except Exception as exc:  # noqa: BLE001 - a non-numeric field
         return None, f"topic {spec.topic} field {spec.field} is not numeric ({type(exc).__name__})"

@@ -163,3 +163,28 @@ def test_allow_unsafe_flies_it_and_records_every_violation(run_cli, s1_traj_file
         meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
     recorded = json.loads(meta["dock"]["unsafe_flown"])
     assert recorded and any(p.startswith("collision") for p in recorded)
+
+
+@pytest.mark.parametrize(
+    "folder",
+    ["out/o'brien", "out/pq' (FORMAT PARQUET); COPY (SELECT 42 AS injected) TO 'x.csv' (FORMAT CSV); --"],
+)
+def test_export_paths_are_never_sql(run_cli, tmp_path, pushed_log, folder, monkeypatch):
+    """A path with quotes goes to exactly that folder; nothing it 'says' is executed."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "out").mkdir(exist_ok=True)
+    code, _, err = run_cli(
+        "analyze", pushed_log, "--db", tmp_path / "t.duckdb", "--json", "--export-parquet", folder
+    )
+    assert code == 0, err
+    assert sorted((tmp_path / folder).glob("*.parquet"))
+    assert not (tmp_path / "x.csv").exists() and not list(tmp_path.rglob("x.csv"))
+
+
+@pytest.fixture(scope="module")
+def pushed_log(tmp_path_factory, s1_traj_file):
+    from dock.cli import main
+
+    out = tmp_path_factory.mktemp("log") / "s1.mcap"
+    assert main(["simulate", str(s1_traj_file), "-o", str(out), "--extra-time", "0"]) == 0
+    return out
