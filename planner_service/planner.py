@@ -53,6 +53,10 @@ METHODS = ("ocp", "trf", "app")  # the OCP-TP, and the thesis's TRF and A-PP (pl
 METHOD_NAMES = {"ocp": "OCP-TP", "trf": "TRF", "app": "A-PP", "mpc": "MPC"}
 
 
+class PlanCancelled(Exception):
+    """`should_stop()` asked the planner to stop: nothing more is computed (no verification)."""
+
+
 def _silent(stage, info) -> None:
     pass
 
@@ -287,6 +291,8 @@ def plan(
         notes.append(f"attempt {attempts} ended with {result.status}: retrying with N = {bigger}")
         n_steps = bigger
 
+    if should_stop and should_stop():
+        raise PlanCancelled()  # free the worker now: a cancelled plan is never verified or written
     t = h * np.arange(n_steps + 1)
     t0 = time.perf_counter()
     report = verify_plan(params, harbour, t, result.x, result.u, goal, forecast=forecast)

@@ -71,7 +71,7 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
     jobs = events = _Pipe(conn)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server decides when workers stop
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    from planner_service.planner import options_from_msg, plan_trajectory
+    from planner_service.planner import PlanCancelled, options_from_msg, plan_trajectory
     from planner_service.trajectory import forecast_from_msg, state_array
     from sim.environment import Forecast
     from sim.vessel import load_vessel
@@ -126,8 +126,10 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
                 continue
             summary = json.dumps(result.summary())
             events.put((job_id, "result", (traj.SerializeToString(), result.ok, result.reason, summary)))
+        except PlanCancelled:
+            events.put((job_id, "error", (grpc.StatusCode.CANCELLED.name, "cancelled")))
         except InputError as exc:
-            events.put((job_id, "error", (grpc.StatusCode.INVALID_ARGUMENT.name, str(exc))))
+            events.put((job_id, "error", (grpc.StatusCode.INVALID_ARGUMENT.name, " ".join(str(exc).split()))))
         except Exception:  # noqa: BLE001 - reported to the client as INTERNAL with the request id
             events.put((job_id, "crash", traceback.format_exc()))
 
