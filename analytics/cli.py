@@ -33,7 +33,12 @@ def analyze(
     map_file: Path = typer.Option(
         None, "--map", help="Harbour map for DNO and clearance (default: bundled, if the frame matches)."
     ),
-    topics: Path = typer.Option(None, "--topics", help="Topic-map TOML overriding the built-in one."),
+    topics: Path = typer.Option(
+        None,
+        "--topic-map",
+        "--topics",
+        help="Topic-map TOML overriding the built-in one (--topics: the old name).",
+    ),
     scenario: str = typer.Option(
         None, "--scenario", help="Scenario label (default: from the log's metadata)."
     ),
@@ -254,7 +259,12 @@ def view(
         None, "--map", help="Harbour map (default: the bundled one when the frame matches)."
     ),
     db: Path = typer.Option(None, "--db", help="DuckDB database for a log (default: a temporary one)."),
-    topics: Path = typer.Option(None, "--topics", help="Topic-map TOML overriding the built-in one."),
+    topics: Path = typer.Option(
+        None,
+        "--topic-map",
+        "--topics",
+        help="Topic-map TOML overriding the built-in one (--topics: the old name).",
+    ),
 ) -> None:
     """Open the thesis GUI views in Rerun: map, reference monitor, power, metrics, thrusters.
 

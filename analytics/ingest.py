@@ -52,11 +52,23 @@ def run_sql(con, sql: str, params=None) -> list:
     return con.execute(sql, params).fetchall() if params is not None else con.execute(sql).fetchall()
 
 
+DUCKDB_MAGIC = b"DUCK"  # at offset 8 of every DuckDB database file
+
+
 def connect(db: str | Path, read_only: bool = False) -> duckdb.DuckDBPyConnection:
+    """Open (or create) a database. A file that is not DuckDB is refused at once: DuckDB would
+    otherwise try to download a reader extension for it (e.g. SQLite) from the network."""
+    path = Path(db)
+    if path.is_file() and path.stat().st_size > 0:
+        with path.open("rb") as f:
+            head = f.read(16)
+        if head[8:12] != DUCKDB_MAGIC:
+            raise InputError(f"{db}: not a DuckDB database (give a new file name or an existing DuckDB file)")
+    config = {"autoinstall_known_extensions": False, "autoload_known_extensions": False}
     try:
-        con = duckdb.connect(str(db), read_only=read_only)
+        con = duckdb.connect(str(db), read_only=read_only, config=config)
     except duckdb.Error as exc:
-        raise InputError(f"{db}: cannot open the DuckDB database ({exc})") from None
+        raise InputError(f"{db}: cannot open the DuckDB database ({' '.join(str(exc).split())})") from None
     if not read_only:
         for stmt in filter(str.strip, CATALOG.split(";")):
             run_sql(con, stmt)

@@ -72,12 +72,18 @@ def load_topic_map(override: str | Path | None = None) -> TopicMap:
                 f"{path}: unknown table(s) {', '.join(sorted(unknown))} (expected [signals], [thrusters])"
             )
         for table in ("signals", "thrusters"):
-            doc[table].update(extra.get(table, {}))
+            value = extra.get(table, {})
+            if not isinstance(value, dict):
+                raise InputError(f"{path}: [{table}] must be a table, got {type(value).__name__}")
+            doc[table].update(value)
         source = f"built-in + {path}"
     signals = {k: _spec(v, f"topic map [signals].{k}") for k, v in doc["signals"].items()}
     th = dict(doc["thrusters"])
     count = th.pop("count", "auto")
-    max_rpm = float(th.pop("max_rpm", 1000.0))
+    max_rpm = th.pop("max_rpm", 1000.0)
+    if isinstance(max_rpm, bool) or not isinstance(max_rpm, (int, float)) or not 0.0 < max_rpm <= 1e5:
+        raise InputError(f"topic map [thrusters].max_rpm {max_rpm!r}: must be a number in (0, 100000] rpm")
+    max_rpm = float(max_rpm)
     if count != "auto" and not (isinstance(count, int) and 0 <= count <= 16):
         raise InputError("topic map [thrusters].count must be 'auto' or a number of thrusters (0-16)")
     thr = {k: _spec(v, f"topic map [thrusters].{k}") for k, v in th.items()}

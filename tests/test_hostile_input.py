@@ -188,3 +188,28 @@ def pushed_log(tmp_path_factory, s1_traj_file):
     out = tmp_path_factory.mktemp("log") / "s1.mcap"
     assert main(["simulate", str(s1_traj_file), "-o", str(out), "--extra-time", "0"]) == 0
     return out
+
+
+@pytest.mark.parametrize(
+    "toml, message",
+    [
+        ("[thrusters]\nmax_rpm = 0\n", "max_rpm 0: must be a number in (0, 100000] rpm"),
+        ("[thrusters]\nmax_rpm = -1000\n", "max_rpm -1000"),
+        ('[thrusters]\nmax_rpm = "abc"\n', "max_rpm 'abc'"),
+        ("signals = 5\n", "[signals] must be a table, got int"),
+    ],
+)
+def test_topic_map_values_are_checked(run_cli, tmp_path, pushed_log, toml, message):
+    tmap = tmp_path / "map.toml"
+    tmap.write_text(toml)
+    code, _, err = run_cli("analyze", pushed_log, "--db", tmp_path / "t.duckdb", "--topics", tmap)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_non_duckdb_file_is_refused_at_once(run_cli, tmp_path, pushed_log):
+    import sqlite3
+
+    db = tmp_path / "other.db"
+    sqlite3.connect(db).execute("CREATE TABLE a (x)").connection.commit()
+    code, _, err = run_cli("analyze", pushed_log, "--db", db)
+    assert code == 2 and "not a DuckDB database" in err

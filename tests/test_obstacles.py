@@ -135,3 +135,27 @@ def test_astar_uses_knight_moves():
     grid = IllegalGrid(obs)
     path = astar(grid, (2, 2), (4, 3))
     assert path == [(2, 2), (4, 3)]  # one knight move of cost sqrt(5)
+
+
+def test_the_obstacle_function_is_one_definition_for_numpy_and_casadi():
+    """planner_service.obstacles.obstacle_function evaluates the same on numpy (the verification, A*)
+    and on CasADi symbols (the OCP), exact and smoothed."""
+    import casadi as ca
+    import numpy as np
+
+    from planner_service.obstacles import constraint_value, obstacle_function
+
+    rng = np.random.default_rng(3)
+    rects = np.c_[
+        rng.uniform(-20, 20, (30, 2)), rng.uniform(0.5, 10, (30, 2)), rng.uniform(-np.pi, np.pi, 30)
+    ]
+    pts = rng.uniform(-30, 30, (50, 2))
+    p, rc = ca.SX.sym("p", 2), ca.SX.sym("rect", 5)
+    for smoothing in (0.0, 1e-3):
+        f = ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], smoothing)])
+        sym = np.array([[float(f(q, r)) for r in rects] for q in pts])
+        num = obstacle_function(rects.T, pts[:, :1], pts[:, 1:], smoothing)
+        assert np.allclose(sym, num, rtol=0, atol=1e-12)
+    # the smooth form never accepts a point the exact one rejects (conservative)
+    exact = constraint_value(rects, pts[:, :1], pts[:, 1:])
+    assert np.all(obstacle_function(rects.T, pts[:, :1], pts[:, 1:], 1e-3) <= exact + 1e-12)
