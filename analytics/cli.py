@@ -71,7 +71,7 @@ def analyze(
     Examples:
       analyze trial.mcap
       analyze out/s2.mcap --db trials.duckdb --plots figs/ --json
-      analyze ../shared/external/bags/ros2/rosbag2-talker-mcap --export-parquet pq/
+      analyze tests/data/external/bags/ros2/rosbag2-talker-mcap --export-parquet pq/
       analyze out/s3.mcap --rrd s3.rrd
       analyze out/s1.mcap --window 0:arrival --json
     """

@@ -12,7 +12,7 @@ from planner_service.planner import PlanOptions, plan
 from planner_service.scenarios import load_scenario
 from sim.vessel import load_vessel
 
-SHARED = REPO_ROOT.parent / "shared"
+DATA = Path(__file__).resolve().parent / "data"  # test data written by others, with licences (data/README.md)
 SCENARIO_NAMES = ("s1", "s2", "s3")
 
 
@@ -74,7 +74,7 @@ def run_cli(capsys):
 
 
 def shared_path(*parts: str) -> Path:
-    path = SHARED.joinpath(*parts)
-    if not path.exists():
-        pytest.skip(f"shared data {path} not present")
+    """A file of tests/data (copied from the project's external material); it must be there."""
+    path = DATA.joinpath(*parts)
+    assert path.exists(), f"test data {path} is missing (see tests/data/README.md)"
     return path

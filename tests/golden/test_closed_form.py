@@ -1,5 +1,5 @@
 """Analytics on hand-built logs whose metrics are known in closed form, in every container format,
-and on the real logs of shared/external."""
+and on the real logs in tests/data (copied from the project's external material, with licences)."""
 
 from __future__ import annotations
 
