@@ -108,7 +108,7 @@ def test_deadline_mid_solve_frees_the_worker(server, stub, scenarios, harbour):
 
 def test_cancellation_stops_the_solve(server, stub, scenarios, harbour):
     before = server.pool.stats["cancelled"]
-    call = stub.PlanStream(request_for(scenarios, harbour, "s3"), timeout=120)
+    call = stub.PlanStream(slow_request(scenarios, harbour), timeout=120)
     for ev in call:
         if ev.WhichOneof("event") == "progress":
             call.cancel()
