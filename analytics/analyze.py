@@ -364,10 +364,11 @@ def _electrical_power(con, run_id, tmap, params, idx, t_ns, t, rpm, nominal_volt
     return total, ""
 
 
-def store_metrics(con, a: RunAnalysis) -> None:
-    """Replace the run's end values in the `metrics` table (one transaction)."""
+def store_metrics(con, a: RunAnalysis, transaction: bool = True) -> None:
+    """Replace the run's end values in the `metrics` table (one transaction, or the caller's)."""
     now = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
-    con.begin()
+    if transaction:
+        con.begin()
     try:
         run_sql(con, "DELETE FROM metrics WHERE run_id = ?", [a.run["run_id"]])
         for k in METRIC_KEYS:

@@ -95,25 +95,38 @@ def analyze(
                       console=Console(stderr=True), transient=True, disable=not sys.stderr.isatty()) as bar:  # fmt: skip
             task = bar.add_task(f"ingesting {log.name}")
             labels = {"scenario": scenario or "", "method": method or ""}
-            result = ingest(con, log, salvage=salvage, labels=labels,
-                            progress=lambda n: bar.update(task, description=f"ingesting {log.name}: {n} messages"))  # fmt: skip
-            if not result.new and (scenario or method):
-                run_sql(con, "UPDATE runs SET scenario = coalesce(nullif(?, ''), scenario), "
-                        "method = coalesce(nullif(?, ''), method) WHERE run_id = ?", [scenario or "", method or "", result.run_id])  # fmt: skip
-            bar.update(task, description="computing metrics")
-            harbour_reason = ""
-            if harbour is None:
-                frame = metadata_frame(con, result.run_id)
-                bundled = load_map(DEFAULT_MAP)
-                if frame == bundled.frame:
-                    harbour = bundled
-                else:
-                    harbour_reason = (f"no --map given and the log's frame {frame!r} is not the bundled map's "
-                                      f"{bundled.frame!r}")  # fmt: skip
-            analysis = analyze_run(
-                con, result.run_id, tmap, load_vessel(), harbour, nominal_voltage, harbour_reason, iae_window
-            )
-            store_metrics(con, analysis)
+            con.begin()  # the run and its metrics are stored together, or not at all
+            try:
+                result = ingest(con, log, salvage=salvage, labels=labels, transaction=False,
+                                progress=lambda n: bar.update(task, description=f"ingesting {log.name}: {n} messages"))  # fmt: skip
+                if not result.new and (scenario or method):
+                    run_sql(con, "UPDATE runs SET scenario = coalesce(nullif(?, ''), scenario), "
+                            "method = coalesce(nullif(?, ''), method) WHERE run_id = ?", [scenario or "", method or "", result.run_id])  # fmt: skip
+                bar.update(task, description="computing metrics")
+                harbour_reason = ""
+                if harbour is None:
+                    frame = metadata_frame(con, result.run_id)
+                    bundled = load_map(DEFAULT_MAP)
+                    if frame == bundled.frame:
+                        harbour = bundled
+                    else:
+                        harbour_reason = (f"no --map given and the log's frame {frame!r} is not the bundled map's "
+                                          f"{bundled.frame!r}")  # fmt: skip
+                analysis = analyze_run(
+                    con,
+                    result.run_id,
+                    tmap,
+                    load_vessel(),
+                    harbour,
+                    nominal_voltage,
+                    harbour_reason,
+                    iae_window,
+                )
+                store_metrics(con, analysis, transaction=False)
+                con.commit()
+            except BaseException:
+                con.rollback()
+                raise
             written = export(con, result.run_id, export_parquet) if export_parquet else []
         if plots:
             from analytics.plots import write_plots

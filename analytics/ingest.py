@@ -44,6 +44,7 @@ CREATE TABLE IF NOT EXISTS topics (
 CREATE TABLE IF NOT EXISTS tables (table_name VARCHAR PRIMARY KEY, topic VARCHAR, msgtype VARCHAR);
 CREATE TABLE IF NOT EXISTS metrics (
     run_id INTEGER, name VARCHAR, value DOUBLE, unit VARCHAR, unavailable VARCHAR, computed_utc VARCHAR);
+CREATE TABLE IF NOT EXISTS signal_sources (run_id INTEGER, thruster VARCHAR, source VARCHAR);
 """
 
 
@@ -185,9 +186,15 @@ def decode_columns(reader, conn, messages: list[bytes]) -> dict[str, object]:
 
 
 def ingest(
-    con, path: str | Path, salvage: bool = False, labels: dict | None = None, progress=None
+    con,
+    path: str | Path,
+    salvage: bool = False,
+    labels: dict | None = None,
+    progress=None,
+    transaction: bool = True,
 ) -> IngestResult:
-    """Ingest one log into the database (once per SHA-256)."""
+    """Ingest one log into the database (once per SHA-256). `transaction=False`: the caller holds
+    the transaction (analyze stores the run and its metrics in one, or neither)."""
     reader = LogReader(path, salvage=salvage)
     c = reader.contents
     found = run_sql(
@@ -234,7 +241,8 @@ def ingest(
     all_t = [ts for ts in times.values() if ts]
     start_ns, end_ns = min(min(ts) for ts in all_t), max(max(ts) for ts in all_t)
 
-    con.begin()
+    if transaction:
+        con.begin()
     try:
         run_id = run_sql(con, "SELECT nextval('run_ids')")[0][0]
         for cid, conn in sorted(c.connections.items()):
@@ -263,9 +271,11 @@ def ingest(
              json.dumps(topic_counts), json.dumps(metadata, default=str), scenario, method, c.partial,
              c.partial_reason, dt.datetime.now(dt.UTC).isoformat(timespec="seconds"), sim.__version__],
         )  # fmt: skip
-        con.commit()
+        if transaction:
+            con.commit()
     except BaseException:
-        con.rollback()
+        if transaction:
+            con.rollback()
         raise
     return IngestResult(
         run_id, True, count, topic_counts, c.partial, c.partial_reason, c.format, c.sha256, metadata

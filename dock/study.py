@@ -234,9 +234,17 @@ def run_study(out_dir: Path, runs: list[Run], jobs: int, progress=None) -> list[
                 rec.update(error=info["error"], metrics={})
                 records.append(rec)
                 continue
-            res = ingest(con, info["log"], labels={"scenario": r.scenario, "method": r.label})
-            a = analyze_run(con, res.run_id, tmap, params, harbour, window=IAE_WINDOW)
-            store_metrics(con, a)
+            con.begin()  # the run with its metrics, or neither
+            try:
+                res = ingest(
+                    con, info["log"], labels={"scenario": r.scenario, "method": r.label}, transaction=False
+                )
+                a = analyze_run(con, res.run_id, tmap, params, harbour, window=IAE_WINDOW)
+                store_metrics(con, a, transaction=False)
+                con.commit()
+            except BaseException:
+                con.rollback()
+                raise
             rec.update(window=a.window, metrics=a.to_json()["metrics"], unavailable=a.to_json()["unavailable"], plan=info.get("plan"),
                        sim=info["sim"], log=info["log"], run_id=res.run_id, analysis=a)  # fmt: skip
             records.append(rec)

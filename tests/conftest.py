@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from planner_service import DEFAULT_MAP, REPO_ROOT, SCENARIOS_DIR
+from planner_service import DEFAULT_MAP, SCENARIOS_DIR
 from planner_service.maps import load_map
 from planner_service.planner import PlanOptions, plan
 from planner_service.scenarios import load_scenario

@@ -213,3 +213,24 @@ def test_a_non_duckdb_file_is_refused_at_once(run_cli, tmp_path, pushed_log):
     sqlite3.connect(db).execute("CREATE TABLE a (x)").connection.commit()
     code, _, err = run_cli("analyze", pushed_log, "--db", db)
     assert code == 2 and "not a DuckDB database" in err
+
+
+def test_a_failed_analysis_keeps_nothing(run_cli, tmp_path, pushed_log, monkeypatch):
+    """The run and its metrics are stored in one transaction: a failure after ingesting leaves no run."""
+    import analytics.analyze
+    from analytics.ingest import connect, run_sql
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the analysis broke")
+
+    db = tmp_path / "t.duckdb"
+    monkeypatch.setattr(analytics.analyze, "analyze_run", broken)
+    code, _, err = run_cli("analyze", pushed_log, "--db", db)
+    assert code == 1 and "the analysis broke" in err
+    con = connect(db, read_only=True)
+    assert run_sql(con, "SELECT count(*) FROM runs")[0][0] == 0
+    assert run_sql(con, "SELECT count(*) FROM metrics")[0][0] == 0
+    con.close()
+    monkeypatch.undo()
+    code, out, err = run_cli("analyze", pushed_log, "--db", db, "--json")
+    assert code == 0 and json.loads(out)["run"]["new"] is True  # not "already in the database"
