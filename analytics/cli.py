@@ -65,8 +65,7 @@ def analyze(
 ) -> None:
     """Ingest a sea-trial log into DuckDB, filter current/voltage (App. A), compute the docking metrics.
 
-    IAE (and IAEW) are integrated over --window (default: the whole run); `dock study` uses 0:arrival
-    for every method, so runs that end at different times are compared over the same rule.
+    IAE (and IAEW) are integrated over --window (default: the whole run); `dock study` uses 0:arrival for every method, so runs that end at different times are compared over the same rule.
 
     Examples:
       analyze trial.mcap

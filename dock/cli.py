@@ -159,12 +159,18 @@ def demo(
         raise typer.Exit(3)
 
 
-def _run(argv: list[str], prog: str) -> int:
+# the `analyze` console script: the same command as `dock analyze`, as a one-command app, so its help
+# reads `analyze [OPTIONS] LOG` rather than `analyze analyze`
+analyze_app = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
+analyze_app.command()(analyze)
+
+
+def _run(argv: list[str], prog: str, application=None) -> int:
     """Run the app in Typer's standalone mode (usage errors exit 2) and map our errors to codes."""
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
     try:
-        app(args=argv, prog_name=prog)
+        (application or app)(args=argv, prog_name=prog)
         return 0
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
@@ -190,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def analyze_main(argv: list[str] | None = None) -> int:
     """The `analyze` console script, equal to `dock analyze`."""
-    args = ["analyze", *list(sys.argv[1:] if argv is None else argv)]
-    code = _run(args, "analyze")
+    args = list(sys.argv[1:] if argv is None else argv)
+    code = _run(args, "analyze", analyze_app)
     sys.exit(code) if argv is None else None
     return code
