@@ -86,13 +86,8 @@ class SimLog:
     contacts: list[ContactEvent] = field(default_factory=list)
     min_clearance_m: float | None = None  # hull to land at the log ticks; None without a map
     replans: list[ReplanRecord] = field(default_factory=list)
-    NOT_SAMPLED = (
-        "goal",
-        "start_time_ns",
-        "contacts",
-        "min_clearance_m",
-        "replans",
-    )  # the rest: one row a tick
+    # fields that are not one row per log tick
+    NOT_SAMPLED = ("goal", "start_time_ns", "contacts", "min_clearance_m", "replans")
 
     def summary(self, max_rpm: np.ndarray) -> dict:
         dt = np.diff(self.t)
@@ -139,9 +134,8 @@ class ClosedLoop:
             FastFunction(compiled(build_plant(params, self.dt / self.substeps, 1))) if land else None
         )
         self.contact = ContactRecorder()
-        self.safe_distance = (
-            0.0  # a lower bound on the hull's clearance now (contact checks skip while > reach)
-        )
+        # a lower bound on the hull's clearance now: the contact checks skip ticks while it exceeds the reach
+        self.safe_distance = 0.0
         self.replans: list[ReplanRecord] = []
         self.controller = DpController(params, cfg.gains, cfg.feedforward, cfg.forecast)
         self.allocator = NscaAllocator(params, cfg.allocation)
