@@ -138,6 +138,7 @@ def analyze(
 
     doc = analysis.to_json()
     doc["run"].update(new=result.new, topic_counts=result.topic_counts, db=str(db))
+    doc["skipped_topics"] = result.skipped_topics
     if as_json:
         typer.echo(json.dumps(doc, default=str))
         return
@@ -153,6 +154,8 @@ def analyze(
     t.add_row(escape(label), *(_fmt(analysis.metrics.get(k)) for k, _ in COLUMNS))
     out.print(t)
     out.print(berthing_table(analysis.metrics, label))
+    for topic, reason in result.skipped_topics.items():
+        out.print(f"skipped topic {escape(topic)}: {escape(reason)}")
     for k, reason in analysis.unavailable.items():
         out.print(f"unavailable: {k}: {escape(reason)}")
     for k, f in analysis.filter.items():

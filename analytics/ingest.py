@@ -152,6 +152,11 @@ class IngestResult:
     sha256: str
     metadata: dict
 
+    @property
+    def skipped_topics(self) -> dict[str, str]:
+        """Topics that could not be decoded, with the reason (they are not in the database)."""
+        return dict(self.metadata.get("skipped_topics") or {})
+
 
 def _arrow_column(values, order: np.ndarray):
     """An Arrow column in time order: numpy columns as they are, Python lists typed by Arrow."""
@@ -221,10 +226,23 @@ def ingest(
     if count == 0:
         topics = ", ".join(sorted({x.topic for x in c.connections.values()})) or "none"
         raise InputError(f"{path}: no messages (topics: {topics})")
-    columns = {cid: decode_columns(reader, c.connections[cid], msgs) for cid, msgs in raws.items()}
+    columns, skipped = {}, {}
+    for cid, msgs in raws.items():
+        conn = c.connections[cid]
+        try:
+            columns[cid] = decode_columns(reader, conn, msgs)
+        except Exception as exc:  # noqa: BLE001 - what cannot be decoded is skipped and listed, the rest analysed
+            skipped[conn.topic] = " ".join(str(exc).split()) if isinstance(exc, InputError) else (
+                f"{conn.msgtype}: cannot be decoded ({type(exc).__name__}: {' '.join(str(exc).split())})")  # fmt: skip
     raws.clear()
+    if not columns:
+        raise InputError(
+            f"{path}: no topic could be decoded ({'; '.join(f'{t}: {r}' for t, r in skipped.items())})"
+        )
 
     metadata = dict(c.metadata)
+    if skipped:
+        metadata["skipped_topics"] = skipped
     topic_counts = {conn.topic: 0 for conn in c.connections.values()}
     for cid, ts in times.items():
         topic_counts[c.connections[cid].topic] += len(ts)
@@ -247,8 +265,8 @@ def ingest(
         run_id = run_sql(con, "SELECT nextval('run_ids')")[0][0]
         for cid, conn in sorted(c.connections.items()):
             n = len(times.get(cid, []))
-            table = table_name_for(con, conn.topic, conn.msgtype) if n else ""
-            if n:
+            table = table_name_for(con, conn.topic, conn.msgtype) if n and cid in columns else ""
+            if table:
                 t_ns = np.asarray(times[cid], dtype=np.int64)
                 order = np.argsort(t_ns, kind="stable")
                 arrays = {

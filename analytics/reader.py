@@ -113,6 +113,7 @@ class LogReader:
             fmt = {"mcap": "mcap", "bag": "ros1-bag", "sqlite": "rosbag2-sqlite3"}[kind]
         self.contents = LogContents(self.path, fmt, files, sha256_of(files))
         self._typestore = None
+        self.broken: dict[str, str] = {}
         self._schemas: dict = {}  # (file, schema id) -> MCAP schema record
 
     # --- messages ----------------------------------------------------------------------------
@@ -284,29 +285,42 @@ class LogReader:
 
     @property
     def typestore(self):
+        """A typestore of the ROS 2 defaults overridden by the log's own definitions; a definition
+        that does not parse or does not resolve is left out (its topic is then skipped, with the
+        reason in `broken`), so one bad definition never stops the rest of the log."""
         if self._typestore is None:
-            types: dict = {}
+            store = get_typestore(Stores.EMPTY)  # the log's own definitions win over the defaults
+            known = dict(get_typestore(Stores.ROS2_HUMBLE).fielddefs)
+            own: dict = {}
+            self.broken: dict[str, str] = {}
             for c in self.contents.connections.values():
-                if not c.msgdef:
+                if not c.msgdef or c.msgtype in own:
                     continue
                 try:
-                    if c.msgdef_format == "idl":
-                        types.update(get_types_from_idl(c.msgdef))
-                    else:
-                        types.update(get_types_from_msg(c.msgdef, c.msgtype))
-                except Exception:  # noqa: BLE001 - a broken definition: fall back to the defaults
+                    types = (
+                        get_types_from_idl(c.msgdef)
+                        if c.msgdef_format == "idl"
+                        else get_types_from_msg(c.msgdef, c.msgtype)
+                    )
+                    get_typestore(Stores.EMPTY).register({**known, **own, **types})  # resolves?
+                except Exception as exc:  # noqa: BLE001 - a broken definition: skip it, say why
+                    self.broken[c.msgtype] = (
+                        f"its message definition does not parse ({type(exc).__name__}: {exc})"
+                    )
                     continue
-            store = get_typestore(Stores.EMPTY)  # the log's own definitions win over the defaults
-            store.register({**get_typestore(Stores.ROS2_HUMBLE).fielddefs, **types})
+                own.update(types)
+            store.register({**known, **own})
             self._typestore = store
         return self._typestore
 
     def decoder(self, conn: Connection):
         """A function raw bytes -> message object for this connection."""
         store = self.typestore
+        if conn.msgtype in self.broken:
+            raise InputError(f"{conn.msgtype}: {self.broken[conn.msgtype]}")
         if conn.msgtype not in store.fielddefs:
             raise InputError(
-                f"{self.path}: no definition for message type {conn.msgtype} (topic {conn.topic})"
+                f"no definition for message type {conn.msgtype} (encoding {conn.encoding or 'none'})"
             )
         if conn.encoding == "ros1":
             return lambda raw: store.deserialize_ros1(raw, conn.msgtype)

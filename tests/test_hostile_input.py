@@ -234,3 +234,47 @@ def test_a_failed_analysis_keeps_nothing(run_cli, tmp_path, pushed_log, monkeypa
     monkeypatch.undo()
     code, out, err = run_cli("analyze", pushed_log, "--db", db, "--json")
     assert code == 0 and json.loads(out)["run"]["new"] is True  # not "already in the database"
+
+
+def _mixed_log(path: Path, mode: str) -> Path:
+    """A log with one good topic and one that cannot be decoded (written with the mcap library)."""
+    from mcap.writer import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="test")
+        text, _ = store.generate_msgdef("std_msgs/msg/Float64", ros_version=2)
+        good = w.register_channel(topic="/good", message_encoding="cdr", schema_id=w.register_schema(
+            name="std_msgs/msg/Float64", encoding="ros2msg", data=text.encode()))  # fmt: skip
+        schema = {
+            "protobuf": ("foo.Bar", "protobuf", b"\x00\x01", "protobuf"),
+            "json": (None, None, None, "json"),
+            "garbled": ("pkg/msg/Odd", "ros2msg", b"float64 x\nnot a valid ### line\n", "cdr"),
+            "empty-schema": ("pkg/msg/Nothing", "ros2msg", b"", "cdr"),
+        }[mode]
+        sid = w.register_schema(name=schema[0], encoding=schema[1], data=schema[2]) if schema[0] else 0
+        bad = w.register_channel(topic="/bad", message_encoding=schema[3], schema_id=sid)
+        for k in range(10):
+            ns = 10**18 + k * 10**8
+            msg = store.types["std_msgs/msg/Float64"](data=float(k))
+            w.add_message(
+                good,
+                log_time=ns,
+                publish_time=ns,
+                data=bytes(store.serialize_cdr(msg, "std_msgs/msg/Float64")),
+            )
+            w.add_message(bad, log_time=ns, publish_time=ns, data=b'{"a": 1}')
+        w.finish()
+    return path
+
+
+@pytest.mark.parametrize("mode", ["protobuf", "json", "garbled", "empty-schema"])
+def test_undecodable_topics_are_skipped_and_listed(run_cli, tmp_path, mode):
+    log = _mixed_log(tmp_path / f"{mode}.mcap", mode)
+    code, out, err = run_cli("analyze", log, "--db", tmp_path / "m.duckdb", "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert list(doc["skipped_topics"]) == ["/bad"] and doc["skipped_topics"]["/bad"]
+    assert doc["run"]["topic_counts"]["/good"] == 10
