@@ -216,3 +216,17 @@ def test_forecast_travels_in_the_trajectory_file_and_into_the_feedforward(run_cl
 def test_min_clearance_shortcut_is_exact(plans, land):
     for r in plans.values():
         assert land.min_clearance(r.x) == pytest.approx(float(land.clearances(r.x).min()), abs=1e-12)
+
+
+def test_the_rerun_map_marks_each_contact(pushed, run_cli, tmp_path):
+    import rerun.chunk as rc
+
+    from sim.logwriter import write_mcap
+
+    log_path = tmp_path / "push.mcap"
+    write_mcap(log_path, pushed, {"dock": {"scenario": "push", "frame": "piren"}})
+    rrd = tmp_path / "push.rrd"
+    code, _, err = run_cli("view", log_path, "--rrd", rrd)
+    assert code == 0, err
+    paths = {chunk.entity_path for chunk in rc.RrdReader(rrd).store().stream()}
+    assert "/map/contacts" in paths
