@@ -77,10 +77,20 @@ def _interp(t_ns: np.ndarray, s, unwrap: bool = False) -> np.ndarray:
     return np.interp(t_ns.astype(float), s.t_ns.astype(float), v)
 
 
+WAYPOINT = ("waypoint_north", "waypoint_east", "waypoint_heading")
+
+
+def _last_waypoint(sig) -> np.ndarray | None:
+    if all(sig.get(k) is not None for k in WAYPOINT):
+        return np.array([sig[k].values[-1] for k in WAYPOINT])
+    return None
+
+
 def _goal(sig, series) -> np.ndarray | None:
     """The run's goal pose: its last waypoint, else its final reference pose."""
-    if all(sig.get(k) is not None for k in ("waypoint_north", "waypoint_east", "waypoint_heading")):
-        return np.array([sig[k].values[-1] for k in ("waypoint_north", "waypoint_east", "waypoint_heading")])
+    waypoint = _last_waypoint(sig)
+    if waypoint is not None:
+        return waypoint
     if "ref_north" in series:
         return np.array([series["ref_north"][-1], series["ref_east"][-1], series["ref_heading"][-1]])
     return None
@@ -291,10 +301,8 @@ def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour:
         )
     if pose_ok and all(sig[k] is not None for k in ("tau_x", "tau_y", "tau_n")):
         a.series["tau"] = np.vstack([_interp(t_ns, sig[k]) for k in ("tau_x", "tau_y", "tau_n")])
-    if all(sig[k] is not None for k in ("waypoint_north", "waypoint_east", "waypoint_heading")):
-        a.series["waypoint"] = np.array(
-            [sig[k].values[-1] for k in ("waypoint_north", "waypoint_east", "waypoint_heading")]
-        )
+    if _last_waypoint(sig) is not None:
+        a.series["waypoint"] = _last_waypoint(sig)
     if rpm:
         a.series["rpm"] = np.array(rpm)
     if az:
