@@ -121,15 +121,3 @@ def resample(pts: np.ndarray, n_points: int) -> np.ndarray:
         return np.repeat(pts[:1], n_points, axis=0)
     q = np.linspace(0.0, s[-1], n_points)
     return np.c_[np.interp(q, s, pts[:, 0]), np.interp(q, s, pts[:, 1])]
-
-
-def initial_guess(waypoints: np.ndarray, heading0: float, heading_goal: float, n_steps: int) -> np.ndarray:
-    """Initial trajectory guess of thesis (3.28): (6, N+1) states along the path at constant speed,
-    heading turned smoothly (smoothstep) the short way from start to goal, velocities zero."""
-    pos = resample(waypoints, n_steps + 1)
-    tau = np.linspace(0.0, 1.0, n_steps + 1)
-    dpsi = math.remainder(heading_goal - heading0, 2.0 * math.pi)
-    psi = heading0 + dpsi * (3 * tau**2 - 2 * tau**3)
-    x = np.zeros((6, n_steps + 1))
-    x[0], x[1], x[2] = pos[:, 0], pos[:, 1], psi
-    return x

@@ -18,6 +18,7 @@ import casadi as ca
 import numpy as np
 
 from planner_service.obstacles import EC, NC, hull_points_ned, obstacle_function
+from planner_service.warm_start import goal_heading_near
 from sim.environment import Forecast
 from sim.vessel import VesselParams, dynamics, make_abs, rk4_step, tau_from_forces
 
@@ -252,7 +253,8 @@ def solve_ocp(
     x0[:2] -= origin
     xf = prob.xf.copy()
     xf[:2] -= origin
-    xf[2] = x0[2] + np.remainder(xf[2] - x0[2] + np.pi, 2 * np.pi) - np.pi  # turn the short way
+    # the goal heading plus the whole turns the guess makes (the thesis guess turns the short way)
+    xf[2] = goal_heading_near(xf[2], float(prob.guess_x[2, -1] - prob.guess_x[2, 0] + x0[2]))
     lbx_x[:, 0] = ubx_x[:, 0] = x0
     lbx_x[:, N] = ubx_x[:, N] = xf
     lbu, ubu = -np.ones((nu, N)), np.ones((nu, N))

@@ -20,7 +20,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from planner_service.astar import astar, initial_guess, path_length, reduce_waypoints, refine_corners
+from planner_service.astar import astar, path_length, reduce_waypoints, refine_corners
+from planner_service.warm_start import GUESSES, drift_guess, thesis_guess
 from planner_service.maps import HarbourMap
 from planner_service.obstacles import (
     IllegalGrid,
@@ -81,6 +82,9 @@ class PlanOptions:
     max_solve_time_s: float = 60.0
     max_time_s: float = 0.0  # 0 = no limit on t_f
     warm_start: str = "astar"  # or "straight" (the naive benchmark configuration)
+    guess: str = (
+        "drift"  # the initial guess along that path: "drift" (planner_service.warm_start) or "thesis" (3.28)
+    )
     all_rectangles: bool = False  # every rectangle of the map (the naive benchmark configuration)
     lazy_constraints: bool = True  # False: every node carries every rectangle (the dense configuration)
     berth_margin_m: float = 0.2  # hull vertices keep this off a docking quay's edge line (at most half the
@@ -97,6 +101,7 @@ class PlanOptions:
             ("max_solve_time_s", 0.1 <= self.max_solve_time_s <= 3600.0, "in [0.1, 3600] s"),
             ("max_time_s", 0.0 <= self.max_time_s <= 3600.0, "in [0, 3600] s"),
             ("warm_start", self.warm_start in ("astar", "straight"), "astar or straight"),
+            ("guess", self.guess in GUESSES, " or ".join(GUESSES)),
         ]
         for name, ok, expected in checks:
             value = getattr(self, name)
@@ -278,9 +283,11 @@ def plan(
         if warm_start is not None:
             guess_x, guess_u = np.array(warm_start[0], dtype=float), np.array(warm_start[1], dtype=float)
             guess_x[:, 0] = start
-        else:
-            guess_x = initial_guess(guide, start[2], goal[2], n_steps)
+        elif options.guess == "thesis":
+            guess_x = thesis_guess(guide, start[2], goal[2], n_steps)
             guess_x[3:, 0] = start[3:]
+        else:
+            guess_x, guess_u = drift_guess(params, guide, start, goal[2], n_steps, h)
         result, n_pairs = _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing,
                                         notify, should_stop, forecast, guess_u)  # fmt: skip
         if result.converged or attempts >= 2 or warm_start is not None or (should_stop and should_stop()):
