@@ -21,7 +21,6 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from planner_service.astar import astar, path_length, reduce_waypoints, refine_corners
-from planner_service.warm_start import GUESSES, drift_guess, thesis_guess
 from planner_service.maps import HarbourMap
 from planner_service.obstacles import (
     IllegalGrid,
@@ -46,6 +45,7 @@ from planner_service.trajectory import (
     vessel_msg,
 )
 from planner_service.verify import VerificationReport, Violation, verify_plan
+from planner_service.warm_start import GUESSES, drift_guess, thesis_guess
 from sim.environment import Forecast
 from sim.errors import InputError
 from sim.vessel import VesselParams, hull_outline

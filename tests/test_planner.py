@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from planner_service import DEFAULT_MAP, SCENARIOS_DIR
-from planner_service.warm_start import thesis_guess as initial_guess
 from planner_service.methods import body_velocities, inverse_dynamics
 from planner_service.ocp import energy
 from planner_service.verify import verify_plan
+from planner_service.warm_start import thesis_guess as initial_guess
 from sim.vessel import wrap_angle
 
 
