@@ -60,7 +60,7 @@ def main() -> None:
             last = runs[-1]
             cell = {
                 "scenario": name, "config": cfg, **med,
-                "iterations": last.ocp.iterations, "constraints": last.n_obstacle_constraints,
+                "iterations": last.iterations, "rounds": last.rounds, "constraints": last.n_obstacle_constraints,
                 "rectangles": last.obstacles.n, "status": last.ocp.status, "safe": last.verification.safe,
                 "ok": all(r.ok for r in runs), "energy": last.energy,
             }  # fmt: skip

@@ -22,6 +22,7 @@ from dock.study import study_command
 from planner_service.cli import map_app
 from planner_service.cli import plan as plan_command
 from planner_service.cli import serve as serve_command
+from planner_service.planner import PlanTimeLimit
 from sim.errors import InputError
 
 app = typer.Typer(
@@ -177,6 +178,9 @@ def _run(argv: list[str], prog: str, application=None) -> int:
     except InputError as exc:
         typer.echo(f"{prog}: error: {' '.join(str(exc).split())}", err=True)  # one line, always
         return InputError.exit_code
+    except PlanTimeLimit as exc:
+        typer.echo(f"{prog}: {exc}", err=True)
+        return PlanTimeLimit.exit_code
     except KeyboardInterrupt:
         typer.echo(f"{prog}: interrupted", err=True)
         return 130

@@ -23,55 +23,62 @@ MOVES = tuple(
 )  # fmt: skip
 
 
-def _neighbours(illegal: bytes, width: int, height: int, i: int, j: int):
-    """Legal 16-neighbours. A knight move also needs the cell it passes over (its rounded
-    midpoint, an adjacent cell) to be legal, so no move jumps a one-cell-thin wall."""
-    for di, dj, cost in MOVES:
-        ni, nj = i + di, j + dj
-        if not (0 <= ni < height and 0 <= nj < width) or illegal[ni * width + nj]:
-            continue
-        if abs(di) + abs(dj) == 3:
-            mi, mj = i + (di // 2 if abs(di) == 2 else 0), j + (dj // 2 if abs(dj) == 2 else 0)
-            if illegal[mi * width + mj]:
-                continue
-        yield ni, nj, cost
-
-
-def astar(grid: IllegalGrid, start: tuple[int, int], goal: tuple[int, int], heuristic: bool = True):
+def astar(grid: IllegalGrid, start: tuple[int, int], goal: tuple[int, int], heuristic: bool = True,
+          checkpoint=None, weight: float = 1.0):  # fmt: skip
     """Least-cost grid path from start to goal as a list of (i, j), or None if unreachable.
 
-    With `heuristic=False` this is Dijkstra's algorithm (used to test optimality).
+    With `heuristic=False` this is Dijkstra's algorithm (used to test optimality). `weight` > 1
+    inflates the heuristic (weighted A*: a path at most `weight` times the shortest, found with far
+    fewer expansions around long detours). `checkpoint()`, if given, is called every 4096
+    expansions and may raise to stop the search (a deadline). Nodes are flat cell indices.
     """
     height, width = grid.shape
     illegal = grid.illegal.tobytes()
-    gi, gj = goal
-    if illegal[start[0] * width + start[1]] or illegal[gi * width + gj]:
+    start_k, goal_k = start[0] * width + start[1], goal[0] * width + goal[1]
+    if illegal[start_k] or illegal[goal_k]:
         return None
-    h = (lambda i, j: math.hypot(i - gi, j - gj)) if heuristic else (lambda i, j: 0.0)
-    g = {start: 0.0}
-    parent = {start: None}
-    open_heap = [(h(*start), 0.0, start)]
-    closed = set()
+    gi, gj = goal
+    w = weight if heuristic else 0.0
+    hypot = math.hypot
+    # each move: flat offset, di, dj, cost, and the flat offset of the cell a knight move passes over
+    moves = []
+    for di, dj, cost in MOVES:
+        mid = None
+        if abs(di) + abs(dj) == 3:
+            mid = (di // 2 if abs(di) == 2 else 0) * width + (dj // 2 if abs(dj) == 2 else 0)
+        moves.append((di * width + dj, di, dj, cost, mid))
+    g = {start_k: 0.0}
+    parent = {start_k: -1}
+    open_heap = [(w * hypot(start[0] - gi, start[1] - gj), 0.0, start_k)]
+    closed = bytearray(height * width)
+    expanded = 0
     while open_heap:
-        _, gc, node = heapq.heappop(open_heap)
-        if node in closed:
+        _, gc, k = heapq.heappop(open_heap)
+        if closed[k]:
             continue
-        if node == goal:
+        if k == goal_k:
             path = []
-            while node is not None:
-                path.append(node)
-                node = parent[node]
+            while k != -1:
+                path.append((k // width, k % width))
+                k = parent[k]
             return path[::-1]
-        closed.add(node)
-        for ni, nj, cost in _neighbours(illegal, width, height, *node):
-            nxt = (ni, nj)
-            if nxt in closed:
+        closed[k] = 1
+        expanded += 1
+        if checkpoint is not None and not expanded & 4095:
+            checkpoint()
+        i, j = divmod(k, width)
+        for off, di, dj, cost, mid in moves:
+            ni, nj = i + di, j + dj
+            if not (0 <= ni < height and 0 <= nj < width):
+                continue
+            nk = k + off
+            if illegal[nk] or closed[nk] or (mid is not None and illegal[k + mid]):
                 continue
             ng = gc + cost
-            if ng < g.get(nxt, math.inf):
-                g[nxt] = ng
-                parent[nxt] = node
-                heapq.heappush(open_heap, (ng + h(ni, nj), ng, nxt))
+            if ng < g.get(nk, math.inf):
+                g[nk] = ng
+                parent[nk] = k
+                heapq.heappush(open_heap, (ng + w * hypot(ni - gi, nj - gj), ng, nk))
     return None
 
 

@@ -174,7 +174,9 @@ def plan(
     max_time: float = typer.Option(
         None, help="Limit on the trajectory duration [s] (default: the scenario's)."
     ),
-    max_solve_time: float = typer.Option(60.0, help="IPOPT time limit per solve [s]."),
+    max_solve_time: float = typer.Option(
+        60.0, help="Time limit [s] of the whole request: A*, NLP build and every solve."
+    ),
     dock: bool = typer.Option(
         None,
         "--dock/--no-dock",
@@ -204,7 +206,8 @@ def plan(
     A forecast (--wind, --current) puts the mean wind load and the current into the OCP's dynamics and
     its verification (no gusts); the trajectory file records it, and `dock simulate` feeds it forward.
 
-    Exit codes: 0 planned and verified safe; 2 bad input; 3 not converged or unsafe (the report says why).
+    Exit codes: 0 planned and verified safe; 2 bad input; 3 not converged, unsafe or out of time (the
+    report says why).
     """
     from planner_service.planner import PlanOptions
     from planner_service.scenarios import load_scenario, parse_state

@@ -10,14 +10,14 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 import pymap3d
 import shapely
-from shapely.geometry import Point, Polygon
+from shapely.geometry import Point, Polygon, box
 from shapely.strtree import STRtree
 from shapely.validation import explain_validity
 
@@ -88,6 +88,49 @@ class HarbourMap:
         idx = int(self._tree.nearest(geometry))
         poly = self.polygons[idx]
         return float(poly.shape.distance(geometry)), poly.id
+
+    @cached_property
+    def extent(self) -> tuple[float, float, float, float]:
+        """north_min, north_max, east_min, east_max of every vertex [m]."""
+        allv = np.concatenate([p.vertices for p in self.polygons])
+        return (
+            float(allv[:, 0].min()),
+            float(allv[:, 0].max()),
+            float(allv[:, 1].min()),
+            float(allv[:, 1].max()),
+        )
+
+    @cached_property
+    def _derived(self) -> dict:  # geometry computed from the polygons, by key
+        return {}
+
+    def water_parts(self, band_m: float) -> list:
+        """The connected pieces of water inside the extent once every polygon is grown by `band_m`
+        (the planner's obstacle band): two points in different pieces cannot be joined by a path
+        that keeps out of the band. Computed once per band width (~0.05 s for the bundled map)."""
+        if band_m not in self._derived:
+            n0, n1, e0, e1 = self.extent
+            land = shapely.unary_union([p.shape.buffer(band_m, quad_segs=2) for p in self.polygons])
+            water = box(n0, e0, n1, e1).difference(land)
+            self._derived[band_m] = list(getattr(water, "geoms", [water]))
+        return self._derived[band_m]
+
+    def simplified(self, tolerance_m: float) -> tuple[HarbourMap, int]:
+        """This map with every polygon simplified (shapely, topology-preserving) to `tolerance_m`,
+        and the number of edges that removed. The planner's obstacles come from it (the 3 m band
+        absorbs the tolerance); the verification keeps the true polygons. Cached per tolerance."""
+        key = ("simplified", tolerance_m)
+        if key not in self._derived:
+            polys, removed = [], 0
+            for p in self.polygons:
+                simple = p.shape.simplify(tolerance_m, preserve_topology=True)
+                v = np.asarray(simple.exterior.coords)[:-1] if isinstance(simple, Polygon) else p.vertices
+                if len(v) < 3 or not Polygon(v).is_valid:
+                    v = p.vertices
+                removed += len(p.vertices) - len(v)
+                polys.append(LandPolygon(p.id, p.kind, v))
+            self._derived[key] = (replace(self, polygons=tuple(polys)), removed)
+        return self._derived[key]
 
     def info(self) -> dict:
         allv = np.concatenate([p.vertices for p in self.polygons])

@@ -262,10 +262,17 @@ class IllegalGrid:
             inside = constraint_value(rect[None, :], sub_n[..., None], sub_e[..., None])[..., 0] < 0.0
             grid[i0:i1, j0:j1] |= inside
         if harbour is not None:  # land interiors, so no path starts or ends inside a polygon
-            gn, ge = np.meshgrid(ns, es, indexing="ij")
             area = box(ns[0], es[0], ns[-1], es[-1])
             for poly in harbour.polygons_near(area, 0.0):
-                grid |= shapely.contains_xy(poly.shape, gn, ge)
+                bn0, be0, bn1, be1 = poly.shape.bounds  # test only the cells in the polygon's box
+                i0, i1 = np.searchsorted(ns, bn0), np.searchsorted(ns, bn1, side="right")
+                j0, j1 = np.searchsorted(es, be0), np.searchsorted(es, be1, side="right")
+                if i0 >= i1 or j0 >= j1:
+                    continue
+                sub = grid[i0:i1, j0:j1]
+                todo = ~sub  # cells in a band are illegal already
+                gn, ge = np.meshgrid(ns[i0:i1], es[j0:j1], indexing="ij")
+                sub[todo] = shapely.contains_xy(poly.shape, gn[todo], ge[todo])
         grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = True
         self.illegal = grid
 

@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
+from shapely.geometry import Point, box
 
 from planner_service.astar import astar, path_length, reduce_waypoints, refine_corners
 from planner_service.maps import HarbourMap
@@ -56,6 +57,13 @@ METHOD_NAMES = {"ocp": "OCP-TP", "trf": "TRF", "app": "A-PP", "mpc": "MPC"}
 
 class PlanCancelled(Exception):
     """`should_stop()` asked the planner to stop: nothing more is computed (no verification)."""
+
+
+class PlanTimeLimit(PlanCancelled):
+    """The request's time limit (max_solve_time_s, which bounds A*, NLP build and solve) ran out
+    before there was anything to solve; the message says in which stage."""
+
+    exit_code = 3
 
 
 def _silent(stage, info) -> None:
@@ -135,6 +143,8 @@ class PlanResult:
     n_obstacle_constraints: int
     energy: float
     notes: list[str] = field(default_factory=list)
+    rounds: int = 0  # OCP solves, over every attempt and constraint round
+    iterations: int = 0  # IPOPT iterations summed over those solves
 
     @property
     def n_steps(self) -> int:
@@ -154,7 +164,8 @@ class PlanResult:
             "solve_time_s": self.timing.solve_s,
             "build_time_s": self.timing.build_s,
             "total_time_s": self.timing.total_s,
-            "iterations": self.ocp.iterations if self.ocp else 0,
+            "iterations": self.iterations,
+            "rounds": self.rounds,
             "attempts": self.attempts,
             "ok": self.ok,
             "reason": self.reason,
@@ -177,47 +188,148 @@ def _check_endpoint(harbour, obstacles: ObstacleSet, state, label: str, allow_do
     return clearance
 
 
+# --- bounds on the work of one request (documented in README.md, "Planner limits")
+EXTENT_MARGIN_M = 500.0  # start and goal lie within the map's extent plus this
+SIMPLIFY_TOLERANCE_M = 0.2  # polygons are simplified (topology-preserving) to this before planning
+MAX_SECTOR_EDGES = 20_000  # obstacle rectangles of one sector, after simplification
+GRID_MAX_CELLS = 4_000_000  # A* grid cells; the grid coarsens from 1 m towards ...
+GRID_MAX_RESOLUTION_M = 2.0  # ... at most this (coarser cells could step over a 2b-wide band)
+SECTOR_GROWTH = 2.0  # the sector margin is multiplied by this until A* finds a path
+GROWN_ASTAR_WEIGHT = 2.0  # weighted A* in a grown sector: a detour's guide path at most 2x the shortest
+LONG_TRIP_STEPS = 400  # beyond this N the time step grows (cost per iteration is linear in N) ...
+LONG_TRIP_MAX_STEP_S = 10.0  # ... up to this, with RK4 substeps of at most ...
+RK4_MAX_SUBSTEP_S = 2.5  # ... this, so the re-integration error stays within the verification's bound
+
+
+def _check_extent(harbour: HarbourMap, state, label: str) -> None:
+    n0, n1, e0, e1 = harbour.extent
+    n, e = float(state[0]), float(state[1])
+    outside = max(n0 - n, n - n1, e0 - e, e - e1, 0.0)
+    if outside > EXTENT_MARGIN_M:
+        raise InputError(
+            f"{label} ({n:.0f}, {e:.0f}) is {outside:.0f} m outside map {harbour.name}'s extent "
+            f"(north {n0:.0f}..{n1:.0f}, east {e0:.0f}..{e1:.0f}); the planner accepts at most "
+            f"{EXTENT_MARGIN_M:g} m"
+        )
+
+
+def _piece_of(parts, state, reach: float):
+    """Index of the water piece holding (or within `reach` of) a state's position, or None."""
+    pt = Point(float(state[0]), float(state[1]))
+    dist = [p.distance(pt) for p in parts]
+    k = int(np.argmin(dist)) if dist else -1
+    return k if k >= 0 and dist[k] <= reach else None
+
+
+def _water_joins(harbour: HarbourMap, start, goal, options: PlanOptions, sector=None) -> bool | None:
+    """Whether start and goal lie in one piece of the water the obstacle bands leave, within
+    `sector` if given (None: undecided, when one of them is in no piece, such as a narrow slot)."""
+    parts = harbour.water_parts(options.obstacle_half_width_m)
+    reach = options.obstacle_half_width_m + options.length_padding_m + 1.0  # a berth lies inside the band
+    ps, pg = _piece_of(parts, start, reach), _piece_of(parts, goal, reach)
+    if ps is None or pg is None or ps != pg or sector is None:
+        return None if ps is None or pg is None else ps == pg
+    clipped = parts[ps].intersection(box(sector[0], sector[2], sector[1], sector[3]))
+    pieces = list(getattr(clipped, "geoms", [clipped]))
+    qs, qg = _piece_of(pieces, start, reach), _piece_of(pieces, goal, reach)
+    return None if qs is None or qg is None else qs == qg
+
+
+def _grid_resolution(sector) -> float:
+    n0, n1, e0, e1 = sector
+    area = (n1 - n0 + 1.0) * (e1 - e0 + 1.0)
+    res = max(1.0, math.sqrt(area / GRID_MAX_CELLS))
+    if res > GRID_MAX_RESOLUTION_M:
+        raise InputError(
+            f"the planning sector ({n1 - n0:.0f} x {e1 - e0:.0f} m) needs more than the grid budget of "
+            f"{GRID_MAX_CELLS:,} cells at {GRID_MAX_RESOLUTION_M:g} m; start and goal are too far apart"
+        )
+    return math.ceil(res * 4.0) / 4.0
+
+
 def prepare(params: VesselParams, harbour: HarbourMap, start, goal, options: PlanOptions, timing: Timing,
-            notes: list[str], start_in_band_ok: bool = False):  # fmt: skip
+            notes: list[str], start_in_band_ok: bool = False, checkpoint=None):  # fmt: skip
     """Obstacles of the sector, the exit-2 checks of start and goal, the docking relaxation and the
     reduced, refined A* path: what every planning method starts from. `start_in_band_ok`: a re-plan
-    starts where the vessel is, which may be inside an obstacle band near the berth."""
-    # --- obstacles in the sector around start and goal (thesis §3.2.4)
+    starts where the vessel is, which may be inside an obstacle band near the berth. The sector
+    grows (x SECTOR_GROWTH) until A* finds a path or it covers the map."""
+    t0 = time.perf_counter()
+    _check_extent(harbour, start, "start")
+    _check_extent(harbour, goal, "goal")
+    simple, removed = harbour.simplified(SIMPLIFY_TOLERANCE_M)
     pts = np.array([start[:2], goal[:2]])
-    sector = sector_box(pts, options.sector_margin_m)
-    obstacles = sector_obstacles(
-        harbour,
-        sector,
-        options.obstacle_half_width_m,
-        options.length_padding_m,
-        everything=options.all_rectangles,
-    )
-    _check_endpoint(harbour, obstacles, start, "start", allow_docking=start_in_band_ok)
-    goal_clear = _check_endpoint(harbour, obstacles, goal, "goal", allow_docking=options.docking)
-    min_berth = 0.5 * params.beam_m + 0.1
-    if goal_clear < min_berth:
-        poly, dist = harbour.nearest(float(goal[0]), float(goal[1]))
-        raise InputError(
-            f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is {dist:.2f} m from polygon {poly.id}: the hull needs "
-            f"at least {min_berth:.2f} m (half the beam plus 0.1 m)"
+    # the sector never grows beyond the map's extent (and start and goal) plus the initial margin
+    n0, n1, e0, e1 = harbour.extent
+    m0 = options.sector_margin_m
+    bound = (min(n0, pts[:, 0].min()) - m0, max(n1, pts[:, 0].max()) + m0,
+             min(e0, pts[:, 1].min()) - m0, max(e1, pts[:, 1].max()) + m0)  # fmt: skip
+    margin, first = m0, True
+    while True:
+        # --- obstacles in the sector around start and goal (thesis §3.2.4)
+        want = sector_box(pts, margin)
+        sector = (
+            max(want[0], bound[0]),
+            min(want[1], bound[1]),
+            max(want[2], bound[2]),
+            min(want[3], bound[3]),
         )
-    relaxed = relax_for_docking(obstacles, goal, options.docking_clearance_m) if options.docking else []
+        whole = sector == bound
+        obstacles = sector_obstacles(simple, sector, options.obstacle_half_width_m, options.length_padding_m,
+                                     everything=options.all_rectangles)  # fmt: skip
+        real = sum(pid != "fence" for pid in obstacles.polygon_ids)
+        if real > MAX_SECTOR_EDGES:
+            raise InputError(
+                f"map {harbour.name}: {real:,} polygon edges reach the planning sector after simplification at "
+                f"{SIMPLIFY_TOLERANCE_M:g} m, more than the budget of {MAX_SECTOR_EDGES:,}"
+            )
+        if first:
+            if removed:
+                notes.append(f"map simplified at {SIMPLIFY_TOLERANCE_M:g} m: {removed} edge(s) removed")
+            _check_endpoint(harbour, obstacles, start, "start", allow_docking=start_in_band_ok)
+            goal_clear = _check_endpoint(harbour, obstacles, goal, "goal", allow_docking=options.docking)
+            min_berth = 0.5 * params.beam_m + 0.1
+            if goal_clear < min_berth:
+                poly, dist = harbour.nearest(float(goal[0]), float(goal[1]))
+                raise InputError(
+                    f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is {dist:.2f} m from polygon {poly.id}: the hull needs "
+                    f"at least {min_berth:.2f} m (half the beam plus 0.1 m)"
+                )
+            if _water_joins(harbour, start, goal, options) is False:
+                raise InputError(
+                    f"goal unreachable from start: they lie in separate water on map {harbour.name} (every "
+                    f"connection is narrower than the {2 * options.obstacle_half_width_m:g} m the obstacle "
+                    "bands leave)"
+                )
+        if not whole and _water_joins(harbour, start, goal, options, sector) is False:
+            margin *= SECTOR_GROWTH  # the water joins them only outside this sector: grow before any A*
+            first = False
+            notes.append(f"start and goal join only outside the sector: margin grown to {margin:g} m")
+            continue
+        resolution = _grid_resolution(sector)
+        relaxed = relax_for_docking(obstacles, goal, options.docking_clearance_m) if options.docking else []
+
+        # --- A* warm start (thesis §3.3)
+        grid = IllegalGrid(obstacles, simple, resolution=resolution)
+        s_ij = grid.nearest_legal(start[0], start[1])
+        g_ij = grid.nearest_legal(goal[0], goal[1])
+        path_ij = (
+            astar(grid, s_ij, g_ij, checkpoint=checkpoint, weight=1.0 if first else GROWN_ASTAR_WEIGHT)
+            if s_ij and g_ij
+            else None
+        )
+        if path_ij is not None:
+            break
+        if whole:
+            raise InputError(
+                f"goal unreachable from start: no obstacle-free grid path on map {harbour.name} (north "
+                f"{sector[0]:.0f}..{sector[1]:.0f}, east {sector[2]:.0f}..{sector[3]:.0f}, {resolution:g} m grid)"
+            )
+        margin *= SECTOR_GROWTH
+        first = False
+        notes.append(f"no path in the sector: margin grown to {margin:g} m")
     if relaxed:
         ids = sorted({obstacles.polygon_ids[i] for i in relaxed})
         notes.append(f"docking relaxation: {len(relaxed)} rectangle(s) of polygon(s) {', '.join(ids)} shrunk")
-
-    # --- A* warm start (thesis §3.3)
-    t0 = time.perf_counter()
-    grid = IllegalGrid(obstacles, harbour)
-    s_ij = grid.nearest_legal(start[0], start[1])
-    g_ij = grid.nearest_legal(goal[0], goal[1])
-    path_ij = astar(grid, s_ij, g_ij) if s_ij and g_ij else None
-    if path_ij is None:
-        raise InputError(
-            f"goal unreachable from start: no obstacle-free grid path in the sector "
-            f"(north {sector[0]:.0f}..{sector[1]:.0f}, east {sector[2]:.0f}..{sector[3]:.0f}; "
-            f"try a larger sector margin than {options.sector_margin_m:g} m)"
-        )
     ij = np.array(path_ij, dtype=float)
     grid_pts = np.c_[grid.to_ned(ij[:, 0], ij[:, 1])]
     raw = np.vstack([start[:2], grid_pts, goal[:2]])
@@ -255,8 +367,17 @@ def plan(
     notes: list[str] = []
 
     forecast.validate()
+    deadline = t_all + options.max_solve_time_s  # bounds the whole request, not just IPOPT
+
+    def checkpoint(stage: str) -> None:
+        if should_stop and should_stop():
+            raise PlanCancelled()
+        if time.perf_counter() > deadline:
+            raise PlanTimeLimit(f"the time limit of {options.max_solve_time_s:g} s ran out during {stage}")
+
     obstacles, waypoints, pts = prepare(params, harbour, start, goal, options, timing, notes,
-                                        start_in_band_ok=warm_start is not None)  # fmt: skip
+                                        start_in_band_ok=warm_start is not None,
+                                        checkpoint=lambda: checkpoint("A*"))  # fmt: skip
     notify("astar", {"waypoints": waypoints, "time_s": timing.astar_s})
     if options.method != "ocp":
         return _reference_method(
@@ -266,6 +387,10 @@ def plan(
     h = options.time_step_s
     length = path_length(waypoints)
     n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), 5)
+    if n_steps > LONG_TRIP_STEPS and warm_start is None:  # a long trip: longer steps, more RK4 substeps
+        h = min(length / (options.average_speed_mps * LONG_TRIP_STEPS), LONG_TRIP_MAX_STEP_S)
+        n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), 5)
+        notes.append(f"long trip ({length:.0f} m): time step {h:.2f} s, N = {n_steps}")
     n_cap = int(math.floor(options.max_time_s / h)) if options.max_time_s > 0 else 10**6
     if n_steps > n_cap:
         notes.append(f"N cut from {n_steps} to {n_cap} by the time limit of {options.max_time_s:g} s")
@@ -275,10 +400,12 @@ def plan(
         n_steps = warm_start[0].shape[1] - 1
 
     # --- OCP with lazily added obstacle constraints, and the retry policy
-    ocp_opts = OcpOptions(time_step_s=h, max_solve_time_s=options.max_solve_time_s)
-    attempts, result, guess_x = 0, None, None
+    attempts, result, guess_x, rounds, iterations = 0, None, None, 0, 0
     while True:
         attempts += 1
+        checkpoint("the NLP build")
+        ocp_opts = OcpOptions(time_step_s=h, rk4_substeps=max(1, math.ceil(h / RK4_MAX_SUBSTEP_S - 1e-9)),
+                              max_solve_time_s=max(deadline - time.perf_counter(), 0.05))  # fmt: skip
         guess_u = None
         if warm_start is not None:
             guess_x, guess_u = np.array(warm_start[0], dtype=float), np.array(warm_start[1], dtype=float)
@@ -288,9 +415,14 @@ def plan(
             guess_x[3:, 0] = start[3:]
         else:
             guess_x, guess_u = drift_guess(params, guide, start, goal[2], n_steps, h)
-        result, n_pairs = _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing,
-                                        notify, should_stop, forecast, guess_u)  # fmt: skip
+        result, n_pairs, n_rounds, n_iter = _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts,
+                                                          options, timing, notify, should_stop, forecast, guess_u,
+                                                          deadline)  # fmt: skip
+        rounds, iterations = rounds + n_rounds, iterations + n_iter
         if result.converged or attempts >= 2 or warm_start is not None or (should_stop and should_stop()):
+            break
+        if time.perf_counter() > deadline - 0.1:
+            notes.append(f"attempt {attempts} ended with {result.status}: no time left for a retry")
             break
         bigger = int(math.ceil(1.25 * n_steps))
         if bigger > n_cap:
@@ -334,6 +466,8 @@ def plan(
         obstacles=obstacles,
         timing=timing,
         attempts=attempts,
+        rounds=rounds,
+        iterations=iterations,
         n_obstacle_constraints=n_pairs,
         energy=energy(result.u, h, ocp_opts.cost_epsilon_n),
         notes=notes,
@@ -413,7 +547,9 @@ BERTH_ACTIVATION_M = (
 
 
 def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify, should_stop,
-                  forecast: Forecast, guess_u=None):  # fmt: skip
+                  forecast: Forecast, guess_u=None, deadline=math.inf):  # fmt: skip
+    """Solve, add the (node, rectangle) pairs the exact check finds violated, re-solve; returns the
+    last result, the number of pairs, solve rounds and IPOPT iterations summed over the rounds."""
     reach = options.activation_distance_m if options.lazy_constraints else np.inf
     pairs = _pairs_near(obstacles, guess_x, reach)
     hull_body = hull_outline(params)
@@ -426,8 +562,11 @@ def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, op
             obstacles, goal, options.length_padding_m, min(options.berth_margin_m, 0.5 * dist)
         )
     hull_pairs = _berth_pairs_near(berth, guess_x, BERTH_ACTIVATION_M)
-    result = None
+    result, iterations, rounds = None, 0, 0
     for round_ in range(options.max_constraint_rounds):
+        if round_ and time.perf_counter() > deadline:
+            break  # the last round's iterate is returned: its violations make it unconverged below
+        ocp_opts = replace(ocp_opts, max_solve_time_s=max(deadline - time.perf_counter(), 0.05))
         prob = OcpProblem(
             x0=start, xf=goal, n_steps=n_steps, rects=obstacles.rects,
             pairs=np.array(sorted(pairs), dtype=int).reshape(-1, 2), guess_x=guess_x, guess_u=guess_u,
@@ -447,6 +586,7 @@ def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, op
         )
         timing.build_s += result.build_time_s
         timing.solve_s += result.solve_time_s
+        rounds, iterations = rounds + 1, iterations + max(result.iterations, 0)
         notify("solve", {"round": round_, "status": result.status, "iterations": result.iterations,
                          "objective": result.objective, "pairs": len(pairs)})  # fmt: skip
         c = constraint_value(obstacles.rects, result.x[0, 1:-1, None], result.x[1, 1:-1, None])
@@ -458,7 +598,7 @@ def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, op
         pairs |= missing | _pairs_near(obstacles, result.x, options.activation_distance_m)
         hull_pairs |= missing_hull | _berth_pairs_near(berth, result.x, BERTH_ACTIVATION_M)
         guess_x, guess_u = result.x, result.u
-    return result, len(pairs) + len(hull_pairs)
+    return result, len(pairs) + len(hull_pairs), rounds, iterations
 
 
 PROTO_OPTION_FIELDS = (
@@ -513,7 +653,8 @@ def to_trajectory(result: PlanResult, params: VesselParams, harbour: HarbourMap,
             solver="ipopt (mumps)",
             status=o.status,
             converged=o.converged,
-            iterations=o.iterations,
+            iterations=result.iterations,
+            rounds=result.rounds,
             solve_time_s=result.timing.solve_s,
             build_time_s=result.timing.build_s,
             astar_time_s=result.timing.astar_s,

@@ -71,7 +71,7 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
     jobs = events = _Pipe(conn)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server decides when workers stop
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    from planner_service.planner import PlanCancelled, options_from_msg, plan_trajectory
+    from planner_service.planner import PlanCancelled, PlanTimeLimit, options_from_msg, plan_trajectory
     from planner_service.trajectory import forecast_from_msg, state_array
     from sim.environment import Forecast
     from sim.vessel import load_vessel
@@ -126,6 +126,8 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
                 continue
             summary = json.dumps(result.summary())
             events.put((job_id, "result", (traj.SerializeToString(), result.ok, result.reason, summary)))
+        except PlanTimeLimit as exc:
+            events.put((job_id, "error", (grpc.StatusCode.DEADLINE_EXCEEDED.name, str(exc))))
         except PlanCancelled:
             events.put((job_id, "error", (grpc.StatusCode.CANCELLED.name, "cancelled")))
         except InputError as exc:

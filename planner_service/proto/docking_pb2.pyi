@@ -164,7 +164,7 @@ class Provenance(_message.Message):
     def __init__(self, tool: _Optional[str] = ..., tool_version: _Optional[str] = ..., created_utc: _Optional[str] = ..., map_name: _Optional[str] = ..., map_sha256: _Optional[str] = ..., scenario: _Optional[str] = ..., scenario_sha256: _Optional[str] = ..., request: _Optional[_Union[PlanRequest, _Mapping]] = ..., library_versions: _Optional[_Mapping[str, str]] = ...) -> None: ...
 
 class SolverReport(_message.Message):
-    __slots__ = ("solver", "status", "converged", "iterations", "solve_time_s", "build_time_s", "astar_time_s", "total_time_s", "objective", "attempts", "n_obstacle_constraints", "n_rectangles", "max_constraint_violation", "notes")
+    __slots__ = ("solver", "status", "converged", "iterations", "solve_time_s", "build_time_s", "astar_time_s", "total_time_s", "objective", "attempts", "n_obstacle_constraints", "n_rectangles", "max_constraint_violation", "notes", "rounds")
     SOLVER_FIELD_NUMBER: _ClassVar[int]
     STATUS_FIELD_NUMBER: _ClassVar[int]
     CONVERGED_FIELD_NUMBER: _ClassVar[int]
@@ -179,6 +179,7 @@ class SolverReport(_message.Message):
     N_RECTANGLES_FIELD_NUMBER: _ClassVar[int]
     MAX_CONSTRAINT_VIOLATION_FIELD_NUMBER: _ClassVar[int]
     NOTES_FIELD_NUMBER: _ClassVar[int]
+    ROUNDS_FIELD_NUMBER: _ClassVar[int]
     solver: str
     status: str
     converged: bool
@@ -193,7 +194,8 @@ class SolverReport(_message.Message):
     n_rectangles: int
     max_constraint_violation: float
     notes: _containers.RepeatedScalarFieldContainer[str]
-    def __init__(self, solver: _Optional[str] = ..., status: _Optional[str] = ..., converged: _Optional[bool] = ..., iterations: _Optional[int] = ..., solve_time_s: _Optional[float] = ..., build_time_s: _Optional[float] = ..., astar_time_s: _Optional[float] = ..., total_time_s: _Optional[float] = ..., objective: _Optional[float] = ..., attempts: _Optional[int] = ..., n_obstacle_constraints: _Optional[int] = ..., n_rectangles: _Optional[int] = ..., max_constraint_violation: _Optional[float] = ..., notes: _Optional[_Iterable[str]] = ...) -> None: ...
+    rounds: int
+    def __init__(self, solver: _Optional[str] = ..., status: _Optional[str] = ..., converged: _Optional[bool] = ..., iterations: _Optional[int] = ..., solve_time_s: _Optional[float] = ..., build_time_s: _Optional[float] = ..., astar_time_s: _Optional[float] = ..., total_time_s: _Optional[float] = ..., objective: _Optional[float] = ..., attempts: _Optional[int] = ..., n_obstacle_constraints: _Optional[int] = ..., n_rectangles: _Optional[int] = ..., max_constraint_violation: _Optional[float] = ..., notes: _Optional[_Iterable[str]] = ..., rounds: _Optional[int] = ...) -> None: ...
 
 class Violation(_message.Message):
     __slots__ = ("kind", "detail", "value", "time_s")
