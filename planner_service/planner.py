@@ -294,13 +294,13 @@ def prepare(params: VesselParams, harbour: HarbourMap, start, goal, options: Pla
                     f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is {dist:.2f} m from polygon {poly.id}: the hull needs "
                     f"at least {min_berth:.2f} m (half the beam plus 0.1 m)"
                 )
-            if _water_joins(harbour, start, goal, options) is False:
+            if _water_joins(simple, start, goal, options) is False:
                 raise InputError(
                     f"goal unreachable from start: they lie in separate water on map {harbour.name} (every "
                     f"connection is narrower than the {2 * options.obstacle_half_width_m:g} m the obstacle "
                     "bands leave)"
                 )
-        if not whole and _water_joins(harbour, start, goal, options, sector) is False:
+        if not whole and _water_joins(simple, start, goal, options, sector) is False:
             margin *= SECTOR_GROWTH  # the water joins them only outside this sector: grow before any A*
             first = False
             notes.append(f"start and goal join only outside the sector: margin grown to {margin:g} m")

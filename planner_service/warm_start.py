@@ -32,7 +32,7 @@ class GuessOptions:
     ramp_fraction_max: float = 0.3  # ... but over at most this fraction of the trip at each end
     drift_deg: float | None = None  # None: the angle that minimises the cruise cost (cruise_drift_angle)
     drift_max_deg: float = 45.0  # the search range of that angle
-    course_smoothing_nodes: int = 5  # moving average of the course over ground (waypoint corners)
+    course_smoothing_nodes: int = 9  # moving average of the course over ground (waypoint corners)
     thrust_epsilon_n: float = 1.0  # epsilon of the cost (3.12), as in the OCP
 
 

@@ -172,7 +172,7 @@ def test_unreachable_goal_exits_2(run_cli, tmp_path):
 
 
 # slow by construction: a 0.1 s step at 0.05 m/s gives thousands of nodes, far beyond 0.1 s of IPOPT
-SLOW = ("--time-step", "0.1", "--speed", "0.05", "--max-solve-time", "0.1")
+SLOW = ("--max-time", "10")  # S1 cannot be flown in 10 s at 1 m/s: the solver fails, deterministically
 
 
 def test_unconverged_solve_is_not_written_as_a_trajectory(run_cli, tmp_path):
