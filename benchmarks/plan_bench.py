@@ -1,50 +1,157 @@
-"""Planner benchmark: median of 5 runs per scenario and configuration, side by side in one run.
+"""Planner benchmark, side by side in one run.
 
-Configurations:
-  default  A* warm start, sector rectangles, lazily added obstacle constraints
+(a) S1-S3: median of --runs runs per scenario and configuration:
+  default  A* warm start, drift-aware guess, sector rectangles, lazily added obstacle constraints
+  thesis   the same with the thesis's initial guess (3.28)
   naive    straight-line initial guess, every rectangle of the whole map (constraints still lazy)
   dense    A* warm start, sector rectangles, but every node carries every sector rectangle
+(b) 40 reachable start/goal pairs over the whole bundled map (benchmarks/harbour_pairs.py, fixed
+    seed; 50-400 m apart, a third of them berths), drift and thesis guess
+(c) open water, 25 m to 2 km, drift and thesis guess
 
-Usage: .venv/bin/python benchmarks/plan_bench.py [--runs 5] [--configs default,naive,dense]
-Prints a Markdown table (for the README) and one JSON line per cell.
+Usage: .venv/bin/python benchmarks/plan_bench.py [--runs 5] [--configs default,thesis,naive,dense]
+       [--sections scenarios,pairs,openwater] [--pairs 40]
+Prints Markdown tables (for the README) and one JSON line per cell.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import statistics
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from planner_service import SCENARIOS_DIR  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np  # noqa: E402
+
+from planner_service import DEFAULT_MAP, SCENARIOS_DIR  # noqa: E402
+from planner_service.maps import PIREN_ORIGIN, HarbourMap, load_map, make_polygon  # noqa: E402
 from planner_service.planner import PlanOptions, plan  # noqa: E402
 from planner_service.scenarios import load_checked  # noqa: E402
+from sim.errors import InputError  # noqa: E402
 from sim.vessel import load_vessel  # noqa: E402
 
 CONFIGS = {
     "default": {},
+    "thesis": {"guess": "thesis"},
     "naive": {"warm_start": "straight", "all_rectangles": True},
     "dense": {"lazy_constraints": False},
 }
-TARGETS = {"s1": 0.5, "s2": 2.0, "s3": 3.0}
+TARGETS = {"s1": 0.1, "s2": 0.2, "s3": 0.3}
+GUESSES = ("drift", "thesis")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--configs", default="default,naive,dense")
+    ap.add_argument("--configs", default="default,thesis,naive,dense")
     ap.add_argument("--scenarios", default="s1,s2,s3")
+    ap.add_argument("--sections", default="scenarios,pairs,openwater")
+    ap.add_argument("--pairs", type=int, default=40)
     args = ap.parse_args()
     params = load_vessel()
-    rows = []
     print(
         f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}"
     )
+    sections = args.sections.split(",")
+    if "scenarios" in sections:
+        scenarios(args, params)
+    if "pairs" in sections:
+        pairs(args, params)
+    if "openwater" in sections:
+        open_water(params)
+
+
+def _timed_plan(params, harbour, start, goal, opts) -> dict:
+    t0 = time.perf_counter()
+    try:
+        r = plan(params, harbour, start, goal, opts)
+    except InputError as exc:
+        return {"ok": False, "total_s": time.perf_counter() - t0, "iterations": 0, "error": str(exc)[:100]}
+    s = r.summary()
+    return {"ok": bool(r.ok), "total_s": time.perf_counter() - t0, "iterations": s["iterations"],
+            "rounds": s["rounds"], "energy": r.energy, "n_steps": r.n_steps, "reason": r.reason[:100]}  # fmt: skip
+
+
+def _stats(cells: list[dict]) -> dict:
+    times = sorted(c["total_s"] for c in cells)
+    its = sorted(c["iterations"] for c in cells)
+    return {
+        "ok": sum(c["ok"] for c in cells), "n": len(cells),
+        "median_s": statistics.median(times), "p95_s": times[min(len(times) - 1, int(math.ceil(0.95 * len(times))) - 1)],
+        "max_s": times[-1], "sum_s": sum(times), "median_it": statistics.median(its), "max_it": its[-1],
+    }  # fmt: skip
+
+
+def pairs(args, params) -> None:
+    from harbour_pairs import harbour_pairs
+
+    harbour = load_map(DEFAULT_MAP)
+    drawn = harbour_pairs(harbour, params, args.pairs)
+    results = {g: [] for g in GUESSES}
+    for k, p in enumerate(drawn):
+        for g in GUESSES:
+            cell = _timed_plan(
+                params, harbour, p["start"], p["goal"], PlanOptions(docking=p["docking"], guess=g)
+            )
+            cell.update(pair=k, guess=g, distance_m=round(p["distance_m"], 1), docking=p["docking"])
+            print(json.dumps(cell), flush=True)
+            results[g].append(cell)
+    both = [(a, b) for a, b in zip(results["drift"], results["thesis"]) if a["ok"] and b["ok"]]
+    lower = sum(a["energy"] <= b["energy"] * 1.001 for a, b in both)
+    print()
+    print(f"(b) {len(drawn)} pairs over the bundled map (seed 20201); energy drift <= thesis (+0.1 %) on {lower} of "
+          f"{len(both)} pairs both planned")  # fmt: skip
+    print(
+        "| guess | planned & safe | median [s] | p95 [s] | max [s] | sum [s] | median iterations | max iterations |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for g in GUESSES:
+        st = _stats(results[g])
+        print(f"| {g} | {st['ok']}/{st['n']} | {st['median_s']:.2f} | {st['p95_s']:.2f} | {st['max_s']:.2f} "
+              f"| {st['sum_s']:.1f} | {st['median_it']:g} | {st['max_it']} |")  # fmt: skip
+    st = _stats(results["drift"])
+    print(
+        f"targets: 100 % planned ({'met' if st['ok'] == st['n'] else 'missed'}), median <= 0.4 s "
+        f"({'met' if st['median_s'] <= 0.4 else 'missed'}), max <= 1.5 s ({'met' if st['max_s'] <= 1.5 else 'missed'})"
+    )
+
+
+def open_water(params) -> None:
+    a = 10.0
+    buoys = [make_polygon(pid, "land", [[n - a, e - a], [n - a, e + a], [n + a, e + a], [n + a, e - a]], "bench")
+             for pid, n, e in (("sw", -1500.0, -1500.0), ("ne", 1500.0, 2500.0))]  # fmt: skip
+    sea = HarbourMap("open-water", "piren", PIREN_ORIGIN, tuple(buoys))
+    print()
+    print("(c) open water, due east, start heading 17 deg, goal heading 69 deg")
+    print(
+        "| distance [m] | N | drift [s] | drift iterations | thesis [s] | thesis iterations | energy drift / thesis | verified (drift) |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for d in (25, 50, 100, 200, 400, 600, 1000, 1500, 2000):
+        start, goal = np.array([0, 0, 0.3, 0, 0, 0.0]), np.array([0.0, d, 1.2, 0, 0, 0])
+        cells = {
+            g: _timed_plan(params, sea, start, goal, PlanOptions(docking=False, guess=g)) for g in GUESSES
+        }
+        for g, c in cells.items():
+            print(json.dumps({"distance_m": d, "guess": g, **c}), flush=True)
+        dr, th = cells["drift"], cells["thesis"]
+        ratio = dr["energy"] / th["energy"] if dr.get("energy") and th.get("energy") else float("nan")
+        print(f"| {d} | {dr.get('n_steps', '-')} | {dr['total_s']:.2f} | {dr['iterations']} | {th['total_s']:.2f} "
+              f"| {th['iterations']} | {ratio:.3f} | {'yes' if dr['ok'] else 'no'} |")  # fmt: skip
+    print("target: 2 km <= 5 s, iterations flat with distance")
+
+
+def scenarios(args, params) -> None:
+    rows = []
     for name in args.scenarios.split(","):
         sc, harbour, _ = load_checked(SCENARIOS_DIR / f"{name}.toml")
         for cfg in args.configs.split(","):

@@ -196,7 +196,8 @@ GRID_MAX_CELLS = 4_000_000  # A* grid cells; the grid coarsens from 1 m towards 
 GRID_MAX_RESOLUTION_M = 2.0  # ... at most this (coarser cells could step over a 2b-wide band)
 SECTOR_GROWTH = 2.0  # the sector margin is multiplied by this until A* finds a path
 GROWN_ASTAR_WEIGHT = 2.0  # weighted A* in a grown sector: a detour's guide path at most 2x the shortest
-LONG_TRIP_STEPS = 400  # beyond this N the time step grows (cost per iteration is linear in N) ...
+LONG_TRIP_M = 400.0  # a path longer than this with N above ...
+LONG_TRIP_STEPS = 400  # ... this gets a longer time step (the cost per iteration is linear in N) ...
 LONG_TRIP_MAX_STEP_S = 10.0  # ... up to this, with RK4 substeps of at most ...
 RK4_MAX_SUBSTEP_S = 2.5  # ... this, so the re-integration error stays within the verification's bound
 
@@ -387,7 +388,9 @@ def plan(
     h = options.time_step_s
     length = path_length(waypoints)
     n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), 5)
-    if n_steps > LONG_TRIP_STEPS and warm_start is None:  # a long trip: longer steps, more RK4 substeps
+    if (
+        length > LONG_TRIP_M and n_steps > LONG_TRIP_STEPS and warm_start is None
+    ):  # longer steps, RK4 substeps
         h = min(length / (options.average_speed_mps * LONG_TRIP_STEPS), LONG_TRIP_MAX_STEP_S)
         n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), 5)
         notes.append(f"long trip ({length:.0f} m): time step {h:.2f} s, N = {n_steps}")
