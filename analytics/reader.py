@@ -134,10 +134,20 @@ class LogReader:
     def _mcap_messages(self, path: Path, id_offset: int):
         """Three ways, fastest first: rosbags' MCAP storage reader (needs a summary and chunk
         indexes), the `mcap` library's indexed reader, and streaming record by record, which reads
-        every valid variant and says where a broken file breaks."""
-        from mcap.exceptions import McapError
+        every valid variant and says where a broken file breaks. Chunk and data-section CRCs are
+        checked first (none of those readers does): a corrupt chunk is exit 2 naming its offset, or,
+        with --salvage, skipped and counted (the run is then partial)."""
         from mcap.reader import make_reader
 
+        bad = mcap_crc_errors(path)
+        if bad:
+            listed = "; ".join(bad[:3]) + (f"; {len(bad) - 3} more" if len(bad) > 3 else "")
+            if not self.salvage:
+                raise InputError(f"{path}: corrupt data, CRC check failed: {listed}; --salvage skips corrupt chunks")
+            self.contents.partial = True
+            self.contents.partial_reason = f"{path}: {len(bad)} CRC error(s), corrupt chunks skipped: {listed}"
+            yield from self._mcap_stream(path, id_offset, skip_corrupt=True)
+            return
         fast = self._rosbags_mcap(path, id_offset)
         if fast is not None:
             yield from fast
@@ -160,7 +170,7 @@ class LogReader:
                     self._mcap_metadata(reader)
                     yield from messages
                     return
-            except (McapError, KeyError, ValueError, EOFError, OSError, AssertionError):
+            except Exception:  # noqa: BLE001 - McapError, a zstd/lz4 error, a bad index: stream instead
                 pass  # fall through to streaming
         yield from self._mcap_stream(path, id_offset)
 
@@ -219,14 +229,15 @@ class LogReader:
         except Exception:  # noqa: BLE001 - metadata is optional; a broken index must not stop the read
             pass
 
-    def _mcap_stream(self, path: Path, id_offset: int):
+    def _mcap_stream(self, path: Path, id_offset: int, skip_corrupt: bool = False):
         from mcap import records
         from mcap.stream_reader import StreamReader
 
         count = 0
         with open(path, "rb") as fh:
             try:
-                for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
+                stream = StreamReader(fh, skip_magic=False, emit_chunks=skip_corrupt).records
+                for rec in _chunks_broken_up(stream) if skip_corrupt else stream:
                     if isinstance(rec, records.Schema):
                         self._schemas[(path, rec.id)] = rec
                     elif isinstance(rec, records.Channel):
@@ -325,6 +336,53 @@ class LogReader:
         if conn.encoding == "ros1":
             return lambda raw: store.deserialize_ros1(raw, conn.msgtype)
         return lambda raw: store.deserialize_cdr(raw, conn.msgtype)
+
+
+def _chunks_broken_up(stream):
+    """The records of a stream read with emit_chunks=True, each chunk broken up into its records;
+    a chunk whose CRC or compression is corrupt is left out (mcap_crc_errors has named it)."""
+    from mcap import records
+    from mcap.stream_reader import breakup_chunk
+
+    for rec in stream:
+        if isinstance(rec, records.Chunk):
+            try:
+                yield from breakup_chunk(rec, validate_crc=True)
+            except Exception:  # noqa: BLE001 - CRC mismatch, zstd/lz4 error, garbled records
+                continue
+        else:
+            yield rec
+
+
+def mcap_crc_errors(path: Path) -> list[str]:
+    """Where an MCAP file's chunk CRCs (or its data-section CRC) do not match, as "chunk at byte N
+    (...)" strings; empty when every CRC present matches. A CRC of 0 means none was written. A file
+    that breaks part-way is not judged here (the readers report truncation)."""
+    from mcap import records
+    from mcap.stream_reader import CRCValidationError, StreamReader, get_chunk_data_stream
+
+    errors = []
+    with open(path, "rb") as fh:
+        reader = StreamReader(fh, skip_magic=False, emit_chunks=True, validate_crcs=True)
+        at = 8  # after the magic
+        try:
+            for rec in reader.records:
+                end = fh.tell()  # the library keeps no record offsets: track them
+                if isinstance(rec, records.Chunk):
+                    try:
+                        if rec.uncompressed_crc:
+                            get_chunk_data_stream(rec, validate_crc=True)
+                    except CRCValidationError as exc:
+                        errors.append(f"chunk at byte {at} (CRC {exc.actual:#010x}, expected {exc.expected:#010x})")
+                    except Exception as exc:  # noqa: BLE001 - corrupt zstd/lz4 data
+                        errors.append(f"chunk at byte {at} ({type(exc).__name__}: {' '.join(str(exc).split())})")
+                at = end
+        except CRCValidationError as exc:
+            if isinstance(exc.record, records.DataEnd):
+                errors.append(f"data section (CRC {exc.actual:#010x}, expected {exc.expected:#010x})")
+        except Exception:  # noqa: BLE001 - truncated or garbled: the readers say where
+            pass
+    return errors
 
 
 def _norm_type(name: str) -> str:

@@ -278,3 +278,65 @@ def test_undecodable_topics_are_skipped_and_listed(run_cli, tmp_path, mode):
     doc = json.loads(out)
     assert list(doc["skipped_topics"]) == ["/bad"] and doc["skipped_topics"]["/bad"]
     assert doc["run"]["topic_counts"]["/good"] == 10
+
+
+# --- bit rot: chunk and data-section CRCs (issue 15 item 1) -----------------------------------------
+
+GOLDEN_S1 = Path(__file__).parent / "golden" / "s1-ocp.mcap"
+
+
+def _rechunked(src: Path, dst: Path, compression: str) -> list[tuple[int, int]]:
+    """Copy a log into small chunks (with CRCs, as every mcap writer writes them); returns each
+    chunk's (start, end) byte range."""
+    from mcap import records
+    from mcap.reader import make_reader
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import CompressionType, Writer
+
+    with open(src, "rb") as fh, open(dst, "wb") as out:
+        w = Writer(out, chunk_size=8192, compression=CompressionType[compression])
+        w.start()
+        schemas, channels = {}, {}
+        for schema, channel, msg in make_reader(fh).iter_messages():
+            if schema.id not in schemas:
+                schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
+                                                          schemas[schema.id])  # fmt: skip
+            w.add_message(
+                channels[channel.id], log_time=msg.log_time, data=msg.data, publish_time=msg.publish_time
+            )
+        w.finish()
+    spans, at = [], 8
+    with open(dst, "rb") as fh:
+        for rec in StreamReader(fh, emit_chunks=True).records:
+            if isinstance(rec, records.Chunk):
+                spans.append((at, fh.tell()))
+            at = fh.tell()
+    return spans
+
+
+@pytest.mark.parametrize("compression", ["NONE", "ZSTD"])
+def test_a_flipped_byte_inside_a_chunk_is_exit_2_naming_it_or_skipped_under_salvage(
+    run_cli, tmp_path, compression
+):
+    log = tmp_path / "rot.mcap"
+    spans = _rechunked(GOLDEN_S1, log, compression)
+    assert len(spans) > 5
+    start, end = spans[3]
+    data = bytearray(log.read_bytes())
+    data[(start + end) // 2] ^= 0x40  # one bit, in the middle of chunk 3's (compressed) data
+    log.write_bytes(bytes(data))
+
+    code, _, err = run_cli("analyze", log, "--db", tmp_path / "a.duckdb")
+    assert code == 2
+    assert "CRC check failed" in err and f"chunk at byte {start}" in err
+    assert len(err.strip().splitlines()) == 1
+    code, out, err = run_cli("analyze", log, "--db", tmp_path / "b.duckdb", "--salvage", "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["run"]["partial"] is True and "corrupt chunks skipped" in doc["run"]["partial_reason"]
+    intact = run_cli("analyze", GOLDEN_S1, "--db", tmp_path / "c.duckdb",
+                     "--json")  # fmt: skip
+    full = json.loads(intact[1])["run"]["message_count"]
+    assert 0 < doc["run"]["message_count"] < full  # one chunk's messages left out, the rest kept
