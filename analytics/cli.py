@@ -139,6 +139,7 @@ def analyze(
     doc = analysis.to_json()
     doc["run"].update(new=result.new, topic_counts=result.topic_counts, db=str(db))
     doc["skipped_topics"] = result.skipped_topics
+    doc["time_anomalies"] = result.time_anomalies
     if as_json:
         typer.echo(json.dumps(doc, default=str))
         return
@@ -156,6 +157,10 @@ def analyze(
     out.print(berthing_table(analysis.metrics, label))
     for topic, reason in result.skipped_topics.items():
         out.print(f"skipped topic {escape(topic)}: {escape(reason)}")
+    for topic, a in result.time_anomalies.items():
+        out.print(f"warning: {escape(topic)}: {a['backwards']} sample(s) stamped earlier than one before them "
+                  f"(up to {a['max_step_back_s']:.3g} s back; left out of the signals), {a['duplicates']} "
+                  "duplicated stamp(s) (the last kept)")  # fmt: skip
     for k, reason in analysis.unavailable.items():
         out.print(f"unavailable: {k}: {escape(reason)}")
     for k, f in analysis.filter.items():

@@ -157,6 +157,28 @@ class IngestResult:
         """Topics that could not be decoded, with the reason (they are not in the database)."""
         return dict(self.metadata.get("skipped_topics") or {})
 
+    @property
+    def time_anomalies(self) -> dict[str, dict]:
+        """Per topic: samples stamped earlier than one already received, duplicated stamps."""
+        return dict(self.metadata.get("time_anomalies") or {})
+
+
+def time_anomalies(t_ns: np.ndarray) -> dict | None:
+    """Stamps in arrival order that go back (below the running maximum) or repeat one; None when
+    there are none. The signals drop the former and keep the last of the latter (topicmap)."""
+    if len(t_ns) < 2:
+        return None
+    before = np.maximum.accumulate(t_ns)[:-1]
+    later = t_ns[1:]
+    back, dup = later < before, later == before
+    if not back.any() and not dup.any():
+        return None
+    return {
+        "backwards": int(back.sum()),
+        "duplicates": int(dup.sum()),
+        "max_step_back_s": float((before - later)[back].max() / 1e9) if back.any() else 0.0,
+    }
+
 
 def _arrow_column(values, order: np.ndarray):
     """An Arrow column in time order: numpy columns as they are, Python lists typed by Arrow."""
@@ -243,6 +265,13 @@ def ingest(
     metadata = dict(c.metadata)
     if skipped:
         metadata["skipped_topics"] = skipped
+    anomalies = {}
+    for cid, ts in times.items():
+        found_anomaly = time_anomalies(np.asarray(ts, dtype=np.int64))
+        if found_anomaly:
+            anomalies[c.connections[cid].topic] = found_anomaly
+    if anomalies:
+        metadata["time_anomalies"] = anomalies
     topic_counts = {conn.topic: 0 for conn in c.connections.values()}
     for cid, ts in times.items():
         topic_counts[c.connections[cid].topic] += len(ts)
@@ -272,6 +301,7 @@ def ingest(
                 arrays = {
                     "run_id": pa.array(np.full(n, run_id, dtype=np.int32)),
                     "log_time_ns": pa.array(t_ns[order]),
+                    "arrival": pa.array(order.astype(np.int64)),  # the order the log holds them in
                 }
                 for name, col in columns[cid].items():
                     arrays[name] = _arrow_column(col, order)

@@ -143,9 +143,13 @@ class LogReader:
         if bad:
             listed = "; ".join(bad[:3]) + (f"; {len(bad) - 3} more" if len(bad) > 3 else "")
             if not self.salvage:
-                raise InputError(f"{path}: corrupt data, CRC check failed: {listed}; --salvage skips corrupt chunks")
+                raise InputError(
+                    f"{path}: corrupt data, CRC check failed: {listed}; --salvage skips corrupt chunks"
+                )
             self.contents.partial = True
-            self.contents.partial_reason = f"{path}: {len(bad)} CRC error(s), corrupt chunks skipped: {listed}"
+            self.contents.partial_reason = (
+                f"{path}: {len(bad)} CRC error(s), corrupt chunks skipped: {listed}"
+            )
             yield from self._mcap_stream(path, id_offset, skip_corrupt=True)
             return
         fast = self._rosbags_mcap(path, id_offset)
@@ -373,9 +377,13 @@ def mcap_crc_errors(path: Path) -> list[str]:
                         if rec.uncompressed_crc:
                             get_chunk_data_stream(rec, validate_crc=True)
                     except CRCValidationError as exc:
-                        errors.append(f"chunk at byte {at} (CRC {exc.actual:#010x}, expected {exc.expected:#010x})")
+                        errors.append(
+                            f"chunk at byte {at} (CRC {exc.actual:#010x}, expected {exc.expected:#010x})"
+                        )
                     except Exception as exc:  # noqa: BLE001 - corrupt zstd/lz4 data
-                        errors.append(f"chunk at byte {at} ({type(exc).__name__}: {' '.join(str(exc).split())})")
+                        errors.append(
+                            f"chunk at byte {at} ({type(exc).__name__}: {' '.join(str(exc).split())})"
+                        )
                 at = end
         except CRCValidationError as exc:
             if isinstance(exc.record, records.DataEnd):

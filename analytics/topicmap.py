@@ -2,7 +2,10 @@
 
 Signals are matched by topic and field path, never by message type name (real logs use their own
 package names). Loaded series are sorted by time, duplicated stamps collapsed (the last sample wins)
-and converted to SI units.
+and converted to SI units. Time order rule: a sample stamped earlier than one its topic already
+delivered (in the order the log holds them) is dropped from the signal: a block of stamps that jumps
+back would otherwise interleave two stretches of the run. They stay in the database and are counted
+in the run's `time_anomalies`.
 """
 
 from __future__ import annotations
@@ -134,15 +137,21 @@ def load_series(con, run_id: int, spec: SignalSpec, keep_nan: bool = False) -> t
     if missing:
         return None, f"topic {spec.topic} has no field {missing[0]}"
     sel = ", ".join(f"CAST({ident(c)} AS DOUBLE)" for c in need)
+    order = "arrival" if "arrival" in cols else "log_time_ns"  # older databases lack it
     try:
         rows = con.execute(
-            f"SELECT log_time_ns, {sel} FROM {ident(table)} WHERE run_id = ? ORDER BY log_time_ns", [run_id]
+            f"SELECT log_time_ns, {sel} FROM {ident(table)} WHERE run_id = ? ORDER BY {order}", [run_id]
         ).fetchnumpy()
     except Exception as exc:  # noqa: BLE001 - a non-numeric field
         return None, f"topic {spec.topic} field {spec.field} is not numeric ({type(exc).__name__})"
     keys = list(rows)
     t = np.asarray(rows[keys[0]], dtype=np.int64)
     vals = [np.asarray(rows[k], dtype=float) for k in keys[1:]]
+    if len(t) > 1:  # the time order rule: drop what goes back, then sort (stable)
+        keep = np.r_[True, t[1:] >= np.maximum.accumulate(t)[:-1]]
+        t, vals = t[keep], [v[keep] for v in vals]
+        by_time = np.argsort(t, kind="stable")
+        t, vals = t[by_time], [v[by_time] for v in vals]
     if spec.transform == "quaternion_yaw":
         x, y, z, w = vals
         v = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

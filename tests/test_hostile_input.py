@@ -340,3 +340,77 @@ def test_a_flipped_byte_inside_a_chunk_is_exit_2_naming_it_or_skipped_under_salv
                      "--json")  # fmt: skip
     full = json.loads(intact[1])["run"]["message_count"]
     assert 0 < doc["run"]["message_count"] < full  # one chunk's messages left out, the rest kept
+
+
+# --- time order: stamps that go back or repeat (issue 15 item 5) ----------------------------------
+
+
+def _copy_with_extras(src: Path, dst: Path, extras) -> None:
+    """Copy a log message by message, in its order; after each, also write the (log time, data)
+    pairs extras(topic, log_time, data) returns, on the same channel."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with open(src, "rb") as fh, open(dst, "wb") as out:
+        w = Writer(out)
+        w.start()
+        schemas, channels = {}, {}
+        for schema, channel, msg in make_reader(fh).iter_messages(log_time_order=True):
+            if schema.id not in schemas:
+                schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
+                                                          schemas[schema.id])  # fmt: skip
+            w.add_message(
+                channels[channel.id], log_time=msg.log_time, data=msg.data, publish_time=msg.log_time
+            )
+            for t, data in extras(channel.topic, msg.log_time, msg.data):
+                w.add_message(channels[channel.id], log_time=t, data=data, publish_time=t)
+        w.finish()
+
+
+def test_stamps_that_go_back_or_repeat_are_counted_and_kept_out_of_the_metrics(run_cli, tmp_path):
+    from mcap.reader import make_reader
+
+    with open(GOLDEN_S1, "rb") as fh:
+        t0 = make_reader(fh).get_summary().statistics.message_start_time
+    nav = ("/navigation/pose", "/navigation/twist_body")
+    s = 10**9
+    held: dict[str, list] = {t: [] for t in nav}
+    replayed = dict.fromkeys(nav, 0)
+
+    def replay(topic, t, data):  # a recorder replays 20 s of pose and twist 60 s late, old stamps
+        if topic not in nav:
+            return []
+        if t0 + 20 * s <= t < t0 + 40 * s:
+            held[topic].append((t, data))
+        if t >= t0 + 80 * s and held[topic]:
+            out, held[topic] = held[topic], []
+            replayed[topic] += len(out)
+            return out
+        return []
+
+    _copy_with_extras(GOLDEN_S1, tmp_path / "back.mcap", replay)
+    _copy_with_extras(
+        GOLDEN_S1, tmp_path / "dup.mcap", lambda topic, t, data: [(t, data)] if topic in nav else []
+    )
+    runs = {}
+    for name, log in (
+        ("golden", GOLDEN_S1),
+        ("back", tmp_path / "back.mcap"),
+        ("dup", tmp_path / "dup.mcap"),
+    ):
+        code, out, err = run_cli("analyze", log, "--db", tmp_path / f"{name}.duckdb", "--json")
+        assert code == 0, err
+        runs[name] = json.loads(out)
+    assert runs["golden"]["time_anomalies"] == {}
+    back = runs["back"]["time_anomalies"]
+    assert all(back[t]["backwards"] == replayed[t] > 0 for t in nav)
+    assert back["/navigation/pose"]["max_step_back_s"] == pytest.approx(60.0, abs=0.2)
+    assert runs["dup"]["time_anomalies"]["/navigation/pose"]["duplicates"] > 0
+    for name in ("back", "dup"):  # what goes back is dropped, a repeat collapses: the golden metrics
+        for key, value in runs["golden"]["metrics"].items():
+            if isinstance(value, float):
+                assert runs[name]["metrics"][key] == pytest.approx(value, rel=1e-9, abs=1e-12), (name, key)
+    code, out, err = run_cli("analyze", tmp_path / "back.mcap", "--db", tmp_path / "w.duckdb")
+    assert code == 0 and "stamped earlier than one before them" in out + err
