@@ -285,28 +285,38 @@ def test_undecodable_topics_are_skipped_and_listed(run_cli, tmp_path, mode):
 GOLDEN_S1 = Path(__file__).parent / "golden" / "s1-ocp.mcap"
 
 
-def _rechunked(src: Path, dst: Path, compression: str) -> list[tuple[int, int]]:
-    """Copy a log into small chunks (with CRCs, as every mcap writer writes them); returns each
-    chunk's (start, end) byte range."""
-    from mcap import records
+def _copy_log(src: Path, dst: Path, extras=None, **writer_options) -> None:
+    """Copy a log message by message, in log-time order, through the mcap Writer (which writes every
+    CRC); after each message also write the (log time, data) pairs extras(topic, log_time, data)
+    returns, on the same channel."""
     from mcap.reader import make_reader
-    from mcap.stream_reader import StreamReader
-    from mcap.writer import CompressionType, Writer
+    from mcap.writer import Writer
 
     with open(src, "rb") as fh, open(dst, "wb") as out:
-        w = Writer(out, chunk_size=8192, compression=CompressionType[compression])
+        w = Writer(out, **writer_options)
         w.start()
         schemas, channels = {}, {}
-        for schema, channel, msg in make_reader(fh).iter_messages():
+        for schema, channel, msg in make_reader(fh).iter_messages(log_time_order=True):
             if schema.id not in schemas:
                 schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
             if channel.id not in channels:
                 channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
                                                           schemas[schema.id])  # fmt: skip
             w.add_message(
-                channels[channel.id], log_time=msg.log_time, data=msg.data, publish_time=msg.publish_time
+                channels[channel.id], log_time=msg.log_time, data=msg.data, publish_time=msg.log_time
             )
+            for t, data in extras(channel.topic, msg.log_time, msg.data) if extras else ():
+                w.add_message(channels[channel.id], log_time=t, data=data, publish_time=t)
         w.finish()
+
+
+def _rechunked(src: Path, dst: Path, compression: str) -> list[tuple[int, int]]:
+    """Copy a log into small chunks; returns each chunk's (start, end) byte range."""
+    from mcap import records
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import CompressionType
+
+    _copy_log(src, dst, chunk_size=8192, compression=CompressionType[compression])
     spans, at = [], 8
     with open(dst, "rb") as fh:
         for rec in StreamReader(fh, emit_chunks=True).records:
@@ -345,30 +355,6 @@ def test_a_flipped_byte_inside_a_chunk_is_exit_2_naming_it_or_skipped_under_salv
 # --- time order: stamps that go back or repeat (issue 15 item 5) ----------------------------------
 
 
-def _copy_with_extras(src: Path, dst: Path, extras) -> None:
-    """Copy a log message by message, in its order; after each, also write the (log time, data)
-    pairs extras(topic, log_time, data) returns, on the same channel."""
-    from mcap.reader import make_reader
-    from mcap.writer import Writer
-
-    with open(src, "rb") as fh, open(dst, "wb") as out:
-        w = Writer(out)
-        w.start()
-        schemas, channels = {}, {}
-        for schema, channel, msg in make_reader(fh).iter_messages(log_time_order=True):
-            if schema.id not in schemas:
-                schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
-            if channel.id not in channels:
-                channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
-                                                          schemas[schema.id])  # fmt: skip
-            w.add_message(
-                channels[channel.id], log_time=msg.log_time, data=msg.data, publish_time=msg.log_time
-            )
-            for t, data in extras(channel.topic, msg.log_time, msg.data):
-                w.add_message(channels[channel.id], log_time=t, data=data, publish_time=t)
-        w.finish()
-
-
 def test_stamps_that_go_back_or_repeat_are_counted_and_kept_out_of_the_metrics(run_cli, tmp_path):
     from mcap.reader import make_reader
 
@@ -390,10 +376,8 @@ def test_stamps_that_go_back_or_repeat_are_counted_and_kept_out_of_the_metrics(r
             return out
         return []
 
-    _copy_with_extras(GOLDEN_S1, tmp_path / "back.mcap", replay)
-    _copy_with_extras(
-        GOLDEN_S1, tmp_path / "dup.mcap", lambda topic, t, data: [(t, data)] if topic in nav else []
-    )
+    _copy_log(GOLDEN_S1, tmp_path / "back.mcap", replay)
+    _copy_log(GOLDEN_S1, tmp_path / "dup.mcap", lambda topic, t, data: [(t, data)] if topic in nav else [])
     runs = {}
     for name, log in (
         ("golden", GOLDEN_S1),
