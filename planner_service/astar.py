@@ -86,12 +86,16 @@ def path_cost(path) -> float:
     return float(sum(math.hypot(a[0] - b[0], a[1] - b[1]) for a, b in zip(path, path[1:])))
 
 
+REDUCE_LOOKAHEAD = 256  # points: the farthest visible waypoint is sought this far ahead at most
+
+
 def reduce_waypoints(grid: IllegalGrid, pts: np.ndarray) -> np.ndarray:
-    """Line-of-sight waypoint reduction: from each kept waypoint jump to the farthest visible one."""
+    """Line-of-sight waypoint reduction: from each kept waypoint jump to the farthest visible one
+    (among the next REDUCE_LOOKAHEAD points, so a long detour's path costs linear, not quadratic, work)."""
     kept = [0]
     i = 0
     while i < len(pts) - 1:
-        j = len(pts) - 1
+        j = min(len(pts) - 1, i + REDUCE_LOOKAHEAD)
         while j > i + 1 and not grid.segment_free(pts[i], pts[j]):
             j -= 1
         kept.append(j)

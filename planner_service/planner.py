@@ -307,12 +307,18 @@ def prepare(params: VesselParams, harbour: HarbourMap, start, goal, options: Pla
             notes.append(f"start and goal join only outside the sector: margin grown to {margin:g} m")
             continue
         resolution = _grid_resolution(sector)
+        if not first:  # a grown sector: a coarser grid (still >= 3 cells across a band) keeps A* quick
+            resolution = GRID_MAX_RESOLUTION_M
         relaxed = relax_for_docking(obstacles, goal, options.docking_clearance_m) if options.docking else []
 
         # --- A* warm start (thesis §3.3)
         grid = IllegalGrid(obstacles, simple, resolution=resolution)
         s_ij = grid.nearest_legal(start[0], start[1])
         g_ij = grid.nearest_legal(goal[0], goal[1])
+        if (s_ij is None or g_ij is None) and resolution > 1.0:  # a berth between coarse cells
+            grid = IllegalGrid(obstacles, simple, resolution=_grid_resolution(sector))
+            s_ij = grid.nearest_legal(start[0], start[1])
+            g_ij = grid.nearest_legal(goal[0], goal[1])
         path_ij = (
             astar(grid, s_ij, g_ij, checkpoint=checkpoint, weight=1.0 if first else GROWN_ASTAR_WEIGHT)
             if s_ij and g_ij
