@@ -62,6 +62,19 @@ def analyze(
         help="IAE window START:END [s from the first pose]; END a number, 'arrival' (within "
         "0.5 m and 5 deg of the goal) or empty (end of run). Default: the whole run.",
     ),
+    include_topic: list[str] = typer.Option(
+        None,
+        "--include-topic",
+        help="Store only topics matching this glob (repeatable), e.g. '/navigation/*'.",
+    ),
+    exclude_topic: list[str] = typer.Option(
+        None, "--exclude-topic", help="Do not store topics matching this glob (repeatable), e.g. '/camera/*'."
+    ),
+    include_heavy: bool = typer.Option(
+        False,
+        "--include-heavy",
+        help="Store images, point clouds, scans and > 64 KiB messages too (skipped by default).",
+    ),
 ) -> None:
     """Ingest a sea-trial log into DuckDB, filter current/voltage (App. A), compute the docking metrics.
 
@@ -73,9 +86,13 @@ def analyze(
       analyze tests/data/external/bags/ros2/rosbag2-talker-mcap --export-parquet pq/
       analyze out/s3.mcap --rrd s3.rrd
       analyze out/s1.mcap --window 0:arrival --json
+      analyze trial.mcap --exclude-topic '/camera/*' --include-topic '/navigation/*' --include-topic '/thrusters/*'
+
+    Images, point clouds, scans and messages over 64 KiB are not stored unless --include-heavy; they
+    are listed under skipped topics. Ingest streams: memory is bounded by 8 MB batches per topic.
     """
     from analytics.analyze import Window, analyze_run, metadata_frame, parse_window, store_metrics
-    from analytics.ingest import connect, ingest, run_sql
+    from analytics.ingest import TopicFilter, connect, ingest, run_sql
     from analytics.ingest import export_parquet as export
     from analytics.topicmap import load_topic_map
     from planner_service import DEFAULT_MAP
@@ -85,6 +102,7 @@ def analyze(
     if nominal_voltage is not None and not (0.0 < nominal_voltage < 1000.0):
         raise InputError(f"--nominal-voltage {nominal_voltage}: must be in (0, 1000) V")
     iae_window = parse_window(window) if window else Window()
+    topic_filter = TopicFilter(tuple(include_topic or ()), tuple(exclude_topic or ()), include_heavy)
     tmap = load_topic_map(topics)
     harbour = load_map(map_file) if map_file else None
     out = Console(stderr=True) if as_json else Console()
@@ -96,7 +114,7 @@ def analyze(
             labels = {"scenario": scenario or "", "method": method or ""}
             con.begin()  # the run and its metrics are stored together, or not at all
             try:
-                result = ingest(con, log, salvage=salvage, labels=labels, transaction=False,
+                result = ingest(con, log, salvage=salvage, labels=labels, transaction=False, topics=topic_filter,
                                 progress=lambda n: bar.update(task, description=f"ingesting {log.name}: {n} messages"))  # fmt: skip
                 if not result.new and (scenario or method):
                     run_sql(con, "UPDATE runs SET scenario = coalesce(nullif(?, ''), scenario), "

@@ -70,6 +70,7 @@ def connect(db: str | Path, read_only: bool = False) -> duckdb.DuckDBPyConnectio
         con = duckdb.connect(str(db), read_only=read_only, config=config)
     except duckdb.Error as exc:
         raise InputError(f"{db}: cannot open the DuckDB database ({' '.join(str(exc).split())})") from None
+    run_sql(con, "SET SESSION enable_progress_bar = false")  # its bar would go to stdout, into --json output
     if not read_only:
         for stmt in filter(str.strip, CATALOG.split(";")):
             run_sql(con, stmt)
@@ -115,7 +116,7 @@ def make_flattener(sample) -> tuple[list[str], Callable]:
                 continue
             names.append(".".join(p))
             if isinstance(val, np.ndarray):
-                exprs.append(f"{access}.tolist()")
+                exprs.append(access)  # numeric arrays stay numpy: one typed list column (_arrow_column)
             elif isinstance(val, (list, tuple)) and (len(val) == 0 or _is_msg(val[0])):
                 exprs.append(f"_json({access})")
             else:
@@ -185,6 +186,12 @@ def _arrow_column(values, order: np.ndarray):
     if isinstance(values, np.ndarray):
         return pa.array(values[order])
     values = [values[i] for i in order]
+    if values and all(isinstance(v, np.ndarray) and v.ndim == 1 for v in values):
+        dtypes = {v.dtype for v in values}
+        if len(dtypes) == 1 and next(iter(dtypes)).kind in "biuf":  # numeric arrays (pixels): one buffer
+            offsets = np.r_[0, np.cumsum([len(v) for v in values])].astype(np.int64)
+            return pa.LargeListArray.from_arrays(pa.array(offsets), pa.array(np.concatenate(values)))
+        values = [v.tolist() if isinstance(v, np.ndarray) else v for v in values]
     try:
         return pa.array(values)
     except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError):
@@ -212,6 +219,55 @@ def decode_columns(reader, conn, messages: list[bytes]) -> dict[str, object]:
     return {name: list(col) for name, col in zip(names, zip(*rows))} if names else {}
 
 
+# what ingest leaves out unless asked (--include-heavy): image, point-cloud and scan types, and any
+# topic whose first message is larger than HEAVY_MESSAGE_BYTES (pixels as BIGINT[] help no metric)
+HEAVY_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage", "sensor_msgs/PointCloud2",
+               "sensor_msgs/PointCloud", "sensor_msgs/LaserScan", "nav_msgs/OccupancyGrid",
+               "theora_image_transport/Packet", "foxglove_msgs/CompressedVideo")  # fmt: skip
+HEAVY_MESSAGE_BYTES = 64 * 1024
+BATCH_BYTES = 8 * 1024 * 1024  # a topic's messages are decoded and stored in batches of this size
+
+
+def is_heavy(msgtype: str, first_size: int) -> bool:
+    return msgtype.replace("/msg/", "/") in HEAVY_TYPES or first_size > HEAVY_MESSAGE_BYTES
+
+
+@dataclass(frozen=True)
+class TopicFilter:
+    """Which topics ingest keeps: --include-topic / --exclude-topic globs and --include-heavy."""
+
+    include: tuple[str, ...] = ()  # none: every topic
+    exclude: tuple[str, ...] = ()
+    include_heavy: bool = False
+
+    def reason_to_skip(self, topic: str, msgtype: str, first_size: int) -> str:
+        from fnmatch import fnmatchcase
+
+        if self.include and not any(fnmatchcase(topic, g) for g in self.include):
+            return "not selected by --include-topic"
+        if any(fnmatchcase(topic, g) for g in self.exclude):
+            return "excluded by --exclude-topic"
+        if not self.include_heavy and is_heavy(msgtype, first_size):
+            return f"{msgtype}: a heavy type (images, point clouds, scans or > 64 KiB messages), skipped; --include-heavy stores it"
+        return ""
+
+
+class _TopicBatches:
+    """One connection's messages on their way into its table: raw bytes held up to BATCH_BYTES,
+    then decoded and appended (so ingest memory is bounded by a batch, not by the log)."""
+
+    def __init__(self, conn):
+        self.conn, self.raws, self.times, self.size = conn, [], [], 0
+        self.count, self.t_min, self.t_max, self.table = 0, None, None, ""
+        self.t_all: list[np.ndarray] = []  # int64 stamps of every message (8 bytes each)
+
+    def add(self, t: int, raw: bytes) -> bool:
+        self.raws.append(raw)
+        self.times.append(t)
+        self.size += len(raw)
+        return self.size >= BATCH_BYTES
+
+
 def ingest(
     con,
     path: str | Path,
@@ -219,9 +275,11 @@ def ingest(
     labels: dict | None = None,
     progress=None,
     transaction: bool = True,
+    topics: TopicFilter = TopicFilter(),
 ) -> IngestResult:
-    """Ingest one log into the database (once per SHA-256). `transaction=False`: the caller holds
-    the transaction (analyze stores the run and its metrics in one, or neither)."""
+    """Ingest one log into the database (once per SHA-256), streaming: each topic is decoded and
+    stored batch by batch. `transaction=False`: the caller holds the transaction (analyze stores
+    the run and its metrics in one, or neither)."""
     reader = LogReader(path, salvage=salvage)
     c = reader.contents
     found = run_sql(
@@ -234,83 +292,80 @@ def ingest(
         return IngestResult(row[0], False, row[1], json.loads(row[2]), row[3], row[4] or "", c.format, c.sha256,
                             json.loads(row[5]))  # fmt: skip
 
-    raws: dict[int, list[bytes]] = {}
-    times: dict[int, list[int]] = {}
-    count = 0
-    for conn, t, raw in reader.messages():
-        if conn.id not in raws:
-            raws[conn.id], times[conn.id] = [], []
-        raws[conn.id].append(raw)
-        times[conn.id].append(t)
-        count += 1
-        if progress and count % 50000 == 0:
-            progress(count)
-    if count == 0:
-        topics = ", ".join(sorted({x.topic for x in c.connections.values()})) or "none"
-        raise InputError(f"{path}: no messages (topics: {topics})")
-    columns, skipped = {}, {}
-    for cid, msgs in raws.items():
-        conn = c.connections[cid]
-        try:
-            columns[cid] = decode_columns(reader, conn, msgs)
-        except Exception as exc:  # noqa: BLE001 - what cannot be decoded is skipped and listed, the rest analysed
-            skipped[conn.topic] = " ".join(str(exc).split()) if isinstance(exc, InputError) else (
-                f"{conn.msgtype}: cannot be decoded ({type(exc).__name__}: {' '.join(str(exc).split())})")  # fmt: skip
-    raws.clear()
-    if not columns:
-        raise InputError(
-            f"{path}: no topic could be decoded ({'; '.join(f'{t}: {r}' for t, r in skipped.items())})"
-        )
-
-    metadata = dict(c.metadata)
-    if skipped:
-        metadata["skipped_topics"] = skipped
-    anomalies = {}
-    for cid, ts in times.items():
-        found_anomaly = time_anomalies(np.asarray(ts, dtype=np.int64))
-        if found_anomaly:
-            anomalies[c.connections[cid].topic] = found_anomaly
-    if anomalies:
-        metadata["time_anomalies"] = anomalies
-    topic_counts = {conn.topic: 0 for conn in c.connections.values()}
-    for cid, ts in times.items():
-        topic_counts[c.connections[cid].topic] += len(ts)
-    prov = next((cid for cid, conn in c.connections.items() if conn.topic == "/dock/provenance"), None)
-    if prov is not None and columns.get(prov):
-        try:
-            metadata["dock_provenance"] = json.loads(columns[prov]["data"][0])
-        except (json.JSONDecodeError, IndexError, TypeError):
-            pass
-    labels = labels or {}
-    dock_meta = metadata.get("dock") or metadata.get("dock_provenance") or {}
-    scenario = labels.get("scenario") or dock_meta.get("scenario") or ""
-    method = labels.get("method") or dock_meta.get("method") or ""
-    all_t = [ts for ts in times.values() if ts]
-    start_ns, end_ns = min(min(ts) for ts in all_t), max(max(ts) for ts in all_t)
-
     if transaction:
         con.begin()
     try:
         run_id = run_sql(con, "SELECT nextval('run_ids')")[0][0]
+        batches: dict[int, _TopicBatches] = {}
+        skipped: dict[str, str] = {}
+        dropped: dict[int, int] = {}  # connection id -> messages not stored (skipped topics)
+        count, start_ns, end_ns = 0, None, None
+        for conn, t, raw in reader.messages():
+            count += 1
+            start_ns = t if start_ns is None or t < start_ns else start_ns
+            end_ns = t if end_ns is None or t > end_ns else end_ns
+            if progress and count % 50000 == 0:
+                progress(count)
+            if conn.id in dropped:
+                dropped[conn.id] += 1
+                continue
+            b = batches.get(conn.id)
+            if b is None:
+                why = topics.reason_to_skip(conn.topic, conn.msgtype, len(raw))
+                if why:
+                    skipped[conn.topic], dropped[conn.id] = why, 1
+                    continue
+                b = batches[conn.id] = _TopicBatches(conn)
+            if b.add(t, raw):
+                _flush(con, reader, run_id, b, skipped, dropped)
+        for b in list(batches.values()):
+            if b.conn.id not in dropped:
+                _flush(con, reader, run_id, b, skipped, dropped)
+        if count == 0:
+            names = ", ".join(sorted({x.topic for x in c.connections.values()})) or "none"
+            raise InputError(f"{path}: no messages (topics: {names})")
+        stored = {cid: b for cid, b in batches.items() if cid not in dropped}
+        if not stored:
+            raise InputError(
+                f"{path}: no topic could be decoded ({'; '.join(f'{t}: {r}' for t, r in skipped.items())})"
+            )
+
+        metadata = dict(c.metadata)
+        if skipped:
+            metadata["skipped_topics"] = skipped
+        anomalies = {}
+        for b in stored.values():
+            found_anomaly = time_anomalies(np.concatenate(b.t_all))
+            if found_anomaly:
+                anomalies[b.conn.topic] = found_anomaly
+        if anomalies:
+            metadata["time_anomalies"] = anomalies
+        counts = {cid: dropped.get(cid, b.count) for cid, b in batches.items()} | {
+            cid: n for cid, n in dropped.items() if cid not in batches
+        }
+        topic_counts = {conn.topic: 0 for conn in c.connections.values()}
+        for cid, n in counts.items():
+            topic_counts[c.connections[cid].topic] += n
+        prov = next((b for b in stored.values() if b.conn.topic == "/dock/provenance"), None)
+        if prov is not None and prov.table:
+            try:
+                text = run_sql(con, f"SELECT data FROM {ident(prov.table)} WHERE run_id = ? ORDER BY arrival LIMIT 1",
+                               [run_id])[0][0]  # fmt: skip
+                metadata["dock_provenance"] = json.loads(text)
+            except (json.JSONDecodeError, IndexError, TypeError, duckdb.Error):
+                pass
+        labels = labels or {}
+        dock_meta = metadata.get("dock") or metadata.get("dock_provenance") or {}
+        scenario = labels.get("scenario") or dock_meta.get("scenario") or ""
+        method = labels.get("method") or dock_meta.get("method") or ""
         for cid, conn in sorted(c.connections.items()):
-            n = len(times.get(cid, []))
-            table = table_name_for(con, conn.topic, conn.msgtype) if n and cid in columns else ""
-            if table:
-                t_ns = np.asarray(times[cid], dtype=np.int64)
-                order = np.argsort(t_ns, kind="stable")
-                arrays = {
-                    "run_id": pa.array(np.full(n, run_id, dtype=np.int32)),
-                    "log_time_ns": pa.array(t_ns[order]),
-                    "arrival": pa.array(order.astype(np.int64)),  # the order the log holds them in
-                }
-                for name, col in columns[cid].items():
-                    arrays[name] = _arrow_column(col, order)
-                _append(con, table, pa.table(arrays))
+            b = stored.get(cid)
+            n = counts.get(cid, 0)
+            table = b.table if b else ""
             run_sql(
                 con,
                 "INSERT INTO topics VALUES (?, ?, ?, ?, ?, ?, ?)",
-                [run_id, conn.topic, conn.msgtype, table, n,
-                 min(times[cid]) if n else None, max(times[cid]) if n else None],
+                [run_id, conn.topic, conn.msgtype, table, n, b.t_min if b else None, b.t_max if b else None],
             )  # fmt: skip
         run_sql(
             con,
@@ -328,6 +383,42 @@ def ingest(
     return IngestResult(
         run_id, True, count, topic_counts, c.partial, c.partial_reason, c.format, c.sha256, metadata
     )
+
+
+def _flush(con, reader, run_id: int, b: _TopicBatches, skipped: dict, dropped: dict) -> None:
+    """Decode a topic's held messages and append them to its table (a topic that cannot be
+    decoded is skipped, with the reason, and whatever it had stored removed)."""
+    if not b.raws:
+        return
+    conn = b.conn
+    t_ns = np.asarray(b.times, dtype=np.int64)
+    try:
+        columns = decode_columns(reader, conn, b.raws)
+        order = np.argsort(t_ns, kind="stable")
+        arrays = {
+            "run_id": pa.array(np.full(len(t_ns), run_id, dtype=np.int32)),
+            "log_time_ns": pa.array(t_ns[order]),
+            "arrival": pa.array(b.count + order.astype(np.int64)),  # the order the log holds them in
+        }
+        for name, col in columns.items():
+            arrays[name] = _arrow_column(col, order)
+        data = pa.table(arrays)
+    except Exception as exc:  # noqa: BLE001 - what cannot be decoded is skipped and listed, the rest analysed
+        skipped[conn.topic] = " ".join(str(exc).split()) if isinstance(exc, InputError) else (
+            f"{conn.msgtype}: cannot be decoded ({type(exc).__name__}: {' '.join(str(exc).split())})")  # fmt: skip
+        if b.table:
+            run_sql(con, f"DELETE FROM {ident(b.table)} WHERE run_id = ?", [run_id])
+        dropped[conn.id] = b.count + len(t_ns)
+        b.table = ""
+    else:  # storing is not guarded: a database error aborts the ingest (and its transaction)
+        if not b.table:
+            b.table = table_name_for(con, conn.topic, conn.msgtype)
+        _append(con, b.table, data)
+        b.t_all.append(t_ns)
+        b.t_min = int(t_ns.min()) if b.t_min is None else min(b.t_min, int(t_ns.min()))
+        b.t_max = int(t_ns.max()) if b.t_max is None else max(b.t_max, int(t_ns.max()))
+    b.count += len(t_ns)
+    b.raws, b.times, b.size = [], [], 0
 
 
 def _append(con, table: str, data: pa.Table) -> None:

@@ -132,88 +132,18 @@ class LogReader:
         self._typestore = None
 
     def _mcap_messages(self, path: Path, id_offset: int):
-        """Three ways, fastest first: rosbags' MCAP storage reader (needs a summary and chunk
-        indexes), the `mcap` library's indexed reader, and streaming record by record, which reads
-        every valid variant and says where a broken file breaks. Chunk and data-section CRCs are
-        checked first (none of those readers does): a corrupt chunk is exit 2 naming its offset, or,
-        with --salvage, skipped and counted (the run is then partial)."""
-        from mcap.reader import make_reader
-
-        bad = mcap_crc_errors(path)
-        if bad:
-            listed = "; ".join(bad[:3]) + (f"; {len(bad) - 3} more" if len(bad) > 3 else "")
-            if not self.salvage:
-                raise InputError(
-                    f"{path}: corrupt data, CRC check failed: {listed}; --salvage skips corrupt chunks"
-                )
-            self.contents.partial = True
-            self.contents.partial_reason = (
-                f"{path}: {len(bad)} CRC error(s), corrupt chunks skipped: {listed}"
-            )
-            yield from self._mcap_stream(path, id_offset, skip_corrupt=True)
-            return
-        fast = self._rosbags_mcap(path, id_offset)
-        if fast is not None:
-            yield from fast
-            return
-        with open(path, "rb") as fh:
-            try:
-                reader = make_reader(fh)
-                summary = reader.get_summary()
-                usable = summary is not None and summary.chunk_indexes and summary.channels
-                if usable:
-                    for schema in summary.schemas.values():
-                        self._schemas[(path, schema.id)] = schema
-                    for ch in summary.channels.values():
-                        self._mcap_channel(path, ch, id_offset)
-                    messages = []
-                    for _, ch, msg in reader.iter_messages(log_time_order=False):
-                        messages.append(
-                            (self.contents.connections[ch.id + id_offset], msg.log_time, msg.data)
-                        )
-                    self._mcap_metadata(reader)
-                    yield from messages
-                    return
-            except Exception:  # noqa: BLE001 - McapError, a zstd/lz4 error, a bad index: stream instead
-                pass  # fall through to streaming
+        """Streamed record by record with the `mcap` library's StreamReader: it reads every valid
+        variant (with or without summary, chunked or not), says where a broken file breaks, and
+        holds one chunk at a time (the indexed readers, rosbags' and mcap's, held ~the whole file:
+        980 MB for a 1 GB log, and were slower). Chunk and data-section CRCs are checked on the way."""
         yield from self._mcap_stream(path, id_offset)
 
-    def _rosbags_mcap(self, path: Path, id_offset: int):
-        """All messages via rosbags, or None when rosbags cannot read this variant."""
-        from mcap.reader import make_reader
-        from rosbags.rosbag2 import Reader as Reader2
-
-        try:
-            with open(path, "rb") as fh:  # rosbags needs a summary: check before trusting it
-                summary = make_reader(fh).get_summary()
-                if summary is None or not summary.chunk_indexes or not summary.statistics:
-                    return None
-                if summary.statistics.message_count != sum(
-                    summary.statistics.channel_message_counts.values()
-                ):
-                    return None
-                expected = summary.statistics.message_count
-                self._mcap_metadata(make_reader(fh))
-            with tempfile.TemporaryDirectory() as tmp:
-                target = path
-                if path.suffix != ".mcap":  # rosbags picks its storage plugin by suffix
-                    target = Path(tmp) / "storage.mcap"
-                    target.symlink_to(path.resolve())
-                with Reader2(target) as reader:
-                    conns = {}
-                    for c in reader.connections:
-                        conn = Connection(c.id + id_offset, c.topic, c.msgtype, c.msgdef.data,
-                                          c.msgdef.format.name.lower().replace("none", ""), "cdr")  # fmt: skip
-                        self._add_connection(conn)
-                        conns[c.id] = conn
-                    out = [(conns[c.id], t, bytes(raw)) for c, t, raw in reader.messages()]
-            if len(out) != expected:
-                return None
-            return out
-        except Exception:  # noqa: BLE001 - any failure here only means: use the other readers
-            for cid in [k for k in self.contents.connections if id_offset <= k < id_offset + 100_000]:
-                del self.contents.connections[cid]
-            return None
+    def _broken_after(self, path: Path, count: int, where: str) -> None:
+        """A log that breaks after `count` messages: exit 2, or under --salvage a partial run."""
+        reason = f"{path}: truncated or corrupt after {count} messages at {where}"
+        if not self.salvage:
+            raise TruncatedLog(reason + "; --salvage ingests the readable part", count, where)
+        self.contents.partial, self.contents.partial_reason = True, reason
 
     def _mcap_channel(self, path, ch, id_offset: int) -> None:
         schema = self._schemas.get((path, ch.schema_id))
@@ -226,43 +156,60 @@ class LogReader:
                        "ros1" if ch.message_encoding == "ros1" else "cdr")
         )  # fmt: skip
 
-    def _mcap_metadata(self, reader) -> None:
-        try:
-            for m in reader.iter_metadata():
-                self.contents.metadata[m.name] = dict(m.metadata)
-        except Exception:  # noqa: BLE001 - metadata is optional; a broken index must not stop the read
-            pass
-
-    def _mcap_stream(self, path: Path, id_offset: int, skip_corrupt: bool = False):
+    def _mcap_stream(self, path: Path, id_offset: int):
         from mcap import records
-        from mcap.stream_reader import StreamReader
+        from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
-        count = 0
+        count, corrupt = 0, []
         with open(path, "rb") as fh:
+            at = 8  # where the record being read starts (after the magic)
             try:
-                stream = StreamReader(fh, skip_magic=False, emit_chunks=skip_corrupt).records
-                for rec in _chunks_broken_up(stream) if skip_corrupt else stream:
-                    if isinstance(rec, records.Schema):
-                        self._schemas[(path, rec.id)] = rec
-                    elif isinstance(rec, records.Channel):
-                        if rec.id + id_offset not in self.contents.connections:
-                            self._mcap_channel(path, rec, id_offset)
-                    elif isinstance(rec, records.Message):
-                        conn = self.contents.connections.get(rec.channel_id + id_offset)
-                        if conn is None:
-                            raise ValueError(f"message on unknown channel {rec.channel_id}")
-                        count += 1
-                        yield conn, rec.log_time, rec.data
-                    elif isinstance(rec, records.Metadata):
-                        self.contents.metadata[rec.name] = dict(rec.metadata)
-            except Exception as exc:  # noqa: BLE001 - any decoding failure means the file is broken
-                where = f"byte {fh.tell()} of {os.path.getsize(path)}"
-                reason = f"{path}: truncated or corrupt after {count} messages at {where} ({type(exc).__name__}: {exc})"
+                for rec in StreamReader(fh, skip_magic=False, emit_chunks=True, validate_crcs=True).records:
+                    start, at = at, fh.tell()
+                    inner = [rec]
+                    if isinstance(rec, records.Chunk):
+                        try:
+                            inner = breakup_chunk(rec, validate_crc=True)
+                        except Exception as exc:  # noqa: BLE001 - CRC mismatch, a zstd/lz4 error, garbled records
+                            detail = (f"CRC {exc.actual:#010x}, expected {exc.expected:#010x}"
+                                      if isinstance(exc, CRCValidationError) else f"{type(exc).__name__}: {exc}")  # fmt: skip
+                            what = f"chunk at byte {start} ({' '.join(detail.split())})"
+                            if not self.salvage:
+                                raise InputError(f"{path}: corrupt data, CRC check failed: {what}; "
+                                                 "--salvage skips corrupt chunks") from None  # fmt: skip
+                            corrupt.append(what)
+                            continue
+                    for r in inner:
+                        if isinstance(r, records.Schema):
+                            self._schemas[(path, r.id)] = r
+                        elif isinstance(r, records.Channel):
+                            if r.id + id_offset not in self.contents.connections:
+                                self._mcap_channel(path, r, id_offset)
+                        elif isinstance(r, records.Message):
+                            conn = self.contents.connections.get(r.channel_id + id_offset)
+                            if conn is None:
+                                raise ValueError(f"message on unknown channel {r.channel_id}")
+                            count += 1
+                            yield conn, r.log_time, r.data
+                        elif isinstance(r, records.Metadata):
+                            self.contents.metadata[r.name] = dict(r.metadata)
+            except InputError:
+                raise
+            except CRCValidationError as exc:  # the data section's CRC (at its DataEnd record)
+                what = f"data section (CRC {exc.actual:#010x}, expected {exc.expected:#010x})"
                 if not self.salvage:
-                    raise TruncatedLog(
-                        reason + "; --salvage ingests the readable part", count, where
+                    raise InputError(
+                        f"{path}: corrupt data, CRC check failed: {what}; --salvage reads it anyway"
                     ) from None
-                self.contents.partial, self.contents.partial_reason = True, reason
+                corrupt.append(what)
+            except Exception as exc:  # noqa: BLE001 - any decoding failure means the file is broken
+                self._broken_after(path, count, f"byte {fh.tell()} of {os.path.getsize(path)} "
+                                                f"({type(exc).__name__}: {exc})")  # fmt: skip
+        if corrupt:
+            listed = "; ".join(corrupt[:3]) + (f"; {len(corrupt) - 3} more" if len(corrupt) > 3 else "")
+            self.contents.partial = True
+            self.contents.partial_reason = (f"{path}: {len(corrupt)} CRC error(s), corrupt chunks skipped: {listed}"
+                                            + (f"; {self.contents.partial_reason}" if self.contents.partial_reason else ""))  # fmt: skip
 
     def _rosbags_messages(self, path: Path, ros1: bool, id_offset: int):
         from rosbags.rosbag1 import Reader as Reader1
@@ -271,6 +218,7 @@ class LogReader:
         from rosbags.rosbag2 import ReaderError as ReaderError2
 
         suffix = ".bag" if ros1 else ".db3"
+        count = 0
         with tempfile.TemporaryDirectory() as tmp:
             target = path
             if path.suffix != suffix:  # rosbags picks its storage plugin by suffix: give it one
@@ -288,13 +236,83 @@ class LogReader:
                         self._add_connection(conn)
                         ids[id(c)] = conn
                     by_key = {(c.topic, c.msgtype, c.id): ids[id(c)] for c in reader.connections}
-                    count = 0
                     for c, t, raw in reader.messages():
                         count += 1
                         yield by_key[(c.topic, c.msgtype, c.id)], t, bytes(raw)
             except (ReaderError1, ReaderError2, OSError, ValueError, KeyError) as exc:
                 kind = "ROS 1 bag" if ros1 else "sqlite3 storage"
-                raise InputError(f"{path}: unreadable {kind} ({type(exc).__name__}: {exc})") from None
+                why = f"{path}: unreadable {kind} ({type(exc).__name__}: {exc})"
+                if not (ros1 and self.salvage and count == 0):
+                    raise InputError(why + ("; --salvage reads its intact chunks" if ros1 else "")) from None
+                for cid in [k for k in self.contents.connections if id_offset <= k < id_offset + 100_000]:
+                    del self.contents.connections[cid]
+                yield from self._ros1_chunks(path, id_offset, why)
+
+    def _ros1_chunks(self, path: Path, id_offset: int, why: str):
+        """--salvage for a ROS 1 bag whose index is damaged or missing (a recording cut short): scan
+        its records from the start and read every chunk that is whole (bag format 2.0: records of
+        header fields and data; chunks hold connection and message records, none/bz2/lz4)."""
+        import bz2
+        import struct
+
+        from lz4.frame import decompress as lz4_decompress
+
+        def fields(header: bytes) -> dict[str, bytes]:
+            out, i = {}, 0
+            while i + 4 <= len(header):
+                (n,) = struct.unpack_from("<I", header, i)
+                name, _, value = header[i + 4 : i + 4 + n].partition(b"=")
+                out[name.decode(errors="replace")] = value
+                i += 4 + n
+            return out
+
+        def records(buf: bytes, start: int = 0):
+            i = start
+            while i + 4 <= len(buf):
+                (hl,) = struct.unpack_from("<I", buf, i)
+                if i + 8 + hl > len(buf):
+                    return
+                head = fields(buf[i + 4 : i + 4 + hl])
+                (dl,) = struct.unpack_from("<I", buf, i + 4 + hl)
+                end = i + 8 + hl + dl
+                if end > len(buf):
+                    return
+                yield head, buf[i + 8 + hl : end], end
+                i = end
+
+        data = path.read_bytes()
+        count, chunks, reached = 0, 0, len(BAG_MAGIC)
+        for head, body, end in records(data, len(BAG_MAGIC)):
+            op = head.get("op", b"\x00")[:1]
+            if op != b"\x05":  # a chunk; bag header, index and chunk-info records carry no messages
+                reached = end
+                continue
+            compression = head.get("compression", b"none").decode(errors="replace")
+            try:
+                raw = {"none": lambda b: b, "bz2": bz2.decompress, "lz4": lz4_decompress}[compression](body)
+            except Exception:  # noqa: BLE001 - a damaged chunk: the ones before it are kept
+                break
+            chunks, reached = chunks + 1, end
+            for h, payload, _ in records(raw):
+                kind = h.get("op", b"\x00")[:1]
+                if kind == b"\x07":  # connection: its data is the connection header
+                    (cid,) = struct.unpack("<I", h["conn"])
+                    if cid + id_offset not in self.contents.connections:
+                        info = fields(payload)
+                        pkg, _, name = info.get("type", b"").decode().partition("/")
+                        self._add_connection(Connection(cid + id_offset, h["topic"].decode(errors="replace"),
+                                                        f"{pkg}/msg/{name}", info.get("message_definition", b"").decode(
+                                                            errors="replace"), "msg", "ros1"))  # fmt: skip
+                elif kind == b"\x02":  # message data
+                    (cid,) = struct.unpack("<I", h["conn"])
+                    sec, nsec = struct.unpack("<II", h["time"])
+                    conn = self.contents.connections.get(cid + id_offset)
+                    if conn is not None:
+                        count += 1
+                        yield conn, sec * 1_000_000_000 + nsec, payload
+        self.contents.partial = True
+        self.contents.partial_reason = (f"{why}; salvaged {count} messages from {chunks} intact chunk(s), "
+                                        f"up to byte {reached} of {len(data)}")  # fmt: skip
 
     # --- decoding ----------------------------------------------------------------------------
 
@@ -340,57 +358,6 @@ class LogReader:
         if conn.encoding == "ros1":
             return lambda raw: store.deserialize_ros1(raw, conn.msgtype)
         return lambda raw: store.deserialize_cdr(raw, conn.msgtype)
-
-
-def _chunks_broken_up(stream):
-    """The records of a stream read with emit_chunks=True, each chunk broken up into its records;
-    a chunk whose CRC or compression is corrupt is left out (mcap_crc_errors has named it)."""
-    from mcap import records
-    from mcap.stream_reader import breakup_chunk
-
-    for rec in stream:
-        if isinstance(rec, records.Chunk):
-            try:
-                yield from breakup_chunk(rec, validate_crc=True)
-            except Exception:  # noqa: BLE001 - CRC mismatch, zstd/lz4 error, garbled records
-                continue
-        else:
-            yield rec
-
-
-def mcap_crc_errors(path: Path) -> list[str]:
-    """Where an MCAP file's chunk CRCs (or its data-section CRC) do not match, as "chunk at byte N
-    (...)" strings; empty when every CRC present matches. A CRC of 0 means none was written. A file
-    that breaks part-way is not judged here (the readers report truncation)."""
-    from mcap import records
-    from mcap.stream_reader import CRCValidationError, StreamReader, get_chunk_data_stream
-
-    errors = []
-    with open(path, "rb") as fh:
-        reader = StreamReader(fh, skip_magic=False, emit_chunks=True, validate_crcs=True)
-        at = 8  # after the magic
-        try:
-            for rec in reader.records:
-                end = fh.tell()  # the library keeps no record offsets: track them
-                if isinstance(rec, records.Chunk):
-                    try:
-                        if rec.uncompressed_crc:
-                            get_chunk_data_stream(rec, validate_crc=True)
-                    except CRCValidationError as exc:
-                        errors.append(
-                            f"chunk at byte {at} (CRC {exc.actual:#010x}, expected {exc.expected:#010x})"
-                        )
-                    except Exception as exc:  # noqa: BLE001 - corrupt zstd/lz4 data
-                        errors.append(
-                            f"chunk at byte {at} ({type(exc).__name__}: {' '.join(str(exc).split())})"
-                        )
-                at = end
-        except CRCValidationError as exc:
-            if isinstance(exc.record, records.DataEnd):
-                errors.append(f"data section (CRC {exc.actual:#010x}, expected {exc.expected:#010x})")
-        except Exception:  # noqa: BLE001 - truncated or garbled: the readers say where
-            pass
-    return errors
 
 
 def _norm_type(name: str) -> str:

@@ -153,7 +153,8 @@ def demo(
                          replan_every=None)  # fmt: skip
         analyze(log_path, db=out_dir / "trials.duckdb", map_file=None, topics=None, scenario=name, method="ocp",
                 nominal_voltage=None, as_json=False, plots=None, export_parquet=None, salvage=False,
-                rrd=out_dir / f"{name}.rrd", spawn=False, window=None)  # fmt: skip
+                rrd=out_dir / f"{name}.rrd", spawn=False, window=None, include_topic=None, exclude_topic=None,
+                include_heavy=False)  # fmt: skip
     if failed:
         for f in failed:
             typer.echo(f"dock demo: {f}", err=True)

@@ -254,8 +254,9 @@ def write_mcap(
 
 
 def write_bag(path: str | Path, log: SimLog, metadata: dict[str, dict[str, str]], mode: str = "ocp-tp",
-              compression: str | None = None) -> int:  # fmt: skip
-    """Write a ROS 1 bag atomically; returns the message count. `compression`: None, "bz2" or "lz4"."""
+              compression: str | None = None, chunk_bytes: int | None = None) -> int:  # fmt: skip
+    """Write a ROS 1 bag atomically; returns the message count. `compression`: None, "bz2" or "lz4";
+    `chunk_bytes`: the chunk size (rosbags' default is 1 MiB, as rosbag record's 768 KiB is close)."""
     from rosbags.rosbag1 import Writer
 
     store = make_typestore(1)
@@ -264,9 +265,12 @@ def write_bag(path: str | Path, log: SimLog, metadata: dict[str, dict[str, str]]
     tmp.unlink(missing_ok=True)
     provenance = {k: v for rec in metadata.values() for k, v in rec.items()}
     messages = encoded_messages(log, store, store.serialize_ros1, mode, provenance)
-    with Writer(tmp) as writer:
-        if compression:
-            writer.set_compression(getattr(Writer.CompressionFormat, compression.upper()))
+    writer = Writer(tmp)
+    if compression:  # before the bag is opened (rosbags refuses it after)
+        writer.set_compression(getattr(Writer.CompressionFormat, compression.upper()))
+    if chunk_bytes:
+        writer.chunk_threshold = chunk_bytes
+    with writer:
         conns = {topic: writer.add_connection(topic, msgtype, typestore=store)
                  for topic, msgtype in log_topics(log).items()}  # fmt: skip
         for ns, topic, data in messages:

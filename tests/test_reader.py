@@ -93,3 +93,22 @@ def test_not_a_log_and_empty_logs(run_cli, tmp_path):
         w.finish()
     code, _, err = run_cli("analyze", nothing, "--db", tmp_path / "x.duckdb")
     assert code == 2 and "no messages" in err and "/x" in err
+
+
+@pytest.mark.parametrize("fraction", [0.5, 0.9])
+@pytest.mark.parametrize("compression", [None, "lz4", "bz2"])
+def test_salvage_reads_the_intact_chunks_of_a_truncated_bag(run_cli, tmp_path, fraction, compression):
+    whole = tmp_path / "whole.bag"
+    write_bag(whole, synthetic_log(), META, compression=compression, chunk_bytes=16 * 1024)
+    code, out, err = run_cli("analyze", whole, "--db", tmp_path / "w.duckdb", "--json")
+    assert code == 0, err
+    n_all = json.loads(out)["run"]["message_count"]
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(whole.read_bytes()[: int(whole.stat().st_size * fraction)])
+    code, _, err = run_cli("analyze", cut, "--db", tmp_path / "a.duckdb")
+    assert code == 2 and "--salvage reads its intact chunks" in err
+    code, out, err = run_cli("analyze", cut, "--db", tmp_path / "b.duckdb", "--salvage", "--json")
+    assert code == 0, err
+    run = json.loads(out)["run"]
+    assert run["partial"] is True and "intact chunk" in run["partial_reason"]
+    assert 0 < run["message_count"] < n_all
