@@ -60,17 +60,23 @@ def write_heavy_log(base: Path, out: Path, n_images: int, width: int = 320, heig
         total = repeat * span
         frame_every = total // max(n_images, 1)
         next_frame, frames = t0, 0
+
+        def frames_until(t: int) -> None:
+            nonlocal frames, next_frame
+            while frames < n_images and next_frame <= t:
+                stamp = Time(sec=int(next_frame // 10**9), nanosec=int(next_frame % 10**9))
+                img = Image(header=Header(stamp=stamp, frame_id="camera"), height=height, width=width,
+                            encoding="rgb8", is_bigendian=0, step=width * 3, data=pixels)  # fmt: skip
+                w.add_message(cam, log_time=next_frame, publish_time=next_frame,
+                              data=bytes(store.serialize_cdr(img, "sensor_msgs/msg/Image")))  # fmt: skip
+                frames += 1
+                next_frame += frame_every
+
         for k in range(repeat):
             for _schema, channel, msg in msgs:
                 t = msg.log_time + k * span
-                while frames < n_images and next_frame <= t:
-                    stamp = Time(sec=int(next_frame // 10**9), nanosec=int(next_frame % 10**9))
-                    img = Image(header=Header(stamp=stamp, frame_id="camera"), height=height, width=width,
-                                encoding="rgb8", is_bigendian=0, step=width * 3, data=pixels)  # fmt: skip
-                    w.add_message(cam, log_time=next_frame, publish_time=next_frame,
-                                  data=bytes(store.serialize_cdr(img, "sensor_msgs/msg/Image")))  # fmt: skip
-                    frames += 1
-                    next_frame += frame_every
+                frames_until(t)
                 w.add_message(channels[channel.id], log_time=t, publish_time=t, data=msg.data)
+        frames_until(2**62)  # the frames due after the last message
         w.finish()
     return out.stat().st_size
