@@ -15,6 +15,7 @@ rosbags' AnyReader does); connections without definitions fall back to the ROS 2
 from __future__ import annotations
 
 import hashlib
+import io
 import os
 import tempfile
 from collections.abc import Iterator
@@ -158,7 +159,7 @@ class LogReader:
 
     def _mcap_stream(self, path: Path, id_offset: int):
         from mcap import records
-        from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
+        from mcap.stream_reader import CRCValidationError, StreamReader
 
         count, corrupt = 0, []
         with open(path, "rb") as fh:
@@ -169,7 +170,7 @@ class LogReader:
                     inner = [rec]
                     if isinstance(rec, records.Chunk):
                         try:
-                            inner = breakup_chunk(rec, validate_crc=True)
+                            inner = chunk_records(rec)
                         except Exception as exc:  # noqa: BLE001 - CRC mismatch, a zstd/lz4 error, garbled records
                             detail = (f"CRC {exc.actual:#010x}, expected {exc.expected:#010x}"
                                       if isinstance(exc, CRCValidationError) else f"{type(exc).__name__}: {exc}")  # fmt: skip
@@ -358,6 +359,37 @@ class LogReader:
         if conn.encoding == "ros1":
             return lambda raw: store.deserialize_ros1(raw, conn.msgtype)
         return lambda raw: store.deserialize_cdr(raw, conn.msgtype)
+
+
+def chunk_records(chunk):
+    """The records of an MCAP chunk, CRC-checked (mcap's own decompression and check), with Message
+    records parsed by one struct call each: mcap's breakup_chunk reads every field through a Python
+    stream and was 60 % of an ingest. Schema and Channel records go through mcap's parsers."""
+    import struct
+
+    from mcap import records
+    from mcap.data_stream import ReadDataStream
+    from mcap.opcode import Opcode
+    from mcap.stream_reader import get_chunk_data_stream
+
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    data = stream.read(size)
+    view = memoryview(data)
+    out, i, head = [], 0, struct.Struct("<BQ")
+    message = struct.Struct("<HIQQ")
+    while i + 9 <= size:
+        opcode, length = head.unpack_from(data, i)
+        start, i = i + 9, i + 9 + length
+        if i > size:
+            raise ValueError(f"a record runs past its chunk's end ({i} > {size} bytes)")
+        if opcode == Opcode.MESSAGE:
+            channel_id, sequence, log_time, publish_time = message.unpack_from(data, start)
+            out.append(records.Message(channel_id=channel_id, sequence=sequence, log_time=log_time,
+                                       publish_time=publish_time, data=bytes(view[start + 22 : i])))  # fmt: skip
+        elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+            sub = ReadDataStream(io.BytesIO(data[start:i]))
+            out.append(records.Schema.read(sub) if opcode == Opcode.SCHEMA else records.Channel.read(sub))
+    return out
 
 
 def _norm_type(name: str) -> str:
