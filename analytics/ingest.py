@@ -225,7 +225,8 @@ HEAVY_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage", "sensor_msgs/
                "sensor_msgs/PointCloud", "sensor_msgs/LaserScan", "nav_msgs/OccupancyGrid",
                "theora_image_transport/Packet", "foxglove_msgs/CompressedVideo")  # fmt: skip
 HEAVY_MESSAGE_BYTES = 64 * 1024
-BATCH_BYTES = 8 * 1024 * 1024  # a topic's messages are decoded and stored in batches of this size
+BATCH_BYTES = 8 * 1024 * 1024  # a topic's messages are decoded and stored in batches of this size ...
+BATCH_MESSAGES = 20_000  # ... or of this many messages (small messages cost more as Python objects)
 
 
 def is_heavy(msgtype: str, first_size: int) -> bool:
@@ -265,7 +266,7 @@ class _TopicBatches:
         self.raws.append(raw)
         self.times.append(t)
         self.size += len(raw)
-        return self.size >= BATCH_BYTES
+        return self.size >= BATCH_BYTES or len(self.raws) >= BATCH_MESSAGES
 
 
 def ingest(
