@@ -92,7 +92,7 @@ def analyze(
     are listed under skipped topics. Ingest streams: memory is bounded by 8 MB batches per topic.
     """
     from analytics.analyze import Window, analyze_run, metadata_frame, parse_window, store_metrics
-    from analytics.ingest import TopicFilter, connect, ingest, run_sql
+    from analytics.ingest import TopicFilter, connect, discard_run, ingest, run_sql, table_names
     from analytics.ingest import export_parquet as export
     from analytics.topicmap import load_topic_map
     from planner_service import DEFAULT_MAP
@@ -112,10 +112,11 @@ def analyze(
                       console=Console(stderr=True), transient=True, disable=not sys.stderr.isatty()) as bar:  # fmt: skip
             task = bar.add_task(f"ingesting {log.name}")
             labels = {"scenario": scenario or "", "method": method or ""}
-            con.begin()  # the run and its metrics are stored together, or not at all
+            # the run and its metrics are stored together, or not at all: ingest returns with the
+            # run's transaction open
+            result = ingest(con, log, salvage=salvage, labels=labels, transaction=False, topics=topic_filter,
+                            progress=lambda n: bar.update(task, description=f"ingesting {log.name}: {n} messages"))  # fmt: skip
             try:
-                result = ingest(con, log, salvage=salvage, labels=labels, transaction=False, topics=topic_filter,
-                                progress=lambda n: bar.update(task, description=f"ingesting {log.name}: {n} messages"))  # fmt: skip
                 if not result.new and (scenario or method):
                     run_sql(con, "UPDATE runs SET scenario = coalesce(nullif(?, ''), scenario), "
                             "method = coalesce(nullif(?, ''), method) WHERE run_id = ?", [scenario or "", method or "", result.run_id])  # fmt: skip
@@ -143,6 +144,8 @@ def analyze(
                 con.commit()
             except BaseException:
                 con.rollback()
+                if result.new:
+                    discard_run(con, result.run_id, table_names(con))
                 raise
             written = export(con, result.run_id, export_parquet) if export_parquet else []
         if plots:

@@ -74,7 +74,36 @@ def connect(db: str | Path, read_only: bool = False) -> duckdb.DuckDBPyConnectio
     if not read_only:
         for stmt in filter(str.strip, CATALOG.split(";")):
             run_sql(con, stmt)
+        discard_orphans(con)
     return con
+
+
+def _existing_tables(con) -> set[str]:
+    return {r[0] for r in run_sql(con, "SELECT table_name FROM information_schema.tables")}
+
+
+def table_names(con) -> list[str]:
+    """Every topic table of the catalog."""
+    return [r[0] for r in run_sql(con, "SELECT table_name FROM tables")]
+
+
+def discard_orphans(con) -> None:
+    """Delete topic rows of runs that never got their `runs` row (an ingest killed part-way: topic
+    rows are committed batch by batch, a run exists only once its catalog row is committed)."""
+    have = _existing_tables(con)
+    for table in table_names(con):
+        if table in have:
+            run_sql(con, f"DELETE FROM {ident(table)} WHERE run_id NOT IN (SELECT run_id FROM runs)")
+
+
+def discard_run(con, run_id: int, tables) -> None:
+    """Undo a failed ingest's committed topic rows; tables it left empty are dropped."""
+    have = _existing_tables(con)
+    for table in sorted(set(tables) & have):
+        run_sql(con, f"DELETE FROM {ident(table)} WHERE run_id = ?", [run_id])
+        if not run_sql(con, f"SELECT count(*) FROM {ident(table)}")[0][0]:
+            run_sql(con, f"DROP TABLE {ident(table)}")
+            run_sql(con, "DELETE FROM tables WHERE table_name = ?", [table])
 
 
 # --- flattening ------------------------------------------------------------------------------
@@ -279,8 +308,11 @@ def ingest(
     topics: TopicFilter = TopicFilter(),
 ) -> IngestResult:
     """Ingest one log into the database (once per SHA-256), streaming: each topic is decoded and
-    stored batch by batch. `transaction=False`: the caller holds the transaction (analyze stores
-    the run and its metrics in one, or neither)."""
+    stored batch by batch, each batch committed (a transaction holding a whole log grew with it:
+    1.8 GB for 580 MB of small messages). The run becomes visible only with its `runs` row, written
+    in one transaction at the end; a failure deletes the rows already stored (and a killed process
+    leaves rows that `connect` deletes). `transaction=False`: return with that transaction open
+    (analyze stores the run and its metrics in it, or neither); on rollback, call discard_run."""
     reader = LogReader(path, salvage=salvage)
     c = reader.contents
     found = run_sql(
@@ -290,14 +322,15 @@ def ingest(
     )
     if found:
         row = found[0]
+        if not transaction:
+            con.begin()
         return IngestResult(row[0], False, row[1], json.loads(row[2]), row[3], row[4] or "", c.format, c.sha256,
                             json.loads(row[5]))  # fmt: skip
 
-    if transaction:
-        con.begin()
+    run_id = run_sql(con, "SELECT nextval('run_ids')")[0][0]
+    batches: dict[int, _TopicBatches] = {}
+    began = False
     try:
-        run_id = run_sql(con, "SELECT nextval('run_ids')")[0][0]
-        batches: dict[int, _TopicBatches] = {}
         skipped: dict[str, str] = {}
         dropped: dict[int, int] = {}  # connection id -> messages not stored (skipped topics)
         count, start_ns, end_ns = 0, None, None
@@ -359,6 +392,8 @@ def ingest(
         dock_meta = metadata.get("dock") or metadata.get("dock_provenance") or {}
         scenario = labels.get("scenario") or dock_meta.get("scenario") or ""
         method = labels.get("method") or dock_meta.get("method") or ""
+        con.begin()
+        began = True
         for cid, conn in sorted(c.connections.items()):
             b = stored.get(cid)
             n = counts.get(cid, 0)
@@ -378,8 +413,9 @@ def ingest(
         if transaction:
             con.commit()
     except BaseException:
-        if transaction:
+        if began:
             con.rollback()
+        discard_run(con, run_id, {b.table for b in batches.values() if b.table})
         raise
     return IngestResult(
         run_id, True, count, topic_counts, c.partial, c.partial_reason, c.format, c.sha256, metadata
@@ -410,7 +446,6 @@ def _flush(con, reader, run_id: int, b: _TopicBatches, skipped: dict, dropped: d
         if b.table:
             run_sql(con, f"DELETE FROM {ident(b.table)} WHERE run_id = ?", [run_id])
         dropped[conn.id] = b.count + len(t_ns)
-        b.table = ""
     else:  # storing is not guarded: a database error aborts the ingest (and its transaction)
         if not b.table:
             b.table = table_name_for(con, conn.topic, conn.msgtype)

@@ -72,3 +72,39 @@ def test_topic_globs_choose_what_is_stored(tmp_path, run_cli):
     assert any(
         t.startswith("/actuators") and why == "not selected by --include-topic" for t, why in skipped.items()
     )
+
+
+def test_an_ingest_killed_part_way_leaves_no_rows_behind(tmp_path, run_cli):
+    db = tmp_path / "k.duckdb"
+    big = tmp_path / "many.mcap"
+    write_heavy_log(GOLDEN_S1, big, 0, repeat=60)  # enough messages for several committed batches
+    script = (
+        "import os, sys\n"
+        "import analytics.ingest as ing\n"
+        "calls = {'n': 0}\n"
+        "real = ing._append\n"
+        "def dying(con, table, data):\n"
+        "    real(con, table, data)\n"
+        "    calls['n'] += 1\n"
+        "    if calls['n'] == 3:\n"
+        "        os._exit(9)  # as kill -9: no cleanup runs\n"
+        "ing._append = dying\n"
+        f"ing.ingest(ing.connect({str(db)!r}), {str(big)!r})\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 9, proc.stderr
+    import duckdb
+
+    raw = duckdb.connect(str(db), read_only=True)  # what the killed process left: committed batches
+    left = sum(raw.execute(f'SELECT count(*) FROM "{t}"').fetchone()[0]
+               for (t,) in raw.execute("SELECT table_name FROM tables").fetchall())  # fmt: skip
+    assert raw.execute("SELECT count(*) FROM runs").fetchone()[0] == 0 and left > 0
+    raw.close()
+    code, out, err = run_cli("analyze", big, "--db", db, "--json")  # connect() drops the orphans first
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["run"]["new"] is True
+    con = duckdb.connect(str(db), read_only=True)
+    n_pose = con.execute("SELECT count(*) FROM t_navigation_pose").fetchone()[0]
+    con.close()
+    assert n_pose == doc["run"]["topic_counts"]["/navigation/pose"]  # no orphan rows counted twice
