@@ -158,6 +158,11 @@ def test_cancellation_stops_the_solve(server, stub, scenarios, harbour):
         ),
         (lambda r: setattr(r, "map_json", " " * (9 * 1024 * 1024)), grpc.StatusCode.RESOURCE_EXHAUSTED, ""),
         (lambda r: setattr(r.start, "heading", 1e300), grpc.StatusCode.INVALID_ARGUMENT, "start.heading"),
+        (  # the planner's work bounds apply in the service too
+            lambda r: setattr(r.goal, "north", 1e6),
+            grpc.StatusCode.INVALID_ARGUMENT,
+            "outside map trondheim's extent",
+        ),
         (
             lambda r: setattr(r, "map_json", json.dumps({"frame": "x", "polygons": [1]})),
             grpc.StatusCode.INVALID_ARGUMENT,
