@@ -356,3 +356,67 @@ def view(
     typer.echo(
         f"logged {len(logged)} entities" + (f" to {rrd}" if rrd else "") + (" to the viewer" if spawn else "")
     )
+
+
+log_app = typer.Typer(
+    no_args_is_help=True, add_completion=False, help="Sea-trial logs, read without ingesting."
+)
+
+
+@log_app.command("info")
+def log_info_command(
+    logs: list[Path] = typer.Argument(..., help="Logs: MCAP files, rosbag2 directories, ROS 1 bags."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object per log, as a list."),
+) -> None:
+    """What is in a log without ingesting it: format, duration, start/end, per topic type, count and
+    rate, metadata records. Reads the MCAP summary, the ROS 1 bag index or the sqlite3 tables.
+
+    Examples:
+      dock log info tests/golden/s1-ocp.mcap
+      dock log info tests/data/external/bags/ros1/rosbagjs-example-lz4.bag tests/golden/s1-app.mcap --json
+
+    A log that cannot be read is named on stderr and the others are still shown (exit 2 at the end).
+    """
+    from analytics.loginfo import log_info
+
+    docs, failed = [], []
+    out = Console()
+    for path in logs:
+        try:
+            info = log_info(path)
+        except InputError as exc:
+            failed.append(" ".join(str(exc).split()))
+            typer.echo(f"dock log info: error: {failed[-1]}", err=True)
+            continue
+        docs.append(info.to_json())
+        if as_json:
+            continue
+        doc = docs[-1]
+        out.print(f"[bold]{escape(str(path))}[/]: {info.format}, {info.files} file(s), {info.size_bytes / 1e6:.1f} MB, "
+                  f"{info.messages} messages, {info.duration_s:.1f} s ({doc['start_utc']} .. {doc['end_utc']}); "
+                  f"from the {escape(info.source)}")  # fmt: skip
+        t = Table()
+        for col, justify in (
+            ("topic", "left"),
+            ("type", "left"),
+            ("messages", "right"),
+            ("rate [Hz]", "right"),
+        ):
+            t.add_column(col, justify=justify)
+        for ti in info.topics:
+            t.add_row(
+                escape(ti.topic),
+                escape(ti.msgtype),
+                str(ti.count),
+                "-" if ti.rate_hz is None else f"{ti.rate_hz:.2f}",
+            )
+        out.print(t)
+        for name, record in info.metadata.items():
+            out.print(
+                f"metadata {escape(name)}: "
+                + ", ".join(f"{escape(k)}={escape(str(v))}" for k, v in record.items())
+            )
+    if as_json:
+        typer.echo(json.dumps(docs))
+    if failed:
+        raise typer.Exit(InputError.exit_code)

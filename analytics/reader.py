@@ -86,33 +86,33 @@ def sha256_of(paths: list[Path]) -> str:
     return h.hexdigest()
 
 
+def locate(path: Path) -> tuple[str, list[Path]]:
+    """A log's format (mcap | rosbag2-mcap | rosbag2-sqlite3 | ros1-bag) and storage files, found by
+    content; an `InputError` for anything else."""
+    if not path.exists():
+        raise InputError(f"{path}: no such file or directory")
+    if path.is_dir():
+        files = [p for p in sorted(path.iterdir()) if p.is_file() and sniff(p) in ("mcap", "sqlite")]
+        if not files:
+            raise InputError(f"{path}: a directory without any MCAP or sqlite3 storage file (not a rosbag2)")
+        kinds = {sniff(p) for p in files}
+        if len(kinds) > 1:
+            raise InputError(f"{path}: mixes MCAP and sqlite3 storage files")
+        return ("rosbag2-mcap" if kinds == {"mcap"} else "rosbag2-sqlite3"), files
+    kind = sniff(path)
+    if kind == "unknown":
+        raise InputError(f"{path}: not a log (neither MCAP, ROS 1 bag, nor sqlite3 rosbag2 storage)")
+    return {"mcap": "mcap", "bag": "ros1-bag", "sqlite": "rosbag2-sqlite3"}[kind], [path]
+
+
 class LogReader:
     """Open a log by content. `messages()` yields (connection, log_time_ns, raw bytes)."""
 
-    def __init__(self, path: str | Path, salvage: bool = False):
+    def __init__(self, path: str | Path, salvage: bool = False, hashed: bool = True):
         self.path = Path(path)
         self.salvage = salvage
-        if not self.path.exists():
-            raise InputError(f"{self.path}: no such file or directory")
-        if self.path.is_dir():
-            files = [p for p in sorted(self.path.iterdir()) if p.is_file() and sniff(p) in ("mcap", "sqlite")]
-            if not files:
-                raise InputError(
-                    f"{self.path}: a directory without any MCAP or sqlite3 storage file (not a rosbag2)"
-                )
-            kinds = {sniff(p) for p in files}
-            if len(kinds) > 1:
-                raise InputError(f"{self.path}: mixes MCAP and sqlite3 storage files")
-            fmt = "rosbag2-mcap" if kinds == {"mcap"} else "rosbag2-sqlite3"
-        else:
-            kind = sniff(self.path)
-            if kind == "unknown":
-                raise InputError(
-                    f"{self.path}: not a log (neither MCAP, ROS 1 bag, nor sqlite3 rosbag2 storage)"
-                )
-            files = [self.path]
-            fmt = {"mcap": "mcap", "bag": "ros1-bag", "sqlite": "rosbag2-sqlite3"}[kind]
-        self.contents = LogContents(self.path, fmt, files, sha256_of(files))
+        fmt, files = locate(self.path)
+        self.contents = LogContents(self.path, fmt, files, sha256_of(files) if hashed else "")
         self._typestore = None
         self.broken: dict[str, str] = {}
         self._schemas: dict = {}  # (file, schema id) -> MCAP schema record

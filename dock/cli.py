@@ -16,7 +16,7 @@ from pathlib import Path
 import typer
 
 import sim
-from analytics.cli import analyze, compare, view
+from analytics.cli import analyze, compare, log_app, view
 from dock.simulate import simulate_command
 from dock.study import study_command
 from planner_service.cli import map_app
@@ -40,6 +40,11 @@ app.add_typer(
     map_app,
     name="map",
     short_help="Harbour maps: info, show, import.  e.g. dock map info maps/trondheim.json",
+)
+app.add_typer(
+    log_app,
+    name="log",
+    short_help="Sea-trial logs without ingesting: info.  e.g. dock log info trial.mcap",
 )
 
 

@@ -1,0 +1,87 @@
+"""`dock log info`: what a log holds, without ingesting it, for every format (issue 16 item 1)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from conftest import shared_path
+
+GOLDEN_S1 = Path(__file__).parent / "golden" / "s1-ocp.mcap"
+
+
+def _info(run_cli, *paths) -> tuple[int, list[dict], str]:
+    code, out, err = run_cli("log", "info", *paths, "--json")
+    return code, json.loads(out) if out.strip() else [], err
+
+
+def _no_summary_copy(dst: Path) -> Path:
+    from mcap.reader import make_reader
+    from mcap.writer import IndexType, Writer
+
+    with open(GOLDEN_S1, "rb") as fh, open(dst, "wb") as out:
+        w = Writer(out, use_statistics=False, use_summary_offsets=False, index_types=IndexType.NONE, repeat_channels=False,
+                   repeat_schemas=False)  # fmt: skip
+        w.start()
+        ids = {}
+        for schema, channel, msg in make_reader(fh).iter_messages(log_time_order=True):
+            if channel.id not in ids:
+                sid = w.register_schema(schema.name, schema.encoding, schema.data)
+                ids[channel.id] = w.register_channel(channel.topic, channel.message_encoding, sid)
+            w.add_message(ids[channel.id], log_time=msg.log_time, data=msg.data, publish_time=msg.log_time)
+        w.finish()
+    return dst
+
+
+@pytest.mark.parametrize(
+    "where, fmt, source",
+    [
+        ("golden", "mcap", "summary"),
+        ("ros1", "ros1-bag", "bag index"),
+        ("ros2-mcap", "rosbag2-mcap", "summary"),
+        ("ros2-sqlite", "rosbag2-sqlite3", "sqlite3 tables"),
+        ("no-summary", "mcap", "scan (no summary)"),
+    ],
+)
+def test_log_info_matches_what_ingest_counts(run_cli, tmp_path, where, fmt, source):
+    path = {
+        "golden": lambda: GOLDEN_S1,
+        "ros1": lambda: shared_path("external", "bags", "ros1", "rosbagjs-example-lz4.bag"),
+        "ros2-mcap": lambda: shared_path("external", "bags", "ros2", "rosbag2-talker-mcap"),
+        "ros2-sqlite": lambda: shared_path("external", "bags", "ros2", "rosbags-rs-test_bag_sqlite3"),
+        "no-summary": lambda: _no_summary_copy(tmp_path / "nosummary.mcap"),
+    }[where]()
+    code, docs, err = _info(run_cli, path)
+    assert code == 0, err
+    (doc,) = docs
+    assert doc["format"] == fmt and doc["source"] == source
+    code, out, err = run_cli("analyze", path, "--db", tmp_path / "x.duckdb", "--json")
+    assert code == 0, err
+    ingested = json.loads(out)["run"]
+    by_topic: dict[str, int] = {}
+    for t in doc["topics"]:
+        by_topic[t["topic"]] = by_topic.get(t["topic"], 0) + t["count"]
+    assert {k: v for k, v in by_topic.items() if v} == {
+        k: v for k, v in ingested["topic_counts"].items() if v
+    }
+    assert doc["messages"] == ingested["message_count"]
+    assert doc["start_ns"] == ingested["start_ns"] and doc["end_ns"] == ingested["end_ns"]
+    assert all(t["rate_hz"] is None or t["rate_hz"] >= 0 for t in doc["topics"])
+
+
+def test_log_info_names_a_bad_file_and_still_shows_the_others(run_cli, tmp_path):
+    junk = tmp_path / "notes.mcap"
+    junk.write_text("hello")
+    code, docs, err = _info(run_cli, junk, GOLDEN_S1)
+    assert code == 2
+    assert "notes.mcap: not a log" in err and len(err.strip().splitlines()) == 1
+    assert [d["path"] for d in docs] == [str(GOLDEN_S1)]
+    assert docs[0]["metadata"]["dock"]["scenario"] == "s1"
+
+
+def test_log_info_prints_a_table(run_cli):
+    code, out, err = run_cli("log", "info", GOLDEN_S1)
+    assert code == 0, err
+    assert "1971 messages" in out and "/navigation/pose" in out and "metadata dock" in out
