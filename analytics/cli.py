@@ -49,7 +49,9 @@ def analyze(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
     plots: Path = typer.Option(None, "--plots", help="Write PNG figures into this folder."),
     export_parquet: Path = typer.Option(
-        None, "--export-parquet", help="Write one Parquet file per topic into this folder."
+        None,
+        "--export-parquet",
+        help="Write the run's topics as Parquet: DIR/<topic>/run_id=<id>/data.parquet.",
     ),
     salvage: bool = typer.Option(
         False, "--salvage", help="Ingest the readable part of a truncated log, marked partial."
@@ -223,13 +225,20 @@ def compare(
     db: Path = typer.Option(Path("trials.duckdb"), "--db", help="DuckDB database of analysed runs."),
     scenario: str = typer.Option(None, "--scenario", help="Only this scenario."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+    csv_file: Path = typer.Option(
+        None, "--csv", help="Also write the table to this CSV file (one row per run)."
+    ),
 ) -> None:
     """Compare the analysed runs, grouped by scenario and method; the best value of each column is marked.
 
-    Example: dock compare --db trials.duckdb --scenario s1
+    Examples:
+      dock compare --db trials.duckdb --scenario s1
+      dock compare --db trials.duckdb --csv runs.csv --json
     """
     from analytics.ingest import connect, run_sql
+    from sim.errors import output_path
 
+    csv_file = output_path(csv_file, "--csv") if csv_file else None
     if not db.exists():
         raise InputError(f"{db}: no such database (run `analyze LOG --db {db}` first)")
     con = connect(db, read_only=True)
@@ -244,6 +253,17 @@ def compare(
     table: dict[tuple, dict] = {}
     for sc, me, rid, name, value in rows:
         table.setdefault((sc or "-", me or "-", rid), {})[name] = value
+    if csv_file:
+        import csv
+
+        names = sorted({n for v in table.values() for n in v})
+        tmp = csv_file.with_name(csv_file.name + ".tmp")
+        with open(tmp, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["scenario", "method", "run_id", *names])
+            for (sc, me, rid), v in table.items():
+                w.writerow([sc, me, rid, *("" if v.get(n) is None else repr(float(v[n])) for n in names)])
+        tmp.replace(csv_file)  # never a half-written table under the requested name
     if as_json:
         typer.echo(json.dumps({"runs": [{"scenario": k[0], "method": k[1], "run_id": k[2], "metrics": v}
                                         for k, v in table.items()]}))  # fmt: skip

@@ -482,17 +482,20 @@ def _append(con, table: str, data: pa.Table) -> None:
 
 
 def export_parquet(con, run_id: int, out_dir: str | Path) -> list[Path]:
-    """One Parquet file per topic of a run."""
+    """One Parquet file per topic of a run, partitioned by run (Hive style), so the exports of many
+    runs accumulate in one folder: DIR/<table>/run_id=<id>/data.parquet (read them all back with
+    DuckDB's read_parquet('DIR/*/*/*.parquet', hive_partitioning = true))."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for _topic, table in run_sql(
         con,
-        "SELECT topic, table_name FROM topics WHERE run_id = ? AND message_count > 0 ORDER BY topic",
+        "SELECT topic, table_name FROM topics WHERE run_id = ? AND message_count > 0 AND table_name <> '' ORDER BY topic",
         [run_id],
     ):
-        target = out / f"{table[2:]}.parquet"
-        run_sql(con, f"COPY (SELECT * FROM {ident(table)} WHERE run_id = {int(run_id)} ORDER BY log_time_ns) "
-                    f"TO {literal(target.as_posix())} (FORMAT PARQUET)")  # fmt: skip
+        target = out / table[2:] / f"run_id={int(run_id)}" / "data.parquet"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        run_sql(con, f"COPY (SELECT * EXCLUDE (run_id) FROM {ident(table)} WHERE run_id = {int(run_id)} "
+                     f"ORDER BY log_time_ns) TO {literal(target.as_posix())} (FORMAT PARQUET)")  # fmt: skip
         written.append(target)
     return written

@@ -1,0 +1,47 @@
+"""Tables out: Parquet exports partitioned by run accumulate in one folder; `dock compare --csv`
+(issue 16 item 3)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import duckdb
+
+GOLDEN = Path(__file__).parent / "golden"
+
+
+def test_two_runs_export_to_one_folder_without_overwriting(run_cli, tmp_path):
+    db, pq = tmp_path / "t.duckdb", tmp_path / "pq"
+    counts = {}
+    for name in ("s1-ocp", "s1-trf"):
+        code, out, err = run_cli(
+            "analyze", GOLDEN / f"{name}.mcap", "--db", db, "--json", "--export-parquet", pq
+        )
+        assert code == 0, err
+        doc = json.loads(out)
+        counts[doc["run"]["run_id"]] = doc["run"]["topic_counts"]["/navigation/pose"]
+    con = duckdb.connect()
+    rows = con.execute(
+        "SELECT run_id, count(*) FROM read_parquet(?, hive_partitioning = true) GROUP BY run_id ORDER BY run_id",
+        [str(pq / "navigation_pose" / "*" / "*.parquet")],
+    ).fetchall()
+    assert {int(r): n for r, n in rows} == counts and len(counts) == 2
+
+
+def test_compare_writes_a_csv_with_one_row_per_run(run_cli, tmp_path):
+    db = tmp_path / "c.duckdb"
+    for name in ("s1-ocp", "s1-trf"):
+        assert run_cli("analyze", GOLDEN / f"{name}.mcap", "--db", db)[0] == 0
+    out_csv = tmp_path / "runs.csv"
+    code, out, err = run_cli("compare", "--db", db, "--csv", out_csv, "--json")
+    assert code == 0, err
+    runs = json.loads(out)["runs"]
+    with open(out_csv, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["run_id"]) for r in rows] == [r["run_id"] for r in runs]
+    for row, run in zip(rows, runs):
+        assert float(row["IAE"]) == run["metrics"]["IAE"] and row["method"] == run["method"]
+    code, _, err = run_cli("compare", "--db", db, "--csv", tmp_path / "missing" / "x.csv")
+    assert code == 2 and "does not exist" in err
