@@ -26,8 +26,9 @@ def _fmt(v) -> str:
 
 
 def analyze(
-    log: Path = typer.Argument(
-        ..., help="Sea-trial log: ROS 2 MCAP, rosbag2 directory (sqlite3 or MCAP), ROS 1 .bag."
+    logs: list[Path] = typer.Argument(
+        ...,
+        help="Sea-trial logs: ROS 2 MCAP, rosbag2 directory (sqlite3 or MCAP), ROS 1 .bag, or a folder of them.",
     ),
     db: Path = typer.Option(Path("trials.duckdb"), "--db", help="DuckDB database to ingest into."),
     map_file: Path = typer.Option(
@@ -77,6 +78,9 @@ def analyze(
         "--include-heavy",
         help="Store images, point clouds, scans and > 64 KiB messages too (skipped by default).",
     ),
+    recursive: bool = typer.Option(
+        False, "--recursive", help="Also look for logs in the subfolders of a folder."
+    ),
 ) -> None:
     """Ingest a sea-trial log into DuckDB, filter current/voltage (App. A), compute the docking metrics.
 
@@ -89,6 +93,11 @@ def analyze(
       analyze out/s3.mcap --rrd s3.rrd
       analyze out/s1.mcap --window 0:arrival --json
       analyze trial.mcap --exclude-topic '/camera/*' --include-topic '/navigation/*' --include-topic '/thrusters/*'
+      analyze trials/ --recursive --json
+
+    Several logs (or a folder of them) give one run each, never merged: a folder is one recording only
+    with a metadata.yaml, a single storage file, or the split files of one bag. A failing log is named
+    and the others go on (exit 2 at the end); the table has one row per run.
 
     Images, point clouds, scans and messages over 64 KiB are not stored unless --include-heavy; they
     are listed under skipped topics. Ingest streams: memory is bounded by 8 MB batches per topic.
@@ -96,6 +105,7 @@ def analyze(
     from analytics.analyze import Window, analyze_run, metadata_frame, parse_window, store_metrics
     from analytics.ingest import TopicFilter, connect, discard_run, ingest, run_sql, table_names
     from analytics.ingest import export_parquet as export
+    from analytics.reader import expand_logs
     from analytics.topicmap import load_topic_map
     from planner_service import DEFAULT_MAP
     from planner_service.maps import load_map
@@ -108,103 +118,141 @@ def analyze(
     tmap = load_topic_map(topics)
     harbour = load_map(map_file) if map_file else None
     out = Console(stderr=True) if as_json else Console()
-    con = connect(db)
-    try:
-        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                      console=Console(stderr=True), transient=True, disable=not sys.stderr.isatty()) as bar:  # fmt: skip
-            task = bar.add_task(f"ingesting {log.name}")
-            labels = {"scenario": scenario or "", "method": method or ""}
-            # the run and its metrics are stored together, or not at all: ingest returns with the
-            # run's transaction open
-            result = ingest(con, log, salvage=salvage, labels=labels, transaction=False, topics=topic_filter,
-                            progress=lambda n: bar.update(task, description=f"ingesting {log.name}: {n} messages"))  # fmt: skip
-            try:
-                if not result.new and (scenario or method):
-                    run_sql(con, "UPDATE runs SET scenario = coalesce(nullif(?, ''), scenario), "
-                            "method = coalesce(nullif(?, ''), method) WHERE run_id = ?", [scenario or "", method or "", result.run_id])  # fmt: skip
-                bar.update(task, description="computing metrics")
-                harbour_reason = ""
-                if harbour is None:
-                    frame = metadata_frame(con, result.run_id)
-                    bundled = load_map(DEFAULT_MAP)
-                    if frame == bundled.frame:
-                        harbour = bundled
-                    else:
-                        harbour_reason = (f"no --map given and the log's frame {frame!r} is not the bundled map's "
-                                          f"{bundled.frame!r}")  # fmt: skip
-                analysis = analyze_run(
-                    con,
-                    result.run_id,
-                    tmap,
-                    load_vessel(),
-                    harbour,
-                    nominal_voltage,
-                    harbour_reason,
-                    iae_window,
-                )
-                store_metrics(con, analysis, transaction=False)
-                con.commit()
-            except BaseException:
-                con.rollback()
-                if result.new:
-                    discard_run(con, result.run_id, table_names(con))
-                raise
-            written = export(con, result.run_id, export_parquet) if export_parquet else []
-        if plots:
-            from analytics.plots import write_plots
-
-            figures = write_plots(analysis, harbour, load_vessel(), plots)
-        if rrd or spawn:
-            show_analysis(analysis, harbour, rrd, spawn, Path(log).name)
-    finally:
-        con.close()
-
-    doc = analysis.to_json()
-    doc["run"].update(new=result.new, topic_counts=result.topic_counts, db=str(db))
-    doc["skipped_topics"] = result.skipped_topics
-    doc["time_anomalies"] = result.time_anomalies
-    if as_json:
-        typer.echo(json.dumps(doc, default=str))
-        return
-    run = analysis.run
-    label = " / ".join(x for x in (run["scenario"], run["method"]) if x) or Path(run["file"]).name
-    status = "ingested" if result.new else "already in the database"
-    out.print(f"run {run['run_id']} ({status}): {escape(str(log))}, {run['format']}, {run['message_count']} messages"
-              + (" [partial]" if run["partial"] else ""))  # fmt: skip
-    t = Table(title=f"end values of the metrics (thesis §5.2): {escape(label)}")
-    t.add_column("run")
-    for _, title in COLUMNS:
-        t.add_column(title, justify="right")
-    t.add_row(escape(label), *(_fmt(analysis.metrics.get(k)) for k, _ in COLUMNS))
-    out.print(t)
-    out.print(berthing_table(analysis.metrics, label))
-    for topic, reason in result.skipped_topics.items():
-        out.print(f"skipped topic {escape(topic)}: {escape(reason)}")
-    for topic, a in result.time_anomalies.items():
-        out.print(f"warning: {escape(topic)}: {a['backwards']} sample(s) stamped earlier than one before them "
-                  f"(up to {a['max_step_back_s']:.3g} s back; left out of the signals), {a['duplicates']} "
-                  "duplicated stamp(s) (the last kept)")  # fmt: skip
-    for k, reason in analysis.unavailable.items():
-        out.print(f"unavailable: {k}: {escape(reason)}")
-    for k, f in analysis.filter.items():
-        if f["replaced"]:
-            out.print(f"App. A filter: {k}: {f['replaced']} of {f['samples']} samples replaced")
-    for i, src in analysis.signals.get("electrical", {}).items():
-        dead = ", ".join(f"{k} ({why})" for k, why in src.get("dead", {}).items())
-        ratio = (src.get("plausibility") or {}).get("ratio")
-        out.print(f"thruster {i}: power = {escape(src.get('power', 'unavailable'))}" + (f"; dead: {escape(dead)}" if dead else "")
-                  + (f"; {ratio:.2f}x the shaft-power estimate" if ratio is not None else ""))  # fmt: skip
-    if analysis.signals["missing"]:
-        out.print(
-            "missing signals: "
-            + escape(", ".join(f"{k} ({v})" for k, v in analysis.signals["missing"].items()))
+    expanded = expand_logs(list(logs), recursive)
+    if len(expanded) > 1 and (rrd or spawn or scenario or method):
+        raise InputError(
+            f"--rrd, --spawn, --scenario and --method apply to one log; {len(expanded)} were given"
         )
-    for n in analysis.notes:
-        out.print(f"note: {escape(n)}")
-    if export_parquet:
-        out.print(f"wrote {len(written)} Parquet files to {export_parquet}")
-    if plots:
-        out.print(f"wrote {len(figures)} figures to {plots}")
+
+    def run_one(log: Path, plots: Path | None, quiet: bool) -> dict:
+        run_harbour = harbour
+        con = connect(db)
+        try:
+            with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                          console=Console(stderr=True), transient=True, disable=not sys.stderr.isatty()) as bar:  # fmt: skip
+                task = bar.add_task(f"ingesting {log.name}")
+                labels = {"scenario": scenario or "", "method": method or ""}
+                # the run and its metrics are stored together, or not at all: ingest returns with the
+                # run's transaction open
+                result = ingest(con, log, salvage=salvage, labels=labels, transaction=False, topics=topic_filter,
+                                progress=lambda n: bar.update(task, description=f"ingesting {log.name}: {n} messages"))  # fmt: skip
+                try:
+                    if not result.new and (scenario or method):
+                        run_sql(con, "UPDATE runs SET scenario = coalesce(nullif(?, ''), scenario), "
+                                "method = coalesce(nullif(?, ''), method) WHERE run_id = ?", [scenario or "", method or "", result.run_id])  # fmt: skip
+                    bar.update(task, description="computing metrics")
+                    harbour_reason = ""
+                    if run_harbour is None:
+                        frame = metadata_frame(con, result.run_id)
+                        bundled = load_map(DEFAULT_MAP)
+                        if frame == bundled.frame:
+                            run_harbour = bundled
+                        else:
+                            harbour_reason = (f"no --map given and the log's frame {frame!r} is not the bundled map's "
+                                              f"{bundled.frame!r}")  # fmt: skip
+                    analysis = analyze_run(
+                        con,
+                        result.run_id,
+                        tmap,
+                        load_vessel(),
+                        run_harbour,
+                        nominal_voltage,
+                        harbour_reason,
+                        iae_window,
+                    )
+                    store_metrics(con, analysis, transaction=False)
+                    con.commit()
+                except BaseException:
+                    con.rollback()
+                    if result.new:
+                        discard_run(con, result.run_id, table_names(con))
+                    raise
+                written = export(con, result.run_id, export_parquet) if export_parquet else []
+            if plots:
+                from analytics.plots import write_plots
+
+                figures = write_plots(analysis, run_harbour, load_vessel(), plots)
+            if rrd or spawn:
+                show_analysis(analysis, run_harbour, rrd, spawn, Path(log).name)
+        finally:
+            con.close()
+
+        doc = analysis.to_json()
+        doc["run"].update(new=result.new, topic_counts=result.topic_counts, db=str(db))
+        doc["skipped_topics"] = result.skipped_topics
+        doc["time_anomalies"] = result.time_anomalies
+        if as_json or quiet:
+            return doc
+        run = analysis.run
+        label = " / ".join(x for x in (run["scenario"], run["method"]) if x) or Path(run["file"]).name
+        status = "ingested" if result.new else "already in the database"
+        out.print(f"run {run['run_id']} ({status}): {escape(str(log))}, {run['format']}, {run['message_count']} messages"
+                  + (" [partial]" if run["partial"] else ""))  # fmt: skip
+        t = Table(title=f"end values of the metrics (thesis §5.2): {escape(label)}")
+        t.add_column("run")
+        for _, title in COLUMNS:
+            t.add_column(title, justify="right")
+        t.add_row(escape(label), *(_fmt(analysis.metrics.get(k)) for k, _ in COLUMNS))
+        out.print(t)
+        out.print(berthing_table(analysis.metrics, label))
+        for topic, reason in result.skipped_topics.items():
+            out.print(f"skipped topic {escape(topic)}: {escape(reason)}")
+        for topic, a in result.time_anomalies.items():
+            out.print(f"warning: {escape(topic)}: {a['backwards']} sample(s) stamped earlier than one before them "
+                      f"(up to {a['max_step_back_s']:.3g} s back; left out of the signals), {a['duplicates']} "
+                      "duplicated stamp(s) (the last kept)")  # fmt: skip
+        for k, reason in analysis.unavailable.items():
+            out.print(f"unavailable: {k}: {escape(reason)}")
+        for k, f in analysis.filter.items():
+            if f["replaced"]:
+                out.print(f"App. A filter: {k}: {f['replaced']} of {f['samples']} samples replaced")
+        for i, src in analysis.signals.get("electrical", {}).items():
+            dead = ", ".join(f"{k} ({why})" for k, why in src.get("dead", {}).items())
+            ratio = (src.get("plausibility") or {}).get("ratio")
+            out.print(f"thruster {i}: power = {escape(src.get('power', 'unavailable'))}" + (f"; dead: {escape(dead)}" if dead else "")
+                      + (f"; {ratio:.2f}x the shaft-power estimate" if ratio is not None else ""))  # fmt: skip
+        if analysis.signals["missing"]:
+            out.print(
+                "missing signals: "
+                + escape(", ".join(f"{k} ({v})" for k, v in analysis.signals["missing"].items()))
+            )
+        for n in analysis.notes:
+            out.print(f"note: {escape(n)}")
+        if export_parquet:
+            out.print(f"wrote {len(written)} Parquet files to {export_parquet}")
+        if plots:
+            out.print(f"wrote {len(figures)} figures to {plots}")
+        return doc
+
+    if len(expanded) == 1:
+        doc = run_one(expanded[0], plots, quiet=False)
+        if as_json:
+            typer.echo(json.dumps(doc, default=str))
+        return
+    docs, failed = [], []
+    for k, log in enumerate(expanded):
+        out.print(f"[{k + 1}/{len(expanded)}] {escape(str(log))}")
+        try:
+            docs.append(run_one(log, plots / f"run-{k + 1}" if plots else None, quiet=True))
+        except InputError as exc:
+            failed.append({"log": str(log), "error": " ".join(str(exc).split())})
+            typer.echo(f"analyze: error: {failed[-1]['error']}", err=True)
+    if as_json:
+        typer.echo(json.dumps({"runs": docs, "failed": failed}, default=str))
+    else:
+        t = Table(title=f"end values of the metrics (thesis §5.2): {len(docs)} run(s)")
+        t.add_column("run", justify="right")
+        t.add_column("log")
+        for _, title in COLUMNS:
+            t.add_column(title, justify="right")
+        for d in docs:
+            name = escape(Path(d["run"]["file"]).name) + (" [partial]" if d["run"]["partial"] else "")
+            t.add_row(str(d["run"]["run_id"]), name, *(_fmt(d["metrics"].get(k)) for k, _ in COLUMNS))
+        out.print(t)
+    if failed:
+        raise InputError(
+            f"{len(failed)} of {len(expanded)} logs failed: " + "; ".join(f["log"] for f in failed)
+        )
 
 
 def berthing_table(metrics: dict, label: str) -> Table:

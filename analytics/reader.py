@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import io
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -86,15 +87,61 @@ def sha256_of(paths: list[Path]) -> str:
     return h.hexdigest()
 
 
+SPLIT_PART = re.compile(r"^(?P<stem>.+)_(?P<n>\d+)\.(mcap|db3)$")  # rosbag2's split files: <bag>_<n>.<ext>
+
+
+def _storage_files(folder: Path) -> list[Path]:
+    return [p for p in sorted(folder.iterdir()) if p.is_file() and sniff(p) in ("mcap", "sqlite")]
+
+
+def is_recording(folder: Path) -> bool:
+    """A folder is one rosbag2 recording when it has a metadata.yaml, holds a single storage file, or
+    holds the split files of one bag (<bag>_0.mcap, <bag>_1.mcap, ...); never guessed otherwise."""
+    if (folder / "metadata.yaml").is_file():
+        return True
+    files = _storage_files(folder)
+    if len(files) == 1:
+        return True
+    stems = {m["stem"] if (m := SPLIT_PART.match(p.name)) else None for p in files}
+    return len(files) > 1 and None not in stems and len(stems) == 1
+
+
+def expand_logs(paths: list[Path], recursive: bool = False) -> list[Path]:
+    """The recordings behind command-line paths: a file is one log; a folder that is one recording
+    (is_recording) is one log; any other folder contributes each log file and each recording folder
+    in it (and, with `recursive`, those of its subfolders). Order: as given, then by name."""
+    out: list[Path] = []
+    for path in paths:
+        if not path.is_dir() or is_recording(path):
+            out.append(path)
+            continue
+        found = [p for p in sorted(path.iterdir()) if p.is_file() and sniff(p) != "unknown"]
+        found += [p for p in sorted(path.iterdir()) if p.is_dir() and is_recording(p)]
+        if recursive:
+            deeper = [p for p in sorted(path.iterdir()) if p.is_dir() and not is_recording(p)]
+            found += expand_logs(deeper, recursive=True)
+        if not found:
+            raise InputError(
+                f"{path}: a folder without any log or recording"
+                + ("" if recursive else " (--recursive looks in its subfolders)")
+            )
+        out += sorted(found)
+    return out
+
+
 def locate(path: Path) -> tuple[str, list[Path]]:
     """A log's format (mcap | rosbag2-mcap | rosbag2-sqlite3 | ros1-bag) and storage files, found by
     content; an `InputError` for anything else."""
     if not path.exists():
         raise InputError(f"{path}: no such file or directory")
     if path.is_dir():
-        files = [p for p in sorted(path.iterdir()) if p.is_file() and sniff(p) in ("mcap", "sqlite")]
+        files = _storage_files(path)
         if not files:
             raise InputError(f"{path}: a directory without any MCAP or sqlite3 storage file (not a rosbag2)")
+        if not is_recording(path):
+            raise InputError(f"{path}: holds {len(files)} separate logs ({', '.join(p.name for p in files[:3])}"
+                             f"{', ...' if len(files) > 3 else ''}), not one rosbag2 recording (no metadata.yaml, "
+                             "not the split files of one bag); `analyze FOLDER` analyses each")  # fmt: skip
         kinds = {sniff(p) for p in files}
         if len(kinds) > 1:
             raise InputError(f"{path}: mixes MCAP and sqlite3 storage files")

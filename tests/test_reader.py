@@ -82,7 +82,7 @@ def test_not_a_log_and_empty_logs(run_cli, tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
     code, _, err = run_cli("analyze", empty, "--db", tmp_path / "x.duckdb")
-    assert code == 2 and "without any MCAP or sqlite3 storage file" in err
+    assert code == 2 and "a folder without any log or recording" in err
     from mcap.writer import Writer
 
     nothing = tmp_path / "nothing.mcap"

@@ -189,12 +189,13 @@ def test_parquet_export_and_compare(run_cli, tmp_path):
     b = write_mcap(tmp_path / "b.mcap", synthetic_log(offset_m=0.3), META) and tmp_path / "b.mcap"
     analyze_json(run_cli, a, db, "--method", "wide", "--export-parquet", tmp_path / "pq")
     analyze_json(run_cli, b, db, "--method", "tight")
-    files = sorted((tmp_path / "pq").glob("*.parquet"))
+    files = sorted((tmp_path / "pq").glob("*/run_id=*/data.parquet"))
     assert len(files) == len(topics(2))
     con = connect(tmp_path / "x.duckdb")
     n = run_sql(
         con,
-        f"SELECT count(*) FROM read_parquet('{(tmp_path / 'pq' / 'navigation_pose.parquet').as_posix()}')",
+        "SELECT count(*) FROM read_parquet(?)",
+        [(tmp_path / "pq" / "navigation_pose" / "run_id=1" / "data.parquet").as_posix()],
     )
     assert n[0][0] == int(T * HZ) + 1
     con.close()

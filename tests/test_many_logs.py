@@ -1,0 +1,79 @@
+"""Many logs at once: `analyze LOG... [--recursive]`, one run per recording, never merged (issue 16
+item 2)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+from conftest import shared_path
+
+GOLDEN = Path(__file__).parent / "golden"
+
+
+def test_a_folder_of_logs_gives_one_run_per_log(run_cli, tmp_path):
+    trials = tmp_path / "trials"
+    trials.mkdir()
+    for name in ("s1-ocp", "s1-trf"):
+        shutil.copy(GOLDEN / f"{name}.mcap", trials / f"{name}.mcap")
+    singles = {}
+    for name in ("s1-ocp", "s1-trf"):
+        code, out, err = run_cli(
+            "analyze", GOLDEN / f"{name}.mcap", "--db", tmp_path / f"{name}.duckdb", "--json"
+        )
+        assert code == 0, err
+        singles[name] = json.loads(out)
+    code, out, err = run_cli("analyze", trials, "--db", tmp_path / "all.duckdb", "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert [Path(r["run"]["file"]).name for r in doc["runs"]] == ["s1-ocp.mcap", "s1-trf.mcap"]
+    for r in doc["runs"]:
+        single = singles[Path(r["run"]["file"]).stem]
+        assert r["run"]["message_count"] == single["run"]["message_count"]  # not merged
+        assert r["metrics"] == single["metrics"]
+    assert doc["failed"] == []
+
+
+def test_one_failing_log_does_not_stop_the_others(run_cli, tmp_path):
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"\x89MCAP0\r\n" + b"\x00" * 40)  # a truncated MCAP
+    code, out, err = run_cli("analyze", bad, GOLDEN / "s1-ocp.mcap", "--db", tmp_path / "m.duckdb", "--json")
+    assert code == 2
+    doc = json.loads(out)
+    assert len(doc["runs"]) == 1 and [f["log"] for f in doc["failed"]] == [str(bad)]
+    assert "1 of 2 logs failed" in err
+
+
+def test_recordings_in_subfolders_and_the_recursive_flag(run_cli, tmp_path):
+    day = tmp_path / "day"
+    (day / "morning").mkdir(parents=True)  # two logs: a folder of logs, not one recording
+    shutil.copytree(shared_path("external", "bags", "ros2", "rosbag2-talker-mcap"), day / "talker")
+    for name in ("s1-ocp", "s1-trf"):
+        shutil.copy(GOLDEN / f"{name}.mcap", day / "morning" / f"{name}.mcap")
+    code, out, err = run_cli("analyze", day, "--db", tmp_path / "a.duckdb", "--json")
+    assert code == 0, err
+    assert Path(json.loads(out)["run"]["file"]).name == "talker"  # one log: the single-run document
+    code, out, err = run_cli("analyze", day, "--recursive", "--db", tmp_path / "b.duckdb", "--json")
+    assert code == 0, err
+    names = sorted(Path(r["run"]["file"]).name for r in json.loads(out)["runs"])
+    assert names == ["s1-ocp.mcap", "s1-trf.mcap", "talker"]
+
+
+def test_a_plain_folder_of_two_logs_is_never_read_as_one_recording(tmp_path):
+    from analytics.reader import LogReader, is_recording
+
+    for name in ("s1-ocp", "s1-trf"):
+        shutil.copy(GOLDEN / f"{name}.mcap", tmp_path / f"{name}.mcap")
+    assert not is_recording(tmp_path)
+    import pytest
+
+    from sim.errors import InputError
+
+    with pytest.raises(InputError, match="holds 2 separate logs"):
+        LogReader(tmp_path)
+    split = tmp_path / "split"
+    split.mkdir()
+    for k, name in enumerate(("s1-ocp", "s1-trf")):
+        shutil.copy(GOLDEN / f"{name}.mcap", split / f"bag_{k}.mcap")
+    assert is_recording(split)  # the split files of one bag
