@@ -488,3 +488,38 @@ def log_info_command(
         typer.echo(json.dumps(docs))
     if failed:
         raise typer.Exit(InputError.exit_code)
+
+
+def export_command(
+    source: Path = typer.Argument(..., help="A trajectory file (*.traj.json) or a log (its executed track)."),
+    fmt: str = typer.Option(
+        "tum", "--format", help="tum (t x y z qx qy qz qw), csv, or mcap (Foxglove scene)."
+    ),
+    output: Path = typer.Option(..., "-o", "--output", help="File to write."),
+    map_file: Path = typer.Option(
+        None, "--map", help="Harbour drawn in the MCAP scene (default: the bundled map)."
+    ),
+    topics: Path = typer.Option(None, "--topic-map", help="Topic-map TOML for a log's pose topics."),
+) -> None:
+    """Export a plan or a log's executed track for evo, a spreadsheet or Foxglove.
+
+    Frames: x = north, y = east, z = down (0), yaw = heading about the down axis (NED). A plan's time
+    starts at 0, a log's is its log time [s since the epoch]: compare with `evo_ape tum plan.tum
+    track.tum --align`.
+
+    Examples:
+      dock export s1.traj.json --format tum -o plan.tum
+      dock export out/s1.mcap --format tum -o track.tum
+      dock export out/s1.mcap --format mcap -o s1-scene.mcap
+    """
+    from analytics.export import FORMATS, export
+    from planner_service import DEFAULT_MAP
+    from planner_service.maps import load_map
+    from sim.errors import output_path
+
+    if fmt not in FORMATS:
+        raise InputError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")
+    output = output_path(output, "-o")
+    harbour = load_map(map_file or DEFAULT_MAP) if fmt == "mcap" else None
+    track = export(source, fmt, output, topics, harbour)
+    typer.echo(f"wrote {output}: {len(track.t)} poses of the {track.what} as {fmt}")

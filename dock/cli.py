@@ -16,7 +16,7 @@ from pathlib import Path
 import typer
 
 import sim
-from analytics.cli import analyze, compare, log_app, view
+from analytics.cli import analyze, compare, export_command, log_app, view
 from dock.simulate import simulate_command
 from dock.study import study_command
 from planner_service.cli import map_app
@@ -96,6 +96,10 @@ app.command(
     "compare",
     short_help="Compare analysed runs by scenario and method.  e.g. dock compare --db trials.duckdb",
 )(compare)
+app.command(
+    "export",
+    short_help="A plan or a log's track as TUM, CSV or a Foxglove MCAP.  e.g. dock export s1.traj.json -o s1.tum",
+)(export_command)
 
 
 @app.command("version", short_help="Versions of the tool and its key libraries.  e.g. dock version")

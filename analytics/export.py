@@ -1,0 +1,173 @@
+"""Trajectories out (`dock export`): a plan or a log's executed track as TUM, CSV or an MCAP that
+Foxglove shows (nav_msgs/Path of the track, the harbour as visualization_msgs/MarkerArray).
+
+Frame mapping (TUM and MCAP): x = north, y = east, z = down (0), orientation = the heading as a
+rotation about the down axis (NED): q = (w, x, y, z) = (cos psi/2, 0, 0, sin psi/2). TUM's time is
+seconds: from the plan's start for a plan, the log time (seconds since the epoch) for a log, so
+`evo_ape tum plan.tum track.tum` compares them after aligning (--align, as the clocks differ).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sim.errors import InputError
+
+FORMATS = ("tum", "csv", "mcap")
+
+
+@dataclass
+class Track:
+    """A pose track: time [s] and north, east [m], heading [rad]; `what` says where it came from."""
+
+    t: np.ndarray
+    north: np.ndarray
+    east: np.ndarray
+    heading: np.ndarray
+    what: str
+    frame: str = ""
+
+
+def track_of(path: str | Path, topic_map: str | Path | None = None) -> Track:
+    """The states of a trajectory file (*.traj.json), or the executed track of a log (its pose
+    signals, through the topic map, as `analyze` reads them)."""
+    from analytics.reader import sniff
+
+    path = Path(path)
+    if path.is_file() and sniff(path) == "unknown":  # not a log: a trajectory file (or an error saying why)
+        from planner_service.trajectory import read_trajectory
+
+        traj = read_trajectory(path)
+        return Track(traj.t - traj.t[0], traj.x[0], traj.x[1], traj.x[2], "plan", traj.message.frame.name)
+    from analytics.analyze import metadata_frame
+    from analytics.ingest import connect, ingest
+    from analytics.topicmap import load_series, load_topic_map
+
+    tmap = load_topic_map(topic_map)
+    with tempfile.TemporaryDirectory() as tmp:
+        con = connect(Path(tmp) / "export.duckdb")
+        try:
+            run_id = ingest(con, path).run_id
+            series = {}
+            for key in ("north", "east", "heading"):
+                s, why = load_series(con, run_id, tmap.signals[key])
+                if s is None:
+                    raise InputError(f"{path}: no executed track ({key}: {why})")
+                series[key] = s
+            frame = metadata_frame(con, run_id) or ""
+        finally:
+            con.close()
+    t_ns = series["north"].t_ns
+    east = np.interp(t_ns, series["east"].t_ns, series["east"].values)
+    heading = np.interp(t_ns, series["heading"].t_ns, np.unwrap(series["heading"].values))
+    return Track(t_ns / 1e9, series["north"].values, east, heading, "log", frame)
+
+
+def quaternion_ned(heading: np.ndarray) -> np.ndarray:
+    """(N, 4) quaternions [qx, qy, qz, qw] of a rotation by `heading` about the down axis."""
+    return np.c_[np.zeros_like(heading), np.zeros_like(heading), np.sin(heading / 2), np.cos(heading / 2)]
+
+
+def write_tum(track: Track, out: Path) -> None:
+    q = quaternion_ned(track.heading)
+    rows = np.c_[track.t, track.north, track.east, np.zeros_like(track.t), q]
+    _atomic(out, lambda fh: np.savetxt(fh, rows, fmt="%.9f", delimiter=" "))
+
+
+def write_csv(track: Track, out: Path) -> None:
+    rows = np.c_[track.t, track.north, track.east, np.degrees(track.heading)]
+    header = "t_s,north_m,east_m,heading_deg"
+    _atomic(out, lambda fh: np.savetxt(fh, rows, fmt="%.9f", delimiter=",", header=header, comments=""))
+
+
+def write_scene_mcap(track: Track, out: Path, harbour=None) -> None:
+    """nav_msgs/Path on /track (or /plan) and the harbour's polygons as a MarkerArray on /harbour."""
+    from mcap.writer import CompressionType, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    t0_ns = int(round(track.t[0] * 1e9)) if track.what == "log" else 0
+
+    def stamp(ns: int):
+        return T["builtin_interfaces/msg/Time"](sec=int(ns // 10**9), nanosec=int(ns % 10**9))
+
+    def header(ns: int):
+        return T["std_msgs/msg/Header"](stamp=stamp(ns), frame_id="ned")
+
+    def point(n: float, e: float):
+        return T["geometry_msgs/msg/Point"](x=float(n), y=float(e), z=0.0)
+
+    q = quaternion_ned(track.heading)
+    poses = [
+        T["geometry_msgs/msg/PoseStamped"](
+            header=header(int(round(t * 1e9))),
+            pose=T["geometry_msgs/msg/Pose"](position=point(n, e),
+                                             orientation=T["geometry_msgs/msg/Quaternion"](x=qq[0], y=qq[1], z=qq[2], w=qq[3])),
+        )
+        for t, n, e, qq in zip(track.t, track.north, track.east, q)
+    ]  # fmt: skip
+    path_msg = T["nav_msgs/msg/Path"](header=header(t0_ns), poses=poses)
+    markers = []
+    for k, poly in enumerate(harbour.polygons if harbour is not None else ()):
+        ring = [point(n, e) for n, e in poly.vertices] + [point(*poly.vertices[0])]
+        markers.append(
+            T["visualization_msgs/msg/Marker"](
+                header=header(t0_ns), ns="harbour", id=k, type=4, action=0,  # LINE_STRIP, ADD
+                pose=T["geometry_msgs/msg/Pose"](position=point(0, 0), orientation=T["geometry_msgs/msg/Quaternion"](
+                    x=0.0, y=0.0, z=0.0, w=1.0)),
+                scale=T["geometry_msgs/msg/Vector3"](x=0.3, y=0.0, z=0.0),
+                color=T["std_msgs/msg/ColorRGBA"](r=0.55, g=0.45, b=0.3, a=1.0),
+                lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0), frame_locked=False,
+                points=ring, colors=[], texture_resource="", texture=T["sensor_msgs/msg/CompressedImage"](
+                    header=header(0), format="", data=np.zeros(0, np.uint8)),
+                uv_coordinates=[], text=str(poly.id), mesh_resource="",
+                mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
+                mesh_use_embedded_materials=False,
+            )
+        )  # fmt: skip
+    topic = "/plan" if track.what == "plan" else "/track"
+
+    def write(fh) -> None:
+        w = Writer(fh, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="ferry-dock export")
+        for name, msg, msgtype in (
+            (topic, path_msg, "nav_msgs/msg/Path"),
+            (
+                "/harbour",
+                T["visualization_msgs/msg/MarkerArray"](markers=markers),
+                "visualization_msgs/msg/MarkerArray",
+            ),
+        ):
+            text, _ = store.generate_msgdef(msgtype, ros_version=2)
+            schema = w.register_schema(name=msgtype, encoding="ros2msg", data=text.encode())
+            channel = w.register_channel(topic=name, message_encoding="cdr", schema_id=schema)
+            w.add_message(
+                channel, log_time=t0_ns, publish_time=t0_ns, data=bytes(store.serialize_cdr(msg, msgtype))
+            )
+        w.add_metadata("dock_export", {"source": track.what, "frame": track.frame or "ned",
+                                       "frame_mapping": "x=north y=east z=down, yaw=heading"})  # fmt: skip
+        w.finish()
+
+    _atomic(out, write, binary=True)
+
+
+def _atomic(out: Path, write, binary: bool = False) -> None:
+    tmp = out.with_name(out.name + ".tmp")
+    with open(tmp, "wb" if binary else "w") as fh:
+        write(fh)
+    tmp.replace(out)  # never a half-written file under the requested name
+
+
+def export(path: str | Path, fmt: str, out: Path, topic_map=None, harbour=None) -> Track:
+    if fmt not in FORMATS:
+        raise InputError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")
+    track = track_of(path, topic_map)
+    if len(track.t) < 2 or not np.isfinite(np.c_[track.t, track.north, track.east, track.heading]).all():
+        raise InputError(f"{path}: the track has {len(track.t)} samples or non-finite values")
+    {"tum": write_tum, "csv": write_csv}.get(fmt, lambda tr, o: write_scene_mcap(tr, o, harbour))(track, out)
+    return track
