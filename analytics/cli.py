@@ -54,6 +54,11 @@ def analyze(
         "--export-parquet",
         help="Write the run's topics as Parquet: DIR/<topic>/run_id=<id>/data.parquet.",
     ),
+    export_csv: Path = typer.Option(
+        None,
+        "--export-csv",
+        help="Write the signals the metrics use (pose, references, power, ...) to DIR/run_<id>.csv.",
+    ),
     salvage: bool = typer.Option(
         False, "--salvage", help="Ingest the readable part of a truncated log, marked partial."
     ),
@@ -103,17 +108,23 @@ def analyze(
     are listed under skipped topics. Ingest streams: memory is bounded by 8 MB batches per topic.
     """
     from analytics.analyze import Window, analyze_run, metadata_frame, parse_window, store_metrics
+    from analytics.export import write_signals_csv
     from analytics.ingest import TopicFilter, connect, discard_run, ingest, run_sql, table_names
     from analytics.ingest import export_parquet as export
     from analytics.reader import expand_logs
     from analytics.topicmap import load_topic_map
     from planner_service import DEFAULT_MAP
     from planner_service.maps import load_map
+    from sim.errors import output_path
     from sim.vessel import load_vessel
 
     if nominal_voltage is not None and not (0.0 < nominal_voltage < 1000.0):
         raise InputError(f"--nominal-voltage {nominal_voltage}: must be in (0, 1000) V")
     iae_window = parse_window(window) if window else Window()
+    export_parquet = (
+        output_path(export_parquet, "--export-parquet", kind="folder") if export_parquet else None
+    )
+    export_csv = output_path(export_csv, "--export-csv", kind="folder") if export_csv else None
     topic_filter = TopicFilter(tuple(include_topic or ()), tuple(exclude_topic or ()), include_heavy)
     tmap = load_topic_map(topics)
     harbour = load_map(map_file) if map_file else None
@@ -168,6 +179,7 @@ def analyze(
                         discard_run(con, result.run_id, table_names(con))
                     raise
                 written = export(con, result.run_id, export_parquet) if export_parquet else []
+                csv_written = write_signals_csv(analysis, export_csv) if export_csv else None
             if plots:
                 from analytics.plots import write_plots
 
@@ -220,6 +232,8 @@ def analyze(
             out.print(f"note: {escape(n)}")
         if export_parquet:
             out.print(f"wrote {len(written)} Parquet files to {export_parquet}")
+        if csv_written:
+            out.print(f"wrote the metrics' signals to {csv_written}")
         if plots:
             out.print(f"wrote {len(figures)} figures to {plots}")
         return doc

@@ -171,3 +171,30 @@ def export(path: str | Path, fmt: str, out: Path, topic_map=None, harbour=None) 
         raise InputError(f"{path}: the track has {len(track.t)} samples or non-finite values")
     {"tum": write_tum, "csv": write_csv}.get(fmt, lambda tr, o: write_scene_mcap(tr, o, harbour))(track, out)
     return track
+
+
+SIGNAL_COLUMNS = ("north", "east", "heading", "ref_north", "ref_east", "ref_heading", "P_elec_W", "E_elec_kJ",
+                  "E_mech", "p_e", "psi_e", "IAE", "C", "AWT")  # fmt: skip
+
+
+def write_signals_csv(analysis, out_dir: Path) -> Path:
+    """The signals a run's metrics were computed from, on their common time base [s from the first
+    pose], one CSV per run: DIR/run_<id>.csv (so exports of many runs accumulate). Columns missing
+    from a log are left out; per-thruster shaft speed and azimuth are rpm_<i>, azimuth_<i>."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names, cols = ["t_s"], [analysis.t]
+    for key in SIGNAL_COLUMNS:
+        v = analysis.series.get(key)
+        if isinstance(v, np.ndarray) and v.shape == analysis.t.shape:
+            names.append(key)
+            cols.append(v)
+    for key in ("rpm", "azimuth"):
+        v = analysis.series.get(key)
+        if isinstance(v, np.ndarray) and v.ndim == 2 and v.shape[1] == len(analysis.t):
+            for i, row in enumerate(v, start=1):
+                names.append(f"{key}_{i}")
+                cols.append(row)
+    target = out_dir / f"run_{int(analysis.run['run_id'])}.csv"
+    _atomic(target, lambda fh: np.savetxt(fh, np.c_[tuple(cols)], fmt="%.9g", delimiter=",", header=",".join(names),
+                                          comments=""))  # fmt: skip
+    return target

@@ -161,7 +161,7 @@ def demo(
                          scenario=None, rrd=None, spawn=False, map_file=None, force_map=False, feedforward="full",
                          replan_every=None)  # fmt: skip
         analyze([log_path], db=out_dir / "trials.duckdb", map_file=None, topics=None, scenario=name, method="ocp",
-                nominal_voltage=None, as_json=False, plots=None, export_parquet=None, salvage=False,
+                nominal_voltage=None, as_json=False, plots=None, export_parquet=None, export_csv=None, salvage=False,
                 rrd=out_dir / f"{name}.rrd", spawn=False, window=None, include_topic=None, exclude_topic=None,
                 include_heavy=False, recursive=False)  # fmt: skip
     if failed:

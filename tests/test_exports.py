@@ -45,3 +45,28 @@ def test_compare_writes_a_csv_with_one_row_per_run(run_cli, tmp_path):
         assert float(row["IAE"]) == run["metrics"]["IAE"] and row["method"] == run["method"]
     code, _, err = run_cli("compare", "--db", db, "--csv", tmp_path / "missing" / "x.csv")
     assert code == 2 and "does not exist" in err
+
+
+def test_export_csv_writes_the_signals_the_metrics_use_per_run(run_cli, tmp_path):
+    import numpy as np
+
+    out = tmp_path / "csv"
+    for name in ("s1-ocp", "s1-trf"):
+        code, stdout, err = run_cli("analyze", GOLDEN / f"{name}.mcap", "--db", tmp_path / "e.duckdb", "--json",
+                                    "--export-csv", out)  # fmt: skip
+        assert code == 0, err
+        doc = json.loads(stdout)
+        target = out / f"run_{doc['run']['run_id']}.csv"
+        header = target.read_text().splitlines()[0].split(",")
+        data = np.loadtxt(target, delimiter=",", skiprows=1)
+        assert (
+            header[:4] == ["t_s", "north", "east", "heading"] and "P_elec_W" in header and "rpm_1" in header
+        )
+        iae = data[:, header.index("IAE")]
+        assert iae[-1] == __import__("pytest").approx(
+            doc["metrics"]["IAE"], rel=1e-6
+        )  # the metric's own signal
+    assert len(list(out.glob("run_*.csv"))) == 2
+    code, _, err = run_cli("analyze", GOLDEN / "s1-ocp.mcap", "--db", tmp_path / "f.duckdb", "--export-csv",
+                           tmp_path / "no" / "such")  # fmt: skip
+    assert code == 2 and "does not exist" in err
