@@ -86,6 +86,11 @@ def analyze(
     recursive: bool = typer.Option(
         False, "--recursive", help="Also look for logs in the subfolders of a folder."
     ),
+    suggest_topics: bool = typer.Option(
+        False,
+        "--suggest-topics",
+        help="Print a draft topic-map TOML from the log's topics and types, and stop.",
+    ),
 ) -> None:
     """Ingest a sea-trial log into DuckDB, filter current/voltage (App. A), compute the docking metrics.
 
@@ -99,6 +104,7 @@ def analyze(
       analyze out/s1.mcap --window 0:arrival --json
       analyze trial.mcap --exclude-topic '/camera/*' --include-topic '/navigation/*' --include-topic '/thrusters/*'
       analyze trials/ --recursive --json
+      analyze robot.bag --suggest-topics > robot-topics.toml
 
     Several logs (or a folder of them) give one run each, never merged: a folder is one recording only
     with a metadata.yaml, a single storage file, or the split files of one bag. A failing log is named
@@ -130,6 +136,13 @@ def analyze(
     harbour = load_map(map_file) if map_file else None
     out = Console(stderr=True) if as_json else Console()
     expanded = expand_logs(list(logs), recursive)
+    if suggest_topics:  # read the log's summary or index only: nothing is ingested
+        from analytics.loginfo import log_info
+        from analytics.topicmap import suggest_topic_map
+
+        for log in expanded:
+            typer.echo(suggest_topic_map([(t.topic, t.msgtype) for t in log_info(log).topics]), nl=False)
+        return
     if len(expanded) > 1 and (rrd or spawn or scenario or method):
         raise InputError(
             f"--rrd, --spawn, --scenario and --method apply to one log; {len(expanded)} were given"

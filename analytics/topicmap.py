@@ -169,3 +169,68 @@ def load_series(con, run_id: int, spec: SignalSpec, keep_nan: bool = False) -> t
         if len(t) == 0:
             return None, f"topic {spec.topic} field {spec.field} has no finite values"
     return Series(t, v), ""
+
+
+# --- a draft topic map from a log's topics and types (analyze --suggest-topics) -----------------
+
+# per message type (package/Type, "msg" dropped): the signals it can carry and their field paths
+_POSE_FIELDS = {
+    "geometry_msgs/PoseStamped": "pose",
+    "geometry_msgs/PoseWithCovarianceStamped": "pose.pose",
+    "nav_msgs/Odometry": "pose.pose",
+}
+_TWIST_FIELDS = {
+    "geometry_msgs/TwistStamped": "twist",
+    "geometry_msgs/TwistWithCovarianceStamped": "twist.twist",
+    "nav_msgs/Odometry": "twist.twist",
+}
+
+
+def suggest_topic_map(topics: list[tuple[str, str]]) -> str:
+    """A draft topic-map TOML for a log's (topic, type) pairs: pose and body velocity from
+    PoseStamped / PoseWithCovarianceStamped / Odometry / TwistStamped topics (the first by name,
+    alternatives as comments), everything else listed as a comment to map by hand."""
+
+    def short(msgtype: str) -> str:
+        return msgtype.replace("/msg/", "/")
+
+    def rank(topic: str) -> tuple:  # prefer the names a navigation stack uses
+        return (not any(k in topic for k in ("navigation", "odom", "pose", "filtered")), topic)
+
+    poses = sorted(((t, m) for t, m in topics if short(m) in _POSE_FIELDS), key=lambda x: rank(x[0]))
+    twists = sorted(((t, m) for t, m in topics if short(m) in _TWIST_FIELDS), key=lambda x: rank(x[0]))
+    lines = ["# Draft topic map from the log's topics and types: check each entry, then", "# analyze LOG --topic-map this.toml",
+             "# x/y are read as north/east (NED, as milliAmpere logs); a ROS ENU frame has x east, y north: swap them", "",
+             "[signals]"]  # fmt: skip
+    if poses:
+        topic, msgtype = poses[0]
+        base = _POSE_FIELDS[short(msgtype)]
+        lines += [
+            f'north = {{ topic = "{topic}", field = "{base}.position.x", unit = "m" }}  # {short(msgtype)}',
+            f'east = {{ topic = "{topic}", field = "{base}.position.y", unit = "m" }}',
+            f'heading = {{ topic = "{topic}", field = "{base}.orientation", transform = "quaternion_yaw", unit = "rad" }}',
+        ]  # fmt: skip
+        lines += [f"# another pose source: {t} ({short(m)})" for t, m in poses[1:]]
+    else:
+        lines.append(
+            "# no pose topic found (PoseStamped, PoseWithCovarianceStamped or Odometry): map north/east/heading by hand"
+        )
+    if twists:
+        topic, msgtype = twists[0]
+        base = _TWIST_FIELDS[short(msgtype)]
+        lines += [
+            f'u = {{ topic = "{topic}", field = "{base}.linear.x", unit = "m/s" }}  # {short(msgtype)}, body frame',
+            f'v = {{ topic = "{topic}", field = "{base}.linear.y", unit = "m/s" }}',
+            f'r = {{ topic = "{topic}", field = "{base}.angular.z", unit = "rad/s" }}',
+        ]  # fmt: skip
+    fixes = [t for t, m in topics if short(m) == "sensor_msgs/NavSatFix"]
+    for t in fixes:
+        lines.append(
+            f"# {t} (sensor_msgs/NavSatFix): latitude/longitude are not a pose source yet; use a local pose topic"
+        )
+    used = {t for t, _ in poses[:1] + twists[:1]}
+    rest = [(t, m) for t, m in sorted(topics) if t not in used]
+    if rest:
+        lines += ["", "# other topics in the log (map them by hand if they carry a signal):"]
+        lines += [f"#   {t}  {short(m)}" for t, m in rest]
+    return "\n".join(lines) + "\n"

@@ -163,7 +163,7 @@ def demo(
         analyze([log_path], db=out_dir / "trials.duckdb", map_file=None, topics=None, scenario=name, method="ocp",
                 nominal_voltage=None, as_json=False, plots=None, export_parquet=None, export_csv=None, salvage=False,
                 rrd=out_dir / f"{name}.rrd", spawn=False, window=None, include_topic=None, exclude_topic=None,
-                include_heavy=False, recursive=False)  # fmt: skip
+                include_heavy=False, recursive=False, suggest_topics=False)  # fmt: skip
     if failed:
         for f in failed:
             typer.echo(f"dock demo: {f}", err=True)

@@ -85,3 +85,17 @@ def test_log_info_prints_a_table(run_cli):
     code, out, err = run_cli("log", "info", GOLDEN_S1)
     assert code == 0, err
     assert "1971 messages" in out and "/navigation/pose" in out and "metadata dock" in out
+
+
+def test_suggest_topics_drafts_a_topic_map_that_analyze_accepts(run_cli, tmp_path):
+    bag = shared_path("external", "bags", "ros1", "robot_localization-test1.bag")
+    code, out, err = run_cli("analyze", bag, "--suggest-topics")
+    assert code == 0, err
+    assert 'north = { topic = "/husky_velocity_controller/odom", field = "pose.pose.position.x"' in out
+    assert "/fix (sensor_msgs/NavSatFix)" in out
+    draft = tmp_path / "draft.toml"
+    draft.write_text(out)
+    code, out, err = run_cli("analyze", bag, "--db", tmp_path / "s.duckdb", "--topic-map", draft, "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert {"north", "east", "heading", "u", "v", "r"} <= set(doc["signals"]["found"])
