@@ -95,8 +95,10 @@ def test_an_ingest_killed_part_way_leaves_no_rows_behind(tmp_path, run_cli):
     assert proc.returncode == 9, proc.stderr
     import duckdb
 
+    from analytics.sql import ident
+
     raw = duckdb.connect(str(db), read_only=True)  # what the killed process left: committed batches
-    left = sum(raw.execute(f'SELECT count(*) FROM "{t}"').fetchone()[0]
+    left = sum(raw.execute("SELECT count(*) FROM " + ident(t)).fetchone()[0]
                for (t,) in raw.execute("SELECT table_name FROM tables").fetchall())  # fmt: skip
     assert raw.execute("SELECT count(*) FROM runs").fetchone()[0] == 0 and left > 0
     raw.close()
