@@ -167,7 +167,9 @@ def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour:
     found, missing = {}, {}
 
     def get(name, spec, keep_nan=False):
-        series, reason = load_series(con, run_id, spec, keep_nan=keep_nan)
+        series, reason = load_series(
+            con, run_id, spec, keep_nan=keep_nan, origin=harbour.origin if harbour else None
+        )
         if series is None:
             missing[name] = reason
         else:

@@ -47,14 +47,22 @@ class TopicMap:
     source: str
 
 
+# quaternion_yaw: <field>.x/.y/.z/.w -> yaw about the down axis. geodetic_north / geodetic_east:
+# <field> is a latitude [deg] beside a `longitude` field (sensor_msgs/NavSatFix), converted to NED
+# [m] at the map's origin with pymap3d (the map's geodetic origin; milliAmpere's `piren` by default)
+TRANSFORMS = ("", "quaternion_yaw", "geodetic_north", "geodetic_east")
+
+
 def _spec(entry, where: str) -> SignalSpec:
     if not isinstance(entry, dict) or "topic" not in entry or "field" not in entry:
         raise InputError(f"{where}: each signal needs a topic and a field")
     unknown = set(entry) - {"topic", "field", "unit", "transform"}
     if unknown:
         raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}")
-    if entry.get("transform", "") not in ("", "quaternion_yaw"):
-        raise InputError(f"{where}: transform must be 'quaternion_yaw' or absent")
+    if entry.get("transform", "") not in TRANSFORMS:
+        raise InputError(
+            f"{where}: transform must be one of {', '.join(t for t in TRANSFORMS if t)} or absent"
+        )
     fields = entry["field"] if isinstance(entry["field"], list) else [entry["field"]]
     if not fields or not all(isinstance(f, str) and f for f in fields):
         raise InputError(f"{where}: field must be a field path or a list of them (tried in order)")
@@ -116,8 +124,10 @@ def _columns(con, table: str) -> set[str]:
     }
 
 
-def load_series(con, run_id: int, spec: SignalSpec, keep_nan: bool = False) -> tuple[Series | None, str]:
-    """(series, "") or (None, reason) for one signal of a run."""
+def load_series(con, run_id: int, spec: SignalSpec, keep_nan: bool = False,
+                origin: tuple[float, float] | None = None) -> tuple[Series | None, str]:  # fmt: skip
+    """(series, "") or (None, reason) for one signal of a run. `origin` (lat, lon [deg]) is where
+    geodetic transforms put NED's origin (default: milliAmpere's `piren` frame)."""
     found = run_sql(
         con,
         "SELECT table_name, message_count FROM topics WHERE run_id = ? AND topic = ?",
@@ -131,6 +141,9 @@ def load_series(con, run_id: int, spec: SignalSpec, keep_nan: bool = False) -> t
     cols = _columns(con, table)
     if spec.transform == "quaternion_yaw":
         need = [f"{spec.field}.{c}" for c in "xyzw"]
+    elif spec.transform.startswith("geodetic_"):
+        prefix = spec.field.rpartition(".")[0]
+        need = [spec.field, f"{prefix}.longitude" if prefix else "longitude"]
     else:
         need = [spec.field]
     missing = [c for c in need if c not in cols]
@@ -155,6 +168,14 @@ def load_series(con, run_id: int, spec: SignalSpec, keep_nan: bool = False) -> t
     if spec.transform == "quaternion_yaw":
         x, y, z, w = vals
         v = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    elif spec.transform.startswith("geodetic_"):
+        import pymap3d
+
+        from planner_service.maps import PIREN_ORIGIN
+
+        lat0, lon0 = origin or PIREN_ORIGIN
+        n, e, _ = pymap3d.geodetic2ned(vals[0], vals[1], 0.0, lat0, lon0, 0.0)
+        v = np.asarray(n if spec.transform == "geodetic_north" else e, dtype=float)
     else:
         v = vals[0]
     if spec.unit == "deg":
@@ -189,7 +210,8 @@ _TWIST_FIELDS = {
 def suggest_topic_map(topics: list[tuple[str, str]]) -> str:
     """A draft topic-map TOML for a log's (topic, type) pairs: pose and body velocity from
     PoseStamped / PoseWithCovarianceStamped / Odometry / TwistStamped topics (the first by name,
-    alternatives as comments), everything else listed as a comment to map by hand."""
+    alternatives as comments), else the position from a NavSatFix (geodetic, NED at the map origin)
+    and the heading from an Imu; everything else listed as a comment to map by hand."""
 
     def short(msgtype: str) -> str:
         return msgtype.replace("/msg/", "/")
@@ -211,9 +233,20 @@ def suggest_topic_map(topics: list[tuple[str, str]]) -> str:
             f'heading = {{ topic = "{topic}", field = "{base}.orientation", transform = "quaternion_yaw", unit = "rad" }}',
         ]  # fmt: skip
         lines += [f"# another pose source: {t} ({short(m)})" for t, m in poses[1:]]
+    elif fixes := [t for t, m in topics if short(m) == "sensor_msgs/NavSatFix"]:
+        imus = [t for t, m in topics if short(m) == "sensor_msgs/Imu"]
+        lines += [
+            f'north = {{ topic = "{fixes[0]}", field = "latitude", transform = "geodetic_north", unit = "m" }}  # NavSatFix, NED at the map origin',
+            f'east = {{ topic = "{fixes[0]}", field = "latitude", transform = "geodetic_east", unit = "m" }}',
+        ]  # fmt: skip
+        if imus:
+            lines.append(f'heading = {{ topic = "{imus[0]}", field = "orientation", transform = "quaternion_yaw", unit = "rad" }}'
+                         "  # Imu: check it is yaw about down (NED), not ENU")  # fmt: skip
+        else:
+            lines.append("# no heading source found (NavSatFix has none): map heading by hand")
     else:
         lines.append(
-            "# no pose topic found (PoseStamped, PoseWithCovarianceStamped or Odometry): map north/east/heading by hand"
+            "# no pose topic found (PoseStamped, PoseWithCovarianceStamped, Odometry or NavSatFix): map it by hand"
         )
     if twists:
         topic, msgtype = twists[0]
@@ -223,12 +256,9 @@ def suggest_topic_map(topics: list[tuple[str, str]]) -> str:
             f'v = {{ topic = "{topic}", field = "{base}.linear.y", unit = "m/s" }}',
             f'r = {{ topic = "{topic}", field = "{base}.angular.z", unit = "rad/s" }}',
         ]  # fmt: skip
-    fixes = [t for t, m in topics if short(m) == "sensor_msgs/NavSatFix"]
-    for t in fixes:
-        lines.append(
-            f"# {t} (sensor_msgs/NavSatFix): latitude/longitude are not a pose source yet; use a local pose topic"
-        )
     used = {t for t, _ in poses[:1] + twists[:1]}
+    if not poses:
+        used |= {t for t, m in topics if short(m) in ("sensor_msgs/NavSatFix", "sensor_msgs/Imu")}
     rest = [(t, m) for t, m in sorted(topics) if t not in used]
     if rest:
         lines += ["", "# other topics in the log (map them by hand if they carry a signal):"]

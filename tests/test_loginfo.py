@@ -92,10 +92,35 @@ def test_suggest_topics_drafts_a_topic_map_that_analyze_accepts(run_cli, tmp_pat
     code, out, err = run_cli("analyze", bag, "--suggest-topics")
     assert code == 0, err
     assert 'north = { topic = "/husky_velocity_controller/odom", field = "pose.pose.position.x"' in out
-    assert "/fix (sensor_msgs/NavSatFix)" in out
+    assert "/fix  sensor_msgs/NavSatFix" in out  # listed: an Odometry pose comes first
     draft = tmp_path / "draft.toml"
     draft.write_text(out)
     code, out, err = run_cli("analyze", bag, "--db", tmp_path / "s.duckdb", "--topic-map", draft, "--json")
     assert code == 0, err
     doc = json.loads(out)
     assert {"north", "east", "heading", "u", "v", "r"} <= set(doc["signals"]["found"])
+
+
+def test_a_navsatfix_position_is_converted_to_ned_at_the_map_origin(tmp_path):
+    import numpy as np
+    import pymap3d
+
+    from analytics.ingest import connect, ingest, run_sql
+    from analytics.topicmap import SignalSpec, load_series, suggest_topic_map
+
+    draft = suggest_topic_map([("/fix", "sensor_msgs/msg/NavSatFix"), ("/imu/data", "sensor_msgs/msg/Imu")])
+    assert 'north = { topic = "/fix", field = "latitude", transform = "geodetic_north"' in draft
+    assert 'heading = { topic = "/imu/data", field = "orientation", transform = "quaternion_yaw"' in draft
+    bag = shared_path("external", "bags", "ros1", "robot_localization-test1.bag")
+    con = connect(tmp_path / "g.duckdb")
+    run_id = ingest(con, bag).run_id
+    origin = (40.0, -83.0)  # any geodetic origin: the map's
+    north, why = load_series(
+        con, run_id, SignalSpec("/fix", "latitude", "m", "geodetic_north"), origin=origin
+    )
+    east, _ = load_series(con, run_id, SignalSpec("/fix", "latitude", "m", "geodetic_east"), origin=origin)
+    assert north is not None, why
+    lat, lon = run_sql(con, "SELECT latitude, longitude FROM t_fix ORDER BY arrival LIMIT 1")[0]
+    con.close()
+    n, e, _ = pymap3d.geodetic2ned(lat, lon, 0.0, *origin, 0.0)
+    assert np.isclose(north.values[0], n, atol=1e-6) and np.isclose(east.values[0], e, atol=1e-6)
