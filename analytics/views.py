@@ -15,6 +15,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from analytics.analyze import UNITS as METRIC_UNITS
 from planner_service.maps import HarbourMap
 from sim.vessel import VesselParams, hull_outline
 
@@ -94,9 +95,22 @@ def _strips_over_time(entity: str, d: ViewData, strips: list[np.ndarray], per_ro
     )  # fmt: skip
 
 
-def _series(entity: str, d: ViewData, values: np.ndarray) -> None:
+SERIES_COLOURS = [
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+]
+
+
+def _series(entity: str, d: ViewData, values: np.ndarray, label: str = "", colour=None) -> None:
+    """A time series, named (with its unit) and coloured once, statically, as a SeriesLines style."""
     ok = np.isfinite(values)
     if ok.any():
+        name = label or entity.rsplit("/", 1)[-1]
+        rr.log(entity, rr.SeriesLines(names=[name], colors=[colour or SERIES_COLOURS[0]]), static=True)
         rr.send_columns(
             entity,
             indexes=_time_columns(d, np.flatnonzero(ok)),
@@ -191,8 +205,10 @@ def log_views(
         cr, sr = np.cos(d.ref[2]), np.sin(d.ref[2])
         surge, sway = cr * dn + sr * de, -sr * dn + cr * de
         yaw = np.degrees(np.remainder(d.pose[2] - d.ref[2] + np.pi, 2 * np.pi) - np.pi)
-        for name, values in (("surge_m", surge), ("sway_m", sway), ("yaw_deg", yaw)):
-            _series(f"monitor/deviation/{name}", d, values)
+        for k, (name, values, label) in enumerate((("surge_m", surge, "surge deviation [m]"),
+                                                    ("sway_m", sway, "sway deviation [m]"),
+                                                    ("yaw_deg", yaw, "heading deviation [deg]"))):  # fmt: skip
+            _series(f"monitor/deviation/{name}", d, values, label, SERIES_COLOURS[k])
         logged.append("monitor/deviation")
         for frame in ("ned", "body"):
             rel_pose = (
@@ -242,15 +258,24 @@ def log_views(
             logged.append(f"monitor/{frame}")
     # --- power, metrics, thrusters
     if d.power_pct is not None:
-        _series("power/percent_of_max", d, d.power_pct)
+        _series(
+            "power/percent_of_max",
+            d,
+            d.power_pct,
+            f"{d.power_label or 'power'} [% of max]",
+            SERIES_COLOURS[1],
+        )
         logged.append("power/percent_of_max")
-    for name, values in d.metrics.items():
-        _series(f"metrics/{name}", d, values)
+    for k, (name, values) in enumerate(d.metrics.items()):
+        _series(f"metrics/{name}", d, values, f"{name} [{METRIC_UNITS.get(name, '-')}]",
+                SERIES_COLOURS[k % len(SERIES_COLOURS)])  # fmt: skip
         logged.append(f"metrics/{name}")
     for label, arr, scale in (("rpm", d.rpm, 1.0), ("azimuth_deg", d.azimuth, 180 / np.pi)):
         if arr is not None:
             for i, row in enumerate(arr):
-                _series(f"thrusters/{i + 1}/{label}", d, row * scale)
+                unit = "rpm" if label == "rpm" else "deg"
+                _series(f"thrusters/{i + 1}/{label}", d, row * scale, f"thruster {i + 1} {label.split('_')[0]} [{unit}]",
+                        SERIES_COLOURS[i % len(SERIES_COLOURS)])  # fmt: skip
             logged.append(f"thrusters/*/{label}")
     return logged
 
@@ -274,7 +299,14 @@ def blueprint(d: ViewData) -> rrb.Blueprint:
                     end=rrb.TimeRangeBoundary.cursor_relative(),
                 ),
             ),  # fmt: skip
-            rrb.TimeSeriesView(name="Metrics", origin="metrics"),
+            rrb.Grid(
+                *[rrb.TimeSeriesView(name=name, origin=f"metrics/{name}") for name in d.metrics],
+                name="Metrics",
+            )
+            if d.metrics
+            else rrb.TimeSeriesView(
+                name="Metrics", origin="metrics"
+            ),  # each metric in its own plot: scales differ 10^4
             rrb.TimeSeriesView(name="Thrusters", origin="thrusters"),
             rrb.TextDocumentView(name="Info", origin="info"),
         ),

@@ -22,11 +22,29 @@ def strict_rerun():
     rr.set_strict_mode(False)
 
 
+def _style_only(chunk) -> bool:
+    """A static chunk holding only a series' style (name and colour), not data."""
+    names = [f.name for f in chunk.to_record_batch().schema if f.name != "rerun.controls.RowId"]
+    return chunk.is_static and bool(names) and all(n.startswith("SeriesLines:") for n in names)
+
+
 def rows_per_entity(path: Path) -> Counter:
+    """Rows per entity; a series' static style row (name, colour) is not counted."""
     rows = Counter()
     for chunk in rc.RrdReader(path).store().stream():
-        rows[chunk.entity_path] += chunk.num_rows
+        if not _style_only(chunk):
+            rows[chunk.entity_path] += chunk.num_rows
     return rows
+
+
+def series_styles(path: Path) -> dict[str, list[str]]:
+    """entity -> the names its SeriesLines style gives it."""
+    out = {}
+    for chunk in rc.RrdReader(path).store().stream():
+        if _style_only(chunk):
+            batch = chunk.to_record_batch()
+            out[chunk.entity_path] = [str(x) for x in batch.column("SeriesLines:names").to_pylist()[0]]
+    return out
 
 
 def verify(path: Path) -> None:
@@ -66,6 +84,11 @@ def test_view_of_a_simulated_log(run_cli, plans, params, tmp_path):
     assert rows["/power/percent_of_max"] == K and rows["/thrusters/1/rpm"] == K
     assert rows["/map/vessel"] == len(range(0, K, 10))  # spatial views at 1 Hz
     assert rows["/map/remaining"] == rows["/map/vessel"] and rows["/monitor/ned/force"] == rows["/map/vessel"]
+    styles = series_styles(rrd)  # every series is named with its unit
+    assert styles["/metrics/E_elec_kJ"] == ["E_elec_kJ [kJ]"] and styles["/thrusters/1/rpm"] == [
+        "thruster 1 rpm [rpm]"
+    ]
+    assert styles["/monitor/deviation/yaw_deg"] == ["heading deviation [deg]"]
     verify(rrd)
 
 
