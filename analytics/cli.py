@@ -115,7 +115,7 @@ def analyze(
     """
     from analytics.analyze import Window, analyze_run, metadata_frame, parse_window, store_metrics
     from analytics.export import write_signals_csv
-    from analytics.ingest import TopicFilter, connect, discard_run, ingest, run_sql, table_names
+    from analytics.ingest import TopicFilter, completing, connect, ingest, run_sql
     from analytics.ingest import export_parquet as export
     from analytics.reader import expand_logs
     from analytics.topicmap import load_topic_map
@@ -160,7 +160,7 @@ def analyze(
                 # run's transaction open
                 result = ingest(con, log, salvage=salvage, labels=labels, transaction=False, topics=topic_filter,
                                 progress=lambda n: bar.update(task, description=f"ingesting {log.name}: {n} messages"))  # fmt: skip
-                try:
+                with completing(con, result):
                     if not result.new and (scenario or method):
                         run_sql(con, "UPDATE runs SET scenario = coalesce(nullif(?, ''), scenario), "
                                 "method = coalesce(nullif(?, ''), method) WHERE run_id = ?", [scenario or "", method or "", result.run_id])  # fmt: skip
@@ -185,12 +185,6 @@ def analyze(
                         iae_window,
                     )
                     store_metrics(con, analysis, transaction=False)
-                    con.commit()
-                except BaseException:
-                    con.rollback()
-                    if result.new:
-                        discard_run(con, result.run_id, table_names(con))
-                    raise
                 written = export(con, result.run_id, export_parquet) if export_parquet else []
                 csv_written = write_signals_csv(analysis, export_csv) if export_csv else None
             if plots:

@@ -18,6 +18,7 @@ import datetime as dt
 import json
 import re
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -94,6 +95,20 @@ def discard_orphans(con) -> None:
     for table in table_names(con):
         if table in have:
             run_sql(con, f"DELETE FROM {ident(table)} WHERE run_id NOT IN (SELECT run_id FROM runs)")
+
+
+@contextmanager
+def completing(con, result: IngestResult):
+    """Finish what `ingest(..., transaction=False)` left open: commit the run's catalog rows with
+    whatever the block stores (its metrics), or roll back and delete the run's topic rows."""
+    try:
+        yield
+        con.commit()
+    except BaseException:
+        con.rollback()
+        if result.new:
+            discard_run(con, result.run_id, table_names(con))
+        raise
 
 
 def discard_run(con, run_id: int, tables) -> None:

@@ -207,7 +207,7 @@ def provenance_record(tool: str, seed: int) -> dict[str, str]:
 def run_study(out_dir: Path, runs: list[Run], jobs: int, progress=None) -> list[dict]:
     """Fly every run (in parallel), then ingest and analyse the logs; returns one record per run."""
     from analytics.analyze import analyze_run, store_metrics
-    from analytics.ingest import connect, discard_run, ingest, table_names
+    from analytics.ingest import completing, connect, ingest
     from analytics.topicmap import load_topic_map
     from planner_service import DEFAULT_MAP
     from planner_service.maps import load_map
@@ -238,15 +238,9 @@ def run_study(out_dir: Path, runs: list[Run], jobs: int, progress=None) -> list[
             res = ingest(
                 con, info["log"], labels={"scenario": r.scenario, "method": r.label}, transaction=False
             )
-            try:
+            with completing(con, res):
                 a = analyze_run(con, res.run_id, tmap, params, harbour, window=IAE_WINDOW)
                 store_metrics(con, a, transaction=False)
-                con.commit()
-            except BaseException:
-                con.rollback()
-                if res.new:
-                    discard_run(con, res.run_id, table_names(con))
-                raise
             rec.update(window=a.window, metrics=a.to_json()["metrics"], unavailable=a.to_json()["unavailable"], plan=info.get("plan"),
                        sim=info["sim"], log=info["log"], run_id=res.run_id, analysis=a)  # fmt: skip
             records.append(rec)
