@@ -483,15 +483,17 @@ def log_info_command(
         doc = docs[-1]
         out.print(f"[bold]{escape(str(path))}[/]: {info.format}, {info.files} file(s), {info.size_bytes / 1e6:.1f} MB, "
                   f"{info.messages} messages, {info.duration_s:.1f} s ({doc['start_utc']} .. {doc['end_utc']}); "
-                  f"from the {escape(info.source)}")  # fmt: skip
+                  f"from the {escape(info.source)}", soft_wrap=True)  # fmt: skip
         t = Table()
+        widest = {"topic": max((len(x.topic) for x in info.topics), default=5),
+                  "type": max((len(x.msgtype) for x in info.topics), default=4)}  # fmt: skip
         for col, justify in (
             ("topic", "left"),
             ("type", "left"),
             ("messages", "right"),
             ("rate [Hz]", "right"),
         ):
-            t.add_column(col, justify=justify)
+            t.add_column(col, justify=justify, no_wrap=True, min_width=widest.get(col))  # names never cut
         for ti in info.topics:
             t.add_row(
                 escape(ti.topic),
@@ -503,7 +505,8 @@ def log_info_command(
         for name, record in info.metadata.items():
             out.print(
                 f"metadata {escape(name)}: "
-                + ", ".join(f"{escape(k)}={escape(str(v))}" for k, v in record.items())
+                + ", ".join(f"{escape(k)}={escape(str(v))}" for k, v in record.items()),
+                soft_wrap=True,  # one line per record, whatever the width (grep-able)
             )
     if as_json:
         typer.echo(json.dumps(docs))

@@ -84,7 +84,8 @@ def test_log_info_names_a_bad_file_and_still_shows_the_others(run_cli, tmp_path)
 def test_log_info_prints_a_table(run_cli):
     code, out, err = run_cli("log", "info", GOLDEN_S1)
     assert code == 0, err
-    assert "1971 messages" in out and "/navigation/pose" in out and "metadata dock" in out
+    assert "1971 messages, 96.0 s" in out.splitlines()[0]  # the header is one line, whatever the width
+    assert "/navigation/pose" in out and "metadata dock: tool=dock study" in out
 
 
 def test_suggest_topics_drafts_a_topic_map_that_analyze_accepts(run_cli, tmp_path):
