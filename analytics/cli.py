@@ -219,7 +219,7 @@ def analyze(
         for topic, a in result.time_anomalies.items():
             out.print(f"warning: {escape(topic)}: {a['backwards']} sample(s) stamped earlier than one before them "
                       f"(up to {a['max_step_back_s']:.3g} s back; left out of the signals), {a['duplicates']} "
-                      "duplicated stamp(s) (the last kept)")  # fmt: skip
+                      "duplicated stamp(s) (the last kept)", soft_wrap=True)  # fmt: skip
         for k, reason in analysis.unavailable.items():
             out.print(f"unavailable: {k}: {escape(reason)}")
         for k, f in analysis.filter.items():

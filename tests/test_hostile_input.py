@@ -397,4 +397,4 @@ def test_stamps_that_go_back_or_repeat_are_counted_and_kept_out_of_the_metrics(r
             if isinstance(value, float):
                 assert runs[name]["metrics"][key] == pytest.approx(value, rel=1e-9, abs=1e-12), (name, key)
     code, out, err = run_cli("analyze", tmp_path / "back.mcap", "--db", tmp_path / "w.duckdb")
-    assert code == 0 and "stamped earlier than one before them" in out + err
+    assert code == 0 and "stamped earlier than one before them" in " ".join((out + err).split())
