@@ -26,16 +26,37 @@ from analytics.ingest import run_sql
 from analytics.sql import ident
 from analytics.topicmap import TopicMap, load_series, thruster_indices
 from planner_service.maps import HarbourMap
-from planner_service.obstacles import sector_box, sector_obstacles
+from planner_service.obstacles import land_rectangles_around
 from planner_service.verify import hull_clearance
 from sim.errors import InputError
 from sim.vessel import VesselParams
 
-METRIC_KEYS = ("E_elec_kJ", "E_mech", "IAE", "IAEW", "DNO_min_m", "clearance_min_m", "C", "AWT",
-               "contacts", "impact_speed_max_mps", "berthing_speed_mps")  # fmt: skip
-UNITS = {"E_elec_kJ": "kJ", "E_mech": "s (full-speed equivalent)", "IAE": "s", "IAEW": "s kJ",
-         "DNO_min_m": "m", "clearance_min_m": "m", "C": "s", "AWT": "s", "contacts": "events",
-         "impact_speed_max_mps": "m/s", "berthing_speed_mps": "m/s"}  # fmt: skip
+METRIC_KEYS = (
+    "E_elec_kJ",
+    "E_mech",
+    "IAE",
+    "IAEW",
+    "DNO_min_m",
+    "clearance_min_m",
+    "C",
+    "AWT",
+    "contacts",
+    "impact_speed_max_mps",
+    "berthing_speed_mps",
+)
+UNITS = {
+    "E_elec_kJ": "kJ",
+    "E_mech": "s (full-speed equivalent)",
+    "IAE": "s",
+    "IAEW": "s kJ",
+    "DNO_min_m": "m",
+    "clearance_min_m": "m",
+    "C": "s",
+    "AWT": "s",
+    "contacts": "events",
+    "impact_speed_max_mps": "m/s",
+    "berthing_speed_mps": "m/s",
+}
 BERTHING_KEYS = ("contacts", "impact_speed_max_mps", "berthing_speed_mps")
 
 
@@ -66,8 +87,19 @@ class RunAnalysis:
 
 
 def run_info(con, run_id: int) -> dict:
-    cols = ["run_id", "file", "sha256", "format", "start_ns", "end_ns", "message_count", "scenario", "method",
-            "partial", "partial_reason"]  # fmt: skip
+    cols = [
+        "run_id",
+        "file",
+        "sha256",
+        "format",
+        "start_ns",
+        "end_ns",
+        "message_count",
+        "scenario",
+        "method",
+        "partial",
+        "partial_reason",
+    ]
     row = run_sql(con, f"SELECT {', '.join(cols)} FROM runs WHERE run_id = ?", [run_id])[0]
     return dict(zip(cols, row))
 
@@ -159,9 +191,16 @@ def _window_bounds(w: Window, t, north, east, heading, goal) -> tuple[float, flo
     return w.start, max(end, w.start), note
 
 
-def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour: HarbourMap | None,
-                nominal_voltage: float | None = None, harbour_reason: str = "",
-                window: Window = Window()) -> RunAnalysis:  # fmt: skip
+def analyze_run(
+    con,
+    run_id: int,
+    tmap: TopicMap,
+    params: VesselParams,
+    harbour: HarbourMap | None,
+    nominal_voltage: float | None = None,
+    harbour_reason: str = "",
+    window: Window = Window(),
+) -> RunAnalysis:
     info = run_info(con, run_id)
     topics = {r[0] for r in run_sql(con, "SELECT topic FROM topics WHERE run_id = ?", [run_id])}
     found, missing = {}, {}
@@ -220,9 +259,11 @@ def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour:
             a.notes.append("E_elec is computed with an assumed voltage")
         for i, src in sources.items():
             if src.get("plausibility", {}).get("flagged"):
-                a.notes.append(f"E_elec: thruster {i}'s electrical energy is {src['plausibility']['ratio']:.1f}x its "
-                               f"shaft-power estimate (k_P|n|^3/eta; plausible within {PLAUSIBILITY_FACTOR:g}x): "
-                               f"check {src['power']} (a bank's total current logged per motor?)")  # fmt: skip
+                a.notes.append(
+                    f"E_elec: thruster {i}'s electrical energy is {src['plausibility']['ratio']:.1f}x its "
+                    f"shaft-power estimate (k_P|n|^3/eta; plausible within {PLAUSIBILITY_FACTOR:g}x): "
+                    f"check {src['power']} (a bank's total current logged per motor?)"
+                )
     else:
         unavailable("E_elec_kJ", pose_reason if not pose_ok else elec_reason)
     if pose_ok and idx and len(rpm) == len(idx):
@@ -234,10 +275,21 @@ def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour:
     # --- tracking
     ref_ok = all(sig[k] is not None for k in ("ref_north", "ref_east", "ref_heading"))
     if pose_ok and ref_ok:
-        p_e, psi_e = M.tracking_error(north, east, np.remainder(heading, 2 * np.pi), _interp(t_ns, sig["ref_north"]),
-                                      _interp(t_ns, sig["ref_east"]), _interp(t_ns, sig["ref_heading"], unwrap=True))  # fmt: skip
-        a.series.update(p_e=p_e, psi_e=psi_e, ref_north=_interp(t_ns, sig["ref_north"]),
-                        ref_east=_interp(t_ns, sig["ref_east"]), ref_heading=_interp(t_ns, sig["ref_heading"], unwrap=True))  # fmt: skip
+        p_e, psi_e = M.tracking_error(
+            north,
+            east,
+            np.remainder(heading, 2 * np.pi),
+            _interp(t_ns, sig["ref_north"]),
+            _interp(t_ns, sig["ref_east"]),
+            _interp(t_ns, sig["ref_heading"], unwrap=True),
+        )
+        a.series.update(
+            p_e=p_e,
+            psi_e=psi_e,
+            ref_north=_interp(t_ns, sig["ref_north"]),
+            ref_east=_interp(t_ns, sig["ref_east"]),
+            ref_heading=_interp(t_ns, sig["ref_heading"], unwrap=True),
+        )
         v = M.iae(t, p_e, psi_e)
         goal = _goal(sig, a.series)
         t0w, t1w, note = _window_bounds(window, t, north, east, np.remainder(heading, 2 * np.pi), goal)
@@ -254,17 +306,19 @@ def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour:
         else:
             unavailable("IAEW", "needs E_elec: " + a.unavailable["E_elec_kJ"])
     else:
-        reason = pose_reason if not pose_ok else "needs the reference pose: " + "; ".join(
-            missing[k] for k in ("ref_north", "ref_east", "ref_heading") if k in missing)  # fmt: skip
+        reason = (
+            pose_reason
+            if not pose_ok
+            else "needs the reference pose: "
+            + "; ".join(missing[k] for k in ("ref_north", "ref_east", "ref_heading") if k in missing)
+        )
         unavailable("IAE", reason)
         unavailable("IAEW", reason)
 
     # --- obstacles
     if pose_ok and harbour is not None:
         track = np.c_[north, east]
-        obs = sector_obstacles(harbour, sector_box(track, 30.0))
-        real = np.array([pid != "fence" for pid in obs.polygon_ids])
-        d = M.dno(north, east, M.obstacle_points(obs.rects[real]))
+        d = M.dno(north, east, M.obstacle_points(land_rectangles_around(harbour, track)))
         a.series["DNO_m"], a.metrics["DNO_min_m"] = d, float(d.min())
         states = np.zeros((6, len(t)))
         states[0], states[1], states[2] = north, east, heading
@@ -292,8 +346,12 @@ def analyze_run(con, run_id: int, tmap: TopicMap, params: VesselParams, harbour:
         c = M.comfort(t, *(_interp(t_ns, sig[k]) for k in ("u", "v", "r")))
         a.series["C"], a.metrics["C"] = c, float(c[-1])
     else:
-        unavailable("C", pose_reason if not pose_ok else "needs the body velocity: " + "; ".join(
-            missing[k] for k in ("u", "v", "r") if k in missing))  # fmt: skip
+        unavailable(
+            "C",
+            pose_reason
+            if not pose_ok
+            else "needs the body velocity: " + "; ".join(missing[k] for k in ("u", "v", "r") if k in missing),
+        )
     if pose_ok and idx and len(rpm) == len(az) == len(idx):
         w = M.wear_and_tear(t, np.array(rpm), np.array(az))
         a.series["AWT"], a.metrics["AWT"] = w, float(w[-1])
@@ -338,8 +396,12 @@ def _electrical_power(con, run_id, tmap, params, idx, t_ns, t, rpm, nominal_volt
                 a.signals["found"][f"{k}_{i}"] = f"{specs[k].topic} {ch[k].source}"
         for k in ("voltage", "current"):
             if ch[k].values is not None:
-                a.filter[f"{k}_{i}"] = {"replaced": ch[k].replaced, "samples": ch[k].samples, "source": ch[k].source,
-                                        "valid_range": list(RANGES[k])}  # fmt: skip
+                a.filter[f"{k}_{i}"] = {
+                    "replaced": ch[k].replaced,
+                    "samples": ch[k].samples,
+                    "source": ch[k].source,
+                    "valid_range": list(RANGES[k]),
+                }
         v, c, p = ch["voltage"], ch["current"], ch["power"]
         if c.values is not None and v.values is None and nominal_voltage is not None:
             volts = np.full(len(t), float(nominal_voltage))
@@ -351,15 +413,18 @@ def _electrical_power(con, run_id, tmap, params, idx, t_ns, t, rpm, nominal_volt
         elif v.values is not None and c.values is not None:
             info["power"] = f"{v.source} x {c.source}"
             p_i = np.interp(t_ns.astype(float), v.t_ns.astype(float), v.values) * np.interp(
-                t_ns.astype(float), c.t_ns.astype(float), c.values)  # fmt: skip
+                t_ns.astype(float), c.t_ns.astype(float), c.values
+            )
         elif p.values is not None:
             info["power"] = p.source
             p_i = np.interp(t_ns.astype(float), p.t_ns.astype(float), p.values)
         else:
             k = "voltage" if v.values is None else "current"
             why = "; ".join(f"{f}: {d}" for f, d in {**ch[k].missing, **ch[k].dead}.items()) or "no channel"
-            reasons.append(f"{k}_{i}: no live channel ({why})"
-                           + (" (pass --nominal-voltage V to assume one)" if k == "voltage" else ""))  # fmt: skip
+            reasons.append(
+                f"{k}_{i}: no live channel ({why})"
+                + (" (pass --nominal-voltage V to assume one)" if k == "voltage" else "")
+            )
             a.signals["electrical"][str(i)] = info
             continue
         if speed is not None:
@@ -382,8 +447,11 @@ def store_metrics(con, a: RunAnalysis, transaction: bool = True) -> None:
     try:
         run_sql(con, "DELETE FROM metrics WHERE run_id = ?", [a.run["run_id"]])
         for k in METRIC_KEYS:
-            run_sql(con, "INSERT INTO metrics VALUES (?, ?, ?, ?, ?, ?)",
-                    [a.run["run_id"], k, a.metrics.get(k), UNITS[k], a.unavailable.get(k), now])  # fmt: skip
+            run_sql(
+                con,
+                "INSERT INTO metrics VALUES (?, ?, ?, ?, ?, ?)",
+                [a.run["run_id"], k, a.metrics.get(k), UNITS[k], a.unavailable.get(k), now],
+            )
         run_sql(
             con,
             "CREATE TABLE IF NOT EXISTS signal_sources (run_id INTEGER, thruster VARCHAR, source VARCHAR)",

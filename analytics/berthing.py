@@ -57,14 +57,21 @@ def approach_speed(params: VesselParams, harbour: HarbourMap, state: np.ndarray)
     return float((vn * d[0] + ve * d[1]) / max(dist, 1e-9))
 
 
-def berthing_metrics(params: VesselParams, harbour: HarbourMap, t: np.ndarray, states: np.ndarray,
-                     clearance: np.ndarray) -> tuple[dict[str, float | None], dict[str, str], list[dict]]:  # fmt: skip
+def berthing_metrics(
+    params: VesselParams, harbour: HarbourMap, t: np.ndarray, states: np.ndarray, clearance: np.ndarray
+) -> tuple[dict[str, float | None], dict[str, str], list[dict]]:
     """(metrics, unavailable reasons, contact events) for states (6, K) with u, v, r filled in."""
     events = []
     for k in contact_onsets(t, clearance):
         before = max(k - 1, 0)
-        events.append({"t_s": float(t[k]), "north": float(states[0, k]), "east": float(states[1, k]),
-                       "impact_speed_mps": max(approach_speed(params, harbour, states[:, before]), 0.0)})  # fmt: skip
+        events.append(
+            {
+                "t_s": float(t[k]),
+                "north": float(states[0, k]),
+                "east": float(states[1, k]),
+                "impact_speed_mps": max(approach_speed(params, harbour, states[:, before]), 0.0),
+            }
+        )
     metrics: dict[str, float | None] = {
         "contacts": len(events),
         "impact_speed_max_mps": max((ev["impact_speed_mps"] for ev in events), default=0.0),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import typer
@@ -15,10 +16,21 @@ from rich.table import Table
 
 from sim.errors import InputError
 
-COLUMNS = (("E_elec_kJ", "E_elec [kJ]"), ("E_mech", "E_mech"), ("IAE", "IAE"), ("IAEW", "IAEW"),
-           ("DNO_min_m", "DNO min [m]"), ("clearance_min_m", "clearance min [m]"), ("C", "C"), ("AWT", "AWT"))  # fmt: skip
-BERTH_COLUMNS = (("contacts", "contacts"), ("impact_speed_max_mps", "max impact [m/s]"),
-                 ("berthing_speed_mps", "berthing speed [m/s]"))  # fmt: skip
+COLUMNS = (
+    ("E_elec_kJ", "E_elec [kJ]"),
+    ("E_mech", "E_mech"),
+    ("IAE", "IAE"),
+    ("IAEW", "IAEW"),
+    ("DNO_min_m", "DNO min [m]"),
+    ("clearance_min_m", "clearance min [m]"),
+    ("C", "C"),
+    ("AWT", "AWT"),
+)
+BERTH_COLUMNS = (
+    ("contacts", "contacts"),
+    ("impact_speed_max_mps", "max impact [m/s]"),
+    ("berthing_speed_mps", "berthing speed [m/s]"),
+)
 
 
 def _fmt(v) -> str:
@@ -113,167 +125,165 @@ def analyze(
     Images, point clouds, scans and messages over 64 KiB are not stored unless --include-heavy; they
     are listed under skipped topics. Ingest streams: memory is bounded by 8 MB batches per topic.
     """
-    from analytics.analyze import Window, analyze_run, metadata_frame, parse_window, store_metrics
-    from analytics.export import write_signals_csv
-    from analytics.ingest import TopicFilter, completing, connect, ingest, run_sql
-    from analytics.ingest import export_parquet as export
+    from analytics.analyze import Window, parse_window
+    from analytics.ingest import TopicFilter
+    from analytics.pipeline import AnalyzeOptions, analyze_log, record_analysis_views
     from analytics.reader import expand_logs
     from analytics.topicmap import load_topic_map
-    from planner_service import DEFAULT_MAP
     from planner_service.maps import load_map
     from sim.errors import output_path
-    from sim.vessel import load_vessel
 
-    if nominal_voltage is not None and not (0.0 < nominal_voltage < 1000.0):
-        raise InputError(f"--nominal-voltage {nominal_voltage}: must be in (0, 1000) V")
-    iae_window = parse_window(window) if window else Window()
-    export_parquet = (
-        output_path(export_parquet, "--export-parquet", kind="folder") if export_parquet else None
+    options = AnalyzeOptions(
+        topic_map=load_topic_map(topics),
+        harbour=load_map(map_file) if map_file else None,
+        scenario=scenario or "",
+        method=method or "",
+        nominal_voltage=nominal_voltage,
+        window=parse_window(window) if window else Window(),
+        salvage=salvage,
+        topics=TopicFilter(tuple(include_topic or ()), tuple(exclude_topic or ()), include_heavy),
+        export_parquet=output_path(export_parquet, "--export-parquet", kind="folder")
+        if export_parquet
+        else None,
+        export_csv=output_path(export_csv, "--export-csv", kind="folder") if export_csv else None,
     )
-    export_csv = output_path(export_csv, "--export-csv", kind="folder") if export_csv else None
-    topic_filter = TopicFilter(tuple(include_topic or ()), tuple(exclude_topic or ()), include_heavy)
-    tmap = load_topic_map(topics)
-    harbour = load_map(map_file) if map_file else None
-    out = Console(stderr=True) if as_json else Console()
+    options.validate()
     expanded = expand_logs(list(logs), recursive)
     if suggest_topics:  # read the log's summary or index only: nothing is ingested
-        from analytics.loginfo import log_info
-        from analytics.topicmap import suggest_topic_map
-
-        for log in expanded:
-            typer.echo(suggest_topic_map([(t.topic, t.msgtype) for t in log_info(log).topics]), nl=False)
-        return
+        return print_suggested_topic_maps(expanded)
     if len(expanded) > 1 and (rrd or spawn or scenario or method):
         raise InputError(
             f"--rrd, --spawn, --scenario and --method apply to one log; {len(expanded)} were given"
         )
-
-    def run_one(log: Path, plots: Path | None, quiet: bool) -> dict:
-        run_harbour = harbour
-        con = connect(db)
-        try:
-            with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                          console=Console(stderr=True), transient=True, disable=not sys.stderr.isatty()) as bar:  # fmt: skip
-                task = bar.add_task(f"ingesting {log.name}")
-                labels = {"scenario": scenario or "", "method": method or ""}
-                # the run and its metrics are stored together, or not at all: ingest returns with the
-                # run's transaction open
-                result = ingest(con, log, salvage=salvage, labels=labels, transaction=False, topics=topic_filter,
-                                progress=lambda n: bar.update(task, description=f"ingesting {log.name}: {n} messages"))  # fmt: skip
-                with completing(con, result):
-                    if not result.new and (scenario or method):
-                        run_sql(con, "UPDATE runs SET scenario = coalesce(nullif(?, ''), scenario), "
-                                "method = coalesce(nullif(?, ''), method) WHERE run_id = ?", [scenario or "", method or "", result.run_id])  # fmt: skip
-                    bar.update(task, description="computing metrics")
-                    harbour_reason = ""
-                    if run_harbour is None:
-                        frame = metadata_frame(con, result.run_id)
-                        bundled = load_map(DEFAULT_MAP)
-                        if frame == bundled.frame:
-                            run_harbour = bundled
-                        else:
-                            harbour_reason = (f"no --map given and the log's frame {frame!r} is not the bundled map's "
-                                              f"{bundled.frame!r}")  # fmt: skip
-                    analysis = analyze_run(
-                        con,
-                        result.run_id,
-                        tmap,
-                        load_vessel(),
-                        run_harbour,
-                        nominal_voltage,
-                        harbour_reason,
-                        iae_window,
-                    )
-                    store_metrics(con, analysis, transaction=False)
-                written = export(con, result.run_id, export_parquet) if export_parquet else []
-                csv_written = write_signals_csv(analysis, export_csv) if export_csv else None
-            if plots:
-                from analytics.plots import write_plots
-
-                figures = write_plots(analysis, run_harbour, load_vessel(), plots)
-            if rrd or spawn:
-                show_analysis(analysis, run_harbour, rrd, spawn, Path(log).name)
-        finally:
-            con.close()
-
-        doc = analysis.to_json()
-        doc["run"].update(new=result.new, topic_counts=result.topic_counts, db=str(db))
-        doc["skipped_topics"] = result.skipped_topics
-        doc["time_anomalies"] = result.time_anomalies
-        if as_json or quiet:
-            return doc
-        run = analysis.run
-        label = " / ".join(x for x in (run["scenario"], run["method"]) if x) or Path(run["file"]).name
-        status = "ingested" if result.new else "already in the database"
-        out.print(f"run {run['run_id']} ({status}): {escape(str(log))}, {run['format']}, {run['message_count']} messages"
-                  + (" [partial]" if run["partial"] else ""))  # fmt: skip
-        t = Table(title=f"end values of the metrics (thesis §5.2): {escape(label)}")
-        t.add_column("run")
-        for _, title in COLUMNS:
-            t.add_column(title, justify="right")
-        t.add_row(escape(label), *(_fmt(analysis.metrics.get(k)) for k, _ in COLUMNS))
-        out.print(t)
-        out.print(berthing_table(analysis.metrics, label))
-        for topic, reason in result.skipped_topics.items():
-            out.print(f"skipped topic {escape(topic)}: {escape(reason)}")
-        for topic, a in result.time_anomalies.items():
-            out.print(f"warning: {escape(topic)}: {a['backwards']} sample(s) stamped earlier than one before them "
-                      f"(up to {a['max_step_back_s']:.3g} s back; left out of the signals), {a['duplicates']} "
-                      "duplicated stamp(s) (the last kept)", soft_wrap=True)  # fmt: skip
-        for k, reason in analysis.unavailable.items():
-            out.print(f"unavailable: {k}: {escape(reason)}")
-        for k, f in analysis.filter.items():
-            if f["replaced"]:
-                out.print(f"App. A filter: {k}: {f['replaced']} of {f['samples']} samples replaced")
-        for i, src in analysis.signals.get("electrical", {}).items():
-            dead = ", ".join(f"{k} ({why})" for k, why in src.get("dead", {}).items())
-            ratio = (src.get("plausibility") or {}).get("ratio")
-            out.print(f"thruster {i}: power = {escape(src.get('power', 'unavailable'))}" + (f"; dead: {escape(dead)}" if dead else "")
-                      + (f"; {ratio:.2f}x the shaft-power estimate" if ratio is not None else ""))  # fmt: skip
-        if analysis.signals["missing"]:
-            out.print(
-                "missing signals: "
-                + escape(", ".join(f"{k} ({v})" for k, v in analysis.signals["missing"].items()))
-            )
-        for n in analysis.notes:
-            out.print(f"note: {escape(n)}")
-        if export_parquet:
-            out.print(f"wrote {len(written)} Parquet files to {export_parquet}")
-        if csv_written:
-            out.print(f"wrote the metrics' signals to {csv_written}")
-        if plots:
-            out.print(f"wrote {len(figures)} figures to {plots}")
-        return doc
-
-    if len(expanded) == 1:
-        doc = run_one(expanded[0], plots, quiet=False)
-        if as_json:
-            typer.echo(json.dumps(doc, default=str))
-        return
-    docs, failed = [], []
+    out = Console(stderr=True) if as_json else Console()
+    results, failed = [], []
     for k, log in enumerate(expanded):
-        out.print(f"[{k + 1}/{len(expanded)}] {escape(str(log))}")
+        if len(expanded) > 1:
+            out.print(f"[{k + 1}/{len(expanded)}] {escape(str(log))}")
         try:
-            docs.append(run_one(log, plots / f"run-{k + 1}" if plots else None, quiet=True))
+            with status_bar() as say:
+                results.append(analyze_log(log, db, options, progress=say))
         except InputError as exc:
+            if len(expanded) == 1:
+                raise
             failed.append({"log": str(log), "error": " ".join(str(exc).split())})
             typer.echo(f"analyze: error: {failed[-1]['error']}", err=True)
+            continue
+        figures = plots / f"run-{k + 1}" if plots and len(expanded) > 1 else plots
+        written = write_figures(results[-1], figures) if figures else []
+        if rrd or spawn:
+            record_analysis_views(results[-1], rrd, spawn)
+        if len(expanded) == 1 and not as_json:
+            print_run(out, results[-1], options, figures, written)
     if as_json:
-        typer.echo(json.dumps({"runs": docs, "failed": failed}, default=str))
-    else:
-        t = Table(title=f"end values of the metrics (thesis §5.2): {len(docs)} run(s)")
-        t.add_column("run", justify="right")
-        t.add_column("log")
-        for _, title in COLUMNS:
-            t.add_column(title, justify="right")
-        for d in docs:
-            name = escape(Path(d["run"]["file"]).name) + (" [partial]" if d["run"]["partial"] else "")
-            t.add_row(str(d["run"]["run_id"]), name, *(_fmt(d["metrics"].get(k)) for k, _ in COLUMNS))
-        out.print(t)
+        docs = [r.to_json() for r in results]
+        typer.echo(
+            json.dumps(docs[0] if len(expanded) == 1 else {"runs": docs, "failed": failed}, default=str)
+        )
+    elif len(expanded) > 1:
+        out.print(runs_table(results))
     if failed:
         raise InputError(
             f"{len(failed)} of {len(expanded)} logs failed: " + "; ".join(f["log"] for f in failed)
         )
+
+
+@contextmanager
+def status_bar():
+    """A transient spinner on stderr (only on a terminal); yields the function that sets its text."""
+    with Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
+        disable=not sys.stderr.isatty(),
+    ) as bar:
+        task = bar.add_task("")
+        yield lambda text: bar.update(task, description=text)
+
+
+def print_suggested_topic_maps(logs: list[Path]) -> None:
+    from analytics.loginfo import log_info
+    from analytics.topicmap import suggest_topic_map
+
+    for log in logs:
+        typer.echo(suggest_topic_map([(t.topic, t.msgtype) for t in log_info(log).topics]), nl=False)
+
+
+def write_figures(result, folder: Path) -> list[Path]:
+    from analytics.plots import write_plots
+    from sim.vessel import load_vessel
+
+    return write_plots(result.analysis, result.harbour, load_vessel(), folder)
+
+
+def runs_table(results) -> Table:
+    """One row per run: the metrics' end values (analyze with several logs)."""
+    t = Table(title=f"end values of the metrics (thesis §5.2): {len(results)} run(s)")
+    t.add_column("run", justify="right")
+    t.add_column("log")
+    for _, title in COLUMNS:
+        t.add_column(title, justify="right")
+    for r in results:
+        run = r.analysis.run
+        name = escape(Path(run["file"]).name) + (" [partial]" if run["partial"] else "")
+        t.add_row(str(run["run_id"]), name, *(_fmt(r.analysis.metrics.get(k)) for k, _ in COLUMNS))
+    return t
+
+
+def print_run(out: Console, result, options, plots: Path | None, figures: list) -> None:
+    """One run's report: its tables, then every warning, skipped topic and note on its own line."""
+    analysis, ingested = result.analysis, result.ingest
+    run = analysis.run
+    label = " / ".join(x for x in (run["scenario"], run["method"]) if x) or Path(run["file"]).name
+    status = "ingested" if ingested.new else "already in the database"
+    out.print(
+        f"run {run['run_id']} ({status}): {escape(str(result.log))}, {run['format']}, {run['message_count']} "
+        "messages" + (" [partial]" if run["partial"] else "")
+    )
+    t = Table(title=f"end values of the metrics (thesis §5.2): {escape(label)}")
+    t.add_column("run")
+    for _, title in COLUMNS:
+        t.add_column(title, justify="right")
+    t.add_row(escape(label), *(_fmt(analysis.metrics.get(k)) for k, _ in COLUMNS))
+    out.print(t)
+    out.print(berthing_table(analysis.metrics, label))
+    for topic, reason in ingested.skipped_topics.items():
+        out.print(f"skipped topic {escape(topic)}: {escape(reason)}")
+    for topic, a in ingested.time_anomalies.items():
+        out.print(
+            f"warning: {escape(topic)}: {a['backwards']} sample(s) stamped earlier than one before them "
+            f"(up to {a['max_step_back_s']:.3g} s back; left out of the signals), {a['duplicates']} "
+            "duplicated stamp(s) (the last kept)",
+            soft_wrap=True,
+        )
+    for k, reason in analysis.unavailable.items():
+        out.print(f"unavailable: {k}: {escape(reason)}")
+    for k, f in analysis.filter.items():
+        if f["replaced"]:
+            out.print(f"App. A filter: {k}: {f['replaced']} of {f['samples']} samples replaced")
+    for i, src in analysis.signals.get("electrical", {}).items():
+        dead = ", ".join(f"{k} ({why})" for k, why in src.get("dead", {}).items())
+        ratio = (src.get("plausibility") or {}).get("ratio")
+        out.print(
+            f"thruster {i}: power = {escape(src.get('power', 'unavailable'))}"
+            + (f"; dead: {escape(dead)}" if dead else "")
+            + (f"; {ratio:.2f}x the shaft-power estimate" if ratio is not None else "")
+        )
+    if analysis.signals["missing"]:
+        out.print(
+            "missing signals: "
+            + escape(", ".join(f"{k} ({v})" for k, v in analysis.signals["missing"].items()))
+        )
+    for n in analysis.notes:
+        out.print(f"note: {escape(n)}")
+    if options.export_parquet:
+        out.print(f"wrote {len(result.parquet_files)} Parquet files to {options.export_parquet}")
+    if result.csv_file:
+        out.print(f"wrote the metrics' signals to {result.csv_file}")
+    if plots:
+        out.print(f"wrote {len(figures)} figures to {plots}")
 
 
 def berthing_table(metrics: dict, label: str) -> Table:
@@ -284,8 +294,10 @@ def berthing_table(metrics: dict, label: str) -> Table:
     t.add_column("run")
     for _, title in BERTH_COLUMNS:
         t.add_column(title, justify="right")
-    cells = [f"{int(v)}" if k == "contacts" and v is not None else _fmt(v) for k, v in
-             ((k, metrics.get(k)) for k, _ in BERTH_COLUMNS)]  # fmt: skip
+    cells = [
+        f"{int(v)}" if k == "contacts" and v is not None else _fmt(v)
+        for k, v in ((k, metrics.get(k)) for k, _ in BERTH_COLUMNS)
+    ]
     t.add_row(escape(label), *cells)
     return t
 
@@ -312,9 +324,13 @@ def compare(
         raise InputError(f"{db}: no such database (run `analyze LOG --db {db}` first)")
     con = connect(db, read_only=True)
     try:
-        rows = run_sql(con, """
+        rows = run_sql(
+            con,
+            """
             SELECT r.scenario, r.method, r.run_id, m.name, m.value FROM runs r JOIN metrics m USING (run_id)
-            WHERE (? IS NULL OR r.scenario = ?) ORDER BY r.scenario, r.method, r.run_id""", [scenario, scenario])  # fmt: skip
+            WHERE (? IS NULL OR r.scenario = ?) ORDER BY r.scenario, r.method, r.run_id""",
+            [scenario, scenario],
+        )
     finally:
         con.close()
     if not rows:
@@ -334,8 +350,16 @@ def compare(
                 w.writerow([sc, me, rid, *("" if v.get(n) is None else repr(float(v[n])) for n in names)])
         tmp.replace(csv_file)  # never a half-written table under the requested name
     if as_json:
-        typer.echo(json.dumps({"runs": [{"scenario": k[0], "method": k[1], "run_id": k[2], "metrics": v}
-                                        for k, v in table.items()]}))  # fmt: skip
+        typer.echo(
+            json.dumps(
+                {
+                    "runs": [
+                        {"scenario": k[0], "method": k[1], "run_id": k[2], "metrics": v}
+                        for k, v in table.items()
+                    ]
+                }
+            )
+        )
         return
     console = Console()
     for sc in sorted({k[0] for k in table}):
@@ -360,25 +384,10 @@ def compare(
         console.print(t)
         for k in keys:
             if table[k].get("contacts"):
-                console.print(f"{escape(k[1])} run {k[2]}: {int(table[k]['contacts'])} contact(s) with land, max impact "
-                              f"{_fmt(table[k].get('impact_speed_max_mps'))} m/s")  # fmt: skip
-
-
-def show_analysis(analysis, harbour, rrd: Path | None, spawn: bool, name: str) -> list[str]:
-    from analytics import views
-    from sim.vessel import load_vessel
-
-    params = load_vessel()
-    data = views.from_analysis(analysis, params, name)
-    return views.record(data, params, harbour, views.obstacles_for(data, harbour), rrd=rrd, spawn=spawn)
-
-
-def is_trajectory_file(path: Path) -> bool:
-    if not path.is_file():
-        return False
-    with open(path, "rb") as fh:
-        head = fh.read(4096).lstrip()
-    return head.startswith(b"{") and b"schema_version" in head
+                console.print(
+                    f"{escape(k[1])} run {k[2]}: {int(table[k]['contacts'])} contact(s) with land, max impact "
+                    f"{_fmt(table[k].get('impact_speed_max_mps'))} m/s"
+                )
 
 
 def view(
@@ -402,48 +411,18 @@ def view(
       dock view out/s2.traj.json --rrd s2-plan.rrd
       dock view out/s2.mcap --spawn
     """
-    import tempfile
-
-    from analytics import views
-    from planner_service import DEFAULT_MAP
+    from analytics.pipeline import record_views
+    from analytics.topicmap import load_topic_map
     from planner_service.maps import load_map
-    from sim.vessel import load_vessel
 
-    if not rrd and not spawn:
-        raise InputError("give --rrd FILE and/or --spawn")
-    if not file.exists():
-        raise InputError(f"{file}: no such file or directory")
-    params = load_vessel()
-    if is_trajectory_file(file):
-        from planner_service.trajectory import read_trajectory
-
-        loaded = read_trajectory(file)
-        harbour = load_map(map_file) if map_file else load_map(DEFAULT_MAP)
-        if not map_file and loaded.message.frame.name != harbour.frame:
-            harbour = None
-        data = views.from_trajectory(loaded, params, file.name)
-        logged = views.record(data, params, harbour, views.obstacles_for(data, harbour), rrd=rrd, spawn=spawn)
-    else:
-        from analytics.analyze import analyze_run, metadata_frame
-        from analytics.ingest import connect, ingest
-        from analytics.topicmap import load_topic_map
-
-        with tempfile.TemporaryDirectory() as tmp:
-            con = connect(db or Path(tmp) / "view.duckdb")
-            try:
-                result = ingest(con, file)
-                harbour = load_map(map_file) if map_file else load_map(DEFAULT_MAP)
-                if not map_file and metadata_frame(con, result.run_id) != harbour.frame:
-                    harbour = None
-                analysis = analyze_run(con, result.run_id, load_topic_map(topics), params, harbour)
-            finally:
-                con.close()
-        data = views.from_analysis(analysis, params, file.name)
-        logged = views.record(data, params, harbour, views.obstacles_for(data, harbour), rrd=rrd, spawn=spawn)
-    if data.missing:
-        typer.echo("views without data: " + "; ".join(data.missing), err=True)
+    harbour = load_map(map_file) if map_file else None
+    written = record_views(file, rrd, spawn, harbour, db, load_topic_map(topics) if topics else None)
+    if written.missing:
+        typer.echo("views without data: " + "; ".join(written.missing), err=True)
     typer.echo(
-        f"logged {len(logged)} entities" + (f" to {rrd}" if rrd else "") + (" to the viewer" if spawn else "")
+        f"logged {len(written.entities)} entities"
+        + (f" to {rrd}" if rrd else "")
+        + (" to the viewer" if spawn else "")
     )
 
 
@@ -481,12 +460,17 @@ def log_info_command(
         if as_json:
             continue
         doc = docs[-1]
-        out.print(f"[bold]{escape(str(path))}[/]: {info.format}, {info.files} file(s), {info.size_bytes / 1e6:.1f} MB, "
-                  f"{info.messages} messages, {info.duration_s:.1f} s ({doc['start_utc']} .. {doc['end_utc']}); "
-                  f"from the {escape(info.source)}", soft_wrap=True)  # fmt: skip
+        out.print(
+            f"[bold]{escape(str(path))}[/]: {info.format}, {info.files} file(s), {info.size_bytes / 1e6:.1f} MB, "
+            f"{info.messages} messages, {info.duration_s:.1f} s ({doc['start_utc']} .. {doc['end_utc']}); "
+            f"from the {escape(info.source)}",
+            soft_wrap=True,
+        )
         t = Table()
-        widest = {"topic": max((len(x.topic) for x in info.topics), default=5),
-                  "type": max((len(x.msgtype) for x in info.topics), default=4)}  # fmt: skip
+        widest = {
+            "topic": max((len(x.topic) for x in info.topics), default=5),
+            "type": max((len(x.msgtype) for x in info.topics), default=4),
+        }
         for col, justify in (
             ("topic", "left"),
             ("type", "left"),

@@ -46,8 +46,9 @@ class Channel:
     missing: dict[str, str] = field(default_factory=dict)  # field path -> why it could not be read
 
 
-def dead_reason(values: np.ndarray, valid_range: tuple[float, float], zero_is_dead: bool,
-                turning: bool) -> str:  # fmt: skip
+def dead_reason(
+    values: np.ndarray, valid_range: tuple[float, float], zero_is_dead: bool, turning: bool
+) -> str:
     """Why a channel has no usable sample, or "" when it has."""
     v = np.asarray(values, dtype=float)
     n = len(v)

@@ -106,30 +106,45 @@ def write_scene_mcap(track: Track, out: Path, harbour=None) -> None:
     poses = [
         T["geometry_msgs/msg/PoseStamped"](
             header=header(int(round(t * 1e9))),
-            pose=T["geometry_msgs/msg/Pose"](position=point(n, e),
-                                             orientation=T["geometry_msgs/msg/Quaternion"](x=qq[0], y=qq[1], z=qq[2], w=qq[3])),
+            pose=T["geometry_msgs/msg/Pose"](
+                position=point(n, e),
+                orientation=T["geometry_msgs/msg/Quaternion"](x=qq[0], y=qq[1], z=qq[2], w=qq[3]),
+            ),
         )
         for t, n, e, qq in zip(track.t, track.north, track.east, q)
-    ]  # fmt: skip
+    ]
     path_msg = T["nav_msgs/msg/Path"](header=header(t0_ns), poses=poses)
     markers = []
     for k, poly in enumerate(harbour.polygons if harbour is not None else ()):
         ring = [point(n, e) for n, e in poly.vertices] + [point(*poly.vertices[0])]
         markers.append(
             T["visualization_msgs/msg/Marker"](
-                header=header(t0_ns), ns="harbour", id=k, type=4, action=0,  # LINE_STRIP, ADD
-                pose=T["geometry_msgs/msg/Pose"](position=point(0, 0), orientation=T["geometry_msgs/msg/Quaternion"](
-                    x=0.0, y=0.0, z=0.0, w=1.0)),
+                header=header(t0_ns),
+                ns="harbour",
+                id=k,
+                type=4,
+                action=0,  # LINE_STRIP, ADD
+                pose=T["geometry_msgs/msg/Pose"](
+                    position=point(0, 0),
+                    orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+                ),
                 scale=T["geometry_msgs/msg/Vector3"](x=0.3, y=0.0, z=0.0),
                 color=T["std_msgs/msg/ColorRGBA"](r=0.55, g=0.45, b=0.3, a=1.0),
-                lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0), frame_locked=False,
-                points=ring, colors=[], texture_resource="", texture=T["sensor_msgs/msg/CompressedImage"](
-                    header=header(0), format="", data=np.zeros(0, np.uint8)),
-                uv_coordinates=[], text=str(poly.id), mesh_resource="",
+                lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+                frame_locked=False,
+                points=ring,
+                colors=[],
+                texture_resource="",
+                texture=T["sensor_msgs/msg/CompressedImage"](
+                    header=header(0), format="", data=np.zeros(0, np.uint8)
+                ),
+                uv_coordinates=[],
+                text=str(poly.id),
+                mesh_resource="",
                 mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
                 mesh_use_embedded_materials=False,
             )
-        )  # fmt: skip
+        )
     topic = "/plan" if track.what == "plan" else "/track"
 
     def write(fh) -> None:
@@ -149,8 +164,14 @@ def write_scene_mcap(track: Track, out: Path, harbour=None) -> None:
             w.add_message(
                 channel, log_time=t0_ns, publish_time=t0_ns, data=bytes(store.serialize_cdr(msg, msgtype))
             )
-        w.add_metadata("dock_export", {"source": track.what, "frame": track.frame or "ned",
-                                       "frame_mapping": "x=north y=east z=down, yaw=heading"})  # fmt: skip
+        w.add_metadata(
+            "dock_export",
+            {
+                "source": track.what,
+                "frame": track.frame or "ned",
+                "frame_mapping": "x=north y=east z=down, yaw=heading",
+            },
+        )
         w.finish()
 
     _atomic(out, write, binary=True)
@@ -173,8 +194,22 @@ def export(path: str | Path, fmt: str, out: Path, topic_map=None, harbour=None) 
     return track
 
 
-SIGNAL_COLUMNS = ("north", "east", "heading", "ref_north", "ref_east", "ref_heading", "P_elec_W", "E_elec_kJ",
-                  "E_mech", "p_e", "psi_e", "IAE", "C", "AWT")  # fmt: skip
+SIGNAL_COLUMNS = (
+    "north",
+    "east",
+    "heading",
+    "ref_north",
+    "ref_east",
+    "ref_heading",
+    "P_elec_W",
+    "E_elec_kJ",
+    "E_mech",
+    "p_e",
+    "psi_e",
+    "IAE",
+    "C",
+    "AWT",
+)
 
 
 def write_signals_csv(analysis, out_dir: Path) -> Path:
@@ -195,6 +230,10 @@ def write_signals_csv(analysis, out_dir: Path) -> Path:
                 names.append(f"{key}_{i}")
                 cols.append(row)
     target = out_dir / f"run_{int(analysis.run['run_id'])}.csv"
-    _atomic(target, lambda fh: np.savetxt(fh, np.c_[tuple(cols)], fmt="%.9g", delimiter=",", header=",".join(names),
-                                          comments=""))  # fmt: skip
+    _atomic(
+        target,
+        lambda fh: np.savetxt(
+            fh, np.c_[tuple(cols)], fmt="%.9g", delimiter=",", header=",".join(names), comments=""
+        ),
+    )
     return target

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import operator
 import re
 from collections.abc import Callable
 from contextlib import contextmanager
@@ -145,30 +146,42 @@ def _json(v) -> str:
 
 
 def make_flattener(sample) -> tuple[list[str], Callable]:
-    """Column names and a function message -> tuple of column values, from one sample message."""
-    names, exprs = [], []
+    """Column names and a function message -> tuple of column values, from one sample message.
+    Nested messages become dotted columns; lists of messages become one JSON text column; numeric
+    arrays stay numpy (one typed list column, see _arrow_column). Reads with operator.attrgetter,
+    which does the attribute walk in C (ingest calls this once per message)."""
+    names, as_json = [], []
 
     def walk(obj, path: list[str]):
         for key in obj.__dataclass_fields__:
             if key == "__msgtype__":
                 continue
             val = getattr(obj, key)
-            p = path + [key]
-            access = "m." + ".".join(p)
             if _is_msg(val):
-                walk(val, p)
+                walk(val, path + [key])
                 continue
-            names.append(".".join(p))
-            if isinstance(val, np.ndarray):
-                exprs.append(access)  # numeric arrays stay numpy: one typed list column (_arrow_column)
-            elif isinstance(val, (list, tuple)) and (len(val) == 0 or _is_msg(val[0])):
-                exprs.append(f"_json({access})")
-            else:
-                exprs.append(access)
+            if isinstance(val, (list, tuple)) and (len(val) == 0 or _is_msg(val[0])):
+                as_json.append(len(names))
+            names.append(".".join(path + [key]))
 
     walk(sample, [])
-    code = "lambda m: (" + "".join(e + ", " for e in exprs) + ")"
-    return names, eval(code, {"_json": _json})  # noqa: S307 - generated from field names only
+    if not names:
+        return names, lambda m: ()
+    get = operator.attrgetter(*names)
+    if len(names) == 1:
+        plain = lambda m: (get(m),)  # noqa: E731 - attrgetter of one name returns the value itself
+    else:
+        plain = get
+    if not as_json:
+        return names, plain
+
+    def flatten(m):
+        values = list(plain(m))
+        for i in as_json:
+            values[i] = _json(values[i])
+        return tuple(values)
+
+    return names, flatten
 
 
 def table_name_for(con, topic: str, msgtype: str) -> str:
@@ -257,17 +270,26 @@ def decode_columns(reader, conn, messages: list[bytes]) -> dict[str, object]:
         fixed = None
     if fixed is not None:
         first = flatten(sample)
-        return {name: fixed[name] if name in fixed else np.full(len(messages), first[k], dtype=object)
-                for k, name in enumerate(names)}  # fmt: skip
+        return {
+            name: fixed[name] if name in fixed else np.full(len(messages), first[k], dtype=object)
+            for k, name in enumerate(names)
+        }
     rows = [flatten(decode(m)) for m in messages]
     return {name: list(col) for name, col in zip(names, zip(*rows))} if names else {}
 
 
 # what ingest leaves out unless asked (--include-heavy): image, point-cloud and scan types, and any
 # topic whose first message is larger than HEAVY_MESSAGE_BYTES (pixels as BIGINT[] help no metric)
-HEAVY_TYPES = ("sensor_msgs/Image", "sensor_msgs/CompressedImage", "sensor_msgs/PointCloud2",
-               "sensor_msgs/PointCloud", "sensor_msgs/LaserScan", "nav_msgs/OccupancyGrid",
-               "theora_image_transport/Packet", "foxglove_msgs/CompressedVideo")  # fmt: skip
+HEAVY_TYPES = (
+    "sensor_msgs/Image",
+    "sensor_msgs/CompressedImage",
+    "sensor_msgs/PointCloud2",
+    "sensor_msgs/PointCloud",
+    "sensor_msgs/LaserScan",
+    "nav_msgs/OccupancyGrid",
+    "theora_image_transport/Packet",
+    "foxglove_msgs/CompressedVideo",
+)
 HEAVY_MESSAGE_BYTES = 64 * 1024
 BATCH_BYTES = 8 * 1024 * 1024  # a topic's messages are decoded and stored in batches of this size ...
 BATCH_MESSAGES = 20_000  # ... or of this many messages (small messages cost more as Python objects)
@@ -339,8 +361,17 @@ def ingest(
         row = found[0]
         if not transaction:
             con.begin()
-        return IngestResult(row[0], False, row[1], json.loads(row[2]), row[3], row[4] or "", c.format, c.sha256,
-                            json.loads(row[5]))  # fmt: skip
+        return IngestResult(
+            row[0],
+            False,
+            row[1],
+            json.loads(row[2]),
+            row[3],
+            row[4] or "",
+            c.format,
+            c.sha256,
+            json.loads(row[5]),
+        )
 
     run_id = run_sql(con, "SELECT nextval('run_ids')")[0][0]
     batches: dict[int, _TopicBatches] = {}
@@ -398,8 +429,11 @@ def ingest(
         prov = next((b for b in stored.values() if b.conn.topic == "/dock/provenance"), None)
         if prov is not None and prov.table:
             try:
-                text = run_sql(con, f"SELECT data FROM {ident(prov.table)} WHERE run_id = ? ORDER BY arrival LIMIT 1",
-                               [run_id])[0][0]  # fmt: skip
+                text = run_sql(
+                    con,
+                    f"SELECT data FROM {ident(prov.table)} WHERE run_id = ? ORDER BY arrival LIMIT 1",
+                    [run_id],
+                )[0][0]
                 metadata["dock_provenance"] = json.loads(text)
             except (json.JSONDecodeError, IndexError, TypeError, duckdb.Error):
                 pass
@@ -417,14 +451,28 @@ def ingest(
                 con,
                 "INSERT INTO topics VALUES (?, ?, ?, ?, ?, ?, ?)",
                 [run_id, conn.topic, conn.msgtype, table, n, b.t_min if b else None, b.t_max if b else None],
-            )  # fmt: skip
+            )
         run_sql(
             con,
             "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            [run_id, str(Path(path).resolve()), c.sha256, c.format, int(start_ns), int(end_ns), count,
-             json.dumps(topic_counts), json.dumps(metadata, default=str), scenario, method, c.partial,
-             c.partial_reason, dt.datetime.now(dt.UTC).isoformat(timespec="seconds"), sim.__version__],
-        )  # fmt: skip
+            [
+                run_id,
+                str(Path(path).resolve()),
+                c.sha256,
+                c.format,
+                int(start_ns),
+                int(end_ns),
+                count,
+                json.dumps(topic_counts),
+                json.dumps(metadata, default=str),
+                scenario,
+                method,
+                c.partial,
+                c.partial_reason,
+                dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+                sim.__version__,
+            ],
+        )
         if transaction:
             con.commit()
     except BaseException:
@@ -456,8 +504,11 @@ def _flush(con, reader, run_id: int, b: _TopicBatches, skipped: dict, dropped: d
             arrays[name] = _arrow_column(col, order)
         data = pa.table(arrays)
     except Exception as exc:  # noqa: BLE001 - what cannot be decoded is skipped and listed, the rest analysed
-        skipped[conn.topic] = " ".join(str(exc).split()) if isinstance(exc, InputError) else (
-            f"{conn.msgtype}: cannot be decoded ({type(exc).__name__}: {' '.join(str(exc).split())})")  # fmt: skip
+        skipped[conn.topic] = (
+            " ".join(str(exc).split())
+            if isinstance(exc, InputError)
+            else (f"{conn.msgtype}: cannot be decoded ({type(exc).__name__}: {' '.join(str(exc).split())})")
+        )
         if b.table:
             run_sql(con, f"DELETE FROM {ident(b.table)} WHERE run_id = ?", [run_id])
         dropped[conn.id] = b.count + len(t_ns)
@@ -510,7 +561,10 @@ def export_parquet(con, run_id: int, out_dir: str | Path) -> list[Path]:
     ):
         target = out / table[2:] / f"run_id={int(run_id)}" / "data.parquet"
         target.parent.mkdir(parents=True, exist_ok=True)
-        run_sql(con, f"COPY (SELECT * EXCLUDE (run_id) FROM {ident(table)} WHERE run_id = {int(run_id)} "
-                     f"ORDER BY log_time_ns) TO {literal(target.as_posix())} (FORMAT PARQUET)")  # fmt: skip
+        run_sql(
+            con,
+            f"COPY (SELECT * EXCLUDE (run_id) FROM {ident(table)} WHERE run_id = {int(run_id)} "
+            f"ORDER BY log_time_ns) TO {literal(target.as_posix())} (FORMAT PARQUET)",
+        )
         written.append(target)
     return written

@@ -77,8 +77,17 @@ def log_info(path: str | Path) -> LogInfo:
         if s is not None:
             start = s if start is None else min(start, s)
             end = e if end is None else max(end, e)
-    info = LogInfo(str(path), fmt, sum(f.stat().st_size for f in files), len(files), start, end, sum(counts.values()),
-                   metadata=metadata, source=", ".join(sorted(set(sources))))  # fmt: skip
+    info = LogInfo(
+        str(path),
+        fmt,
+        sum(f.stat().st_size for f in files),
+        len(files),
+        start,
+        end,
+        sum(counts.values()),
+        metadata=metadata,
+        source=", ".join(sorted(set(sources))),
+    )
     duration = info.duration_s
     info.topics = [
         TopicInfo(t, m, n, n / duration if duration > 0 else None) for (t, m), n in sorted(counts.items())
@@ -148,8 +157,10 @@ def _ros1(path: Path, counts):
                     return None, None, "bag index"
                 return reader.start_time, reader.end_time - 1, "bag index"  # rosbags: end is exclusive
         except (ReaderError, OSError, ValueError, KeyError) as exc:
-            raise InputError(f"{path}: unreadable ROS 1 bag index ({type(exc).__name__}: {exc}); "
-                             "`analyze --salvage` reads its intact chunks") from None  # fmt: skip
+            raise InputError(
+                f"{path}: unreadable ROS 1 bag index ({type(exc).__name__}: {exc}); "
+                "`analyze --salvage` reads its intact chunks"
+            ) from None
 
 
 def _sqlite(path: Path, counts):

@@ -42,8 +42,12 @@ def write_plots(a, harbour, params, out_dir: str | Path, every_s: float = 15.0) 
         save_figure(fig, written[-1])
 
         fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-        for ax, key, label, scale in zip(axes, ("north", "east", "heading"), ("north [m]", "east [m]", "heading [deg]"),
-                                         (1, 1, 180 / np.pi)):  # fmt: skip
+        for ax, key, label, scale in zip(
+            axes,
+            ("north", "east", "heading"),
+            ("north [m]", "east [m]", "heading [deg]"),
+            (1, 1, 180 / np.pi),
+        ):
             ax.plot(t, s[key] * scale, "b-", label="vessel")
             if f"ref_{key}" in s:
                 ax.plot(t, s[f"ref_{key}"] * scale, "r--", label="reference")
@@ -53,8 +57,16 @@ def write_plots(a, harbour, params, out_dir: str | Path, every_s: float = 15.0) 
         axes[-1].set_xlabel("time [s]")
         written.append(out / f"{name}_pose.png")
         save_figure(fig, written[-1])
-    for key, label in (("DNO_m", "DNO [m]"), ("clearance_m", "hull clearance [m]"), ("E_elec_kJ", "E_elec [kJ]"),
-                       ("E_mech", "E_mech"), ("IAE", "IAE"), ("IAEW", "IAEW"), ("C", "C"), ("AWT", "AWT")):  # fmt: skip
+    for key, label in (
+        ("DNO_m", "DNO [m]"),
+        ("clearance_m", "hull clearance [m]"),
+        ("E_elec_kJ", "E_elec [kJ]"),
+        ("E_mech", "E_mech"),
+        ("IAE", "IAE"),
+        ("IAEW", "IAEW"),
+        ("C", "C"),
+        ("AWT", "AWT"),
+    ):
         if key not in s:
             continue
         fig, ax = plt.subplots(figsize=(8, 3.2))

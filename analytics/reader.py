@@ -14,7 +14,6 @@ rosbags' AnyReader does); connections without definitions fall back to the ROS 2
 
 from __future__ import annotations
 
-import hashlib
 import io
 import os
 import re
@@ -26,6 +25,7 @@ from pathlib import Path
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
 from sim.errors import InputError
+from sim.provenance import sha256_files
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 BAG_MAGIC = b"#ROSBAG V2.0\n"
@@ -76,15 +76,6 @@ def sniff(path: Path) -> str:
     if head.startswith(SQLITE_MAGIC):
         return "sqlite"
     return "unknown"
-
-
-def sha256_of(paths: list[Path]) -> str:
-    h = hashlib.sha256()
-    for p in sorted(paths):
-        with open(p, "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
-    return h.hexdigest()
 
 
 SPLIT_PART = re.compile(r"^(?P<stem>.+)_(?P<n>\d+)\.(mcap|db3)$")  # rosbag2's split files: <bag>_<n>.<ext>
@@ -139,9 +130,11 @@ def locate(path: Path) -> tuple[str, list[Path]]:
         if not files:
             raise InputError(f"{path}: a directory without any MCAP or sqlite3 storage file (not a rosbag2)")
         if not is_recording(path):
-            raise InputError(f"{path}: holds {len(files)} separate logs ({', '.join(p.name for p in files[:3])}"
-                             f"{', ...' if len(files) > 3 else ''}), not one rosbag2 recording (no metadata.yaml, "
-                             "not the split files of one bag); `analyze FOLDER` analyses each")  # fmt: skip
+            raise InputError(
+                f"{path}: holds {len(files)} separate logs ({', '.join(p.name for p in files[:3])}"
+                f"{', ...' if len(files) > 3 else ''}), not one rosbag2 recording (no metadata.yaml, "
+                "not the split files of one bag); `analyze FOLDER` analyses each"
+            )
         kinds = {sniff(p) for p in files}
         if len(kinds) > 1:
             raise InputError(f"{path}: mixes MCAP and sqlite3 storage files")
@@ -159,7 +152,7 @@ class LogReader:
         self.path = Path(path)
         self.salvage = salvage
         fmt, files = locate(self.path)
-        self.contents = LogContents(self.path, fmt, files, sha256_of(files) if hashed else "")
+        self.contents = LogContents(self.path, fmt, files, sha256_files(sorted(files)) if hashed else "")
         self._typestore = None
         self.broken: dict[str, str] = {}
         self._schemas: dict = {}  # (file, schema id) -> MCAP schema record
@@ -200,9 +193,15 @@ class LogReader:
         text = schema.data.decode(errors="replace") if schema else ""
         fmt = {"ros2msg": "msg", "ros2idl": "idl", "ros1msg": "msg"}.get(enc, "")
         self._add_connection(
-            Connection(ch.id + id_offset, ch.topic, _norm_type(name), text, fmt,
-                       "ros1" if ch.message_encoding == "ros1" else "cdr")
-        )  # fmt: skip
+            Connection(
+                ch.id + id_offset,
+                ch.topic,
+                _norm_type(name),
+                text,
+                fmt,
+                "ros1" if ch.message_encoding == "ros1" else "cdr",
+            )
+        )
 
     def _mcap_stream(self, path: Path, id_offset: int):
         from mcap import records
@@ -219,12 +218,17 @@ class LogReader:
                         try:
                             inner = chunk_records(rec)
                         except Exception as exc:  # noqa: BLE001 - CRC mismatch, a zstd/lz4 error, garbled records
-                            detail = (f"CRC {exc.actual:#010x}, expected {exc.expected:#010x}"
-                                      if isinstance(exc, CRCValidationError) else f"{type(exc).__name__}: {exc}")  # fmt: skip
+                            detail = (
+                                f"CRC {exc.actual:#010x}, expected {exc.expected:#010x}"
+                                if isinstance(exc, CRCValidationError)
+                                else f"{type(exc).__name__}: {exc}"
+                            )
                             what = f"chunk at byte {start} ({' '.join(detail.split())})"
                             if not self.salvage:
-                                raise InputError(f"{path}: corrupt data, CRC check failed: {what}; "
-                                                 "--salvage skips corrupt chunks") from None  # fmt: skip
+                                raise InputError(
+                                    f"{path}: corrupt data, CRC check failed: {what}; "
+                                    "--salvage skips corrupt chunks"
+                                ) from None
                             corrupt.append(what)
                             continue
                     for r in inner:
@@ -251,13 +255,16 @@ class LogReader:
                     ) from None
                 corrupt.append(what)
             except Exception as exc:  # noqa: BLE001 - any decoding failure means the file is broken
-                self._broken_after(path, count, f"byte {fh.tell()} of {os.path.getsize(path)} "
-                                                f"({type(exc).__name__}: {exc})")  # fmt: skip
+                self._broken_after(
+                    path, count, f"byte {fh.tell()} of {os.path.getsize(path)} ({type(exc).__name__}: {exc})"
+                )
         if corrupt:
             listed = "; ".join(corrupt[:3]) + (f"; {len(corrupt) - 3} more" if len(corrupt) > 3 else "")
             self.contents.partial = True
-            self.contents.partial_reason = (f"{path}: {len(corrupt)} CRC error(s), corrupt chunks skipped: {listed}"
-                                            + (f"; {self.contents.partial_reason}" if self.contents.partial_reason else ""))  # fmt: skip
+            self.contents.partial_reason = (
+                f"{path}: {len(corrupt)} CRC error(s), corrupt chunks skipped: {listed}"
+                + (f"; {self.contents.partial_reason}" if self.contents.partial_reason else "")
+            )
 
     def _rosbags_messages(self, path: Path, ros1: bool, id_offset: int):
         from rosbags.rosbag1 import Reader as Reader1
@@ -279,8 +286,14 @@ class LogReader:
                     for k, c in enumerate(reader.connections):
                         fmt = c.msgdef.format.name.lower() if hasattr(c.msgdef, "format") else "msg"
                         text = c.msgdef.data if hasattr(c.msgdef, "data") else str(c.msgdef)
-                        conn = Connection(k + id_offset, c.topic, c.msgtype, text, "" if fmt == "none" else fmt,
-                                          "ros1" if ros1 else "cdr")  # fmt: skip
+                        conn = Connection(
+                            k + id_offset,
+                            c.topic,
+                            c.msgtype,
+                            text,
+                            "" if fmt == "none" else fmt,
+                            "ros1" if ros1 else "cdr",
+                        )
                         self._add_connection(conn)
                         ids[id(c)] = conn
                     by_key = {(c.topic, c.msgtype, c.id): ids[id(c)] for c in reader.connections}
@@ -348,9 +361,16 @@ class LogReader:
                     if cid + id_offset not in self.contents.connections:
                         info = fields(payload)
                         pkg, _, name = info.get("type", b"").decode().partition("/")
-                        self._add_connection(Connection(cid + id_offset, h["topic"].decode(errors="replace"),
-                                                        f"{pkg}/msg/{name}", info.get("message_definition", b"").decode(
-                                                            errors="replace"), "msg", "ros1"))  # fmt: skip
+                        self._add_connection(
+                            Connection(
+                                cid + id_offset,
+                                h["topic"].decode(errors="replace"),
+                                f"{pkg}/msg/{name}",
+                                info.get("message_definition", b"").decode(errors="replace"),
+                                "msg",
+                                "ros1",
+                            )
+                        )
                 elif kind == b"\x02":  # message data
                     (cid,) = struct.unpack("<I", h["conn"])
                     sec, nsec = struct.unpack("<II", h["time"])
@@ -359,8 +379,10 @@ class LogReader:
                         count += 1
                         yield conn, sec * 1_000_000_000 + nsec, payload
         self.contents.partial = True
-        self.contents.partial_reason = (f"{why}; salvaged {count} messages from {chunks} intact chunk(s), "
-                                        f"up to byte {reached} of {len(data)}")  # fmt: skip
+        self.contents.partial_reason = (
+            f"{why}; salvaged {count} messages from {chunks} intact chunk(s), "
+            f"up to byte {reached} of {len(data)}"
+        )
 
     # --- decoding ----------------------------------------------------------------------------
 
@@ -431,8 +453,15 @@ def chunk_records(chunk):
             raise ValueError(f"a record runs past its chunk's end ({i} > {size} bytes)")
         if opcode == Opcode.MESSAGE:
             channel_id, sequence, log_time, publish_time = message.unpack_from(data, start)
-            out.append(records.Message(channel_id=channel_id, sequence=sequence, log_time=log_time,
-                                       publish_time=publish_time, data=bytes(view[start + 22 : i])))  # fmt: skip
+            out.append(
+                records.Message(
+                    channel_id=channel_id,
+                    sequence=sequence,
+                    log_time=log_time,
+                    publish_time=publish_time,
+                    data=bytes(view[start + 22 : i]),
+                )
+            )
         elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
             sub = ReadDataStream(io.BytesIO(data[start:i]))
             out.append(records.Schema.read(sub) if opcode == Opcode.SCHEMA else records.Channel.read(sub))

@@ -66,8 +66,13 @@ def _spec(entry, where: str) -> SignalSpec:
     fields = entry["field"] if isinstance(entry["field"], list) else [entry["field"]]
     if not fields or not all(isinstance(f, str) and f for f in fields):
         raise InputError(f"{where}: field must be a field path or a list of them (tried in order)")
-    return SignalSpec(str(entry["topic"]), fields[0], str(entry.get("unit", "")), str(entry.get("transform", "")),
-                      tuple(fields[1:]))  # fmt: skip
+    return SignalSpec(
+        str(entry["topic"]),
+        fields[0],
+        str(entry.get("unit", "")),
+        str(entry.get("transform", "")),
+        tuple(fields[1:]),
+    )
 
 
 def load_topic_map(override: str | Path | None = None) -> TopicMap:
@@ -124,8 +129,9 @@ def _columns(con, table: str) -> set[str]:
     }
 
 
-def load_series(con, run_id: int, spec: SignalSpec, keep_nan: bool = False,
-                origin: tuple[float, float] | None = None) -> tuple[Series | None, str]:  # fmt: skip
+def load_series(
+    con, run_id: int, spec: SignalSpec, keep_nan: bool = False, origin: tuple[float, float] | None = None
+) -> tuple[Series | None, str]:
     """(series, "") or (None, reason) for one signal of a run. `origin` (lat, lon [deg]) is where
     geodetic transforms put NED's origin (default: milliAmpere's `piren` frame)."""
     found = run_sql(
@@ -221,9 +227,13 @@ def suggest_topic_map(topics: list[tuple[str, str]]) -> str:
 
     poses = sorted(((t, m) for t, m in topics if short(m) in _POSE_FIELDS), key=lambda x: rank(x[0]))
     twists = sorted(((t, m) for t, m in topics if short(m) in _TWIST_FIELDS), key=lambda x: rank(x[0]))
-    lines = ["# Draft topic map from the log's topics and types: check each entry, then", "# analyze LOG --topic-map this.toml",
-             "# x/y are read as north/east (NED, as milliAmpere logs); a ROS ENU frame has x east, y north: swap them", "",
-             "[signals]"]  # fmt: skip
+    lines = [
+        "# Draft topic map from the log's topics and types: check each entry, then",
+        "# analyze LOG --topic-map this.toml",
+        "# x/y are read as north/east (NED, as milliAmpere logs); a ROS ENU frame has x east, y north: swap them",
+        "",
+        "[signals]",
+    ]
     if poses:
         topic, msgtype = poses[0]
         base = _POSE_FIELDS[short(msgtype)]
@@ -231,17 +241,19 @@ def suggest_topic_map(topics: list[tuple[str, str]]) -> str:
             f'north = {{ topic = "{topic}", field = "{base}.position.x", unit = "m" }}  # {short(msgtype)}',
             f'east = {{ topic = "{topic}", field = "{base}.position.y", unit = "m" }}',
             f'heading = {{ topic = "{topic}", field = "{base}.orientation", transform = "quaternion_yaw", unit = "rad" }}',
-        ]  # fmt: skip
+        ]
         lines += [f"# another pose source: {t} ({short(m)})" for t, m in poses[1:]]
     elif fixes := [t for t, m in topics if short(m) == "sensor_msgs/NavSatFix"]:
         imus = [t for t, m in topics if short(m) == "sensor_msgs/Imu"]
         lines += [
             f'north = {{ topic = "{fixes[0]}", field = "latitude", transform = "geodetic_north", unit = "m" }}  # NavSatFix, NED at the map origin',
             f'east = {{ topic = "{fixes[0]}", field = "latitude", transform = "geodetic_east", unit = "m" }}',
-        ]  # fmt: skip
+        ]
         if imus:
-            lines.append(f'heading = {{ topic = "{imus[0]}", field = "orientation", transform = "quaternion_yaw", unit = "rad" }}'
-                         "  # Imu: check it is yaw about down (NED), not ENU")  # fmt: skip
+            lines.append(
+                f'heading = {{ topic = "{imus[0]}", field = "orientation", transform = "quaternion_yaw", unit = "rad" }}'
+                "  # Imu: check it is yaw about down (NED), not ENU"
+            )
         else:
             lines.append("# no heading source found (NavSatFix has none): map heading by hand")
     else:
@@ -255,7 +267,7 @@ def suggest_topic_map(topics: list[tuple[str, str]]) -> str:
             f'u = {{ topic = "{topic}", field = "{base}.linear.x", unit = "m/s" }}  # {short(msgtype)}, body frame',
             f'v = {{ topic = "{topic}", field = "{base}.linear.y", unit = "m/s" }}',
             f'r = {{ topic = "{topic}", field = "{base}.angular.z", unit = "rad/s" }}',
-        ]  # fmt: skip
+        ]
     used = {t for t, _ in poses[:1] + twists[:1]}
     if not poses:
         used |= {t for t, m in topics if short(m) in ("sensor_msgs/NavSatFix", "sensor_msgs/Imu")}

@@ -90,9 +90,11 @@ def _strips_over_time(entity: str, d: ViewData, strips: list[np.ndarray], per_ro
     rr.send_columns(
         entity,
         indexes=_time_columns(d, idx),
-        columns=[*rr.LineStrips2D.columns(strips=strips).partition([per_row] * (len(strips) // per_row)),
-                 *rr.LineStrips2D.columns(colors=[colour] * len(idx))],
-    )  # fmt: skip
+        columns=[
+            *rr.LineStrips2D.columns(strips=strips).partition([per_row] * (len(strips) // per_row)),
+            *rr.LineStrips2D.columns(colors=[colour] * len(idx)),
+        ],
+    )
 
 
 SERIES_COLOURS = [
@@ -123,8 +125,14 @@ def log_views(
 ) -> list[str]:
     """Log every view the data allow into the current recording; returns the entity paths logged."""
     logged: list[str] = []
-    rr.log("info", rr.TextDocument(f"# {d.name}\n\npower view: {d.power_label or 'none'}\n\nmissing: {', '.join(d.missing) or 'nothing'}",
-                                   media_type=rr.MediaType.MARKDOWN), static=True)  # fmt: skip
+    rr.log(
+        "info",
+        rr.TextDocument(
+            f"# {d.name}\n\npower view: {d.power_label or 'none'}\n\nmissing: {', '.join(d.missing) or 'nothing'}",
+            media_type=rr.MediaType.MARKDOWN,
+        ),
+        static=True,
+    )
     points = [p for p in (d.pose, d.ref, d.plan) if p is not None]
     if points:
         allp = np.hstack([p[:2] for p in points])
@@ -173,9 +181,16 @@ def log_views(
         )
         logged.append("map/goal")
     if d.contacts:  # where the hull touched land, labelled with the impact speed
-        rr.log("map/contacts", rr.Points2D([_xy(c["north"], c["east"])[0] for c in d.contacts], colors=[RED], radii=0.4,
-                                           labels=[f"contact {c['impact_speed_mps']:.2f} m/s" for c in d.contacts]),
-               static=True)  # fmt: skip
+        rr.log(
+            "map/contacts",
+            rr.Points2D(
+                [_xy(c["north"], c["east"])[0] for c in d.contacts],
+                colors=[RED],
+                radii=0.4,
+                labels=[f"contact {c['impact_speed_mps']:.2f} m/s" for c in d.contacts],
+            ),
+            static=True,
+        )
         logged.append("map/contacts")
     every = max(int(round(1.0 / max(np.median(np.diff(d.t)), 1e-3))), 1) if len(d.t) > 1 else 1  # ~1 Hz
     slow = np.arange(0, len(d.t), every)
@@ -205,9 +220,13 @@ def log_views(
         cr, sr = np.cos(d.ref[2]), np.sin(d.ref[2])
         surge, sway = cr * dn + sr * de, -sr * dn + cr * de
         yaw = np.degrees(np.remainder(d.pose[2] - d.ref[2] + np.pi, 2 * np.pi) - np.pi)
-        for k, (name, values, label) in enumerate((("surge_m", surge, "surge deviation [m]"),
-                                                    ("sway_m", sway, "sway deviation [m]"),
-                                                    ("yaw_deg", yaw, "heading deviation [deg]"))):  # fmt: skip
+        for k, (name, values, label) in enumerate(
+            (
+                ("surge_m", surge, "surge deviation [m]"),
+                ("sway_m", sway, "sway deviation [m]"),
+                ("yaw_deg", yaw, "heading deviation [deg]"),
+            )
+        ):
             _series(f"monitor/deviation/{name}", d, values, label, SERIES_COLOURS[k])
         logged.append("monitor/deviation")
         for frame in ("ned", "body"):
@@ -251,10 +270,20 @@ def log_views(
                     rel_pose[0][slow] + c * params.length_m / 2, rel_pose[1][slow] + s * params.length_m / 2
                 )
                 m = N / (params.length_m / 2) / FORCE_SCALE_N_PER_M  # the moment as a force at the bow
-                rr.send_columns(f"monitor/{frame}/force", indexes=_time_columns(d, slow),
-                                columns=rr.Arrows2D.columns(origins=origin, vectors=np.c_[fe, -fn], colors=[(250, 150, 0)] * len(slow)))  # fmt: skip
-                rr.send_columns(f"monitor/{frame}/moment", indexes=_time_columns(d, slow),
-                                columns=rr.Arrows2D.columns(origins=bow, vectors=np.c_[c * m, s * m], colors=[(160, 60, 200)] * len(slow)))  # fmt: skip
+                rr.send_columns(
+                    f"monitor/{frame}/force",
+                    indexes=_time_columns(d, slow),
+                    columns=rr.Arrows2D.columns(
+                        origins=origin, vectors=np.c_[fe, -fn], colors=[(250, 150, 0)] * len(slow)
+                    ),
+                )
+                rr.send_columns(
+                    f"monitor/{frame}/moment",
+                    indexes=_time_columns(d, slow),
+                    columns=rr.Arrows2D.columns(
+                        origins=bow, vectors=np.c_[c * m, s * m], colors=[(160, 60, 200)] * len(slow)
+                    ),
+                )
             logged.append(f"monitor/{frame}")
     # --- power, metrics, thrusters
     if d.power_pct is not None:
@@ -267,15 +296,25 @@ def log_views(
         )
         logged.append("power/percent_of_max")
     for k, (name, values) in enumerate(d.metrics.items()):
-        _series(f"metrics/{name}", d, values, f"{name} [{METRIC_UNITS.get(name, '-')}]",
-                SERIES_COLOURS[k % len(SERIES_COLOURS)])  # fmt: skip
+        _series(
+            f"metrics/{name}",
+            d,
+            values,
+            f"{name} [{METRIC_UNITS.get(name, '-')}]",
+            SERIES_COLOURS[k % len(SERIES_COLOURS)],
+        )
         logged.append(f"metrics/{name}")
     for label, arr, scale in (("rpm", d.rpm, 1.0), ("azimuth_deg", d.azimuth, 180 / np.pi)):
         if arr is not None:
             for i, row in enumerate(arr):
                 unit = "rpm" if label == "rpm" else "deg"
-                _series(f"thrusters/{i + 1}/{label}", d, row * scale, f"thruster {i + 1} {label.split('_')[0]} [{unit}]",
-                        SERIES_COLOURS[i % len(SERIES_COLOURS)])  # fmt: skip
+                _series(
+                    f"thrusters/{i + 1}/{label}",
+                    d,
+                    row * scale,
+                    f"thruster {i + 1} {label.split('_')[0]} [{unit}]",
+                    SERIES_COLOURS[i % len(SERIES_COLOURS)],
+                )
             logged.append(f"thrusters/*/{label}")
     return logged
 
@@ -298,7 +337,7 @@ def blueprint(d: ViewData) -> rrb.Blueprint:
                     start=rrb.TimeRangeBoundary.cursor_relative(seconds=-POWER_WINDOW_S),
                     end=rrb.TimeRangeBoundary.cursor_relative(),
                 ),
-            ),  # fmt: skip
+            ),
             rrb.Grid(
                 *[rrb.TimeSeriesView(name=name, origin=f"metrics/{name}") for name in d.metrics],
                 name="Metrics",
@@ -314,8 +353,9 @@ def blueprint(d: ViewData) -> rrb.Blueprint:
     )
 
 
-def record(d: ViewData, params, harbour, obstacles, rrd: Path | None = None, spawn: bool = False,
-           port: int = 9876) -> list[str]:  # fmt: skip
+def record(
+    d: ViewData, params, harbour, obstacles, rrd: Path | None = None, spawn: bool = False, port: int = 9876
+) -> list[str]:
     """Log the views into an .rrd file and/or a viewer spawned on 127.0.0.1."""
     rec = rr.RecordingStream("ferry-dock", recording_id=d.name)
     with rec:
@@ -338,8 +378,12 @@ def spawn_viewer(port: int = 9876) -> None:
     import time
 
     exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    subprocess.Popen([exe, "--bind", "127.0.0.1", "--port", str(port)], stdout=subprocess.DEVNULL,
-                     stderr=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+    subprocess.Popen(
+        [exe, "--bind", "127.0.0.1", "--port", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     time.sleep(1.0)
 
 
@@ -361,11 +405,21 @@ def from_trajectory(loaded, params: VesselParams, name: str) -> ViewData:
     msg = loaded.message
     astar = np.array([[p.north, p.east] for p in msg.astar_path]).reshape(-1, 2)
     return ViewData(
-        name=name, t=t, pose=x[:3], ref=x[:3], waypoint=x[:3, -1], tau=tau, rpm=rpm, azimuth=azimuth,
-        power_pct=100.0 * mech_power_index(rpm, max_rpm) / len(max_rpm), power_label="planned shaft power",
-        plan=x[:3], plan_t=t, astar=astar,
+        name=name,
+        t=t,
+        pose=x[:3],
+        ref=x[:3],
+        waypoint=x[:3, -1],
+        tau=tau,
+        rpm=rpm,
+        azimuth=azimuth,
+        power_pct=100.0 * mech_power_index(rpm, max_rpm) / len(max_rpm),
+        power_label="planned shaft power",
+        plan=x[:3],
+        plan_t=t,
+        astar=astar,
         missing=["measured pose (a plan shows the planned one)", "electrical power"],
-    )  # fmt: skip
+    )
 
 
 def from_analysis(a, params: VesselParams, name: str) -> ViewData:
@@ -384,20 +438,51 @@ def from_analysis(a, params: VesselParams, name: str) -> ViewData:
         power, label = 100.0 * mech_power_index(s["rpm"], max_rpm) / len(max_rpm), "shaft power from rpm"
     missing = list(a.signals["missing"]) + [f"metric {k}: {v}" for k, v in a.unavailable.items()]
     return ViewData(
-        name=name, t=a.t, pose=pose, ref=ref, waypoint=s.get("waypoint"), tau=s.get("tau"), rpm=s.get("rpm"),
-        azimuth=s.get("azimuth"), power_pct=power, power_label=label,
+        name=name,
+        t=a.t,
+        pose=pose,
+        ref=ref,
+        waypoint=s.get("waypoint"),
+        tau=s.get("tau"),
+        rpm=s.get("rpm"),
+        azimuth=s.get("azimuth"),
+        power_pct=power,
+        power_label=label,
         metrics={k: s[k] for k in METRIC_SERIES if k in s},
-        wall_start_ns=int(a.run["start_ns"]) if a.run.get("start_ns") is not None else None, missing=missing,
+        wall_start_ns=int(a.run["start_ns"]) if a.run.get("start_ns") is not None else None,
+        missing=missing,
         contacts=list(a.contacts),
-    )  # fmt: skip
+    )
 
 
 def obstacles_for(d: ViewData, harbour: HarbourMap | None) -> np.ndarray | None:
     """The obstacle rectangles of the area the data cover (thesis §3.2 defaults), fence excluded."""
-    from planner_service.obstacles import sector_box, sector_obstacles
+    from planner_service.obstacles import land_rectangles_around
 
     pts = [p[:2].T for p in (d.pose, d.ref, d.plan) if p is not None]
     if harbour is None or not pts:
         return None
-    obs = sector_obstacles(harbour, sector_box(np.vstack(pts), 30.0))
-    return obs.rects[[pid != "fence" for pid in obs.polygon_ids]]
+    return land_rectangles_around(harbour, np.vstack(pts))
+
+
+class LiveView:
+    """Streams the vessel and reference poses to a Rerun viewer (127.0.0.1) while simulating."""
+
+    def __init__(self, params, name: str, every_s: float = 0.5):
+        self.rr, self.params, self.every, self.next_t = rr, params, every_s, 0.0
+        spawn_viewer()
+        rr.init("ferry-dock", recording_id=f"{name}-live")
+        rr.connect_grpc("rerun+http://127.0.0.1:9876/proxy")
+
+    def __call__(self, t, state, ref_pose, tau) -> None:
+        if t < self.next_t:
+            return
+        self.next_t = t + self.every
+        self.rr.set_time("time", duration=t)
+        self.rr.log(
+            "live/vessel", self.rr.LineStrips2D(_hull_strips(self.params, state[:3, None]), colors=[BLUE])
+        )
+        self.rr.log(
+            "live/reference",
+            self.rr.LineStrips2D(_hull_strips(self.params, np.asarray(ref_pose)[:, None]), colors=[RED]),
+        )

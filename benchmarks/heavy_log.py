@@ -30,8 +30,9 @@ uint32 nanosec
 """
 
 
-def write_heavy_log(base: Path, out: Path, n_images: int, width: int = 320, height: int = 240,
-                    repeat: int = 1) -> int:  # fmt: skip
+def write_heavy_log(
+    base: Path, out: Path, n_images: int, width: int = 320, height: int = 240, repeat: int = 1
+) -> int:
     """`base`'s messages (`repeat` times, shifted in time) plus n_images rgb8 frames spread over
     the run, uncompressed (the size on disk is the payload). Returns the file size [bytes]."""
     store = get_typestore(Stores.ROS2_HUMBLE)
@@ -55,8 +56,11 @@ def write_heavy_log(base: Path, out: Path, n_images: int, width: int = 320, heig
                 channels[channel.id] = w.register_channel(
                     channel.topic, channel.message_encoding, schemas[schema.id]
                 )
-        cam = w.register_channel("/camera/image_raw", "cdr",
-                                 w.register_schema("sensor_msgs/msg/Image", "ros2msg", IMAGE_DEF.encode()))  # fmt: skip
+        cam = w.register_channel(
+            "/camera/image_raw",
+            "cdr",
+            w.register_schema("sensor_msgs/msg/Image", "ros2msg", IMAGE_DEF.encode()),
+        )
         total = repeat * span
         frame_every = total // max(n_images, 1)
         next_frame, frames = t0, 0
@@ -65,10 +69,21 @@ def write_heavy_log(base: Path, out: Path, n_images: int, width: int = 320, heig
             nonlocal frames, next_frame
             while frames < n_images and next_frame <= t:
                 stamp = Time(sec=int(next_frame // 10**9), nanosec=int(next_frame % 10**9))
-                img = Image(header=Header(stamp=stamp, frame_id="camera"), height=height, width=width,
-                            encoding="rgb8", is_bigendian=0, step=width * 3, data=pixels)  # fmt: skip
-                w.add_message(cam, log_time=next_frame, publish_time=next_frame,
-                              data=bytes(store.serialize_cdr(img, "sensor_msgs/msg/Image")))  # fmt: skip
+                img = Image(
+                    header=Header(stamp=stamp, frame_id="camera"),
+                    height=height,
+                    width=width,
+                    encoding="rgb8",
+                    is_bigendian=0,
+                    step=width * 3,
+                    data=pixels,
+                )
+                w.add_message(
+                    cam,
+                    log_time=next_frame,
+                    publish_time=next_frame,
+                    data=bytes(store.serialize_cdr(img, "sensor_msgs/msg/Image")),
+                )
                 frames += 1
                 next_frame += frame_every
 

@@ -41,14 +41,22 @@ RUNNER = (
 
 def run_analyze(log: Path, db: Path, *extra: str) -> dict:
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", RUNNER, str(log), "--db", str(db), "--json", *extra],
-                          capture_output=True, text=True)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", RUNNER, str(log), "--db", str(db), "--json", *extra],
+        capture_output=True,
+        text=True,
+    )
     wall = time.perf_counter() - t0
     rss_kb = int(next(line.split()[1] for line in proc.stderr.splitlines() if line.startswith("MAXRSS")))
     doc = json.loads(proc.stdout) if proc.returncode == 0 else {}
-    return {"exit": proc.returncode, "wall_s": wall, "peak_rss_mb": rss_kb / 1024,
-            "messages": doc.get("run", {}).get("message_count"), "skipped": list(doc.get("skipped_topics", {})),
-            "error": "" if proc.returncode == 0 else proc.stderr.strip().splitlines()[0]}  # fmt: skip
+    return {
+        "exit": proc.returncode,
+        "wall_s": wall,
+        "peak_rss_mb": rss_kb / 1024,
+        "messages": doc.get("run", {}).get("message_count"),
+        "skipped": list(doc.get("skipped_topics", {})),
+        "error": "" if proc.returncode == 0 else proc.stderr.strip().splitlines()[0],
+    }
 
 
 def main() -> None:
@@ -74,8 +82,10 @@ def main() -> None:
     print("| case | log [MB] | messages | peak RSS [MB] | wall [s] | exit | skipped topics |")
     print("|---|---|---|---|---|---|---|")
     for name, size, r in rows:
-        print(f"| {name} | {size / 1e6:.0f} | {r['messages']} | {r['peak_rss_mb']:.0f} | {r['wall_s']:.1f} "
-              f"| {r['exit']} | {', '.join(r['skipped']) or '-'} |")  # fmt: skip
+        print(
+            f"| {name} | {size / 1e6:.0f} | {r['messages']} | {r['peak_rss_mb']:.0f} | {r['wall_s']:.1f} "
+            f"| {r['exit']} | {', '.join(r['skipped']) or '-'} |"
+        )
     cam = rows[0][2]
     print(
         f"target: peak RSS <= 500 MB for the ~1 GB camera log with default flags: "

@@ -77,18 +77,30 @@ def _timed_plan(params, harbour, start, goal, opts) -> dict:
     except InputError as exc:
         return {"ok": False, "total_s": time.perf_counter() - t0, "iterations": 0, "error": str(exc)[:100]}
     s = r.summary()
-    return {"ok": bool(r.ok), "total_s": time.perf_counter() - t0, "iterations": s["iterations"],
-            "rounds": s["rounds"], "energy": r.energy, "n_steps": r.n_steps, "reason": r.reason[:100]}  # fmt: skip
+    return {
+        "ok": bool(r.ok),
+        "total_s": time.perf_counter() - t0,
+        "iterations": s["iterations"],
+        "rounds": s["rounds"],
+        "energy": r.energy,
+        "n_steps": r.n_steps,
+        "reason": r.reason[:100],
+    }
 
 
 def _stats(cells: list[dict]) -> dict:
     times = sorted(c["total_s"] for c in cells)
     its = sorted(c["iterations"] for c in cells)
     return {
-        "ok": sum(c["ok"] for c in cells), "n": len(cells),
-        "median_s": statistics.median(times), "p95_s": times[min(len(times) - 1, int(math.ceil(0.95 * len(times))) - 1)],
-        "max_s": times[-1], "sum_s": sum(times), "median_it": statistics.median(its), "max_it": its[-1],
-    }  # fmt: skip
+        "ok": sum(c["ok"] for c in cells),
+        "n": len(cells),
+        "median_s": statistics.median(times),
+        "p95_s": times[min(len(times) - 1, int(math.ceil(0.95 * len(times))) - 1)],
+        "max_s": times[-1],
+        "sum_s": sum(times),
+        "median_it": statistics.median(its),
+        "max_it": its[-1],
+    }
 
 
 def pairs(args, params) -> None:
@@ -108,16 +120,20 @@ def pairs(args, params) -> None:
     both = [(a, b) for a, b in zip(results["drift"], results["thesis"]) if a["ok"] and b["ok"]]
     lower = sum(a["energy"] <= b["energy"] * 1.001 for a, b in both)
     print()
-    print(f"(b) {len(drawn)} pairs over the bundled map (seed 20201); energy drift <= thesis (+0.1 %) on {lower} of "
-          f"{len(both)} pairs both planned")  # fmt: skip
+    print(
+        f"(b) {len(drawn)} pairs over the bundled map (seed 20201); energy drift <= thesis (+0.1 %) on {lower} of "
+        f"{len(both)} pairs both planned"
+    )
     print(
         "| guess | planned & safe | median [s] | p95 [s] | max [s] | sum [s] | median iterations | max iterations |"
     )
     print("|---|---|---|---|---|---|---|---|")
     for g in GUESSES:
         st = _stats(results[g])
-        print(f"| {g} | {st['ok']}/{st['n']} | {st['median_s']:.2f} | {st['p95_s']:.2f} | {st['max_s']:.2f} "
-              f"| {st['sum_s']:.1f} | {st['median_it']:g} | {st['max_it']} |")  # fmt: skip
+        print(
+            f"| {g} | {st['ok']}/{st['n']} | {st['median_s']:.2f} | {st['p95_s']:.2f} | {st['max_s']:.2f} "
+            f"| {st['sum_s']:.1f} | {st['median_it']:g} | {st['max_it']} |"
+        )
     st = _stats(results["drift"])
     print(
         f"targets: 100 % planned ({'met' if st['ok'] == st['n'] else 'missed'}), median <= 0.4 s "
@@ -127,8 +143,10 @@ def pairs(args, params) -> None:
 
 def open_water(params) -> None:
     a = 10.0
-    buoys = [make_polygon(pid, "land", [[n - a, e - a], [n - a, e + a], [n + a, e + a], [n + a, e - a]], "bench")
-             for pid, n, e in (("sw", -1500.0, -1500.0), ("ne", 1500.0, 2500.0))]  # fmt: skip
+    buoys = [
+        make_polygon(pid, "land", [[n - a, e - a], [n - a, e + a], [n + a, e + a], [n + a, e - a]], "bench")
+        for pid, n, e in (("sw", -1500.0, -1500.0), ("ne", 1500.0, 2500.0))
+    ]
     sea = HarbourMap("open-water", "piren", PIREN_ORIGIN, tuple(buoys))
     print()
     print("(c) open water, due east, start heading 17 deg, goal heading 69 deg")
@@ -145,8 +163,10 @@ def open_water(params) -> None:
             print(json.dumps({"distance_m": d, "guess": g, **c}), flush=True)
         dr, th = cells["drift"], cells["thesis"]
         ratio = dr["energy"] / th["energy"] if dr.get("energy") and th.get("energy") else float("nan")
-        print(f"| {d} | {dr.get('n_steps', '-')} | {dr['total_s']:.2f} | {dr['iterations']} | {th['total_s']:.2f} "
-              f"| {th['iterations']} | {ratio:.3f} | {'yes' if dr['ok'] else 'no'} |")  # fmt: skip
+        print(
+            f"| {d} | {dr.get('n_steps', '-')} | {dr['total_s']:.2f} | {dr['iterations']} | {th['total_s']:.2f} "
+            f"| {th['iterations']} | {ratio:.3f} | {'yes' if dr['ok'] else 'no'} |"
+        )
     print("target: 2 km <= 5 s, iterations flat with distance")
 
 
@@ -166,11 +186,18 @@ def scenarios(args, params) -> None:
             }
             last = runs[-1]
             cell = {
-                "scenario": name, "config": cfg, **med,
-                "iterations": last.iterations, "rounds": last.rounds, "constraints": last.n_obstacle_constraints,
-                "rectangles": last.obstacles.n, "status": last.ocp.status, "safe": last.verification.safe,
-                "ok": all(r.ok for r in runs), "energy": last.energy,
-            }  # fmt: skip
+                "scenario": name,
+                "config": cfg,
+                **med,
+                "iterations": last.iterations,
+                "rounds": last.rounds,
+                "constraints": last.n_obstacle_constraints,
+                "rectangles": last.obstacles.n,
+                "status": last.ocp.status,
+                "safe": last.verification.safe,
+                "ok": all(r.ok for r in runs),
+                "energy": last.energy,
+            }
             print(json.dumps(cell), flush=True)
             rows.append(cell)
     print()

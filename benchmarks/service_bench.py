@@ -78,9 +78,24 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "dock", "serve", "--port", "0", "--workers", str(args.workers),
-                             "--queue", str(args.clients)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                            text=True, env=env)  # fmt: skip
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "dock",
+            "serve",
+            "--port",
+            "0",
+            "--workers",
+            str(args.workers),
+            "--queue",
+            str(args.clients),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        env=env,
+    )
     try:
         line = proc.stdout.readline()
         port = int(line.split("127.0.0.1:")[1].split()[0])
@@ -130,11 +145,15 @@ def main() -> None:
     print(f"| errors | {len(errors)} {sorted(set(errors)) if errors else ''} |")
     print(f"| plans not converged or unsafe | {not_ok} |")
     print(f"| throughput | {len(lat) / wall:.2f} plans/s ({wall:.1f} s wall) |")
-    print(f"| latency p50 / p95 / p99 | {np.percentile(lat, 50):.2f} / {np.percentile(lat, 95):.2f} / "
-          f"{np.percentile(lat, 99):.2f} s |")  # fmt: skip
+    print(
+        f"| latency p50 / p95 / p99 | {np.percentile(lat, 50):.2f} / {np.percentile(lat, 95):.2f} / "
+        f"{np.percentile(lat, 99):.2f} s |"
+    )
     print(f"| mean latency | {statistics.mean(latencies):.2f} s |")
-    print(f"| server memory before / after (process + workers) | {mem_before:.0f} / {mem_after:.0f} MB "
-          f"({mem_after - mem_before:+.0f} MB; bound: +50 MB) |")  # fmt: skip
+    print(
+        f"| server memory before / after (process + workers) | {mem_before:.0f} / {mem_after:.0f} MB "
+        f"({mem_after - mem_before:+.0f} MB; bound: +50 MB) |"
+    )
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from dock.replan import fly_with_replanning  # noqa: E402
+from dock.closed_loop import fly_with_replanning  # noqa: E402
 from dock.simulate import land_contact  # noqa: E402
 from planner_service import SCENARIOS_DIR  # noqa: E402
 from planner_service.planner import PlanOptions, plan  # noqa: E402
@@ -53,8 +53,9 @@ def main() -> None:
             simulate(params, r.t, r.x, cfg, land=land)
             contact_s.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            rlog = fly_with_replanning(params, harbour, r.t, r.x, r.u, PlanOptions(max_time_s=sc.max_time_s),
-                                       cfg, 10.0, land=land)  # fmt: skip
+            rlog = fly_with_replanning(
+                params, harbour, r.t, r.x, r.u, PlanOptions(max_time_s=sc.max_time_s), cfg, 10.0, land=land
+            )
             replan_s.append(time.perf_counter() - t0)
             solves += [rec.solve_time_s for rec in rlog.replans]
             t0 = time.perf_counter()
@@ -70,8 +71,10 @@ def main() -> None:
                 bag_s.append(time.perf_counter() - t3)
     simulated = float(log.t[-1])
     sim_m, mcap_m = statistics.median(sim_s), statistics.median(mcap_s)
-    print(f"S3: {simulated:.0f} s simulated (plan {r.t[-1]:.0f} s + {cfg.extra_time_s:.0f} s settling), "
-          f"{len(log.t)} log ticks, {n} messages")  # fmt: skip
+    print(
+        f"S3: {simulated:.0f} s simulated (plan {r.t[-1]:.0f} s + {cfg.extra_time_s:.0f} s settling), "
+        f"{len(log.t)} log ticks, {n} messages"
+    )
     print(f"| stage | wall [s] (median of {args.runs}) | real-time factor |")
     print("|---|---|---|")
     print(f"| closed loop (100 Hz physics, 10 Hz DP) | {sim_m:.3f} | {simulated / sim_m:.0f}x |")
@@ -83,15 +86,19 @@ def main() -> None:
     )
     print(f"| MCAP writing alone | {mcap_m:.3f} | {n / mcap_m:.0f} messages/s |")
     con_m, rep_m = statistics.median(contact_s), statistics.median(replan_s)
-    print(f"| closed loop with contact checks (bundled map) | {con_m:.3f} | {simulated / con_m:.0f}x "
-          f"({con_m / sim_m:.2f}x the loop without) |")  # fmt: skip
+    print(
+        f"| closed loop with contact checks (bundled map) | {con_m:.3f} | {simulated / con_m:.0f}x "
+        f"({con_m / sim_m:.2f}x the loop without) |"
+    )
     print(
         f"| closed loop with contact checks + re-planning every 10 s | {rep_m:.3f} | {simulated / rep_m:.0f}x |"
     )
     q = np.percentile(solves, [50, 95, 100])
     bad = sum(rec.status != "ok" for rec in rlog.replans)
-    print(f"re-plans: {len(solves)} solves over {args.runs} runs ({len(rlog.replans)} a run, {bad} kept back in the "
-          f"last run); solve time p50 {q[0]:.3f} s, p95 {q[1]:.3f} s, max {q[2]:.3f} s (period 10 s)")  # fmt: skip
+    print(
+        f"re-plans: {len(solves)} solves over {args.runs} runs ({len(rlog.replans)} a run, {bad} kept back in the "
+        f"last run); solve time p50 {q[0]:.3f} s, p95 {q[1]:.3f} s, max {q[2]:.3f} s (period 10 s)"
+    )
 
 
 if __name__ == "__main__":

@@ -53,11 +53,19 @@ def with_views(command):
     that file's Rerun views. Wired here because planner_service never imports analytics."""
     sig = inspect.signature(command)
     extra = [
-        inspect.Parameter("rrd", inspect.Parameter.KEYWORD_ONLY, annotation=Path,
-                          default=typer.Option(None, "--rrd", help="Also write the Rerun views to this .rrd file.")),
-        inspect.Parameter("spawn", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
-                          default=typer.Option(False, "--spawn", help="Show the Rerun views in a viewer on 127.0.0.1.")),
-    ]  # fmt: skip
+        inspect.Parameter(
+            "rrd",
+            inspect.Parameter.KEYWORD_ONLY,
+            annotation=Path,
+            default=typer.Option(None, "--rrd", help="Also write the Rerun views to this .rrd file."),
+        ),
+        inspect.Parameter(
+            "spawn",
+            inspect.Parameter.KEYWORD_ONLY,
+            annotation=bool,
+            default=typer.Option(False, "--spawn", help="Show the Rerun views in a viewer on 127.0.0.1."),
+        ),
+    ]
 
     @functools.wraps(command)
     def wrapper(*args, rrd: Path | None = None, spawn: bool = False, **kwargs):
@@ -66,7 +74,9 @@ def with_views(command):
         finally:  # an unsafe plan (exit 3) is written too, and worth looking at
             output = Path(kwargs["output"])
             if (rrd or spawn) and output.exists():
-                view(output, rrd=rrd, spawn=spawn, map_file=None, db=None, topics=None)
+                from analytics.pipeline import record_views
+
+                record_views(output, rrd=rrd, spawn=spawn)
 
     wrapper.__signature__ = sig.replace(parameters=[*sig.parameters.values(), *extra])
     return wrapper
@@ -127,43 +137,49 @@ def demo(
     """
     from rich.console import Console
 
+    from analytics.cli import print_run
+    from analytics.pipeline import AnalyzeOptions, analyze_log, record_analysis_views
+    from dock.pipeline import fly_trajectory_file, plan_scenario, write_log
+    from dock.simulate import print_flight
     from planner_service import DEFAULT_MAP, SCENARIOS_DIR
-    from planner_service.cli import map_info, plan_to_file
-    from planner_service.planner import PlanOptions
-    from planner_service.scenarios import load_checked
+    from planner_service.cli import map_info, write_plan_outputs
+    from sim.loop import SimConfig
 
     console = Console()
     map_info(DEFAULT_MAP, as_json=False)
     out_dir.mkdir(parents=True, exist_ok=True)
     failed = []
     for name in scenarios:
-        sc, harbour, clearance = load_checked(SCENARIOS_DIR / f"{name}.toml")
+        planned = plan_scenario(SCENARIOS_DIR / f"{name}.toml")
+        sc, clearance, traj_path = planned.scenario, planned.clearance, out_dir / f"{name}.traj.json"
         console.rule(f"{sc.name}: {sc.title}")
         console.print(
             f"start and goal in water: clearance to land {clearance['start_m']:.2f} m and {clearance['goal_m']:.2f} m"
         )
-        options = PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking)
-        summary, ok, reason, _, _ = plan_to_file(
-            harbour, sc.start, sc.goal, options, out_dir / f"{name}.traj.json", console,
-            scenario=sc, plot=out_dir / f"{name}.plan.png",
-        )  # fmt: skip
+        summary = write_plan_outputs(
+            planned.trajectory,
+            planned.result.summary(),
+            traj_path,
+            planned.harbour,
+            out_dir / f"{name}.plan.png",
+            sc.name,
+        )
         console.print(
             f"{name}: {summary['status']}, safe {summary['safe']}, {summary['duration_s']:.0f} s, "
             f"energy {summary['energy']:.0f}, min clearance {summary['min_clearance_m']:.2f} m, "
             f"planned in {summary['total_time_s']:.2f} s -> {summary['output']}"
         )
-        if not ok:
-            failed.append(f"{name}: {reason}")
+        if not planned.result.ok:
+            failed.append(f"{name}: {planned.result.reason}")
             continue
-        log_path = out_dir / f"{name}.mcap"
-        simulate_command(out_dir / f"{name}.traj.json", log_path, wind=None, current=None, seed=0, log_format="mcap",
-                         extra_time=30.0, allow_unsafe=False, no_faults=False, as_json=False, method="plan",
-                         scenario=None, rrd=None, spawn=False, map_file=None, force_map=False, feedforward="full",
-                         replan_every=None)  # fmt: skip
-        analyze([log_path], db=out_dir / "trials.duckdb", map_file=None, topics=None, scenario=name, method="ocp",
-                nominal_voltage=None, as_json=False, plots=None, export_parquet=None, export_csv=None, salvage=False,
-                rrd=out_dir / f"{name}.rrd", spawn=False, window=None, include_topic=None, exclude_topic=None,
-                include_heavy=False, recursive=False, suggest_topics=False)  # fmt: skip
+        flight, record = fly_trajectory_file(traj_path, SimConfig())
+        print_flight(
+            write_log(flight, out_dir / f"{name}.mcap", record, mode=f"{record['method']}-tp"), as_json=False
+        )
+        options = AnalyzeOptions(scenario=name, method="ocp")
+        result = analyze_log(flight.output, out_dir / "trials.duckdb", options)
+        print_run(console, result, options, None, [])
+        record_analysis_views(result, rrd=out_dir / f"{name}.rrd")
     if failed:
         for f in failed:
             typer.echo(f"dock demo: {f}", err=True)
@@ -197,8 +213,11 @@ def _run(argv: list[str], prog: str, application=None) -> int:
     except Exception as exc:  # noqa: BLE001 - the one place that turns bugs into exit 1
         if debug:
             raise
-        typer.echo(f"{prog}: internal error: {type(exc).__name__}: {' '.join(str(exc).split())} (rerun with --debug "
-                   "for details)", err=True)  # fmt: skip
+        typer.echo(
+            f"{prog}: internal error: {type(exc).__name__}: {' '.join(str(exc).split())} (rerun with --debug "
+            "for details)",
+            err=True,
+        )
         return 1
 
 

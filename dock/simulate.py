@@ -1,15 +1,13 @@
 """`dock simulate`: fly a trajectory file in the closed-loop simulator and write a sea-trial-like log.
 
-This command lives in the top-level app because it crosses packages: the trajectory file is read
-with planner_service's reader, and sim/ only ever sees arrays (shared/DESIGN.md §2).
+The command parses and prints; the pipeline (read, re-verify, fly, write) is dock.pipeline's.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import sys
-from importlib import metadata
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -19,8 +17,8 @@ from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-import sim
 from sim.errors import InputError, output_path
+from sim.vessel import load_vessel
 
 
 def simulate_command(
@@ -79,253 +77,108 @@ def simulate_command(
     The hull is checked against the map's land at every physics step near land; a touch is a
     contact (fender spring-damper reaction, logged on /sim/contact, counted in the summary).
     """
-    from planner_service.trajectory import read_trajectory
+    from analytics.pipeline import record_views
+    from analytics.views import LiveView
+    from dock.pipeline import fly_mpc, fly_trajectory_file, write_log
     from sim.electrical import ElectricalConfig
     from sim.environment import CurrentConfig, WindConfig, parse_current, parse_wind
-    from sim.logwriter import LOG_FORMATS, write_bag, write_mcap
-    from sim.loop import SimConfig, simulate
-    from sim.vessel import load_vessel
+    from sim.logwriter import LOG_FORMATS
+    from sim.loop import SimConfig
 
     if log_format not in LOG_FORMATS:
         raise InputError(f"--format {log_format!r}: must be one of {', '.join(LOG_FORMATS)}")
     if not 0.0 <= extra_time <= 3600.0:
         raise InputError(f"--extra-time {extra_time}: must be in [0, 3600] s")
-    output = output_path(output, "-o")
-    rrd = output_path(rrd, "--rrd") if rrd else None
-    wind_cfg = parse_wind(wind) if wind else WindConfig()
-    current_cfg = parse_current(current) if current else CurrentConfig()
     if seed < 0:
         raise InputError(f"--seed {seed}: must be >= 0")
     if replan_every is not None and not replan_every > 0:
         raise InputError(f"--replan-every {replan_every:g}: must be > 0 s")
-    params = load_vessel()
-    cfg = SimConfig(extra_time_s=extra_time, seed=seed, wind=wind_cfg, current=current_cfg,
-                    electrical=ElectricalConfig(enabled_faults=not no_faults), feedforward=feedforward)  # fmt: skip
-    cfg.validate()
     if method not in ("plan", "mpc"):
         raise InputError(f"--method {method!r}: must be plan or mpc")
-    if method == "mpc":
-        if scenario is None or trajectory is not None:
-            raise InputError(
-                "--method mpc needs --scenario and no trajectory file (the MPC plans as it goes)"
-            )
-        if replan_every is not None:
-            raise InputError("--replan-every re-plans an OCP-TP trajectory file; the MPC re-plans by itself")
-        return _simulate_mpc(params, scenario, output, cfg, log_format, as_json, rrd, spawn)
-    if trajectory is None:
+    if method == "mpc" and (scenario is None or trajectory is not None):
+        raise InputError("--method mpc needs --scenario and no trajectory file (the MPC plans as it goes)")
+    if method == "mpc" and replan_every is not None:
+        raise InputError("--replan-every re-plans an OCP-TP trajectory file; the MPC re-plans by itself")
+    if method == "plan" and trajectory is None:
         raise InputError("give a trajectory file (or --method mpc --scenario FILE)")
-    traj = read_trajectory(trajectory)
-    msg = traj.message
-    harbour = resolve_map(msg, map_file, force_map, trajectory)
-    forecast = plan_forecast(msg)
-    cfg = dataclasses.replace(cfg, forecast=forecast)
-    if replan_every is not None and (msg.method or "ocp") != "ocp":
-        raise InputError(f"--replan-every re-solves the OCP; {trajectory} was planned with {msg.method!r}")
-    problems = reverify(params, harbour, traj, forecast)
-    if problems and not allow_unsafe:
-        kinds = ", ".join(dict.fromkeys(p.split(" ")[0] for p in problems))
-        raise InputError(f"{trajectory}: refused ({len(problems)} problem(s): {kinds}): {problems[0]}; pass "
-                         "--allow-unsafe to fly it anyway")  # fmt: skip
-    for p in problems:
-        typer.echo(f"dock simulate: warning: flying an unsafe plan: {p}", err=True)
-    if not msg.verification.safe and not allow_unsafe:
-        raise InputError(
-            f"{trajectory}: the plan's verification marked it unsafe (pass --allow-unsafe to fly it anyway)"
-        )
-    if [t.name for t in msg.vessel.thrusters] not in ([], [t.name for t in params.thrusters]):
-        raise InputError(f"{trajectory}: planned for thrusters {[t.name for t in msg.vessel.thrusters]}, "
-                         f"the vessel has {[t.name for t in params.thrusters]}")  # fmt: skip
-
-    out = Console(stderr=True)
-    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=out,
-                  transient=True, disable=not sys.stderr.isatty()) as bar:  # fmt: skip
-        task = bar.add_task("simulating", total=1.0)
-        live = LiveView(params, traj.message.provenance.scenario or trajectory.name) if spawn else None
-        land = land_contact(params, harbour, traj.x[:2].T)
-        progress = lambda f: bar.update(task, completed=f)  # noqa: E731
-        if replan_every is not None:
-            from dock.replan import fly_with_replanning
-            from planner_service.planner import options_from_msg
-
-            log = fly_with_replanning(params, harbour, traj.t, traj.x, traj.u, options_from_msg(msg.provenance.request.options),
-                                      cfg, replan_every, forecast, land, progress, live)  # fmt: skip
+    output = output_path(output, "-o")
+    rrd = output_path(rrd, "--rrd") if rrd else None
+    cfg = SimConfig(
+        extra_time_s=extra_time,
+        seed=seed,
+        wind=parse_wind(wind) if wind else WindConfig(),
+        current=parse_current(current) if current else CurrentConfig(),
+        electrical=ElectricalConfig(enabled_faults=not no_faults),
+        feedforward=feedforward,
+    )
+    cfg.validate()
+    with progress_bar() as progress:
+        if method == "mpc":
+            flight, record = fly_mpc(scenario, cfg, progress)
         else:
-            log = simulate(params, traj.t, traj.x, cfg, progress=progress, observer=live, land=land)
-        bar.update(task, completed=1.0, description=f"writing {output.name}")
-        record = run_record(cfg, msg.provenance.scenario, msg.method or "ocp", seed, {
-            "trajectory_file": str(trajectory), "trajectory_sha256": traj.sha256,
-            "map_name": msg.provenance.map_name, "map_sha256": msg.provenance.map_sha256, "frame": msg.frame.name,
-            "contact_map_sha256": harbour.sha256 if harbour else "", "forecast": forecast.describe(),
-            "replan_every_s": str(replan_every or ""), "unsafe_flown": json.dumps(problems),
-        })  # fmt: skip
-        writer = write_mcap if log_format == "mcap" else write_bag
-        n_messages = writer(output, log, {"dock": record}, mode=f"{msg.method or 'ocp'}-tp")
-    _report(log, params, n_messages, output, trajectory.name, as_json, rrd, spawn)
-
-
-def reverify(params, harbour, traj, forecast) -> list[str]:
-    """Why a trajectory file must not be flown, trusting nothing in it: the solver's own status, an
-    independent re-run of the verification (hull against the map between nodes, jumps, bounds, end
-    state, dynamics for OCP plans) and the file's safe flag. Empty when it may fly."""
-    from planner_service.trajectory import state_array
-    from planner_service.verify import verify_plan
-
-    msg = traj.message
-    problems = []
-    if not msg.solver.converged:
-        problems.append(
-            f"the solver did not converge ({msg.solver.status or 'no status'}): an unconverged iterate"
-        )
-    ocp = (msg.method or "ocp") == "ocp"
-    report = verify_plan(params, harbour, traj.t - traj.t[0], traj.x, traj.u, state_array(msg.goal) if
-                         msg.HasField("goal") else traj.x[:, -1], forecast=forecast,
-                         max_dynamics_error_m=0.1 if ocp else float("inf"))  # fmt: skip
-    problems += [f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations]
-    if not msg.verification.safe:
-        problems.append("flag: the plan's verification marked it unsafe")
-    return problems
-
-
-def resolve_map(msg, map_file: Path | None, force: bool, where: Path):
-    """The land a plan is flown against: --map (checked against the plan's map hash unless --force-map),
-    else the bundled map with the plan's hash, else the bundled map when the frame is `piren`."""
-    from planner_service import MAPS_DIR
-    from planner_service.maps import load_map
-
-    want = msg.provenance.map_sha256
-    if map_file is not None:
-        harbour = load_map(map_file)
-        if want and harbour.sha256 != want and not force:
-            raise InputError(f"--map {map_file}: its SHA-256 {harbour.sha256[:12]}... differs from the map {where} was "
-                             f"planned on ({want[:12]}...); pass --force-map to use it anyway")  # fmt: skip
-        return harbour
-    bundled = sorted(MAPS_DIR.glob("*.json"))
-    for path in bundled:
-        harbour = load_map(path)
-        if want and harbour.sha256 == want:
-            return harbour
-    if msg.frame.name == "piren" and bundled:
-        return load_map(MAPS_DIR / "trondheim.json")
-    raise InputError(f"{where}: its map ({msg.provenance.map_name or 'unnamed'}) is not bundled and its frame is "
-                     f"{msg.frame.name!r}: give --map for the contact checks")  # fmt: skip
-
-
-def land_contact(params, harbour, track=None):
-    """The contact checks against a map's land, clipped to 100 m around `track` ((K, 2) [north,
-    east]: the plan, or start and goal) when given."""
-    from sim.contact import LandContact, around_track
-
-    region = around_track(np.asarray(track, dtype=float)) if track is not None else None
-    return LandContact(params, [p.vertices for p in harbour.polygons], region=region)
-
-
-def plan_forecast(msg):
-    """The weather a trajectory file was planned for (calm when it names none)."""
-    from planner_service.trajectory import forecast_from_msg
-    from sim.environment import Forecast
-
-    return forecast_from_msg(msg.forecast) if msg.HasField("forecast") else Forecast()
-
-
-def _report(log, params, n_messages, output, name, as_json, rrd, spawn) -> None:
-    summary = log.summary(params_max_rpm(params))
-    summary.update(messages=n_messages, output=str(output))
+            live = LiveView(load_vessel(), trajectory.name) if spawn else None
+            flight, record = fly_trajectory_file(
+                trajectory,
+                cfg,
+                map_file=map_file,
+                force_map=force_map,
+                allow_unsafe=allow_unsafe,
+                replan_every=replan_every,
+                progress=progress,
+                observer=live,
+            )
+        mode = "mpc" if method == "mpc" else f"{record['method']}-tp"
+        write_log(flight, output, record, mode, log_format)
+    for p in flight.problems:
+        typer.echo(f"dock simulate: warning: flying an unsafe plan: {p}", err=True)
     if rrd or spawn:
-        show_log(output, rrd, spawn)
+        record_views(output, rrd=rrd, spawn=spawn)
+    print_flight(flight, as_json)
+
+
+@contextmanager
+def progress_bar():
+    """A transient bar on stderr (only on a terminal); yields the function taking the fraction done."""
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
+        disable=not sys.stderr.isatty(),
+    ) as bar:
+        task = bar.add_task("simulating", total=1.0)
+        yield lambda fraction: bar.update(task, completed=fraction)
+
+
+def print_flight(flight, as_json: bool) -> None:
+    """The run's summary as a table, or one JSON object."""
+    log = flight.log
+    summary = log.summary(np.array([t.max_rpm for t in load_vessel().thrusters]))
+    summary.update(messages=flight.messages, output=str(flight.output))
     if as_json:
         typer.echo(json.dumps(summary))
         return
+    name = flight.name
     t = Table(title=f"simulation of {name}", show_header=False)
     for key, label, fmt in (
-        ("duration_s", "duration", "{:.1f} s"), ("final_position_error_m", "final position error", "{:.3f} m"),
+        ("duration_s", "duration", "{:.1f} s"),
+        ("final_position_error_m", "final position error", "{:.3f} m"),
         ("final_heading_error_deg", "final heading error", "{:.2f} deg"),
-        ("max_position_error_m", "max tracking error", "{:.3f} m"), ("E_mech", "E_mech (5.9, scaled)", "{:.3f}"),
-        ("E_elec_kJ", "E_elec (true power)", "{:.2f} kJ"), ("contacts", "contacts with land", "{}"),
-        ("max_impact_speed_mps", "max impact speed", "{:.3f} m/s"), ("max_penetration_m", "max penetration", "{:.3f} m"),
-        ("min_clearance_m", "min hull clearance", "{:.3f} m"), ("replans", "re-plans (ok)", "{}"),
-        ("replan_failures", "re-plans kept back", "{}"), ("replan_time_max_s", "longest re-plan", "{:.3f} s"),
-        ("messages", "messages", "{}"), ("output", "written", "{}"),
-    ):  # fmt: skip
+        ("max_position_error_m", "max tracking error", "{:.3f} m"),
+        ("E_mech", "E_mech (5.9, scaled)", "{:.3f}"),
+        ("E_elec_kJ", "E_elec (true power)", "{:.2f} kJ"),
+        ("contacts", "contacts with land", "{}"),
+        ("max_impact_speed_mps", "max impact speed", "{:.3f} m/s"),
+        ("max_penetration_m", "max penetration", "{:.3f} m"),
+        ("min_clearance_m", "min hull clearance", "{:.3f} m"),
+        ("replans", "re-plans (ok)", "{}"),
+        ("replan_failures", "re-plans kept back", "{}"),
+        ("replan_time_max_s", "longest re-plan", "{:.3f} s"),
+        ("messages", "messages", "{}"),
+        ("output", "written", "{}"),
+    ):
         if summary.get(key) is None or (key.startswith("replan") and not log.replans):
             continue
         t.add_row(escape(label), escape(fmt.format(summary[key])))
     Console().print(t)
-
-
-def run_record(cfg, scenario: str, method: str, seed: int, extra: dict) -> dict:
-    """The provenance record of a simulated log (MCAP metadata and /dock/provenance)."""
-    record = {
-        "tool": "dock simulate", "tool_version": sim.__version__, "scenario": scenario, "method": method,
-        "seed": str(seed), "wind": json.dumps(dataclasses.asdict(cfg.wind)),
-        "current": json.dumps(dataclasses.asdict(cfg.current)), "sensor_faults": str(cfg.electrical.enabled_faults),
-        "extra_time_s": str(cfg.extra_time_s), "start_time_ns": str(cfg.start_time_ns), **extra,
-    }  # fmt: skip
-    for lib in ("casadi", "numpy", "rosbags", "mcap"):
-        record[f"version_{lib}"] = metadata.version(lib)
-    return record
-
-
-def _simulate_mpc(params, scenario_path: Path, output: Path, cfg, log_format, as_json, rrd, spawn) -> None:
-    from planner_service.maps import sha256_file
-    from planner_service.mpc import run_mpc
-    from planner_service.scenarios import load_checked
-    from sim.logwriter import write_bag, write_mcap
-
-    sc, harbour, _ = load_checked(scenario_path)
-    log, report = run_mpc(
-        params,
-        harbour,
-        sc.start,
-        sc.goal,
-        sc.max_time_s,
-        cfg,
-        land=land_contact(params, harbour, np.array([sc.start[:2], sc.goal[:2]])),
-    )
-    record = run_record(cfg, sc.name, "mpc", cfg.seed, {
-        "scenario_file": str(scenario_path), "scenario_sha256": sha256_file(scenario_path),
-        "map_name": harbour.name, "map_sha256": harbour.sha256, "frame": harbour.frame,
-        "mpc_replans": str(report["replans"]), "mpc_statuses": ",".join(report["statuses"]),
-    })  # fmt: skip
-    writer = write_mcap if log_format == "mcap" else write_bag
-    n = writer(output, log, {"dock": record}, mode="mpc")
-    _report(log, params, n, output, f"{sc.name} (MPC)", as_json, rrd, spawn)
-
-
-def params_max_rpm(params):
-    return np.array([t.max_rpm for t in params.thrusters])
-
-
-class LiveView:
-    """Streams the vessel and reference poses to a Rerun viewer (127.0.0.1) while simulating."""
-
-    def __init__(self, params, name: str, every_s: float = 0.5):
-        import rerun as rr
-
-        from analytics.views import spawn_viewer
-
-        self.rr, self.params, self.every, self.next_t = rr, params, every_s, 0.0
-        spawn_viewer()
-        rr.init("ferry-dock", recording_id=f"{name}-live")
-        rr.connect_grpc("rerun+http://127.0.0.1:9876/proxy")
-
-    def __call__(self, t, state, ref_pose, tau) -> None:
-        if t < self.next_t:
-            return
-        from analytics.views import BLUE, RED, _hull_strips
-
-        self.next_t = t + self.every
-        self.rr.set_time("time", duration=t)
-        self.rr.log(
-            "live/vessel", self.rr.LineStrips2D(_hull_strips(self.params, state[:3, None]), colors=[BLUE])
-        )
-        self.rr.log(
-            "live/reference",
-            self.rr.LineStrips2D(_hull_strips(self.params, np.asarray(ref_pose)[:, None]), colors=[RED]),
-        )
-
-
-def show_log(log_path: Path, rrd: Path | None, spawn: bool) -> None:
-    """The full views of a written log (through the analytics, so the metrics are there too)."""
-    from analytics.cli import view
-
-    view(log_path, rrd=rrd, spawn=spawn, map_file=None, db=None, topics=None)

@@ -11,7 +11,7 @@ from 315° with a calm plan + thesis FF, a calm plan + full FF, a forecast-aware
 same re-planned every 10 s, and a forecast-aware plan + anemometer FF. Every run is checked for
 contact with the land (sim.contact) and gets the berthing metrics.
 
-It lives in the top-level app: it plans (planner_service), flies (sim, dock.replan) and analyses
+It lives in the top-level app: it plans (planner_service), flies (sim, dock.closed_loop) and analyses
 (analytics), which only the app may all import (DESIGN §2).
 """
 
@@ -28,26 +28,42 @@ import numpy as np
 import typer
 
 from analytics.analyze import Window
+from planner_service.methods import METHOD_NAMES
 from sim.errors import InputError
 
-METHOD_NAMES = {"ocp": "OCP-TP", "trf": "TRF", "app": "A-PP", "mpc": "MPC"}
 THESIS = {  # DESIGN §8: thesis Tables 5.10-5.12 (simulation end values)
-    ("s1", "ocp"): (0.56, 9.5), ("s1", "trf"): (0.68, 6.6), ("s1", "app"): (1.16, 13.7), ("s1", "mpc"): (1.07, 11.4),
-    ("s2", "ocp"): (1.2, 21.4), ("s2", "app"): (2.6, 33.2),
-    ("s3", "ocp"): (1.45, 27.3), ("s3", "app"): (2.30, 30.7),
-}  # fmt: skip
+    ("s1", "ocp"): (0.56, 9.5),
+    ("s1", "trf"): (0.68, 6.6),
+    ("s1", "app"): (1.16, 13.7),
+    ("s1", "mpc"): (1.07, 11.4),
+    ("s2", "ocp"): (1.2, 21.4),
+    ("s2", "app"): (2.6, 33.2),
+    ("s3", "ocp"): (1.45, 27.3),
+    ("s3", "app"): (2.30, 30.7),
+}
 S3_WIND = "6@315"  # S3 in wind: 6 m/s mean from the north-west, with gusts
 REPLAN_S = 10.0
 
 
 IAE_WINDOW = Window(start=0.0, end_at_arrival=True)  # the same rule for every method and scenario
-THESIS_MATRIX = [("s1", "ocp", None), ("s1", "trf", None), ("s1", "app", None), ("s1", "mpc", None),
-                 ("s2", "ocp", None), ("s2", "app", None),
-                 ("s3", "ocp", None), ("s3", "app", None), ("s3", "ocp", S3_WIND)]  # fmt: skip
+THESIS_MATRIX = [
+    ("s1", "ocp", None),
+    ("s1", "trf", None),
+    ("s1", "app", None),
+    ("s1", "mpc", None),
+    ("s2", "ocp", None),
+    ("s2", "app", None),
+    ("s3", "ocp", None),
+    ("s3", "app", None),
+    ("s3", "ocp", S3_WIND),
+]
 WIND_BLOCK_VARIANTS = (  # (feed-forward, forecast-aware plan, re-plan period)
-    ("thesis", False, None), ("full", False, None), ("full", True, None), ("full", True, REPLAN_S),
+    ("thesis", False, None),
+    ("full", False, None),
+    ("full", True, None),
+    ("full", True, REPLAN_S),
     ("anemometer", True, None),
-)  # fmt: skip
+)
 
 
 @dataclass(frozen=True)
@@ -79,14 +95,17 @@ class Run:
         if self.block == "full":
             return f"{self.scenario}-{self.method}-full"
         speed = self.wind.split("@")[0]
-        return (f"{self.scenario}-{self.method}-w{speed}-{'forecast' if self.forecast else 'calm'}-{self.feedforward}"
-                + (f"-replan{self.replan_s:g}" if self.replan_s else ""))  # fmt: skip
+        return (
+            f"{self.scenario}-{self.method}-w{speed}-{'forecast' if self.forecast else 'calm'}-{self.feedforward}"
+            + (f"-replan{self.replan_s:g}" if self.replan_s else "")
+        )
 
     @property
     def label(self) -> str:
         if self.block == "wind":
-            return (f"{'forecast' if self.forecast else 'calm'} plan + {self.feedforward} FF"
-                    + (f" + re-plan {self.replan_s:g} s" if self.replan_s else ""))  # fmt: skip
+            return f"{'forecast' if self.forecast else 'calm'} plan + {self.feedforward} FF" + (
+                f" + re-plan {self.replan_s:g} s" if self.replan_s else ""
+            )
         return (
             METHOD_NAMES[self.method]
             + (" (wind)" if self.wind else "")
@@ -123,10 +142,16 @@ def parse_only(text: str | None) -> list[Run]:
             chosen += by_key
             continue
         if len(bits) not in (2, 3) or bits[1] not in METHOD_NAMES or (len(bits) == 3 and bits[2] != "wind"):
-            raise InputError(f"--only {part!r}: expected SCENARIO:METHOD[:wind] (method one of "
-                             f"{', '.join(METHOD_NAMES)}) or a run key such as s3-ocp-w6-forecast-full")  # fmt: skip
-        match = [r for r in runs if r.block == "thesis" and (r.scenario, r.method, r.wind is not None)
-                 == (bits[0], bits[1], len(bits) == 3)]  # fmt: skip
+            raise InputError(
+                f"--only {part!r}: expected SCENARIO:METHOD[:wind] (method one of "
+                f"{', '.join(METHOD_NAMES)}) or a run key such as s3-ocp-w6-forecast-full"
+            )
+        match = [
+            r
+            for r in runs
+            if r.block == "thesis"
+            and (r.scenario, r.method, r.wind is not None) == (bits[0], bits[1], len(bits) == 3)
+        ]
         if not match:
             raise InputError(
                 f"--only {part!r}: not every run is in the thesis matrix (e.g. TRF and MPC only run S1)"
@@ -138,80 +163,67 @@ def parse_only(text: str | None) -> list[Run]:
 def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0) -> dict:
     """Plan (or MPC) and simulate one run with contact checks; write its trajectory file and MCAP log.
     In a worker process."""
-    from dock.replan import fly_with_replanning
-    from dock.simulate import land_contact
+    from dock.pipeline import Flight, fly, fly_mpc, log_record, plan_scenario, write_log
     from planner_service import SCENARIOS_DIR
-    from planner_service.maps import sha256_file
-    from planner_service.planner import PlanOptions, plan_trajectory
-    from planner_service.scenarios import load_checked
     from planner_service.trajectory import write_trajectory
     from sim.environment import Forecast, WindConfig, parse_forecast, parse_wind
-    from sim.logwriter import write_mcap
-    from sim.loop import SimConfig, simulate
+    from sim.loop import SimConfig
     from sim.vessel import load_vessel
 
     out = Path(out_dir)
-    params = load_vessel()
     scenario_path = SCENARIOS_DIR / f"{run.scenario}.toml"
-    sc, harbour, _ = load_checked(scenario_path)
     forecast = parse_forecast(run.wind, None) if run.forecast else Forecast()
-    cfg = SimConfig(seed=seed, wind=parse_wind(run.wind) if run.wind else WindConfig(), log_hz=log_hz,
-                    feedforward=run.feedforward, forecast=forecast)  # fmt: skip
-    record = {**provenance_record("dock study", seed), "scenario": run.scenario, "method": run.method,
-              "wind": run.wind or "", "feedforward": run.feedforward, "forecast": forecast.describe(),
-              "replan_every_s": str(run.replan_s or ""), "frame": harbour.frame, "map_sha256": harbour.sha256,
-              "scenario_sha256": sha256_file(scenario_path)}  # fmt: skip
-    log_path = out / f"{run.key}.mcap"
-    info = {"run": run.__dict__, "log": str(log_path)}
+    cfg = SimConfig(
+        seed=seed,
+        wind=parse_wind(run.wind) if run.wind else WindConfig(),
+        log_hz=log_hz,
+        feedforward=run.feedforward,
+        forecast=forecast,
+    )
+    info = {"run": run.__dict__, "log": str(out / f"{run.key}.mcap")}
     if run.method == "mpc":
-        from planner_service.mpc import run_mpc
-
-        land = land_contact(
-            params, harbour, np.array([sc.start[:2], sc.goal[:2]])
-        )  # the MPC's region is 60 m
-        log, report = run_mpc(params, harbour, sc.start, sc.goal, sc.max_time_s, cfg, land=land)
-        info["plan"] = {"replans": report["replans"], "statuses": report["statuses"]}
+        flight, record = fly_mpc(scenario_path, cfg)
+        info["plan"] = {"replans": flight.report["replans"], "statuses": flight.report["statuses"]}
     else:
-        options = PlanOptions(method=run.method, max_time_s=sc.max_time_s, docking=sc.docking)
-        traj, result = plan_trajectory(params, harbour, sc.start, sc.goal, options, scenario=run.scenario,
-                                       forecast=forecast)  # fmt: skip
+        planned = plan_scenario(scenario_path, run.method, forecast)
+        result = planned.result
         if not result.ok:
             return {**info, "error": f"plan failed: {result.reason}"}
-        traj_path = out / f"{run.key}.traj.json"
-        write_trajectory(traj, traj_path)
-        info["plan"] = result.summary()
-        info["trajectory"] = str(traj_path)
-        land = land_contact(params, harbour, result.x[:2].T)
-        if run.replan_s:
-            log = fly_with_replanning(params, harbour, result.t, result.x, result.u, options, cfg, run.replan_s,
-                                      forecast, land)  # fmt: skip
-        else:
-            log = simulate(params, result.t, result.x, cfg, land=land)
-    write_mcap(log_path, log, {"dock": record}, mode=f"{run.method}")
-    info["sim"] = log.summary(np.array([t.max_rpm for t in params.thrusters]))
+        write_trajectory(planned.trajectory, out / f"{run.key}.traj.json")
+        info.update(plan=result.summary(), trajectory=str(out / f"{run.key}.traj.json"))
+        log = fly(
+            load_vessel(),
+            planned.harbour,
+            result.t,
+            result.x,
+            result.u,
+            cfg,
+            options=planned.options,
+            replan_every=run.replan_s,
+        )
+        flight = Flight(log, run.key)
+        record = log_record(
+            "dock study",
+            cfg,
+            run.scenario,
+            run.method,
+            {
+                "frame": planned.harbour.frame,
+                "map_sha256": planned.harbour.sha256,
+                "scenario_sha256": planned.trajectory.provenance.scenario_sha256,
+            },
+        )
+    record.update(tool="dock study", replan_every_s=str(run.replan_s or ""))
+    write_log(flight, Path(info["log"]), record, mode=run.method)
+    info["sim"] = flight.log.summary(np.array([t.max_rpm for t in load_vessel().thrusters]))
     return info
-
-
-def provenance_record(tool: str, seed: int) -> dict[str, str]:
-    """Tool and library versions and the seed, for a log's metadata."""
-    from importlib import metadata
-
-    import sim
-
-    out = {"tool": tool, "tool_version": sim.__version__, "seed": str(seed)}
-    for lib in ("casadi", "numpy", "rosbags", "mcap", "shapely"):
-        out[f"version_{lib}"] = metadata.version(lib)
-    return out
 
 
 def run_study(out_dir: Path, runs: list[Run], jobs: int, progress=None) -> list[dict]:
     """Fly every run (in parallel), then ingest and analyse the logs; returns one record per run."""
-    from analytics.analyze import analyze_run, store_metrics
-    from analytics.ingest import completing, connect, ingest
-    from analytics.topicmap import load_topic_map
+    from analytics.pipeline import AnalyzeOptions, analyze_log
     from planner_service import DEFAULT_MAP
     from planner_service.maps import load_map
-    from sim.vessel import load_vessel
 
     out_dir.mkdir(parents=True, exist_ok=True)
     flown: dict[str, dict] = {}
@@ -222,30 +234,40 @@ def run_study(out_dir: Path, runs: list[Run], jobs: int, progress=None) -> list[
             flown[r.key] = fut.result()
             if progress:
                 progress(r)
-    params, harbour, tmap = load_vessel(), load_map(DEFAULT_MAP), load_topic_map()
-    con = connect(out_dir / "study.duckdb")
+    harbour = load_map(DEFAULT_MAP)
     records = []
-    try:
-        for r in runs:
-            info = flown[r.key]
-            rec = {"scenario": r.scenario, "method": r.method, "wind": r.wind, "key": r.key, "block": r.block,
-                   "label": r.label, "feedforward": r.feedforward, "forecast": r.forecast, "replan_s": r.replan_s}  # fmt: skip
-            if "error" in info:
-                rec.update(error=info["error"], metrics={})
-                records.append(rec)
-                continue
-            # the run with its metrics, or neither: ingest returns with the run's transaction open
-            res = ingest(
-                con, info["log"], labels={"scenario": r.scenario, "method": r.label}, transaction=False
-            )
-            with completing(con, res):
-                a = analyze_run(con, res.run_id, tmap, params, harbour, window=IAE_WINDOW)
-                store_metrics(con, a, transaction=False)
-            rec.update(window=a.window, metrics=a.to_json()["metrics"], unavailable=a.to_json()["unavailable"], plan=info.get("plan"),
-                       sim=info["sim"], log=info["log"], run_id=res.run_id, analysis=a)  # fmt: skip
+    for r in runs:
+        info = flown[r.key]
+        rec = {
+            "scenario": r.scenario,
+            "method": r.method,
+            "wind": r.wind,
+            "key": r.key,
+            "block": r.block,
+            "label": r.label,
+            "feedforward": r.feedforward,
+            "forecast": r.forecast,
+            "replan_s": r.replan_s,
+        }
+        if "error" in info:
+            rec.update(error=info["error"], metrics={})
             records.append(rec)
-    finally:
-        con.close()
+            continue
+        options = AnalyzeOptions(harbour=harbour, scenario=r.scenario, method=r.label, window=IAE_WINDOW)
+        result = analyze_log(Path(info["log"]), out_dir / "study.duckdb", options)
+        a = result.analysis
+        doc = a.to_json()
+        rec.update(
+            window=a.window,
+            metrics=doc["metrics"],
+            unavailable=doc["unavailable"],
+            plan=info.get("plan"),
+            sim=info["sim"],
+            log=info["log"],
+            run_id=result.ingest.run_id,
+            analysis=a,
+        )
+        records.append(rec)
     return records
 
 
@@ -256,32 +278,36 @@ def _fmt(v, digits=2) -> str:
 def write_report(out_dir: Path, records: list[dict]) -> Path:
     """report.md with the tables, the thesis's numbers, the ratios, the findings and the figures."""
     import datetime as dt
-    from importlib import metadata
 
     import sim
     from planner_service import DEFAULT_MAP
-    from planner_service.maps import sha256_file
+    from sim.provenance import library_versions, sha256_file
 
-    versions = ", ".join(
-        f"{lib} {metadata.version(lib)}" for lib in ("casadi", "numpy", "rosbags", "mcap", "duckdb")
-    )
-    lines = ["# Simulation study: the OCP-TP against TRF, A-PP and the docking MPC", "",
-             f"Made by `dock study` (ferry-dock {sim.__version__}) on {dt.datetime.now(dt.UTC):%Y-%m-%d %H:%M} UTC; "
-             f"map sha256 {sha256_file(DEFAULT_MAP)[:16]}…, seed 0, {versions}. Logs, trajectory files and the "
-             "DuckDB database are written beside this file (not committed).", "",
-             "Thesis §5.3-5.4 on the bundled Trondheim harbour (scenarios in `scenarios/`). Every run was planned,",
-             "simulated in closed loop (DP with feed-forward, NSCA, thruster dynamics, sensor faults) and analysed",
-             "from its MCAP log like a sea trial. E_mech = ∫Σ(|n_i|/n_max)³ dt; the thesis's E_mech is in its own",
-             "units, so compare ratios, not absolute values (DESIGN §8).",
-             f"IAE window, the same for every run: {IAE_WINDOW.describe()} (`analyze --window 0:arrival`);",
-             "the other metrics cover the whole run (plan + 30 s).", ""]  # fmt: skip
+    versions = ", ".join(f"{lib} {v}" for lib, v in library_versions().items())
+    lines = [
+        "# Simulation study: the OCP-TP against TRF, A-PP and the docking MPC",
+        "",
+        f"Made by `dock study` (ferry-dock {sim.__version__}) on {dt.datetime.now(dt.UTC):%Y-%m-%d %H:%M} UTC; "
+        f"map sha256 {sha256_file(DEFAULT_MAP)[:16]}…, seed 0, {versions}. Logs, trajectory files and the "
+        "DuckDB database are written beside this file (not committed).",
+        "",
+        "Thesis §5.3-5.4 on the bundled Trondheim harbour (scenarios in `scenarios/`). Every run was planned,",
+        "simulated in closed loop (DP with feed-forward, NSCA, thruster dynamics, sensor faults) and analysed",
+        "from its MCAP log like a sea trial. E_mech = ∫Σ(|n_i|/n_max)³ dt; the thesis's E_mech is in its own",
+        "units, so compare ratios, not absolute values (DESIGN §8).",
+        f"IAE window, the same for every run: {IAE_WINDOW.describe()} (`analyze --window 0:arrival`);",
+        "the other metrics cover the whole run (plan + 30 s).",
+        "",
+    ]
     thesis_rows = [r for r in records if r.get("block", "thesis") == "thesis"]
     for sc in sorted({r["scenario"] for r in thesis_rows}):
         rows = [r for r in thesis_rows if r["scenario"] == sc]
         base = next((r for r in rows if r["method"] == "ocp" and not r["wind"] and r.get("metrics")), None)
         lines += [f"## Scenario {sc[1:]}", ""]
-        lines += ["| method | E_mech | ratio to OCP-TP | thesis E_mech (ratio) | IAE | thesis IAE | E_elec [kJ] | IAEW | C | AWT | DNO min [m] | clearance min [m] |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        lines += [
+            "| method | E_mech | ratio to OCP-TP | thesis E_mech (ratio) | IAE | thesis IAE | E_elec [kJ] | IAEW | C | AWT | DNO min [m] | clearance min [m] |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
         for r in rows:
             label = METHOD_NAMES[r["method"]] + (f" (wind {r['wind']})" if r["wind"] else "")
             if r.get("error"):
@@ -306,8 +332,10 @@ def write_report(out_dir: Path, records: list[dict]) -> Path:
             m = r.get("metrics") or {}
             if m.get("clearance_min_m") is not None and m["clearance_min_m"] <= 0.0:
                 label = METHOD_NAMES[r["method"]] + (" in wind" if r["wind"] else "")
-                lines.append(f"\n**Contact**: in closed loop the hull of {label} touched land (clearance 0): the plan "
-                             f"was verified clear, the tracking errors of the DP at the berth were not.")  # fmt: skip
+                lines.append(
+                    f"\n**Contact**: in closed loop the hull of {label} touched land (clearance 0): the plan "
+                    f"was verified clear, the tracking errors of the DP at the berth were not."
+                )
         lines.append("")
         figs = write_figures(out_dir, sc, rows)
         lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
@@ -331,23 +359,27 @@ def deviations_section(records: list[dict]) -> list[str]:
     trf, mpc = by.get("s1-trf"), by.get("s1-mpc")
     if ocp and trf:
         o = TrfOptions()
-        lines.append(f"- **TRF** (S1 E_mech ratio {_m(trf, 'E_mech') / _m(ocp, 'E_mech'):.2f}, thesis 1.21): the thesis "
-                     f"gives no filter parameters. Assumed: ω = {o.omega_position:g} rad/s, ζ = {o.zeta:g}, velocity "
-                     f"and acceleration ({o.max_accel_mps2:g} m/s²) limited inside the filter, published at 10 Hz with "
-                     "the filter's own velocities, so the reference never asks more than the 0.13 m/s² the thesis saw "
-                     "at sea (§5.6.5). With ω = 0.2 rad/s and only the velocity clipped the ratio was 2.76.")  # fmt: skip
+        lines.append(
+            f"- **TRF** (S1 E_mech ratio {_m(trf, 'E_mech') / _m(ocp, 'E_mech'):.2f}, thesis 1.21): the thesis "
+            f"gives no filter parameters. Assumed: ω = {o.omega_position:g} rad/s, ζ = {o.zeta:g}, velocity "
+            f"and acceleration ({o.max_accel_mps2:g} m/s²) limited inside the filter, published at 10 Hz with "
+            "the filter's own velocities, so the reference never asks more than the 0.13 m/s² the thesis saw "
+            "at sea (§5.6.5). With ω = 0.2 rad/s and only the velocity clipped the ratio was 2.76."
+        )
     if ocp and mpc:
         sc = load_scenario(SCENARIOS_DIR / "s1.toml")
         c = cost_term_magnitudes(load_vessel(), sc.start, sc.goal)
         o = MpcOptions()
-        lines.append(f"- **MPC** (S1 E_mech ratio {_m(mpc, 'E_mech') / _m(ocp, 'E_mech'):.2f}, thesis 1.91): the cost "
-                     f"(5.2)-(5.3) as printed, with u in newtons, weighs the inputs at most {c['input_max_per_s']:.3f} "
-                     f"per second (every force at the {o.max_thrust_n:g} N bound) against a Huber term of "
-                     f"{c['huber_per_s']:.0f} per second at the start {c['distance_m']:.0f} m away: the input share is "
-                     f"{100 * c['input_share']:.3f} %, so the plan is in effect minimum-time and rides its bounds. The "
-                     "thesis's energy ratio does not follow from the printed cost; its bounds are not given. Used "
-                     f"(assumptions): |u|, |v| ≤ {o.max_speed_mps:g} m/s, |r| ≤ {o.max_yaw_rate_dps:g} °/s, "
-                     f"|F_i| ≤ {o.max_thrust_n:g} N, the terminal stage weighted by h, no slew limit.")  # fmt: skip
+        lines.append(
+            f"- **MPC** (S1 E_mech ratio {_m(mpc, 'E_mech') / _m(ocp, 'E_mech'):.2f}, thesis 1.91): the cost "
+            f"(5.2)-(5.3) as printed, with u in newtons, weighs the inputs at most {c['input_max_per_s']:.3f} "
+            f"per second (every force at the {o.max_thrust_n:g} N bound) against a Huber term of "
+            f"{c['huber_per_s']:.0f} per second at the start {c['distance_m']:.0f} m away: the input share is "
+            f"{100 * c['input_share']:.3f} %, so the plan is in effect minimum-time and rides its bounds. The "
+            "thesis's energy ratio does not follow from the printed cost; its bounds are not given. Used "
+            f"(assumptions): |u|, |v| ≤ {o.max_speed_mps:g} m/s, |r| ≤ {o.max_yaw_rate_dps:g} °/s, "
+            f"|F_i| ≤ {o.max_thrust_n:g} N, the terminal stage weighted by h, no slew limit."
+        )
     lines.append(
         "- **IAE**: runs end at different times (plan length + 30 s), and a settle period adds integrator "
         "unwinding to the IAE; the window here ends at arrival (0.5 m, 5°) for every run."
@@ -368,21 +400,35 @@ def feedforward_section(records: list[dict]) -> list[str]:
     pairs = []
     for r in records:
         if r.get("block") == "full":
-            twin = next((t for t in records if t.get("block") == "thesis" and not t["wind"]
-                         and (t["scenario"], t["method"]) == (r["scenario"], r["method"])), None)  # fmt: skip
+            twin = next(
+                (
+                    t
+                    for t in records
+                    if t.get("block") == "thesis"
+                    and not t["wind"]
+                    and (t["scenario"], t["method"]) == (r["scenario"], r["method"])
+                ),
+                None,
+            )
             if twin:
                 pairs.append((twin, r))
     if not pairs:
         return []
-    lines = ["## Feed-forward: thesis (3.30) against full (with C(ν_d)ν_d)", "",
-             "The same plans flown with the two feed-forwards of `dock simulate --feedforward` (calm water).", "",
-             "| scenario | method | IAE thesis | IAE full | E_elec thesis [kJ] | E_elec full [kJ] | contacts thesis | contacts full |",
-             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        "## Feed-forward: thesis (3.30) against full (with C(ν_d)ν_d)",
+        "",
+        "The same plans flown with the two feed-forwards of `dock simulate --feedforward` (calm water).",
+        "",
+        "| scenario | method | IAE thesis | IAE full | E_elec thesis [kJ] | E_elec full [kJ] | contacts thesis | contacts full |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     better = 0
     for a, b in pairs:
-        lines.append(f"| {a['scenario']} | {METHOD_NAMES[a['method']]} | {_fmt(_m(a, 'IAE'), 1)} | {_fmt(_m(b, 'IAE'), 1)} | "
-                     f"{_fmt(_m(a, 'E_elec_kJ'))} | {_fmt(_m(b, 'E_elec_kJ'))} | {_fmt(_m(a, 'contacts'), 0)} | "
-                     f"{_fmt(_m(b, 'contacts'), 0)} |")  # fmt: skip
+        lines.append(
+            f"| {a['scenario']} | {METHOD_NAMES[a['method']]} | {_fmt(_m(a, 'IAE'), 1)} | {_fmt(_m(b, 'IAE'), 1)} | "
+            f"{_fmt(_m(a, 'E_elec_kJ'))} | {_fmt(_m(b, 'E_elec_kJ'))} | {_fmt(_m(a, 'contacts'), 0)} | "
+            f"{_fmt(_m(b, 'contacts'), 0)} |"
+        )
         if _m(a, "IAE") is not None and _m(b, "IAE") is not None and _m(b, "IAE") < _m(a, "IAE"):
             better += 1
     lines += [
@@ -400,19 +446,29 @@ def wind_section(records: list[dict]) -> list[str]:
         return []
     from analytics.berthing import BERTHING_SPEED_LIMIT_MPS
 
-    lines = ["## Wind block: calm and forecast-aware plans, feed-forward and re-planning", "",
-             "OCP-TP in a gusty wind from 315° (gusts 20 % of the mean, 8 s), seed 0. A contact is any touch of the "
-             f"hull with land (fender reaction in the simulator); impacts below {BERTHING_SPEED_LIMIT_MPS:g} m/s are "
-             "gentle (PIANC WG33 2002). The anemometer variant feeds forward the measured wind load (1 s lag) "
-             "instead of the forecast mean: it goes beyond the design document.", "",
-             "| scenario | wind [m/s] | variant | contacts | max impact [m/s] | berthing [m/s] | clearance min [m] | E_elec [kJ] | IAE | re-plans ok/kept |",
-             "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        "## Wind block: calm and forecast-aware plans, feed-forward and re-planning",
+        "",
+        "OCP-TP in a gusty wind from 315° (gusts 20 % of the mean, 8 s), seed 0. A contact is any touch of the "
+        f"hull with land (fender reaction in the simulator); impacts below {BERTHING_SPEED_LIMIT_MPS:g} m/s are "
+        "gentle (PIANC WG33 2002). The anemometer variant feeds forward the measured wind load (1 s lag) "
+        "instead of the forecast mean: it goes beyond the design document.",
+        "",
+        "| scenario | wind [m/s] | variant | contacts | max impact [m/s] | berthing [m/s] | clearance min [m] | E_elec [kJ] | IAE | re-plans ok/kept |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     order = {v: i for i, v in enumerate(WIND_BLOCK_VARIANTS)}
-    rows.sort(key=lambda r: (r["scenario"], float(r["wind"].split("@")[0]),
-                             order.get((r["feedforward"], r["forecast"], r["replan_s"]), 99)))  # fmt: skip
+    rows.sort(
+        key=lambda r: (
+            r["scenario"],
+            float(r["wind"].split("@")[0]),
+            order.get((r["feedforward"], r["forecast"], r["replan_s"]), 99),
+        )
+    )
     for r in rows:
-        label = (f"{'forecast' if r['forecast'] else 'calm'} plan + {r['feedforward']} FF"
-                 + (f" + re-plan {r['replan_s']:g} s" if r["replan_s"] else ""))  # fmt: skip
+        label = f"{'forecast' if r['forecast'] else 'calm'} plan + {r['feedforward']} FF" + (
+            f" + re-plan {r['replan_s']:g} s" if r["replan_s"] else ""
+        )
         if r.get("error"):
             lines.append(
                 f"| {r['scenario']} | {r['wind'].split('@')[0]} | {label} | {r['error']} |" + " |" * 6
@@ -420,9 +476,11 @@ def wind_section(records: list[dict]) -> list[str]:
             continue
         sim_s = r.get("sim") or {}
         replans = f"{sim_s.get('replans', 0)}/{sim_s.get('replan_failures', 0)}" if r["replan_s"] else "–"
-        lines.append(f"| {r['scenario']} | {r['wind'].split('@')[0]} | {label} | {_fmt(_m(r, 'contacts'), 0)} | "
-                     f"{_fmt(_m(r, 'impact_speed_max_mps'))} | {_fmt(_m(r, 'berthing_speed_mps'))} | "
-                     f"{_fmt(_m(r, 'clearance_min_m'))} | {_fmt(_m(r, 'E_elec_kJ'))} | {_fmt(_m(r, 'IAE'), 1)} | {replans} |")  # fmt: skip
+        lines.append(
+            f"| {r['scenario']} | {r['wind'].split('@')[0]} | {label} | {_fmt(_m(r, 'contacts'), 0)} | "
+            f"{_fmt(_m(r, 'impact_speed_max_mps'))} | {_fmt(_m(r, 'berthing_speed_mps'))} | "
+            f"{_fmt(_m(r, 'clearance_min_m'))} | {_fmt(_m(r, 'E_elec_kJ'))} | {_fmt(_m(r, 'IAE'), 1)} | {replans} |"
+        )
     lines += ["", _wind_finding(rows), ""]
     return lines
 
@@ -457,17 +515,21 @@ def _finding(sc: str, rows: list[dict]) -> str:
     el0, el1 = ocp["metrics"].get("E_elec_kJ"), best["metrics"].get("E_elec_kJ")
     dur = {r["method"]: r["sim"]["duration_s"] for r in calm}
     if e0 <= e1:
-        text = (f"**Finding**: the thesis's result holds here: OCP-TP used the least mechanical energy of the automatic "
-                f"methods, {100 * (1 - e0 / e1):.0f} % less than the next best ({METHOD_NAMES[best['method']]}, "
-                f"{e1:.2f} against {e0:.2f})")  # fmt: skip
+        text = (
+            f"**Finding**: the thesis's result holds here: OCP-TP used the least mechanical energy of the automatic "
+            f"methods, {100 * (1 - e0 / e1):.0f} % less than the next best ({METHOD_NAMES[best['method']]}, "
+            f"{e1:.2f} against {e0:.2f})"
+        )
         if el0 is not None and el1 is not None:
             text += f"; electrical energy {el0:.1f} kJ against {el1:.1f} kJ"
         return text + "."
-    return (f"**Finding**: the thesis's result does not hold here: {METHOD_NAMES[best['method']]} used "
-            f"{100 * (1 - e1 / e0):.0f} % less mechanical energy than OCP-TP ({e1:.2f} against {e0:.2f}). Runs "
-            f"lasted {', '.join(f'{METHOD_NAMES[k]} {v:.0f} s' for k, v in dur.items())}; the OCP-TP minimises its "
-            f"model's energy for a fixed duration, so a method that takes longer, or a closed loop whose DP "
-            f"corrections cost more than planned, can come out lower.")  # fmt: skip
+    return (
+        f"**Finding**: the thesis's result does not hold here: {METHOD_NAMES[best['method']]} used "
+        f"{100 * (1 - e1 / e0):.0f} % less mechanical energy than OCP-TP ({e1:.2f} against {e0:.2f}). Runs "
+        f"lasted {', '.join(f'{METHOD_NAMES[k]} {v:.0f} s' for k, v in dur.items())}; the OCP-TP minimises its "
+        f"model's energy for a fixed duration, so a method that takes longer, or a closed loop whose DP "
+        f"corrections cost more than planned, can come out lower."
+    )
 
 
 def write_figures(out_dir: Path, sc: str, rows: list[dict]) -> list[Path]:
@@ -488,21 +550,37 @@ def write_figures(out_dir: Path, sc: str, rows: list[dict]) -> list[Path]:
     draw_map(ax, load_map(DEFAULT_MAP), centre, 0.5 * float(np.ptp(pts, axis=0).max()) + 20)
     for r in ok:
         s = r["analysis"].series
-        ax.plot(s["east"], s["north"], color=colours[r["method"]], ls="--" if r["wind"] else "-",
-                label=METHOD_NAMES[r["method"]] + (" wind" if r["wind"] else ""))  # fmt: skip
+        ax.plot(
+            s["east"],
+            s["north"],
+            color=colours[r["method"]],
+            ls="--" if r["wind"] else "-",
+            label=METHOD_NAMES[r["method"]] + (" wind" if r["wind"] else ""),
+        )
     ax.legend(fontsize=8)
     ax.set_title(f"Scenario {sc[1:]}: trajectories")
     figs.append(out_dir / f"{sc}_trajectories.png")
     save_figure(fig, figs[-1])
-    panels = [("north", "north [m]", 1), ("east", "east [m]", 1), ("heading", "heading [deg]", 180 / np.pi),
-              ("E_mech", "E_mech", 1), ("DNO_m", "DNO [m]", 1), ("IAE", "IAE", 1)]  # fmt: skip
+    panels = [
+        ("north", "north [m]", 1),
+        ("east", "east [m]", 1),
+        ("heading", "heading [deg]", 180 / np.pi),
+        ("E_mech", "E_mech", 1),
+        ("DNO_m", "DNO [m]", 1),
+        ("IAE", "IAE", 1),
+    ]
     fig, axes = plt.subplots(len(panels), 1, figsize=(9, 13), sharex=True)
     for ax, (key, label, scale) in zip(axes, panels):
         for r in ok:
             s = r["analysis"].series
             if key in s:
-                ax.plot(r["analysis"].t, s[key] * scale, color=colours[r["method"]], ls="--" if r["wind"] else "-",
-                        label=METHOD_NAMES[r["method"]] + (" wind" if r["wind"] else ""))  # fmt: skip
+                ax.plot(
+                    r["analysis"].t,
+                    s[key] * scale,
+                    color=colours[r["method"]],
+                    ls="--" if r["wind"] else "-",
+                    label=METHOD_NAMES[r["method"]] + (" wind" if r["wind"] else ""),
+                )
         ax.set_ylabel(label)
         ax.grid(True, lw=0.3)
     axes[0].legend(fontsize=8, ncol=4)
@@ -513,8 +591,20 @@ def write_figures(out_dir: Path, sc: str, rows: list[dict]) -> list[Path]:
     return figs
 
 
-RECORD_KEYS = ("key", "scenario", "method", "wind", "block", "feedforward", "forecast", "replan_s", "window",
-               "metrics", "unavailable", "error")  # fmt: skip
+RECORD_KEYS = (
+    "key",
+    "scenario",
+    "method",
+    "wind",
+    "block",
+    "feedforward",
+    "forecast",
+    "replan_s",
+    "window",
+    "metrics",
+    "unavailable",
+    "error",
+)
 
 
 def records_json(records: list[dict]) -> str:
@@ -522,8 +612,18 @@ def records_json(records: list[dict]) -> str:
     for r in records:
         rec = {k: r.get(k) for k in RECORD_KEYS}
         sim_summary = r.get("sim") or {}
-        rec["sim"] = {k: sim_summary.get(k) for k in ("contacts", "max_impact_speed_mps", "max_penetration_m",
-                                                      "min_clearance_m", "replans", "replan_failures", "replan_time_max_s")}  # fmt: skip
+        rec["sim"] = {
+            k: sim_summary.get(k)
+            for k in (
+                "contacts",
+                "max_impact_speed_mps",
+                "max_penetration_m",
+                "min_clearance_m",
+                "replans",
+                "replan_failures",
+                "replan_time_max_s",
+            )
+        }
         out.append(rec)
     return json.dumps({"runs": out})
 
@@ -554,8 +654,13 @@ def study_command(
         raise InputError(f"--jobs {jobs}: must be in 1..32")
     runs = parse_only(only)
     console = Console(stderr=True)
-    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=console,
-                  disable=not sys.stderr.isatty()) as bar:  # fmt: skip
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        disable=not sys.stderr.isatty(),
+    ) as bar:
         task = bar.add_task(f"study: {len(runs)} runs", total=len(runs))
         records = run_study(
             out, runs, jobs, progress=lambda r: bar.update(task, advance=1, description=f"flown {r.key}")

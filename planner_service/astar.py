@@ -17,14 +17,34 @@ from planner_service.obstacles import IllegalGrid
 MOVES = tuple(
     (di, dj, math.hypot(di, dj))
     for di, dj in [
-        (1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1),
-        (2, 1), (2, -1), (-2, 1), (-2, -1), (1, 2), (1, -2), (-1, 2), (-1, -2),
+        (1, 0),
+        (-1, 0),
+        (0, 1),
+        (0, -1),
+        (1, 1),
+        (1, -1),
+        (-1, 1),
+        (-1, -1),
+        (2, 1),
+        (2, -1),
+        (-2, 1),
+        (-2, -1),
+        (1, 2),
+        (1, -2),
+        (-1, 2),
+        (-1, -2),
     ]
-)  # fmt: skip
+)
 
 
-def astar(grid: IllegalGrid, start: tuple[int, int], goal: tuple[int, int], heuristic: bool = True,
-          checkpoint=None, weight: float = 1.0):  # fmt: skip
+def astar(
+    grid: IllegalGrid,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    heuristic: bool = True,
+    checkpoint=None,
+    weight: float = 1.0,
+):
     """Least-cost grid path from start to goal as a list of (i, j), or None if unreachable.
 
     With `heuristic=False` this is Dijkstra's algorithm (used to test optimality). `weight` > 1

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import NamedTuple
 
 import typer
 from rich.console import Console
@@ -11,8 +12,10 @@ from rich.markup import escape
 from rich.table import Table
 
 from planner_service import DEFAULT_MAP
-from planner_service.maps import PIREN_ORIGIN, from_geojson, load_map, parse_origin, save_map, sha256_file
+from planner_service.maps import PIREN_ORIGIN, from_geojson, load_map, parse_origin, save_map
+from planner_service.obstacles import SECTOR_MARGIN_M
 from sim.errors import InputError, output_path, read_text
+from sim.provenance import sha256_file
 
 console = Console()
 
@@ -92,7 +95,7 @@ def map_show(
         if around is None:
             mid = 0.5 * (sc.start[:2] + sc.goal[:2])
             around = f"{mid[0]},{mid[1]}"
-            radius = 0.5 * float(abs(sc.start[:2] - sc.goal[:2]).max()) + 30.0
+            radius = 0.5 * float(abs(sc.start[:2] - sc.goal[:2]).max()) + SECTOR_MARGIN_M
     else:
         harbour = load_map(map_file)
     centre = _parse_pair(around, "--around") if around else None
@@ -107,8 +110,12 @@ def map_show(
         params = load_vessel()
         draw_pose(ax, hull_in_ned(params, *sc.start[:3]), "tab:blue", fill=True)
         draw_pose(ax, hull_in_ned(params, *sc.goal[:3]), "tab:green", fill=True)
-        ax.annotate("", xy=(sc.goal[1], sc.goal[0]), xytext=(sc.start[1], sc.start[0]),
-                    arrowprops={"arrowstyle": "->", "color": "0.3", "ls": "--"})  # fmt: skip
+        ax.annotate(
+            "",
+            xy=(sc.goal[1], sc.goal[0]),
+            xytext=(sc.start[1], sc.start[0]),
+            arrowprops={"arrowstyle": "->", "color": "0.3", "ls": "--"},
+        )
         ax.set_title(f"{sc.name}: {sc.title}", fontsize=10)
     save_figure(fig, output)
     typer.echo(f"wrote {output}")
@@ -169,7 +176,7 @@ def plan(
     obstacle_width: float = typer.Option(3.0, help="Obstacle half-width b [m]."),
     padding: float = typer.Option(3.0, help="Obstacle length padding [m]."),
     sector_margin: float = typer.Option(
-        30.0, help="Margin [m] of the obstacle sector around start and goal."
+        SECTOR_MARGIN_M, help="Margin [m] of the obstacle sector around start and goal."
     ),
     max_time: float = typer.Option(
         None, help="Limit on the trajectory duration [s] (default: the scenario's)."
@@ -226,15 +233,31 @@ def plan(
     xf = parse_state(goal, "--goal") if goal is not None else sc.goal
     harbour = load_map(map_file or (sc.map_path if sc else DEFAULT_MAP))
     options = PlanOptions(
-        method=method, time_step_s=time_step, average_speed_mps=speed, obstacle_half_width_m=obstacle_width,
-        length_padding_m=padding, sector_margin_m=sector_margin, max_solve_time_s=max_solve_time,
+        method=method,
+        time_step_s=time_step,
+        average_speed_mps=speed,
+        obstacle_half_width_m=obstacle_width,
+        length_padding_m=padding,
+        sector_margin_m=sector_margin,
+        max_solve_time_s=max_solve_time,
         max_time_s=max_time if max_time is not None else (sc.max_time_s if sc else 0.0),
         docking=dock if dock is not None else (sc.docking if sc else True),
-    )  # fmt: skip
+    )
     if server:
-        summary, ok, reason, notes, traj = plan_via_server(server, harbour, map_file, x0, xf, options, output, out,
-                                                           scenario=sc, plot=plot, forecast=forecast,
-                                                           timeout=timeout)  # fmt: skip
+        summary, ok, reason, notes, traj = plan_via_server(
+            server,
+            harbour,
+            map_file,
+            x0,
+            xf,
+            options,
+            output,
+            out,
+            scenario=sc,
+            plot=plot,
+            forecast=forecast,
+            timeout=timeout,
+        )
     else:
         summary, ok, reason, notes, traj = plan_to_file(
             harbour, x0, xf, options, output, out, scenario=sc, plot=plot, forecast=forecast
@@ -289,17 +312,36 @@ def write_plan_outputs(traj, summary: dict, output: Path, harbour, plot: Path | 
             previous = output.with_name(output.name + ".previous")
             output.replace(previous)
             summary["previous"] = str(previous)
-            typer.echo(f"dock plan: moved the earlier {output} to {previous}: this request produced no valid plan",
-                       err=True)  # fmt: skip
+            typer.echo(
+                f"dock plan: moved the earlier {output} to {previous}: this request produced no valid plan",
+                err=True,
+            )
     if plot:
         from planner_service.plotting import plot_plan
         from sim.vessel import load_vessel
 
         x = np.stack([state_array(st) for st in traj.states], axis=1)
         astar = np.array([[p.north, p.east] for p in traj.astar_path]).reshape(-1, 2)
-        plot_plan(plot, harbour, load_vessel(), np.array(traj.t), x, astar,
-                  title=f"{title}: {summary['status']}, safe={summary['safe']}")  # fmt: skip
+        plot_plan(
+            plot,
+            harbour,
+            load_vessel(),
+            np.array(traj.t),
+            x,
+            astar,
+            title=f"{title}: {summary['status']}, safe={summary['safe']}",
+        )
     return summary
+
+
+class PlanOutcome(NamedTuple):
+    """What a plan request produced, in-process or remote."""
+
+    summary: dict  # the JSON summary of `dock plan --json`, with the path written
+    ok: bool  # converged and verified safe
+    reason: str  # why not, when not ok
+    notes: list[str]  # the planner's notes (map simplified, sector grown, ...)
+    trajectory: object  # the docking.v1.Trajectory message
 
 
 def plan_to_file(
@@ -313,24 +355,42 @@ def plan_to_file(
     plot: Path | None = None,
     forecast=None,
 ):
-    """Plan in-process with live progress on `out` and write the outputs; return (summary, ok, reason)."""
+    """Plan in-process with live progress on `out` and write the outputs (see `PlanOutcome`)."""
     from planner_service.planner import plan_trajectory
     from sim.vessel import load_vessel
 
     with out.status("planning: A* warm start ...") as status:
         traj, result = plan_trajectory(
-            load_vessel(), harbour, x0, xf, options, scenario=scenario.name if scenario else "",
+            load_vessel(),
+            harbour,
+            x0,
+            xf,
+            options,
+            scenario=scenario.name if scenario else "",
             scenario_sha256=sha256_file(scenario.path) if scenario and scenario.path else "",
-            progress=PlanProgress(out, status), **({"forecast": forecast} if forecast is not None else {}),
-        )  # fmt: skip
+            progress=PlanProgress(out, status),
+            **({"forecast": forecast} if forecast is not None else {}),
+        )
     summary = write_plan_outputs(
         traj, result.summary(), output, harbour, plot, scenario.name if scenario else "plan"
     )
-    return summary, result.ok, result.reason, result.notes, traj
+    return PlanOutcome(summary, result.ok, result.reason, result.notes, traj)
 
 
-def plan_via_server(address: str, harbour, map_file: Path | None, x0, xf, options, output: Path, out: Console,
-                    scenario=None, plot: Path | None = None, timeout: float | None = None, forecast=None):  # fmt: skip
+def plan_via_server(
+    address: str,
+    harbour,
+    map_file: Path | None,
+    x0,
+    xf,
+    options,
+    output: Path,
+    out: Console,
+    scenario=None,
+    plot: Path | None = None,
+    timeout: float | None = None,
+    forecast=None,
+):
     """The same as `plan_to_file`, planned by a `dock serve` at `address` with streamed progress."""
     from planner_service.client import ServiceError, plan_remote
     from planner_service.planner import plan_request_msg
@@ -356,8 +416,15 @@ def plan_via_server(address: str, harbour, map_file: Path | None, x0, xf, option
                 progress("astar", {"waypoints": list(ev.astar.path), "time_s": ev.astar.time_s})
             elif kind == "progress":
                 p = ev.progress
-                progress("iteration", {"round": p.round, "iteration": p.iteration, "objective": p.objective,
-                                       "violation": p.constraint_violation})  # fmt: skip
+                progress(
+                    "iteration",
+                    {
+                        "round": p.round,
+                        "iteration": p.iteration,
+                        "objective": p.objective,
+                        "violation": p.constraint_violation,
+                    },
+                )
 
         try:
             response = plan_remote(address, request, on_event, timeout=timeout)
@@ -368,9 +435,17 @@ def plan_via_server(address: str, harbour, map_file: Path | None, x0, xf, option
             if exc.code.name == "DEADLINE_EXCEEDED":
                 raise RuntimeError(f"server {address}: no plan within --timeout {timeout:g} s") from None
             raise RuntimeError(f"server {address}: {exc}") from None
-    summary = write_plan_outputs(response.trajectory, json.loads(response.summary_json), output, harbour, plot,
-                                 scenario.name if scenario else "plan")  # fmt: skip
-    return summary, response.ok, response.reason, list(response.trajectory.solver.notes), response.trajectory
+    summary = write_plan_outputs(
+        response.trajectory,
+        json.loads(response.summary_json),
+        output,
+        harbour,
+        plot,
+        scenario.name if scenario else "plan",
+    )
+    return PlanOutcome(
+        summary, response.ok, response.reason, list(response.trajectory.solver.notes), response.trajectory
+    )
 
 
 def _print_summary(summary: dict, v, notes) -> None:

@@ -21,8 +21,13 @@ class ServiceError(Exception):
 def channel(address: str) -> grpc.Channel:
     if ":" not in address:
         raise InputError(f"--server {address!r}: expected HOST:PORT")
-    return grpc.insecure_channel(address, options=[("grpc.max_send_message_length", MAX_REQUEST_BYTES),
-                                                   ("grpc.max_receive_message_length", MAX_RESPONSE_BYTES)])  # fmt: skip
+    return grpc.insecure_channel(
+        address,
+        options=[
+            ("grpc.max_send_message_length", MAX_REQUEST_BYTES),
+            ("grpc.max_receive_message_length", MAX_RESPONSE_BYTES),
+        ],
+    )
 
 
 def plan_remote(

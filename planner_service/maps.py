@@ -7,7 +7,6 @@ plane, as milliAmpere's `piren` frame is defined). Shapely geometries use x = no
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 from dataclasses import dataclass, field, replace
@@ -22,6 +21,7 @@ from shapely.strtree import STRtree
 from shapely.validation import explain_validity
 
 from sim.errors import InputError, read_text
+from sim.provenance import sha256_bytes
 
 MAP_FORMAT = "dock-map/1"
 PIREN_ORIGIN = (63.4389029083, 10.39908278)  # lat, lon of milliAmpere's `piren` NED frame
@@ -182,10 +182,6 @@ def make_polygon(pid: str, kind: str, vertices, where: str) -> LandPolygon:
 # --- reading and writing -----------------------------------------------------------------------
 
 
-def sha256_file(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def load_map(path: str | Path, origin: tuple[float, float] | None = None) -> HarbourMap:
     """Load a project map JSON or a lon/lat GeoJSON file (by content, not by extension).
 
@@ -201,7 +197,7 @@ def parse_map_text(text: str, where: str, origin: tuple[float, float] | None = N
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"{where}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    digest = hashlib.sha256(text.encode()).hexdigest()
+    digest = sha256_bytes(text.encode())
     if isinstance(doc, dict) and doc.get("type") == "FeatureCollection":
         return from_geojson(doc, where, origin or PIREN_ORIGIN, sha256=digest)
     if not isinstance(doc, dict) or "polygons" not in doc:
@@ -302,8 +298,10 @@ def from_geojson(
                     f"{where}: feature {pid}: a ring needs at least 4 positions (closed), has {len(ll)}"
                 )
             if (np.abs(ll[:, 1]) > 90.0).any() or (np.abs(ll[:, 0]) > 180.0).any():
-                raise InputError(f"{where}: feature {pid}: latitude must be in [-90, 90] and longitude in "
-                                 "[-180, 180] degrees")  # fmt: skip
+                raise InputError(
+                    f"{where}: feature {pid}: latitude must be in [-90, 90] and longitude in "
+                    "[-180, 180] degrees"
+                )
             n, e, _ = pymap3d.geodetic2ned(ll[:, 1], ll[:, 0], 0.0, lat0, lon0, 0.0)
             shape = Polygon(np.c_[n, e])
             if not shape.is_valid:

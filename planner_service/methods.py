@@ -26,6 +26,9 @@ from sim.environment import Forecast
 from sim.errors import InputError
 from sim.vessel import VesselParams, configuration_matrix, required_force
 
+METHODS = ("ocp", "trf", "app")  # what the planner plans: the OCP-TP, and the thesis's TRF and A-PP
+METHOD_NAMES = {"ocp": "OCP-TP", "trf": "TRF", "app": "A-PP", "mpc": "MPC"}  # thesis names, mpc flown only
+
 
 @dataclass(frozen=True)
 class TrfOptions:
@@ -80,7 +83,7 @@ def _check_straight_line(obstacles: ObstacleSet, start, goal, what: str) -> None
     """Refuse a method without obstacle avoidance when the straight line crosses an obstacle band."""
     s = np.linspace(0.0, 1.0, 400)[:, None]
     pts = start[None, :2] + s * (goal[:2] - start[:2])[None, :]
-    real = [i for i, pid in enumerate(obstacles.polygon_ids) if pid != "fence" and i not in obstacles.relaxed]
+    real = [i for i in obstacles.land_indices() if i not in obstacles.relaxed]
     c = constraint_value(obstacles.rects[real], pts[:, 0:1], pts[:, 1:2])
     hit = np.argwhere(c < 0)
     if len(hit):
@@ -92,8 +95,14 @@ def _check_straight_line(obstacles: ObstacleSet, start, goal, what: str) -> None
         )
 
 
-def trf(params: VesselParams, start: np.ndarray, goal: np.ndarray, obstacles: ObstacleSet, max_time_s: float,
-        opts: TrfOptions = TrfOptions()) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def trf(
+    params: VesselParams,
+    start: np.ndarray,
+    goal: np.ndarray,
+    obstacles: ObstacleSet,
+    max_time_s: float,
+    opts: TrfOptions = TrfOptions(),
+) -> tuple[np.ndarray, np.ndarray]:
     """Times (K,) and states (6, K) of the 3rd-order reference filter from start to goal."""
     _check_straight_line(obstacles, start, goal, "TRF")
     target = np.array([goal[0], goal[1], start[2] + math.remainder(goal[2] - start[2], 2 * math.pi)])
@@ -152,8 +161,13 @@ def chaikin(pts: np.ndarray) -> np.ndarray:
     return np.vstack([pts[:1], cut[1:-1], pts[-1:]])
 
 
-def app(params: VesselParams, start: np.ndarray, goal: np.ndarray, waypoints: np.ndarray,
-        opts: AppOptions = AppOptions()) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def app(
+    params: VesselParams,
+    start: np.ndarray,
+    goal: np.ndarray,
+    waypoints: np.ndarray,
+    opts: AppOptions = AppOptions(),
+) -> tuple[np.ndarray, np.ndarray]:
     """Times (K,) and states (6, K) of the A* path planner's trajectory."""
     for _ in range(opts.corner_rounds):
         waypoints = chaikin(waypoints)

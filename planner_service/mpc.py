@@ -38,7 +38,6 @@ from planner_service.ocp import (
     velocity_limits,
 )
 from sim.errors import InputError
-from sim.loop import ClosedLoop, SimConfig, SimLog
 from sim.vessel import VesselParams, wrap_angle
 
 
@@ -68,9 +67,13 @@ def cost_term_magnitudes(
     (every force component at its disc's limit, the largest it can be)."""
     d = float(np.hypot(*(np.asarray(start[:2]) - np.asarray(goal[:2]))))
     huber = opts.delta_m**2 * (np.sqrt(1.0 + d**2 / opts.delta_m**2) - 1.0)
-    inputs = params.n_thrusters * opts.max_thrust_n**2 / params.inertia["m11"] ** 2
-    return {"distance_m": d, "huber_per_s": float(huber), "input_max_per_s": float(inputs),
-            "input_share": float(inputs / (huber + inputs))}  # fmt: skip
+    inputs = params.n_thrusters * opts.max_thrust_n**2 / params.inertia.m11**2
+    return {
+        "distance_m": d,
+        "huber_per_s": float(huber),
+        "input_max_per_s": float(inputs),
+        "input_share": float(inputs / (huber + inputs)),
+    }
 
 
 def convex_region(harbour: HarbourMap, position: np.ndarray, radius: float, grow: float) -> np.ndarray:
@@ -133,7 +136,7 @@ class DockingMpc:
         d2 = opts.delta_m**2
         dn, de = X[0, :] - gn, X[1, :] - ge
         huber = d2 * (ca.sqrt(1 + (dn**2 + de**2) / d2) - 1)
-        m11 = params.inertia["m11"]
+        m11 = params.inertia.m11
         stage = huber + 20 * (1 - ca.cos(X[2, :] - gpsi)) + 10 * X[4, :] ** 2 + 10 * X[5, :] ** 2
         inputs = ca.sum1((fmax * U) ** 2) / m11**2
         J = h * (
@@ -151,13 +154,29 @@ class DockingMpc:
         )
         self.ng = (g_dyn.shape[0], g_x0.shape[0], g_thr.shape[0], g_reg.shape[0])
         nlp = {"x": ca.vertcat(w, S), "f": J, "g": ca.vertcat(g_dyn, g_x0, g_thr, g_reg), "p": P}
-        self.solver = ca.nlpsol("mpc", "ipopt", nlp, {**OcpOptions(max_solve_time_s=opts.max_solve_time_s).ipopt(),
-                                                      "ipopt.warm_start_init_point": "yes"})  # fmt: skip
+        self.solver = ca.nlpsol(
+            "mpc",
+            "ipopt",
+            nlp,
+            {
+                **OcpOptions(max_solve_time_s=opts.max_solve_time_s).ipopt(),
+                "ipopt.warm_start_init_point": "yes",
+            },
+        )
         nd, n0, nt, nr = self.ng
         self.lbg = np.r_[np.zeros(nd + n0), np.full(nt, -np.inf), np.full(nr, -np.inf)]
         self.ubg = np.r_[np.zeros(nd + n0), np.ones(nt), np.zeros(nr)]
-        vmax = np.minimum(velocity_limits(params), [np.inf, np.inf, np.inf, opts.max_speed_mps, opts.max_speed_mps,
-                                                    np.radians(opts.max_yaw_rate_dps)])  # fmt: skip
+        vmax = np.minimum(
+            velocity_limits(params),
+            [
+                np.inf,
+                np.inf,
+                np.inf,
+                opts.max_speed_mps,
+                opts.max_speed_mps,
+                np.radians(opts.max_yaw_rate_dps),
+            ],
+        )
         lbx = interleave(np.tile(-vmax[:, None], (1, N + 1)), -np.ones((nu, N)))
         ubx = interleave(np.tile(vmax[:, None], (1, N + 1)), np.ones((nu, N)))
         self.lbx, self.ubx = np.r_[lbx, np.zeros(N + 1)], np.r_[ubx, np.full(N + 1, np.inf)]
@@ -181,40 +200,3 @@ class DockingMpc:
         x, u = unpack(wopt[: -(self.N + 1)], self.N, self.nu)
         t = self.opts.step_s * np.arange(self.N + 1)
         return t, x, u * self.fmax, str(self.solver.stats().get("return_status"))
-
-
-def run_mpc(params: VesselParams, harbour: HarbourMap, start: np.ndarray, goal: np.ndarray, max_time_s: float,
-            cfg: SimConfig = SimConfig(), opts: MpcOptions = MpcOptions(), progress=None,
-            land=None) -> tuple[SimLog, dict]:  # fmt: skip
-    """Dock with the MPC in sim's closed loop; returns the log and a report of the re-plans.
-    `land` (sim.contact.LandContact) adds the contact checks."""
-    grow = 0.5 * params.length_m + opts.land_margin_m
-    planes = convex_region(harbour, start, opts.region_radius_m, grow)
-    if not inside(planes, goal):
-        raise InputError(
-            f"MPC cannot guarantee reaching the goal ({goal[0]:.1f}, {goal[1]:.1f}): it lies outside the convex "
-            f"feasible region around the start (thesis Fig. 5.1); use --method ocp or app"
-        )
-    mpc = DockingMpc(params, goal, opts)
-    t_plan, x_plan, _, status = mpc.solve(start, planes)
-    loop = ClosedLoop(params, t_plan, x_plan, cfg, land=land)
-    statuses = [status]
-    t_end = max_time_s + cfg.extra_time_s
-    while loop.t + 1e-9 < t_end:
-        loop.run_until(min(loop.t + opts.replan_s, t_end))
-        if progress:
-            progress(min(loop.t / t_end, 1.0))
-        if loop.t + 1e-9 >= t_end:
-            break
-        state = loop.state
-        try:
-            planes = convex_region(harbour, state, opts.region_radius_m, grow)
-        except InputError:
-            pass  # close to land: keep the last region
-        t_plan, x_plan, _, status = mpc.solve(state, planes)
-        statuses.append(status)
-        x_plan[:, 0] = state
-        loop.set_trajectory(loop.t + t_plan, x_plan)
-    log = loop.log()
-    log.goal = np.asarray(goal[:3], dtype=float)
-    return log, {"replans": len(statuses), "statuses": sorted(set(statuses))}

@@ -94,8 +94,9 @@ def hull_points_ned(hull_body: np.ndarray, north, east, heading):
     return ns, es
 
 
-def berth_rectangles(obstacles: ObstacleSet, goal: np.ndarray, padding: float, margin: float,
-                     depth: float = 1.5) -> np.ndarray:  # fmt: skip
+def berth_rectangles(
+    obstacles: ObstacleSet, goal: np.ndarray, padding: float, margin: float, depth: float = 1.5
+) -> np.ndarray:
     """One-sided rectangles behind the quay edges the docking relaxation narrowed, for the hull.
 
     A relaxed rectangle lets the vessel's centre come close to its quay edge, so the hull itself must
@@ -136,18 +137,29 @@ def rect_corners(rects: np.ndarray) -> np.ndarray:
     return np.stack([rects[:, NC, None] + c * x - s * y, rects[:, EC, None] + s * x + c * y], axis=-1)
 
 
+FENCE_ID = "fence"  # the polygon id of the four rectangles walling the sector in
+SECTOR_MARGIN_M = 30.0  # default margin [m] of the sector around start and goal (thesis §3.2.4)
+
+
 @dataclass
 class ObstacleSet:
     """The rectangles of one planning problem and where they came from."""
 
     rects: np.ndarray  # (n, 5)
-    polygon_ids: list[str]  # per rectangle; "fence" for the four sector walls
+    polygon_ids: list[str]  # per rectangle; FENCE_ID for the four sector walls
     sector: tuple[float, float, float, float]  # north_min, north_max, east_min, east_max
     relaxed: list[int]  # indices of rectangles relaxed for docking
 
     @property
     def n(self) -> int:
         return len(self.rects)
+
+    def land_indices(self) -> np.ndarray:
+        """Indices of the rectangles that stand for the map's land (the fence left out)."""
+        return np.array([i for i, pid in enumerate(self.polygon_ids) if pid != FENCE_ID], dtype=int)
+
+    def is_fence(self, i: int) -> bool:
+        return self.polygon_ids[i] == FENCE_ID
 
 
 def sector_box(points: np.ndarray, margin: float) -> tuple[float, float, float, float]:
@@ -200,8 +212,17 @@ def sector_obstacles(
         rects.append(r)
         ids += [poly.id] * len(r)
     rects.append(fence_rectangles(sector, half_width))
-    ids += ["fence"] * 4
+    ids += [FENCE_ID] * 4
     return ObstacleSet(np.vstack(rects), ids, tuple(sector), [])
+
+
+def land_rectangles_around(
+    harbour: HarbourMap, points: np.ndarray, margin: float = SECTOR_MARGIN_M
+) -> np.ndarray:
+    """The land's obstacle rectangles (thesis §3.2 defaults) in the sector around `points` ((K, 2)
+    [north, east]), fence excluded: what the DNO metric and the map views measure against."""
+    obs = sector_obstacles(harbour, sector_box(np.asarray(points, dtype=float), margin))
+    return obs.rects[obs.land_indices()]
 
 
 def relax_for_docking(obstacles: ObstacleSet, goal: np.ndarray, clearance: float) -> list[int]:
@@ -220,7 +241,7 @@ def relax_for_docking(obstacles: ObstacleSet, goal: np.ndarray, clearance: float
     near = distance_to_rects(r, gn, ge) < clearance
     changed = []
     for i in np.flatnonzero(near):
-        if obstacles.polygon_ids[i] == "fence":
+        if obstacles.is_fence(i):
             continue
         if abs(y[i]) - clearance > 0.05:
             r[i, B] = abs(y[i]) - clearance  # the goal faces this edge: narrow the band

@@ -20,7 +20,7 @@ import numpy as np
 from planner_service.obstacles import EC, NC, hull_points_ned, obstacle_function
 from planner_service.warm_start import goal_heading_near
 from sim.environment import Forecast
-from sim.vessel import VesselParams, dynamics, make_abs, rk4_step, tau_from_forces
+from sim.vessel import VesselParams, dynamics, energy_rate, make_abs, rk4_step, tau_from_forces
 
 
 @dataclass(frozen=True)
@@ -102,14 +102,21 @@ def _relative(rects: np.ndarray, origin: np.ndarray) -> np.ndarray:
 
 def energy(u: np.ndarray, h: float, epsilon: float = 1.0) -> float:
     """The cost (3.12)/(3.20): h * sum_k sum_i (Fx^2 + Fy^2 + eps^2)^(3/4) (numpy)."""
-    fx, fy = u[0::2], u[1::2]
-    return float(h * np.sum((fx**2 + fy**2 + epsilon**2) ** 0.75))
+    return float(h * np.sum(energy_rate(u[0::2] ** 2 + u[1::2] ** 2, epsilon)))
 
 
 def velocity_limits(params: VesselParams) -> np.ndarray:
     """|x| bounds per state: positions and heading free; surge, sway and yaw rate limited (3.18c-d)."""
-    return np.array([np.inf, np.inf, np.inf, params.max_surge_mps, params.max_sway_mps,
-                     np.radians(params.max_yaw_rate_dps)])  # fmt: skip
+    return np.array(
+        [
+            np.inf,
+            np.inf,
+            np.inf,
+            params.max_surge_mps,
+            params.max_sway_mps,
+            np.radians(params.max_yaw_rate_dps),
+        ]
+    )
 
 
 def shooting_variables(N: int, nu: int, sym=ca.MX):
@@ -133,8 +140,9 @@ def shooting_gaps(params: VesselParams, X, U, h: float, opts: OcpOptions, foreca
         if not forecast.calm
         else None
     )
-    xdot = dynamics(params, xs, tau_from_forces(params, forces), abs_fn, tau_env=wind,
-                    current_ned=forecast.current_ned())  # fmt: skip
+    xdot = dynamics(
+        params, xs, tau_from_forces(params, forces), abs_fn, tau_env=wind, current_ned=forecast.current_ned()
+    )
     f = ca.Function("f", [xs, us], [xdot])
     xn = xs
     for _ in range(opts.rk4_substeps):
@@ -214,7 +222,7 @@ def solve_ocp(
     # --- objective: energy (3.12), forward Euler (3.20), scaled by fmax^1.5
     eps_s = opts.cost_epsilon_n / fmax
     uu = U[0::2, :] ** 2 + U[1::2, :] ** 2
-    J = h * ca.sum1(ca.sum2((uu + eps_s**2) ** 0.75))
+    J = h * ca.sum1(ca.sum2(energy_rate(uu, eps_s)))
 
     # --- dynamics: multiple shooting with RK4 on the shared vessel model, smooth |.|
     g_dyn = shooting_gaps(params, X, U, h, opts, prob.forecast)

@@ -23,7 +23,9 @@ from shapely.geometry import Point, box
 
 from planner_service.astar import astar, path_length, reduce_waypoints, refine_corners
 from planner_service.maps import HarbourMap
+from planner_service.methods import METHOD_NAMES, METHODS
 from planner_service.obstacles import (
+    SECTOR_MARGIN_M,
     IllegalGrid,
     ObstacleSet,
     berth_rectangles,
@@ -50,9 +52,6 @@ from planner_service.warm_start import GUESSES, drift_guess, thesis_guess
 from sim.environment import Forecast
 from sim.errors import InputError
 from sim.vessel import VesselParams, hull_outline
-
-METHODS = ("ocp", "trf", "app")  # the OCP-TP, and the thesis's TRF and A-PP (planner_service.methods)
-METHOD_NAMES = {"ocp": "OCP-TP", "trf": "TRF", "app": "A-PP", "mpc": "MPC"}
 
 
 class PlanCancelled(Exception):
@@ -82,7 +81,7 @@ class PlanOptions:
     average_speed_mps: float = 0.5  # sets N from the A* path length (thesis §3.3)
     obstacle_half_width_m: float = 3.0  # b
     length_padding_m: float = 3.0
-    sector_margin_m: float = 30.0
+    sector_margin_m: float = SECTOR_MARGIN_M
     docking: bool = True  # allow the docking relaxation at the goal
     docking_clearance_m: float = 0.3  # the goal's distance to the relaxed rectangles
     activation_distance_m: float = 15.0
@@ -175,7 +174,7 @@ class PlanResult:
 def _check_endpoint(harbour, obstacles: ObstacleSet, state, label: str, allow_docking: bool) -> float:
     """Exit-2 checks for a start or goal: in water, and outside the obstacle band."""
     clearance = check_in_water(harbour, state, label)
-    real = [i for i, pid in enumerate(obstacles.polygon_ids) if pid != "fence"]
+    real = obstacles.land_indices()
     c = constraint_value(obstacles.rects[real], state[0], state[1])
     if (c < 0).any() and not allow_docking:
         j = real[int(np.argmin(c))]
@@ -250,8 +249,17 @@ def _grid_resolution(sector) -> float:
     return math.ceil(res * 4.0) / 4.0
 
 
-def prepare(params: VesselParams, harbour: HarbourMap, start, goal, options: PlanOptions, timing: Timing,
-            notes: list[str], start_in_band_ok: bool = False, checkpoint=None):  # fmt: skip
+def prepare(
+    params: VesselParams,
+    harbour: HarbourMap,
+    start,
+    goal,
+    options: PlanOptions,
+    timing: Timing,
+    notes: list[str],
+    start_in_band_ok: bool = False,
+    checkpoint=None,
+):
     """Obstacles of the sector, the exit-2 checks of start and goal, the docking relaxation and the
     reduced, refined A* path: what every planning method starts from. `start_in_band_ok`: a re-plan
     starts where the vessel is, which may be inside an obstacle band near the berth. The sector
@@ -264,8 +272,12 @@ def prepare(params: VesselParams, harbour: HarbourMap, start, goal, options: Pla
     # the sector never grows beyond the map's extent (and start and goal) plus the initial margin
     n0, n1, e0, e1 = harbour.extent
     m0 = options.sector_margin_m
-    bound = (min(n0, pts[:, 0].min()) - m0, max(n1, pts[:, 0].max()) + m0,
-             min(e0, pts[:, 1].min()) - m0, max(e1, pts[:, 1].max()) + m0)  # fmt: skip
+    bound = (
+        min(n0, pts[:, 0].min()) - m0,
+        max(n1, pts[:, 0].max()) + m0,
+        min(e0, pts[:, 1].min()) - m0,
+        max(e1, pts[:, 1].max()) + m0,
+    )
     margin, first = m0, True
     while True:
         # --- obstacles in the sector around start and goal (thesis §3.2.4)
@@ -277,9 +289,14 @@ def prepare(params: VesselParams, harbour: HarbourMap, start, goal, options: Pla
             min(want[3], bound[3]),
         )
         whole = sector == bound
-        obstacles = sector_obstacles(simple, sector, options.obstacle_half_width_m, options.length_padding_m,
-                                     everything=options.all_rectangles)  # fmt: skip
-        real = sum(pid != "fence" for pid in obstacles.polygon_ids)
+        obstacles = sector_obstacles(
+            simple,
+            sector,
+            options.obstacle_half_width_m,
+            options.length_padding_m,
+            everything=options.all_rectangles,
+        )
+        real = len(obstacles.land_indices())
         if real > MAX_SECTOR_EDGES:
             raise InputError(
                 f"map {harbour.name}: {real:,} polygon edges reach the planning sector after simplification at "
@@ -384,9 +401,17 @@ def plan(
         if time.perf_counter() > deadline:
             raise PlanTimeLimit(f"the time limit of {options.max_solve_time_s:g} s ran out during {stage}")
 
-    obstacles, waypoints, pts = prepare(params, harbour, start, goal, options, timing, notes,
-                                        start_in_band_ok=warm_start is not None,
-                                        checkpoint=lambda: checkpoint("A*"))  # fmt: skip
+    obstacles, waypoints, pts = prepare(
+        params,
+        harbour,
+        start,
+        goal,
+        options,
+        timing,
+        notes,
+        start_in_band_ok=warm_start is not None,
+        checkpoint=lambda: checkpoint("A*"),
+    )
     notify("astar", {"waypoints": waypoints, "time_s": timing.astar_s})
     if options.method != "ocp":
         return _reference_method(
@@ -415,8 +440,11 @@ def plan(
     while True:
         attempts += 1
         checkpoint("the NLP build")
-        ocp_opts = OcpOptions(time_step_s=h, rk4_substeps=max(1, math.ceil(h / RK4_MAX_SUBSTEP_S - 1e-9)),
-                              max_solve_time_s=max(deadline - time.perf_counter(), 0.05))  # fmt: skip
+        ocp_opts = OcpOptions(
+            time_step_s=h,
+            rk4_substeps=max(1, math.ceil(h / RK4_MAX_SUBSTEP_S - 1e-9)),
+            max_solve_time_s=max(deadline - time.perf_counter(), 0.05),
+        )
         guess_u = None
         if warm_start is not None:
             guess_x, guess_u = np.array(warm_start[0], dtype=float), np.array(warm_start[1], dtype=float)
@@ -426,9 +454,22 @@ def plan(
             guess_x[3:, 0] = start[3:]
         else:
             guess_x, guess_u = drift_guess(params, guide, start, goal[2], n_steps, h)
-        result, n_pairs, n_rounds, n_iter = _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts,
-                                                          options, timing, notify, should_stop, forecast, guess_u,
-                                                          deadline)  # fmt: skip
+        result, n_pairs, n_rounds, n_iter = _solve_lazily(
+            params,
+            obstacles,
+            start,
+            goal,
+            n_steps,
+            guess_x,
+            ocp_opts,
+            options,
+            timing,
+            notify,
+            should_stop,
+            forecast,
+            guess_u,
+            deadline,
+        )
         rounds, iterations = rounds + n_rounds, iterations + n_iter
         if result.converged or attempts >= 2 or warm_start is not None or (should_stop and should_stop()):
             break
@@ -485,8 +526,9 @@ def plan(
     )
 
 
-def _reference_method(params, harbour, start, goal, options, obstacles, waypoints, timing, notes, t_all,
-                      forecast: Forecast):  # fmt: skip
+def _reference_method(
+    params, harbour, start, goal, options, obstacles, waypoints, timing, notes, t_all, forecast: Forecast
+):
     """TRF or A-PP: a reference trajectory, its inverse-dynamics forces, and the same verification
     (the interval re-integration is reported, not enforced: these methods do not plan inputs)."""
     from planner_service import methods
@@ -507,8 +549,17 @@ def _reference_method(params, harbour, start, goal, options, obstacles, waypoint
     e = float(
         np.sum(np.diff(t) * ((u[0::2] ** 2 + u[1::2] ** 2 + 1.0) ** 0.75).sum(axis=0))
     )  # (3.12), any grid
-    result = OcpResult(status=status, converged=True, iterations=0, solve_time_s=timing.solve_s, build_time_s=0.0,
-                       objective=e, x=x, u=u, max_violation=0.0)  # fmt: skip
+    result = OcpResult(
+        status=status,
+        converged=True,
+        iterations=0,
+        solve_time_s=timing.solve_s,
+        build_time_s=0.0,
+        objective=e,
+        x=x,
+        u=u,
+        max_violation=0.0,
+    )
     t0 = time.perf_counter()
     report = verify_plan(params, harbour, t, x, u, goal, max_dynamics_error_m=float("inf"), forecast=forecast)
     timing.verify_s = time.perf_counter() - t0
@@ -518,9 +569,23 @@ def _reference_method(params, harbour, start, goal, options, obstacles, waypoint
         reason = "verification failed: " + "; ".join(
             f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations[:5]
         )
-    return PlanResult(ok=ok, reason=reason, t=t, x=x, u=u, astar_path=waypoints, guess_x=x, ocp=result,
-                      verification=report, obstacles=obstacles, timing=timing, attempts=1,
-                      n_obstacle_constraints=0, energy=e, notes=notes)  # fmt: skip
+    return PlanResult(
+        ok=ok,
+        reason=reason,
+        t=t,
+        x=x,
+        u=u,
+        astar_path=waypoints,
+        guess_x=x,
+        ocp=result,
+        verification=report,
+        obstacles=obstacles,
+        timing=timing,
+        attempts=1,
+        n_obstacle_constraints=0,
+        energy=e,
+        notes=notes,
+    )
 
 
 def progress_wanted(notify) -> bool:
@@ -557,8 +622,22 @@ BERTH_ACTIVATION_M = (
 )
 
 
-def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, options, timing, notify, should_stop,
-                  forecast: Forecast, guess_u=None, deadline=math.inf):  # fmt: skip
+def _solve_lazily(
+    params,
+    obstacles,
+    start,
+    goal,
+    n_steps,
+    guess_x,
+    ocp_opts,
+    options,
+    timing,
+    notify,
+    should_stop,
+    forecast: Forecast,
+    guess_u=None,
+    deadline=math.inf,
+):
     """Solve, add the (node, rectangle) pairs the exact check finds violated, re-solve; returns the
     last result, the number of pairs, solve rounds and IPOPT iterations summed over the rounds."""
     reach = options.activation_distance_m if options.lazy_constraints else np.inf
@@ -579,11 +658,18 @@ def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, op
             break  # the last round's iterate is returned: its violations make it unconverged below
         ocp_opts = replace(ocp_opts, max_solve_time_s=max(deadline - time.perf_counter(), 0.05))
         prob = OcpProblem(
-            x0=start, xf=goal, n_steps=n_steps, rects=obstacles.rects,
-            pairs=np.array(sorted(pairs), dtype=int).reshape(-1, 2), guess_x=guess_x, guess_u=guess_u,
-            forecast=forecast, berth_rects=berth, hull_pairs=np.array(sorted(hull_pairs), dtype=int).reshape(-1, 2),
+            x0=start,
+            xf=goal,
+            n_steps=n_steps,
+            rects=obstacles.rects,
+            pairs=np.array(sorted(pairs), dtype=int).reshape(-1, 2),
+            guess_x=guess_x,
+            guess_u=guess_u,
+            forecast=forecast,
+            berth_rects=berth,
+            hull_pairs=np.array(sorted(hull_pairs), dtype=int).reshape(-1, 2),
             hull_body=hull_body,
-        )  # fmt: skip
+        )
 
         def hook(it, objective, violation, round_=round_):
             notify(
@@ -598,8 +684,16 @@ def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, op
         timing.build_s += result.build_time_s
         timing.solve_s += result.solve_time_s
         rounds, iterations = rounds + 1, iterations + max(result.iterations, 0)
-        notify("solve", {"round": round_, "status": result.status, "iterations": result.iterations,
-                         "objective": result.objective, "pairs": len(pairs)})  # fmt: skip
+        notify(
+            "solve",
+            {
+                "round": round_,
+                "status": result.status,
+                "iterations": result.iterations,
+                "objective": result.objective,
+                "pairs": len(pairs),
+            },
+        )
         c = constraint_value(obstacles.rects, result.x[0, 1:-1, None], result.x[1, 1:-1, None])
         k, j = np.nonzero(c < -1e-6)
         missing = set(zip((k + 1).tolist(), j.tolist())) - pairs
@@ -613,9 +707,16 @@ def _solve_lazily(params, obstacles, start, goal, n_steps, guess_x, ocp_opts, op
 
 
 PROTO_OPTION_FIELDS = (
-    "method", "time_step_s", "average_speed_mps", "obstacle_half_width_m", "length_padding_m",
-    "sector_margin_m", "docking", "max_solve_time_s", "max_time_s",
-)  # fmt: skip
+    "method",
+    "time_step_s",
+    "average_speed_mps",
+    "obstacle_half_width_m",
+    "length_padding_m",
+    "sector_margin_m",
+    "docking",
+    "max_solve_time_s",
+    "max_time_s",
+)
 
 
 def options_to_msg(options: PlanOptions) -> pb.PlanOptions:
@@ -631,16 +732,24 @@ def plan_request_msg(
     forecast: Forecast = Forecast(),
 ) -> pb.PlanRequest:
     request = pb.PlanRequest(
-        map_id=harbour.name, start=state_msg(start), goal=state_msg(goal),
-        options=options_to_msg(options), scenario=scenario,
-    )  # fmt: skip
+        map_id=harbour.name,
+        start=state_msg(start),
+        goal=state_msg(goal),
+        options=options_to_msg(options),
+        scenario=scenario,
+    )
     if not forecast.calm:
         request.forecast.CopyFrom(forecast_msg(forecast))
     return request
 
 
-def to_trajectory(result: PlanResult, params: VesselParams, harbour: HarbourMap, request: pb.PlanRequest,
-                  scenario_sha256: str = "") -> pb.Trajectory:  # fmt: skip
+def to_trajectory(
+    result: PlanResult,
+    params: VesselParams,
+    harbour: HarbourMap,
+    request: pb.PlanRequest,
+    scenario_sha256: str = "",
+) -> pb.Trajectory:
     """The trajectory file message of a plan, with its solver and verification reports."""
     traj = pb.Trajectory(
         schema_version=SCHEMA_VERSION,
@@ -676,7 +785,7 @@ def to_trajectory(result: PlanResult, params: VesselParams, harbour: HarbourMap,
             n_rectangles=result.obstacles.n,
             max_constraint_violation=o.max_violation,
             notes=result.notes,
-        )  # fmt: skip
+        )
     )
     v = asdict(result.verification)
     violations = v.pop("violations")
@@ -691,13 +800,23 @@ def options_from_msg(msg: pb.PlanOptions, base: PlanOptions = PlanOptions()) -> 
     return replace(base, **{k: getattr(msg, k) for k in PROTO_OPTION_FIELDS if msg.HasField(k)})
 
 
-def plan_trajectory(params: VesselParams, harbour: HarbourMap, start, goal, options: PlanOptions,
-                    scenario: str = "", scenario_sha256: str = "", progress=None, should_stop=None,
-                    forecast: Forecast = Forecast()):  # fmt: skip
+def plan_trajectory(
+    params: VesselParams,
+    harbour: HarbourMap,
+    start,
+    goal,
+    options: PlanOptions,
+    scenario: str = "",
+    scenario_sha256: str = "",
+    progress=None,
+    should_stop=None,
+    forecast: Forecast = Forecast(),
+):
     """Plan and build the trajectory file message: the one path for `dock plan` in-process and the
     gRPC service, so both write the same file. Returns (Trajectory, PlanResult)."""
-    result = plan(params, harbour, start, goal, options, progress=progress, should_stop=should_stop,
-                  forecast=forecast)  # fmt: skip
+    result = plan(
+        params, harbour, start, goal, options, progress=progress, should_stop=should_stop, forecast=forecast
+    )
     request = plan_request_msg(harbour, start, goal, options, scenario, forecast)
     request.scenario_sha256 = scenario_sha256
     return to_trajectory(result, params, harbour, request, scenario_sha256), result

@@ -117,10 +117,17 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
                     )
 
             traj, result = plan_trajectory(
-                params, harbour, state_array(req.start), state_array(req.goal), options, scenario=req.scenario,
-                scenario_sha256=req.scenario_sha256, progress=progress, should_stop=lambda j=job_id: cancel[index] == j,
+                params,
+                harbour,
+                state_array(req.start),
+                state_array(req.goal),
+                options,
+                scenario=req.scenario,
+                scenario_sha256=req.scenario_sha256,
+                progress=progress,
+                should_stop=lambda j=job_id: cancel[index] == j,
                 forecast=forecast_from_msg(req.forecast) if req.HasField("forecast") else Forecast(),
-            )  # fmt: skip
+            )
             if cancel[index] == job_id:
                 events.put((job_id, "error", (grpc.StatusCode.CANCELLED.name, "cancelled")))
                 continue
@@ -177,8 +184,12 @@ class PlannerPool:
 
     def _spawn(self, index: int) -> None:
         parent, child = self.ctx.Pipe()
-        p = self.ctx.Process(target=_worker_main, args=(index, child, self.cancel, self.map_paths), daemon=True,
-                             name=f"dock-worker-{index}")  # fmt: skip
+        p = self.ctx.Process(
+            target=_worker_main,
+            args=(index, child, self.cancel, self.map_paths),
+            daemon=True,
+            name=f"dock-worker-{index}",
+        )
         p.start()
         child.close()
         self.conns[index], self.workers[index] = parent, p
@@ -303,8 +314,15 @@ class PlannerPool:
         log.warning("worker-%d died (exit code %s): started a replacement", i, p.exitcode)
         if job is not None and not job.done:
             log.error("request %s: worker-%d died while solving", job.request_id, i)
-            job.events.put(("error", (grpc.StatusCode.UNAVAILABLE.name,
-                                      f"the planner worker died while solving (request id {job.request_id}); retry")))  # fmt: skip
+            job.events.put(
+                (
+                    "error",
+                    (
+                        grpc.StatusCode.UNAVAILABLE.name,
+                        f"the planner worker died while solving (request id {job.request_id}); retry",
+                    ),
+                )
+            )
 
     def close(self, timeout: float = 5.0) -> None:
         self.closing = True
@@ -360,8 +378,10 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
                 raise InputError("map: give map_id or map_json")
             if which == "map_id":
                 if req.map_id not in self.maps:
-                    raise _MapNotFound(f"map_id {req.map_id!r} is not registered "
-                                       f"(known: {', '.join(sorted(self.maps)) or 'none'})")  # fmt: skip
+                    raise _MapNotFound(
+                        f"map_id {req.map_id!r} is not registered "
+                        f"(known: {', '.join(sorted(self.maps)) or 'none'})"
+                    )
                 harbour = self.maps[req.map_id]
             else:
                 harbour = parse_map_text(req.map_json, "map_json")
@@ -443,8 +463,13 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
     @staticmethod
     def _response(request_id, payload) -> pb.PlanResponse:
         raw, ok, reason, summary = payload
-        return pb.PlanResponse(trajectory=pb.Trajectory.FromString(raw), ok=ok, reason=reason,
-                               request_id=request_id, summary_json=summary)  # fmt: skip
+        return pb.PlanResponse(
+            trajectory=pb.Trajectory.FromString(raw),
+            ok=ok,
+            reason=reason,
+            request_id=request_id,
+            summary_json=summary,
+        )
 
     def Plan(self, request, context):  # noqa: N802 - gRPC method name
         for request_id, kind, payload in self._run(request, context):
@@ -457,10 +482,12 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
             yield self._event(request_id, kind, payload)
 
     def ListMaps(self, request, context):  # noqa: N802
-        return pb.ListMapsResponse(maps=[
-            pb.MapInfo(id=k, name=m.name, frame=m.frame, polygons=len(m.polygons), sha256=m.sha256)
-            for k, m in sorted(self.maps.items())
-        ])  # fmt: skip
+        return pb.ListMapsResponse(
+            maps=[
+                pb.MapInfo(id=k, name=m.name, frame=m.frame, polygons=len(m.polygons), sha256=m.sha256)
+                for k, m in sorted(self.maps.items())
+            ]
+        )
 
 
 def discover_maps(folder: Path) -> dict[str, str]:
@@ -507,7 +534,7 @@ def start_server(host: str, port: int, maps_dir: Path, workers: int, queue_size:
             ("grpc.max_receive_message_length", MAX_REQUEST_BYTES),
             ("grpc.max_send_message_length", MAX_RESPONSE_BYTES),
             ("grpc.so_reuseport", 0),  # a port in use is an error, not a second server on it
-        ],  # fmt: skip
+        ],
         maximum_concurrent_rpcs=workers + queue_size + 8,
     )
     pb_grpc.add_DockingPlannerServicer_to_server(DockingPlannerService(maps, map_paths, pool), server)

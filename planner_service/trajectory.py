@@ -7,10 +7,8 @@ finiteness and monotonic time, and returns the message plus numpy arrays.
 from __future__ import annotations
 
 import datetime as dt
-import hashlib
 import json
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -19,21 +17,11 @@ from google.protobuf import json_format
 import sim
 from planner_service.proto import docking_pb2 as pb
 from sim.errors import InputError, read_text
+from sim.provenance import library_versions, sha256_bytes, sha256_file
 
 SCHEMA_VERSION = 1
 MAX_DURATION_S = 3600.0  # a docking trajectory longer than an hour is refused (memory and sense)
 MAX_COORDINATE_M = 1.0e6  # |north|, |east| of any state
-LIBRARIES = ("casadi", "numpy", "shapely", "protobuf", "pymap3d")
-
-
-def library_versions() -> dict[str, str]:
-    out = {}
-    for name in LIBRARIES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
 
 
 def state_msg(x) -> pb.State:
@@ -46,8 +34,12 @@ def state_array(s: pb.State) -> np.ndarray:
 
 def forecast_msg(forecast) -> pb.Forecast:
     """`sim.environment.Forecast` -> proto."""
-    return pb.Forecast(wind_speed_mps=forecast.wind.speed_mps, wind_from_deg=forecast.wind.from_deg,
-                       current_speed_mps=forecast.current.speed_mps, current_towards_deg=forecast.current.to_deg)  # fmt: skip
+    return pb.Forecast(
+        wind_speed_mps=forecast.wind.speed_mps,
+        wind_from_deg=forecast.wind.from_deg,
+        current_speed_mps=forecast.current.speed_mps,
+        current_towards_deg=forecast.current.to_deg,
+    )
 
 
 def forecast_from_msg(msg: pb.Forecast):
@@ -55,16 +47,20 @@ def forecast_from_msg(msg: pb.Forecast):
     from sim.environment import CurrentConfig, Forecast, WindConfig
 
     forecast = Forecast(
-        wind=WindConfig(speed_mps=msg.wind_speed_mps, from_deg=msg.wind_from_deg % 360.0, gust_intensity=0.0,
-                        direction_std_deg=0.0),
+        wind=WindConfig(
+            speed_mps=msg.wind_speed_mps,
+            from_deg=msg.wind_from_deg % 360.0,
+            gust_intensity=0.0,
+            direction_std_deg=0.0,
+        ),
         current=CurrentConfig(speed_mps=msg.current_speed_mps, to_deg=msg.current_towards_deg % 360.0),
-    )  # fmt: skip
+    )
     forecast.validate("forecast")
     return forecast
 
 
 def vessel_msg(params) -> pb.VesselInfo:
-    digest = hashlib.sha256(Path(params.source).read_bytes()).hexdigest() if params.source else ""
+    digest = sha256_file(params.source) if params.source else ""
     return pb.VesselInfo(
         name=params.name,
         length_m=params.length_m,
@@ -168,9 +164,11 @@ def parse_trajectory(text: str, where: str) -> LoadedTrajectory:
     far = np.abs(x[:2]) > MAX_COORDINATE_M
     if far.any():
         k = int(np.argwhere(far)[0][1])
-        raise InputError(f"{where}: states[{k}] lies {np.abs(x[:2, k]).max():.3g} m from the origin (limit "
-                         f"{MAX_COORDINATE_M:g} m)")  # fmt: skip
-    digest = hashlib.sha256(text.encode()).hexdigest()
+        raise InputError(
+            f"{where}: states[{k}] lies {np.abs(x[:2, k]).max():.3g} m from the origin (limit "
+            f"{MAX_COORDINATE_M:g} m)"
+        )
+    digest = sha256_bytes(text.encode())
     return LoadedTrajectory(msg, t, x, u, digest)
 
 

@@ -66,8 +66,13 @@ def _interval_integrator(params: VesselParams, h: float, n_sub: int, forecast: F
         nu = 2 * params.n_thrusters
         xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", nu)
         wind = forecast.load(xs[2], xs[3], xs[4]) if not forecast.calm else None
-        xdot = dynamics(params, xs, tau_from_forces(params, [us[i] for i in range(nu)]), tau_env=wind,
-                        current_ned=forecast.current_ned())  # fmt: skip
+        xdot = dynamics(
+            params,
+            xs,
+            tau_from_forces(params, [us[i] for i in range(nu)]),
+            tau_env=wind,
+            current_ned=forecast.current_ned(),
+        )
         f = ca.Function("f", [xs, us], [xdot])
         states, state = [], xs
         for _ in range(n_sub):
@@ -78,9 +83,14 @@ def _interval_integrator(params: VesselParams, h: float, n_sub: int, forecast: F
 
 
 def reintegrate(
-    params: VesselParams, t: np.ndarray, x: np.ndarray, u: np.ndarray, dt: float, from_nodes: bool,
+    params: VesselParams,
+    t: np.ndarray,
+    x: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+    from_nodes: bool,
     forecast: Forecast = Forecast(),
-):  # fmt: skip
+):
     """Integrate the planned inputs (held over each interval) with RK4 steps <= dt.
 
     from_nodes=True restarts every interval at the planned node state x_k (the shooting defect: how
@@ -207,8 +217,15 @@ def verify_plan(
     allowed = np.hypot(params.max_surge_mps, params.max_sway_mps) * np.diff(t) * (1 + BOUND_TOL) + 1e-6
     if np.any(step > allowed):
         k = int(np.argmax(step - allowed))
-        violations.append(Violation("jump", f"states {k} -> {k + 1} are {step[k]:.3g} m apart, more than the speed "
-                                            f"limit allows in {t[k + 1] - t[k]:.3g} s", float(step[k]), float(t[k])))  # fmt: skip
+        violations.append(
+            Violation(
+                "jump",
+                f"states {k} -> {k + 1} are {step[k]:.3g} m apart, more than the speed "
+                f"limit allows in {t[k + 1] - t[k]:.3g} s",
+                float(step[k]),
+                float(t[k]),
+            )
+        )
 
     # 3. end state: at rest at the goal
     final_pos_err = float(np.hypot(x[0, -1] - goal[0], x[1, -1] - goal[1]))

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner_service.astar import resample
-from sim.vessel import VesselParams, configuration_matrix, required_force, wrap_angle
+from sim.vessel import VesselParams, configuration_matrix, energy_rate, required_force, wrap_angle
 
 GUESSES = ("drift", "thesis")
 
@@ -65,7 +65,7 @@ def cruise_cost(params: VesselParams, speed: float, drift: np.ndarray, epsilon: 
     nu = np.array([speed * np.cos(drift), speed * np.sin(drift), np.zeros_like(drift)])
     tau = np.array(required_force(params, 0.0, nu, np.zeros_like(nu)))
     f = allocate(params, tau)
-    return np.sum((f[0::2] ** 2 + f[1::2] ** 2 + epsilon**2) ** 0.75, axis=0)
+    return np.sum(energy_rate(f[0::2] ** 2 + f[1::2] ** 2, epsilon), axis=0)
 
 
 def cruise_drift_angle(params: VesselParams, speed: float, opts: GuessOptions = GuessOptions()) -> float:

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from sim.errors import InputError
 from sim.fastcall import FastFunction, compiled
 from sim.vessel import VesselParams
 
@@ -52,10 +53,10 @@ class NscaAllocator:
 
     def __init__(self, params: VesselParams, weights: AllocationWeights = AllocationWeights()):
         if params.n_thrusters != 2:
-            raise ValueError(f"NSCA needs exactly two thrusters, the vessel has {params.n_thrusters}")
+            raise InputError(f"NSCA needs exactly two thrusters, the vessel has {params.n_thrusters}")
         fore, aft = params.thrusters
         if abs(fore.y_m) > 1e-9 or abs(aft.y_m) > 1e-9 or abs(fore.x_m + aft.x_m) > 1e-9 or fore.x_m <= 0:
-            raise ValueError("NSCA needs a fore and an aft thruster on the centreline at x = +L and -L")
+            raise InputError("NSCA needs a fore and an aft thruster on the centreline at x = +L and -L")
         self.params = params
         self.L = fore.x_m
         self.fmax = np.array([fore.max_thrust_n, aft.max_thrust_n])

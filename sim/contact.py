@@ -239,8 +239,11 @@ class ContactRecorder:
         self.max_penetration = max(self.max_penetration, depth)
         if t - self.last_touch_t >= CONTACT_MERGE_S:
             touch, approach = max(speeds, key=lambda s: s[1])
-            self.events.append(ContactEvent(t, t, float(touch.point[0]), float(touch.point[1]),
-                                            max(float(approach), 0.0), depth))  # fmt: skip
+            self.events.append(
+                ContactEvent(
+                    t, t, float(touch.point[0]), float(touch.point[1]), max(float(approach), 0.0), depth
+                )
+            )
         ev = self.events[-1]
         ev.t_end, ev.penetration = t, max(ev.penetration, depth)
         self.last_touch_t = t

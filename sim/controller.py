@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.environment import Forecast
+from sim.errors import InputError
 from sim.publisher import Reference
 from sim.vessel import VesselParams, damping_force, required_force
 
@@ -55,7 +56,7 @@ class DpController:
 
     def __post_init__(self) -> None:
         if self.feedforward not in FEEDFORWARDS:
-            raise ValueError(f"feedforward {self.feedforward!r}: must be one of {FEEDFORWARDS}")
+            raise InputError(f"feedforward {self.feedforward!r}: must be one of {FEEDFORWARDS}")
         self.kp = np.array(self.gains.kp)
         self.ki = np.array(self.gains.ki)
         self.kd = np.array(self.gains.kd)
@@ -90,8 +91,15 @@ class DpController:
         vdot_d = -sd * an + cd * ae - rd * u_d
         if self.feedforward != "thesis":
             f = self.forecast
-            tau_ff = np.array(required_force(self.params, ref.pose[2], (u_d, v_d, rd), (udot_d, vdot_d, rdot),
-                                             current_ned=f.current_ned()))  # fmt: skip
+            tau_ff = np.array(
+                required_force(
+                    self.params,
+                    ref.pose[2],
+                    (u_d, v_d, rd),
+                    (udot_d, vdot_d, rdot),
+                    current_ned=f.current_ned(),
+                )
+            )
             if self.feedforward == "anemometer" and wind_load is not None:
                 self.wind_measured += (dt / (ANEMOMETER_LAG_S + dt)) * (wind_load - self.wind_measured)
                 tau_ff -= self.wind_measured
@@ -100,9 +108,11 @@ class DpController:
             return tau_ff + tau_fb
         M = self.params.M
         dx, dy, dn = damping_force(self.params, u_d, v_d, rd)
-        tau_ff = np.array([
-            M[0, 0] * udot_d + dx,
-            M[1, 1] * vdot_d + M[1, 2] * rdot + dy,
-            M[2, 1] * vdot_d + M[2, 2] * rdot + dn,
-        ])  # fmt: skip
+        tau_ff = np.array(
+            [
+                M[0, 0] * udot_d + dx,
+                M[1, 1] * vdot_d + M[1, 2] * rdot + dy,
+                M[2, 1] * vdot_d + M[2, 2] * rdot + dn,
+            ]
+        )
         return tau_ff + tau_fb

@@ -154,16 +154,24 @@ class Forecast:
         from sim.errors import InputError
 
         w, c = self.wind, self.current
-        for name, value in (("wind speed", w.speed_mps), ("wind direction", w.from_deg),
-                            ("current speed", c.speed_mps), ("current direction", c.to_deg)):  # fmt: skip
+        for name, value in (
+            ("wind speed", w.speed_mps),
+            ("wind direction", w.from_deg),
+            ("current speed", c.speed_mps),
+            ("current direction", c.to_deg),
+        ):
             if not math.isfinite(value):
                 raise InputError(f"{where}: {name} {value!r} must be finite")
         if not 0.0 <= w.speed_mps <= FORECAST_MAX_WIND_MPS:
-            raise InputError(f"{where}: wind {w.speed_mps:g} m/s is outside the wind model's validity "
-                             f"(0..{FORECAST_MAX_WIND_MPS:g} m/s)")  # fmt: skip
+            raise InputError(
+                f"{where}: wind {w.speed_mps:g} m/s is outside the wind model's validity "
+                f"(0..{FORECAST_MAX_WIND_MPS:g} m/s)"
+            )
         if not 0.0 <= c.speed_mps <= FORECAST_MAX_CURRENT_MPS:
-            raise InputError(f"{where}: current {c.speed_mps:g} m/s is outside what the planner's vessel model "
-                             f"covers (0..{FORECAST_MAX_CURRENT_MPS:g} m/s)")  # fmt: skip
+            raise InputError(
+                f"{where}: current {c.speed_mps:g} m/s is outside what the planner's vessel model "
+                f"covers (0..{FORECAST_MAX_CURRENT_MPS:g} m/s)"
+            )
 
     def describe(self) -> str:
         parts = []
@@ -202,8 +210,12 @@ def parse_forecast(wind: str | None, current: str | None) -> Forecast:
     """`--wind`/`--current` of `dock plan`: the syntax of `dock simulate`, within the forecast limits."""
     w = parse_wind(wind) if wind else WindConfig()
     c = parse_current(current) if current else CurrentConfig()
-    forecast = Forecast(wind=WindConfig(speed_mps=w.speed_mps, from_deg=w.from_deg, gust_intensity=0.0,
-                                        direction_std_deg=0.0), current=c)  # fmt: skip
+    forecast = Forecast(
+        wind=WindConfig(
+            speed_mps=w.speed_mps, from_deg=w.from_deg, gust_intensity=0.0, direction_std_deg=0.0
+        ),
+        current=c,
+    )
     forecast.validate("--wind/--current")
     return forecast
 

@@ -37,12 +37,13 @@ def compiled(fn: ca.Function) -> ca.Function:
     The shared library is keyed by the SHA-256 of the generated C code, so a changed model never
     loads a stale build; it lives in $XDG_CACHE_HOME/ferry-dock (default ~/.cache/ferry-dock).
     """
-    import hashlib
     import os
     import shutil
     import subprocess
     import tempfile
     from pathlib import Path
+
+    from sim.provenance import sha256_file
 
     if os.environ.get("DOCK_NO_COMPILE") == "1":
         return fn
@@ -56,13 +57,17 @@ def compiled(fn: ca.Function) -> ca.Function:
             cg = ca.CodeGenerator(src.name, {"with_header": False})
             cg.add(fn)
             cg.generate(tmp + os.sep)
-            digest = hashlib.sha256(src.read_bytes()).hexdigest()[:16]
+            digest = sha256_file(src)[:16]
             lib = cache / f"{fn.name()}-{digest}.so"
             if not lib.exists():
                 cache.mkdir(parents=True, exist_ok=True)
                 out = Path(tmp) / lib.name
-                subprocess.run([cc, "-O2", "-fPIC", "-shared", str(src), "-o", str(out), "-lm"],
-                               check=True, capture_output=True, timeout=120)  # fmt: skip
+                subprocess.run(
+                    [cc, "-O2", "-fPIC", "-shared", str(src), "-o", str(out), "-lm"],
+                    check=True,
+                    capture_output=True,
+                    timeout=120,
+                )
                 shutil.move(str(out), lib)  # atomic enough: a reader sees the whole file or none
         return ca.external(fn.name(), str(lib))
     except (OSError, subprocess.SubprocessError, RuntimeError):

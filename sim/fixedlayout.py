@@ -95,8 +95,14 @@ class FixedLayout:
         self.msgtype = msgtype
         self.fields = [p for p, _ in fields]
         self.template = np.frombuffer(template, dtype=np.uint8)
-        self.dtype = np.dtype({"names": self.fields, "formats": [d for _, d in fields], "offsets": offsets,
-                               "itemsize": len(template)})  # fmt: skip
+        self.dtype = np.dtype(
+            {
+                "names": self.fields,
+                "formats": [d for _, d in fields],
+                "offsets": offsets,
+                "itemsize": len(template),
+            }
+        )
         self.sample_values = {p: _get(sample, p) for p in self.fields}
         mask = np.ones(len(template), dtype=bool)
         for at, (_, dtype) in zip(offsets, fields):

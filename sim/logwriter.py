@@ -144,39 +144,87 @@ def _columns(log: SimLog) -> list[tuple[str, str, dict[str, np.ndarray], np.ndar
     stamps = log.start_time_ns + np.round(log.t * 1e9).astype(np.int64)
     sec, nsec = (stamps // 10**9).astype(np.int64), (stamps % 10**9).astype(np.int64)
     x = log.state
-    pose = {"pose.position.x": x[0], "pose.position.y": x[1],
-            "pose.orientation.z": np.sin(0.5 * x[2]), "pose.orientation.w": np.cos(0.5 * x[2])}  # fmt: skip
+    pose = {
+        "pose.position.x": x[0],
+        "pose.position.y": x[1],
+        "pose.orientation.z": np.sin(0.5 * x[2]),
+        "pose.orientation.w": np.cos(0.5 * x[2]),
+    }
     twist = {"twist.linear.x": x[3], "twist.linear.y": x[4], "twist.angular.z": x[5]}
     out = [
         ("/navigation/pose", "geometry_msgs/msg/PoseStamped", pose, ticks),
         ("/navigation/twist_body", "geometry_msgs/msg/TwistStamped", twist, ticks),
     ]
     for name, arr in (("pose", log.ref_pose), ("velocity", log.ref_vel), ("acceleration", log.ref_acc)):
-        out.append((f"/guidance/reference/{name}", "dock_msgs/msg/NorthEastHeading",
-                    {"north": arr[0], "east": arr[1], "heading": arr[2]}, ticks))  # fmt: skip
-    out.append(("/dynamic_positioning/control_action", "geometry_msgs/msg/Wrench",
-                {"force.x": log.tau[0], "force.y": log.tau[1], "torque.z": log.tau[2]}, ticks))  # fmt: skip
+        out.append(
+            (
+                f"/guidance/reference/{name}",
+                "dock_msgs/msg/NorthEastHeading",
+                {"north": arr[0], "east": arr[1], "heading": arr[2]},
+                ticks,
+            )
+        )
+    out.append(
+        (
+            "/dynamic_positioning/control_action",
+            "geometry_msgs/msg/Wrench",
+            {"force.x": log.tau[0], "force.y": log.tau[1], "torque.z": log.tau[2]},
+            ticks,
+        )
+    )
     for i in range(log.rpm.shape[0]):
-        out.append((f"/actuators/actuator_{i + 1}/azimuth_angle", "std_msgs/msg/Float64",
-                    {"data": np.degrees(log.azimuth[i])}, ticks))  # fmt: skip
+        out.append(
+            (
+                f"/actuators/actuator_{i + 1}/azimuth_angle",
+                "std_msgs/msg/Float64",
+                {"data": np.degrees(log.azimuth[i])},
+                ticks,
+            )
+        )
         motor = dict(zip(MOTOR_FIELDS, (log.voltage[i], log.current[i], log.power[i], log.rpm[i])))
         out.append(
             (f"/actuators/actuator_{i + 1}/thruster/motor_state", "dock_msgs/msg/MotorState", motor, ticks)
         )
     slow = ticks[::10]  # 1 Hz
     g = log.goal
-    out.append(("/guidance/waypoint", "dock_msgs/msg/NorthEastHeading",
-                {"north": np.full(len(slow), g[0]), "east": np.full(len(slow), g[1]),
-                 "heading": np.full(len(slow), g[2])}, slow))  # fmt: skip
+    out.append(
+        (
+            "/guidance/waypoint",
+            "dock_msgs/msg/NorthEastHeading",
+            {
+                "north": np.full(len(slow), g[0]),
+                "east": np.full(len(slow), g[1]),
+                "heading": np.full(len(slow), g[2]),
+            },
+            slow,
+        )
+    )
     for _topic, msgtype, cols, idx in out:
         if "Stamped" in msgtype or msgtype.startswith("dock_msgs"):
             cols.update({"header.stamp.sec": sec[idx], "header.stamp.nanosec": nsec[idx]})
     return out
 
 
-SAMPLE = {"sec": 0, "nanosec": 0, "seq": 0, "x": 0.0, "y": 0.0, "qz": 0.0, "qw": 1.0, "u": 0.0, "v": 0.0, "r": 0.0,
-          "north": 0.0, "east": 0.0, "heading": 0.0, "X": 0.0, "Y": 0.0, "N": 0.0, "data": 0.0,
-          **dict.fromkeys(MOTOR_FIELDS, 0.0)}  # fmt: skip
+SAMPLE = {
+    "sec": 0,
+    "nanosec": 0,
+    "seq": 0,
+    "x": 0.0,
+    "y": 0.0,
+    "qz": 0.0,
+    "qw": 1.0,
+    "u": 0.0,
+    "v": 0.0,
+    "r": 0.0,
+    "north": 0.0,
+    "east": 0.0,
+    "heading": 0.0,
+    "X": 0.0,
+    "Y": 0.0,
+    "N": 0.0,
+    "data": 0.0,
+    **dict.fromkeys(MOTOR_FIELDS, 0.0),
+}
 
 
 def encoded_messages(
@@ -205,12 +253,29 @@ def encoded_messages(
             out.append((ns, "/supervisor/mode", mode_msg))
     events = []  # sparse, timed between ticks: serialised one by one, then merged in time order
     for c in log.contacts:
-        events.append((c.t_start, "/sim/contact", "dock_msgs/msg/Contact", {
-            "north": c.north, "east": c.east, "impact_speed": c.impact_speed, "penetration": c.penetration,
-            "duration": c.t_end - c.t_start}))  # fmt: skip
+        events.append(
+            (
+                c.t_start,
+                "/sim/contact",
+                "dock_msgs/msg/Contact",
+                {
+                    "north": c.north,
+                    "east": c.east,
+                    "impact_speed": c.impact_speed,
+                    "penetration": c.penetration,
+                    "duration": c.t_end - c.t_start,
+                },
+            )
+        )
     for r in log.replans:
-        events.append((r.t, "/guidance/replan", "dock_msgs/msg/Replan",
-                       {"solve_time_s": r.solve_time_s, "status": r.status}))  # fmt: skip
+        events.append(
+            (
+                r.t,
+                "/guidance/replan",
+                "dock_msgs/msg/Replan",
+                {"solve_time_s": r.solve_time_s, "status": r.status},
+            )
+        )
     for t, topic, msgtype, fields in events:
         ns = log.start_time_ns + int(round(t * 1e9))
         seq += 1
@@ -253,8 +318,14 @@ def write_mcap(
     return len(messages)
 
 
-def write_bag(path: str | Path, log: SimLog, metadata: dict[str, dict[str, str]], mode: str = "ocp-tp",
-              compression: str | None = None, chunk_bytes: int | None = None) -> int:  # fmt: skip
+def write_bag(
+    path: str | Path,
+    log: SimLog,
+    metadata: dict[str, dict[str, str]],
+    mode: str = "ocp-tp",
+    compression: str | None = None,
+    chunk_bytes: int | None = None,
+) -> int:
     """Write a ROS 1 bag atomically; returns the message count. `compression`: None, "bz2" or "lz4";
     `chunk_bytes`: the chunk size (rosbags' default is 1 MiB, as rosbag record's 768 KiB is close)."""
     from rosbags.rosbag1 import Writer
@@ -271,8 +342,10 @@ def write_bag(path: str | Path, log: SimLog, metadata: dict[str, dict[str, str]]
     if chunk_bytes:
         writer.chunk_threshold = chunk_bytes
     with writer:
-        conns = {topic: writer.add_connection(topic, msgtype, typestore=store)
-                 for topic, msgtype in log_topics(log).items()}  # fmt: skip
+        conns = {
+            topic: writer.add_connection(topic, msgtype, typestore=store)
+            for topic, msgtype in log_topics(log).items()
+        }
         for ns, topic, data in messages:
             writer.write(conns[topic], ns, data)
     tmp.replace(path)

@@ -122,8 +122,15 @@ class ClosedLoop:
     the fender's reaction added to the loads. Far from land one compiled call does the whole period.
     """
 
-    def __init__(self, params: VesselParams, t_plan: np.ndarray, x_plan: np.ndarray, cfg: SimConfig = SimConfig(),
-                 observer=None, land: LandContact | None = None):  # fmt: skip
+    def __init__(
+        self,
+        params: VesselParams,
+        t_plan: np.ndarray,
+        x_plan: np.ndarray,
+        cfg: SimConfig = SimConfig(),
+        observer=None,
+        land: LandContact | None = None,
+    ):
         cfg.validate()
         self.params, self.cfg, self.observer, self.land = params, cfg, observer, land
         self.m = m = params.n_thrusters
@@ -175,10 +182,22 @@ class ClosedLoop:
             alloc = self.allocator.allocate(tau, azimuth_now=z[6 + m :])
             if k % self.log_every == 0 and (not self.rows["t"] or self.rows["t"][-1] < t):
                 v, i, p = self.sensors.measure(z[6 : 6 + m])
-                for key, val in (("t", t), ("state", z[:6].copy()), ("ref_pose", ref.pose), ("ref_vel", ref.velocity),
-                                 ("ref_acc", ref.acceleration), ("tau", tau), ("rpm", z[6 : 6 + m].copy()),
-                                 ("azimuth", z[6 + m :].copy()), ("rpm_cmd", alloc.rpm), ("azimuth_cmd", alloc.azimuth),
-                                 ("voltage", v), ("current", i), ("power", p), ("wind_load", tau_env)):  # fmt: skip
+                for key, val in (
+                    ("t", t),
+                    ("state", z[:6].copy()),
+                    ("ref_pose", ref.pose),
+                    ("ref_vel", ref.velocity),
+                    ("ref_acc", ref.acceleration),
+                    ("tau", tau),
+                    ("rpm", z[6 : 6 + m].copy()),
+                    ("azimuth", z[6 + m :].copy()),
+                    ("rpm_cmd", alloc.rpm),
+                    ("azimuth_cmd", alloc.azimuth),
+                    ("voltage", v),
+                    ("current", i),
+                    ("power", p),
+                    ("wind_load", tau_env),
+                ):
                     self.rows[key].append(val)
                 if progress and k % 100 == 0:
                     progress(k / max(n_end, 1))
@@ -215,12 +234,25 @@ class ClosedLoop:
         clearance = self.land.min_clearance(arrays["state"]) if self.land is not None else None
         if self.contact.events:
             clearance = 0.0
-        return SimLog(**arrays, goal=self.goal, start_time_ns=self.cfg.start_time_ns,
-                      contacts=list(self.contact.events), min_clearance_m=clearance, replans=list(self.replans))  # fmt: skip
+        return SimLog(
+            **arrays,
+            goal=self.goal,
+            start_time_ns=self.cfg.start_time_ns,
+            contacts=list(self.contact.events),
+            min_clearance_m=clearance,
+            replans=list(self.replans),
+        )
 
 
-def simulate(params: VesselParams, t_plan: np.ndarray, x_plan: np.ndarray, cfg: SimConfig = SimConfig(),
-             progress=None, observer=None, land: LandContact | None = None) -> SimLog:  # fmt: skip
+def simulate(
+    params: VesselParams,
+    t_plan: np.ndarray,
+    x_plan: np.ndarray,
+    cfg: SimConfig = SimConfig(),
+    progress=None,
+    observer=None,
+    land: LandContact | None = None,
+) -> SimLog:
     """Fly a planned trajectory (times (N+1,), states (6, N+1)) in closed loop; return the log.
 
     `progress(fraction)` is called now and then; `observer(t, state, ref_pose, tau)` at every log

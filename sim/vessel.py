@@ -9,7 +9,7 @@ State x = [north, east, heading, u, v, r] (NED, SI units, heading in rad clockwi
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 
@@ -57,6 +57,53 @@ class Thruster:
 
 
 @dataclass(frozen=True)
+class Inertia:
+    """M = M_RB + M_A, thesis (2.7): the 3-DOF mass matrix [[m11, 0, 0], [0, m22, m23], [0, m32, m33]].
+
+    m11, m22 [kg] (surge, sway); m23, m32 [kg m] (sway-yaw coupling, not symmetric once the added
+    mass is in); m33 [kg m^2] (yaw).
+    """
+
+    m11: float
+    m22: float
+    m23: float
+    m32: float
+    m33: float
+
+    def matrix(self) -> np.ndarray:
+        return np.array([[self.m11, 0.0, 0.0], [0.0, self.m22, self.m23], [0.0, self.m32, self.m33]])
+
+
+@dataclass(frozen=True)
+class Damping:
+    """D(nu) = D_L + D_NL(nu), thesis (2.10)-(2.11), Pedersen's milliAmpere fit; signs as published
+    (negative = dissipative). Names follow SNAME: `Y_absr_v` is dY / d(|r| v).
+
+    Units: X_* and Y_* are forces [N], N_* moments [N m], per unit of the velocity product in the
+    name (u, v in m/s, r in rad/s): X_u [N s/m], X_absu_u [N s^2/m^2], X_uuu [N s^3/m^3],
+    Y_absr_v [N s^2/(m rad)], Y_r [N s/rad], N_v [N s], N_r [N m s/rad], N_rrr [N m s^3/rad^3].
+    """
+
+    X_u: float
+    X_absu_u: float
+    X_uuu: float
+    Y_v: float
+    Y_absv_v: float
+    Y_absr_v: float
+    Y_vvv: float
+    Y_r: float
+    Y_absv_r: float
+    Y_absr_r: float
+    N_v: float
+    N_absv_v: float
+    N_absr_v: float
+    N_r: float
+    N_absv_r: float
+    N_absr_r: float
+    N_rrr: float
+
+
+@dataclass(frozen=True)
 class VesselParams:
     """Typed, immutable vessel parameters, loaded from a vessel TOML file."""
 
@@ -64,8 +111,8 @@ class VesselParams:
     length_m: float
     beam_m: float
     hull_chamfer_m: float
-    inertia: dict[str, float]
-    damping: dict[str, float]
+    inertia: Inertia
+    damping: Damping
     max_surge_mps: float
     max_sway_mps: float
     max_yaw_rate_dps: float
@@ -78,8 +125,7 @@ class VesselParams:
     M_inv: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        i = self.inertia
-        M = np.array([[i["m11"], 0.0, 0.0], [0.0, i["m22"], i["m23"]], [0.0, i["m32"], i["m33"]]])
+        M = self.inertia.matrix()
         object.__setattr__(self, "M", M)
         object.__setattr__(self, "M_inv", np.linalg.inv(M))
 
@@ -92,11 +138,8 @@ class VesselParams:
         return np.array([t.max_thrust_n for t in self.thrusters])
 
 
-_INERTIA_KEYS = ("m11", "m22", "m23", "m32", "m33")
-_DAMPING_KEYS = (
-    "X_u X_absu_u X_uuu Y_v Y_absv_v Y_absr_v Y_vvv Y_r Y_absv_r Y_absr_r "
-    "N_v N_absv_v N_absr_v N_r N_absv_r N_absr_r N_rrr"
-).split()
+_INERTIA_KEYS = tuple(f.name for f in fields(Inertia))
+_DAMPING_KEYS = tuple(f.name for f in fields(Damping))
 
 
 def default_vessel_path() -> Path:
@@ -135,8 +178,8 @@ def load_vessel(path: str | Path | None = None) -> VesselParams:
         length_m=float(vessel.get("length_m", 5.0)),
         beam_m=float(vessel.get("beam_m", 2.8)),
         hull_chamfer_m=float(vessel.get("hull_chamfer_m", 0.7)),
-        inertia=section("inertia", _INERTIA_KEYS),
-        damping=section("damping", _DAMPING_KEYS),
+        inertia=Inertia(**section("inertia", _INERTIA_KEYS)),
+        damping=Damping(**section("damping", _DAMPING_KEYS)),
         thrusters=tuple(thrusters),
         source=str(path),
         **limits,
@@ -195,19 +238,19 @@ def damping_force(params: VesselParams, u, v, r, abs_fn=abs):
     """D(nu) nu, thesis (2.10)-(2.11), as three components."""
     d = params.damping
     au, av, ar = abs_fn(u), abs_fn(v), abs_fn(r)
-    d11 = -d["X_u"] - d["X_absu_u"] * au - d["X_uuu"] * u * u
-    d22 = -d["Y_v"] - d["Y_absv_v"] * av - d["Y_absr_v"] * ar - d["Y_vvv"] * v * v
-    d23 = -d["Y_r"] - d["Y_absv_r"] * av - d["Y_absr_r"] * ar
-    d32 = -d["N_v"] - d["N_absv_v"] * av - d["N_absr_v"] * ar
-    d33 = -d["N_r"] - d["N_absv_r"] * av - d["N_absr_r"] * ar - d["N_rrr"] * r * r
+    d11 = -d.X_u - d.X_absu_u * au - d.X_uuu * u * u
+    d22 = -d.Y_v - d.Y_absv_v * av - d.Y_absr_v * ar - d.Y_vvv * v * v
+    d23 = -d.Y_r - d.Y_absv_r * av - d.Y_absr_r * ar
+    d32 = -d.N_v - d.N_absv_v * av - d.N_absr_v * ar
+    d33 = -d.N_r - d.N_absv_r * av - d.N_absr_r * ar - d.N_rrr * r * r
     return d11 * u, d22 * v + d23 * r, d32 * v + d33 * r
 
 
 def coriolis_force(params: VesselParams, u, v, r):
     """C(nu) nu with c13 = -m22 v - m23 r, c23 = m11 u (thesis 2.8-2.9)."""
     i = params.inertia
-    c13 = -i["m22"] * v - i["m23"] * r
-    c23 = i["m11"] * u
+    c13 = -i.m22 * v - i.m23 * r
+    c23 = i.m11 * u
     return c13 * r, c23 * r, -c13 * u - c23 * v
 
 
@@ -274,6 +317,13 @@ def tau_from_forces(params: VesselParams, forces):
         Y = Y + fy
         N = N + t.x_m * fy - t.y_m * fx
     return [X, Y, N]
+
+
+def energy_rate(force_squared, epsilon: float = 1.0):
+    """The integrand of the OCP's energy cost (3.12), (|F_i|^2 + eps^2)^(3/4) [N^1.5], from a
+    thruster's squared force |F_i|^2 (numpy or CasADi). The OCP, its warm start and the trajectory
+    reports all evaluate the cost through this."""
+    return (force_squared + epsilon**2) ** 0.75
 
 
 def rk4_step(f, x, u, h):

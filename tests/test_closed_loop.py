@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from analytics import metrics as M
-from dock.replan import fly_with_replanning
+from dock.closed_loop import fly_with_replanning
 from dock.simulate import land_contact
 from planner_service.planner import PlanOptions, plan
 from sim.contact import penetration_bound
@@ -125,8 +125,14 @@ def test_s3_in_6_mps_wind_forecast_plan_with_anemometer_feedforward_has_no_conta
     press the hull gently against the quay in some seeds: README, report.)"""
     sc = scenarios["s3"]
     forecast = parse_forecast("6@315", None)
-    r = plan(params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking),
-             forecast=forecast)  # fmt: skip
+    r = plan(
+        params,
+        harbour,
+        sc.start,
+        sc.goal,
+        PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking),
+        forecast=forecast,
+    )
     assert r.ok, r.reason
     cfg = SimConfig(seed=0, wind=parse_wind("6@315"), feedforward="anemometer", forecast=forecast)
     log = simulate(params, r.t, r.x, cfg, land=land)
@@ -135,8 +141,9 @@ def test_s3_in_6_mps_wind_forecast_plan_with_anemometer_feedforward_has_no_conta
 
 def test_simulate_json_reports_contacts_and_replans(run_cli, s1_traj_file, tmp_path):
     out = tmp_path / "s1.mcap"
-    code, stdout, err = run_cli("simulate", s1_traj_file, "-o", out, "--json", "--replan-every", "20",
-                                "--extra-time", "5")  # fmt: skip
+    code, stdout, err = run_cli(
+        "simulate", s1_traj_file, "-o", out, "--json", "--replan-every", "20", "--extra-time", "5"
+    )
     assert code == 0, err
     summary = json.loads(stdout)
     assert summary["contacts"] == 0 and summary["min_clearance_m"] > 1.0

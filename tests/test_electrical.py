@@ -28,8 +28,9 @@ def shaft_current(params) -> float:
     return th.k_power * RPM**3 / params.drive_efficiency / BATTERY_V
 
 
-def write_milliampere_log(path, current_a: list[float], motor_voltage=math.nan, motor_power=0.0,
-                          battery_voltage=BATTERY_V) -> None:  # fmt: skip
+def write_milliampere_log(
+    path, current_a: list[float], motor_voltage=math.nan, motor_power=0.0, battery_voltage=BATTERY_V
+) -> None:
     from mcap.writer import Writer
 
     store = get_typestore(Stores.ROS2_HUMBLE)
@@ -41,8 +42,12 @@ def write_milliampere_log(path, current_a: list[float], motor_voltage=math.nan, 
         w.start(profile="ros2", library="test")
         chans = {}
         topics = {"/navigation/pose": "geometry_msgs/msg/PoseStamped"}
-        topics.update({f"/actuators/actuator_{i}/thruster/motor_state": "milliampere_msgs/msg/MotorState"
-                       for i in range(1, N_THR + 1)})  # fmt: skip
+        topics.update(
+            {
+                f"/actuators/actuator_{i}/thruster/motor_state": "milliampere_msgs/msg/MotorState"
+                for i in range(1, N_THR + 1)
+            }
+        )
         for topic, msgtype in topics.items():
             text, _ = store.generate_msgdef(msgtype, ros_version=2)
             sid = w.register_schema(name=msgtype, encoding="ros2msg", data=text.encode())
@@ -51,14 +56,24 @@ def write_milliampere_log(path, current_a: list[float], motor_voltage=math.nan, 
             ns = 1_700_000_000 * 10**9 + int(round(tk * 1e9))
             stamp = T_["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
             header = T_["std_msgs/msg/Header"](stamp=stamp, frame_id="piren")
-            pose = T_["geometry_msgs/msg/PoseStamped"](header=header, pose=T_["geometry_msgs/msg/Pose"](
-                position=T_["geometry_msgs/msg/Point"](x=-440.0, y=-330.0 + 0.1 * tk, z=0.0),
-                orientation=T_["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))  # fmt: skip
+            pose = T_["geometry_msgs/msg/PoseStamped"](
+                header=header,
+                pose=T_["geometry_msgs/msg/Pose"](
+                    position=T_["geometry_msgs/msg/Point"](x=-440.0, y=-330.0 + 0.1 * tk, z=0.0),
+                    orientation=T_["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+                ),
+            )
             msgs = {"/navigation/pose": pose}
             for i in range(1, N_THR + 1):
                 msgs[f"/actuators/actuator_{i}/thruster/motor_state"] = T_["milliampere_msgs/msg/MotorState"](
-                    header=header, motor_voltage=motor_voltage, motor_current=current_a[i - 1], motor_power=motor_power,
-                    motor_speed=RPM, battery_voltage=battery_voltage, battery_current=26.0)  # fmt: skip
+                    header=header,
+                    motor_voltage=motor_voltage,
+                    motor_current=current_a[i - 1],
+                    motor_power=motor_power,
+                    motor_speed=RPM,
+                    battery_voltage=battery_voltage,
+                    battery_current=26.0,
+                )
             for topic, msg in msgs.items():
                 cid, msgtype = chans[topic]
                 w.add_message(

@@ -47,8 +47,12 @@ def test_the_mcap_scene_reads_back_with_the_path_and_the_harbour(run_cli, tmp_pa
     code, _, err = run_cli("export", s1_traj_file, "--format", "mcap", "-o", out)
     assert code == 0, err
     with open(out, "rb") as fh:
-        decoded = {ch.topic: (schema.name, msg) for schema, ch, _, msg in
-                   make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages()}  # fmt: skip
+        decoded = {
+            ch.topic: (schema.name, msg)
+            for schema, ch, _, msg in make_reader(
+                fh, decoder_factories=[DecoderFactory()]
+            ).iter_decoded_messages()
+        }
     assert decoded["/plan"][0] == "nav_msgs/msg/Path"
     assert decoded["/harbour"][0] == "visualization_msgs/msg/MarkerArray"
     path, markers = decoded["/plan"][1], decoded["/harbour"][1]

@@ -52,8 +52,9 @@ def test_export_csv_writes_the_signals_the_metrics_use_per_run(run_cli, tmp_path
 
     out = tmp_path / "csv"
     for name in ("s1-ocp", "s1-trf"):
-        code, stdout, err = run_cli("analyze", GOLDEN / f"{name}.mcap", "--db", tmp_path / "e.duckdb", "--json",
-                                    "--export-csv", out)  # fmt: skip
+        code, stdout, err = run_cli(
+            "analyze", GOLDEN / f"{name}.mcap", "--db", tmp_path / "e.duckdb", "--json", "--export-csv", out
+        )
         assert code == 0, err
         doc = json.loads(stdout)
         target = out / f"run_{doc['run']['run_id']}.csv"
@@ -67,6 +68,12 @@ def test_export_csv_writes_the_signals_the_metrics_use_per_run(run_cli, tmp_path
             doc["metrics"]["IAE"], rel=1e-6
         )  # the metric's own signal
     assert len(list(out.glob("run_*.csv"))) == 2
-    code, _, err = run_cli("analyze", GOLDEN / "s1-ocp.mcap", "--db", tmp_path / "f.duckdb", "--export-csv",
-                           tmp_path / "no" / "such")  # fmt: skip
+    code, _, err = run_cli(
+        "analyze",
+        GOLDEN / "s1-ocp.mcap",
+        "--db",
+        tmp_path / "f.duckdb",
+        "--export-csv",
+        tmp_path / "no" / "such",
+    )
     assert code == 2 and "does not exist" in err

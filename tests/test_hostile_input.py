@@ -246,8 +246,11 @@ def _mixed_log(path: Path, mode: str) -> Path:
         w = Writer(f)
         w.start(profile="ros2", library="test")
         text, _ = store.generate_msgdef("std_msgs/msg/Float64", ros_version=2)
-        good = w.register_channel(topic="/good", message_encoding="cdr", schema_id=w.register_schema(
-            name="std_msgs/msg/Float64", encoding="ros2msg", data=text.encode()))  # fmt: skip
+        good = w.register_channel(
+            topic="/good",
+            message_encoding="cdr",
+            schema_id=w.register_schema(name="std_msgs/msg/Float64", encoding="ros2msg", data=text.encode()),
+        )
         schema = {
             "protobuf": ("foo.Bar", "protobuf", b"\x00\x01", "protobuf"),
             "json": (None, None, None, "json"),
@@ -300,8 +303,9 @@ def _copy_log(src: Path, dst: Path, extras=None, **writer_options) -> None:
             if schema.id not in schemas:
                 schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
             if channel.id not in channels:
-                channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
-                                                          schemas[schema.id])  # fmt: skip
+                channels[channel.id] = w.register_channel(
+                    channel.topic, channel.message_encoding, schemas[schema.id]
+                )
             w.add_message(
                 channels[channel.id], log_time=msg.log_time, data=msg.data, publish_time=msg.log_time
             )
@@ -346,8 +350,7 @@ def test_a_flipped_byte_inside_a_chunk_is_exit_2_naming_it_or_skipped_under_salv
     assert code == 0, err
     doc = json.loads(out)
     assert doc["run"]["partial"] is True and "corrupt chunks skipped" in doc["run"]["partial_reason"]
-    intact = run_cli("analyze", GOLDEN_S1, "--db", tmp_path / "c.duckdb",
-                     "--json")  # fmt: skip
+    intact = run_cli("analyze", GOLDEN_S1, "--db", tmp_path / "c.duckdb", "--json")
     full = json.loads(intact[1])["run"]["message_count"]
     assert 0 < doc["run"]["message_count"] < full  # one chunk's messages left out, the rest kept
 

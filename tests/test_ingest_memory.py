@@ -31,8 +31,12 @@ def test_a_log_of_camera_frames_ingests_within_a_fixed_memory_bound(camera_log, 
         "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\n"
         "sys.exit(code)\n"
     )
-    proc = subprocess.run([sys.executable, "-c", runner, str(camera_log), "--db", str(tmp_path / "m.duckdb"),
-                           "--json"], capture_output=True, text=True, timeout=600)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", runner, str(camera_log), "--db", str(tmp_path / "m.duckdb"), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     rss_mb = int(next(x.split()[1] for x in proc.stderr.splitlines() if x.startswith("MAXRSS"))) / 1024
     assert camera_log.stat().st_size > 250e6
@@ -54,8 +58,10 @@ def test_include_heavy_stores_frames_as_typed_arrays(camera_log, tmp_path, run_c
     code, out, err = run_cli("analyze", small, "--db", db, "--include-heavy", "--json")
     assert code == 0, err
     con = duckdb.connect(str(db), read_only=True)
-    typ = con.execute("SELECT data_type FROM information_schema.columns WHERE table_name = 't_camera_image_raw' "
-                      "AND column_name = 'data'").fetchall()  # fmt: skip
+    typ = con.execute(
+        "SELECT data_type FROM information_schema.columns WHERE table_name = 't_camera_image_raw' "
+        "AND column_name = 'data'"
+    ).fetchall()
     n = con.execute("SELECT count(*), min(len(data)) FROM t_camera_image_raw").fetchall()[0]
     con.close()
     assert typ == [("UTINYINT[]",)] and n == (5, 320 * 240 * 3)
@@ -63,8 +69,19 @@ def test_include_heavy_stores_frames_as_typed_arrays(camera_log, tmp_path, run_c
 
 def test_topic_globs_choose_what_is_stored(tmp_path, run_cli):
     db = tmp_path / "g.duckdb"
-    code, out, err = run_cli("analyze", GOLDEN_S1, "--db", db, "--json", "--include-topic", "/navigation/*",
-                             "--include-topic", "/guidance/*", "--exclude-topic", "*/twist_body")  # fmt: skip
+    code, out, err = run_cli(
+        "analyze",
+        GOLDEN_S1,
+        "--db",
+        db,
+        "--json",
+        "--include-topic",
+        "/navigation/*",
+        "--include-topic",
+        "/guidance/*",
+        "--exclude-topic",
+        "*/twist_body",
+    )
     assert code == 0, err
     skipped = json.loads(out)["skipped_topics"]
     assert skipped["/navigation/twist_body"] == "excluded by --exclude-topic"
@@ -98,8 +115,10 @@ def test_an_ingest_killed_part_way_leaves_no_rows_behind(tmp_path, run_cli):
     from analytics.sql import ident
 
     raw = duckdb.connect(str(db), read_only=True)  # what the killed process left: committed batches
-    left = sum(raw.execute("SELECT count(*) FROM " + ident(t)).fetchone()[0]
-               for (t,) in raw.execute("SELECT table_name FROM tables").fetchall())  # fmt: skip
+    left = sum(
+        raw.execute("SELECT count(*) FROM " + ident(t)).fetchone()[0]
+        for (t,) in raw.execute("SELECT table_name FROM tables").fetchall()
+    )
     assert raw.execute("SELECT count(*) FROM runs").fetchone()[0] == 0 and left > 0
     raw.close()
     code, out, err = run_cli("analyze", big, "--db", db, "--json")  # connect() drops the orphans first

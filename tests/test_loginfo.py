@@ -22,8 +22,14 @@ def _no_summary_copy(dst: Path) -> Path:
     from mcap.writer import IndexType, Writer
 
     with open(GOLDEN_S1, "rb") as fh, open(dst, "wb") as out:
-        w = Writer(out, use_statistics=False, use_summary_offsets=False, index_types=IndexType.NONE, repeat_channels=False,
-                   repeat_schemas=False)  # fmt: skip
+        w = Writer(
+            out,
+            use_statistics=False,
+            use_summary_offsets=False,
+            index_types=IndexType.NONE,
+            repeat_channels=False,
+            repeat_schemas=False,
+        )
         w.start()
         ids = {}
         for schema, channel, msg in make_reader(fh).iter_messages(log_time_order=True):

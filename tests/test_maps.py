@@ -57,9 +57,16 @@ def test_geojson_loader_matches_tangent_plane(tmp_path):
     lat0, lon0 = PIREN_ORIGIN
     n_e = [(-100.0, -50.0), (-100.0, 50.0), (80.0, 40.0)]
     ring = [list(pymap3d.ned2geodetic(n, e, 0.0, lat0, lon0, 0.0)[1::-1]) for n, e in n_e]
-    doc = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"index": 7}, "geometry": {"type": "Polygon", "coordinates": [ring + ring[:1]]}}
-    ]}  # fmt: skip
+    doc = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"index": 7},
+                "geometry": {"type": "Polygon", "coordinates": [ring + ring[:1]]},
+            }
+        ],
+    }
     path = tmp_path / "tri.geojson"
     path.write_text(json.dumps(doc))
     m = load_map(path)

@@ -55,8 +55,18 @@ def test_mpc_refuses_a_goal_outside_its_convex_region(run_cli, tmp_path, scenari
 
 def test_mpc_docks_s1_in_closed_loop(run_cli, tmp_path):
     out = tmp_path / "s1-mpc.mcap"
-    code, stdout, err = run_cli("simulate", "--method", "mpc", "--scenario", SCENARIOS_DIR / "s1.toml", "-o", out,
-                                "--json", "--extra-time", "10")  # fmt: skip
+    code, stdout, err = run_cli(
+        "simulate",
+        "--method",
+        "mpc",
+        "--scenario",
+        SCENARIOS_DIR / "s1.toml",
+        "-o",
+        out,
+        "--json",
+        "--extra-time",
+        "10",
+    )
     assert code == 0, err
     summary = json.loads(stdout)
     # the printed cost's heading term is weak near the goal: the heading wanders a few degrees after arrival
@@ -170,7 +180,8 @@ def test_trf_reference_on_s1_stays_within_the_sea_trial_acceleration(params, har
 
 
 def test_mpc_reaches_the_s1_goal_without_a_slew_limit(params, harbour, scenarios, plans):
-    from planner_service.mpc import MpcOptions, run_mpc
+    from dock.closed_loop import run_mpc
+    from planner_service.mpc import MpcOptions
     from sim.loop import SimConfig
     from sim.vessel import wrap_angle
 

@@ -90,8 +90,19 @@ def test_plan_cli_writes_a_verified_trajectory(run_cli, tmp_path):
     )
     assert code == 0, err
     summary = json.loads(stdout)
-    for key in ("status", "converged", "safe", "duration_s", "n_steps", "energy", "min_clearance_m",
-                "astar_time_s", "solve_time_s", "total_time_s", "iterations"):  # fmt: skip
+    for key in (
+        "status",
+        "converged",
+        "safe",
+        "duration_s",
+        "n_steps",
+        "energy",
+        "min_clearance_m",
+        "astar_time_s",
+        "solve_time_s",
+        "total_time_s",
+        "iterations",
+    ):
         assert key in summary
     assert summary["converged"] and summary["safe"]
     doc = json.loads(out.read_text())
@@ -160,8 +171,11 @@ def test_bad_input_exits_2_with_a_clear_message(run_cli, tmp_path, args, message
 
 
 def test_unreachable_goal_exits_2(run_cli, tmp_path):
-    m = {"name": "pocket", "frame": {"name": "ned", "origin": {"lat": 63.4, "lon": 10.4}},
-         "polygons": [{"id": "c-quay", "vertices": C_SHAPE}]}  # fmt: skip
+    m = {
+        "name": "pocket",
+        "frame": {"name": "ned", "origin": {"lat": 63.4, "lon": 10.4}},
+        "polygons": [{"id": "c-quay", "vertices": C_SHAPE}],
+    }
     path = tmp_path / "pocket.json"
     path.write_text(json.dumps(m))
     code, _, err = run_cli(

@@ -19,8 +19,10 @@ from sim.errors import InputError
 
 # pair 17 of benchmarks/harbour_pairs.py (seed 20201): a berth behind a pier, 220 m from the start;
 # the water joins them only outside the default 30 m sector
-BEHIND_PIER = (np.array([267.83, 1055.3, math.radians(33.4), 0, 0, 0]),
-               np.array([280.22, 1275.3, math.radians(109.1), 0, 0, 0]))  # fmt: skip
+BEHIND_PIER = (
+    np.array([267.83, 1055.3, math.radians(33.4), 0, 0, 0]),
+    np.array([280.22, 1275.3, math.radians(109.1), 0, 0, 0]),
+)
 
 
 def test_a_request_without_a_path_in_its_default_sector_plans_after_the_sector_grows(params, harbour):
@@ -51,8 +53,13 @@ def test_the_drift_guess_reaches_the_thesis_energy_in_fewer_iterations(
 ):
     sc = scenarios[name]
     drift = plans[name]  # the default guess
-    thesis = plan(params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking,
-                                                                  guess="thesis"))  # fmt: skip
+    thesis = plan(
+        params,
+        harbour,
+        sc.start,
+        sc.goal,
+        PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking, guess="thesis"),
+    )
     assert drift.ok and thesis.ok
     assert drift.energy <= 1.01 * thesis.energy
     assert drift.iterations < thesis.iterations, (drift.iterations, thesis.iterations)
@@ -73,8 +80,15 @@ def test_the_drift_guess_crabs_on_the_side_that_turns_least(params):
 
 
 def test_a_goal_far_outside_the_map_exits_2_naming_the_limit(run_cli):
-    code, out, err = run_cli("plan", "--map", str(DEFAULT_MAP), "--start=-452,-334,48.5",
-                             "--goal=1000000,0,0", "-o", "/tmp/never-written.traj.json")  # fmt: skip
+    code, out, err = run_cli(
+        "plan",
+        "--map",
+        str(DEFAULT_MAP),
+        "--start=-452,-334,48.5",
+        "--goal=1000000,0,0",
+        "-o",
+        "/tmp/never-written.traj.json",
+    )
     assert code == 2
     assert "outside map trondheim's extent" in err and "at most 500 m" in err
     assert len(err.strip().splitlines()) == 1
@@ -82,10 +96,16 @@ def test_a_goal_far_outside_the_map_exits_2_naming_the_limit(run_cli):
 
 def _map_with(poly_vertices: np.ndarray) -> HarbourMap:
     a = 10.0
-    corners = [make_polygon(pid, "land", [[n - a, e - a], [n - a, e + a], [n + a, e + a], [n + a, e - a]], "t")
-               for pid, n, e in (("sw", -400, -400), ("ne", 400, 400))]  # fmt: skip
-    return HarbourMap("test", "piren", (63.4389029083, 10.39908278),
-                      (make_polygon("big", "land", poly_vertices, "t"), *corners))  # fmt: skip
+    corners = [
+        make_polygon(pid, "land", [[n - a, e - a], [n - a, e + a], [n + a, e + a], [n + a, e - a]], "t")
+        for pid, n, e in (("sw", -400, -400), ("ne", 400, 400))
+    ]
+    return HarbourMap(
+        "test",
+        "piren",
+        (63.4389029083, 10.39908278),
+        (make_polygon("big", "land", poly_vertices, "t"), *corners),
+    )
 
 
 def _star(n: int, radius: float, spikes: float) -> np.ndarray:
@@ -97,8 +117,13 @@ def _star(n: int, radius: float, spikes: float) -> np.ndarray:
 
 def test_a_smooth_100k_vertex_polygon_is_simplified_and_planned_around(params):
     harbour = _map_with(_star(100_000, 20.0, 0.0))  # a circle island beside the route
-    r = plan(params, harbour, np.array([0, -80, 0, 0, 0, 0.0]), np.array([0, 80, 0, 0, 0, 0.0]),
-             PlanOptions(docking=False))  # fmt: skip
+    r = plan(
+        params,
+        harbour,
+        np.array([0, -80, 0, 0, 0, 0.0]),
+        np.array([0, 80, 0, 0, 0, 0.0]),
+        PlanOptions(docking=False),
+    )
     note = next(n for n in r.notes if "simplified" in n)
     assert int(note.split(": ")[1].split()[0]) > 99_000  # edges removed
     assert r.ok and r.verification.safe, r.reason

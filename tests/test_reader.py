@@ -19,9 +19,15 @@ VARIANTS = {
     "no-summary-repeats": {"repeat_channels": False, "repeat_schemas": False},
     "no-indexes": {"index_types": IndexType.NONE},
     "no-statistics-no-offsets": {"use_statistics": False, "use_summary_offsets": False},
-    "bare": {"use_chunking": False, "index_types": IndexType.NONE, "repeat_channels": False, "repeat_schemas": False,
-             "use_statistics": False, "use_summary_offsets": False},
-}  # fmt: skip
+    "bare": {
+        "use_chunking": False,
+        "index_types": IndexType.NONE,
+        "repeat_channels": False,
+        "repeat_schemas": False,
+        "use_statistics": False,
+        "use_summary_offsets": False,
+    },
+}
 
 
 @pytest.mark.parametrize("variant", list(VARIANTS))

@@ -54,17 +54,30 @@ def test_the_tool_works_from_a_wheel_in_an_empty_folder(tmp_path):
 
     wheels, venv, empty = tmp_path / "wheels", tmp_path / "venv", tmp_path / "empty"
     empty.mkdir()
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(REPO_ROOT)],
-                   check=True, capture_output=True)  # fmt: skip
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(REPO_ROOT)],
+        check=True,
+        capture_output=True,
+    )
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     wheel = next(wheels.glob("ferry_dock-*.whl"))
     subprocess.run([str(venv / "bin" / "pip"), "install", "-q", str(wheel)], check=True, capture_output=True)
     env = {k: v for k, v in os.environ.items() if not k.startswith(("VIRTUAL_ENV", "PYTHON"))}
-    run = subprocess.run([str(venv / "bin" / "dock"), "demo", "--out", "out", "--scenario", "s1"], cwd=empty,
-                         env=env, capture_output=True, text=True)  # fmt: skip
+    run = subprocess.run(
+        [str(venv / "bin" / "dock"), "demo", "--out", "out", "--scenario", "s1"],
+        cwd=empty,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     assert (empty / "out" / "s1.traj.json").exists() and (empty / "out" / "s1.mcap").exists()
-    info = subprocess.run([str(venv / "bin" / "dock"), "map", "info", "--json"], cwd=empty, env=env,
-                          capture_output=True, text=True)  # fmt: skip
+    info = subprocess.run(
+        [str(venv / "bin" / "dock"), "map", "info", "--json"],
+        cwd=empty,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     assert info.returncode == 0 and '"polygons": 53' in info.stdout
     assert str(REPO_ROOT) not in info.stdout

@@ -232,8 +232,13 @@ def test_full_queue_answers_resource_exhausted(scenarios, harbour):
 
 def test_sigterm_drains_in_flight_requests(scenarios, harbour):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "dock", "serve", "--port", "0", "--workers", "1"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dock", "serve", "--port", "0", "--workers", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     try:
         line = proc.stdout.readline()
         assert "listening on 127.0.0.1:" in line, line + proc.stderr.read()
@@ -274,8 +279,16 @@ def test_cli_plan_via_server_writes_the_same_file(server, run_cli, tmp_path):
         return d
 
     assert without_timing(remote) == without_timing(local)
-    code, _, err = run_cli("plan", "--server", f"127.0.0.1:{server.port}", "--scenario", SCENARIOS_DIR / "s1.toml",
-                           "--start=-452,-368,0", "-o", tmp_path / "x.json")  # fmt: skip
+    code, _, err = run_cli(
+        "plan",
+        "--server",
+        f"127.0.0.1:{server.port}",
+        "--scenario",
+        SCENARIOS_DIR / "s1.toml",
+        "--start=-452,-368,0",
+        "-o",
+        tmp_path / "x.json",
+    )
     assert code == 2 and "inside land polygon 26" in err
 
 

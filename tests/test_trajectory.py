@@ -85,8 +85,16 @@ def test_writer_is_atomic(s1_traj_file, tmp_path):
 def test_generated_code_matches_the_proto(tmp_path):
     pytest.importorskip("grpc_tools")
     # the command that made the committed code, run from the repository root
-    cmd = [sys.executable, "-m", "grpc_tools.protoc", "-I.", f"--python_out={tmp_path}", f"--pyi_out={tmp_path}",
-           f"--grpc_python_out={tmp_path}", "planner_service/proto/docking.proto"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "grpc_tools.protoc",
+        "-I.",
+        f"--python_out={tmp_path}",
+        f"--pyi_out={tmp_path}",
+        f"--grpc_python_out={tmp_path}",
+        "planner_service/proto/docking.proto",
+    ]
     subprocess.run(cmd, check=True, cwd=REPO_ROOT)
     for name in ("docking_pb2.py", "docking_pb2.pyi", "docking_pb2_grpc.py"):
         fresh = (tmp_path / "planner_service" / "proto" / name).read_text()

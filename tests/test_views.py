@@ -58,8 +58,18 @@ def test_view_of_a_trajectory_file(run_cli, s1_traj_file, tmp_path):
     code, out, err = run_cli("view", s1_traj_file, "--rrd", rrd)
     assert code == 0, err
     rows = rows_per_entity(rrd)
-    for entity in ("/map/land", "/map/obstacles", "/map/astar", "/map/plan", "/map/goal", "/map/vessel",
-                   "/monitor/ned/vessel", "/monitor/body/force", "/power/percent_of_max", "/thrusters/1/rpm"):  # fmt: skip
+    for entity in (
+        "/map/land",
+        "/map/obstacles",
+        "/map/astar",
+        "/map/plan",
+        "/map/goal",
+        "/map/vessel",
+        "/monitor/ned/vessel",
+        "/monitor/body/force",
+        "/power/percent_of_max",
+        "/thrusters/1/rpm",
+    ):
         assert rows[entity] > 0, entity
     n_nodes = 34  # S1: N = 33 steps
     assert rows["/thrusters/2/azimuth_deg"] == n_nodes and rows["/monitor/deviation/yaw_deg"] == n_nodes
@@ -116,11 +126,26 @@ def test_a_log_with_missing_signals_still_gets_its_views(run_cli, tmp_path, monk
 def test_rrd_options_on_plan_simulate_and_analyze(run_cli, s1_traj_file, tmp_path):
     from planner_service import SCENARIOS_DIR
 
-    code, _, err = run_cli("plan", "--scenario", SCENARIOS_DIR / "s1.toml", "-o", tmp_path / "p.traj.json",
-                           "--rrd", tmp_path / "plan.rrd")  # fmt: skip
+    code, _, err = run_cli(
+        "plan",
+        "--scenario",
+        SCENARIOS_DIR / "s1.toml",
+        "-o",
+        tmp_path / "p.traj.json",
+        "--rrd",
+        tmp_path / "plan.rrd",
+    )
     assert code == 0, err
-    code, _, err = run_cli("simulate", s1_traj_file, "-o", tmp_path / "s.mcap", "--extra-time", "2",
-                           "--rrd", tmp_path / "sim.rrd")  # fmt: skip
+    code, _, err = run_cli(
+        "simulate",
+        s1_traj_file,
+        "-o",
+        tmp_path / "s.mcap",
+        "--extra-time",
+        "2",
+        "--rrd",
+        tmp_path / "sim.rrd",
+    )
     assert code == 0, err
     code, _, err = run_cli(
         "analyze", tmp_path / "s.mcap", "--db", tmp_path / "a.duckdb", "--rrd", tmp_path / "an.rrd"

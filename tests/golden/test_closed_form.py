@@ -32,11 +32,22 @@ def synthetic_log(
     state[3] = accel * t
     speeds = np.vstack([np.full(K, r) + rpm_rate * t for r in rpm])
     return SimLog(
-        t=t, state=state, ref_pose=ref, ref_vel=np.zeros((3, K)), ref_acc=np.zeros((3, K)), tau=np.zeros((3, K)),
-        rpm=speeds, azimuth=np.zeros((2, K)), rpm_cmd=speeds, azimuth_cmd=np.zeros((2, K)),
-        voltage=np.full((2, K), volts, dtype=float), current=np.vstack([np.full(K, a) for a in amps]),
-        power=np.zeros((2, K)), wind_load=np.zeros((3, K)), goal=ref[:, -1],
-    )  # fmt: skip
+        t=t,
+        state=state,
+        ref_pose=ref,
+        ref_vel=np.zeros((3, K)),
+        ref_acc=np.zeros((3, K)),
+        tau=np.zeros((3, K)),
+        rpm=speeds,
+        azimuth=np.zeros((2, K)),
+        rpm_cmd=speeds,
+        azimuth_cmd=np.zeros((2, K)),
+        voltage=np.full((2, K), volts, dtype=float),
+        current=np.vstack([np.full(K, a) for a in amps]),
+        power=np.zeros((2, K)),
+        wind_load=np.zeros((3, K)),
+        goal=ref[:, -1],
+    )
 
 
 def write_rosbag2_sqlite(path: Path, log: SimLog, metadata: dict) -> None:
@@ -102,8 +113,12 @@ def test_wild_points_and_nans_are_filtered_and_counted(run_cli, tmp_path):
     path = write_mcap(tmp_path / "wild.mcap", log, META) and tmp_path / "wild.mcap"
     doc = analyze_json(run_cli, path, tmp_path / "w.duckdb")
     f = doc["filter"]
-    assert (f["voltage_1"]["replaced"], f["current_1"]["replaced"], f["voltage_2"]["replaced"],
-            f["current_2"]["replaced"]) == (3, 2, 0, 1)  # fmt: skip
+    assert (
+        f["voltage_1"]["replaced"],
+        f["current_1"]["replaced"],
+        f["voltage_2"]["replaced"],
+        f["current_2"]["replaced"],
+    ) == (3, 2, 0, 1)
     # the replaced samples sit between constant neighbours: E_elec is exactly that of the clean run
     assert doc["metrics"]["E_elec_kJ"] == pytest.approx(24.0 * 10.0 * T / 1000.0, rel=1e-9)
 
@@ -130,8 +145,9 @@ def test_missing_signals_are_listed_and_their_metrics_unavailable(run_cli, tmp_p
     keep = {tp: mt for tp, mt in lw.topics(2).items() if "motor_state" not in tp}
     monkeypatch.setattr(lw, "topics", lambda n, **_: keep)
     original = lw.encoded_messages
-    monkeypatch.setattr(lw, "encoded_messages",
-                        lambda *a, **k: [m for m in original(*a, **k) if "motor_state" not in m[1]])  # fmt: skip
+    monkeypatch.setattr(
+        lw, "encoded_messages", lambda *a, **k: [m for m in original(*a, **k) if "motor_state" not in m[1]]
+    )
     path = tmp_path / "partial.mcap"
     lw.write_mcap(path, synthetic_log(), META)
     doc = analyze_json(run_cli, path, tmp_path / "p.duckdb")

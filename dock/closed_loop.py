@@ -1,4 +1,6 @@
-"""Re-planning in the loop (thesis Ch. 6, further work): run the OCP-TP again as the vessel moves.
+"""The planner in sim's closed loop: the docking MPC (`run_mpc`, thesis §3.3) and OCP re-planning.
+
+Re-planning (thesis Ch. 6, further work) runs the OCP-TP again as the vessel moves.
 
 Every `period_s` the OCP is solved again from the measured state to the same goal, on the same map
 and for the same forecast, warm-started from the current plan shifted in time (its states and inputs
@@ -6,7 +8,7 @@ at the new time grid). The new trajectory starts at the measured state, so the r
 most the tracking error at that moment. A re-plan that fails, is refused or takes longer than its
 period keeps the current plan; it is counted and logged (/guidance/replan), and the run goes on.
 
-This driver lives in the top-level app: it uses planner_service (the planner) and sim (the loop),
+These drivers live in the top-level app: it uses planner_service (the planner) and sim (the loop),
 which never import each other that way round (DESIGN §2).
 """
 
@@ -18,6 +20,7 @@ from dataclasses import replace
 import numpy as np
 
 from planner_service.maps import HarbourMap
+from planner_service.mpc import DockingMpc, MpcOptions, convex_region, inside
 from planner_service.planner import PlanOptions, plan
 from sim.contact import LandContact
 from sim.environment import Forecast
@@ -38,9 +41,20 @@ def shifted_plan(
     return xs, u[:, k]
 
 
-def fly_with_replanning(params: VesselParams, harbour: HarbourMap, t: np.ndarray, x: np.ndarray, u: np.ndarray,
-                        options: PlanOptions, cfg: SimConfig, period_s: float, forecast: Forecast = Forecast(),
-                        land: LandContact | None = None, progress=None, observer=None) -> SimLog:  # fmt: skip
+def fly_with_replanning(
+    params: VesselParams,
+    harbour: HarbourMap,
+    t: np.ndarray,
+    x: np.ndarray,
+    u: np.ndarray,
+    options: PlanOptions,
+    cfg: SimConfig,
+    period_s: float,
+    forecast: Forecast = Forecast(),
+    land: LandContact | None = None,
+    progress=None,
+    observer=None,
+) -> SimLog:
     """Fly a plan in closed loop and re-plan it every `period_s` seconds (see the module docstring)."""
     t = np.asarray(t, dtype=float) - float(t[0])
     h = float(t[1] - t[0])
@@ -75,3 +89,48 @@ def fly_with_replanning(params: VesselParams, harbour: HarbourMap, t: np.ndarray
         t_next += period_s
     loop.run_until(t_end + cfg.extra_time_s, progress)
     return loop.log()
+
+
+def run_mpc(
+    params: VesselParams,
+    harbour: HarbourMap,
+    start: np.ndarray,
+    goal: np.ndarray,
+    max_time_s: float,
+    cfg: SimConfig = SimConfig(),
+    opts: MpcOptions = MpcOptions(),
+    progress=None,
+    land=None,
+) -> tuple[SimLog, dict]:
+    """Dock with the MPC in sim's closed loop; returns the log and a report of the re-plans.
+    `land` (sim.contact.LandContact) adds the contact checks."""
+    grow = 0.5 * params.length_m + opts.land_margin_m
+    planes = convex_region(harbour, start, opts.region_radius_m, grow)
+    if not inside(planes, goal):
+        raise InputError(
+            f"MPC cannot guarantee reaching the goal ({goal[0]:.1f}, {goal[1]:.1f}): it lies outside the convex "
+            f"feasible region around the start (thesis Fig. 5.1); use --method ocp or app"
+        )
+    mpc = DockingMpc(params, goal, opts)
+    t_plan, x_plan, _, status = mpc.solve(start, planes)
+    loop = ClosedLoop(params, t_plan, x_plan, cfg, land=land)
+    statuses = [status]
+    t_end = max_time_s + cfg.extra_time_s
+    while loop.t + 1e-9 < t_end:
+        loop.run_until(min(loop.t + opts.replan_s, t_end))
+        if progress:
+            progress(min(loop.t / t_end, 1.0))
+        if loop.t + 1e-9 >= t_end:
+            break
+        state = loop.state
+        try:
+            planes = convex_region(harbour, state, opts.region_radius_m, grow)
+        except InputError:
+            pass  # close to land: keep the last region
+        t_plan, x_plan, _, status = mpc.solve(state, planes)
+        statuses.append(status)
+        x_plan[:, 0] = state
+        loop.set_trajectory(loop.t + t_plan, x_plan)
+    log = loop.log()
+    log.goal = np.asarray(goal[:3], dtype=float)
+    return log, {"replans": len(statuses), "statuses": sorted(set(statuses))}

@@ -1,0 +1,193 @@
+"""The analytics pipeline as one library call: a log in, its run and metrics stored, the analysis out.
+
+`analyze_log` is what `analyze`, `dock view`, `dock demo` and `dock study` call, and what tests
+call without a CLI. It owns two rules so they exist once:
+
+- the map: the caller's, else the bundled map when the log's frame is the bundled map's frame,
+  else none (DNO and clearance are then unavailable, with the reason);
+- atomicity: the run and its metrics are stored in one transaction, or neither is.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from analytics.analyze import RunAnalysis, Window, analyze_run, metadata_frame, store_metrics
+from analytics.ingest import IngestResult, TopicFilter, completing, connect, ingest, run_sql
+from analytics.topicmap import TopicMap, load_topic_map
+from planner_service.maps import HarbourMap
+from sim.errors import InputError
+
+
+@dataclass(frozen=True)
+class AnalyzeOptions:
+    """What `analyze` can be told; the defaults are the command's."""
+
+    topic_map: TopicMap | None = None  # None: the built-in topic map
+    harbour: HarbourMap | None = None  # None: the bundled map if the log's frame matches
+    scenario: str = ""  # labels stored with the run (default: from the log's metadata)
+    method: str = ""
+    nominal_voltage: float | None = None
+    window: Window = Window()
+    salvage: bool = False
+    topics: TopicFilter = TopicFilter()
+    export_parquet: Path | None = None  # DIR/<topic>/run_id=<id>/data.parquet
+    export_csv: Path | None = None  # DIR/run_<id>.csv
+
+    def validate(self) -> None:
+        if self.nominal_voltage is not None and not (0.0 < self.nominal_voltage < 1000.0):
+            raise InputError(f"--nominal-voltage {self.nominal_voltage}: must be in (0, 1000) V")
+
+
+@dataclass
+class LogAnalysis:
+    """One analysed log: its ingest, its metrics, the map they were computed against, what was written."""
+
+    log: Path
+    db: Path
+    ingest: IngestResult
+    analysis: RunAnalysis
+    harbour: HarbourMap | None
+    parquet_files: list[Path] = field(default_factory=list)
+    csv_file: Path | None = None
+
+    def to_json(self) -> dict:
+        doc = self.analysis.to_json()
+        doc["run"].update(new=self.ingest.new, topic_counts=self.ingest.topic_counts, db=str(self.db))
+        doc["skipped_topics"] = self.ingest.skipped_topics
+        doc["time_anomalies"] = self.ingest.time_anomalies
+        return doc
+
+
+def harbour_for_frame(frame: str, harbour: HarbourMap | None = None) -> tuple[HarbourMap | None, str]:
+    """The map to measure against and, when there is none, why: `harbour` if given, else the
+    bundled map when `frame` is its frame."""
+    if harbour is not None:
+        return harbour, ""
+    from planner_service import DEFAULT_MAP
+    from planner_service.maps import load_map
+
+    bundled = load_map(DEFAULT_MAP)
+    if frame == bundled.frame:
+        return bundled, ""
+    return None, f"no --map given and the log's frame {frame!r} is not the bundled map's {bundled.frame!r}"
+
+
+def analyze_log(
+    log: Path,
+    db: Path,
+    options: AnalyzeOptions = AnalyzeOptions(),
+    progress: Callable[[str], None] | None = None,
+) -> LogAnalysis:
+    """Ingest `log` into the DuckDB file `db` (once per content hash), compute the §5.2 metrics
+    and store them with the run; export Parquet/CSV when asked. `progress` gets short status texts."""
+    from analytics.export import write_signals_csv
+    from analytics.ingest import export_parquet
+    from sim.vessel import load_vessel
+
+    options.validate()
+    say = progress or (lambda _text: None)
+    tmap = options.topic_map or load_topic_map()
+    con = connect(db)
+    try:
+        say(f"ingesting {Path(log).name}")
+        labels = {"scenario": options.scenario, "method": options.method}
+        result = ingest(
+            con,
+            log,
+            salvage=options.salvage,
+            labels=labels,
+            transaction=False,
+            topics=options.topics,
+            progress=lambda n: say(f"ingesting {Path(log).name}: {n} messages"),
+        )
+        with completing(con, result):
+            if not result.new and (options.scenario or options.method):
+                run_sql(
+                    con,
+                    "UPDATE runs SET scenario = coalesce(nullif(?, ''), scenario), method = "
+                    "coalesce(nullif(?, ''), method) WHERE run_id = ?",
+                    [options.scenario, options.method, result.run_id],
+                )
+            say("computing metrics")
+            harbour, reason = harbour_for_frame(metadata_frame(con, result.run_id), options.harbour)
+            analysis = analyze_run(
+                con,
+                result.run_id,
+                tmap,
+                load_vessel(),
+                harbour,
+                options.nominal_voltage,
+                reason,
+                options.window,
+            )
+            store_metrics(con, analysis, transaction=False)
+        parquet = export_parquet(con, result.run_id, options.export_parquet) if options.export_parquet else []
+    finally:
+        con.close()
+    csv_file = write_signals_csv(analysis, options.export_csv) if options.export_csv else None
+    return LogAnalysis(Path(log), Path(db), result, analysis, harbour, parquet, csv_file)
+
+
+@dataclass
+class ViewsWritten:
+    entities: list[str]  # the Rerun entity paths logged
+    missing: list[str]  # views without data, with the reason
+
+
+def is_trajectory_file(path: Path) -> bool:
+    """A *.traj.json by content (a JSON object naming its schema_version), whatever its name."""
+    if not path.is_file():
+        return False
+    with open(path, "rb") as fh:
+        head = fh.read(4096).lstrip()
+    return head.startswith(b"{") and b"schema_version" in head
+
+
+def record_views(
+    file: Path,
+    rrd: Path | None = None,
+    spawn: bool = False,
+    harbour: HarbourMap | None = None,
+    db: Path | None = None,
+    topic_map: TopicMap | None = None,
+) -> ViewsWritten:
+    """The thesis GUI views of a trajectory file or a log (analysed into `db`, default a temporary
+    database) to an .rrd file and/or a viewer on 127.0.0.1. The map falls back as in `analyze_log`."""
+    import tempfile
+
+    from analytics import views
+    from sim.vessel import load_vessel
+
+    if not rrd and not spawn:
+        raise InputError("give --rrd FILE and/or --spawn")
+    if not file.exists():
+        raise InputError(f"{file}: no such file or directory")
+    params = load_vessel()
+    if is_trajectory_file(file):
+        from planner_service.trajectory import read_trajectory
+
+        loaded = read_trajectory(file)
+        harbour, _ = harbour_for_frame(loaded.message.frame.name, harbour)
+        data = views.from_trajectory(loaded, params, file.name)
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            options = AnalyzeOptions(topic_map=topic_map, harbour=harbour)
+            result = analyze_log(file, db or Path(tmp) / "view.duckdb", options)
+        return record_analysis_views(result, rrd, spawn)
+    logged = views.record(data, params, harbour, views.obstacles_for(data, harbour), rrd=rrd, spawn=spawn)
+    return ViewsWritten(logged, list(data.missing))
+
+
+def record_analysis_views(result: LogAnalysis, rrd: Path | None = None, spawn: bool = False) -> ViewsWritten:
+    """The views of an analysed log, from its analysis (nothing is read again)."""
+    from analytics import views
+    from sim.vessel import load_vessel
+
+    params = load_vessel()
+    data = views.from_analysis(result.analysis, params, result.log.name)
+    harbour = result.harbour
+    logged = views.record(data, params, harbour, views.obstacles_for(data, harbour), rrd=rrd, spawn=spawn)
+    return ViewsWritten(logged, list(data.missing))

@@ -1,0 +1,310 @@
+"""The top-level pipelines: plan a scenario, fly a plan (or the MPC) in closed loop, write its log.
+
+`dock simulate`, `dock demo`, `dock study` and the tests call these; the commands only parse and
+print. They live in the top-level app because they cross packages: plans come from planner_service
+(trajectory files are read with its reader) and sim/ only ever sees arrays (shared/DESIGN.md §2).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from sim.errors import InputError
+from sim.loop import SimConfig, SimLog
+from sim.provenance import provenance_record, sha256_file
+from sim.vessel import VesselParams, load_vessel
+
+Progress = Callable[[float], None]  # fraction of the run simulated, 0..1
+
+
+@dataclass
+class Flight:
+    """One closed-loop run: the simulated log and what was written."""
+
+    log: SimLog
+    name: str  # for tables: the plan file's or the scenario's name
+    output: Path | None = None
+    messages: int = 0
+    problems: list[str] = field(default_factory=list)  # why the plan should not have flown (--allow-unsafe)
+    report: dict = field(default_factory=dict)  # the MPC's re-plans
+
+
+@dataclass
+class PlannedScenario:
+    """A bundled or user scenario, planned: the message to write and the arrays to fly."""
+
+    scenario: object  # planner_service.scenarios.Scenario
+    harbour: object  # planner_service.maps.HarbourMap
+    clearance: dict  # start/goal clearance to land [m]
+    trajectory: object  # docking.v1.Trajectory
+    result: object  # planner_service.planner.PlanResult
+    options: object  # planner_service.planner.PlanOptions
+
+
+# --- planning ----------------------------------------------------------------------------------
+
+
+def plan_scenario(scenario_path: Path, method: str = "ocp", forecast=None, progress=None) -> PlannedScenario:
+    """Load a scenario (start and goal checked in water) and plan it with `method` for `forecast`
+    (calm by default), with the scenario's time limit and docking flag."""
+    from planner_service.planner import PlanOptions, plan_trajectory
+    from planner_service.scenarios import load_checked
+    from sim.environment import Forecast
+
+    sc, harbour, clearance = load_checked(scenario_path)
+    options = PlanOptions(method=method, max_time_s=sc.max_time_s, docking=sc.docking)
+    traj, result = plan_trajectory(
+        load_vessel(),
+        harbour,
+        sc.start,
+        sc.goal,
+        options,
+        scenario=sc.name,
+        scenario_sha256=sha256_file(scenario_path),
+        progress=progress,
+        forecast=forecast or Forecast(),
+    )
+    return PlannedScenario(sc, harbour, clearance, traj, result, options)
+
+
+# --- flying ------------------------------------------------------------------------------------
+
+
+def land_contact(params: VesselParams, harbour, track=None):
+    """The contact checks against a map's land, clipped to 100 m around `track` ((K, 2) [north,
+    east]: the plan, or start and goal) when given."""
+    from sim.contact import LandContact, around_track
+
+    region = around_track(np.asarray(track, dtype=float)) if track is not None else None
+    return LandContact(params, [p.vertices for p in harbour.polygons], region=region)
+
+
+def fly(
+    params,
+    harbour,
+    t,
+    x,
+    u,
+    cfg: SimConfig,
+    *,
+    options=None,
+    replan_every: float | None = None,
+    progress: Progress | None = None,
+    observer=None,
+) -> SimLog:
+    """Fly the plan (t, x, u) in sim's closed loop with contact checks against `harbour`; with
+    `replan_every`, re-solve the OCP (with `options`) from the measured state that often."""
+    from sim.loop import simulate
+
+    land = land_contact(params, harbour, x[:2].T)
+    if replan_every is None:
+        return simulate(params, t, x, cfg, progress=progress, observer=observer, land=land)
+    from dock.closed_loop import fly_with_replanning
+
+    return fly_with_replanning(
+        params, harbour, t, x, u, options, cfg, replan_every, cfg.forecast, land, progress, observer
+    )
+
+
+def fly_trajectory_file(
+    trajectory: Path,
+    cfg: SimConfig,
+    *,
+    map_file: Path | None = None,
+    force_map: bool = False,
+    allow_unsafe: bool = False,
+    replan_every: float | None = None,
+    progress: Progress | None = None,
+    observer=None,
+) -> tuple[Flight, dict]:
+    """Read, re-verify and fly a trajectory file; returns the flight and its provenance record.
+    A plan that fails re-verification is refused (InputError) unless `allow_unsafe`."""
+    from planner_service.planner import options_from_msg
+    from planner_service.trajectory import read_trajectory
+
+    params = load_vessel()
+    traj = read_trajectory(trajectory)
+    msg = traj.message
+    method = msg.method or "ocp"
+    harbour = resolve_map(msg, map_file, force_map, trajectory)
+    cfg = dataclasses.replace(cfg, forecast=plan_forecast(msg))
+    if replan_every is not None and method != "ocp":
+        raise InputError(f"--replan-every re-solves the OCP; {trajectory} was planned with {method!r}")
+    problems = reverify(params, harbour, traj, cfg.forecast)
+    if problems and not allow_unsafe:
+        kinds = ", ".join(dict.fromkeys(p.split(" ")[0] for p in problems))
+        raise InputError(
+            f"{trajectory}: refused ({len(problems)} problem(s): {kinds}): {problems[0]}; pass "
+            "--allow-unsafe to fly it anyway"
+        )
+    planned = [t.name for t in msg.vessel.thrusters]
+    if planned not in ([], [t.name for t in params.thrusters]):
+        raise InputError(
+            f"{trajectory}: planned for thrusters {planned}, the vessel has "
+            f"{[t.name for t in params.thrusters]}"
+        )
+    options = options_from_msg(msg.provenance.request.options) if replan_every is not None else None
+    log = fly(
+        params,
+        harbour,
+        traj.t,
+        traj.x,
+        traj.u,
+        cfg,
+        options=options,
+        replan_every=replan_every,
+        progress=progress,
+        observer=observer,
+    )
+    record = log_record(
+        "dock simulate",
+        cfg,
+        msg.provenance.scenario,
+        method,
+        {
+            "trajectory_file": str(trajectory),
+            "trajectory_sha256": traj.sha256,
+            "map_name": msg.provenance.map_name,
+            "map_sha256": msg.provenance.map_sha256,
+            "frame": msg.frame.name,
+            "contact_map_sha256": harbour.sha256 if harbour else "",
+            "forecast": cfg.forecast.describe(),
+            "replan_every_s": str(replan_every or ""),
+            "unsafe_flown": json.dumps(problems),
+        },
+    )
+    return Flight(log, trajectory.name, problems=problems), record
+
+
+def fly_mpc(scenario_path: Path, cfg: SimConfig, progress: Progress | None = None) -> tuple[Flight, dict]:
+    """Dock a scenario with the docking MPC (it plans as it goes); the flight and its provenance."""
+    from dock.closed_loop import run_mpc
+    from planner_service.scenarios import load_checked
+
+    params = load_vessel()
+    sc, harbour, _ = load_checked(scenario_path)
+    land = land_contact(params, harbour, np.array([sc.start[:2], sc.goal[:2]]))  # the MPC's region is 60 m
+    log, report = run_mpc(
+        params, harbour, sc.start, sc.goal, sc.max_time_s, cfg, progress=progress, land=land
+    )
+    record = log_record(
+        "dock simulate",
+        cfg,
+        sc.name,
+        "mpc",
+        {
+            "scenario_file": str(scenario_path),
+            "scenario_sha256": sha256_file(scenario_path),
+            "map_name": harbour.name,
+            "map_sha256": harbour.sha256,
+            "frame": harbour.frame,
+            "mpc_replans": str(report["replans"]),
+            "mpc_statuses": ",".join(report["statuses"]),
+        },
+    )
+    return Flight(log, f"{sc.name} (MPC)", report=report), record
+
+
+def write_log(flight: Flight, output: Path, record: dict, mode: str, log_format: str = "mcap") -> Flight:
+    """Write the flight's log (MCAP or ROS 1 bag) with its provenance record."""
+    from sim.logwriter import write_bag, write_mcap
+
+    writer = write_mcap if log_format == "mcap" else write_bag
+    flight.messages = writer(output, flight.log, {"dock": record}, mode=mode)
+    flight.output = output
+    return flight
+
+
+def log_record(tool: str, cfg: SimConfig, scenario: str, method: str, extra: dict) -> dict:
+    """The provenance record of a simulated log (MCAP metadata and /dock/provenance)."""
+    return provenance_record(
+        tool,
+        seed=cfg.seed,
+        parameters={
+            "scenario": scenario,
+            "method": method,
+            "wind": dataclasses.asdict(cfg.wind),
+            "current": dataclasses.asdict(cfg.current),
+            "sensor_faults": str(cfg.electrical.enabled_faults),
+            "feedforward": cfg.feedforward,
+            "extra_time_s": str(cfg.extra_time_s),
+            "start_time_ns": str(cfg.start_time_ns),
+            **extra,
+        },
+    )
+
+
+# --- checks before flying ----------------------------------------------------------------------
+
+
+def reverify(params, harbour, traj, forecast) -> list[str]:
+    """Why a trajectory file must not be flown, trusting nothing in it: the solver's own status, an
+    independent re-run of the verification (hull against the map between nodes, jumps, bounds, end
+    state, dynamics for OCP plans) and the file's safe flag. Empty when it may fly."""
+    from planner_service.trajectory import state_array
+    from planner_service.verify import verify_plan
+
+    msg = traj.message
+    problems = []
+    if not msg.solver.converged:
+        problems.append(
+            f"the solver did not converge ({msg.solver.status or 'no status'}): an unconverged iterate"
+        )
+    ocp = (msg.method or "ocp") == "ocp"
+    goal = state_array(msg.goal) if msg.HasField("goal") else traj.x[:, -1]
+    report = verify_plan(
+        params,
+        harbour,
+        traj.t - traj.t[0],
+        traj.x,
+        traj.u,
+        goal,
+        forecast=forecast,
+        max_dynamics_error_m=0.1 if ocp else float("inf"),
+    )
+    problems += [f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations]
+    if not msg.verification.safe:
+        problems.append("flag: the plan's verification marked it unsafe")
+    return problems
+
+
+def resolve_map(msg, map_file: Path | None, force: bool, where: Path):
+    """The land a plan is flown against: --map (checked against the plan's map hash unless --force-map),
+    else the bundled map with the plan's hash, else the bundled map when the frame is `piren`."""
+    from planner_service import MAPS_DIR
+    from planner_service.maps import load_map
+
+    want = msg.provenance.map_sha256
+    if map_file is not None:
+        harbour = load_map(map_file)
+        if want and harbour.sha256 != want and not force:
+            raise InputError(
+                f"--map {map_file}: its SHA-256 {harbour.sha256[:12]}... differs from the map {where} was "
+                f"planned on ({want[:12]}...); pass --force-map to use it anyway"
+            )
+        return harbour
+    bundled = sorted(MAPS_DIR.glob("*.json"))
+    for path in bundled:
+        harbour = load_map(path)
+        if want and harbour.sha256 == want:
+            return harbour
+    if msg.frame.name == "piren" and bundled:
+        return load_map(MAPS_DIR / "trondheim.json")
+    raise InputError(
+        f"{where}: its map ({msg.provenance.map_name or 'unnamed'}) is not bundled and its frame is "
+        f"{msg.frame.name!r}: give --map for the contact checks"
+    )
+
+
+def plan_forecast(msg):
+    """The weather a trajectory file was planned for (calm when it names none)."""
+    from planner_service.trajectory import forecast_from_msg
+    from sim.environment import Forecast
+
+    return forecast_from_msg(msg.forecast) if msg.HasField("forecast") else Forecast()

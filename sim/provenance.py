@@ -1,0 +1,73 @@
+"""Provenance: the one builder of what every artifact records about how it was made.
+
+Trajectory files (their Provenance message), simulated logs (MCAP metadata and /dock/provenance),
+the study's and the sweep's run records all take their tool version, library versions, input
+hashes, parameters and seed from here, so they list the same libraries and hash the same way.
+It lives in sim/, the bottom layer, because every package writes artifacts.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+from importlib import metadata
+from pathlib import Path
+
+import sim
+
+# the libraries whose versions change an artifact's numbers or its encoding
+LIBRARIES = ("casadi", "numpy", "shapely", "protobuf", "pymap3d", "rosbags", "mcap", "duckdb")
+
+
+@functools.cache
+def library_versions() -> dict[str, str]:
+    """{distribution: version} for LIBRARIES ("not installed" for a missing one)."""
+    out = {}
+    for name in LIBRARIES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_files(paths) -> str:
+    """SHA-256 over the bytes of `paths` in order, streamed (a 1 GB log is not read into memory).
+    One file gives the same digest as `sha256sum`."""
+    h = hashlib.sha256()
+    for path in paths:
+        with open(path, "rb") as fh:
+            for block in iter(lambda fh=fh: fh.read(1 << 20), b""):
+                h.update(block)
+    return h.hexdigest()
+
+
+def sha256_file(path: str | Path) -> str:
+    return sha256_files([path])
+
+
+def provenance_record(
+    tool: str,
+    *,
+    seed: int | None = None,
+    inputs: dict[str, str | Path] | None = None,
+    parameters: dict | None = None,
+) -> dict[str, str]:
+    """A flat string record (log metadata wants strings): tool, tool_version, seed, for every input
+    NAME both NAME_file and NAME_sha256, the parameters (non-strings as JSON) and version_LIB for
+    every library in LIBRARIES."""
+    record = {"tool": tool, "tool_version": sim.__version__}
+    if seed is not None:
+        record["seed"] = str(seed)
+    for name, path in (inputs or {}).items():
+        record[f"{name}_file"] = str(path)
+        record[f"{name}_sha256"] = sha256_file(path)
+    for key, value in (parameters or {}).items():
+        record[key] = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+    record.update({f"version_{lib}": v for lib, v in library_versions().items()})
+    return record
