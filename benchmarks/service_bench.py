@@ -22,8 +22,9 @@ import grpc  # noqa: E402
 import numpy as np  # noqa: E402
 
 from planner_service import SCENARIOS_DIR  # noqa: E402
+from planner_service.messages import plan_request_msg
 from planner_service.obstacles import constraint_value, sector_box, sector_obstacles  # noqa: E402
-from planner_service.planner import PlanOptions, plan_request_msg  # noqa: E402
+from planner_service.planner import PlanOptions  # noqa: E402
 from planner_service.proto import docking_pb2_grpc as pb_grpc  # noqa: E402
 from planner_service.scenarios import load_checked  # noqa: E402
 

@@ -53,7 +53,8 @@ class PlannedScenario:
 def plan_scenario(scenario_path: Path, method: str = "ocp", forecast=None, progress=None) -> PlannedScenario:
     """Load a scenario (start and goal checked in water) and plan it with `method` for `forecast`
     (calm by default), with the scenario's time limit and docking flag."""
-    from planner_service.planner import PlanOptions, plan_trajectory
+    from planner_service.messages import plan_trajectory
+    from planner_service.planner import PlanOptions
     from planner_service.scenarios import load_checked
     from sim.environment import Forecast
 
@@ -125,7 +126,7 @@ def fly_trajectory_file(
 ) -> tuple[Flight, dict]:
     """Read, re-verify and fly a trajectory file; returns the flight and its provenance record.
     A plan that fails re-verification is refused (InputError) unless `allow_unsafe`."""
-    from planner_service.planner import options_from_msg
+    from planner_service.messages import options_from_msg
     from planner_service.trajectory import read_trajectory
 
     params = load_vessel()

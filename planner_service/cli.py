@@ -356,7 +356,7 @@ def plan_to_file(
     forecast=None,
 ):
     """Plan in-process with live progress on `out` and write the outputs (see `PlanOutcome`)."""
-    from planner_service.planner import plan_trajectory
+    from planner_service.messages import plan_trajectory
     from sim.vessel import load_vessel
 
     with out.status("planning: A* warm start ...") as status:
@@ -393,7 +393,7 @@ def plan_via_server(
 ):
     """The same as `plan_to_file`, planned by a `dock serve` at `address` with streamed progress."""
     from planner_service.client import ServiceError, plan_remote
-    from planner_service.planner import plan_request_msg
+    from planner_service.messages import plan_request_msg
     from sim.environment import Forecast
 
     request = plan_request_msg(

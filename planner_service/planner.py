@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from shapely.geometry import Point, box
@@ -37,16 +37,7 @@ from planner_service.obstacles import (
     sector_obstacles,
 )
 from planner_service.ocp import OcpOptions, OcpProblem, OcpResult, energy, solve_ocp
-from planner_service.proto import docking_pb2 as pb
 from planner_service.scenarios import check_in_water
-from planner_service.trajectory import (
-    SCHEMA_VERSION,
-    fill_states_inputs,
-    forecast_msg,
-    new_provenance,
-    state_msg,
-    vessel_msg,
-)
 from planner_service.verify import VerificationReport, Violation, verify_plan
 from planner_service.warm_start import GUESSES, drift_guess, thesis_guess
 from sim.environment import Forecast
@@ -704,119 +695,3 @@ def _solve_lazily(
         hull_pairs |= missing_hull | _berth_pairs_near(berth, result.x, BERTH_ACTIVATION_M)
         guess_x, guess_u = result.x, result.u
     return result, len(pairs) + len(hull_pairs), rounds, iterations
-
-
-PROTO_OPTION_FIELDS = (
-    "method",
-    "time_step_s",
-    "average_speed_mps",
-    "obstacle_half_width_m",
-    "length_padding_m",
-    "sector_margin_m",
-    "docking",
-    "max_solve_time_s",
-    "max_time_s",
-)
-
-
-def options_to_msg(options: PlanOptions) -> pb.PlanOptions:
-    return pb.PlanOptions(**{k: getattr(options, k) for k in PROTO_OPTION_FIELDS})
-
-
-def plan_request_msg(
-    harbour: HarbourMap,
-    start,
-    goal,
-    options: PlanOptions,
-    scenario: str = "",
-    forecast: Forecast = Forecast(),
-) -> pb.PlanRequest:
-    request = pb.PlanRequest(
-        map_id=harbour.name,
-        start=state_msg(start),
-        goal=state_msg(goal),
-        options=options_to_msg(options),
-        scenario=scenario,
-    )
-    if not forecast.calm:
-        request.forecast.CopyFrom(forecast_msg(forecast))
-    return request
-
-
-def to_trajectory(
-    result: PlanResult,
-    params: VesselParams,
-    harbour: HarbourMap,
-    request: pb.PlanRequest,
-    scenario_sha256: str = "",
-) -> pb.Trajectory:
-    """The trajectory file message of a plan, with its solver and verification reports."""
-    traj = pb.Trajectory(
-        schema_version=SCHEMA_VERSION,
-        provenance=new_provenance(harbour, request, request.scenario, scenario_sha256),
-        vessel=vessel_msg(params),
-        frame=pb.Frame(
-            name=harbour.frame, origin_lat_deg=harbour.origin[0], origin_lon_deg=harbour.origin[1]
-        ),
-        method=request.options.method or "ocp",
-        start=request.start,
-        goal=request.goal,
-        energy=result.energy,
-    )
-    if request.HasField("forecast"):
-        traj.forecast.CopyFrom(request.forecast)
-    fill_states_inputs(traj, result.t, result.x, result.u)
-    traj.astar_path.extend(pb.Point2(north=p[0], east=p[1]) for p in result.astar_path)
-    o = result.ocp
-    traj.solver.CopyFrom(
-        pb.SolverReport(
-            solver="ipopt (mumps)",
-            status=o.status,
-            converged=o.converged,
-            iterations=result.iterations,
-            rounds=result.rounds,
-            solve_time_s=result.timing.solve_s,
-            build_time_s=result.timing.build_s,
-            astar_time_s=result.timing.astar_s,
-            total_time_s=result.timing.total_s,
-            objective=o.objective,
-            attempts=result.attempts,
-            n_obstacle_constraints=result.n_obstacle_constraints,
-            n_rectangles=result.obstacles.n,
-            max_constraint_violation=o.max_violation,
-            notes=result.notes,
-        )
-    )
-    v = asdict(result.verification)
-    violations = v.pop("violations")
-    traj.verification.CopyFrom(pb.VerificationReport(**v, violations=[pb.Violation(**w) for w in violations]))
-    return traj
-
-
-def options_from_msg(msg: pb.PlanOptions, base: PlanOptions = PlanOptions()) -> PlanOptions:
-    """Proto options over the defaults; unset fields keep the defaults."""
-    from dataclasses import replace
-
-    return replace(base, **{k: getattr(msg, k) for k in PROTO_OPTION_FIELDS if msg.HasField(k)})
-
-
-def plan_trajectory(
-    params: VesselParams,
-    harbour: HarbourMap,
-    start,
-    goal,
-    options: PlanOptions,
-    scenario: str = "",
-    scenario_sha256: str = "",
-    progress=None,
-    should_stop=None,
-    forecast: Forecast = Forecast(),
-):
-    """Plan and build the trajectory file message: the one path for `dock plan` in-process and the
-    gRPC service, so both write the same file. Returns (Trajectory, PlanResult)."""
-    result = plan(
-        params, harbour, start, goal, options, progress=progress, should_stop=should_stop, forecast=forecast
-    )
-    request = plan_request_msg(harbour, start, goal, options, scenario, forecast)
-    request.scenario_sha256 = scenario_sha256
-    return to_trajectory(result, params, harbour, request, scenario_sha256), result

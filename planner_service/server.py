@@ -71,7 +71,8 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
     jobs = events = _Pipe(conn)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server decides when workers stop
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    from planner_service.planner import PlanCancelled, PlanTimeLimit, options_from_msg, plan_trajectory
+    from planner_service.messages import options_from_msg, plan_trajectory
+    from planner_service.planner import PlanCancelled, PlanTimeLimit
     from planner_service.trajectory import forecast_from_msg, state_array
     from sim.environment import Forecast
     from sim.vessel import load_vessel
@@ -364,7 +365,7 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
 
     def _validate(self, req: pb.PlanRequest, context) -> HarbourMap:
         """Check a request before it is queued; aborts the RPC with the right code."""
-        from planner_service.planner import options_from_msg
+        from planner_service.messages import options_from_msg
         from planner_service.scenarios import check_in_water
 
         code, message = None, ""

@@ -45,7 +45,7 @@ def plans(params, harbour, scenarios):
 @pytest.fixture(scope="session")
 def s1_traj_file(plans, params, harbour, scenarios, tmp_path_factory):
     """The S1 plan written as a trajectory file, as `dock plan` writes it."""
-    from planner_service.planner import plan_request_msg, to_trajectory
+    from planner_service.messages import plan_request_msg, to_trajectory
     from planner_service.trajectory import write_trajectory
 
     sc = scenarios["s1"]

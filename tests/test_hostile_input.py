@@ -217,14 +217,14 @@ def test_a_non_duckdb_file_is_refused_at_once(run_cli, tmp_path, pushed_log):
 
 def test_a_failed_analysis_keeps_nothing(run_cli, tmp_path, pushed_log, monkeypatch):
     """The run and its metrics are stored in one transaction: a failure after ingesting leaves no run."""
-    import analytics.analyze
+    import analytics.pipeline
     from analytics.ingest import connect, run_sql
 
     def broken(*args, **kwargs):
         raise RuntimeError("the analysis broke")
 
     db = tmp_path / "t.duckdb"
-    monkeypatch.setattr(analytics.analyze, "analyze_run", broken)
+    monkeypatch.setattr(analytics.pipeline, "analyze_run", broken)
     code, _, err = run_cli("analyze", pushed_log, "--db", db)
     assert code == 1 and "the analysis broke" in err
     con = connect(db, read_only=True)

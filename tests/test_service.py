@@ -16,7 +16,8 @@ import pytest
 from grpc_health.v1 import health_pb2, health_pb2_grpc
 
 from planner_service import MAPS_DIR
-from planner_service.planner import PlanOptions, plan_request_msg
+from planner_service.messages import plan_request_msg
+from planner_service.planner import PlanOptions
 from planner_service.proto import docking_pb2 as pb
 from planner_service.proto import docking_pb2_grpc as pb_grpc
 from planner_service.server import start_server

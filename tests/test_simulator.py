@@ -79,11 +79,13 @@ def test_allocation_reproduces_feasible_tau_exactly(params):
     alloc = NscaAllocator(params)
     rng = np.random.default_rng(5)
     T = configuration_matrix(params)
+    checked = 0
     for _ in range(300):
         tau = np.r_[rng.uniform(-500, 500), rng.uniform(-300, 300), rng.uniform(-400, 400)]
         a = alloc.allocate(tau, azimuth_now=rng.uniform(-np.pi, np.pi, 2))
-        if a.saturated:
+        if a.saturated:  # beyond the thrusters: checked by the saturation-priority test below
             continue
+        checked += 1
         np.testing.assert_allclose(a.tau_achieved, tau, atol=1e-9)
         np.testing.assert_allclose(T @ a.forces.ravel(), tau, atol=1e-9)
         # the commands reproduce the forces: thrust(rpm) along the azimuth
@@ -93,6 +95,7 @@ def test_allocation_reproduces_feasible_tau_exactly(params):
                 thrust * np.array([np.cos(a.azimuth[i]), np.sin(a.azimuth[i])]), a.forces[i], atol=1e-6
             )
             assert abs(a.rpm[i]) <= t.max_rpm + 1e-9
+    assert checked >= 150, f"only {checked} of 300 demands were feasible: the test checks too little"
 
 
 def test_allocation_prefers_reversing_over_a_half_turn(params):

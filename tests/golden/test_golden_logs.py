@@ -27,7 +27,12 @@ def test_golden_log_metrics(run_cli, tmp_path, name):
             assert got[key] == pytest.approx(want, rel=1e-6, abs=1e-9), key
 
 
-def test_golden_logs_keep_the_thesis_ranking():
-    """OCP-TP is the lowest-energy automatic method in S1, as in thesis Table 5.10."""
-    e = {name.split("-")[1].split(".")[0]: m["E_mech"] for name, m in EXPECTED.items()}
+def test_golden_logs_keep_the_thesis_ranking(tmp_path):
+    """OCP-TP is the lowest-energy automatic method in S1, as in thesis Table 5.10: computed now,
+    through the library's pipeline, from the four logs (not read from expected.json)."""
+    from analytics.pipeline import analyze_log
+
+    db = tmp_path / "rank.duckdb"
+    e = {name.split("-")[1].split(".")[0]: analyze_log(HERE / name, db).analysis.metrics["E_mech"] for name in EXPECTED}
+    assert set(e) == {"ocp", "trf", "app", "mpc"}
     assert e["ocp"] == min(e.values())
