@@ -405,7 +405,7 @@ class LogReader:
                         if c.msgdef_format == "idl"
                         else get_types_from_msg(c.msgdef, c.msgtype)
                     )
-                    get_typestore(Stores.EMPTY).register({**known, **own, **types})  # resolves?
+                    get_typestore(Stores.EMPTY).register(types)  # generates code? (per type: alone is enough)
                 except Exception as exc:  # noqa: BLE001 - a broken definition: skip it, say why
                     self.broken[c.msgtype] = (
                         f"its message definition does not parse ({type(exc).__name__}: {exc})"

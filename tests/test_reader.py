@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 
 import pytest
-from helpers import META, synthetic_log
 from mcap.writer import CompressionType, IndexType
 
+from helpers import META, synthetic_log
 from sim.logwriter import write_bag, write_mcap
 
 VARIANTS = {

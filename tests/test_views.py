@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 import rerun as rr
 import rerun.chunk as rc
-from helpers import META, synthetic_log
 
+from helpers import META, synthetic_log
 from sim.logwriter import write_mcap
 
 

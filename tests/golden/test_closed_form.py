@@ -8,10 +8,10 @@ import shutil
 
 import numpy as np
 import pytest
-from helpers import HZ, META, WRITERS, T, synthetic_log
 
 from analytics.ingest import connect, run_sql
 from conftest import shared_path
+from helpers import HZ, META, WRITERS, T, synthetic_log
 from sim.logwriter import topics, write_mcap
 
 

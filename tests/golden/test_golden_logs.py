@@ -33,6 +33,9 @@ def test_golden_logs_keep_the_thesis_ranking(tmp_path):
     from analytics.pipeline import analyze_log
 
     db = tmp_path / "rank.duckdb"
-    e = {name.split("-")[1].split(".")[0]: analyze_log(HERE / name, db).analysis.metrics["E_mech"] for name in EXPECTED}
+    e = {
+        name.split("-")[1].split(".")[0]: analyze_log(HERE / name, db).analysis.metrics["E_mech"]
+        for name in EXPECTED
+    }
     assert set(e) == {"ocp", "trf", "app", "mpc"}
     assert e["ocp"] == min(e.values())

@@ -1,0 +1,69 @@
+"""Ingestion (analytics/ingest.py) at the library level: real MCAP files written by the project's
+writer, ingested into real DuckDB files, read back with SQL."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from analytics.ingest import TopicFilter, connect, ingest, make_flattener, run_sql, time_anomalies
+from helpers import META, synthetic_log
+from sim.logwriter import make_typestore, topics, write_mcap
+
+
+def test_the_flattener_names_nested_fields_and_keeps_arrays_and_lists():
+    store = make_typestore(2)
+    Pose = store.types["geometry_msgs/msg/PoseStamped"]
+    Header, Time = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
+    Point, Quat = store.types["geometry_msgs/msg/Point"], store.types["geometry_msgs/msg/Quaternion"]
+    P = store.types["geometry_msgs/msg/Pose"]
+    msg = Pose(Header(Time(3, 4), "piren"), P(Point(1.0, 2.0, 0.0), Quat(0.0, 0.0, 0.0, 1.0)))
+    names, flatten = make_flattener(msg)
+    assert names[:3] == ["header.stamp.sec", "header.stamp.nanosec", "header.frame_id"]
+    assert dict(zip(names, flatten(msg)))["pose.position.y"] == 2.0
+    Path_ = store.types["nav_msgs/msg/Path"]
+    path = Path_(Header(Time(0, 0), "piren"), [msg, msg])
+    names, flatten = make_flattener(path)
+    assert names == ["header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "poses"]
+    assert flatten(path)[3].startswith("[{")  # a list of messages is one JSON text
+    empty = store.types["std_msgs/msg/Empty"]()  # rosbags gives it one placeholder field
+    names, flatten = make_flattener(empty)
+    assert len(flatten(empty)) == len(names) == 1
+
+
+def test_a_log_is_stored_once_with_every_message(tmp_path):
+    log = tmp_path / "run.mcap"
+    written = write_mcap(log, synthetic_log(), META)
+    db = tmp_path / "t.duckdb"
+    con = connect(db)
+    try:
+        first = ingest(con, log, labels={"scenario": "unit", "method": "test"})
+        again = ingest(con, log)
+        assert first.new and not again.new and again.run_id == first.run_id
+        assert first.message_count == written == sum(first.topic_counts.values())
+        assert set(first.topic_counts) >= set(topics(2)) - {"/dock/provenance"}
+        ((scenario, method, count),) = run_sql(con, "SELECT scenario, method, message_count FROM runs")
+        assert (scenario, method, count) == ("unit", "test", written)
+        table = run_sql(con, "SELECT table_name FROM topics WHERE topic = '/navigation/pose'")[0][0]
+        north = [r[0] for r in run_sql(con, f'SELECT "pose.position.x" FROM "{table}" ORDER BY log_time_ns')]
+        np.testing.assert_allclose(north, synthetic_log().state[0], atol=1e-9)
+    finally:
+        con.close()
+
+
+def test_a_topic_filter_keeps_what_it_names(tmp_path):
+    log = tmp_path / "run.mcap"
+    write_mcap(log, synthetic_log(), META)
+    con = connect(tmp_path / "f.duckdb")
+    try:
+        res = ingest(con, log, topics=TopicFilter(include=("/navigation/*",)))
+        stored = {r[0] for r in run_sql(con, "SELECT topic FROM topics WHERE table_name <> ''")}
+        assert stored == {"/navigation/pose", "/navigation/twist_body"}
+        assert res.skipped_topics["/guidance/reference/pose"] == "not selected by --include-topic"
+    finally:
+        con.close()
+
+
+def test_time_anomalies_counts_steps_back_and_repeats():
+    assert time_anomalies(np.array([1, 2, 3], dtype=np.int64)) is None
+    a = time_anomalies(np.array([0, 10, 5, 10, 20], dtype=np.int64) * 1_000_000_000)
+    assert a == {"backwards": 1, "duplicates": 1, "max_step_back_s": 5.0}
