@@ -49,6 +49,7 @@ def test_internal_error_exits_1_without_traceback(run_cli, monkeypatch):
         run_cli("map", "info", "--debug")
 
 
+@pytest.mark.slow
 def test_console_scripts_are_installed():
     bindir = __import__("pathlib").Path(sys.executable).parent
     out = subprocess.run([bindir / "dock", "map", "info", "--json"], capture_output=True, text=True)
@@ -60,6 +61,7 @@ def test_console_scripts_are_installed():
     )
 
 
+@pytest.mark.slow
 def test_demo_plans_simulates_and_analyzes(run_cli, tmp_path):
     code, out, err = run_cli("demo", "--out", tmp_path, "--scenario", "s1")
     assert code == 0, err

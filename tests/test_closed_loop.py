@@ -82,6 +82,7 @@ def _iae(log) -> float:
     return float(M.iae(log.t, p_e, psi_e)[-1])
 
 
+@pytest.mark.slow
 def test_full_feedforward_tracks_s1_better_than_the_thesis_feedforward(plans, params):
     r = plans["s1"]
     iae = {
@@ -118,6 +119,7 @@ def test_replanning_in_calm_water_reproduces_the_plan(plans, params, harbour):
     assert abs(wrap_angle(log.state[2, -1] - plain.state[2, -1])) < math.radians(1.0)
 
 
+@pytest.mark.slow
 def test_s3_in_6_mps_wind_forecast_plan_with_anemometer_feedforward_has_no_contact(
     params, harbour, scenarios, land
 ):

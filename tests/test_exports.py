@@ -8,10 +8,12 @@ import json
 from pathlib import Path
 
 import duckdb
+import pytest
 
 GOLDEN = Path(__file__).parent / "golden"
 
 
+@pytest.mark.slow
 def test_two_runs_export_to_one_folder_without_overwriting(run_cli, tmp_path):
     db, pq = tmp_path / "t.duckdb", tmp_path / "pq"
     counts = {}
@@ -30,6 +32,7 @@ def test_two_runs_export_to_one_folder_without_overwriting(run_cli, tmp_path):
     assert {int(r): n for r, n in rows} == counts and len(counts) == 2
 
 
+@pytest.mark.slow
 def test_compare_writes_a_csv_with_one_row_per_run(run_cli, tmp_path):
     db = tmp_path / "c.duckdb"
     for name in ("s1-ocp", "s1-trf"):
@@ -47,6 +50,7 @@ def test_compare_writes_a_csv_with_one_row_per_run(run_cli, tmp_path):
     assert code == 2 and "does not exist" in err
 
 
+@pytest.mark.slow
 def test_export_csv_writes_the_signals_the_metrics_use_per_run(run_cli, tmp_path):
     import numpy as np
 

@@ -151,6 +151,7 @@ def test_simulate_reverifies_what_it_is_given(run_cli, s1_traj_file, tmp_path, e
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_allow_unsafe_flies_it_and_records_every_violation(run_cli, s1_traj_file, tmp_path):
     from mcap.reader import make_reader
 
@@ -169,6 +170,7 @@ def test_allow_unsafe_flies_it_and_records_every_violation(run_cli, s1_traj_file
     "folder",
     ["out/o'brien", "out/pq' (FORMAT PARQUET); COPY (SELECT 42 AS injected) TO 'x.csv' (FORMAT CSV); --"],
 )
+@pytest.mark.slow
 def test_export_paths_are_never_sql(run_cli, tmp_path, pushed_log, folder, monkeypatch):
     """A path with quotes goes to exactly that folder; nothing it 'says' is executed."""
     monkeypatch.chdir(tmp_path)
@@ -215,6 +217,7 @@ def test_a_non_duckdb_file_is_refused_at_once(run_cli, tmp_path, pushed_log):
     assert code == 2 and "not a DuckDB database" in err
 
 
+@pytest.mark.slow
 def test_a_failed_analysis_keeps_nothing(run_cli, tmp_path, pushed_log, monkeypatch):
     """The run and its metrics are stored in one transaction: a failure after ingesting leaves no run."""
     import analytics.pipeline
@@ -331,6 +334,7 @@ def _rechunked(src: Path, dst: Path, compression: str) -> list[tuple[int, int]]:
 
 
 @pytest.mark.parametrize("compression", ["NONE", "ZSTD"])
+@pytest.mark.slow
 def test_a_flipped_byte_inside_a_chunk_is_exit_2_naming_it_or_skipped_under_salvage(
     run_cli, tmp_path, compression
 ):
@@ -358,6 +362,7 @@ def test_a_flipped_byte_inside_a_chunk_is_exit_2_naming_it_or_skipped_under_salv
 # --- time order: stamps that go back or repeat (issue 15 item 5) ----------------------------------
 
 
+@pytest.mark.slow
 def test_stamps_that_go_back_or_repeat_are_counted_and_kept_out_of_the_metrics(run_cli, tmp_path):
     from mcap.reader import make_reader
 

@@ -23,6 +23,7 @@ def camera_log(tmp_path_factory) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_a_log_of_camera_frames_ingests_within_a_fixed_memory_bound(camera_log, tmp_path, run_cli):
     runner = (
         "import resource, sys\n"
@@ -91,6 +92,7 @@ def test_topic_globs_choose_what_is_stored(tmp_path, run_cli):
     )
 
 
+@pytest.mark.slow
 def test_an_ingest_killed_part_way_leaves_no_rows_behind(tmp_path, run_cli):
     db = tmp_path / "k.duckdb"
     big = tmp_path / "many.mcap"

@@ -51,6 +51,7 @@ def _no_summary_copy(dst: Path) -> Path:
         ("no-summary", "mcap", "scan (no summary)"),
     ],
 )
+@pytest.mark.slow
 def test_log_info_matches_what_ingest_counts(run_cli, tmp_path, where, fmt, source):
     path = {
         "golden": lambda: GOLDEN_S1,
@@ -94,6 +95,7 @@ def test_log_info_prints_a_table(run_cli):
     assert "/navigation/pose" in out and "metadata dock: tool=dock study" in out
 
 
+@pytest.mark.slow
 def test_suggest_topics_drafts_a_topic_map_that_analyze_accepts(run_cli, tmp_path):
     bag = shared_path("external", "bags", "ros1", "robot_localization-test1.bag")
     code, out, err = run_cli("analyze", bag, "--suggest-topics")

@@ -7,11 +7,14 @@ import json
 import shutil
 from pathlib import Path
 
+import pytest
+
 from conftest import shared_path
 
 GOLDEN = Path(__file__).parent / "golden"
 
 
+@pytest.mark.slow
 def test_a_folder_of_logs_gives_one_run_per_log(run_cli, tmp_path):
     trials = tmp_path / "trials"
     trials.mkdir()
@@ -45,6 +48,7 @@ def test_one_failing_log_does_not_stop_the_others(run_cli, tmp_path):
     assert "1 of 2 logs failed" in err
 
 
+@pytest.mark.slow
 def test_recordings_in_subfolders_and_the_recursive_flag(run_cli, tmp_path):
     day = tmp_path / "day"
     (day / "morning").mkdir(parents=True)  # two logs: a folder of logs, not one recording

@@ -53,6 +53,7 @@ def test_mpc_refuses_a_goal_outside_its_convex_region(run_cli, tmp_path, scenari
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_mpc_docks_s1_in_closed_loop(run_cli, tmp_path):
     out = tmp_path / "s1-mpc.mcap"
     code, stdout, err = run_cli(
@@ -97,6 +98,7 @@ def test_convex_region_excludes_land_and_holds_the_start(harbour, scenarios):
     assert not near
 
 
+@pytest.mark.slow
 def test_reduced_study_runs_and_reports(run_cli, tmp_path):
     code, out, err = run_cli(
         "study", "--only", "s1:ocp,s1:trf", "--out", tmp_path / "report", "--jobs", "2", "--json"
@@ -179,6 +181,7 @@ def test_trf_reference_on_s1_stays_within_the_sea_trial_acceleration(params, har
     assert np.abs(np.diff(surge) / np.diff(ts)).max() <= 0.13
 
 
+@pytest.mark.slow
 def test_mpc_reaches_the_s1_goal_without_a_slew_limit(params, harbour, scenarios, plans):
     from dock.closed_loop import run_mpc
     from planner_service.mpc import MpcOptions

@@ -53,6 +53,7 @@ def test_views_of_an_analysis_are_written_without_reading_the_log_again(tmp_path
     assert (tmp_path / "v.rrd").stat().st_size > 0 and "map/vessel" in written.entities
 
 
+@pytest.mark.slow
 def test_plan_fly_and_analyze_s1_through_the_libraries(tmp_path):
     """The main job as `dock demo` does it, call by call; the log carries one provenance record."""
     from dock.pipeline import fly_trajectory_file, plan_scenario, write_log

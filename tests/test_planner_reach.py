@@ -25,6 +25,7 @@ BEHIND_PIER = (
 )
 
 
+@pytest.mark.slow
 def test_a_request_without_a_path_in_its_default_sector_plans_after_the_sector_grows(params, harbour):
     start, goal = BEHIND_PIER
     opts = PlanOptions(docking=True)
@@ -115,6 +116,7 @@ def _star(n: int, radius: float, spikes: float) -> np.ndarray:
     return np.c_[60.0 + r * np.cos(ang), r * np.sin(ang)]
 
 
+@pytest.mark.slow
 def test_a_smooth_100k_vertex_polygon_is_simplified_and_planned_around(params):
     harbour = _map_with(_star(100_000, 20.0, 0.0))  # a circle island beside the route
     r = plan(
@@ -129,6 +131,7 @@ def test_a_smooth_100k_vertex_polygon_is_simplified_and_planned_around(params):
     assert r.ok and r.verification.safe, r.reason
 
 
+@pytest.mark.slow
 def test_a_rough_100k_vertex_polygon_is_refused_within_2_gb(tmp_path):
     harbour = _map_with(_star(100_000, 20.0, 5.0))  # 5 m spikes: simplification keeps every edge
     from planner_service.maps import save_map

@@ -31,6 +31,7 @@ VARIANTS = {
 
 
 @pytest.mark.parametrize("variant", list(VARIANTS))
+@pytest.mark.slow
 def test_every_mcap_variant_reads_the_same(run_cli, tmp_path, variant):
     log = synthetic_log(rpm_rate=2.0)
     ref = tmp_path / "ref.mcap"
@@ -103,6 +104,7 @@ def test_not_a_log_and_empty_logs(run_cli, tmp_path):
 
 @pytest.mark.parametrize("fraction", [0.5, 0.9])
 @pytest.mark.parametrize("compression", [None, "lz4", "bz2"])
+@pytest.mark.slow
 def test_salvage_reads_the_intact_chunks_of_a_truncated_bag(run_cli, tmp_path, fraction, compression):
     whole = tmp_path / "whole.bag"
     write_bag(whole, synthetic_log(), META, compression=compression, chunk_bytes=16 * 1024)

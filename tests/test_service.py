@@ -94,6 +94,7 @@ def slow_request(scenarios, harbour):
     return req
 
 
+@pytest.mark.slow
 def test_deadline_mid_solve_frees_the_worker(server, stub, scenarios, harbour):
     before = server.pool.stats["cancelled"]
     with pytest.raises(grpc.RpcError) as err:
@@ -107,6 +108,7 @@ def test_deadline_mid_solve_frees_the_worker(server, stub, scenarios, harbour):
     assert server.pool.stats["cancelled"] > before  # the S3 solve was stopped, not left to finish
 
 
+@pytest.mark.slow
 def test_cancellation_stops_the_solve(server, stub, scenarios, harbour):
     before = server.pool.stats["cancelled"]
     call = stub.PlanStream(slow_request(scenarios, harbour), timeout=120)
@@ -216,6 +218,7 @@ def test_health_and_maps(server, stub):
     assert [m.id for m in maps] == ["trondheim"] and maps[0].frame == "piren"
 
 
+@pytest.mark.slow
 def test_full_queue_answers_resource_exhausted(scenarios, harbour):
     running = start_server("127.0.0.1", 0, MAPS_DIR, workers=1, queue_size=0)
     try:
@@ -231,6 +234,7 @@ def test_full_queue_answers_resource_exhausted(scenarios, harbour):
         running.stop(2.0)
 
 
+@pytest.mark.slow
 def test_sigterm_drains_in_flight_requests(scenarios, harbour):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
@@ -261,6 +265,7 @@ def test_sigterm_drains_in_flight_requests(scenarios, harbour):
             proc.kill()
 
 
+@pytest.mark.slow
 def test_cli_plan_via_server_writes_the_same_file(server, run_cli, tmp_path):
     from planner_service import SCENARIOS_DIR
 
@@ -293,6 +298,7 @@ def test_cli_plan_via_server_writes_the_same_file(server, run_cli, tmp_path):
     assert code == 2 and "inside land polygon 26" in err
 
 
+@pytest.mark.slow
 def test_a_killed_worker_is_noticed_answered_and_replaced(scenarios, harbour):
     running = start_server("127.0.0.1", 0, MAPS_DIR, workers=2, queue_size=2)
     try:

@@ -27,6 +27,7 @@ def flights(plans, params):
 
 
 @pytest.mark.parametrize("name", ["s1", "s2", "s3"])
+@pytest.mark.slow
 def test_calm_water_tracking(flights, plans, name, params):
     log = flights[name]
     err = np.hypot(log.state[0] - log.ref_pose[0], log.state[1] - log.ref_pose[1])
@@ -210,6 +211,7 @@ def test_mcap_is_chunked_indexed_and_readable_by_mcap(written_logs):
         )
 
 
+@pytest.mark.slow
 def test_same_seed_same_log(plans, params, tmp_path):
     r = plans["s1"]
     wind = WindConfig(speed_mps=4.0, from_deg=200.0)
@@ -233,6 +235,7 @@ def test_same_seed_same_log(plans, params, tmp_path):
 # --- CLI ------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_simulate_cli_json_summary(run_cli, s1_traj_file, tmp_path):
     out = tmp_path / "s1.mcap"
     code, stdout, err = run_cli(

@@ -74,6 +74,7 @@ def test_batch_evaluation_matches_single(params):
         np.testing.assert_allclose(batch[:, k], dynamics(params, xs[:, k], taus[:, k]), atol=1e-12)
 
 
+@pytest.mark.slow
 def test_kinetic_energy_never_increases_without_thrust(params):
     rng = np.random.default_rng(3)
     for _ in range(20):

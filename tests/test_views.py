@@ -78,6 +78,7 @@ def test_view_of_a_trajectory_file(run_cli, s1_traj_file, tmp_path):
     assert "views without data" in err and "electrical power" in err
 
 
+@pytest.mark.slow
 def test_view_of_a_simulated_log(run_cli, plans, params, tmp_path):
     from sim.loop import SimConfig, simulate
 
@@ -102,6 +103,7 @@ def test_view_of_a_simulated_log(run_cli, plans, params, tmp_path):
     verify(rrd)
 
 
+@pytest.mark.slow
 def test_a_log_with_missing_signals_still_gets_its_views(run_cli, tmp_path, monkeypatch):
     import sim.logwriter as lw
 
@@ -123,6 +125,7 @@ def test_a_log_with_missing_signals_still_gets_its_views(run_cli, tmp_path, monk
     verify(rrd)
 
 
+@pytest.mark.slow
 def test_rrd_options_on_plan_simulate_and_analyze(run_cli, s1_traj_file, tmp_path):
     from planner_service import SCENARIOS_DIR
 

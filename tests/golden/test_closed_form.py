@@ -38,6 +38,7 @@ def test_closed_form_metrics(run_cli, tmp_path, fmt):
     assert all(f["replaced"] == 0 for f in doc["filter"].values())
 
 
+@pytest.mark.slow
 def test_the_three_formats_give_identical_metrics(run_cli, tmp_path):
     log = synthetic_log(rpm_rate=5.0)
     log.voltage[0, 100:110] = np.nan
@@ -144,6 +145,7 @@ def test_a_failed_ingest_leaves_the_database_unchanged(tmp_path, monkeypatch):
     con.close()
 
 
+@pytest.mark.slow
 def test_parquet_export_and_compare(run_cli, tmp_path):
     db = tmp_path / "c.duckdb"
     a = write_mcap(tmp_path / "a.mcap", synthetic_log(offset_m=1.5), META) and tmp_path / "a.mcap"
@@ -183,6 +185,7 @@ EXTERNAL = [
 
 
 @pytest.mark.parametrize("parts, counts", EXTERNAL, ids=lambda x: "/".join(x) if isinstance(x, tuple) else "")
+@pytest.mark.slow
 def test_external_logs_ingest_with_their_message_counts(run_cli, tmp_path, parts, counts):
     path = shared_path("external", "bags", *parts)
     doc = analyze_json(run_cli, path, tmp_path / "ext.duckdb")

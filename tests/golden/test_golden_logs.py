@@ -27,6 +27,7 @@ def test_golden_log_metrics(run_cli, tmp_path, name):
             assert got[key] == pytest.approx(want, rel=1e-6, abs=1e-9), key
 
 
+@pytest.mark.slow
 def test_golden_logs_keep_the_thesis_ranking(tmp_path):
     """OCP-TP is the lowest-energy automatic method in S1, as in thesis Table 5.10: computed now,
     through the library's pipeline, from the four logs (not read from expected.json)."""
