@@ -201,6 +201,8 @@ def analyze_run(
     harbour_reason: str = "",
     window: Window = Window(),
 ) -> RunAnalysis:
+    """The §5.2 metrics of a stored run: its signals loaded by the topic map onto the pose's time
+    base, then each metric section; a metric whose inputs are missing is unavailable, with why."""
     info = run_info(con, run_id)
     topics = {r[0] for r in run_sql(con, "SELECT topic FROM topics WHERE run_id = ?", [run_id])}
     found, missing = {}, {}
@@ -226,10 +228,6 @@ def analyze_run(
     a = RunAnalysis(run=info, t=t)
     a.signals = {"found": found, "missing": missing}
 
-    def unavailable(metric, reason):
-        a.metrics[metric] = None
-        a.unavailable[metric] = reason
-
     if pose_ok:
         north, east = _interp(t_ns, sig["north"]), _interp(t_ns, sig["east"])
         heading = _interp(t_ns, sig["heading"], unwrap=True)
@@ -249,6 +247,43 @@ def analyze_run(
         s = get(f"azimuth_{i}", specs["azimuth"])
         if s is not None:
             az.append(_interp(t_ns, s, unwrap=True))
+    x = _RunSignals(a, sig, missing, t_ns, t, pose_ok, pose_reason)
+    _energy_metrics(x, con, run_id, tmap, params, idx, rpm, nominal_voltage)
+    _tracking_metrics(x, window)
+    _obstacle_metrics(x, params, harbour, harbour_reason)
+    _comfort_and_wear(x, idx, rpm, az)
+    if pose_ok and all(sig[k] is not None for k in ("tau_x", "tau_y", "tau_n")):
+        a.series["tau"] = np.vstack([_interp(t_ns, sig[k]) for k in ("tau_x", "tau_y", "tau_n")])
+    if _last_waypoint(sig) is not None:
+        a.series["waypoint"] = _last_waypoint(sig)
+    if rpm:
+        a.series["rpm"] = np.array(rpm)
+    if az:
+        a.series["azimuth"] = np.array(az)
+    return a
+
+
+@dataclass
+class _RunSignals:
+    """What every metric section reads: the run's signals (on the pose time base) and its analysis."""
+
+    a: RunAnalysis
+    sig: dict
+    missing: dict[str, str]
+    t_ns: np.ndarray
+    t: np.ndarray
+    pose_ok: bool
+    pose_reason: str
+
+    def unavailable(self, metric: str, reason: str) -> None:
+        self.a.metrics[metric] = None
+        self.a.unavailable[metric] = reason
+
+
+def _energy_metrics(x: _RunSignals, con, run_id, tmap, params, idx, rpm, nominal_voltage) -> None:
+    """E_elec (App. A filtered electrical power) and E_mech (thruster speeds), thesis (5.5)-(5.9)."""
+    a, t, t_ns, pose_ok, pose_reason = x.a, x.t, x.t_ns, x.pose_ok, x.pose_reason
+    unavailable = x.unavailable
     power, elec_reason = _electrical_power(con, run_id, tmap, params, idx, t_ns, t, rpm, nominal_voltage, a)
     if pose_ok and power is not None:
         e = M.cumulative(t, power) / 1000.0
@@ -272,7 +307,20 @@ def analyze_run(
     else:
         unavailable("E_mech", pose_reason if not pose_ok else "needs every thruster's motor_speed")
 
-    # --- tracking
+
+def _tracking_metrics(x: _RunSignals, window: Window) -> None:
+    """IAE and IAEW over the window (thesis 5.10-5.14)."""
+    a, sig, missing, t, t_ns, pose_ok, pose_reason = (
+        x.a,
+        x.sig,
+        x.missing,
+        x.t,
+        x.t_ns,
+        x.pose_ok,
+        x.pose_reason,
+    )
+    unavailable = x.unavailable
+    north, east, heading = a.series.get("north"), a.series.get("east"), a.series.get("heading")
     ref_ok = all(sig[k] is not None for k in ("ref_north", "ref_east", "ref_heading"))
     if pose_ok and ref_ok:
         p_e, psi_e = M.tracking_error(
@@ -315,7 +363,12 @@ def analyze_run(
         unavailable("IAE", reason)
         unavailable("IAEW", reason)
 
-    # --- obstacles
+
+def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> None:
+    """DNO (5.15-5.16), hull clearance and the berthing metrics (contacts, impact and berthing speed)."""
+    a, sig, t, t_ns, pose_ok, pose_reason = x.a, x.sig, x.t, x.t_ns, x.pose_ok, x.pose_reason
+    unavailable = x.unavailable
+    north, east, heading = a.series.get("north"), a.series.get("east"), a.series.get("heading")
     if pose_ok and harbour is not None:
         track = np.c_[north, east]
         d = M.dno(north, east, M.obstacle_points(land_rectangles_around(harbour, track)))
@@ -341,7 +394,19 @@ def analyze_run(
         for key in ("DNO_min_m", "clearance_min_m", *BERTHING_KEYS):
             unavailable(key, reason)
 
-    # --- comfort and wear
+
+def _comfort_and_wear(x: _RunSignals, idx, rpm, az) -> None:
+    """C (5.17) from the body velocity and AWT (5.18) from the thruster speeds and azimuths."""
+    a, sig, missing, t, t_ns, pose_ok, pose_reason = (
+        x.a,
+        x.sig,
+        x.missing,
+        x.t,
+        x.t_ns,
+        x.pose_ok,
+        x.pose_reason,
+    )
+    unavailable = x.unavailable
     if pose_ok and all(sig[k] is not None for k in ("u", "v", "r")):
         c = M.comfort(t, *(_interp(t_ns, sig[k]) for k in ("u", "v", "r")))
         a.series["C"], a.metrics["C"] = c, float(c[-1])
@@ -359,15 +424,6 @@ def analyze_run(
         unavailable(
             "AWT", pose_reason if not pose_ok else "needs every thruster's motor_speed and azimuth_angle"
         )
-    if pose_ok and all(sig[k] is not None for k in ("tau_x", "tau_y", "tau_n")):
-        a.series["tau"] = np.vstack([_interp(t_ns, sig[k]) for k in ("tau_x", "tau_y", "tau_n")])
-    if _last_waypoint(sig) is not None:
-        a.series["waypoint"] = _last_waypoint(sig)
-    if rpm:
-        a.series["rpm"] = np.array(rpm)
-    if az:
-        a.series["azimuth"] = np.array(az)
-    return a
 
 
 def _electrical_power(con, run_id, tmap, params, idx, t_ns, t, rpm, nominal_voltage, a):

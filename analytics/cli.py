@@ -127,7 +127,7 @@ def analyze(
     """
     from analytics.analyze import Window, parse_window
     from analytics.ingest import TopicFilter
-    from analytics.pipeline import AnalyzeOptions, analyze_log, record_analysis_views
+    from analytics.pipeline import AnalyzeOptions
     from analytics.reader import expand_logs
     from analytics.topicmap import load_topic_map
     from planner_service.maps import load_map
@@ -156,25 +156,7 @@ def analyze(
             f"--rrd, --spawn, --scenario and --method apply to one log; {len(expanded)} were given"
         )
     out = Console(stderr=True) if as_json else Console()
-    results, failed = [], []
-    for k, log in enumerate(expanded):
-        if len(expanded) > 1:
-            out.print(f"[{k + 1}/{len(expanded)}] {escape(str(log))}")
-        try:
-            with status_bar() as say:
-                results.append(analyze_log(log, db, options, progress=say))
-        except InputError as exc:
-            if len(expanded) == 1:
-                raise
-            failed.append({"log": str(log), "error": " ".join(str(exc).split())})
-            typer.echo(f"analyze: error: {failed[-1]['error']}", err=True)
-            continue
-        figures = plots / f"run-{k + 1}" if plots and len(expanded) > 1 else plots
-        written = write_figures(results[-1], figures) if figures else []
-        if rrd or spawn:
-            record_analysis_views(results[-1], rrd, spawn)
-        if len(expanded) == 1 and not as_json:
-            print_run(out, results[-1], options, figures, written)
+    results, failed = analyze_each(expanded, db, options, out, plots, rrd, spawn, quiet=as_json)
     if as_json:
         docs = [r.to_json() for r in results]
         typer.echo(
@@ -186,6 +168,33 @@ def analyze(
         raise InputError(
             f"{len(failed)} of {len(expanded)} logs failed: " + "; ".join(f["log"] for f in failed)
         )
+
+
+def analyze_each(logs, db, options, out: Console, plots, rrd, spawn, quiet: bool):
+    """`analyze_log` for each log with a spinner, its figures and views; one log's report is printed
+    (unless `quiet`); with several, a failing log is named and the others go on."""
+    from analytics.pipeline import analyze_log, record_analysis_views
+
+    results, failed = [], []
+    for k, log in enumerate(logs):
+        if len(logs) > 1:
+            out.print(f"[{k + 1}/{len(logs)}] {escape(str(log))}")
+        try:
+            with status_bar() as say:
+                results.append(analyze_log(log, db, options, progress=say))
+        except InputError as exc:
+            if len(logs) == 1:
+                raise
+            failed.append({"log": str(log), "error": " ".join(str(exc).split())})
+            typer.echo(f"analyze: error: {failed[-1]['error']}", err=True)
+            continue
+        figures = plots / f"run-{k + 1}" if plots and len(logs) > 1 else plots
+        written = write_figures(results[-1], figures) if figures else []
+        if rrd or spawn:
+            record_analysis_views(results[-1], rrd, spawn)
+        if len(logs) == 1 and not quiet:
+            print_run(out, results[-1], options, figures, written)
+    return results, failed
 
 
 @contextmanager
@@ -316,78 +325,57 @@ def compare(
       dock compare --db trials.duckdb --scenario s1
       dock compare --db trials.duckdb --csv runs.csv --json
     """
-    from analytics.ingest import connect, run_sql
+    from analytics.pipeline import compared_runs, write_runs_csv
     from sim.errors import output_path
 
     csv_file = output_path(csv_file, "--csv") if csv_file else None
-    if not db.exists():
-        raise InputError(f"{db}: no such database (run `analyze LOG --db {db}` first)")
-    con = connect(db, read_only=True)
-    try:
-        rows = run_sql(
-            con,
-            """
-            SELECT r.scenario, r.method, r.run_id, m.name, m.value FROM runs r JOIN metrics m USING (run_id)
-            WHERE (? IS NULL OR r.scenario = ?) ORDER BY r.scenario, r.method, r.run_id""",
-            [scenario, scenario],
-        )
-    finally:
-        con.close()
-    if not rows:
-        raise InputError(f"{db}: no analysed runs" + (f" for scenario {scenario!r}" if scenario else ""))
-    table: dict[tuple, dict] = {}
-    for sc, me, rid, name, value in rows:
-        table.setdefault((sc or "-", me or "-", rid), {})[name] = value
+    runs = compared_runs(db, scenario)
     if csv_file:
-        import csv
-
-        names = sorted({n for v in table.values() for n in v})
-        tmp = csv_file.with_name(csv_file.name + ".tmp")
-        with open(tmp, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["scenario", "method", "run_id", *names])
-            for (sc, me, rid), v in table.items():
-                w.writerow([sc, me, rid, *("" if v.get(n) is None else repr(float(v[n])) for n in names)])
-        tmp.replace(csv_file)  # never a half-written table under the requested name
+        write_runs_csv(runs, csv_file)
     if as_json:
         typer.echo(
             json.dumps(
                 {
                     "runs": [
                         {"scenario": k[0], "method": k[1], "run_id": k[2], "metrics": v}
-                        for k, v in table.items()
+                        for k, v in runs.items()
                     ]
                 }
             )
         )
         return
     console = Console()
-    for sc in sorted({k[0] for k in table}):
-        keys = [k for k in table if k[0] == sc]
-        best = {}
-        for col, _ in COLUMNS:
-            vals = [table[k].get(col) for k in keys if table[k].get(col) is not None]
-            if vals:  # lower is better for every metric except the distances to obstacles
-                best[col] = max(vals) if col in ("DNO_min_m", "clearance_min_m") else min(vals)
-        t = Table(title=f"scenario {sc} (* = best)")
-        t.add_column("method")
-        t.add_column("run", justify="right")
-        for _, title in COLUMNS:
-            t.add_column(title, justify="right")
-        for k in keys:
-            cells = []
-            for col, _ in COLUMNS:
-                v = table[k].get(col)
-                mark = "*" if v is not None and len(keys) > 1 and v == best.get(col) else ""
-                cells.append(f"[bold green]{_fmt(v)}{mark}[/]" if mark else _fmt(v))
-            t.add_row(escape(k[1]), str(k[2]), *cells)
-        console.print(t)
-        for k in keys:
-            if table[k].get("contacts"):
+    for sc in sorted({k[0] for k in runs}):
+        console.print(scenario_table(sc, {k: v for k, v in runs.items() if k[0] == sc}))
+        for k, m in runs.items():
+            if k[0] == sc and m.get("contacts"):
                 console.print(
-                    f"{escape(k[1])} run {k[2]}: {int(table[k]['contacts'])} contact(s) with land, max impact "
-                    f"{_fmt(table[k].get('impact_speed_max_mps'))} m/s"
+                    f"{escape(k[1])} run {k[2]}: {int(m['contacts'])} contact(s) with land, max impact "
+                    f"{_fmt(m.get('impact_speed_max_mps'))} m/s"
                 )
+
+
+def scenario_table(sc: str, runs: dict) -> Table:
+    """One scenario's runs, a row each; the best value of each column marked (lower is better for
+    every metric except the distances to obstacles)."""
+    best = {}
+    for col, _ in COLUMNS:
+        vals = [m.get(col) for m in runs.values() if m.get(col) is not None]
+        if vals:
+            best[col] = max(vals) if col in ("DNO_min_m", "clearance_min_m") else min(vals)
+    t = Table(title=f"scenario {sc} (* = best)")
+    t.add_column("method")
+    t.add_column("run", justify="right")
+    for _, title in COLUMNS:
+        t.add_column(title, justify="right")
+    for k, m in runs.items():
+        cells = []
+        for col, _ in COLUMNS:
+            v = m.get(col)
+            mark = "*" if v is not None and len(runs) > 1 and v == best.get(col) else ""
+            cells.append(f"[bold green]{_fmt(v)}{mark}[/]" if mark else _fmt(v))
+        t.add_row(escape(k[1]), str(k[2]), *cells)
+    return t
 
 
 def view(
@@ -457,45 +445,48 @@ def log_info_command(
             typer.echo(f"dock log info: error: {failed[-1]}", err=True)
             continue
         docs.append(info.to_json())
-        if as_json:
-            continue
-        doc = docs[-1]
-        out.print(
-            f"[bold]{escape(str(path))}[/]: {info.format}, {info.files} file(s), {info.size_bytes / 1e6:.1f} MB, "
-            f"{info.messages} messages, {info.duration_s:.1f} s ({doc['start_utc']} .. {doc['end_utc']}); "
-            f"from the {escape(info.source)}",
-            soft_wrap=True,
-        )
-        t = Table()
-        widest = {
-            "topic": max((len(x.topic) for x in info.topics), default=5),
-            "type": max((len(x.msgtype) for x in info.topics), default=4),
-        }
-        for col, justify in (
-            ("topic", "left"),
-            ("type", "left"),
-            ("messages", "right"),
-            ("rate [Hz]", "right"),
-        ):
-            t.add_column(col, justify=justify, no_wrap=True, min_width=widest.get(col))  # names never cut
-        for ti in info.topics:
-            t.add_row(
-                escape(ti.topic),
-                escape(ti.msgtype),
-                str(ti.count),
-                "-" if ti.rate_hz is None else f"{ti.rate_hz:.2f}",
-            )
-        out.print(t)
-        for name, record in info.metadata.items():
-            out.print(
-                f"metadata {escape(name)}: "
-                + ", ".join(f"{escape(k)}={escape(str(v))}" for k, v in record.items()),
-                soft_wrap=True,  # one line per record, whatever the width (grep-able)
-            )
+        if not as_json:
+            print_log_info(out, path, info, docs[-1])
     if as_json:
         typer.echo(json.dumps(docs))
     if failed:
         raise typer.Exit(InputError.exit_code)
+
+
+def print_log_info(out: Console, path: Path, info, doc: dict) -> None:
+    """One log's header line, its topic table and one line per metadata record."""
+    out.print(
+        f"[bold]{escape(str(path))}[/]: {info.format}, {info.files} file(s), {info.size_bytes / 1e6:.1f} MB, "
+        f"{info.messages} messages, {info.duration_s:.1f} s ({doc['start_utc']} .. {doc['end_utc']}); "
+        f"from the {escape(info.source)}",
+        soft_wrap=True,
+    )
+    t = Table()
+    widest = {
+        "topic": max((len(x.topic) for x in info.topics), default=5),
+        "type": max((len(x.msgtype) for x in info.topics), default=4),
+    }
+    for col, justify in (
+        ("topic", "left"),
+        ("type", "left"),
+        ("messages", "right"),
+        ("rate [Hz]", "right"),
+    ):
+        t.add_column(col, justify=justify, no_wrap=True, min_width=widest.get(col))  # names never cut
+    for ti in info.topics:
+        t.add_row(
+            escape(ti.topic),
+            escape(ti.msgtype),
+            str(ti.count),
+            "-" if ti.rate_hz is None else f"{ti.rate_hz:.2f}",
+        )
+    out.print(t)
+    for name, record in info.metadata.items():
+        out.print(
+            f"metadata {escape(name)}: "
+            + ", ".join(f"{escape(k)}={escape(str(v))}" for k, v in record.items()),
+            soft_wrap=True,  # one line per record, whatever the width (grep-able)
+        )
 
 
 def export_command(

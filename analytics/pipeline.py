@@ -191,3 +191,43 @@ def record_analysis_views(result: LogAnalysis, rrd: Path | None = None, spawn: b
     harbour = result.harbour
     logged = views.record(data, params, harbour, views.obstacles_for(data, harbour), rrd=rrd, spawn=spawn)
     return ViewsWritten(logged, list(data.missing))
+
+
+def compared_runs(
+    db: Path, scenario: str | None = None
+) -> dict[tuple[str, str, int], dict[str, float | None]]:
+    """{(scenario, method, run_id): {metric: end value}} of the analysed runs in `db` (read only),
+    ordered by scenario, method and run; InputError when there are none."""
+    if not Path(db).exists():
+        raise InputError(f"{db}: no such database (run `analyze LOG --db {db}` first)")
+    con = connect(db, read_only=True)
+    try:
+        rows = run_sql(
+            con,
+            """
+            SELECT r.scenario, r.method, r.run_id, m.name, m.value FROM runs r JOIN metrics m USING (run_id)
+            WHERE (? IS NULL OR r.scenario = ?) ORDER BY r.scenario, r.method, r.run_id""",
+            [scenario, scenario],
+        )
+    finally:
+        con.close()
+    if not rows:
+        raise InputError(f"{db}: no analysed runs" + (f" for scenario {scenario!r}" if scenario else ""))
+    runs: dict[tuple, dict] = {}
+    for sc, me, rid, name, value in rows:
+        runs.setdefault((sc or "-", me or "-", rid), {})[name] = value
+    return runs
+
+
+def write_runs_csv(runs: dict, path: Path) -> None:
+    """One row per run, a column per metric (full precision); written whole or not at all."""
+    import csv
+
+    names = sorted({n for v in runs.values() for n in v})
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["scenario", "method", "run_id", *names])
+        for (sc, me, rid), v in runs.items():
+            w.writerow([sc, me, rid, *("" if v.get(n) is None else repr(float(v[n])) for n in names)])
+    tmp.replace(path)  # never a half-written table under the requested name

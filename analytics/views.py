@@ -124,7 +124,6 @@ def log_views(
     d: ViewData, params: VesselParams, harbour: HarbourMap | None, obstacles: np.ndarray | None
 ) -> list[str]:
     """Log every view the data allow into the current recording; returns the entity paths logged."""
-    logged: list[str] = []
     rr.log(
         "info",
         rr.TextDocument(
@@ -133,11 +132,23 @@ def log_views(
         ),
         static=True,
     )
+    every = max(int(round(1.0 / max(np.median(np.diff(d.t)), 1e-3))), 1) if len(d.t) > 1 else 1  # ~1 Hz
+    slow = np.arange(0, len(d.t), every)
+    return [
+        *_log_map(d, params, harbour, obstacles),
+        *_log_motion(d, params, slow),
+        *_log_reference_monitor(d, params, slow),
+        *_log_series(d),
+    ]
+
+
+def _log_map(d: ViewData, params: VesselParams, harbour: HarbourMap | None, obstacles) -> list[str]:
+    """The static map: land around the run, obstacle rectangles, A* path, plan, goal, contacts."""
+    logged: list[str] = []
     points = [p for p in (d.pose, d.ref, d.plan) if p is not None]
     if points:
         allp = np.hstack([p[:2] for p in points])
         lo, hi = allp.min(axis=1) - 60.0, allp.max(axis=1) + 60.0
-    # --- map
     if harbour is not None and points:
         from shapely.geometry import box
 
@@ -192,8 +203,12 @@ def log_views(
             static=True,
         )
         logged.append("map/contacts")
-    every = max(int(round(1.0 / max(np.median(np.diff(d.t)), 1e-3))), 1) if len(d.t) > 1 else 1  # ~1 Hz
-    slow = np.arange(0, len(d.t), every)
+    return logged
+
+
+def _log_motion(d: ViewData, params: VesselParams, slow: np.ndarray) -> list[str]:
+    """The vessel and its reference over time on the map (~1 Hz hulls), and the route still ahead."""
+    logged: list[str] = []
     if d.pose is not None:
         rr.log(
             "map/track", rr.LineStrips2D([_xy(d.pose[0], d.pose[1])], colors=[BLUE], radii=0.05), static=True
@@ -214,7 +229,12 @@ def log_views(
             remaining.append(_xy(rest[0], rest[1]))
         _strips_over_time("map/remaining", d, remaining, 1, slow, RED)
         logged.append("map/remaining")
-    # --- reference monitor (thesis §4.1): reference-centred, NED and body-frame variants
+    return logged
+
+
+def _log_reference_monitor(d: ViewData, params: VesselParams, slow: np.ndarray) -> list[str]:
+    """The reference monitor (thesis §4.1): reference-centred, NED and body-frame variants."""
+    logged: list[str] = []
     if d.pose is not None and d.ref is not None:
         dn, de = d.pose[0] - d.ref[0], d.pose[1] - d.ref[1]
         cr, sr = np.cos(d.ref[2]), np.sin(d.ref[2])
@@ -285,7 +305,12 @@ def log_views(
                     ),
                 )
             logged.append(f"monitor/{frame}")
-    # --- power, metrics, thrusters
+    return logged
+
+
+def _log_series(d: ViewData) -> list[str]:
+    """Power, each metric in its own plot, thruster speeds and azimuths."""
+    logged: list[str] = []
     if d.power_pct is not None:
         _series(
             "power/percent_of_max",

@@ -82,25 +82,9 @@ def simulate_command(
     from dock.pipeline import fly_mpc, fly_trajectory_file, write_log
     from sim.electrical import ElectricalConfig
     from sim.environment import CurrentConfig, WindConfig, parse_current, parse_wind
-    from sim.logwriter import LOG_FORMATS
     from sim.loop import SimConfig
 
-    if log_format not in LOG_FORMATS:
-        raise InputError(f"--format {log_format!r}: must be one of {', '.join(LOG_FORMATS)}")
-    if not 0.0 <= extra_time <= 3600.0:
-        raise InputError(f"--extra-time {extra_time}: must be in [0, 3600] s")
-    if seed < 0:
-        raise InputError(f"--seed {seed}: must be >= 0")
-    if replan_every is not None and not replan_every > 0:
-        raise InputError(f"--replan-every {replan_every:g}: must be > 0 s")
-    if method not in ("plan", "mpc"):
-        raise InputError(f"--method {method!r}: must be plan or mpc")
-    if method == "mpc" and (scenario is None or trajectory is not None):
-        raise InputError("--method mpc needs --scenario and no trajectory file (the MPC plans as it goes)")
-    if method == "mpc" and replan_every is not None:
-        raise InputError("--replan-every re-plans an OCP-TP trajectory file; the MPC re-plans by itself")
-    if method == "plan" and trajectory is None:
-        raise InputError("give a trajectory file (or --method mpc --scenario FILE)")
+    check_options(method, trajectory, scenario, log_format, extra_time, seed, replan_every)
     output = output_path(output, "-o")
     rrd = output_path(rrd, "--rrd") if rrd else None
     cfg = SimConfig(
@@ -134,6 +118,28 @@ def simulate_command(
     if rrd or spawn:
         record_views(output, rrd=rrd, spawn=spawn)
     print_flight(flight, as_json)
+
+
+def check_options(method, trajectory, scenario, log_format, extra_time, seed, replan_every) -> None:
+    """Exit-2 checks of the options that must agree with each other."""
+    from sim.logwriter import LOG_FORMATS
+
+    if log_format not in LOG_FORMATS:
+        raise InputError(f"--format {log_format!r}: must be one of {', '.join(LOG_FORMATS)}")
+    if not 0.0 <= extra_time <= 3600.0:
+        raise InputError(f"--extra-time {extra_time}: must be in [0, 3600] s")
+    if seed < 0:
+        raise InputError(f"--seed {seed}: must be >= 0")
+    if replan_every is not None and not replan_every > 0:
+        raise InputError(f"--replan-every {replan_every:g}: must be > 0 s")
+    if method not in ("plan", "mpc"):
+        raise InputError(f"--method {method!r}: must be plan or mpc")
+    if method == "mpc" and (scenario is None or trajectory is not None):
+        raise InputError("--method mpc needs --scenario and no trajectory file (the MPC plans as it goes)")
+    if method == "mpc" and replan_every is not None:
+        raise InputError("--replan-every re-plans an OCP-TP trajectory file; the MPC re-plans by itself")
+    if method == "plan" and trajectory is None:
+        raise InputError("give a trajectory file (or --method mpc --scenario FILE)")
 
 
 @contextmanager
