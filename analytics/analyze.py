@@ -29,7 +29,7 @@ from planner_service.maps import HarbourMap
 from planner_service.obstacles import land_rectangles_around
 from planner_service.verify import hull_clearance
 from sim.errors import InputError
-from sim.vessel import VesselParams
+from sim.vessel import NU, VesselParams
 
 METRIC_KEYS = (
     "E_elec_kJ",
@@ -378,9 +378,9 @@ def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> N
         clear, _ = hull_clearance(params, harbour, states)
         a.series["clearance_m"], a.metrics["clearance_min_m"] = clear, float(clear.min())
         if all(sig[k] is not None for k in ("u", "v", "r")):
-            states[3:] = [_interp(t_ns, sig[k]) for k in ("u", "v", "r")]
+            states[NU] = [_interp(t_ns, sig[k]) for k in ("u", "v", "r")]
         else:  # no body velocity in the log: from the pose
-            states[3:] = body_velocity_from_pose(t, north, east, heading)
+            states[NU] = body_velocity_from_pose(t, north, east, heading)
             a.notes.append("berthing speeds from differentiated poses (no body velocity in the log)")
         berth, why, a.contacts = berthing_metrics(params, harbour, t, states, clear)
         a.metrics.update(berth)

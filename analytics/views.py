@@ -17,7 +17,7 @@ import rerun.blueprint as rrb
 
 from analytics.analyze import UNITS as METRIC_UNITS
 from planner_service.maps import HarbourMap
-from sim.vessel import VesselParams, hull_outline
+from sim.vessel import FX, FY, POSE, VesselParams, hull_outline
 
 BLUE, RED, GREEN, GREY, TAN, LIGHT = (
     (30, 90, 220),
@@ -423,24 +423,24 @@ def from_trajectory(loaded, params: VesselParams, name: str) -> ViewData:
     t, x, u = loaded.t, loaded.x, loaded.u
     u_nodes = np.c_[u, u[:, -1:]]  # inputs are held over intervals; repeat the last for the end node
     tau = np.array(tau_from_forces(params, [u_nodes[i] for i in range(u.shape[0])]))
-    thrust = np.hypot(u_nodes[0::2], u_nodes[1::2])
+    thrust = np.hypot(u_nodes[FX], u_nodes[FY])
     rpm = np.vstack([th.rpm_for_thrust(thrust[i]) for i, th in enumerate(params.thrusters)])
-    azimuth = np.arctan2(u_nodes[1::2], u_nodes[0::2])
+    azimuth = np.arctan2(u_nodes[FY], u_nodes[FX])
     max_rpm = np.array([th.max_rpm for th in params.thrusters])
     msg = loaded.message
     astar = np.array([[p.north, p.east] for p in msg.astar_path]).reshape(-1, 2)
     return ViewData(
         name=name,
         t=t,
-        pose=x[:3],
-        ref=x[:3],
-        waypoint=x[:3, -1],
+        pose=x[POSE],
+        ref=x[POSE],
+        waypoint=x[POSE, -1],
         tau=tau,
         rpm=rpm,
         azimuth=azimuth,
         power_pct=100.0 * mech_power_index(rpm, max_rpm) / len(max_rpm),
         power_label="planned shaft power",
-        plan=x[:3],
+        plan=x[POSE],
         plan_t=t,
         astar=astar,
         missing=["measured pose (a plan shows the planned one)", "electrical power"],
@@ -505,7 +505,7 @@ class LiveView:
         self.next_t = t + self.every
         self.rr.set_time("time", duration=t)
         self.rr.log(
-            "live/vessel", self.rr.LineStrips2D(_hull_strips(self.params, state[:3, None]), colors=[BLUE])
+            "live/vessel", self.rr.LineStrips2D(_hull_strips(self.params, state[POSE, None]), colors=[BLUE])
         )
         self.rr.log(
             "live/reference",

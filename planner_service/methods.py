@@ -24,7 +24,7 @@ import numpy as np
 from planner_service.obstacles import ObstacleSet, constraint_value
 from sim.environment import Forecast
 from sim.errors import InputError
-from sim.vessel import VesselParams, configuration_matrix, required_force
+from sim.vessel import NU, POSE, VesselParams, configuration_matrix, required_force
 
 METHODS = ("ocp", "trf", "app")  # what the planner plans: the OCP-TP, and the thesis's TRF and A-PP
 METHOD_NAMES = {"ocp": "OCP-TP", "trf": "TRF", "app": "A-PP", "mpc": "MPC"}  # thesis names, mpc flown only
@@ -73,8 +73,8 @@ def inverse_dynamics(
     wind load, allocated least-norm."""
     dt = np.diff(t)
     mid = 0.5 * (x[:, 1:] + x[:, :-1])
-    nu_dot = np.diff(x[3:], axis=1) / dt
-    tau = np.stack(required_force(params, mid[2], mid[3:], nu_dot, current_ned=forecast.current_ned()))
+    nu_dot = np.diff(x[NU], axis=1) / dt
+    tau = np.stack(required_force(params, mid[2], mid[NU], nu_dot, current_ned=forecast.current_ned()))
     tau = tau - np.stack(forecast.load(mid[2], mid[3], mid[4]))
     return np.linalg.pinv(configuration_matrix(params)) @ tau
 
@@ -108,7 +108,7 @@ def trf(
     target = np.array([goal[0], goal[1], start[2] + math.remainder(goal[2] - start[2], 2 * math.pi)])
     w = np.array([opts.omega_position, opts.omega_position, opts.omega_yaw])
     a1, a2 = (2 * opts.zeta + 1) * w, (2 * opts.zeta + 1) * w**2
-    eta = start[:3].copy()
+    eta = start[POSE].copy()
     c, s = math.cos(start[2]), math.sin(start[2])
     vel = np.array([c * start[3] - s * start[4], s * start[3] + c * start[4], start[5]])
     acc = np.zeros(3)
@@ -216,4 +216,4 @@ def app(
     t = np.array(ts)
     pose = np.vstack([north, east, np.array(psi)])
     pose[:, -1] = [goal[0], goal[1], pose[2, -1]]
-    return t, np.vstack([pose, body_velocities(t, pose, start[3:])])
+    return t, np.vstack([pose, body_velocities(t, pose, start[NU])])

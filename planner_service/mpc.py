@@ -38,7 +38,7 @@ from planner_service.ocp import (
     velocity_limits,
 )
 from sim.errors import InputError
-from sim.vessel import VesselParams, wrap_angle
+from sim.vessel import FX, FY, NU, VesselParams, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -145,7 +145,7 @@ class DockingMpc:
         g_dyn = shooting_gaps(params, X, U, h, OcpOptions(time_step_s=h))
         g_x0 = X[:, 0] - x0
         g_thr = (
-            ca.vec(U[0::2, :] ** 2 + U[1::2, :] ** 2) * (fmax / opts.max_thrust_n) ** 2
+            ca.vec(U[FX, :] ** 2 + U[FY, :] ** 2) * (fmax / opts.max_thrust_n) ** 2
         )  # |F_i| <= max_thrust_n
         g_reg = ca.vec(
             ca.mtimes(planes[:2, :].T, X[0:2, :])
@@ -189,7 +189,7 @@ class DockingMpc:
         pad = np.tile([[0.0, 0.0, 1.0]], (self.max_planes - len(planes), 1))  # 0 <= 1: inactive
         x0 = x0.copy()
         x0[2] = self.goal[2] + wrap_angle(x0[2] - self.goal[2])  # the heading the short way round
-        x0[3:] = np.clip(x0[3:], self.lbx[3:6], self.ubx[3:6])  # a measured speed a hair over the limit
+        x0[NU] = np.clip(x0[NU], self.lbx[NU], self.ubx[NU])  # a measured speed a hair over the limit
         p = np.r_[x0, np.vstack([planes, pad]).T.ravel(order="F")]
         if self.w0 is None:
             guess_x = np.tile(x0[:, None], (1, self.N + 1))

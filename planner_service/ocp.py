@@ -20,7 +20,7 @@ import numpy as np
 from planner_service.obstacles import EC, NC, hull_points_ned, obstacle_function
 from planner_service.warm_start import goal_heading_near
 from sim.environment import Forecast
-from sim.vessel import VesselParams, dynamics, energy_rate, make_abs, rk4_step, tau_from_forces
+from sim.vessel import FX, FY, VesselParams, dynamics, energy_rate, make_abs, rk4_step, tau_from_forces
 
 
 @dataclass(frozen=True)
@@ -102,7 +102,7 @@ def _relative(rects: np.ndarray, origin: np.ndarray) -> np.ndarray:
 
 def energy(u: np.ndarray, h: float, epsilon: float = 1.0) -> float:
     """The cost (3.12)/(3.20): h * sum_k sum_i (Fx^2 + Fy^2 + eps^2)^(3/4) (numpy)."""
-    return float(h * np.sum(energy_rate(u[0::2] ** 2 + u[1::2] ** 2, epsilon)))
+    return float(h * np.sum(energy_rate(u[FX] ** 2 + u[FY] ** 2, epsilon)))
 
 
 def velocity_limits(params: VesselParams) -> np.ndarray:
@@ -221,7 +221,7 @@ def solve_ocp(
 
     # --- objective: energy (3.12), forward Euler (3.20), scaled by fmax^1.5
     eps_s = opts.cost_epsilon_n / fmax
-    uu = U[0::2, :] ** 2 + U[1::2, :] ** 2
+    uu = U[FX, :] ** 2 + U[FY, :] ** 2
     J = h * ca.sum1(ca.sum2(energy_rate(uu, eps_s)))
 
     # --- dynamics: multiple shooting with RK4 on the shared vessel model, smooth |.|

@@ -42,7 +42,7 @@ from planner_service.verify import VerificationReport, Violation, verify_plan
 from planner_service.warm_start import GUESSES, drift_guess, thesis_guess
 from sim.environment import Forecast
 from sim.errors import InputError
-from sim.vessel import VesselParams, hull_outline
+from sim.vessel import FX, FY, NU, VesselParams, energy_rate, hull_outline
 
 
 class PlanCancelled(Exception):
@@ -379,7 +379,7 @@ def plan(
     notify = progress or _silent
     start = np.asarray(start, dtype=float).copy()
     goal = np.asarray(goal, dtype=float).copy()
-    goal[3:] = 0.0  # x_N is at rest at the goal
+    goal[NU] = 0.0  # x_N is at rest at the goal
     timing = Timing()
     notes: list[str] = []
 
@@ -442,7 +442,7 @@ def plan(
             guess_x[:, 0] = start
         elif options.guess == "thesis":
             guess_x = thesis_guess(guide, start[2], goal[2], n_steps)
-            guess_x[3:, 0] = start[3:]
+            guess_x[NU, 0] = start[NU]
         else:
             guess_x, guess_u = drift_guess(params, guide, start, goal[2], n_steps, h)
         result, n_pairs, n_rounds, n_iter = _solve_lazily(
@@ -537,9 +537,7 @@ def _reference_method(
         notes.append(
             f"{METHOD_NAMES[options.method]} needs {t[-1]:.0f} s, more than the {options.max_time_s:g} s limit"
         )
-    e = float(
-        np.sum(np.diff(t) * ((u[0::2] ** 2 + u[1::2] ** 2 + 1.0) ** 0.75).sum(axis=0))
-    )  # (3.12), any grid
+    e = float(np.sum(np.diff(t) * energy_rate(u[FX] ** 2 + u[FY] ** 2).sum(axis=0)))  # (3.12), any grid
     result = OcpResult(
         status=status,
         converged=True,

@@ -9,6 +9,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from planner_service.maps import HarbourMap  # noqa: E402
+from sim.vessel import POSE
 
 KIND_COLOURS = {"land": "#c9b98f", "quay": "#a89a7a", "pontoon": "#8a8f99", "vessel": "#7f6a9a"}
 
@@ -64,8 +65,8 @@ def plot_plan(
     for tk in np.arange(0.0, t[-1] + 1e-9, every_s):
         st = np.array([np.interp(tk, t, x[i]) for i in range(3)])
         draw_pose(ax, hull_in_ned(params, *st), "tab:red", lw=0.8)
-    draw_pose(ax, hull_in_ned(params, *x[:3, 0]), "tab:blue", lw=1.2, fill=True)
-    draw_pose(ax, hull_in_ned(params, *x[:3, -1]), "tab:green", lw=1.2, fill=True)
+    draw_pose(ax, hull_in_ned(params, *x[POSE, 0]), "tab:blue", lw=1.2, fill=True)
+    draw_pose(ax, hull_in_ned(params, *x[POSE, -1]), "tab:green", lw=1.2, fill=True)
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title or "plan")
     save_figure(fig, path)

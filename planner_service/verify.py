@@ -18,7 +18,7 @@ from shapely.geometry import LineString
 from planner_service.maps import HarbourMap
 from sim.environment import Forecast
 from sim.errors import InputError
-from sim.vessel import VesselParams, dynamics, hull_outline, rk4_step, tau_from_forces, wrap_angle
+from sim.vessel import FX, FY, VesselParams, dynamics, hull_outline, rk4_step, tau_from_forces, wrap_angle
 
 BOUND_TOL = 1e-3  # relative slack on bounds (solver tolerance)
 CORRIDOR_M = 30.0  # land farther than this from the track cannot touch the hull
@@ -202,7 +202,7 @@ def verify_plan(
         ("sway speed", speed[1], params.max_sway_mps, t),
         ("yaw rate [deg/s]", yaw, params.max_yaw_rate_dps, t),
     ]
-    fmag = np.hypot(u[0::2], u[1::2])
+    fmag = np.hypot(u[FX], u[FY])
     for i, thr in enumerate(params.thrusters):
         limits.append((f"thruster {thr.name} force [N]", fmag[i], thr.max_thrust_n, t[:-1]))
     bounds_ok = True

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner_service.astar import resample
-from sim.vessel import VesselParams, configuration_matrix, energy_rate, required_force, wrap_angle
+from sim.vessel import FX, FY, NU, VesselParams, configuration_matrix, energy_rate, required_force, wrap_angle
 
 GUESSES = ("drift", "thesis")
 
@@ -65,7 +65,7 @@ def cruise_cost(params: VesselParams, speed: float, drift: np.ndarray, epsilon: 
     nu = np.array([speed * np.cos(drift), speed * np.sin(drift), np.zeros_like(drift)])
     tau = np.array(required_force(params, 0.0, nu, np.zeros_like(nu)))
     f = allocate(params, tau)
-    return np.sum(energy_rate(f[0::2] ** 2 + f[1::2] ** 2, epsilon), axis=0)
+    return np.sum(energy_rate(f[FX] ** 2 + f[FY] ** 2, epsilon), axis=0)
 
 
 def cruise_drift_angle(params: VesselParams, speed: float, opts: GuessOptions = GuessOptions()) -> float:
@@ -165,14 +165,14 @@ def drift_guess(
     x[3] = c * vn + sn * ve
     x[4] = -sn * vn + c * ve
     x[5] = np.gradient(psi, t)
-    x[3:, 0] = start[3:]
-    x[3:, -1] = 0.0
+    x[NU, 0] = start[NU]
+    x[NU, -1] = 0.0
     limits = np.array([params.max_surge_mps, params.max_sway_mps, math.radians(params.max_yaw_rate_dps)])
-    x[3:] = np.clip(x[3:], -limits[:, None], limits[:, None])
+    x[NU] = np.clip(x[NU], -limits[:, None], limits[:, None])
 
     # thruster forces: the inverse of the kinetics between the nodes (forward differences, as ZOH)
-    nu_mid = 0.5 * (x[3:, 1:] + x[3:, :-1])
-    nu_dot = np.diff(x[3:], axis=1) / h
+    nu_mid = 0.5 * (x[NU, 1:] + x[NU, :-1])
+    nu_dot = np.diff(x[NU], axis=1) / h
     tau = np.array(required_force(params, 0.5 * (psi[1:] + psi[:-1]), nu_mid, nu_dot))
     return x, allocate(params, tau)
 

@@ -19,6 +19,11 @@ import numpy as np
 from sim.errors import InputError, read_toml
 
 STATE_NAMES = ("north", "east", "heading", "u", "v", "r")
+# named views of a state x (6,) or (6, K) and an input u = [F1x, F1y, F2x, F2y, ...] (2m,) or (2m, K)
+POSE = slice(0, 3)  # x[POSE]: eta = (north, east, heading)
+NU = slice(3, 6)  # x[NU]: nu = (u, v, r), body-frame velocities
+FX = slice(0, None, 2)  # u[FX]: every thruster's body-frame force along x (forward)
+FY = slice(1, None, 2)  # u[FY]: ... along y (starboard)
 
 
 @dataclass(frozen=True)
