@@ -140,15 +140,11 @@ def _mcap_scan(path: Path, counts, metadata):
 
 
 def _ros1(path: Path, counts):
-    import tempfile
-
     from rosbags.rosbag1 import Reader, ReaderError
 
-    with tempfile.TemporaryDirectory() as tmp:
-        target = path
-        if path.suffix != ".bag":
-            target = Path(tmp) / "storage.bag"
-            target.symlink_to(path.resolve())
+    from analytics.reader import with_suffix
+
+    with with_suffix(path, ".bag") as target:
         try:
             with Reader(target) as reader:
                 for c in reader.connections:

@@ -19,6 +19,7 @@ import os
 import re
 import tempfile
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -76,6 +77,19 @@ def sniff(path: Path) -> str:
     if head.startswith(SQLITE_MAGIC):
         return "sqlite"
     return "unknown"
+
+
+@contextmanager
+def with_suffix(path: Path, suffix: str):
+    """`path`, or a symlink to it named with `suffix` while the block runs: rosbags picks its
+    storage plugin by the file's suffix, and logs are often renamed."""
+    if path.suffix == suffix:
+        yield path
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        target = Path(tmp) / f"storage{suffix}"
+        target.symlink_to(path.resolve())
+        yield target
 
 
 SPLIT_PART = re.compile(r"^(?P<stem>.+)_(?P<n>\d+)\.(mcap|db3)$")  # rosbag2's split files: <bag>_<n>.<ext>
@@ -272,13 +286,8 @@ class LogReader:
         from rosbags.rosbag2 import Reader as Reader2
         from rosbags.rosbag2 import ReaderError as ReaderError2
 
-        suffix = ".bag" if ros1 else ".db3"
         count = 0
-        with tempfile.TemporaryDirectory() as tmp:
-            target = path
-            if path.suffix != suffix:  # rosbags picks its storage plugin by suffix: give it one
-                target = Path(tmp) / f"storage{suffix}"
-                target.symlink_to(path.resolve())
+        with with_suffix(path, ".bag" if ros1 else ".db3") as target:
             try:
                 reader = Reader1(target) if ros1 else Reader2(target)
                 with reader:
