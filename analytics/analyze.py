@@ -282,10 +282,10 @@ class _RunSignals:
 
 def _energy_metrics(x: _RunSignals, con, run_id, tmap, params, idx, rpm, nominal_voltage) -> None:
     """E_elec (App. A filtered electrical power) and E_mech (thruster speeds), thesis (5.5)-(5.9)."""
-    a, t, t_ns, pose_ok, pose_reason = x.a, x.t, x.t_ns, x.pose_ok, x.pose_reason
+    a, t = x.a, x.t
     unavailable = x.unavailable
-    power, elec_reason = _electrical_power(con, run_id, tmap, params, idx, t_ns, t, rpm, nominal_voltage, a)
-    if pose_ok and power is not None:
+    power, elec_reason = _electrical_power(con, run_id, tmap, params, idx, x.t_ns, t, rpm, nominal_voltage, a)
+    if x.pose_ok and power is not None:
         e = M.cumulative(t, power) / 1000.0
         a.series["E_elec_kJ"], a.series["P_elec_W"] = e, power
         a.metrics["E_elec_kJ"] = float(e[-1])
@@ -300,43 +300,35 @@ def _energy_metrics(x: _RunSignals, con, run_id, tmap, params, idx, rpm, nominal
                     f"check {src['power']} (a bank's total current logged per motor?)"
                 )
     else:
-        unavailable("E_elec_kJ", pose_reason if not pose_ok else elec_reason)
-    if pose_ok and idx and len(rpm) == len(idx):
+        unavailable("E_elec_kJ", x.pose_reason if not x.pose_ok else elec_reason)
+    if x.pose_ok and idx and len(rpm) == len(idx):
         e = M.e_mech(t, np.array(rpm), np.full(len(idx), tmap.max_rpm))
         a.series["E_mech"], a.metrics["E_mech"] = e, float(e[-1])
     else:
-        unavailable("E_mech", pose_reason if not pose_ok else "needs every thruster's motor_speed")
+        unavailable("E_mech", x.pose_reason if not x.pose_ok else "needs every thruster's motor_speed")
 
 
 def _tracking_metrics(x: _RunSignals, window: Window) -> None:
     """IAE and IAEW over the window (thesis 5.10-5.14)."""
-    a, sig, missing, t, t_ns, pose_ok, pose_reason = (
-        x.a,
-        x.sig,
-        x.missing,
-        x.t,
-        x.t_ns,
-        x.pose_ok,
-        x.pose_reason,
-    )
+    a, sig, t = x.a, x.sig, x.t
     unavailable = x.unavailable
     north, east, heading = a.series.get("north"), a.series.get("east"), a.series.get("heading")
     ref_ok = all(sig[k] is not None for k in ("ref_north", "ref_east", "ref_heading"))
-    if pose_ok and ref_ok:
+    if x.pose_ok and ref_ok:
         p_e, psi_e = M.tracking_error(
             north,
             east,
             np.remainder(heading, 2 * np.pi),
-            _interp(t_ns, sig["ref_north"]),
-            _interp(t_ns, sig["ref_east"]),
-            _interp(t_ns, sig["ref_heading"], unwrap=True),
+            _interp(x.t_ns, sig["ref_north"]),
+            _interp(x.t_ns, sig["ref_east"]),
+            _interp(x.t_ns, sig["ref_heading"], unwrap=True),
         )
         a.series.update(
             p_e=p_e,
             psi_e=psi_e,
-            ref_north=_interp(t_ns, sig["ref_north"]),
-            ref_east=_interp(t_ns, sig["ref_east"]),
-            ref_heading=_interp(t_ns, sig["ref_heading"], unwrap=True),
+            ref_north=_interp(x.t_ns, sig["ref_north"]),
+            ref_east=_interp(x.t_ns, sig["ref_east"]),
+            ref_heading=_interp(x.t_ns, sig["ref_heading"], unwrap=True),
         )
         v = M.iae(t, p_e, psi_e)
         goal = _goal(sig, a.series)
@@ -355,10 +347,10 @@ def _tracking_metrics(x: _RunSignals, window: Window) -> None:
             unavailable("IAEW", "needs E_elec: " + a.unavailable["E_elec_kJ"])
     else:
         reason = (
-            pose_reason
-            if not pose_ok
+            x.pose_reason
+            if not x.pose_ok
             else "needs the reference pose: "
-            + "; ".join(missing[k] for k in ("ref_north", "ref_east", "ref_heading") if k in missing)
+            + "; ".join(x.missing[k] for k in ("ref_north", "ref_east", "ref_heading") if k in x.missing)
         )
         unavailable("IAE", reason)
         unavailable("IAEW", reason)
@@ -366,10 +358,10 @@ def _tracking_metrics(x: _RunSignals, window: Window) -> None:
 
 def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> None:
     """DNO (5.15-5.16), hull clearance and the berthing metrics (contacts, impact and berthing speed)."""
-    a, sig, t, t_ns, pose_ok, pose_reason = x.a, x.sig, x.t, x.t_ns, x.pose_ok, x.pose_reason
+    a, sig, t = x.a, x.sig, x.t
     unavailable = x.unavailable
     north, east, heading = a.series.get("north"), a.series.get("east"), a.series.get("heading")
-    if pose_ok and harbour is not None:
+    if x.pose_ok and harbour is not None:
         track = np.c_[north, east]
         d = M.dno(north, east, M.obstacle_points(land_rectangles_around(harbour, track)))
         a.series["DNO_m"], a.metrics["DNO_min_m"] = d, float(d.min())
@@ -378,7 +370,7 @@ def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> N
         clear, _ = hull_clearance(params, harbour, states)
         a.series["clearance_m"], a.metrics["clearance_min_m"] = clear, float(clear.min())
         if all(sig[k] is not None for k in ("u", "v", "r")):
-            states[NU] = [_interp(t_ns, sig[k]) for k in ("u", "v", "r")]
+            states[NU] = [_interp(x.t_ns, sig[k]) for k in ("u", "v", "r")]
         else:  # no body velocity in the log: from the pose
             states[NU] = body_velocity_from_pose(t, north, east, heading)
             a.notes.append("berthing speeds from differentiated poses (no body velocity in the log)")
@@ -390,39 +382,32 @@ def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> N
                 f"berthing speed {a.metrics['berthing_speed_mps']:.3f} m/s: {gentle(a.metrics['berthing_speed_mps'])}"
             )
     else:
-        reason = pose_reason if not pose_ok else harbour_reason or "no map"
+        reason = x.pose_reason if not x.pose_ok else harbour_reason or "no map"
         for key in ("DNO_min_m", "clearance_min_m", *BERTHING_KEYS):
             unavailable(key, reason)
 
 
 def _comfort_and_wear(x: _RunSignals, idx, rpm, az) -> None:
     """C (5.17) from the body velocity and AWT (5.18) from the thruster speeds and azimuths."""
-    a, sig, missing, t, t_ns, pose_ok, pose_reason = (
-        x.a,
-        x.sig,
-        x.missing,
-        x.t,
-        x.t_ns,
-        x.pose_ok,
-        x.pose_reason,
-    )
+    a, sig, t = x.a, x.sig, x.t
     unavailable = x.unavailable
-    if pose_ok and all(sig[k] is not None for k in ("u", "v", "r")):
-        c = M.comfort(t, *(_interp(t_ns, sig[k]) for k in ("u", "v", "r")))
+    if x.pose_ok and all(sig[k] is not None for k in ("u", "v", "r")):
+        c = M.comfort(t, *(_interp(x.t_ns, sig[k]) for k in ("u", "v", "r")))
         a.series["C"], a.metrics["C"] = c, float(c[-1])
     else:
         unavailable(
             "C",
-            pose_reason
-            if not pose_ok
-            else "needs the body velocity: " + "; ".join(missing[k] for k in ("u", "v", "r") if k in missing),
+            x.pose_reason
+            if not x.pose_ok
+            else "needs the body velocity: "
+            + "; ".join(x.missing[k] for k in ("u", "v", "r") if k in x.missing),
         )
-    if pose_ok and idx and len(rpm) == len(az) == len(idx):
+    if x.pose_ok and idx and len(rpm) == len(az) == len(idx):
         w = M.wear_and_tear(t, np.array(rpm), np.array(az))
         a.series["AWT"], a.metrics["AWT"] = w, float(w[-1])
     else:
         unavailable(
-            "AWT", pose_reason if not pose_ok else "needs every thruster's motor_speed and azimuth_angle"
+            "AWT", x.pose_reason if not x.pose_ok else "needs every thruster's motor_speed and azimuth_angle"
         )
 
 
