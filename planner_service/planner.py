@@ -409,22 +409,8 @@ def plan(
             params, harbour, start, goal, options, obstacles, waypoints, timing, notes, t_all, forecast
         )
 
-    h = options.time_step_s
-    length = path_length(waypoints)
-    n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), 5)
-    if (
-        length > LONG_TRIP_M and n_steps > LONG_TRIP_STEPS and warm_start is None
-    ):  # longer steps, RK4 substeps
-        h = min(length / (options.average_speed_mps * LONG_TRIP_STEPS), LONG_TRIP_MAX_STEP_S)
-        n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), 5)
-        notes.append(f"long trip ({length:.0f} m): time step {h:.2f} s, N = {n_steps}")
-    n_cap = int(math.floor(options.max_time_s / h)) if options.max_time_s > 0 else 10**6
-    if n_steps > n_cap:
-        notes.append(f"N cut from {n_steps} to {n_cap} by the time limit of {options.max_time_s:g} s")
-        n_steps = n_cap
+    h, n_steps, n_cap = _horizon(options, path_length(waypoints), warm_start, notes)
     guide = waypoints if options.warm_start == "astar" else pts
-    if warm_start is not None:
-        n_steps = warm_start[0].shape[1] - 1
 
     # --- OCP with lazily added obstacle constraints, and the retry policy
     attempts, result, guess_x, rounds, iterations = 0, None, None, 0, 0
@@ -436,15 +422,7 @@ def plan(
             rk4_substeps=max(1, math.ceil(h / RK4_MAX_SUBSTEP_S - 1e-9)),
             max_solve_time_s=max(deadline - time.perf_counter(), 0.05),
         )
-        guess_u = None
-        if warm_start is not None:
-            guess_x, guess_u = np.array(warm_start[0], dtype=float), np.array(warm_start[1], dtype=float)
-            guess_x[:, 0] = start
-        elif options.guess == "thesis":
-            guess_x = thesis_guess(guide, start[2], goal[2], n_steps)
-            guess_x[NU, 0] = start[NU]
-        else:
-            guess_x, guess_u = drift_guess(params, guide, start, goal[2], n_steps, h)
+        guess_x, guess_u = _initial_guess(params, options, guide, start, goal, n_steps, h, warm_start)
         result, n_pairs, n_rounds, n_iter = _solve_lazily(
             params,
             obstacles,
@@ -480,22 +458,7 @@ def plan(
     report = verify_plan(params, harbour, t, result.x, result.u, goal, forecast=forecast)
     timing.verify_s = time.perf_counter() - t0
     timing.total_s = time.perf_counter() - t_all
-    ok, reason = True, ""
-    if not result.converged:  # an unconverged iterate is never marked safe, whatever its geometry
-        report.safe = False
-        report.violations.insert(0, Violation("solver", f"not converged ({result.status})", 0.0, 0.0))
-        ok, reason = (
-            False,
-            f"solver did not converge ({result.status}); " + "; ".join(result.worst or ["no detail"]),
-        )
-    elif not report.safe:
-        ok, reason = (
-            False,
-            "verification failed: "
-            + "; ".join(
-                f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations[:5]
-            ),
-        )
+    ok, reason = _verdict(result, report)
     return PlanResult(
         ok=ok,
         reason=reason,
@@ -515,6 +478,55 @@ def plan(
         energy=energy(result.u, h, ocp_opts.cost_epsilon_n),
         notes=notes,
     )
+
+
+def _horizon(options: PlanOptions, length: float, warm_start, notes: list[str]) -> tuple[float, int, int]:
+    """Time step h, number of steps N (from the A* path length at the average speed) and N's cap
+    from the time limit. Long trips get a longer step; a warm start brings its own N."""
+    h = options.time_step_s
+    n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), 5)
+    if (
+        length > LONG_TRIP_M and n_steps > LONG_TRIP_STEPS and warm_start is None
+    ):  # longer steps, RK4 substeps
+        h = min(length / (options.average_speed_mps * LONG_TRIP_STEPS), LONG_TRIP_MAX_STEP_S)
+        n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), 5)
+        notes.append(f"long trip ({length:.0f} m): time step {h:.2f} s, N = {n_steps}")
+    n_cap = int(math.floor(options.max_time_s / h)) if options.max_time_s > 0 else 10**6
+    if n_steps > n_cap:
+        notes.append(f"N cut from {n_steps} to {n_cap} by the time limit of {options.max_time_s:g} s")
+        n_steps = n_cap
+    if warm_start is not None:
+        n_steps = warm_start[0].shape[1] - 1
+    return h, n_steps, n_cap
+
+
+def _initial_guess(params, options: PlanOptions, guide, start, goal, n_steps: int, h: float, warm_start):
+    """(states (6, N+1), inputs (2m, N) or None): the warm start (re-planning), the thesis guess
+    (3.28) or the drift-aware guess (planner_service.warm_start)."""
+    if warm_start is not None:
+        guess_x = np.array(warm_start[0], dtype=float)
+        guess_x[:, 0] = start
+        return guess_x, np.array(warm_start[1], dtype=float)
+    if options.guess == "thesis":
+        guess_x = thesis_guess(guide, start[2], goal[2], n_steps)
+        guess_x[NU, 0] = start[NU]
+        return guess_x, None
+    return drift_guess(params, guide, start, goal[2], n_steps, h)
+
+
+def _verdict(result: OcpResult, report: VerificationReport) -> tuple[bool, str]:
+    """Whether the plan may fly and, if not, why. An unconverged iterate is never marked safe,
+    whatever its geometry (the report is amended to say so)."""
+    if not result.converged:
+        report.safe = False
+        report.violations.insert(0, Violation("solver", f"not converged ({result.status})", 0.0, 0.0))
+        return False, f"solver did not converge ({result.status}); " + "; ".join(
+            result.worst or ["no detail"]
+        )
+    if not report.safe:
+        worst = (f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations[:5])
+        return False, "verification failed: " + "; ".join(worst)
+    return True, ""
 
 
 def _reference_method(
