@@ -20,7 +20,7 @@ import operator
 import re
 from collections.abc import Callable
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import duckdb
@@ -374,33 +374,11 @@ def ingest(
         )
 
     run_id = run_sql(con, "SELECT nextval('run_ids')")[0][0]
-    batches: dict[int, _TopicBatches] = {}
+    st = _Stream()
     began = False
     try:
-        skipped: dict[str, str] = {}
-        dropped: dict[int, int] = {}  # connection id -> messages not stored (skipped topics)
-        count, start_ns, end_ns = 0, None, None
-        for conn, t, raw in reader.messages():
-            count += 1
-            start_ns = t if start_ns is None or t < start_ns else start_ns
-            end_ns = t if end_ns is None or t > end_ns else end_ns
-            if progress and count % 50000 == 0:
-                progress(count)
-            if conn.id in dropped:
-                dropped[conn.id] += 1
-                continue
-            b = batches.get(conn.id)
-            if b is None:
-                why = topics.reason_to_skip(conn.topic, conn.msgtype, len(raw))
-                if why:
-                    skipped[conn.topic], dropped[conn.id] = why, 1
-                    continue
-                b = batches[conn.id] = _TopicBatches(conn)
-            if b.add(t, raw):
-                _flush(con, reader, run_id, b, skipped, dropped)
-        for b in list(batches.values()):
-            if b.conn.id not in dropped:
-                _flush(con, reader, run_id, b, skipped, dropped)
+        _store_topics(con, reader, run_id, topics, st, progress)
+        batches, skipped, dropped, count = st.batches, st.skipped, st.dropped, st.count
         if count == 0:
             names = ", ".join(sorted({x.topic for x in c.connections.values()})) or "none"
             raise InputError(f"{path}: no messages (topics: {names})")
@@ -410,33 +388,13 @@ def ingest(
                 f"{path}: no topic could be decoded ({'; '.join(f'{t}: {r}' for t, r in skipped.items())})"
             )
 
-        metadata = dict(c.metadata)
-        if skipped:
-            metadata["skipped_topics"] = skipped
-        anomalies = {}
-        for b in stored.values():
-            found_anomaly = time_anomalies(np.concatenate(b.t_all))
-            if found_anomaly:
-                anomalies[b.conn.topic] = found_anomaly
-        if anomalies:
-            metadata["time_anomalies"] = anomalies
+        metadata = _run_metadata(con, run_id, c.metadata, stored, skipped)
         counts = {cid: dropped.get(cid, b.count) for cid, b in batches.items()} | {
             cid: n for cid, n in dropped.items() if cid not in batches
         }
         topic_counts = {conn.topic: 0 for conn in c.connections.values()}
         for cid, n in counts.items():
             topic_counts[c.connections[cid].topic] += n
-        prov = next((b for b in stored.values() if b.conn.topic == "/dock/provenance"), None)
-        if prov is not None and prov.table:
-            try:
-                text = run_sql(
-                    con,
-                    f"SELECT data FROM {ident(prov.table)} WHERE run_id = ? ORDER BY arrival LIMIT 1",
-                    [run_id],
-                )[0][0]
-                metadata["dock_provenance"] = json.loads(text)
-            except (json.JSONDecodeError, IndexError, TypeError, duckdb.Error):
-                pass
         labels = labels or {}
         dock_meta = metadata.get("dock") or metadata.get("dock_provenance") or {}
         scenario = labels.get("scenario") or dock_meta.get("scenario") or ""
@@ -460,8 +418,8 @@ def ingest(
                 str(Path(path).resolve()),
                 c.sha256,
                 c.format,
-                int(start_ns),
-                int(end_ns),
+                int(st.start_ns),
+                int(st.end_ns),
                 count,
                 json.dumps(topic_counts),
                 json.dumps(metadata, default=str),
@@ -478,11 +436,76 @@ def ingest(
     except BaseException:
         if began:
             con.rollback()
-        discard_run(con, run_id, {b.table for b in batches.values() if b.table})
+        discard_run(con, run_id, {b.table for b in st.batches.values() if b.table})
         raise
     return IngestResult(
         run_id, True, count, topic_counts, c.partial, c.partial_reason, c.format, c.sha256, metadata
     )
+
+
+@dataclass
+class _Stream:
+    """What one pass over a log's messages leaves: per connection its batches (stored topics) or
+    its count of dropped messages (skipped topics, with the reason), and the log's span."""
+
+    batches: dict[int, _TopicBatches] = field(default_factory=dict)
+    skipped: dict[str, str] = field(default_factory=dict)  # topic -> why it is not stored
+    dropped: dict[int, int] = field(default_factory=dict)  # connection id -> messages not stored
+    count: int = 0
+    start_ns: int | None = None
+    end_ns: int | None = None
+
+
+def _store_topics(con, reader, run_id: int, topics: TopicFilter, st: _Stream, progress) -> None:
+    """Stream the log's messages into their topic tables, batch by batch (committed as they go)."""
+    for conn, t, raw in reader.messages():
+        st.count += 1
+        st.start_ns = t if st.start_ns is None or t < st.start_ns else st.start_ns
+        st.end_ns = t if st.end_ns is None or t > st.end_ns else st.end_ns
+        if progress and st.count % 50000 == 0:
+            progress(st.count)
+        if conn.id in st.dropped:
+            st.dropped[conn.id] += 1
+            continue
+        b = st.batches.get(conn.id)
+        if b is None:
+            why = topics.reason_to_skip(conn.topic, conn.msgtype, len(raw))
+            if why:
+                st.skipped[conn.topic], st.dropped[conn.id] = why, 1
+                continue
+            b = st.batches[conn.id] = _TopicBatches(conn)
+        if b.add(t, raw):
+            _flush(con, reader, run_id, b, st.skipped, st.dropped)
+    for b in list(st.batches.values()):
+        if b.conn.id not in st.dropped:
+            _flush(con, reader, run_id, b, st.skipped, st.dropped)
+
+
+def _run_metadata(con, run_id: int, log_metadata: dict, stored: dict, skipped: dict) -> dict:
+    """The run's metadata: the log's records, the skipped topics, the time anomalies per topic and
+    the /dock/provenance record (ROS 1 bags have no metadata records)."""
+    metadata = dict(log_metadata)
+    if skipped:
+        metadata["skipped_topics"] = skipped
+    anomalies = {}
+    for b in stored.values():
+        found = time_anomalies(np.concatenate(b.t_all))
+        if found:
+            anomalies[b.conn.topic] = found
+    if anomalies:
+        metadata["time_anomalies"] = anomalies
+    prov = next((b for b in stored.values() if b.conn.topic == "/dock/provenance"), None)
+    if prov is not None and prov.table:
+        try:
+            text = run_sql(
+                con,
+                f"SELECT data FROM {ident(prov.table)} WHERE run_id = ? ORDER BY arrival LIMIT 1",
+                [run_id],
+            )[0][0]
+            metadata["dock_provenance"] = json.loads(text)
+        except (json.JSONDecodeError, IndexError, TypeError, duckdb.Error):
+            pass
+    return metadata
 
 
 def _flush(con, reader, run_id: int, b: _TopicBatches, skipped: dict, dropped: dict) -> None:
