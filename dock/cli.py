@@ -114,13 +114,20 @@ app.command(
 
 @app.command("version", short_help="Versions of the tool and its key libraries.  e.g. dock version")
 def version() -> None:
-    """Print the tool's version and those of casadi, rerun-sdk and duckdb."""
+    """Print the tool's version and those of the libraries every artifact records (sim.provenance),
+    and of rerun-sdk."""
+    from sim.provenance import library_versions
+
     typer.echo(f"dock {sim.__version__}")
-    for dist in ("casadi", "rerun-sdk", "duckdb", "shapely", "numpy"):
-        try:
-            typer.echo(f"{dist} {metadata.version(dist)}")
-        except metadata.PackageNotFoundError:
-            typer.echo(f"{dist} not installed")
+    for dist, v in {**library_versions(), "rerun-sdk": _version_of("rerun-sdk")}.items():
+        typer.echo(f"{dist} {v}")
+
+
+def _version_of(dist: str) -> str:
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return "not installed"
 
 
 @app.command(
