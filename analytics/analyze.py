@@ -24,7 +24,7 @@ from analytics.electrical import (
 )
 from analytics.ingest import run_sql
 from analytics.sql import ident
-from analytics.topicmap import TopicMap, load_series, thruster_indices
+from analytics.topicmap import Fetch, TopicMap, database_fetch, fetch_series, thruster_indices
 from planner_service.maps import HarbourMap
 from planner_service.obstacles import land_rectangles_around
 from planner_service.verify import hull_clearance
@@ -201,15 +201,40 @@ def analyze_run(
     harbour_reason: str = "",
     window: Window = Window(),
 ) -> RunAnalysis:
-    """The §5.2 metrics of a stored run: its signals loaded by the topic map onto the pose's time
-    base, then each metric section; a metric whose inputs are missing is unavailable, with why."""
-    info = run_info(con, run_id)
+    """The §5.2 metrics of a stored run (see `analyze_signals`)."""
     topics = {r[0] for r in run_sql(con, "SELECT topic FROM topics WHERE run_id = ?", [run_id])}
+    return analyze_signals(
+        run_info(con, run_id),
+        database_fetch(con, run_id),
+        topics,
+        tmap,
+        params,
+        harbour,
+        nominal_voltage,
+        harbour_reason,
+        window,
+    )
+
+
+def analyze_signals(
+    info: dict,
+    fetch: Fetch,
+    topics: set[str],
+    tmap: TopicMap,
+    params: VesselParams,
+    harbour: HarbourMap | None,
+    nominal_voltage: float | None = None,
+    harbour_reason: str = "",
+    window: Window = Window(),
+) -> RunAnalysis:
+    """The §5.2 metrics of a run whose columns `fetch` reads (a stored run, or a simulated one in
+    memory): its signals loaded by the topic map onto the pose's time base, then each metric
+    section; a metric whose inputs are missing is unavailable, with why."""
     found, missing = {}, {}
 
     def get(name, spec, keep_nan=False):
-        series, reason = load_series(
-            con, run_id, spec, keep_nan=keep_nan, origin=harbour.origin if harbour else None
+        series, reason = fetch_series(
+            fetch, spec, keep_nan=keep_nan, origin=harbour.origin if harbour else None
         )
         if series is None:
             missing[name] = reason
@@ -248,7 +273,7 @@ def analyze_run(
         if s is not None:
             az.append(_interp(t_ns, s, unwrap=True))
     x = _RunSignals(a, sig, missing, t_ns, t, pose_ok, pose_reason)
-    _energy_metrics(x, con, run_id, tmap, params, idx, rpm, nominal_voltage)
+    _energy_metrics(x, fetch, tmap, params, idx, rpm, nominal_voltage)
     _tracking_metrics(x, window)
     _obstacle_metrics(x, params, harbour, harbour_reason)
     _comfort_and_wear(x, idx, rpm, az)
@@ -280,11 +305,11 @@ class _RunSignals:
         self.a.unavailable[metric] = reason
 
 
-def _energy_metrics(x: _RunSignals, con, run_id, tmap, params, idx, rpm, nominal_voltage) -> None:
+def _energy_metrics(x: _RunSignals, fetch: Fetch, tmap, params, idx, rpm, nominal_voltage) -> None:
     """E_elec (App. A filtered electrical power) and E_mech (thruster speeds), thesis (5.5)-(5.9)."""
     a, t = x.a, x.t
     unavailable = x.unavailable
-    power, elec_reason = _electrical_power(con, run_id, tmap, params, idx, x.t_ns, t, rpm, nominal_voltage, a)
+    power, elec_reason = _electrical_power(fetch, tmap, params, idx, x.t_ns, t, rpm, nominal_voltage, a)
     if x.pose_ok and power is not None:
         e = M.cumulative(t, power) / 1000.0
         a.series["E_elec_kJ"], a.series["P_elec_W"] = e, power
@@ -411,7 +436,7 @@ def _comfort_and_wear(x: _RunSignals, idx, rpm, az) -> None:
         )
 
 
-def _electrical_power(con, run_id, tmap, params, idx, t_ns, t, rpm, nominal_voltage, a):
+def _electrical_power(fetch: Fetch, tmap, params, idx, t_ns, t, rpm, nominal_voltage, a):
     """(sum of the thrusters' electrical power on t, "") or (None, why): analytics.electrical."""
     if not idx:
         return None, "no thruster topics found"
@@ -423,7 +448,7 @@ def _electrical_power(con, run_id, tmap, params, idx, t_ns, t, rpm, nominal_volt
         turning = speed is not None and bool(np.any(np.abs(speed) > TURNING_RPM))
 
         def load(spec):
-            return load_series(con, run_id, spec, keep_nan=True)
+            return fetch_series(fetch, spec, keep_nan=True)
 
         ch = {
             k: choose_channel(load, specs[k].alternatives(), k, turning)

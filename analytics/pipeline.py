@@ -231,3 +231,45 @@ def write_runs_csv(runs: dict, path: Path) -> None:
         for (sc, me, rid), v in runs.items():
             w.writerow([sc, me, rid, *("" if v.get(n) is None else repr(float(v[n])) for n in names)])
     tmp.replace(path)  # never a half-written table under the requested name
+
+
+def analyze_simulated(
+    log,
+    harbour: HarbourMap | None,
+    window: Window = Window(),
+    topic_map: TopicMap | None = None,
+    labels: dict | None = None,
+) -> RunAnalysis:
+    """The §5.2 metrics of a simulated run (sim.loop.SimLog) without writing or reading a log: the
+    columns a log of it would carry (sim.logwriter.log_columns) go through the same analysis as a
+    stored run's (`dock sweep` computes its metrics in the task this way; a test checks that a
+    written and analysed log of the same run gives the same numbers)."""
+    from analytics.analyze import analyze_signals
+    from analytics.topicmap import columns_fetch
+    from sim.logwriter import log_columns
+    from sim.vessel import load_vessel
+
+    columns = log_columns(log)
+    stamps = [int(t[0]) for t, _ in columns.values()] + [int(t[-1]) for t, _ in columns.values()]
+    info = {
+        "run_id": 0,
+        "file": "",
+        "sha256": "",
+        "format": "memory",
+        "start_ns": min(stamps),
+        "end_ns": max(stamps),
+        "message_count": sum(len(t) for t, _ in columns.values()),
+        "scenario": (labels or {}).get("scenario", ""),
+        "method": (labels or {}).get("method", ""),
+        "partial": False,
+        "partial_reason": "",
+    }
+    return analyze_signals(
+        info,
+        columns_fetch(columns),
+        set(columns),
+        topic_map or load_topic_map(),
+        load_vessel(),
+        harbour,
+        window=window,
+    )

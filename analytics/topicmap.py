@@ -11,6 +11,7 @@ in the run's `time_anomalies`.
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -129,43 +130,89 @@ def _columns(con, table: str) -> set[str]:
     }
 
 
+def needed_columns(spec: SignalSpec) -> list[str]:
+    """The field paths (flattened column names) a signal is computed from."""
+    if spec.transform == "quaternion_yaw":
+        return [f"{spec.field}.{c}" for c in "xyzw"]
+    if spec.transform.startswith("geodetic_"):
+        prefix = spec.field.rpartition(".")[0]
+        return [spec.field, f"{prefix}.longitude" if prefix else "longitude"]
+    return [spec.field]
+
+
+# fetch(spec) -> (t_ns int64 in arrival order, [values of each needed column]) or a reason (str)
+Fetch = Callable[[SignalSpec], "tuple[np.ndarray, list[np.ndarray]] | str"]
+
+
+def database_fetch(con, run_id: int) -> Fetch:
+    """The columns of a stored run's topic tables (analytics.ingest), in arrival order."""
+
+    def fetch(spec: SignalSpec):
+        found = run_sql(
+            con,
+            "SELECT table_name, message_count FROM topics WHERE run_id = ? AND topic = ?",
+            [run_id, spec.topic],
+        )
+        if not found:
+            return f"topic {spec.topic} not in the log"
+        table, n = found[0]
+        if not n:
+            return f"topic {spec.topic} has no messages"
+        cols = _columns(con, table)
+        need = needed_columns(spec)
+        missing = [c for c in need if c not in cols]
+        if missing:
+            return f"topic {spec.topic} has no field {missing[0]}"
+        sel = ", ".join(f"CAST({ident(c)} AS DOUBLE)" for c in need)
+        order = "arrival" if "arrival" in cols else "log_time_ns"  # older databases lack it
+        try:
+            rows = con.execute(
+                f"SELECT log_time_ns, {sel} FROM {ident(table)} WHERE run_id = ? ORDER BY {order}", [run_id]
+            ).fetchnumpy()
+        except Exception as exc:  # noqa: BLE001 - a non-numeric field
+            return f"topic {spec.topic} field {spec.field} is not numeric ({type(exc).__name__})"
+        keys = list(rows)
+        return np.asarray(rows[keys[0]], dtype=np.int64), [np.asarray(rows[k], dtype=float) for k in keys[1:]]
+
+    return fetch
+
+
+def columns_fetch(topics: dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]) -> Fetch:
+    """The same for columns in memory: {topic: (t_ns, {field path: values})}, e.g. a simulated run's
+    (sim.logwriter.log_columns) before anything is encoded, so the sweep computes its metrics
+    from exactly the signals a log of the run would carry."""
+
+    def fetch(spec: SignalSpec):
+        if spec.topic not in topics:
+            return f"topic {spec.topic} not in the log"
+        t_ns, cols = topics[spec.topic]
+        if len(t_ns) == 0:
+            return f"topic {spec.topic} has no messages"
+        need = needed_columns(spec)
+        missing = [c for c in need if c not in cols]
+        if missing:
+            return f"topic {spec.topic} has no field {missing[0]}"
+        return np.asarray(t_ns, dtype=np.int64), [np.asarray(cols[c], dtype=float) for c in need]
+
+    return fetch
+
+
 def load_series(
     con, run_id: int, spec: SignalSpec, keep_nan: bool = False, origin: tuple[float, float] | None = None
 ) -> tuple[Series | None, str]:
-    """(series, "") or (None, reason) for one signal of a run. `origin` (lat, lon [deg]) is where
-    geodetic transforms put NED's origin (default: milliAmpere's `piren` frame)."""
-    found = run_sql(
-        con,
-        "SELECT table_name, message_count FROM topics WHERE run_id = ? AND topic = ?",
-        [run_id, spec.topic],
-    )
-    if not found:
-        return None, f"topic {spec.topic} not in the log"
-    table, n = found[0]
-    if not n:
-        return None, f"topic {spec.topic} has no messages"
-    cols = _columns(con, table)
-    if spec.transform == "quaternion_yaw":
-        need = [f"{spec.field}.{c}" for c in "xyzw"]
-    elif spec.transform.startswith("geodetic_"):
-        prefix = spec.field.rpartition(".")[0]
-        need = [spec.field, f"{prefix}.longitude" if prefix else "longitude"]
-    else:
-        need = [spec.field]
-    missing = [c for c in need if c not in cols]
-    if missing:
-        return None, f"topic {spec.topic} has no field {missing[0]}"
-    sel = ", ".join(f"CAST({ident(c)} AS DOUBLE)" for c in need)
-    order = "arrival" if "arrival" in cols else "log_time_ns"  # older databases lack it
-    try:
-        rows = con.execute(
-            f"SELECT log_time_ns, {sel} FROM {ident(table)} WHERE run_id = ? ORDER BY {order}", [run_id]
-        ).fetchnumpy()
-    except Exception as exc:  # noqa: BLE001 - a non-numeric field
-        return None, f"topic {spec.topic} field {spec.field} is not numeric ({type(exc).__name__})"
-    keys = list(rows)
-    t = np.asarray(rows[keys[0]], dtype=np.int64)
-    vals = [np.asarray(rows[k], dtype=float) for k in keys[1:]]
+    """(series, "") or (None, reason) for one signal of a stored run. `origin` (lat, lon [deg]) is
+    where geodetic transforms put NED's origin (default: milliAmpere's `piren` frame)."""
+    return fetch_series(database_fetch(con, run_id), spec, keep_nan, origin)
+
+
+def fetch_series(
+    fetch: Fetch, spec: SignalSpec, keep_nan: bool = False, origin: tuple[float, float] | None = None
+) -> tuple[Series | None, str]:
+    """One signal from fetched columns: time order, transform, unit, duplicates, finiteness."""
+    got = fetch(spec)
+    if isinstance(got, str):
+        return None, got
+    t, vals = got
     if len(t) > 1:  # the time order rule: drop what goes back, then sort (stable)
         keep = np.r_[True, t[1:] >= np.maximum.accumulate(t)[:-1]]
         t, vals = t[keep], [v[keep] for v in vals]

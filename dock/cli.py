@@ -19,6 +19,7 @@ import sim
 from analytics.cli import analyze, compare, export_command, log_app, view
 from dock.simulate import simulate_command
 from dock.study import study_command
+from dock.sweep import sweep_command
 from planner_service.cli import map_app
 from planner_service.cli import plan as plan_command
 from planner_service.cli import serve as serve_command
@@ -99,6 +100,10 @@ app.command(
 app.command("study", short_help="The thesis's simulation study, as a report.  e.g. dock study --out report")(
     study_command
 )
+app.command(
+    "sweep",
+    short_help="Monte-Carlo campaign on Dask: winds x seeds.  e.g. dock sweep --wind 0,4 --seeds 2 --out sw",
+)(sweep_command)
 app.command("view", short_help="Rerun views of a plan or a log.  e.g. dock view out/s2.mcap --rrd s2.rrd")(
     view
 )

@@ -205,6 +205,31 @@ def _columns(log: SimLog) -> list[tuple[str, str, dict[str, np.ndarray], np.ndar
     return out
 
 
+def log_columns(log: SimLog) -> dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]:
+    """Every fixed-size topic of the log as (log times [ns], {field path: values}): what a written
+    log of the run carries, before anything is encoded (the sweep computes metrics from these)."""
+    stamps = log.start_time_ns + np.round(log.t * 1e9).astype(np.int64)
+    factory = MessageFactory(make_typestore(2))
+    out = {}
+    for topic, msgtype, cols, idx in _columns(log):
+        # the fields a message sets to constants (z, the quaternion's x and y, ...) as columns too
+        for name, value in _numeric_leaves(factory.build(msgtype, SAMPLE)):
+            cols.setdefault(name, np.full(len(idx), float(value)))
+        out[topic] = (stamps[idx], cols)
+    return out
+
+
+def _numeric_leaves(msg, prefix: str = ""):
+    for key in msg.__dataclass_fields__:
+        if key == "__msgtype__":
+            continue
+        value = getattr(msg, key)
+        if hasattr(value, "__dataclass_fields__"):
+            yield from _numeric_leaves(value, f"{prefix}{key}.")
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            yield f"{prefix}{key}", value
+
+
 SAMPLE = {
     "sec": 0,
     "nanosec": 0,
