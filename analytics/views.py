@@ -52,6 +52,7 @@ class ViewData:
     wall_start_ns: int | None = None
     missing: list[str] = field(default_factory=list)
     contacts: list[dict] = field(default_factory=list)  # analytics.berthing events (t_s, north, east, ...)
+    source_sha256: str = ""  # of the log or trajectory file: recordings of different files never merge
 
 
 def _xy(north, east) -> np.ndarray:
@@ -136,6 +137,7 @@ def log_views(
     slow = np.arange(0, len(d.t), every)
     return [
         *_log_map(d, params, harbour, obstacles),
+        *_log_geo(d, harbour, slow),
         *_log_motion(d, params, slow),
         *_log_reference_monitor(d, params, slow),
         *_log_series(d),
@@ -203,6 +205,75 @@ def _log_map(d: ViewData, params: VesselParams, harbour: HarbourMap | None, obst
             static=True,
         )
         logged.append("map/contacts")
+    return logged
+
+
+def _log_geo(d: ViewData, harbour: HarbourMap | None, slow: np.ndarray) -> list[str]:
+    """The same map on real tiles (a MapView): land, plan, track, goal and the vessel over time as
+    latitude/longitude, from NED at the map's geodetic origin (pymap3d). Needs the map: without it
+    the frame's origin is unknown."""
+    if harbour is None or (d.pose is None and d.plan is None):
+        return []
+    import pymap3d
+
+    lat0, lon0 = harbour.origin
+
+    def lat_lon(north, east) -> np.ndarray:
+        lat, lon, _ = pymap3d.ned2geodetic(np.asarray(north), np.asarray(east), 0.0, lat0, lon0, 0.0)
+        return np.c_[lat, lon]
+
+    logged = []
+    points = np.hstack([p[:2] for p in (d.pose, d.ref, d.plan) if p is not None])
+    lo, hi = points.min(axis=1) - 60.0, points.max(axis=1) + 60.0
+    from shapely.geometry import box
+
+    area = box(lo[0], lo[1], hi[0], hi[1])
+    rings = []
+    for poly in harbour.polygons_near(area, 0.0):
+        part = poly.shape.intersection(area.buffer(100.0))
+        for g in getattr(part, "geoms", [part]):
+            if g.geom_type == "Polygon":
+                ring = np.asarray(g.exterior.coords)
+                rings.append(lat_lon(ring[:, 0], ring[:, 1]))
+    if rings:
+        rr.log(
+            "geo/land",
+            rr.GeoLineStrings(lat_lon=rings, colors=[TAN], radii=rr.Radius.ui_points(1.5)),
+            static=True,
+        )
+        logged.append("geo/land")
+    for entity, poses, colour in (("geo/plan", d.plan, RED), ("geo/track", d.pose, BLUE)):
+        if poses is not None:
+            rr.log(
+                entity,
+                rr.GeoLineStrings(
+                    lat_lon=[lat_lon(poses[0], poses[1])], colors=[colour], radii=rr.Radius.ui_points(2.0)
+                ),
+                static=True,
+            )
+            logged.append(entity)
+    if d.waypoint is not None:
+        rr.log(
+            "geo/goal",
+            rr.GeoPoints(
+                lat_lon=lat_lon([d.waypoint[0]], [d.waypoint[1]]),
+                colors=[GREEN],
+                radii=rr.Radius.ui_points(6.0),
+            ),
+            static=True,
+        )
+        logged.append("geo/goal")
+    if d.pose is not None:
+        rr.send_columns(
+            "geo/vessel",
+            indexes=_time_columns(d, slow),
+            columns=rr.GeoPoints.columns(
+                positions=lat_lon(d.pose[0, slow], d.pose[1, slow]),
+                colors=[BLUE] * len(slow),
+                radii=[rr.Radius.ui_points(5.0)] * len(slow),
+            ),
+        )
+        logged.append("geo/vessel")
     return logged
 
 
@@ -347,7 +418,11 @@ def _log_series(d: ViewData) -> list[str]:
 def blueprint(d: ViewData) -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Tabs(
-            rrb.Spatial2DView(name="Map", origin="map"),
+            rrb.Horizontal(
+                rrb.Spatial2DView(name="Map (NED)", origin="map"),
+                rrb.MapView(name="Map (tiles)", origin="geo", zoom=16.0),
+                name="Map",
+            ),
             rrb.Horizontal(
                 rrb.Spatial2DView(name="Reference monitor (NED)", origin="monitor/ned"),
                 rrb.Spatial2DView(name="Reference monitor (body)", origin="monitor/body"),
@@ -382,7 +457,9 @@ def record(
     d: ViewData, params, harbour, obstacles, rrd: Path | None = None, spawn: bool = False, port: int = 9876
 ) -> list[str]:
     """Log the views into an .rrd file and/or a viewer spawned on 127.0.0.1."""
-    rec = rr.RecordingStream("ferry-dock", recording_id=d.name)
+    # one recording per source file: two views of s2.mcap from different folders do not merge
+    recording = f"{d.name}-{d.source_sha256[:12]}" if d.source_sha256 else d.name
+    rec = rr.RecordingStream("ferry-dock", recording_id=recording)
     with rec:
         if spawn:
             spawn_viewer(port)
@@ -444,6 +521,7 @@ def from_trajectory(loaded, params: VesselParams, name: str) -> ViewData:
         plan_t=t,
         astar=astar,
         missing=["measured pose (a plan shows the planned one)", "electrical power"],
+        source_sha256=getattr(loaded, "sha256", ""),
     )
 
 
@@ -477,6 +555,7 @@ def from_analysis(a, params: VesselParams, name: str) -> ViewData:
         wall_start_ns=int(a.run["start_ns"]) if a.run.get("start_ns") is not None else None,
         missing=missing,
         contacts=list(a.contacts),
+        source_sha256=str(a.run.get("sha256") or ""),
     )
 
 

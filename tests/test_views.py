@@ -158,3 +158,32 @@ def test_rrd_options_on_plan_simulate_and_analyze(run_cli, s1_traj_file, tmp_pat
         assert rows_per_entity(tmp_path / name)["/map/vessel"] > 0
     code, _, err = run_cli("view", s1_traj_file)
     assert code == 2 and "--rrd" in err
+
+
+def test_the_rrd_holds_the_map_view_on_tiles_and_one_recording_per_log(run_cli, tmp_path):
+    """Track, plan land and goal as latitude/longitude (a MapView beside the local map), near the
+    bundled map's geodetic origin; two logs of the same name in different folders get different
+    recording ids (from the log's hash), so a viewer never merges them."""
+    from planner_service import DEFAULT_MAP
+    from planner_service.maps import load_map
+
+    lat0, lon0 = load_map(DEFAULT_MAP).origin
+    logs = []
+    for folder, offset in (("a", 1.5), ("b", 0.5)):
+        (tmp_path / folder).mkdir()
+        logs.append(
+            write_mcap(tmp_path / folder / "s2.mcap", synthetic_log(offset_m=offset), META)
+            and tmp_path / folder / "s2.mcap"
+        )
+    rrds = []
+    for k, log in enumerate(logs):
+        rrds.append(tmp_path / f"v{k}.rrd")
+        code, _, err = run_cli("view", log, "--rrd", rrds[-1])
+        assert code == 0, err
+    rows = rows_per_entity(rrds[0])
+    assert {"/geo/land", "/geo/track", "/geo/goal", "/geo/vessel"} <= set(rows)
+    track = next(ch for ch in rc.RrdReader(rrds[0]).store().stream() if ch.entity_path == "/geo/track")
+    lat, lon = track.to_record_batch().column("GeoLineStrings:line_strings").to_pylist()[0][0][0]
+    assert abs(lat - lat0) < 0.02 and abs(lon - lon0) < 0.05  # the harbour, not (0, 0)
+    ids = [rc.RrdReader(p).recordings()[0].recording_id for p in rrds]
+    assert ids[0] != ids[1] and all(i.startswith("s2.mcap-") for i in ids)
