@@ -114,24 +114,30 @@ def is_recording(folder: Path) -> bool:
 def expand_logs(paths: list[Path], recursive: bool = False) -> list[Path]:
     """The recordings behind command-line paths: a file is one log; a folder that is one recording
     (is_recording) is one log; any other folder contributes each log file and each recording folder
-    in it (and, with `recursive`, those of its subfolders). Order: as given, then by name."""
+    in it (and, with `recursive`, those of its subfolders, at any depth). Order: as given, then by
+    name. A folder that yields none is an InputError ("no logs found")."""
     out: list[Path] = []
     for path in paths:
         if not path.is_dir() or is_recording(path):
             out.append(path)
             continue
-        found = [p for p in sorted(path.iterdir()) if p.is_file() and sniff(p) != "unknown"]
-        found += [p for p in sorted(path.iterdir()) if p.is_dir() and is_recording(p)]
-        if recursive:
-            deeper = [p for p in sorted(path.iterdir()) if p.is_dir() and not is_recording(p)]
-            found += expand_logs(deeper, recursive=True)
+        found = _logs_in(path, recursive)
         if not found:
             raise InputError(
-                f"{path}: a folder without any log or recording"
-                + ("" if recursive else " (--recursive looks in its subfolders)")
+                f"{path}: no logs found"
+                + (" in it or its subfolders" if recursive else " (--recursive looks in its subfolders)")
             )
-        out += sorted(found)
+        out += found
     return out
+
+
+def _logs_in(folder: Path, recursive: bool) -> list[Path]:
+    found = [p for p in sorted(folder.iterdir()) if p.is_file() and sniff(p) != "unknown"]
+    found += [p for p in sorted(folder.iterdir()) if p.is_dir() and is_recording(p)]
+    if recursive:
+        for sub in sorted(p for p in folder.iterdir() if p.is_dir() and not is_recording(p)):
+            found += _logs_in(sub, recursive=True)
+    return sorted(found)
 
 
 def locate(path: Path) -> tuple[str, list[Path]]:

@@ -64,6 +64,23 @@ def test_recordings_in_subfolders_and_the_recursive_flag(run_cli, tmp_path):
     assert names == ["s1-ocp.mcap", "s1-trf.mcap", "talker"]
 
 
+def test_recursive_skips_empty_subfolders_and_a_tree_without_logs_is_exit_2(tmp_path):
+    from analytics.reader import expand_logs
+    from sim.errors import InputError
+
+    tree = tmp_path / "trials"
+    (tree / "day1" / "empty").mkdir(parents=True)
+    (tree / "day2" / "deeper").mkdir(parents=True)
+    (tree / "notes.txt").write_text("not a log")
+    shutil.copy(GOLDEN / "s1-ocp.mcap", tree / "day2" / "deeper" / "a.mcap")
+    shutil.copy(GOLDEN / "s1-trf.mcap", tree / "day2" / "deeper" / "b.mcap")  # two logs: not one recording
+    assert [p.name for p in expand_logs([tree], recursive=True)] == ["a.mcap", "b.mcap"]
+    with pytest.raises(InputError, match="no logs found"):
+        expand_logs([tree / "day1"], recursive=True)
+    with pytest.raises(InputError, match="no logs found"):
+        expand_logs([tree])  # without --recursive the day folders are not looked into
+
+
 def test_a_plain_folder_of_two_logs_is_never_read_as_one_recording(tmp_path):
     from analytics.reader import LogReader, is_recording
 

@@ -89,7 +89,7 @@ def test_not_a_log_and_empty_logs(run_cli, tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
     code, _, err = run_cli("analyze", empty, "--db", tmp_path / "x.duckdb")
-    assert code == 2 and "a folder without any log or recording" in err
+    assert code == 2 and "no logs found" in err
     from mcap.writer import Writer
 
     nothing = tmp_path / "nothing.mcap"
