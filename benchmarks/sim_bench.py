@@ -77,9 +77,11 @@ def main() -> None:
     )
     print(f"| stage | wall [s] (median of {args.runs}) | real-time factor |")
     print("|---|---|---|")
-    print(f"| closed loop (100 Hz physics, 10 Hz DP) | {sim_m:.3f} | {simulated / sim_m:.0f}x |")
     print(
-        f"| + MCAP log (zstd, indexed) | {sim_m + mcap_m:.3f} | {simulated / (sim_m + mcap_m):.0f}x (target >= 200x) |"
+        f"| closed loop (100 Hz physics, 10 Hz DP) | {sim_m:.3f} | {simulated / sim_m:.0f}x (target >= 2000x) |"
+    )
+    print(
+        f"| + MCAP log (zstd, indexed) | {sim_m + mcap_m:.3f} | {simulated / (sim_m + mcap_m):.0f}x (target >= 1000x) |"
     )
     print(
         f"| + ROS 1 bag log instead (1 run) | {sim_m + bag_s[0]:.3f} | {simulated / (sim_m + bag_s[0]):.0f}x |"

@@ -31,6 +31,8 @@ from sim.errors import InputError
 from sim.fastcall import FastFunction, compiled
 from sim.vessel import VesselParams
 
+_COMPILED: dict = {}  # (vessel, weights) -> the compiled allocation function
+
 
 @dataclass(frozen=True)
 class AllocationWeights:
@@ -66,88 +68,100 @@ class NscaAllocator:
         self.k_fwd = np.array([t.k_forward for t in params.thrusters])
         self.k_rev = np.array([t.k_reverse for t in params.thrusters])
         self.previous = self.home.copy()
-        self._candidates = self._build_candidates()
-        self._unit = np.linspace(0.0, 1.0, self.w.grid)
-
-    def _lateral(self, Y: float, N: float) -> tuple[float, float, bool]:
-        L, f1, f2 = self.L, self.fmax[0], self.fmax[1]
-        fy = lambda y, n: ((n + L * y) / (2 * L), -(n - L * y) / (2 * L))  # noqa: E731 (2.26)-(2.27)
-        a, b = fy(Y, N)
-        if abs(a) <= f1 and abs(b) <= f2:
-            return a, b, False
-        # keep N, cut Y towards zero until both lateral forces fit
-        n_half = N / (2 * L)
-        if abs(n_half) <= min(f1, f2):
-            hi = min(f1 - n_half, f2 + n_half) if Y > 0 else min(f1 + n_half, f2 - n_half)
-            y_half = np.sign(Y) * min(abs(Y) / 2, max(hi, 0.0))
-            return n_half + y_half, -n_half + y_half, True
-        n_half = np.sign(N) * min(f1, f2)
-        return n_half, -n_half, True
+        key = (params, weights)
+        if key not in _COMPILED:  # build and compile once per vessel and weights (by value)
+            _COMPILED[key] = self._build()
+        self._fused = FastFunction(_COMPILED[key])
 
     def allocate(self, tau, azimuth_now=None) -> Allocation:
         """Allocate tau = [X, Y, N]. `azimuth_now` (the measured angles) is what turning is counted
         from; without it, the previous command is."""
         if azimuth_now is not None:
             self.previous = np.asarray(azimuth_now, dtype=float).copy()
-        X, Y, N = (float(v) for v in tau)
-        f1y, f2y, saturated = self._lateral(Y, N)
-        s = np.sqrt(np.maximum(self.fmax**2 - np.array([f1y, f2y]) ** 2, 0.0))
-        lo, hi = max(-s[0], X - s[1]), min(s[0], X + s[1])
-        if lo > hi:  # X beyond what the discs allow: the closest achievable surge force
-            saturated = True
-            x_ach = np.clip(X, -(s[0] + s[1]), s[0] + s[1])
-            lo = hi = float(np.clip(x_ach - s[1] if X > 0 else x_ach + s[1], -s[0], s[0]))
-            X = x_ach
-        f1x, az, thrust = self._minimise(X, f1y, f2y, lo, hi)
-        fx = np.array([f1x, X - f1x])
-        fy = np.array([f1y, f2y])
-        k = np.where(thrust >= 0.0, self.k_fwd, self.k_rev)
-        rpm = np.sign(thrust) * np.sqrt(np.abs(thrust) / k)
+        fx, fy, rpm, az, tau_ach, saturated = self._fused(np.asarray(tau, dtype=float), self.previous)
         self.previous = az.copy()
-        tau_ach = np.array([fx.sum(), fy.sum(), self.L * (fy[0] - fy[1])])
-        return Allocation(np.stack([fx, fy], axis=1), rpm, az, tau_ach, saturated)
+        return Allocation(
+            np.stack([fx, fy], axis=1), rpm.copy(), az.copy(), tau_ach.copy(), bool(saturated[0])
+        )
 
-    def _build_candidates(self) -> FastFunction:
-        """CasADi function: for G candidate values of F1x, the cost J and each thruster's azimuth
-        and signed thrust, given q = [X, F1y, F2y, previous angles...]. Vectorised elementwise SX."""
-        G = self.w.grid
-        f1x = ca.SX.sym("f1x", G)
-        q = ca.SX.sym("q", 5)
-        X, fys, prev = q[0], (q[1], q[2]), (q[3], q[4])
-        wrap = lambda a: ca.atan2(ca.sin(a), ca.cos(a))  # noqa: E731
-        J = ca.SX.zeros(G)
-        az, thrust = [], []
+    def _build(self) -> ca.Function:
+        """The whole allocation as one compiled CasADi function of (tau, previous azimuths), so a
+        control tick makes one call (it made two, with the grid search in numpy between them).
+
+        Lateral forces from Y and N (2.26)-(2.27), N kept first and Y cut when they do not fit; the
+        surge split F1x bounded by both discs (X clipped to what they allow); then a bounded scalar
+        minimisation over F1x of sum |F_i|^1.5 + turning + distance from home: a grid, then a finer
+        grid around its best point (the first minimum, as numpy's argmin)."""
+        G, L = self.w.grid, self.L
+        f1, f2 = (float(v) for v in self.fmax)
+        tau, prev = ca.SX.sym("tau", 3), ca.SX.sym("prev", 2)
+        X, Y, N = tau[0], tau[1], tau[2]
+        # --- lateral forces (thesis 2.26-2.27), saturation keeps N and cuts Y
+        a, b = (N + L * Y) / (2 * L), -(N - L * Y) / (2 * L)
+        fits = ca.logic_and(ca.fabs(a) <= f1, ca.fabs(b) <= f2)
+        n_half = N / (2 * L)
+        hi_y = ca.if_else(Y > 0, ca.fmin(f1 - n_half, f2 + n_half), ca.fmin(f1 + n_half, f2 - n_half))
+        y_half = ca.sign(Y) * ca.fmin(ca.fabs(Y) / 2, ca.fmax(hi_y, 0.0))
+        keep_n = ca.fabs(n_half) <= min(f1, f2)
+        n_cap = ca.sign(N) * min(f1, f2)
+        f1y = ca.if_else(fits, a, ca.if_else(keep_n, n_half + y_half, n_cap))
+        f2y = ca.if_else(fits, b, ca.if_else(keep_n, -n_half + y_half, -n_cap))
+        # --- surge: F1x within both discs; X clipped to what they allow
+        s1 = ca.sqrt(ca.fmax(f1**2 - f1y**2, 0.0))
+        s2 = ca.sqrt(ca.fmax(f2**2 - f2y**2, 0.0))
+        lo, hi = ca.fmax(-s1, X - s2), ca.fmin(s1, X + s2)
+        beyond = lo > hi
+        x_ach = ca.fmin(ca.fmax(X, -(s1 + s2)), s1 + s2)
+        pinned = ca.fmin(ca.fmax(ca.if_else(X > 0, x_ach - s2, x_ach + s2), -s1), s1)
+        lo, hi = ca.if_else(beyond, pinned, lo), ca.if_else(beyond, pinned, hi)
+        X = ca.if_else(beyond, x_ach, X)
+        saturated = ca.logic_or(ca.logic_not(fits), beyond)
+        # --- the split F1x: a grid, then a finer grid around the best point
+        unit = ca.DM(np.linspace(0.0, 1.0, G))
+        grid = lo + (hi - lo) * unit
+        J, _, _ = self._candidates(grid, X, (f1y, f2y), prev)
+        best = _first_argmin_weights(J)
+        step = (hi - lo) / (G - 1)
+        centre = ca.dot(best, grid)
+        a_f, b_f = ca.fmax(lo, centre - step), ca.fmin(hi, centre + step)
+        fine = a_f + (b_f - a_f) * unit
+        J, az, thrust = self._candidates(fine, X, (f1y, f2y), prev)
+        best = _first_argmin_weights(J)
+        f1x = ca.dot(best, fine)
+        az = ca.vertcat(*(ca.dot(best, a_i) for a_i in az))
+        thrust = ca.vertcat(*(ca.dot(best, t_i) for t_i in thrust))
+        k = ca.if_else(thrust >= 0.0, ca.DM(self.k_fwd), ca.DM(self.k_rev))
+        rpm = ca.sign(thrust) * ca.sqrt(ca.fabs(thrust) / k)
+        fx, fy = ca.vertcat(f1x, X - f1x), ca.vertcat(f1y, f2y)
+        tau_ach = ca.vertcat(fx[0] + fx[1], fy[0] + fy[1], L * (fy[0] - fy[1]))
+        fn = ca.Function("nsca", [tau, prev], [fx, fy, rpm, az, tau_ach, saturated], {"cse": True})
+        return compiled(fn)
+
+    def _candidates(self, f1x, X, fys, prev):
+        """For a vector of F1x values: the cost J and each thruster's azimuth and signed thrust."""
+        # to [-pi, pi) by arithmetic: atan2(sin, cos) here was most of the allocation's cost
+        wrap = lambda a: a - 2.0 * np.pi * ca.floor((a + np.pi) / (2.0 * np.pi))  # noqa: E731
+        J, az, thrust = 0.0, [], []
         for i, fx in enumerate((f1x, X - f1x)):
-            fy = fys[i] * ca.SX.ones(G)
+            fy = fys[i] * ca.DM.ones(f1x.shape[0])
             mag = ca.sqrt(fx**2 + fy**2)
             turn_fwd = wrap(ca.atan2(fy, fx) - prev[i])
             turn_rev = wrap(turn_fwd + np.pi)
             use_rev = ca.logic_and(mag <= self.rev_max[i], ca.fabs(turn_rev) < ca.fabs(turn_fwd))
             turn = ca.if_else(mag < 1e-6, 0.0, ca.if_else(use_rev, turn_rev, turn_fwd))
             a = wrap(prev[i] + turn)
-            J += mag**1.5 + self.w.turn * turn**2 + self.w.home * wrap(a - self.home[i]) ** 2
+            J = J + mag * ca.sqrt(mag) + self.w.turn * turn**2 + self.w.home * wrap(a - self.home[i]) ** 2
             az.append(a)
             thrust.append(ca.if_else(use_rev, -mag, mag))
-        fn = ca.Function(
-            "nsca_candidates", [f1x, q], [J, ca.horzcat(*az).T, ca.horzcat(*thrust).T], {"cse": True}
-        )
-        return FastFunction(compiled(fn))
+        return J, az, thrust
 
-    def _evaluate(self, X, f1y, f2y, f1x: np.ndarray):
-        q = np.array([X, f1y, f2y, self.previous[0], self.previous[1]])
-        J, az, thrust = self._candidates(f1x, q)
-        G = self.w.grid
-        return J, az.reshape(G, 2).T, thrust.reshape(G, 2).T
 
-    def _minimise(self, X, f1y, f2y, lo: float, hi: float):
-        """Bounded scalar minimisation over F1x in [lo, hi]: a grid, then a finer grid around the best.
-        Returns (F1x, azimuths, signed thrusts) at the minimum."""
-        grid = lo + (hi - lo) * self._unit
-        J, _, _ = self._evaluate(X, f1y, f2y, grid)
-        k = int(np.argmin(J))
-        step = (hi - lo) / (self.w.grid - 1)
-        a, b = max(lo, grid[k] - step), min(hi, grid[k] + step)
-        fine = a + (b - a) * self._unit
-        J, az, thrust = self._evaluate(X, f1y, f2y, fine)
-        k = int(np.argmin(J))
-        return float(fine[k]), az[:, k].copy(), thrust[:, k].copy()
+def _first_argmin_weights(J):
+    """One-hot weights of the first minimum of the SX vector J (numpy's argmin, as arithmetic)."""
+    lowest = ca.mmin(J)
+    taken, weights = 0.0, []
+    for i in range(J.shape[0]):
+        w = ca.if_else(ca.logic_and(J[i] == lowest, taken == 0.0), 1.0, 0.0)
+        weights.append(w)
+        taken = taken + w
+    return ca.vertcat(*weights)

@@ -61,31 +61,41 @@ class DpController:
         self.ki = np.array(self.gains.ki)
         self.kd = np.array(self.gains.kd)
         self.limit = np.array(self.gains.integral_limit)
-        self.integral = np.zeros(3)  # int(eta_err) dt, NED
-        self._int_max = self.limit / self.ki
+        self.integral = [0.0, 0.0, 0.0]  # int(eta_err) dt, NED
+        self._int_max = (self.limit / self.ki).tolist()
+        self._kp, self._ki, self._kd = self.kp.tolist(), self.ki.tolist(), self.kd.tolist()
         self.wind_measured = np.zeros(3)  # lagged measured wind load (feedforward="anemometer")
 
     def integral_term(self) -> np.ndarray:
-        return self.ki * self.integral
+        return self.ki * np.array(self.integral)
 
     def update(
         self, state: np.ndarray, ref: Reference, dt: float, wind_load: np.ndarray | None = None
     ) -> np.ndarray:
         """tau for this control period; `wind_load` is the wind's load now (what an anemometer and the
         wind model give; used by feedforward="anemometer" only)."""
-        # scalar arithmetic on purpose: this runs at 10 Hz in every simulated second
-        n, e, psi, u, v, r = (float(a) for a in state)
+        # Python floats on purpose: this runs at 10 Hz in every simulated second, and small numpy
+        # arrays cost more to make than the arithmetic they hold
+        n, e, psi, u, v, r = state.tolist()
         c, s = math.cos(psi), math.sin(psi)
-        err = np.array([n - ref.pose[0], e - ref.pose[1], math.remainder(psi - ref.pose[2], 2 * math.pi)])
-        err_dot = np.array([c * u - s * v, s * u + c * v, r]) - ref.velocity
+        (pn_ref, pe_ref, psi_ref), (vn, ve, rd), (an, ae, rdot) = (
+            ref.pose.tolist(),
+            ref.velocity.tolist(),
+            ref.acceleration.tolist(),
+        )
+        err = (n - pn_ref, e - pe_ref, math.remainder(psi - psi_ref, 2 * math.pi))
+        err_dot = (c * u - s * v - vn, s * u + c * v - ve, r - rd)
         # integrate with anti-windup: the contribution K_i * integral stays within the limit
-        self.integral = np.clip(self.integral + err * dt, -self._int_max, self._int_max)
-        pn, pe, pr = self.kp * err + self.ki * self.integral + self.kd * err_dot
+        self.integral = [
+            min(max(i + x * dt, -lim), lim) for i, x, lim in zip(self.integral, err, self._int_max)
+        ]
+        pn, pe, pr = (
+            kp * x + ki * i + kd * xd
+            for kp, ki, kd, x, i, xd in zip(self._kp, self._ki, self._kd, err, self.integral, err_dot)
+        )
         tau_fb = np.array([-(c * pn + s * pe), -(-s * pn + c * pe), -pr])
         # feed-forward at the reference heading, in the body frame
-        cd, sd = math.cos(ref.pose[2]), math.sin(ref.pose[2])
-        vn, ve, rd = (float(a) for a in ref.velocity)
-        an, ae, rdot = (float(a) for a in ref.acceleration)
+        cd, sd = math.cos(psi_ref), math.sin(psi_ref)
         u_d, v_d = cd * vn + sd * ve, -sd * vn + cd * ve
         udot_d = cd * an + sd * ae + rd * v_d  # d/dt (R^T v) = R^T a + r [v_b, -u_b]
         vdot_d = -sd * an + cd * ae - rd * u_d
@@ -94,7 +104,7 @@ class DpController:
             tau_ff = np.array(
                 required_force(
                     self.params,
-                    ref.pose[2],
+                    psi_ref,
                     (u_d, v_d, rd),
                     (udot_d, vdot_d, rdot),
                     current_ned=f.current_ned(),
@@ -104,7 +114,7 @@ class DpController:
                 self.wind_measured += (dt / (ANEMOMETER_LAG_S + dt)) * (wind_load - self.wind_measured)
                 tau_ff -= self.wind_measured
             elif f.wind.speed_mps > 0.0:
-                tau_ff -= np.array(f.load(ref.pose[2], u_d, v_d))
+                tau_ff -= np.array(f.load(psi_ref, u_d, v_d))
             return tau_ff + tau_fb
         M = self.params.M
         dx, dy, dn = damping_force(self.params, u_d, v_d, rd)

@@ -43,27 +43,23 @@ class MotorSensors:
         self.rng = rng
         self.k_power = np.array([t.k_power for t in params.thrusters])
 
-    def true_values(self, rpm: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        """(bus voltage, per-drive current, per-drive electrical power) for propeller speeds."""
+    def measure_all(self, rpm: np.ndarray):
+        """Noisy per-drive (voltage, current, power), each (m, K), for the speeds of K log ticks
+        ((m, K)), with occasional wild points and NaNs. Vectorised over the ticks: the sensors feed
+        nothing back into the loop, so the simulator measures once, after the run."""
+        rpm = np.asarray(rpm, dtype=float)
+        m, K = rpm.shape
         p = self.params
-        shaft = self.k_power * np.abs(rpm) ** 3  # Thruster.mechanical_power, for all at once
-        p_elec = shaft / p.drive_efficiency + self.cfg.idle_power_w
+        p_elec = (self.k_power[:, None] * np.abs(rpm) ** 3) / p.drive_efficiency + self.cfg.idle_power_w
         v0, r = p.nominal_voltage_v, p.internal_resistance_ohm
-        disc = max(v0**2 - 4.0 * r * float(p_elec.sum()), 0.0)
-        volts = 0.5 * (v0 + np.sqrt(disc))
-        return volts, p_elec / volts, p_elec
-
-    def measure(self, rpm: np.ndarray):
-        """Noisy per-drive (voltage, current, power) with occasional wild points and NaNs."""
-        volts, amps, power = self.true_values(rpm)
-        m = len(amps)
-        noise = self.rng.standard_normal(2 * m)
-        v = volts + self.cfg.voltage_noise_v * noise[:m]
-        i = amps + self.cfg.current_noise_a * noise[m:]
+        volts = 0.5 * (v0 + np.sqrt(np.maximum(v0**2 - 4.0 * r * p_elec.sum(axis=0), 0.0)))
+        noise = self.rng.standard_normal((2, m, K))
+        v = volts[None, :] + self.cfg.voltage_noise_v * noise[0]
+        i = p_elec / volts[None, :] + self.cfg.current_noise_a * noise[1]
         if self.cfg.enabled_faults:
-            u = self.rng.random((4, m))  # wild?, which wild value, NaN? (voltage, current)
+            u = self.rng.random((4, m, K))  # wild?, which wild value, NaN? (voltage, current)
             for arr, wild, (a, b) in ((v, WILD_VOLTS, (0, 1)), (i, WILD_AMPS, (2, 3))):
                 hit = u[a] < self.cfg.wild_rate
                 arr[hit] = wild[(u[b][hit] * len(wild) / self.cfg.wild_rate).astype(int) % len(wild)]
                 arr[u[b] > 1.0 - self.cfg.nan_rate] = np.nan
-        return v, i, power
+        return v, i, p_elec

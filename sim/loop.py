@@ -7,6 +7,7 @@ sensor faults draw from separate generators spawned from the seed.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,9 +18,9 @@ from sim.controller import FEEDFORWARDS, DpController, DpGains
 from sim.electrical import ElectricalConfig, MotorSensors, mech_power_index
 from sim.environment import CurrentConfig, Forecast, Wind, WindConfig
 from sim.errors import InputError
-from sim.fastcall import FastFunction, compiled
+from sim.fastcall import FastFunction
 from sim.physics import build_plant
-from sim.publisher import TrajectoryPublisher
+from sim.publisher import Reference, TrajectoryPublisher
 from sim.vessel import VesselParams, wrap_angle
 
 SEA_TRIAL_EPOCH_NS = 1_592_222_400 * 10**9  # 2020-06-15T12:00:00Z: the simulated clock's start
@@ -112,6 +113,23 @@ class SimLog:
         }
 
 
+def row_fields(m: int) -> list[tuple[str, int]]:
+    """(SimLog field, width) in the order of a log tick's flat row; z = [state (6), rpm (m), azimuth (m)]."""
+    return [
+        ("t", 1),
+        ("state", 6),
+        ("rpm", m),
+        ("azimuth", m),
+        ("ref_pose", 3),
+        ("ref_vel", 3),
+        ("ref_acc", 3),
+        ("tau", 3),
+        ("rpm_cmd", m),
+        ("azimuth_cmd", m),
+        ("wind_load", 3),
+    ]
+
+
 class ClosedLoop:
     """The closed loop as an object, for drivers that change the trajectory on the way (an MPC).
 
@@ -136,10 +154,8 @@ class ClosedLoop:
         self.m = m = params.n_thrusters
         self.dt = 1.0 / cfg.control_hz
         self.substeps = int(round(cfg.physics_hz / cfg.control_hz))
-        self.plant = FastFunction(compiled(build_plant(params, self.dt, self.substeps)))
-        self.plant_step = (
-            FastFunction(compiled(build_plant(params, self.dt / self.substeps, 1))) if land else None
-        )
+        self.plant = FastFunction(build_plant(params, self.dt, self.substeps))
+        self.plant_step = FastFunction(build_plant(params, self.dt / self.substeps, 1)) if land else None
         self.contact = ContactRecorder()
         # a lower bound on the hull's clearance now: the contact checks skip ticks while it exceeds the reach
         self.safe_distance = 0.0
@@ -148,14 +164,12 @@ class ClosedLoop:
         self.allocator = NscaAllocator(params, cfg.allocation)
         wind_rng, sensor_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(2))
         self.wind = Wind(cfg.wind, wind_rng, self.dt)
-        self.sensors = MotorSensors(params, cfg.electrical, sensor_rng)
+        self.sensor_rng = sensor_rng
         self.current = cfg.current.ned
         self.z = np.r_[x_plan[:, 0], np.zeros(m), np.radians([t.home_azimuth_deg for t in params.thrusters])]
         self.log_every = int(round(cfg.control_hz / cfg.log_hz))
         self.k = 0
-        self.rows: dict[str, list] = {
-            k: [] for k in SimLog.__dataclass_fields__ if k not in SimLog.NOT_SAMPLED
-        }
+        self.rows: list[np.ndarray] = []  # one flat row per log tick, split into columns by log()
         self.set_trajectory(t_plan, x_plan)
 
     @property
@@ -174,31 +188,33 @@ class ClosedLoop:
     def run_until(self, t_end: float, progress=None) -> None:
         m, z = self.m, self.z
         n_end = int(round(t_end / self.dt))
+        k0 = self.k  # the references of the whole segment at once (one vectorised sample)
+        poses, vels, accs = self.publisher.sample(np.arange(k0, max(n_end, k0) + 1) * self.dt)
         while True:
             k, t = self.k, self.k * self.dt
-            ref = self.publisher(t)
+            j = k - k0
+            ref = Reference(poses[:, j], vels[:, j], accs[:, j])
             tau_env = self.wind.load(z[:6])
             tau = self.controller.update(z[:6], ref, self.dt, tau_env)
             alloc = self.allocator.allocate(tau, azimuth_now=z[6 + m :])
-            if k % self.log_every == 0 and (not self.rows["t"] or self.rows["t"][-1] < t):
-                v, i, p = self.sensors.measure(z[6 : 6 + m])
-                for key, val in (
-                    ("t", t),
-                    ("state", z[:6].copy()),
-                    ("ref_pose", ref.pose),
-                    ("ref_vel", ref.velocity),
-                    ("ref_acc", ref.acceleration),
-                    ("tau", tau),
-                    ("rpm", z[6 : 6 + m].copy()),
-                    ("azimuth", z[6 + m :].copy()),
-                    ("rpm_cmd", alloc.rpm),
-                    ("azimuth_cmd", alloc.azimuth),
-                    ("voltage", v),
-                    ("current", i),
-                    ("power", p),
-                    ("wind_load", tau_env),
-                ):
-                    self.rows[key].append(val)
+            if k % self.log_every == 0 and (not self.rows or self.rows[-1][0] < t):
+                # t, state (6), ref pose/vel/acc (3 each), tau (3), rpm, azimuth, their commands (m each),
+                # wind load (3): the layout ROW_FIELDS names
+                self.rows.append(
+                    np.concatenate(
+                        (
+                            (t,),
+                            z,
+                            ref.pose,
+                            ref.velocity,
+                            ref.acceleration,
+                            tau,
+                            alloc.rpm,
+                            alloc.azimuth,
+                            tau_env,
+                        )
+                    )
+                )
                 if progress and k % 100 == 0:
                     progress(k / max(n_end, 1))
                 if self.observer:
@@ -230,7 +246,15 @@ class ClosedLoop:
         return z
 
     def log(self) -> SimLog:
-        arrays = {key: (np.array(val) if key == "t" else np.array(val).T) for key, val in self.rows.items()}
+        table = np.array(self.rows).T
+        arrays, at = {}, 0
+        for key, width in row_fields(self.m):
+            arrays[key] = table[at] if key == "t" else table[at : at + width]
+            at += width
+        # the motor sensors feed nothing back: measured once for every log tick, from a copy of
+        # their generator (log() twice gives the same log)
+        sensors = MotorSensors(self.params, self.cfg.electrical, copy.deepcopy(self.sensor_rng))
+        arrays["voltage"], arrays["current"], arrays["power"] = sensors.measure_all(arrays["rpm"])
         clearance = self.land.min_clearance(arrays["state"]) if self.land is not None else None
         if self.contact.events:
             clearance = 0.0

@@ -13,6 +13,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from sim.fastcall import compiled
 from sim.vessel import VesselParams, dynamics, rk4_step, tau_from_forces
 
 
@@ -39,11 +40,12 @@ _PLANTS: dict = {}
 
 
 def build_plant(params: VesselParams, period_s: float, steps: int) -> ca.Function:
-    """Cached `make_plant`: building the function costs more than a short simulation."""
-    key = (id(params), round(period_s, 12), steps)
+    """`make_plant`, compiled (sim.fastcall), cached per vessel (by value: every load of the same
+    vessel file shares it) and step: building and compiling cost more than a short simulation."""
+    key = (params, round(period_s, 12), steps)
     if key not in _PLANTS:
-        _PLANTS[key] = (params, make_plant(params, period_s, steps))  # keep params alive with its key
-    return _PLANTS[key][1]
+        _PLANTS[key] = compiled(make_plant(params, period_s, steps))
+    return _PLANTS[key]
 
 
 def make_plant(params: VesselParams, period_s: float, steps: int) -> ca.Function:

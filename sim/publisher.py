@@ -33,11 +33,21 @@ class TrajectoryPublisher:
         self.end = float(self.t[-1])
 
     def __call__(self, t: float) -> Reference:
-        if t >= self.end:
-            return Reference(self.pose[:, -1].copy(), np.zeros(3), np.zeros(3))
-        t = max(t, float(self.t[0]))
-        k = min(int(np.searchsorted(self.t, t, side="right")) - 1, len(self.t) - 2)
+        pose, vel, acc = self.sample(np.array([float(t)]))
+        return Reference(pose[:, 0], vel[:, 0], acc[:, 0])
+
+    def sample(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(pose, velocity, acceleration), each (3, K), at K times at once (the loop samples a whole
+        segment before flying it): linear within an interval, held at rest after the end."""
+        times = np.asarray(times, dtype=float)
+        after = times >= self.end
+        t = np.maximum(times, float(self.t[0]))
+        k = np.minimum(np.searchsorted(self.t, t, side="right") - 1, len(self.t) - 2)
         w = (t - self.t[k]) / (self.t[k + 1] - self.t[k])
         pose = (1 - w) * self.pose[:, k] + w * self.pose[:, k + 1]
         vel = (1 - w) * self.vel[:, k] + w * self.vel[:, k + 1]
-        return Reference(pose, vel, self.acc[:, k].copy())
+        acc = self.acc[:, k].copy()
+        pose[:, after] = self.pose[:, -1:]
+        vel[:, after] = 0.0
+        acc[:, after] = 0.0
+        return pose, vel, acc
