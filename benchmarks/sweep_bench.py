@@ -20,8 +20,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from dock.sweep import SweepGrid, run_sweep  # noqa: E402
 
 THROUGHPUT_GRID = SweepGrid(
-    scenarios=("s1",), wind_mps=(2.0, 4.0, 6.0), wind_from_deg=(0.0, 90.0, 180.0, 270.0), seeds=2
-)  # 24 runs
+    scenarios=("s1",), wind_mps=(2.0, 4.0, 6.0), wind_from_deg=(0.0, 90.0, 180.0, 270.0), seeds=4
+)  # 48 runs
 HUNDRED = SweepGrid(
     scenarios=("s1",), wind_mps=(2.0, 4.0, 6.0, 8.0, 10.0), wind_from_deg=(0.0, 90.0, 180.0, 270.0), seeds=5
 )

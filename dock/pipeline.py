@@ -113,31 +113,31 @@ def fly(
     )
 
 
-def fly_trajectory_file(
-    trajectory: Path,
-    cfg: SimConfig,
-    *,
-    map_file: Path | None = None,
-    force_map: bool = False,
-    allow_unsafe: bool = False,
-    replan_every: float | None = None,
-    progress: Progress | None = None,
-    observer=None,
-) -> tuple[Flight, dict]:
-    """Read, re-verify and fly a trajectory file; returns the flight and its provenance record.
-    A plan that fails re-verification is refused (InputError) unless `allow_unsafe`."""
-    from planner_service.messages import options_from_msg
+@dataclass
+class CheckedPlan:
+    """A trajectory file read and re-verified against its map: all that flying it needs (a sweep
+    checks a plan once and flies it many times)."""
+
+    path: Path
+    trajectory: object  # planner_service.trajectory.LoadedTrajectory
+    harbour: object  # the land of the contact checks
+    forecast: object  # the weather it was planned for (the feed-forward's)
+    problems: list[str]  # why it should not fly (non-empty only with allow_unsafe)
+
+
+def check_trajectory_file(
+    trajectory: Path, map_file: Path | None = None, force_map: bool = False, allow_unsafe: bool = False
+) -> CheckedPlan:
+    """Read and re-verify a trajectory file, trusting nothing in it; a plan that fails is refused
+    (InputError) unless `allow_unsafe`, as is one planned for other thrusters."""
     from planner_service.trajectory import read_trajectory
 
     params = load_vessel()
     traj = read_trajectory(trajectory)
     msg = traj.message
-    method = msg.method or "ocp"
     harbour = resolve_map(msg, map_file, force_map, trajectory)
-    cfg = dataclasses.replace(cfg, forecast=plan_forecast(msg))
-    if replan_every is not None and method != "ocp":
-        raise InputError(f"--replan-every re-solves the OCP; {trajectory} was planned with {method!r}")
-    problems = reverify(params, harbour, traj, cfg.forecast)
+    forecast = plan_forecast(msg)
+    problems = reverify(params, harbour, traj, forecast)
     if problems and not allow_unsafe:
         kinds = ", ".join(dict.fromkeys(p.split(" ")[0] for p in problems))
         raise InputError(
@@ -150,10 +150,29 @@ def fly_trajectory_file(
             f"{trajectory}: planned for thrusters {planned}, the vessel has "
             f"{[t.name for t in params.thrusters]}"
         )
+    return CheckedPlan(Path(trajectory), traj, harbour, forecast, problems)
+
+
+def fly_checked(
+    plan: CheckedPlan,
+    cfg: SimConfig,
+    *,
+    replan_every: float | None = None,
+    progress: Progress | None = None,
+    observer=None,
+) -> tuple[Flight, dict]:
+    """Fly a checked plan (its forecast fed forward); the flight and its provenance record."""
+    from planner_service.messages import options_from_msg
+
+    traj, msg = plan.trajectory, plan.trajectory.message
+    method = msg.method or "ocp"
+    if replan_every is not None and method != "ocp":
+        raise InputError(f"--replan-every re-solves the OCP; {plan.path} was planned with {method!r}")
+    cfg = dataclasses.replace(cfg, forecast=plan.forecast)
     options = options_from_msg(msg.provenance.request.options) if replan_every is not None else None
     log = fly(
-        params,
-        harbour,
+        load_vessel(),
+        plan.harbour,
         traj.t,
         traj.x,
         traj.u,
@@ -169,18 +188,33 @@ def fly_trajectory_file(
         msg.provenance.scenario,
         method,
         {
-            "trajectory_file": str(trajectory),
+            "trajectory_file": str(plan.path),
             "trajectory_sha256": traj.sha256,
             "map_name": msg.provenance.map_name,
             "map_sha256": msg.provenance.map_sha256,
             "frame": msg.frame.name,
-            "contact_map_sha256": harbour.sha256 if harbour else "",
-            "forecast": cfg.forecast.describe(),
+            "contact_map_sha256": plan.harbour.sha256 if plan.harbour else "",
             "replan_every_s": str(replan_every or ""),
-            "unsafe_flown": json.dumps(problems),
+            "unsafe_flown": json.dumps(plan.problems),
         },
     )
-    return Flight(log, trajectory.name, problems=problems), record
+    return Flight(log, plan.path.name, problems=plan.problems), record
+
+
+def fly_trajectory_file(
+    trajectory: Path,
+    cfg: SimConfig,
+    *,
+    map_file: Path | None = None,
+    force_map: bool = False,
+    allow_unsafe: bool = False,
+    replan_every: float | None = None,
+    progress: Progress | None = None,
+    observer=None,
+) -> tuple[Flight, dict]:
+    """Read, re-verify and fly a trajectory file; returns the flight and its provenance record."""
+    plan = check_trajectory_file(trajectory, map_file, force_map, allow_unsafe)
+    return fly_checked(plan, cfg, replan_every=replan_every, progress=progress, observer=observer)
 
 
 def fly_mpc(scenario_path: Path, cfg: SimConfig, progress: Progress | None = None) -> tuple[Flight, dict]:

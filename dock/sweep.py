@@ -18,6 +18,7 @@ analyses (analytics), which only the app may all import (DESIGN §2).
 from __future__ import annotations
 
 import datetime as dt
+import functools
 import json
 import math
 import sys
@@ -290,18 +291,25 @@ def sim_config(task: Task):
 
 
 def _fly(task: Task, plan_path: str):
-    from dock.pipeline import fly_mpc, fly_trajectory_file, resolve_map
+    from dock.pipeline import fly_checked, fly_mpc
     from planner_service import SCENARIOS_DIR
     from planner_service.scenarios import load_checked
-    from planner_service.trajectory import read_trajectory
 
     cfg = sim_config(task)
     if task.plan.method == "mpc":
         flight, record = fly_mpc(SCENARIOS_DIR / f"{task.plan.scenario}.toml", cfg)
         return flight, record, load_checked(SCENARIOS_DIR / f"{task.plan.scenario}.toml")[1]
-    flight, record = fly_trajectory_file(Path(plan_path), cfg)
-    harbour = resolve_map(read_trajectory(Path(plan_path)).message, None, False, Path(plan_path))
-    return flight, record, harbour
+    plan = _checked_plan(plan_path)
+    flight, record = fly_checked(plan, cfg)
+    return flight, record, plan.harbour
+
+
+@functools.lru_cache(maxsize=64)
+def _checked_plan(plan_path: str):
+    """A plan read and re-verified once per worker process, then flown by every task that shares it."""
+    from dock.pipeline import check_trajectory_file
+
+    return check_trajectory_file(Path(plan_path))
 
 
 def _write_log(flight, record: dict, task: Task, out_dir: str) -> str:
