@@ -30,6 +30,7 @@ from pathlib import Path
 
 import typer
 
+from analytics.analyze import METRIC_KEYS
 from sim.errors import InputError
 from sim.provenance import provenance_record, sha256_bytes
 
@@ -37,19 +38,7 @@ DB_NAME = "sweep.duckdb"
 LOG_MODES = ("none", "failures", "all")
 FEEDFORWARDS = ("full", "thesis")
 METHODS = ("ocp", "trf", "app", "mpc")
-METRICS = (
-    "E_elec_kJ",
-    "E_mech",
-    "IAE",
-    "IAEW",
-    "DNO_min_m",
-    "clearance_min_m",
-    "C",
-    "AWT",
-    "contacts",
-    "impact_speed_max_mps",
-    "berthing_speed_mps",
-)
+METRICS = METRIC_KEYS  # every metric of analyze, one column each
 MAX_TASKS = 100_000  # a grid larger than this is refused (a typo in a list, not a campaign)
 SCHEDULER_TIMEOUT_S = 10.0
 
