@@ -106,6 +106,8 @@ def run_info(con, run_id: int) -> dict:
 
 def _interp(t_ns: np.ndarray, s, unwrap: bool = False) -> np.ndarray:
     v = np.unwrap(s.values) if unwrap else s.values
+    if s.t_ns is t_ns:  # already on this time base (the pose topic's own fields)
+        return v
     return np.interp(t_ns.astype(float), s.t_ns.astype(float), v)
 
 

@@ -55,6 +55,7 @@ def run_sql(con, sql: str, params=None) -> list:
     return con.execute(sql, params).fetchall() if params is not None else con.execute(sql).fetchall()
 
 
+DUCKDB_MEMORY_LIMIT = "128MB"
 DUCKDB_MAGIC = b"DUCK"  # at offset 8 of every DuckDB database file
 
 
@@ -73,6 +74,9 @@ def connect(db: str | Path, read_only: bool = False) -> duckdb.DuckDBPyConnectio
     except duckdb.Error as exc:
         raise InputError(f"{db}: cannot open the DuckDB database ({' '.join(str(exc).split())})") from None
     run_sql(con, "SET SESSION enable_progress_bar = false")  # its bar would go to stdout, into --json output
+    # DuckDB's buffer pool would otherwise grow towards 80 % of RAM while a big log is read; it
+    # spills to a temporary folder beside the database above this
+    run_sql(con, f"SET memory_limit = '{DUCKDB_MEMORY_LIMIT}'")
     if not read_only:
         for stmt in filter(str.strip, CATALOG.split(";")):
             run_sql(con, stmt)

@@ -172,8 +172,14 @@ def database_fetch(con, run_id: int) -> Fetch:
         except Exception as exc:  # noqa: BLE001 - a non-numeric field
             return f"topic {spec.topic} field {spec.field} is not numeric ({type(exc).__name__})"
         keys = list(rows)
-        return np.asarray(rows[keys[0]], dtype=np.int64), [np.asarray(rows[k], dtype=float) for k in keys[1:]]
+        t = np.asarray(rows[keys[0]], dtype=np.int64)
+        seen = times.get(spec.topic)
+        if seen is not None and len(seen) == len(t) and np.array_equal(seen, t):
+            t = seen  # one time array per topic, whichever of its fields are read
+        times[spec.topic] = t
+        return t, [np.asarray(rows[k], dtype=float) for k in keys[1:]]
 
+    times: dict[str, np.ndarray] = {}
     return fetch
 
 
@@ -213,7 +219,8 @@ def fetch_series(
     if isinstance(got, str):
         return None, got
     t, vals = got
-    if len(t) > 1:  # the time order rule: drop what goes back, then sort (stable)
+    # (each step copies only when it changes something: an hour of 100 Hz signals is many arrays)
+    if len(t) > 1 and not (t[1:] >= t[:-1]).all():  # the time order rule: drop what goes back, then sort
         keep = np.r_[True, t[1:] >= np.maximum.accumulate(t)[:-1]]
         t, vals = t[keep], [v[keep] for v in vals]
         by_time = np.argsort(t, kind="stable")
@@ -234,12 +241,13 @@ def fetch_series(
     if spec.unit == "deg":
         v = np.radians(v)
     # duplicated stamps: keep the last sample of each
-    if len(t) > 1:
+    if len(t) > 1 and (t[1:] == t[:-1]).any():
         keep = np.r_[t[1:] != t[:-1], True]
         t, v = t[keep], v[keep]
     if not keep_nan:
         ok = np.isfinite(v)
-        t, v = t[ok], v[ok]
+        if not ok.all():
+            t, v = t[ok], v[ok]
         if len(t) == 0:
             return None, f"topic {spec.topic} field {spec.field} has no finite values"
     return Series(t, v), ""

@@ -22,6 +22,7 @@ from sim.vessel import FX, FY, VesselParams, dynamics, hull_outline, rk4_step, t
 
 BOUND_TOL = 1e-3  # relative slack on bounds (solver tolerance)
 CORRIDOR_M = 30.0  # land farther than this from the track cannot touch the hull
+HULL_BLOCK = 20_000  # states whose hull polygons exist at once (an hour of 100 Hz poses is 360 000)
 
 
 @dataclass
@@ -142,20 +143,23 @@ def hull_clearance(
     equals that to the whole polygon whenever it is below CORRIDOR_M minus the hull's radius; beyond
     the corridor the clearance is reported as the track's distance to the nearest land.
     """
-    hulls = hull_polygons(params, states)
     track = LineString(states[:2].T) if states.shape[1] > 1 else shapely.Point(states[:2, 0])
     corridor = _corridor(states[:2].T, CORRIDOR_M)
+    parts = [
+        (poly.id, poly.shape.intersection(corridor)) for poly in harbour.polygons_near(track, CORRIDOR_M)
+    ]
+    parts = [(pid, part) for pid, part in parts if not part.is_empty]
     best = np.full(states.shape[1], np.inf)
     ids = [""] * states.shape[1]
-    for poly in harbour.polygons_near(track, CORRIDOR_M):
-        part = poly.shape.intersection(corridor)
-        if part.is_empty:
-            continue
-        d = shapely.distance(hulls, part)
-        closer = d < best
-        best[closer] = d[closer]
-        for j in np.flatnonzero(closer):
-            ids[j] = poly.id
+    for start in range(0, states.shape[1], HULL_BLOCK):  # hull polygons a block at a time: bounded memory
+        block = slice(start, start + HULL_BLOCK)
+        hulls = hull_polygons(params, states[:, block])
+        for pid, part in parts:
+            d = shapely.distance(hulls, part)
+            closer = d < best[block]
+            best[block][closer] = d[closer]
+            for j in np.flatnonzero(closer):
+                ids[start + j] = pid
     if not np.isfinite(best).all():
         far, far_id = harbour.clearance(track)
         missing = ~np.isfinite(best)
