@@ -55,7 +55,7 @@ def run_sql(con, sql: str, params=None) -> list:
     return con.execute(sql, params).fetchall() if params is not None else con.execute(sql).fetchall()
 
 
-DUCKDB_MEMORY_LIMIT = "128MB"
+DUCKDB_MEMORY_LIMIT = "256MB"
 DUCKDB_MAGIC = b"DUCK"  # at offset 8 of every DuckDB database file
 
 

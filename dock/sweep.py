@@ -421,6 +421,18 @@ def connect_cluster(scheduler: str | None, workers: int):
     return Client(cluster), cluster
 
 
+def dashboard_of(client, local: bool) -> str:
+    """The scheduler's dashboard address, or "" when there is none: a local one serves its pages
+    only with bokeh installed (`pip install bokeh`); a remote scheduler's is its own business."""
+    import importlib.util
+
+    if "dashboard" not in (client.scheduler_info().get("services") or {}):
+        return ""
+    if local and importlib.util.find_spec("bokeh") is None:
+        return ""
+    return client.dashboard_link or ""
+
+
 def run_sweep(
     grid: SweepGrid,
     out_dir: Path,
@@ -452,7 +464,7 @@ def run_sweep(
         if todo:
             client, cluster = connect_cluster(scheduler, workers)
             try:
-                result.dashboard = getattr(client, "dashboard_link", "") or ""
+                result.dashboard = dashboard_of(client, local=cluster is not None)
                 if on_client:
                     on_client(client)
                 plans = {
@@ -702,7 +714,9 @@ def sweep_command(
             fail_every=fail_every,
             progress=lambda n, total: bar.update(task, completed=n, total=total),
             on_client=lambda c: (
-                err.print(f"Dask dashboard: {c.dashboard_link}") if getattr(c, "dashboard_link", "") else None
+                err.print(f"Dask dashboard: {dashboard_of(c, local=not scheduler)}")
+                if dashboard_of(c, local=not scheduler)
+                else None
             ),
         )
     summary = {
