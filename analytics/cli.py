@@ -79,7 +79,7 @@ def analyze(
     window: str = typer.Option(
         None,
         "--window",
-        help="IAE window START:END [s from the first pose]; END a number, 'arrival' (within "
+        help="IAE window START:END \\[s from the first pose]; END a number, 'arrival' (within "
         "0.5 m and 5 deg of the goal) or empty (end of run). Default: the whole run.",
     ),
     include_topic: list[str] = typer.Option(
@@ -503,7 +503,7 @@ def export_command(
     """Export a plan or a log's executed track for evo, a spreadsheet or Foxglove.
 
     Frames: x = north, y = east, z = down (0), yaw = heading about the down axis (NED). A plan's time
-    starts at 0, a log's is its log time [s since the epoch]: compare with `evo_ape tum plan.tum
+    starts at 0, a log's is its log time \\[s since the epoch]: compare with `evo_ape tum plan.tum
     track.tum --align`.
 
     Examples:

@@ -26,8 +26,8 @@ def simulate_command(
         None, help="Trajectory file (*.traj.json) from `dock plan` (not with --method mpc)."
     ),
     output: Path = typer.Option(..., "-o", "--output", help="Log file to write (.mcap or .bag)."),
-    wind: str = typer.Option(None, "--wind", help="Mean wind SPEED@FROM_DEG [m/s, deg], with gusts."),
-    current: str = typer.Option(None, "--current", help="Constant current SPEED@TO_DEG [m/s, deg]."),
+    wind: str = typer.Option(None, "--wind", help="Mean wind SPEED@FROM_DEG \\[m/s, deg], with gusts."),
+    current: str = typer.Option(None, "--current", help="Constant current SPEED@TO_DEG \\[m/s, deg]."),
     seed: int = typer.Option(0, "--seed", help="Seed of the wind gusts and sensor noise."),
     log_format: str = typer.Option("mcap", "--format", help="mcap (ROS 2) or bag (ROS 1)."),
     extra_time: float = typer.Option(30.0, "--extra-time", help="Seconds simulated after the plan ends."),

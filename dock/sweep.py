@@ -530,7 +530,9 @@ def export_parquet(con, path: Path) -> None:
 def reproduce_command(row: dict) -> str:
     """The `dock simulate` command that flies this run again, bit for bit (same plan, weather, seed)."""
     if row["method"] == "mpc":
-        head = f"dock simulate --method mpc --scenario scenarios/{row['scenario']}.toml"
+        from planner_service import SCENARIOS_DIR
+
+        head = f"dock simulate --method mpc --scenario {SCENARIOS_DIR / (row['scenario'] + '.toml')}"
     else:
         head = f"dock simulate {row['plan_file']}"
     parts = [head, f"-o {row['scenario']}-{row['method']}-seed{row['seed']}.mcap"]
@@ -641,11 +643,11 @@ def parse_names(text: str, flag: str) -> tuple[str, ...]:
 def sweep_command(
     scenarios: str = typer.Option("s1", "--scenarios", help="Bundled scenarios, comma-separated."),
     methods: str = typer.Option("ocp", "--methods", help=f"Methods, comma-separated ({', '.join(METHODS)})."),
-    wind: str = typer.Option("0", "--wind", help="Mean wind speeds [m/s], comma-separated (with gusts)."),
-    wind_from: str = typer.Option("0", "--wind-from", help="Directions the wind blows from [deg]."),
-    current: str = typer.Option("0", "--current", help="Current speeds [m/s], comma-separated."),
+    wind: str = typer.Option("0", "--wind", help="Mean wind speeds in m/s, comma-separated (with gusts)."),
+    wind_from: str = typer.Option("0", "--wind-from", help="Directions the wind blows from, in degrees."),
+    current: str = typer.Option("0", "--current", help="Current speeds in m/s, comma-separated."),
     current_towards: str = typer.Option(
-        "0", "--current-towards", help="Directions the current flows to [deg]."
+        "0", "--current-towards", help="Directions the current flows towards, in degrees."
     ),
     seeds: int = typer.Option(1, "--seeds", help="Seeds (gusts, sensor noise) per condition: 0..N-1."),
     feedforward: str = typer.Option("full", "--feedforward", help="DP feed-forward: full or thesis."),
@@ -676,8 +678,7 @@ def sweep_command(
       dock sweep --scenarios s1,s3 --methods ocp,app --wind 0,4,8 --wind-from 0,90,180,270 --current 0,0.3 --current-towards 90 --seeds 5 --out campaign
       dock sweep --scenarios s3 --wind 6 --wind-from 315 --seeds 20 --forecast-aware --scheduler tcp://127.0.0.1:8786 --out s3-wind
 
-    Re-running the same command does only the runs that are missing. A run that fails is stored
-    with its error; the others go on (exit 0; the summary counts the failures).
+    Re-running the same command does only the runs that are missing. A run that fails is stored with its error; the others go on (exit 0; the summary counts the failures).
     """
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn

@@ -72,8 +72,8 @@ def map_info(
 def map_show(
     map_file: Path = typer.Argument(DEFAULT_MAP, help="Map JSON or GeoJSON."),
     output: Path = typer.Option(..., "-o", "--output", help="PNG file to write."),
-    around: str = typer.Option(None, "--around", help="Centre N,E [m] of the view."),
-    radius: float = typer.Option(None, "--radius", help="Half-size [m] of the view (with --around)."),
+    around: str = typer.Option(None, "--around", help="Centre N,E \\[m] of the view."),
+    radius: float = typer.Option(None, "--radius", help="Half-size \\[m] of the view (with --around)."),
     labels: bool = typer.Option(False, "--labels", help="Write polygon ids."),
     scenario: Path = typer.Option(
         None, "--scenario", help="Draw this scenario's start (blue) and goal (green) hulls."
@@ -128,9 +128,9 @@ def map_show(
 def map_import(
     geojson: Path = typer.Argument(..., help="GeoJSON FeatureCollection of land polygons (lon/lat)."),
     output: Path = typer.Option(..., "-o", "--output", help="Map JSON to write."),
-    origin: str = typer.Option(f"{PIREN_ORIGIN[0]},{PIREN_ORIGIN[1]}", help="NED origin LAT,LON [deg]."),
+    origin: str = typer.Option(f"{PIREN_ORIGIN[0]},{PIREN_ORIGIN[1]}", help="NED origin LAT,LON \\[deg]."),
     frame: str = typer.Option("piren", help="Name of the NED frame."),
-    crop: str = typer.Option(None, help="Crop N_MIN,N_MAX,E_MIN,E_MAX [m]; polygons are clipped to it."),
+    crop: str = typer.Option(None, help="Crop N_MIN,N_MAX,E_MIN,E_MAX \\[m]; polygons are clipped to it."),
     name: str = typer.Option(None, help="Map name (default: output stem)."),
 ) -> None:
     """Convert a GeoJSON of land polygons to the project's NED map JSON.
@@ -167,22 +167,22 @@ def plan(
     map_file: Path = typer.Option(
         None, "--map", help="Map JSON or GeoJSON (default: the scenario's, else the bundled map)."
     ),
-    start: str = typer.Option(None, "--start", help="Start N,E,HDG[,U,V,R] [m, deg, m/s, deg/s]."),
-    goal: str = typer.Option(None, "--goal", help="Goal N,E,HDG [m, deg]; the plan ends at rest there."),
+    start: str = typer.Option(None, "--start", help="Start N,E,HDG[,U,V,R] \\[m, deg, m/s, deg/s]."),
+    goal: str = typer.Option(None, "--goal", help="Goal N,E,HDG \\[m, deg]; the plan ends at rest there."),
     output: Path = typer.Option(..., "-o", "--output", help="Trajectory file to write (*.traj.json)."),
     method: str = typer.Option("ocp", help="Planning method."),
-    time_step: float = typer.Option(2.0, help="OCP time step h [s]."),
-    speed: float = typer.Option(0.5, help="Average speed [m/s] that sets N from the A* path length."),
-    obstacle_width: float = typer.Option(3.0, help="Obstacle half-width b [m]."),
-    padding: float = typer.Option(3.0, help="Obstacle length padding [m]."),
+    time_step: float = typer.Option(2.0, help="OCP time step h \\[s]."),
+    speed: float = typer.Option(0.5, help="Average speed \\[m/s] that sets N from the A* path length."),
+    obstacle_width: float = typer.Option(3.0, help="Obstacle half-width b \\[m]."),
+    padding: float = typer.Option(3.0, help="Obstacle length padding \\[m]."),
     sector_margin: float = typer.Option(
-        SECTOR_MARGIN_M, help="Margin [m] of the obstacle sector around start and goal."
+        SECTOR_MARGIN_M, help="Margin \\[m] of the obstacle sector around start and goal."
     ),
     max_time: float = typer.Option(
-        None, help="Limit on the trajectory duration [s] (default: the scenario's)."
+        None, help="Limit on the trajectory duration \\[s] (default: the scenario's)."
     ),
     max_solve_time: float = typer.Option(
-        60.0, help="Time limit [s] of the whole request: A*, NLP build and every solve."
+        60.0, help="Time limit \\[s] of the whole request: A*, NLP build and every solve."
     ),
     dock: bool = typer.Option(
         None,
@@ -196,10 +196,12 @@ def plan(
     ),
     timeout: float = typer.Option(300.0, "--timeout", help="With --server: give up after this many seconds."),
     wind: str = typer.Option(
-        None, "--wind", help="Forecast mean wind SPEED@FROM_DEG [m/s, deg] (<= 20 m/s) the plan is made for."
+        None,
+        "--wind",
+        help="Forecast mean wind SPEED@FROM_DEG \\[m/s, deg] (<= 20 m/s) the plan is made for.",
     ),
     current: str = typer.Option(
-        None, "--current", help="Forecast current SPEED@TO_DEG [m/s, deg] (<= 1 m/s) the plan is made for."
+        None, "--current", help="Forecast current SPEED@TO_DEG \\[m/s, deg] (<= 1 m/s) the plan is made for."
     ),
 ) -> None:
     """Plan an energy-optimal docking trajectory (A* warm start + OCP) and verify it.

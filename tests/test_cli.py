@@ -68,3 +68,16 @@ def test_demo_plans_simulates_and_analyzes(run_cli, tmp_path):
     for name in ("s1.traj.json", "s1.plan.png", "s1.mcap", "s1.rrd", "trials.duckdb"):
         assert (tmp_path / name).exists(), name
     assert "end values of the metrics" in out
+
+
+def test_help_keeps_the_units_in_brackets(run_cli):
+    """'[m]', '[s]', '[m/s, deg]' are units, not Rich markup: --help must show them."""
+
+    def plain(out: str) -> str:  # the help's words, without the panel's box drawing
+        return " ".join(out.translate({ord(c): " " for c in "│╭╮╰╯─"}).split())
+
+    code, out, _ = run_cli("plan", "--help")
+    assert code == 0
+    assert "Margin [m] of the obstacle sector" in plain(out) and "OCP time step h [s]" in plain(out)
+    code, out, _ = run_cli("simulate", "--help")
+    assert "SPEED@FROM_DEG [m/s, deg]" in plain(out)
