@@ -46,7 +46,7 @@ def main() -> None:
     simulate(params, r.t, r.x, cfg)  # warm-up: builds (and compiles, first time only) the plant
     land = land_contact(params, harbour, r.x[:2].T)
     simulate(params, r.t, r.x, cfg, land=land)  # warm-up of the per-step plant
-    sim_s, mcap_s, bag_s, contact_s, replan_s, solves = [], [], [], [], [], []
+    sim_s, mcap_s, py_s, bag_s, contact_s, replan_s, solves = [], [], [], [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.runs):
             t0 = time.perf_counter()
@@ -65,6 +65,11 @@ def main() -> None:
             t2 = time.perf_counter()
             sim_s.append(t1 - t0)
             mcap_s.append(t2 - t1)
+            t3 = (
+                time.perf_counter()
+            )  # the same file through mcap's pure-Python Writer (writer options select it)
+            write_mcap(Path(tmp) / "s3-py.mcap", log, {"dock": {"bench": "1"}}, chunk_size=1024 * 1024)
+            py_s.append(time.perf_counter() - t3)
             if k == 0:
                 t3 = time.perf_counter()
                 write_bag(Path(tmp) / "s3.bag", log, {"dock": {"bench": "1"}})
@@ -86,7 +91,15 @@ def main() -> None:
     print(
         f"| + ROS 1 bag log instead (1 run) | {sim_m + bag_s[0]:.3f} | {simulated / (sim_m + bag_s[0]):.0f}x |"
     )
-    print(f"| MCAP writing alone | {mcap_m:.3f} | {n / mcap_m:.0f} messages/s |")
+    print(f"| MCAP writing alone (foxglove-sdk writer) | {mcap_m:.3f} | {n / mcap_m:.0f} messages/s |")
+    py_m = statistics.median(py_s)
+    print(
+        f"| MCAP writing alone, mcap's pure-Python Writer | {py_m:.3f} | {n / py_m:.0f} messages/s "
+        f"({py_m / mcap_m:.1f}x the time) |"
+    )
+    print(
+        f"| + MCAP log through the pure-Python Writer | {sim_m + py_m:.3f} | {simulated / (sim_m + py_m):.0f}x |"
+    )
     con_m, rep_m = statistics.median(contact_s), statistics.median(replan_s)
     print(
         f"| closed loop with contact checks (bundled map) | {con_m:.3f} | {simulated / con_m:.0f}x "

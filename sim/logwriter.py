@@ -1,6 +1,6 @@
 """Write a simulation log like a milliAmpere sea-trial log (shared/DESIGN.md §6).
 
-ROS 2 MCAP (default): one .mcap file, zstd-compressed chunks, summary with statistics and chunk and
+ROS 2 MCAP (default): one .mcap file (foxglove-sdk's writer), zstd-compressed chunks, summary with statistics and chunk and
 message indexes, schemas as ros2msg text with their dependencies, CDR messages, and MCAP metadata
 records for provenance. ROS 1 .bag on request: written by rosbags' rosbag1 writer with the message
 definitions and MD5 sums in the connection headers. Both also carry the provenance as one JSON
@@ -316,31 +316,72 @@ def encoded_messages(
 def write_mcap(
     path: str | Path, log: SimLog, metadata: dict[str, dict[str, str]], mode: str = "ocp-tp", **writer_options
 ) -> int:
-    """Write a ROS 2 MCAP file atomically; returns the message count. `writer_options` go to
-    `mcap.writer.Writer` (default: zstd chunks of 1 MiB with every index and the statistics)."""
-    from mcap.writer import CompressionType, Writer
+    """Write a ROS 2 MCAP file atomically; returns the message count.
 
+    Written by foxglove-sdk's MCAP writer (Rust; zstd chunks of 1 MiB, every index, CRCs and the
+    statistics), about 4x faster than the pure-Python `mcap.writer.Writer`, whose per-message work
+    bounded the simulator's real-time factor. `writer_options` (compression, chunk_size,
+    use_chunking, index_types, ...) select that pure-Python writer instead, for the file variants
+    the reader is tested on."""
     store = make_typestore(2)
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     provenance = {k: v for rec in metadata.values() for k, v in rec.items()}
     messages = encoded_messages(log, store, store.serialize_cdr, mode, provenance)
-    with tmp.open("wb") as stream:
+    schemas = {
+        topic: (msgtype, store.generate_msgdef(msgtype, ros_version=2)[0])
+        for topic, msgtype in log_topics(log).items()
+    }
+    metadata = {name: {k: str(v) for k, v in record.items()} for name, record in metadata.items()}
+    write = _write_with_mcap if writer_options else _write_with_foxglove
+    write(tmp, schemas, messages, metadata, **writer_options)
+    tmp.replace(path)
+    return len(messages)
+
+
+def _write_with_foxglove(path: Path, schemas, messages, metadata) -> None:
+    import foxglove
+    from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+
+    context = foxglove.Context()  # this file's channels only (a sweep writes logs side by side)
+    options = MCAPWriteOptions(
+        compression=MCAPCompression.Zstd, profile="ros2", chunk_size=1024 * 1024, compression_threads=0
+    )
+    writer = foxglove.open_mcap(path, allow_overwrite=True, context=context, writer_options=options)
+    try:
+        log = {
+            topic: foxglove.Channel(
+                topic,
+                message_encoding="cdr",
+                schema=foxglove.Schema(name=msgtype, encoding="ros2msg", data=text.encode()),
+                context=context,
+            ).base.log  # the Rust channel's log(bytes, log_time): skips the wrapper's type checks
+            for topic, (msgtype, text) in schemas.items()
+        }
+        for ns, topic, data in messages:
+            log[topic](data, ns)
+        for name, record in metadata.items():
+            writer.write_metadata(name, record)
+    finally:
+        writer.close()
+
+
+def _write_with_mcap(path: Path, schemas, messages, metadata, **writer_options) -> None:
+    from mcap.writer import CompressionType, Writer
+
+    with path.open("wb") as stream:
         options = {"compression": CompressionType.ZSTD, "chunk_size": 1024 * 1024, **writer_options}
         writer = Writer(stream, **options)
         writer.start(profile="ros2", library="ferry-dock sim")
         channels = {}
-        for topic, msgtype in log_topics(log).items():
-            text, _ = store.generate_msgdef(msgtype, ros_version=2)
+        for topic, (msgtype, text) in schemas.items():
             schema = writer.register_schema(name=msgtype, encoding="ros2msg", data=text.encode())
             channels[topic] = writer.register_channel(topic=topic, message_encoding="cdr", schema_id=schema)
         for ns, topic, data in messages:
             writer.add_message(channels[topic], log_time=ns, data=data, publish_time=ns)
         for name, record in metadata.items():
-            writer.add_metadata(name, {k: str(v) for k, v in record.items()})
+            writer.add_metadata(name, record)
         writer.finish()
-    tmp.replace(path)
-    return len(messages)
 
 
 def write_bag(

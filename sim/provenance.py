@@ -17,7 +17,7 @@ from pathlib import Path
 import sim
 
 # the libraries whose versions change an artifact's numbers or its encoding
-LIBRARIES = ("casadi", "numpy", "shapely", "protobuf", "pymap3d", "rosbags", "mcap", "duckdb")
+LIBRARIES = ("casadi", "numpy", "shapely", "protobuf", "pymap3d", "rosbags", "mcap", "foxglove-sdk", "duckdb")
 
 
 @functools.cache

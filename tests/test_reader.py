@@ -47,6 +47,34 @@ def test_every_mcap_variant_reads_the_same(run_cli, tmp_path, variant):
     assert docs[0]["metrics"] == docs[1]["metrics"]
 
 
+def test_default_log_is_a_complete_indexed_mcap_with_the_python_writers_messages(tmp_path):
+    """The simulator's logs come from foxglove-sdk's writer; they must hold what mcap's own writer
+    would have written: the same messages in order, CRCs, chunk and message indexes, statistics,
+    schemas with ros2msg text and the provenance metadata."""
+    from mcap.reader import make_reader
+
+    log = synthetic_log()
+    fast, slow = tmp_path / "fast.mcap", tmp_path / "slow.mcap"
+    n = write_mcap(fast, log, META)
+    assert write_mcap(slow, log, META, chunk_size=1024 * 1024) == n
+    content = []
+    for path in (fast, slow):
+        with path.open("rb") as fh:
+            reader = make_reader(fh, validate_crcs=True)
+            summary = reader.get_summary()
+            assert reader.get_header().profile == "ros2"
+            assert summary.statistics.message_count == n and summary.chunk_indexes
+            assert all(s.encoding == "ros2msg" and s.data.strip() for s in summary.schemas.values())
+            msgs = [
+                (c.topic, m.log_time, m.publish_time, m.data)
+                for _, c, m in reader.iter_messages(log_time_order=False)
+            ]
+            meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        content.append((msgs, meta))
+    assert content[0] == content[1]
+    assert [t for _, t, _, _ in content[0][0]] == sorted(t for _, t, _, _ in content[0][0])
+
+
 @pytest.mark.parametrize("fraction", [0.05, 0.3, 0.6, 0.95, 0.9995])
 def test_truncated_mcap_exits_2_or_salvages(run_cli, tmp_path, fraction):
     whole = tmp_path / "whole.mcap"
