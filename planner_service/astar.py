@@ -1,8 +1,11 @@
 """A* warm start (thesis §2.7, §3.3): a shortest grid path, post-processed into an initial guess.
 
 Nodes are integer NED points of an `IllegalGrid`; each node discovers 16 neighbours (the 8 adjacent
-ones and the 8 knight moves of thesis Fig. 2.7), moves cost their Euclidean length, and the
-heuristic is the Euclidean distance to the goal (admissible, so the path is cost-optimal).
+ones and the 8 knight moves of thesis Fig. 2.7; a knight move may not jump over an illegal cell),
+and moves cost their Euclidean length. `grid_path` finds a least-cost path on that graph with
+scipy's compiled Dijkstra (the whole bundled map, 550 000 free cells, in about 0.3 s); `astar` is
+the thesis's A* in plain Python (Euclidean heuristic, admissible, so its paths cost the same), kept
+as the readable reference that the tests hold `grid_path` to.
 """
 
 from __future__ import annotations
@@ -11,6 +14,8 @@ import heapq
 import math
 
 import numpy as np
+import scipy.sparse
+from scipy.sparse.csgraph import dijkstra
 
 from planner_service.obstacles import IllegalGrid
 
@@ -63,10 +68,8 @@ def astar(
     # each move: flat offset, di, dj, cost, and the flat offset of the cell a knight move passes over
     moves = []
     for di, dj, cost in MOVES:
-        mid = None
-        if abs(di) + abs(dj) == 3:
-            mid = (di // 2 if abs(di) == 2 else 0) * width + (dj // 2 if abs(dj) == 2 else 0)
-        moves.append((di * width + dj, di, dj, cost, mid))
+        mid = _knight_mid(di, dj)
+        moves.append((di * width + dj, di, dj, cost, None if mid is None else mid[0] * width + mid[1]))
     g = {start_k: 0.0}
     parent = {start_k: -1}
     open_heap = [(w * hypot(start[0] - gi, start[1] - gj), 0.0, start_k)]
@@ -102,6 +105,56 @@ def astar(
     return None
 
 
+def _knight_mid(di: int, dj: int) -> tuple[int, int] | None:
+    """The cell a knight move passes over (the one beside its start along its long axis), else None."""
+    if abs(di) + abs(dj) != 3:
+        return None
+    return (di // 2 if abs(di) == 2 else 0), (dj // 2 if abs(dj) == 2 else 0)
+
+
+def grid_path(grid: IllegalGrid, start: tuple[int, int], goal: tuple[int, int], checkpoint=None):
+    """Least-cost path from start to goal on the 16-neighbour graph of the free cells, as a list of
+    (i, j), or None if unreachable. The graph is a CSR matrix of 16 entries per free cell (a move
+    that is not allowed is a self-loop, which no shortest path takes), built with numpy and searched
+    by scipy's Dijkstra; `checkpoint()` is called between the two."""
+    height, width = grid.shape
+    if not (grid.legal(*start) and grid.legal(*goal)):
+        return None
+    pad = 2  # knight moves reach 2 cells: a padded illegal frame keeps every neighbour in bounds
+    free = np.zeros((height + 2 * pad, width + 2 * pad), dtype=bool)
+    free[pad:-pad, pad:-pad] = ~grid.illegal
+    flat, w = free.ravel(), width + 2 * pad
+    cells = np.flatnonzero(flat)
+    node = np.full(flat.size, -1, dtype=np.int32)  # cell -> graph node (-1: illegal)
+    ids = np.arange(cells.size, dtype=np.int32)
+    node[cells] = ids
+    neighbours = np.empty((cells.size, len(MOVES)), dtype=np.int32)
+    for m, (di, dj, _) in enumerate(MOVES):
+        nb = node[cells + di * w + dj]
+        mid = _knight_mid(di, dj)
+        if mid is not None:
+            nb[~flat[cells + mid[0] * w + mid[1]]] = -1
+        neighbours[:, m] = np.where(nb >= 0, nb, ids)
+    costs = np.tile(np.array([cost for _, _, cost in MOVES]), cells.size)
+    indptr = np.arange(0, neighbours.size + 1, len(MOVES), dtype=np.int64)
+    graph = scipy.sparse.csr_matrix((costs, neighbours.ravel(), indptr), shape=(cells.size, cells.size))
+    if checkpoint is not None:
+        checkpoint()
+    s = int(node[(start[0] + pad) * w + start[1] + pad])
+    g = int(node[(goal[0] + pad) * w + goal[1] + pad])
+    dist, pred = dijkstra(graph, indices=s, return_predecessors=True)
+    if checkpoint is not None:
+        checkpoint()
+    if not np.isfinite(dist[g]):
+        return None
+    path, k = [], g
+    while k >= 0:
+        i, j = divmod(int(cells[k]), w)
+        path.append((i - pad, j - pad))
+        k = int(pred[k])
+    return path[::-1]
+
+
 def path_cost(path) -> float:
     return float(sum(math.hypot(a[0] - b[0], a[1] - b[1]) for a, b in zip(path, path[1:])))
 
@@ -109,17 +162,27 @@ def path_cost(path) -> float:
 REDUCE_LOOKAHEAD = 256  # points: the farthest visible waypoint is sought this far ahead at most
 
 
+REDUCE_BATCH = 32  # candidates tested per vectorised pass, farthest first
+
+
 def reduce_waypoints(grid: IllegalGrid, pts: np.ndarray) -> np.ndarray:
     """Line-of-sight waypoint reduction: from each kept waypoint jump to the farthest visible one
-    (among the next REDUCE_LOOKAHEAD points, so a long detour's path costs linear, not quadratic, work)."""
+    (among the next REDUCE_LOOKAHEAD points, so a long detour's path costs linear, not quadratic, work;
+    candidates are tested REDUCE_BATCH at a time, farthest first)."""
     kept = [0]
     i = 0
     while i < len(pts) - 1:
-        j = min(len(pts) - 1, i + REDUCE_LOOKAHEAD)
-        while j > i + 1 and not grid.segment_free(pts[i], pts[j]):
-            j -= 1
-        kept.append(j)
-        i = j
+        nxt = i + 1  # the next point when nothing farther is visible
+        top = min(len(pts) - 1, i + REDUCE_LOOKAHEAD)
+        while top > i + 1:
+            lo = max(i + 2, top - REDUCE_BATCH + 1)
+            free = np.flatnonzero(grid.segments_free(pts[i], pts[lo : top + 1]))
+            if len(free):
+                nxt = lo + int(free[-1])
+                break
+            top = lo - 1
+        kept.append(nxt)
+        i = nxt
     return pts[kept]
 
 

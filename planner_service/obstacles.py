@@ -322,11 +322,17 @@ class IllegalGrid:
 
     def segment_free(self, p: np.ndarray, q: np.ndarray, step: float = 0.25) -> bool:
         """True when every point of segment p-q (sampled every `step` m) rounds to a legal cell."""
-        n = max(int(np.ceil(np.hypot(*(q - p)) / step)), 1)
-        s = np.linspace(0.0, 1.0, n + 1)[:, None]
-        pts = p[None, :] + s * (q - p)[None, :]
-        i = np.rint((pts[:, 0] - self.n0) / self.res).astype(int)
-        j = np.rint((pts[:, 1] - self.e0) / self.res).astype(int)
-        if (i < 0).any() or (j < 0).any() or (i >= self.shape[0]).any() or (j >= self.shape[1]).any():
-            return False
-        return not self.illegal[i, j].any()
+        return bool(self.segments_free(p, np.asarray(q, dtype=float)[None, :], step)[0])
+
+    def segments_free(self, p: np.ndarray, qs: np.ndarray, step: float = 0.25) -> np.ndarray:
+        """segment_free(p, q) for each row q of qs (K, 2), in one vectorised pass."""
+        p = np.asarray(p, dtype=float)
+        d = qs - p[None, :]
+        n = np.maximum(np.ceil(np.hypot(d[:, 0], d[:, 1]) / step).astype(int), 1)  # samples per segment
+        s = np.minimum(np.arange(n.max() + 1)[None, :] / n[:, None], 1.0)  # (K, M+1): k/n_k, then the end
+        i = np.rint((p[0] + s * d[:, :1] - self.n0) / self.res).astype(int)
+        j = np.rint((p[1] + s * d[:, 1:] - self.e0) / self.res).astype(int)
+        inside = (i >= 0) & (j >= 0) & (i < self.shape[0]) & (j < self.shape[1])
+        hit = ~inside.all(axis=1)
+        i, j = np.clip(i, 0, self.shape[0] - 1), np.clip(j, 0, self.shape[1] - 1)
+        return ~(hit | self.illegal[i, j].any(axis=1))

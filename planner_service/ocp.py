@@ -36,8 +36,14 @@ class OcpOptions:
     max_solve_time_s: float = 60.0
     tol: float = 1e-6
     constr_viol_tol: float = 1e-6
-    acceptable_tol: float = 1e-4
-    acceptable_iter: int = 10
+    # IPOPT's "acceptable" stop: 5 iterations in a row within these. On detours the iterates reach
+    # the optimum's energy (to 1e-5) and then wander at mu's floor for hundreds of iterations with
+    # the constraint violation around 1e-4; this stops them there (40 harbour pairs: iterations on
+    # the worst 276 -> 75, energy within +0.06 %, every plan still verified by re-integration).
+    acceptable_tol: float = 1e-2
+    acceptable_iter: int = 5
+    acceptable_constr_viol_tol: float = 1e-3  # [m, rad, m/s, scaled force]: the gaps stay far below the
+    # verification's 0.1 m
     mu_strategy: str = "adaptive"  # cut iterations ~15x against "monotone" on this problem
     linear_solver: str = "mumps"  # ma27 is not available here
     print_level: int = 0
@@ -51,6 +57,7 @@ class OcpOptions:
             "ipopt.constr_viol_tol": self.constr_viol_tol,
             "ipopt.acceptable_tol": self.acceptable_tol,
             "ipopt.acceptable_iter": self.acceptable_iter,
+            "ipopt.acceptable_constr_viol_tol": self.acceptable_constr_viol_tol,
             "ipopt.mu_strategy": self.mu_strategy,
             "ipopt.linear_solver": self.linear_solver,
             "ipopt.print_level": self.print_level,

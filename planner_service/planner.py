@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from shapely.geometry import Point, box
 
-from planner_service.astar import astar, path_length, reduce_waypoints, refine_corners
+from planner_service.astar import astar, grid_path, path_length, reduce_waypoints, refine_corners
 from planner_service.maps import HarbourMap
 from planner_service.methods import METHOD_NAMES, METHODS
 from planner_service.obstacles import (
@@ -185,7 +185,6 @@ MAX_SECTOR_EDGES = 20_000  # obstacle rectangles of one sector, after simplifica
 GRID_MAX_CELLS = 4_000_000  # A* grid cells; the grid coarsens from 1 m towards ...
 GRID_MAX_RESOLUTION_M = 2.0  # ... at most this (coarser cells could step over a 2b-wide band)
 SECTOR_GROWTH = 2.0  # the sector margin is multiplied by this until A* finds a path
-GROWN_ASTAR_WEIGHT = 2.0  # weighted A* in a grown sector: a detour's guide path at most 2x the shortest
 LONG_TRIP_M = 400.0  # a path longer than this with N above ...
 LONG_TRIP_STEPS = 400  # ... this gets a longer time step (the cost per iteration is linear in N) ...
 LONG_TRIP_MAX_STEP_S = (
@@ -329,11 +328,10 @@ def prepare(
             grid = IllegalGrid(obstacles, simple, resolution=_grid_resolution(sector))
             s_ij = grid.nearest_legal(start[0], start[1])
             g_ij = grid.nearest_legal(goal[0], goal[1])
-        path_ij = (
-            astar(grid, s_ij, g_ij, checkpoint=checkpoint, weight=1.0 if first else GROWN_ASTAR_WEIGHT)
-            if s_ij and g_ij
-            else None
-        )
+        # the thesis's A* in the first sector (its heuristic keeps it to a few thousand cells); a grown
+        # sector holds a detour, where A* floods most of the grid in Python: the compiled search there
+        search = astar if first else grid_path
+        path_ij = search(grid, s_ij, g_ij, checkpoint=checkpoint) if s_ij and g_ij else None
         if path_ij is not None:
             break
         if whole:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planner_service.astar import astar, path_cost
+from planner_service.astar import MOVES, astar, grid_path, path_cost
 from planner_service.obstacles import (
     IllegalGrid,
     ObstacleSet,
@@ -110,10 +110,26 @@ def _random_grid(rng, shape, density):
     return grid
 
 
-def test_astar_is_cost_optimal_against_dijkstra():
+def _is_graph_path(grid, path) -> bool:
+    """Every step is one of the 16 moves between legal cells, a knight move not jumping an illegal cell."""
+    moves = {(di, dj) for di, dj, _ in MOVES}
+    for (i0, j0), (i1, j1) in zip(path, path[1:]):
+        di, dj = i1 - i0, j1 - j0
+        if (di, dj) not in moves or grid.illegal[i1, j1]:
+            return False
+        if abs(di) + abs(dj) == 3:
+            mi, mj = (di // 2 if abs(di) == 2 else 0), (dj // 2 if abs(dj) == 2 else 0)
+            if grid.illegal[i0 + mi, j0 + mj]:
+                return False
+    return True
+
+
+def test_grid_path_and_astar_are_cost_optimal_against_dijkstra():
+    """The planner's compiled search (grid_path), the thesis's A* and plain Dijkstra (A* without its
+    heuristic) find paths of one cost on the same 16-neighbour graph, or agree there is none."""
     rng = np.random.default_rng(11)
     solved = 0
-    for _ in range(40):
+    for _ in range(60):
         grid = _random_grid(rng, (int(rng.integers(8, 25)), int(rng.integers(8, 25))), rng.uniform(0.1, 0.35))
         free = np.argwhere(~grid.illegal)
         if len(free) < 2:
@@ -121,20 +137,48 @@ def test_astar_is_cost_optimal_against_dijkstra():
         s, g = (tuple(int(v) for v in free[k]) for k in rng.choice(len(free), 2, replace=False))
         a = astar(grid, s, g)
         d = astar(grid, s, g, heuristic=False)
-        assert (a is None) == (d is None)
+        c = grid_path(grid, s, g)
+        assert (a is None) == (d is None) == (c is None)
         if a is not None:
             solved += 1
-            assert a[0] == s and a[-1] == g
-            assert path_cost(a) == pytest.approx(path_cost(d), abs=1e-9)
-            assert all(not grid.illegal[i, j] for i, j in a)
-    assert solved > 20
+            for path in (a, c):
+                assert path[0] == s and path[-1] == g
+                assert _is_graph_path(grid, path)
+                assert path_cost(path) == pytest.approx(path_cost(d), abs=1e-9)
+    assert solved > 30
 
 
-def test_astar_uses_knight_moves():
+def test_the_searches_use_knight_moves():
     obs = ObstacleSet(np.zeros((0, 5)), [], (0.0, 10.0, 0.0, 10.0), [])
     grid = IllegalGrid(obs)
-    path = astar(grid, (2, 2), (4, 3))
-    assert path == [(2, 2), (4, 3)]  # one knight move of cost sqrt(5)
+    assert astar(grid, (2, 2), (4, 3)) == [(2, 2), (4, 3)]  # one knight move of cost sqrt(5)
+    assert grid_path(grid, (2, 2), (4, 3)) == [(2, 2), (4, 3)]
+    grid.illegal[3, 2] = True  # the cell the knight move jumps over
+    assert path_cost(grid_path(grid, (2, 2), (4, 3))) == pytest.approx(path_cost(astar(grid, (2, 2), (4, 3))))
+    assert grid_path(grid, (2, 2), (4, 3)) != [(2, 2), (4, 3)]
+
+
+def _segment_free_reference(grid, p, q, step=0.25) -> bool:
+    """One segment the plain way: sample every `step` m, round to cells, any illegal or outside fails."""
+    n = max(int(np.ceil(np.hypot(*(q - p)) / step)), 1)
+    for t in np.linspace(0.0, 1.0, n + 1):
+        i, j = grid.to_index(*(p + t * (q - p)))
+        if not grid.legal(i, j):
+            return False
+    return True
+
+
+def test_segments_free_agrees_with_sampling_one_segment_at_a_time():
+    rng = np.random.default_rng(5)
+    grid = _random_grid(rng, (30, 40), 0.03)
+    seen = set()
+    for _ in range(40):
+        p = rng.uniform([-2, -2], [31, 41])
+        qs = np.vstack([p + rng.normal(0, 4, size=(10, 2)), rng.uniform([-2, -2], [31, 41], size=(4, 2))])
+        batch = grid.segments_free(p, qs)
+        assert batch.tolist() == [_segment_free_reference(grid, p, q) for q in qs]
+        seen |= set(batch.tolist())
+    assert seen == {True, False}
 
 
 def test_the_obstacle_function_is_one_definition_for_numpy_and_casadi():
