@@ -8,9 +8,11 @@
 (b) 40 reachable start/goal pairs over the whole bundled map (benchmarks/harbour_pairs.py, fixed
     seed; 50-400 m apart, a third of them berths), drift and thesis guess
 (c) open water, 25 m to 2 km, drift and thesis guess
+(d) the path search over the whole bundled map (the grid a detour grows to): the thesis's A* in
+    Python against the compiled Dijkstra (grid_path) on the same graph, and the whole warm start
 
 Usage: .venv/bin/python benchmarks/plan_bench.py [--runs 5] [--configs default,thesis,naive,dense]
-       [--sections scenarios,pairs,openwater] [--pairs 40]
+       [--sections scenarios,pairs,openwater,wholemap] [--pairs 40]
 Prints Markdown tables (for the README) and one JSON line per cell.
 """
 
@@ -54,7 +56,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--configs", default="default,thesis,naive,dense")
     ap.add_argument("--scenarios", default="s1,s2,s3")
-    ap.add_argument("--sections", default="scenarios,pairs,openwater")
+    ap.add_argument("--sections", default="scenarios,pairs,openwater,wholemap")
     ap.add_argument("--pairs", type=int, default=40)
     args = ap.parse_args()
     params = load_vessel()
@@ -68,6 +70,8 @@ def main() -> None:
         pairs(args, params)
     if "openwater" in sections:
         open_water(params)
+    if "wholemap" in sections:
+        whole_map(params)
 
 
 def _timed_plan(params, harbour, start, goal, opts) -> dict:
@@ -168,6 +172,69 @@ def open_water(params) -> None:
             f"| {th['iterations']} | {ratio:.3f} | {'yes' if dr['ok'] else 'no'} |"
         )
     print("target: 2 km <= 5 s, iterations flat with distance")
+
+
+def whole_map(params, runs: int = 5) -> None:
+    """Two pairs of (b) whose sector grows to the whole map: the longest detour (pair 23: 386 m apart,
+    3.7 km around the piers) and the farthest docking pair, on the grid of the map's whole extent
+    at the grown-sector resolution."""
+    from harbour_pairs import harbour_pairs
+
+    from planner_service.astar import astar, grid_path, path_cost
+    from planner_service.maps import load_map
+    from planner_service.obstacles import IllegalGrid, sector_obstacles
+    from planner_service.planner import GRID_MAX_RESOLUTION_M, SIMPLIFY_TOLERANCE_M, Timing, prepare
+
+    harbour = load_map(DEFAULT_MAP)
+    drawn = harbour_pairs(harbour, params, 40)
+    chosen = {
+        "longest detour (pair 23)": drawn[23],
+        "farthest docking pair": max(drawn, key=lambda p: p["distance_m"] if p["docking"] else 0.0),
+    }
+    n0, n1, e0, e1 = harbour.extent
+    simple, _ = harbour.simplified(SIMPLIFY_TOLERANCE_M)
+
+    def timed(fn):
+        times, out = [], None
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            out = fn()
+            times.append(time.perf_counter() - t0)
+        return statistics.median(times), out
+
+    opts = PlanOptions()
+    m = opts.sector_margin_m
+    sector = (n0 - m, n1 + m, e0 - m, e1 + m)
+    t_grid, grid = timed(
+        lambda: IllegalGrid(
+            sector_obstacles(simple, sector, opts.obstacle_half_width_m, opts.length_padding_m),
+            simple,
+            resolution=GRID_MAX_RESOLUTION_M,
+        )
+    )
+    print()
+    print(
+        f"(d) path search over the whole bundled map: {grid.shape[0]} x {grid.shape[1]} cells at {grid.res:g} m, "
+        f"{int((~grid.illegal).sum())} free (obstacle set + grid {t_grid:.3f} s); median of {runs}"
+    )
+    print(
+        "| pair | apart [m] | path [m] | A* (thesis, Python) [s] | compiled Dijkstra (grid_path) [s] | ratio | "
+        "same cost | whole warm start [s] |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for name, pair in chosen.items():
+        start, goal = pair["start"], pair["goal"]
+        s_ij, g_ij = grid.nearest_legal(*start[:2]), grid.nearest_legal(*goal[:2])
+        t_py, p_py = timed(lambda s=s_ij, g=g_ij: astar(grid, s, g))
+        t_c, p_c = timed(lambda s=s_ij, g=g_ij: grid_path(grid, s, g))
+        popts = PlanOptions(docking=pair["docking"])
+        t_prep, _ = timed(lambda a=start, b=goal, o=popts: prepare(params, harbour, a, b, o, Timing(), []))
+        same = abs(path_cost(p_py) - path_cost(p_c)) < 1e-6
+        print(
+            f"| {name} | {pair['distance_m']:.0f} | {path_cost(p_c) * grid.res:.0f} | {t_py:.3f} | {t_c:.3f} "
+            f"| {t_py / t_c:.1f}x | {'yes' if same else 'no'} | {t_prep:.3f} |"
+        )
+    print("target: A* over the whole bundled map <= 0.3 s")
 
 
 def scenarios(args, params) -> None:

@@ -48,14 +48,12 @@ def astar(
     goal: tuple[int, int],
     heuristic: bool = True,
     checkpoint=None,
-    weight: float = 1.0,
 ):
     """Least-cost grid path from start to goal as a list of (i, j), or None if unreachable.
 
-    With `heuristic=False` this is Dijkstra's algorithm (used to test optimality). `weight` > 1
-    inflates the heuristic (weighted A*: a path at most `weight` times the shortest, found with far
-    fewer expansions around long detours). `checkpoint()`, if given, is called every 4096
-    expansions and may raise to stop the search (a deadline). Nodes are flat cell indices.
+    With `heuristic=False` this is Dijkstra's algorithm (used to test optimality). `checkpoint()`,
+    if given, is called every 4096 expansions and may raise to stop the search (a deadline). Nodes
+    are flat cell indices.
     """
     height, width = grid.shape
     illegal = grid.illegal.tobytes()
@@ -63,7 +61,7 @@ def astar(
     if illegal[start_k] or illegal[goal_k]:
         return None
     gi, gj = goal
-    w = weight if heuristic else 0.0
+    w = 1.0 if heuristic else 0.0
     hypot = math.hypot
     # each move: flat offset, di, dj, cost, and the flat offset of the cell a knight move passes over
     moves = []

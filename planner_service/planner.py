@@ -227,6 +227,25 @@ def _water_joins(harbour: HarbourMap, start, goal, options: PlanOptions, sector=
     return None if qs is None or qg is None else qs == qg
 
 
+ELLIPSE_SLACK_M = 10.0  # beyond the ellipse, so a path along its rim stays clear of the sector's fence
+
+
+def _ellipse_box(pts: np.ndarray, length: float) -> tuple[float, float, float, float]:
+    """Axis-aligned box around the ellipse of points whose distances to start and goal (pts) sum
+    to at most `length` (plus ELLIPSE_SLACK_M): every path from start to goal no longer than `length`."""
+    c = pts.mean(axis=0)
+    d = pts[1] - pts[0]
+    a = 0.5 * max(length, float(np.hypot(*d))) + ELLIPSE_SLACK_M
+    b = math.sqrt(max(a * a - 0.25 * float(d @ d), 0.0))
+    cos, sin = (d / np.hypot(*d)) if np.hypot(*d) > 0 else (1.0, 0.0)
+    hn, he = math.hypot(a * cos, b * sin), math.hypot(a * sin, b * cos)
+    return (c[0] - hn, c[0] + hn, c[1] - he, c[1] + he)
+
+
+def _inside(box_a, box_b) -> bool:
+    return box_a[0] >= box_b[0] and box_a[1] <= box_b[1] and box_a[2] >= box_b[2] and box_a[3] <= box_b[3]
+
+
 def _grid_resolution(sector) -> float:
     n0, n1, e0, e1 = sector
     area = (n1 - n0 + 1.0) * (e1 - e0 + 1.0)
@@ -268,10 +287,10 @@ def prepare(
         min(e0, pts[:, 1].min()) - m0,
         max(e1, pts[:, 1].max()) + m0,
     )
-    margin, first = m0, True
+    margin, first, explicit, widened = m0, True, None, False
     while True:
         # --- obstacles in the sector around start and goal (thesis §3.2.4)
-        want = sector_box(pts, margin)
+        want, explicit = explicit or sector_box(pts, margin), None
         sector = (
             max(want[0], bound[0]),
             min(want[1], bound[1]),
@@ -333,7 +352,21 @@ def prepare(
         search = astar if first else grid_path
         path_ij = search(grid, s_ij, g_ij, checkpoint=checkpoint) if s_ij and g_ij else None
         if path_ij is not None:
-            break
+            # a detour found in a grown sector may not be the shortest: any shorter path lies in the
+            # ellipse with foci start and goal through this one; search once more if it reaches out
+            ellipse = _ellipse_box(pts, path_length(np.c_[grid.to_ned(*np.array(path_ij, dtype=float).T)]))
+            ellipse = (
+                max(ellipse[0], bound[0]),
+                min(ellipse[1], bound[1]),
+                max(ellipse[2], bound[2]),
+                min(ellipse[3], bound[3]),
+            )
+            if first or whole or widened or _inside(ellipse, sector):
+                break
+            widened = True
+            explicit = ellipse
+            notes.append("a shorter detour may leave the grown sector: searched the sector holding every one")
+            continue
         if whole:
             raise InputError(
                 f"goal unreachable from start: no obstacle-free grid path on map {harbour.name} (north "

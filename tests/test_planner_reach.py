@@ -40,6 +40,39 @@ def test_a_request_without_a_path_in_its_default_sector_plans_after_the_sector_g
     assert r.obstacles.sector[1] - r.obstacles.sector[0] > 2 * 60.0
 
 
+# pair 23 of benchmarks/harbour_pairs.py: a berth 386 m from the start, around the piers; the first
+# grown sector that joins them (margin 960 m) holds a 3.7 km detour, the whole map a 2.6 km one
+AROUND_THE_PIERS = (
+    np.array([-396.06, 89.4, 3.06, 0.0, 0.0, 0.0]),
+    np.array([-90.37, -146.513, 3.987, 0.0, 0.0, 0.0]),
+)
+
+
+@pytest.mark.slow
+def test_a_detour_is_the_shortest_on_the_map_not_the_first_the_grown_sector_holds(params, harbour):
+    from planner_service.astar import grid_path, path_cost
+    from planner_service.obstacles import IllegalGrid, sector_obstacles
+
+    start, goal = AROUND_THE_PIERS
+    opts = PlanOptions(docking=True)
+    notes = []
+    _, waypoints, _ = planner.prepare(params, harbour, start, goal, opts, planner.Timing(), notes)
+    assert any("shorter detour" in n for n in notes), notes
+    # the shortest grid path over the whole map, searched directly
+    simple = harbour.simplified(planner.SIMPLIFY_TOLERANCE_M)[0]
+    n0, n1, e0, e1 = harbour.extent
+    m = opts.sector_margin_m
+    obstacles = sector_obstacles(
+        simple, (n0 - m, n1 + m, e0 - m, e1 + m), opts.obstacle_half_width_m, opts.length_padding_m
+    )
+    grid = IllegalGrid(obstacles, simple, resolution=planner.GRID_MAX_RESOLUTION_M)
+    shortest = grid.res * path_cost(
+        grid_path(grid, grid.nearest_legal(*start[:2]), grid.nearest_legal(*goal[:2]))
+    )
+    assert shortest < 2700.0
+    assert planner.path_length(waypoints) <= shortest + 20.0  # reduced waypoints cut the grid's corners
+
+
 def test_start_and_goal_in_separate_water_are_refused_before_any_search(params, harbour):
     # a closed basin in the south-west (water piece 1 of the bundled map) and the main harbour
     start = np.array([-1172.6, -969.8, 0, 0, 0, 0.0])
