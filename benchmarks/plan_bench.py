@@ -175,9 +175,8 @@ def open_water(params) -> None:
 
 
 def whole_map(params, runs: int = 5) -> None:
-    """Two pairs of (b) whose sector grows to the whole map: the longest detour (pair 23: 386 m apart,
-    3.7 km around the piers) and the farthest docking pair, on the grid of the map's whole extent
-    at the grown-sector resolution."""
+    """Two pairs of (b) whose sectors grow to most of the map (pair 23: 386 m apart, 2.6 km around
+    the piers; pair 33: 1.5 km), on the grid of the map's whole extent at the grown-sector resolution."""
     from harbour_pairs import harbour_pairs
 
     from planner_service.astar import astar, grid_path, path_cost
@@ -187,10 +186,7 @@ def whole_map(params, runs: int = 5) -> None:
 
     harbour = load_map(DEFAULT_MAP)
     drawn = harbour_pairs(harbour, params, 40)
-    chosen = {
-        "longest detour (pair 23)": drawn[23],
-        "farthest docking pair": max(drawn, key=lambda p: p["distance_m"] if p["docking"] else 0.0),
-    }
+    chosen = {"pair 23": drawn[23], "pair 33": drawn[33]}
     n0, n1, e0, e1 = harbour.extent
     simple, _ = harbour.simplified(SIMPLIFY_TOLERANCE_M)
 
