@@ -56,6 +56,9 @@ def run_sql(con, sql: str, params=None) -> list:
 
 
 DUCKDB_MEMORY_LIMIT = "256MB"
+# once a log is stored, the metrics only read columns: a small pool hands back the pages the ingest
+# cached (an 80-hour run's analyze peaked at 731 MB with 256 MB, at 570 MB with this, no slower)
+DUCKDB_READ_MEMORY_LIMIT = "64MB"
 DUCKDB_MAGIC = b"DUCK"  # at offset 8 of every DuckDB database file
 
 
@@ -82,6 +85,11 @@ def connect(db: str | Path, read_only: bool = False) -> duckdb.DuckDBPyConnectio
             run_sql(con, stmt)
         discard_orphans(con)
     return con
+
+
+def shrink_buffer_pool(con) -> None:
+    """Lower the buffer pool to DUCKDB_READ_MEMORY_LIMIT (after an ingest, before the metrics)."""
+    run_sql(con, f"SET memory_limit = '{DUCKDB_READ_MEMORY_LIMIT}'")
 
 
 def _existing_tables(con) -> set[str]:

@@ -84,7 +84,7 @@ def analyze_log(
     """Ingest `log` into the DuckDB file `db` (once per content hash), compute the §5.2 metrics
     and store them with the run; export Parquet/CSV when asked. `progress` gets short status texts."""
     from analytics.export import write_signals_csv
-    from analytics.ingest import export_parquet
+    from analytics.ingest import export_parquet, shrink_buffer_pool
     from sim.vessel import load_vessel
 
     options.validate()
@@ -112,6 +112,7 @@ def analyze_log(
                     [options.scenario, options.method, result.run_id],
                 )
             say("computing metrics")
+            shrink_buffer_pool(con)
             harbour, reason = harbour_for_frame(metadata_frame(con, result.run_id), options.harbour)
             analysis = analyze_run(
                 con,
