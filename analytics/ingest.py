@@ -257,7 +257,7 @@ def _arrow_column(values, order: np.ndarray):
     values = [values[i] for i in order]
     if values and all(isinstance(v, np.ndarray) and v.ndim == 1 for v in values):
         dtypes = {v.dtype for v in values}
-        if len(dtypes) == 1 and next(iter(dtypes)).kind in "biuf":  # numeric arrays (pixels): one buffer
+        if len(dtypes) == 1 and next(iter(dtypes)).kind in "biuf":  # numeric arrays: one buffer
             offsets = np.r_[0, np.cumsum([len(v) for v in values])].astype(np.int64)
             return pa.LargeListArray.from_arrays(pa.array(offsets), pa.array(np.concatenate(values)))
         values = [v.tolist() if isinstance(v, np.ndarray) else v for v in values]
@@ -303,6 +303,11 @@ HEAVY_TYPES = (
     "foxglove_msgs/CompressedVideo",
 )
 HEAVY_MESSAGE_BYTES = 64 * 1024
+# byte arrays above this (pixels, point-cloud data) are stored in PIECE_BYTES pieces in a side table
+# <table>_bytes (run_id, arrival, field, piece, data BLOB), their length in <field>_bytes: DuckDB
+# checkpoints a column a vector (2048 rows) at a time, and 2048 frames of 230 KB (470 MB) inline
+# made every checkpoint of a 1 GB camera log fail under the buffer pool's limit
+PIECE_BYTES = 16 * 1024
 BATCH_BYTES = 8 * 1024 * 1024  # a topic's messages are decoded and stored in batches of this size ...
 BATCH_MESSAGES = 20_000  # ... or of this many messages (small messages cost more as Python objects)
 
@@ -337,7 +342,7 @@ class _TopicBatches:
 
     def __init__(self, conn):
         self.conn, self.raws, self.times, self.size = conn, [], [], 0
-        self.count, self.t_min, self.t_max, self.table = 0, None, None, ""
+        self.count, self.t_min, self.t_max, self.table, self.pieces_table = 0, None, None, "", ""
         self.t_all: list[np.ndarray] = []  # int64 stamps of every message (8 bytes each)
 
     def add(self, t: int, raw: bytes) -> bool:
@@ -535,27 +540,81 @@ def _flush(con, reader, run_id: int, b: _TopicBatches, skipped: dict, dropped: d
             "log_time_ns": pa.array(t_ns[order]),
             "arrival": pa.array(b.count + order.astype(np.int64)),  # the order the log holds them in
         }
+        pieces = {}
         for name, col in columns.items():
-            arrays[name] = _arrow_column(col, order)
+            if _is_byte_column(col):
+                pieces[name] = [col[i] for i in order]
+                arrays[f"{name}_bytes"] = pa.array(np.array([len(v) for v in pieces[name]], dtype=np.int64))
+            else:
+                arrays[name] = _arrow_column(col, order)
         data = pa.table(arrays)
+        piece_data = _byte_pieces(run_id, b.count + order, pieces) if pieces else None
     except Exception as exc:  # noqa: BLE001 - what cannot be decoded is skipped and listed, the rest analysed
         skipped[conn.topic] = (
             " ".join(str(exc).split())
             if isinstance(exc, InputError)
             else (f"{conn.msgtype}: cannot be decoded ({type(exc).__name__}: {' '.join(str(exc).split())})")
         )
-        if b.table:
-            run_sql(con, f"DELETE FROM {ident(b.table)} WHERE run_id = ?", [run_id])
+        for table in filter(None, (b.table, b.pieces_table)):
+            run_sql(con, f"DELETE FROM {ident(table)} WHERE run_id = ?", [run_id])
         dropped[conn.id] = b.count + len(t_ns)
     else:  # storing is not guarded: a database error aborts the ingest (and its transaction)
         if not b.table:
             b.table = table_name_for(con, conn.topic, conn.msgtype)
         _append(con, b.table, data)
+        if piece_data is not None:
+            if not b.pieces_table:
+                b.pieces_table = table_name_for(con, f"{conn.topic}/bytes", conn.msgtype)
+            _append(con, b.pieces_table, piece_data)
         b.t_all.append(t_ns)
         b.t_min = int(t_ns.min()) if b.t_min is None else min(b.t_min, int(t_ns.min()))
         b.t_max = int(t_ns.max()) if b.t_max is None else max(b.t_max, int(t_ns.max()))
     b.count += len(t_ns)
     b.raws, b.times, b.size = [], [], 0
+
+
+def _is_byte_column(values) -> bool:
+    """A column of uint8 arrays of which one exceeds PIECE_BYTES (frames, point-cloud data)."""
+    return (
+        isinstance(values, list)
+        and bool(values)
+        and all(isinstance(v, np.ndarray) and v.dtype == np.uint8 and v.ndim == 1 for v in values)
+        and max(len(v) for v in values) > PIECE_BYTES
+    )
+
+
+def _byte_pieces(run_id: int, arrivals: np.ndarray, columns: dict[str, list[np.ndarray]]) -> pa.Table:
+    """The side-table rows of byte columns (messages in time order, `arrivals` their arrival
+    indices, as in the topic table): each message's bytes cut into PIECE_BYTES pieces, with the
+    arrival index, the field name and the piece number."""
+    parts = []
+    for name, values in columns.items():
+        sizes = np.array([len(v) for v in values], dtype=np.int64)
+        n_pieces = np.maximum(-(-sizes // PIECE_BYTES), 1)  # an empty array keeps one empty piece
+        message = np.repeat(np.arange(len(values)), n_pieces)
+        piece = np.arange(n_pieces.sum()) - np.repeat(np.cumsum(n_pieces) - n_pieces, n_pieces)
+        starts = np.r_[0, np.cumsum(sizes)[:-1]]
+        lo = starts[message] + piece * PIECE_BYTES
+        hi = np.minimum(lo + PIECE_BYTES, (starts + sizes)[message])
+        offsets = np.r_[lo, hi[-1]] if len(lo) else np.zeros(1, dtype=np.int64)
+        # pieces are consecutive slices of one buffer, so their offsets are the cut points
+        blob = pa.LargeBinaryArray.from_buffers(
+            pa.large_binary(),
+            len(lo),
+            [None, pa.py_buffer(offsets.astype(np.int64)), pa.py_buffer(np.concatenate(values))],
+        )
+        parts.append(
+            pa.table(
+                {
+                    "run_id": pa.array(np.full(len(lo), run_id, dtype=np.int32)),
+                    "arrival": pa.array(np.asarray(arrivals, dtype=np.int64)[message]),
+                    "field": pa.array([name] * len(lo), type=pa.string()),
+                    "piece": pa.array(piece.astype(np.int32)),
+                    "data": blob,
+                }
+            )
+        )
+    return pa.concat_tables(parts)
 
 
 def _append(con, table: str, data: pa.Table) -> None:
@@ -589,17 +648,19 @@ def export_parquet(con, run_id: int, out_dir: str | Path) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for _topic, table in run_sql(
+    for topic, table in run_sql(
         con,
         "SELECT topic, table_name FROM topics WHERE run_id = ? AND message_count > 0 AND table_name <> '' ORDER BY topic",
         [run_id],
     ):
-        target = out / table[2:] / f"run_id={int(run_id)}" / "data.parquet"
-        target.parent.mkdir(parents=True, exist_ok=True)
-        run_sql(
-            con,
-            f"COPY (SELECT * EXCLUDE (run_id) FROM {ident(table)} WHERE run_id = {int(run_id)} "
-            f"ORDER BY log_time_ns) TO {literal(target.as_posix())} (FORMAT PARQUET)",
-        )
-        written.append(target)
+        pieces = run_sql(con, "SELECT table_name FROM tables WHERE topic = ?", [f"{topic}/bytes"])
+        for name, order in [(table, "log_time_ns")] + [(p, "arrival, field, piece") for (p,) in pieces]:
+            target = out / name[2:] / f"run_id={int(run_id)}" / "data.parquet"
+            target.parent.mkdir(parents=True, exist_ok=True)
+            run_sql(
+                con,
+                f"COPY (SELECT * EXCLUDE (run_id) FROM {ident(name)} WHERE run_id = {int(run_id)} "
+                f"ORDER BY {order}) TO {literal(target.as_posix())} (FORMAT PARQUET)",
+            )
+            written.append(target)
     return written

@@ -50,22 +50,61 @@ def test_a_log_of_camera_frames_ingests_within_a_fixed_memory_bound(camera_log, 
     assert doc["metrics"] == json.loads(out)["metrics"]  # the frames change no metric
 
 
-def test_include_heavy_stores_frames_as_typed_arrays(camera_log, tmp_path, run_cli):
+def test_include_heavy_stores_frames_in_pieces_beside_their_messages(camera_log, tmp_path, run_cli):
+    """--include-heavy stores the frames: their other fields in the topic table with the byte
+    count, the bytes in 16 KiB pieces in <table>_bytes, which reassemble to the frame exactly."""
     import duckdb
+    import numpy as np
+
+    from analytics.ingest import PIECE_BYTES
 
     small = tmp_path / "few.mcap"
     write_heavy_log(GOLDEN_S1, small, n_images=5)
+    pixels = np.random.default_rng(7).integers(0, 255, 320 * 240 * 3, dtype=np.uint8)  # heavy_log's frame
     db = tmp_path / "h.duckdb"
     code, out, err = run_cli("analyze", small, "--db", db, "--include-heavy", "--json")
     assert code == 0, err
     con = duckdb.connect(str(db), read_only=True)
-    typ = con.execute(
-        "SELECT data_type FROM information_schema.columns WHERE table_name = 't_camera_image_raw' "
-        "AND column_name = 'data'"
+    rows = con.execute(
+        "SELECT arrival, data_bytes, width, height FROM t_camera_image_raw ORDER BY arrival"
     ).fetchall()
-    n = con.execute("SELECT count(*), min(len(data)) FROM t_camera_image_raw").fetchall()[0]
+    assert len(rows) == 5 and all(r[1:] == (320 * 240 * 3, 320, 240) for r in rows)
+    for arrival, size, _, _ in rows:
+        pieces = con.execute(
+            "SELECT piece, data FROM t_camera_image_raw_bytes WHERE arrival = ? AND field = 'data' ORDER BY piece",
+            [arrival],
+        ).fetchall()
+        assert [p for p, _ in pieces] == list(range(-(-size // PIECE_BYTES)))
+        assert all(len(d) <= PIECE_BYTES for _, d in pieces)
+        assert b"".join(d for _, d in pieces) == pixels.tobytes()
     con.close()
-    assert typ == [("UTINYINT[]",)] and n == (5, 320 * 240 * 3)
+    code, out, err = run_cli(
+        "analyze", small, "--db", db, "--include-heavy", "--export-parquet", tmp_path / "pq"
+    )
+    assert code == 0, err
+    exported = duckdb.sql(
+        f"SELECT count(*), sum(octet_length(data)) FROM read_parquet('{(tmp_path / 'pq').as_posix()}/camera_image_raw_bytes/*/*.parquet')"
+    ).fetchall()[0]
+    assert exported == (5 * -(-320 * 240 * 3 // PIECE_BYTES), 5 * 320 * 240 * 3)
+
+
+def test_byte_pieces_keep_each_message_with_its_arrival():
+    import numpy as np
+
+    from analytics.ingest import PIECE_BYTES, _byte_pieces
+
+    rng = np.random.default_rng(3)
+    sizes = [0, 5, PIECE_BYTES, PIECE_BYTES + 1, 3 * PIECE_BYTES + 7]
+    frames = [rng.integers(0, 255, n, dtype=np.uint8) for n in sizes]
+    arrivals = np.array([40, 42, 41, 44, 43])  # time order differs from the log's order
+    table = _byte_pieces(9, arrivals, {"data": frames}).to_pydict()
+    assert set(table["run_id"]) == {9} and set(table["field"]) == {"data"}
+    for frame, arrival in zip(frames, arrivals):
+        mine = sorted(
+            (p, d) for a, p, d in zip(table["arrival"], table["piece"], table["data"]) if a == arrival
+        )
+        assert [p for p, _ in mine] == list(range(max(1, -(-len(frame) // PIECE_BYTES))))
+        assert b"".join(d for _, d in mine) == frame.tobytes()
 
 
 def test_topic_globs_choose_what_is_stored(tmp_path, run_cli):
