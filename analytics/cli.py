@@ -173,8 +173,9 @@ def analyze(
 def analyze_each(logs, db, options, out: Console, plots, rrd, spawn, quiet: bool):
     """`analyze_log` for each log with a spinner, its figures and views; one log's report is printed
     (unless `quiet`); with several, a failing log is named and the others go on."""
-    from analytics.pipeline import analyze_log, record_analysis_views
+    from analytics.pipeline import analyze_log, record_analysis_views, return_freed_arrays_to_the_os
 
+    return_freed_arrays_to_the_os()
     results, failed = [], []
     for k, log in enumerate(logs):
         if len(logs) > 1:

@@ -41,7 +41,13 @@ def cumulative(t: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Cumulative trapezoidal integral of y(t), starting at 0."""
     if len(t) < 2:
         return np.zeros(len(t))
-    return np.r_[0.0, np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))]
+    seg = np.add(y[1:], y[:-1], dtype=float)  # in place below: an 80-hour run's arrays are 5 MB each
+    seg *= 0.5
+    seg *= np.diff(t)
+    out = np.empty(len(t))
+    out[0] = 0.0
+    np.cumsum(seg, out=out[1:])
+    return out
 
 
 def e_elec(t: np.ndarray, volts: list[np.ndarray], amps: list[np.ndarray]) -> np.ndarray:
@@ -70,8 +76,12 @@ def comfort(t: np.ndarray, u: np.ndarray, v: np.ndarray, r: np.ndarray) -> np.nd
     """C(t) = int (|u_dot|/1.1 + |v_dot|/1.1 + |r_dot|/0.2) dt (thesis 5.17), derivatives by differences."""
     if len(t) < 3:
         return np.zeros(len(t))
-    d = [np.abs(np.gradient(x, t)) for x in (u, v, r)]
-    return cumulative(t, d[0] / U_DOT_LIM + d[1] / V_DOT_LIM + d[2] / R_DOT_LIM)
+    rate = np.zeros(len(t))
+    for x, limit in ((u, U_DOT_LIM), (v, V_DOT_LIM), (r, R_DOT_LIM)):  # one derivative alive at a time
+        d = np.abs(np.gradient(x, t))
+        d /= limit
+        rate += d
+    return cumulative(t, rate)
 
 
 def wear_and_tear(t: np.ndarray, rpm: np.ndarray, azimuth: np.ndarray) -> np.ndarray:
@@ -79,9 +89,15 @@ def wear_and_tear(t: np.ndarray, rpm: np.ndarray, azimuth: np.ndarray) -> np.nda
     azimuth [rad] are (m, K) on the time base t; azimuths are unwrapped before differencing."""
     if len(t) < 3:
         return np.zeros(len(t))
-    n_dot = np.abs(np.gradient(rpm, t, axis=1))
-    a_dot = np.abs(np.gradient(np.unwrap(azimuth, axis=1), t, axis=1))
-    return cumulative(t, (n_dot / N_DOT_MAX + a_dot / ALPHA_DOT_MAX).sum(axis=0))
+    rate = np.zeros(len(t))
+    for n_i, a_i in zip(rpm, azimuth):  # thruster by thruster: one derivative alive at a time
+        d = np.abs(np.gradient(n_i, t))
+        d /= N_DOT_MAX
+        rate += d
+        d = np.abs(np.gradient(np.unwrap(a_i), t))
+        d /= ALPHA_DOT_MAX
+        rate += d
+    return cumulative(t, rate)
 
 
 def obstacle_points(rects: np.ndarray, spacing: float = 0.1) -> np.ndarray:

@@ -61,6 +61,19 @@ class LogAnalysis:
         return doc
 
 
+def return_freed_arrays_to_the_os() -> None:
+    """With glibc, serve allocations of 64 KiB and up by mmap, so the metrics' freed temporaries
+    leave the process at once; glibc's dynamic threshold otherwise climbs to 32 MiB and keeps them
+    in its heap (an 80-hour run's peak: 570 -> 511 MB). Process-wide: called by the analyze command,
+    not by the library. A no-op where there is no glibc."""
+    import ctypes
+
+    try:
+        ctypes.CDLL("libc.so.6").mallopt(-3, 64 * 1024)  # M_MMAP_THRESHOLD
+    except (OSError, AttributeError):
+        pass
+
+
 def harbour_for_frame(frame: str, harbour: HarbourMap | None = None) -> tuple[HarbourMap | None, str]:
     """The map to measure against and, when there is none, why: `harbour` if given, else the
     bundled map when `frame` is its frame."""

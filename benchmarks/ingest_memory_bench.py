@@ -6,9 +6,9 @@ Cases (written to a temporary folder, uncompressed, from the golden S1 run):
   small       the run repeated --repeat times (many small messages, no frames)
 
 Each case runs `analyze LOG --db DB --json` in a fresh process and reports its peak RSS
-(getrusage) and wall time. Target: peak RSS <= 500 MB for a 1 GB log with default flags.
+(getrusage) and wall time. Target: peak RSS <= 500 MB for a 1 GB log of any content.
 
-Usage: .venv/bin/python benchmarks/ingest_memory_bench.py [--images 4400] [--repeat 300]
+Usage: .venv/bin/python benchmarks/ingest_memory_bench.py [--images 4400] [--repeat 300] [--cases camera,small]
 """
 
 from __future__ import annotations
@@ -63,19 +63,25 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--images", type=int, default=4400)
     ap.add_argument("--repeat", type=int, default=300)
+    ap.add_argument(
+        "--cases", default="camera,small", help="camera (with and without --include-heavy), small"
+    )
     args = ap.parse_args()
+    cases = args.cases.split(",")
     print(f"# machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        camera = tmp / "camera.mcap"
-        size = write_heavy_log(GOLDEN, camera, args.images)
-        rows.append(("camera", size, run_analyze(camera, tmp / "a.duckdb")))
-        rows.append(("camera+all", size, run_analyze(camera, tmp / "b.duckdb", "--include-heavy")))
-        camera.unlink()
-        small = tmp / "small.mcap"
-        size = write_heavy_log(GOLDEN, small, 0, repeat=args.repeat)
-        rows.append(("small", size, run_analyze(small, tmp / "c.duckdb")))
+        if "camera" in cases:
+            camera = tmp / "camera.mcap"
+            size = write_heavy_log(GOLDEN, camera, args.images)
+            rows.append(("camera", size, run_analyze(camera, tmp / "a.duckdb")))
+            rows.append(("camera+all", size, run_analyze(camera, tmp / "b.duckdb", "--include-heavy")))
+            camera.unlink()
+        if "small" in cases:
+            small = tmp / "small.mcap"
+            size = write_heavy_log(GOLDEN, small, 0, repeat=args.repeat)
+            rows.append(("small", size, run_analyze(small, tmp / "c.duckdb")))
     for name, size, r in rows:
         print(json.dumps({"case": name, "log_mb": size / 1e6, **r}))
     print()
@@ -86,10 +92,12 @@ def main() -> None:
             f"| {name} | {size / 1e6:.0f} | {r['messages']} | {r['peak_rss_mb']:.0f} | {r['wall_s']:.1f} "
             f"| {r['exit']} | {', '.join(r['skipped']) or '-'} |"
         )
-    cam = rows[0][2]
     print(
-        f"target: peak RSS <= 500 MB for the ~1 GB camera log with default flags: "
-        f"{'met' if cam['peak_rss_mb'] <= 500 else 'missed'} ({cam['peak_rss_mb']:.0f} MB)"
+        "target: peak RSS <= 500 MB for a 1 GB log of any content: "
+        + ", ".join(
+            f"{name} {'met' if r['peak_rss_mb'] <= 500 and r['exit'] == 0 else 'missed'} ({r['peak_rss_mb']:.0f} MB)"
+            for name, _, r in rows
+        )
     )
 
 
