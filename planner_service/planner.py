@@ -242,6 +242,16 @@ def _ellipse_box(pts: np.ndarray, length: float) -> tuple[float, float, float, f
     return (c[0] - hn, c[0] + hn, c[1] - he, c[1] + he)
 
 
+def _clip(box_a, box_b) -> tuple[float, float, float, float]:
+    """The part of box_a (north0, north1, east0, east1) inside box_b."""
+    return (
+        max(box_a[0], box_b[0]),
+        min(box_a[1], box_b[1]),
+        max(box_a[2], box_b[2]),
+        min(box_a[3], box_b[3]),
+    )
+
+
 def _inside(box_a, box_b) -> bool:
     return box_a[0] >= box_b[0] and box_a[1] <= box_b[1] and box_a[2] >= box_b[2] and box_a[3] <= box_b[3]
 
@@ -290,13 +300,7 @@ def prepare(
     margin, first, explicit, widened = m0, True, None, False
     while True:
         # --- obstacles in the sector around start and goal (thesis §3.2.4)
-        want, explicit = explicit or sector_box(pts, margin), None
-        sector = (
-            max(want[0], bound[0]),
-            min(want[1], bound[1]),
-            max(want[2], bound[2]),
-            min(want[3], bound[3]),
-        )
+        sector, explicit = _clip(explicit or sector_box(pts, margin), bound), None
         whole = sector == bound
         obstacles = sector_obstacles(
             simple,
@@ -354,13 +358,8 @@ def prepare(
         if path_ij is not None:
             # a detour found in a grown sector may not be the shortest: any shorter path lies in the
             # ellipse with foci start and goal through this one; search once more if it reaches out
-            ellipse = _ellipse_box(pts, path_length(np.c_[grid.to_ned(*np.array(path_ij, dtype=float).T)]))
-            ellipse = (
-                max(ellipse[0], bound[0]),
-                min(ellipse[1], bound[1]),
-                max(ellipse[2], bound[2]),
-                min(ellipse[3], bound[3]),
-            )
+            length = path_length(np.c_[grid.to_ned(*np.array(path_ij, dtype=float).T)])
+            ellipse = _clip(_ellipse_box(pts, length), bound)
             if first or whole or widened or _inside(ellipse, sector):
                 break
             widened = True
