@@ -134,7 +134,7 @@ def _corridor(points: np.ndarray, width: float, step: float = 5.0):
 
 
 def hull_clearance(
-    params: VesselParams, harbour: HarbourMap, states: np.ndarray
+    params: VesselParams, harbour: HarbourMap, states: np.ndarray, exact_near_minimum_only: bool = False
 ) -> tuple[np.ndarray, list[str]]:
     """Distance [m] from the hull outline at each state (6, K) to the nearest land polygon (0 when
     they touch or overlap), and that polygon's id.
@@ -142,6 +142,11 @@ def hull_clearance(
     Land is clipped to a corridor around the track first: the distance of a hull to the clipped part
     equals that to the whole polygon whenever it is below CORRIDOR_M minus the hull's radius; beyond
     the corridor the clearance is reported as the track's distance to the nearest land.
+
+    `exact_near_minimum_only` (the verification): the hull's distance lies between the reference
+    point's distance d (the point is inside the hull) and d minus the hull's radius R, so the hull polygons are measured only where
+    d - R is at most the smallest d; elsewhere the value is that lower bound, max(d - R, 0). The
+    minimum, and every state that touches, are exact; a long trip sweeps a few percent of its hulls.
     """
     track = LineString(states[:2].T) if states.shape[1] > 1 else shapely.Point(states[:2, 0])
     corridor = _corridor(states[:2].T, CORRIDOR_M)
@@ -151,15 +156,30 @@ def hull_clearance(
     parts = [(pid, part) for pid, part in parts if not part.is_empty]
     best = np.full(states.shape[1], np.inf)
     ids = [""] * states.shape[1]
-    for start in range(0, states.shape[1], HULL_BLOCK):  # hull polygons a block at a time: bounded memory
-        block = slice(start, start + HULL_BLOCK)
+    todo = np.arange(states.shape[1])
+    body = hull_outline(params)
+    if exact_near_minimum_only and parts and shapely.Polygon(body).covers(shapely.Point(0.0, 0.0)):
+        tree = shapely.STRtree([part for _, part in parts])  # nearest part of each point, from the tree
+        (which, nearest), d = tree.query_nearest(
+            shapely.points(states[0], states[1]), return_distance=True, all_matches=False
+        )
+        best[which] = d
+        for j, k in zip(which.tolist(), nearest.tolist()):
+            ids[j] = parts[k][0]
+        radius = float(np.hypot(*body.T).max())
+        lower = np.maximum(best - radius, 0.0)
+        todo = np.flatnonzero(lower <= best.min())
+        best = lower
+        best[todo] = np.inf
+    for start in range(0, len(todo), HULL_BLOCK):  # hull polygons a block at a time: bounded memory
+        block = todo[start : start + HULL_BLOCK]
         hulls = hull_polygons(params, states[:, block])
         for pid, part in parts:
             d = shapely.distance(hulls, part)
             closer = d < best[block]
-            best[block][closer] = d[closer]
-            for j in np.flatnonzero(closer):
-                ids[start + j] = pid
+            best[block[closer]] = d[closer]
+            for j in block[closer]:
+                ids[j] = pid
     if not np.isfinite(best).all():
         far, far_id = harbour.clearance(track)
         missing = ~np.isfinite(best)
@@ -241,7 +261,7 @@ def verify_plan(
     stride = max(int(round(sample_dt / (times[1] - times[0]))), 1) if len(times) > 1 else 1
     samples = fine[:, ::stride]
     sample_t = times[::stride]
-    clear, ids = hull_clearance(params, harbour, samples)
+    clear, ids = hull_clearance(params, harbour, samples, exact_near_minimum_only=True)
     k = int(np.argmin(clear))
     min_clear, nearest_id = float(clear[k]), ids[k]
     for kind_id in sorted({ids[j] for j in np.flatnonzero(clear <= 0.0)}):

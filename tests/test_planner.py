@@ -71,6 +71,25 @@ def test_verification_catches_a_hull_that_hits_land(plans, params, harbour):
     assert any(v.kind == "collision" for v in report.violations)
 
 
+@pytest.mark.parametrize("shift_m", [0.0, 12.0, 40.0])  # the S3 berth as planned, closer to land, into it
+def test_the_verifications_hull_sweep_is_exact_where_it_matters(plans, params, harbour, shift_m):
+    """exact_near_minimum_only measures hull polygons only near the closest approach: its minimum
+    and the states that touch land equal the full sweep's, and elsewhere it never exceeds it."""
+    from planner_service.verify import hull_clearance
+
+    r = plans["s3"]
+    states = r.x.copy()
+    states[1] -= shift_m
+    full, full_ids = hull_clearance(params, harbour, states)
+    quick, quick_ids = hull_clearance(params, harbour, states, exact_near_minimum_only=True)
+    k = int(np.argmin(full))
+    assert quick.min() == pytest.approx(full.min(), abs=1e-9) and quick_ids[k] == full_ids[k]
+    assert ((quick <= 0) == (full <= 0)).all()
+    assert (quick <= full + 1e-9).all()
+    if shift_m == 40.0:
+        assert (full <= 0).any()
+
+
 def test_verification_catches_dynamics_and_bounds(plans, params, harbour, scenarios):
     r = plans["s1"]
     u = r.u * 3.0  # inputs that neither match the states nor respect the 500 N disc
