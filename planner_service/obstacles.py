@@ -254,6 +254,9 @@ def relax_for_docking(obstacles: ObstacleSet, goal: np.ndarray, clearance: float
     return changed
 
 
+RASTER_CELLS = 500_000  # bounding-box cells tested at once when rectangles are rasterised
+
+
 class IllegalGrid:
     """Integer NED grid over the sector; True where a point is inside a rectangle or land.
 
@@ -272,16 +275,7 @@ class IllegalGrid:
         grid = np.zeros(self.shape, dtype=bool)
         ns = self.n0 + resolution * np.arange(self.shape[0])
         es = self.e0 + resolution * np.arange(self.shape[1])
-        corners = rect_corners(obstacles.rects)
-        for k, rect in enumerate(obstacles.rects):
-            cn, ce = corners[k, :, 0], corners[k, :, 1]
-            i0, i1 = np.searchsorted(ns, cn.min()), np.searchsorted(ns, cn.max(), side="right")
-            j0, j1 = np.searchsorted(es, ce.min()), np.searchsorted(es, ce.max(), side="right")
-            if i0 >= i1 or j0 >= j1:
-                continue
-            sub_n, sub_e = np.meshgrid(ns[i0:i1], es[j0:j1], indexing="ij")
-            inside = constraint_value(rect[None, :], sub_n[..., None], sub_e[..., None])[..., 0] < 0.0
-            grid[i0:i1, j0:j1] |= inside
+        self._mark_rectangles(grid, obstacles.rects, ns, es)
         if harbour is not None:  # land interiors, so no path starts or ends inside a polygon
             area = box(ns[0], es[0], ns[-1], es[-1])
             for poly in harbour.polygons_near(area, 0.0):
@@ -296,6 +290,35 @@ class IllegalGrid:
                 sub[todo] = shapely.contains_xy(poly.shape, gn[todo], ge[todo])
         grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = True
         self.illegal = grid
+
+    @staticmethod
+    def _mark_rectangles(grid: np.ndarray, rects: np.ndarray, ns: np.ndarray, es: np.ndarray) -> None:
+        """Mark the cells inside any rectangle: every rectangle's bounding-box cells are tested at
+        once (in groups of about RASTER_CELLS, so memory stays bounded), not one rectangle at a time."""
+        if not len(rects):
+            return
+        corners = rect_corners(rects)
+        i0 = np.searchsorted(ns, corners[:, :, 0].min(axis=1))
+        i1 = np.searchsorted(ns, corners[:, :, 0].max(axis=1), side="right")
+        j0 = np.searchsorted(es, corners[:, :, 1].min(axis=1))
+        j1 = np.searchsorted(es, corners[:, :, 1].max(axis=1), side="right")
+        rows, cols = np.maximum(i1 - i0, 0), np.maximum(j1 - j0, 0)
+        cells = rows * cols
+        before = np.cumsum(cells) - cells  # cells of the rectangles ahead of each one
+        start = 0
+        while start < len(rects):
+            end = max(int(np.searchsorted(before, before[start] + RASTER_CELLS, side="left")), start + 1)
+            k = np.arange(start, end)
+            start = end
+            k = k[cells[k] > 0]
+            if not len(k):
+                continue
+            owner = np.repeat(k, cells[k])  # one entry per bounding-box cell of each rectangle
+            local = np.arange(len(owner)) - np.repeat(np.cumsum(cells[k]) - cells[k], cells[k])
+            ii = i0[owner] + local // cols[owner]
+            jj = j0[owner] + local % cols[owner]
+            inside = obstacle_function(rects[owner].T, ns[ii], es[jj]) < 0.0
+            grid[ii[inside], jj[inside]] = True
 
     def to_index(self, north: float, east: float) -> tuple[int, int]:
         return int(round((north - self.n0) / self.res)), int(round((east - self.e0) / self.res))

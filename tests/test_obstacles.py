@@ -203,3 +203,30 @@ def test_the_obstacle_function_is_one_definition_for_numpy_and_casadi():
     # the smooth form never accepts a point the exact one rejects (conservative)
     exact = constraint_value(rects, pts[:, :1], pts[:, 1:])
     assert np.all(obstacle_function(rects.T, pts[:, :1], pts[:, 1:], 1e-3) <= exact + 1e-12)
+
+
+def test_rectangles_are_rasterised_as_one_at_a_time_would(monkeypatch):
+    """IllegalGrid marks every rectangle's cells in grouped vectorised passes (groups forced small
+    here); the result equals testing each rectangle's bounding box on its own."""
+    import planner_service.obstacles as obstacles_module
+    from planner_service.obstacles import constraint_value
+
+    rng = np.random.default_rng(8)
+    n = 60
+    rects = np.c_[
+        rng.uniform(5, 95, n),
+        rng.uniform(5, 75, n),
+        rng.uniform(0.5, 12, n),
+        rng.uniform(0.5, 4, n),
+        rng.uniform(-3, 3, n),
+    ]
+    monkeypatch.setattr(obstacles_module, "RASTER_CELLS", 97)
+    grid = IllegalGrid(ObstacleSet(rects, ["p"] * n, (0.0, 100.0, 0.0, 80.0), []), resolution=0.5)
+    ns = grid.n0 + grid.res * np.arange(grid.shape[0])
+    es = grid.e0 + grid.res * np.arange(grid.shape[1])
+    expected = np.zeros(grid.shape, dtype=bool)
+    gn, ge = np.meshgrid(ns, es, indexing="ij")
+    for rect in rects:
+        expected |= constraint_value(rect[None, :], gn[..., None], ge[..., None])[..., 0] < 0.0
+    expected[0, :] = expected[-1, :] = expected[:, 0] = expected[:, -1] = True
+    assert np.array_equal(grid.illegal, expected) and expected[1:-1, 1:-1].any()
