@@ -79,7 +79,7 @@ class RunAnalysis:
             "metrics": {k: self.metrics.get(k) for k in METRIC_KEYS},
             "contacts": self.contacts,
             "window": self.window,
-            "unavailable": {k: v for k, v in self.unavailable.items() if k in METRIC_KEYS},
+            "unavailable": {k: self.unavailable[k] for k in METRIC_KEYS if k in self.unavailable},
             "filter": self.filter,
             "signals": self.signals,
             "notes": self.notes,
@@ -112,22 +112,6 @@ def _interp(t_ns: np.ndarray, s, unwrap: bool = False) -> np.ndarray:
 
 
 WAYPOINT = ("waypoint_north", "waypoint_east", "waypoint_heading")
-
-
-def _last_waypoint(sig) -> np.ndarray | None:
-    if all(sig.get(k) is not None for k in WAYPOINT):
-        return np.array([sig[k].values[-1] for k in WAYPOINT])
-    return None
-
-
-def _goal(sig, series) -> np.ndarray | None:
-    """The run's goal pose: its last waypoint, else its final reference pose."""
-    waypoint = _last_waypoint(sig)
-    if waypoint is not None:
-        return waypoint
-    if "ref_north" in series:
-        return np.array([series["ref_north"][-1], series["ref_east"][-1], series["ref_heading"][-1]])
-    return None
 
 
 def body_velocity_from_pose(
@@ -202,6 +186,7 @@ def analyze_run(
     nominal_voltage: float | None = None,
     harbour_reason: str = "",
     window: Window = Window(),
+    keep_series: bool = True,
 ) -> RunAnalysis:
     """The §5.2 metrics of a stored run (see `analyze_signals`)."""
     topics = {r[0] for r in run_sql(con, "SELECT topic FROM topics WHERE run_id = ?", [run_id])}
@@ -215,6 +200,7 @@ def analyze_run(
         nominal_voltage,
         harbour_reason,
         window,
+        keep_series,
     )
 
 
@@ -228,93 +214,153 @@ def analyze_signals(
     nominal_voltage: float | None = None,
     harbour_reason: str = "",
     window: Window = Window(),
+    keep_series: bool = True,
 ) -> RunAnalysis:
     """The §5.2 metrics of a run whose columns `fetch` reads (a stored run, or a simulated one in
     memory): its signals loaded by the topic map onto the pose's time base, then each metric
-    section; a metric whose inputs are missing is unavailable, with why."""
-    found, missing = {}, {}
+    section; a metric whose inputs are missing is unavailable, with why.
 
-    def get(name, spec, keep_nan=False):
-        series, reason = fetch_series(
-            fetch, spec, keep_nan=keep_nan, origin=harbour.origin if harbour else None
-        )
-        if series is None:
-            missing[name] = reason
-        else:
-            found[name] = f"{spec.topic} {spec.field}"
-        return series
-
-    sig = {name: get(name, spec) for name, spec in tmap.signals.items() if name != "mode"}
-    pose_ok = all(sig[k] is not None for k in ("north", "east", "heading"))
-    if pose_ok:
-        t_ns = sig["north"].t_ns
-    else:
-        t_ns = np.array([info["start_ns"], info["end_ns"]], dtype=np.int64)
-    t0 = int(t_ns[0])
-    t = (t_ns - t0) / 1e9
-    a = RunAnalysis(run=info, t=t)
-    a.signals = {"found": found, "missing": missing}
-
-    if pose_ok:
-        north, east = _interp(t_ns, sig["north"]), _interp(t_ns, sig["east"])
-        heading = _interp(t_ns, sig["heading"], unwrap=True)
-        a.series.update(north=north, east=east, heading=heading)
-    pose_reason = "needs the vessel pose: " + "; ".join(
-        dict.fromkeys(missing[k] for k in ("north", "east", "heading") if k in missing)
-    )
-
-    # --- thrusters: live electrical channels (analytics.electrical), App. A filter, speeds, azimuths
-    idx = thruster_indices(tmap, topics)
-    rpm, az = [], []
-    for i in idx:
-        specs = {k: s.for_thruster(i) for k, s in tmap.thruster_signals.items()}
-        s = get(f"speed_{i}", specs["speed"])
-        if s is not None:
-            rpm.append(_interp(t_ns, s))
-        s = get(f"azimuth_{i}", specs["azimuth"])
-        if s is not None:
-            az.append(_interp(t_ns, s, unwrap=True))
-    x = _RunSignals(a, sig, missing, t_ns, t, pose_ok, pose_reason)
-    _energy_metrics(x, fetch, tmap, params, idx, rpm, nominal_voltage)
+    `keep_series` False keeps only the end values (no figures, views or CSV to draw): each section
+    then loads the signals it needs and releases them when done, so a long run's peak holds a few
+    signals at a time, not every one of them and every series."""
+    x = _RunSignals.load(info, fetch, topics, tmap, harbour, keep_series)
+    _energy_metrics(x, fetch, tmap, params, nominal_voltage)
+    _comfort_and_wear(x)
     _tracking_metrics(x, window)
     _obstacle_metrics(x, params, harbour, harbour_reason)
-    _comfort_and_wear(x, idx, rpm, az)
-    if pose_ok and all(sig[k] is not None for k in ("tau_x", "tau_y", "tau_n")):
-        a.series["tau"] = np.vstack([_interp(t_ns, sig[k]) for k in ("tau_x", "tau_y", "tau_n")])
-    if _last_waypoint(sig) is not None:
-        a.series["waypoint"] = _last_waypoint(sig)
-    if rpm:
-        a.series["rpm"] = np.array(rpm)
-    if az:
-        a.series["azimuth"] = np.array(az)
-    return a
+    if keep_series:
+        if x.pose_ok and all(x.get(k) is not None for k in ("tau_x", "tau_y", "tau_n")):
+            x.a.series["tau"] = np.vstack([x.get(k) for k in ("tau_x", "tau_y", "tau_n")])
+        if x.waypoint is not None:
+            x.a.series["waypoint"] = x.waypoint
+        if x.rpm():
+            x.a.series["rpm"] = np.array(x.rpm())
+        if x.azimuths():
+            x.a.series["azimuth"] = np.array(x.azimuths())
+    return x.a
+
+
+UNWRAPPED = ("heading", "ref_heading")  # and every azimuth_<i>: angles made continuous before use
 
 
 @dataclass
 class _RunSignals:
-    """What every metric section reads: the run's signals (on the pose time base) and its analysis."""
+    """What every metric section reads: the run's signals on the pose's time base, loaded when a
+    section first asks for one (`get`) and dropped when it is done with it (`release`; kept when
+    the series are kept anyway), and the analysis being filled in."""
 
     a: RunAnalysis
-    sig: dict
-    missing: dict[str, str]
+    fetch: Fetch
+    specs: dict  # signal name -> SignalSpec (thruster signals as speed_<i>, azimuth_<i>)
+    origin: tuple[float, float] | None
+    idx: list[int]  # the thrusters found
     t_ns: np.ndarray
     t: np.ndarray
     pose_ok: bool
     pose_reason: str
+    keep_series: bool
+    waypoint: np.ndarray | None = None  # the last waypoint (north, east, heading)
+    north: np.ndarray | None = None
+    east: np.ndarray | None = None
+    heading: np.ndarray | None = None  # unwrapped
+    e_elec: np.ndarray | None = None  # E_elec(t) [kJ], for IAEW
+    _cache: dict = field(default_factory=dict)
+
+    @property
+    def missing(self) -> dict[str, str]:
+        return self.a.signals["missing"]
+
+    @classmethod
+    def load(cls, info, fetch: Fetch, topics, tmap: TopicMap, harbour, keep_series: bool) -> _RunSignals:
+        """Check every signal once (found, or missing with why); keep the pose, its time base
+        and the last waypoint."""
+        origin = harbour.origin if harbour else None
+        idx = thruster_indices(tmap, topics)
+        specs = {name: spec for name, spec in tmap.signals.items() if name != "mode"}
+        for i in idx:
+            for k in ("speed", "azimuth"):
+                specs[f"{k}_{i}"] = tmap.thruster_signals[k].for_thruster(i)
+        found, missing, pose = {}, {}, {}
+        for name, spec in specs.items():
+            series, reason = fetch_series(fetch, spec, origin=origin)
+            if series is None:
+                missing[name] = reason
+                continue
+            found[name] = f"{spec.topic} {spec.field}"
+            if name in ("north", "east", "heading"):
+                pose[name] = series
+        pose_ok = len(pose) == 3
+        t_ns = pose["north"].t_ns if pose_ok else np.array([info["start_ns"], info["end_ns"]], dtype=np.int64)
+        a = RunAnalysis(run=info, t=(t_ns - int(t_ns[0])) / 1e9)
+        a.signals = {"found": found, "missing": missing}
+        x = cls(
+            a,
+            fetch,
+            specs,
+            origin,
+            idx,
+            t_ns,
+            a.t,
+            pose_ok,
+            "needs the vessel pose: "
+            + "; ".join(dict.fromkeys(missing[k] for k in ("north", "east", "heading") if k in missing)),
+            keep_series,
+        )
+        if all(k in found for k in WAYPOINT):
+            x.waypoint = np.array(
+                [fetch_series(fetch, specs[k], origin=origin)[0].values[-1] for k in WAYPOINT]
+            )
+        if pose_ok:
+            x.north, x.east = _interp(t_ns, pose["north"]), _interp(t_ns, pose["east"])
+            x.heading = _interp(t_ns, pose["heading"], unwrap=True)
+            x.keep(north=x.north, east=x.east, heading=x.heading)
+        return x
+
+    def get(self, name: str) -> np.ndarray | None:
+        """Signal `name` on the pose's time base (None when it is missing)."""
+        if name in self.missing:
+            return None
+        if name not in self._cache:
+            series, _ = fetch_series(self.fetch, self.specs[name], origin=self.origin)
+            unwrap = name in UNWRAPPED or name.startswith("azimuth_")
+            self._cache[name] = _interp(self.t_ns, series, unwrap=unwrap)
+        return self._cache[name]
+
+    def release(self, *names: str) -> None:
+        if not self.keep_series:
+            for name in names:
+                self._cache.pop(name, None)
+
+    def has(self, *names: str) -> bool:
+        return all(name not in self.missing for name in names)
+
+    def rpm(self) -> list[np.ndarray]:
+        """The thrusters' speeds found [rpm], in thruster order."""
+        return [s for s in (self.get(f"speed_{i}") for i in self.idx) if s is not None]
+
+    def azimuths(self) -> list[np.ndarray]:
+        """The thrusters' azimuths found [rad, unwrapped], in thruster order."""
+        return [s for s in (self.get(f"azimuth_{i}") for i in self.idx) if s is not None]
+
+    def keep(self, **series: np.ndarray) -> None:
+        """Record per-sample series in the analysis (for figures, views, CSV) when they are kept."""
+        if self.keep_series:
+            self.a.series.update(series)
 
     def unavailable(self, metric: str, reason: str) -> None:
         self.a.metrics[metric] = None
         self.a.unavailable[metric] = reason
 
 
-def _energy_metrics(x: _RunSignals, fetch: Fetch, tmap, params, idx, rpm, nominal_voltage) -> None:
+def _energy_metrics(x: _RunSignals, fetch: Fetch, tmap, params, nominal_voltage) -> None:
     """E_elec (App. A filtered electrical power) and E_mech (thruster speeds), thesis (5.5)-(5.9)."""
-    a, t = x.a, x.t
+    a, t, idx, rpm = x.a, x.t, x.idx, x.rpm()
     unavailable = x.unavailable
     power, elec_reason = _electrical_power(fetch, tmap, params, idx, x.t_ns, t, rpm, nominal_voltage, a)
     if x.pose_ok and power is not None:
         e = M.cumulative(t, power) / 1000.0
-        a.series["E_elec_kJ"], a.series["P_elec_W"] = e, power
+        x.e_elec = e
+        x.keep(E_elec_kJ=e, P_elec_W=power)
         a.metrics["E_elec_kJ"] = float(e[-1])
         sources = a.signals["electrical"]
         if any(src.get("assumed_nominal_v") for src in sources.values()):
@@ -328,47 +374,41 @@ def _energy_metrics(x: _RunSignals, fetch: Fetch, tmap, params, idx, rpm, nomina
                 )
     else:
         unavailable("E_elec_kJ", x.pose_reason if not x.pose_ok else elec_reason)
+    del power
     if x.pose_ok and idx and len(rpm) == len(idx):
         e = M.e_mech(t, np.array(rpm), np.full(len(idx), tmap.max_rpm))
-        a.series["E_mech"], a.metrics["E_mech"] = e, float(e[-1])
+        x.keep(E_mech=e)
+        a.metrics["E_mech"] = float(e[-1])
     else:
         unavailable("E_mech", x.pose_reason if not x.pose_ok else "needs every thruster's motor_speed")
 
 
 def _tracking_metrics(x: _RunSignals, window: Window) -> None:
     """IAE and IAEW over the window (thesis 5.10-5.14)."""
-    a, sig, t = x.a, x.sig, x.t
+    a, t = x.a, x.t
     unavailable = x.unavailable
-    north, east, heading = a.series.get("north"), a.series.get("east"), a.series.get("heading")
-    ref_ok = all(sig[k] is not None for k in ("ref_north", "ref_east", "ref_heading"))
-    if x.pose_ok and ref_ok:
+    ref = ("ref_north", "ref_east", "ref_heading")
+    if x.pose_ok and x.has(*ref):
         p_e, psi_e = M.tracking_error(
-            north,
-            east,
-            np.remainder(heading, 2 * np.pi),
-            _interp(x.t_ns, sig["ref_north"]),
-            _interp(x.t_ns, sig["ref_east"]),
-            _interp(x.t_ns, sig["ref_heading"], unwrap=True),
+            x.north, x.east, np.remainder(x.heading, 2 * np.pi), *(x.get(k) for k in ref)
         )
-        a.series.update(
-            p_e=p_e,
-            psi_e=psi_e,
-            ref_north=_interp(x.t_ns, sig["ref_north"]),
-            ref_east=_interp(x.t_ns, sig["ref_east"]),
-            ref_heading=_interp(x.t_ns, sig["ref_heading"], unwrap=True),
-        )
+        x.keep(p_e=p_e, psi_e=psi_e, **{k: x.get(k) for k in ref})
         v = M.iae(t, p_e, psi_e)
-        goal = _goal(sig, a.series)
-        t0w, t1w, note = _window_bounds(window, t, north, east, np.remainder(heading, 2 * np.pi), goal)
+        del p_e, psi_e
+        goal = x.waypoint
+        if goal is None:  # the run's goal: its last waypoint, else its final reference pose
+            goal = np.array([x.get(k)[-1] for k in ref])
+        x.release(*ref)
+        t0w, t1w, note = _window_bounds(window, t, x.north, x.east, np.remainder(x.heading, 2 * np.pi), goal)
         a.window = {"start_s": t0w, "end_s": t1w, "rule": window.describe()}
         if note:
             a.notes.append(note)
         iae_w = float(np.interp(t1w, t, v) - np.interp(t0w, t, v))
-        a.series["IAE"], a.metrics["IAE"] = v, iae_w
-        if "E_elec_kJ" in a.series:
-            e = a.series["E_elec_kJ"]
-            w = v * e
-            a.series["IAEW"] = w
+        x.keep(IAE=v)
+        a.metrics["IAE"] = iae_w
+        if x.e_elec is not None:
+            e = x.e_elec
+            x.keep(IAEW=v * e)
             a.metrics["IAEW"] = iae_w * float(np.interp(t1w, t, e) - np.interp(t0w, t, e))
         else:
             unavailable("IAEW", "needs E_elec: " + a.unavailable["E_elec_kJ"])
@@ -376,31 +416,35 @@ def _tracking_metrics(x: _RunSignals, window: Window) -> None:
         reason = (
             x.pose_reason
             if not x.pose_ok
-            else "needs the reference pose: "
-            + "; ".join(x.missing[k] for k in ("ref_north", "ref_east", "ref_heading") if k in x.missing)
+            else "needs the reference pose: " + "; ".join(x.missing[k] for k in ref if k in x.missing)
         )
         unavailable("IAE", reason)
         unavailable("IAEW", reason)
+    x.e_elec = None
 
 
 def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> None:
     """DNO (5.15-5.16), hull clearance and the berthing metrics (contacts, impact and berthing speed)."""
-    a, sig, t = x.a, x.sig, x.t
+    a, t = x.a, x.t
     unavailable = x.unavailable
-    north, east, heading = a.series.get("north"), a.series.get("east"), a.series.get("heading")
     if x.pose_ok and harbour is not None:
-        track = np.c_[north, east]
-        d = M.dno(north, east, M.obstacle_points(land_rectangles_around(harbour, track)))
-        a.series["DNO_m"], a.metrics["DNO_min_m"] = d, float(d.min())
+        north, east, heading = x.north, x.east, x.heading
+        d = M.dno(north, east, M.obstacle_points(land_rectangles_around(harbour, np.c_[north, east])))
+        x.keep(DNO_m=d)
+        a.metrics["DNO_min_m"] = float(d.min())
+        del d
         states = np.zeros((6, len(t)))
         states[0], states[1], states[2] = north, east, heading
         clear, _ = hull_clearance(params, harbour, states)
-        a.series["clearance_m"], a.metrics["clearance_min_m"] = clear, float(clear.min())
-        if all(sig[k] is not None for k in ("u", "v", "r")):
-            states[NU] = [_interp(x.t_ns, sig[k]) for k in ("u", "v", "r")]
+        x.keep(clearance_m=clear)
+        a.metrics["clearance_min_m"] = float(clear.min())
+        if x.has("u", "v", "r"):
+            for j, k in enumerate(("u", "v", "r")):
+                states[NU][j] = x.get(k)
         else:  # no body velocity in the log: from the pose
             states[NU] = body_velocity_from_pose(t, north, east, heading)
             a.notes.append("berthing speeds from differentiated poses (no body velocity in the log)")
+        x.release("u", "v", "r")
         berth, why, a.contacts = berthing_metrics(params, harbour, t, states, clear)
         a.metrics.update(berth)
         a.unavailable.update(why)
@@ -414,13 +458,14 @@ def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> N
             unavailable(key, reason)
 
 
-def _comfort_and_wear(x: _RunSignals, idx, rpm, az) -> None:
+def _comfort_and_wear(x: _RunSignals) -> None:
     """C (5.17) from the body velocity and AWT (5.18) from the thruster speeds and azimuths."""
-    a, sig, t = x.a, x.sig, x.t
+    a, t, idx = x.a, x.t, x.idx
     unavailable = x.unavailable
-    if x.pose_ok and all(sig[k] is not None for k in ("u", "v", "r")):
-        c = M.comfort(t, *(_interp(x.t_ns, sig[k]) for k in ("u", "v", "r")))
-        a.series["C"], a.metrics["C"] = c, float(c[-1])
+    if x.pose_ok and x.has("u", "v", "r"):
+        c = M.comfort(t, *(x.get(k) for k in ("u", "v", "r")))
+        x.keep(C=c)
+        a.metrics["C"] = float(c[-1])
     else:
         unavailable(
             "C",
@@ -429,13 +474,17 @@ def _comfort_and_wear(x: _RunSignals, idx, rpm, az) -> None:
             else "needs the body velocity: "
             + "; ".join(x.missing[k] for k in ("u", "v", "r") if k in x.missing),
         )
+    rpm, az = x.rpm(), x.azimuths()
     if x.pose_ok and idx and len(rpm) == len(az) == len(idx):
-        w = M.wear_and_tear(t, np.array(rpm), np.array(az))
-        a.series["AWT"], a.metrics["AWT"] = w, float(w[-1])
+        w = M.wear_and_tear(t, rpm, az)
+        x.keep(AWT=w)
+        a.metrics["AWT"] = float(w[-1])
     else:
         unavailable(
             "AWT", x.pose_reason if not x.pose_ok else "needs every thruster's motor_speed and azimuth_angle"
         )
+    del rpm, az
+    x.release(*(f"{k}_{i}" for i in idx for k in ("speed", "azimuth")))
 
 
 def _electrical_power(fetch: Fetch, tmap, params, idx, t_ns, t, rpm, nominal_voltage, a):

@@ -146,6 +146,7 @@ def analyze(
         if export_parquet
         else None,
         export_csv=output_path(export_csv, "--export-csv", kind="folder") if export_csv else None,
+        keep_series=bool(plots or rrd or spawn),  # else only the end values: bounded memory
     )
     options.validate()
     expanded = expand_logs(list(logs), recursive)

@@ -55,10 +55,12 @@ def run_sql(con, sql: str, params=None) -> list:
     return con.execute(sql, params).fetchall() if params is not None else con.execute(sql).fetchall()
 
 
-DUCKDB_MEMORY_LIMIT = "256MB"
+# the pool while a log is stored: batches are committed as they go, so a larger pool only caches
+# (1 GB of small messages: peak 457 MB with 256 MB, 335 MB with this, equally fast)
+DUCKDB_MEMORY_LIMIT = "128MB"
 # once a log is stored, the metrics only read columns: a small pool hands back the pages the ingest
 # cached (an 80-hour run's analyze peaked at 731 MB with 256 MB, at 570 MB with this, no slower)
-DUCKDB_READ_MEMORY_LIMIT = "64MB"
+DUCKDB_READ_MEMORY_LIMIT = "32MB"
 DUCKDB_MAGIC = b"DUCK"  # at offset 8 of every DuckDB database file
 
 
@@ -233,21 +235,45 @@ class IngestResult:
         return dict(self.metadata.get("time_anomalies") or {})
 
 
+class TimeOrder:
+    """Stamps in arrival order that go back (below the running maximum) or repeat one, counted batch
+    by batch (8 bytes per message would otherwise be held for the whole log). The signals drop the
+    former and keep the last of the latter (topicmap)."""
+
+    def __init__(self) -> None:
+        self.latest: int | None = None  # the running maximum so far
+        self.backwards = self.duplicates = 0
+        self.max_step_back_ns = 0
+
+    def add(self, t_ns: np.ndarray) -> None:
+        if len(t_ns) == 0:
+            return
+        running = np.maximum.accumulate(t_ns if self.latest is None else np.r_[self.latest, t_ns])
+        before = running[:-1]
+        later = t_ns[1:] if self.latest is None else t_ns
+        back, dup = later < before, later == before
+        self.backwards += int(back.sum())
+        self.duplicates += int(dup.sum())
+        if back.any():
+            self.max_step_back_ns = max(self.max_step_back_ns, int((before - later)[back].max()))
+        self.latest = int(running[-1])
+
+    def anomalies(self) -> dict | None:
+        """None when there are none."""
+        if not self.backwards and not self.duplicates:
+            return None
+        return {
+            "backwards": self.backwards,
+            "duplicates": self.duplicates,
+            "max_step_back_s": self.max_step_back_ns / 1e9,
+        }
+
+
 def time_anomalies(t_ns: np.ndarray) -> dict | None:
-    """Stamps in arrival order that go back (below the running maximum) or repeat one; None when
-    there are none. The signals drop the former and keep the last of the latter (topicmap)."""
-    if len(t_ns) < 2:
-        return None
-    before = np.maximum.accumulate(t_ns)[:-1]
-    later = t_ns[1:]
-    back, dup = later < before, later == before
-    if not back.any() and not dup.any():
-        return None
-    return {
-        "backwards": int(back.sum()),
-        "duplicates": int(dup.sum()),
-        "max_step_back_s": float((before - later)[back].max() / 1e9) if back.any() else 0.0,
-    }
+    """TimeOrder's verdict on one array of stamps (arrival order)."""
+    order = TimeOrder()
+    order.add(np.asarray(t_ns, dtype=np.int64))
+    return order.anomalies()
 
 
 def _arrow_column(values, order: np.ndarray):
@@ -343,7 +369,7 @@ class _TopicBatches:
     def __init__(self, conn):
         self.conn, self.raws, self.times, self.size = conn, [], [], 0
         self.count, self.t_min, self.t_max, self.table, self.pieces_table = 0, None, None, "", ""
-        self.t_all: list[np.ndarray] = []  # int64 stamps of every message (8 bytes each)
+        self.time_order = TimeOrder()
 
     def add(self, t: int, raw: bytes) -> bool:
         self.raws.append(raw)
@@ -506,7 +532,7 @@ def _run_metadata(con, run_id: int, log_metadata: dict, stored: dict, skipped: d
         metadata["skipped_topics"] = skipped
     anomalies = {}
     for b in stored.values():
-        found = time_anomalies(np.concatenate(b.t_all))
+        found = b.time_order.anomalies()
         if found:
             anomalies[b.conn.topic] = found
     if anomalies:
@@ -566,7 +592,7 @@ def _flush(con, reader, run_id: int, b: _TopicBatches, skipped: dict, dropped: d
             if not b.pieces_table:
                 b.pieces_table = table_name_for(con, f"{conn.topic}/bytes", conn.msgtype)
             _append(con, b.pieces_table, piece_data)
-        b.t_all.append(t_ns)
+        b.time_order.add(t_ns)
         b.t_min = int(t_ns.min()) if b.t_min is None else min(b.t_min, int(t_ns.min()))
         b.t_max = int(t_ns.max()) if b.t_max is None else max(b.t_max, int(t_ns.max()))
     b.count += len(t_ns)

@@ -86,7 +86,8 @@ def comfort(t: np.ndarray, u: np.ndarray, v: np.ndarray, r: np.ndarray) -> np.nd
 
 def wear_and_tear(t: np.ndarray, rpm: np.ndarray, azimuth: np.ndarray) -> np.ndarray:
     """AWT(t) = int sum_i (|n_dot_i|/650 rpm/s + |alpha_dot_i|/55 deg/s) dt (thesis 5.18); rpm and
-    azimuth [rad] are (m, K) on the time base t; azimuths are unwrapped before differencing."""
+    azimuth [rad] are (m, K) arrays or lists of m arrays on the time base t; azimuths are unwrapped
+    before differencing."""
     if len(t) < 3:
         return np.zeros(len(t))
     rate = np.zeros(len(t))

@@ -35,6 +35,9 @@ class AnalyzeOptions:
     topics: TopicFilter = TopicFilter()
     export_parquet: Path | None = None  # DIR/<topic>/run_id=<id>/data.parquet
     export_csv: Path | None = None  # DIR/run_<id>.csv
+    # the per-sample series (figures, views, the CSV export); False: the end values only, with each
+    # signal loaded when a metric needs it and released after (a long run's memory stays bounded)
+    keep_series: bool = True
 
     def validate(self) -> None:
         if self.nominal_voltage is not None and not (0.0 < self.nominal_voltage < 1000.0):
@@ -136,6 +139,7 @@ def analyze_log(
                 options.nominal_voltage,
                 reason,
                 options.window,
+                keep_series=options.keep_series or options.export_csv is not None,
             )
             store_metrics(con, analysis, transaction=False)
         parquet = export_parquet(con, result.run_id, options.export_parquet) if options.export_parquet else []

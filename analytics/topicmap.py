@@ -11,6 +11,7 @@ in the run's `time_anomalies`.
 from __future__ import annotations
 
 import tomllib
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
@@ -179,7 +180,8 @@ def database_fetch(con, run_id: int) -> Fetch:
         times[spec.topic] = t
         return t, [np.asarray(rows[k], dtype=float) for k in keys[1:]]
 
-    times: dict[str, np.ndarray] = {}
+    # one time array per topic while any of its fields is held; freed with the last of them
+    times: weakref.WeakValueDictionary[str, np.ndarray] = weakref.WeakValueDictionary()
     return fetch
 
 

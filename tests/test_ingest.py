@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from analytics.ingest import TopicFilter, connect, ingest, make_flattener, run_sql, time_anomalies
+from analytics.ingest import TimeOrder, TopicFilter, connect, ingest, make_flattener, run_sql, time_anomalies
 from helpers import META, synthetic_log
 from sim.logwriter import make_typestore, topics, write_mcap
 
@@ -67,3 +67,18 @@ def test_time_anomalies_counts_steps_back_and_repeats():
     assert time_anomalies(np.array([1, 2, 3], dtype=np.int64)) is None
     a = time_anomalies(np.array([0, 10, 5, 10, 20], dtype=np.int64) * 1_000_000_000)
     assert a == {"backwards": 1, "duplicates": 1, "max_step_back_s": 5.0}
+
+
+def test_time_order_counted_batch_by_batch_equals_the_whole_log():
+    """Ingest counts the anomalies one batch at a time; the verdict must not depend on where the
+    batches split (a step back or a repeat across a boundary counts the same)."""
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.integers(-3, 6, 500)).astype(np.int64) * 1_000_000
+    whole = time_anomalies(t)
+    assert whole is not None and whole["backwards"] > 10 and whole["duplicates"] > 10
+    for _ in range(20):
+        cuts = np.sort(rng.choice(np.arange(1, len(t)), size=int(rng.integers(1, 30)), replace=False))
+        order = TimeOrder()
+        for part in np.split(t, cuts):
+            order.add(part)
+        assert order.anomalies() == whole

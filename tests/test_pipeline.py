@@ -4,6 +4,8 @@ real DuckDB databases."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from analytics.pipeline import AnalyzeOptions, analyze_log, harbour_for_frame, record_analysis_views
@@ -27,6 +29,42 @@ def test_analyze_log_stores_the_run_with_its_metrics(tmp_path):
     assert doc["run"]["method"] == "unit" and doc["run"]["db"] == str(db)
     again = analyze_log(log, db)
     assert not again.ingest.new and again.analysis.metrics["IAE"] == m["IAE"]
+
+
+GOLDEN = Path(__file__).parent / "golden"
+
+
+@pytest.mark.parametrize(
+    "log, exclude",
+    [
+        ("s1-ocp.mcap", ()),
+        ("s1-mpc.mcap", ()),
+        ("s1-trf.mcap", ()),
+        # no body velocity (berthing speeds from the poses, no C), no reference (no IAE): the
+        # missing-signal paths load and release differently
+        ("s1-app.mcap", ("/navigation/twist_body", "/guidance/reference/*")),
+        ("s1-ocp.mcap", ("/actuators/actuator_2/*", "/guidance/waypoint")),
+    ],
+)
+def test_end_values_only_are_the_same_analysis_as_with_every_series_kept(tmp_path, log, exclude):
+    """`analyze` without figures keeps only the end values (each signal loaded when a metric needs
+    it, then released): every metric, reason, note, contact and source must be what the full
+    analysis gives."""
+    from analytics.ingest import TopicFilter
+
+    topics = TopicFilter(exclude=exclude)
+    full = analyze_log(GOLDEN / log, tmp_path / "full.duckdb", AnalyzeOptions(topics=topics))
+    lean = analyze_log(
+        GOLDEN / log, tmp_path / "lean.duckdb", AnalyzeOptions(topics=topics, keep_series=False)
+    )
+    assert {"north", "IAE", "clearance_m"} <= set(full.analysis.series) or exclude
+    assert lean.analysis.series == {}
+    a, b = full.to_json(), lean.to_json()
+    for doc in (a, b):
+        doc["run"].pop("db")
+    assert b == a
+    if exclude:
+        assert b["metrics"]["DNO_min_m"] is not None and set(b["unavailable"]) & {"IAE", "E_mech", "C"}
 
 
 def test_a_log_in_another_frame_gets_no_map_and_says_why(tmp_path):
