@@ -9,7 +9,8 @@
     seed; 50-400 m apart, a third of them berths), drift and thesis guess
 (c) open water, 25 m to 2 km, drift and thesis guess
 (d) the path search over the whole bundled map (the grid a detour grows to): the thesis's A* in
-    Python against the compiled Dijkstra (grid_path) on the same graph, and the whole warm start
+    Python, the compiled Dijkstra over the whole graph (least_cost_path) and the coarse-to-fine
+    search the grown sectors use (grid_path), on the same graph, and the whole warm start
 
 Usage: .venv/bin/python benchmarks/plan_bench.py [--runs 5] [--configs default,thesis,naive,dense]
        [--sections scenarios,pairs,openwater,wholemap] [--pairs 40]
@@ -179,7 +180,7 @@ def whole_map(params, runs: int = 5) -> None:
     the piers; pair 33: 1.5 km), on the grid of the map's whole extent at the grown-sector resolution."""
     from harbour_pairs import harbour_pairs
 
-    from planner_service.astar import astar, grid_path, path_cost
+    from planner_service.astar import astar, grid_path, least_cost_path, path_cost
     from planner_service.maps import load_map
     from planner_service.obstacles import IllegalGrid, sector_obstacles
     from planner_service.planner import GRID_MAX_RESOLUTION_M, SIMPLIFY_TOLERANCE_M, Timing, prepare
@@ -214,21 +215,22 @@ def whole_map(params, runs: int = 5) -> None:
         f"{int((~grid.illegal).sum())} free (obstacle set + grid {t_grid:.3f} s); median of {runs}"
     )
     print(
-        "| pair | apart [m] | path [m] | A* (thesis, Python) [s] | compiled Dijkstra (grid_path) [s] | ratio | "
-        "same cost | whole warm start [s] |"
+        "| pair | apart [m] | path [m] | A* (thesis, Python) [s] | Dijkstra, whole graph [s] | "
+        "coarse to fine (grid_path) [s] | A* / coarse to fine | same cost | whole warm start [s] |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name, pair in chosen.items():
         start, goal = pair["start"], pair["goal"]
         s_ij, g_ij = grid.nearest_legal(*start[:2]), grid.nearest_legal(*goal[:2])
         t_py, p_py = timed(lambda s=s_ij, g=g_ij: astar(grid, s, g))
+        t_d, p_d = timed(lambda s=s_ij, g=g_ij: least_cost_path(~grid.illegal, s, g))
         t_c, p_c = timed(lambda s=s_ij, g=g_ij: grid_path(grid, s, g))
         popts = PlanOptions(docking=pair["docking"])
         t_prep, _ = timed(lambda a=start, b=goal, o=popts: prepare(params, harbour, a, b, o, Timing(), []))
-        same = abs(path_cost(p_py) - path_cost(p_c)) < 1e-6
+        same = max(abs(path_cost(p) - path_cost(p_py)) for p in (p_d, p_c)) < 1e-6
         print(
-            f"| {name} | {pair['distance_m']:.0f} | {path_cost(p_c) * grid.res:.0f} | {t_py:.3f} | {t_c:.3f} "
-            f"| {t_py / t_c:.1f}x | {'yes' if same else 'no'} | {t_prep:.3f} |"
+            f"| {name} | {pair['distance_m']:.0f} | {path_cost(p_c) * grid.res:.0f} | {t_py:.3f} | {t_d:.3f} "
+            f"| {t_c:.3f} | {t_py / t_c:.1f}x | {'yes' if same else 'no'} | {t_prep:.3f} |"
         )
     print("target: A* over the whole bundled map <= 0.3 s")
 

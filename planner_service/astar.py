@@ -2,10 +2,11 @@
 
 Nodes are integer NED points of an `IllegalGrid`; each node discovers 16 neighbours (the 8 adjacent
 ones and the 8 knight moves of thesis Fig. 2.7; a knight move may not jump over an illegal cell),
-and moves cost their Euclidean length. `grid_path` finds a least-cost path on that graph with
-scipy's compiled Dijkstra (the whole bundled map, 550 000 free cells, in about 0.3 s); `astar` is
-the thesis's A* in plain Python (Euclidean heuristic, admissible, so its paths cost the same), kept
-as the readable reference that the tests hold `grid_path` to.
+and moves cost their Euclidean length. `least_cost_path` finds a least-cost path on that graph with
+scipy's compiled Dijkstra; `grid_path`, what the grown sectors use, searches a big grid coarse to
+fine with it (the whole bundled map, 1.3 M free cells, in about 0.1 s instead of 0.7-1 s); `astar`
+is the thesis's A* in plain Python (Euclidean heuristic, admissible, so its paths cost the same),
+kept as the readable reference that the tests hold the others to.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import math
 
 import numpy as np
 import scipy.sparse
+from scipy.ndimage import binary_dilation
 from scipy.sparse.csgraph import dijkstra
 
 from planner_service.obstacles import IllegalGrid
@@ -110,18 +112,66 @@ def _knight_mid(di: int, dj: int) -> tuple[int, int] | None:
     return (di // 2 if abs(di) == 2 else 0), (dj // 2 if abs(dj) == 2 else 0)
 
 
+COARSE_ABOVE_CELLS = 250_000  # free cells: a larger grid is searched coarse to fine
+COARSE_FACTOR = 3  # cells per coarse block side: a passage 2 x 3 - 1 = 5 cells wide keeps a free block
+CORRIDOR_BLOCKS = 2  # blocks either side of the coarse route that the fine search may use
+
+
 def grid_path(grid: IllegalGrid, start: tuple[int, int], goal: tuple[int, int], checkpoint=None):
-    """Least-cost path from start to goal on the 16-neighbour graph of the free cells, as a list of
-    (i, j), or None if unreachable. The graph is a CSR matrix of 16 entries per free cell (a move
-    that is not allowed is a self-loop, which no shortest path takes), built with numpy and searched
-    by scipy's Dijkstra; `checkpoint()` is called between the two."""
-    height, width = grid.shape
+    """A least-cost path from start to goal on the 16-neighbour graph of the free cells, as a list
+    of (i, j), or None if unreachable. `checkpoint()` is called between the searches.
+
+    A grid of more than COARSE_ABOVE_CELLS free cells (a sector grown to the whole map) is searched
+    coarse to fine: first on blocks of COARSE_FACTOR^2 cells that are free only when all their cells
+    are (the start's and the goal's blocks always), so a coarse route holds a fine path, then on the
+    fine cells within CORRIDOR_BLOCKS of that route; the whole fine graph is searched only when that
+    finds nothing (a passage too narrow for the blocks, an end boxed in within its block). The corridor's path is the least-cost one within it: on the bundled map's
+    detours it costs what the whole graph's does to within 1 % (tested), in a fraction of the time."""
     if not (grid.legal(*start) and grid.legal(*goal)):
         return None
+    free = ~grid.illegal
+    if int(free.sum()) > COARSE_ABOVE_CELLS:
+        c = COARSE_FACTOR
+        blocks = _blocks_free(free, c)
+        ends = (start[0] // c, start[1] // c), (goal[0] // c, goal[1] // c)
+        for end in ends:  # the ends' own blocks (a berth beside its quay is seldom in a free one)
+            blocks[end] = True
+        route = least_cost_path(blocks, *ends)
+        if checkpoint is not None:
+            checkpoint()
+        if route is not None:
+            band = np.zeros(-(-np.array(free.shape) // c), dtype=bool)
+            band[tuple(np.array(route).T)] = True
+            band = binary_dilation(band, np.ones((3, 3), dtype=bool), iterations=CORRIDOR_BLOCKS)
+            corridor = np.repeat(np.repeat(band, c, axis=0), c, axis=1)[: free.shape[0], : free.shape[1]]
+            path = least_cost_path(free & corridor, start, goal)
+            if path is not None:
+                return path
+    if checkpoint is not None:
+        checkpoint()
+    return least_cost_path(free, start, goal)
+
+
+def _blocks_free(free: np.ndarray, c: int) -> np.ndarray:
+    """Blocks of c x c cells, free when every cell of theirs is (cells beyond the grid count as not)."""
+    h, w = -(-free.shape[0] // c) * c, -(-free.shape[1] // c) * c
+    padded = np.zeros((h, w), dtype=bool)
+    padded[: free.shape[0], : free.shape[1]] = free
+    return padded.reshape(h // c, c, w // c, c).all(axis=(1, 3))
+
+
+def least_cost_path(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int]):
+    """Least-cost path from start to goal on the 16-neighbour graph of the cells where `free` is
+    True, as a list of (i, j), or None if unreachable: a CSR matrix of 16 entries per free cell (a
+    move that is not allowed is a self-loop, which no shortest path takes), built with numpy and
+    searched by scipy's Dijkstra."""
+    height, width = free.shape
+    if not (free[start] and free[goal]):
+        return None
     pad = 2  # knight moves reach 2 cells: a padded illegal frame keeps every neighbour in bounds
-    free = np.zeros((height + 2 * pad, width + 2 * pad), dtype=bool)
-    free[pad:-pad, pad:-pad] = ~grid.illegal
-    flat, w = free.ravel(), width + 2 * pad
+    padded = np.zeros((height + 2 * pad, width + 2 * pad), dtype=bool)
+    padded[pad:-pad, pad:-pad] = free
+    flat, w = padded.ravel(), width + 2 * pad
     cells = np.flatnonzero(flat)
     node = np.full(flat.size, -1, dtype=np.int32)  # cell -> graph node (-1: illegal)
     ids = np.arange(cells.size, dtype=np.int32)
@@ -136,13 +186,9 @@ def grid_path(grid: IllegalGrid, start: tuple[int, int], goal: tuple[int, int], 
     costs = np.tile(np.array([cost for _, _, cost in MOVES]), cells.size)
     indptr = np.arange(0, neighbours.size + 1, len(MOVES), dtype=np.int64)
     graph = scipy.sparse.csr_matrix((costs, neighbours.ravel(), indptr), shape=(cells.size, cells.size))
-    if checkpoint is not None:
-        checkpoint()
     s = int(node[(start[0] + pad) * w + start[1] + pad])
     g = int(node[(goal[0] + pad) * w + goal[1] + pad])
     dist, pred = dijkstra(graph, indices=s, return_predecessors=True)
-    if checkpoint is not None:
-        checkpoint()
     if not np.isfinite(dist[g]):
         return None
     path, k = [], g

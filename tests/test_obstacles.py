@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from planner_service.astar import MOVES, astar, grid_path, path_cost
+import planner_service.astar as search
+from planner_service.astar import MOVES, astar, grid_path, least_cost_path, path_cost
 from planner_service.obstacles import (
     IllegalGrid,
     ObstacleSet,
@@ -146,6 +147,51 @@ def test_grid_path_and_astar_are_cost_optimal_against_dijkstra():
                 assert _is_graph_path(grid, path)
                 assert path_cost(path) == pytest.approx(path_cost(d), abs=1e-9)
     assert solved > 30
+
+
+def test_coarse_to_fine_search_on_the_whole_map_costs_what_the_whole_graph_does(harbour):
+    """A sector grown to the whole bundled map is searched on 3x3 blocks first, then in a corridor
+    around their route: every path is a legal graph path between the right ends and costs within
+    1 % of the least-cost path over the whole fine graph (the benchmark's detour pairs included)."""
+    from planner_service.planner import GRID_MAX_RESOLUTION_M, SIMPLIFY_TOLERANCE_M, PlanOptions
+
+    opts = PlanOptions()
+    simple, _ = harbour.simplified(SIMPLIFY_TOLERANCE_M)
+    n0, n1, e0, e1 = harbour.extent
+    m = opts.sector_margin_m
+    obstacles = sector_obstacles(
+        simple, (n0 - m, n1 + m, e0 - m, e1 + m), opts.obstacle_half_width_m, opts.length_padding_m
+    )
+    grid = IllegalGrid(obstacles, simple, resolution=GRID_MAX_RESOLUTION_M)
+    assert int((~grid.illegal).sum()) > search.COARSE_ABOVE_CELLS
+    cells = [(grid.nearest_legal(-396.06, 89.4), grid.nearest_legal(-90.37, -146.513))]  # pair 23
+    rng = np.random.default_rng(5)
+    free = np.argwhere(~grid.illegal)
+    for _ in range(4):
+        a, b = free[rng.choice(len(free), 2, replace=False)]
+        cells.append(((int(a[0]), int(a[1])), (int(b[0]), int(b[1]))))
+    for s, g in cells:
+        full = least_cost_path(~grid.illegal, s, g)
+        fast = grid_path(grid, s, g)
+        assert (full is None) == (fast is None)
+        if full is not None:
+            assert fast[0] == s and fast[-1] == g and _is_graph_path(grid, fast)
+            assert path_cost(fast) <= 1.01 * path_cost(full), (s, g)
+
+
+def test_coarse_search_falls_back_to_the_fine_graph_for_a_narrow_passage(monkeypatch):
+    """A wall with a 2-cell gap: no 3x3 block is free there, so the coarse search finds no route
+    and the whole fine graph is searched; unreachable stays unreachable."""
+    monkeypatch.setattr(search, "COARSE_ABOVE_CELLS", 100)
+    obs = ObstacleSet(np.zeros((0, 5)), [], (0.0, 59.0, 0.0, 59.0), [])
+    grid = IllegalGrid(obs)
+    grid.illegal[:, 30] = True
+    grid.illegal[20:22, 30] = False  # the gap
+    path = grid_path(grid, (5, 5), (50, 55))
+    assert path is not None and _is_graph_path(grid, path)
+    assert path_cost(path) == pytest.approx(path_cost(astar(grid, (5, 5), (50, 55))))
+    grid.illegal[20:22, 30] = True
+    assert grid_path(grid, (5, 5), (50, 55)) is None
 
 
 def test_the_searches_use_knight_moves():

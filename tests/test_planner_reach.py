@@ -50,7 +50,7 @@ AROUND_THE_PIERS = (
 
 @pytest.mark.slow
 def test_a_detour_is_the_shortest_on_the_map_not_the_first_the_grown_sector_holds(params, harbour):
-    from planner_service.astar import grid_path, path_cost
+    from planner_service.astar import least_cost_path, path_cost
     from planner_service.obstacles import IllegalGrid, sector_obstacles
 
     start, goal = AROUND_THE_PIERS
@@ -67,7 +67,7 @@ def test_a_detour_is_the_shortest_on_the_map_not_the_first_the_grown_sector_hold
     )
     grid = IllegalGrid(obstacles, simple, resolution=planner.GRID_MAX_RESOLUTION_M)
     shortest = grid.res * path_cost(
-        grid_path(grid, grid.nearest_legal(*start[:2]), grid.nearest_legal(*goal[:2]))
+        least_cost_path(~grid.illegal, grid.nearest_legal(*start[:2]), grid.nearest_legal(*goal[:2]))
     )
     assert shortest < 2700.0
     assert planner.path_length(waypoints) <= shortest + 20.0  # reduced waypoints cut the grid's corners
