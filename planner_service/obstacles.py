@@ -127,6 +127,24 @@ def distance_to_rects(rects: np.ndarray, north, east) -> np.ndarray:
     return np.hypot(dx, dy)
 
 
+def pairs_within(rects: np.ndarray, north: np.ndarray, east: np.ndarray, distance: float):
+    """(point indices k, rectangle indices j) of every point within `distance` of a rectangle's
+    axis-aligned bounding box: all the points within `distance` of each rectangle or inside it, and
+    a few more, found with an STRtree instead of evaluating every point against every rectangle
+    (a detour's 1000 nodes against a grown sector's 3500 rectangles)."""
+    north, east = np.asarray(north, dtype=float).ravel(), np.asarray(east, dtype=float).ravel()
+    if not len(rects) or not len(north):
+        return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+    if not np.isfinite(distance):
+        k, j = np.indices((len(north), len(rects)))
+        return k.ravel(), j.ravel()
+    corners = rect_corners(rects)
+    lo, hi = corners.min(axis=1) - distance, corners.max(axis=1) + distance
+    tree = shapely.STRtree(shapely.points(north, east))
+    j, k = tree.query(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
+    return k, j
+
+
 def rect_corners(rects: np.ndarray) -> np.ndarray:
     """(n, 4, 2) corner points [north, east] of each rectangle."""
     sx = np.array([1, -1, -1, 1])

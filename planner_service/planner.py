@@ -32,6 +32,7 @@ from planner_service.obstacles import (
     constraint_value,
     distance_to_rects,
     hull_points_ned,
+    pairs_within,
     relax_for_docking,
     sector_box,
     sector_obstacles,
@@ -625,9 +626,20 @@ def progress_wanted(notify) -> bool:
 
 def _pairs_near(obstacles: ObstacleSet, positions: np.ndarray, distance: float) -> set[tuple[int, int]]:
     """(node, rectangle) pairs with the node within `distance` of the rectangle; nodes 1..N-1."""
-    d = distance_to_rects(obstacles.rects, positions[0, 1:-1, None], positions[1, 1:-1, None])
-    k, j = np.nonzero(d <= distance)
-    return set(zip((k + 1).tolist(), j.tolist()))
+    n, e = positions[0, 1:-1], positions[1, 1:-1]
+    k, j = pairs_within(obstacles.rects, n, e, distance)
+    near = distance_to_rects(obstacles.rects[j], n[k], e[k]) <= distance
+    return set(zip((k[near] + 1).tolist(), j[near].tolist()))
+
+
+def _violated_pairs(obstacles: ObstacleSet, x: np.ndarray) -> set[tuple[int, int]]:
+    """(node, rectangle) pairs where the node is inside the rectangle (3.13 below 0); nodes 1..N-1.
+    The exact check of every rectangle at every node: only the rectangles whose bounding box holds
+    a node can be violated there (pairs_within), so only those are evaluated."""
+    n, e = x[0, 1:-1], x[1, 1:-1]
+    k, j = pairs_within(obstacles.rects, n, e, 0.0)
+    inside = constraint_value(obstacles.rects[j], n[k], e[k]) < -1e-6
+    return set(zip((k[inside] + 1).tolist(), j[inside].tolist()))
 
 
 def _berth_violations(hull_body, berth: np.ndarray, x: np.ndarray) -> set[tuple[int, int]]:
@@ -725,9 +737,7 @@ def _solve_lazily(
                 "pairs": len(pairs),
             },
         )
-        c = constraint_value(obstacles.rects, result.x[0, 1:-1, None], result.x[1, 1:-1, None])
-        k, j = np.nonzero(c < -1e-6)
-        missing = set(zip((k + 1).tolist(), j.tolist())) - pairs
+        missing = _violated_pairs(obstacles, result.x) - pairs
         missing_hull = _berth_violations(hull_body, berth, result.x) - hull_pairs
         if not (missing or missing_hull) or not result.converged:
             break

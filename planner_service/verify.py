@@ -22,6 +22,7 @@ from sim.vessel import FX, FY, VesselParams, dynamics, hull_outline, rk4_step, t
 
 BOUND_TOL = 1e-3  # relative slack on bounds (solver tolerance)
 CORRIDOR_M = 30.0  # land farther than this from the track cannot touch the hull
+PROBE_EVERY = 10  # the verification's sweep measures point distances at every 10th state (1 s apart)
 HULL_BLOCK = 20_000  # states whose hull polygons exist at once (an hour of 100 Hz poses is 360 000)
 
 
@@ -105,10 +106,14 @@ def reintegrate(
     n = len(t) - 1
     interval = _interval_integrator(params, h, n_sub, forecast)
     if from_nodes:
-        _, sub = interval.map(n)(x[:, :-1], u)
-    else:
-        _, sub = interval.mapaccum("run", n)(x[:, 0], u)
-    states = np.c_[x[:, :1], np.asarray(sub)]
+        sub = np.asarray(interval.map(n)(x[:, :-1], u)[1])
+    else:  # interval after interval (a mapaccum of a long trip's 1000 intervals took 0.3 s to build)
+        state, parts = x[:, 0], []
+        for k in range(n):
+            state, part = interval(state, u[:, k])
+            parts.append(np.asarray(part))
+        sub = np.hstack(parts)
+    states = np.c_[x[:, :1], sub]
     times = t[0] + (h / n_sub) * np.arange(n * n_sub + 1)
     return times, states
 
@@ -144,9 +149,12 @@ def hull_clearance(
     the corridor the clearance is reported as the track's distance to the nearest land.
 
     `exact_near_minimum_only` (the verification): the hull's distance lies between the reference
-    point's distance d (the point is inside the hull) and d minus the hull's radius R, so the hull polygons are measured only where
-    d - R is at most the smallest d; elsewhere the value is that lower bound, max(d - R, 0). The
-    minimum, and every state that touches, are exact; a long trip sweeps a few percent of its hulls.
+    point's distance d (the point is inside the hull) and d minus the hull's radius R. d is measured
+    at every PROBE_EVERY-th state and bounded from below between them (a probe's d minus the way from
+    it), and the hull polygons are measured only where that bound minus R is at most the smallest
+    probe's d, and only against the parts within that distance of them; elsewhere the value is a
+    lower bound (max(bound - R, 0), or that distance). The minimum, and every state that touches,
+    are exact; a long trip sweeps a few percent of its hulls.
     """
     track = LineString(states[:2].T) if states.shape[1] > 1 else shapely.Point(states[:2, 0])
     corridor = _corridor(states[:2].T, CORRIDOR_M)
@@ -159,17 +167,46 @@ def hull_clearance(
     todo = np.arange(states.shape[1])
     body = hull_outline(params)
     if exact_near_minimum_only and parts and shapely.Polygon(body).covers(shapely.Point(0.0, 0.0)):
-        tree = shapely.STRtree([part for _, part in parts])  # nearest part of each point, from the tree
+        # the nearest part of every PROBE_EVERY-th point, from the tree; a point between two probes
+        # is at least a probe's distance minus its distance from that probe (distances are 1-Lipschitz)
+        probe = np.unique(np.r_[np.arange(0, states.shape[1], PROBE_EVERY), states.shape[1] - 1])
+        tree = shapely.STRtree([part for _, part in parts])
         (which, nearest), d = tree.query_nearest(
-            shapely.points(states[0], states[1]), return_distance=True, all_matches=False
+            shapely.points(states[0, probe], states[1, probe]), return_distance=True, all_matches=False
         )
-        best[which] = d
+        d_probe, id_probe = np.full(len(probe), np.inf), [""] * len(probe)
+        d_probe[which] = d
         for j, k in zip(which.tolist(), nearest.tolist()):
-            ids[j] = parts[k][0]
+            id_probe[j] = parts[k][0]
+        i = np.arange(states.shape[1])
+        before = np.searchsorted(probe, i, side="right") - 1
+        after = np.minimum(before + 1, len(probe) - 1)
+        point = np.full(states.shape[1], -np.inf)
+        for side in (before, after):
+            away = np.hypot(states[0] - states[0, probe[side]], states[1] - states[1, probe[side]])
+            point = np.maximum(point, d_probe[side] - away)
+        ids = [id_probe[k] for k in before.tolist()]
         radius = float(np.hypot(*body.T).max())
-        lower = np.maximum(best - radius, 0.0)
-        todo = np.flatnonzero(lower <= best.min())
+        lower = np.maximum(point - radius, 0.0)
+        reach = float(d_probe.min())
+        todo = np.flatnonzero(lower <= reach)
+        # a hull that no part comes within `reach` of is farther than that: measure only the pairs
+        # that do (the tree's dwithin), not every part against every hull
+        geoms = np.array([part for _, part in parts], dtype=object)
         best = lower
+        rest = []  # hulls with no part within reach when reach is 0 (in contact): measured in full
+        for start in range(0, len(todo), HULL_BLOCK):
+            block = todo[start : start + HULL_BLOCK]
+            hulls = hull_polygons(params, states[:, block])
+            h, k = tree.query(hulls, predicate="dwithin", distance=reach)
+            d = shapely.distance(hulls[h], geoms[k])
+            best[block] = np.maximum(lower[block], reach)
+            for hull, part, dist in sorted(zip(h.tolist(), k.tolist(), d.tolist()), key=lambda x: -x[2]):
+                best[block[hull]] = dist  # the closest part last: it stays
+                ids[block[hull]] = parts[part][0]
+            if reach <= 0.0:
+                rest.extend(block[np.setdiff1d(np.arange(len(block)), h)].tolist())
+        todo = np.array(rest, dtype=int)
         best[todo] = np.inf
     for start in range(0, len(todo), HULL_BLOCK):  # hull polygons a block at a time: bounded memory
         block = todo[start : start + HULL_BLOCK]

@@ -16,6 +16,7 @@ from planner_service.obstacles import (
     distance_to_rects,
     edge_rectangles,
     fence_rectangles,
+    pairs_within,
     rect_corners,
     relax_for_docking,
     sector_obstacles,
@@ -192,6 +193,40 @@ def test_coarse_search_falls_back_to_the_fine_graph_for_a_narrow_passage(monkeyp
     assert path_cost(path) == pytest.approx(path_cost(astar(grid, (5, 5), (50, 55))))
     grid.illegal[20:22, 30] = True
     assert grid_path(grid, (5, 5), (50, 55)) is None
+
+
+def test_pairs_within_holds_every_point_near_or_inside_each_rectangle():
+    """The STRtree prefilter of the lazy constraint check: every (point, rectangle) pair within the
+    distance (or inside) is among its candidates, so the check stays exact."""
+    rng = np.random.default_rng(9)
+    rects = np.c_[
+        rng.uniform(0, 200, 80),
+        rng.uniform(0, 200, 80),
+        rng.uniform(1, 30, 80),
+        rng.uniform(1, 5, 80),
+        rng.uniform(-np.pi, np.pi, 80),
+    ]
+    n, e = rng.uniform(-20, 220, 500), rng.uniform(-20, 220, 500)
+    d = distance_to_rects(rects, n[:, None], e[:, None])
+    for distance in (0.0, 15.0, np.inf):
+        k, j = pairs_within(rects, n, e, distance)
+        found = set(zip(k.tolist(), j.tolist()))
+        wanted = set(zip(*(x.tolist() for x in np.nonzero(d <= distance))))
+        assert wanted <= found
+        assert len(found) < 500 * 80 or not np.isfinite(distance)
+    inside = set(zip(*(x.tolist() for x in np.nonzero(constraint_value(rects, n[:, None], e[:, None]) < 0))))
+    k, j = pairs_within(rects, n, e, 0.0)
+    assert inside and inside <= set(zip(k.tolist(), j.tolist()))
+    # the planner's two uses give exactly what evaluating every pair gives (nodes 1..N-1)
+    from planner_service import planner
+
+    obs = ObstacleSet(rects, ["r"] * len(rects), (-20.0, 220.0, -20.0, 220.0), [])
+    x = np.zeros((6, 502))
+    x[0, 1:-1], x[1, 1:-1] = n, e
+    assert planner._pairs_near(obs, x, 15.0) == {(k + 1, j) for k, j in zip(*np.nonzero(d <= 15.0))}
+    assert planner._violated_pairs(obs, x) == {
+        (k + 1, j) for k, j in inside if constraint_value(rects[j : j + 1], n[k], e[k])[0] < -1e-6
+    }
 
 
 def test_the_searches_use_knight_moves():
