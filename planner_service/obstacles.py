@@ -275,6 +275,9 @@ def relax_for_docking(obstacles: ObstacleSet, goal: np.ndarray, clearance: float
 RASTER_CELLS = 500_000  # bounding-box cells tested at once when rectangles are rasterised
 
 
+LAND_EDGE_CELLS = 3  # cells along a drawn land edge that are tested exactly (the fill errs by up to ~1.5)
+
+
 class IllegalGrid:
     """Integer NED grid over the sector; True where a point is inside a rectangle or land.
 
@@ -296,18 +299,53 @@ class IllegalGrid:
         self._mark_rectangles(grid, obstacles.rects, ns, es)
         if harbour is not None:  # land interiors, so no path starts or ends inside a polygon
             area = box(ns[0], es[0], ns[-1], es[-1])
-            for poly in harbour.polygons_near(area, 0.0):
-                bn0, be0, bn1, be1 = poly.shape.bounds  # test only the cells in the polygon's box
-                i0, i1 = np.searchsorted(ns, bn0), np.searchsorted(ns, bn1, side="right")
-                j0, j1 = np.searchsorted(es, be0), np.searchsorted(es, be1, side="right")
-                if i0 >= i1 or j0 >= j1:
-                    continue
-                sub = grid[i0:i1, j0:j1]
-                todo = ~sub  # cells in a band are illegal already
-                gn, ge = np.meshgrid(ns[i0:i1], es[j0:j1], indexing="ij")
-                sub[todo] = shapely.contains_xy(poly.shape, gn[todo], ge[todo])
+            self._mark_land(
+                grid, [poly.shape for poly in harbour.polygons_near(area, 0.0)], ns, es, resolution
+            )
         grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = True
         self.illegal = grid
+
+    @staticmethod
+    def _mark_land(grid: np.ndarray, shapes: list, ns: np.ndarray, es: np.ndarray, res: float) -> None:
+        """Mark the cells inside land: the polygons drawn with Pillow's polygon fill (scanlines in
+        C), then every cell within LAND_EDGE_CELLS of a drawn edge that no band holds already tested
+        exactly with shapely (the fill is off by a cell or so along edges). The same cells as testing
+        every cell with shapely (tested), 0.3 s -> 0.02 s on the whole bundled map."""
+        if not shapes:
+            return
+        from PIL import Image, ImageDraw
+        from scipy.ndimage import binary_dilation, binary_erosion
+
+        def pixels(ring) -> list[tuple[float, float]]:  # (x, y) = (column, row) = (east, north) cells
+            xy = np.asarray(ring.coords)
+            return list(zip(((xy[:, 1] - es[0]) / res).tolist(), ((xy[:, 0] - ns[0]) / res).tolist()))
+
+        size = (grid.shape[1], grid.shape[0])
+        land = Image.new("1", size, 0)
+        for shape in shapes:
+            for poly in getattr(shape, "geoms", [shape]):
+                if poly.interiors:  # its own image: a hole must not erase another polygon's land
+                    own = Image.new("1", size, 0)
+                    draw = ImageDraw.Draw(own)
+                    draw.polygon(pixels(poly.exterior), fill=1)
+                    for hole in poly.interiors:
+                        draw.polygon(pixels(hole), fill=0)
+                    land.paste(1, mask=own)
+                else:
+                    ImageDraw.Draw(land).polygon(pixels(poly.exterior), fill=1)
+        drawn = np.array(land, dtype=bool)
+        edge = binary_dilation(drawn, iterations=LAND_EDGE_CELLS) & ~binary_erosion(
+            drawn, iterations=LAND_EDGE_CELLS, border_value=1
+        )
+        grid |= drawn & ~edge
+        i, j = np.nonzero(edge & ~grid)
+        n, e = ns[i], es[j]
+        for shape in shapes:  # each polygon tests the edge cells in its bounding box
+            bn0, be0, bn1, be1 = shape.bounds
+            box_ = np.flatnonzero((n >= bn0) & (n <= bn1) & (e >= be0) & (e <= be1))
+            if len(box_):
+                hit = box_[shapely.contains_xy(shape, n[box_], e[box_])]
+                grid[i[hit], j[hit]] = True
 
     @staticmethod
     def _mark_rectangles(grid: np.ndarray, rects: np.ndarray, ns: np.ndarray, es: np.ndarray) -> None:

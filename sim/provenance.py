@@ -17,7 +17,19 @@ from pathlib import Path
 import sim
 
 # the libraries whose versions change an artifact's numbers or its encoding
-LIBRARIES = ("casadi", "numpy", "shapely", "protobuf", "pymap3d", "rosbags", "mcap", "foxglove-sdk", "duckdb")
+LIBRARIES = (
+    "casadi",
+    "numpy",
+    "scipy",
+    "shapely",
+    "pillow",
+    "protobuf",
+    "pymap3d",
+    "rosbags",
+    "mcap",
+    "foxglove-sdk",
+    "duckdb",
+)
 
 
 @functools.cache

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+import shapely
 
 import planner_service.astar as search
 from planner_service.astar import MOVES, astar, grid_path, least_cost_path, path_cost
@@ -227,6 +228,42 @@ def test_pairs_within_holds_every_point_near_or_inside_each_rectangle():
     assert planner._violated_pairs(obs, x) == {
         (k + 1, j) for k, j in inside if constraint_value(rects[j : j + 1], n[k], e[k])[0] < -1e-6
     }
+
+
+def _land_cell_by_cell(shapes, ns, es) -> np.ndarray:
+    """The reference: every cell tested with shapely."""
+    gn, ge = np.meshgrid(ns, es, indexing="ij")
+    land = np.zeros(gn.shape, dtype=bool)
+    for shape in shapes:
+        land |= shapely.contains_xy(shape, gn, ge)
+    return land
+
+
+def test_the_land_raster_marks_exactly_the_cells_inside_land(harbour):
+    """IllegalGrid draws land with Pillow and tests the cells along drawn edges with shapely: the
+    same grid as testing every cell, on the bundled map (whole map at 2 m, a sector at 1 m) and on a
+    polygon with a hole holding an island, without bands to hide an error."""
+    from planner_service.planner import SIMPLIFY_TOLERANCE_M, PlanOptions
+
+    opts = PlanOptions()
+    simple, _ = harbour.simplified(SIMPLIFY_TOLERANCE_M)
+    n0, n1, e0, e1 = harbour.extent
+    for sector, res in (((n0 - 30, n1 + 30, e0 - 30, e1 + 30), 2.0), ((-400.0, 100.0, -300.0, 200.0), 1.0)):
+        obs = sector_obstacles(simple, sector, opts.obstacle_half_width_m, opts.length_padding_m)
+        grid = IllegalGrid(obs, simple, resolution=res)
+        ns, es = grid.to_ned(np.arange(grid.shape[0]), np.arange(grid.shape[1]))
+        bands = IllegalGrid(obs, None, resolution=res).illegal
+        shapes = [p.shape for p in simple.polygons_near(shapely.box(ns[0], es[0], ns[-1], es[-1]), 0.0)]
+        assert (grid.illegal == (bands | _land_cell_by_cell(shapes, ns, es))).all()
+    ring = shapely.Polygon(
+        [(0, 0), (0, 80.3), (70.7, 80.3), (70.7, 0)],
+        [[(10.2, 10.2), (10.2, 60.1), (55.5, 60.1), (55.5, 10.2)]],
+    )
+    island = shapely.Polygon([(20.4, 20.6), (33.3, 45.1), (45.2, 22.9)])
+    ns, es = np.arange(-5.0, 90.0, 1.0), np.arange(-5.0, 95.0, 1.0)
+    grid = np.zeros((len(ns), len(es)), dtype=bool)
+    IllegalGrid._mark_land(grid, [ring, island], ns, es, 1.0)
+    assert grid.sum() > 1000 and (grid == _land_cell_by_cell([ring, island], ns, es)).all()
 
 
 def test_the_searches_use_knight_moves():
