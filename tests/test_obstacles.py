@@ -196,6 +196,21 @@ def test_coarse_search_falls_back_to_the_fine_graph_for_a_narrow_passage(monkeyp
     assert grid_path(grid, (5, 5), (50, 55)) is None
 
 
+def test_coarse_search_falls_back_when_its_corridor_holds_no_path(monkeypatch):
+    """The start is boxed in within its (always free) block: its one way out is a walled tube that
+    leaves the corridor around the coarse route, so the corridor search finds nothing and the whole
+    fine graph is searched."""
+    monkeypatch.setattr(search, "COARSE_ABOVE_CELLS", 100)
+    grid = IllegalGrid(ObstacleSet(np.zeros((0, 5)), [], (0.0, 59.0, 0.0, 59.0), []))
+    for cell in [(11, 11), (11, 13), (12, 11), (12, 13), (13, 11), (13, 12), (13, 13)]:
+        grid.illegal[cell] = True  # a ring around the start, open at (11, 12)
+    grid.illegal[3:12, 11] = grid.illegal[3:12, 13] = True  # the tube up to row 2
+    start, goal = (12, 12), (14, 30)
+    path = grid_path(grid, start, goal)
+    assert path is not None and _is_graph_path(grid, path) and min(i for i, _ in path) <= 2
+    assert path_cost(path) == pytest.approx(path_cost(astar(grid, start, goal)))
+
+
 def test_pairs_within_holds_every_point_near_or_inside_each_rectangle():
     """The STRtree prefilter of the lazy constraint check: every (point, rectangle) pair within the
     distance (or inside) is among its candidates, so the check stays exact."""
