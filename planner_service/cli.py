@@ -162,7 +162,10 @@ def map_import(
 
 def plan(
     scenario: Path = typer.Option(
-        None, "--scenario", "-s", help="Scenario TOML (map, start, goal, time limit)."
+        None,
+        "--scenario",
+        "-s",
+        help="Scenario TOML (map, start, goal, time limit), or a bundled one's name (s1, s2, s3).",
     ),
     map_file: Path = typer.Option(
         None, "--map", help="Map JSON or GeoJSON (default: the scenario's, else the bundled map)."

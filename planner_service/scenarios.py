@@ -89,8 +89,26 @@ def _bool(value, where: str) -> bool:
     return value
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def resolve_scenario(path: str | Path) -> Path:
+    """`path`, or the bundled scenario it names (`s3` or `s3.toml`, no folder) when there is no such
+    file here: so an installed tool plans the bundled scenarios from any folder. Only the names of
+    the bundled files are matched; nothing is joined onto a path from the text."""
     path = Path(path)
+    if path.exists() or path.parent != Path("."):
+        return path
+    from planner_service import SCENARIOS_DIR
+
+    bundled = {f.name: f for f in SCENARIOS_DIR.glob("*.toml")}
+    return bundled.get(path.name) or bundled.get(f"{path.name}.toml") or path
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    path = resolve_scenario(path)
+    if not path.exists():
+        from planner_service import SCENARIOS_DIR
+
+        names = ", ".join(sorted(f.stem for f in SCENARIOS_DIR.glob("*.toml")))
+        raise InputError(f"{path}: scenario file not found (or name a bundled one: {names})")
     doc = read_toml(path, "scenario file")
     where = str(path)
     if "map" not in doc:

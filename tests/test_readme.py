@@ -81,3 +81,11 @@ def test_the_tool_works_from_a_wheel_in_an_empty_folder(tmp_path):
     )
     assert info.returncode == 0 and '"polygons": 53' in info.stdout
     assert str(REPO_ROOT) not in info.stdout
+    plan = subprocess.run(
+        [str(venv / "bin" / "dock"), "plan", "--scenario", "s2", "-o", "s2.traj.json"],
+        cwd=empty,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert plan.returncode == 0 and (empty / "s2.traj.json").exists(), plan.stderr[-3000:]

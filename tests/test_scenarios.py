@@ -69,3 +69,20 @@ def test_malformed_scenarios(tmp_path, edit, message):
     path.write_text((SCENARIOS_DIR / "s1.toml").read_text().replace(*edit, 1))
     with pytest.raises(InputError, match=message):
         load_scenario(path)
+
+
+def test_a_bundled_scenario_is_found_by_name_from_any_folder(tmp_path, monkeypatch):
+    """An installed tool plans `--scenario s2` from an empty folder; a file of that name in the
+    folder comes first; an unknown name says which names are bundled; a path is never rewritten."""
+    monkeypatch.chdir(tmp_path)
+    for name in ("s2", "s2.toml"):
+        assert load_scenario(name).path.resolve() == (SCENARIOS_DIR / "s2.toml").resolve()
+    (tmp_path / "s2.toml").write_text(
+        (SCENARIOS_DIR / "s1.toml").read_text().replace("../maps/", f"{SCENARIOS_DIR.parent}/maps/")
+    )
+    assert load_scenario("s2.toml").path.resolve() == (tmp_path / "s2.toml").resolve()
+    for bad in ("nosuch", "sub/s1", "../s1"):
+        with pytest.raises(
+            InputError, match=r"scenario file not found \(or name a bundled one: s1, s2, s3\)"
+        ):
+            load_scenario(bad)
