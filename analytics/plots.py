@@ -9,6 +9,25 @@ import numpy as np
 from planner_service.plotting import draw_map, draw_pose, new_figure, save_figure
 from sim.vessel import hull_in_ned
 
+PLOT_POINTS = 4000  # a time series longer than this is drawn as its min/max envelope in this many points
+TRACK_POINTS = 20_000  # a longer track is drawn through every k-th pose
+MAX_HULLS = 200  # hull outlines drawn along a track at most (every 15 s, or sparser on long runs)
+
+
+def envelope(t: np.ndarray, y: np.ndarray, points: int = PLOT_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """(t, y) as drawn: a long series' minimum and maximum in each of points/2 time buckets, in time
+    order, which a figure cannot tell from the whole series (a 139-hour run is 1 M samples: drawing
+    them all took over 1 GB in matplotlib)."""
+    if len(y) <= points:
+        return t, y
+    buckets = points // 2
+    edges = np.linspace(0, len(y), buckets + 1).astype(int)
+    lo = np.minimum.reduceat(y, edges[:-1])
+    hi = np.maximum.reduceat(y, edges[:-1])
+    ti = np.repeat(t[edges[:-1]], 2)
+    yi = np.column_stack([lo, hi]).ravel()
+    return ti, yi
+
 
 def write_plots(a, harbour, params, out_dir: str | Path, every_s: float = 15.0) -> list[Path]:
     import matplotlib.pyplot as plt
@@ -27,10 +46,11 @@ def write_plots(a, harbour, params, out_dir: str | Path, every_s: float = 15.0) 
             draw_map(ax, harbour, centre, radius)
         else:
             ax.set_aspect("equal")
+        k_track = max(1, -(-len(t) // TRACK_POINTS))
         if "ref_north" in s:
-            ax.plot(s["ref_east"], s["ref_north"], "r--", lw=1, label="reference")
-        ax.plot(s["east"], s["north"], "b-", lw=1.2, label="vessel")
-        for tk in np.arange(0.0, t[-1] + 1e-9, every_s):
+            ax.plot(s["ref_east"][::k_track], s["ref_north"][::k_track], "r--", lw=1, label="reference")
+        ax.plot(s["east"][::k_track], s["north"][::k_track], "b-", lw=1.2, label="vessel")
+        for tk in np.arange(0.0, t[-1] + 1e-9, max(every_s, float(t[-1]) / MAX_HULLS)):
             k = int(np.searchsorted(t, tk))
             k = min(k, len(t) - 1)
             draw_pose(
@@ -48,9 +68,9 @@ def write_plots(a, harbour, params, out_dir: str | Path, every_s: float = 15.0) 
             ("north [m]", "east [m]", "heading [deg]"),
             (1, 1, 180 / np.pi),
         ):
-            ax.plot(t, s[key] * scale, "b-", label="vessel")
+            ax.plot(*envelope(t, s[key] * scale), "b-", label="vessel")
             if f"ref_{key}" in s:
-                ax.plot(t, s[f"ref_{key}"] * scale, "r--", label="reference")
+                ax.plot(*envelope(t, s[f"ref_{key}"] * scale), "r--", label="reference")
             ax.set_ylabel(label)
             ax.grid(True, lw=0.3)
         axes[0].legend(fontsize=8)
@@ -70,7 +90,7 @@ def write_plots(a, harbour, params, out_dir: str | Path, every_s: float = 15.0) 
         if key not in s:
             continue
         fig, ax = plt.subplots(figsize=(8, 3.2))
-        ax.plot(t, s[key], "b-")
+        ax.plot(*envelope(t, s[key]), "b-")
         ax.set_xlabel("time [s]")
         ax.set_ylabel(label)
         ax.grid(True, lw=0.3)

@@ -7,6 +7,7 @@ import sys
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 import pytest
 import rerun as rr
 import rerun.chunk as rc
@@ -187,3 +188,19 @@ def test_the_rrd_holds_the_map_view_on_tiles_and_one_recording_per_log(run_cli, 
     assert abs(lat - lat0) < 0.02 and abs(lon - lon0) < 0.05  # the harbour, not (0, 0)
     ids = [rc.RrdReader(p).recordings()[0].recording_id for p in rrds]
     assert ids[0] != ids[1] and all(i.startswith("s2.mcap-") for i in ids)
+
+
+def test_a_long_series_is_drawn_as_its_envelope_with_every_extreme():
+    """Figures of a long run draw each series' min and max per time bucket: the extremes (a spike
+    of one sample included) and the time order survive; a short series is drawn as it is."""
+    from analytics.plots import PLOT_POINTS, envelope
+
+    rng = np.random.default_rng(2)
+    t = np.arange(1_000_003) * 0.5
+    y = np.cumsum(rng.normal(size=t.size))
+    y[777_777] += 500.0  # one sample's spike
+    te, ye = envelope(t, y)
+    assert len(ye) <= PLOT_POINTS and (np.diff(te) >= 0).all()
+    assert ye.max() == y.max() and ye.min() == y.min() and te[0] == t[0]
+    short = np.arange(10.0)
+    assert envelope(short, short)[1] is short
