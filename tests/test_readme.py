@@ -63,29 +63,18 @@ def test_the_tool_works_from_a_wheel_in_an_empty_folder(tmp_path):
     wheel = next(wheels.glob("ferry_dock-*.whl"))
     subprocess.run([str(venv / "bin" / "pip"), "install", "-q", str(wheel)], check=True, capture_output=True)
     env = {k: v for k, v in os.environ.items() if not k.startswith(("VIRTUAL_ENV", "PYTHON"))}
-    run = subprocess.run(
-        [str(venv / "bin" / "dock"), "demo", "--out", "out", "--scenario", "s1"],
-        cwd=empty,
-        env=env,
-        capture_output=True,
-        text=True,
-    )
+
+    def dock(*args: str) -> subprocess.CompletedProcess:
+        """The installed `dock`, run in the empty folder."""
+        return subprocess.run(
+            [str(venv / "bin" / "dock"), *args], cwd=empty, env=env, capture_output=True, text=True
+        )
+
+    run = dock("demo", "--out", "out", "--scenario", "s1")
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     assert (empty / "out" / "s1.traj.json").exists() and (empty / "out" / "s1.mcap").exists()
-    info = subprocess.run(
-        [str(venv / "bin" / "dock"), "map", "info", "--json"],
-        cwd=empty,
-        env=env,
-        capture_output=True,
-        text=True,
-    )
+    info = dock("map", "info", "--json")
     assert info.returncode == 0 and '"polygons": 53' in info.stdout
     assert str(REPO_ROOT) not in info.stdout
-    plan = subprocess.run(
-        [str(venv / "bin" / "dock"), "plan", "--scenario", "s2", "-o", "s2.traj.json"],
-        cwd=empty,
-        env=env,
-        capture_output=True,
-        text=True,
-    )
+    plan = dock("plan", "--scenario", "s2", "-o", "s2.traj.json")
     assert plan.returncode == 0 and (empty / "s2.traj.json").exists(), plan.stderr[-3000:]
