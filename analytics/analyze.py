@@ -280,17 +280,18 @@ class _RunSignals:
         for i in idx:
             for k in ("speed", "azimuth"):
                 specs[f"{k}_{i}"] = tmap.thruster_signals[k].for_thruster(i)
-        found, missing, pose = {}, {}, {}
+        found, missing, held, last = {}, {}, {}, {}
         for name, spec in specs.items():
             series, reason = fetch_series(fetch, spec, origin=origin)
             if series is None:
                 missing[name] = reason
                 continue
             found[name] = f"{spec.topic} {spec.field}"
-            if name in ("north", "east", "heading"):
-                pose[name] = series
-        pose_ok = len(pose) == 3
-        t_ns = pose["north"].t_ns if pose_ok else np.array([info["start_ns"], info["end_ns"]], dtype=np.int64)
+            last[name] = float(series.values[-1])
+            if keep_series or name in ("north", "east", "heading"):  # else loaded again when needed
+                held[name] = series
+        pose_ok = all(k in held for k in ("north", "east", "heading"))
+        t_ns = held["north"].t_ns if pose_ok else np.array([info["start_ns"], info["end_ns"]], dtype=np.int64)
         a = RunAnalysis(run=info, t=(t_ns - int(t_ns[0])) / 1e9)
         a.signals = {"found": found, "missing": missing}
         x = cls(
@@ -307,14 +308,16 @@ class _RunSignals:
             keep_series,
         )
         if all(k in found for k in WAYPOINT):
-            x.waypoint = np.array(
-                [fetch_series(fetch, specs[k], origin=origin)[0].values[-1] for k in WAYPOINT]
-            )
+            x.waypoint = np.array([last[k] for k in WAYPOINT])
+        for name, series in held.items():
+            x._cache[name] = x._on_pose_time(name, series)
         if pose_ok:
-            x.north, x.east = _interp(t_ns, pose["north"]), _interp(t_ns, pose["east"])
-            x.heading = _interp(t_ns, pose["heading"], unwrap=True)
+            x.north, x.east, x.heading = (x._cache.pop(k) for k in ("north", "east", "heading"))
             x.keep(north=x.north, east=x.east, heading=x.heading)
         return x
+
+    def _on_pose_time(self, name: str, series) -> np.ndarray:
+        return _interp(self.t_ns, series, unwrap=name in UNWRAPPED or name.startswith("azimuth_"))
 
     def get(self, name: str) -> np.ndarray | None:
         """Signal `name` on the pose's time base (None when it is missing)."""
@@ -322,8 +325,7 @@ class _RunSignals:
             return None
         if name not in self._cache:
             series, _ = fetch_series(self.fetch, self.specs[name], origin=self.origin)
-            unwrap = name in UNWRAPPED or name.startswith("azimuth_")
-            self._cache[name] = _interp(self.t_ns, series, unwrap=unwrap)
+            self._cache[name] = self._on_pose_time(name, series)
         return self._cache[name]
 
     def release(self, *names: str) -> None:
