@@ -125,8 +125,9 @@ def grid_path(grid: IllegalGrid, start: tuple[int, int], goal: tuple[int, int], 
     coarse to fine: first on blocks of COARSE_FACTOR^2 cells that are free only when all their cells
     are (the start's and the goal's blocks always), so a coarse route holds a fine path, then on the
     fine cells within CORRIDOR_BLOCKS of that route; the whole fine graph is searched only when that
-    finds nothing (a passage too narrow for the blocks, an end boxed in within its block). The corridor's path is the least-cost one within it: on the bundled map's
-    detours it costs what the whole graph's does to within 1 % (tested), in a fraction of the time."""
+    finds nothing (a passage too narrow for the blocks, an end boxed in within its block). The
+    corridor's path is the least-cost one within it: on the bundled map's detours it costs what the
+    whole graph's does to within 1 % (tested), in a fraction of the time."""
     if not (grid.legal(*start) and grid.legal(*goal)):
         return None
     free = ~grid.illegal
@@ -140,7 +141,7 @@ def grid_path(grid: IllegalGrid, start: tuple[int, int], goal: tuple[int, int], 
         if checkpoint is not None:
             checkpoint()
         if route is not None:
-            band = np.zeros(-(-np.array(free.shape) // c), dtype=bool)
+            band = np.zeros(blocks.shape, dtype=bool)
             band[tuple(np.array(route).T)] = True
             band = binary_dilation(band, np.ones((3, 3), dtype=bool), iterations=CORRIDOR_BLOCKS)
             corridor = np.repeat(np.repeat(band, c, axis=0), c, axis=1)[: free.shape[0], : free.shape[1]]
