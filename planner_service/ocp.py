@@ -2,7 +2,8 @@
 
 Built in named sections, like the CasADi example scripts: options, variables, objective, dynamics,
 path constraints, boundary conditions, initial guess, solve, post-processing. Everything is CasADi
-SX and vectorised with `Function.map`, so building the NLP costs little next to solving it.
+SX and vectorised with `Function.map`, so building the NLP costs little next to solving it; the
+mapped stage functions are compiled with their derivatives (sim.fastcall) when a C compiler exists.
 
 Obstacle constraints (3.13)-(3.14) are given as (node, rectangle) pairs chosen by the caller: the
 planner passes, for each node, only the rectangles near it and re-solves with more if the exact
@@ -20,6 +21,7 @@ import numpy as np
 from planner_service.obstacles import EC, NC, hull_points_ned, obstacle_function
 from planner_service.warm_start import goal_heading_near
 from sim.environment import Forecast
+from sim.fastcall import NLP_DERIVATIVES, compiled
 from sim.vessel import FX, FY, VesselParams, dynamics, energy_rate, make_abs, rk4_step, tau_from_forces
 
 
@@ -139,23 +141,32 @@ def shooting_gaps(params: VesselParams, X, U, h: float, opts: OcpOptions, foreca
     damping) and its current, through the same functions the simulator uses."""
     nu, N = U.shape
     fmax = float(params.max_thrust.max())
-    xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", nu)
+    # h, the mean wind and the current are inputs of the compiled step, not constants in it, so one
+    # library serves every trip and forecast (only calm/windy, current/none and substeps differ)
+    xs, us, ps = ca.SX.sym("x", 6), ca.SX.sym("u", nu), ca.SX.sym("p", 5)  # p = [h, wind N E, current N E]
     abs_fn = make_abs(opts.damping_abs_smoothing)
     forces = [fmax * us[i] for i in range(nu)]
-    wind = (
-        forecast.load(xs[2], xs[3], xs[4], smoothing=opts.damping_abs_smoothing)
-        if not forecast.calm
-        else None
-    )
-    xdot = dynamics(
-        params, xs, tau_from_forces(params, forces), abs_fn, tau_env=wind, current_ned=forecast.current_ned()
-    )
-    f = ca.Function("f", [xs, us], [xdot])
+    wind = None
+    if forecast.wind.speed_mps > 0.0:
+        wind = forecast.load(xs[2], xs[3], xs[4], opts.damping_abs_smoothing, wind_ned=(ps[1], ps[2]))
+    current_ned = forecast.current_ned()
+    current = None if current_ned is None else (ps[3], ps[4])
+    xdot = dynamics(params, xs, tau_from_forces(params, forces), abs_fn, tau_env=wind, current_ned=current)
+    up = ca.vertcat(us, ps)
+    f = ca.Function("f", [xs, up], [xdot])
     xn = xs
     for _ in range(opts.rk4_substeps):
-        xn = rk4_step(f, xn, us, h / opts.rk4_substeps)
-    step = ca.Function("step", [xs, us], [xn]).map(N)
-    return ca.vec(X[:, 1:] - step(X[:, :-1], U))
+        xn = rk4_step(f, xn, up, ps[0] / opts.rk4_substeps)
+    step = _stage(ca.Function("step", [xs, us, ps], [xn]), opts).map(N)
+    pval = ca.DM([h, *forecast.wind_ned(), *((0.0, 0.0) if current_ned is None else current_ned)])
+    return ca.vec(X[:, 1:] - step(X[:, :-1], U, ca.repmat(pval, 1, N)))
+
+
+def _stage(fn: ca.Function, opts: OcpOptions) -> ca.Function:
+    """A stage function (mapped over nodes or pairs) compiled with the derivatives the NLP asks of
+    it: the solve's function evaluations run ~3x faster (S3: 0.89 -> 0.24 s). The first use of a
+    model on a machine compiles it (~1-2 s), later ones load it from the cache (sim.fastcall)."""
+    return compiled(fn, NLP_DERIVATIVES, timeout_s=opts.max_solve_time_s)
 
 
 def unpack(wopt: np.ndarray, N: int, nu: int) -> tuple[np.ndarray, np.ndarray]:
@@ -240,7 +251,7 @@ def solve_ocp(
     d = opts.obstacle_abs_smoothing
     p, rc = ca.SX.sym("p", 2), ca.SX.sym("rect", 5)
     if len(pairs):
-        cfun = ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], d)]).map(len(pairs))
+        cfun = _stage(ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], d)]), opts).map(len(pairs))
         rects = _relative(prob.rects[pairs[:, 1]], origin)
         g_obs = cfun(X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(rects.T)).T
     else:
@@ -250,8 +261,11 @@ def solve_ocp(
     if len(hull_pairs):
         pose = ca.SX.sym("pose", 3)
         ns, es = hull_points_ned(prob.hull_body, pose[0], pose[1], pose[2])
-        hfun = ca.Function(
-            "C_hull", [pose, rc], [ca.vertcat(*[obstacle_function(rc, n, e, d) for n, e in zip(ns, es)])]
+        hfun = _stage(
+            ca.Function(
+                "C_hull", [pose, rc], [ca.vertcat(*[obstacle_function(rc, n, e, d) for n, e in zip(ns, es)])]
+            ),
+            opts,
         )
         rects = _relative(prob.berth_rects[hull_pairs[:, 1]], origin)
         g_hull = ca.vec(hfun.map(len(hull_pairs))(X[0:3, :][:, hull_pairs[:, 0].tolist()], ca.DM(rects.T)))

@@ -138,11 +138,12 @@ class Forecast:
         towards = math.radians(self.wind.from_deg) + math.pi
         return self.wind.speed_mps * math.cos(towards), self.wind.speed_mps * math.sin(towards)
 
-    def load(self, psi, u, v, smoothing: float = 0.0):
-        """Mean wind load [X, Y, N] (numpy or CasADi), zeros in calm air."""
+    def load(self, psi, u, v, smoothing: float = 0.0, wind_ned=None):
+        """Mean wind load [X, Y, N] (numpy or CasADi), zeros in calm air. `wind_ned` replaces the
+        forecast's (north, east) air velocity (the OCP passes symbols)."""
         if self.wind.speed_mps <= 0.0:
             return (0.0 * u, 0.0 * u, 0.0 * u)
-        wn, we = self.wind_ned()
+        wn, we = self.wind_ned() if wind_ned is None else wind_ned
         return wind_load(self.wind, wn, we, psi, u, v, smoothing)
 
     def current_ned(self):

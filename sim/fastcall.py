@@ -30,45 +30,62 @@ class FastFunction:
         return self.res
 
 
-def compiled(fn: ca.Function) -> ca.Function:
-    """`fn` compiled to machine code with the system C compiler, cached on disk; `fn` itself when
-    no compiler is available or DOCK_NO_COMPILE=1 (the results agree to rounding).
+# What IPOPT's MX NLP asks of a mapped stage function: its Jacobian (jac_g), reverse sweep (gradient of
+# the Lagrangian) and forward-over-reverse (Hessian of the Lagrangian). A compiled library that holds
+# these is used by CasADi for the derivatives too, so the mapped calls never fall back to the VM.
+NLP_DERIVATIVES = ("jac", "adj1", "fwd1_adj1")
 
-    The shared library is keyed by the SHA-256 of the generated C code, so a changed model never
-    loads a stale build; it lives in $XDG_CACHE_HOME/ferry-dock (default ~/.cache/ferry-dock).
+
+def _derivative(fn: ca.Function, name: str) -> ca.Function:
+    return {"jac": fn.jacobian, "adj1": lambda: fn.reverse(1), "fwd1_adj1": lambda: fn.reverse(1).forward(1)}[
+        name
+    ]()
+
+
+def compiled(fn: ca.Function, derivatives: tuple[str, ...] = (), timeout_s: float = 120.0) -> ca.Function:
+    """`fn` compiled to machine code with the system C compiler, cached on disk; `fn` itself when
+    no compiler is available, compiling fails or takes over `timeout_s`, or DOCK_NO_COMPILE=1 (the
+    results agree to rounding). `derivatives` (names of NLP_DERIVATIVES) go into the same library,
+    where CasADi finds them by name (jac_<f>, adj1_<f>, fwd1_adj1_<f>).
+
+    The library is keyed by the SHA-256 of the function's serialized expression graph, the
+    derivatives asked for, CasADi's version and the flags, so a changed model never loads a stale
+    build and a cached one is found without generating its code; it lives in
+    $XDG_CACHE_HOME/ferry-dock (default ~/.cache/ferry-dock).
     """
+    import hashlib
     import os
     import shutil
     import subprocess
     import tempfile
     from pathlib import Path
 
-    from sim.provenance import sha256_file
-
     if os.environ.get("DOCK_NO_COMPILE") == "1":
         return fn
     cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
     if cc is None:
         return fn
+    flags = ["-O2", "-fPIC", "-shared"]
+    key = "\n".join([ca.__version__, " ".join(flags), ",".join(derivatives), fn.serialize()])
     cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ferry-dock"
+    lib = cache / f"{fn.name()}-{hashlib.sha256(key.encode()).hexdigest()[:16]}.so"
     try:
-        with tempfile.TemporaryDirectory() as tmp:
-            src = Path(tmp) / f"{fn.name()}.c"
-            cg = ca.CodeGenerator(src.name, {"with_header": False})
-            cg.add(fn)
-            cg.generate(tmp + os.sep)
-            digest = sha256_file(src)[:16]
-            lib = cache / f"{fn.name()}-{digest}.so"
-            if not lib.exists():
-                cache.mkdir(parents=True, exist_ok=True)
+        if not lib.exists():
+            cache.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=cache) as tmp:  # in the cache: the rename is atomic
+                cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
+                cg.add(fn)
+                for name in derivatives:
+                    cg.add(_derivative(fn, name))
+                cg.generate(tmp + os.sep)
                 out = Path(tmp) / lib.name
                 subprocess.run(
-                    [cc, "-O2", "-fPIC", "-shared", str(src), "-o", str(out), "-lm"],
+                    [cc, *flags, str(Path(tmp) / f"{fn.name()}.c"), "-o", str(out), "-lm"],
                     check=True,
                     capture_output=True,
-                    timeout=120,
+                    timeout=max(timeout_s, 0.1),
                 )
-                shutil.move(str(out), lib)  # atomic enough: a reader sees the whole file or none
+                os.replace(out, lib)  # a reader sees the whole library or none
         return ca.external(fn.name(), str(lib))
     except (OSError, subprocess.SubprocessError, RuntimeError):
         return fn

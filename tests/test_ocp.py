@@ -102,3 +102,63 @@ def test_energy_rate_is_the_same_on_numpy_and_casadi():
     fn = ca.Function("e", [s], [energy_rate(s, 1.0)])
     np.testing.assert_allclose([float(fn(v)) for v in f2], energy_rate(f2, 1.0), rtol=1e-14)
     assert energy_rate(500.0**2, 0.0) == pytest.approx(500.0**1.5)
+
+
+def test_compiled_stage_functions_give_the_vms_values_and_derivatives(tmp_path, monkeypatch):
+    """sim.fastcall.compiled with the NLP's derivatives: the library's value, Jacobian and
+    forward-over-reverse (what IPOPT's Hessian uses) equal CasADi's VM to rounding, and CasADi
+    finds those derivatives in the library (an external without them cannot be differentiated)."""
+    from sim.fastcall import NLP_DERIVATIVES, compiled
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 2)
+    fn = ca.Function("stage", [x, u], [ca.vertcat(x[0] * ca.sin(x[1]) + u[0] ** 2, ca.exp(x[2]) * u[1])])
+    lib = compiled(fn, NLP_DERIVATIVES)
+    if lib is fn:
+        pytest.skip("no C compiler here")
+    assert lib.class_name() == "External" and list(tmp_path.glob("ferry-dock/stage-*.so"))
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        xv, uv, seed = rng.normal(size=3), rng.normal(size=2), rng.normal(size=2)
+        np.testing.assert_allclose(lib(xv, uv), fn(xv, uv), rtol=1e-12)
+        for a, b in zip(lib.jacobian()(xv, uv, 0), fn.jacobian()(xv, uv, 0)):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-14)
+        # the Hessian of seed . f, as the NLP's Lagrangian sees it
+        w = ca.MX.sym("w", 5)
+        hess = [ca.Function("h", [w], [ca.hessian(ca.dot(seed, g(w[:3], w[3:])), w)[0]]) for g in (lib, fn)]
+        wv = np.r_[xv, uv]
+        np.testing.assert_allclose(np.asarray(hess[0](wv)), np.asarray(hess[1](wv)), rtol=1e-12, atol=1e-14)
+
+
+def test_one_compiled_step_serves_every_time_step_and_wind(params, tmp_path, monkeypatch):
+    """h, the mean wind and the current are inputs of the compiled step, so a long trip's own h
+    or a new forecast never compiles a new library (only calm/windy and the substeps do)."""
+    from planner_service.ocp import shooting_gaps, shooting_variables
+    from sim.environment import CurrentConfig, Forecast, WindConfig
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    _, X, U = shooting_variables(4, 2 * params.n_thrusters)
+    windy = lambda s, d: Forecast(wind=WindConfig(speed_mps=s, from_deg=d))  # noqa: E731
+    for h, forecast in [(2.0, Forecast()), (2.3, Forecast()), (4.1, Forecast())]:
+        shooting_gaps(params, X, U, h, OcpOptions(time_step_s=h), forecast)
+    calm = set(tmp_path.glob("ferry-dock/step-*.so"))
+    if not calm:
+        pytest.skip("no C compiler here")
+    assert len(calm) == 1
+    for forecast in [windy(5.0, 90.0), windy(8.0, 200.0)]:
+        shooting_gaps(params, X, U, 2.0, OcpOptions(), forecast)
+    assert len(set(tmp_path.glob("ferry-dock/step-*.so"))) == 2
+    current = Forecast(current=CurrentConfig(speed_mps=0.3, to_deg=45.0))
+    shooting_gaps(params, X, U, 2.0, OcpOptions(), current)
+    assert len(set(tmp_path.glob("ferry-dock/step-*.so"))) == 3
+
+
+def test_the_compiled_and_the_vm_solve_agree(params, open_water, monkeypatch):
+    """The same OCP solved with CasADi's VM (DOCK_NO_COMPILE=1) reaches the compiled solve's
+    optimum: the compiled derivatives are exact, not an approximation."""
+    prob, res = open_water
+    monkeypatch.setenv("DOCK_NO_COMPILE", "1")
+    vm = solve_ocp(params, prob, OcpOptions(time_step_s=2.0, max_solve_time_s=120.0))
+    assert vm.converged and res.converged
+    assert abs(vm.objective - res.objective) <= 1e-6 * res.objective
+    np.testing.assert_allclose(vm.x, res.x, atol=1e-4)
