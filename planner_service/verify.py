@@ -18,6 +18,7 @@ from shapely.geometry import LineString
 from planner_service.maps import HarbourMap
 from sim.environment import Forecast
 from sim.errors import InputError
+from sim.fastcall import FastFunction, compiled
 from sim.vessel import FX, FY, VesselParams, dynamics, hull_outline, rk4_step, tau_from_forces, wrap_angle
 
 BOUND_TOL = 1e-3  # relative slack on bounds (solver tolerance)
@@ -56,32 +57,41 @@ class VerificationReport:
 _INTEGRATORS: dict = {}
 
 
-def _interval_integrator(params: VesselParams, h: float, n_sub: int, forecast: Forecast = Forecast()):
-    """CasADi Function: RK4 over one interval of length h in n_sub steps, forces held constant.
+def _interval_integrator(params: VesselParams, n_sub: int, forecast: Forecast = Forecast()):
+    """CasADi Function (x, u, p) -> (x_end, all n_sub sub-step states): RK4 over one interval in
+    n_sub steps, forces held constant; p = [step, wind north, east, current north, east].
 
-    Returns (x_end, all n_sub sub-step states). Built from the shared sim dynamics with the exact
-    |.| (and the forecast's exact mean wind load and current); cached per vessel, step and forecast,
-    since building it takes longer than using it.
+    Built from the shared sim dynamics with the exact |.| (and the forecast's exact mean wind load
+    and current). One RK4 step is compiled (sim.fastcall; the step, the wind and the current are its
+    inputs, so every trip and forecast shares the library) and chained n_sub times; cached per
+    vessel, n_sub and the forecast's kind (calm, wind, current).
     """
-    key = (id(params), round(h, 9), n_sub, forecast)
+    windy, current = forecast.wind.speed_mps > 0.0, forecast.current_ned() is not None
+    key = (id(params), n_sub, windy, current)
     if key not in _INTEGRATORS:
         nu = 2 * params.n_thrusters
-        xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", nu)
-        wind = forecast.load(xs[2], xs[3], xs[4]) if not forecast.calm else None
+        xs, us, ps = ca.SX.sym("x", 6), ca.SX.sym("u", nu), ca.SX.sym("p", 5)
+        wind = forecast.load(xs[2], xs[3], xs[4], wind_ned=(ps[1], ps[2])) if windy else None
         xdot = dynamics(
             params,
             xs,
             tau_from_forces(params, [us[i] for i in range(nu)]),
             tau_env=wind,
-            current_ned=forecast.current_ned(),
+            current_ned=(ps[3], ps[4]) if current else None,
         )
-        f = ca.Function("f", [xs, us], [xdot])
-        states, state = [], xs
-        for _ in range(n_sub):
-            state = rk4_step(f, state, us, h / n_sub)
-            states.append(state)
-        _INTEGRATORS[key] = ca.Function("interval", [xs, us], [state, ca.horzcat(*states)])
+        up = ca.vertcat(us, ps)
+        f = ca.Function("f", [xs, up], [xdot])
+        substep = compiled(ca.Function("verify_rk4", [xs, us, ps], [rk4_step(f, xs, up, ps[0])]))
+        chain = substep.mapaccum(n_sub)  # states after each of the n_sub steps
+        x0, u0, p0 = ca.MX.sym("x", 6), ca.MX.sym("u", nu), ca.MX.sym("p", 5)
+        states = chain(x0, ca.repmat(u0, 1, n_sub), ca.repmat(p0, 1, n_sub))
+        _INTEGRATORS[key] = ca.Function("interval", [x0, u0, p0], [states[:, -1], states])
     return _INTEGRATORS[key]
+
+
+def _step_inputs(dt: float, forecast: Forecast) -> np.ndarray:
+    current = forecast.current_ned()
+    return np.r_[dt, forecast.wind_ned(), (0.0, 0.0) if current is None else current]
 
 
 def reintegrate(
@@ -104,15 +114,17 @@ def reintegrate(
         raise InputError("the time grid t is not uniform (the verification re-integrates fixed steps)")
     n_sub = max(int(np.ceil(h / dt - 1e-9)), 1)
     n = len(t) - 1
-    interval = _interval_integrator(params, h, n_sub, forecast)
+    interval = _interval_integrator(params, n_sub, forecast)
+    p = _step_inputs(h / n_sub, forecast)
     if from_nodes:
-        sub = np.asarray(interval.map(n)(x[:, :-1], u)[1])
+        sub = np.asarray(interval.map(n)(x[:, :-1], u, p)[1])
     else:  # interval after interval (a mapaccum of a long trip's 1000 intervals took 0.3 s to build)
-        state, parts = x[:, 0], []
+        call, state = FastFunction(interval), x[:, 0]
+        sub = np.empty((6, n * n_sub))
         for k in range(n):
-            state, part = interval(state, u[:, k])
-            parts.append(np.asarray(part))
-        sub = np.hstack(parts)
+            end, part = call(state, u[:, k], p)
+            sub[:, k * n_sub : (k + 1) * n_sub] = part.reshape(6, n_sub, order="F")
+            state = end.copy()
     states = np.c_[x[:, :1], sub]
     times = t[0] + (h / n_sub) * np.arange(n * n_sub + 1)
     return times, states
@@ -128,14 +140,13 @@ def hull_polygons(params: VesselParams, states: np.ndarray):
 
 
 def _corridor(points: np.ndarray, width: float, step: float = 5.0):
-    """A region holding every point within `width` of the track: discs around track points kept
-    `step` m apart (cheap even for an hour of 10 Hz samples, where buffering the line is not)."""
-    kept = [points[0]]
-    for p in points[1:]:
-        if np.hypot(*(p - kept[-1])) >= step:
-            kept.append(p)
-    kept.append(points[-1])
-    return shapely.union_all(shapely.buffer(shapely.points(np.array(kept)), width + step))
+    """A region holding every point within `width` of the track: discs around the first points past
+    each `step` m of the way (a point's way from the last kept one, and so its distance, is below
+    `step`), cheap even for an hour of 10 Hz samples, where buffering the line is not."""
+    way = np.r_[0.0, np.cumsum(np.hypot(*np.diff(points, axis=0).T))]
+    first = np.unique(np.searchsorted(way, np.arange(0.0, way[-1] + step, step)))
+    kept = points[np.r_[first[first < len(points)], len(points) - 1]]
+    return shapely.union_all(shapely.buffer(shapely.points(kept), width + step))
 
 
 def hull_clearance(
