@@ -1,19 +1,24 @@
 """Planner benchmark, side by side in one run.
 
+The compile cache (sim.fastcall) is a fresh temporary folder: a warm-up plans once and prints what
+the first use on a machine costs; every figure after it is with the cache filled.
+
 (a) S1-S3: median of --runs runs per scenario and configuration:
-  default  A* warm start, drift-aware guess, sector rectangles, lazily added obstacle constraints
+  default  A* warm start, drift-aware guess, sector rectangles, lazily added obstacle constraints,
+           the OCP's stage functions compiled with their derivatives
+  vm       the same evaluated by CasADi's virtual machine (DOCK_NO_COMPILE=1)
   thesis   the same with the thesis's initial guess (3.28)
   naive    straight-line initial guess, every rectangle of the whole map (constraints still lazy)
   dense    A* warm start, sector rectangles, but every node carries every sector rectangle
 (b) 40 reachable start/goal pairs over the whole bundled map (benchmarks/harbour_pairs.py, fixed
-    seed; 50-400 m apart, a third of them berths), drift and thesis guess
+    seed; 50-400 m apart, a third of them berths), drift and thesis guess (--pair-configs; "vm" too)
 (c) open water, 25 m to 2 km, drift and thesis guess
 (d) the path search over the whole bundled map (the grid a detour grows to): the thesis's A* in
     Python, the compiled Dijkstra over the whole graph (least_cost_path) and the coarse-to-fine
     search the grown sectors use (grid_path), on the same graph, and the whole warm start
 
-Usage: .venv/bin/python benchmarks/plan_bench.py [--runs 5] [--configs default,thesis,naive,dense]
-       [--sections scenarios,pairs,openwater,wholemap] [--pairs 40]
+Usage: .venv/bin/python benchmarks/plan_bench.py [--runs 5] [--configs default,vm,thesis,naive,dense]
+       [--sections scenarios,pairs,openwater,wholemap] [--pairs 40] [--pair-configs drift,thesis]
 Prints Markdown tables (for the README) and one JSON line per cell.
 """
 
@@ -26,7 +31,9 @@ import os
 import platform
 import statistics
 import sys
+import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -47,7 +54,9 @@ CONFIGS = {
     "thesis": {"guess": "thesis"},
     "naive": {"warm_start": "straight", "all_rectangles": True},
     "dense": {"lazy_constraints": False},
+    "vm": {},  # the default with the stage functions evaluated by CasADi's VM, not compiled
 }
+ENVIRONMENTS = {"vm": {"DOCK_NO_COMPILE": "1"}}  # environment variables a configuration sets
 TARGETS = {"s1": 0.1, "s2": 0.2, "s3": 0.3}
 GUESSES = ("drift", "thesis")
 
@@ -55,15 +64,18 @@ GUESSES = ("drift", "thesis")
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--configs", default="default,thesis,naive,dense")
+    ap.add_argument("--configs", default="default,vm,thesis,naive,dense")
     ap.add_argument("--scenarios", default="s1,s2,s3")
     ap.add_argument("--sections", default="scenarios,pairs,openwater,wholemap")
     ap.add_argument("--pairs", type=int, default=40)
+    ap.add_argument("--pair-configs", default="drift,thesis")
     args = ap.parse_args()
     params = load_vessel()
     print(
         f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}"
     )
+    os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp(prefix="plan-bench-cache-")
+    warm_up(params)
     sections = args.sections.split(",")
     if "scenarios" in sections:
         scenarios(args, params)
@@ -73,6 +85,33 @@ def main() -> None:
         open_water(params)
     if "wholemap" in sections:
         whole_map(params)
+
+
+@contextmanager
+def environment(config: str):
+    """The environment variables of a configuration, set for its runs only."""
+    saved = {k: os.environ.get(k) for k in ENVIRONMENTS.get(config, {})}
+    os.environ.update(ENVIRONMENTS.get(config, {}))
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def warm_up(params) -> None:
+    """Fill the empty compile cache: S1 (one RK4 substep) and a 600 m trip (two substeps)."""
+    sc, harbour, _ = load_checked(SCENARIOS_DIR / "s1.toml")
+    t0 = time.perf_counter()
+    plan(params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking))
+    cold = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    plan(params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking))
+    warm = time.perf_counter() - t0
+    print(f"# first use on this machine (empty compile cache): S1 {cold:.2f} s, then {warm:.3f} s")
 
 
 def _timed_plan(params, harbour, start, goal, opts) -> dict:
@@ -113,35 +152,37 @@ def pairs(args, params) -> None:
 
     harbour = load_map(DEFAULT_MAP)
     drawn = harbour_pairs(harbour, params, args.pairs)
-    results = {g: [] for g in GUESSES}
+    configs = args.pair_configs.split(",")
+    results = {g: [] for g in configs}
     for k, p in enumerate(drawn):
-        for g in GUESSES:
-            cell = _timed_plan(
-                params, harbour, p["start"], p["goal"], PlanOptions(docking=p["docking"], guess=g)
-            )
+        for g in configs:
+            with environment(g):
+                guess = "drift" if g == "vm" else g
+                cell = _timed_plan(
+                    params, harbour, p["start"], p["goal"], PlanOptions(docking=p["docking"], guess=guess)
+                )
             cell.update(pair=k, guess=g, distance_m=round(p["distance_m"], 1), docking=p["docking"])
             print(json.dumps(cell), flush=True)
             results[g].append(cell)
-    both = [(a, b) for a, b in zip(results["drift"], results["thesis"]) if a["ok"] and b["ok"]]
-    lower = sum(a["energy"] <= b["energy"] * 1.001 for a, b in both)
     print()
+    print(f"(b) {len(drawn)} pairs over the bundled map (seed 20201)")
+    if "thesis" in results and "drift" in results:
+        both = [(a, b) for a, b in zip(results["drift"], results["thesis"]) if a["ok"] and b["ok"]]
+        lower = sum(a["energy"] <= b["energy"] * 1.001 for a, b in both)
+        print(f"energy drift <= thesis (+0.1 %) on {lower} of {len(both)} pairs both planned")
     print(
-        f"(b) {len(drawn)} pairs over the bundled map (seed 20201); energy drift <= thesis (+0.1 %) on {lower} of "
-        f"{len(both)} pairs both planned"
-    )
-    print(
-        "| guess | planned & safe | median [s] | p95 [s] | max [s] | sum [s] | median iterations | max iterations |"
+        "| configuration | planned & safe | median [s] | p95 [s] | max [s] | sum [s] | median iterations | max iterations |"
     )
     print("|---|---|---|---|---|---|---|---|")
-    for g in GUESSES:
+    for g in configs:
         st = _stats(results[g])
         print(
             f"| {g} | {st['ok']}/{st['n']} | {st['median_s']:.2f} | {st['p95_s']:.2f} | {st['max_s']:.2f} "
             f"| {st['sum_s']:.1f} | {st['median_it']:g} | {st['max_it']} |"
         )
-    st = _stats(results["drift"])
+    st = _stats(results[configs[0]])
     print(
-        f"targets: 100 % planned ({'met' if st['ok'] == st['n'] else 'missed'}), median <= 0.4 s "
+        f"targets ({configs[0]}): 100 % planned ({'met' if st['ok'] == st['n'] else 'missed'}), median <= 0.4 s "
         f"({'met' if st['median_s'] <= 0.4 else 'missed'}), max <= 1.5 s ({'met' if st['max_s'] <= 1.5 else 'missed'})"
     )
 
@@ -241,10 +282,8 @@ def scenarios(args, params) -> None:
         sc, harbour, _ = load_checked(SCENARIOS_DIR / f"{name}.toml")
         for cfg in args.configs.split(","):
             opts = PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking, **CONFIGS[cfg])
-            runs = []
-            for _ in range(args.runs):
-                r = plan(params, harbour, sc.start, sc.goal, opts)
-                runs.append(r)
+            with environment(cfg):
+                runs = [plan(params, harbour, sc.start, sc.goal, opts) for _ in range(args.runs)]
             med = {
                 k: statistics.median(getattr(r.timing, k) for r in runs)
                 for k in ("astar_s", "build_s", "solve_s", "total_s")
