@@ -105,13 +105,30 @@ def environment(config: str):
 def warm_up(params) -> None:
     """Fill the empty compile cache: S1 (one RK4 substep) and a 600 m trip (two substeps)."""
     sc, harbour, _ = load_checked(SCENARIOS_DIR / "s1.toml")
-    t0 = time.perf_counter()
-    plan(params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking))
-    cold = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    plan(params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking))
-    warm = time.perf_counter() - t0
-    print(f"# first use on this machine (empty compile cache): S1 {cold:.2f} s, then {warm:.3f} s")
+    opts = PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking)
+    long_trip = (_open_sea(), np.array([0, 0, 0.3, 0, 0, 0.0]), np.array([0.0, 600.0, 1.2, 0, 0, 0]))
+    times = []
+    for _ in range(2):
+        t0 = time.perf_counter()
+        plan(params, harbour, sc.start, sc.goal, opts)
+        t1 = time.perf_counter()
+        plan(params, *long_trip, PlanOptions(docking=False))
+        times.append((t1 - t0, time.perf_counter() - t1))
+    (s1_cold, trip_cold), (s1, trip) = times
+    print(
+        f"# first use on this machine (empty compile cache): S1 {s1_cold:.2f} s (then {s1:.3f} s), "
+        f"a 600 m trip {trip_cold:.2f} s (then {trip:.2f} s)"
+    )
+
+
+def _open_sea() -> HarbourMap:
+    """Open water: two far-away 20 m islands make the map's extent."""
+    a = 10.0
+    buoys = [
+        make_polygon(pid, "land", [[n - a, e - a], [n - a, e + a], [n + a, e + a], [n + a, e - a]], "bench")
+        for pid, n, e in (("sw", -1500.0, -1500.0), ("ne", 1500.0, 2500.0))
+    ]
+    return HarbourMap("open-water", "piren", PIREN_ORIGIN, tuple(buoys))
 
 
 def _timed_plan(params, harbour, start, goal, opts) -> dict:
@@ -188,12 +205,7 @@ def pairs(args, params) -> None:
 
 
 def open_water(params) -> None:
-    a = 10.0
-    buoys = [
-        make_polygon(pid, "land", [[n - a, e - a], [n - a, e + a], [n + a, e + a], [n + a, e - a]], "bench")
-        for pid, n, e in (("sw", -1500.0, -1500.0), ("ne", 1500.0, 2500.0))
-    ]
-    sea = HarbourMap("open-water", "piren", PIREN_ORIGIN, tuple(buoys))
+    sea = _open_sea()
     print()
     print("(c) open water, due east, start heading 17 deg, goal heading 69 deg")
     print(
