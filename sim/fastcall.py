@@ -37,9 +37,14 @@ NLP_DERIVATIVES = ("jac", "adj1", "fwd1_adj1")
 
 
 def _derivative(fn: ca.Function, name: str) -> ca.Function:
-    return {"jac": fn.jacobian, "adj1": lambda: fn.reverse(1), "fwd1_adj1": lambda: fn.reverse(1).forward(1)}[
-        name
-    ]()
+    """The derivative function CasADi looks up as `<name>_<fn>` in an external library."""
+    if name == "jac":
+        return fn.jacobian()
+    if name == "adj1":
+        return fn.reverse(1)
+    if name == "fwd1_adj1":
+        return fn.reverse(1).forward(1)
+    raise ValueError(f"unknown derivative {name!r} (one of {', '.join(NLP_DERIVATIVES)})")
 
 
 def compiled(fn: ca.Function, derivatives: tuple[str, ...] = (), timeout_s: float = 120.0) -> ca.Function:
