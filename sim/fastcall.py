@@ -47,6 +47,28 @@ def _derivative(fn: ca.Function, name: str) -> ca.Function:
     raise ValueError(f"unknown derivative {name!r} (one of {', '.join(NLP_DERIVATIVES)})")
 
 
+def _run_compiler(cmd: list[str], timeout_s: float) -> None:
+    """Run the compiler in a process group of its own, without pipes: past the time limit the whole
+    group is killed (gcc's cc1 and as too, which would otherwise hold a pipe open and keep the
+    caller waiting), so a request's deadline is kept during a compile."""
+    import os
+    import signal
+    import subprocess
+
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        code = proc.wait(timeout=max(timeout_s, 0.1))
+    except subprocess.TimeoutExpired:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:  # the group ended meanwhile
+            pass
+        proc.wait()
+        raise
+    if code:
+        raise subprocess.CalledProcessError(code, cmd)
+
+
 def compiled(fn: ca.Function, derivatives: tuple[str, ...] = (), timeout_s: float = 120.0) -> ca.Function:
     """`fn` compiled to machine code with the system C compiler, cached on disk; `fn` itself when
     no compiler is available, compiling fails or takes over `timeout_s`, or DOCK_NO_COMPILE=1 (the
@@ -54,12 +76,13 @@ def compiled(fn: ca.Function, derivatives: tuple[str, ...] = (), timeout_s: floa
     where CasADi finds them by name (jac_<f>, adj1_<f>, fwd1_adj1_<f>).
 
     The library is keyed by the SHA-256 of the function's serialized expression graph, the
-    derivatives asked for, CasADi's version and the flags, so a changed model never loads a stale
+    derivatives asked for, CasADi's version, the compiler, its flags and the machine's kind, so a changed model never loads a stale
     build and a cached one is found without generating its code; it lives in
     $XDG_CACHE_HOME/ferry-dock (default ~/.cache/ferry-dock).
     """
     import hashlib
     import os
+    import platform
     import shutil
     import subprocess
     import tempfile
@@ -71,7 +94,8 @@ def compiled(fn: ca.Function, derivatives: tuple[str, ...] = (), timeout_s: floa
     if cc is None:
         return fn
     flags = ["-O2", "-fPIC", "-shared"]
-    key = "\n".join([ca.__version__, " ".join(flags), ",".join(derivatives), fn.serialize()])
+    where = [platform.machine(), platform.system(), cc]  # a home shared by other machines keeps theirs apart
+    key = "\n".join([*where, ca.__version__, " ".join(flags), ",".join(derivatives), fn.serialize()])
     cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ferry-dock"
     lib = cache / f"{fn.name()}-{hashlib.sha256(key.encode()).hexdigest()[:16]}.so"
     try:
@@ -84,11 +108,8 @@ def compiled(fn: ca.Function, derivatives: tuple[str, ...] = (), timeout_s: floa
                     cg.add(_derivative(fn, name))
                 cg.generate(tmp + os.sep)
                 out = Path(tmp) / lib.name
-                subprocess.run(
-                    [cc, *flags, str(Path(tmp) / f"{fn.name()}.c"), "-o", str(out), "-lm"],
-                    check=True,
-                    capture_output=True,
-                    timeout=max(timeout_s, 0.1),
+                _run_compiler(
+                    [cc, *flags, str(Path(tmp) / f"{fn.name()}.c"), "-o", str(out), "-lm"], timeout_s
                 )
                 os.replace(out, lib)  # a reader sees the whole library or none
         return ca.external(fn.name(), str(lib))

@@ -162,3 +162,20 @@ def test_the_compiled_and_the_vm_solve_agree(params, open_water, monkeypatch):
     assert vm.converged and res.converged
     assert abs(vm.objective - res.objective) <= 1e-6 * res.objective
     np.testing.assert_allclose(vm.x, res.x, atol=1e-4)
+
+
+@pytest.mark.parametrize("compiler", ["sleep 30", "exit 1"])
+def test_a_compiler_that_hangs_or_fails_leaves_the_vm_and_no_library(tmp_path, monkeypatch, compiler):
+    """A compile that outlasts its time limit (the request's) or fails: the function itself comes
+    back, to be evaluated by CasADi's VM, and nothing half-built is left in the cache."""
+    from sim.fastcall import NLP_DERIVATIVES, compiled
+
+    cc = tmp_path / "cc"
+    cc.write_text(f"#!/bin/sh\n{compiler}\n")
+    cc.chmod(0o755)
+    monkeypatch.setenv("CC", str(cc))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    x = ca.SX.sym("x", 2)
+    fn = ca.Function("stage", [x], [ca.sin(x) * x[0]])
+    assert compiled(fn, NLP_DERIVATIVES, timeout_s=0.5) is fn
+    assert not [p for p in (tmp_path / "cache").rglob("*") if p.is_file()]
