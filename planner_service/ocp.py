@@ -22,7 +22,17 @@ from planner_service.obstacles import EC, NC, hull_points_ned, obstacle_function
 from planner_service.warm_start import goal_heading_near
 from sim.environment import Forecast
 from sim.fastcall import NLP_DERIVATIVES, compiled
-from sim.vessel import FX, FY, VesselParams, dynamics, energy_rate, make_abs, rk4_step, tau_from_forces
+from sim.vessel import (
+    FX,
+    FY,
+    VesselParams,
+    dynamics,
+    energy_rate,
+    hull_outline,
+    make_abs,
+    rk4_step,
+    tau_from_forces,
+)
 
 
 @dataclass(frozen=True)
@@ -169,6 +179,40 @@ def _stage(fn: ca.Function, opts: OcpOptions) -> ca.Function:
     return compiled(fn, NLP_DERIVATIVES, timeout_s=opts.max_solve_time_s)
 
 
+def obstacle_stage(opts: OcpOptions) -> ca.Function:
+    """C(p, rect) of (3.13) at one position, with the conservative smooth |.| (compiled)."""
+    p, rc = ca.SX.sym("p", 2), ca.SX.sym("rect", 5)
+    return _stage(
+        ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], opts.obstacle_abs_smoothing)]), opts
+    )
+
+
+def hull_stage(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
+    """C at every hull vertex of a pose against one berth rectangle (compiled)."""
+    pose, rc = ca.SX.sym("pose", 3), ca.SX.sym("rect", 5)
+    ns, es = hull_points_ned(hull_body, pose[0], pose[1], pose[2])
+    d = opts.obstacle_abs_smoothing
+    return _stage(
+        ca.Function(
+            "C_hull", [pose, rc], [ca.vertcat(*[obstacle_function(rc, n, e, d) for n, e in zip(ns, es)])]
+        ),
+        opts,
+    )
+
+
+def compile_stage_functions(params: VesselParams, substeps=(1, 2)) -> None:
+    """Compile, or load from the cache, the stage functions of calm-water plans: the RK4 step with
+    each number of substeps (short trips use one, long ones two), the obstacle and the hull
+    constraints. A service worker calls this before it reports ready, so no request pays a compile
+    or, under a short deadline, falls back to the VM."""
+    for n in substeps:
+        opts = OcpOptions(rk4_substeps=n)
+        _, X, U = shooting_variables(1, 2 * params.n_thrusters)
+        shooting_gaps(params, X, U, opts.time_step_s, opts)
+    obstacle_stage(OcpOptions())
+    hull_stage(hull_outline(params), OcpOptions())
+
+
 def unpack(wopt: np.ndarray, N: int, nu: int) -> tuple[np.ndarray, np.ndarray]:
     """States (6, N+1) and scaled inputs (nu, N) from a solution vector."""
     stride = 6 + nu
@@ -248,10 +292,8 @@ def solve_ocp(
     # --- path constraints: thruster discs |F_i| <= F_max, obstacles C(x_k, rect_j) >= 0 (3.13-3.14)
     g_thr = ca.vec(uu)
     pairs = np.asarray(prob.pairs, dtype=int).reshape(-1, 2)
-    d = opts.obstacle_abs_smoothing
-    p, rc = ca.SX.sym("p", 2), ca.SX.sym("rect", 5)
     if len(pairs):
-        cfun = _stage(ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], d)]), opts).map(len(pairs))
+        cfun = obstacle_stage(opts).map(len(pairs))
         rects = _relative(prob.rects[pairs[:, 1]], origin)
         g_obs = cfun(X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(rects.T)).T
     else:
@@ -259,14 +301,7 @@ def solve_ocp(
     # berth constraints: every hull vertex outside the one-sided rectangles behind a docking quay
     hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
     if len(hull_pairs):
-        pose = ca.SX.sym("pose", 3)
-        ns, es = hull_points_ned(prob.hull_body, pose[0], pose[1], pose[2])
-        hfun = _stage(
-            ca.Function(
-                "C_hull", [pose, rc], [ca.vertcat(*[obstacle_function(rc, n, e, d) for n, e in zip(ns, es)])]
-            ),
-            opts,
-        )
+        hfun = hull_stage(prob.hull_body, opts)
         rects = _relative(prob.berth_rects[hull_pairs[:, 1]], origin)
         g_hull = ca.vec(hfun.map(len(hull_pairs))(X[0:3, :][:, hull_pairs[:, 0].tolist()], ca.DM(rects.T)))
         g_obs = ca.vertcat(g_obs, g_hull)

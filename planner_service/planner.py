@@ -37,9 +37,9 @@ from planner_service.obstacles import (
     sector_box,
     sector_obstacles,
 )
-from planner_service.ocp import OcpOptions, OcpProblem, OcpResult, energy, solve_ocp
+from planner_service.ocp import OcpOptions, OcpProblem, OcpResult, compile_stage_functions, energy, solve_ocp
 from planner_service.scenarios import check_in_water
-from planner_service.verify import VerificationReport, Violation, verify_plan
+from planner_service.verify import VerificationReport, Violation, interval_integrator, verify_plan
 from planner_service.warm_start import GUESSES, drift_guess, thesis_guess
 from sim.environment import Forecast
 from sim.errors import InputError
@@ -384,6 +384,14 @@ def prepare(
     waypoints = refine_corners(grid, reduce_waypoints(grid, raw))
     timing.astar_s = time.perf_counter() - t0
     return obstacles, waypoints, pts
+
+
+def warm_up(params: VesselParams) -> None:
+    """Compile (or load from the cache) what a calm-water plan evaluates: the OCP's stage functions
+    and the verification's RK4 step (sim.fastcall). Seconds on a machine's first use, milliseconds
+    after."""
+    compile_stage_functions(params)
+    interval_integrator(params, 1)
 
 
 def plan(

@@ -72,13 +72,14 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server decides when workers stop
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     from planner_service.messages import options_from_msg, plan_trajectory
-    from planner_service.planner import PlanCancelled, PlanTimeLimit
+    from planner_service.planner import PlanCancelled, PlanTimeLimit, warm_up
     from planner_service.trajectory import forecast_from_msg, state_array
     from sim.environment import Forecast
     from sim.vessel import load_vessel
 
     params = load_vessel()
     maps = {k: load_map(p) for k, p in map_paths.items()}
+    warm_up(params)  # no request pays the first compile, or falls back to the VM under its deadline
     events.put((NO_JOB, "ready", index))
     while True:
         job = jobs.get()
@@ -197,7 +198,7 @@ class PlannerPool:
         self.busy[index] = None
 
     def wait_ready(self, timeout: float = 60.0) -> bool:
-        """Block until every worker has loaded its maps (or the timeout)."""
+        """Block until every worker has loaded its maps and compiled functions (or the timeout)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             with self.lock:

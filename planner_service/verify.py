@@ -57,7 +57,7 @@ class VerificationReport:
 _INTEGRATORS: dict = {}
 
 
-def _interval_integrator(params: VesselParams, n_sub: int, forecast: Forecast = Forecast()):
+def interval_integrator(params: VesselParams, n_sub: int, forecast: Forecast = Forecast()):
     """CasADi Function (x, u, p) -> (x_end, all n_sub sub-step states): RK4 over one interval in
     n_sub steps, forces held constant; p = [step, wind north, east, current north, east].
 
@@ -114,7 +114,7 @@ def reintegrate(
         raise InputError("the time grid t is not uniform (the verification re-integrates fixed steps)")
     n_sub = max(int(np.ceil(h / dt - 1e-9)), 1)
     n = len(t) - 1
-    interval = _interval_integrator(params, n_sub, forecast)
+    interval = interval_integrator(params, n_sub, forecast)
     p = _step_inputs(h / n_sub, forecast)
     if from_nodes:
         sub = np.asarray(interval.map(n)(x[:, :-1], u, p)[1])

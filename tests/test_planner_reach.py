@@ -220,3 +220,28 @@ def test_plan_json_reports_iterations_summed_over_rounds(run_cli, tmp_path):
     assert summary["rounds"] >= 1 and summary["iterations"] >= summary["rounds"]
     traj = json.loads(out.read_text())
     assert traj["solver"]["iterations"] == summary["iterations"]
+
+
+@pytest.mark.slow
+def test_after_the_warm_up_a_plan_compiles_nothing(params, harbour, scenarios, tmp_path, monkeypatch):
+    """What a service worker runs before it reports ready (planner.warm_up) covers what a calm
+    plan evaluates, short (one RK4 substep) and long (two): neither compiles anything more, so no
+    request pays a compile or meets its deadline in the compiler."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    planner.warm_up(params)
+    libraries = sorted(tmp_path.glob("ferry-dock/*.so"))
+    if not libraries:
+        pytest.skip("no C compiler here")
+    sc = scenarios["s3"]  # a berth: the hull constraints too
+    assert plan(
+        params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking)
+    ).ok
+    isles = tuple(
+        make_polygon(name, "land", [[n, e], [n, e + 20], [n + 20, e + 20], [n + 20, e]], "test")
+        for name, n, e in (("sw", -300.0, -300.0), ("ne", 300.0, 900.0))
+    )
+    sea = HarbourMap("sea", "piren", harbour.origin, isles)
+    far = np.array([0.0, 600.0, 1.2, 0, 0, 0])
+    long_trip = plan(params, sea, np.array([0, 0, 0.3, 0, 0, 0.0]), far, PlanOptions(docking=False))
+    assert long_trip.ok and long_trip.t[1] > 2.5  # two RK4 substeps
+    assert sorted(tmp_path.glob("ferry-dock/*.so")) == libraries
