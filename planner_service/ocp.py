@@ -174,8 +174,9 @@ def shooting_gaps(params: VesselParams, X, U, h: float, opts: OcpOptions, foreca
 
 def _stage(fn: ca.Function, opts: OcpOptions) -> ca.Function:
     """A stage function (mapped over nodes or pairs) compiled with the derivatives the NLP asks of
-    it: the solve's function evaluations run ~3x faster (plan_bench, S3's solve 0.69 -> 0.20 s). The first use of a
-    model on a machine compiles it (~1-2 s), later ones load it from the cache (sim.fastcall)."""
+    it: the solve's function evaluations run ~3x faster (plan_bench, S3's solve 0.69 -> 0.20 s).
+    The first use of a model on a machine compiles it (1-5 s here), later ones load it from the
+    cache (sim.fastcall)."""
     return compiled(fn, NLP_DERIVATIVES, timeout_s=opts.max_solve_time_s)
 
 

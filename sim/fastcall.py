@@ -76,9 +76,9 @@ def compiled(fn: ca.Function, derivatives: tuple[str, ...] = (), timeout_s: floa
     where CasADi finds them by name (jac_<f>, adj1_<f>, fwd1_adj1_<f>).
 
     The library is keyed by the SHA-256 of the function's serialized expression graph, the
-    derivatives asked for, CasADi's version, the compiler, its flags and the machine's kind, so a changed model never loads a stale
-    build and a cached one is found without generating its code; it lives in
-    $XDG_CACHE_HOME/ferry-dock (default ~/.cache/ferry-dock).
+    derivatives asked for, CasADi's version, the compiler, its flags and the machine's kind, so a
+    changed model never loads a stale build and a cached one is found without generating its code;
+    it lives in $XDG_CACHE_HOME/ferry-dock (default ~/.cache/ferry-dock).
     """
     import hashlib
     import os
