@@ -25,6 +25,8 @@ BOUND_TOL = 1e-3  # relative slack on bounds (solver tolerance)
 CORRIDOR_M = 30.0  # land farther than this from the track cannot touch the hull
 PROBE_EVERY = 10  # the verification's sweep measures point distances at every 10th state (1 s apart)
 HULL_BLOCK = 20_000  # states whose hull polygons exist at once (an hour of 100 Hz poses is 360 000)
+FAR_TRACK_TOL_M = 0.01  # a track with no land near it is measured simplified to this (Douglas-Peucker:
+# every point of either line within this of the other), 10x faster on 0.1 s samples of a long trip
 
 
 @dataclass
@@ -228,10 +230,10 @@ def hull_clearance(
             best[block[closer]] = d[closer]
             for j in block[closer]:
                 ids[j] = pid
-    if not np.isfinite(best).all():
-        far, far_id = harbour.clearance(track)
+    if not np.isfinite(best).all():  # no land in the corridor: the track's distance, a lower bound
+        far, far_id = harbour.clearance(track.simplify(FAR_TRACK_TOL_M, preserve_topology=False))
         missing = ~np.isfinite(best)
-        best[missing] = max(far, CORRIDOR_M)
+        best[missing] = max(far - FAR_TRACK_TOL_M, CORRIDOR_M)
         for j in np.flatnonzero(missing):
             ids[j] = far_id
     return best, ids

@@ -90,6 +90,26 @@ def test_the_verifications_hull_sweep_is_exact_where_it_matters(plans, params, h
         assert (full <= 0).any()
 
 
+def test_a_track_far_from_land_reports_its_distance_as_a_lower_bound(params, harbour):
+    """With no land within the corridor every state gets the track's distance to land, measured on
+    the track simplified to 1 cm: at most 1 cm below the exact distance, never above it."""
+    from shapely.geometry import LineString
+
+    from planner_service.verify import CORRIDOR_M, FAR_TRACK_TOL_M, hull_clearance
+
+    n0, n1, e0, e1 = harbour.extent
+    k = np.linspace(0.0, 1.0, 5001)  # 500 m of 0.1 m samples with a wiggle, 200 m north of the map
+    states = np.zeros((6, len(k)))
+    states[0] = n1 + 200.0 + 3.0 * np.sin(20.0 * k)
+    states[1] = e0 + 500.0 * k
+    states[2] = 0.3
+    exact, exact_id = harbour.clearance(LineString(states[:2].T))
+    clear, ids = hull_clearance(params, harbour, states, exact_near_minimum_only=True)
+    assert exact > CORRIDOR_M
+    assert (clear <= exact).all() and (clear >= exact - FAR_TRACK_TOL_M - 1e-9).all()
+    assert set(ids) == {exact_id}
+
+
 def test_verification_catches_dynamics_and_bounds(plans, params, harbour, scenarios):
     r = plans["s1"]
     u = r.u * 3.0  # inputs that neither match the states nor respect the 500 N disc
