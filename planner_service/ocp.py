@@ -57,7 +57,10 @@ class OcpOptions:
     acceptable_constr_viol_tol: float = 1e-3  # [m, rad, m/s, scaled force]: the gaps stay far below the
     # verification's 0.1 m
     mu_strategy: str = "adaptive"  # cut iterations ~15x against "monotone" on this problem
-    linear_solver: str = "mumps"  # ma27 is not available here
+    linear_solver: str = "mumps"  # ma27 is not available here; spral is, but solved 3-5x slower
+    # IPOPT's gradient-based scaling leaves this NLP unscaled (no gradient above 100 at the guess);
+    # "none" skips computing it, the iterates are the same (40 harbour pairs, S1-S3)
+    nlp_scaling_method: str = "none"
     print_level: int = 0
     symbolic: str = "MX"  # MX builds ~10x faster than SX here (mapped functions stay unexpanded)
 
@@ -72,6 +75,7 @@ class OcpOptions:
             "ipopt.acceptable_constr_viol_tol": self.acceptable_constr_viol_tol,
             "ipopt.mu_strategy": self.mu_strategy,
             "ipopt.linear_solver": self.linear_solver,
+            "ipopt.nlp_scaling_method": self.nlp_scaling_method,
             "ipopt.print_level": self.print_level,
             "ipopt.sb": "yes",
             "print_time": False,
@@ -216,16 +220,14 @@ def compile_stage_functions(params: VesselParams, substeps=(1, 2)) -> None:
 
 def unpack(wopt: np.ndarray, N: int, nu: int) -> tuple[np.ndarray, np.ndarray]:
     """States (6, N+1) and scaled inputs (nu, N) from a solution vector."""
-    stride = 6 + nu
-    x = np.stack([wopt[k * stride : k * stride + 6] for k in range(N)] + [wopt[N * stride :]], axis=1)
-    u = np.stack([wopt[k * stride + 6 : (k + 1) * stride] for k in range(N)], axis=1)
-    return x, u
+    stages = wopt[: (6 + nu) * N].reshape(N, 6 + nu).T  # column k = [x_k; u_k]
+    return np.c_[stages[:6], wopt[(6 + nu) * N :]], stages[6:].copy()
 
 
 def interleave(xpart: np.ndarray, upart: np.ndarray) -> np.ndarray:
     """Stage-by-stage vector [x_0, u_0, ..., x_N] of per-stage arrays (bounds, guesses)."""
     N = upart.shape[1]
-    return np.concatenate([np.r_[xpart[:, k], upart[:, k]] for k in range(N)] + [xpart[:, N]])
+    return np.concatenate([np.vstack([xpart[:, :N], upart]).ravel(order="F"), xpart[:, N]])
 
 
 class _IterationHook(ca.Callback):
