@@ -303,6 +303,10 @@ def prepare(
         # --- obstacles in the sector around start and goal (thesis §3.2.4)
         sector, explicit = _clip(explicit or sector_box(pts, margin), bound), None
         whole = sector == bound
+        if not (first or whole) and _water_joins(simple, start, goal, options, sector) is False:
+            margin *= SECTOR_GROWTH  # the water joins them only outside this sector: grow, no obstacles built
+            notes.append(f"start and goal join only outside the sector: margin grown to {margin:g} m")
+            continue
         obstacles = sector_obstacles(
             simple,
             sector,
@@ -334,7 +338,7 @@ def prepare(
                     f"connection is narrower than the {2 * options.obstacle_half_width_m:g} m the obstacle "
                     "bands leave)"
                 )
-        if not whole and _water_joins(simple, start, goal, options, sector) is False:
+        if first and not whole and _water_joins(simple, start, goal, options, sector) is False:
             margin *= SECTOR_GROWTH  # the water joins them only outside this sector: grow before any A*
             first = False
             notes.append(f"start and goal join only outside the sector: margin grown to {margin:g} m")
