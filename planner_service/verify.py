@@ -159,7 +159,8 @@ def hull_clearance(
 
     Land is clipped to a corridor around the track first: the distance of a hull to the clipped part
     equals that to the whole polygon whenever it is below CORRIDOR_M minus the hull's radius; beyond
-    the corridor the clearance is reported as the track's distance to the nearest land.
+    the corridor the clearance is reported as the track's distance to the nearest land (measured on
+    the track simplified to FAR_TRACK_TOL_M, less that: a lower bound).
 
     `exact_near_minimum_only` (the verification): the hull's distance lies between the reference
     point's distance d (the point is inside the hull) and d minus the hull's radius R. d is measured
