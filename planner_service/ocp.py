@@ -157,14 +157,13 @@ def shooting_gaps(params: VesselParams, X, U, h: float, opts: OcpOptions, foreca
     fmax = float(params.max_thrust.max())
     # h, the mean wind and the current are inputs of the compiled step, not constants in it, so one
     # library serves every trip and forecast (only calm/windy, current/none and substeps differ)
-    xs, us, ps = ca.SX.sym("x", 6), ca.SX.sym("u", nu), ca.SX.sym("p", 5)  # p = [h, wind N E, current N E]
+    xs, us, ps = ca.SX.sym("x", 6), ca.SX.sym("u", nu), ca.SX.sym("p", 5)  # Forecast.step_inputs(h)
     abs_fn = make_abs(opts.damping_abs_smoothing)
     forces = [fmax * us[i] for i in range(nu)]
     wind = None
     if forecast.wind.speed_mps > 0.0:
         wind = forecast.load(xs[2], xs[3], xs[4], opts.damping_abs_smoothing, wind_ned=(ps[1], ps[2]))
-    current_ned = forecast.current_ned()
-    current = None if current_ned is None else (ps[3], ps[4])
+    current = None if forecast.current_ned() is None else (ps[3], ps[4])
     xdot = dynamics(params, xs, tau_from_forces(params, forces), abs_fn, tau_env=wind, current_ned=current)
     up = ca.vertcat(us, ps)
     f = ca.Function("f", [xs, up], [xdot])
@@ -172,7 +171,7 @@ def shooting_gaps(params: VesselParams, X, U, h: float, opts: OcpOptions, foreca
     for _ in range(opts.rk4_substeps):
         xn = rk4_step(f, xn, up, ps[0] / opts.rk4_substeps)
     step = _stage(ca.Function("step", [xs, us, ps], [xn]), opts).map(N)
-    pval = ca.DM([h, *forecast.wind_ned(), *((0.0, 0.0) if current_ned is None else current_ned)])
+    pval = ca.DM(forecast.step_inputs(h))
     return ca.vec(X[:, 1:] - step(X[:, :-1], U, ca.repmat(pval, 1, N)))
 
 

@@ -91,11 +91,6 @@ def interval_integrator(params: VesselParams, n_sub: int, forecast: Forecast = F
     return _INTEGRATORS[key]
 
 
-def _step_inputs(dt: float, forecast: Forecast) -> np.ndarray:
-    current = forecast.current_ned()
-    return np.r_[dt, forecast.wind_ned(), (0.0, 0.0) if current is None else current]
-
-
 def reintegrate(
     params: VesselParams,
     t: np.ndarray,
@@ -117,7 +112,7 @@ def reintegrate(
     n_sub = max(int(np.ceil(h / dt - 1e-9)), 1)
     n = len(t) - 1
     interval = interval_integrator(params, n_sub, forecast)
-    p = _step_inputs(h / n_sub, forecast)
+    p = forecast.step_inputs(h / n_sub)
     if from_nodes:
         sub = np.asarray(interval.map(n)(x[:, :-1], u, p)[1])
     else:  # interval after interval (a mapaccum of a long trip's 1000 intervals took 0.3 s to build)

@@ -150,6 +150,13 @@ class Forecast:
         """[north, east] current for `sim.vessel.dynamics`, or None when there is none."""
         return None if self.current.speed_mps <= 0.0 else self.current.ned
 
+    def step_inputs(self, dt: float) -> np.ndarray:
+        """The inputs p = [dt, wind north, east, current north, east] of the compiled RK4 steps
+        (the OCP's and the verification's): the step and the forecast are inputs, not constants,
+        so one library serves every trip and forecast."""
+        current = self.current_ned()
+        return np.r_[dt, self.wind_ned(), (0.0, 0.0) if current is None else current]
+
     def validate(self, where: str = "forecast") -> None:
         """Refuse a forecast outside the models' validity (InputError naming the limit)."""
         from sim.errors import InputError
