@@ -63,6 +63,9 @@ class OcpOptions:
     nlp_scaling_method: str = "none"
     print_level: int = 0
     symbolic: str = "MX"  # MX builds ~10x faster than SX here (mapped functions stay unexpanded)
+    # "stagewise": the Hessian of the Lagrangian from compiled per-stage blocks (lagrangian_hessian);
+    # "casadi": CasADi's AD of the whole MX NLP (the same matrix, slower)
+    hessian: str = "stagewise"
 
     def ipopt(self) -> dict:
         return {
@@ -149,15 +152,16 @@ def shooting_variables(N: int, nu: int, sym=ca.MX):
     return w, ca.horzcat(stages[:6, :], w[(6 + nu) * N :]), stages[6:, :]
 
 
-def shooting_gaps(params: VesselParams, X, U, h: float, opts: OcpOptions, forecast: Forecast = Forecast()):
-    """Multiple-shooting gaps x_{k+1} - F(x_k, u_k) with RK4 on the shared model (smooth |.|);
-    U is scaled by the largest thrust. A forecast adds its mean wind load (smoothed like the
-    damping) and its current, through the same functions the simulator uses."""
-    nu, N = U.shape
+def step_function(
+    params: VesselParams, nu: int, opts: OcpOptions, forecast: Forecast = Forecast()
+) -> ca.Function:
+    """The shooting step x_{k+1} = F(x_k, u_k, p) (SX, not compiled): RK4 on the shared model with
+    the smooth |.|; u scaled by the largest thrust, p = Forecast.step_inputs(h). A forecast adds its
+    mean wind load (smoothed like the damping) and its current, through the simulator's functions.
+    h, the mean wind and the current are inputs, not constants, so one compiled library serves every
+    trip and forecast (only calm/windy, current/none and substeps differ)."""
     fmax = float(params.max_thrust.max())
-    # h, the mean wind and the current are inputs of the compiled step, not constants in it, so one
-    # library serves every trip and forecast (only calm/windy, current/none and substeps differ)
-    xs, us, ps = ca.SX.sym("x", 6), ca.SX.sym("u", nu), ca.SX.sym("p", 5)  # Forecast.step_inputs(h)
+    xs, us, ps = ca.SX.sym("x", 6), ca.SX.sym("u", nu), ca.SX.sym("p", 5)
     abs_fn = make_abs(opts.damping_abs_smoothing)
     forces = [fmax * us[i] for i in range(nu)]
     wind = None
@@ -170,7 +174,13 @@ def shooting_gaps(params: VesselParams, X, U, h: float, opts: OcpOptions, foreca
     xn = xs
     for _ in range(opts.rk4_substeps):
         xn = rk4_step(f, xn, up, ps[0] / opts.rk4_substeps)
-    step = _stage(ca.Function("step", [xs, us, ps], [xn]), opts).map(N)
+    return ca.Function("step", [xs, us, ps], [xn])
+
+
+def shooting_gaps(params: VesselParams, X, U, h: float, opts: OcpOptions, forecast: Forecast = Forecast()):
+    """Multiple-shooting gaps x_{k+1} - F(x_k, u_k) (step_function, compiled and mapped)."""
+    nu, N = U.shape
+    step = _stage(step_function(params, nu, opts, forecast), opts).map(N)
     pval = ca.DM(forecast.step_inputs(h))
     return ca.vec(X[:, 1:] - step(X[:, :-1], U, ca.repmat(pval, 1, N)))
 
@@ -191,17 +201,88 @@ def obstacle_stage(opts: OcpOptions) -> ca.Function:
     )
 
 
-def hull_stage(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
-    """C at every hull vertex of a pose against one berth rectangle (compiled)."""
+def hull_function(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
+    """C at every hull vertex of a pose against one berth rectangle (SX)."""
     pose, rc = ca.SX.sym("pose", 3), ca.SX.sym("rect", 5)
     ns, es = hull_points_ned(hull_body, pose[0], pose[1], pose[2])
     d = opts.obstacle_abs_smoothing
-    return _stage(
-        ca.Function(
-            "C_hull", [pose, rc], [ca.vertcat(*[obstacle_function(rc, n, e, d) for n, e in zip(ns, es)])]
-        ),
-        opts,
+    return ca.Function(
+        "C_hull", [pose, rc], [ca.vertcat(*[obstacle_function(rc, n, e, d) for n, e in zip(ns, es)])]
     )
+
+
+def hull_stage(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
+    """hull_function, compiled."""
+    return _stage(hull_function(hull_body, opts), opts)
+
+
+# --- the Hessian of the Lagrangian, stage by stage -------------------------------------------------
+# CasADi differentiates the MX NLP through the mapped stage functions one direction at a time (20.7
+# of the 24.5 ms a 1031-node Hessian takes here); each stage's block in closed form, compiled, costs
+# 4.9 ms for all 1031. The blocks are placed along w by one constant sparse matrix product.
+
+
+def stage_hessian(
+    params: VesselParams, nu: int, opts: OcpOptions, forecast: Forecast, eps_s: float
+) -> ca.Function:
+    """Upper triangle of d2/d[x;u]2 of one stage's part of the Lagrangian: the dynamics gap
+    -lam_x' F(x, u, p), the energy sigma h sum_i (|u_i|^2 + eps^2)^(3/4) and the thruster discs
+    lam_t' |u_i|^2 (compiled)."""
+    xs, us, ps = ca.SX.sym("x", 6), ca.SX.sym("u", nu), ca.SX.sym("p", 5)
+    lam_x, lam_t, sigma = ca.SX.sym("lam_x", 6), ca.SX.sym("lam_t", nu // 2), ca.SX.sym("sigma")
+    uu = us[FX] ** 2 + us[FY] ** 2
+    step = step_function(params, nu, opts, forecast)
+    lag = (
+        -ca.dot(lam_x, step(xs, us, ps)) + sigma * ps[0] * ca.sum1(energy_rate(uu, eps_s)) + ca.dot(lam_t, uu)
+    )
+    hess = ca.triu(ca.hessian(lag, ca.vertcat(xs, us))[0])
+    fn = ca.Function("hess_stage", [xs, us, ps, lam_x, lam_t, sigma], [hess])
+    return compiled(fn, timeout_s=opts.max_solve_time_s)
+
+
+def obstacle_hessian(opts: OcpOptions) -> ca.Function:
+    """Upper triangle of d2/dp2 of mu C(p, rect) (compiled)."""
+    p, rc, mu = ca.SX.sym("p", 2), ca.SX.sym("rect", 5), ca.SX.sym("mu")
+    c = obstacle_function(rc, p[0], p[1], opts.obstacle_abs_smoothing)
+    fn = ca.Function("hess_C", [p, rc, mu], [ca.triu(ca.hessian(mu * c, p)[0])])
+    return compiled(fn, timeout_s=opts.max_solve_time_s)
+
+
+def hull_hessian(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
+    """Upper triangle of d2/dpose2 of mu' C_hull(pose, rect) (compiled)."""
+    pose, rc, mu = ca.SX.sym("pose", 3), ca.SX.sym("rect", 5), ca.SX.sym("mu", len(hull_body))
+    c = hull_function(hull_body, opts)(pose, rc)
+    fn = ca.Function("hess_C_hull", [pose, rc, mu], [ca.triu(ca.hessian(ca.dot(mu, c), pose)[0])])
+    return compiled(fn, timeout_s=opts.max_solve_time_s)
+
+
+class HessianBlocks:
+    """A sparse symmetric matrix (upper triangle) summed from small blocks: each call of `add` gives
+    mapped block values (m blocks side by side, one sparsity) and the w-index of each block's first
+    row and column."""
+
+    def __init__(self, n: int):
+        self.n, self.rows, self.cols, self.values = n, [], [], []
+
+    def add(self, blocks, offsets) -> None:
+        sp = blocks.sparsity()
+        m = len(offsets)
+        r, c = (np.asarray(v, dtype=np.int64) for v in sp.get_triplet())
+        width = sp.size2() // max(m, 1)
+        local = c % width  # the block's own column (mapped blocks sit side by side)
+        nnz1 = len(r) // max(m, 1)
+        off = np.asarray(offsets, dtype=np.int64)
+        self.rows.append((off[:, None] + r[:nnz1][None, :]).ravel())
+        self.cols.append((off[:, None] + local[:nnz1][None, :]).ravel())
+        self.values.append(ca.sparsity_cast(blocks, ca.Sparsity.dense(blocks.nnz(), 1)))
+
+    def matrix(self):
+        n = self.n
+        rows, cols = np.concatenate(self.rows), np.concatenate(self.cols)
+        keys, slot = np.unique(cols * n + rows, return_inverse=True)  # column-major: CasADi's order
+        sparsity = ca.Sparsity.triplet(n, n, (keys % n).tolist(), (keys // n).tolist())
+        scatter = ca.DM(ca.Sparsity.triplet(len(keys), len(rows), slot.tolist(), list(range(len(rows)))), 1.0)
+        return ca.sparsity_cast(ca.mtimes(scatter, ca.vertcat(*self.values)), sparsity)
 
 
 def compile_stage_functions(params: VesselParams, substeps=(1, 2)) -> None:
@@ -215,6 +296,43 @@ def compile_stage_functions(params: VesselParams, substeps=(1, 2)) -> None:
         shooting_gaps(params, X, U, opts.time_step_s, opts)
     obstacle_stage(OcpOptions())
     hull_stage(hull_outline(params), OcpOptions())
+
+
+def lagrangian_hessian(params, opts, prob, X, U, w, ng, eps_s, pair_rects, hull_rects) -> ca.Function:
+    """IPOPT's nlp_hess_l (upper triangle of the Hessian of sigma J + lam_g' g) assembled from the
+    stage blocks; g = [dynamics gaps (6, N), thruster discs (n_thr, N), obstacle pairs, hull pairs
+    (vertices, pairs)] as solve_ocp builds it. Equal to CasADi's own to rounding (tests/test_ocp)."""
+    nu, N = U.shape
+    nthr, stride = nu // 2, 6 + nu
+    sigma, lam = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+    nd, nt = 6 * N, nthr * N
+    blocks = HessianBlocks(w.shape[0])
+    pval = ca.repmat(ca.DM(prob.forecast.step_inputs(opts.time_step_s)), 1, N)
+    hs = stage_hessian(params, nu, opts, prob.forecast, eps_s).map(N)
+    lam_x, lam_t = ca.reshape(lam[:nd], 6, N), ca.reshape(lam[nd : nd + nt], nthr, N)
+    blocks.add(hs(X[:, :-1], U, pval, lam_x, lam_t, ca.repmat(sigma, 1, N)), stride * np.arange(N))
+    at = nd + nt
+    pairs = np.asarray(prob.pairs, dtype=int).reshape(-1, 2)
+    if len(pairs):
+        ho = obstacle_hessian(opts).map(len(pairs))
+        mu = lam[at : at + len(pairs)].T
+        blocks.add(ho(X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(pair_rects.T), mu), stride * pairs[:, 0])
+        at += len(pairs)
+    hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
+    if len(hull_pairs):
+        nv = len(prob.hull_body)
+        hh = hull_hessian(prob.hull_body, opts).map(len(hull_pairs))
+        mu = ca.reshape(lam[at : at + nv * len(hull_pairs)], nv, len(hull_pairs))
+        pose = X[0:3, :][:, hull_pairs[:, 0].tolist()]
+        blocks.add(hh(pose, ca.DM(hull_rects.T), mu), stride * hull_pairs[:, 0])
+    p = ca.MX.sym("p", 0, 1)
+    return ca.Function(
+        "nlp_hess_l",
+        [w, p, sigma, lam],
+        [blocks.matrix()],
+        ["x", "p", "lam_f", "lam_g"],
+        ["triu_hess_gamma_x_x"],
+    )
 
 
 def unpack(wopt: np.ndarray, N: int, nu: int) -> tuple[np.ndarray, np.ndarray]:
@@ -340,6 +458,19 @@ def solve_ocp(
     if iteration_hook is not None:
         hook = _IterationHook(w.shape[0], lbg, ubg, fmax**1.5, iteration_hook)
         solver_opts["iteration_callback"] = hook
+    if opts.hessian == "stagewise" and opts.symbolic == "MX":
+        solver_opts["hess_lag"] = lagrangian_hessian(
+            params,
+            opts,
+            prob,
+            X,
+            U,
+            w,
+            g.shape[0],
+            eps_s,
+            _relative(prob.rects[pairs[:, 1]], origin) if len(pairs) else None,
+            _relative(prob.berth_rects[hull_pairs[:, 1]], origin) if len(hull_pairs) else None,
+        )
     solver = ca.nlpsol("ocp", "ipopt", {"x": w, "f": J, "g": g}, solver_opts)
     build_time = time.perf_counter() - t_build
     t0 = time.perf_counter()

@@ -80,6 +80,48 @@ def test_an_obstacle_across_the_line_is_avoided_at_every_node(params, open_water
     assert res.objective > free.objective  # the detour costs energy
 
 
+def test_the_stagewise_hessian_is_casadis_hessian_of_the_lagrangian(params, open_water, monkeypatch):
+    """IPOPT gets the Hessian of the Lagrangian assembled from compiled stage blocks; it must be
+    the matrix CasADi's AD of the whole NLP gives, with every kind of constraint present: dynamics
+    in wind and current, thruster discs, obstacle pairs (several per node) and berth hull pairs."""
+    from planner_service import ocp
+    from sim.environment import CurrentConfig, Forecast, WindConfig
+    from sim.vessel import hull_outline
+
+    prob, free = open_water
+    n = prob.n_steps
+    rects = np.array([[1.0, 0.5, 3.0, 3.0, 0.3], [-0.5, 1.0, 2.0, 5.0, -0.2]])  # near the test point
+    problem = OcpProblem(
+        x0=prob.x0,
+        xf=prob.xf,
+        n_steps=n,
+        rects=rects,
+        pairs=np.array([[k, j] for k in range(n + 1) for j in range(2)]),
+        guess_x=free.x,
+        forecast=Forecast(
+            WindConfig(speed_mps=6.0, from_deg=40.0), CurrentConfig(speed_mps=0.3, to_deg=100.0)
+        ),
+        berth_rects=np.array([[0.5, -0.5, 1.0, 4.0, 0.1]]),
+        hull_pairs=np.array([[k, 0] for k in range(n - 5, n + 1)]),
+        hull_body=hull_outline(params),
+    )
+    solvers = []
+    nlpsol = ca.nlpsol
+    monkeypatch.setattr(ocp.ca, "nlpsol", lambda *a, **k: solvers.append(nlpsol(*a, **k)) or solvers[-1])
+    for mode in ("stagewise", "casadi"):
+        # a wide smoothing of the obstacles' |.| so their second derivatives are large at the test point
+        solve_ocp(
+            params, problem, OcpOptions(time_step_s=2.0, max_iter=1, obstacle_abs_smoothing=2.0, hessian=mode)
+        )
+    ours, casadis = (s.get_function("nlp_hess_l") for s in solvers)
+    rng = np.random.default_rng(7)
+    args = [rng.standard_normal(ours.size_in(i)) for i in range(ours.n_in())]
+    args[0] = np.abs(args[0])  # any point; positive speeds keep the smooth |.| away from 0
+    a, b = (np.array(ca.densify(f(*args))) for f in (ours, casadis))
+    assert np.abs(b).max() > 1.0 and np.count_nonzero(np.triu(b, 1))  # a real, coupled matrix
+    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max())
+
+
 def test_obstacle_function_is_the_same_on_numpy_and_casadi():
     rng = np.random.default_rng(3)
     rects = np.c_[rng.uniform(-20, 20, (20, 2)), rng.uniform(1, 8, (20, 2)), rng.uniform(-np.pi, np.pi, 20)]
