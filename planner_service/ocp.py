@@ -3,7 +3,9 @@
 Built in named sections, like the CasADi example scripts: options, variables, objective, dynamics,
 path constraints, boundary conditions, initial guess, solve, post-processing. Everything is CasADi
 SX and vectorised with `Function.map`, so building the NLP costs little next to solving it; the
-mapped stage functions are compiled with their derivatives (sim.fastcall) when a C compiler exists.
+mapped stage functions are compiled with their derivatives (sim.fastcall) when a C compiler exists,
+and IPOPT's constraint Jacobian and Hessian of the Lagrangian are assembled from per-stage blocks
+in closed form (stagewise_derivatives), 4-5x cheaper than CasADi's AD through the mapped calls.
 
 Obstacle constraints (3.13)-(3.14) are given as (node, rectangle) pairs chosen by the caller: the
 planner passes, for each node, only the rectangles near it and re-solves with more if the exact
@@ -63,9 +65,9 @@ class OcpOptions:
     nlp_scaling_method: str = "none"
     print_level: int = 0
     symbolic: str = "MX"  # MX builds ~10x faster than SX here (mapped functions stay unexpanded)
-    # "stagewise": the Hessian of the Lagrangian from compiled per-stage blocks (lagrangian_hessian);
-    # "casadi": CasADi's AD of the whole MX NLP (the same matrix, slower)
-    hessian: str = "stagewise"
+    # "stagewise": the constraint Jacobian and the Hessian of the Lagrangian from compiled per-stage
+    # blocks (stagewise_derivatives); "casadi": CasADi's AD of the whole MX NLP (the same matrices)
+    derivatives: str = "stagewise"
 
     def ipopt(self) -> dict:
         return {
@@ -216,10 +218,11 @@ def hull_stage(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
     return _stage(hull_function(hull_body, opts), opts)
 
 
-# --- the Hessian of the Lagrangian, stage by stage -------------------------------------------------
-# CasADi differentiates the MX NLP through the mapped stage functions one direction at a time (20.7
-# of the 24.5 ms a 1031-node Hessian takes here); each stage's block in closed form, compiled, costs
-# 4.9 ms for all 1031. The blocks are placed along w by one constant sparse matrix product.
+# --- derivatives, stage by stage -------------------------------------------------------------------
+# CasADi differentiates the MX NLP through the mapped stage functions one direction at a time: at
+# N = 1031 its Hessian of the Lagrangian took 24.5 ms (20.7 for the dynamics) and its constraint
+# Jacobian 9.6 ms per evaluation. Each stage's blocks in closed form, compiled, cost 4.9 and 2.5 ms
+# for all 1031 stages; one constant sparse matrix product places them in the NLP's matrices.
 
 
 def stage_hessian(
@@ -240,99 +243,128 @@ def stage_hessian(
     return compiled(fn, timeout_s=opts.max_solve_time_s)
 
 
-def obstacle_hessian(opts: OcpOptions) -> ca.Function:
-    """Upper triangle of d2/dp2 of mu C(p, rect) (compiled)."""
+def stage_jacobian(params: VesselParams, nu: int, opts: OcpOptions, forecast: Forecast) -> ca.Function:
+    """Jacobians of one stage's constraints (compiled): the gap x_{k+1} - F(x_k, u_k, p) with
+    respect to [x_k; u_k; x_{k+1}] (contiguous in w) and the thruster discs |u_i|^2 to u_k."""
+    xs, us, ps, xn = ca.SX.sym("x", 6), ca.SX.sym("u", nu), ca.SX.sym("p", 5), ca.SX.sym("x_next", 6)
+    gap = xn - step_function(params, nu, opts, forecast)(xs, us, ps)
+    uu = us[FX] ** 2 + us[FY] ** 2
+    fn = ca.Function(
+        "jac_stage", [xs, us, ps, xn], [ca.jacobian(gap, ca.vertcat(xs, us, xn)), ca.jacobian(uu, us)]
+    )
+    return compiled(fn, timeout_s=opts.max_solve_time_s)
+
+
+def obstacle_derivatives(opts: OcpOptions) -> tuple[ca.Function, ca.Function]:
+    """dC/dp (p, rect) and the upper triangle of d2/dp2 of mu C(p, rect) (p, rect, mu), compiled."""
     p, rc, mu = ca.SX.sym("p", 2), ca.SX.sym("rect", 5), ca.SX.sym("mu")
     c = obstacle_function(rc, p[0], p[1], opts.obstacle_abs_smoothing)
-    fn = ca.Function("hess_C", [p, rc, mu], [ca.triu(ca.hessian(mu * c, p)[0])])
-    return compiled(fn, timeout_s=opts.max_solve_time_s)
+    jac = ca.Function("jac_C", [p, rc], [ca.jacobian(c, p)])
+    hess = ca.Function("hess_C", [p, rc, mu], [ca.triu(ca.hessian(mu * c, p)[0])])
+    return compiled(jac, timeout_s=opts.max_solve_time_s), compiled(hess, timeout_s=opts.max_solve_time_s)
 
 
-def hull_hessian(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
-    """Upper triangle of d2/dpose2 of mu' C_hull(pose, rect) (compiled)."""
+def hull_derivatives(hull_body: np.ndarray, opts: OcpOptions) -> tuple[ca.Function, ca.Function]:
+    """dC_hull/dpose (pose, rect) and the upper triangle of d2/dpose2 of mu' C_hull(pose, rect)
+    (pose, rect, mu), compiled."""
     pose, rc, mu = ca.SX.sym("pose", 3), ca.SX.sym("rect", 5), ca.SX.sym("mu", len(hull_body))
     c = hull_function(hull_body, opts)(pose, rc)
-    fn = ca.Function("hess_C_hull", [pose, rc, mu], [ca.triu(ca.hessian(ca.dot(mu, c), pose)[0])])
-    return compiled(fn, timeout_s=opts.max_solve_time_s)
+    jac = ca.Function("jac_C_hull", [pose, rc], [ca.jacobian(c, pose)])
+    hess = ca.Function("hess_C_hull", [pose, rc, mu], [ca.triu(ca.hessian(ca.dot(mu, c), pose)[0])])
+    return compiled(jac, timeout_s=opts.max_solve_time_s), compiled(hess, timeout_s=opts.max_solve_time_s)
 
 
-class HessianBlocks:
-    """A sparse symmetric matrix (upper triangle) summed from small blocks: each call of `add` gives
-    mapped block values (m blocks side by side, one sparsity) and the w-index of each block's first
-    row and column."""
+class SparseBlocks:
+    """A sparse matrix summed from small blocks: each `add` gives the values of m mapped blocks
+    (side by side, one sparsity) and the row and column of each block's top-left corner."""
 
-    def __init__(self, n: int):
-        self.n, self.rows, self.cols, self.values = n, [], [], []
+    def __init__(self, nrow: int, ncol: int):
+        self.shape, self.rows, self.cols, self.values = (nrow, ncol), [], [], []
 
-    def add(self, blocks, offsets) -> None:
-        sp = blocks.sparsity()
-        m = len(offsets)
+    def add(self, blocks, row0, col0) -> None:
+        sp, m = blocks.sparsity(), len(col0)
         r, c = (np.asarray(v, dtype=np.int64) for v in sp.get_triplet())
-        width = sp.size2() // max(m, 1)
-        local = c % width  # the block's own column (mapped blocks sit side by side)
-        nnz1 = len(r) // max(m, 1)
-        off = np.asarray(offsets, dtype=np.int64)
-        self.rows.append((off[:, None] + r[:nnz1][None, :]).ravel())
-        self.cols.append((off[:, None] + local[:nnz1][None, :]).ravel())
+        nnz1 = len(r) // m  # every block repeats the first one's pattern
+        local = c[:nnz1] % (sp.size2() // m)
+        self.rows.append((np.asarray(row0, dtype=np.int64)[:, None] + r[:nnz1]).ravel())
+        self.cols.append((np.asarray(col0, dtype=np.int64)[:, None] + local).ravel())
         self.values.append(ca.sparsity_cast(blocks, ca.Sparsity.dense(blocks.nnz(), 1)))
 
     def matrix(self):
-        n = self.n
+        nrow, ncol = self.shape
         rows, cols = np.concatenate(self.rows), np.concatenate(self.cols)
-        keys, slot = np.unique(cols * n + rows, return_inverse=True)  # column-major: CasADi's order
-        sparsity = ca.Sparsity.triplet(n, n, (keys % n).tolist(), (keys // n).tolist())
+        keys, slot = np.unique(cols * nrow + rows, return_inverse=True)  # column-major: CasADi's order
+        sparsity = ca.Sparsity.triplet(nrow, ncol, (keys % nrow).tolist(), (keys // nrow).tolist())
         scatter = ca.DM(ca.Sparsity.triplet(len(keys), len(rows), slot.tolist(), list(range(len(rows)))), 1.0)
         return ca.sparsity_cast(ca.mtimes(scatter, ca.vertcat(*self.values)), sparsity)
 
 
 def compile_stage_functions(params: VesselParams, substeps=(1, 2)) -> None:
     """Compile, or load from the cache, the stage functions of calm-water plans: the RK4 step with
-    each number of substeps (short trips use one, long ones two), the obstacle and the hull
-    constraints. A service worker calls this before it reports ready, so no request pays a compile
-    or, under a short deadline, falls back to the VM."""
+    each number of substeps (short trips use one, long ones two) and its stage derivatives, the
+    obstacle and the hull constraints and theirs. A service worker calls this before it reports
+    ready, so no request pays a compile or, under a short deadline, falls back to the VM."""
+    nu, fmax = 2 * params.n_thrusters, float(params.max_thrust.max())
     for n in substeps:
         opts = OcpOptions(rk4_substeps=n)
-        _, X, U = shooting_variables(1, 2 * params.n_thrusters)
+        _, X, U = shooting_variables(1, nu)
         shooting_gaps(params, X, U, opts.time_step_s, opts)
+        stage_jacobian(params, nu, opts, Forecast())
+        stage_hessian(params, nu, opts, Forecast(), opts.cost_epsilon_n / fmax)
+    hull = hull_outline(params)
     obstacle_stage(OcpOptions())
-    hull_stage(hull_outline(params), OcpOptions())
+    hull_stage(hull, OcpOptions())
+    obstacle_derivatives(OcpOptions())
+    hull_derivatives(hull, OcpOptions())
 
 
-def lagrangian_hessian(params, opts, prob, X, U, w, ng, eps_s, pair_rects, hull_rects) -> ca.Function:
-    """IPOPT's nlp_hess_l (upper triangle of the Hessian of sigma J + lam_g' g) assembled from the
-    stage blocks; g = [dynamics gaps (6, N), thruster discs (n_thr, N), obstacle pairs, hull pairs
-    (vertices, pairs)] as solve_ocp builds it. Equal to CasADi's own to rounding (tests/test_ocp)."""
+def stagewise_derivatives(params, opts, prob, X, U, w, g, eps_s, pair_rects, hull_rects) -> dict:
+    """IPOPT's nlp_jac_g (g and its Jacobian) and nlp_hess_l (upper triangle of the Hessian of
+    sigma J + lam_g' g) assembled from the stage blocks, as solver options. g = [dynamics gaps
+    (6, N), thruster discs (n_thr, N), obstacle pairs, hull pairs (vertices, pairs)] as solve_ocp
+    builds it. Equal to CasADi's own to rounding (tests/test_ocp)."""
     nu, N = U.shape
-    nthr, stride = nu // 2, 6 + nu
-    sigma, lam = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+    nthr, stride, nw, ng = nu // 2, 6 + nu, w.shape[0], g.shape[0]
     nd, nt = 6 * N, nthr * N
-    blocks = HessianBlocks(w.shape[0])
+    sigma, lam = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+    jac, hess = SparseBlocks(ng, nw), SparseBlocks(nw, nw)
+    stages = stride * np.arange(N)
     pval = ca.repmat(ca.DM(prob.forecast.step_inputs(opts.time_step_s)), 1, N)
+    j_gap, j_thr = stage_jacobian(params, nu, opts, prob.forecast).map(N)(X[:, :-1], U, pval, X[:, 1:])
+    jac.add(j_gap, 6 * np.arange(N), stages)
+    jac.add(j_thr, nd + nthr * np.arange(N), stages + 6)
     hs = stage_hessian(params, nu, opts, prob.forecast, eps_s).map(N)
     lam_x, lam_t = ca.reshape(lam[:nd], 6, N), ca.reshape(lam[nd : nd + nt], nthr, N)
-    blocks.add(hs(X[:, :-1], U, pval, lam_x, lam_t, ca.repmat(sigma, 1, N)), stride * np.arange(N))
+    hess.add(hs(X[:, :-1], U, pval, lam_x, lam_t, ca.repmat(sigma, 1, N)), stages, stages)
     at = nd + nt
     pairs = np.asarray(prob.pairs, dtype=int).reshape(-1, 2)
     if len(pairs):
-        ho = obstacle_hessian(opts).map(len(pairs))
-        mu = lam[at : at + len(pairs)].T
-        blocks.add(ho(X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(pair_rects.T), mu), stride * pairs[:, 0])
-        at += len(pairs)
+        m, cols = len(pairs), stride * pairs[:, 0]
+        jac_c, hess_c = (f.map(m) for f in obstacle_derivatives(opts))
+        pos, rc = X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(pair_rects.T)
+        d_c, h_c = jac_c(pos, rc), hess_c(pos, rc, lam[at : at + m].T)
+        jac.add(d_c, at + np.arange(m), cols)
+        hess.add(h_c, cols, cols)
+        at += m
     hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
     if len(hull_pairs):
-        nv = len(prob.hull_body)
-        hh = hull_hessian(prob.hull_body, opts).map(len(hull_pairs))
-        mu = ca.reshape(lam[at : at + nv * len(hull_pairs)], nv, len(hull_pairs))
-        pose = X[0:3, :][:, hull_pairs[:, 0].tolist()]
-        blocks.add(hh(pose, ca.DM(hull_rects.T), mu), stride * hull_pairs[:, 0])
+        m, nv, cols = len(hull_pairs), len(prob.hull_body), stride * hull_pairs[:, 0]
+        jac_c, hess_c = (f.map(m) for f in hull_derivatives(prob.hull_body, opts))
+        pose, rc = X[0:3, :][:, hull_pairs[:, 0].tolist()], ca.DM(hull_rects.T)
+        d_c, h_c = jac_c(pose, rc), hess_c(pose, rc, ca.reshape(lam[at : at + nv * m], nv, m))
+        jac.add(d_c, at + nv * np.arange(m), cols)
+        hess.add(h_c, cols, cols)
     p = ca.MX.sym("p", 0, 1)
-    return ca.Function(
-        "nlp_hess_l",
-        [w, p, sigma, lam],
-        [blocks.matrix()],
-        ["x", "p", "lam_f", "lam_g"],
-        ["triu_hess_gamma_x_x"],
-    )
+    return {
+        "jac_g": ca.Function("nlp_jac_g", [w, p], [g, jac.matrix()], ["x", "p"], ["g", "jac_g_x"]),
+        "hess_lag": ca.Function(
+            "nlp_hess_l",
+            [w, p, sigma, lam],
+            [hess.matrix()],
+            ["x", "p", "lam_f", "lam_g"],
+            ["triu_hess_gamma_x_x"],
+        ),
+    }
 
 
 def unpack(wopt: np.ndarray, N: int, nu: int) -> tuple[np.ndarray, np.ndarray]:
@@ -458,18 +490,11 @@ def solve_ocp(
     if iteration_hook is not None:
         hook = _IterationHook(w.shape[0], lbg, ubg, fmax**1.5, iteration_hook)
         solver_opts["iteration_callback"] = hook
-    if opts.hessian == "stagewise" and opts.symbolic == "MX":
-        solver_opts["hess_lag"] = lagrangian_hessian(
-            params,
-            opts,
-            prob,
-            X,
-            U,
-            w,
-            g.shape[0],
-            eps_s,
-            _relative(prob.rects[pairs[:, 1]], origin) if len(pairs) else None,
-            _relative(prob.berth_rects[hull_pairs[:, 1]], origin) if len(hull_pairs) else None,
+    if opts.derivatives == "stagewise" and opts.symbolic == "MX":
+        pair_rects = _relative(prob.rects[pairs[:, 1]], origin) if len(pairs) else None
+        hull_rects = _relative(prob.berth_rects[hull_pairs[:, 1]], origin) if len(hull_pairs) else None
+        solver_opts.update(
+            stagewise_derivatives(params, opts, prob, X, U, w, g, eps_s, pair_rects, hull_rects)
         )
     solver = ca.nlpsol("ocp", "ipopt", {"x": w, "f": J, "g": g}, solver_opts)
     build_time = time.perf_counter() - t_build

@@ -80,10 +80,11 @@ def test_an_obstacle_across_the_line_is_avoided_at_every_node(params, open_water
     assert res.objective > free.objective  # the detour costs energy
 
 
-def test_the_stagewise_hessian_is_casadis_hessian_of_the_lagrangian(params, open_water, monkeypatch):
-    """IPOPT gets the Hessian of the Lagrangian assembled from compiled stage blocks; it must be
-    the matrix CasADi's AD of the whole NLP gives, with every kind of constraint present: dynamics
-    in wind and current, thruster discs, obstacle pairs (several per node) and berth hull pairs."""
+def test_the_stagewise_derivatives_are_casadis(params, open_water, monkeypatch):
+    """IPOPT gets the constraint Jacobian and the Hessian of the Lagrangian assembled from compiled
+    stage blocks; they must be the matrices CasADi's AD of the whole NLP gives, with every kind of
+    constraint present: dynamics in wind and current, thruster discs, obstacle pairs (several per
+    node) and berth hull pairs."""
     from planner_service import ocp
     from sim.environment import CurrentConfig, Forecast, WindConfig
     from sim.vessel import hull_outline
@@ -110,16 +111,15 @@ def test_the_stagewise_hessian_is_casadis_hessian_of_the_lagrangian(params, open
     monkeypatch.setattr(ocp.ca, "nlpsol", lambda *a, **k: solvers.append(nlpsol(*a, **k)) or solvers[-1])
     for mode in ("stagewise", "casadi"):
         # a wide smoothing of the obstacles' |.| so their second derivatives are large at the test point
-        solve_ocp(
-            params, problem, OcpOptions(time_step_s=2.0, max_iter=1, obstacle_abs_smoothing=2.0, hessian=mode)
-        )
-    ours, casadis = (s.get_function("nlp_hess_l") for s in solvers)
+        options = OcpOptions(time_step_s=2.0, max_iter=1, obstacle_abs_smoothing=2.0, derivatives=mode)
+        solve_ocp(params, problem, options)
     rng = np.random.default_rng(7)
-    args = [rng.standard_normal(ours.size_in(i)) for i in range(ours.n_in())]
-    args[0] = np.abs(args[0])  # any point; positive speeds keep the smooth |.| away from 0
-    a, b = (np.array(ca.densify(f(*args))) for f in (ours, casadis))
-    assert np.abs(b).max() > 1.0 and np.count_nonzero(np.triu(b, 1))  # a real, coupled matrix
-    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max())
+    for name in ("nlp_jac_g", "nlp_hess_l"):
+        ours, casadis = (s.get_function(name) for s in solvers)
+        args = [rng.standard_normal(ours.size_in(i)) for i in range(ours.n_in())]
+        a, b = (np.array(ca.densify(f.call(args)[-1])) for f in (ours, casadis))  # jac_g_x, triu_hess
+        assert np.abs(b).max() > 1.0 and np.count_nonzero(np.triu(b, 1))  # a real, coupled matrix
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max(), err_msg=name)
 
 
 def test_obstacle_function_is_the_same_on_numpy_and_casadi():
