@@ -24,6 +24,7 @@ from sim.vessel import FX, FY, VesselParams, dynamics, hull_outline, rk4_step, t
 BOUND_TOL = 1e-3  # relative slack on bounds (solver tolerance)
 CORRIDOR_M = 30.0  # land farther than this from the track cannot touch the hull
 PROBE_EVERY = 10  # the verification's sweep measures point distances at every 10th state (1 s apart)
+NEAREST_PROBES = 32  # ... and the hulls at the 32 probes nearest land, for a bound on the minimum
 HULL_BLOCK = 20_000  # states whose hull polygons exist at once (an hour of 100 Hz poses is 360 000)
 FAR_TRACK_TOL_M = 0.01  # a track with no land near it is measured simplified to this (Douglas-Peucker:
 # every point of either line within this of the other), 10x faster on 0.1 s samples of a long trip
@@ -113,8 +114,9 @@ def reintegrate(
     n = len(t) - 1
     interval = interval_integrator(params, n_sub, forecast)
     p = forecast.step_inputs(h / n_sub)
-    if from_nodes:
-        sub = np.asarray(interval.map(n)(x[:, :-1], u, p)[1])
+    if from_nodes:  # every interval at once, written straight into numpy (a DM of 50 000 states
+        # converts in ~60 ms)
+        sub = FastFunction(interval.map(n))(x[:, :-1], u, np.tile(p, n))[1].reshape(6, -1, order="F")
     else:  # interval after interval (a mapaccum of a long trip's 1000 intervals took 0.3 s to build)
         call, state = FastFunction(interval), x[:, 0]
         sub = np.empty((6, n * n_sub))
@@ -197,11 +199,19 @@ def hull_clearance(
         ids = [id_probe[k] for k in before.tolist()]
         radius = float(np.hypot(*body.T).max())
         lower = np.maximum(point - radius, 0.0)
+        geoms = np.array([part for _, part in parts], dtype=object)
+        # the smallest hull clearance is at most that of the hulls at the probes nearest land (and a
+        # hull, holding its point, is at most the point's distance): only the states whose bound is
+        # below that can hold the minimum (a long trip's quays sweep 2-3x fewer hulls than with the
+        # probes' point distance)
         reach = float(d_probe.min())
+        nearest_hulls = hull_polygons(params, states[:, probe[np.argsort(d_probe)[:NEAREST_PROBES]]])
+        h, k = tree.query(nearest_hulls, predicate="dwithin", distance=reach)
+        if len(h):
+            reach = min(reach, float(shapely.distance(nearest_hulls[h], geoms[k]).min()))
         todo = np.flatnonzero(lower <= reach)
         # a hull that no part comes within `reach` of is farther than that: measure only the pairs
         # that do (the tree's dwithin), not every part against every hull
-        geoms = np.array([part for _, part in parts], dtype=object)
         best = lower
         rest = []  # hulls with no part within reach when reach is 0 (in contact): measured in full
         for start in range(0, len(todo), HULL_BLOCK):

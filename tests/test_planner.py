@@ -75,10 +75,11 @@ def test_verification_catches_a_hull_that_hits_land(plans, params, harbour):
 def test_the_verifications_hull_sweep_is_exact_where_it_matters(plans, params, harbour, shift_m):
     """exact_near_minimum_only measures hull polygons only near the closest approach: its minimum
     and the states that touch land equal the full sweep's, and elsewhere it never exceeds it."""
-    from planner_service.verify import hull_clearance
+    from planner_service.verify import NEAREST_PROBES, PROBE_EVERY, hull_clearance, reintegrate
 
     r = plans["s3"]
-    states = r.x.copy()
+    _, states = reintegrate(params, r.t, r.x, r.u, 0.1, from_nodes=True)  # the sweep's 0.1 s samples
+    assert states.shape[1] > 4 * NEAREST_PROBES * PROBE_EVERY  # more probes than the bound measures
     states[1] -= shift_m
     full, full_ids = hull_clearance(params, harbour, states)
     quick, quick_ids = hull_clearance(params, harbour, states, exact_near_minimum_only=True)
