@@ -23,7 +23,7 @@ import numpy as np
 from planner_service.obstacles import EC, NC, hull_points_ned, obstacle_function
 from planner_service.warm_start import goal_heading_near
 from sim.environment import Forecast
-from sim.fastcall import NLP_DERIVATIVES, compiled
+from sim.fastcall import NLP_DERIVATIVES, compile_ahead, compiled
 from sim.vessel import (
     FX,
     FY,
@@ -179,28 +179,22 @@ def step_function(
     return ca.Function("step", [xs, us, ps], [xn])
 
 
-def shooting_gaps(params: VesselParams, X, U, h: float, opts: OcpOptions, forecast: Forecast = Forecast()):
-    """Multiple-shooting gaps x_{k+1} - F(x_k, u_k) (step_function, compiled and mapped)."""
+def shooting_gaps(
+    params: VesselParams, X, U, h: float, opts: OcpOptions, forecast: Forecast = Forecast(), step=None
+):
+    """Multiple-shooting gaps x_{k+1} - F(x_k, u_k) (step_function, compiled and mapped; `step`: the
+    compiled step when the caller has it)."""
     nu, N = U.shape
-    step = _stage(step_function(params, nu, opts, forecast), opts).map(N)
+    if step is None:
+        step = compiled(step_function(params, nu, opts, forecast), NLP_DERIVATIVES, opts.max_solve_time_s)
     pval = ca.DM(forecast.step_inputs(h))
-    return ca.vec(X[:, 1:] - step(X[:, :-1], U, ca.repmat(pval, 1, N)))
+    return ca.vec(X[:, 1:] - step.map(N)(X[:, :-1], U, ca.repmat(pval, 1, N)))
 
 
-def _stage(fn: ca.Function, opts: OcpOptions) -> ca.Function:
-    """A stage function (mapped over nodes or pairs) compiled with the derivatives the NLP asks of
-    it: the solve's function evaluations run ~3x faster (plan_bench, S3's solve 0.69 -> 0.20 s).
-    The first use of a model on a machine compiles it (1-5 s here), later ones load it from the
-    cache (sim.fastcall)."""
-    return compiled(fn, NLP_DERIVATIVES, timeout_s=opts.max_solve_time_s)
-
-
-def obstacle_stage(opts: OcpOptions) -> ca.Function:
-    """C(p, rect) of (3.13) at one position, with the conservative smooth |.| (compiled)."""
+def obstacle_constraint(opts: OcpOptions) -> ca.Function:
+    """C(p, rect) of (3.13) at one position, with the conservative smooth |.| (SX)."""
     p, rc = ca.SX.sym("p", 2), ca.SX.sym("rect", 5)
-    return _stage(
-        ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], opts.obstacle_abs_smoothing)]), opts
-    )
+    return ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], opts.obstacle_abs_smoothing)])
 
 
 def hull_function(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
@@ -211,11 +205,6 @@ def hull_function(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
     return ca.Function(
         "C_hull", [pose, rc], [ca.vertcat(*[obstacle_function(rc, n, e, d) for n, e in zip(ns, es)])]
     )
-
-
-def hull_stage(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
-    """hull_function, compiled."""
-    return _stage(hull_function(hull_body, opts), opts)
 
 
 # --- derivatives, stage by stage -------------------------------------------------------------------
@@ -230,7 +219,7 @@ def stage_hessian(
 ) -> ca.Function:
     """Upper triangle of d2/d[x;u]2 of one stage's part of the Lagrangian: the dynamics gap
     -lam_x' F(x, u, p), the energy sigma h sum_i (|u_i|^2 + eps^2)^(3/4) and the thruster discs
-    lam_t' |u_i|^2 (compiled)."""
+    lam_t' |u_i|^2 (SX)."""
     xs, us, ps = ca.SX.sym("x", 6), ca.SX.sym("u", nu), ca.SX.sym("p", 5)
     lam_x, lam_t, sigma = ca.SX.sym("lam_x", 6), ca.SX.sym("lam_t", nu // 2), ca.SX.sym("sigma")
     uu = us[FX] ** 2 + us[FY] ** 2
@@ -239,39 +228,105 @@ def stage_hessian(
         -ca.dot(lam_x, step(xs, us, ps)) + sigma * ps[0] * ca.sum1(energy_rate(uu, eps_s)) + ca.dot(lam_t, uu)
     )
     hess = ca.triu(ca.hessian(lag, ca.vertcat(xs, us))[0])
-    fn = ca.Function("hess_stage", [xs, us, ps, lam_x, lam_t, sigma], [hess])
-    return compiled(fn, timeout_s=opts.max_solve_time_s)
+    return ca.Function("hess_stage", [xs, us, ps, lam_x, lam_t, sigma], [hess])
 
 
 def stage_jacobian(params: VesselParams, nu: int, opts: OcpOptions, forecast: Forecast) -> ca.Function:
-    """Jacobians of one stage's constraints (compiled): the gap x_{k+1} - F(x_k, u_k, p) with
-    respect to [x_k; u_k; x_{k+1}] (contiguous in w) and the thruster discs |u_i|^2 to u_k."""
+    """Jacobians of one stage's constraints (SX): the gap x_{k+1} - F(x_k, u_k, p) with respect to
+    [x_k; u_k; x_{k+1}] (contiguous in w) and the thruster discs |u_i|^2 to u_k."""
     xs, us, ps, xn = ca.SX.sym("x", 6), ca.SX.sym("u", nu), ca.SX.sym("p", 5), ca.SX.sym("x_next", 6)
     gap = xn - step_function(params, nu, opts, forecast)(xs, us, ps)
     uu = us[FX] ** 2 + us[FY] ** 2
-    fn = ca.Function(
+    return ca.Function(
         "jac_stage", [xs, us, ps, xn], [ca.jacobian(gap, ca.vertcat(xs, us, xn)), ca.jacobian(uu, us)]
     )
-    return compiled(fn, timeout_s=opts.max_solve_time_s)
 
 
-def obstacle_derivatives(opts: OcpOptions) -> tuple[ca.Function, ca.Function]:
-    """dC/dp (p, rect) and the upper triangle of d2/dp2 of mu C(p, rect) (p, rect, mu), compiled."""
-    p, rc, mu = ca.SX.sym("p", 2), ca.SX.sym("rect", 5), ca.SX.sym("mu")
-    c = obstacle_function(rc, p[0], p[1], opts.obstacle_abs_smoothing)
-    jac = ca.Function("jac_C", [p, rc], [ca.jacobian(c, p)])
-    hess = ca.Function("hess_C", [p, rc, mu], [ca.triu(ca.hessian(mu * c, p)[0])])
-    return compiled(jac, timeout_s=opts.max_solve_time_s), compiled(hess, timeout_s=opts.max_solve_time_s)
+def constraint_derivatives(fn: ca.Function) -> tuple[ca.Function, ca.Function]:
+    """For a constraint C(z, rect) (SX): dC/dz (z, rect) and the upper triangle of d2/dz2 of
+    mu' C (z, rect, mu)."""
+    z, rc = fn.sx_in(0), fn.sx_in(1)
+    c = fn(z, rc)
+    mu = ca.SX.sym("mu", c.shape[0])
+    jac = ca.Function(f"jac_{fn.name()}", [z, rc], [ca.jacobian(c, z)])
+    hess = ca.Function(f"hess_{fn.name()}", [z, rc, mu], [ca.triu(ca.hessian(ca.dot(mu, c), z)[0])])
+    return jac, hess
 
 
-def hull_derivatives(hull_body: np.ndarray, opts: OcpOptions) -> tuple[ca.Function, ca.Function]:
-    """dC_hull/dpose (pose, rect) and the upper triangle of d2/dpose2 of mu' C_hull(pose, rect)
-    (pose, rect, mu), compiled."""
-    pose, rc, mu = ca.SX.sym("pose", 3), ca.SX.sym("rect", 5), ca.SX.sym("mu", len(hull_body))
-    c = hull_function(hull_body, opts)(pose, rc)
-    jac = ca.Function("jac_C_hull", [pose, rc], [ca.jacobian(c, pose)])
-    hess = ca.Function("hess_C_hull", [pose, rc, mu], [ca.triu(ca.hessian(ca.dot(mu, c), pose)[0])])
-    return compiled(jac, timeout_s=opts.max_solve_time_s), compiled(hess, timeout_s=opts.max_solve_time_s)
+@dataclass(frozen=True)
+class StageFunctions:
+    """The compiled stage functions one solve evaluates (mapped over nodes or pairs). Compiled,
+    the solve's function evaluations run ~3x faster than in CasADi's VM (S3's solve 0.69 -> 0.20 s
+    before the stage-wise derivatives); the first use of a model on a machine compiles them (a
+    compiler per core at once), later ones load them from the cache (sim.fastcall). The
+    derivatives are None with OcpOptions.derivatives = "casadi"."""
+
+    step: ca.Function  # the RK4 step, with the derivatives CasADi's AD asks of it
+    obstacle: ca.Function  # C(p, rect)
+    hull: ca.Function | None  # C_hull(pose, rect), with berth constraints
+    jac_stage: ca.Function | None = None
+    hess_stage: ca.Function | None = None
+    jac_obstacle: ca.Function | None = None
+    hess_obstacle: ca.Function | None = None
+    jac_hull: ca.Function | None = None
+    hess_hull: ca.Function | None = None
+
+
+_STAGE_FUNCTIONS: dict = {}
+
+
+def _stage_sources(params: VesselParams, opts: OcpOptions, forecast: Forecast, hull) -> dict:
+    """StageFunctions' fields as (SX function, derivatives to compile with it)."""
+    nu, fmax = 2 * params.n_thrusters, float(params.max_thrust.max())
+    sources = {
+        "step": (step_function(params, nu, opts, forecast), NLP_DERIVATIVES),
+        "obstacle": (obstacle_constraint(opts), NLP_DERIVATIVES),
+    }
+    if hull is not None:
+        sources["hull"] = (hull_function(hull, opts), NLP_DERIVATIVES)
+    if opts.derivatives == "stagewise":
+        sources["jac_stage"] = (stage_jacobian(params, nu, opts, forecast), ())
+        sources["hess_stage"] = (stage_hessian(params, nu, opts, forecast, opts.cost_epsilon_n / fmax), ())
+        for name in ("obstacle", "hull"):
+            if name in sources:
+                jac, hess = constraint_derivatives(sources[name][0])
+                sources[f"jac_{name}"], sources[f"hess_{name}"] = (jac, ()), (hess, ())
+    return sources
+
+
+def stage_functions(
+    params: VesselParams, opts: OcpOptions, forecast: Forecast = Forecast(), hull_body=None
+) -> StageFunctions:
+    """The StageFunctions of a model variant, built once per process (building and hashing their
+    expressions took 20-40 ms a solve): the libraries not in the cache compile in parallel."""
+    import dataclasses
+    import os
+
+    windy, current = forecast.wind.speed_mps > 0.0, forecast.current_ned() is not None
+    hull = None if hull_body is None or not len(hull_body) else np.asarray(hull_body, dtype=float)
+    key = (
+        id(params),
+        opts.rk4_substeps,
+        opts.damping_abs_smoothing,
+        opts.obstacle_abs_smoothing,
+        opts.cost_epsilon_n,
+        opts.derivatives,
+        dataclasses.replace(forecast.wind, speed_mps=0.0, from_deg=0.0) if windy else None,  # its areas
+        current,
+        None if hull is None else hull.tobytes(),
+        *(os.environ.get(v) for v in ("DOCK_NO_COMPILE", "XDG_CACHE_HOME", "CC")),
+    )
+    if key in _STAGE_FUNCTIONS:
+        return _STAGE_FUNCTIONS[key]
+    sources = _stage_sources(params, opts, forecast, hull)
+    compile_ahead(list(sources.values()), opts.max_solve_time_s)
+    fns = {name: compiled(fn, d, opts.max_solve_time_s) for name, (fn, d) in sources.items()}
+    result = StageFunctions(hull=None, **fns) if hull is None else StageFunctions(**fns)
+    if all(f.class_name() == "External" for f in fns.values()) or os.environ.get("DOCK_NO_COMPILE") == "1":
+        _STAGE_FUNCTIONS[key] = (
+            result  # not a VM fallback of a cut-off compile: a later request may have time
+        )
+    return result
 
 
 class SparseBlocks:
@@ -300,25 +355,20 @@ class SparseBlocks:
 
 
 def compile_stage_functions(params: VesselParams, substeps=(1, 2)) -> None:
-    """Compile, or load from the cache, the stage functions of calm-water plans: the RK4 step with
-    each number of substeps (short trips use one, long ones two) and its stage derivatives, the
-    obstacle and the hull constraints and theirs. A service worker calls this before it reports
-    ready, so no request pays a compile or, under a short deadline, falls back to the VM."""
-    nu, fmax = 2 * params.n_thrusters, float(params.max_thrust.max())
-    for n in substeps:
-        opts = OcpOptions(rk4_substeps=n)
-        _, X, U = shooting_variables(1, nu)
-        shooting_gaps(params, X, U, opts.time_step_s, opts)
-        stage_jacobian(params, nu, opts, Forecast())
-        stage_hessian(params, nu, opts, Forecast(), opts.cost_epsilon_n / fmax)
+    """Compile, or load from the cache, the stage functions of calm-water plans with each number of
+    RK4 substeps (short trips use one, long ones two), all in one parallel compile. A service
+    worker calls this before it reports ready, so no request pays a compile or, under a short
+    deadline, falls back to the VM."""
     hull = hull_outline(params)
-    obstacle_stage(OcpOptions())
-    hull_stage(hull, OcpOptions())
-    obstacle_derivatives(OcpOptions())
-    hull_derivatives(hull, OcpOptions())
+    variants = [OcpOptions(rk4_substeps=n) for n in substeps]
+    compile_ahead(
+        [src for opts in variants for src in _stage_sources(params, opts, Forecast(), hull).values()]
+    )
+    for opts in variants:
+        stage_functions(params, opts, Forecast(), hull)
 
 
-def stagewise_derivatives(params, opts, prob, X, U, w, g, eps_s, pair_rects, hull_rects) -> dict:
+def stagewise_derivatives(fns: StageFunctions, opts, prob, X, U, w, g, pair_rects, hull_rects) -> dict:
     """IPOPT's nlp_jac_g (g and its Jacobian) and nlp_hess_l (upper triangle of the Hessian of
     sigma J + lam_g' g) assembled from the stage blocks, as solver options. g = [dynamics gaps
     (6, N), thruster discs (n_thr, N), obstacle pairs, hull pairs (vertices, pairs)] as solve_ocp
@@ -330,17 +380,17 @@ def stagewise_derivatives(params, opts, prob, X, U, w, g, eps_s, pair_rects, hul
     jac, hess = SparseBlocks(ng, nw), SparseBlocks(nw, nw)
     stages = stride * np.arange(N)
     pval = ca.repmat(ca.DM(prob.forecast.step_inputs(opts.time_step_s)), 1, N)
-    j_gap, j_thr = stage_jacobian(params, nu, opts, prob.forecast).map(N)(X[:, :-1], U, pval, X[:, 1:])
+    j_gap, j_thr = fns.jac_stage.map(N)(X[:, :-1], U, pval, X[:, 1:])
     jac.add(j_gap, 6 * np.arange(N), stages)
     jac.add(j_thr, nd + nthr * np.arange(N), stages + 6)
-    hs = stage_hessian(params, nu, opts, prob.forecast, eps_s).map(N)
+    hs = fns.hess_stage.map(N)
     lam_x, lam_t = ca.reshape(lam[:nd], 6, N), ca.reshape(lam[nd : nd + nt], nthr, N)
     hess.add(hs(X[:, :-1], U, pval, lam_x, lam_t, ca.repmat(sigma, 1, N)), stages, stages)
     at = nd + nt
     pairs = np.asarray(prob.pairs, dtype=int).reshape(-1, 2)
     if len(pairs):
         m, cols = len(pairs), stride * pairs[:, 0]
-        jac_c, hess_c = (f.map(m) for f in obstacle_derivatives(opts))
+        jac_c, hess_c = fns.jac_obstacle.map(m), fns.hess_obstacle.map(m)
         pos, rc = X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(pair_rects.T)
         d_c, h_c = jac_c(pos, rc), hess_c(pos, rc, lam[at : at + m].T)
         jac.add(d_c, at + np.arange(m), cols)
@@ -349,7 +399,7 @@ def stagewise_derivatives(params, opts, prob, X, U, w, g, eps_s, pair_rects, hul
     hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
     if len(hull_pairs):
         m, nv, cols = len(hull_pairs), len(prob.hull_body), stride * hull_pairs[:, 0]
-        jac_c, hess_c = (f.map(m) for f in hull_derivatives(prob.hull_body, opts))
+        jac_c, hess_c = fns.jac_hull.map(m), fns.hess_hull.map(m)
         pose, rc = X[0:3, :][:, hull_pairs[:, 0].tolist()], ca.DM(hull_rects.T)
         d_c, h_c = jac_c(pose, rc), hess_c(pose, rc, ca.reshape(lam[at : at + nv * m], nv, m))
         jac.add(d_c, at + nv * np.arange(m), cols)
@@ -439,21 +489,22 @@ def solve_ocp(
     J = h * ca.sum1(ca.sum2(energy_rate(uu, eps_s)))
 
     # --- dynamics: multiple shooting with RK4 on the shared vessel model, smooth |.|
-    g_dyn = shooting_gaps(params, X, U, h, opts, prob.forecast)
+    hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
+    fns = stage_functions(params, opts, prob.forecast, prob.hull_body if len(hull_pairs) else None)
+    g_dyn = shooting_gaps(params, X, U, h, opts, prob.forecast, step=fns.step)
 
     # --- path constraints: thruster discs |F_i| <= F_max, obstacles C(x_k, rect_j) >= 0 (3.13-3.14)
     g_thr = ca.vec(uu)
     pairs = np.asarray(prob.pairs, dtype=int).reshape(-1, 2)
     if len(pairs):
-        cfun = obstacle_stage(opts).map(len(pairs))
+        cfun = fns.obstacle.map(len(pairs))
         rects = _relative(prob.rects[pairs[:, 1]], origin)
         g_obs = cfun(X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(rects.T)).T
     else:
         g_obs = type(X)(0, 1)
     # berth constraints: every hull vertex outside the one-sided rectangles behind a docking quay
-    hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
     if len(hull_pairs):
-        hfun = hull_stage(prob.hull_body, opts)
+        hfun = fns.hull
         rects = _relative(prob.berth_rects[hull_pairs[:, 1]], origin)
         g_hull = ca.vec(hfun.map(len(hull_pairs))(X[0:3, :][:, hull_pairs[:, 0].tolist()], ca.DM(rects.T)))
         g_obs = ca.vertcat(g_obs, g_hull)
@@ -493,9 +544,7 @@ def solve_ocp(
     if opts.derivatives == "stagewise" and opts.symbolic == "MX":
         pair_rects = _relative(prob.rects[pairs[:, 1]], origin) if len(pairs) else None
         hull_rects = _relative(prob.berth_rects[hull_pairs[:, 1]], origin) if len(hull_pairs) else None
-        solver_opts.update(
-            stagewise_derivatives(params, opts, prob, X, U, w, g, eps_s, pair_rects, hull_rects)
-        )
+        solver_opts.update(stagewise_derivatives(fns, opts, prob, X, U, w, g, pair_rects, hull_rects))
     solver = ca.nlpsol("ocp", "ipopt", {"x": w, "f": J, "g": g}, solver_opts)
     build_time = time.perf_counter() - t_build
     t0 = time.perf_counter()

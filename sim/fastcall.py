@@ -69,6 +69,90 @@ def _run_compiler(cmd: list[str], timeout_s: float) -> None:
         raise subprocess.CalledProcessError(code, cmd)
 
 
+def _compiler() -> tuple[str, list[str]] | None:
+    """The C compiler and its flags, or None when none is found or DOCK_NO_COMPILE=1."""
+    import os
+    import shutil
+
+    if os.environ.get("DOCK_NO_COMPILE") == "1":
+        return None
+    cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+    return None if cc is None else (cc, ["-O2", "-fPIC", "-shared"])
+
+
+def _library(fn: ca.Function, derivatives: tuple[str, ...], compiler: tuple[str, list[str]]):
+    """The cache path of fn's library (see `compiled`)."""
+    import hashlib
+    import os
+    import platform
+    from pathlib import Path
+
+    cc, flags = compiler
+    where = [platform.machine(), platform.system(), cc]  # a home shared by other machines keeps theirs apart
+    key = "\n".join([*where, ca.__version__, " ".join(flags), ",".join(derivatives), fn.serialize()])
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ferry-dock"
+    return cache / f"{fn.name()}-{hashlib.sha256(key.encode()).hexdigest()[:16]}.so"
+
+
+def _build(todo: list, compiler: tuple[str, list[str]], timeout_s: float) -> list[bool]:
+    """Generate and compile the libraries of `todo` [(fn, derivatives, library path)], one compiler
+    per core at once, every one within `timeout_s` of the start; which of them were built."""
+    import os
+    import subprocess
+    import tempfile
+    import time
+    from concurrent.futures import ThreadPoolExecutor
+    from pathlib import Path
+
+    if not todo:
+        return []
+    cc, flags = compiler
+    deadline = time.monotonic() + timeout_s
+    cache = todo[0][2].parent
+    cache.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=cache) as tmp:  # in the cache: the renames are atomic
+        jobs = []
+        for i, (fn, derivatives, lib) in enumerate(todo):
+            cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
+            cg.add(fn)
+            for name in derivatives:
+                cg.add(_derivative(fn, name))
+            where = Path(tmp) / str(i)
+            where.mkdir()
+            cg.generate(str(where) + os.sep)
+            jobs.append(
+                ([cc, *flags, str(where / f"{fn.name()}.c"), "-o", str(where / lib.name), "-lm"], lib)
+            )
+
+        def run(cmd: list[str]) -> bool:
+            try:
+                _run_compiler(cmd, deadline - time.monotonic())
+                return True
+            except (OSError, subprocess.SubprocessError):
+                return False
+
+        with ThreadPoolExecutor(max_workers=max(os.cpu_count() or 1, 1)) as pool:  # threads wait on processes
+            built = list(pool.map(run, [cmd for cmd, _ in jobs]))
+        for ok, (cmd, lib) in zip(built, jobs):
+            if ok:
+                os.replace(cmd[-2], lib)  # a reader sees the whole library or none
+    return built
+
+
+def compile_ahead(items: list[tuple[ca.Function, tuple[str, ...]]], timeout_s: float = 120.0) -> None:
+    """Build the libraries of `items` [(fn, derivatives)] that are not cached yet, a compiler per core
+    at once (a plan's first use on a machine waits for the slowest, not the sum); `compiled` then
+    loads them. Failures are left to `compiled` (it falls back to the VM)."""
+    compiler = _compiler()
+    if compiler is None:
+        return
+    todo = [(fn, d, lib) for fn, d in items if not (lib := _library(fn, d, compiler)).exists()]
+    try:
+        _build(list({lib: (fn, d, lib) for fn, d, lib in todo}.values()), compiler, timeout_s)
+    except (OSError, RuntimeError):
+        pass
+
+
 def compiled(fn: ca.Function, derivatives: tuple[str, ...] = (), timeout_s: float = 120.0) -> ca.Function:
     """`fn` compiled to machine code with the system C compiler, cached on disk; `fn` itself when
     no compiler is available, compiling fails or takes over `timeout_s`, or DOCK_NO_COMPILE=1 (the
@@ -80,38 +164,13 @@ def compiled(fn: ca.Function, derivatives: tuple[str, ...] = (), timeout_s: floa
     changed model never loads a stale build and a cached one is found without generating its code;
     it lives in $XDG_CACHE_HOME/ferry-dock (default ~/.cache/ferry-dock).
     """
-    import hashlib
-    import os
-    import platform
-    import shutil
-    import subprocess
-    import tempfile
-    from pathlib import Path
-
-    if os.environ.get("DOCK_NO_COMPILE") == "1":
+    compiler = _compiler()
+    if compiler is None:
         return fn
-    cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
-    if cc is None:
-        return fn
-    flags = ["-O2", "-fPIC", "-shared"]
-    where = [platform.machine(), platform.system(), cc]  # a home shared by other machines keeps theirs apart
-    key = "\n".join([*where, ca.__version__, " ".join(flags), ",".join(derivatives), fn.serialize()])
-    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ferry-dock"
-    lib = cache / f"{fn.name()}-{hashlib.sha256(key.encode()).hexdigest()[:16]}.so"
+    lib = _library(fn, derivatives, compiler)
     try:
-        if not lib.exists():
-            cache.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=cache) as tmp:  # in the cache: the rename is atomic
-                cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
-                cg.add(fn)
-                for name in derivatives:
-                    cg.add(_derivative(fn, name))
-                cg.generate(tmp + os.sep)
-                out = Path(tmp) / lib.name
-                _run_compiler(
-                    [cc, *flags, str(Path(tmp) / f"{fn.name()}.c"), "-o", str(out), "-lm"], timeout_s
-                )
-                os.replace(out, lib)  # a reader sees the whole library or none
+        if not lib.exists() and not _build([(fn, derivatives, lib)], compiler, timeout_s)[0]:
+            return fn
         return ca.external(fn.name(), str(lib))
-    except (OSError, subprocess.SubprocessError, RuntimeError):
+    except (OSError, RuntimeError):
         return fn

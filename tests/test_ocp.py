@@ -210,7 +210,7 @@ def test_the_compiled_and_the_vm_solve_agree(params, open_water, monkeypatch):
 def test_a_compiler_that_hangs_or_fails_leaves_the_vm_and_no_library(tmp_path, monkeypatch, compiler):
     """A compile that outlasts its time limit (the request's) or fails: the function itself comes
     back, to be evaluated by CasADi's VM, and nothing half-built is left in the cache."""
-    from sim.fastcall import NLP_DERIVATIVES, compiled
+    from sim.fastcall import NLP_DERIVATIVES, compile_ahead, compiled
 
     cc = tmp_path / "cc"
     cc.write_text(f"#!/bin/sh\n{compiler}\n")
@@ -219,5 +219,28 @@ def test_a_compiler_that_hangs_or_fails_leaves_the_vm_and_no_library(tmp_path, m
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     x = ca.SX.sym("x", 2)
     fn = ca.Function("stage", [x], [ca.sin(x) * x[0]])
+    compile_ahead([(fn, NLP_DERIVATIVES), (ca.Function("other", [x], [x**2]), ())], timeout_s=0.5)
     assert compiled(fn, NLP_DERIVATIVES, timeout_s=0.5) is fn
     assert not [p for p in (tmp_path / "cache").rglob("*") if p.is_file()]
+
+
+def test_compile_ahead_builds_each_missing_library_once_for_compiled_to_load(tmp_path, monkeypatch):
+    """A solve's stage functions compile together (a compiler per core); `compiled` then loads
+    the cached libraries, and a function listed twice is built once."""
+    from sim.fastcall import compile_ahead, compiled
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    x = ca.SX.sym("x", 2)
+    fns = [ca.Function(f"stage{i}", [x], [ca.sin(x) * (i + 1.0)]) for i in range(3)]
+    compile_ahead([(f, ()) for f in fns] + [(fns[0], ())])
+    libs = sorted(tmp_path.glob("ferry-dock/*.so"))
+    if not libs:
+        pytest.skip("no C compiler here")
+    assert [p.name.split("-")[0] for p in libs] == ["stage0", "stage1", "stage2"]
+    stamps = [p.stat().st_mtime_ns for p in libs]
+    for f in fns:
+        lib = compiled(f)
+        assert lib.class_name() == "External"
+        np.testing.assert_allclose(np.asarray(lib([0.3, -1.2])), np.asarray(f([0.3, -1.2])), rtol=1e-14)
+    assert sorted(tmp_path.glob("ferry-dock/*.so")) == libs and [p.stat().st_mtime_ns for p in libs] == stamps
+    assert not [p for p in tmp_path.rglob("*") if p.is_dir() and p.name != "ferry-dock"]  # no build dirs left
