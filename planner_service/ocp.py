@@ -23,7 +23,7 @@ import numpy as np
 from planner_service.obstacles import EC, NC, hull_points_ned, obstacle_function
 from planner_service.warm_start import goal_heading_near
 from sim.environment import Forecast
-from sim.fastcall import NLP_DERIVATIVES, compile_ahead, compiled
+from sim.fastcall import NLP_DERIVATIVES, can_compile, compile_ahead, compiled
 from sim.vessel import (
     FX,
     FY,
@@ -272,7 +272,8 @@ class StageFunctions:
     hess_hull: ca.Function | None = None
 
 
-_STAGE_FUNCTIONS: dict = {}
+_STAGE_FUNCTIONS: dict = {}  # model variant -> (params, StageFunctions), oldest first
+STAGE_VARIANTS = 16
 
 
 def _stage_sources(params: VesselParams, opts: OcpOptions, forecast: Forecast, hull) -> dict:
@@ -316,16 +317,18 @@ def stage_functions(
         None if hull is None else hull.tobytes(),
         *(os.environ.get(v) for v in ("DOCK_NO_COMPILE", "XDG_CACHE_HOME", "CC")),
     )
-    if key in _STAGE_FUNCTIONS:
-        return _STAGE_FUNCTIONS[key]
+    cached = _STAGE_FUNCTIONS.get(key)
+    if cached is not None and cached[0] is params:  # the entry holds params: its id is not reused
+        return cached[1]
     sources = _stage_sources(params, opts, forecast, hull)
     compile_ahead(list(sources.values()), opts.max_solve_time_s)
     fns = {name: compiled(fn, d, opts.max_solve_time_s) for name, (fn, d) in sources.items()}
     result = StageFunctions(hull=None, **fns) if hull is None else StageFunctions(**fns)
-    if all(f.class_name() == "External" for f in fns.values()) or os.environ.get("DOCK_NO_COMPILE") == "1":
-        _STAGE_FUNCTIONS[key] = (
-            result  # not a VM fallback of a cut-off compile: a later request may have time
-        )
+    # kept unless a compile was cut off (the VM stands in; a later request may have the time)
+    if not can_compile() or all(f.class_name() == "External" for f in fns.values()):
+        _STAGE_FUNCTIONS[key] = (params, result)
+        while len(_STAGE_FUNCTIONS) > STAGE_VARIANTS:  # a few variants per process; the oldest go
+            _STAGE_FUNCTIONS.pop(next(iter(_STAGE_FUNCTIONS)))
     return result
 
 

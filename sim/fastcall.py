@@ -80,6 +80,11 @@ def _compiler() -> tuple[str, list[str]] | None:
     return None if cc is None else (cc, ["-O2", "-fPIC", "-shared"])
 
 
+def can_compile() -> bool:
+    """Whether `compiled` builds machine code here (a C compiler, and DOCK_NO_COMPILE unset)."""
+    return _compiler() is not None
+
+
 def _library(fn: ca.Function, derivatives: tuple[str, ...], compiler: tuple[str, list[str]]):
     """The cache path of fn's library (see `compiled`)."""
     import hashlib

@@ -244,3 +244,20 @@ def test_compile_ahead_builds_each_missing_library_once_for_compiled_to_load(tmp
         np.testing.assert_allclose(np.asarray(lib([0.3, -1.2])), np.asarray(f([0.3, -1.2])), rtol=1e-14)
     assert sorted(tmp_path.glob("ferry-dock/*.so")) == libs and [p.stat().st_mtime_ns for p in libs] == stamps
     assert not [p for p in tmp_path.rglob("*") if p.is_dir() and p.name != "ferry-dock"]  # no build dirs left
+
+
+def test_stage_functions_are_built_once_per_variant_unless_the_vm_stood_in(params, tmp_path, monkeypatch):
+    """A solve's stage functions come from a per-process table keyed by the model variant; a
+    variant whose compile failed (the VM stands in) is not kept, so a later request compiles."""
+    from planner_service.ocp import stage_functions
+
+    calm = stage_functions(params, OcpOptions())
+    assert stage_functions(params, OcpOptions()) is calm
+    assert stage_functions(params, OcpOptions(rk4_substeps=2)) is not calm
+    cc = tmp_path / "cc"
+    cc.write_text("#!/bin/sh\nexit 1\n")
+    cc.chmod(0o755)
+    monkeypatch.setenv("CC", str(cc))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    vm = stage_functions(params, OcpOptions())
+    assert vm.step.class_name() != "External" and stage_functions(params, OcpOptions()) is not vm
