@@ -103,7 +103,7 @@ def environment(config: str):
 
 
 def warm_up(params) -> None:
-    """Fill the empty compile cache: S1 (one RK4 substep) and a 600 m trip (two substeps)."""
+    """Fill the empty compile cache: S1 and a 600 m trip (h = 3 s; one RK4 substep in calm water)."""
     sc, harbour, _ = load_checked(SCENARIOS_DIR / "s1.toml")
     opts = PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking)
     long_trip = (_open_sea(), np.array([0, 0, 0.3, 0, 0, 0.0]), np.array([0.0, 600.0, 1.2, 0, 0, 0]))

@@ -357,9 +357,9 @@ class SparseBlocks:
         return ca.sparsity_cast(ca.mtimes(scatter, ca.vertcat(*self.values)), sparsity)
 
 
-def compile_stage_functions(params: VesselParams, substeps=(1, 2)) -> None:
+def compile_stage_functions(params: VesselParams, substeps=(1,)) -> None:
     """Compile, or load from the cache, the stage functions of calm-water plans with each number of
-    RK4 substeps (short trips use one, long ones two), all in one parallel compile. A service
+    RK4 substeps (calm-water plans take one up to h = 5 s), all in one parallel compile. A service
     worker calls this before it reports ready, so no request pays a compile or, under a short
     deadline, falls back to the VM."""
     hull = hull_outline(params)

@@ -191,7 +191,13 @@ LONG_TRIP_STEPS = 400  # ... this gets a longer time step (the cost per iteratio
 LONG_TRIP_MAX_STEP_S = (
     5.0  # ... up to this (at 10 s a 3.7 km detour's hull clipped a corner between nodes) ...
 )
-RK4_MAX_SUBSTEP_S = 2.5  # ... with RK4 substeps of at most this (the re-integration error stays < 0.1 m)
+# ... with RK4 substeps of at most this. In calm water one 5 s step re-integrates as well as two of
+# 2.5 s (the 40 harbour pairs, S1-S3 and 0.6-2 km trips: largest error 0.014 m either way, set by the
+# smooth |.|; the model's fastest mode at cruise speed is |lambda| h = 0.46), 6-16 % quicker on the
+# long pairs; the mean wind's load stiffens the model, and a 2 km plan in 6 m/s wind and 0.3 m/s
+# current re-integrated 0.34 m off with 5 s steps, so a forecast keeps them at 2.5 s
+RK4_MAX_SUBSTEP_S = 5.0
+RK4_FORECAST_SUBSTEP_S = 2.5
 
 
 def _check_extent(harbour: HarbourMap, state, label: str) -> None:
@@ -462,7 +468,9 @@ def plan(
         checkpoint("the NLP build")
         ocp_opts = OcpOptions(
             time_step_s=h,
-            rk4_substeps=max(1, math.ceil(h / RK4_MAX_SUBSTEP_S - 1e-9)),
+            rk4_substeps=max(
+                1, math.ceil(h / (RK4_MAX_SUBSTEP_S if forecast.calm else RK4_FORECAST_SUBSTEP_S) - 1e-9)
+            ),
             max_solve_time_s=max(deadline - time.perf_counter(), 0.05),
         )
         guess_x, guess_u = _initial_guess(params, options, guide, start, goal, n_steps, h, warm_start)

@@ -225,8 +225,8 @@ def test_plan_json_reports_iterations_summed_over_rounds(run_cli, tmp_path):
 @pytest.mark.slow
 def test_after_the_warm_up_a_plan_compiles_nothing(params, harbour, scenarios, tmp_path, monkeypatch):
     """What a service worker runs before it reports ready (planner.warm_up) covers what a calm
-    plan evaluates, short (one RK4 substep) and long (two): neither compiles anything more, so no
-    request pays a compile or meets its deadline in the compiler."""
+    plan evaluates, short and long (h > 2.5 s, one RK4 substep in calm water): neither compiles
+    anything more, so no request pays a compile or meets its deadline in the compiler."""
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     planner.warm_up(params)
     libraries = sorted(tmp_path.glob("ferry-dock/*.so"))
@@ -243,5 +243,6 @@ def test_after_the_warm_up_a_plan_compiles_nothing(params, harbour, scenarios, t
     sea = HarbourMap("sea", "piren", harbour.origin, isles)
     far = np.array([0.0, 600.0, 1.2, 0, 0, 0])
     long_trip = plan(params, sea, np.array([0, 0, 0.3, 0, 0, 0.0]), far, PlanOptions(docking=False))
-    assert long_trip.ok and long_trip.t[1] > 2.5  # two RK4 substeps
+    assert long_trip.ok and long_trip.t[1] > 2.5  # a long step, one RK4 step: re-integrates within 5 cm
+    assert long_trip.verification.max_dynamics_error_m < 0.05
     assert sorted(tmp_path.glob("ferry-dock/*.so")) == libraries
