@@ -67,12 +67,15 @@ class LogAnalysis:
 def return_freed_arrays_to_the_os() -> None:
     """With glibc, serve allocations of 64 KiB and up by mmap, so the metrics' freed temporaries
     leave the process at once; glibc's dynamic threshold otherwise climbs to 32 MiB and keeps them
-    in its heap (an 80-hour run's peak: 570 -> 511 MB). Process-wide: called by the analyze command,
-    not by the library. A no-op where there is no glibc."""
+    in its heap (an 80-hour run's peak: 570 -> 511 MB); the trim threshold back at glibc's default
+    (a plan earlier in the process raises it: planner.keep_freed_memory). Process-wide: called by
+    the analyze command, not by the library. A no-op where there is no glibc."""
     import ctypes
 
     try:
-        ctypes.CDLL("libc.so.6").mallopt(-3, 64 * 1024)  # M_MMAP_THRESHOLD
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(-3, 64 * 1024)  # M_MMAP_THRESHOLD
+        libc.mallopt(-1, 128 * 1024)  # M_TRIM_THRESHOLD
     except (OSError, AttributeError):
         pass
 

@@ -362,7 +362,10 @@ def plan_to_file(
 ):
     """Plan in-process with live progress on `out` and write the outputs (see `PlanOutcome`)."""
     from planner_service.messages import plan_trajectory
+    from planner_service.planner import keep_freed_memory
     from sim.vessel import load_vessel
+
+    keep_freed_memory()
 
     with out.status("planning: A* warm start ...") as status:
         traj, result = plan_trajectory(

@@ -396,6 +396,23 @@ def prepare(
     return obstacles, waypoints, pts
 
 
+def keep_freed_memory() -> None:
+    """With glibc, keep freed memory in the heap for reuse (mmap threshold 32 MiB, its maximum; trim
+    threshold 256 MiB): MUMPS allocates and frees its workspace at every factorization, and a long
+    trip's (~10 MB) otherwise comes back from the kernel page by page each time (pair 23 of the
+    planner benchmark: solve 1.12 -> 0.97 s, 3 factorizations per iteration). Process-wide: called by
+    the plan command, the service's workers and the benchmark, not by the library. A no-op where
+    there is no glibc."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(-3, 32 * 1024 * 1024)  # M_MMAP_THRESHOLD
+        libc.mallopt(-1, 256 * 1024 * 1024)  # M_TRIM_THRESHOLD
+    except (OSError, AttributeError):
+        pass
+
+
 def warm_up(params: VesselParams) -> None:
     """Compile (or load from the cache) what a calm-water plan evaluates: the OCP's stage functions
     and the verification's RK4 step (sim.fastcall). Seconds on a machine's first use, milliseconds
