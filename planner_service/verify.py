@@ -202,8 +202,8 @@ def hull_clearance(
         geoms = np.array([part for _, part in parts], dtype=object)
         # the smallest hull clearance is at most that of the hulls at the probes nearest land (and a
         # hull, holding its point, is at most the point's distance): only the states whose bound is
-        # below that can hold the minimum (a long trip's quays sweep 2-3x fewer hulls than with the
-        # probes' point distance)
+        # below that can hold the minimum (pair 23 of the planner benchmark: 1484 hulls measured
+        # instead of 7075 with the probes' point distance alone)
         reach = float(d_probe.min())
         nearest_hulls = hull_polygons(params, states[:, probe[np.argsort(d_probe)[:NEAREST_PROBES]]])
         h, k = tree.query(nearest_hulls, predicate="dwithin", distance=reach)
