@@ -308,22 +308,27 @@ class IllegalGrid:
     @staticmethod
     def _mark_land(grid: np.ndarray, shapes: list, ns: np.ndarray, es: np.ndarray, res: float) -> None:
         """Mark the cells inside land: the polygons drawn with Pillow's polygon fill (scanlines in
-        C), then every cell within LAND_EDGE_CELLS of a drawn edge that no band holds already tested
-        exactly with shapely (the fill is off by a cell or so along edges). The same cells as testing
-        every cell with shapely (tested), 0.3 s -> 0.02 s on the whole bundled map."""
+        C), then every cell within LAND_EDGE_CELLS of an edge that no band holds already tested
+        exactly with shapely (the fill is off by a cell or so along edges). The edge cells are
+        Pillow's lines LAND_EDGE_CELLS wide either side of every ring, round at the joints. The
+        same cells as testing every cell with shapely (tested), 0.3 s -> 0.02 s on the whole
+        bundled map; the lines cost a tenth of dilating and eroding the fill (0.09 s there)."""
         if not shapes:
             return
         from PIL import Image, ImageDraw
-        from scipy.ndimage import binary_dilation, binary_erosion
 
         def pixels(ring) -> list[tuple[float, float]]:  # (x, y) = (column, row) = (east, north) cells
             xy = np.asarray(ring.coords)
             return list(zip(((xy[:, 1] - es[0]) / res).tolist(), ((xy[:, 0] - ns[0]) / res).tolist()))
 
         size = (grid.shape[1], grid.shape[0])
-        land = Image.new("1", size, 0)
+        land, edges = Image.new("1", size, 0), Image.new("1", size, 0)
+        draw_edges = ImageDraw.Draw(edges)
         for shape in shapes:
             for poly in getattr(shape, "geoms", [shape]):
+                for ring in (poly.exterior, *poly.interiors):
+                    xy = pixels(ring)  # closed; one vertex more, so the closing vertex is a round joint too
+                    draw_edges.line(xy + xy[1:2], fill=1, width=2 * LAND_EDGE_CELLS + 1, joint="curve")
                 if poly.interiors:  # its own image: a hole must not erase another polygon's land
                     own = Image.new("1", size, 0)
                     draw = ImageDraw.Draw(own)
@@ -333,10 +338,7 @@ class IllegalGrid:
                     land.paste(1, mask=own)
                 else:
                     ImageDraw.Draw(land).polygon(pixels(poly.exterior), fill=1)
-        drawn = np.array(land, dtype=bool)
-        edge = binary_dilation(drawn, iterations=LAND_EDGE_CELLS) & ~binary_erosion(
-            drawn, iterations=LAND_EDGE_CELLS, border_value=1
-        )
+        drawn, edge = np.array(land, dtype=bool), np.array(edges, dtype=bool)
         grid |= drawn & ~edge
         i, j = np.nonzero(edge & ~grid)
         n, e = ns[i], es[j]
