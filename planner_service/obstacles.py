@@ -275,6 +275,7 @@ def relax_for_docking(obstacles: ObstacleSet, goal: np.ndarray, clearance: float
 RASTER_CELLS = 500_000  # bounding-box cells tested at once when rectangles are rasterised
 
 
+SPARSE_SAMPLES = 8  # segments_free tests every 8th sample of a segment first
 LAND_EDGE_CELLS = 3  # cells along a drawn land edge that are tested exactly (the fill errs by up to ~1.5)
 
 
@@ -310,9 +311,10 @@ class IllegalGrid:
         """Mark the cells inside land: the polygons drawn with Pillow's polygon fill (scanlines in
         C), then every cell within LAND_EDGE_CELLS of an edge that no band holds already tested
         exactly with shapely (the fill is off by a cell or so along edges). The edge cells are
-        Pillow's lines LAND_EDGE_CELLS wide either side of every ring, round at the joints. The
-        same cells as testing every cell with shapely (tested), 0.3 s -> 0.02 s on the whole
-        bundled map; the lines cost a tenth of dilating and eroding the fill (0.09 s there)."""
+        Pillow's lines LAND_EDGE_CELLS wide either side of every ring and the squares of as many
+        cells around its vertices (where straight lines leave a gap). The same cells as testing
+        every cell with shapely (tested), 0.3 s -> 0.02 s on the whole bundled map; the lines cost
+        a fraction of dilating and eroding the fill (0.09 s there)."""
         if not shapes:
             return
         from PIL import Image, ImageDraw
@@ -323,12 +325,12 @@ class IllegalGrid:
 
         size = (grid.shape[1], grid.shape[0])
         land, edges = Image.new("1", size, 0), Image.new("1", size, 0)
-        draw_edges = ImageDraw.Draw(edges)
+        draw_edges, vertices = ImageDraw.Draw(edges), []
         for shape in shapes:
             for poly in getattr(shape, "geoms", [shape]):
                 for ring in (poly.exterior, *poly.interiors):
-                    xy = pixels(ring)  # closed; one vertex more, so the closing vertex is a round joint too
-                    draw_edges.line(xy + xy[1:2], fill=1, width=2 * LAND_EDGE_CELLS + 1, joint="curve")
+                    draw_edges.line(pixels(ring), fill=1, width=2 * LAND_EDGE_CELLS + 1)
+                    vertices.append(np.asarray(ring.coords))
                 if poly.interiors:  # its own image: a hole must not erase another polygon's land
                     own = Image.new("1", size, 0)
                     draw = ImageDraw.Draw(own)
@@ -339,6 +341,13 @@ class IllegalGrid:
                 else:
                     ImageDraw.Draw(land).polygon(pixels(poly.exterior), fill=1)
         drawn, edge = np.array(land, dtype=bool), np.array(edges, dtype=bool)
+        xy = np.concatenate(vertices)
+        k = np.arange(-LAND_EDGE_CELLS, LAND_EDGE_CELLS + 1)
+        vi = np.rint((xy[:, 0] - ns[0]) / res).astype(np.int64)[:, None, None] + k[None, :, None]
+        vj = np.rint((xy[:, 1] - es[0]) / res).astype(np.int64)[:, None, None] + k[None, None, :]
+        vi, vj = np.broadcast_arrays(vi, vj)
+        on = (vi >= 0) & (vi < grid.shape[0]) & (vj >= 0) & (vj < grid.shape[1])
+        edge[vi[on], vj[on]] = True
         grid |= drawn & ~edge
         i, j = np.nonzero(edge & ~grid)
         n, e = ns[i], es[j]
@@ -406,11 +415,22 @@ class IllegalGrid:
         return bool(self.segments_free(p, np.asarray(q, dtype=float)[None, :], step)[0])
 
     def segments_free(self, p: np.ndarray, qs: np.ndarray, step: float = 0.25) -> np.ndarray:
-        """segment_free(p, q) for each row q of qs (K, 2), in one vectorised pass."""
+        """segment_free(p, q) for each row q of qs (K, 2), in one vectorised pass.
+
+        Every SPARSE_SAMPLES-th sample is tested first: a segment with an illegal one among them is
+        blocked for sure, and only the others get all their samples tested (the same answer; the
+        waypoint reduction's far candidates are mostly blocked, and cheaply so)."""
         p = np.asarray(p, dtype=float)
         d = qs - p[None, :]
         n = np.maximum(np.ceil(np.hypot(d[:, 0], d[:, 1]) / step).astype(int), 1)  # samples per segment
-        s = np.minimum(np.arange(n.max() + 1)[None, :] / n[:, None], 1.0)  # (K, M+1): k/n_k, then the end
+        free = self._samples_free(p, d, n, np.arange(0, n.max() + 1, SPARSE_SAMPLES))
+        if free.any():
+            free[free] = self._samples_free(p, d[free], n[free], np.arange(n[free].max() + 1))
+        return free
+
+    def _samples_free(self, p: np.ndarray, d: np.ndarray, n: np.ndarray, ks: np.ndarray) -> np.ndarray:
+        """Whether samples ks (of 0..n_k, the end for k > n_k) of segments p + s d round to legal cells."""
+        s = np.minimum(ks[None, :] / n[:, None], 1.0)  # (K, M): k/n_k, then the end
         i = np.rint((p[0] + s * d[:, :1] - self.n0) / self.res).astype(int)
         j = np.rint((p[1] + s * d[:, 1:] - self.e0) / self.res).astype(int)
         inside = (i >= 0) & (j >= 0) & (i < self.shape[0]) & (j < self.shape[1])
