@@ -44,7 +44,7 @@ import numpy as np  # noqa: E402
 
 from planner_service import DEFAULT_MAP, SCENARIOS_DIR  # noqa: E402
 from planner_service.maps import PIREN_ORIGIN, HarbourMap, load_map, make_polygon  # noqa: E402
-from planner_service.planner import PlanOptions, keep_freed_memory, plan  # noqa: E402
+from planner_service.planner import PlanOptions, keep_freed_memory, plan, prefault_heap  # noqa: E402
 from planner_service.scenarios import load_checked  # noqa: E402
 from sim.errors import InputError  # noqa: E402
 from sim.vessel import load_vessel  # noqa: E402
@@ -77,6 +77,7 @@ def main() -> None:
     os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp(prefix="plan-bench-cache-")
     keep_freed_memory()  # as `dock plan` and the service's workers run
     warm_up(params)
+    prefault_heap()  # as the service's workers do before they report ready
     sections = args.sections.split(",")
     if "scenarios" in sections:
         scenarios(args, params)

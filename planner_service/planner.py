@@ -413,6 +413,19 @@ def keep_freed_memory() -> None:
         pass
 
 
+HEAP_PREFAULT_MIB = 224  # below keep_freed_memory's trim threshold, so glibc keeps it all
+
+
+def prefault_heap(mib: int = HEAP_PREFAULT_MIB) -> None:
+    """Grow the heap by `mib` MiB of touched pages and free them (kept: keep_freed_memory first), so
+    the first long trip of a process does not fault its working memory in from the kernel page by
+    page (pair 23 of the planner benchmark, a 2.6 km detour: ~68 000 page faults, 0.2-0.4 s, on its
+    first plan in a process; ~2 000 after this). The service's workers call it before they report
+    ready, as does the benchmark; a one-shot `dock plan` would only pay the faults up front."""
+    blocks = [np.ones(16 << 17) for _ in range(mib // 16)]  # 16 MiB each: heap, not mmap, allocations
+    del blocks
+
+
 def warm_up(params: VesselParams) -> None:
     """Compile (or load from the cache) what a calm-water plan evaluates: the OCP's stage functions
     and the verification's RK4 step (sim.fastcall). Seconds on a machine's first use, milliseconds

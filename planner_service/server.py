@@ -72,7 +72,13 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server decides when workers stop
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     from planner_service.messages import options_from_msg, plan_trajectory
-    from planner_service.planner import PlanCancelled, PlanTimeLimit, keep_freed_memory, warm_up
+    from planner_service.planner import (
+        PlanCancelled,
+        PlanTimeLimit,
+        keep_freed_memory,
+        prefault_heap,
+        warm_up,
+    )
     from planner_service.trajectory import forecast_from_msg, state_array
     from sim.environment import Forecast
     from sim.vessel import load_vessel
@@ -81,6 +87,7 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
     params = load_vessel()
     maps = {k: load_map(p) for k, p in map_paths.items()}
     warm_up(params)  # no request pays the first compile, or falls back to the VM under its deadline
+    prefault_heap()  # nor the page faults of its first long trip
     events.put((NO_JOB, "ready", index))
     while True:
         job = jobs.get()

@@ -246,3 +246,25 @@ def test_after_the_warm_up_a_plan_compiles_nothing(params, harbour, scenarios, t
     assert long_trip.ok and long_trip.t[1] > 2.5  # a long step, one RK4 step: re-integrates within 5 cm
     assert long_trip.verification.max_dynamics_error_m < 0.05
     assert sorted(tmp_path.glob("ferry-dock/*.so")) == libraries
+
+
+def test_a_prefaulted_heap_serves_a_long_trips_memory_without_page_faults():
+    """What a service worker does before it reports ready (keep_freed_memory, prefault_heap): later
+    allocations of a long trip's size reuse touched pages instead of faulting them in from the
+    kernel. Counted in a fresh process (the settings are process-wide), not timed."""
+    probe = """
+import resource, numpy as np
+from planner_service.planner import keep_freed_memory, prefault_heap
+def touch_128_mib():
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    blocks = [np.ones(1 << 20) for _ in range(16)]  # 8 MiB each
+    del blocks
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+keep_freed_memory()
+cold = touch_128_mib()  # the first time: from the kernel
+prefault_heap(256 - 32)
+print(cold, touch_128_mib())
+"""
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    cold, warm = map(int, out.split())
+    assert cold > 0 and warm * 4 < cold  # the counts depend on the kernel's page sizes (here 8 196 -> 0)
