@@ -252,7 +252,7 @@ def verify_plan(
     x: np.ndarray,
     u: np.ndarray,
     goal: np.ndarray,
-    integrator_dt: float = 0.05,
+    integrator_dt: float = 0.1,  # RK4 at 0.05 s changes no report by more than 4e-8 m (README)
     sample_dt: float = 0.1,
     max_dynamics_error_m: float = 0.1,
     goal_tolerance_m: float = 0.05,
