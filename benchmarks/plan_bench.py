@@ -11,7 +11,8 @@ the first use on a machine costs; every figure after it is with the cache filled
   naive    straight-line initial guess, every rectangle of the whole map (constraints still lazy)
   dense    A* warm start, sector rectangles, but every node carries every sector rectangle
 (b) 40 reachable start/goal pairs over the whole bundled map (benchmarks/harbour_pairs.py, fixed
-    seed; 50-400 m apart, a third of them berths), drift and thesis guess (--pair-configs; "vm" too)
+    seed; 50-400 m apart, a third of them berths), drift and thesis guess (--pair-configs; "vm" too),
+    each planned --pair-runs times (3): the median run counts, the slowest single run is printed too
 (c) open water, 25 m to 2 km, drift and thesis guess
 (d) the path search over the whole bundled map (the grid a detour grows to): the thesis's A* in
     Python, the compiled Dijkstra over the whole graph (least_cost_path) and the coarse-to-fine
@@ -19,6 +20,7 @@ the first use on a machine costs; every figure after it is with the cache filled
 
 Usage: .venv/bin/python benchmarks/plan_bench.py [--runs 5] [--configs default,vm,thesis,naive,dense]
        [--sections scenarios,pairs,openwater,wholemap] [--pairs 40] [--pair-configs drift,thesis]
+       [--pair-runs 3]
 Prints Markdown tables (for the README) and one JSON line per cell.
 """
 
@@ -69,6 +71,7 @@ def main() -> None:
     ap.add_argument("--sections", default="scenarios,pairs,openwater,wholemap")
     ap.add_argument("--pairs", type=int, default=40)
     ap.add_argument("--pair-configs", default="drift,thesis")
+    ap.add_argument("--pair-runs", type=int, default=3, help="runs per pair and configuration (median)")
     args = ap.parse_args()
     params = load_vessel()
     print(
@@ -177,27 +180,37 @@ def pairs(args, params) -> None:
         for g in configs:
             with environment(g):
                 guess = "drift" if g == "vm" else g
-                cell = _timed_plan(
-                    params, harbour, p["start"], p["goal"], PlanOptions(docking=p["docking"], guess=guess)
-                )
+                runs = [
+                    _timed_plan(
+                        params, harbour, p["start"], p["goal"], PlanOptions(docking=p["docking"], guess=guess)
+                    )
+                    for _ in range(args.pair_runs)
+                ]
+            # the run of median time (this host's load comes in bursts that can double one run)
+            cell = sorted(runs, key=lambda c: c["total_s"])[len(runs) // 2]
+            cell.update(runs_s=[round(c["total_s"], 3) for c in runs])
             cell.update(pair=k, guess=g, distance_m=round(p["distance_m"], 1), docking=p["docking"])
             print(json.dumps(cell), flush=True)
             results[g].append(cell)
     print()
-    print(f"(b) {len(drawn)} pairs over the bundled map (seed 20201)")
+    print(
+        f"(b) {len(drawn)} pairs over the bundled map (seed 20201), the median of {args.pair_runs} runs each"
+    )
     if "thesis" in results and "drift" in results:
         both = [(a, b) for a, b in zip(results["drift"], results["thesis"]) if a["ok"] and b["ok"]]
         lower = sum(a["energy"] <= b["energy"] * 1.001 for a, b in both)
         print(f"energy drift <= thesis (+0.1 %) on {lower} of {len(both)} pairs both planned")
     print(
-        "| configuration | planned & safe | median [s] | p95 [s] | max [s] | sum [s] | median iterations | max iterations |"
+        "| configuration | planned & safe | median [s] | p95 [s] | max [s] | slowest single run [s] | sum [s] "
+        "| median iterations | max iterations |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for g in configs:
         st = _stats(results[g])
+        single = max(t for c in results[g] for t in c["runs_s"])
         print(
             f"| {g} | {st['ok']}/{st['n']} | {st['median_s']:.2f} | {st['p95_s']:.2f} | {st['max_s']:.2f} "
-            f"| {st['sum_s']:.1f} | {st['median_it']:g} | {st['max_it']} |"
+            f"| {single:.2f} | {st['sum_s']:.1f} | {st['median_it']:g} | {st['max_it']} |"
         )
     st = _stats(results[configs[0]])
     print(
