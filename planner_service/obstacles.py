@@ -341,7 +341,7 @@ class IllegalGrid:
                 else:
                     ImageDraw.Draw(land).polygon(pixels(poly.exterior), fill=1)
         drawn, edge = np.array(land, dtype=bool), np.array(edges, dtype=bool)
-        xy = np.concatenate(vertices)
+        xy = np.concatenate(vertices) if vertices else np.zeros((0, 2))
         k = np.arange(-LAND_EDGE_CELLS, LAND_EDGE_CELLS + 1)
         vi = np.rint((xy[:, 0] - ns[0]) / res).astype(np.int64)[:, None, None] + k[None, :, None]
         vj = np.rint((xy[:, 1] - es[0]) / res).astype(np.int64)[:, None, None] + k[None, None, :]
