@@ -23,7 +23,7 @@ import numpy as np
 from planner_service.obstacles import EC, NC, hull_points_ned, obstacle_function
 from planner_service.warm_start import goal_heading_near
 from sim.environment import Forecast
-from sim.fastcall import NLP_DERIVATIVES, can_compile, compile_ahead, compiled
+from sim.fastcall import NLP_DERIVATIVES, can_compile, compile_ahead, compile_environment, compiled
 from sim.vessel import (
     FX,
     FY,
@@ -301,7 +301,6 @@ def stage_functions(
     """The StageFunctions of a model variant, built once per process (building and hashing their
     expressions took 20-40 ms a solve): the libraries not in the cache compile in parallel."""
     import dataclasses
-    import os
 
     windy, current = forecast.wind.speed_mps > 0.0, forecast.current_ned() is not None
     hull = None if hull_body is None or not len(hull_body) else np.asarray(hull_body, dtype=float)
@@ -315,7 +314,7 @@ def stage_functions(
         dataclasses.replace(forecast.wind, speed_mps=0.0, from_deg=0.0) if windy else None,  # its areas
         current,
         None if hull is None else hull.tobytes(),
-        *(os.environ.get(v) for v in ("DOCK_NO_COMPILE", "XDG_CACHE_HOME", "CC")),
+        *compile_environment(),
     )
     cached = _STAGE_FUNCTIONS.get(key)
     if cached is not None and cached[0] is params:  # the entry holds params: its id is not reused

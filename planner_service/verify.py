@@ -18,7 +18,7 @@ from shapely.geometry import LineString
 from planner_service.maps import HarbourMap
 from sim.environment import Forecast
 from sim.errors import InputError
-from sim.fastcall import FastFunction, compiled
+from sim.fastcall import FastFunction, compile_environment, compiled
 from sim.vessel import FX, FY, VesselParams, dynamics, hull_outline, rk4_step, tau_from_forces, wrap_angle
 
 BOUND_TOL = 1e-3  # relative slack on bounds (solver tolerance)
@@ -67,11 +67,13 @@ def interval_integrator(params: VesselParams, n_sub: int, forecast: Forecast = F
     Built from the shared sim dynamics with the exact |.| (and the forecast's exact mean wind load
     and current). One RK4 step is compiled (sim.fastcall; the step, the wind and the current are its
     inputs, so every trip and forecast shares the library) and chained n_sub times; cached per
-    vessel, n_sub and the forecast's kind (calm, wind, current).
+    vessel, n_sub, the forecast's kind (calm, wind, current) and the compile environment (a new
+    cache folder gets its own library).
     """
     windy, current = forecast.wind.speed_mps > 0.0, forecast.current_ned() is not None
-    key = (id(params), n_sub, windy, current)
-    if key not in _INTEGRATORS:
+    key = (id(params), n_sub, windy, current, *compile_environment())
+    cached = _INTEGRATORS.get(key)
+    if cached is None or cached[0] is not params:  # the entry holds params: its id is not reused
         nu = 2 * params.n_thrusters
         xs, us, ps = ca.SX.sym("x", 6), ca.SX.sym("u", nu), ca.SX.sym("p", 5)
         wind = forecast.load(xs[2], xs[3], xs[4], wind_ned=(ps[1], ps[2])) if windy else None
@@ -88,8 +90,8 @@ def interval_integrator(params: VesselParams, n_sub: int, forecast: Forecast = F
         chain = substep.mapaccum(n_sub)  # states after each of the n_sub steps
         x0, u0, p0 = ca.MX.sym("x", 6), ca.MX.sym("u", nu), ca.MX.sym("p", 5)
         states = chain(x0, ca.repmat(u0, 1, n_sub), ca.repmat(p0, 1, n_sub))
-        _INTEGRATORS[key] = ca.Function("interval", [x0, u0, p0], [states[:, -1], states])
-    return _INTEGRATORS[key]
+        _INTEGRATORS[key] = (params, ca.Function("interval", [x0, u0, p0], [states[:, -1], states]))
+    return _INTEGRATORS[key][1]
 
 
 def reintegrate(

@@ -80,6 +80,14 @@ def _compiler() -> tuple[str, list[str]] | None:
     return None if cc is None else (cc, ["-O2", "-fPIC", "-shared"])
 
 
+def compile_environment() -> tuple[str | None, ...]:
+    """What, besides the function, decides what `compiled` returns (the compiler, whether to compile,
+    the cache folder): part of the key of any in-process memo of compiled functions."""
+    import os
+
+    return tuple(os.environ.get(v) for v in ("DOCK_NO_COMPILE", "XDG_CACHE_HOME", "CC"))
+
+
 def can_compile() -> bool:
     """Whether `compiled` builds machine code here (a C compiler, and DOCK_NO_COMPILE unset)."""
     return _compiler() is not None

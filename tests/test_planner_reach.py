@@ -226,7 +226,12 @@ def test_plan_json_reports_iterations_summed_over_rounds(run_cli, tmp_path):
 def test_after_the_warm_up_a_plan_compiles_nothing(params, harbour, scenarios, tmp_path, monkeypatch):
     """What a service worker runs before it reports ready (planner.warm_up) covers what a calm
     plan evaluates, short and long (h > 2.5 s, one RK4 substep in calm water): neither compiles
-    anything more, so no request pays a compile or meets its deadline in the compiler."""
+    anything more, so no request pays a compile or meets its deadline in the compiler. An earlier
+    use in the process with another cache folder must not leave the new folder without a library."""
+    from planner_service.verify import interval_integrator
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "earlier"))
+    interval_integrator(params, 1)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     planner.warm_up(params)
     libraries = sorted(tmp_path.glob("ferry-dock/*.so"))
