@@ -256,20 +256,22 @@ def test_after_the_warm_up_a_plan_compiles_nothing(params, harbour, scenarios, t
 def test_a_prefaulted_heap_serves_a_long_trips_memory_without_page_faults():
     """What a service worker does before it reports ready (keep_freed_memory, prefault_heap): later
     allocations of a long trip's size reuse touched pages instead of faulting them in from the
-    kernel. Counted in a fresh process (the settings are process-wide), not timed."""
+    kernel. Counted in fresh processes (the settings are process-wide), with and without the
+    prefault, not timed."""
     probe = """
-import resource, numpy as np
+import resource, sys, numpy as np
 from planner_service.planner import keep_freed_memory, prefault_heap
-def touch_128_mib():
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    blocks = [np.ones(1 << 20) for _ in range(16)]  # 8 MiB each
-    del blocks
-    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
 keep_freed_memory()
-cold = touch_128_mib()  # the first time: from the kernel
-prefault_heap(256 - 32)
-print(cold, touch_128_mib())
+if sys.argv[1] == "prefault":
+    prefault_heap()
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+blocks = [np.ones(1 << 20) for _ in range(16)]  # 128 MiB in blocks of 8 MiB
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
-    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
-    cold, warm = map(int, out.split())
+
+    def faults(mode: str) -> int:
+        run = subprocess.run([sys.executable, "-c", probe, mode], capture_output=True, text=True, check=True)
+        return int(run.stdout)
+
+    cold, warm = faults("none"), faults("prefault")
     assert cold > 0 and warm * 4 < cold  # the counts depend on the kernel's page sizes (here 8 196 -> 0)
