@@ -360,31 +360,45 @@ class IllegalGrid:
 
     @staticmethod
     def _mark_rectangles(grid: np.ndarray, rects: np.ndarray, ns: np.ndarray, es: np.ndarray) -> None:
-        """Mark the cells inside any rectangle: every rectangle's bounding-box cells are tested at
-        once (in groups of about RASTER_CELLS, so memory stays bounded), not one rectangle at a time."""
+        """Mark the cells inside any rectangle: on each grid row a rectangle crosses, the cells of
+        the span where the row's line cuts it (and one more each side) are tested with the obstacle
+        function, for every rectangle at once (in groups of about RASTER_CELLS, so memory stays
+        bounded). A tilted band's span holds a fraction of its bounding box's cells."""
         if not len(rects):
             return
         corners = rect_corners(rects)
         i0 = np.searchsorted(ns, corners[:, :, 0].min(axis=1))
         i1 = np.searchsorted(ns, corners[:, :, 0].max(axis=1), side="right")
-        j0 = np.searchsorted(es, corners[:, :, 1].min(axis=1))
-        j1 = np.searchsorted(es, corners[:, :, 1].max(axis=1), side="right")
-        rows, cols = np.maximum(i1 - i0, 0), np.maximum(j1 - j0, 0)
-        cells = rows * cols
-        before = np.cumsum(cells) - cells  # cells of the rectangles ahead of each one
+        rows = np.maximum(i1 - i0, 0)
+        # one entry per (rectangle, grid row it crosses): the row's span of east over the 4 edges
+        rect = np.repeat(np.arange(len(rects)), rows)
+        row = i0[rect] + np.arange(len(rect)) - np.repeat(np.cumsum(rows) - rows, rows)
+        n = ns[row][:, None]
+        a, b = corners[rect], np.roll(corners[rect], -1, axis=1)  # edges a -> b
+        dn = b[:, :, 0] - a[:, :, 0]
+        crosses = (np.minimum(a[:, :, 0], b[:, :, 0]) <= n) & (n <= np.maximum(a[:, :, 0], b[:, :, 0]))
+        # a level edge cuts at its first end; its second end is the next edge's first
+        t = np.clip((n - a[:, :, 0]) / np.where(dn == 0.0, 1.0, dn), 0.0, 1.0)
+        e_cut = a[:, :, 1] + t * (b[:, :, 1] - a[:, :, 1])
+        e_lo = np.where(crosses, e_cut, np.inf).min(axis=1)
+        e_hi = np.where(crosses, e_cut, -np.inf).max(axis=1)
+        res = es[1] - es[0] if len(es) > 1 else 1.0
+        j0 = np.searchsorted(es, e_lo - res)
+        j1 = np.searchsorted(es, e_hi + res, side="right")
+        cells = np.maximum(j1 - j0, 0)
+        before = np.cumsum(cells) - cells  # cells of the spans ahead of each one
         start = 0
-        while start < len(rects):
+        while start < len(rect):
             end = max(int(np.searchsorted(before, before[start] + RASTER_CELLS, side="left")), start + 1)
             k = np.arange(start, end)
             start = end
             k = k[cells[k] > 0]
             if not len(k):
                 continue
-            owner = np.repeat(k, cells[k])  # one entry per bounding-box cell of each rectangle
-            local = np.arange(len(owner)) - np.repeat(np.cumsum(cells[k]) - cells[k], cells[k])
-            ii = i0[owner] + local // cols[owner]
-            jj = j0[owner] + local % cols[owner]
-            inside = obstacle_function(rects[owner].T, ns[ii], es[jj]) < 0.0
+            owner = np.repeat(k, cells[k])  # one entry per cell of each span
+            jj = j0[owner] + np.arange(len(owner)) - np.repeat(np.cumsum(cells[k]) - cells[k], cells[k])
+            ii = row[owner]
+            inside = obstacle_function(rects[rect[owner]].T, ns[ii], es[jj]) < 0.0
             grid[ii[inside], jj[inside]] = True
 
     def to_index(self, north: float, east: float) -> tuple[int, int]:

@@ -339,8 +339,9 @@ def test_the_obstacle_function_is_one_definition_for_numpy_and_casadi():
 
 
 def test_rectangles_are_rasterised_as_one_at_a_time_would(monkeypatch):
-    """IllegalGrid marks every rectangle's cells in grouped vectorised passes (groups forced small
-    here); the result equals testing each rectangle's bounding box on its own."""
+    """IllegalGrid marks every rectangle's cells in grouped vectorised passes over the spans the
+    grid rows cut (groups forced small here); the result equals testing every cell against each
+    rectangle on its own, level ones too (their edges lie along grid rows)."""
     import planner_service.obstacles as obstacles_module
     from planner_service.obstacles import constraint_value
 
@@ -353,6 +354,8 @@ def test_rectangles_are_rasterised_as_one_at_a_time_would(monkeypatch):
         rng.uniform(0.5, 4, n),
         rng.uniform(-3, 3, n),
     ]
+    rects[:10, 4] = [0.0, np.pi / 2, np.pi, -np.pi / 2, 0.0] * 2  # level: edges along rows and columns
+    rects[:10, :2] = np.round(rects[:10, :2] * 2) / 2  # on the 0.5 m grid, so edges meet cell centres
     monkeypatch.setattr(obstacles_module, "RASTER_CELLS", 97)
     grid = IllegalGrid(ObstacleSet(rects, ["p"] * n, (0.0, 100.0, 0.0, 80.0), []), resolution=0.5)
     ns = grid.n0 + grid.res * np.arange(grid.shape[0])
