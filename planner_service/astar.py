@@ -158,7 +158,11 @@ def _blocks_free(free: np.ndarray, c: int) -> np.ndarray:
     h, w = -(-free.shape[0] // c) * c, -(-free.shape[1] // c) * c
     padded = np.zeros((h, w), dtype=bool)
     padded[: free.shape[0], : free.shape[1]] = free
-    return padded.reshape(h // c, c, w // c, c).all(axis=(1, 3))
+    blocks = padded[::c, ::c].copy()
+    for di in range(c):  # the c^2 strided views ANDed: a fraction of reducing a reshaped grid's axes
+        for dj in range(c):
+            blocks &= padded[di::c, dj::c]
+    return blocks
 
 
 def least_cost_path(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int]):

@@ -447,7 +447,6 @@ class IllegalGrid:
         s = np.minimum(ks[None, :] / n[:, None], 1.0)  # (K, M): k/n_k, then the end
         i = np.rint((p[0] + s * d[:, :1] - self.n0) / self.res).astype(int)
         j = np.rint((p[1] + s * d[:, 1:] - self.e0) / self.res).astype(int)
-        inside = (i >= 0) & (j >= 0) & (i < self.shape[0]) & (j < self.shape[1])
-        hit = ~inside.all(axis=1)
+        # a sample off the grid lands on its border, which is illegal (__init__): blocked either way
         i, j = np.clip(i, 0, self.shape[0] - 1), np.clip(j, 0, self.shape[1] - 1)
-        return ~(hit | self.illegal[i, j].any(axis=1))
+        return ~self.illegal[i, j].any(axis=1)
