@@ -25,6 +25,7 @@ BOUND_TOL = 1e-3  # relative slack on bounds (solver tolerance)
 CORRIDOR_M = 30.0  # land farther than this from the track cannot touch the hull
 PROBE_EVERY = 10  # the verification's sweep measures point distances at every 10th state (1 s apart)
 NEAREST_PROBES = 32  # ... and the hulls at the 32 probes nearest land, for a bound on the minimum
+COARSE_PROBES = 10  # probes: every 10th is measured first; the others only where its bound is close
 HULL_BLOCK = 20_000  # states whose hull polygons exist at once (an hour of 100 Hz poses is 360 000)
 FAR_TRACK_TOL_M = 0.01  # a track with no land near it is measured simplified to this (Douglas-Peucker:
 # every point of either line within this of the other), 10x faster on 0.1 s samples of a long trip
@@ -150,6 +151,45 @@ def _corridor(points: np.ndarray, width: float, step: float = 5.0):
     return shapely.union_all(shapely.buffer(shapely.points(kept), width + step))
 
 
+def _nearest_parts(tree, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance from each point (2, P) to the nearest geometry of a non-empty `tree`, and its index."""
+    (which, nearest), dist = tree.query_nearest(
+        shapely.points(points[0], points[1]), return_distance=True, all_matches=False
+    )
+    d, k = np.empty(points.shape[1]), np.empty(points.shape[1], dtype=int)
+    d[which], k[which] = dist, nearest
+    return d, k
+
+
+def _probe_distances(tree, points: np.ndarray, radius: float):
+    """Distances of the probe points (2, P) to the nearest part in `tree`: (distance or a lower
+    bound, exact mask, nearest part's index). Every COARSE_PROBES-th probe is measured first; one
+    between two of those is at least their distance minus its way from them (distances are
+    1-Lipschitz) and is measured only where that bound, less the hull's radius and one probe step,
+    is within the smallest measured distance, i.e. where a hull near it could be the closest one.
+    Elsewhere the bound stands in: it only lowers the bounds drawn from it, so no hull that could
+    hold the minimum goes unmeasured. A GEOS nearest query costs ~20 us a point; a long trip far
+    from land measures a fraction of its probes (pair 23 of the planner benchmark: 1425 of 5156)."""
+    n = points.shape[1]
+    coarse = np.unique(np.r_[np.arange(0, n, COARSE_PROBES), n - 1])
+    d_coarse, part_coarse = _nearest_parts(tree, points[:, coarse])
+    before = np.searchsorted(coarse, np.arange(n), side="right") - 1
+    after = np.minimum(before + 1, len(coarse) - 1)
+    d = np.full(n, -np.inf)
+    for side in (before, after):
+        away = np.hypot(points[0] - points[0, coarse[side]], points[1] - points[1, coarse[side]])
+        d = np.maximum(d, d_coarse[side] - away)
+    part = part_coarse[before]
+    exact = np.zeros(n, dtype=bool)
+    d[coarse], part[coarse], exact[coarse] = d_coarse, part_coarse, True
+    step = float(np.hypot(*np.diff(points, axis=1)).max()) if n > 1 else 0.0
+    close = np.flatnonzero(~exact & (d - radius - step <= d_coarse.min()))
+    if len(close):
+        d[close], part[close] = _nearest_parts(tree, points[:, close])
+        exact[close] = True
+    return d, exact, part
+
+
 def hull_clearance(
     params: VesselParams, harbour: HarbourMap, states: np.ndarray, exact_near_minimum_only: bool = False
 ) -> tuple[np.ndarray, list[str]]:
@@ -180,17 +220,12 @@ def hull_clearance(
     todo = np.arange(states.shape[1])
     body = hull_outline(params)
     if exact_near_minimum_only and parts and shapely.Polygon(body).covers(shapely.Point(0.0, 0.0)):
-        # the nearest part of every PROBE_EVERY-th point, from the tree; a point between two probes
-        # is at least a probe's distance minus its distance from that probe (distances are 1-Lipschitz)
+        # the nearest part of every PROBE_EVERY-th point (or a lower bound, _probe_distances); a point
+        # between two probes is at least a probe's distance minus its way from it (1-Lipschitz)
         probe = np.unique(np.r_[np.arange(0, states.shape[1], PROBE_EVERY), states.shape[1] - 1])
         tree = shapely.STRtree([part for _, part in parts])
-        (which, nearest), d = tree.query_nearest(
-            shapely.points(states[0, probe], states[1, probe]), return_distance=True, all_matches=False
-        )
-        d_probe, id_probe = np.full(len(probe), np.inf), [""] * len(probe)
-        d_probe[which] = d
-        for j, k in zip(which.tolist(), nearest.tolist()):
-            id_probe[j] = parts[k][0]
+        radius = float(np.hypot(*body.T).max())
+        d_probe, exact, part_probe = _probe_distances(tree, states[:2, probe], radius)
         i = np.arange(states.shape[1])
         before = np.searchsorted(probe, i, side="right") - 1
         after = np.minimum(before + 1, len(probe) - 1)
@@ -198,16 +233,17 @@ def hull_clearance(
         for side in (before, after):
             away = np.hypot(states[0] - states[0, probe[side]], states[1] - states[1, probe[side]])
             point = np.maximum(point, d_probe[side] - away)
-        ids = [id_probe[k] for k in before.tolist()]
-        radius = float(np.hypot(*body.T).max())
+        ids = [parts[k][0] for k in part_probe[before].tolist()]
         lower = np.maximum(point - radius, 0.0)
         geoms = np.array([part for _, part in parts], dtype=object)
         # the smallest hull clearance is at most that of the hulls at the probes nearest land (and a
         # hull, holding its point, is at most the point's distance): only the states whose bound is
         # below that can hold the minimum (pair 23 of the planner benchmark: 1484 hulls measured
         # instead of 7075 with the probes' point distance alone)
-        reach = float(d_probe.min())
-        nearest_hulls = hull_polygons(params, states[:, probe[np.argsort(d_probe)[:NEAREST_PROBES]]])
+        reach = float(d_probe[exact].min())
+        measured = np.flatnonzero(exact)
+        nearest = measured[np.argsort(d_probe[measured])[:NEAREST_PROBES]]
+        nearest_hulls = hull_polygons(params, states[:, probe[nearest]])
         h, k = tree.query(nearest_hulls, predicate="dwithin", distance=reach)
         if len(h):
             reach = min(reach, float(shapely.distance(nearest_hulls[h], geoms[k]).min()))
