@@ -237,15 +237,19 @@ def reduce_waypoints(grid: IllegalGrid, pts: np.ndarray) -> np.ndarray:
 
 def refine_corners(grid: IllegalGrid, pts: np.ndarray, rounds: int = 3) -> np.ndarray:
     """Path refinement: cut each corner by the largest fraction that keeps the path free."""
+    cuts = np.array([0.5, 0.25, 0.125])[:, None]  # fractions of the legs, the largest that fits wins
     for _ in range(rounds):
         out = [pts[0]]
         for k in range(1, len(pts) - 1):
             w, prev, nxt = pts[k], out[-1], pts[k + 1]
-            for t in (0.5, 0.25, 0.125):
-                p, q = w + t * (prev - w), w + t * (nxt - w)
-                if grid.segment_free(prev, p) and grid.segment_free(p, q) and grid.segment_free(q, nxt):
-                    out += [p, q]
-                    break
+            p, q = w + cuts * (prev - w), w + cuts * (nxt - w)  # (3, 2) each: one row per fraction
+            # the three legs prev-p, p-q, q-nxt of every fraction, tested in one pass
+            free = grid.segments_free(
+                np.r_[np.repeat(prev[None], 3, 0), p, q], np.r_[p, q, np.repeat(nxt[None], 3, 0)]
+            )
+            fits = np.flatnonzero(free.reshape(3, 3).all(axis=0))
+            if len(fits):
+                out += [p[fits[0]], q[fits[0]]]
             else:
                 out.append(w)
         pts = reduce_waypoints(grid, np.array(out + [pts[-1]]))

@@ -429,24 +429,26 @@ class IllegalGrid:
         return bool(self.segments_free(p, np.asarray(q, dtype=float)[None, :], step)[0])
 
     def segments_free(self, p: np.ndarray, qs: np.ndarray, step: float = 0.25) -> np.ndarray:
-        """segment_free(p, q) for each row q of qs (K, 2), in one vectorised pass.
+        """segment_free(p, q) for each row q of qs (K, 2), in one vectorised pass; p is one start
+        (2,) or one per segment (K, 2).
 
         Every SPARSE_SAMPLES-th sample is tested first: a segment with an illegal one among them is
         blocked for sure, and only the others get all their samples tested (the same answer; the
         waypoint reduction's far candidates are mostly blocked, and cheaply so)."""
-        p = np.asarray(p, dtype=float)
-        d = qs - p[None, :]
+        qs = np.asarray(qs, dtype=float)
+        p = np.broadcast_to(np.asarray(p, dtype=float), qs.shape)
+        d = qs - p
         n = np.maximum(np.ceil(np.hypot(d[:, 0], d[:, 1]) / step).astype(int), 1)  # samples per segment
         free = self._samples_free(p, d, n, np.arange(0, n.max() + 1, SPARSE_SAMPLES))
         if free.any():
-            free[free] = self._samples_free(p, d[free], n[free], np.arange(n[free].max() + 1))
+            free[free] = self._samples_free(p[free], d[free], n[free], np.arange(n[free].max() + 1))
         return free
 
     def _samples_free(self, p: np.ndarray, d: np.ndarray, n: np.ndarray, ks: np.ndarray) -> np.ndarray:
-        """Whether samples ks (of 0..n_k, the end for k > n_k) of segments p + s d round to legal cells."""
+        """Whether samples ks (of 0..n_k, the end for k > n_k) of segments p_k + s d_k round to legal cells."""
         s = np.minimum(ks[None, :] / n[:, None], 1.0)  # (K, M): k/n_k, then the end
-        i = np.rint((p[0] + s * d[:, :1] - self.n0) / self.res).astype(int)
-        j = np.rint((p[1] + s * d[:, 1:] - self.e0) / self.res).astype(int)
+        i = np.rint((p[:, :1] + s * d[:, :1] - self.n0) / self.res).astype(int)
+        j = np.rint((p[:, 1:] + s * d[:, 1:] - self.e0) / self.res).astype(int)
         # a sample off the grid lands on its border, which is illegal (__init__): blocked either way
         i, j = np.clip(i, 0, self.shape[0] - 1), np.clip(j, 0, self.shape[1] - 1)
         return ~self.illegal[i, j].any(axis=1)

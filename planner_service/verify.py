@@ -141,14 +141,14 @@ def hull_polygons(params: VesselParams, states: np.ndarray):
     return shapely.polygons(np.stack([n, e], axis=-1))
 
 
-def _corridor(points: np.ndarray, width: float, step: float = 5.0):
-    """A region holding every point within `width` of the track: discs around the first points past
-    each `step` m of the way (a point's way from the last kept one, and so its distance, is below
-    `step`), cheap even for an hour of 10 Hz samples, where buffering the line is not."""
-    way = np.r_[0.0, np.cumsum(np.hypot(*np.diff(points, axis=0).T))]
-    first = np.unique(np.searchsorted(way, np.arange(0.0, way[-1] + step, step)))
-    kept = points[np.r_[first[first < len(points)], len(points) - 1]]
-    return shapely.union_all(shapely.buffer(shapely.points(kept), width + step))
+def _corridor(points: np.ndarray, width: float, tol: float = 1.0):
+    """A region holding every point within `width` of the track (K, 2): the track simplified to
+    `tol` (Douglas-Peucker keeps every point within `tol` of it) buffered by width + 5 tol (which
+    also covers the buffer's polygonal arcs, ~0.5 % of its radius inside the circle). Simplified,
+    the line buffers in ms even for an hour of 10 Hz samples, where the raw line does not (and a
+    union of discs along it took ~40 ms for a 2.6 km trip)."""
+    track = shapely.LineString(np.vstack([points, points[-1:]]))  # a single point: a zero-length line
+    return track.simplify(tol, preserve_topology=False).buffer(width + 5.0 * tol)
 
 
 def _nearest_parts(tree, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

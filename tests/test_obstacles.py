@@ -311,6 +311,10 @@ def test_segments_free_agrees_with_sampling_one_segment_at_a_time():
         batch = grid.segments_free(p, qs)
         assert batch.tolist() == [_segment_free_reference(grid, p, q) for q in qs]
         seen |= set(batch.tolist())
+        starts = qs[::-1] + rng.normal(0, 2, size=qs.shape)  # one start per segment (refine_corners)
+        assert grid.segments_free(starts, qs).tolist() == [
+            _segment_free_reference(grid, a, b) for a, b in zip(starts, qs)
+        ]
     assert seen == {True, False}
 
 
