@@ -77,6 +77,7 @@ def main() -> None:
     print(
         f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}"
     )
+    print(f"# host speed: a Python loop of 10^6 additions took {host_loop_ms():.0f} ms (the fastest of 5)")
     os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp(prefix="plan-bench-cache-")
     keep_freed_memory()  # as `dock plan` and the service's workers run
     warm_up(params)
@@ -90,6 +91,18 @@ def main() -> None:
         open_water(params)
     if "wholemap" in sections:
         whole_map(params)
+
+
+def host_loop_ms(runs: int = 5) -> float:
+    """This host's speed of the moment, for comparing runs of other days: this shared host's speed
+    moved ~2x between sessions, the same code with it."""
+    best = math.inf
+    for _ in range(runs):
+        t0, total = time.perf_counter(), 0
+        for i in range(10**6):
+            total += i
+        best = min(best, time.perf_counter() - t0)
+    return 1e3 * best
 
 
 @contextmanager
