@@ -24,26 +24,14 @@ from analytics.electrical import (
 )
 from analytics.ingest import run_sql
 from analytics.sql import ident
+from analytics.tables import METRIC_KEYS  # noqa: F401 - re-exported
 from analytics.topicmap import Fetch, TopicMap, database_fetch, fetch_series, thruster_indices
+from analytics.window import Window, parse_window  # noqa: F401 - re-exported
 from planner_service.maps import HarbourMap
 from planner_service.obstacles import land_rectangles_around
 from planner_service.verify import hull_clearance
-from sim.errors import InputError
 from sim.vessel import NU, VesselParams
 
-METRIC_KEYS = (
-    "E_elec_kJ",
-    "E_mech",
-    "IAE",
-    "IAEW",
-    "DNO_min_m",
-    "clearance_min_m",
-    "C",
-    "AWT",
-    "contacts",
-    "impact_speed_max_mps",
-    "berthing_speed_mps",
-)
 UNITS = {
     "E_elec_kJ": "kJ",
     "E_mech": "s (full-speed equivalent)",
@@ -126,40 +114,6 @@ def body_velocity_from_pose(
 
 
 ARRIVAL_M, ARRIVAL_DEG = 0.5, 5.0  # the IAE window's "arrival": within 0.5 m and 5 deg of the goal
-
-
-@dataclass(frozen=True)
-class Window:
-    """The time window [s from the first pose] IAE (and IAEW) are integrated over. `end` None is the
-    end of the run; `end_at_arrival` ends it at the first sample within ARRIVAL_M and ARRIVAL_DEG of
-    the goal (the log's waypoint, else the final reference pose): one rule for every method."""
-
-    start: float = 0.0
-    end: float | None = None
-    end_at_arrival: bool = False
-
-    def describe(self) -> str:
-        end = (
-            "arrival (0.5 m, 5 deg)"
-            if self.end_at_arrival
-            else ("end of run" if self.end is None else f"{self.end:g} s")
-        )
-        return f"{self.start:g} s to {end}"
-
-
-def parse_window(text: str) -> Window:
-    """`START:END` in seconds; END may be `arrival` or empty (the end of the run), START empty = 0."""
-    try:
-        start_s, end_s = text.split(":")
-        start = float(start_s) if start_s.strip() else 0.0
-        end = None if end_s.strip() in ("", "arrival") else float(end_s)
-    except ValueError:
-        raise InputError(
-            f"--window {text!r}: expected START:END in seconds, END a number, 'arrival' or empty"
-        ) from None
-    if not np.isfinite(start) or start < 0 or (end is not None and not (np.isfinite(end) and end > start)):
-        raise InputError(f"--window {text!r}: needs 0 <= START < END, both finite")
-    return Window(start, end, end_s.strip() == "arrival")
 
 
 def _window_bounds(w: Window, t, north, east, heading, goal) -> tuple[float, float, str]:

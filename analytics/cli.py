@@ -3,38 +3,19 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
+from analytics.tables import BERTH_COLUMNS, COLUMNS, format_metric
 from sim.errors import InputError
 
-COLUMNS = (
-    ("E_elec_kJ", "E_elec [kJ]"),
-    ("E_mech", "E_mech"),
-    ("IAE", "IAE"),
-    ("IAEW", "IAEW"),
-    ("DNO_min_m", "DNO min [m]"),
-    ("clearance_min_m", "clearance min [m]"),
-    ("C", "C"),
-    ("AWT", "AWT"),
-)
-BERTH_COLUMNS = (
-    ("contacts", "contacts"),
-    ("impact_speed_max_mps", "max impact [m/s]"),
-    ("berthing_speed_mps", "berthing speed [m/s]"),
-)
-
-
-def _fmt(v) -> str:
-    return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.2f}"
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
 
 
 def analyze(
@@ -125,6 +106,8 @@ def analyze(
     Images, point clouds, scans and messages over 64 KiB are not stored unless --include-heavy; they
     are listed under skipped topics. Ingest streams: memory is bounded by 8 MB batches per topic.
     """
+    from rich.console import Console
+
     from analytics.analyze import Window, parse_window
     from analytics.ingest import TopicFilter
     from analytics.pipeline import AnalyzeOptions
@@ -174,6 +157,8 @@ def analyze(
 def analyze_each(logs, db, options, out: Console, plots, rrd, spawn, quiet: bool):
     """`analyze_log` for each log with a spinner, its figures and views; one log's report is printed
     (unless `quiet`); with several, a failing log is named and the others go on."""
+    from rich.markup import escape
+
     from analytics.pipeline import analyze_log, record_analysis_views, return_freed_arrays_to_the_os
 
     return_freed_arrays_to_the_os()
@@ -202,6 +187,9 @@ def analyze_each(logs, db, options, out: Console, plots, rrd, spawn, quiet: bool
 @contextmanager
 def status_bar():
     """A transient spinner on stderr (only on a terminal); yields the function that sets its text."""
+    from rich.console import Console
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
     with Progress(
         SpinnerColumn(),
         TextColumn("{task.description}"),
@@ -231,6 +219,9 @@ def write_figures(result, folder: Path) -> list[Path]:
 
 def runs_table(results) -> Table:
     """One row per run: the metrics' end values (analyze with several logs)."""
+    from rich.markup import escape
+    from rich.table import Table
+
     t = Table(title=f"end values of the metrics (thesis §5.2): {len(results)} run(s)")
     t.add_column("run", justify="right")
     t.add_column("log")
@@ -239,12 +230,15 @@ def runs_table(results) -> Table:
     for r in results:
         run = r.analysis.run
         name = escape(Path(run["file"]).name) + (" [partial]" if run["partial"] else "")
-        t.add_row(str(run["run_id"]), name, *(_fmt(r.analysis.metrics.get(k)) for k, _ in COLUMNS))
+        t.add_row(str(run["run_id"]), name, *(format_metric(r.analysis.metrics.get(k)) for k, _ in COLUMNS))
     return t
 
 
 def print_run(out: Console, result, options, plots: Path | None, figures: list) -> None:
     """One run's report: its tables, then every warning, skipped topic and note on its own line."""
+    from rich.markup import escape
+    from rich.table import Table
+
     analysis, ingested = result.analysis, result.ingest
     run = analysis.run
     label = " / ".join(x for x in (run["scenario"], run["method"]) if x) or Path(run["file"]).name
@@ -257,7 +251,7 @@ def print_run(out: Console, result, options, plots: Path | None, figures: list) 
     t.add_column("run")
     for _, title in COLUMNS:
         t.add_column(title, justify="right")
-    t.add_row(escape(label), *(_fmt(analysis.metrics.get(k)) for k, _ in COLUMNS))
+    t.add_row(escape(label), *(format_metric(analysis.metrics.get(k)) for k, _ in COLUMNS))
     out.print(t)
     out.print(berthing_table(analysis.metrics, label))
     for topic, reason in ingested.skipped_topics.items():
@@ -299,6 +293,9 @@ def print_run(out: Console, result, options, plots: Path | None, figures: list) 
 
 def berthing_table(metrics: dict, label: str) -> Table:
     """Contacts, impact and berthing speed (DESIGN §7b), with the threshold they are judged by."""
+    from rich.markup import escape
+    from rich.table import Table
+
     from analytics.berthing import BERTHING_SPEED_LIMIT_MPS
 
     t = Table(title=f"berthing (gentle below {BERTHING_SPEED_LIMIT_MPS:g} m/s, PIANC WG33 2002)")
@@ -306,7 +303,7 @@ def berthing_table(metrics: dict, label: str) -> Table:
     for _, title in BERTH_COLUMNS:
         t.add_column(title, justify="right")
     cells = [
-        f"{int(v)}" if k == "contacts" and v is not None else _fmt(v)
+        f"{int(v)}" if k == "contacts" and v is not None else format_metric(v)
         for k, v in ((k, metrics.get(k)) for k, _ in BERTH_COLUMNS)
     ]
     t.add_row(escape(label), *cells)
@@ -327,6 +324,9 @@ def compare(
       dock compare --db trials.duckdb --scenario s1
       dock compare --db trials.duckdb --csv runs.csv --json
     """
+    from rich.console import Console
+    from rich.markup import escape
+
     from analytics.pipeline import compared_runs, write_runs_csv
     from sim.errors import output_path
 
@@ -353,13 +353,16 @@ def compare(
             if k[0] == sc and m.get("contacts"):
                 console.print(
                     f"{escape(k[1])} run {k[2]}: {int(m['contacts'])} contact(s) with land, max impact "
-                    f"{_fmt(m.get('impact_speed_max_mps'))} m/s"
+                    f"{format_metric(m.get('impact_speed_max_mps'))} m/s"
                 )
 
 
 def scenario_table(sc: str, runs: dict) -> Table:
     """One scenario's runs, a row each; the best value of each column marked (lower is better for
     every metric except the distances to obstacles)."""
+    from rich.markup import escape
+    from rich.table import Table
+
     best = {}
     for col, _ in COLUMNS:
         vals = [m.get(col) for m in runs.values() if m.get(col) is not None]
@@ -375,7 +378,7 @@ def scenario_table(sc: str, runs: dict) -> Table:
         for col, _ in COLUMNS:
             v = m.get(col)
             mark = "*" if v is not None and len(runs) > 1 and v == best.get(col) else ""
-            cells.append(f"[bold green]{_fmt(v)}{mark}[/]" if mark else _fmt(v))
+            cells.append(f"[bold green]{format_metric(v)}{mark}[/]" if mark else format_metric(v))
         t.add_row(escape(k[1]), str(k[2]), *cells)
     return t
 
@@ -435,6 +438,8 @@ def log_info_command(
 
     A log that cannot be read is named on stderr and the others are still shown (exit 2 at the end).
     """
+    from rich.console import Console
+
     from analytics.loginfo import log_info
 
     docs, failed = [], []
@@ -457,6 +462,9 @@ def log_info_command(
 
 def print_log_info(out: Console, path: Path, info, doc: dict) -> None:
     """One log's header line, its topic table and one line per metadata record."""
+    from rich.markup import escape
+    from rich.table import Table
+
     out.print(
         f"[bold]{escape(str(path))}[/]: {info.format}, {info.files} file(s), {info.size_bytes / 1e6:.1f} MB, "
         f"{info.messages} messages, {info.duration_s:.1f} s ({doc['start_utc']} .. {doc['end_utc']}); "

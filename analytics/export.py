@@ -90,61 +90,11 @@ def write_scene_mcap(track: Track, out: Path, harbour=None) -> None:
     from rosbags.typesys import Stores, get_typestore
 
     store = get_typestore(Stores.ROS2_HUMBLE)
-    T = store.types
+    msgs = _SceneMessages(store.types)
     t0_ns = int(round(track.t[0] * 1e9)) if track.what == "log" else 0
-
-    def stamp(ns: int):
-        return T["builtin_interfaces/msg/Time"](sec=int(ns // 10**9), nanosec=int(ns % 10**9))
-
-    def header(ns: int):
-        return T["std_msgs/msg/Header"](stamp=stamp(ns), frame_id="ned")
-
-    def point(n: float, e: float):
-        return T["geometry_msgs/msg/Point"](x=float(n), y=float(e), z=0.0)
-
-    q = quaternion_ned(track.heading)
-    poses = [
-        T["geometry_msgs/msg/PoseStamped"](
-            header=header(int(round(t * 1e9))),
-            pose=T["geometry_msgs/msg/Pose"](
-                position=point(n, e),
-                orientation=T["geometry_msgs/msg/Quaternion"](x=qq[0], y=qq[1], z=qq[2], w=qq[3]),
-            ),
-        )
-        for t, n, e, qq in zip(track.t, track.north, track.east, q)
-    ]
-    path_msg = T["nav_msgs/msg/Path"](header=header(t0_ns), poses=poses)
-    markers = []
-    for k, poly in enumerate(harbour.polygons if harbour is not None else ()):
-        ring = [point(n, e) for n, e in poly.vertices] + [point(*poly.vertices[0])]
-        markers.append(
-            T["visualization_msgs/msg/Marker"](
-                header=header(t0_ns),
-                ns="harbour",
-                id=k,
-                type=4,
-                action=0,  # LINE_STRIP, ADD
-                pose=T["geometry_msgs/msg/Pose"](
-                    position=point(0, 0),
-                    orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
-                ),
-                scale=T["geometry_msgs/msg/Vector3"](x=0.3, y=0.0, z=0.0),
-                color=T["std_msgs/msg/ColorRGBA"](r=0.55, g=0.45, b=0.3, a=1.0),
-                lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
-                frame_locked=False,
-                points=ring,
-                colors=[],
-                texture_resource="",
-                texture=T["sensor_msgs/msg/CompressedImage"](
-                    header=header(0), format="", data=np.zeros(0, np.uint8)
-                ),
-                uv_coordinates=[],
-                text=str(poly.id),
-                mesh_resource="",
-                mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
-                mesh_use_embedded_materials=False,
-            )
-        )
+    path_msg = msgs.path(track, t0_ns)
+    polygons = harbour.polygons if harbour is not None else ()
+    markers = [msgs.ring_marker(k, poly, t0_ns) for k, poly in enumerate(polygons)]
     topic = "/plan" if track.what == "plan" else "/track"
 
     def write(fh) -> None:
@@ -154,7 +104,7 @@ def write_scene_mcap(track: Track, out: Path, harbour=None) -> None:
             (topic, path_msg, "nav_msgs/msg/Path"),
             (
                 "/harbour",
-                T["visualization_msgs/msg/MarkerArray"](markers=markers),
+                store.types["visualization_msgs/msg/MarkerArray"](markers=markers),
                 "visualization_msgs/msg/MarkerArray",
             ),
         ):
@@ -175,6 +125,65 @@ def write_scene_mcap(track: Track, out: Path, harbour=None) -> None:
         w.finish()
 
     _atomic(out, write, binary=True)
+
+
+class _SceneMessages:
+    """The ROS 2 messages of a scene (rosbags' Humble types): stamps, headers, a Path, ring markers."""
+
+    def __init__(self, types):
+        self.T = types
+
+    def header(self, ns: int):
+        T = self.T
+        stamp = T["builtin_interfaces/msg/Time"](sec=int(ns // 10**9), nanosec=int(ns % 10**9))
+        return T["std_msgs/msg/Header"](stamp=stamp, frame_id="ned")
+
+    def point(self, n: float, e: float):
+        return self.T["geometry_msgs/msg/Point"](x=float(n), y=float(e), z=0.0)
+
+    def pose(self, n: float, e: float, q=(0.0, 0.0, 0.0, 1.0)):
+        T = self.T
+        orientation = T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3])
+        return T["geometry_msgs/msg/Pose"](position=self.point(n, e), orientation=orientation)
+
+    def path(self, track: Track, t0_ns: int):
+        T = self.T
+        q = quaternion_ned(track.heading)
+        poses = [
+            T["geometry_msgs/msg/PoseStamped"](
+                header=self.header(int(round(t * 1e9))), pose=self.pose(n, e, qq)
+            )
+            for t, n, e, qq in zip(track.t, track.north, track.east, q)
+        ]
+        return T["nav_msgs/msg/Path"](header=self.header(t0_ns), poses=poses)
+
+    def ring_marker(self, k: int, poly, t0_ns: int):
+        """A polygon's outline as a closed LINE_STRIP marker in the harbour namespace."""
+        T = self.T
+        ring = [self.point(n, e) for n, e in poly.vertices] + [self.point(*poly.vertices[0])]
+        return T["visualization_msgs/msg/Marker"](
+            header=self.header(t0_ns),
+            ns="harbour",
+            id=k,
+            type=4,
+            action=0,  # LINE_STRIP, ADD
+            pose=self.pose(0.0, 0.0),
+            scale=T["geometry_msgs/msg/Vector3"](x=0.3, y=0.0, z=0.0),
+            color=T["std_msgs/msg/ColorRGBA"](r=0.55, g=0.45, b=0.3, a=1.0),
+            lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+            frame_locked=False,
+            points=ring,
+            colors=[],
+            texture_resource="",
+            texture=T["sensor_msgs/msg/CompressedImage"](
+                header=self.header(0), format="", data=np.zeros(0, np.uint8)
+            ),
+            uv_coordinates=[],
+            text=str(poly.id),
+            mesh_resource="",
+            mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
+            mesh_use_embedded_materials=False,
+        )
 
 
 def _atomic(out: Path, write, binary: bool = False) -> None:

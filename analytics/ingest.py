@@ -395,85 +395,21 @@ def ingest(
     (analyze stores the run and its metrics in it, or neither); on rollback, call discard_run."""
     reader = LogReader(path, salvage=salvage)
     c = reader.contents
-    found = run_sql(
-        con,
-        "SELECT run_id, message_count, topic_counts, partial, partial_reason, metadata FROM runs WHERE sha256 = ?",
-        [c.sha256],
-    )
-    if found:
-        row = found[0]
-        if not transaction:
-            con.begin()
-        return IngestResult(
-            row[0],
-            False,
-            row[1],
-            json.loads(row[2]),
-            row[3],
-            row[4] or "",
-            c.format,
-            c.sha256,
-            json.loads(row[5]),
-        )
+    known = _known_run(con, c, transaction)
+    if known is not None:
+        return known
 
     run_id = run_sql(con, "SELECT nextval('run_ids')")[0][0]
     st = _Stream()
     began = False
     try:
         _store_topics(con, reader, run_id, topics, st, progress)
-        batches, skipped, dropped, count = st.batches, st.skipped, st.dropped, st.count
-        if count == 0:
-            names = ", ".join(sorted({x.topic for x in c.connections.values()})) or "none"
-            raise InputError(f"{path}: no messages (topics: {names})")
-        stored = {cid: b for cid, b in batches.items() if cid not in dropped}
-        if not stored:
-            raise InputError(
-                f"{path}: no topic could be decoded ({'; '.join(f'{t}: {r}' for t, r in skipped.items())})"
-            )
-
-        metadata = _run_metadata(con, run_id, c.metadata, stored, skipped)
-        counts = {cid: dropped.get(cid, b.count) for cid, b in batches.items()} | {
-            cid: n for cid, n in dropped.items() if cid not in batches
-        }
-        topic_counts = {conn.topic: 0 for conn in c.connections.values()}
-        for cid, n in counts.items():
-            topic_counts[c.connections[cid].topic] += n
-        labels = labels or {}
-        dock_meta = metadata.get("dock") or metadata.get("dock_provenance") or {}
-        scenario = labels.get("scenario") or dock_meta.get("scenario") or ""
-        method = labels.get("method") or dock_meta.get("method") or ""
+        stored = _stored_batches(path, c, st)
+        metadata = _run_metadata(con, run_id, c.metadata, stored, st.skipped)
+        counts, topic_counts = _message_counts(c, st)
         con.begin()
         began = True
-        for cid, conn in sorted(c.connections.items()):
-            b = stored.get(cid)
-            n = counts.get(cid, 0)
-            table = b.table if b else ""
-            run_sql(
-                con,
-                "INSERT INTO topics VALUES (?, ?, ?, ?, ?, ?, ?)",
-                [run_id, conn.topic, conn.msgtype, table, n, b.t_min if b else None, b.t_max if b else None],
-            )
-        run_sql(
-            con,
-            "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            [
-                run_id,
-                str(Path(path).resolve()),
-                c.sha256,
-                c.format,
-                int(st.start_ns),
-                int(st.end_ns),
-                count,
-                json.dumps(topic_counts),
-                json.dumps(metadata, default=str),
-                scenario,
-                method,
-                c.partial,
-                c.partial_reason,
-                dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-                sim.__version__,
-            ],
-        )
+        _write_run_rows(con, path, c, run_id, st, stored, counts, topic_counts, metadata, labels or {})
         if transaction:
             con.commit()
     except BaseException:
@@ -482,7 +418,101 @@ def ingest(
         discard_run(con, run_id, {b.table for b in st.batches.values() if b.table})
         raise
     return IngestResult(
-        run_id, True, count, topic_counts, c.partial, c.partial_reason, c.format, c.sha256, metadata
+        run_id, True, st.count, topic_counts, c.partial, c.partial_reason, c.format, c.sha256, metadata
+    )
+
+
+def _known_run(con, c, transaction: bool) -> IngestResult | None:
+    """The run already ingested from a log with this SHA-256, if any (with the transaction that
+    `transaction=False` promises begun)."""
+    found = run_sql(
+        con,
+        "SELECT run_id, message_count, topic_counts, partial, partial_reason, metadata FROM runs WHERE sha256 = ?",
+        [c.sha256],
+    )
+    if not found:
+        return None
+    row = found[0]
+    if not transaction:
+        con.begin()
+    return IngestResult(
+        row[0],
+        False,
+        row[1],
+        json.loads(row[2]),
+        row[3],
+        row[4] or "",
+        c.format,
+        c.sha256,
+        json.loads(row[5]),
+    )
+
+
+def _stored_batches(path, c, st: _Stream) -> dict:
+    """The topics stored (InputError when the log had no message, or no topic could be decoded)."""
+    if st.count == 0:
+        names = ", ".join(sorted({x.topic for x in c.connections.values()})) or "none"
+        raise InputError(f"{path}: no messages (topics: {names})")
+    stored = {cid: b for cid, b in st.batches.items() if cid not in st.dropped}
+    if not stored:
+        raise InputError(
+            f"{path}: no topic could be decoded ({'; '.join(f'{t}: {r}' for t, r in st.skipped.items())})"
+        )
+    return stored
+
+
+def _message_counts(c, st: _Stream) -> tuple[dict[int, int], dict[str, int]]:
+    """Messages per connection (stored or dropped) and per topic name."""
+    counts = {cid: st.dropped.get(cid, b.count) for cid, b in st.batches.items()} | {
+        cid: n for cid, n in st.dropped.items() if cid not in st.batches
+    }
+    topic_counts = {conn.topic: 0 for conn in c.connections.values()}
+    for cid, n in counts.items():
+        topic_counts[c.connections[cid].topic] += n
+    return counts, topic_counts
+
+
+def _write_run_rows(con, path, c, run_id, st, stored, counts, topic_counts, metadata, labels) -> None:
+    """The run's `topics` rows and its `runs` row (inside the caller's transaction)."""
+    dock_meta = metadata.get("dock") or metadata.get("dock_provenance") or {}
+    scenario = labels.get("scenario") or dock_meta.get("scenario") or ""
+    method = labels.get("method") or dock_meta.get("method") or ""
+    for cid, conn in sorted(c.connections.items()):
+        b = stored.get(cid)
+        table = b.table if b else ""
+        run_sql(
+            con,
+            "INSERT INTO topics VALUES (?, ?, ?, ?, ?, ?, ?)",
+            [
+                run_id,
+                conn.topic,
+                conn.msgtype,
+                table,
+                counts.get(cid, 0),
+                b.t_min if b else None,
+                b.t_max if b else None,
+            ],
+        )
+    run_sql(
+        con,
+        "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+        [
+            run_id,
+            str(Path(path).resolve()),
+            c.sha256,
+            c.format,
+            int(st.start_ns),
+            int(st.end_ns),
+            st.count,
+            json.dumps(topic_counts),
+            json.dumps(metadata, default=str),
+            scenario,
+            method,
+            c.partial,
+            c.partial_reason,
+            dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+            sim.__version__,
+        ],
     )
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 import functools
 import inspect
 import sys
-from importlib import metadata
 from pathlib import Path
 
 import typer
@@ -23,7 +22,7 @@ from dock.sweep import sweep_command
 from planner_service.cli import map_app
 from planner_service.cli import plan as plan_command
 from planner_service.cli import serve as serve_command
-from planner_service.planner import PlanTimeLimit
+from planner_service.errors import PlanTimeLimit
 from sim.errors import InputError
 
 app = typer.Typer(
@@ -129,6 +128,8 @@ def version() -> None:
 
 
 def _version_of(dist: str) -> str:
+    from importlib import metadata
+
     try:
         return metadata.version(dist)
     except metadata.PackageNotFoundError:

@@ -10,15 +10,9 @@ import sys
 from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
 import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from sim.errors import InputError, output_path
-from sim.vessel import load_vessel
 
 
 def simulate_command(
@@ -100,6 +94,8 @@ def simulate_command(
         if method == "mpc":
             flight, record = fly_mpc(scenario, cfg, progress)
         else:
+            from sim.vessel import load_vessel
+
             live = LiveView(load_vessel(), trajectory.name) if spawn else None
             flight, record = fly_trajectory_file(
                 trajectory,
@@ -145,6 +141,9 @@ def check_options(method, trajectory, scenario, log_format, extra_time, seed, re
 @contextmanager
 def progress_bar():
     """A transient bar on stderr (only on a terminal); yields the function taking the fraction done."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
     with Progress(
         TextColumn("{task.description}"),
         BarColumn(),
@@ -159,7 +158,14 @@ def progress_bar():
 
 def print_flight(flight, as_json: bool) -> None:
     """The run's summary as a table, or one JSON object."""
+    import numpy as np
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
     log = flight.log
+    from sim.vessel import load_vessel
+
     summary = log.summary(np.array([t.max_rpm for t in load_vessel().thrusters]))
     summary.update(messages=flight.messages, output=str(flight.output))
     if as_json:

@@ -24,11 +24,11 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import typer
 
-from analytics.analyze import Window
-from planner_service.methods import METHOD_NAMES
+from analytics.tables import format_metric
+from analytics.window import Window
+from planner_service import METHOD_NAMES
 from sim.errors import InputError
 
 THESIS = {  # DESIGN §8: thesis Tables 5.10-5.12 (simulation end values)
@@ -163,6 +163,8 @@ def parse_only(text: str | None) -> list[Run]:
 def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0) -> dict:
     """Plan (or MPC) and simulate one run with contact checks; write its trajectory file and MCAP log.
     In a worker process."""
+    import numpy as np
+
     from dock.pipeline import Flight, fly, fly_mpc, log_record, plan_scenario, write_log
     from planner_service import SCENARIOS_DIR
     from planner_service.trajectory import write_trajectory
@@ -271,10 +273,6 @@ def run_study(out_dir: Path, runs: list[Run], jobs: int, progress=None) -> list[
     return records
 
 
-def _fmt(v, digits=2) -> str:
-    return "–" if v is None else f"{v:.{digits}f}"
-
-
 def write_report(out_dir: Path, records: list[dict]) -> Path:
     """report.md with the tables, the thesis's numbers, the ratios, the findings and the figures."""
     import datetime as dt
@@ -323,9 +321,9 @@ def write_report(out_dir: Path, records: list[dict]) -> Path:
             th_ratio = th[0] / THESIS[(sc, "ocp")][0] if th else None
             thesis_e = f"{th[0]:.2f} ({th_ratio:.2f})" if th else "–"
             lines.append(
-                f"| {label} | {_fmt(m['E_mech'])} | {_fmt(ratio)} | {thesis_e} | {_fmt(m['IAE'], 1)} | "
-                f"{th[1] if th else '–'} | {_fmt(m['E_elec_kJ'])} | {_fmt(m['IAEW'], 1)} | {_fmt(m['C'])} | "
-                f"{_fmt(m['AWT'], 1)} | {_fmt(m['DNO_min_m'])} | {_fmt(m['clearance_min_m'])} |"
+                f"| {label} | {format_metric(m['E_mech'])} | {format_metric(ratio)} | {thesis_e} | {format_metric(m['IAE'], 1)} | "
+                f"{th[1] if th else '–'} | {format_metric(m['E_elec_kJ'])} | {format_metric(m['IAEW'], 1)} | {format_metric(m['C'])} | "
+                f"{format_metric(m['AWT'], 1)} | {format_metric(m['DNO_min_m'])} | {format_metric(m['clearance_min_m'])} |"
             )
         lines += ["", _finding(sc, rows)]
         for r in rows:
@@ -425,9 +423,9 @@ def feedforward_section(records: list[dict]) -> list[str]:
     better = 0
     for a, b in pairs:
         lines.append(
-            f"| {a['scenario']} | {METHOD_NAMES[a['method']]} | {_fmt(_m(a, 'IAE'), 1)} | {_fmt(_m(b, 'IAE'), 1)} | "
-            f"{_fmt(_m(a, 'E_elec_kJ'))} | {_fmt(_m(b, 'E_elec_kJ'))} | {_fmt(_m(a, 'contacts'), 0)} | "
-            f"{_fmt(_m(b, 'contacts'), 0)} |"
+            f"| {a['scenario']} | {METHOD_NAMES[a['method']]} | {format_metric(_m(a, 'IAE'), 1)} | {format_metric(_m(b, 'IAE'), 1)} | "
+            f"{format_metric(_m(a, 'E_elec_kJ'))} | {format_metric(_m(b, 'E_elec_kJ'))} | {format_metric(_m(a, 'contacts'), 0)} | "
+            f"{format_metric(_m(b, 'contacts'), 0)} |"
         )
         if _m(a, "IAE") is not None and _m(b, "IAE") is not None and _m(b, "IAE") < _m(a, "IAE"):
             better += 1
@@ -477,9 +475,9 @@ def wind_section(records: list[dict]) -> list[str]:
         sim_s = r.get("sim") or {}
         replans = f"{sim_s.get('replans', 0)}/{sim_s.get('replan_failures', 0)}" if r["replan_s"] else "–"
         lines.append(
-            f"| {r['scenario']} | {r['wind'].split('@')[0]} | {label} | {_fmt(_m(r, 'contacts'), 0)} | "
-            f"{_fmt(_m(r, 'impact_speed_max_mps'))} | {_fmt(_m(r, 'berthing_speed_mps'))} | "
-            f"{_fmt(_m(r, 'clearance_min_m'))} | {_fmt(_m(r, 'E_elec_kJ'))} | {_fmt(_m(r, 'IAE'), 1)} | {replans} |"
+            f"| {r['scenario']} | {r['wind'].split('@')[0]} | {label} | {format_metric(_m(r, 'contacts'), 0)} | "
+            f"{format_metric(_m(r, 'impact_speed_max_mps'))} | {format_metric(_m(r, 'berthing_speed_mps'))} | "
+            f"{format_metric(_m(r, 'clearance_min_m'))} | {format_metric(_m(r, 'E_elec_kJ'))} | {format_metric(_m(r, 'IAE'), 1)} | {replans} |"
         )
     lines += ["", _wind_finding(rows), ""]
     return lines
@@ -534,6 +532,7 @@ def _finding(sc: str, rows: list[dict]) -> str:
 
 def write_figures(out_dir: Path, sc: str, rows: list[dict]) -> list[Path]:
     import matplotlib.pyplot as plt
+    import numpy as np
 
     from planner_service import DEFAULT_MAP
     from planner_service.maps import load_map
@@ -648,7 +647,7 @@ def study_command(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
 
-    from analytics.cli import BERTH_COLUMNS, COLUMNS, _fmt
+    from analytics.tables import BERTH_COLUMNS, COLUMNS
 
     if not 1 <= jobs <= 32:
         raise InputError(f"--jobs {jobs}: must be in 1..32")
@@ -675,6 +674,8 @@ def study_command(
     for _, title in COLUMNS + BERTH_COLUMNS:
         t.add_column(title, justify="right")
     for r in records:
-        t.add_row(r["scenario"], r["key"], *(_fmt(r["metrics"].get(k)) for k, _ in COLUMNS + BERTH_COLUMNS))
+        t.add_row(
+            r["scenario"], r["key"], *(format_metric(r["metrics"].get(k)) for k, _ in COLUMNS + BERTH_COLUMNS)
+        )
     Console().print(t)
     Console().print(f"report: {report}")

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import typer
 
-from analytics.analyze import METRIC_KEYS
+from analytics.tables import METRIC_KEYS
 from sim.errors import InputError
 from sim.provenance import provenance_record, sha256_bytes
 

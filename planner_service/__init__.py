@@ -10,6 +10,12 @@ from pathlib import Path
 
 __version__ = "0.1.0"
 
+PIREN_ORIGIN = (63.4389029083, 10.39908278)  # lat, lon of milliAmpere's `piren` NED frame
+SECTOR_MARGIN_M = 30.0  # default margin [m] of the sector around start and goal (thesis §3.2.4)
+
+METHODS = ("ocp", "trf", "app")  # what the planner plans: the OCP-TP, and the thesis's TRF and A-PP
+METHOD_NAMES = {"ocp": "OCP-TP", "trf": "TRF", "app": "A-PP", "mpc": "MPC"}  # thesis names, mpc flown only
+
 
 def bundled_root() -> Path:
     """Where the bundled maps/ and scenarios/ are: the repository in a source checkout (or an editable

@@ -11,9 +11,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from planner_service import DEFAULT_MAP
-from planner_service.maps import PIREN_ORIGIN, from_geojson, load_map, parse_origin, save_map
-from planner_service.obstacles import SECTOR_MARGIN_M
+from planner_service import DEFAULT_MAP, PIREN_ORIGIN, SECTOR_MARGIN_M
 from sim.errors import InputError, output_path, read_text
 from sim.provenance import sha256_file
 
@@ -44,6 +42,8 @@ def map_info(
 
     Example: dock map info maps/trondheim.json --json
     """
+    from planner_service.maps import load_map
+
     info = load_map(map_file).info()
     if as_json:
         typer.echo(json.dumps(info))
@@ -85,6 +85,7 @@ def map_show(
       dock map show maps/trondheim.json -o map.png --around=-460,-330 --radius 80
       dock map show --scenario scenarios/s2.toml -o s2.png --labels
     """
+    from planner_service.maps import load_map
     from planner_service.plotting import draw_map, draw_pose, new_figure, save_figure
     from planner_service.scenarios import load_checked
     from sim.vessel import hull_in_ned, load_vessel
@@ -137,6 +138,8 @@ def map_import(
 
     Example: dock map import trondheim.geojson -o maps/trondheim.json --crop=-1500,1500,-1500,2500
     """
+    from planner_service.maps import from_geojson, load_map, parse_origin, save_map
+
     box = None
     if crop:
         try:
@@ -221,6 +224,7 @@ def plan(
     Exit codes: 0 planned and verified safe; 2 bad input; 3 not converged, unsafe or out of time (the
     report says why).
     """
+    from planner_service.maps import load_map
     from planner_service.planner import PlanOptions
     from planner_service.scenarios import load_scenario, parse_state
     from sim.environment import parse_forecast

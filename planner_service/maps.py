@@ -20,11 +20,11 @@ from shapely.geometry import Point, Polygon, box
 from shapely.strtree import STRtree
 from shapely.validation import explain_validity
 
+from planner_service import PIREN_ORIGIN  # noqa: F401 - the maps' default frame
 from sim.errors import InputError, read_text
 from sim.provenance import sha256_bytes
 
 MAP_FORMAT = "dock-map/1"
-PIREN_ORIGIN = (63.4389029083, 10.39908278)  # lat, lon of milliAmpere's `piren` NED frame
 KINDS = ("land", "quay", "pontoon", "vessel")
 
 

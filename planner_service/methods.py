@@ -21,13 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner_service import METHOD_NAMES, METHODS  # noqa: F401 - re-exported
 from planner_service.obstacles import ObstacleSet, constraint_value
 from sim.environment import Forecast
 from sim.errors import InputError
 from sim.vessel import NU, POSE, VesselParams, configuration_matrix, required_force
-
-METHODS = ("ocp", "trf", "app")  # what the planner plans: the OCP-TP, and the thesis's TRF and A-PP
-METHOD_NAMES = {"ocp": "OCP-TP", "trf": "TRF", "app": "A-PP", "mpc": "MPC"}  # thesis names, mpc flown only
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ import numpy as np
 import shapely
 from shapely.geometry import box
 
+from planner_service import SECTOR_MARGIN_M  # noqa: F401 - the planner's default
 from planner_service.maps import HarbourMap
 
 # Columns of a rectangle array (n, 5).
@@ -156,7 +157,6 @@ def rect_corners(rects: np.ndarray) -> np.ndarray:
 
 
 FENCE_ID = "fence"  # the polygon id of the four rectangles walling the sector in
-SECTOR_MARGIN_M = 30.0  # default margin [m] of the sector around start and goal (thesis §3.2.4)
 
 
 @dataclass

@@ -477,8 +477,7 @@ def solve_ocp(
     called at every IPOPT iteration when given."""
     t_build = time.perf_counter()
     N, h = prob.n_steps, opts.time_step_s
-    nthr = params.n_thrusters
-    nu = 2 * nthr
+    nu = 2 * params.n_thrusters
     fmax = float(params.max_thrust.max())
     origin = prob.x0[:2].copy()  # positions relative to the start keep the numbers small
 
@@ -486,35 +485,96 @@ def solve_ocp(
     w, X, U = shooting_variables(N, nu, ca.MX if opts.symbolic == "MX" else ca.SX)
 
     # --- objective: energy (3.12), forward Euler (3.20), scaled by fmax^1.5
-    eps_s = opts.cost_epsilon_n / fmax
     uu = U[FX, :] ** 2 + U[FY, :] ** 2
-    J = h * ca.sum1(ca.sum2(energy_rate(uu, eps_s)))
+    J = h * ca.sum1(ca.sum2(energy_rate(uu, opts.cost_epsilon_n / fmax)))
 
     # --- dynamics: multiple shooting with RK4 on the shared vessel model, smooth |.|
     hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
     fns = stage_functions(params, opts, prob.forecast, prob.hull_body if len(hull_pairs) else None)
     g_dyn = shooting_gaps(params, X, U, h, opts, prob.forecast, step=fns.step)
 
-    # --- path constraints: thruster discs |F_i| <= F_max, obstacles C(x_k, rect_j) >= 0 (3.13-3.14)
-    g_thr = ca.vec(uu)
-    pairs = np.asarray(prob.pairs, dtype=int).reshape(-1, 2)
-    if len(pairs):
-        cfun = fns.obstacle.map(len(pairs))
-        rects = _relative(prob.rects[pairs[:, 1]], origin)
-        g_obs = cfun(X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(rects.T)).T
-    else:
-        g_obs = type(X)(0, 1)
-    # berth constraints: every hull vertex outside the one-sided rectangles behind a docking quay
-    if len(hull_pairs):
-        hfun = fns.hull
-        rects = _relative(prob.berth_rects[hull_pairs[:, 1]], origin)
-        g_hull = ca.vec(hfun.map(len(hull_pairs))(X[0:3, :][:, hull_pairs[:, 0].tolist()], ca.DM(rects.T)))
-        g_obs = ca.vertcat(g_obs, g_hull)
-    g = ca.vertcat(g_dyn, g_thr, g_obs)
-    lbg = np.r_[np.zeros(g_dyn.shape[0]), np.full(g_thr.shape[0], -np.inf), np.zeros(g_obs.shape[0])]
-    ubg = np.r_[np.zeros(g_dyn.shape[0]), np.ones(g_thr.shape[0]), np.full(g_obs.shape[0], np.inf)]
+    # --- path constraints: thruster discs, obstacles (3.13-3.14), hull vertices off a docking quay
+    path = _path_constraints(fns, prob, X, uu, origin)
+    g = ca.vertcat(g_dyn, path.g_thr, path.g_obs)
+    nd, nt, no = g_dyn.shape[0], path.g_thr.shape[0], path.g_obs.shape[0]
+    lbg = np.r_[np.zeros(nd), np.full(nt, -np.inf), np.zeros(no)]
+    ubg = np.r_[np.zeros(nd), np.ones(nt), np.full(no, np.inf)]
 
     # --- boundary conditions and bounds: x_0 and x_N fixed (3.18), speed and yaw-rate limits
+    lbx, ubx, x0 = _boundary_conditions(params, prob, N, nu, origin)
+
+    # --- initial guess: the A* guess of (3.28), or a previous solution
+    gx = prob.guess_x.copy()
+    gx[:2] -= origin[:, None]
+    gx[2] = gx[2] - prob.guess_x[2, 0] + x0[2]
+    gu = np.zeros((nu, N)) if prob.guess_u is None else np.clip(prob.guess_u / fmax, -1, 1)
+    w0 = np.clip(interleave(gx, gu), lbx, ubx)
+
+    # --- solve
+    solver_opts = opts.ipopt()
+    if iteration_hook is not None:
+        solver_opts["iteration_callback"] = _IterationHook(w.shape[0], lbg, ubg, fmax**1.5, iteration_hook)
+    if opts.derivatives == "stagewise" and opts.symbolic == "MX":
+        solver_opts.update(
+            stagewise_derivatives(fns, opts, prob, X, U, w, g, path.pair_rects, path.hull_rects)
+        )
+    solver = ca.nlpsol("ocp", "ipopt", {"x": w, "f": J, "g": g}, solver_opts)
+    build_time = time.perf_counter() - t_build
+    t0 = time.perf_counter()
+    sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    solve_time = time.perf_counter() - t0
+
+    # --- post-processing: back to physical units and the absolute frame
+    xo, uo = unpack(np.asarray(sol["x"]).ravel(), N, nu)
+    uo = uo * fmax
+    xo[:2] += origin[:, None]
+    gval = np.asarray(sol["g"]).ravel()
+    viol = np.maximum(lbg - gval, 0.0) + np.maximum(gval - ubg, 0.0)
+    stats = solver.stats()
+    status = str(stats.get("return_status", "unknown"))
+    return OcpResult(
+        status=status,
+        converged=bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level",
+        iterations=int(stats.get("iter_count", -1)),
+        solve_time_s=solve_time,
+        build_time_s=build_time,
+        objective=energy(uo, h, opts.cost_epsilon_n),
+        x=xo,
+        u=uo,
+        max_violation=float(viol.max()) if len(viol) else 0.0,
+        worst=_worst_violations(viol, nd, nt),
+    )
+
+
+@dataclass
+class _PathConstraints:
+    g_thr: object  # |F_i|^2 / F_max^2 <= 1 at every stage
+    g_obs: object  # obstacle pairs (3.13-3.14), then hull-vertex berth pairs, each >= 0
+    pair_rects: np.ndarray | None  # the pairs' rectangles relative to the origin (stage-wise derivatives)
+    hull_rects: np.ndarray | None
+
+
+def _path_constraints(fns, prob: OcpProblem, X, uu, origin) -> _PathConstraints:
+    """Thruster discs |F_i| <= F_max, obstacles C(x_k, rect_j) >= 0 for the (node, rectangle) pairs,
+    and every hull vertex outside the one-sided rectangles behind a docking quay."""
+    pairs = np.asarray(prob.pairs, dtype=int).reshape(-1, 2)
+    hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
+    pair_rects = _relative(prob.rects[pairs[:, 1]], origin) if len(pairs) else None
+    hull_rects = _relative(prob.berth_rects[hull_pairs[:, 1]], origin) if len(hull_pairs) else None
+    if len(pairs):
+        cfun = fns.obstacle.map(len(pairs))
+        g_obs = cfun(X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(pair_rects.T)).T
+    else:
+        g_obs = type(X)(0, 1)
+    if len(hull_pairs):
+        hfun = fns.hull.map(len(hull_pairs))
+        g_obs = ca.vertcat(g_obs, ca.vec(hfun(X[0:3, :][:, hull_pairs[:, 0].tolist()], ca.DM(hull_rects.T))))
+    return _PathConstraints(ca.vec(uu), g_obs, pair_rects, hull_rects)
+
+
+def _boundary_conditions(params: VesselParams, prob: OcpProblem, N: int, nu: int, origin):
+    """(lbx, ubx, x0): x_0 and x_N fixed (3.18) relative to the origin, |u|, |v| and |r| limited,
+    the scaled inputs in [-1, 1]."""
     vmax = velocity_limits(params)
     lbx_x = np.tile(-vmax[:, None], (1, N + 1))
     ubx_x = np.tile(vmax[:, None], (1, N + 1))
@@ -527,59 +587,17 @@ def solve_ocp(
     lbx_x[:, 0] = ubx_x[:, 0] = x0
     lbx_x[:, N] = ubx_x[:, N] = xf
     lbu, ubu = -np.ones((nu, N)), np.ones((nu, N))
+    return interleave(lbx_x, lbu), interleave(ubx_x, ubu), x0
 
-    lbx, ubx = interleave(lbx_x, lbu), interleave(ubx_x, ubu)
 
-    # --- initial guess: the A* guess of (3.28), or a previous solution
-    gx = prob.guess_x.copy()
-    gx[:2] -= origin[:, None]
-    gx[2] = gx[2] - prob.guess_x[2, 0] + x0[2]
-    gu = np.zeros((nu, N)) if prob.guess_u is None else np.clip(prob.guess_u / fmax, -1, 1)
-    w0 = np.clip(interleave(gx, gu), lbx, ubx)
-
-    # --- solve
-    solver_opts = opts.ipopt()
-    hook = None
-    if iteration_hook is not None:
-        hook = _IterationHook(w.shape[0], lbg, ubg, fmax**1.5, iteration_hook)
-        solver_opts["iteration_callback"] = hook
-    if opts.derivatives == "stagewise" and opts.symbolic == "MX":
-        pair_rects = _relative(prob.rects[pairs[:, 1]], origin) if len(pairs) else None
-        hull_rects = _relative(prob.berth_rects[hull_pairs[:, 1]], origin) if len(hull_pairs) else None
-        solver_opts.update(stagewise_derivatives(fns, opts, prob, X, U, w, g, pair_rects, hull_rects))
-    solver = ca.nlpsol("ocp", "ipopt", {"x": w, "f": J, "g": g}, solver_opts)
-    build_time = time.perf_counter() - t_build
-    t0 = time.perf_counter()
-    sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    solve_time = time.perf_counter() - t0
-    stats = solver.stats()
-
-    # --- post-processing: back to physical units and the absolute frame
-    xo, uo = unpack(np.asarray(sol["x"]).ravel(), N, nu)
-    uo = uo * fmax
-    xo[:2] += origin[:, None]
-    gval = np.asarray(sol["g"]).ravel()
-    viol = np.maximum(lbg - gval, 0.0) + np.maximum(gval - ubg, 0.0)
-    nd, nt = g_dyn.shape[0], g_thr.shape[0]
-    worst = []
+def _worst_violations(viol: np.ndarray, nd: int, nt: int) -> list[str]:
     groups = [
         ("dynamics gap", viol[:nd]),
         ("thruster force disc", viol[nd : nd + nt]),
         ("obstacle", viol[nd + nt :]),
     ]
-    for name, v in groups:
-        if len(v) and v.max() > 1e-6:
-            worst.append(f"{name}: max violation {v.max():.3g} ({int((v > 1e-6).sum())} constraints)")
-    status = str(stats.get("return_status", "unknown"))
-    return OcpResult(
-        status=status,
-        converged=bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level",
-        iterations=int(stats.get("iter_count", -1)),
-        solve_time_s=solve_time,
-        build_time_s=build_time,
-        objective=energy(uo, h, opts.cost_epsilon_n),
-        x=xo,
-        u=uo,
-        max_violation=float(viol.max()) if len(viol) else 0.0,
-        worst=worst,
-    )
+    return [
+        f"{name}: max violation {v.max():.3g} ({int((v > 1e-6).sum())} constraints)"
+        for name, v in groups
+        if len(v) and v.max() > 1e-6
+    ]

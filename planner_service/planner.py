@@ -19,42 +19,35 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from shapely.geometry import Point, box
 
-from planner_service.astar import astar, grid_path, path_length, reduce_waypoints, refine_corners
+from planner_service.astar import path_length, reduce_waypoints, refine_corners
+from planner_service.errors import PlanCancelled, PlanTimeLimit
 from planner_service.maps import HarbourMap
 from planner_service.methods import METHOD_NAMES, METHODS
 from planner_service.obstacles import (
     SECTOR_MARGIN_M,
-    IllegalGrid,
     ObstacleSet,
     berth_rectangles,
     constraint_value,
     distance_to_rects,
     hull_points_ned,
     pairs_within,
-    relax_for_docking,
-    sector_box,
-    sector_obstacles,
 )
 from planner_service.ocp import OcpOptions, OcpProblem, OcpResult, compile_stage_functions, energy, solve_ocp
 from planner_service.scenarios import check_in_water
+from planner_service.sector import (  # noqa: F401 - GRID_MAX_RESOLUTION_M, sector_box: the planner's API
+    GRID_MAX_RESOLUTION_M,
+    SIMPLIFY_TOLERANCE_M,
+    SectorRequest,
+    _water_joins,
+    search_sectors,
+    sector_box,
+)
 from planner_service.verify import VerificationReport, Violation, interval_integrator, verify_plan
 from planner_service.warm_start import GUESSES, drift_guess, thesis_guess
 from sim.environment import Forecast
 from sim.errors import InputError
 from sim.vessel import FX, FY, NU, VesselParams, energy_rate, hull_outline
-
-
-class PlanCancelled(Exception):
-    """`should_stop()` asked the planner to stop: nothing more is computed (no verification)."""
-
-
-class PlanTimeLimit(PlanCancelled):
-    """The request's time limit (max_solve_time_s, which bounds A*, NLP build and solve) ran out
-    before there was anything to solve; the message says in which stage."""
-
-    exit_code = 3
 
 
 def _silent(stage, info) -> None:
@@ -179,13 +172,9 @@ def _check_endpoint(harbour, obstacles: ObstacleSet, state, label: str, allow_do
     return clearance
 
 
-# --- bounds on the work of one request (documented in README.md, "Planner limits")
+# --- bounds on the work of one request (documented in docs/planner.md, "Planner limits"; the sector's
+# own in planner_service.sector)
 EXTENT_MARGIN_M = 500.0  # start and goal lie within the map's extent plus this
-SIMPLIFY_TOLERANCE_M = 0.2  # polygons are simplified (topology-preserving) to this before planning
-MAX_SECTOR_EDGES = 20_000  # obstacle rectangles of one sector, after simplification
-GRID_MAX_CELLS = 4_000_000  # A* grid cells; the grid coarsens from 1 m towards ...
-GRID_MAX_RESOLUTION_M = 2.0  # ... at most this (coarser cells could step over a 2b-wide band)
-SECTOR_GROWTH = 2.0  # the sector margin is multiplied by this until A* finds a path
 LONG_TRIP_M = 400.0  # a path longer than this with N above ...
 LONG_TRIP_STEPS = 400  # ... this gets a longer time step (the cost per iteration is linear in N) ...
 LONG_TRIP_MAX_STEP_S = (
@@ -212,67 +201,24 @@ def _check_extent(harbour: HarbourMap, state, label: str) -> None:
         )
 
 
-def _piece_of(parts, state, reach: float):
-    """Index of the water piece holding (or within `reach` of) a state's position, or None."""
-    pt = Point(float(state[0]), float(state[1]))
-    dist = [p.distance(pt) for p in parts]
-    k = int(np.argmin(dist)) if dist else -1
-    return k if k >= 0 and dist[k] <= reach else None
-
-
-def _water_joins(harbour: HarbourMap, start, goal, options: PlanOptions, sector=None) -> bool | None:
-    """Whether start and goal lie in one piece of the water the obstacle bands leave, within
-    `sector` if given (None: undecided, when one of them is in no piece, such as a narrow slot)."""
-    parts = harbour.water_parts(options.obstacle_half_width_m)
-    reach = options.obstacle_half_width_m + options.length_padding_m + 1.0  # a berth lies inside the band
-    ps, pg = _piece_of(parts, start, reach), _piece_of(parts, goal, reach)
-    if ps is None or pg is None or ps != pg or sector is None:
-        return None if ps is None or pg is None else ps == pg
-    clipped = parts[ps].intersection(box(sector[0], sector[2], sector[1], sector[3]))
-    pieces = list(getattr(clipped, "geoms", [clipped]))
-    qs, qg = _piece_of(pieces, start, reach), _piece_of(pieces, goal, reach)
-    return None if qs is None or qg is None else qs == qg
-
-
-ELLIPSE_SLACK_M = 10.0  # beyond the ellipse, so a path along its rim stays clear of the sector's fence
-
-
-def _ellipse_box(pts: np.ndarray, length: float) -> tuple[float, float, float, float]:
-    """Axis-aligned box around the ellipse of points whose distances to start and goal (pts) sum
-    to at most `length` (plus ELLIPSE_SLACK_M): every path from start to goal no longer than `length`."""
-    c = pts.mean(axis=0)
-    d = pts[1] - pts[0]
-    a = 0.5 * max(length, float(np.hypot(*d))) + ELLIPSE_SLACK_M
-    b = math.sqrt(max(a * a - 0.25 * float(d @ d), 0.0))
-    cos, sin = (d / np.hypot(*d)) if np.hypot(*d) > 0 else (1.0, 0.0)
-    hn, he = math.hypot(a * cos, b * sin), math.hypot(a * sin, b * cos)
-    return (c[0] - hn, c[0] + hn, c[1] - he, c[1] + he)
-
-
-def _clip(box_a, box_b) -> tuple[float, float, float, float]:
-    """The part of box_a (north0, north1, east0, east1) inside box_b."""
-    return (
-        max(box_a[0], box_b[0]),
-        min(box_a[1], box_b[1]),
-        max(box_a[2], box_b[2]),
-        min(box_a[3], box_b[3]),
-    )
-
-
-def _inside(box_a, box_b) -> bool:
-    return box_a[0] >= box_b[0] and box_a[1] <= box_b[1] and box_a[2] >= box_b[2] and box_a[3] <= box_b[3]
-
-
-def _grid_resolution(sector) -> float:
-    n0, n1, e0, e1 = sector
-    area = (n1 - n0 + 1.0) * (e1 - e0 + 1.0)
-    res = max(1.0, math.sqrt(area / GRID_MAX_CELLS))
-    if res > GRID_MAX_RESOLUTION_M:
+def _check_endpoints(params, harbour, simple, start, goal, options, obstacles, start_in_band_ok) -> None:
+    """The exit-2 checks of start and goal on the first sector's obstacles: in water, outside the
+    bands (the goal may dock), room for the hull at the goal, and one piece of water for both."""
+    _check_endpoint(harbour, obstacles, start, "start", allow_docking=start_in_band_ok)
+    goal_clear = _check_endpoint(harbour, obstacles, goal, "goal", allow_docking=options.docking)
+    min_berth = 0.5 * params.beam_m + 0.1
+    if goal_clear < min_berth:
+        poly, dist = harbour.nearest(float(goal[0]), float(goal[1]))
         raise InputError(
-            f"the planning sector ({n1 - n0:.0f} x {e1 - e0:.0f} m) needs more than the grid budget of "
-            f"{GRID_MAX_CELLS:,} cells at {GRID_MAX_RESOLUTION_M:g} m; start and goal are too far apart"
+            f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is {dist:.2f} m from polygon {poly.id}: the hull needs "
+            f"at least {min_berth:.2f} m (half the beam plus 0.1 m)"
         )
-    return math.ceil(res * 4.0) / 4.0
+    if _water_joins(simple, start, goal, options) is False:
+        raise InputError(
+            f"goal unreachable from start: they lie in separate water on map {harbour.name} (every "
+            f"connection is narrower than the {2 * options.obstacle_half_width_m:g} m the obstacle "
+            "bands leave)"
+        )
 
 
 def prepare(
@@ -289,111 +235,29 @@ def prepare(
     """Obstacles of the sector, the exit-2 checks of start and goal, the docking relaxation and the
     reduced, refined A* path: what every planning method starts from. `start_in_band_ok`: a re-plan
     starts where the vessel is, which may be inside an obstacle band near the berth. The sector
-    grows (x SECTOR_GROWTH) until A* finds a path or it covers the map."""
+    grows until a path is found or it covers the map (planner_service.sector)."""
     t0 = time.perf_counter()
     _check_extent(harbour, start, "start")
     _check_extent(harbour, goal, "goal")
     simple, removed = harbour.simplified(SIMPLIFY_TOLERANCE_M)
-    pts = np.array([start[:2], goal[:2]])
-    # the sector never grows beyond the map's extent (and start and goal) plus the initial margin
-    n0, n1, e0, e1 = harbour.extent
-    m0 = options.sector_margin_m
-    bound = (
-        min(n0, pts[:, 0].min()) - m0,
-        max(n1, pts[:, 0].max()) + m0,
-        min(e0, pts[:, 1].min()) - m0,
-        max(e1, pts[:, 1].max()) + m0,
-    )
-    margin, first, explicit, widened = m0, True, None, False
-    while True:
-        # --- obstacles in the sector around start and goal (thesis §3.2.4)
-        sector, explicit = _clip(explicit or sector_box(pts, margin), bound), None
-        whole = sector == bound
-        if not (first or whole) and _water_joins(simple, start, goal, options, sector) is False:
-            margin *= SECTOR_GROWTH  # the water joins them only outside this sector: grow, no obstacles built
-            notes.append(f"start and goal join only outside the sector: margin grown to {margin:g} m")
-            continue
-        obstacles = sector_obstacles(
-            simple,
-            sector,
-            options.obstacle_half_width_m,
-            options.length_padding_m,
-            everything=options.all_rectangles,
-        )
-        real = len(obstacles.land_indices())
-        if real > MAX_SECTOR_EDGES:
-            raise InputError(
-                f"map {harbour.name}: {real:,} polygon edges reach the planning sector after simplification at "
-                f"{SIMPLIFY_TOLERANCE_M:g} m, more than the budget of {MAX_SECTOR_EDGES:,}"
-            )
-        if first:
-            if removed:
-                notes.append(f"map simplified at {SIMPLIFY_TOLERANCE_M:g} m: {removed} edge(s) removed")
-            _check_endpoint(harbour, obstacles, start, "start", allow_docking=start_in_band_ok)
-            goal_clear = _check_endpoint(harbour, obstacles, goal, "goal", allow_docking=options.docking)
-            min_berth = 0.5 * params.beam_m + 0.1
-            if goal_clear < min_berth:
-                poly, dist = harbour.nearest(float(goal[0]), float(goal[1]))
-                raise InputError(
-                    f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is {dist:.2f} m from polygon {poly.id}: the hull needs "
-                    f"at least {min_berth:.2f} m (half the beam plus 0.1 m)"
-                )
-            if _water_joins(simple, start, goal, options) is False:
-                raise InputError(
-                    f"goal unreachable from start: they lie in separate water on map {harbour.name} (every "
-                    f"connection is narrower than the {2 * options.obstacle_half_width_m:g} m the obstacle "
-                    "bands leave)"
-                )
-        if first and not whole and _water_joins(simple, start, goal, options, sector) is False:
-            margin *= SECTOR_GROWTH  # the water joins them only outside this sector: grow before any A*
-            first = False
-            notes.append(f"start and goal join only outside the sector: margin grown to {margin:g} m")
-            continue
-        resolution = _grid_resolution(sector)
-        if not first:  # a grown sector: a coarser grid (still >= 3 cells across a band) keeps A* quick
-            resolution = GRID_MAX_RESOLUTION_M
-        relaxed = relax_for_docking(obstacles, goal, options.docking_clearance_m) if options.docking else []
+    if removed:
+        notes.append(f"map simplified at {SIMPLIFY_TOLERANCE_M:g} m: {removed} edge(s) removed")
 
-        # --- A* warm start (thesis §3.3)
-        grid = IllegalGrid(obstacles, simple, resolution=resolution)
-        s_ij = grid.nearest_legal(start[0], start[1])
-        g_ij = grid.nearest_legal(goal[0], goal[1])
-        if (s_ij is None or g_ij is None) and resolution > 1.0:  # a berth between coarse cells
-            grid = IllegalGrid(obstacles, simple, resolution=_grid_resolution(sector))
-            s_ij = grid.nearest_legal(start[0], start[1])
-            g_ij = grid.nearest_legal(goal[0], goal[1])
-        # the thesis's A* in the first sector (its heuristic keeps it to a few thousand cells); a grown
-        # sector holds a detour, where A* floods most of the grid in Python: the compiled search there
-        search = astar if first else grid_path
-        path_ij = search(grid, s_ij, g_ij, checkpoint=checkpoint) if s_ij and g_ij else None
-        if path_ij is not None:
-            # a detour found in a grown sector may not be the shortest: any shorter path lies in the
-            # ellipse with foci start and goal through this one; search once more if it reaches out
-            length = path_length(np.c_[grid.to_ned(*np.array(path_ij, dtype=float).T)])
-            ellipse = _clip(_ellipse_box(pts, length), bound)
-            if first or whole or widened or _inside(ellipse, sector):
-                break
-            widened = True
-            explicit = ellipse
-            notes.append("a shorter detour may leave the grown sector: searched the sector holding every one")
-            continue
-        if whole:
-            raise InputError(
-                f"goal unreachable from start: no obstacle-free grid path on map {harbour.name} (north "
-                f"{sector[0]:.0f}..{sector[1]:.0f}, east {sector[2]:.0f}..{sector[3]:.0f}, {resolution:g} m grid)"
-            )
-        margin *= SECTOR_GROWTH
-        first = False
-        notes.append(f"no path in the sector: margin grown to {margin:g} m")
-    if relaxed:
-        ids = sorted({obstacles.polygon_ids[i] for i in relaxed})
-        notes.append(f"docking relaxation: {len(relaxed)} rectangle(s) of polygon(s) {', '.join(ids)} shrunk")
-    ij = np.array(path_ij, dtype=float)
-    grid_pts = np.c_[grid.to_ned(ij[:, 0], ij[:, 1])]
-    raw = np.vstack([start[:2], grid_pts, goal[:2]])
-    waypoints = refine_corners(grid, reduce_waypoints(grid, raw))
+    def endpoint_checks(obstacles):
+        _check_endpoints(params, harbour, simple, start, goal, options, obstacles, start_in_band_ok)
+
+    request = SectorRequest(harbour, simple, start, goal, options, endpoint_checks, checkpoint)
+    found = search_sectors(request, notes)
+    if found.relaxed:
+        ids = sorted({found.obstacles.polygon_ids[i] for i in found.relaxed})
+        notes.append(
+            f"docking relaxation: {len(found.relaxed)} rectangle(s) of polygon(s) {', '.join(ids)} shrunk"
+        )
+    ij = np.array(found.path_ij, dtype=float)
+    raw = np.vstack([start[:2], np.c_[found.grid.to_ned(ij[:, 0], ij[:, 1])], goal[:2]])
+    waypoints = refine_corners(found.grid, reduce_waypoints(found.grid, raw))
     timing.astar_s = time.perf_counter() - t0
-    return obstacles, waypoints, pts
+    return found.obstacles, waypoints, request.pts
 
 
 def keep_freed_memory() -> None:
@@ -434,6 +298,48 @@ def warm_up(params: VesselParams) -> None:
     interval_integrator(params, 1)
 
 
+@dataclass
+class _Request:
+    """One planning request while it runs: what every stage after the search reads."""
+
+    params: VesselParams
+    harbour: HarbourMap
+    start: np.ndarray
+    goal: np.ndarray
+    options: PlanOptions
+    forecast: Forecast
+    notify: object
+    should_stop: object
+    deadline: float
+    t_all: float
+    timing: Timing = field(default_factory=Timing)
+    notes: list[str] = field(default_factory=list)
+
+    def stopped(self) -> bool:
+        return bool(self.should_stop and self.should_stop())
+
+    def checkpoint(self, stage: str) -> None:
+        if self.stopped():
+            raise PlanCancelled()
+        if time.perf_counter() > self.deadline:
+            raise PlanTimeLimit(
+                f"the time limit of {self.options.max_solve_time_s:g} s ran out during {stage}"
+            )
+
+
+@dataclass
+class _Solved:
+    result: OcpResult
+    guess_x: np.ndarray
+    h: float
+    n_steps: int
+    ocp_opts: OcpOptions
+    attempts: int
+    rounds: int
+    iterations: int
+    n_pairs: int
+
+
 def plan(
     params: VesselParams,
     harbour: HarbourMap,
@@ -455,90 +361,110 @@ def plan(
     """
     t_all = time.perf_counter()
     options.validate()
-    notify = progress or _silent
+    forecast.validate()
     start = np.asarray(start, dtype=float).copy()
     goal = np.asarray(goal, dtype=float).copy()
     goal[NU] = 0.0  # x_N is at rest at the goal
-    timing = Timing()
-    notes: list[str] = []
-
-    forecast.validate()
     deadline = t_all + options.max_solve_time_s  # bounds the whole request, not just IPOPT
+    req = _Request(
+        params, harbour, start, goal, options, forecast, progress or _silent, should_stop, deadline, t_all
+    )
 
-    def checkpoint(stage: str) -> None:
-        if should_stop and should_stop():
-            raise PlanCancelled()
-        if time.perf_counter() > deadline:
-            raise PlanTimeLimit(f"the time limit of {options.max_solve_time_s:g} s ran out during {stage}")
-
+    # --- sector, obstacles and the A* warm start
     obstacles, waypoints, pts = prepare(
         params,
         harbour,
         start,
         goal,
         options,
-        timing,
-        notes,
+        req.timing,
+        req.notes,
         start_in_band_ok=warm_start is not None,
-        checkpoint=lambda: checkpoint("A*"),
+        checkpoint=lambda: req.checkpoint("A*"),
     )
-    notify("astar", {"waypoints": waypoints, "time_s": timing.astar_s})
+    req.notify("astar", {"waypoints": waypoints, "time_s": req.timing.astar_s})
     if options.method != "ocp":
         return _reference_method(
-            params, harbour, start, goal, options, obstacles, waypoints, timing, notes, t_all, forecast
-        )
-
-    h, n_steps, n_cap = _horizon(options, path_length(waypoints), warm_start, notes)
-    guide = waypoints if options.warm_start == "astar" else pts
-
-    # --- OCP with lazily added obstacle constraints, and the retry policy
-    attempts, result, guess_x, rounds, iterations = 0, None, None, 0, 0
-    while True:
-        attempts += 1
-        checkpoint("the NLP build")
-        ocp_opts = OcpOptions(
-            time_step_s=h,
-            rk4_substeps=max(
-                1, math.ceil(h / (RK4_MAX_SUBSTEP_S if forecast.calm else RK4_FORECAST_SUBSTEP_S) - 1e-9)
-            ),
-            max_solve_time_s=max(deadline - time.perf_counter(), 0.05),
-        )
-        guess_x, guess_u = _initial_guess(params, options, guide, start, goal, n_steps, h, warm_start)
-        result, n_pairs, n_rounds, n_iter = _solve_lazily(
             params,
-            obstacles,
+            harbour,
             start,
             goal,
+            options,
+            obstacles,
+            waypoints,
+            req.timing,
+            req.notes,
+            t_all,
+            forecast,
+        )
+
+    # --- the OCP, with lazily added obstacle constraints and the retry policy
+    guide = waypoints if options.warm_start == "astar" else pts
+    solved = _solve_with_retry(req, obstacles, guide, path_length(waypoints), warm_start)
+    if req.stopped():
+        raise PlanCancelled()  # free the worker now: a cancelled plan is never verified or written
+
+    # --- independent verification and the verdict
+    return _verified_result(req, obstacles, waypoints, solved)
+
+
+def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: float, warm_start) -> _Solved:
+    """Solve (planner._solve_lazily); an unconverged solve is retried once with 25 % more steps
+    while the time limit and N's cap allow (never for a re-plan with its warm start)."""
+    options, forecast = req.options, req.forecast
+    h, n_steps, n_cap = _horizon(options, length, warm_start, req.notes)
+    attempts, rounds, iterations = 0, 0, 0
+    while True:
+        attempts += 1
+        req.checkpoint("the NLP build")
+        substep = RK4_MAX_SUBSTEP_S if forecast.calm else RK4_FORECAST_SUBSTEP_S
+        ocp_opts = OcpOptions(
+            time_step_s=h,
+            rk4_substeps=max(1, math.ceil(h / substep - 1e-9)),
+            max_solve_time_s=max(req.deadline - time.perf_counter(), 0.05),
+        )
+        guess_x, guess_u = _initial_guess(
+            req.params, options, guide, req.start, req.goal, n_steps, h, warm_start
+        )
+        result, n_pairs, n_rounds, n_iter = _solve_lazily(
+            req.params,
+            obstacles,
+            req.start,
+            req.goal,
             n_steps,
             guess_x,
             ocp_opts,
             options,
-            timing,
-            notify,
-            should_stop,
+            req.timing,
+            req.notify,
+            req.should_stop,
             forecast,
             guess_u,
-            deadline,
+            req.deadline,
         )
         rounds, iterations = rounds + n_rounds, iterations + n_iter
-        if result.converged or attempts >= 2 or warm_start is not None or (should_stop and should_stop()):
-            break
-        if time.perf_counter() > deadline - 0.1:
-            notes.append(f"attempt {attempts} ended with {result.status}: no time left for a retry")
-            break
+        solved = _Solved(result, guess_x, h, n_steps, ocp_opts, attempts, rounds, iterations, n_pairs)
+        if result.converged or attempts >= 2 or warm_start is not None or req.stopped():
+            return solved
+        if time.perf_counter() > req.deadline - 0.1:
+            req.notes.append(f"attempt {attempts} ended with {result.status}: no time left for a retry")
+            return solved
         bigger = int(math.ceil(1.25 * n_steps))
         if bigger > n_cap:
-            break
-        notes.append(f"attempt {attempts} ended with {result.status}: retrying with N = {bigger}")
+            return solved
+        req.notes.append(f"attempt {attempts} ended with {result.status}: retrying with N = {bigger}")
         n_steps = bigger
 
-    if should_stop and should_stop():
-        raise PlanCancelled()  # free the worker now: a cancelled plan is never verified or written
-    t = h * np.arange(n_steps + 1)
+
+def _verified_result(req: _Request, obstacles: ObstacleSet, waypoints, solved: _Solved) -> PlanResult:
+    """Re-integrate and check the solution against the true land (planner_service.verify) and
+    return it with the verdict."""
+    result = solved.result
+    t = solved.h * np.arange(solved.n_steps + 1)
     t0 = time.perf_counter()
-    report = verify_plan(params, harbour, t, result.x, result.u, goal, forecast=forecast)
-    timing.verify_s = time.perf_counter() - t0
-    timing.total_s = time.perf_counter() - t_all
+    report = verify_plan(req.params, req.harbour, t, result.x, result.u, req.goal, forecast=req.forecast)
+    req.timing.verify_s = time.perf_counter() - t0
+    req.timing.total_s = time.perf_counter() - req.t_all
     ok, reason = _verdict(result, report)
     return PlanResult(
         ok=ok,
@@ -547,17 +473,17 @@ def plan(
         x=result.x,
         u=result.u,
         astar_path=waypoints,
-        guess_x=guess_x,
+        guess_x=solved.guess_x,
         ocp=result,
         verification=report,
         obstacles=obstacles,
-        timing=timing,
-        attempts=attempts,
-        rounds=rounds,
-        iterations=iterations,
-        n_obstacle_constraints=n_pairs,
-        energy=energy(result.u, h, ocp_opts.cost_epsilon_n),
-        notes=notes,
+        timing=req.timing,
+        attempts=solved.attempts,
+        rounds=solved.rounds,
+        iterations=solved.iterations,
+        n_obstacle_constraints=solved.n_pairs,
+        energy=energy(result.u, solved.h, solved.ocp_opts.cost_epsilon_n),
+        notes=req.notes,
     )
 
 

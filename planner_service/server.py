@@ -71,7 +71,6 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
     jobs = events = _Pipe(conn)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server decides when workers stop
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    from planner_service.messages import options_from_msg, plan_trajectory
     from planner_service.planner import (
         PlanCancelled,
         PlanTimeLimit,
@@ -79,8 +78,6 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
         prefault_heap,
         warm_up,
     )
-    from planner_service.trajectory import forecast_from_msg, state_array
-    from sim.environment import Forecast
     from sim.vessel import load_vessel
 
     keep_freed_memory()  # this process only plans
@@ -99,50 +96,12 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
             continue
         events.put((job_id, "accepted", f"worker-{index}"))
         try:
-            req = pb.PlanRequest.FromString(raw)
-            harbour = (
-                maps[req.map_id]
-                if req.WhichOneof("map") == "map_id"
-                else parse_map_text(req.map_json, "map_json")
-            )
-            options = options_from_msg(req.options)
-            if max_solve is not None:
-                from dataclasses import replace
-
-                options = replace(
-                    options, max_solve_time_s=max(0.1, min(options.max_solve_time_s, max_solve))
-                )
-
-            def progress(stage, info, job_id=job_id):
-                if stage == "astar":
-                    pts = [(float(p[0]), float(p[1])) for p in info["waypoints"]]
-                    events.put((job_id, "astar", (pts, info["time_s"])))
-                elif stage == "iteration":
-                    events.put(
-                        (
-                            job_id,
-                            "progress",
-                            (info["round"], info["iteration"], info["objective"], info["violation"]),
-                        )
-                    )
-
-            traj, result = plan_trajectory(
-                params,
-                harbour,
-                state_array(req.start),
-                state_array(req.goal),
-                options,
-                scenario=req.scenario,
-                scenario_sha256=req.scenario_sha256,
-                progress=progress,
-                should_stop=lambda j=job_id: cancel[index] == j,
-                forecast=forecast_from_msg(req.forecast) if req.HasField("forecast") else Forecast(),
+            outcome = _plan_job(
+                params, maps, raw, max_solve, lambda j=job_id: cancel[index] == j, events, job_id
             )
             if cancel[index] == job_id:
-                events.put((job_id, "error", (grpc.StatusCode.CANCELLED.name, "cancelled")))
-                continue
-            summary = json.dumps(result.summary())
-            events.put((job_id, "result", (traj.SerializeToString(), result.ok, result.reason, summary)))
+                outcome = ("error", (grpc.StatusCode.CANCELLED.name, "cancelled"))
+            events.put((job_id, *outcome))
         except PlanTimeLimit as exc:
             events.put((job_id, "error", (grpc.StatusCode.DEADLINE_EXCEEDED.name, str(exc))))
         except PlanCancelled:
@@ -151,6 +110,48 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
             events.put((job_id, "error", (grpc.StatusCode.INVALID_ARGUMENT.name, " ".join(str(exc).split()))))
         except Exception:  # noqa: BLE001 - reported to the client as INTERNAL with the request id
             events.put((job_id, "crash", traceback.format_exc()))
+
+
+def _plan_job(params, maps, raw: bytes, max_solve, should_stop, events, job_id) -> tuple[str, tuple]:
+    """One request in a worker: parse it, plan it (its progress sent as events), and return the
+    ("result", ...) event."""
+    from dataclasses import replace
+
+    from planner_service.messages import options_from_msg, plan_trajectory
+    from planner_service.trajectory import forecast_from_msg, state_array
+    from sim.environment import Forecast
+
+    req = pb.PlanRequest.FromString(raw)
+    harbour = (
+        maps[req.map_id] if req.WhichOneof("map") == "map_id" else parse_map_text(req.map_json, "map_json")
+    )
+    options = options_from_msg(req.options)
+    if max_solve is not None:
+        options = replace(options, max_solve_time_s=max(0.1, min(options.max_solve_time_s, max_solve)))
+
+    def progress(stage, info):
+        if stage == "astar":
+            pts = [(float(p[0]), float(p[1])) for p in info["waypoints"]]
+            events.put((job_id, "astar", (pts, info["time_s"])))
+        elif stage == "iteration":
+            events.put(
+                (job_id, "progress", (info["round"], info["iteration"], info["objective"], info["violation"]))
+            )
+
+    traj, result = plan_trajectory(
+        params,
+        harbour,
+        state_array(req.start),
+        state_array(req.goal),
+        options,
+        scenario=req.scenario,
+        scenario_sha256=req.scenario_sha256,
+        progress=progress,
+        should_stop=should_stop,
+        forecast=forecast_from_msg(req.forecast) if req.HasField("forecast") else Forecast(),
+    )
+    summary = json.dumps(result.summary())
+    return "result", (traj.SerializeToString(), result.ok, result.reason, summary)
 
 
 # --- the service -----------------------------------------------------------------------------------

@@ -290,7 +290,7 @@ def verify_plan(
     x: np.ndarray,
     u: np.ndarray,
     goal: np.ndarray,
-    integrator_dt: float = 0.1,  # RK4 at 0.05 s changes no report by more than 4e-8 m (README)
+    integrator_dt: float = 0.1,  # RK4 at 0.05 s changes no report by more than 4e-8 m (docs/planner.md)
     sample_dt: float = 0.1,
     max_dynamics_error_m: float = 0.1,
     goal_tolerance_m: float = 0.05,
@@ -312,25 +312,62 @@ def verify_plan(
     _, open_loop = reintegrate(params, t, x, u, integrator_dt, from_nodes=False, forecast=forecast)
     drift = float(np.hypot(open_loop[0, node_idx] - x[0], open_loop[1, node_idx] - x[1]).max())
 
-    # 2. bounds on the plan: speeds, yaw rate, thruster force discs
+    # 2. bounds on the plan (speeds, yaw rate, thruster force discs) and jumps between states
+    bounds_ok = _check_bounds(params, t, x, u, violations)
+    _check_jumps(params, t, x, violations)
+
+    # 3. end state: at rest at the goal
+    final_pos_err = float(np.hypot(x[0, -1] - goal[0], x[1, -1] - goal[1]))
+    final_hdg_err = float(np.degrees(abs(wrap_angle(x[2, -1] - goal[2]))))
+    if final_pos_err > goal_tolerance_m or final_hdg_err > 0.5:
+        violations.append(Violation("goal", "plan does not end at the goal", final_pos_err, float(t[-1])))
+
+    # 4. hull sweep along the re-integrated motion against the true land polygons
+    min_clear, nearest_id = _check_hull_sweep(params, harbour, times, fine, sample_dt, violations)
+
+    fmag = np.hypot(u[FX], u[FY])
+    safe = not any(v.kind in ("collision", "dynamics", "bound", "goal", "jump") for v in violations)
+    return VerificationReport(
+        safe=safe,
+        min_clearance_m=float(min_clear),
+        nearest_polygon_id=nearest_id,
+        max_dynamics_error_m=max_dev,
+        open_loop_drift_m=drift,
+        bounds_ok=bounds_ok,
+        max_speed_mps=float(np.hypot(x[3], x[4]).max()),
+        max_yaw_rate_dps=float(np.degrees(np.abs(x[5])).max()),
+        max_thruster_force_n=float(fmag.max()) if fmag.size else 0.0,
+        final_position_error_m=final_pos_err,
+        final_heading_error_deg=final_hdg_err,
+        integrator_dt_s=float(integrator_dt),
+        sample_dt_s=float(sample_dt),
+        max_allowed_dynamics_error_m=max_dynamics_error_m,
+        violations=violations,
+    )
+
+
+def _check_bounds(params: VesselParams, t, x, u, violations: list[Violation]) -> bool:
+    """Speeds, yaw rate and thruster force discs within the vessel's limits (BOUND_TOL)."""
     speed = np.abs(x[3:5])
-    yaw = np.degrees(np.abs(x[5]))
     limits = [
         ("surge speed", speed[0], params.max_surge_mps, t),
         ("sway speed", speed[1], params.max_sway_mps, t),
-        ("yaw rate [deg/s]", yaw, params.max_yaw_rate_dps, t),
+        ("yaw rate [deg/s]", np.degrees(np.abs(x[5])), params.max_yaw_rate_dps, t),
     ]
     fmag = np.hypot(u[FX], u[FY])
     for i, thr in enumerate(params.thrusters):
         limits.append((f"thruster {thr.name} force [N]", fmag[i], thr.max_thrust_n, t[:-1]))
-    bounds_ok = True
+    ok = True
     for name, values, limit, tt in limits:
         k = int(np.argmax(values))
         if values[k] > limit * (1 + BOUND_TOL) + 1e-9:
-            bounds_ok = False
+            ok = False
             violations.append(Violation("bound", f"{name} exceeds {limit:g}", float(values[k]), float(tt[k])))
+    return ok
 
-    # 2b. consistency: no jump between consecutive states larger than the speed limit allows
+
+def _check_jumps(params: VesselParams, t, x, violations: list[Violation]) -> None:
+    """Consistency: no jump between consecutive states larger than the speed limit allows."""
     step = np.hypot(np.diff(x[0]), np.diff(x[1]))
     allowed = np.hypot(params.max_surge_mps, params.max_sway_mps) * np.diff(t) * (1 + BOUND_TOL) + 1e-6
     if np.any(step > allowed):
@@ -345,19 +382,15 @@ def verify_plan(
             )
         )
 
-    # 3. end state: at rest at the goal
-    final_pos_err = float(np.hypot(x[0, -1] - goal[0], x[1, -1] - goal[1]))
-    final_hdg_err = float(np.degrees(abs(wrap_angle(x[2, -1] - goal[2]))))
-    if final_pos_err > goal_tolerance_m or final_hdg_err > 0.5:
-        violations.append(Violation("goal", "plan does not end at the goal", final_pos_err, float(t[-1])))
 
-    # 4. hull sweep along the re-integrated motion against the true land polygons
+def _check_hull_sweep(params, harbour, times, fine, sample_dt, violations: list[Violation]):
+    """(minimum hull clearance, nearest polygon id) of the re-integrated motion sampled every
+    `sample_dt` against the true land polygons; a collision per polygon the hull touches."""
     stride = max(int(round(sample_dt / (times[1] - times[0]))), 1) if len(times) > 1 else 1
     samples = fine[:, ::stride]
     sample_t = times[::stride]
     clear, ids = hull_clearance(params, harbour, samples, exact_near_minimum_only=True)
     k = int(np.argmin(clear))
-    min_clear, nearest_id = float(clear[k]), ids[k]
     for kind_id in sorted({ids[j] for j in np.flatnonzero(clear <= 0.0)}):
         j = int(np.flatnonzero((clear <= 0.0) & (np.array(ids) == kind_id))[0])
         poly = next(p for p in harbour.polygons if p.id == kind_id)
@@ -366,22 +399,4 @@ def verify_plan(
                 "collision", f"hull intersects polygon {poly.id} ({poly.kind})", 0.0, float(sample_t[j])
             )
         )
-
-    safe = not any(v.kind in ("collision", "dynamics", "bound", "goal", "jump") for v in violations)
-    return VerificationReport(
-        safe=safe,
-        min_clearance_m=float(min_clear),
-        nearest_polygon_id=nearest_id,
-        max_dynamics_error_m=max_dev,
-        open_loop_drift_m=drift,
-        bounds_ok=bounds_ok,
-        max_speed_mps=float(np.hypot(x[3], x[4]).max()),
-        max_yaw_rate_dps=float(yaw.max()),
-        max_thruster_force_n=float(fmag.max()) if fmag.size else 0.0,
-        final_position_error_m=final_pos_err,
-        final_heading_error_deg=final_hdg_err,
-        integrator_dt_s=float(integrator_dt),
-        sample_dt_s=float(sample_dt),
-        max_allowed_dynamics_error_m=max_dynamics_error_m,
-        violations=violations,
-    )
+    return float(clear[k]), ids[k]

@@ -11,7 +11,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-from importlib import metadata
 from pathlib import Path
 
 import sim
@@ -35,6 +34,8 @@ LIBRARIES = (
 @functools.cache
 def library_versions() -> dict[str, str]:
     """{distribution: version} for LIBRARIES ("not installed" for a missing one)."""
+    from importlib import metadata
+
     out = {}
     for name in LIBRARIES:
         try:

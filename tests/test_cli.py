@@ -36,12 +36,12 @@ def test_usage_error_exits_2(run_cli):
 
 
 def test_internal_error_exits_1_without_traceback(run_cli, monkeypatch):
-    import planner_service.cli as pcli
+    import planner_service.maps as maps  # the CLI imports it inside the command
 
     def boom(*a, **k):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(pcli, "load_map", boom)
+    monkeypatch.setattr(maps, "load_map", boom)
     code, _, err = run_cli("map", "info")
     assert code == 1
     assert "internal error: RuntimeError: boom" in err and "Traceback" not in err
