@@ -21,7 +21,7 @@ the first use on a machine costs; every figure after it is with the cache filled
 Usage: .venv/bin/python benchmarks/plan_bench.py [--runs 5] [--configs default,vm,thesis,naive,dense]
        [--sections scenarios,pairs,openwater,wholemap] [--pairs 40] [--pair-configs drift,thesis]
        [--pair-runs 3]
-Prints Markdown tables (for the README) and one JSON line per cell.
+Prints Markdown tables (for benchmarks/RESULTS.md) and one JSON line per cell.
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ Coriolis term the thesis leaves out, nu_r relative to the forecast current, and 
 wind load taken off, so the integrator is left with the gusts and the model errors, not the mean.
 "anemometer" goes beyond the design: the wind load of the measured wind, through a first-order lag
 (ANEMOMETER_LAG_S), replaces the forecast mean, as DP systems with a wind sensor do; it takes the
-gusts off the integrator too (measured: it removes the berth contacts that gusts cause, README).
+gusts off the integrator too (measured: it removes the berth contacts that gusts cause, docs/simulator.md).
 """
 
 from __future__ import annotations
