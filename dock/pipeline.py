@@ -343,3 +343,30 @@ def plan_forecast(msg):
     from sim.environment import Forecast
 
     return forecast_from_msg(msg.forecast) if msg.HasField("forecast") else Forecast()
+
+
+# --- identification manoeuvres ------------------------------------------------------------------
+
+
+def fly_excitation(
+    model: VesselParams,
+    duration_s: float,
+    cfg: SimConfig,
+    *,
+    plant: VesselParams | None = None,
+    dofs=None,
+    navigation=None,
+    name: str = "excitation",
+) -> Flight:
+    """Fly sim.excitation's manoeuvre (surge, sway and yaw steps, or only `dofs`) in open water with
+    the DP believing `model` while the physics integrates `plant` (default: the same vessel), and
+    record what `navigation` (sim.navigation; default every tick, exact) reports."""
+    from sim.excitation import DOFS, excitation_trajectory
+    from sim.loop import simulate
+    from sim.navigation import IDEAL, sample_navigation
+
+    t, x = excitation_trajectory(duration_s, cfg.seed, dofs or DOFS)
+    log = simulate(model, t, x, cfg, plant_params=plant)
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0x6E6176]))  # "nav": its own stream
+    log.nav_ticks, log.nav_state = sample_navigation(log.t, log.state, navigation or IDEAL, rng)
+    return Flight(log, name)

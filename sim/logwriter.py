@@ -143,7 +143,9 @@ def _columns(log: SimLog) -> list[tuple[str, str, dict[str, np.ndarray], np.ndar
     ticks = np.arange(K)
     stamps = log.start_time_ns + np.round(log.t * 1e9).astype(np.int64)
     sec, nsec = (stamps // 10**9).astype(np.int64), (stamps % 10**9).astype(np.int64)
-    x = log.state
+    x, nav = log.state, ticks
+    if log.nav_ticks is not None:  # the navigation sensor's own rate and noise (sim.navigation)
+        x, nav = log.nav_state, log.nav_ticks
     pose = {
         "pose.position.x": x[0],
         "pose.position.y": x[1],
@@ -152,8 +154,8 @@ def _columns(log: SimLog) -> list[tuple[str, str, dict[str, np.ndarray], np.ndar
     }
     twist = {"twist.linear.x": x[3], "twist.linear.y": x[4], "twist.angular.z": x[5]}
     out = [
-        ("/navigation/pose", "geometry_msgs/msg/PoseStamped", pose, ticks),
-        ("/navigation/twist_body", "geometry_msgs/msg/TwistStamped", twist, ticks),
+        ("/navigation/pose", "geometry_msgs/msg/PoseStamped", pose, nav),
+        ("/navigation/twist_body", "geometry_msgs/msg/TwistStamped", twist, nav),
     ]
     for name, arr in (("pose", log.ref_pose), ("velocity", log.ref_vel), ("acceleration", log.ref_acc)):
         out.append(

@@ -87,8 +87,20 @@ class SimLog:
     contacts: list[ContactEvent] = field(default_factory=list)
     min_clearance_m: float | None = None  # hull to land at the log ticks; None without a map
     replans: list[ReplanRecord] = field(default_factory=list)
+    # what the navigation sensor reported (sim.navigation): at these ticks, these states; None = the
+    # true state at every tick
+    nav_ticks: np.ndarray | None = None
+    nav_state: np.ndarray | None = None
     # fields that are not one row per log tick
-    NOT_SAMPLED = ("goal", "start_time_ns", "contacts", "min_clearance_m", "replans")
+    NOT_SAMPLED = (
+        "goal",
+        "start_time_ns",
+        "contacts",
+        "min_clearance_m",
+        "replans",
+        "nav_ticks",
+        "nav_state",
+    )
 
     def summary(self, max_rpm: np.ndarray) -> dict:
         dt = np.diff(self.t)
@@ -148,14 +160,23 @@ class ClosedLoop:
         cfg: SimConfig = SimConfig(),
         observer=None,
         land: LandContact | None = None,
+        plant_params: VesselParams | None = None,
     ):
         cfg.validate()
         self.params, self.cfg, self.observer, self.land = params, cfg, observer, land
+        # the vessel the physics integrates; `params` is the one the controller and allocation believe
+        plant_params = plant_params or params
+        if plant_params.n_thrusters != params.n_thrusters:
+            raise InputError(
+                f"simulation: the plant vessel has {plant_params.n_thrusters} thrusters, the controller's {params.n_thrusters}"
+            )
         self.m = m = params.n_thrusters
         self.dt = 1.0 / cfg.control_hz
         self.substeps = int(round(cfg.physics_hz / cfg.control_hz))
-        self.plant = FastFunction(build_plant(params, self.dt, self.substeps))
-        self.plant_step = FastFunction(build_plant(params, self.dt / self.substeps, 1)) if land else None
+        self.plant = FastFunction(build_plant(plant_params, self.dt, self.substeps))
+        self.plant_step = (
+            FastFunction(build_plant(plant_params, self.dt / self.substeps, 1)) if land else None
+        )
         self.contact = ContactRecorder()
         # a lower bound on the hull's clearance now: the contact checks skip ticks while it exceeds the reach
         self.safe_distance = 0.0
@@ -276,13 +297,15 @@ def simulate(
     progress=None,
     observer=None,
     land: LandContact | None = None,
+    plant_params: VesselParams | None = None,
 ) -> SimLog:
     """Fly a planned trajectory (times (N+1,), states (6, N+1)) in closed loop; return the log.
 
     `progress(fraction)` is called now and then; `observer(t, state, ref_pose, tau)` at every log
-    tick (live displays use it); `land` adds contact with the land (sim.contact).
+    tick (live displays use it); `land` adds contact with the land (sim.contact); `plant_params`:
+    the vessel the physics integrates when it is not the one the controller believes (`params`).
     """
     t_plan = np.asarray(t_plan, dtype=float)
-    loop = ClosedLoop(params, t_plan - t_plan[0], x_plan, cfg, observer, land)
+    loop = ClosedLoop(params, t_plan - t_plan[0], x_plan, cfg, observer, land, plant_params)
     loop.run_until(float(t_plan[-1] - t_plan[0]) + cfg.extra_time_s, progress)
     return loop.log()

@@ -109,6 +109,16 @@ class Damping:
 
 
 @dataclass(frozen=True)
+class RigidBody:
+    """The rigid-body part of M (M = M_RB + M_A): mass [kg] and yaw inertia about the origin [kg m^2].
+    Identification fits the added mass and holds these (scaling the whole of M with the thrust is
+    not identifiable from motion and forces alone)."""
+
+    mass_kg: float
+    yaw_inertia_kgm2: float
+
+
+@dataclass(frozen=True)
 class VesselParams:
     """Typed, immutable vessel parameters, loaded from a vessel TOML file."""
 
@@ -126,13 +136,25 @@ class VesselParams:
     drive_efficiency: float
     thrusters: tuple[Thruster, ...]
     source: str = ""
+    rigid_body: RigidBody | None = None  # the part of M that is not added mass (identification holds it)
+    sha256: str = field(default="", compare=False)  # of the vessel file's bytes ("" when built in code)
     M: np.ndarray = field(init=False, repr=False, compare=False)
     M_inv: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        M = self.inertia.matrix()
+        i = self.inertia
+        if _is_symbolic(i.m11) or _is_symbolic(i.m22) or _is_symbolic(i.m33):
+            # identification: M's entries are symbols; the closed-form inverse of its structure
+            det = i.m22 * i.m33 - i.m23 * i.m32
+            M = ca.blockcat([[i.m11, 0, 0], [0, i.m22, i.m23], [0, i.m32, i.m33]])
+            M_inv = ca.blockcat(
+                [[1 / i.m11, 0, 0], [0, i.m33 / det, -i.m23 / det], [0, -i.m32 / det, i.m22 / det]]
+            )
+        else:
+            M = i.matrix()
+            M_inv = np.linalg.inv(M)
         object.__setattr__(self, "M", M)
-        object.__setattr__(self, "M_inv", np.linalg.inv(M))
+        object.__setattr__(self, "M_inv", M_inv)
 
     @property
     def n_thrusters(self) -> int:
@@ -152,16 +174,24 @@ def default_vessel_path() -> Path:
 
 
 def load_vessel(path: str | Path | None = None) -> VesselParams:
-    """Load a vessel TOML file (default: the bundled milliAmpere) into `VesselParams`."""
+    """Load a vessel TOML file (default: the bundled milliAmpere) into `VesselParams`; missing or
+    unphysical values are InputError naming the key."""
+    import hashlib
+
     path = Path(path) if path is not None else default_vessel_path()
     raw = read_toml(path, "vessel file")
 
     def section(name: str, keys) -> dict[str, float]:
         table = raw.get(name, {})
+        if not isinstance(table, dict):
+            raise InputError(f"{path}: [{name}] must be a table")
         missing = [k for k in keys if k not in table]
         if missing:
             raise InputError(f"{path}: [{name}] lacks {', '.join(missing)}")
-        values = {k: float(table[k]) for k in keys}
+        try:
+            values = {k: float(table[k]) for k in keys}
+        except (TypeError, ValueError):
+            raise InputError(f"{path}: [{name}] values must be numbers") from None
         bad = [k for k, v in values.items() if not np.isfinite(v)]
         if bad:
             raise InputError(f"{path}: [{name}] {', '.join(bad)} must be finite")
@@ -174,11 +204,14 @@ def load_vessel(path: str | Path | None = None) -> VesselParams:
     for k, t in enumerate(raw.get("thrusters", [])):
         try:
             thrusters.append(Thruster(**{key: (v if key == "name" else float(v)) for key, v in t.items()}))
-        except TypeError as exc:
+        except (TypeError, ValueError) as exc:
             raise InputError(f"{path}: thruster {k}: {exc}") from None
     if not thrusters:
         raise InputError(f"{path}: no [[thrusters]] defined")
-    return VesselParams(
+    rigid = None
+    if "rigid_body" in raw:
+        rigid = RigidBody(**section("rigid_body", ("mass_kg", "yaw_inertia_kgm2")))
+    params = VesselParams(
         name=str(vessel.get("name", path.stem)),
         length_m=float(vessel.get("length_m", 5.0)),
         beam_m=float(vessel.get("beam_m", 2.8)),
@@ -187,9 +220,94 @@ def load_vessel(path: str | Path | None = None) -> VesselParams:
         damping=Damping(**section("damping", _DAMPING_KEYS)),
         thrusters=tuple(thrusters),
         source=str(path),
+        rigid_body=rigid,
+        sha256=hashlib.sha256(path.read_bytes()).hexdigest(),
         **limits,
         **electrical,
     )
+    problem = unphysical(params)
+    if problem:
+        raise InputError(f"{path}: {problem}")
+    return params
+
+
+def vessel_toml(params: VesselParams, extra: str = "") -> str:
+    """The complete vessel file of `params` (the format of sim/data/milliampere.toml), with `extra`
+    TOML (e.g. identification's [provenance] and [stderr]) appended."""
+
+    def table(name: str, values: dict) -> str:
+        return f"[{name}]\n" + "".join(f"{k} = {_toml_value(v)}\n" for k, v in values.items()) + "\n"
+
+    out = table(
+        "vessel",
+        {
+            "name": params.name,
+            "length_m": params.length_m,
+            "beam_m": params.beam_m,
+            "hull_chamfer_m": params.hull_chamfer_m,
+        },
+    )
+    out += table("inertia", {k: getattr(params.inertia, k) for k in _INERTIA_KEYS})
+    if params.rigid_body is not None:
+        out += table("rigid_body", {f.name: getattr(params.rigid_body, f.name) for f in fields(RigidBody)})
+    out += table("damping", {k: getattr(params.damping, k) for k in _DAMPING_KEYS})
+    out += table(
+        "limits", {k: getattr(params, k) for k in ("max_surge_mps", "max_sway_mps", "max_yaw_rate_dps")}
+    )
+    out += table(
+        "electrical",
+        {k: getattr(params, k) for k in ("nominal_voltage_v", "internal_resistance_ohm", "drive_efficiency")},
+    )
+    for t in params.thrusters:
+        out += table("[thrusters]", {f.name: getattr(t, f.name) for f in fields(Thruster)})
+    return out + extra
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(float(v))
+
+
+# the damping terms of a DOF's own velocity: dissipative means <= 0 (the coupling terms may have either sign)
+DISSIPATIVE_TERMS = ("X_u", "X_absu_u", "X_uuu", "Y_v", "Y_absv_v", "Y_vvv", "N_r", "N_absr_r", "N_rrr")
+
+
+def unphysical(params: VesselParams) -> str:
+    """Why the parameters cannot describe a real vessel ("[section] key: reason"), or ""."""
+    d, i = params.damping, params.inertia
+    for key in DISSIPATIVE_TERMS:
+        if getattr(d, key) > 0:
+            return f"[damping] {key} = {getattr(d, key):g}: must be <= 0 (dissipative)"
+    sym = 0.5 * (params.M + params.M.T)
+    if min(i.m11, i.m22, i.m33) <= 0 or np.linalg.eigvalsh(sym).min() <= 0:
+        return "[inertia] m11, m22, m23, m32, m33: M must be positive definite"
+    for key in (
+        "length_m",
+        "beam_m",
+        "max_surge_mps",
+        "max_sway_mps",
+        "max_yaw_rate_dps",
+        "nominal_voltage_v",
+    ):
+        if getattr(params, key) <= 0:
+            return f"{key} = {getattr(params, key):g}: must be > 0"
+    if not 0 < params.drive_efficiency <= 1 or params.internal_resistance_ohm < 0:
+        return "[electrical] drive_efficiency must be in (0, 1], internal_resistance_ohm >= 0"
+    positive = ("max_thrust_n", "max_rpm", "max_rpm_rate", "max_azimuth_rate_dps", "rpm_time_constant_s",
+                "azimuth_time_constant_s", "k_forward", "k_reverse")  # fmt: skip
+    for t in params.thrusters:
+        for key in positive:
+            if getattr(t, key) <= 0:
+                return f"[[thrusters]] {t.name}: {key} = {getattr(t, key):g}: must be > 0"
+        if t.k_power < 0:
+            return f"[[thrusters]] {t.name}: k_power must be >= 0"
+    rb = params.rigid_body
+    if rb is not None and not (0 < rb.mass_kg <= min(i.m11, i.m22) and 0 < rb.yaw_inertia_kgm2 <= i.m33):
+        return "[rigid_body] mass_kg and yaw_inertia_kgm2 must be > 0 and at most m11, m22 and m33"
+    return ""
 
 
 # --- backend-neutral helpers -------------------------------------------------------------------

@@ -1,0 +1,317 @@
+"""Replay sea-trial logs against a vessel model (dock replay): from the measured state at the start
+of each window, integrate the model over the horizon driven by the log's inputs, and compare with
+what the ferry did, beside constant velocity (nu held from the window's start) and, optionally, a
+second vessel file.
+
+Inputs: `commanded` = the DP's control action (tau_x, tau_y, tau_n; zero-order hold); `thrusters` =
+the logged propeller speeds and azimuths through the vessel file's thruster model (T = k n|n| along
+the azimuth). The model is sim.vessel's (the one definition of the equations), integrated with RK4
+at DT_S, every window at once (a column each).
+
+Errors per DOF: each window's RMSE over the measurement samples inside it, then the median and the
+90th percentile over windows: u, v [m/s], r [deg/s], north, east [m], heading [deg].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from sim.errors import InputError
+from sim.vessel import VesselParams, dynamics, tau_from_forces, wrap_angle
+
+INPUTS = ("commanded", "thrusters")
+DOF_KEYS = ("u", "v", "r", "north", "east", "heading")
+DT_S = 0.05  # RK4 step of the replay
+MAX_NAV_GAP_S = 1.5  # a window with a longer gap in the pose or twist is skipped
+MAX_INPUT_GAP_S = 0.5  # ... or in its input
+
+
+@dataclass
+class TrialLog:
+    """The signals a replay or an identification reads from one log, times in s from the log's start."""
+
+    path: Path
+    sha256: str
+    t0_ns: int
+    t_nav: np.ndarray  # (K,) the twist's stamps
+    state: np.ndarray  # (6, K) pose (interpolated to the twist's stamps) and twist
+    inputs: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    # input name -> (t (J,), values): commanded (3, J) tau; thrusters (2m, J) rpm then azimuth [rad]
+    missing: dict[str, str] = field(default_factory=dict)  # input name -> what the log lacks
+
+    def require(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        if name in self.inputs:
+            return self.inputs[name]
+        other = [k for k in self.inputs]
+        hint = f"; --input {other[0]} would work" if other else "; neither input is in the log"
+        raise InputError(f"{self.path}: --input {name} needs {self.missing[name]}{hint}")
+
+
+def load_trial(path: Path, topic_map=None) -> TrialLog:
+    """Read a log (any format analytics reads) into memory (an in-memory DuckDB) and fetch the
+    pose, twist, control action and thruster signals by the topic map (analytics.topicmap)."""
+    from analytics.ingest import connect, ingest
+    from analytics.topicmap import database_fetch, fetch_series, load_topic_map, thruster_indices
+
+    tmap = topic_map or load_topic_map()
+    con = connect(":memory:")
+    try:
+        run = ingest(con, path)
+        fetch = database_fetch(con, run.run_id)
+        series, why = {}, {}
+        for key in ("north", "east", "heading", "u", "v", "r", "tau_x", "tau_y", "tau_n"):
+            series[key], why[key] = fetch_series(fetch, tmap.signals[key])
+        thr = thruster_indices(tmap, set(run.topic_counts))
+        for i in thr:
+            for key in ("speed", "azimuth"):
+                name = f"{key}_{i}"
+                series[name], why[name] = fetch_series(fetch, tmap.thruster_signals[key].for_thruster(i))
+    finally:
+        con.close()
+    lacking = [f"{k} ({why[k]})" for k in ("north", "east", "heading", "u", "v", "r") if series[k] is None]
+    if lacking:
+        raise InputError(f"{path}: the replay needs the pose and the body twist: no {'; no '.join(lacking)}")
+    return _trial(path, run.sha256, series, why, thr)
+
+
+def _trial(path, sha256, series, why, thr) -> TrialLog:
+    t0 = int(min(series[k].t_ns[0] for k in ("north", "u")))
+    sec = lambda s: (s.t_ns - t0) * 1e-9  # noqa: E731
+    tw = sec(series["u"])
+    state = np.vstack(
+        [
+            np.interp(tw, sec(series["north"]), series["north"].values),
+            np.interp(tw, sec(series["east"]), series["east"].values),
+            np.interp(tw, sec(series["heading"]), np.unwrap(series["heading"].values)),
+            series["u"].values,
+            np.interp(tw, sec(series["v"]), series["v"].values),
+            np.interp(tw, sec(series["r"]), series["r"].values),
+        ]
+    )
+    trial = TrialLog(Path(path), sha256, t0, tw, state)
+    tau_keys = ("tau_x", "tau_y", "tau_n")
+    if all(series[k] is not None for k in tau_keys):
+        tt = sec(series["tau_x"])
+        vals = np.vstack([np.interp(tt, sec(series[k]), series[k].values) for k in tau_keys])
+        trial.inputs["commanded"] = (tt, vals)
+    else:
+        trial.missing["commanded"] = "the control action: " + "; ".join(
+            why[k] for k in tau_keys if series[k] is None
+        )
+    names = [f"{k}_{i}" for k in ("speed", "azimuth") for i in thr]
+    if thr and all(series[n] is not None for n in names):
+        tt = sec(series[f"speed_{thr[0]}"])
+        vals = np.vstack([np.interp(tt, sec(series[n]), series[n].values) for n in names])
+        trial.inputs["thrusters"] = (tt, vals)
+    else:
+        trial.missing["thrusters"] = "the thruster speeds and azimuths: " + (
+            "; ".join(why[n] for n in names if series[n] is None)
+            if thr
+            else "no /actuators/actuator_<i> topics"
+        )
+    return trial
+
+
+# --- windows and the model's prediction ------------------------------------------------------------
+
+
+@dataclass
+class Windows:
+    """Windows of one log: each starts at a measurement sample and runs `horizon_s`."""
+
+    start: np.ndarray  # (W,) indices into the log's t_nav
+    skipped: int
+    horizon_s: float
+
+
+def make_windows(trial: TrialLog, input_name: str, horizon_s: float, step_s: float) -> Windows:
+    """A window every `step_s` s; one with a gap in the navigation or the input is skipped."""
+    t_in, _ = trial.require(input_name)
+    t = trial.t_nav
+    first, last = max(t[0], t_in[0]), min(t[-1], t_in[-1]) - horizon_s
+    starts, skipped = [], 0
+    for t_s in np.arange(first, last + 1e-9, step_s):
+        k = int(np.searchsorted(t, t_s))
+        if k >= len(t) or t[k] > t_s + MAX_NAV_GAP_S:
+            skipped += 1
+            continue
+        t_end = t[k] + horizon_s
+        if _gap(t, t[k], t_end) > MAX_NAV_GAP_S or _gap(t_in, t[k], t_end) > MAX_INPUT_GAP_S:
+            skipped += 1
+            continue
+        starts.append(k)
+    return Windows(np.array(starts, dtype=int), skipped, horizon_s)
+
+
+def _gap(times: np.ndarray, t0: float, t1: float) -> float:
+    """The longest stretch of [t0, t1] without a sample; the last sample at or before t0 counts
+    as its start (a held value is only as fresh as that sample)."""
+    before = times[times <= t0]
+    inside = times[(times > t0) & (times <= t1)]
+    edges = np.r_[before[-1] if len(before) else t0, inside, t1]
+    return float(np.max(np.diff(edges)))
+
+
+def input_forces(params: VesselParams, trial: TrialLog, input_name: str, times: np.ndarray) -> np.ndarray:
+    """tau (3, ...) at `times` (any shape): the input held from its last sample (zero-order hold)."""
+    t_in, vals = trial.require(input_name)
+    k = np.clip(np.searchsorted(t_in, times, side="right") - 1, 0, len(t_in) - 1)
+    held = vals[:, k]
+    if input_name == "commanded":
+        return held
+    m = params.n_thrusters
+    if held.shape[0] != 2 * m:
+        raise InputError(
+            f"{trial.path}: the log has {held.shape[0] // 2} thrusters, vessel {params.name} has {m}: "
+            "use a vessel file with the log's thrusters, or --input commanded"
+        )
+    forces = _thruster_forces(params, held[:m], held[m:])
+    return np.stack(tau_from_forces(params, forces))
+
+
+def _thruster_forces(params: VesselParams, rpm, azimuth) -> list:
+    from sim.physics import thruster_forces
+
+    return thruster_forces(params, rpm, azimuth)
+
+
+def predict(
+    params: VesselParams, trial: TrialLog, windows: Windows, input_name: str, thrust_gain: float = 1.0
+):
+    """(grid times (J,), states (6, W, J)): every window integrated from its measured start state."""
+    W = len(windows.start)
+    steps = int(round(windows.horizon_s / DT_S))
+    grid = np.arange(steps + 1) * DT_S
+    t0 = trial.t_nav[windows.start]
+    tau = thrust_gain * input_forces(params, trial, input_name, t0[None, :] + grid[:-1, None])  # (3, J, W)
+    x = trial.state[:, windows.start].copy()
+    out = np.empty((6, W, steps + 1))
+    out[:, :, 0] = x
+    f = lambda xx, tt: dynamics(params, xx, tt)  # noqa: E731
+    for j in range(steps):
+        u = tau[:, j]
+        k1 = f(x, u)
+        k2 = f(x + 0.5 * DT_S * k1, u)
+        k3 = f(x + 0.5 * DT_S * k2, u)
+        k4 = f(x + DT_S * k3, u)
+        x = x + (DT_S / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[:, :, j + 1] = x
+    return grid, out
+
+
+def constant_velocity(trial: TrialLog, windows: Windows):
+    """The reference: nu held from the window's start, the pose following it kinematically."""
+    steps = int(round(windows.horizon_s / DT_S))
+    grid = np.arange(steps + 1) * DT_S
+    x0 = trial.state[:, windows.start]
+    u, v, r = x0[3][:, None], x0[4][:, None], x0[5][:, None]
+    psi = x0[2][:, None] + r * grid
+    safe = np.where(np.abs(r) > 1e-9, r, 1.0)
+    # exact integral of R(psi) nu with psi linear in time
+    s_int = np.where(np.abs(r) > 1e-9, (np.sin(psi) - np.sin(x0[2][:, None])) / safe, np.cos(psi) * grid)
+    c_int = np.where(np.abs(r) > 1e-9, -(np.cos(psi) - np.cos(x0[2][:, None])) / safe, np.sin(psi) * grid)
+    out = np.empty((6, len(windows.start), steps + 1))
+    out[0] = x0[0][:, None] + u * s_int - v * c_int
+    out[1] = x0[1][:, None] + u * c_int + v * s_int
+    out[2] = psi
+    out[3], out[4], out[5] = (np.broadcast_to(q, psi.shape) for q in (u, v, r))
+    return grid, out
+
+
+def window_errors(trial: TrialLog, windows: Windows, grid: np.ndarray, pred: np.ndarray) -> np.ndarray:
+    """(6, W): each window's RMSE per DOF over the measurement samples inside it, in the report's
+    units (u, v m/s; r deg/s; north, east m; heading deg)."""
+    W = len(windows.start)
+    out = np.empty((6, W))
+    t = trial.t_nav
+    for w, k in enumerate(windows.start):
+        inside = np.flatnonzero((t > t[k]) & (t <= t[k] + windows.horizon_s + 1e-9))
+        tt = t[inside] - t[k]
+        for d in range(6):
+            p = np.interp(tt, grid, pred[d, w])
+            e = trial.state[d, inside] - p
+            if d == 2:
+                e = wrap_angle(e)
+            out[d, w] = np.sqrt(np.mean(e * e)) if len(e) else np.nan
+    out[[2, 5]] = np.degrees(out[[2, 5]])
+    return out[[3, 4, 5, 0, 1, 2]]  # u, v, r, north, east, heading
+
+
+def error_summary(errors: np.ndarray) -> dict:
+    """{dof: {"median": x, "p90": y}} over windows (the `--json` shape of DESIGN §9)."""
+    out = {}
+    for d, key in enumerate(DOF_KEYS):
+        e = errors[d][np.isfinite(errors[d])]
+        out[key] = {
+            "median": float(np.median(e)) if len(e) else None,
+            "p90": float(np.percentile(e, 90)) if len(e) else None,
+        }
+    return out
+
+
+@dataclass
+class ReplayResult:
+    windows: int
+    skipped: int
+    horizon_s: float
+    errors: dict  # "model", "constant_velocity", optionally "compare": error_summary shapes
+    per_window: dict  # the same keys: (6, W) arrays
+    series: list  # per log: (trial, windows, {"model": (grid, pred), ...}) for figures and views
+
+    def to_json(self) -> dict:
+        return {
+            "windows": self.windows,
+            "skipped": self.skipped,
+            "horizon_s": self.horizon_s,
+            "errors": self.errors,
+        }
+
+
+def replay(
+    logs: list[Path],
+    params: VesselParams,
+    input_name: str = "commanded",
+    horizon_s: float = 10.0,
+    step_s: float = 5.0,
+    compare: VesselParams | None = None,
+    topic_map=None,
+    trials: list[TrialLog] | None = None,
+) -> ReplayResult:
+    """Replay every log's windows with `params` (and `compare`) beside constant velocity."""
+    check_replay_options(input_name, horizon_s, step_s)
+    trials = trials or [load_trial(p, topic_map) for p in logs]
+    models = {"model": params, "constant_velocity": None} | ({"compare": compare} if compare else {})
+    per = {k: [] for k in models}
+    series, n, skipped = [], 0, 0
+    for trial in trials:
+        win = make_windows(trial, input_name, horizon_s, step_s)
+        skipped += win.skipped
+        if not len(win.start):
+            continue
+        n += len(win.start)
+        preds = {}
+        for key, vessel in models.items():
+            preds[key] = predict(vessel, trial, win, input_name) if vessel else constant_velocity(trial, win)
+            per[key].append(window_errors(trial, win, *preds[key]))
+        series.append((trial, win, preds))
+    if n == 0:
+        raise InputError(
+            f"no replay window of {horizon_s:g} s fits in {', '.join(str(t.path) for t in trials)} "
+            f"({skipped} skipped for gaps in the navigation or the input)"
+        )
+    stacked = {k: np.hstack(v) for k, v in per.items()}
+    return ReplayResult(
+        n, skipped, horizon_s, {k: error_summary(v) for k, v in stacked.items()}, stacked, series
+    )
+
+
+def check_replay_options(input_name: str, horizon_s: float, step_s: float) -> None:
+    if input_name not in INPUTS:
+        raise InputError(f"--input {input_name!r}: must be one of {', '.join(INPUTS)}")
+    if not (np.isfinite(horizon_s) and 1.0 <= horizon_s <= 120.0):
+        raise InputError(f"--horizon {horizon_s:g}: must be in [1, 120] s")
+    if not (np.isfinite(step_s) and 0.5 <= step_s <= 600.0):
+        raise InputError(f"--step {step_s:g}: must be in [0.5, 600] s")
