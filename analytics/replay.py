@@ -104,7 +104,9 @@ def _trial(path, sha256, series, why, thr) -> TrialLog:
     names = [f"{k}_{i}" for k in ("speed", "azimuth") for i in thr]
     if thr and all(series[n] is not None for n in names):
         tt = sec(series[f"speed_{thr[0]}"])
-        vals = np.vstack([np.interp(tt, sec(series[n]), series[n].values) for n in names])
+        # azimuths unwrapped before any interpolation (a thruster turning through 180 deg)
+        unwrap = lambda n: np.unwrap(series[n].values) if n.startswith("azimuth") else series[n].values  # noqa: E731
+        vals = np.vstack([np.interp(tt, sec(series[n]), unwrap(n)) for n in names])
         trial.inputs["thrusters"] = (tt, vals)
     else:
         trial.missing["thrusters"] = "the thruster speeds and azimuths: " + (
@@ -156,12 +158,14 @@ def _gap(times: np.ndarray, t0: float, t1: float) -> float:
 
 
 def input_forces(params: VesselParams, trial: TrialLog, input_name: str, times: np.ndarray) -> np.ndarray:
-    """tau (3, ...) at `times` (any shape): the input held from its last sample (zero-order hold)."""
+    """tau (3, ...) at `times` (any shape). The control action is held from its last sample (the
+    DP holds it; zero-order hold); propeller speeds and azimuths are measured states of the
+    thrusters, interpolated linearly between their samples."""
     t_in, vals = trial.require(input_name)
-    k = np.clip(np.searchsorted(t_in, times, side="right") - 1, 0, len(t_in) - 1)
-    held = vals[:, k]
     if input_name == "commanded":
-        return held
+        k = np.clip(np.searchsorted(t_in, times, side="right") - 1, 0, len(t_in) - 1)
+        return vals[:, k]
+    held = np.stack([np.interp(times, t_in, row) for row in vals])
     m = params.n_thrusters
     if held.shape[0] != 2 * m:
         raise InputError(
@@ -186,17 +190,20 @@ def predict(
     steps = int(round(windows.horizon_s / DT_S))
     grid = np.arange(steps + 1) * DT_S
     t0 = trial.t_nav[windows.start]
-    tau = thrust_gain * input_forces(params, trial, input_name, t0[None, :] + grid[:-1, None])  # (3, J, W)
+    # the input at RK4's stage times: the step's start, its middle and its end (a measured
+    # propeller speed changes within a step; the held control action does not)
+    stage = [thrust_gain * input_forces(params, trial, input_name, t0[None, :] + tt[:, None]) for tt in
+             (grid[:-1], grid[:-1] + 0.5 * DT_S, grid[1:])]  # fmt: skip
     x = trial.state[:, windows.start].copy()
     out = np.empty((6, W, steps + 1))
     out[:, :, 0] = x
     f = lambda xx, tt: dynamics(params, xx, tt)  # noqa: E731
     for j in range(steps):
-        u = tau[:, j]
-        k1 = f(x, u)
-        k2 = f(x + 0.5 * DT_S * k1, u)
-        k3 = f(x + 0.5 * DT_S * k2, u)
-        k4 = f(x + DT_S * k3, u)
+        a, b, c = stage[0][:, j], stage[1][:, j], stage[2][:, j]
+        k1 = f(x, a)
+        k2 = f(x + 0.5 * DT_S * k1, b)
+        k3 = f(x + 0.5 * DT_S * k2, b)
+        k4 = f(x + DT_S * k3, c)
         x = x + (DT_S / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
         out[:, :, j + 1] = x
     return grid, out

@@ -16,6 +16,7 @@ import typer
 
 import sim
 from analytics.cli import analyze, compare, export_command, log_app, view
+from analytics.sysid_cli import identify_command, replay_command
 from dock.simulate import simulate_command
 from dock.study import study_command
 from dock.sweep import sweep_command
@@ -114,6 +115,16 @@ app.command(
     "export",
     short_help="A plan or a log's track as TUM, CSV or a Foxglove MCAP.  e.g. dock export s1.traj.json -o s1.tum",
 )(export_command)
+
+
+app.command(
+    "replay",
+    short_help="Replay logs against the vessel model, per-DOF errors.  e.g. dock replay trial.mcap --json",
+)(replay_command)
+app.command(
+    "identify",
+    short_help="Fit the vessel model to sea-trial logs.  e.g. dock identify trial.mcap -o vessel.toml",
+)(identify_command)
 
 
 @app.command("version", short_help="Versions of the tool and its key libraries.  e.g. dock version")

@@ -1,0 +1,153 @@
+"""`dock replay` and `dock identify`: the vessel model held against sea-trial logs, and fitted to them."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+
+from sim.errors import InputError, output_path
+
+
+def _vessel(path: Path | None, option: str = "--vessel"):
+    from sim.vessel import load_vessel
+
+    if path is not None and not path.is_file():
+        raise InputError(f"{option} {path}: no such file")
+    return load_vessel(path)
+
+
+def _check_logs(logs: list[Path], option: str = "LOG") -> None:
+    for p in logs:
+        if not p.exists():
+            raise InputError(f"{option} {p}: no such file or directory")
+
+
+def _dumps(obj) -> str:
+    return json.dumps(obj, allow_nan=False, indent=2)
+
+
+def replay_command(
+    logs: list[Path] = typer.Argument(..., help="Sea-trial logs (any format analyze reads)."),
+    vessel: Path = typer.Option(None, "--vessel", help="Vessel TOML (default: the bundled milliAmpere)."),
+    compare: Path = typer.Option(None, "--compare", help="A second vessel file, replayed beside it."),
+    input_name: str = typer.Option(
+        "commanded", "--input", help="commanded (the DP's control action) or thrusters (rpm and azimuth)."
+    ),
+    horizon: float = typer.Option(10.0, "--horizon", help="Prediction horizon of each window [s]."),
+    step: float = typer.Option(5.0, "--step", help="A window starts every this many seconds."),
+    topic_map: Path = typer.Option(None, "--topic-map", help="Topic-map TOML (as for analyze)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+    plots: Path = typer.Option(None, "--plots", help="Write predicted-vs-measured figures into this folder."),
+    rrd: Path = typer.Option(None, "--rrd", help="Write the same as a Rerun .rrd file."),
+) -> None:
+    """Replay logs against the vessel model: from the measured state at each window's start, integrate
+    the model over the horizon driven by the log's inputs; per DOF the median and p90 of the windows'
+    RMSE, beside constant velocity (and --compare).
+
+    Example: dock replay trial.mcap --vessel identified.toml --compare sim/data/milliampere.toml --json
+    """
+    from rich.console import Console
+
+    from analytics.replay import check_replay_options, replay
+    from analytics.replay_report import error_table, record_rerun, write_figures
+    from analytics.topicmap import load_topic_map
+
+    check_replay_options(input_name, horizon, step)
+    plots = output_path(plots, "--plots", "folder") if plots is not None else None
+    rrd = output_path(rrd, "--rrd") if rrd is not None else None
+    _check_logs(logs)
+    params = _vessel(vessel)
+    other = _vessel(compare, "--compare") if compare is not None else None
+    result = replay(
+        logs, params, input_name, horizon, step, compare=other, topic_map=load_topic_map(topic_map)
+    )
+    figures = write_figures(result, plots) if plots else []
+    if rrd:
+        record_rerun(result, rrd)
+    if as_json:
+        typer.echo(_dumps(result.to_json()))
+        return
+    out = Console(width=160)
+    title = f"replay of {len(logs)} log(s): {result.windows} windows of {horizon:g} s ({result.skipped} skipped), --input {input_name}"
+    out.print(error_table(result.errors, title))
+    for f in figures:
+        out.print(f"figure: {f}")
+
+
+def identify_command(
+    logs: list[Path] = typer.Argument(..., help="Training logs."),
+    output: Path = typer.Option(..., "-o", "--output", help="The identified vessel TOML to write."),
+    vessel: Path = typer.Option(
+        None, "--vessel", help="Base vessel TOML (default: the bundled milliAmpere)."
+    ),
+    fit: str = typer.Option(
+        "damping,thrust,added_mass", "--fit", help="Groups (damping, thrust, added_mass) or parameter names."
+    ),
+    input_name: str = typer.Option(
+        "commanded", "--input", help="commanded or thrusters (as for dock replay)."
+    ),
+    validate: list[Path] = typer.Option(
+        [], "--validate", help="Logs held out of the fit, replayed after it."
+    ),
+    horizon: float = typer.Option(10.0, "--horizon", help="Length of the fit's windows [s]."),
+    topic_map: Path = typer.Option(None, "--topic-map", help="Topic-map TOML (as for analyze)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Fit the vessel model to sea-trial logs by simulation error over windows (multiple shooting,
+    CasADi + IPOPT) and write a complete vessel file with provenance and standard errors.
+
+    Example: dock identify trial1.mcap trial2.mcap -o identified.toml --input thrusters --validate trial3.mcap
+    """
+    from rich.console import Console
+
+    from analytics.identify import FitFailed, identified_toml, identify, parse_fit
+    from analytics.replay import check_replay_options, load_trial
+    from analytics.topicmap import load_topic_map
+
+    check_replay_options(input_name, horizon, horizon)
+    names = parse_fit(fit)
+    out_path = output_path(output, "-o")
+    _check_logs([*logs, *validate])
+    base = _vessel(vessel)
+    tmap = load_topic_map(topic_map)
+    train = [load_trial(p, tmap) for p in logs]
+    held_out = [load_trial(p, tmap) for p in validate]
+    try:
+        result = identify(base, train, names, input_name, horizon, held_out)
+    except FitFailed as exc:
+        typer.echo(f"dock identify: {exc}; nothing written to {output}", err=True)
+        raise typer.Exit(3) from None
+    options = {"fit": list(names), "input": input_name, "horizon_s": horizon, "base_sha256": base.sha256}
+    _write_atomic(out_path, identified_toml(result, options))
+    if as_json:
+        payload = {"output": str(output), "parameters": result.parameters, "errors": result.errors}
+        typer.echo(_dumps(payload | {"warnings": result.warnings, "windows": result.windows}))
+        return
+    _print_identification(Console(width=160), result, output)
+    for w in result.warnings:
+        typer.echo(f"warning: {w}", err=True)
+
+
+def _print_identification(out, result, output: Path) -> None:
+    from rich.table import Table
+
+    from analytics.replay_report import error_table
+
+    t = Table(title=f"identified {result.vessel.name}: {result.windows} windows, IPOPT {result.fit.status}")
+    for col in ("parameter (factor x base)", "value", "stderr", "fitted"):
+        t.add_column(col, justify="right" if col != "parameter (factor x base)" else "left")
+    for name, e in result.parameters.items():
+        err = "–" if e["stderr"] is None else f"{e['stderr']:.3g}"
+        t.add_row(name, f"{e['value']:.4g}", err, "yes" if e["fitted"] else "held (not excited)")
+    out.print(t)
+    for role, errors in result.errors.items():
+        out.print(error_table(errors, f"replay error on the {role} logs"))
+    out.print(f"written: {output}")
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
