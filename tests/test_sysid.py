@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from analytics.identify import apply_factors, identify, parse_fit, with_thrust_gain
