@@ -33,6 +33,7 @@ class Flight:
     messages: int = 0
     problems: list[str] = field(default_factory=list)  # why the plan should not have flown (--allow-unsafe)
     report: dict = field(default_factory=dict)  # the MPC's re-plans
+    warnings: list[str] = field(default_factory=list)  # e.g. planned for another vessel file
 
 
 @dataclass
@@ -50,9 +51,12 @@ class PlannedScenario:
 # --- planning ----------------------------------------------------------------------------------
 
 
-def plan_scenario(scenario_path: Path, method: str = "ocp", forecast=None, progress=None) -> PlannedScenario:
+def plan_scenario(
+    scenario_path: Path, method: str = "ocp", forecast=None, progress=None, vessel: VesselParams | None = None
+) -> PlannedScenario:
     """Load a scenario (start and goal checked in water) and plan it with `method` for `forecast`
-    (calm by default), with the scenario's time limit and docking flag."""
+    (calm by default), with the scenario's time limit and docking flag, for `vessel` (default: the
+    bundled milliAmpere)."""
     from planner_service.messages import plan_trajectory
     from planner_service.planner import PlanOptions
     from planner_service.scenarios import load_checked
@@ -61,7 +65,7 @@ def plan_scenario(scenario_path: Path, method: str = "ocp", forecast=None, progr
     sc, harbour, clearance = load_checked(scenario_path)
     options = PlanOptions(method=method, max_time_s=sc.max_time_s, docking=sc.docking)
     traj, result = plan_trajectory(
-        load_vessel(),
+        vessel or load_vessel(),
         harbour,
         sc.start,
         sc.goal,
@@ -123,16 +127,25 @@ class CheckedPlan:
     harbour: object  # the land of the contact checks
     forecast: object  # the weather it was planned for (the feed-forward's)
     problems: list[str]  # why it should not fly (non-empty only with allow_unsafe)
+    params: VesselParams | None = None  # the vessel it flies with (the controller's, and the plant's)
+    warnings: list[str] = field(default_factory=list)  # e.g. planned for another vessel file
 
 
 def check_trajectory_file(
-    trajectory: Path, map_file: Path | None = None, force_map: bool = False, allow_unsafe: bool = False
+    trajectory: Path,
+    map_file: Path | None = None,
+    force_map: bool = False,
+    allow_unsafe: bool = False,
+    vessel: VesselParams | None = None,
+    strict_vessel: bool = False,
 ) -> CheckedPlan:
-    """Read and re-verify a trajectory file, trusting nothing in it; a plan that fails is refused
-    (InputError) unless `allow_unsafe`, as is one planned for other thrusters."""
+    """Read and re-verify a trajectory file, trusting nothing in it, against `vessel` (default: the
+    bundled milliAmpere); a plan that fails is refused (InputError) unless `allow_unsafe`, as is one
+    planned for other thrusters. A plan made with another vessel file gets a warning naming both
+    hashes (`strict_vessel`: refused)."""
     from planner_service.trajectory import read_trajectory
 
-    params = load_vessel()
+    params = vessel or load_vessel()
     traj = read_trajectory(trajectory)
     msg = traj.message
     harbour = resolve_map(msg, map_file, force_map, trajectory)
@@ -150,7 +163,24 @@ def check_trajectory_file(
             f"{trajectory}: planned for thrusters {planned}, the vessel has "
             f"{[t.name for t in params.thrusters]}"
         )
-    return CheckedPlan(Path(trajectory), traj, harbour, forecast, problems)
+    warnings = vessel_mismatch(
+        trajectory, msg.vessel_sha256 or msg.vessel.config_sha256, params, strict_vessel
+    )
+    return CheckedPlan(Path(trajectory), traj, harbour, forecast, problems, params, warnings)
+
+
+def vessel_mismatch(what, planned_sha256: str, params: VesselParams, strict: bool) -> list[str]:
+    """[a warning] when `what` was made with another vessel file than `params` (InputError when
+    `strict`); [] when they agree or the plan does not say."""
+    if not planned_sha256 or planned_sha256 == params.sha256:
+        return []
+    text = (
+        f"{what} was planned for vessel file sha256 {planned_sha256[:12]}, flown with {params.source or params.name} "
+        f"(sha256 {params.sha256[:12]})"
+    )
+    if strict:
+        raise InputError(f"{text}: refused (--strict-vessel)")
+    return [text]
 
 
 def fly_checked(
@@ -171,7 +201,7 @@ def fly_checked(
     cfg = dataclasses.replace(cfg, forecast=plan.forecast)
     options = options_from_msg(msg.provenance.request.options) if replan_every is not None else None
     log = fly(
-        load_vessel(),
+        plan.params or load_vessel(),
         plan.harbour,
         traj.t,
         traj.x,
@@ -196,9 +226,15 @@ def fly_checked(
             "contact_map_sha256": plan.harbour.sha256 if plan.harbour else "",
             "replan_every_s": str(replan_every or ""),
             "unsafe_flown": json.dumps(plan.problems),
+            **vessel_record(plan.params or load_vessel()),
         },
     )
-    return Flight(log, plan.path.name, problems=plan.problems), record
+    return Flight(log, plan.path.name, problems=plan.problems, warnings=plan.warnings), record
+
+
+def vessel_record(params: VesselParams) -> dict:
+    """The vessel's part of a log's provenance: its file and that file's SHA-256."""
+    return {"vessel_name": params.name, "vessel_file": params.source, "vessel_sha256": params.sha256}
 
 
 def fly_trajectory_file(
@@ -211,18 +247,22 @@ def fly_trajectory_file(
     replan_every: float | None = None,
     progress: Progress | None = None,
     observer=None,
+    vessel: VesselParams | None = None,
+    strict_vessel: bool = False,
 ) -> tuple[Flight, dict]:
     """Read, re-verify and fly a trajectory file; returns the flight and its provenance record."""
-    plan = check_trajectory_file(trajectory, map_file, force_map, allow_unsafe)
+    plan = check_trajectory_file(trajectory, map_file, force_map, allow_unsafe, vessel, strict_vessel)
     return fly_checked(plan, cfg, replan_every=replan_every, progress=progress, observer=observer)
 
 
-def fly_mpc(scenario_path: Path, cfg: SimConfig, progress: Progress | None = None) -> tuple[Flight, dict]:
+def fly_mpc(
+    scenario_path: Path, cfg: SimConfig, progress: Progress | None = None, vessel: VesselParams | None = None
+) -> tuple[Flight, dict]:
     """Dock a scenario with the docking MPC (it plans as it goes); the flight and its provenance."""
     from dock.closed_loop import run_mpc
     from planner_service.scenarios import load_checked
 
-    params = load_vessel()
+    params = vessel or load_vessel()
     sc, harbour, _ = load_checked(scenario_path)
     land = land_contact(params, harbour, np.array([sc.start[:2], sc.goal[:2]]))  # the MPC's region is 60 m
     log, report = run_mpc(
@@ -241,6 +281,7 @@ def fly_mpc(scenario_path: Path, cfg: SimConfig, progress: Progress | None = Non
             "frame": harbour.frame,
             "mpc_replans": str(report["replans"]),
             "mpc_statuses": ",".join(report["statuses"]),
+            **vessel_record(params),
         },
     )
     return Flight(log, f"{sc.name} (MPC)", report=report), record
@@ -363,10 +404,21 @@ def fly_excitation(
     record what `navigation` (sim.navigation; default every tick, exact) reports."""
     from sim.excitation import DOFS, excitation_trajectory
     from sim.loop import simulate
-    from sim.navigation import IDEAL, sample_navigation
 
     t, x = excitation_trajectory(duration_s, cfg.seed, dofs or DOFS)
-    log = simulate(model, t, x, cfg, plant_params=plant)
-    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0x6E6176]))  # "nav": its own stream
-    log.nav_ticks, log.nav_state = sample_navigation(log.t, log.state, navigation or IDEAL, rng)
-    return Flight(log, name)
+    flight = Flight(simulate(model, t, x, cfg, plant_params=plant), name)
+    if navigation is not None:
+        measure_navigation(flight, navigation, cfg.seed)
+    return flight
+
+
+def measure_navigation(flight: Flight, sensor, seed: int) -> None:
+    """What the log's navigation topics report (sim.navigation): every tick, or a sensor's rate and
+    noise (the noise from its own stream of the seed)."""
+    from sim.navigation import IDEAL, sample_navigation
+
+    if sensor != IDEAL:
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 0x6E6176]))  # "nav"
+        flight.log.nav_ticks, flight.log.nav_state = sample_navigation(
+            flight.log.t, flight.log.state, sensor, rng
+        )

@@ -58,6 +58,17 @@ def simulate_command(
         "--replan-every",
         help="Re-solve the OCP from the measured state every SECONDS (>= the plan's step).",
     ),
+    vessel: Path = typer.Option(
+        None, "--vessel", help="Vessel TOML flown (default: the bundled milliAmpere)."
+    ),
+    strict_vessel: bool = typer.Option(
+        False, "--strict-vessel", help="Refuse a plan made for another vessel file (default: a warning)."
+    ),
+    navigation: str = typer.Option(
+        "ideal",
+        "--navigation",
+        help="What the log's pose and twist report: ideal (every tick) or milliampere (3.7 Hz, noise).",
+    ),
 ) -> None:
     """Simulate the closed loop (publisher, DP with feed-forward, NSCA, thrusters, wind) on a plan.
 
@@ -67,18 +78,22 @@ def simulate_command(
       dock simulate s2.traj.json -o s2.mcap --rrd s2.rrd
       dock simulate s3-wind.traj.json -o s3.mcap --wind 6@315 --replan-every 10 --json
       dock simulate --method mpc --scenario scenarios/s1.toml -o s1-mpc.mcap
+      dock simulate s2.traj.json -o s2.mcap --vessel identified.toml --navigation milliampere
 
     The hull is checked against the map's land at every physics step near land; a touch is a
     contact (fender spring-damper reaction, logged on /sim/contact, counted in the summary).
     """
     from analytics.pipeline import record_views
     from analytics.views import LiveView
-    from dock.pipeline import fly_mpc, fly_trajectory_file, write_log
+    from dock.pipeline import fly_mpc, fly_trajectory_file, measure_navigation, write_log
     from sim.electrical import ElectricalConfig
     from sim.environment import CurrentConfig, WindConfig, parse_current, parse_wind
     from sim.loop import SimConfig
+    from sim.navigation import parse_navigation
+    from sim.vessel import load_vessel
 
     check_options(method, trajectory, scenario, log_format, extra_time, seed, replan_every)
+    sensor = parse_navigation(navigation)
     output = output_path(output, "-o")
     rrd = output_path(rrd, "--rrd") if rrd else None
     cfg = SimConfig(
@@ -90,13 +105,12 @@ def simulate_command(
         feedforward=feedforward,
     )
     cfg.validate()
+    params = load_vessel(vessel)
     with progress_bar() as progress:
         if method == "mpc":
-            flight, record = fly_mpc(scenario, cfg, progress)
+            flight, record = fly_mpc(scenario, cfg, progress, vessel=params)
         else:
-            from sim.vessel import load_vessel
-
-            live = LiveView(load_vessel(), trajectory.name) if spawn else None
+            live = LiveView(params, trajectory.name) if spawn else None
             flight, record = fly_trajectory_file(
                 trajectory,
                 cfg,
@@ -106,11 +120,16 @@ def simulate_command(
                 replan_every=replan_every,
                 progress=progress,
                 observer=live,
+                vessel=params,
+                strict_vessel=strict_vessel,
             )
+        measure_navigation(flight, sensor, seed)
         mode = "mpc" if method == "mpc" else f"{record['method']}-tp"
         write_log(flight, output, record, mode, log_format)
     for p in flight.problems:
         typer.echo(f"dock simulate: warning: flying an unsafe plan: {p}", err=True)
+    for w in flight.warnings:
+        typer.echo(f"dock simulate: warning: {w}", err=True)
     if rrd or spawn:
         record_views(output, rrd=rrd, spawn=spawn)
     print_flight(flight, as_json)

@@ -160,12 +160,12 @@ def parse_only(text: str | None) -> list[Run]:
     return list(dict.fromkeys(chosen))
 
 
-def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0) -> dict:
+def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0, vessel_file: str | None = None) -> dict:
     """Plan (or MPC) and simulate one run with contact checks; write its trajectory file and MCAP log.
-    In a worker process."""
+    In a worker process; `vessel_file` (default: the bundled vessel) is planned for and flown."""
     import numpy as np
 
-    from dock.pipeline import Flight, fly, fly_mpc, log_record, plan_scenario, write_log
+    from dock.pipeline import Flight, fly, fly_mpc, log_record, plan_scenario, vessel_record, write_log
     from planner_service import SCENARIOS_DIR
     from planner_service.trajectory import write_trajectory
     from sim.environment import Forecast, WindConfig, parse_forecast, parse_wind
@@ -173,6 +173,7 @@ def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0) -> dict:
     from sim.vessel import load_vessel
 
     out = Path(out_dir)
+    params = load_vessel(vessel_file)
     scenario_path = SCENARIOS_DIR / f"{run.scenario}.toml"
     forecast = parse_forecast(run.wind, None) if run.forecast else Forecast()
     cfg = SimConfig(
@@ -184,17 +185,17 @@ def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0) -> dict:
     )
     info = {"run": run.__dict__, "log": str(out / f"{run.key}.mcap")}
     if run.method == "mpc":
-        flight, record = fly_mpc(scenario_path, cfg)
+        flight, record = fly_mpc(scenario_path, cfg, vessel=params)
         info["plan"] = {"replans": flight.report["replans"], "statuses": flight.report["statuses"]}
     else:
-        planned = plan_scenario(scenario_path, run.method, forecast)
+        planned = plan_scenario(scenario_path, run.method, forecast, vessel=params)
         result = planned.result
         if not result.ok:
             return {**info, "error": f"plan failed: {result.reason}"}
         write_trajectory(planned.trajectory, out / f"{run.key}.traj.json")
         info.update(plan=result.summary(), trajectory=str(out / f"{run.key}.traj.json"))
         log = fly(
-            load_vessel(),
+            params,
             planned.harbour,
             result.t,
             result.x,
@@ -213,15 +214,18 @@ def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0) -> dict:
                 "frame": planned.harbour.frame,
                 "map_sha256": planned.harbour.sha256,
                 "scenario_sha256": planned.trajectory.provenance.scenario_sha256,
+                **vessel_record(params),
             },
         )
     record.update(tool="dock study", replan_every_s=str(run.replan_s or ""))
     write_log(flight, Path(info["log"]), record, mode=run.method)
-    info["sim"] = flight.log.summary(np.array([t.max_rpm for t in load_vessel().thrusters]))
+    info["sim"] = flight.log.summary(np.array([t.max_rpm for t in params.thrusters]))
     return info
 
 
-def run_study(out_dir: Path, runs: list[Run], jobs: int, progress=None) -> list[dict]:
+def run_study(
+    out_dir: Path, runs: list[Run], jobs: int, progress=None, vessel_file: str | None = None
+) -> list[dict]:
     """Fly every run (in parallel), then ingest and analyse the logs; returns one record per run."""
     from analytics.pipeline import AnalyzeOptions, analyze_log
     from planner_service import DEFAULT_MAP
@@ -230,7 +234,7 @@ def run_study(out_dir: Path, runs: list[Run], jobs: int, progress=None) -> list[
     out_dir.mkdir(parents=True, exist_ok=True)
     flown: dict[str, dict] = {}
     with ProcessPoolExecutor(max_workers=max(jobs, 1), mp_context=mp.get_context("spawn")) as pool:
-        futures = {pool.submit(fly, r, str(out_dir)): r for r in runs}
+        futures = {pool.submit(fly, r, str(out_dir), vessel_file=vessel_file): r for r in runs}
         for fut in as_completed(futures):
             r = futures[fut]
             flown[r.key] = fut.result()
@@ -634,6 +638,9 @@ def study_command(
     jobs: int = typer.Option(2, "--jobs", help="Runs flown in parallel."),
     only: str = typer.Option(None, "--only", help="A part of the matrix, e.g. s1:ocp,s1:trf or s3:ocp:wind."),
     as_json: bool = typer.Option(False, "--json", help='Print {"runs": [...]} as one JSON object.'),
+    vessel: Path = typer.Option(
+        None, "--vessel", help="Vessel TOML planned for and flown (default: bundled)."
+    ),
 ) -> None:
     """Run the thesis's simulation study (S1 OCP-TP/TRF/A-PP/MPC, S2 OCP-TP/A-PP, S3 OCP-TP/A-PP and
     OCP-TP in wind), the same with the full feed-forward, and the wind block (S1, S3 in 6 and 10 m/s).
@@ -652,6 +659,10 @@ def study_command(
     if not 1 <= jobs <= 32:
         raise InputError(f"--jobs {jobs}: must be in 1..32")
     runs = parse_only(only)
+    if vessel is not None:
+        from sim.vessel import load_vessel
+
+        load_vessel(vessel)  # exit 2 naming the file and key before any run
     console = Console(stderr=True)
     with Progress(
         TextColumn("{task.description}"),
@@ -662,7 +673,11 @@ def study_command(
     ) as bar:
         task = bar.add_task(f"study: {len(runs)} runs", total=len(runs))
         records = run_study(
-            out, runs, jobs, progress=lambda r: bar.update(task, advance=1, description=f"flown {r.key}")
+            out,
+            runs,
+            jobs,
+            progress=lambda r: bar.update(task, advance=1, description=f"flown {r.key}"),
+            vessel_file=str(vessel) if vessel else None,
         )
     report = write_report(out, records)
     if as_json:

@@ -59,6 +59,7 @@ class SweepGrid:
     seeds: int = 1
     feedforward: str = "full"
     forecast_aware: bool = False  # plan each condition for its own mean wind and current
+    vessel_toml: str = ""  # the vessel file planned for and flown ("" = the bundled vessel)
 
     def validate(self) -> None:
         from planner_service import SCENARIOS_DIR
@@ -110,7 +111,7 @@ class SweepGrid:
         for sc in self.scenarios:
             for m in self.methods:
                 for cond in dict.fromkeys(self.conditions()):  # calm directions collapse
-                    plan = PlanKey(sc, m, cond if self.forecast_aware else Condition())
+                    plan = PlanKey(sc, m, cond if self.forecast_aware else Condition(), self.vessel_toml)
                     out += [Task(plan, cond, seed, self.feedforward) for seed in range(self.seeds)]
         return list(dict.fromkeys(out))
 
@@ -146,10 +147,20 @@ class PlanKey:
     scenario: str
     method: str
     forecast: Condition = Condition()
+    vessel_toml: str = ""  # "" = the bundled vessel (and the keys of sweeps made before vessels)
 
     @property
     def key(self) -> str:
-        return _digest({"scenario": self.scenario, "method": self.method, "forecast": asdict(self.forecast)})
+        identity = {"scenario": self.scenario, "method": self.method, "forecast": asdict(self.forecast)}
+        if self.vessel_toml:
+            identity["vessel_sha256"] = sha256_bytes(self.vessel_toml.encode())
+        return _digest(identity)
+
+    def vessel(self):
+        """The vessel of this plan (None: the bundled one)."""
+        from sim.vessel import parse_vessel
+
+        return parse_vessel(self.vessel_toml, "--vessel") if self.vessel_toml else None
 
     @property
     def file_name(self) -> str:
@@ -197,6 +208,17 @@ def _digest(doc: dict) -> str:
 # --- the work of one task (runs in a Dask worker) ------------------------------------------------
 
 
+def _vessel_text(path: Path | None) -> str:
+    """The vessel file's text, checked (exit 2 naming the key), to travel with the tasks."""
+    if path is None:
+        return ""
+    from sim.errors import read_text
+    from sim.vessel import load_vessel
+
+    load_vessel(path)
+    return read_text(path, "vessel file")
+
+
 def make_plan(plan: PlanKey, plans_dir: str) -> str:
     """Plan once and write the trajectory file (reused when it is already there); returns its path,
     or "" for the MPC (which plans as it goes). Raises when the plan is not safe to fly."""
@@ -212,7 +234,9 @@ def make_plan(plan: PlanKey, plans_dir: str) -> str:
         return str(path)
     f = plan.forecast
     forecast = parse_forecast(f.wind if f.wind_mps else None, f.current if f.current_mps else None)
-    planned = plan_scenario(SCENARIOS_DIR / f"{plan.scenario}.toml", plan.method, forecast)
+    planned = plan_scenario(
+        SCENARIOS_DIR / f"{plan.scenario}.toml", plan.method, forecast, vessel=plan.vessel()
+    )
     if not planned.result.ok:
         raise RuntimeError(f"plan {plan.scenario}/{plan.method} failed: {planned.result.reason}")
     write_trajectory(planned.trajectory, path)
@@ -286,19 +310,21 @@ def _fly(task: Task, plan_path: str):
 
     cfg = sim_config(task)
     if task.plan.method == "mpc":
-        flight, record = fly_mpc(SCENARIOS_DIR / f"{task.plan.scenario}.toml", cfg)
+        flight, record = fly_mpc(SCENARIOS_DIR / f"{task.plan.scenario}.toml", cfg, vessel=task.plan.vessel())
         return flight, record, load_checked(SCENARIOS_DIR / f"{task.plan.scenario}.toml")[1]
-    plan = _checked_plan(plan_path)
+    plan = _checked_plan(plan_path, task.plan.vessel_toml)
     flight, record = fly_checked(plan, cfg)
     return flight, record, plan.harbour
 
 
 @functools.lru_cache(maxsize=64)
-def _checked_plan(plan_path: str):
+def _checked_plan(plan_path: str, vessel_toml: str = ""):
     """A plan read and re-verified once per worker process, then flown by every task that shares it."""
     from dock.pipeline import check_trajectory_file
+    from sim.vessel import parse_vessel
 
-    return check_trajectory_file(Path(plan_path))
+    vessel = parse_vessel(vessel_toml, "--vessel") if vessel_toml else None
+    return check_trajectory_file(Path(plan_path), vessel=vessel, strict_vessel=True)
 
 
 def _write_log(flight, record: dict, task: Task, out_dir: str) -> str:
@@ -336,6 +362,16 @@ COLUMNS = {
 }
 
 
+def grid_spec(grid: SweepGrid) -> dict:
+    """The grid as stored: its vessel by the file's SHA-256 (absent for the bundled vessel, as in
+    sweeps made before vessel files)."""
+    spec = asdict(grid)
+    vessel = spec.pop("vessel_toml")
+    if vessel:
+        spec["vessel_sha256"] = sha256_bytes(vessel.encode())
+    return spec
+
+
 def open_results(out_dir: Path, grid: SweepGrid, resume: bool):
     """DIR/sweep.duckdb with its `sweep_runs` table; a database made for another grid is refused
     unless `resume` (its rows are kept, the new grid's missing tasks added)."""
@@ -347,7 +383,7 @@ def open_results(out_dir: Path, grid: SweepGrid, resume: bool):
     run_sql(
         con, "CREATE TABLE IF NOT EXISTS sweep_meta (grid VARCHAR, grid_sha256 VARCHAR, provenance VARCHAR)"
     )
-    spec = json.dumps(asdict(grid), sort_keys=True)
+    spec = json.dumps(grid_spec(grid), sort_keys=True)
     digest = sha256_bytes(spec.encode())
     have = run_sql(con, "SELECT grid_sha256 FROM sweep_meta")
     if have and digest not in {r[0] for r in have} and not resume:
@@ -357,7 +393,7 @@ def open_results(out_dir: Path, grid: SweepGrid, resume: bool):
             "add this grid's runs to it, or choose another --out"
         )
     if digest not in {r[0] for r in have}:
-        prov = provenance_record("dock sweep", parameters={"grid": asdict(grid)})
+        prov = provenance_record("dock sweep", parameters={"grid": grid_spec(grid)})
         run_sql(con, "INSERT INTO sweep_meta VALUES (?, ?, ?)", [spec, digest, json.dumps(prov)])
     return con
 
@@ -669,6 +705,9 @@ def sweep_command(
         0, "--fail-every", hidden=True, help="Force every K-th task to fail (tests)."
     ),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON summary."),
+    vessel: Path = typer.Option(
+        None, "--vessel", help="Vessel TOML planned for and flown (default: bundled)."
+    ),
 ) -> None:
     """Monte-Carlo robustness campaign on Dask: every condition x seed flown in closed loop, metrics
     in the task, results in DIR/sweep.duckdb, DIR/sweep_runs.parquet and DIR/report.md.
@@ -693,6 +732,7 @@ def sweep_command(
         seeds,
         feedforward,
         forecast_aware,
+        _vessel_text(vessel),
     )
     err = Console(stderr=True)
     with Progress(

@@ -209,6 +209,9 @@ def plan(
     current: str = typer.Option(
         None, "--current", help="Forecast current SPEED@TO_DEG \\[m/s, deg] (<= 1 m/s) the plan is made for."
     ),
+    vessel: Path = typer.Option(
+        None, "--vessel", help="Vessel TOML planned for (default: the bundled milliAmpere)."
+    ),
 ) -> None:
     """Plan an energy-optimal docking trajectory (A* warm start + OCP) and verify it.
 
@@ -217,6 +220,7 @@ def plan(
       dock plan --map maps/trondheim.json --start=-452,-334,48.5 --goal=-420.15,-329.34,-45 -o out.traj.json
       dock plan --server 127.0.0.1:50051 --scenario scenarios/s1.toml -o s1.traj.json
       dock plan --scenario scenarios/s3.toml --wind 6@315 --current 0.2@90 -o s3-wind.traj.json
+      dock plan --scenario s2 --vessel identified.toml -o s2.traj.json
 
     A forecast (--wind, --current) puts the mean wind load and the current into the OCP's dynamics and
     its verification (no gusts); the trajectory file records it, and `dock simulate` feeds it forward.
@@ -228,6 +232,7 @@ def plan(
     from planner_service.planner import PlanOptions
     from planner_service.scenarios import load_scenario, parse_state
     from sim.environment import parse_forecast
+    from sim.vessel import load_vessel
 
     out = Console(stderr=True) if as_json else console
     output = output_path(output, "-o")
@@ -241,6 +246,7 @@ def plan(
     x0 = parse_state(start, "--start") if start is not None else sc.start
     xf = parse_state(goal, "--goal") if goal is not None else sc.goal
     harbour = load_map(map_file or (sc.map_path if sc else DEFAULT_MAP))
+    params = load_vessel(vessel)
     options = PlanOptions(
         method=method,
         time_step_s=time_step,
@@ -266,10 +272,11 @@ def plan(
             plot=plot,
             forecast=forecast,
             timeout=timeout,
+            params=params if vessel is not None else None,
         )
     else:
         summary, ok, reason, notes, traj = plan_to_file(
-            harbour, x0, xf, options, output, out, scenario=sc, plot=plot, forecast=forecast
+            harbour, x0, xf, options, output, out, scenario=sc, plot=plot, forecast=forecast, params=params
         )
     if as_json:
         typer.echo(json.dumps(summary))
@@ -302,7 +309,9 @@ class PlanProgress:
             )
 
 
-def write_plan_outputs(traj, summary: dict, output: Path, harbour, plot: Path | None, title: str) -> dict:
+def write_plan_outputs(
+    traj, summary: dict, output: Path, harbour, plot: Path | None, title: str, params=None
+) -> dict:
     """Write the trajectory file (or, unconverged, a .failed.json beside it) and the optional plot;
     return the summary with the path written. The same for in-process and remote plans."""
     import numpy as np
@@ -334,7 +343,7 @@ def write_plan_outputs(traj, summary: dict, output: Path, harbour, plot: Path | 
         plot_plan(
             plot,
             harbour,
-            load_vessel(),
+            params or load_vessel(),
             np.array(traj.t),
             x,
             astar,
@@ -363,8 +372,10 @@ def plan_to_file(
     scenario=None,
     plot: Path | None = None,
     forecast=None,
+    params=None,
 ):
-    """Plan in-process with live progress on `out` and write the outputs (see `PlanOutcome`)."""
+    """Plan in-process with live progress on `out` and write the outputs (see `PlanOutcome`), for
+    `params` (default: the bundled vessel)."""
     from planner_service.messages import plan_trajectory
     from planner_service.planner import keep_freed_memory
     from sim.vessel import load_vessel
@@ -373,7 +384,7 @@ def plan_to_file(
 
     with out.status("planning: A* warm start ...") as status:
         traj, result = plan_trajectory(
-            load_vessel(),
+            params or load_vessel(),
             harbour,
             x0,
             xf,
@@ -384,7 +395,7 @@ def plan_to_file(
             **({"forecast": forecast} if forecast is not None else {}),
         )
     summary = write_plan_outputs(
-        traj, result.summary(), output, harbour, plot, scenario.name if scenario else "plan"
+        traj, result.summary(), output, harbour, plot, scenario.name if scenario else "plan", params
     )
     return PlanOutcome(summary, result.ok, result.reason, result.notes, traj)
 
@@ -402,8 +413,10 @@ def plan_via_server(
     plot: Path | None = None,
     timeout: float | None = None,
     forecast=None,
+    params=None,
 ):
-    """The same as `plan_to_file`, planned by a `dock serve` at `address` with streamed progress."""
+    """The same as `plan_to_file`, planned by a `dock serve` at `address` with streamed progress;
+    `params` (a vessel loaded from a file) travels inline with the request."""
     from planner_service.client import ServiceError, plan_remote
     from planner_service.messages import plan_request_msg
     from sim.environment import Forecast
@@ -415,6 +428,8 @@ def plan_via_server(
         request.scenario_sha256 = sha256_file(scenario.path)
     if map_file is not None:
         request.map_json = Path(map_file).read_text()  # an explicit map travels with the request
+    if params is not None:
+        request.vessel_toml = Path(params.source).read_text()  # so does an explicit vessel
     with out.status(f"planning on {address}: queued ...") as status:
         progress = PlanProgress(out, status)
 
@@ -454,6 +469,7 @@ def plan_via_server(
         harbour,
         plot,
         scenario.name if scenario else "plan",
+        params,
     )
     return PlanOutcome(
         summary, response.ok, response.reason, list(response.trajectory.solver.notes), response.trajectory
@@ -494,10 +510,15 @@ def serve(
         8, "--queue", help="Requests that may wait for a worker before RESOURCE_EXHAUSTED."
     ),
     grace: float = typer.Option(30.0, help="Seconds in-flight requests may take to finish after SIGTERM."),
+    vessel: list[Path] = typer.Option(
+        [],
+        "--vessel",
+        help="Vessel TOML registered by its [vessel] name (repeatable; the first is the default).",
+    ),
 ) -> None:
     """Serve the planner over gRPC (docking.v1.DockingPlanner, health, reflection).
 
-    Example: dock serve --port 50051 --workers 2
+    Example: dock serve --port 50051 --workers 2 --vessel identified.toml
     """
     import logging
     import os
@@ -522,7 +543,7 @@ def serve(
         if host != "localhost":
             raise InputError(f"--host {host!r}: not an IP address (e.g. 127.0.0.1)") from None
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    running = start_server(host, port, maps or MAPS_DIR, workers, queue_size)
+    running = start_server(host, port, maps or MAPS_DIR, workers, queue_size, vessel)
     print(f"dock serve: listening on {host}:{running.port} with {workers} workers", flush=True)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):

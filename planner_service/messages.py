@@ -71,6 +71,7 @@ def to_trajectory(
         schema_version=SCHEMA_VERSION,
         provenance=new_provenance(harbour, request, request.scenario, scenario_sha256),
         vessel=vessel_msg(params),
+        vessel_sha256=params.sha256,
         frame=pb.Frame(
             name=harbour.frame, origin_lat_deg=harbour.origin[0], origin_lon_deg=harbour.origin[1]
         ),

@@ -66,8 +66,9 @@ class _Pipe:
         self.conn.send(item)
 
 
-def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
-    """Plan jobs until told to stop. Runs in its own process; talks over its own pipe."""
+def _worker_main(index: int, conn, cancel, map_paths: dict[str, str], vessel_paths: dict[str, str]) -> None:
+    """Plan jobs until told to stop. Runs in its own process; talks over its own pipe. The first
+    registered vessel is the default (a request may name another, or bring its own file)."""
     jobs = events = _Pipe(conn)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server decides when workers stop
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -81,7 +82,8 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
     from sim.vessel import load_vessel
 
     keep_freed_memory()  # this process only plans
-    params = load_vessel()
+    vessels = {k: load_vessel(p) for k, p in vessel_paths.items()}
+    params = next(iter(vessels.values()))
     maps = {k: load_map(p) for k, p in map_paths.items()}
     warm_up(params)  # no request pays the first compile, or falls back to the VM under its deadline
     prefault_heap()  # nor the page faults of its first long trip
@@ -97,7 +99,7 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
         events.put((job_id, "accepted", f"worker-{index}"))
         try:
             outcome = _plan_job(
-                params, maps, raw, max_solve, lambda j=job_id: cancel[index] == j, events, job_id
+                (params, vessels), maps, raw, max_solve, lambda j=job_id: cancel[index] == j, events, job_id
             )
             if cancel[index] == job_id:
                 outcome = ("error", (grpc.StatusCode.CANCELLED.name, "cancelled"))
@@ -112,9 +114,9 @@ def _worker_main(index: int, conn, cancel, map_paths: dict[str, str]) -> None:
             events.put((job_id, "crash", traceback.format_exc()))
 
 
-def _plan_job(params, maps, raw: bytes, max_solve, should_stop, events, job_id) -> tuple[str, tuple]:
+def _plan_job(vessels, maps, raw: bytes, max_solve, should_stop, events, job_id) -> tuple[str, tuple]:
     """One request in a worker: parse it, plan it (its progress sent as events), and return the
-    ("result", ...) event."""
+    ("result", ...) event. `vessels` = (the default vessel, the registered ones by name)."""
     from dataclasses import replace
 
     from planner_service.messages import options_from_msg, plan_trajectory
@@ -122,6 +124,7 @@ def _plan_job(params, maps, raw: bytes, max_solve, should_stop, events, job_id) 
     from sim.environment import Forecast
 
     req = pb.PlanRequest.FromString(raw)
+    params = request_vessel(req, *vessels)
     harbour = (
         maps[req.map_id] if req.WhichOneof("map") == "map_id" else parse_map_text(req.map_json, "map_json")
     )
@@ -167,14 +170,33 @@ class Job:
     cancelled_early: bool = False
 
 
+def request_vessel(req: pb.PlanRequest, default, registered: dict):
+    """The vessel a request plans for: its inline file, a registered one by name, or the default."""
+    from sim.vessel import parse_vessel
+
+    which = req.WhichOneof("vessel")
+    if which == "vessel_toml":
+        return parse_vessel(req.vessel_toml, "vessel_toml")
+    if which == "vessel_id":
+        if req.vessel_id not in registered:
+            raise _NotFound(
+                f"vessel_id {req.vessel_id!r} is not registered (known: {', '.join(sorted(registered)) or 'none'})"
+            )
+        return registered[req.vessel_id]
+    return default
+
+
 class PlannerPool:
     """N worker processes, each on its own pipe, a bounded queue of waiting jobs dispatched to idle
     workers, and per-job event routing. The router thread waits on every pipe at once: a worker that
     dies closes its pipe, which the router sees at once (SUPERVISE_S at most for a hung pipe)."""
 
-    def __init__(self, map_paths: dict[str, str], workers: int, queue_size: int, on_health=None):
+    def __init__(
+        self, map_paths: dict[str, str], workers: int, queue_size: int, on_health=None, vessel_paths=None
+    ):
         self.ctx = ctx = mp.get_context("spawn")
         self.map_paths = map_paths
+        self.vessel_paths = vessel_paths or default_vessels()
         self.cancel = ctx.Array("q", [NO_JOB] * workers, lock=False)
         self.lock = threading.Lock()
         self.conns: list = [None] * workers
@@ -197,7 +219,7 @@ class PlannerPool:
         parent, child = self.ctx.Pipe()
         p = self.ctx.Process(
             target=_worker_main,
-            args=(index, child, self.cancel, self.map_paths),
+            args=(index, child, self.cancel, self.map_paths, self.vessel_paths),
             daemon=True,
             name=f"dock-worker-{index}",
         )
@@ -365,13 +387,20 @@ def _check_state(s: pb.State, name: str) -> None:
         raise InputError(f"{name}.heading: {s.heading:g} rad is out of bounds (|heading| <= 4 pi)")
 
 
-class _MapNotFound(InputError):
-    """A request names a map the server does not have (NOT_FOUND, not INVALID_ARGUMENT)."""
+class _NotFound(InputError):
+    """A request names a map or a vessel the server does not have (NOT_FOUND, not INVALID_ARGUMENT)."""
 
 
 class DockingPlannerService(pb_grpc.DockingPlannerServicer):
-    def __init__(self, maps: dict[str, HarbourMap], map_paths: dict[str, str], pool: PlannerPool):
+    def __init__(
+        self,
+        maps: dict[str, HarbourMap],
+        map_paths: dict[str, str],
+        pool: PlannerPool,
+        vessels: dict | None = None,
+    ):
         self.maps, self.map_paths, self.pool = maps, map_paths, pool
+        self.vessels = vessels if vessels is not None else {}
 
     def _validate(self, req: pb.PlanRequest, context) -> HarbourMap:
         """Check a request before it is queued; aborts the RPC with the right code."""
@@ -389,7 +418,7 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
                 raise InputError("map: give map_id or map_json")
             if which == "map_id":
                 if req.map_id not in self.maps:
-                    raise _MapNotFound(
+                    raise _NotFound(
                         f"map_id {req.map_id!r} is not registered "
                         f"(known: {', '.join(sorted(self.maps)) or 'none'})"
                     )
@@ -397,6 +426,7 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
             else:
                 harbour = parse_map_text(req.map_json, "map_json")
             options_from_msg(req.options).validate()
+            request_vessel(req, None, self.vessels)  # NOT_FOUND / INVALID_ARGUMENT before any queueing
             if req.HasField("forecast"):
                 from planner_service.trajectory import forecast_from_msg
 
@@ -404,7 +434,7 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
             for name, s in (("start", req.start), ("goal", req.goal)):
                 check_in_water(harbour, np.array([s.north, s.east, s.heading, s.u, s.v, s.r]), name)
             return harbour
-        except _MapNotFound as exc:
+        except _NotFound as exc:
             code, message = grpc.StatusCode.NOT_FOUND, str(exc)
         except InputError as exc:
             code, message = grpc.StatusCode.INVALID_ARGUMENT, " ".join(str(exc).split())
@@ -525,9 +555,34 @@ class RunningServer:
         self.pool.close()
 
 
-def start_server(host: str, port: int, maps_dir: Path, workers: int, queue_size: int) -> RunningServer:
+def default_vessels() -> dict[str, str]:
+    from sim.vessel import default_vessel_path, load_vessel
+
+    return {load_vessel().name: str(default_vessel_path())}
+
+
+def register_vessels(files: list[Path]) -> dict[str, str]:
+    """Vessel files by their [vessel] name (the first is the default); the bundled vessel without files."""
+    from sim.vessel import load_vessel
+
+    out: dict[str, str] = {}
+    for f in files:
+        params = load_vessel(f)  # InputError naming the file and key
+        if params.name in out:
+            raise InputError(f"--vessel {f}: a vessel named {params.name!r} is registered already")
+        out[params.name] = str(f)
+    return out or default_vessels()
+
+
+def start_server(
+    host: str, port: int, maps_dir: Path, workers: int, queue_size: int, vessel_files: list[Path] = ()
+) -> RunningServer:
+    from sim.vessel import load_vessel
+
     map_paths = discover_maps(maps_dir)
     maps = {k: load_map(p) for k, p in map_paths.items()}
+    vessel_paths = register_vessels(list(vessel_files))
+    vessels = {k: load_vessel(p) for k, p in vessel_paths.items()}
     health_servicer = health.HealthServicer()
 
     def on_health(serving: bool) -> None:
@@ -538,7 +593,9 @@ def start_server(host: str, port: int, maps_dir: Path, workers: int, queue_size:
             health_servicer.set(name, status)
 
     on_health(False)  # until a worker is ready
-    pool = PlannerPool(map_paths, workers, queue_size, on_health)  # workers first: never fork a gRPC process
+    pool = PlannerPool(
+        map_paths, workers, queue_size, on_health, vessel_paths
+    )  # workers first: never fork gRPC
     server = grpc.server(
         futures.ThreadPoolExecutor(max_workers=workers + queue_size + 8, thread_name_prefix="dock-rpc"),
         options=[
@@ -548,7 +605,9 @@ def start_server(host: str, port: int, maps_dir: Path, workers: int, queue_size:
         ],
         maximum_concurrent_rpcs=workers + queue_size + 8,
     )
-    pb_grpc.add_DockingPlannerServicer_to_server(DockingPlannerService(maps, map_paths, pool), server)
+    pb_grpc.add_DockingPlannerServicer_to_server(
+        DockingPlannerService(maps, map_paths, pool, vessels), server
+    )
     health_pb2_grpc.add_HealthServicer_to_server(health_servicer, server)
     reflection.enable_server_reflection((SERVICE, health.SERVICE_NAME, reflection.SERVICE_NAME), server)
     if not pool.wait_ready():

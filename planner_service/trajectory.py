@@ -60,7 +60,7 @@ def forecast_from_msg(msg: pb.Forecast):
 
 
 def vessel_msg(params) -> pb.VesselInfo:
-    digest = sha256_file(params.source) if params.source else ""
+    digest = params.sha256 or (sha256_file(params.source) if params.source else "")
     return pb.VesselInfo(
         name=params.name,
         length_m=params.length_m,

@@ -16,7 +16,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from sim.errors import InputError, read_toml
+from sim.errors import InputError
 
 STATE_NAMES = ("north", "east", "heading", "u", "v", "r")
 # named views of a state x (6,) or (6, K) and an input u = [F1x, F1y, F2x, F2y, ...] (2m,) or (2m, K)
@@ -178,8 +178,24 @@ def load_vessel(path: str | Path | None = None) -> VesselParams:
     unphysical values are InputError naming the key."""
     import hashlib
 
+    from sim.errors import read_text
+
     path = Path(path) if path is not None else default_vessel_path()
-    raw = read_toml(path, "vessel file")
+    text = read_text(path, "vessel file")
+    return parse_vessel(text, str(path), hashlib.sha256(path.read_bytes()).hexdigest())
+
+
+def parse_vessel(text: str, where: str, sha256: str | None = None) -> VesselParams:
+    """A vessel file's text (`where` names it in errors and becomes `source`; `sha256` that of the
+    file's bytes, default the text's), checked as load_vessel's."""
+    import hashlib
+    import tomllib
+
+    try:
+        raw = tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, RecursionError) as exc:
+        raise InputError(f"{where}: not valid TOML ({' '.join(str(exc).split())[:200]})") from None
+    path = where
 
     def section(name: str, keys) -> dict[str, float]:
         table = raw.get(name, {})
@@ -201,6 +217,8 @@ def load_vessel(path: str | Path | None = None) -> VesselParams:
     limits = section("limits", ("max_surge_mps", "max_sway_mps", "max_yaw_rate_dps"))
     electrical = section("electrical", ("nominal_voltage_v", "internal_resistance_ohm", "drive_efficiency"))
     thrusters = []
+    if not isinstance(vessel, dict) or not isinstance(raw.get("thrusters", []), list):
+        raise InputError(f"{path}: [vessel] must be a table and [[thrusters]] an array of tables")
     for k, t in enumerate(raw.get("thrusters", [])):
         try:
             thrusters.append(Thruster(**{key: (v if key == "name" else float(v)) for key, v in t.items()}))
@@ -212,16 +230,16 @@ def load_vessel(path: str | Path | None = None) -> VesselParams:
     if "rigid_body" in raw:
         rigid = RigidBody(**section("rigid_body", ("mass_kg", "yaw_inertia_kgm2")))
     params = VesselParams(
-        name=str(vessel.get("name", path.stem)),
+        name=str(vessel.get("name", Path(where).stem)),
         length_m=float(vessel.get("length_m", 5.0)),
         beam_m=float(vessel.get("beam_m", 2.8)),
         hull_chamfer_m=float(vessel.get("hull_chamfer_m", 0.7)),
         inertia=Inertia(**section("inertia", _INERTIA_KEYS)),
         damping=Damping(**section("damping", _DAMPING_KEYS)),
         thrusters=tuple(thrusters),
-        source=str(path),
+        source=where,
         rigid_body=rigid,
-        sha256=hashlib.sha256(path.read_bytes()).hexdigest(),
+        sha256=sha256 or hashlib.sha256(text.encode()).hexdigest(),
         **limits,
         **electrical,
     )
