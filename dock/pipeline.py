@@ -422,3 +422,51 @@ def measure_navigation(flight: Flight, sensor, seed: int) -> None:
         flight.log.nav_ticks, flight.log.nav_state = sample_navigation(
             flight.log.t, flight.log.state, sensor, rng
         )
+
+
+# --- a plan held against a second vessel -------------------------------------------------------
+
+
+def check_on_vessel(trajectory: Path, other_file: Path, cfg: SimConfig | None = None) -> dict:
+    """How much a plan relies on its vessel model: the plan re-verified on `other_file`'s vessel
+    (its inputs integrated there: hull clearance, dynamics error) and flown closed loop with the
+    project's DP and allocation (which believe the plan's vessel) on that vessel as the plant,
+    beside the same flight on the plan's own vessel: hull clearance, final error, peak thrust demand."""
+    from planner_service.trajectory import state_array
+    from planner_service.verify import verify_plan
+    from sim.loop import simulate
+
+    other = load_vessel(other_file)
+    plan = check_trajectory_file(trajectory, allow_unsafe=True)
+    own = plan.params
+    if other.n_thrusters != own.n_thrusters:
+        raise InputError(
+            f"--check-vessel {other_file}: {other.n_thrusters} thrusters, the plan's vessel {own.n_thrusters}"
+        )
+    traj, msg = plan.trajectory, plan.trajectory.message
+    cfg = dataclasses.replace(cfg or SimConfig(), forecast=plan.forecast)
+    goal = state_array(msg.goal) if msg.HasField("goal") else traj.x[:, -1]
+    land = land_contact(own, plan.harbour, traj.x[:2].T)
+    out = {"vessel_file": str(other_file), "vessel_sha256": other.sha256, "plan_vessel_sha256": own.sha256}
+    for key, plant in (("plan_vessel", own), ("check_vessel", other)):
+        report = verify_plan(
+            plant, plan.harbour, traj.t - traj.t[0], traj.x, traj.u, goal, forecast=plan.forecast
+        )
+        log = simulate(own, traj.t, traj.x, cfg, land=land, plant_params=plant)
+        out[key] = {
+            "verification_min_clearance_m": report.min_clearance_m,
+            "verification_open_loop_drift_m": report.open_loop_drift_m,
+            "closed_loop_min_clearance_m": log.min_clearance_m,
+            "closed_loop_contacts": len(log.contacts),
+            "final_position_error_m": float(np.hypot(*(log.state[:2, -1] - goal[:2]))),
+            "final_heading_error_deg": float(
+                np.degrees(abs(np.angle(np.exp(1j * (log.state[2, -1] - goal[2])))))
+            ),
+            "peak_thrust_demand_n": _peak_thrust_demand(own, log),
+        }
+    return out
+
+
+def _peak_thrust_demand(params: VesselParams, log: SimLog) -> float:
+    """The largest thrust any thruster was commanded (its rpm command through the thruster model) [N]."""
+    return float(max(np.abs(t.thrust(log.rpm_cmd[i])).max() for i, t in enumerate(params.thrusters)))

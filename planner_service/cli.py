@@ -17,6 +17,10 @@ from sim.provenance import sha256_file
 
 console = Console()
 
+# `dock plan --check-vessel` flies the plan in the closed loop, which is the top-level app's (planner_service
+# never imports it): dock.cli sets this to a function (trajectory file, vessel file) -> report dict
+VESSEL_CHECK = None
+
 map_app = typer.Typer(
     help="Harbour maps: statistics, drawings, GeoJSON import.\n\nExample: dock map info maps/trondheim.json",
     no_args_is_help=True,
@@ -212,6 +216,11 @@ def plan(
     vessel: Path = typer.Option(
         None, "--vessel", help="Vessel TOML planned for (default: the bundled milliAmpere)."
     ),
+    check_vessel: Path = typer.Option(
+        None,
+        "--check-vessel",
+        help="Re-verify the plan and fly it closed loop on this second vessel, beside its own.",
+    ),
 ) -> None:
     """Plan an energy-optimal docking trajectory (A* warm start + OCP) and verify it.
 
@@ -221,6 +230,7 @@ def plan(
       dock plan --server 127.0.0.1:50051 --scenario scenarios/s1.toml -o s1.traj.json
       dock plan --scenario scenarios/s3.toml --wind 6@315 --current 0.2@90 -o s3-wind.traj.json
       dock plan --scenario s2 --vessel identified.toml -o s2.traj.json
+      dock plan --scenario s2 --check-vessel identified.toml -o s2.traj.json
 
     A forecast (--wind, --current) puts the mean wind load and the current into the OCP's dynamics and
     its verification (no gusts); the trajectory file records it, and `dock simulate` feeds it forward.
@@ -247,6 +257,8 @@ def plan(
     xf = parse_state(goal, "--goal") if goal is not None else sc.goal
     harbour = load_map(map_file or (sc.map_path if sc else DEFAULT_MAP))
     params = load_vessel(vessel)
+    if check_vessel is not None:
+        load_vessel(check_vessel)  # exit 2 naming the file and key before any planning
     options = PlanOptions(
         method=method,
         time_step_s=time_step,
@@ -278,10 +290,14 @@ def plan(
         summary, ok, reason, notes, traj = plan_to_file(
             harbour, x0, xf, options, output, out, scenario=sc, plot=plot, forecast=forecast, params=params
         )
+    if check_vessel is not None and ok:
+        summary["check_vessel"] = VESSEL_CHECK(output, check_vessel)
     if as_json:
-        typer.echo(json.dumps(summary))
+        typer.echo(json.dumps(summary, allow_nan=False))
     else:
         _print_summary(summary, traj.verification, notes)
+        if "check_vessel" in summary:
+            console.print(check_vessel_table(summary["check_vessel"]))
     if not ok:
         typer.echo(f"dock plan: {reason}", err=True)
         raise typer.Exit(3)
@@ -474,6 +490,35 @@ def plan_via_server(
     return PlanOutcome(
         summary, response.ok, response.reason, list(response.trajectory.solver.notes), response.trajectory
     )
+
+
+def check_vessel_table(report: dict):
+    """The plan on its own vessel beside the second one (dock plan --check-vessel)."""
+    t = Table(
+        title=escape(
+            f"the plan on {report['vessel_file']} (sha256 {report['vessel_sha256'][:12]}) beside its own vessel"
+        )
+    )
+    t.add_column("")
+    t.add_column("plan's vessel", justify="right")
+    t.add_column("check vessel", justify="right")
+    for key, label in (
+        ("verification_min_clearance_m", "verification: min hull clearance [m]"),
+        ("verification_open_loop_drift_m", "verification: open-loop drift [m]"),
+        ("closed_loop_min_clearance_m", "closed loop: min hull clearance [m]"),
+        ("closed_loop_contacts", "closed loop: contacts"),
+        ("final_position_error_m", "closed loop: final position error [m]"),
+        ("final_heading_error_deg", "closed loop: final heading error [deg]"),
+        ("peak_thrust_demand_n", "closed loop: peak thrust demand [N]"),
+    ):
+        a, b = report["plan_vessel"][key], report["check_vessel"][key]
+        fmt = (
+            (lambda v: str(v))
+            if key == "closed_loop_contacts"
+            else (lambda v: "–" if v is None else f"{v:.2f}")
+        )
+        t.add_row(escape(label), fmt(a), fmt(b))
+    return t
 
 
 def _print_summary(summary: dict, v, notes) -> None:

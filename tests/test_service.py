@@ -61,6 +61,24 @@ def test_forecast_aware_plan_over_grpc(stub, scenarios, harbour):
     assert resp.trajectory.energy > calm.trajectory.energy  # the wind costs energy the calm plan does not see
 
 
+def test_a_request_plans_for_its_own_inline_vessel_file(stub, scenarios, harbour):
+    from pathlib import Path
+
+    from analytics.identify import apply_factors
+    from sim.vessel import load_vessel, parse_vessel, vessel_toml
+
+    heavy = vessel_toml(apply_factors(load_vessel(), {"added_m11": 2.0, "added_m22": 2.0, "added_m33": 2.0}))
+    req = request_for(scenarios, harbour, "s1")
+    req.vessel_toml = heavy
+    resp = stub.Plan(req, timeout=120)
+    assert resp.ok, resp.reason
+    assert resp.trajectory.vessel_sha256 == parse_vessel(heavy, "x").sha256
+    default = stub.Plan(request_for(scenarios, harbour, "s1"), timeout=120)
+    assert default.trajectory.vessel_sha256 == load_vessel().sha256 == default.trajectory.vessel.config_sha256
+    assert resp.trajectory.energy != pytest.approx(default.trajectory.energy, rel=1e-3)
+    assert Path(load_vessel().source).is_file()
+
+
 def test_streamed_plan_reports_progress(stub, scenarios, harbour):
     kinds = [
         ev.WhichOneof("event") for ev in stub.PlanStream(request_for(scenarios, harbour, "s2"), timeout=120)
@@ -185,6 +203,16 @@ def test_cancellation_stops_the_solve(server, stub, scenarios, harbour):
             lambda r: setattr(r.forecast, "current_towards_deg", math.nan),
             grpc.StatusCode.INVALID_ARGUMENT,
             "current direction nan must be finite",
+        ),
+        (
+            lambda r: setattr(r, "vessel_id", "nobody"),
+            grpc.StatusCode.NOT_FOUND,
+            "vessel_id 'nobody' is not registered",
+        ),
+        (
+            lambda r: setattr(r, "vessel_toml", "[vessel]\nname = 'x'\n"),
+            grpc.StatusCode.INVALID_ARGUMENT,
+            "vessel_toml: [limits] lacks max_surge_mps",
         ),
     ],
 )
