@@ -119,18 +119,22 @@ def identify_command(
     except FitFailed as exc:
         typer.echo(f"dock identify: {exc}; nothing written to {output}", err=True)
         raise typer.Exit(3) from None
-    options = {"fit": list(names), "input": input_name, "horizon_s": horizon, "base_sha256": base.sha256}
-    _write_atomic(out_path, identified_toml(result, options))
+    write_atomic(out_path, identified_toml(result, identify_options(names, input_name, horizon, base)))
     if as_json:
         payload = {"output": str(output), "parameters": result.parameters, "errors": result.errors}
         typer.echo(_dumps(payload | {"warnings": result.warnings, "windows": result.windows}))
         return
-    _print_identification(Console(width=160), result, output)
+    print_identification(Console(width=160), result, output)
     for w in result.warnings:
         typer.echo(f"warning: {w}", err=True)
 
 
-def _print_identification(out, result, output: Path) -> None:
+def identify_options(names, input_name: str, horizon: float, base) -> dict:
+    """The options an identified file records in its provenance."""
+    return {"fit": list(names), "input": input_name, "horizon_s": horizon, "base_sha256": base.sha256}
+
+
+def print_identification(out, result, output: Path) -> None:
     from rich.table import Table
 
     from analytics.replay_report import error_table
@@ -147,7 +151,7 @@ def _print_identification(out, result, output: Path) -> None:
     out.print(f"written: {output}")
 
 
-def _write_atomic(path: Path, text: str) -> None:
+def write_atomic(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(text)
     tmp.replace(path)

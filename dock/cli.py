@@ -213,10 +213,32 @@ def demo(
         result = analyze_log(flight.output, out_dir / "trials.duckdb", options)
         print_run(console, result, options, None, [])
         record_analysis_views(result, rrd=out_dir / f"{name}.rrd")
+    logs = [out_dir / f"{name}.mcap" for name in scenarios if (out_dir / f"{name}.mcap").exists()]
+    if len(logs) >= 2:
+        demo_identification(console, logs, out_dir / "identified.toml")
     if failed:
         for f in failed:
             typer.echo(f"dock demo: {f}", err=True)
         raise typer.Exit(3)
+
+
+def demo_identification(console, logs: list[Path], output: Path) -> None:
+    """The sim-to-real workflow on the demo's logs: identify the damping and the thrust from all but
+    the last log, validate on the last (dock identify), and show the replay table."""
+    from analytics.identify import identified_toml, identify, parse_fit
+    from analytics.replay import load_trial
+    from analytics.sysid_cli import identify_options, print_identification, write_atomic
+    from sim.vessel import load_vessel
+
+    console.rule("identification from the demo's logs (dock identify, then dock replay)")
+    base = load_vessel()
+    names = parse_fit("damping,thrust")
+    train, validate = [load_trial(p) for p in logs[:-1]], [load_trial(logs[-1])]
+    result = identify(base, train, names, "thrusters", 10.0, validate)
+    write_atomic(output, identified_toml(result, identify_options(names, "thrusters", 10.0, base)))
+    print_identification(console, result, output)
+    for w in result.warnings:
+        console.print(f"note: {w}")
 
 
 # the `analyze` console script: the same command as `dock analyze`, as a one-command app, so its help
