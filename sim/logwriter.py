@@ -261,11 +261,9 @@ def encoded_messages(
     factory = MessageFactory(store)
     stamps = log.start_time_ns + np.round(log.t * 1e9).astype(np.int64)
     per_tick: list[list[tuple[str, bytes]]] = [[] for _ in range(len(log.t))]
-    seq = 0
     for topic, msgtype, cols, idx in _columns(log):
-        if factory.ros1 and "header.stamp.sec" in cols:
-            cols["header.seq"] = np.arange(seq + 1, seq + 1 + len(idx), dtype=np.int64)
-            seq += len(idx)
+        if factory.ros1 and "header.stamp.sec" in cols:  # ROS 1 numbers each topic's messages from 1
+            cols["header.seq"] = np.arange(1, 1 + len(idx), dtype=np.int64)
         layout = FixedLayout(store, serialize, msgtype, factory.build(msgtype, SAMPLE))
         for k, data in zip(idx.tolist(), layout.encode(cols)):
             per_tick[k].append((topic, data))
@@ -303,10 +301,11 @@ def encoded_messages(
                 {"solve_time_s": r.solve_time_s, "status": r.status},
             )
         )
+    seqs: dict[str, int] = {}
     for t, topic, msgtype, fields in events:
         ns = log.start_time_ns + int(round(t * 1e9))
-        seq += 1
-        header = {"sec": ns // 10**9, "nanosec": ns % 10**9, "seq": seq}
+        seqs[topic] = seqs.get(topic, 0) + 1  # per topic, as ROS 1 publishers number them
+        header = {"sec": ns // 10**9, "nanosec": ns % 10**9, "seq": seqs[topic]}
         out.append((ns, topic, bytes(serialize(factory.build(msgtype, {**header, **fields}), msgtype))))
     out.sort(key=lambda m: m[0])  # stable: ticks keep their order
     return out

@@ -287,3 +287,23 @@ def test_allow_unsafe_flies_an_unsafe_plan(run_cli, s1_traj_file, tmp_path):
     traj = _edit(s1_traj_file, tmp_path / "u.traj.json", lambda d: d["verification"].update(safe=False))
     code, _, err = run_cli("simulate", traj, "-o", tmp_path / "u.mcap", "--allow-unsafe", "--extra-time", "0")
     assert code == 0, err
+
+
+def test_ros1_bags_number_header_seq_per_topic(flights, tmp_path):
+    """ROS 1 publishers number their own messages from 1: the bag's header.seq is per topic."""
+    from rosbags.rosbag1 import Reader
+
+    from sim.logwriter import write_bag
+
+    path = tmp_path / "s1.bag"
+    write_bag(path, flights["s1"], {"dock": {"test": "seq"}}, mode="ocp-tp")
+    store = make_typestore(1)
+    seqs: dict[str, list[int]] = {}
+    with Reader(path) as reader:
+        for conn, _, raw in reader.messages():
+            msg = store.deserialize_ros1(raw, conn.msgtype)
+            if hasattr(msg, "header"):
+                seqs.setdefault(conn.topic, []).append(msg.header.seq)
+    assert len(seqs) > 5
+    for topic, values in seqs.items():
+        assert values == list(range(1, len(values) + 1)), topic
