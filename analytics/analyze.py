@@ -62,12 +62,25 @@ class RunAnalysis:
     window: dict = field(default_factory=dict)  # the IAE window actually used
 
     def to_json(self) -> dict:
+        """Standard JSON: a metric that is not finite (no land within DNO's or the clearance's reach
+        is +inf) is null, with the reason in `unavailable`."""
+        unavailable = {k: self.unavailable[k] for k in METRIC_KEYS if k in self.unavailable}
+        metrics = {}
+        for k in METRIC_KEYS:
+            v = self.metrics.get(k)
+            if isinstance(v, float) and not np.isfinite(v):
+                unavailable.setdefault(
+                    k,
+                    f"not finite ({v}): nothing within the metric's reach" if v > 0 else f"not finite ({v})",
+                )
+                v = None
+            metrics[k] = v
         return {
             "run": self.run,
-            "metrics": {k: self.metrics.get(k) for k in METRIC_KEYS},
+            "metrics": metrics,
             "contacts": self.contacts,
             "window": self.window,
-            "unavailable": {k: self.unavailable[k] for k in METRIC_KEYS if k in self.unavailable},
+            "unavailable": unavailable,
             "filter": self.filter,
             "signals": self.signals,
             "notes": self.notes,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -12,6 +11,7 @@ import typer
 
 from analytics.tables import BERTH_COLUMNS, COLUMNS, format_metric
 from sim.errors import InputError
+from sim.jsonout import dumps
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -143,9 +143,7 @@ def analyze(
     results, failed = analyze_each(expanded, db, options, out, plots, rrd, spawn, quiet=as_json)
     if as_json:
         docs = [r.to_json() for r in results]
-        typer.echo(
-            json.dumps(docs[0] if len(expanded) == 1 else {"runs": docs, "failed": failed}, default=str)
-        )
+        typer.echo(dumps(docs[0] if len(expanded) == 1 else {"runs": docs, "failed": failed}, default=str))
     elif len(expanded) > 1:
         out.print(runs_table(results))
     if failed:
@@ -336,7 +334,7 @@ def compare(
         write_runs_csv(runs, csv_file)
     if as_json:
         typer.echo(
-            json.dumps(
+            dumps(
                 {
                     "runs": [
                         {"scenario": k[0], "method": k[1], "run_id": k[2], "metrics": v}
@@ -455,7 +453,7 @@ def log_info_command(
         if not as_json:
             print_log_info(out, path, info, docs[-1])
     if as_json:
-        typer.echo(json.dumps(docs))
+        typer.echo(dumps(docs))
     if failed:
         raise typer.Exit(InputError.exit_code)
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import typer
@@ -25,7 +24,9 @@ def _check_logs(logs: list[Path], option: str = "LOG") -> None:
 
 
 def _dumps(obj) -> str:
-    return json.dumps(obj, allow_nan=False, indent=2)
+    from sim.jsonout import dumps
+
+    return dumps(obj, indent=2)
 
 
 def replay_command(

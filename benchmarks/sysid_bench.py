@@ -24,7 +24,13 @@ from sim.loop import SimConfig
 from sim.navigation import MILLIAMPERE
 from sim.vessel import load_vessel
 
-TRUTH = {"damping_surge": 1.5, "damping_sway": 1.5, "damping_yaw": 1.5, "damping_cross": 1.5, "added_m11": 1.2}
+TRUTH = {
+    "damping_surge": 1.5,
+    "damping_sway": 1.5,
+    "damping_yaw": 1.5,
+    "damping_cross": 1.5,
+    "added_m11": 1.2,
+}
 
 
 def timed(fn, runs: int) -> tuple[float, object]:
@@ -46,7 +52,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "trial.mcap"
         cfg = SimConfig(seed=11, extra_time_s=0.0)
-        write_log(fly_excitation(base, 60 * args.minutes, cfg, plant=truth, navigation=MILLIAMPERE), log, {}, "bench")
+        write_log(
+            fly_excitation(base, 60 * args.minutes, cfg, plant=truth, navigation=MILLIAMPERE),
+            log,
+            {},
+            "bench",
+        )
         names = parse_fit("damping,thrust,added_mass")
 
         def ingest():
@@ -69,7 +80,11 @@ def main() -> None:
         ("ingest into DuckDB (analyze's)", t_ingest, ""),
         ("read the log's signals (load_trial)", t_load, ""),
         ("identify, first use (compiles)", t_first, ""),
-        ("identify (8 parameters, thrusters input)", t_ident, "<= 30 s " + ("met" if t_ident <= 30 else "missed")),
+        (
+            "identify (8 parameters, thrusters input)",
+            t_ident,
+            "<= 30 s " + ("met" if t_ident <= 30 else "missed"),
+        ),
         ("replay (model + constant velocity)", t_replay, "<= 2 s " + ("met" if t_replay <= 2 else "missed")),
     ]
     for name, t, target in rows:

@@ -5,7 +5,6 @@ The command parses and prints; the pipeline (read, re-verify, fly, write) is doc
 
 from __future__ import annotations
 
-import json
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -13,6 +12,7 @@ from pathlib import Path
 import typer
 
 from sim.errors import InputError, output_path
+from sim.jsonout import dumps
 
 
 def simulate_command(
@@ -188,7 +188,7 @@ def print_flight(flight, as_json: bool) -> None:
     summary = log.summary(np.array([t.max_rpm for t in load_vessel().thrusters]))
     summary.update(messages=flight.messages, output=str(flight.output))
     if as_json:
-        typer.echo(json.dumps(summary))
+        typer.echo(dumps(summary))
         return
     name = flight.name
     t = Table(title=f"simulation of {name}", show_header=False)

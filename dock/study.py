@@ -17,7 +17,6 @@ It lives in the top-level app: it plans (planner_service), flies (sim, dock.clos
 
 from __future__ import annotations
 
-import json
 import multiprocessing as mp
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -30,6 +29,7 @@ from analytics.tables import format_metric
 from analytics.window import Window
 from planner_service import METHOD_NAMES
 from sim.errors import InputError
+from sim.jsonout import dumps
 
 THESIS = {  # DESIGN §8: thesis Tables 5.10-5.12 (simulation end values)
     ("s1", "ocp"): (0.56, 9.5),
@@ -628,7 +628,7 @@ def records_json(records: list[dict]) -> str:
             )
         }
         out.append(rec)
-    return json.dumps({"runs": out})
+    return dumps({"runs": out})
 
 
 def study_command(

@@ -32,6 +32,7 @@ import typer
 
 from analytics.tables import METRIC_KEYS
 from sim.errors import InputError
+from sim.jsonout import dumps
 from sim.provenance import provenance_record, sha256_bytes
 
 DB_NAME = "sweep.duckdb"
@@ -769,7 +770,7 @@ def sweep_command(
         "dashboard": result.dashboard,
     }
     if as_json:
-        typer.echo(json.dumps(summary))
+        typer.echo(dumps(summary))
         return
     typer.echo(
         f"sweep: {result.total} runs, {result.new} run now ({result.total - result.new} already done), "

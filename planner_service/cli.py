@@ -13,6 +13,7 @@ from rich.table import Table
 
 from planner_service import DEFAULT_MAP, PIREN_ORIGIN, SECTOR_MARGIN_M
 from sim.errors import InputError, output_path, read_text
+from sim.jsonout import dumps
 from sim.provenance import sha256_file
 
 console = Console()
@@ -50,7 +51,7 @@ def map_info(
 
     info = load_map(map_file).info()
     if as_json:
-        typer.echo(json.dumps(info))
+        typer.echo(dumps(info))
         return
     t = Table(title=f"map {info['name']} ({map_file})", show_header=False)
     ext = info["extent"]
@@ -293,7 +294,7 @@ def plan(
     if check_vessel is not None and ok:
         summary["check_vessel"] = VESSEL_CHECK(output, check_vessel)
     if as_json:
-        typer.echo(json.dumps(summary, allow_nan=False))
+        typer.echo(dumps(summary))
     else:
         _print_summary(summary, traj.verification, notes)
         if "check_vessel" in summary:

@@ -16,7 +16,6 @@ replacement is started. Health says NOT_SERVING while no worker is ready.
 from __future__ import annotations
 
 import itertools
-import json
 import logging
 import math
 import multiprocessing as mp
@@ -39,6 +38,7 @@ from planner_service.maps import HarbourMap, load_map, parse_map_text
 from planner_service.proto import docking_pb2 as pb
 from planner_service.proto import docking_pb2_grpc as pb_grpc
 from sim.errors import InputError
+from sim.jsonout import dumps
 
 log = logging.getLogger("dock.serve")
 SERVICE = pb.DESCRIPTOR.services_by_name["DockingPlanner"].full_name
@@ -153,7 +153,7 @@ def _plan_job(vessels, maps, raw: bytes, max_solve, should_stop, events, job_id)
         should_stop=should_stop,
         forecast=forecast_from_msg(req.forecast) if req.HasField("forecast") else Forecast(),
     )
-    summary = json.dumps(result.summary())
+    summary = dumps(result.summary())
     return "result", (traj.SerializeToString(), result.ok, result.reason, summary)
 
 
