@@ -100,6 +100,7 @@ def run_info(con, run_id: int) -> dict:
         "method",
         "partial",
         "partial_reason",
+        "run_uuid",
     ]
     row = run_sql(con, f"SELECT {', '.join(cols)} FROM runs WHERE run_id = ?", [run_id])[0]
     return dict(zip(cols, row))

@@ -45,7 +45,7 @@ def analyze(
     export_parquet: Path = typer.Option(
         None,
         "--export-parquet",
-        help="Write the run's topics as Parquet: DIR/<topic>/run_id=<id>/data.parquet.",
+        help="Write the run's topics as Parquet: DIR/<topic>/run_uuid=<run's unique id>/data.parquet.",
     ),
     export_csv: Path = typer.Option(
         None,

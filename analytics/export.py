@@ -238,7 +238,7 @@ def write_signals_csv(analysis, out_dir: Path) -> Path:
             for i, row in enumerate(v, start=1):
                 names.append(f"{key}_{i}")
                 cols.append(row)
-    target = out_dir / f"run_{int(analysis.run['run_id'])}.csv"
+    target = out_dir / f"run_{analysis.run['run_uuid']}.csv"
     _atomic(
         target,
         lambda fh: np.savetxt(

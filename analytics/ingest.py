@@ -18,6 +18,7 @@ import datetime as dt
 import json
 import operator
 import re
+import uuid
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -39,7 +40,9 @@ CREATE TABLE IF NOT EXISTS runs (
     run_id INTEGER PRIMARY KEY, file VARCHAR, sha256 VARCHAR UNIQUE, format VARCHAR,
     start_ns BIGINT, end_ns BIGINT, message_count BIGINT, topic_counts VARCHAR, metadata VARCHAR,
     scenario VARCHAR, method VARCHAR, partial BOOLEAN, partial_reason VARCHAR,
-    ingested_utc VARCHAR, tool_version VARCHAR);
+    ingested_utc VARCHAR, tool_version VARCHAR, run_uuid VARCHAR);
+ALTER TABLE runs ADD COLUMN IF NOT EXISTS run_uuid VARCHAR;
+UPDATE runs SET run_uuid = replace(CAST(uuid() AS VARCHAR), '-', '') WHERE run_uuid IS NULL;
 CREATE TABLE IF NOT EXISTS topics (
     run_id INTEGER, topic VARCHAR, msgtype VARCHAR, table_name VARCHAR, message_count BIGINT,
     first_ns BIGINT, last_ns BIGINT);
@@ -495,7 +498,9 @@ def _write_run_rows(con, path, c, run_id, st, stored, counts, topic_counts, meta
         )
     run_sql(
         con,
-        "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+        "INSERT INTO runs (run_id, file, sha256, format, start_ns, end_ns, message_count, topic_counts, metadata, "
+        "scenario, method, partial, partial_reason, ingested_utc, tool_version, run_uuid) "
+        "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
         [
             run_id,
             str(Path(path).resolve()),
@@ -512,6 +517,7 @@ def _write_run_rows(con, path, c, run_id, st, stored, counts, topic_counts, meta
             c.partial_reason,
             dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
             sim.__version__,
+            uuid.uuid4().hex,  # the run's id outside this database (Parquet partitions, CSV names)
         ],
     )
 
@@ -698,9 +704,12 @@ def _append(con, table: str, data: pa.Table) -> None:
 
 
 def export_parquet(con, run_id: int, out_dir: str | Path) -> list[Path]:
-    """One Parquet file per topic of a run, partitioned by run (Hive style), so the exports of many
-    runs accumulate in one folder: DIR/<table>/run_id=<id>/data.parquet (read them all back with
-    DuckDB's read_parquet('DIR/*/*/*.parquet', hive_partitioning = true))."""
+    """One Parquet file per topic of a run, partitioned by the run's globally unique id (Hive
+    style), so the exports of many runs, from any number of databases, accumulate in one folder:
+    DIR/<table>/run_uuid=<uuid>/data.parquet (read them all back with DuckDB's
+    read_parquet('DIR/*/*/*.parquet', hive_partitioning = true)); a re-export of a run replaces
+    only its own files."""
+    run_uuid = run_sql(con, "SELECT run_uuid FROM runs WHERE run_id = ?", [run_id])[0][0]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -711,7 +720,7 @@ def export_parquet(con, run_id: int, out_dir: str | Path) -> list[Path]:
     ):
         pieces = run_sql(con, "SELECT table_name FROM tables WHERE topic = ?", [f"{topic}/bytes"])
         for name, order in [(table, "log_time_ns")] + [(p, "arrival, field, piece") for (p,) in pieces]:
-            target = out / name[2:] / f"run_id={int(run_id)}" / "data.parquet"
+            target = out / name[2:] / f"run_uuid={run_uuid}" / "data.parquet"
             target.parent.mkdir(parents=True, exist_ok=True)
             run_sql(
                 con,

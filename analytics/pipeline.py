@@ -33,7 +33,7 @@ class AnalyzeOptions:
     window: Window = Window()
     salvage: bool = False
     topics: TopicFilter = TopicFilter()
-    export_parquet: Path | None = None  # DIR/<topic>/run_id=<id>/data.parquet
+    export_parquet: Path | None = None  # DIR/<topic>/run_uuid=<uuid>/data.parquet
     export_csv: Path | None = None  # DIR/run_<id>.csv
     # the per-sample series (figures, views, the CSV export); False: the end values only, with each
     # signal loaded when a metric needs it and released after (a long run's memory stays bounded)

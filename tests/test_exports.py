@@ -23,13 +23,13 @@ def test_two_runs_export_to_one_folder_without_overwriting(run_cli, tmp_path):
         )
         assert code == 0, err
         doc = json.loads(out)
-        counts[doc["run"]["run_id"]] = doc["run"]["topic_counts"]["/navigation/pose"]
+        counts[doc["run"]["run_uuid"]] = doc["run"]["topic_counts"]["/navigation/pose"]
     con = duckdb.connect()
     rows = con.execute(
-        "SELECT run_id, count(*) FROM read_parquet(?, hive_partitioning = true) GROUP BY run_id ORDER BY run_id",
+        "SELECT run_uuid, count(*) FROM read_parquet(?, hive_partitioning = true) GROUP BY run_uuid",
         [str(pq / "navigation_pose" / "*" / "*.parquet")],
     ).fetchall()
-    assert {int(r): n for r, n in rows} == counts and len(counts) == 2
+    assert dict(rows) == counts and len(counts) == 2
 
 
 @pytest.mark.slow
@@ -61,7 +61,7 @@ def test_export_csv_writes_the_signals_the_metrics_use_per_run(run_cli, tmp_path
         )
         assert code == 0, err
         doc = json.loads(stdout)
-        target = out / f"run_{doc['run']['run_id']}.csv"
+        target = out / f"run_{doc['run']['run_uuid']}.csv"
         header = target.read_text().splitlines()[0].split(",")
         data = np.loadtxt(target, delimiter=",", skiprows=1)
         assert (
@@ -81,3 +81,30 @@ def test_export_csv_writes_the_signals_the_metrics_use_per_run(run_cli, tmp_path
         tmp_path / "no" / "such",
     )
     assert code == 2 and "does not exist" in err
+
+
+def test_two_databases_export_into_one_parquet_folder_without_losing_a_run(tmp_path):
+    """Runs are partitioned by a globally unique id: two analyses into two databases (both runs
+    number 1 there) keep both in one Parquet folder, and a re-export replaces only its own run."""
+    import duckdb
+
+    from analytics.pipeline import AnalyzeOptions, analyze_log
+    from planner_service import REPO_ROOT
+
+    pq = tmp_path / "pq"
+    logs = [REPO_ROOT / "tests" / "golden" / f"s1-{m}.mcap" for m in ("ocp", "trf")]
+    assert len(logs) == 2
+    results = [
+        analyze_log(log, tmp_path / f"db{k}.duckdb", AnalyzeOptions(export_parquet=pq)) for k, log in enumerate(logs)
+    ]
+    assert [r.analysis.run["run_id"] for r in results] == [1, 1]
+    uuids = {r.analysis.run["run_uuid"] for r in results}
+    assert len(uuids) == 2
+    query = "SELECT run_uuid, count(*) FROM read_parquet(?, hive_partitioning = true) GROUP BY run_uuid"
+    pattern = str(pq / "navigation_pose" / "*" / "*.parquet")
+    con = duckdb.connect()
+    counts = dict(con.execute(query, [pattern]).fetchall())
+    assert set(counts) == uuids and all(n > 0 for n in counts.values())
+    again = analyze_log(logs[0], tmp_path / "db0.duckdb", AnalyzeOptions(export_parquet=pq))
+    assert dict(con.execute(query, [pattern]).fetchall()) == counts  # replaced itself, kept the other
+    assert again.analysis.run["run_uuid"] == results[0].analysis.run["run_uuid"]

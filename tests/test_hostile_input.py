@@ -179,7 +179,7 @@ def test_export_paths_are_never_sql(run_cli, tmp_path, pushed_log, folder, monke
         "analyze", pushed_log, "--db", tmp_path / "t.duckdb", "--json", "--export-parquet", folder
     )
     assert code == 0, err
-    assert sorted((tmp_path / folder).glob("*/run_id=*/data.parquet"))
+    assert sorted((tmp_path / folder).glob("*/run_uuid=*/data.parquet"))
     assert not (tmp_path / "x.csv").exists() and not list(tmp_path.rglob("x.csv"))
 
 
