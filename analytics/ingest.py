@@ -65,22 +65,35 @@ DUCKDB_MEMORY_LIMIT = "128MB"
 # cached (an 80-hour run's analyze peaked at 731 MB with 256 MB, at 570 MB with this, no slower)
 DUCKDB_READ_MEMORY_LIMIT = "32MB"
 DUCKDB_MAGIC = b"DUCK"  # at offset 8 of every DuckDB database file
+STORAGE_COMPATIBILITY = "v1.0.0"  # the DuckDB release whose file format new databases are written in
 
 
 def connect(db: str | Path, read_only: bool = False) -> duckdb.DuckDBPyConnection:
     """Open (or create) a database. A file that is not DuckDB is refused at once: DuckDB would
     otherwise try to download a reader extension for it (e.g. SQLite) from the network."""
     path = Path(db)
+    stored = ""
     if path.is_file() and path.stat().st_size > 0:
         with path.open("rb") as f:
-            head = f.read(16)
+            head = f.read(20)
         if head[8:12] != DUCKDB_MAGIC:
             raise InputError(f"{db}: not a DuckDB database (give a new file name or an existing DuckDB file)")
-    config = {"autoinstall_known_extensions": False, "autoload_known_extensions": False}
+        stored = f", the file's storage version {int.from_bytes(head[12:20], 'little')}"
+    # a new database file is written in the storage format of DuckDB 1.0 (storage version 64), which
+    # every DuckDB this project allows (>= 1.1) reads, and 1.x command lines and libraries too: DuckDB
+    # 2's own format cannot be opened by 1.x
+    config = {
+        "autoinstall_known_extensions": False,
+        "autoload_known_extensions": False,
+        "storage_compatibility_version": STORAGE_COMPATIBILITY,
+    }
     try:
         con = duckdb.connect(str(db), read_only=read_only, config=config)
     except duckdb.Error as exc:
-        raise InputError(f"{db}: cannot open the DuckDB database ({' '.join(str(exc).split())})") from None
+        raise InputError(
+            f"{db}: cannot open the DuckDB database with DuckDB {duckdb.__version__}{stored} "
+            f"({' '.join(str(exc).split())})"
+        ) from None
     run_sql(con, "SET SESSION enable_progress_bar = false")  # its bar would go to stdout, into --json output
     # DuckDB's buffer pool would otherwise grow towards 80 % of RAM while a big log is read; it
     # spills to a temporary folder beside the database above this

@@ -82,3 +82,23 @@ def test_time_order_counted_batch_by_batch_equals_the_whole_log():
         for part in np.split(t, cuts):
             order.add(part)
         assert order.anomalies() == whole
+
+
+def test_databases_are_written_in_a_format_duckdb_1_reads_and_a_refusal_names_the_versions(tmp_path, run_cli):
+    """New files carry DuckDB 1.0's storage format (version 64, readable by every DuckDB >= 1.0,
+    not only 2.x); a file this DuckDB cannot open exits 2 naming both versions."""
+    import duckdb
+
+    from analytics.ingest import connect
+
+    db = tmp_path / "new.duckdb"
+    connect(db).close()
+    head = db.read_bytes()[:20]
+    assert head[8:12] == b"DUCK" and int.from_bytes(head[12:20], "little") == 64
+    tags = duckdb.connect(str(db)).execute("SELECT tags FROM duckdb_databases() WHERE database_name = 'new'")
+    assert tags.fetchall()[0][0]["storage_version"].startswith("v1.0.0")
+    damaged = bytearray(db.read_bytes())
+    damaged[12:20] = (5000).to_bytes(8, "little")  # a header this DuckDB cannot take
+    (tmp_path / "bad.duckdb").write_bytes(bytes(damaged))
+    code, out, err = run_cli("compare", "--db", str(tmp_path / "bad.duckdb"))
+    assert code == 2 and f"with DuckDB {duckdb.__version__}" in err and "storage version 5000" in err, err
