@@ -435,7 +435,7 @@ def plan_via_server(
     """The same as `plan_to_file`, planned by a `dock serve` at `address` with streamed progress;
     `params` (a vessel loaded from a file) travels inline with the request."""
     from planner_service.client import ServiceError, plan_remote
-    from planner_service.messages import plan_request_msg
+    from planner_service.messages import plan_request_msg, summary_dict
     from sim.environment import Forecast
 
     request = plan_request_msg(
@@ -481,7 +481,7 @@ def plan_via_server(
             raise RuntimeError(f"server {address}: {exc}") from None
     summary = write_plan_outputs(
         response.trajectory,
-        json.loads(response.summary_json),
+        summary_dict(response.summary),
         output,
         harbour,
         plot,

@@ -135,3 +135,19 @@ def plan_trajectory(
     request = plan_request_msg(harbour, start, goal, options, scenario, forecast)
     request.scenario_sha256 = scenario_sha256
     return to_trajectory(result, params, harbour, request, scenario_sha256), result
+
+
+def summary_msg(summary: dict) -> pb.PlanSummary:
+    """PlanResult.summary() as the typed message (the service's PlanResponse.summary)."""
+    fields = {f.name for f in pb.PlanSummary.DESCRIPTOR.fields}
+    values = {k: v for k, v in summary.items() if k in fields and v is not None}
+    return pb.PlanSummary(**values)
+
+
+def summary_dict(msg: pb.PlanSummary) -> dict:
+    """The typed summary back as `dock plan --json`'s dict (every field, unset optionals None)."""
+    out = {}
+    for f in pb.PlanSummary.DESCRIPTOR.fields:
+        present = f.has_presence and not msg.HasField(f.name)
+        out[f.name] = None if present else getattr(msg, f.name)
+    return out

@@ -15,6 +15,7 @@ replacement is started. Health says NOT_SERVING while no worker is ready.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import logging
 import math
@@ -153,8 +154,7 @@ def _plan_job(vessels, maps, raw: bytes, max_solve, should_stop, events, job_id)
         should_stop=should_stop,
         forecast=forecast_from_msg(req.forecast) if req.HasField("forecast") else Forecast(),
     )
-    summary = dumps(result.summary())
-    return "result", (traj.SerializeToString(), result.ok, result.reason, summary)
+    return "result", (traj.SerializeToString(), result.ok, result.reason, result.summary())
 
 
 # --- the service -----------------------------------------------------------------------------------
@@ -450,7 +450,24 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
     def _run(self, req: pb.PlanRequest, context):
         request_id = uuid.uuid4().hex[:12]
         context.set_trailing_metadata((("request-id", request_id),))
-        self._validate(req, context)
+        started, outcome = time.monotonic(), "CANCELLED"
+        try:
+            self._validate(req, context)
+            with contextlib.closing(self._jobs(req, context, request_id)) as events:
+                for event in events:
+                    if event[1] == "result":
+                        outcome = f"OK (plan ok={event[2][1]})"
+                    yield event
+        except grpc.RpcError:
+            outcome = "ABORTED"
+            raise
+        except Exception as exc:  # noqa: BLE001 - context.abort raises a plain Exception
+            outcome = str(context.code() or type(exc).__name__)
+            raise
+        finally:  # one line per request, however it ends (a unary Plan stops the generator at its result)
+            log.info("request %s: done: %s in %.2f s", request_id, outcome, time.monotonic() - started)
+
+    def _jobs(self, req: pb.PlanRequest, context, request_id: str):
         remaining = context.time_remaining()
         job = self.pool.submit(request_id, req.SerializeToString(), remaining)
         if job is None:
@@ -477,7 +494,6 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
                     context.abort(getattr(grpc.StatusCode, code), message)
                 yield request_id, kind, payload
                 if kind == "result":
-                    log.info("request %s: done (ok=%s)", request_id, payload[1])
                     return
         finally:
             self.pool.finish(job)
@@ -503,13 +519,16 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
 
     @staticmethod
     def _response(request_id, payload) -> pb.PlanResponse:
+        from planner_service.messages import summary_msg
+
         raw, ok, reason, summary = payload
         return pb.PlanResponse(
             trajectory=pb.Trajectory.FromString(raw),
             ok=ok,
             reason=reason,
             request_id=request_id,
-            summary_json=summary,
+            summary_json=dumps(summary),  # deprecated: kept for one release beside the typed summary
+            summary=summary_msg(summary),
         )
 
     def Plan(self, request, context):  # noqa: N802 - gRPC method name
@@ -555,6 +574,38 @@ class RunningServer:
         self.pool.close()
 
 
+class Health(health.HealthServicer):
+    """grpc.health.v1 with List (grpcio-health-checking's servicer leaves it unimplemented)."""
+
+    def List(self, request, context):  # noqa: N802 - gRPC method name
+        with self._lock:
+            statuses = {k: health_pb2.HealthCheckResponse(status=v) for k, v in self._server_status.items()}
+        return health_pb2.HealthListResponse(statuses=statuses)
+
+
+REFLECTION_V1 = "grpc.reflection.v1.ServerReflection"
+
+
+def enable_reflection(server) -> None:
+    """Server reflection as grpc.reflection.v1 (what grpcurl and current clients ask first) beside
+    v1alpha (grpcio-reflection ships only that one): the two protocols' messages are the same on the
+    wire (same fields and numbers, another package name), so v1 is served by the v1alpha servicer
+    under its own service name."""
+    from grpc_reflection.v1alpha import reflection_pb2 as rpb
+
+    names = (SERVICE, health.SERVICE_NAME, reflection.SERVICE_NAME, REFLECTION_V1)
+    servicer = reflection.ReflectionServicer(names)
+    reflection.enable_server_reflection(names, server)
+    handler = grpc.stream_stream_rpc_method_handler(
+        servicer.ServerReflectionInfo,
+        request_deserializer=rpb.ServerReflectionRequest.FromString,
+        response_serializer=rpb.ServerReflectionResponse.SerializeToString,
+    )
+    server.add_generic_rpc_handlers(
+        (grpc.method_handlers_generic_handler(REFLECTION_V1, {"ServerReflectionInfo": handler}),)
+    )
+
+
 def default_vessels() -> dict[str, str]:
     from sim.vessel import default_vessel_path, load_vessel
 
@@ -583,7 +634,7 @@ def start_server(
     maps = {k: load_map(p) for k, p in map_paths.items()}
     vessel_paths = register_vessels(list(vessel_files))
     vessels = {k: load_vessel(p) for k, p in vessel_paths.items()}
-    health_servicer = health.HealthServicer()
+    health_servicer = Health()
 
     def on_health(serving: bool) -> None:
         status = (
@@ -609,7 +660,7 @@ def start_server(
         DockingPlannerService(maps, map_paths, pool, vessels), server
     )
     health_pb2_grpc.add_HealthServicer_to_server(health_servicer, server)
-    reflection.enable_server_reflection((SERVICE, health.SERVICE_NAME, reflection.SERVICE_NAME), server)
+    enable_reflection(server)
     if not pool.wait_ready():
         pool.close()
         raise RuntimeError("the planner workers did not start within 60 s")

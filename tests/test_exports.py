@@ -95,7 +95,8 @@ def test_two_databases_export_into_one_parquet_folder_without_losing_a_run(tmp_p
     logs = [REPO_ROOT / "tests" / "golden" / f"s1-{m}.mcap" for m in ("ocp", "trf")]
     assert len(logs) == 2
     results = [
-        analyze_log(log, tmp_path / f"db{k}.duckdb", AnalyzeOptions(export_parquet=pq)) for k, log in enumerate(logs)
+        analyze_log(log, tmp_path / f"db{k}.duckdb", AnalyzeOptions(export_parquet=pq))
+        for k, log in enumerate(logs)
     ]
     assert [r.analysis.run["run_id"] for r in results] == [1, 1]
     uuids = {r.analysis.run["run_uuid"] for r in results}

@@ -364,3 +364,58 @@ def test_a_killed_worker_is_noticed_answered_and_replaced(scenarios, harbour):
             assert running.pool.stats["workers_replaced"] == 3
     finally:
         running.stop(2.0)
+
+
+def test_the_typed_plan_summary_round_trips_every_field_of_dock_plan_json(stub, scenarios, harbour):
+    from planner_service.messages import summary_dict, summary_msg
+
+    resp = stub.Plan(request_for(scenarios, harbour, "s1"), timeout=120)
+    typed = summary_dict(resp.summary)
+    assert typed == pytest.approx(json.loads(resp.summary_json))  # the deprecated string says the same
+    keys = {"status", "converged", "safe", "duration_s", "n_steps", "energy", "min_clearance_m", "astar_time_s",
+            "solve_time_s", "build_time_s", "total_time_s", "iterations", "rounds", "attempts", "ok", "reason"}  # fmt: skip
+    assert set(typed) == keys and isinstance(typed["n_steps"], int)
+    assert summary_dict(summary_msg(typed)) == typed
+    assert summary_dict(summary_msg({**typed, "min_clearance_m": None}))["min_clearance_m"] is None
+    unit = pb.State.DESCRIPTOR.fields_by_name["heading"].GetOptions().Extensions[pb.unit]
+    assert unit.startswith("rad")  # the unit a reflection client sees
+
+
+def _reflection_services(port: int, version: str) -> list[str]:
+    """What a grpcurl-like client lists through reflection (the v1 protocol is v1alpha's messages)."""
+    from grpc_reflection.v1alpha import reflection_pb2 as rpb
+
+    method = f"/grpc.reflection.{version}.ServerReflection/ServerReflectionInfo"
+    with grpc.insecure_channel(f"127.0.0.1:{port}") as ch:
+        call = ch.stream_stream(
+            method,
+            request_serializer=rpb.ServerReflectionRequest.SerializeToString,
+            response_deserializer=rpb.ServerReflectionResponse.FromString,
+        )
+        responses = list(call(iter([rpb.ServerReflectionRequest(list_services="")]), timeout=10))
+    return sorted(s.name for s in responses[0].list_services_response.service)
+
+
+def test_reflection_answers_v1_and_v1alpha_and_health_lists_the_services(server):
+    for version in ("v1", "v1alpha"):
+        names = _reflection_services(server.port, version)
+        assert "docking.v1.DockingPlanner" in names and "grpc.reflection.v1.ServerReflection" in names, (
+            version
+        )
+    with grpc.insecure_channel(f"127.0.0.1:{server.port}") as ch:
+        listed = health_pb2_grpc.HealthStub(ch).List(health_pb2.HealthListRequest(), timeout=10)
+    assert listed.statuses["docking.v1.DockingPlanner"].status == health_pb2.HealthCheckResponse.SERVING
+
+
+def test_every_request_logs_one_line_when_it_ends(stub, scenarios, harbour, caplog):
+    import logging
+
+    with caplog.at_level(logging.INFO, logger="dock.serve"):
+        resp = stub.Plan(request_for(scenarios, harbour, "s1"), timeout=120)
+        bad = request_for(scenarios, harbour, "s1")
+        bad.map_id = "nowhere"
+        with pytest.raises(grpc.RpcError):
+            stub.Plan(bad, timeout=30)
+    done = [r.getMessage() for r in caplog.records if ": done: " in r.getMessage()]
+    assert any(resp.request_id in m and "OK" in m for m in done), done
+    assert any("NOT_FOUND" in m for m in done), done

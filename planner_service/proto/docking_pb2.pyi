@@ -1,3 +1,4 @@
+from google.protobuf import descriptor_pb2 as _descriptor_pb2
 from google.protobuf.internal import containers as _containers
 from google.protobuf import descriptor as _descriptor
 from google.protobuf import message as _message
@@ -5,6 +6,8 @@ from collections.abc import Iterable as _Iterable, Mapping as _Mapping
 from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 
 DESCRIPTOR: _descriptor.FileDescriptor
+UNIT_FIELD_NUMBER: _ClassVar[int]
+unit: _descriptor.FieldDescriptor
 
 class State(_message.Message):
     __slots__ = ("north", "east", "heading", "u", "v", "r")
@@ -284,18 +287,56 @@ class Trajectory(_message.Message):
     def __init__(self, schema_version: _Optional[int] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., vessel: _Optional[_Union[VesselInfo, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., method: _Optional[str] = ..., t: _Optional[_Iterable[float]] = ..., states: _Optional[_Iterable[_Union[State, _Mapping]]] = ..., inputs: _Optional[_Iterable[_Union[Input, _Mapping]]] = ..., astar_path: _Optional[_Iterable[_Union[Point2, _Mapping]]] = ..., solver: _Optional[_Union[SolverReport, _Mapping]] = ..., verification: _Optional[_Union[VerificationReport, _Mapping]] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., energy: _Optional[float] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., vessel_sha256: _Optional[str] = ...) -> None: ...
 
 class PlanResponse(_message.Message):
-    __slots__ = ("trajectory", "ok", "reason", "request_id", "summary_json")
+    __slots__ = ("trajectory", "ok", "reason", "request_id", "summary_json", "summary")
     TRAJECTORY_FIELD_NUMBER: _ClassVar[int]
     OK_FIELD_NUMBER: _ClassVar[int]
     REASON_FIELD_NUMBER: _ClassVar[int]
     REQUEST_ID_FIELD_NUMBER: _ClassVar[int]
     SUMMARY_JSON_FIELD_NUMBER: _ClassVar[int]
+    SUMMARY_FIELD_NUMBER: _ClassVar[int]
     trajectory: Trajectory
     ok: bool
     reason: str
     request_id: str
     summary_json: str
-    def __init__(self, trajectory: _Optional[_Union[Trajectory, _Mapping]] = ..., ok: _Optional[bool] = ..., reason: _Optional[str] = ..., request_id: _Optional[str] = ..., summary_json: _Optional[str] = ...) -> None: ...
+    summary: PlanSummary
+    def __init__(self, trajectory: _Optional[_Union[Trajectory, _Mapping]] = ..., ok: _Optional[bool] = ..., reason: _Optional[str] = ..., request_id: _Optional[str] = ..., summary_json: _Optional[str] = ..., summary: _Optional[_Union[PlanSummary, _Mapping]] = ...) -> None: ...
+
+class PlanSummary(_message.Message):
+    __slots__ = ("status", "converged", "safe", "duration_s", "n_steps", "energy", "min_clearance_m", "astar_time_s", "solve_time_s", "build_time_s", "total_time_s", "iterations", "rounds", "attempts", "ok", "reason")
+    STATUS_FIELD_NUMBER: _ClassVar[int]
+    CONVERGED_FIELD_NUMBER: _ClassVar[int]
+    SAFE_FIELD_NUMBER: _ClassVar[int]
+    DURATION_S_FIELD_NUMBER: _ClassVar[int]
+    N_STEPS_FIELD_NUMBER: _ClassVar[int]
+    ENERGY_FIELD_NUMBER: _ClassVar[int]
+    MIN_CLEARANCE_M_FIELD_NUMBER: _ClassVar[int]
+    ASTAR_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    SOLVE_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    BUILD_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    TOTAL_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    ITERATIONS_FIELD_NUMBER: _ClassVar[int]
+    ROUNDS_FIELD_NUMBER: _ClassVar[int]
+    ATTEMPTS_FIELD_NUMBER: _ClassVar[int]
+    OK_FIELD_NUMBER: _ClassVar[int]
+    REASON_FIELD_NUMBER: _ClassVar[int]
+    status: str
+    converged: bool
+    safe: bool
+    duration_s: float
+    n_steps: int
+    energy: float
+    min_clearance_m: float
+    astar_time_s: float
+    solve_time_s: float
+    build_time_s: float
+    total_time_s: float
+    iterations: int
+    rounds: int
+    attempts: int
+    ok: bool
+    reason: str
+    def __init__(self, status: _Optional[str] = ..., converged: _Optional[bool] = ..., safe: _Optional[bool] = ..., duration_s: _Optional[float] = ..., n_steps: _Optional[int] = ..., energy: _Optional[float] = ..., min_clearance_m: _Optional[float] = ..., astar_time_s: _Optional[float] = ..., solve_time_s: _Optional[float] = ..., build_time_s: _Optional[float] = ..., total_time_s: _Optional[float] = ..., iterations: _Optional[int] = ..., rounds: _Optional[int] = ..., attempts: _Optional[int] = ..., ok: _Optional[bool] = ..., reason: _Optional[str] = ...) -> None: ...
 
 class Queued(_message.Message):
     __slots__ = ("position",)
