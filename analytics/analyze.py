@@ -60,6 +60,7 @@ class RunAnalysis:
     notes: list[str] = field(default_factory=list)
     contacts: list[dict] = field(default_factory=list)  # analytics.berthing events
     window: dict = field(default_factory=dict)  # the IAE window actually used
+    t0_unix_s: float = 0.0  # the log time of t = 0 (the first pose) [s since the Unix epoch]
 
     def to_json(self) -> dict:
         """Standard JSON: a metric that is not finite (no land within DNO's or the clearance's reach
@@ -260,7 +261,7 @@ class _RunSignals:
                 held[name] = series
         pose_ok = all(k in held for k in ("north", "east", "heading"))
         t_ns = held["north"].t_ns if pose_ok else np.array([info["start_ns"], info["end_ns"]], dtype=np.int64)
-        a = RunAnalysis(run=info, t=(t_ns - int(t_ns[0])) / 1e9)
+        a = RunAnalysis(run=info, t=(t_ns - int(t_ns[0])) / 1e9, t0_unix_s=int(t_ns[0]) / 1e9)
         a.signals = {"found": found, "missing": missing}
         x = cls(
             a,

@@ -507,12 +507,17 @@ def export_command(
         None, "--map", help="Harbour drawn in the MCAP scene (default: the bundled map)."
     ),
     topics: Path = typer.Option(None, "--topic-map", help="Topic-map TOML for a log's pose topics."),
+    t0: str = typer.Option(
+        "log",
+        "--t0",
+        help="Clock: log (wall clock: a plan from its departure), zero, or a Unix time SECONDS.",
+    ),
 ) -> None:
     """Export a plan or a log's executed track for evo, a spreadsheet or Foxglove.
 
-    Frames: x = north, y = east, z = down (0), yaw = heading about the down axis (NED). A plan's time
-    starts at 0, a log's is its log time \\[s since the epoch]: compare with `evo_ape tum plan.tum
-    track.tum --align`.
+    Frames: x = north, y = east, z = down (0), yaw = heading about the down axis (NED). Times are on
+    one clock by default (--t0 log): a plan's from its departure, a log's its log time, so a plan and
+    the log of its flight match: `evo_ape tum plan.tum track.tum --align`.
 
     Examples:
       dock export s1.traj.json --format tum -o plan.tum
@@ -528,5 +533,5 @@ def export_command(
         raise InputError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")
     output = output_path(output, "-o")
     harbour = load_map(map_file or DEFAULT_MAP) if fmt == "mcap" else None
-    track = export(source, fmt, output, topics, harbour)
+    track = export(source, fmt, output, topics, harbour, t0)
     typer.echo(f"wrote {output}: {len(track.t)} poses of the {track.what} as {fmt}")

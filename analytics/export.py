@@ -30,6 +30,10 @@ class Track:
     heading: np.ndarray
     what: str
     frame: str = ""
+    t0_unix_s: float = 0.0  # the wall-clock time of t = 0 (a plan's departure, a log's first pose)
+    time_base: str = (
+        "t_s"  # the time column's name: t_unix_s (wall clock) or t_s (from t = 0 or a given time)
+    )
 
 
 def track_of(path: str | Path, topic_map: str | Path | None = None) -> Track:
@@ -42,7 +46,10 @@ def track_of(path: str | Path, topic_map: str | Path | None = None) -> Track:
         from planner_service.trajectory import read_trajectory
 
         traj = read_trajectory(path)
-        return Track(traj.t - traj.t[0], traj.x[0], traj.x[1], traj.x[2], "plan", traj.message.frame.name)
+        msg = traj.message
+        return Track(
+            traj.t - traj.t[0], traj.x[0], traj.x[1], traj.x[2], "plan", msg.frame.name, msg.departure_unix
+        )
     from analytics.analyze import metadata_frame
     from analytics.ingest import connect, ingest
     from analytics.topicmap import load_series, load_topic_map
@@ -64,7 +71,37 @@ def track_of(path: str | Path, topic_map: str | Path | None = None) -> Track:
     t_ns = series["north"].t_ns
     east = np.interp(t_ns, series["east"].t_ns, series["east"].values)
     heading = np.interp(t_ns, series["heading"].t_ns, np.unwrap(series["heading"].values))
-    return Track(t_ns / 1e9, series["north"].values, east, heading, "log", frame)
+    return Track(
+        (t_ns - t_ns[0]) / 1e9, series["north"].values, east, heading, "log", frame, int(t_ns[0]) / 1e9
+    )
+
+
+T0_CHOICES = ("log", "zero")
+
+
+def on_clock(track: Track, t0: str) -> Track:
+    """The track's times on the chosen clock: `log` (default) the wall clock, a plan's from its
+    departure and a log's its log time, so a plan and the log of its flight share time stamps;
+    `zero` from the track's own start; a number: seconds since that Unix time."""
+    import dataclasses
+
+    if t0 == "log":
+        if track.what == "plan" and track.t0_unix_s <= 0:
+            raise InputError(
+                "--t0 log: the plan records no departure time (planned before departures were); use --t0 zero"
+            )
+        return dataclasses.replace(track, t=track.t + track.t0_unix_s, time_base="t_unix_s")
+    if t0 == "zero":
+        return dataclasses.replace(track, time_base="t_s")
+    try:
+        origin = float(t0)
+    except ValueError:
+        raise InputError(f"--t0 {t0!r}: must be log, zero or seconds since the Unix epoch") from None
+    if not np.isfinite(origin):
+        raise InputError(f"--t0 {t0!r}: must be finite")
+    return dataclasses.replace(
+        track, t=track.t + track.t0_unix_s - origin, time_base=f"t_since_{origin:.0f}_s"
+    )
 
 
 def quaternion_ned(heading: np.ndarray) -> np.ndarray:
@@ -80,7 +117,7 @@ def write_tum(track: Track, out: Path) -> None:
 
 def write_csv(track: Track, out: Path) -> None:
     rows = np.c_[track.t, track.north, track.east, np.degrees(track.heading)]
-    header = "t_s,north_m,east_m,heading_deg"
+    header = f"{track.time_base},north_m,east_m,heading_deg"
     _atomic(out, lambda fh: np.savetxt(fh, rows, fmt="%.9f", delimiter=",", header=header, comments=""))
 
 
@@ -91,7 +128,7 @@ def write_scene_mcap(track: Track, out: Path, harbour=None) -> None:
 
     store = get_typestore(Stores.ROS2_HUMBLE)
     msgs = _SceneMessages(store.types)
-    t0_ns = int(round(track.t[0] * 1e9)) if track.what == "log" else 0
+    t0_ns = int(round(track.t[0] * 1e9))  # the track's first time on its clock (export's --t0)
     path_msg = msgs.path(track, t0_ns)
     polygons = harbour.polygons if harbour is not None else ()
     markers = [msgs.ring_marker(k, poly, t0_ns) for k, poly in enumerate(polygons)]
@@ -193,10 +230,14 @@ def _atomic(out: Path, write, binary: bool = False) -> None:
     tmp.replace(out)  # never a half-written file under the requested name
 
 
-def export(path: str | Path, fmt: str, out: Path, topic_map=None, harbour=None) -> Track:
+def export(path: str | Path, fmt: str, out: Path, topic_map=None, harbour=None, t0: str = "log") -> Track:
     if fmt not in FORMATS:
         raise InputError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")
-    track = track_of(path, topic_map)
+    track = on_clock(track_of(path, topic_map), t0)
+    if fmt == "mcap" and track.t.min() < 0:
+        raise InputError(
+            f"--t0 {t0}: the track starts {-track.t.min():.3f} s before it; MCAP times cannot be negative"
+        )
     if len(track.t) < 2 or not np.isfinite(np.c_[track.t, track.north, track.east, track.heading]).all():
         raise InputError(f"{path}: the track has {len(track.t)} samples or non-finite values")
     {"tum": write_tum, "csv": write_csv}.get(fmt, lambda tr, o: write_scene_mcap(tr, o, harbour))(track, out)
@@ -219,30 +260,48 @@ SIGNAL_COLUMNS = (
     "C",
     "AWT",
 )
+# the exported name of each signal: its unit in the name (IAE, C, AWT and E_mech are the thesis's
+# dimensionless indices; rpm is a unit)
+CSV_NAMES = {
+    "north": "north_m",
+    "east": "east_m",
+    "heading": "heading_rad",
+    "ref_north": "ref_north_m",
+    "ref_east": "ref_east_m",
+    "ref_heading": "ref_heading_rad",
+    "p_e": "p_e_m",
+    "psi_e": "psi_e_rad",
+}
 
 
 def write_signals_csv(analysis, out_dir: Path) -> Path:
-    """The signals a run's metrics were computed from, on their common time base [s from the first
-    pose], one CSV per run: DIR/run_<id>.csv (so exports of many runs accumulate). Columns missing
-    from a log are left out; per-thruster shaft speed and azimuth are rpm_<i>, azimuth_<i>."""
+    """The signals a run's metrics were computed from, on their common time base, one CSV per run:
+    DIR/run_<run uuid>.csv (so exports of many runs accumulate). Time twice: `t_s` from the first
+    pose and `t_unix_s` on the log's clock (the clock `dock export` uses by default). Columns missing
+    from a log are left out; per-thruster shaft speed and azimuth are rpm_<i>, azimuth_<i>_rad."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    names, cols = ["t_s"], [analysis.t]
+    names, cols = ["t_s", "t_unix_s"], [analysis.t, analysis.t + analysis.t0_unix_s]
     for key in SIGNAL_COLUMNS:
         v = analysis.series.get(key)
         if isinstance(v, np.ndarray) and v.shape == analysis.t.shape:
-            names.append(key)
+            names.append(CSV_NAMES.get(key, key))
             cols.append(v)
     for key in ("rpm", "azimuth"):
         v = analysis.series.get(key)
         if isinstance(v, np.ndarray) and v.ndim == 2 and v.shape[1] == len(analysis.t):
             for i, row in enumerate(v, start=1):
-                names.append(f"{key}_{i}")
+                names.append(f"{key}_{i}" if key == "rpm" else f"{key}_{i}_rad")
                 cols.append(row)
     target = out_dir / f"run_{analysis.run['run_uuid']}.csv"
     _atomic(
         target,
-        lambda fh: np.savetxt(
-            fh, np.c_[tuple(cols)], fmt="%.9g", delimiter=",", header=",".join(names), comments=""
+        lambda fh: np.savetxt(  # the epoch time to the nanosecond, the rest to 9 significant digits
+            fh,
+            np.c_[tuple(cols)],
+            fmt=["%.9g", "%.9f"] + ["%.9g"] * (len(cols) - 2),
+            delimiter=",",
+            header=",".join(names),
+            comments="",
         ),
     )
     return target

@@ -198,7 +198,7 @@ def fly_checked(
     method = msg.method or "ocp"
     if replan_every is not None and method != "ocp":
         raise InputError(f"--replan-every re-solves the OCP; {plan.path} was planned with {method!r}")
-    cfg = dataclasses.replace(cfg, forecast=plan.forecast)
+    cfg = dataclasses.replace(cfg, forecast=plan.forecast, start_time_ns=departure_ns(msg, cfg.start_time_ns))
     options = options_from_msg(msg.provenance.request.options) if replan_every is not None else None
     log = fly(
         plan.params or load_vessel(),
@@ -230,6 +230,12 @@ def fly_checked(
         },
     )
     return Flight(log, plan.path.name, problems=plan.problems, warnings=plan.warnings), record
+
+
+def departure_ns(msg, default_ns: int) -> int:
+    """The log's clock starts at the plan's departure (one clock for plan, log and exports); plans
+    made before departures were recorded fly on `default_ns`."""
+    return int(round(msg.departure_unix * 1e9)) if msg.departure_unix > 0 else default_ns
 
 
 def vessel_record(params: VesselParams) -> dict:

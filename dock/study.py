@@ -163,9 +163,20 @@ def parse_only(text: str | None) -> list[Run]:
 def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0, vessel_file: str | None = None) -> dict:
     """Plan (or MPC) and simulate one run with contact checks; write its trajectory file and MCAP log.
     In a worker process; `vessel_file` (default: the bundled vessel) is planned for and flown."""
+    import dataclasses
+
     import numpy as np
 
-    from dock.pipeline import Flight, fly, fly_mpc, log_record, plan_scenario, vessel_record, write_log
+    from dock.pipeline import (
+        Flight,
+        departure_ns,
+        fly,
+        fly_mpc,
+        log_record,
+        plan_scenario,
+        vessel_record,
+        write_log,
+    )
     from planner_service import SCENARIOS_DIR
     from planner_service.trajectory import write_trajectory
     from sim.environment import Forecast, WindConfig, parse_forecast, parse_wind
@@ -194,6 +205,7 @@ def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0, vessel_file
             return {**info, "error": f"plan failed: {result.reason}"}
         write_trajectory(planned.trajectory, out / f"{run.key}.traj.json")
         info.update(plan=result.summary(), trajectory=str(out / f"{run.key}.traj.json"))
+        cfg = dataclasses.replace(cfg, start_time_ns=departure_ns(planned.trajectory, cfg.start_time_ns))
         log = fly(
             params,
             planned.harbour,

@@ -12,7 +12,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from planner_service import DEFAULT_MAP, PIREN_ORIGIN, SECTOR_MARGIN_M
-from sim.errors import InputError, output_path, read_text
+from sim.errors import InputError, output_path, parse_departure, read_text
 from sim.jsonout import dumps
 from sim.provenance import sha256_file
 
@@ -217,6 +217,11 @@ def plan(
     vessel: Path = typer.Option(
         None, "--vessel", help="Vessel TOML planned for (default: the bundled milliAmpere)."
     ),
+    depart: str = typer.Option(
+        None,
+        "--depart",
+        help="The wall-clock time of the plan's t = 0: UNIX seconds or ISO-8601 (default: now).",
+    ),
     check_vessel: Path = typer.Option(
         None,
         "--check-vessel",
@@ -258,6 +263,7 @@ def plan(
     xf = parse_state(goal, "--goal") if goal is not None else sc.goal
     harbour = load_map(map_file or (sc.map_path if sc else DEFAULT_MAP))
     params = load_vessel(vessel)
+    departure = parse_departure(depart)
     if check_vessel is not None:
         load_vessel(check_vessel)  # exit 2 naming the file and key before any planning
     options = PlanOptions(
@@ -286,10 +292,21 @@ def plan(
             forecast=forecast,
             timeout=timeout,
             params=params if vessel is not None else None,
+            departure_unix=departure,
         )
     else:
         summary, ok, reason, notes, traj = plan_to_file(
-            harbour, x0, xf, options, output, out, scenario=sc, plot=plot, forecast=forecast, params=params
+            harbour,
+            x0,
+            xf,
+            options,
+            output,
+            out,
+            scenario=sc,
+            plot=plot,
+            forecast=forecast,
+            params=params,
+            departure_unix=departure,
         )
     if check_vessel is not None and ok:
         summary["check_vessel"] = VESSEL_CHECK(output, check_vessel)
@@ -390,9 +407,10 @@ def plan_to_file(
     plot: Path | None = None,
     forecast=None,
     params=None,
+    departure_unix: float = 0.0,
 ):
     """Plan in-process with live progress on `out` and write the outputs (see `PlanOutcome`), for
-    `params` (default: the bundled vessel)."""
+    `params` (default: the bundled vessel), departing at `departure_unix` (0 = now)."""
     from planner_service.messages import plan_trajectory
     from planner_service.planner import keep_freed_memory
     from sim.vessel import load_vessel
@@ -409,6 +427,7 @@ def plan_to_file(
             scenario=scenario.name if scenario else "",
             scenario_sha256=sha256_file(scenario.path) if scenario and scenario.path else "",
             progress=PlanProgress(out, status),
+            departure_unix=departure_unix,
             **({"forecast": forecast} if forecast is not None else {}),
         )
     summary = write_plan_outputs(
@@ -431,6 +450,7 @@ def plan_via_server(
     timeout: float | None = None,
     forecast=None,
     params=None,
+    departure_unix: float = 0.0,
 ):
     """The same as `plan_to_file`, planned by a `dock serve` at `address` with streamed progress;
     `params` (a vessel loaded from a file) travels inline with the request."""
@@ -439,7 +459,7 @@ def plan_via_server(
     from sim.environment import Forecast
 
     request = plan_request_msg(
-        harbour, x0, xf, options, scenario.name if scenario else "", forecast or Forecast()
+        harbour, x0, xf, options, scenario.name if scenario else "", forecast or Forecast(), departure_unix
     )
     if scenario and scenario.path:
         request.scenario_sha256 = sha256_file(scenario.path)

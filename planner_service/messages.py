@@ -6,6 +6,7 @@ both go through `plan_trajectory`, so they write the same file.
 
 from __future__ import annotations
 
+import time
 from dataclasses import asdict, replace
 
 from planner_service.maps import HarbourMap
@@ -46,6 +47,7 @@ def plan_request_msg(
     options: PlanOptions,
     scenario: str = "",
     forecast: Forecast = Forecast(),
+    departure_unix: float = 0.0,
 ) -> pb.PlanRequest:
     request = pb.PlanRequest(
         map_id=harbour.name,
@@ -53,6 +55,7 @@ def plan_request_msg(
         goal=state_msg(goal),
         options=options_to_msg(options),
         scenario=scenario,
+        departure_unix=departure_unix,
     )
     if not forecast.calm:
         request.forecast.CopyFrom(forecast_msg(forecast))
@@ -72,6 +75,7 @@ def to_trajectory(
         provenance=new_provenance(harbour, request, request.scenario, scenario_sha256),
         vessel=vessel_msg(params),
         vessel_sha256=params.sha256,
+        departure_unix=request.departure_unix or float(round(time.time())),  # one clock: plan, log, exports
         frame=pb.Frame(
             name=harbour.frame, origin_lat_deg=harbour.origin[0], origin_lon_deg=harbour.origin[1]
         ),
@@ -126,13 +130,15 @@ def plan_trajectory(
     progress=None,
     should_stop=None,
     forecast: Forecast = Forecast(),
+    departure_unix: float = 0.0,
 ):
     """Plan and build the trajectory file message: the one path for `dock plan` in-process and the
-    gRPC service, so both write the same file. Returns (Trajectory, PlanResult)."""
+    gRPC service, so both write the same file. Returns (Trajectory, PlanResult). `departure_unix`:
+    the wall-clock time of t = 0 (0 = now)."""
     result = plan(
         params, harbour, start, goal, options, progress=progress, should_stop=should_stop, forecast=forecast
     )
-    request = plan_request_msg(harbour, start, goal, options, scenario, forecast)
+    request = plan_request_msg(harbour, start, goal, options, scenario, forecast, departure_unix)
     request.scenario_sha256 = scenario_sha256
     return to_trajectory(result, params, harbour, request, scenario_sha256), result
 

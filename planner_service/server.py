@@ -38,7 +38,7 @@ from grpc_reflection.v1alpha import reflection
 from planner_service.maps import HarbourMap, load_map, parse_map_text
 from planner_service.proto import docking_pb2 as pb
 from planner_service.proto import docking_pb2_grpc as pb_grpc
-from sim.errors import InputError
+from sim.errors import InputError, check_departure
 from sim.jsonout import dumps
 
 log = logging.getLogger("dock.serve")
@@ -153,6 +153,7 @@ def _plan_job(vessels, maps, raw: bytes, max_solve, should_stop, events, job_id)
         progress=progress,
         should_stop=should_stop,
         forecast=forecast_from_msg(req.forecast) if req.HasField("forecast") else Forecast(),
+        departure_unix=req.departure_unix,
     )
     return "result", (traj.SerializeToString(), result.ok, result.reason, result.summary())
 
@@ -427,6 +428,7 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
                 harbour = parse_map_text(req.map_json, "map_json")
             options_from_msg(req.options).validate()
             request_vessel(req, None, self.vessels)  # NOT_FOUND / INVALID_ARGUMENT before any queueing
+            check_departure(req.departure_unix, "departure_unix")
             if req.HasField("forecast"):
                 from planner_service.trajectory import forecast_from_msg
 

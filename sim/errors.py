@@ -60,3 +60,37 @@ def output_path(path, option: str, kind: str = "file"):
     if not os.access(parent, os.W_OK):
         raise InputError(f"{option} {text}: folder {parent} is not writable")
     return p
+
+
+def check_departure(unix_s: float, where: str) -> float:
+    """A departure time [s since the Unix epoch]: finite, 0 (= now) or within 1970..2200."""
+    import math
+
+    if not math.isfinite(unix_s) or not (unix_s == 0 or 0 < unix_s < 7.3e9):
+        raise InputError(
+            f"{where} {unix_s!r}: must be seconds since the Unix epoch (0 = now), up to the year 2200"
+        )
+    return float(unix_s)
+
+
+def parse_departure(text: str | None, option: str = "--depart") -> float:
+    """`--depart UNIX|ISO-8601` (an ISO time without a zone is UTC) as s since the epoch; None = 0 (now)."""
+    import datetime as dt
+
+    if text is None:
+        return 0.0
+    try:
+        number = float(text)
+    except ValueError:
+        number = None
+    if number is not None:
+        return check_departure(number, option)
+    try:
+        when = dt.datetime.fromisoformat(text.strip().replace("Z", "+00:00"))
+    except ValueError:
+        raise InputError(
+            f"{option} {text!r}: expected seconds since the Unix epoch or an ISO-8601 time"
+        ) from None
+    if when.tzinfo is None:
+        when = when.replace(tzinfo=dt.UTC)
+    return check_departure(when.timestamp(), option)

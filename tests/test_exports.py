@@ -65,7 +65,9 @@ def test_export_csv_writes_the_signals_the_metrics_use_per_run(run_cli, tmp_path
         header = target.read_text().splitlines()[0].split(",")
         data = np.loadtxt(target, delimiter=",", skiprows=1)
         assert (
-            header[:4] == ["t_s", "north", "east", "heading"] and "P_elec_W" in header and "rpm_1" in header
+            header[:5] == ["t_s", "t_unix_s", "north_m", "east_m", "heading_rad"]
+            and "P_elec_W" in header
+            and "rpm_1" in header
         )
         iae = data[:, header.index("IAE")]
         assert iae[-1] == __import__("pytest").approx(
@@ -109,3 +111,29 @@ def test_two_databases_export_into_one_parquet_folder_without_losing_a_run(tmp_p
     again = analyze_log(logs[0], tmp_path / "db0.duckdb", AnalyzeOptions(export_parquet=pq))
     assert dict(con.execute(query, [pattern]).fetchall()) == counts  # replaced itself, kept the other
     assert again.analysis.run["run_uuid"] == results[0].analysis.run["run_uuid"]
+
+
+def test_a_plan_and_the_log_of_its_flight_share_one_clock_in_tum_by_default(s1_traj_file, run_cli, tmp_path):
+    """evo's rule (associate stamps within --t_max_diff, default 0.01 s) matches every plan node to a
+    log pose without --t_offset: the log's clock starts at the plan's departure_unix."""
+    import numpy as np
+
+    log = tmp_path / "s1.mcap"
+    assert run_cli("simulate", str(s1_traj_file), "-o", str(log))[0] == 0
+    for src, name in ((s1_traj_file, "plan.tum"), (log, "track.tum")):
+        code, out, err = run_cli("export", str(src), "--format", "tum", "-o", str(tmp_path / name))
+        assert code == 0, err
+    plan = np.loadtxt(tmp_path / "plan.tum")[:, 0]
+    track = np.loadtxt(tmp_path / "track.tum")[:, 0]
+    departure = json.loads(s1_traj_file.read_text())["departure_unix"]
+    assert plan[0] == pytest.approx(departure) and track[0] == pytest.approx(departure, abs=1e-6)
+    nearest = np.abs(track[None, :] - plan[:, None]).min(axis=1)
+    assert (nearest <= 0.01).all(), nearest.max()
+    code, out, err = run_cli(
+        "export", str(log), "--format", "csv", "--t0", "zero", "-o", str(tmp_path / "z.csv")
+    )
+    assert code == 0 and (tmp_path / "z.csv").read_text().startswith("t_s,north_m,east_m,heading_deg")
+    code, out, err = run_cli("export", str(log), "--format", "csv", "-o", str(tmp_path / "u.csv"))
+    assert (tmp_path / "u.csv").read_text().startswith("t_unix_s,")
+    code, out, err = run_cli("export", str(log), "--t0", "yesterday", "-o", str(tmp_path / "x.tum"))
+    assert code == 2 and "--t0 'yesterday'" in err and not (tmp_path / "x.tum").exists()

@@ -118,7 +118,7 @@ class Forecast(_message.Message):
     def __init__(self, wind_speed_mps: _Optional[float] = ..., wind_from_deg: _Optional[float] = ..., current_speed_mps: _Optional[float] = ..., current_towards_deg: _Optional[float] = ...) -> None: ...
 
 class PlanRequest(_message.Message):
-    __slots__ = ("map_id", "map_json", "start", "goal", "options", "scenario", "scenario_sha256", "forecast", "vessel_id", "vessel_toml")
+    __slots__ = ("map_id", "map_json", "start", "goal", "options", "scenario", "scenario_sha256", "forecast", "departure_unix", "vessel_id", "vessel_toml")
     MAP_ID_FIELD_NUMBER: _ClassVar[int]
     MAP_JSON_FIELD_NUMBER: _ClassVar[int]
     START_FIELD_NUMBER: _ClassVar[int]
@@ -127,6 +127,7 @@ class PlanRequest(_message.Message):
     SCENARIO_FIELD_NUMBER: _ClassVar[int]
     SCENARIO_SHA256_FIELD_NUMBER: _ClassVar[int]
     FORECAST_FIELD_NUMBER: _ClassVar[int]
+    DEPARTURE_UNIX_FIELD_NUMBER: _ClassVar[int]
     VESSEL_ID_FIELD_NUMBER: _ClassVar[int]
     VESSEL_TOML_FIELD_NUMBER: _ClassVar[int]
     map_id: str
@@ -137,9 +138,10 @@ class PlanRequest(_message.Message):
     scenario: str
     scenario_sha256: str
     forecast: Forecast
+    departure_unix: float
     vessel_id: str
     vessel_toml: str
-    def __init__(self, map_id: _Optional[str] = ..., map_json: _Optional[str] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., options: _Optional[_Union[PlanOptions, _Mapping]] = ..., scenario: _Optional[str] = ..., scenario_sha256: _Optional[str] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., vessel_id: _Optional[str] = ..., vessel_toml: _Optional[str] = ...) -> None: ...
+    def __init__(self, map_id: _Optional[str] = ..., map_json: _Optional[str] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., options: _Optional[_Union[PlanOptions, _Mapping]] = ..., scenario: _Optional[str] = ..., scenario_sha256: _Optional[str] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., departure_unix: _Optional[float] = ..., vessel_id: _Optional[str] = ..., vessel_toml: _Optional[str] = ...) -> None: ...
 
 class Provenance(_message.Message):
     __slots__ = ("tool", "tool_version", "created_utc", "map_name", "map_sha256", "scenario", "scenario_sha256", "request", "library_versions")
@@ -251,7 +253,7 @@ class VerificationReport(_message.Message):
     def __init__(self, safe: _Optional[bool] = ..., min_clearance_m: _Optional[float] = ..., nearest_polygon_id: _Optional[str] = ..., max_dynamics_error_m: _Optional[float] = ..., open_loop_drift_m: _Optional[float] = ..., bounds_ok: _Optional[bool] = ..., max_speed_mps: _Optional[float] = ..., max_yaw_rate_dps: _Optional[float] = ..., max_thruster_force_n: _Optional[float] = ..., final_position_error_m: _Optional[float] = ..., final_heading_error_deg: _Optional[float] = ..., integrator_dt_s: _Optional[float] = ..., sample_dt_s: _Optional[float] = ..., max_allowed_dynamics_error_m: _Optional[float] = ..., violations: _Optional[_Iterable[_Union[Violation, _Mapping]]] = ...) -> None: ...
 
 class Trajectory(_message.Message):
-    __slots__ = ("schema_version", "provenance", "vessel", "frame", "method", "t", "states", "inputs", "astar_path", "solver", "verification", "start", "goal", "energy", "forecast", "vessel_sha256")
+    __slots__ = ("schema_version", "provenance", "vessel", "frame", "method", "t", "states", "inputs", "astar_path", "solver", "verification", "start", "goal", "energy", "forecast", "vessel_sha256", "departure_unix")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     PROVENANCE_FIELD_NUMBER: _ClassVar[int]
     VESSEL_FIELD_NUMBER: _ClassVar[int]
@@ -268,6 +270,7 @@ class Trajectory(_message.Message):
     ENERGY_FIELD_NUMBER: _ClassVar[int]
     FORECAST_FIELD_NUMBER: _ClassVar[int]
     VESSEL_SHA256_FIELD_NUMBER: _ClassVar[int]
+    DEPARTURE_UNIX_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     provenance: Provenance
     vessel: VesselInfo
@@ -284,7 +287,8 @@ class Trajectory(_message.Message):
     energy: float
     forecast: Forecast
     vessel_sha256: str
-    def __init__(self, schema_version: _Optional[int] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., vessel: _Optional[_Union[VesselInfo, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., method: _Optional[str] = ..., t: _Optional[_Iterable[float]] = ..., states: _Optional[_Iterable[_Union[State, _Mapping]]] = ..., inputs: _Optional[_Iterable[_Union[Input, _Mapping]]] = ..., astar_path: _Optional[_Iterable[_Union[Point2, _Mapping]]] = ..., solver: _Optional[_Union[SolverReport, _Mapping]] = ..., verification: _Optional[_Union[VerificationReport, _Mapping]] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., energy: _Optional[float] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., vessel_sha256: _Optional[str] = ...) -> None: ...
+    departure_unix: float
+    def __init__(self, schema_version: _Optional[int] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., vessel: _Optional[_Union[VesselInfo, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., method: _Optional[str] = ..., t: _Optional[_Iterable[float]] = ..., states: _Optional[_Iterable[_Union[State, _Mapping]]] = ..., inputs: _Optional[_Iterable[_Union[Input, _Mapping]]] = ..., astar_path: _Optional[_Iterable[_Union[Point2, _Mapping]]] = ..., solver: _Optional[_Union[SolverReport, _Mapping]] = ..., verification: _Optional[_Union[VerificationReport, _Mapping]] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., energy: _Optional[float] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., vessel_sha256: _Optional[str] = ..., departure_unix: _Optional[float] = ...) -> None: ...
 
 class PlanResponse(_message.Message):
     __slots__ = ("trajectory", "ok", "reason", "request_id", "summary_json", "summary")
