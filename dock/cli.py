@@ -252,8 +252,8 @@ def _run(argv: list[str], prog: str, application=None) -> int:
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
     try:
-        (application or app)(args=argv, prog_name=prog)
-        return 0
+        code = (application or app)(args=argv, prog_name=prog, standalone_mode=False)
+        return code if isinstance(code, int) else 0
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except InputError as exc:
@@ -266,6 +266,11 @@ def _run(argv: list[str], prog: str, application=None) -> int:
         typer.echo(f"{prog}: interrupted", err=True)
         return 130
     except Exception as exc:  # noqa: BLE001 - the one place that turns bugs into exit 1
+        if hasattr(exc, "format_message") and isinstance(getattr(exc, "exit_code", None), int):
+            return _usage_error(prog, argv, exc)  # click's (Typer's): an option it cannot parse
+        if type(exc).__name__ == "Abort":
+            typer.echo(f"{prog}: aborted", err=True)
+            return 130
         if debug:
             raise
         typer.echo(
@@ -274,6 +279,15 @@ def _run(argv: list[str], prog: str, application=None) -> int:
             err=True,
         )
         return 1
+
+
+def _usage_error(prog: str, argv: list[str], exc) -> int:
+    """A usage error in one line (not Typer's multi-line box), with the command's --help to try."""
+    ctx = getattr(exc, "ctx", None)
+    command = ctx.command_path if ctx is not None and getattr(ctx, "command_path", "") else prog
+    hint = f" (try '{command} --help')" if exc.exit_code == 2 else ""
+    typer.echo(f"{prog}: error: {' '.join(exc.format_message().split())}{hint}", err=True)
+    return exc.exit_code
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -496,8 +496,10 @@ def plan_via_server(
             code = 2 if exc.code.name in ("INVALID_ARGUMENT", "NOT_FOUND") else 1
             if code == 2:
                 raise InputError(f"server: {exc.details}") from None
-            if exc.code.name == "DEADLINE_EXCEEDED":
-                raise RuntimeError(f"server {address}: no plan within --timeout {timeout:g} s") from None
+            if exc.code.name == "DEADLINE_EXCEEDED":  # exit 3, as an in-process plan out of time
+                from planner_service.errors import PlanTimeLimit
+
+                raise PlanTimeLimit(f"server {address}: no plan within --timeout {timeout:g} s") from None
             raise RuntimeError(f"server {address}: {exc}") from None
     summary = write_plan_outputs(
         response.trajectory,
