@@ -31,7 +31,7 @@ import pyarrow as pa
 import sim
 from analytics.reader import LogReader
 from analytics.sql import ident, literal
-from sim.errors import InputError
+from sim.errors import InputError, parse_json
 from sim.fixedlayout import FixedLayout
 
 CATALOG = """
@@ -594,9 +594,9 @@ def _run_metadata(con, run_id: int, log_metadata: dict, stored: dict, skipped: d
                 f"SELECT data FROM {ident(prov.table)} WHERE run_id = ? ORDER BY arrival LIMIT 1",
                 [run_id],
             )[0][0]
-            metadata["dock_provenance"] = json.loads(text)
-        except (json.JSONDecodeError, IndexError, TypeError, duckdb.Error):
-            pass
+            metadata["dock_provenance"] = parse_json(text, "/dock/provenance")
+        except (InputError, IndexError, TypeError, duckdb.Error):
+            pass  # a log's own provenance that does not parse is left out, the log is still read
     return metadata
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import NamedTuple
 
@@ -12,7 +11,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from planner_service import DEFAULT_MAP, PIREN_ORIGIN, SECTOR_MARGIN_M
-from sim.errors import InputError, output_path, parse_departure, read_text
+from sim.errors import InputError, output_path, parse_departure, parse_json, read_text
 from sim.jsonout import dumps
 from sim.provenance import sha256_file
 
@@ -153,10 +152,7 @@ def map_import(
             box = ()
         if len(box) != 4 or box[0] >= box[1] or box[2] >= box[3]:
             raise InputError(f"--crop {crop!r}: expected N_MIN,N_MAX,E_MIN,E_MAX with min < max")
-    try:
-        doc = json.loads(read_text(geojson, "GeoJSON file"))
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{geojson}: not valid JSON ({exc})") from None
+    doc = parse_json(read_text(geojson, "GeoJSON file"), str(geojson))
     output = output_path(output, "-o")
     harbour = from_geojson(
         doc, geojson.name, parse_origin(origin), crop=box, name=name or output.stem, frame=frame

@@ -21,7 +21,7 @@ from shapely.strtree import STRtree
 from shapely.validation import explain_validity
 
 from planner_service import PIREN_ORIGIN  # noqa: F401 - the maps' default frame
-from sim.errors import InputError, read_text
+from sim.errors import InputError, parse_json, read_text
 from sim.provenance import sha256_bytes
 
 MAP_FORMAT = "dock-map/1"
@@ -193,10 +193,7 @@ def load_map(path: str | Path, origin: tuple[float, float] | None = None) -> Har
 
 def parse_map_text(text: str, where: str, origin: tuple[float, float] | None = None) -> HarbourMap:
     """A map from JSON text (project map JSON or GeoJSON); `where` names it in errors."""
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{where}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    doc = parse_json(text, where)
     digest = sha256_bytes(text.encode())
     if isinstance(doc, dict) and doc.get("type") == "FeatureCollection":
         return from_geojson(doc, where, origin or PIREN_ORIGIN, sha256=digest)

@@ -7,7 +7,6 @@ finiteness and monotonic time, and returns the message plus numpy arrays.
 from __future__ import annotations
 
 import datetime as dt
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,7 +15,7 @@ from google.protobuf import json_format
 
 import sim
 from planner_service.proto import docking_pb2 as pb
-from sim.errors import InputError, read_text
+from sim.errors import InputError, parse_json, read_text
 from sim.provenance import library_versions, sha256_bytes, sha256_file
 
 SCHEMA_VERSION = 1
@@ -124,10 +123,7 @@ class LoadedTrajectory:
 
 
 def parse_trajectory(text: str, where: str) -> LoadedTrajectory:
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{where}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    doc = parse_json(text, where)
     if not isinstance(doc, dict):
         raise InputError(f"{where}: not a trajectory file (expected a JSON object)")
     version = doc.get("schema_version")

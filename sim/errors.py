@@ -24,14 +24,52 @@ def read_text(path, what: str) -> str:
         raise InputError(f"{path}: not a {what} (expected text)") from None
 
 
+MAX_NESTING = 64  # levels of nested objects/arrays (tables) any user file may have
+
+
 def read_toml(path, what: str) -> dict:
     """A user's TOML file, parsed, or an `InputError` saying what and where."""
+    return parse_toml(read_text(path, what), str(path))
+
+
+def parse_toml(text: str, where: str) -> dict:
+    """TOML text, parsed and at most MAX_NESTING deep, or an `InputError` naming `where`."""
     import tomllib
 
     try:
-        return tomllib.loads(read_text(path, what))
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
+        raise InputError(f"{where}: not valid TOML ({' '.join(str(exc).split())})") from None
+    except RecursionError:
+        raise InputError(f"{where}: nested deeper than the limit of {MAX_NESTING} levels") from None
+    check_nesting(doc, where)
+    return doc
+
+
+def parse_json(text: str, where: str):
+    """JSON text, parsed and at most MAX_NESTING deep, or an `InputError` naming `where` (a deeply
+    nested document would otherwise end in a RecursionError, here or in the code that walks it)."""
+    import json
+
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{where}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    except RecursionError:
+        raise InputError(f"{where}: nested deeper than the limit of {MAX_NESTING} levels") from None
+    check_nesting(doc, where)
+    return doc
+
+
+def check_nesting(doc, where: str) -> None:
+    """InputError when `doc` (parsed JSON/TOML) nests objects or arrays deeper than MAX_NESTING."""
+    stack = [(doc, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_NESTING:
+            raise InputError(f"{where}: nested deeper than the limit of {MAX_NESTING} levels")
+        children = node.values() if isinstance(node, dict) else node if isinstance(node, list) else ()
+        stack.extend((c, depth + 1) for c in children if isinstance(c, (dict, list)))
 
 
 def output_path(path, option: str, kind: str = "file"):

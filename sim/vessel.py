@@ -189,12 +189,10 @@ def parse_vessel(text: str, where: str, sha256: str | None = None) -> VesselPara
     """A vessel file's text (`where` names it in errors and becomes `source`; `sha256` that of the
     file's bytes, default the text's), checked as load_vessel's."""
     import hashlib
-    import tomllib
 
-    try:
-        raw = tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, RecursionError) as exc:
-        raise InputError(f"{where}: not valid TOML ({' '.join(str(exc).split())[:200]})") from None
+    from sim.errors import parse_toml
+
+    raw = parse_toml(text, where)
     path = where
 
     def section(name: str, keys) -> dict[str, float]:
