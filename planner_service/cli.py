@@ -273,8 +273,34 @@ def plan(
         max_time_s=max_time if max_time is not None else (sc.max_time_s if sc else 0.0),
         docking=dock if dock is not None else (sc.docking if sc else True),
     )
+    from planner_service.errors import PlanCancelled
+
+    try:
+        summary, ok, reason, notes, traj = _plan_outcome(
+            server, harbour, map_file, x0, xf, options, output, out, sc, plot, forecast, timeout, params, vessel,
+            departure,
+        )  # fmt: skip
+    except PlanCancelled:  # out of time (A*, the NLP build, the solve) or a server gone quiet: no plan
+        retire_earlier_plan(output)
+        raise
+    if check_vessel is not None and ok:
+        summary["check_vessel"] = VESSEL_CHECK(output, check_vessel)
+    if as_json:
+        typer.echo(dumps(summary))
+    else:
+        _print_summary(summary, traj.verification, notes)
+        if "check_vessel" in summary:
+            console.print(check_vessel_table(summary["check_vessel"]))
+    if not ok:
+        typer.echo(f"dock plan: {reason}", err=True)
+        raise typer.Exit(3)
+
+
+def _plan_outcome(server, harbour, map_file, x0, xf, options, output, out, sc, plot, forecast, timeout, params,
+                  vessel, departure) -> PlanOutcome:  # fmt: skip
+    """Plan in-process or on a server (see `plan_to_file`, `plan_via_server`)."""
     if server:
-        summary, ok, reason, notes, traj = plan_via_server(
+        return plan_via_server(
             server,
             harbour,
             map_file,
@@ -290,31 +316,10 @@ def plan(
             params=params if vessel is not None else None,
             departure_unix=departure,
         )
-    else:
-        summary, ok, reason, notes, traj = plan_to_file(
-            harbour,
-            x0,
-            xf,
-            options,
-            output,
-            out,
-            scenario=sc,
-            plot=plot,
-            forecast=forecast,
-            params=params,
-            departure_unix=departure,
-        )
-    if check_vessel is not None and ok:
-        summary["check_vessel"] = VESSEL_CHECK(output, check_vessel)
-    if as_json:
-        typer.echo(dumps(summary))
-    else:
-        _print_summary(summary, traj.verification, notes)
-        if "check_vessel" in summary:
-            console.print(check_vessel_table(summary["check_vessel"]))
-    if not ok:
-        typer.echo(f"dock plan: {reason}", err=True)
-        raise typer.Exit(3)
+    return plan_to_file(
+        harbour, x0, xf, options, output, out, scenario=sc, plot=plot, forecast=forecast, params=params,
+        departure_unix=departure,
+    )  # fmt: skip
 
 
 class PlanProgress:
@@ -356,14 +361,9 @@ def write_plan_outputs(
         rejected = output.with_name(output.name + ".failed.json")
         write_trajectory(traj, rejected)  # the best iterate, never under the requested name
         summary["output"] = str(rejected)
-        if output.exists():  # a plan from an earlier request must not pass for this one's
-            previous = output.with_name(output.name + ".previous")
-            output.replace(previous)
+        previous = retire_earlier_plan(output)
+        if previous:
             summary["previous"] = str(previous)
-            typer.echo(
-                f"dock plan: moved the earlier {output} to {previous}: this request produced no valid plan",
-                err=True,
-            )
     if plot:
         from planner_service.plotting import plot_plan
         from sim.vessel import load_vessel
@@ -380,6 +380,19 @@ def write_plan_outputs(
             title=f"{title}: {summary['status']}, safe={summary['safe']}",
         )
     return summary
+
+
+def retire_earlier_plan(output: Path) -> Path | None:
+    """A plan from an earlier request must not pass for this one's: on every path where this
+    request writes no plan, an existing file under `output` moves to `<output>.previous`."""
+    if not output.exists():
+        return None
+    previous = output.with_name(output.name + ".previous")
+    output.replace(previous)
+    typer.echo(
+        f"dock plan: moved the earlier {output} to {previous}: this request produced no valid plan", err=True
+    )
+    return previous
 
 
 class PlanOutcome(NamedTuple):

@@ -81,3 +81,21 @@ def test_help_keeps_the_units_in_brackets(run_cli):
     assert "Margin [m] of the obstacle sector" in plain(out) and "OCP time step h [s]" in plain(out)
     code, out, _ = run_cli("simulate", "--help")
     assert "SPEED@FROM_DEG [m/s, deg]" in plain(out)
+
+
+def test_an_earlier_plan_is_moved_aside_when_the_time_limit_ends_the_request(run_cli, tmp_path, monkeypatch):
+    """A stale plan never passes for this request's: out of time during A* (exit 3), the earlier
+    file under -o goes to <output>.previous, as on every path that writes no plan."""
+    import planner_service.planner as planner
+    from planner_service.errors import PlanTimeLimit
+
+    out = tmp_path / "s1.traj.json"
+    out.write_text("an earlier request's plan")
+
+    def out_of_time(*args, **kwargs):
+        raise PlanTimeLimit("the time limit of 0.1 s ran out during A*")
+
+    monkeypatch.setattr(planner, "prepare", out_of_time)
+    code, stdout, err = run_cli("plan", "--scenario", "s1", "-o", str(out), "--max-solve-time", "0.1")
+    assert code == 3 and "ran out during A*" in err
+    assert not out.exists() and (tmp_path / "s1.traj.json.previous").read_text() == "an earlier request's plan"
