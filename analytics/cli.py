@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import typer
 
 from analytics.tables import BERTH_COLUMNS, COLUMNS, format_metric
+from analytics.tables import console as wide_console
 from sim.errors import InputError
 from sim.jsonout import dumps
 
@@ -106,7 +107,6 @@ def analyze(
     Images, point clouds, scans and messages over 64 KiB are not stored unless --include-heavy; they
     are listed under skipped topics. Ingest streams: memory is bounded by 8 MB batches per topic.
     """
-    from rich.console import Console
 
     from analytics.analyze import Window, parse_window
     from analytics.ingest import TopicFilter
@@ -139,7 +139,7 @@ def analyze(
         raise InputError(
             f"--rrd, --spawn, --scenario and --method apply to one log; {len(expanded)} were given"
         )
-    out = Console(stderr=True) if as_json else Console()
+    out = wide_console(stderr=True) if as_json else wide_console()
     results, failed = analyze_each(expanded, db, options, out, plots, rrd, spawn, quiet=as_json)
     if as_json:
         docs = [r.to_json() for r in results]
@@ -224,7 +224,7 @@ def runs_table(results) -> Table:
     t.add_column("run", justify="right")
     t.add_column("log")
     for _, title in COLUMNS:
-        t.add_column(title, justify="right")
+        t.add_column(escape(title), justify="right")
     for r in results:
         run = r.analysis.run
         name = escape(Path(run["file"]).name) + (" [partial]" if run["partial"] else "")
@@ -248,7 +248,7 @@ def print_run(out: Console, result, options, plots: Path | None, figures: list) 
     t = Table(title=f"end values of the metrics (thesis §5.2): {escape(label)}")
     t.add_column("run")
     for _, title in COLUMNS:
-        t.add_column(title, justify="right")
+        t.add_column(escape(title), justify="right")
     t.add_row(escape(label), *(format_metric(analysis.metrics.get(k)) for k, _ in COLUMNS))
     out.print(t)
     out.print(berthing_table(analysis.metrics, label))
@@ -299,7 +299,7 @@ def berthing_table(metrics: dict, label: str) -> Table:
     t = Table(title=f"berthing (gentle below {BERTHING_SPEED_LIMIT_MPS:g} m/s, PIANC WG33 2002)")
     t.add_column("run")
     for _, title in BERTH_COLUMNS:
-        t.add_column(title, justify="right")
+        t.add_column(escape(title), justify="right")
     cells = [
         f"{int(v)}" if k == "contacts" and v is not None else format_metric(v)
         for k, v in ((k, metrics.get(k)) for k, _ in BERTH_COLUMNS)
@@ -322,7 +322,6 @@ def compare(
       dock compare --db trials.duckdb --scenario s1
       dock compare --db trials.duckdb --csv runs.csv --json
     """
-    from rich.console import Console
     from rich.markup import escape
 
     from analytics.pipeline import compared_runs, write_runs_csv
@@ -344,7 +343,7 @@ def compare(
             )
         )
         return
-    console = Console()
+    console = wide_console()
     for sc in sorted({k[0] for k in runs}):
         console.print(scenario_table(sc, {k: v for k, v in runs.items() if k[0] == sc}))
         for k, m in runs.items():
@@ -370,7 +369,7 @@ def scenario_table(sc: str, runs: dict) -> Table:
     t.add_column("method")
     t.add_column("run", justify="right")
     for _, title in COLUMNS:
-        t.add_column(title, justify="right")
+        t.add_column(escape(title), justify="right")
     for k, m in runs.items():
         cells = []
         for col, _ in COLUMNS:
@@ -436,12 +435,11 @@ def log_info_command(
 
     A log that cannot be read is named on stderr and the others are still shown (exit 2 at the end).
     """
-    from rich.console import Console
 
     from analytics.loginfo import log_info
 
     docs, failed = [], []
-    out = Console()
+    out = wide_console()
     for path in logs:
         try:
             info = log_info(path)

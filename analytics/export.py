@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analytics.tables import column_name
 from sim.errors import InputError
 
 FORMATS = ("tum", "csv", "mcap")
@@ -284,7 +285,7 @@ def write_signals_csv(analysis, out_dir: Path) -> Path:
     for key in SIGNAL_COLUMNS:
         v = analysis.series.get(key)
         if isinstance(v, np.ndarray) and v.shape == analysis.t.shape:
-            names.append(CSV_NAMES.get(key, key))
+            names.append(CSV_NAMES.get(key) or column_name(key))
             cols.append(v)
     for key in ("rpm", "azimuth"):
         v = analysis.series.get(key)

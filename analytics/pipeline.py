@@ -244,14 +244,23 @@ def write_runs_csv(runs: dict, path: Path) -> None:
     """One row per run, a column per metric (full precision); written whole or not at all."""
     import csv
 
+    from analytics.tables import column_name
+
     names = sorted({n for v in runs.values() for n in v})
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["scenario", "method", "run_id", *names])
+        w.writerow(["scenario", "method", "run_id", *(column_name(n) for n in names)])
         for (sc, me, rid), v in runs.items():
-            w.writerow([sc, me, rid, *("" if v.get(n) is None else repr(float(v[n])) for n in names)])
+            w.writerow([sc, me, rid, *(_cell(n, v.get(n)) for n in names)])
     tmp.replace(path)  # never a half-written table under the requested name
+
+
+def _cell(name: str, value) -> str:
+    """A CSV cell: empty when missing, counts as integers, the rest at full precision."""
+    if value is None:
+        return ""
+    return str(int(value)) if name == "contacts" else repr(float(value))
 
 
 def analyze_simulated(

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from analytics.tables import console as wide_console
 from sim.errors import InputError, output_path
 
 
@@ -49,7 +50,6 @@ def replay_command(
 
     Example: dock replay trial.mcap --vessel identified.toml --compare sim/data/milliampere.toml --json
     """
-    from rich.console import Console
 
     from analytics.replay import check_replay_options, replay
     from analytics.replay_report import error_table, record_rerun, write_figures
@@ -70,7 +70,7 @@ def replay_command(
     if as_json:
         typer.echo(_dumps(result.to_json()))
         return
-    out = Console(width=160)
+    out = wide_console()
     title = f"replay of {len(logs)} log(s): {result.windows} windows of {horizon:g} s ({result.skipped} skipped), --input {input_name}"
     out.print(error_table(result.errors, title))
     for f in figures:
@@ -101,7 +101,6 @@ def identify_command(
 
     Example: dock identify trial1.mcap trial2.mcap -o identified.toml --input thrusters --validate trial3.mcap
     """
-    from rich.console import Console
 
     from analytics.identify import FitFailed, identified_toml, identify, parse_fit
     from analytics.replay import check_replay_options, load_trial
@@ -125,7 +124,7 @@ def identify_command(
         payload = {"output": str(output), "parameters": result.parameters, "errors": result.errors}
         typer.echo(_dumps(payload | {"warnings": result.warnings, "windows": result.windows}))
         return
-    print_identification(Console(width=160), result, output)
+    print_identification(wide_console(), result, output)
     for w in result.warnings:
         typer.echo(f"warning: {w}", err=True)
 

@@ -18,15 +18,31 @@ METRIC_KEYS = (  # every metric of analyze, in its order (sweeps store one colum
     "impact_speed_max_mps",
     "berthing_speed_mps",
 )
+# the thesis's indices integrate a dimensionless rate over time, so they are in seconds: E_mech of
+# full-speed thrusters (sum_i (|n_i|/n_max)^3), IAE of the normalised error, C of the normalised
+# accelerations, AWT of the normalised actuator rates; IAEW = IAE * E_elec
+METRIC_UNITS = {
+    "E_elec_kJ": "kJ",
+    "E_mech": "s",
+    "IAE": "s",
+    "IAEW": "kJ s",
+    "DNO_min_m": "m",
+    "clearance_min_m": "m",
+    "C": "s",
+    "AWT": "s",
+    "contacts": "",
+    "impact_speed_max_mps": "m/s",
+    "berthing_speed_mps": "m/s",
+}
 COLUMNS = (
     ("E_elec_kJ", "E_elec [kJ]"),
-    ("E_mech", "E_mech"),
-    ("IAE", "IAE"),
-    ("IAEW", "IAEW"),
+    ("E_mech", "E_mech [s]"),
+    ("IAE", "IAE [s]"),
+    ("IAEW", "IAEW [kJ s]"),
     ("DNO_min_m", "DNO min [m]"),
     ("clearance_min_m", "clearance min [m]"),
-    ("C", "C"),
-    ("AWT", "AWT"),
+    ("C", "C [s]"),
+    ("AWT", "AWT [s]"),
 )
 BERTH_COLUMNS = (
     ("contacts", "contacts"),
@@ -38,3 +54,21 @@ BERTH_COLUMNS = (
 def format_metric(v, digits: int = 2) -> str:
     """A metric for a table cell: `digits` decimals, or "–" when it is missing or not finite."""
     return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}f}"
+
+
+def column_name(key: str) -> str:
+    """A metric's exported column name, its unit in the name (IAE -> IAE_s, E_elec_kJ stays)."""
+    unit = METRIC_UNITS.get(key, "")
+    suffix = "_" + unit.replace(" ", "_").replace("/", "p")
+    return key if not unit or key.endswith(suffix) or key.endswith(("_m", "_mps", "_kJ")) else key + suffix
+
+
+def console(stderr: bool = False):
+    """A rich Console for tables: the terminal's width, or 200 columns when piped (rich's default of
+    80 cut names short: "cleara...")."""
+    import sys
+
+    from rich.console import Console
+
+    stream = sys.stderr if stderr else sys.stdout
+    return Console(stderr=stderr, width=None if stream.isatty() else 200)

@@ -18,6 +18,7 @@ import planner_service.cli as planner_cli
 import sim
 from analytics.cli import analyze, compare, export_command, log_app, view
 from analytics.sysid_cli import identify_command, replay_command
+from analytics.tables import console as wide_console
 from dock.simulate import simulate_command
 from dock.study import study_command
 from dock.sweep import sweep_command
@@ -168,7 +169,6 @@ def demo(
 
     Example: dock demo --out out
     """
-    from rich.console import Console
 
     from analytics.cli import print_run
     from analytics.pipeline import AnalyzeOptions, analyze_log, record_analysis_views
@@ -178,7 +178,7 @@ def demo(
     from planner_service.cli import map_info, write_plan_outputs
     from sim.loop import SimConfig
 
-    console = Console()
+    console = wide_console()
     map_info(DEFAULT_MAP, as_json=False)
     out_dir.mkdir(parents=True, exist_ok=True)
     failed = []

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import typer
 
+from analytics.tables import console as wide_console
 from sim.errors import InputError, output_path
 from sim.jsonout import dumps
 
@@ -178,7 +179,6 @@ def progress_bar():
 def print_flight(flight, as_json: bool) -> None:
     """The run's summary as a table, or one JSON object."""
     import numpy as np
-    from rich.console import Console
     from rich.markup import escape
     from rich.table import Table
 
@@ -212,4 +212,4 @@ def print_flight(flight, as_json: bool) -> None:
         if summary.get(key) is None or (key.startswith("replan") and not log.replans):
             continue
         t.add_row(escape(label), escape(fmt.format(summary[key])))
-    Console().print(t)
+    wide_console().print(t)

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import typer
 
+from analytics.tables import console as wide_console
 from analytics.tables import format_metric
 from analytics.window import Window
 from planner_service import METHOD_NAMES
@@ -663,6 +664,7 @@ def study_command(
       dock study --only s3-ocp-w6-forecast-full,s3-ocp-w6-forecast-anemometer
     """
     from rich.console import Console
+    from rich.markup import escape
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
 
@@ -699,10 +701,10 @@ def study_command(
     t.add_column("scenario")
     t.add_column("method")
     for _, title in COLUMNS + BERTH_COLUMNS:
-        t.add_column(title, justify="right")
+        t.add_column(escape(title), justify="right")
     for r in records:
         t.add_row(
             r["scenario"], r["key"], *(format_metric(r["metrics"].get(k)) for k, _ in COLUMNS + BERTH_COLUMNS)
         )
-    Console().print(t)
-    Console().print(f"report: {report}")
+    wide_console().print(t)
+    wide_console().print(f"report: {report}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import NamedTuple
 
@@ -15,7 +16,7 @@ from sim.errors import InputError, output_path, parse_departure, parse_json, rea
 from sim.jsonout import dumps
 from sim.provenance import sha256_file
 
-console = Console()
+console = Console(width=None if sys.stdout.isatty() else 200)  # piped: no names cut short
 
 # `dock plan --check-vessel` flies the plan in the closed loop, which is the top-level app's (planner_service
 # never imports it): dock.cli sets this to a function (trajectory file, vessel file) -> report dict

@@ -98,4 +98,6 @@ def test_an_earlier_plan_is_moved_aside_when_the_time_limit_ends_the_request(run
     monkeypatch.setattr(planner, "prepare", out_of_time)
     code, stdout, err = run_cli("plan", "--scenario", "s1", "-o", str(out), "--max-solve-time", "0.1")
     assert code == 3 and "ran out during A*" in err
-    assert not out.exists() and (tmp_path / "s1.traj.json.previous").read_text() == "an earlier request's plan"
+    assert (
+        not out.exists() and (tmp_path / "s1.traj.json.previous").read_text() == "an earlier request's plan"
+    )

@@ -45,7 +45,7 @@ def test_compare_writes_a_csv_with_one_row_per_run(run_cli, tmp_path):
         rows = list(csv.DictReader(fh))
     assert [int(r["run_id"]) for r in rows] == [r["run_id"] for r in runs]
     for row, run in zip(rows, runs):
-        assert float(row["IAE"]) == run["metrics"]["IAE"] and row["method"] == run["method"]
+        assert float(row["IAE_s"]) == run["metrics"]["IAE"] and row["method"] == run["method"]
     code, _, err = run_cli("compare", "--db", db, "--csv", tmp_path / "missing" / "x.csv")
     assert code == 2 and "does not exist" in err
 
@@ -69,7 +69,7 @@ def test_export_csv_writes_the_signals_the_metrics_use_per_run(run_cli, tmp_path
             and "P_elec_W" in header
             and "rpm_1" in header
         )
-        iae = data[:, header.index("IAE")]
+        iae = data[:, header.index("IAE_s")]
         assert iae[-1] == __import__("pytest").approx(
             doc["metrics"]["IAE"], rel=1e-6
         )  # the metric's own signal
@@ -137,3 +137,33 @@ def test_a_plan_and_the_log_of_its_flight_share_one_clock_in_tum_by_default(s1_t
     assert (tmp_path / "u.csv").read_text().startswith("t_unix_s,")
     code, out, err = run_cli("export", str(log), "--t0", "yesterday", "-o", str(tmp_path / "x.tum"))
     assert code == 2 and "--t0 'yesterday'" in err and not (tmp_path / "x.tum").exists()
+
+
+UNITS = ("_m", "_s", "_rad", "_deg", "_mps", "_kJ", "_W")
+UNITLESS = {"scenario", "method", "run_id", "contacts"}  # labels and counts
+
+
+def _has_unit(name: str) -> bool:
+    import re
+
+    return name in UNITLESS or name.endswith(UNITS) or re.fullmatch(r"rpm_\d+", name) is not None
+
+
+@pytest.mark.slow
+def test_every_exported_column_with_a_physical_quantity_names_its_unit(run_cli, tmp_path):
+    db = tmp_path / "u.duckdb"
+    code, out, err = run_cli(
+        "analyze", GOLDEN / "s1-ocp.mcap", "--db", db, "--json", "--export-csv", tmp_path / "csv"
+    )
+    assert code == 0, err
+    headers = {"analyze --export-csv": next((tmp_path / "csv").glob("run_*.csv")).read_text().splitlines()[0]}
+    assert run_cli("compare", "--db", db, "--csv", tmp_path / "runs.csv")[0] == 0
+    headers["dock compare --csv"] = (tmp_path / "runs.csv").read_text().splitlines()[0]
+    assert run_cli("export", GOLDEN / "s1-ocp.mcap", "--format", "csv", "-o", tmp_path / "t.csv")[0] == 0
+    headers["dock export --format csv"] = (tmp_path / "t.csv").read_text().splitlines()[0]
+    for what, header in headers.items():
+        bad = [n for n in header.split(",") if not _has_unit(n)]
+        assert not bad, (what, bad)
+    rows = (tmp_path / "runs.csv").read_text().splitlines()
+    contacts = rows[0].split(",").index("contacts")
+    assert rows[1].split(",")[contacts] == "0"  # a count, written as an integer

@@ -19,7 +19,11 @@ JUST_TOO_DEEP_JSON = '{"polygons": ' + "[" * (MAX_NESTING + 1) + "]" * (MAX_NEST
         ("map2.json", JUST_TOO_DEEP_JSON, ["map", "info", "{f}"]),
         ("harbour.geojson", DEEP_JSON, ["map", "import", "{f}", "-o", "{tmp}/out.json"]),
         ("scenario.toml", DEEP_TOML, ["plan", "--scenario", "{f}", "-o", "{tmp}/out.traj.json"]),
-        ("vessel.toml", DEEP_TOML, ["plan", "--scenario", "s1", "--vessel", "{f}", "-o", "{tmp}/out.traj.json"]),
+        (
+            "vessel.toml",
+            DEEP_TOML,
+            ["plan", "--scenario", "s1", "--vessel", "{f}", "-o", "{tmp}/out.traj.json"],
+        ),
         ("topics.toml", DEEP_TOML, ["analyze", "{golden}", "--topic-map", "{f}", "--db", "{tmp}/out.duckdb"]),
         ("plan.traj.json", DEEP_JSON, ["simulate", "{f}", "-o", "{tmp}/out.mcap"]),
     ],
