@@ -132,6 +132,8 @@ def analyze(
         keep_series=bool(plots or rrd or spawn),  # else only the end values: bounded memory
     )
     options.validate()
+    plots = output_path(plots, "--plots", kind="folder") if plots is not None else None  # before any work
+    rrd = output_path(rrd, "--rrd") if rrd is not None else None
     expanded = expand_logs(list(logs), recursive)
     if suggest_topics:  # read the log's summary or index only: nothing is ingested
         return print_suggested_topic_maps(expanded)
@@ -406,6 +408,9 @@ def view(
     from planner_service.maps import load_map
 
     harbour = load_map(map_file) if map_file else None
+    from sim.errors import output_path
+
+    rrd = output_path(rrd, "--rrd") if rrd is not None else None
     written = record_views(file, rrd, spawn, harbour, db, load_topic_map(topics) if topics else None)
     if written.missing:
         typer.echo("views without data: " + "; ".join(written.missing), err=True)

@@ -735,6 +735,9 @@ def sweep_command(
         forecast_aware,
         _vessel_text(vessel),
     )
+    from sim.errors import output_path
+
+    out = output_path(out, "--out", kind="folder")  # before any work: '' , a file, an unwritable parent
     err = Console(stderr=True)
     with Progress(
         TextColumn("sweep"),

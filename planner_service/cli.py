@@ -95,6 +95,7 @@ def map_show(
     from planner_service.scenarios import load_checked
     from sim.vessel import hull_in_ned, load_vessel
 
+    output = output_path(output, "-o")  # before any work: a missing folder, a folder, no name
     sc = None
     if scenario:
         sc, harbour, _ = load_checked(scenario)

@@ -75,29 +75,68 @@ def check_nesting(doc, where: str) -> None:
 def output_path(path, option: str, kind: str = "file"):
     """Check where a command will write before it does any work; returns the path to write.
 
-    Refuses (InputError) an empty name, a missing or unwritable folder, and an existing folder where
-    a file is wanted. A symlink is written through: the path returned is its target, so the link
-    stays. `kind="folder"` accepts an existing folder or one whose parent exists.
+    Refuses (InputError) an empty name, a name longer than the file system takes, a symlink loop, a
+    missing folder, one that cannot be written (a probe file is created and removed: permissions,
+    read-only and special file systems such as /proc), an existing file that cannot be written
+    (permissions, immutable), and a folder where a file is wanted or a file where a folder is. A
+    symlink is written through: the path returned is its target, so the link stays. `kind="folder"`
+    accepts an existing folder or one whose parent exists.
     """
-    import os
     from pathlib import Path
 
     text = str(path)
     if not text.strip() or Path(text).name in ("", ".", ".."):
         raise InputError(f"{option} {text!r}: needs a {kind} name")
     p = Path(text)
-    if p.is_symlink():
-        p = p.resolve()
+    _check_name_length(p, p.parent, option, text)
+    try:
+        if p.is_symlink():
+            p = p.resolve(strict=False)
+    except (OSError, RuntimeError) as exc:
+        raise InputError(f"{option} {text}: cannot follow the link ({_why(exc)})") from None
     if kind == "file" and p.is_dir():
         raise InputError(f"{option} {text}: is a folder, not a file")
     if kind == "folder" and p.exists() and not p.is_dir():
         raise InputError(f"{option} {text}: exists and is not a folder")
-    parent = p.parent if not (kind == "folder" and p.is_dir()) else p
+    parent = p if (kind == "folder" and p.is_dir()) else p.parent
     if not parent.is_dir():
         raise InputError(f"{option} {text}: folder {parent} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise InputError(f"{option} {text}: folder {parent} is not writable")
+    _probe_folder(parent, option, text)
+    if kind == "file" and p.exists():
+        try:
+            with open(p, "r+b"):  # opened for writing, nothing written: refuses immutable files too
+                pass
+        except OSError as exc:
+            raise InputError(f"{option} {text}: cannot be written ({_why(exc)})") from None
     return p
+
+
+def _why(exc: BaseException) -> str:
+    return getattr(exc, "strerror", None) or " ".join(str(exc).split())
+
+
+def _check_name_length(p, parent, option: str, text: str) -> None:
+    import os
+
+    try:
+        limit = os.pathconf(parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    if len(p.name.encode()) > limit:
+        raise InputError(f"{option} {text}: the name is longer than the {limit} bytes the file system takes")
+
+
+def _probe_folder(parent, option: str, text: str) -> None:
+    """Create and remove a file in `parent`: what the OS would refuse late, refused now."""
+    import os
+    import tempfile
+
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".dock-probe-", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise InputError(f"{option} {text}: folder {parent} is not writable ({_why(exc)})") from None
 
 
 def check_departure(unix_s: float, where: str) -> float:
