@@ -148,6 +148,11 @@ def check_trajectory_file(
     params = vessel or load_vessel()
     traj = read_trajectory(trajectory)
     msg = traj.message
+    if traj.u.shape[0] != 2 * params.n_thrusters:
+        raise InputError(
+            f"{trajectory}: its inputs are for {traj.u.shape[0] // 2} thrusters, vessel {params.name} has "
+            f"{params.n_thrusters} ({', '.join(t.name for t in params.thrusters)})"
+        )
     harbour = resolve_map(msg, map_file, force_map, trajectory)
     forecast = plan_forecast(msg)
     problems = reverify(params, harbour, traj, forecast)

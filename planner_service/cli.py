@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 from typing import NamedTuple
@@ -33,6 +34,8 @@ def _parse_pair(text: str, option: str) -> tuple[float, float]:
         a, b = (float(x) for x in text.split(","))
     except ValueError:
         raise InputError(f"{option} {text!r}: expected two numbers N,E") from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise InputError(f"{option} {text!r}: N and E must be finite")
     return a, b
 
 
@@ -106,6 +109,8 @@ def map_show(
     else:
         harbour = load_map(map_file)
     centre = _parse_pair(around, "--around") if around else None
+    if radius is not None and not (math.isfinite(radius) and 0 < radius <= 100_000):
+        raise InputError(f"--radius {radius:g}: must be in (0, 100000] m")
     if (centre is None) != (radius is None):
         raise InputError("--around and --radius go together")
     if radius is not None and not radius > 0:
@@ -152,7 +157,7 @@ def map_import(
             box = tuple(float(x) for x in crop.split(","))
         except ValueError:
             box = ()
-        if len(box) != 4 or box[0] >= box[1] or box[2] >= box[3]:
+        if len(box) != 4 or not all(math.isfinite(v) for v in box) or box[0] >= box[1] or box[2] >= box[3]:
             raise InputError(f"--crop {crop!r}: expected N_MIN,N_MAX,E_MIN,E_MAX with min < max")
     doc = parse_json(read_text(geojson, "GeoJSON file"), str(geojson))
     output = output_path(output, "-o")

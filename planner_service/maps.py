@@ -210,6 +210,15 @@ def _from_map_json(doc: dict, where: str, digest: str) -> HarbourMap:
         origin = (float(frame["origin"]["lat"]), float(frame["origin"]["lon"]))
     except (KeyError, TypeError, ValueError):
         raise InputError(f"{where}: frame.origin must hold numeric lat and lon") from None
+    if not (
+        math.isfinite(origin[0])
+        and math.isfinite(origin[1])
+        and abs(origin[0]) <= 90
+        and abs(origin[1]) <= 180
+    ):
+        raise InputError(
+            f"{where}: frame.origin {origin}: latitude must be in [-90, 90], longitude in [-180, 180]"
+        )
     if not isinstance(doc["polygons"], list) or not doc["polygons"]:
         raise InputError(f"{where}: 'polygons' must be a non-empty list")
     polys, seen = [], set()

@@ -185,6 +185,7 @@ LONG_TRIP_MAX_STEP_S = (
 # smooth |.|; the model's fastest mode at cruise speed is |lambda| h = 0.46), 6-16 % quicker on the
 # long pairs; the mean wind's load stiffens the model, and a 2 km plan in 6 m/s wind and 0.3 m/s
 # current re-integrated 0.34 m off with 5 s steps, so a forecast keeps them at 2.5 s
+MIN_STEPS = 5  # the fewest time steps of a plan
 RK4_MAX_SUBSTEP_S = 5.0
 RK4_FORECAST_SUBSTEP_S = 2.5
 
@@ -491,14 +492,19 @@ def _horizon(options: PlanOptions, length: float, warm_start, notes: list[str]) 
     """Time step h, number of steps N (from the A* path length at the average speed) and N's cap
     from the time limit. Long trips get a longer step; a warm start brings its own N."""
     h = options.time_step_s
-    n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), 5)
+    n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), MIN_STEPS)
     if (
         length > LONG_TRIP_M and n_steps > LONG_TRIP_STEPS and warm_start is None
     ):  # longer steps, RK4 substeps
         h = min(length / (options.average_speed_mps * LONG_TRIP_STEPS), LONG_TRIP_MAX_STEP_S)
-        n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), 5)
+        n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), MIN_STEPS)
         notes.append(f"long trip ({length:.0f} m): time step {h:.2f} s, N = {n_steps}")
     n_cap = int(math.floor(options.max_time_s / h)) if options.max_time_s > 0 else 10**6
+    if n_cap < MIN_STEPS and warm_start is None:
+        raise InputError(
+            f"option max_time_s={options.max_time_s:g}: fewer than {MIN_STEPS} time steps of {h:g} s fit in it "
+            f"(the path is {length:.0f} m; at {options.average_speed_mps:g} m/s it takes {length / options.average_speed_mps:.0f} s)"
+        )
     if n_steps > n_cap:
         notes.append(f"N cut from {n_steps} to {n_cap} by the time limit of {options.max_time_s:g} s")
         n_steps = n_cap

@@ -164,8 +164,30 @@ def parse_trajectory(text: str, where: str) -> LoadedTrajectory:
             f"{where}: states[{k}] lies {np.abs(x[:2, k]).max():.3g} m from the origin (limit "
             f"{MAX_COORDINATE_M:g} m)"
         )
+    absurd = _absurd_state_or_input(x, u)
+    if absurd:
+        raise InputError(f"{where}: {absurd}")
     digest = sha256_bytes(text.encode())
     return LoadedTrajectory(msg, t, x, u, digest)
+
+
+MAX_SPEED_MPS = 100.0  # a state faster than this (or spinning faster than MAX_YAW_RATE) is no vessel's
+MAX_YAW_RATE_RADPS = 10.0
+MAX_FORCE_N = 1e6  # a thruster force beyond this is no ferry's
+
+
+def _absurd_state_or_input(x: np.ndarray, u: np.ndarray) -> str:
+    """Why the numbers cannot describe a vessel (the verification then judges the plausible ones)."""
+    fast = np.flatnonzero(np.abs(x[3:5]).max(axis=0) > MAX_SPEED_MPS)
+    if fast.size:
+        return f"states[{fast[0]}] moves at {np.abs(x[3:5, fast[0]]).max():.3g} m/s (limit {MAX_SPEED_MPS:g} m/s)"
+    spin = np.flatnonzero(np.abs(x[5]) > MAX_YAW_RATE_RADPS)
+    if spin.size:
+        return f"states[{spin[0]}] turns at {x[5, spin[0]]:.3g} rad/s (limit {MAX_YAW_RATE_RADPS:g} rad/s)"
+    strong = np.flatnonzero(np.abs(u).max(axis=0) > MAX_FORCE_N)
+    if strong.size:
+        return f"inputs[{strong[0]}] asks {np.abs(u[:, strong[0]]).max():.3g} N of a thruster (limit {MAX_FORCE_N:g} N)"
+    return ""
 
 
 def read_trajectory(path: str | Path) -> LoadedTrajectory:
