@@ -17,6 +17,8 @@ from __future__ import annotations
 import io
 import os
 import re
+import sqlite3
+import struct
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -32,6 +34,12 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 BAG_MAGIC = b"#ROSBAG V2.0\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
+
+
+# what rosbags (and lz4, bz2, sqlite3 under it) raise on a damaged file: bit flips in a chunk give
+# lz4's RuntimeError and rosbags' own assertions, besides its ReaderError
+DAMAGED_STORAGE = (OSError, ValueError, KeyError, IndexError, RuntimeError, AssertionError, EOFError,
+                   struct.error, sqlite3.Error)  # fmt: skip
 
 class TruncatedLog(InputError):
     """The log breaks part-way; `messages_read` were readable before `where`."""
@@ -287,6 +295,8 @@ class LogReader:
             )
 
     def _rosbags_messages(self, path: Path, ros1: bool, id_offset: int):
+        """Messages of a ROS 1 bag or a rosbag2 sqlite3 file, read by rosbags; a damaged file (any
+        of DAMAGED_STORAGE inside rosbags, lz4 or sqlite3) is an InputError, or salvaged."""
         from rosbags.rosbag1 import Reader as Reader1
         from rosbags.rosbag1 import ReaderError as ReaderError1
         from rosbags.rosbag2 import Reader as Reader2
@@ -315,7 +325,7 @@ class LogReader:
                     for c, t, raw in reader.messages():
                         count += 1
                         yield by_key[(c.topic, c.msgtype, c.id)], t, bytes(raw)
-            except (ReaderError1, ReaderError2, OSError, ValueError, KeyError) as exc:
+            except (*DAMAGED_STORAGE, ReaderError1, ReaderError2) as exc:
                 kind = "ROS 1 bag" if ros1 else "sqlite3 storage"
                 why = f"{path}: unreadable {kind} ({type(exc).__name__}: {exc})"
                 if not (ros1 and self.salvage and count == 0):

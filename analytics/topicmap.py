@@ -10,6 +10,7 @@ in the run's `time_anomalies`.
 
 from __future__ import annotations
 
+import re
 import tomllib
 import weakref
 from collections.abc import Callable
@@ -122,13 +123,14 @@ class Series:
     values: np.ndarray  # float64 (SI units)
 
 
-def _columns(con, table: str) -> set[str]:
-    return {
-        r[0]
-        for r in run_sql(
-            con, "SELECT column_name FROM information_schema.columns WHERE table_name = ?", [table]
-        )
-    }
+def _columns(con, table: str) -> dict[str, str]:
+    """Column name -> DuckDB type of a topic table."""
+    return dict(
+        run_sql(con, "SELECT column_name, data_type FROM information_schema.columns WHERE table_name = ?", [table])
+    )
+
+
+NUMERIC_TYPE = re.compile(r"(BOOLEAN|U?(TINY|SMALL|BIG|HUGE)?INT(EGER)?|FLOAT|DOUBLE|REAL|DECIMAL.*)")
 
 
 def needed_columns(spec: SignalSpec) -> list[str]:
@@ -164,6 +166,10 @@ def database_fetch(con, run_id: int) -> Fetch:
         missing = [c for c in need if c not in cols]
         if missing:
             return f"topic {spec.topic} has no field {missing[0]}"
+        # a field of another type is named, not cast (a failed CAST would abort analyze's transaction)
+        wrong = [c for c in need if not NUMERIC_TYPE.fullmatch(cols[c])]
+        if wrong:
+            return f"topic {spec.topic} field {wrong[0]} is {cols[wrong[0]]}, not a number"
         sel = ", ".join(f"CAST({ident(c)} AS DOUBLE)" for c in need)
         order = "arrival" if "arrival" in cols else "log_time_ns"  # older databases lack it
         try:
