@@ -231,7 +231,10 @@ def make_plan(plan: PlanKey, plans_dir: str) -> str:
     if plan.method == "mpc":
         return ""
     path = Path(plans_dir) / plan.file_name
-    if path.is_file():
+    stamp = path.with_name(
+        path.name + ".sha256"
+    )  # written with the plan: a cached file is reused only intact
+    if path.is_file() and stamp.is_file() and stamp.read_text().strip() == sha256_bytes(path.read_bytes()):
         return str(path)
     f = plan.forecast
     forecast = parse_forecast(f.wind if f.wind_mps else None, f.current if f.current_mps else None)
@@ -241,6 +244,7 @@ def make_plan(plan: PlanKey, plans_dir: str) -> str:
     if not planned.result.ok:
         raise RuntimeError(f"plan {plan.scenario}/{plan.method} failed: {planned.result.reason}")
     write_trajectory(planned.trajectory, path)
+    stamp.write_text(sha256_bytes(path.read_bytes()) + "\n")
     return str(path)
 
 
@@ -411,10 +415,18 @@ def store_row(con, row: dict) -> None:
     )
 
 
-def done_keys(con) -> set[str]:
+def first_error(result) -> str:
+    """The error of the first failed run of this invocation (or of the database's, when none ran now)."""
+    failed = [r for r in result.rows if r.get("status") != "ok"]
+    return failed[0].get("error", "") if failed else "stored in sweep.duckdb"
+
+
+def done_keys(con, retry_failed: bool = False) -> set[str]:
+    """Tasks already stored (only the ok ones with `retry_failed`: the failed run again)."""
     from analytics.ingest import run_sql
 
-    return {r[0] for r in run_sql(con, "SELECT key FROM sweep_runs")}
+    sql = "SELECT key FROM sweep_runs" + (" WHERE status = 'ok'" if retry_failed else "")
+    return {r[0] for r in run_sql(con, sql)}
 
 
 # --- the campaign ----------------------------------------------------------------------------------
@@ -431,19 +443,42 @@ class SweepResult:
     rows: list[dict] = field(default_factory=list)  # this run's rows
 
 
+def _scheduler_client(Client, scheduler: str):
+    """A client on a running scheduler within SCHEDULER_TIMEOUT_S of wall clock, whatever the peer
+    does (a peer that accepts and never answers held Dask's own timeout past 60 s; one that answers
+    with HTTP raised its own errors): else an InputError naming the address."""
+    import queue
+    import threading
+
+    answer: queue.Queue = queue.Queue()
+
+    def attempt() -> None:
+        try:
+            answer.put(Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s"))
+        except Exception as exc:  # noqa: BLE001 - whatever the peer made Dask raise, it is not a scheduler
+            answer.put(exc)
+
+    # a daemon thread: one stuck on a silent peer does not hold the process at exit
+    threading.Thread(target=attempt, name="dock-scheduler", daemon=True).start()
+    try:
+        got = answer.get(timeout=SCHEDULER_TIMEOUT_S + 2.0)
+    except queue.Empty:
+        got = None
+    if got is not None and not isinstance(got, Exception):
+        return got
+    why = "no answer" if got is None else f"{type(got).__name__}: {' '.join(str(got).split())[:120]}"
+    raise InputError(
+        f"--scheduler {scheduler}: no Dask scheduler answered within {SCHEDULER_TIMEOUT_S:g} s ({why})"
+    )
+
+
 def connect_cluster(scheduler: str | None, workers: int):
     """A Dask client: on the scheduler at `scheduler` (InputError within 10 s if none answers),
     else on a LocalCluster of `workers` single-threaded processes bound to 127.0.0.1."""
     from distributed import Client, LocalCluster
 
     if scheduler:
-        try:
-            return Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s"), None
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise InputError(
-                f"--scheduler {scheduler}: no Dask scheduler answered within {SCHEDULER_TIMEOUT_S:g} s "
-                f"({type(exc).__name__})"
-            ) from None
+        return _scheduler_client(Client, scheduler), None
     if not 1 <= workers <= 256:
         raise InputError(f"--workers {workers}: must be in [1, 256]")
     cluster = LocalCluster(
@@ -481,6 +516,7 @@ def run_sweep(
     fail_every: int = 0,
     progress: Callable[[int, int], None] | None = None,
     on_client: Callable[[object], None] | None = None,
+    retry_failed: bool = False,
 ) -> SweepResult:
     """Run the grid's missing tasks on Dask, store each result as it arrives, write the report.
     `fail_every` K > 0 forces every K-th new task to fail (tests of the failure path)."""
@@ -496,7 +532,8 @@ def run_sweep(
     con = open_results(out_dir, grid, resume)
     try:
         tasks = grid.tasks()
-        todo = [t for t in tasks if t.key not in done_keys(con)]
+        done = done_keys(con, retry_failed)
+        todo = [t for t in tasks if t.key not in done]
         result = SweepResult(out_dir, len(tasks), len(todo), 0)
         if todo:
             client, cluster = connect_cluster(scheduler, workers)
@@ -702,6 +739,9 @@ def sweep_command(
         "failures", "--logs", help="MCAP logs to keep: none, failures (runs with contact), all."
     ),
     resume: bool = typer.Option(False, "--resume", help="Add to a folder that holds another grid's sweep."),
+    retry_failed: bool = typer.Option(
+        False, "--retry-failed", help="Run the failed runs of an earlier sweep again."
+    ),
     fail_every: int = typer.Option(
         0, "--fail-every", hidden=True, help="Force every K-th task to fail (tests)."
     ),
@@ -757,6 +797,7 @@ def sweep_command(
             logs=logs,
             resume=resume,
             fail_every=fail_every,
+            retry_failed=retry_failed,
             progress=lambda n, total: bar.update(task, completed=n, total=total),
             on_client=lambda c: (
                 err.print(f"Dask dashboard: {dashboard_of(c, local=not scheduler)}")
@@ -774,8 +815,13 @@ def sweep_command(
     }
     if as_json:
         typer.echo(dumps(summary))
-        return
-    typer.echo(
-        f"sweep: {result.total} runs, {result.new} run now ({result.total - result.new} already done), "
-        f"{result.failed} failed; report {result.report}"
-    )
+    else:
+        typer.echo(
+            f"sweep: {result.total} runs, {result.new} run now ({result.total - result.new} already done), "
+            f"{result.failed} failed; report {result.report}"
+        )
+    if result.total and result.failed == result.total:
+        typer.echo(
+            f"dock sweep: every run failed (first: {first_error(result)}); see {result.report}", err=True
+        )
+        raise typer.Exit(3)

@@ -144,3 +144,37 @@ def test_a_folder_with_another_sweep_is_refused_unless_resume(run_cli, tmp_path)
     code, stdout, err = run_cli("sweep", "--out", out, "--seeds", "2", "--workers", "1", "--resume", "--json")
     assert code == 0, err
     assert json.loads(stdout)["new"] == 1  # seed 0 was there: only seed 1 is new
+
+
+def test_a_garbage_plan_in_the_cache_is_planned_again_and_failed_runs_retried_on_request(tmp_path, run_cli):
+    """Cached plans are checked (their sha256, written beside them) before reuse; --retry-failed
+    runs the failed runs again; a sweep whose runs all failed exits 3."""
+    grid = SweepGrid(scenarios=("s1",), seeds=1)
+    first = run_sweep(grid, tmp_path, workers=1, fail_every=1)  # its only run fails
+    assert first.failed == 1
+    (plan,) = sorted((tmp_path / "plans").glob("*.traj.json"))
+    plan.write_text("garbage")  # damaged since
+    again = run_sweep(grid, tmp_path, workers=1)
+    assert again.new == 0 and again.failed == 1  # failed runs stay failed without --retry-failed
+    retried = run_sweep(grid, tmp_path, workers=1, retry_failed=True)
+    assert retried.new == 1 and retried.failed == 0
+    assert plan.read_text() != "garbage"  # planned again, not reused
+    code, out, err = run_cli("sweep", "--scenarios", "s1", "--seeds", "1", "--out", str(tmp_path / "all-fail"),
+                             "--workers", "1", "--fail-every", "1")  # fmt: skip
+    assert code == 3 and "every run failed" in err
+
+
+def test_a_scheduler_that_never_answers_is_exit_2_within_its_timeout(run_cli, tmp_path):
+    import socket
+
+    silent = socket.socket()
+    silent.bind(("127.0.0.1", 0))
+    silent.listen(1)  # accepts (the kernel completes the handshake) and never answers
+    try:
+        code, out, err = run_cli(
+            "sweep", "--scheduler", f"tcp://127.0.0.1:{silent.getsockname()[1]}", "--out", str(tmp_path / "s")
+        )
+        # without the wall-clock bound this call hung as long as the peer held the connection
+        assert code == 2 and "no Dask scheduler answered" in err and len(err.strip().splitlines()) == 1
+    finally:
+        silent.close()
