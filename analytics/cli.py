@@ -134,7 +134,10 @@ def analyze(
     options.validate()
     plots = output_path(plots, "--plots", kind="folder") if plots is not None else None  # before any work
     rrd = output_path(rrd, "--rrd") if rrd is not None else None
-    expanded = expand_logs(list(logs), recursive)
+    skipped: list = []
+    expanded = expand_logs(list(logs), recursive, skipped)
+    for path, why in skipped:  # every file left out is named, with the reason
+        typer.echo(f"analyze: skipped {path}: {why}", err=True)
     if suggest_topics:  # read the log's summary or index only: nothing is ingested
         return print_suggested_topic_maps(expanded)
     if len(expanded) > 1 and (rrd or spawn or scenario or method):

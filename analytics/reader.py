@@ -108,28 +108,23 @@ def _storage_files(folder: Path) -> list[Path]:
 
 
 def is_recording(folder: Path) -> bool:
-    """A folder is one rosbag2 recording when it has a metadata.yaml, holds a single storage file, or
-    holds the split files of one bag (<bag>_0.mcap, <bag>_1.mcap, ...); never guessed otherwise."""
-    if (folder / "metadata.yaml").is_file():
-        return True
-    files = _storage_files(folder)
-    if len(files) == 1:
-        return True
-    stems = {m["stem"] if (m := SPLIT_PART.match(p.name)) else None for p in files}
-    return len(files) > 1 and None not in stems and len(stems) == 1
+    """A folder is one rosbag2 recording when it has its metadata.yaml; never guessed otherwise (a
+    folder of log files holds that many recordings, and its subfolders may hold more)."""
+    return (folder / "metadata.yaml").is_file()
 
 
-def expand_logs(paths: list[Path], recursive: bool = False) -> list[Path]:
+def expand_logs(paths: list[Path], recursive: bool = False, skipped: list | None = None) -> list[Path]:
     """The recordings behind command-line paths: a file is one log; a folder that is one recording
     (is_recording) is one log; any other folder contributes each log file and each recording folder
     in it (and, with `recursive`, those of its subfolders, at any depth). Order: as given, then by
-    name. A folder that yields none is an InputError ("no logs found")."""
+    name. A folder that yields none is an InputError ("no logs found"). Files in folders that are
+    not logs are appended to `skipped` as (path, reason)."""
     out: list[Path] = []
     for path in paths:
         if not path.is_dir() or is_recording(path):
             out.append(path)
             continue
-        found = _logs_in(path, recursive)
+        found = _logs_in(path, recursive, skipped if skipped is not None else [])
         if not found:
             raise InputError(
                 f"{path}: no logs found"
@@ -139,12 +134,20 @@ def expand_logs(paths: list[Path], recursive: bool = False) -> list[Path]:
     return out
 
 
-def _logs_in(folder: Path, recursive: bool) -> list[Path]:
-    found = [p for p in sorted(folder.iterdir()) if p.is_file() and sniff(p) != "unknown"]
-    found += [p for p in sorted(folder.iterdir()) if p.is_dir() and is_recording(p)]
-    if recursive:
-        for sub in sorted(p for p in folder.iterdir() if p.is_dir() and not is_recording(p)):
-            found += _logs_in(sub, recursive=True)
+def _logs_in(folder: Path, recursive: bool, skipped: list) -> list[Path]:
+    found = []
+    for p in sorted(folder.iterdir()):
+        if p.is_file():
+            if sniff(p) != "unknown":
+                found.append(p)
+            elif p.name != "metadata.yaml":
+                skipped.append((p, "not a log (neither MCAP, ROS 1 bag, nor sqlite3 rosbag2 storage)"))
+        elif p.is_dir() and is_recording(p):
+            found.append(p)
+        elif p.is_dir() and recursive:
+            found += _logs_in(p, True, skipped)
+        elif p.is_dir():
+            skipped.append((p, "a subfolder (--recursive looks in it)"))
     return sorted(found)
 
 

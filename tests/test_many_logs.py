@@ -97,4 +97,32 @@ def test_a_plain_folder_of_two_logs_is_never_read_as_one_recording(tmp_path):
     split.mkdir()
     for k, name in enumerate(("s1-ocp", "s1-trf")):
         shutil.copy(GOLDEN / f"{name}.mcap", split / f"bag_{k}.mcap")
-    assert is_recording(split)  # the split files of one bag
+    # issue 35: a rosbag2 directory is a folder with its metadata.yaml; without it, split-looking
+    # files are recordings of their own (never guessed)
+    assert not is_recording(split)
+    (split / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    assert is_recording(split)
+
+
+def test_recursive_search_finds_every_log_and_names_every_file_it_skips(tmp_path, run_cli):
+    """A folder whose top level holds one log is not one recording: --recursive still finds its
+    subfolders' logs; an MCAP and a bag side by side are two runs; other files are named as skipped."""
+    from analytics.reader import expand_logs
+
+    bag = Path(__file__).parent / "data" / "external" / "bags" / "ros1" / "rosbagjs-example-lz4.bag"
+    shutil.copy(GOLDEN / "s1-ocp.mcap", tmp_path / "a.mcap")
+    (tmp_path / "day2").mkdir()
+    shutil.copy(GOLDEN / "s1-trf.mcap", tmp_path / "day2" / "b.mcap")
+    shutil.copy(bag, tmp_path / "day2" / "c.bag")
+    (tmp_path / "notes.txt").write_text("not a log")
+    skipped: list = []
+    found = expand_logs([tmp_path], recursive=True, skipped=skipped)
+    assert [p.name for p in found] == ["a.mcap", "b.mcap", "c.bag"]
+    assert [(p.name, "not a log" in why) for p, why in skipped] == [("notes.txt", True)]
+    skipped = []
+    assert [p.name for p in expand_logs([tmp_path], skipped=skipped)] == ["a.mcap"]
+    assert ("day2", False) in [(p.name, "not a log" in why) for p, why in skipped]
+    code, out, err = run_cli(
+        "analyze", str(tmp_path), "--recursive", "--db", str(tmp_path / "r.duckdb"), "--json"
+    )
+    assert len(json.loads(out)["runs"]) == 3 and "skipped" in err and "notes.txt" in err
