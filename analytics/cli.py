@@ -433,9 +433,15 @@ log_app = typer.Typer(
 def log_info_command(
     logs: list[Path] = typer.Argument(..., help="Logs: MCAP files, rosbag2 directories, ROS 1 bags."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per log, as a list."),
+    verify: bool = typer.Option(
+        False,
+        "--verify",
+        help="Also read every message (CRCs checked): a damaged chunk the index hides is found.",
+    ),
 ) -> None:
     """What is in a log without ingesting it: format, duration, start/end, per topic type, count and
-    rate, metadata records. Reads the MCAP summary, the ROS 1 bag index or the sqlite3 tables.
+    rate, metadata records. Reads the MCAP summary, the ROS 1 bag index or the sqlite3 tables;
+    --verify then reads every message with the analytics reader and compares the counts.
 
     Examples:
       dock log info tests/golden/s1-ocp.mcap
@@ -456,12 +462,35 @@ def log_info_command(
             typer.echo(f"dock log info: error: {failed[-1]}", err=True)
             continue
         docs.append(info.to_json())
+        if verify:
+            docs[-1]["verified"] = verify_log(path, info.messages)
+            if not docs[-1]["verified"]["ok"]:
+                failed.append(f"{path}: --verify: {docs[-1]['verified']['problem']}")
+                typer.echo(f"dock log info: error: {failed[-1]}", err=True)
         if not as_json:
             print_log_info(out, path, info, docs[-1])
     if as_json:
         typer.echo(dumps(docs))
     if failed:
         raise typer.Exit(InputError.exit_code)
+
+
+def verify_log(path: Path, listed: int) -> dict:
+    """Read every message of a log (the analytics reader, CRCs checked) and hold the count against
+    the one its summary or index lists."""
+    from analytics.reader import LogReader
+
+    try:
+        reader = LogReader(path)
+        read = sum(1 for _ in reader.messages())
+    except InputError as exc:
+        problem = " ".join(str(exc).split()).removeprefix(f"{path}: ")
+        return {"ok": False, "messages_read": None, "problem": problem}
+    c = reader.contents
+    problem = c.partial_reason if c.partial else ""
+    if not problem and read != listed:
+        problem = f"{read} messages read, the summary lists {listed}"
+    return {"ok": not problem, "messages_read": read, "problem": problem}
 
 
 def print_log_info(out: Console, path: Path, info, doc: dict) -> None:

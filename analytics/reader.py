@@ -35,11 +35,11 @@ BAG_MAGIC = b"#ROSBAG V2.0\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
 
-
 # what rosbags (and lz4, bz2, sqlite3 under it) raise on a damaged file: bit flips in a chunk give
 # lz4's RuntimeError and rosbags' own assertions, besides its ReaderError
 DAMAGED_STORAGE = (OSError, ValueError, KeyError, IndexError, RuntimeError, AssertionError, EOFError,
                    struct.error, sqlite3.Error)  # fmt: skip
+
 
 class TruncatedLog(InputError):
     """The log breaks part-way; `messages_read` were readable before `where`."""

@@ -126,7 +126,9 @@ class Series:
 def _columns(con, table: str) -> dict[str, str]:
     """Column name -> DuckDB type of a topic table."""
     return dict(
-        run_sql(con, "SELECT column_name, data_type FROM information_schema.columns WHERE table_name = ?", [table])
+        run_sql(
+            con, "SELECT column_name, data_type FROM information_schema.columns WHERE table_name = ?", [table]
+        )
     )
 
 

@@ -133,3 +133,18 @@ def test_a_navsatfix_position_is_converted_to_ned_at_the_map_origin(tmp_path):
     con.close()
     n, e, _ = pymap3d.geodetic2ned(lat, lon, 0.0, *origin, 0.0)
     assert np.isclose(north.values[0], n, atol=1e-6) and np.isclose(east.values[0], e, atol=1e-6)
+
+
+def test_verify_finds_a_damaged_chunk_that_the_summary_hides(run_cli, tmp_path):
+    from planner_service import REPO_ROOT
+
+    good = REPO_ROOT / "tests" / "golden" / "s1-ocp.mcap"
+    data = bytearray(good.read_bytes())
+    data[len(data) // 2] ^= 0xFF  # inside a chunk: the summary at the end is intact
+    bad = tmp_path / "flipped.mcap"
+    bad.write_bytes(bytes(data))
+    assert run_cli("log", "info", str(bad))[0] == 0  # the summary alone looks whole
+    code, out, err = run_cli("log", "info", str(bad), "--verify")
+    assert code == 2 and "--verify" in err and "CRC" in err and len(err.strip().splitlines()) == 1
+    code, out, err = run_cli("log", "info", str(good), "--verify", "--json")
+    assert code == 0 and json.loads(out)[0]["verified"] == {"ok": True, "messages_read": 1971, "problem": ""}
