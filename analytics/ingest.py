@@ -716,12 +716,16 @@ def _append(con, table: str, data: pa.Table) -> None:
         con.unregister("incoming")
 
 
-def export_parquet(con, run_id: int, out_dir: str | Path) -> list[Path]:
+def export_parquet(con, run_id: int, out_dir: str | Path, topic_map=None) -> list[Path]:
     """One Parquet file per topic of a run, partitioned by the run's globally unique id (Hive
     style), so the exports of many runs, from any number of databases, accumulate in one folder:
     DIR/<table>/run_uuid=<uuid>/data.parquet (read them all back with DuckDB's
     read_parquet('DIR/*/*/*.parquet', hive_partitioning = true)); a re-export of a run replaces
-    only its own files."""
+    only its own files. A field the topic map gives a unit is exported with it in its name
+    (`data` of an azimuth topic as `data_deg`, `twist.linear.x` as `twist.linear.x_mps`)."""
+    from analytics.topicmap import load_topic_map
+
+    tmap = topic_map or load_topic_map()
     run_uuid = run_sql(con, "SELECT run_uuid FROM runs WHERE run_id = ?", [run_id])[0][0]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -735,10 +739,33 @@ def export_parquet(con, run_id: int, out_dir: str | Path) -> list[Path]:
         for name, order in [(table, "log_time_ns")] + [(p, "arrival, field, piece") for (p,) in pieces]:
             target = out / name[2:] / f"run_uuid={run_uuid}" / "data.parquet"
             target.parent.mkdir(parents=True, exist_ok=True)
+            units = _field_units(tmap, topic) if name == table else {}
+            cols = [c for (c,) in run_sql(con, "SELECT column_name FROM information_schema.columns "
+                                          "WHERE table_name = ? ORDER BY ordinal_position", [name]) if c != "run_id"]  # fmt: skip
+            select = ", ".join(
+                f"{ident(c)} AS {ident(c + '_' + units[c])}" if c in units else ident(c) for c in cols
+            )
             run_sql(
                 con,
-                f"COPY (SELECT * EXCLUDE (run_id) FROM {ident(name)} WHERE run_id = {int(run_id)} "
+                f"COPY (SELECT {select} FROM {ident(name)} WHERE run_id = {int(run_id)} "
                 f"ORDER BY {order}) TO {literal(target.as_posix())} (FORMAT PARQUET)",
             )
             written.append(target)
     return written
+
+
+UNIT_SLUGS = {"m": "m", "rad": "rad", "deg": "deg", "m/s": "mps", "rad/s": "radps", "N": "N", "N m": "Nm",
+              "V": "V", "A": "A", "W": "W", "rpm": "rpm"}  # fmt: skip
+
+
+def _field_units(tmap, topic: str) -> dict[str, str]:
+    """Field path -> unit slug of the topic's fields that the topic map names with a unit (a
+    transformed field, such as a quaternion, keeps its message name)."""
+    specs = list(tmap.signals.values())
+    specs += [s.for_thruster(i) for s in tmap.thruster_signals.values() for i in range(17)]
+    units = {}
+    for spec in specs:
+        if spec.topic == topic and spec.unit in UNIT_SLUGS and not spec.transform:
+            for f in (spec.field, *spec.fallbacks):
+                units[f] = UNIT_SLUGS[spec.unit]
+    return units

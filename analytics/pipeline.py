@@ -145,7 +145,11 @@ def analyze_log(
                 keep_series=options.keep_series or options.export_csv is not None,
             )
             store_metrics(con, analysis, transaction=False)
-        parquet = export_parquet(con, result.run_id, options.export_parquet) if options.export_parquet else []
+        parquet = (
+            export_parquet(con, result.run_id, options.export_parquet, options.topic_map)
+            if options.export_parquet
+            else []
+        )
     finally:
         con.close()
     csv_file = write_signals_csv(analysis, options.export_csv) if options.export_csv else None

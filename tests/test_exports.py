@@ -167,3 +167,23 @@ def test_every_exported_column_with_a_physical_quantity_names_its_unit(run_cli, 
     rows = (tmp_path / "runs.csv").read_text().splitlines()
     contacts = rows[0].split(",").index("contacts")
     assert rows[1].split(",")[contacts] == "0"  # a count, written as an integer
+
+
+def test_parquet_exports_name_the_unit_of_every_field_the_topic_map_knows(tmp_path):
+    import pyarrow.parquet as pq
+
+    from analytics.pipeline import AnalyzeOptions, analyze_log
+
+    out = tmp_path / "pq"
+    analyze_log(GOLDEN / "s1-ocp.mcap", tmp_path / "p.duckdb", AnalyzeOptions(export_parquet=out))
+
+    def names(topic_dir: str) -> list[str]:
+        (f,) = (out / topic_dir).glob("*/data.parquet")
+        return pq.read_schema(f).names
+
+    assert "data_deg" in names("actuators_actuator_1_azimuth_angle")  # degrees, as the log has them
+    assert {"twist.linear.x_mps", "twist.angular.z_radps"} <= set(names("navigation_twist_body"))
+    assert {"north_m", "east_m", "heading_rad"} <= set(names("guidance_reference_pose"))
+    assert {"motor_speed_rpm", "motor_current_A", "motor_voltage_V"} <= set(
+        names("actuators_actuator_1_thruster_motor_state")
+    )
