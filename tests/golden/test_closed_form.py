@@ -150,15 +150,19 @@ def test_parquet_export_and_compare(run_cli, tmp_path):
     db = tmp_path / "c.duckdb"
     a = write_mcap(tmp_path / "a.mcap", synthetic_log(offset_m=1.5), META) and tmp_path / "a.mcap"
     b = write_mcap(tmp_path / "b.mcap", synthetic_log(offset_m=0.3), META) and tmp_path / "b.mcap"
-    analyze_json(run_cli, a, db, "--method", "wide", "--export-parquet", tmp_path / "pq")
+    doc_a = analyze_json(run_cli, a, db, "--method", "wide", "--export-parquet", tmp_path / "pq")
     analyze_json(run_cli, b, db, "--method", "tight")
-    files = sorted((tmp_path / "pq").glob("*/run_id=*/data.parquet"))
+    files = sorted((tmp_path / "pq").glob("*/run_uuid=*/data.parquet"))
     assert len(files) == len(topics(2))
     con = connect(tmp_path / "x.duckdb")
     n = run_sql(
         con,
         "SELECT count(*) FROM read_parquet(?)",
-        [(tmp_path / "pq" / "navigation_pose" / "run_id=1" / "data.parquet").as_posix()],
+        [
+            (
+                tmp_path / "pq" / "navigation_pose" / f"run_uuid={doc_a['run']['run_uuid']}" / "data.parquet"
+            ).as_posix()
+        ],
     )
     assert n[0][0] == int(T * HZ) + 1
     con.close()
