@@ -20,7 +20,10 @@ def test_a_plan_exports_to_tum_with_the_documented_frame(run_cli, tmp_path, s1_t
     rows = np.loadtxt(out)
     assert rows.ndim == 2 and rows.shape[1] == 8  # t x y z qx qy qz qw, as evo reads it
     traj = read_trajectory(s1_traj_file)
-    np.testing.assert_allclose(rows[:, 0], traj.t - traj.t[0], atol=1e-9)
+    # one clock (issue 35): a plan's times run from its departure on the wall clock by default
+    np.testing.assert_allclose(rows[:, 0], traj.message.departure_unix + traj.t - traj.t[0], atol=1e-6)
+    assert run_cli("export", s1_traj_file, "--format", "tum", "--t0", "zero", "-o", out)[0] == 0
+    np.testing.assert_allclose(np.loadtxt(out)[:, 0], traj.t - traj.t[0], atol=1e-9)
     np.testing.assert_allclose(rows[:, 1:3].T, traj.x[:2], atol=1e-6)
     yaw = 2 * np.arctan2(rows[:, 6], rows[:, 7])  # about the down axis
     np.testing.assert_allclose(np.cos(yaw), np.cos(traj.x[2]), atol=1e-6)
