@@ -9,6 +9,7 @@ Target (issue 36): `dock --help`, `dock version`, `dock map info` and `analyze -
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -32,11 +33,16 @@ COMMANDS = {
 }
 
 
+# as a user's installation runs: the modules' compiled bytecode cached (an environment that sets
+# PYTHONDONTWRITEBYTECODE recompiles every module of the tool at every start: ~0.1 s more here)
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def median_start(cmd: list[str], runs: int) -> float:
     times = []
     for _ in range(runs):
         t0 = time.perf_counter()
-        subprocess.run(cmd, capture_output=True, check=True)
+        subprocess.run(cmd, capture_output=True, check=True, env=ENV)
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
 
@@ -46,7 +52,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=7)
     args = ap.parse_args()
     for cmd in COMMANDS.values():  # warm the file cache and the .pyc files
-        subprocess.run(cmd, capture_output=True, check=True)
+        subprocess.run(cmd, capture_output=True, check=True, env=ENV)
     print("| command | median start-up [s] | target |")
     print("|---|---|---|")
     for name, cmd in COMMANDS.items():

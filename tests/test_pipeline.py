@@ -62,6 +62,7 @@ def test_end_values_only_are_the_same_analysis_as_with_every_series_kept(tmp_pat
     a, b = full.to_json(), lean.to_json()
     for doc in (a, b):
         doc["run"].pop("db")
+        doc["run"].pop("run_uuid")  # each database gives its run its own id, as it gives its own file
     assert b == a
     if exclude:
         assert b["metrics"]["DNO_min_m"] is not None and set(b["unavailable"]) & {"IAE", "E_mech", "C"}
