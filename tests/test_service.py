@@ -298,12 +298,15 @@ def test_cli_plan_via_server_writes_the_same_file(server, run_cli, tmp_path):
     from planner_service import SCENARIOS_DIR
 
     remote, local = tmp_path / "remote.traj.json", tmp_path / "local.traj.json"
+    depart = "1800000000"  # the same departure for both: it is part of the file (default: now)
     code, _, err = run_cli(
-        "plan", "--server", f"127.0.0.1:{server.port}", "--scenario", SCENARIOS_DIR / "s2.toml", "-o", remote
-    )
+        "plan", "--server", f"127.0.0.1:{server.port}", "--scenario", SCENARIOS_DIR / "s2.toml", "-o", remote,
+        "--depart", depart,
+    )  # fmt: skip
     assert code == 0, err
-    code, _, err = run_cli("plan", "--scenario", SCENARIOS_DIR / "s2.toml", "-o", local)
+    code, _, err = run_cli("plan", "--scenario", SCENARIOS_DIR / "s2.toml", "-o", local, "--depart", depart)
     assert code == 0, err
+    assert json.loads(remote.read_text())["departure_unix"] == float(depart)
 
     def without_timing(path):
         d = json.loads(path.read_text())
