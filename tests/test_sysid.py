@@ -182,3 +182,15 @@ def test_an_unphysical_vessel_file_exits_2_naming_the_key(tmp_path, run_cli, key
     bad.write_text(text.replace(key, value, 1))
     code, out, err = run_cli("replay", str(bad), "--vessel", str(bad))
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_fit_that_does_not_converge_exits_3_and_writes_nothing(tmp_path, run_cli, monkeypatch):
+    import analytics.identify as ident
+
+    log = _log(tmp_path / "trial.mcap", load_vessel(), None, 9, 120.0)
+    real = ident.fit_factors
+    monkeypatch.setattr(ident, "fit_factors", lambda base, data, names: real(base, data, names, max_iter=1))
+    out = tmp_path / "v.toml"
+    code, stdout, err = run_cli("identify", str(log), "-o", str(out), "--input", "thrusters", "--fit", "damping")
+    assert code == 3 and "did not converge" in err and "nothing written" in err, err
+    assert not out.exists()
