@@ -191,6 +191,8 @@ def test_a_fit_that_does_not_converge_exits_3_and_writes_nothing(tmp_path, run_c
     real = ident.fit_factors
     monkeypatch.setattr(ident, "fit_factors", lambda base, data, names: real(base, data, names, max_iter=1))
     out = tmp_path / "v.toml"
-    code, stdout, err = run_cli("identify", str(log), "-o", str(out), "--input", "thrusters", "--fit", "damping")
+    code, stdout, err = run_cli(
+        "identify", str(log), "-o", str(out), "--input", "thrusters", "--fit", "damping"
+    )
     assert code == 3 and "did not converge" in err and "nothing written" in err, err
     assert not out.exists()
