@@ -230,6 +230,16 @@ def plan(
         "--check-vessel",
         help="Re-verify the plan and fly it closed loop on this second vessel, beside its own.",
     ),
+    from_berth: str = typer.Option(
+        None, "--from-berth", help="Start moored at this berth of the map (instead of --start)."
+    ),
+    to_berth: str = typer.Option(None, "--to-berth", help="End moored at this berth of the map (instead of --goal)."),
+    near_quay_speed: float = typer.Option(
+        0.3, "--near-quay-speed", help="A crossing's speed limit \\[m/s] near its berths' quays."
+    ),
+    near_quay_distance: float = typer.Option(
+        5.0, "--near-quay-distance", help="... within this distance \\[m] of the quay edge."
+    ),
 ) -> None:
     """Plan an energy-optimal docking trajectory (A* warm start + OCP) and verify it.
 
@@ -240,6 +250,7 @@ def plan(
       dock plan --scenario scenarios/s3.toml --wind 6@315 --current 0.2@90 -o s3-wind.traj.json
       dock plan --scenario s2 --vessel identified.toml -o s2.traj.json
       dock plan --scenario s2 --check-vessel identified.toml -o s2.traj.json
+      dock plan --from-berth ravnkloa --to-berth canal-north -o crossing.traj.json
 
     A forecast (--wind, --current) puts the mean wind load and the current into the OCP's dynamics and
     its verification (no gusts); the trajectory file records it, and `dock simulate` feeds it forward.
@@ -260,11 +271,14 @@ def plan(
     if not 0.1 <= timeout <= 86400:
         raise InputError(f"--timeout {timeout:g}: must be in [0.1, 86400] s")
     sc = load_scenario(scenario) if scenario else None
-    if sc is None and (start is None or goal is None):
-        raise InputError("give --scenario, or --start and --goal (with --map)")
-    x0 = parse_state(start, "--start") if start is not None else sc.start
-    xf = parse_state(goal, "--goal") if goal is not None else sc.goal
+    if sc is None and ((start is None and from_berth is None) or (goal is None and to_berth is None)):
+        raise InputError("give --scenario, or --start (or --from-berth) and --goal (or --to-berth), with --map")
     harbour = load_map(map_file or (sc.map_path if sc else DEFAULT_MAP))
+    crossing = _crossing(harbour, from_berth, to_berth, start, goal)
+    x0 = parse_state(start, "--start") if start is not None else (sc.start if sc else None)
+    xf = parse_state(goal, "--goal") if goal is not None else (sc.goal if sc else None)
+    x0 = crossing.start.moored_state if crossing.start else x0
+    xf = crossing.goal.moored_state if crossing.goal else xf
     params = load_vessel(vessel)
     departure = parse_departure(depart)
     if check_vessel is not None:
@@ -279,13 +293,15 @@ def plan(
         max_solve_time_s=max_solve_time,
         max_time_s=max_time if max_time is not None else (sc.max_time_s if sc else 0.0),
         docking=dock if dock is not None else (sc.docking if sc else True),
+        near_quay_speed_mps=near_quay_speed,
+        near_quay_distance_m=near_quay_distance,
     )
     from planner_service.errors import PlanCancelled
 
     try:
         summary, ok, reason, notes, traj = _plan_outcome(
             server, harbour, map_file, x0, xf, options, output, out, sc, plot, forecast, timeout, params, vessel,
-            departure,
+            departure, crossing,
         )  # fmt: skip
     except PlanCancelled:  # out of time (A*, the NLP build, the solve) or a server gone quiet: no plan
         retire_earlier_plan(output)
@@ -303,8 +319,24 @@ def plan(
         raise typer.Exit(3)
 
 
+def _crossing(harbour, from_berth, to_berth, start, goal):
+    """The berths of `--from-berth`/`--to-berth` on the map (exit 2 for an unknown one, or with
+    --start/--goal beside it)."""
+    from planner_service.berths import find_berth
+    from planner_service.crossing import Crossing
+
+    if from_berth is not None and start is not None:
+        raise InputError("--from-berth and --start both set the start: give one")
+    if to_berth is not None and goal is not None:
+        raise InputError("--to-berth and --goal both set the goal: give one")
+    return Crossing(
+        find_berth(harbour, from_berth, "--from-berth") if from_berth is not None else None,
+        find_berth(harbour, to_berth, "--to-berth") if to_berth is not None else None,
+    )
+
+
 def _plan_outcome(server, harbour, map_file, x0, xf, options, output, out, sc, plot, forecast, timeout, params,
-                  vessel, departure) -> PlanOutcome:  # fmt: skip
+                  vessel, departure, crossing) -> PlanOutcome:  # fmt: skip
     """Plan in-process or on a server (see `plan_to_file`, `plan_via_server`)."""
     if server:
         return plan_via_server(
@@ -322,10 +354,11 @@ def _plan_outcome(server, harbour, map_file, x0, xf, options, output, out, sc, p
             timeout=timeout,
             params=params if vessel is not None else None,
             departure_unix=departure,
+            crossing=crossing,
         )
     return plan_to_file(
         harbour, x0, xf, options, output, out, scenario=sc, plot=plot, forecast=forecast, params=params,
-        departure_unix=departure,
+        departure_unix=departure, crossing=crossing,
     )  # fmt: skip
 
 
@@ -424,9 +457,11 @@ def plan_to_file(
     forecast=None,
     params=None,
     departure_unix: float = 0.0,
+    crossing=None,
 ):
     """Plan in-process with live progress on `out` and write the outputs (see `PlanOutcome`), for
-    `params` (default: the bundled vessel), departing at `departure_unix` (0 = now)."""
+    `params` (default: the bundled vessel), departing at `departure_unix` (0 = now), leaving and
+    reaching the berths of `crossing` (planner_service.crossing)."""
     from planner_service.messages import plan_trajectory
     from planner_service.planner import keep_freed_memory
     from sim.vessel import load_vessel
@@ -445,6 +480,7 @@ def plan_to_file(
             progress=PlanProgress(out, status),
             departure_unix=departure_unix,
             **({"forecast": forecast} if forecast is not None else {}),
+            **({"crossing": crossing} if crossing is not None else {}),
         )
     summary = write_plan_outputs(
         traj, result.summary(), output, harbour, plot, scenario.name if scenario else "plan", params
@@ -467,16 +503,19 @@ def plan_via_server(
     forecast=None,
     params=None,
     departure_unix: float = 0.0,
+    crossing=None,
 ):
     """The same as `plan_to_file`, planned by a `dock serve` at `address` with streamed progress;
     `params` (a vessel loaded from a file) travels inline with the request."""
     from planner_service.client import ServiceError, plan_remote
+    from planner_service.crossing import Crossing
     from planner_service.messages import plan_request_msg, summary_dict
     from sim.environment import Forecast
 
     request = plan_request_msg(
-        harbour, x0, xf, options, scenario.name if scenario else "", forecast or Forecast(), departure_unix
-    )
+        harbour, x0, xf, options, scenario.name if scenario else "", forecast or Forecast(), departure_unix,
+        crossing or Crossing(),
+    )  # fmt: skip
     if scenario and scenario.path:
         request.scenario_sha256 = sha256_file(scenario.path)
     if map_file is not None:

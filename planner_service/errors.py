@@ -12,3 +12,8 @@ class PlanTimeLimit(PlanCancelled):
     before there was anything to solve; the message says in which stage."""
 
     exit_code = 3
+
+
+class PlanLimitUnmet(PlanTimeLimit):
+    """A limit of the request cannot be met within its time limit (e.g. a crossing's near-quay
+    speed limit): exit 3, the message names the limit."""

@@ -21,6 +21,7 @@ from shapely.strtree import STRtree
 from shapely.validation import explain_validity
 
 from planner_service import PIREN_ORIGIN  # noqa: F401 - the maps' default frame
+from planner_service.berths import parse_berths
 from sim.errors import InputError, parse_json, read_text
 from sim.provenance import sha256_bytes
 
@@ -56,6 +57,7 @@ class HarbourMap:
     polygons: tuple[LandPolygon, ...]
     provenance: dict = field(default_factory=dict, compare=False)
     sha256: str = field(default="", compare=False)
+    berths: tuple = ()  # planner_service.berths.Berth, DESIGN §9
 
     @cached_property
     def _tree(self) -> STRtree:
@@ -148,6 +150,7 @@ class HarbourMap:
             },
             "land_area_m2": float(sum(p.shape.area for p in self.polygons)),
             "kinds": {k: sum(p.kind == k for p in self.polygons) for k in KINDS},
+            "berths": [b.info() for b in self.berths],
             "sha256": self.sha256,
         }
 
@@ -237,7 +240,13 @@ def _from_map_json(doc: dict, where: str, digest: str) -> HarbourMap:
         polygons=tuple(polys),
         provenance=_provenance(doc.get("provenance", {}), where),
         sha256=digest,
+        berths=parse_berths(doc.get("berths"), {p.id: p for p in polys}, where),
     )
+
+
+def with_berths(harbour: HarbourMap, items, where: str) -> HarbourMap:
+    """The map with these berths (dock-map/1 `berths` objects), validated against its polygons."""
+    return replace(harbour, berths=parse_berths(items, {p.id: p for p in harbour.polygons}, where))
 
 
 def _provenance(value, where: str) -> dict:
@@ -352,6 +361,7 @@ def map_to_json(m: HarbourMap) -> dict:
             {"id": p.id, "kind": p.kind, "vertices": [[float(a), float(b)] for a, b in p.vertices]}
             for p in m.polygons
         ],
+        **({"berths": [b.to_json() for b in m.berths]} if m.berths else {}),
     }
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 from dataclasses import asdict, replace
 
+from planner_service.crossing import Crossing
 from planner_service.maps import HarbourMap
 from planner_service.planner import PlanOptions, PlanResult, plan
 from planner_service.proto import docking_pb2 as pb
@@ -33,6 +34,8 @@ PROTO_OPTION_FIELDS = (
     "docking",
     "max_solve_time_s",
     "max_time_s",
+    "near_quay_speed_mps",
+    "near_quay_distance_m",
 )
 
 
@@ -48,14 +51,17 @@ def plan_request_msg(
     scenario: str = "",
     forecast: Forecast = Forecast(),
     departure_unix: float = 0.0,
+    crossing: Crossing = Crossing(),
 ) -> pb.PlanRequest:
     request = pb.PlanRequest(
         map_id=harbour.name,
-        start=state_msg(start),
-        goal=state_msg(goal),
+        start=state_msg(start if crossing.start is None else crossing.start.moored_state),
+        goal=state_msg(goal if crossing.goal is None else crossing.goal.moored_state),
         options=options_to_msg(options),
         scenario=scenario,
         departure_unix=departure_unix,
+        from_berth=crossing.start.id if crossing.start else "",
+        to_berth=crossing.goal.id if crossing.goal else "",
     )
     if not forecast.calm:
         request.forecast.CopyFrom(forecast_msg(forecast))
@@ -86,6 +92,8 @@ def to_trajectory(
     )
     if request.HasField("forecast"):
         traj.forecast.CopyFrom(request.forecast)
+    traj.from_berth, traj.to_berth = request.from_berth, request.to_berth
+    traj.phases.extend(pb.Phase(name=n, t0_s=a, t1_s=b) for n, a, b in result.phases)
     fill_states_inputs(traj, result.t, result.x, result.u)
     traj.astar_path.extend(pb.Point2(north=p[0], east=p[1]) for p in result.astar_path)
     o = result.ocp
@@ -131,14 +139,16 @@ def plan_trajectory(
     should_stop=None,
     forecast: Forecast = Forecast(),
     departure_unix: float = 0.0,
+    crossing: Crossing = Crossing(),
 ):
     """Plan and build the trajectory file message: the one path for `dock plan` in-process and the
     gRPC service, so both write the same file. Returns (Trajectory, PlanResult). `departure_unix`:
-    the wall-clock time of t = 0 (0 = now)."""
+    the wall-clock time of t = 0 (0 = now); `crossing`: the berths left and reached."""
     result = plan(
-        params, harbour, start, goal, options, progress=progress, should_stop=should_stop, forecast=forecast
-    )
-    request = plan_request_msg(harbour, start, goal, options, scenario, forecast, departure_unix)
+        params, harbour, start, goal, options, progress=progress, should_stop=should_stop, forecast=forecast,
+        crossing=crossing,
+    )  # fmt: skip
+    request = plan_request_msg(harbour, start, goal, options, scenario, forecast, departure_unix, crossing)
     request.scenario_sha256 = scenario_sha256
     return to_trajectory(result, params, harbour, request, scenario_sha256), result
 
@@ -147,6 +157,7 @@ def summary_msg(summary: dict) -> pb.PlanSummary:
     """PlanResult.summary() as the typed message (the service's PlanResponse.summary)."""
     fields = {f.name for f in pb.PlanSummary.DESCRIPTOR.fields}
     values = {k: v for k, v in summary.items() if k in fields and v is not None}
+    values["phases"] = [pb.Phase(**p) for p in values.get("phases", [])]
     return pb.PlanSummary(**values)
 
 
@@ -154,6 +165,12 @@ def summary_dict(msg: pb.PlanSummary) -> dict:
     """The typed summary back as `dock plan --json`'s dict (every field, unset optionals None)."""
     out = {}
     for f in pb.PlanSummary.DESCRIPTOR.fields:
+        if f.name == "phases":
+            if msg.phases:  # as in-process: only a crossing has them
+                out["phases"] = [{"name": p.name, "t0_s": p.t0_s, "t1_s": p.t1_s} for p in msg.phases]
+            continue
         present = f.has_presence and not msg.HasField(f.name)
+        if f.name == "max_near_quay_speed_mps" and present:
+            continue
         out[f.name] = None if present else getattr(msg, f.name)
     return out

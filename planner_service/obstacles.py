@@ -14,7 +14,7 @@ precomputed once so that A* checks a point in O(1).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
@@ -106,9 +106,10 @@ def berth_rectangles(
     edge's true length. The planner constrains every hull vertex to stay outside them.
     """
     out = []
-    for i in obstacles.relaxed:
+    served = obstacles.relaxed_for or [goal[:2]] * len(obstacles.relaxed)
+    for i, point in zip(obstacles.relaxed, served):
         r = obstacles.rects[i].copy()
-        x, y = to_rect_frame(r[None, :], float(goal[0]), float(goal[1]))
+        x, y = to_rect_frame(r[None, :], float(point[0]), float(point[1]))
         side = 1.0 if float(y[0]) >= 0.0 else -1.0  # the goal's (water) side of the edge line
         shift = side * (margin - depth)  # centre across the edge, in the rectangle's frame
         c, s = np.cos(r[ALPHA]), np.sin(r[ALPHA])
@@ -167,6 +168,7 @@ class ObstacleSet:
     polygon_ids: list[str]  # per rectangle; FENCE_ID for the four sector walls
     sector: tuple[float, float, float, float]  # north_min, north_max, east_min, east_max
     relaxed: list[int]  # indices of rectangles relaxed for docking
+    relaxed_for: list = field(default_factory=list)  # per relaxed rectangle: the berth [north, east] it serves
 
     @property
     def n(self) -> int:
@@ -243,8 +245,9 @@ def land_rectangles_around(
     return obs.rects[obs.land_indices()]
 
 
-def relax_for_docking(obstacles: ObstacleSet, goal: np.ndarray, clearance: float) -> list[int]:
-    """Shrink just the rectangles that hold the goal, so that a berth at a quay can be reached.
+def relax_for_docking(obstacles: ObstacleSet, goal: np.ndarray, clearance: float, also=()) -> list[int]:
+    """Shrink just the rectangles that hold the goal (and the states in `also`: a crossing's start
+    moored at a berth), so that a berth at a quay can be reached or left.
 
     A berth is closer to its quay than the obstacle half-width, so the goal lies inside the band of
     the quay's edge rectangles. Only rectangles that contain the goal or come within `clearance`
@@ -254,21 +257,23 @@ def relax_for_docking(obstacles: ObstacleSet, goal: np.ndarray, clearance: float
     itself is then checked by the verification against the true polygons. Returns the indices changed.
     """
     r = obstacles.rects
-    gn, ge = float(goal[0]), float(goal[1])
-    x, y = to_rect_frame(r, gn, ge)
-    near = distance_to_rects(r, gn, ge) < clearance
-    changed = []
-    for i in np.flatnonzero(near):
-        if obstacles.is_fence(i):
-            continue
-        if abs(y[i]) - clearance > 0.05:
-            r[i, B] = abs(y[i]) - clearance  # the goal faces this edge: narrow the band
-        elif abs(x[i]) - clearance > 0.05:
-            r[i, A] = abs(x[i]) - clearance  # the goal is beyond the edge's end: cut the padding
-        else:
-            r[i, B] = 0.05  # the goal sits on the edge line itself: keep a sliver
-        changed.append(int(i))
-    obstacles.relaxed = changed
+    changed, served = [], []
+    for point in [goal, *also]:
+        gn, ge = float(point[0]), float(point[1])
+        x, y = to_rect_frame(r, gn, ge)
+        near = distance_to_rects(r, gn, ge) < clearance
+        for i in np.flatnonzero(near):
+            if obstacles.is_fence(i) or int(i) in changed:
+                continue
+            if abs(y[i]) - clearance > 0.05:
+                r[i, B] = abs(y[i]) - clearance  # the goal faces this edge: narrow the band
+            elif abs(x[i]) - clearance > 0.05:
+                r[i, A] = abs(x[i]) - clearance  # the goal is beyond the edge's end: cut the padding
+            else:
+                r[i, B] = 0.05  # the goal sits on the edge line itself: keep a sliver
+            changed.append(int(i))
+            served.append((gn, ge))
+    obstacles.relaxed, obstacles.relaxed_for = changed, served
     return changed
 
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from planner_service.obstacles import EC, NC, hull_points_ned, obstacle_function
 from planner_service.warm_start import goal_heading_near
+from planner_service.zones import ZONE_WIDTH
 from sim.environment import Forecast
 from sim.fastcall import NLP_DERIVATIVES, can_compile, compile_ahead, compile_environment, compiled
 from sim.vessel import (
@@ -104,6 +105,7 @@ class OcpProblem:
         default_factory=lambda: np.zeros((0, 2), dtype=int)
     )  # (node k, berth rect j)
     hull_body: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # hull vertices, body frame
+    speed_zones: np.ndarray = field(default_factory=lambda: np.zeros((0, ZONE_WIDTH)))  # speed_zone_row
 
 
 @dataclass
@@ -197,6 +199,25 @@ def obstacle_constraint(opts: OcpOptions) -> ca.Function:
     return ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], opts.obstacle_abs_smoothing)])
 
 
+SPEED_ZONE_GAIN = 10.0  # 1/s^2: outside the zone the allowed speed^2 grows by this per m^2 of distance
+
+
+def speed_zone_function() -> ca.Function:
+    """C_speed(x, zone) >= 0: limit^2 + K excess^2 - u^2 - v^2, excess the hull's distance outside
+    the zone's box (the hull's side ~ the centre's distance less half the beam) through a smooth
+    max(0, .): inside the zone the speed is limited, a metre outside it is free (K = SPEED_ZONE_GAIN)."""
+    x, z = ca.SX.sym("x", 6), ca.SX.sym("zone", ZONE_WIDTH)
+    rel = x[0:2] - z[0:2]
+    along, off = ca.dot(rel, z[2:4]), ca.dot(rel, z[4:6]) - z[9]
+
+    def relu2(v):
+        return (0.5 * (v + ca.sqrt(v * v + 1e-4))) ** 2
+
+    excess = relu2(off - z[7]) + relu2(-z[7] - along) + relu2(along - z[6] - z[7])
+    g = z[8] ** 2 + SPEED_ZONE_GAIN * excess - (x[3] ** 2 + x[4] ** 2)
+    return ca.Function("C_speed", [x, z], [g])
+
+
 def hull_function(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
     """C at every hull vertex of a pose against one berth rectangle (SX)."""
     pose, rc = ca.SX.sym("pose", 3), ca.SX.sym("rect", 5)
@@ -264,19 +285,22 @@ class StageFunctions:
     step: ca.Function  # the RK4 step, with the derivatives CasADi's AD asks of it
     obstacle: ca.Function  # C(p, rect)
     hull: ca.Function | None  # C_hull(pose, rect), with berth constraints
+    speed: ca.Function | None = None  # C_speed(x, zone), with near-quay speed zones
     jac_stage: ca.Function | None = None
     hess_stage: ca.Function | None = None
     jac_obstacle: ca.Function | None = None
     hess_obstacle: ca.Function | None = None
     jac_hull: ca.Function | None = None
     hess_hull: ca.Function | None = None
+    jac_speed: ca.Function | None = None
+    hess_speed: ca.Function | None = None
 
 
 _STAGE_FUNCTIONS: dict = {}  # model variant -> (params, StageFunctions), oldest first
 STAGE_VARIANTS = 16
 
 
-def _stage_sources(params: VesselParams, opts: OcpOptions, forecast: Forecast, hull) -> dict:
+def _stage_sources(params: VesselParams, opts: OcpOptions, forecast: Forecast, hull, speed: bool = False) -> dict:
     """StageFunctions' fields as (SX function, derivatives to compile with it)."""
     nu, fmax = 2 * params.n_thrusters, float(params.max_thrust.max())
     sources = {
@@ -285,10 +309,12 @@ def _stage_sources(params: VesselParams, opts: OcpOptions, forecast: Forecast, h
     }
     if hull is not None:
         sources["hull"] = (hull_function(hull, opts), NLP_DERIVATIVES)
+    if speed:
+        sources["speed"] = (speed_zone_function(), NLP_DERIVATIVES)
     if opts.derivatives == "stagewise":
         sources["jac_stage"] = (stage_jacobian(params, nu, opts, forecast), ())
         sources["hess_stage"] = (stage_hessian(params, nu, opts, forecast, opts.cost_epsilon_n / fmax), ())
-        for name in ("obstacle", "hull"):
+        for name in ("obstacle", "hull", "speed"):
             if name in sources:
                 jac, hess = constraint_derivatives(sources[name][0])
                 sources[f"jac_{name}"], sources[f"hess_{name}"] = (jac, ()), (hess, ())
@@ -296,7 +322,7 @@ def _stage_sources(params: VesselParams, opts: OcpOptions, forecast: Forecast, h
 
 
 def stage_functions(
-    params: VesselParams, opts: OcpOptions, forecast: Forecast = Forecast(), hull_body=None
+    params: VesselParams, opts: OcpOptions, forecast: Forecast = Forecast(), hull_body=None, speed: bool = False
 ) -> StageFunctions:
     """The StageFunctions of a model variant, built once per process (building and hashing their
     expressions took 20-40 ms a solve): the libraries not in the cache compile in parallel."""
@@ -314,12 +340,13 @@ def stage_functions(
         dataclasses.replace(forecast.wind, speed_mps=0.0, from_deg=0.0) if windy else None,  # its areas
         current,
         None if hull is None else hull.tobytes(),
+        speed,
         *compile_environment(),
     )
     cached = _STAGE_FUNCTIONS.get(key)
     if cached is not None and cached[0] is params:  # the entry holds params: its id is not reused
         return cached[1]
-    sources = _stage_sources(params, opts, forecast, hull)
+    sources = _stage_sources(params, opts, forecast, hull, speed)
     compile_ahead(list(sources.values()), opts.max_solve_time_s)
     fns = {name: compiled(fn, d, opts.max_solve_time_s) for name, (fn, d) in sources.items()}
     result = StageFunctions(hull=None, **fns) if hull is None else StageFunctions(**fns)
@@ -370,11 +397,13 @@ def compile_stage_functions(params: VesselParams, substeps=(1,)) -> None:
         stage_functions(params, opts, Forecast(), hull)
 
 
-def stagewise_derivatives(fns: StageFunctions, opts, prob, X, U, w, g, pair_rects, hull_rects) -> dict:
+def stagewise_derivatives(fns: StageFunctions, opts, prob, X, U, w, g, path) -> dict:
     """IPOPT's nlp_jac_g (g and its Jacobian) and nlp_hess_l (upper triangle of the Hessian of
     sigma J + lam_g' g) assembled from the stage blocks, as solver options. g = [dynamics gaps
     (6, N), thruster discs (n_thr, N), obstacle pairs, hull pairs (vertices, pairs)] as solve_ocp
     builds it. Equal to CasADi's own to rounding (tests/test_ocp)."""
+    pair_rects, hull_rects = path.pair_rects, path.hull_rects
+    speed_pairs, speed_zones = path.speed_pairs, path.speed_zones
     nu, N = U.shape
     nthr, stride, nw, ng = nu // 2, 6 + nu, w.shape[0], g.shape[0]
     nd, nt = 6 * N, nthr * N
@@ -406,6 +435,13 @@ def stagewise_derivatives(fns: StageFunctions, opts, prob, X, U, w, g, pair_rect
         d_c, h_c = jac_c(pose, rc), hess_c(pose, rc, ca.reshape(lam[at : at + nv * m], nv, m))
         jac.add(d_c, at + nv * np.arange(m), cols)
         hess.add(h_c, cols, cols)
+        at += nv * m
+    if speed_pairs is not None:
+        m, cols = len(speed_pairs), stride * speed_pairs[:, 0]
+        jac_c, hess_c = fns.jac_speed.map(m), fns.hess_speed.map(m)
+        xs, zc = X[:, speed_pairs[:, 0].tolist()], ca.DM(speed_zones.T)
+        jac.add(jac_c(xs, zc), at + np.arange(m), cols)
+        hess.add(hess_c(xs, zc, lam[at : at + m].T), cols, cols)
     p = ca.MX.sym("p", 0, 1)
     return {
         "jac_g": ca.Function("nlp_jac_g", [w, p], [g, jac.matrix()], ["x", "p"], ["g", "jac_g_x"]),
@@ -490,7 +526,9 @@ def solve_ocp(
 
     # --- dynamics: multiple shooting with RK4 on the shared vessel model, smooth |.|
     hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
-    fns = stage_functions(params, opts, prob.forecast, prob.hull_body if len(hull_pairs) else None)
+    fns = stage_functions(
+        params, opts, prob.forecast, prob.hull_body if len(hull_pairs) else None, speed=len(prob.speed_zones) > 0
+    )
     g_dyn = shooting_gaps(params, X, U, h, opts, prob.forecast, step=fns.step)
 
     # --- path constraints: thruster discs, obstacles (3.13-3.14), hull vertices off a docking quay
@@ -516,7 +554,7 @@ def solve_ocp(
         solver_opts["iteration_callback"] = _IterationHook(w.shape[0], lbg, ubg, fmax**1.5, iteration_hook)
     if opts.derivatives == "stagewise" and opts.symbolic == "MX":
         solver_opts.update(
-            stagewise_derivatives(fns, opts, prob, X, U, w, g, path.pair_rects, path.hull_rects)
+            stagewise_derivatives(fns, opts, prob, X, U, w, g, path)
         )
     solver = ca.nlpsol("ocp", "ipopt", {"x": w, "f": J, "g": g}, solver_opts)
     build_time = time.perf_counter() - t_build
@@ -552,6 +590,8 @@ class _PathConstraints:
     g_obs: object  # obstacle pairs (3.13-3.14), then hull-vertex berth pairs, each >= 0
     pair_rects: np.ndarray | None  # the pairs' rectangles relative to the origin (stage-wise derivatives)
     hull_rects: np.ndarray | None
+    speed_pairs: np.ndarray | None = None  # (node, zone) of the near-quay speed limits
+    speed_zones: np.ndarray | None = None  # each pair's zone relative to the origin
 
 
 def _path_constraints(fns, prob: OcpProblem, X, uu, origin) -> _PathConstraints:
@@ -569,7 +609,15 @@ def _path_constraints(fns, prob: OcpProblem, X, uu, origin) -> _PathConstraints:
     if len(hull_pairs):
         hfun = fns.hull.map(len(hull_pairs))
         g_obs = ca.vertcat(g_obs, ca.vec(hfun(X[0:3, :][:, hull_pairs[:, 0].tolist()], ca.DM(hull_rects.T))))
-    return _PathConstraints(ca.vec(uu), g_obs, pair_rects, hull_rects)
+    speed_pairs = speed_zones = None
+    if len(prob.speed_zones):  # every node against every zone: a handful of zones, N nodes
+        nz, N = len(prob.speed_zones), X.shape[1] - 1
+        speed_pairs = np.array([(k, j) for j in range(nz) for k in range(1, N)], dtype=int).reshape(-1, 2)
+        speed_zones = np.asarray(prob.speed_zones, dtype=float)[speed_pairs[:, 1]].copy()
+        speed_zones[:, 0:2] -= origin
+        sfun = fns.speed.map(len(speed_pairs))
+        g_obs = ca.vertcat(g_obs, sfun(X[:, speed_pairs[:, 0].tolist()], ca.DM(speed_zones.T)).T)
+    return _PathConstraints(ca.vec(uu), g_obs, pair_rects, hull_rects, speed_pairs, speed_zones)
 
 
 def _boundary_conditions(params: VesselParams, prob: OcpProblem, N: int, nu: int, origin):

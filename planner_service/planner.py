@@ -21,6 +21,16 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from planner_service.astar import path_length, reduce_waypoints, refine_corners
+from planner_service.crossing import (
+    ZONE_MARGIN_M,
+    Crossing,
+    check_crossing,
+    crawl_guess,
+    crawl_time,
+    guess_zones,
+    phases,
+    speed_zones,
+)
 from planner_service.errors import PlanCancelled, PlanTimeLimit
 from planner_service.maps import HarbourMap
 from planner_service.methods import METHOD_NAMES, METHODS
@@ -81,6 +91,8 @@ class PlanOptions:
     lazy_constraints: bool = True  # False: every node carries every rectangle (the dense configuration)
     berth_margin_m: float = 0.2  # hull vertices keep this off a docking quay's edge line (at most half the
     # goal hull's own clearance), so the hull stays clear between the nodes too
+    near_quay_speed_mps: float = 0.3  # a crossing's speed limit near its berths' quays (planner_service.crossing)
+    near_quay_distance_m: float = 5.0
 
     def validate(self) -> None:
         checks = [
@@ -94,6 +106,8 @@ class PlanOptions:
             ("max_time_s", 0.0 <= self.max_time_s <= 3600.0, "in [0, 3600] s"),
             ("warm_start", self.warm_start in ("astar", "straight"), "astar or straight"),
             ("guess", self.guess in GUESSES, " or ".join(GUESSES)),
+            ("near_quay_speed_mps", 0.02 <= self.near_quay_speed_mps <= 2.0, "in [0.02, 2] m/s"),
+            ("near_quay_distance_m", 0.5 <= self.near_quay_distance_m <= 50.0, "in [0.5, 50] m"),
         ]
         for name, ok, expected in checks:
             value = getattr(self, name)
@@ -129,6 +143,8 @@ class PlanResult:
     notes: list[str] = field(default_factory=list)
     rounds: int = 0  # OCP solves, over every attempt and constraint round
     iterations: int = 0  # IPOPT iterations summed over those solves
+    phases: list = field(default_factory=list)  # a crossing's [(name, t0_s, t1_s)] (planner_service.crossing)
+    max_near_quay_speed_mps: float | None = None
 
     @property
     def n_steps(self) -> int:
@@ -153,6 +169,12 @@ class PlanResult:
             "attempts": self.attempts,
             "ok": self.ok,
             "reason": self.reason,
+            **({"phases": [{"name": n, "t0_s": a, "t1_s": b} for n, a, b in self.phases]} if self.phases else {}),
+            **(
+                {"max_near_quay_speed_mps": self.max_near_quay_speed_mps}
+                if self.max_near_quay_speed_mps is not None
+                else {}
+            ),
         }
 
 
@@ -232,11 +254,13 @@ def prepare(
     notes: list[str],
     start_in_band_ok: bool = False,
     checkpoint=None,
+    moored_start: bool = False,
 ):
     """Obstacles of the sector, the exit-2 checks of start and goal, the docking relaxation and the
     reduced, refined A* path: what every planning method starts from. `start_in_band_ok`: a re-plan
     starts where the vessel is, which may be inside an obstacle band near the berth. The sector
-    grows until a path is found or it covers the map (planner_service.sector)."""
+    grows until a path is found or it covers the map (planner_service.sector). `moored_start`: a
+    crossing leaves a berth, so the relaxation serves the start too."""
     t0 = time.perf_counter()
     _check_extent(harbour, start, "start")
     _check_extent(harbour, goal, "goal")
@@ -245,9 +269,11 @@ def prepare(
         notes.append(f"map simplified at {SIMPLIFY_TOLERANCE_M:g} m: {removed} edge(s) removed")
 
     def endpoint_checks(obstacles):
-        _check_endpoints(params, harbour, simple, start, goal, options, obstacles, start_in_band_ok)
+        _check_endpoints(params, harbour, simple, start, goal, options, obstacles, start_in_band_ok or moored_start)
 
-    request = SectorRequest(harbour, simple, start, goal, options, endpoint_checks, checkpoint)
+    request = SectorRequest(
+        harbour, simple, start, goal, options, endpoint_checks, checkpoint, (start,) if moored_start else ()
+    )
     found = search_sectors(request, notes)
     if found.relaxed:
         ids = sorted({found.obstacles.polygon_ids[i] for i in found.relaxed})
@@ -313,6 +339,8 @@ class _Request:
     should_stop: object
     deadline: float
     t_all: float
+    crossing: Crossing = field(default_factory=Crossing)
+    zones: np.ndarray = field(default_factory=lambda: np.zeros((0, 10)))  # near-quay speed zones
     timing: Timing = field(default_factory=Timing)
     notes: list[str] = field(default_factory=list)
 
@@ -351,8 +379,13 @@ def plan(
     should_stop=None,
     forecast: Forecast = Forecast(),
     warm_start: tuple[np.ndarray, np.ndarray] | None = None,
+    crossing: Crossing = Crossing(),
 ) -> PlanResult:
     """Plan an energy-optimal trajectory from `start` to rest at `goal` (SI states).
+
+    `crossing` names the berths the plan leaves and reaches (planner_service.crossing): start and
+    goal are then their moored poses, the speed is limited near their quays and the result has
+    phases.
 
     `progress(stage, info)` hears "astar", "iteration" and "solve" events; `should_stop()` returning
     True stops IPOPT at its next iteration (the result is then not converged). `forecast`: the mean
@@ -363,13 +396,15 @@ def plan(
     t_all = time.perf_counter()
     options.validate()
     forecast.validate()
-    start = np.asarray(start, dtype=float).copy()
-    goal = np.asarray(goal, dtype=float).copy()
+    start = np.asarray(start if crossing.start is None else crossing.start.moored_state, dtype=float).copy()
+    goal = np.asarray(goal if crossing.goal is None else crossing.goal.moored_state, dtype=float).copy()
     goal[NU] = 0.0  # x_N is at rest at the goal
+    check_crossing(params, harbour, crossing, options)
     deadline = t_all + options.max_solve_time_s  # bounds the whole request, not just IPOPT
     req = _Request(
-        params, harbour, start, goal, options, forecast, progress or _silent, should_stop, deadline, t_all
-    )
+        params, harbour, start, goal, options, forecast, progress or _silent, should_stop, deadline, t_all,
+        crossing, speed_zones(params, crossing, options),
+    )  # fmt: skip
 
     # --- sector, obstacles and the A* warm start
     obstacles, waypoints, pts = prepare(
@@ -382,6 +417,7 @@ def plan(
         req.notes,
         start_in_band_ok=warm_start is not None,
         checkpoint=lambda: req.checkpoint("A*"),
+        moored_start=crossing.start is not None,
     )
     req.notify("astar", {"waypoints": waypoints, "time_s": req.timing.astar_s})
     if options.method != "ocp":
@@ -413,7 +449,8 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
     """Solve (planner._solve_lazily); an unconverged solve is retried once with 25 % more steps
     while the time limit and N's cap allow (never for a re-plan with its warm start)."""
     options, forecast = req.options, req.forecast
-    h, n_steps, n_cap = _horizon(options, length, warm_start, req.notes)
+    slow_zones = guess_zones(req.params, req.crossing, options)
+    h, n_steps, n_cap = _horizon(options, length, warm_start, req.notes, crawl_time(slow_zones, options, guide))
     attempts, rounds, iterations = 0, 0, 0
     while True:
         attempts += 1
@@ -425,7 +462,7 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
             max_solve_time_s=max(req.deadline - time.perf_counter(), 0.05),
         )
         guess_x, guess_u = _initial_guess(
-            req.params, options, guide, req.start, req.goal, n_steps, h, warm_start
+            req.params, options, guide, req.start, req.goal, n_steps, h, warm_start, slow_zones
         )
         result, n_pairs, n_rounds, n_iter = _solve_lazily(
             req.params,
@@ -442,6 +479,7 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
             forecast,
             guess_u,
             req.deadline,
+            speed_zones(req.params, req.crossing, options, margin_m=ZONE_MARGIN_M),
         )
         rounds, iterations = rounds + n_rounds, iterations + n_iter
         solved = _Solved(result, guess_x, h, n_steps, ocp_opts, attempts, rounds, iterations, n_pairs)
@@ -463,7 +501,9 @@ def _verified_result(req: _Request, obstacles: ObstacleSet, waypoints, solved: _
     result = solved.result
     t = solved.h * np.arange(solved.n_steps + 1)
     t0 = time.perf_counter()
-    report = verify_plan(req.params, req.harbour, t, result.x, result.u, req.goal, forecast=req.forecast)
+    report = verify_plan(
+        req.params, req.harbour, t, result.x, result.u, req.goal, forecast=req.forecast, speed_zones=req.zones
+    )
     req.timing.verify_s = time.perf_counter() - t0
     req.timing.total_s = time.perf_counter() - req.t_all
     ok, reason = _verdict(result, report)
@@ -485,14 +525,19 @@ def _verified_result(req: _Request, obstacles: ObstacleSet, waypoints, solved: _
         n_obstacle_constraints=solved.n_pairs,
         energy=energy(result.u, solved.h, solved.ocp_opts.cost_epsilon_n),
         notes=req.notes,
+        phases=phases(t, result.x, req.crossing, req.zones, 0.5 * req.params.beam_m),
+        max_near_quay_speed_mps=report.max_near_quay_speed_mps if req.crossing else None,
     )
 
 
-def _horizon(options: PlanOptions, length: float, warm_start, notes: list[str]) -> tuple[float, int, int]:
-    """Time step h, number of steps N (from the A* path length at the average speed) and N's cap
-    from the time limit. Long trips get a longer step; a warm start brings its own N."""
+def _horizon(
+    options: PlanOptions, length: float, warm_start, notes: list[str], crawl_s: float = 0.0
+) -> tuple[float, int, int]:
+    """Time step h, number of steps N (from the A* path length at the average speed, plus `crawl_s`
+    for a crossing's slow metres) and N's cap from the time limit. Long trips get a longer step; a
+    warm start brings its own N."""
     h = options.time_step_s
-    n_steps = max(int(math.ceil(length / (options.average_speed_mps * h))), MIN_STEPS)
+    n_steps = max(int(math.ceil((length / options.average_speed_mps + crawl_s) / h)), MIN_STEPS)
     if (
         length > LONG_TRIP_M and n_steps > LONG_TRIP_STEPS and warm_start is None
     ):  # longer steps, RK4 substeps
@@ -513,7 +558,7 @@ def _horizon(options: PlanOptions, length: float, warm_start, notes: list[str]) 
     return h, n_steps, n_cap
 
 
-def _initial_guess(params, options: PlanOptions, guide, start, goal, n_steps: int, h: float, warm_start):
+def _initial_guess(params, options: PlanOptions, guide, start, goal, n_steps: int, h: float, warm_start, zones):
     """(states (6, N+1), inputs (2m, N) or None): the warm start (re-planning), the thesis guess
     (3.28) or the drift-aware guess (planner_service.warm_start)."""
     if warm_start is not None:
@@ -524,7 +569,7 @@ def _initial_guess(params, options: PlanOptions, guide, start, goal, n_steps: in
         guess_x = thesis_guess(guide, start[2], goal[2], n_steps)
         guess_x[NU, 0] = start[NU]
         return guess_x, None
-    return drift_guess(params, guide, start, goal[2], n_steps, h)
+    return drift_guess(params, guide, start, goal[2], n_steps, h, crawl_guess(zones, options))
 
 
 def _verdict(result: OcpResult, report: VerificationReport) -> tuple[bool, str]:
@@ -662,6 +707,7 @@ def _solve_lazily(
     forecast: Forecast,
     guess_u=None,
     deadline=math.inf,
+    speed_zones=None,
 ):
     """Solve, add the (node, rectangle) pairs the exact check finds violated, re-solve; returns the
     last result, the number of pairs, solve rounds and IPOPT iterations summed over the rounds."""
@@ -670,9 +716,13 @@ def _solve_lazily(
     hull_body = hull_outline(params)
     berth = np.zeros((0, 5))
     if obstacles.relaxed:
-        ns, es = hull_points_ned(hull_body, float(goal[0]), float(goal[1]), float(goal[2]))
+        # the margin: at most half the clearance of the hull at either end (a moored start's too)
+        ends = [goal] + ([start] if obstacles.relaxed_for and len(set(obstacles.relaxed_for)) > 1 else [])
         goal_hull = berth_rectangles(obstacles, goal, options.length_padding_m, 0.0)
-        dist = distance_to_rects(goal_hull, np.array(ns)[:, None], np.array(es)[:, None]).min()
+        dist = min(
+            distance_to_rects(goal_hull, np.array(ns)[:, None], np.array(es)[:, None]).min()
+            for ns, es in (hull_points_ned(hull_body, float(x[0]), float(x[1]), float(x[2])) for x in ends)
+        )
         berth = berth_rectangles(
             obstacles, goal, options.length_padding_m, min(options.berth_margin_m, 0.5 * dist)
         )
@@ -694,6 +744,7 @@ def _solve_lazily(
             berth_rects=berth,
             hull_pairs=np.array(sorted(hull_pairs), dtype=int).reshape(-1, 2),
             hull_body=hull_body,
+            speed_zones=np.zeros((0, 10)) if speed_zones is None else speed_zones,
         )
 
         def hook(it, objective, violation, round_=round_):

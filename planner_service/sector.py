@@ -54,6 +54,7 @@ class SectorRequest:
     options: object
     endpoint_checks: object
     checkpoint: object = None
+    relax_also: tuple = ()  # states besides the goal the docking relaxation serves (a moored start)
 
     @property
     def pts(self) -> np.ndarray:
@@ -94,7 +95,9 @@ def search_sectors(req: SectorRequest, notes: list[str]) -> SectorFound:
                 margin, state = _grow(margin, notes, "start and goal join only outside the sector")
                 continue  # before any A*
         relaxed = (
-            relax_for_docking(obstacles, req.goal, options.docking_clearance_m) if options.docking else []
+            relax_for_docking(obstacles, req.goal, options.docking_clearance_m, req.relax_also)
+            if options.docking
+            else []
         )
         grid, path_ij = _search(req, obstacles, sector, state)
         if path_ij is not None:

@@ -15,6 +15,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString
 
+from planner_service.crossing import check_speed_zones
 from planner_service.maps import HarbourMap
 from sim.environment import Forecast
 from sim.errors import InputError
@@ -56,6 +57,7 @@ class VerificationReport:
     sample_dt_s: float
     max_allowed_dynamics_error_m: float
     violations: list[Violation] = field(default_factory=list)
+    max_near_quay_speed_mps: float = 0.0  # a crossing's largest speed in its near-quay zones
 
 
 _INTEGRATORS: dict = {}
@@ -295,8 +297,10 @@ def verify_plan(
     max_dynamics_error_m: float = 0.1,
     goal_tolerance_m: float = 0.05,
     forecast: Forecast = Forecast(),
+    speed_zones: np.ndarray | None = None,
 ) -> VerificationReport:
-    """Verify a plan in the weather it was made for (`forecast`; calm water by default)."""
+    """Verify a plan in the weather it was made for (`forecast`; calm water by default); a
+    crossing's `speed_zones` (planner_service.crossing) are checked along the re-integrated motion."""
     violations: list[Violation] = []
 
     # 1. dynamics: re-integrate each interval finely from its node and compare with the next node
@@ -325,8 +329,14 @@ def verify_plan(
     # 4. hull sweep along the re-integrated motion against the true land polygons
     min_clear, nearest_id = _check_hull_sweep(params, harbour, times, fine, sample_dt, violations)
 
+    # 5. a crossing's near-quay speed limit
+    zone_speed = 0.0
+    if speed_zones is not None and len(speed_zones):
+        zone_speed, problems = check_speed_zones(times, fine, speed_zones)
+        violations += [Violation("speed", *p) for p in problems]
+
     fmag = np.hypot(u[FX], u[FY])
-    safe = not any(v.kind in ("collision", "dynamics", "bound", "goal", "jump") for v in violations)
+    safe = not any(v.kind in ("collision", "dynamics", "bound", "goal", "jump", "speed") for v in violations)
     return VerificationReport(
         safe=safe,
         min_clearance_m=float(min_clear),
@@ -343,6 +353,7 @@ def verify_plan(
         sample_dt_s=float(sample_dt),
         max_allowed_dynamics_error_m=max_dynamics_error_m,
         violations=violations,
+        max_near_quay_speed_mps=zone_speed,
     )
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner_service.astar import resample
+from planner_service.zones import in_any_zone
 from sim.vessel import FX, FY, NU, VesselParams, configuration_matrix, energy_rate, required_force, wrap_angle
 
 GUESSES = ("drift", "thesis")
@@ -34,6 +35,8 @@ class GuessOptions:
     drift_max_deg: float = 45.0  # the search range of that angle
     course_smoothing_nodes: int = 9  # moving average of the course over ground (waypoint corners)
     thrust_epsilon_n: float = 1.0  # epsilon of the cost (3.12), as in the OCP
+    crawl_zones: tuple = ()  # a crossing: in these near-quay zones (planner_service.zones) ...
+    crawl_speed_mps: float = 0.0  # ... the guess moves at most this fast
 
 
 def thesis_guess(waypoints: np.ndarray, heading0: float, heading_goal: float, n_steps: int) -> np.ndarray:
@@ -82,17 +85,46 @@ def _smoothstep(z: np.ndarray) -> np.ndarray:
 
 
 def _speed_profile(
-    n_steps: int, h: float, length: float, opts: GuessOptions
+    n_steps: int, h: float, length: float, opts: GuessOptions, slow=None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Arc length s(t_k) and speed ds/dt at the nodes: smooth ramps at both ends, cruise between."""
     t = h * np.arange(n_steps + 1)
     total = t[-1]
     ramp = min(opts.ramp_s, opts.ramp_fraction_max * total)
     shape = _smoothstep(t / ramp) * _smoothstep((total - t) / ramp) if ramp > 0 else np.ones_like(t)
+    if opts.crawl_speed_mps > 0 and opts.crawl_zones and slow is not None:
+        return _crawl_profile(t, shape, length, opts, slow)
     # trapezoid-integrate the shape and scale so that the distance is exactly the path's length
     s = np.r_[0.0, np.cumsum(0.5 * (shape[1:] + shape[:-1]) * h)]
     scale = length / s[-1] if s[-1] > 0 else 0.0
     return s * scale, shape * scale
+
+
+def _crawl_profile(t: np.ndarray, shape: np.ndarray, length: float, opts: GuessOptions, slow):
+    """The ramped profile scaled to the cruise speed V that covers `length`, its speed capped at
+    crawl_speed_mps where the path is `slow` (a function of arc length: inside a crawl zone); V
+    found by bisection on a fine time grid (the distance grows with V)."""
+    fine = np.linspace(t[0], t[-1], 10 * (len(t) - 1) + 1)
+    dt, f_shape = fine[1] - fine[0], np.interp(fine, t, shape)
+    grid = np.linspace(0.0, length, max(int(length / 0.1), 2))
+    slow_grid = slow(grid)
+
+    def run(v_cruise):
+        s, speeds = np.zeros(len(fine)), np.zeros(len(fine))
+        for k in range(len(fine)):
+            crawl = slow_grid[min(int(s[k] / length * (len(grid) - 1)), len(grid) - 1)] if length > 0 else False
+            speeds[k] = min(v_cruise * f_shape[k], opts.crawl_speed_mps if crawl else np.inf)
+            if k + 1 < len(fine):
+                s[k + 1] = s[k] + speeds[k] * dt
+        return s, speeds
+
+    lo, hi = 0.0, 10.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if run(mid)[0][-1] < length else (lo, mid)
+    s, speeds = run(hi)
+    s *= length / s[-1] if s[-1] > 0 else 0.0
+    return s[::10], speeds[::10]
 
 
 def _along(waypoints: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -133,7 +165,8 @@ def drift_guess(
     final heading may differ from the goal's by whole turns (the OCP keeps those turns).
     """
     length = float(np.hypot(*np.diff(waypoints, axis=0).T).sum())
-    s, speed = _speed_profile(n_steps, h, length, opts)
+    slow = (lambda s: in_any_zone(np.array(opts.crawl_zones), _along(waypoints, s))) if opts.crawl_zones else None
+    s, speed = _speed_profile(n_steps, h, length, opts, slow)
     pos = _along(waypoints, s)
     t = h * np.arange(n_steps + 1)
     chi = _course(pos, float(start[2]), opts.course_smoothing_nodes)

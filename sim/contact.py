@@ -6,8 +6,16 @@ is pushed out along the normal of the touched edge with
 
     f = max(0, k * delta + c * delta_dot),    c = 2 * zeta * sqrt(k * m_eff)
 
-(a Kelvin-Voigt contact: delta the penetration, delta_dot its rate; frictionless, never pulling).
-The force acts at that point, so a glancing contact also turns the hull.
+(a Kelvin-Voigt contact: delta the penetration, delta_dot its rate; never pulling). The force acts
+at that point, so a glancing contact also turns the hull.
+
+Friction (Coulomb with stiction, the spring-anchored model of Cundall & Strack 1979 used in
+discrete-element codes): a touching hull vertex is anchored where it first touched; along the
+surface it feels f_t = -k_t s - c_t s_dot (s its slide from the anchor) while |f_t| <= mu_s f_n
+(stuck: no creep under a steady load below the limit); beyond that it slips with |f_t| = mu_k f_n
+and the anchor follows. mu_s = 0.5, mu_k = 0.4: rubber fenders on a steel hull, wet (PIANC WG33
+(2002) gives 0.5-0.8 for rubber on steel; the low end, since wet); k_t = k and the same damping.
+The anchors are the model's state: `load` is called once per physics step, in order.
 
 Stiffness and damping (FenderModel), with their source: PIANC WG33 (2002), *Guidelines for the
 design of fender systems*, sizes a fender to absorb the berthing energy E = 1/2 m v^2 within its
@@ -46,6 +54,8 @@ class FenderModel:
     stiffness_n_per_m: float = 2.5e5
     damping_ratio: float = 0.3
     effective_mass_kg: float = 2390.0  # m11 of milliAmpere (with added mass)
+    friction_static: float = 0.5
+    friction_kinetic: float = 0.4
 
     @property
     def damping_n_s_per_m(self) -> float:
@@ -78,6 +88,7 @@ class _Touch:
     point: np.ndarray  # NED contact point
     normal: np.ndarray  # unit NED direction pushing the hull out of the land
     depth: float
+    key: tuple | None = None  # (land part, hull vertex) of a hull vertex in the land: friction anchors
 
 
 @dataclass
@@ -109,6 +120,7 @@ class LandContact:
         self.vertices = [np.asarray(s.exterior.coords)[:-1] for s in self.shapes]
         self.body = hull_outline(self.params)
         self.radius = float(np.hypot(self.body[:, 0], self.body[:, 1]).max())
+        self.anchors: dict[tuple, np.ndarray] = {}  # friction: where each stuck hull vertex touched
 
     # --- geometry ------------------------------------------------------------------------------
 
@@ -159,12 +171,13 @@ class LandContact:
         for j in self.tree.query(hull, predicate="intersects"):
             land, ring = self.shapes[j], self.boundaries[j]
             inside = shapely.contains_xy(land, corners[:, 0], corners[:, 1])
-            for p in corners[inside]:
+            for i in np.flatnonzero(inside):
+                p = corners[i]
                 q = ring.interpolate(ring.project(shapely.Point(p)))
                 normal = np.array([q.x - p[0], q.y - p[1]])
                 depth = float(np.hypot(*normal))
                 if depth > 1e-12:
-                    out.append(_Touch(p, normal / depth, depth))
+                    out.append(_Touch(p, normal / depth, depth, (int(j), int(i))))
             verts = self.vertices[j]
             lo, hi = corners.min(axis=0), corners.max(axis=0)
             near = verts[np.all((verts >= lo) & (verts <= hi), axis=1)]
@@ -182,23 +195,41 @@ class LandContact:
         approach speeds (m/s towards the land)."""
         touches = self.touches(state)
         if not touches:
+            self.anchors.clear()
             return np.zeros(3), []
         k, c = self.fender.stiffness_n_per_m, self.fender.damping_n_s_per_m
         n0, e0, psi, u, v, r = (float(a) for a in state[:6])
         cs, sn = math.cos(psi), math.sin(psi)
         vn, ve = cs * u - sn * v, sn * u + cs * v
         fn = fe = mz = 0.0
-        speeds = []
+        speeds, anchors = [], {}
         for t in touches:
             dn, de = t.point[0] - n0, t.point[1] - e0
-            pvn, pve = vn - r * de, ve + r * dn  # velocity of the hull point (omega x rho)
-            approach = -(pvn * t.normal[0] + pve * t.normal[1])  # = d(depth)/dt
+            pv = np.array([vn - r * de, ve + r * dn])  # velocity of the hull point (omega x rho)
+            approach = -float(pv @ t.normal)  # = d(depth)/dt
             f = max(0.0, k * t.depth + c * approach)
-            fn += f * t.normal[0]
-            fe += f * t.normal[1]
-            mz += dn * f * t.normal[1] - de * f * t.normal[0]
+            force = f * t.normal
+            if t.key is not None and f > 0.0:
+                force = force + self._friction(t, pv, f, anchors)
+            fn += force[0]
+            fe += force[1]
+            mz += dn * force[1] - de * force[0]
             speeds.append((t, approach))
+        self.anchors = anchors
         return np.array([cs * fn + sn * fe, -sn * fn + cs * fe, mz]), speeds
+
+    def _friction(self, t: _Touch, point_velocity: np.ndarray, f_normal: float, anchors: dict) -> np.ndarray:
+        """The tangential force [N, NED] at a touching hull vertex (module docstring), updating its anchor."""
+        fm = self.fender
+        tangent = np.array([-t.normal[1], t.normal[0]])
+        anchor = self.anchors.get(t.key, t.point)
+        slide = float((t.point - anchor) @ tangent)
+        f_t = -fm.stiffness_n_per_m * slide - fm.damping_n_s_per_m * float(point_velocity @ tangent)
+        if abs(f_t) > fm.friction_static * f_normal:  # slips: the anchor follows at the kinetic limit
+            f_t = math.copysign(fm.friction_kinetic * f_normal, f_t)
+            anchor = t.point + (f_t / fm.stiffness_n_per_m) * tangent
+        anchors[t.key] = anchor
+        return f_t * tangent
 
     def reach(self, state, dt: float) -> float:
         """A bound on how far any hull point can move in `dt` from `state` (with 0.5 m/s of

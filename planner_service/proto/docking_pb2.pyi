@@ -84,7 +84,7 @@ class VesselInfo(_message.Message):
     def __init__(self, name: _Optional[str] = ..., length_m: _Optional[float] = ..., beam_m: _Optional[float] = ..., thrusters: _Optional[_Iterable[_Union[ThrusterInfo, _Mapping]]] = ..., config_sha256: _Optional[str] = ...) -> None: ...
 
 class PlanOptions(_message.Message):
-    __slots__ = ("method", "time_step_s", "average_speed_mps", "obstacle_half_width_m", "length_padding_m", "sector_margin_m", "docking", "max_solve_time_s", "max_time_s")
+    __slots__ = ("method", "time_step_s", "average_speed_mps", "obstacle_half_width_m", "length_padding_m", "sector_margin_m", "docking", "max_solve_time_s", "max_time_s", "near_quay_speed_mps", "near_quay_distance_m")
     METHOD_FIELD_NUMBER: _ClassVar[int]
     TIME_STEP_S_FIELD_NUMBER: _ClassVar[int]
     AVERAGE_SPEED_MPS_FIELD_NUMBER: _ClassVar[int]
@@ -94,6 +94,8 @@ class PlanOptions(_message.Message):
     DOCKING_FIELD_NUMBER: _ClassVar[int]
     MAX_SOLVE_TIME_S_FIELD_NUMBER: _ClassVar[int]
     MAX_TIME_S_FIELD_NUMBER: _ClassVar[int]
+    NEAR_QUAY_SPEED_MPS_FIELD_NUMBER: _ClassVar[int]
+    NEAR_QUAY_DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
     method: str
     time_step_s: float
     average_speed_mps: float
@@ -103,7 +105,9 @@ class PlanOptions(_message.Message):
     docking: bool
     max_solve_time_s: float
     max_time_s: float
-    def __init__(self, method: _Optional[str] = ..., time_step_s: _Optional[float] = ..., average_speed_mps: _Optional[float] = ..., obstacle_half_width_m: _Optional[float] = ..., length_padding_m: _Optional[float] = ..., sector_margin_m: _Optional[float] = ..., docking: _Optional[bool] = ..., max_solve_time_s: _Optional[float] = ..., max_time_s: _Optional[float] = ...) -> None: ...
+    near_quay_speed_mps: float
+    near_quay_distance_m: float
+    def __init__(self, method: _Optional[str] = ..., time_step_s: _Optional[float] = ..., average_speed_mps: _Optional[float] = ..., obstacle_half_width_m: _Optional[float] = ..., length_padding_m: _Optional[float] = ..., sector_margin_m: _Optional[float] = ..., docking: _Optional[bool] = ..., max_solve_time_s: _Optional[float] = ..., max_time_s: _Optional[float] = ..., near_quay_speed_mps: _Optional[float] = ..., near_quay_distance_m: _Optional[float] = ...) -> None: ...
 
 class Forecast(_message.Message):
     __slots__ = ("wind_speed_mps", "wind_from_deg", "current_speed_mps", "current_towards_deg")
@@ -118,7 +122,7 @@ class Forecast(_message.Message):
     def __init__(self, wind_speed_mps: _Optional[float] = ..., wind_from_deg: _Optional[float] = ..., current_speed_mps: _Optional[float] = ..., current_towards_deg: _Optional[float] = ...) -> None: ...
 
 class PlanRequest(_message.Message):
-    __slots__ = ("map_id", "map_json", "start", "goal", "options", "scenario", "scenario_sha256", "forecast", "departure_unix", "vessel_id", "vessel_toml")
+    __slots__ = ("map_id", "map_json", "start", "goal", "options", "scenario", "scenario_sha256", "forecast", "departure_unix", "from_berth", "to_berth", "vessel_id", "vessel_toml")
     MAP_ID_FIELD_NUMBER: _ClassVar[int]
     MAP_JSON_FIELD_NUMBER: _ClassVar[int]
     START_FIELD_NUMBER: _ClassVar[int]
@@ -128,6 +132,8 @@ class PlanRequest(_message.Message):
     SCENARIO_SHA256_FIELD_NUMBER: _ClassVar[int]
     FORECAST_FIELD_NUMBER: _ClassVar[int]
     DEPARTURE_UNIX_FIELD_NUMBER: _ClassVar[int]
+    FROM_BERTH_FIELD_NUMBER: _ClassVar[int]
+    TO_BERTH_FIELD_NUMBER: _ClassVar[int]
     VESSEL_ID_FIELD_NUMBER: _ClassVar[int]
     VESSEL_TOML_FIELD_NUMBER: _ClassVar[int]
     map_id: str
@@ -139,9 +145,11 @@ class PlanRequest(_message.Message):
     scenario_sha256: str
     forecast: Forecast
     departure_unix: float
+    from_berth: str
+    to_berth: str
     vessel_id: str
     vessel_toml: str
-    def __init__(self, map_id: _Optional[str] = ..., map_json: _Optional[str] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., options: _Optional[_Union[PlanOptions, _Mapping]] = ..., scenario: _Optional[str] = ..., scenario_sha256: _Optional[str] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., departure_unix: _Optional[float] = ..., vessel_id: _Optional[str] = ..., vessel_toml: _Optional[str] = ...) -> None: ...
+    def __init__(self, map_id: _Optional[str] = ..., map_json: _Optional[str] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., options: _Optional[_Union[PlanOptions, _Mapping]] = ..., scenario: _Optional[str] = ..., scenario_sha256: _Optional[str] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., departure_unix: _Optional[float] = ..., from_berth: _Optional[str] = ..., to_berth: _Optional[str] = ..., vessel_id: _Optional[str] = ..., vessel_toml: _Optional[str] = ...) -> None: ...
 
 class Provenance(_message.Message):
     __slots__ = ("tool", "tool_version", "created_utc", "map_name", "map_sha256", "scenario", "scenario_sha256", "request", "library_versions")
@@ -219,7 +227,7 @@ class Violation(_message.Message):
     def __init__(self, kind: _Optional[str] = ..., detail: _Optional[str] = ..., value: _Optional[float] = ..., time_s: _Optional[float] = ...) -> None: ...
 
 class VerificationReport(_message.Message):
-    __slots__ = ("safe", "min_clearance_m", "nearest_polygon_id", "max_dynamics_error_m", "open_loop_drift_m", "bounds_ok", "max_speed_mps", "max_yaw_rate_dps", "max_thruster_force_n", "final_position_error_m", "final_heading_error_deg", "integrator_dt_s", "sample_dt_s", "max_allowed_dynamics_error_m", "violations")
+    __slots__ = ("safe", "min_clearance_m", "nearest_polygon_id", "max_dynamics_error_m", "open_loop_drift_m", "bounds_ok", "max_speed_mps", "max_yaw_rate_dps", "max_thruster_force_n", "final_position_error_m", "final_heading_error_deg", "integrator_dt_s", "sample_dt_s", "max_allowed_dynamics_error_m", "violations", "max_near_quay_speed_mps")
     SAFE_FIELD_NUMBER: _ClassVar[int]
     MIN_CLEARANCE_M_FIELD_NUMBER: _ClassVar[int]
     NEAREST_POLYGON_ID_FIELD_NUMBER: _ClassVar[int]
@@ -235,6 +243,7 @@ class VerificationReport(_message.Message):
     SAMPLE_DT_S_FIELD_NUMBER: _ClassVar[int]
     MAX_ALLOWED_DYNAMICS_ERROR_M_FIELD_NUMBER: _ClassVar[int]
     VIOLATIONS_FIELD_NUMBER: _ClassVar[int]
+    MAX_NEAR_QUAY_SPEED_MPS_FIELD_NUMBER: _ClassVar[int]
     safe: bool
     min_clearance_m: float
     nearest_polygon_id: str
@@ -250,10 +259,11 @@ class VerificationReport(_message.Message):
     sample_dt_s: float
     max_allowed_dynamics_error_m: float
     violations: _containers.RepeatedCompositeFieldContainer[Violation]
-    def __init__(self, safe: _Optional[bool] = ..., min_clearance_m: _Optional[float] = ..., nearest_polygon_id: _Optional[str] = ..., max_dynamics_error_m: _Optional[float] = ..., open_loop_drift_m: _Optional[float] = ..., bounds_ok: _Optional[bool] = ..., max_speed_mps: _Optional[float] = ..., max_yaw_rate_dps: _Optional[float] = ..., max_thruster_force_n: _Optional[float] = ..., final_position_error_m: _Optional[float] = ..., final_heading_error_deg: _Optional[float] = ..., integrator_dt_s: _Optional[float] = ..., sample_dt_s: _Optional[float] = ..., max_allowed_dynamics_error_m: _Optional[float] = ..., violations: _Optional[_Iterable[_Union[Violation, _Mapping]]] = ...) -> None: ...
+    max_near_quay_speed_mps: float
+    def __init__(self, safe: _Optional[bool] = ..., min_clearance_m: _Optional[float] = ..., nearest_polygon_id: _Optional[str] = ..., max_dynamics_error_m: _Optional[float] = ..., open_loop_drift_m: _Optional[float] = ..., bounds_ok: _Optional[bool] = ..., max_speed_mps: _Optional[float] = ..., max_yaw_rate_dps: _Optional[float] = ..., max_thruster_force_n: _Optional[float] = ..., final_position_error_m: _Optional[float] = ..., final_heading_error_deg: _Optional[float] = ..., integrator_dt_s: _Optional[float] = ..., sample_dt_s: _Optional[float] = ..., max_allowed_dynamics_error_m: _Optional[float] = ..., violations: _Optional[_Iterable[_Union[Violation, _Mapping]]] = ..., max_near_quay_speed_mps: _Optional[float] = ...) -> None: ...
 
 class Trajectory(_message.Message):
-    __slots__ = ("schema_version", "provenance", "vessel", "frame", "method", "t", "states", "inputs", "astar_path", "solver", "verification", "start", "goal", "energy", "forecast", "vessel_sha256", "departure_unix")
+    __slots__ = ("schema_version", "provenance", "vessel", "frame", "method", "t", "states", "inputs", "astar_path", "solver", "verification", "start", "goal", "energy", "forecast", "vessel_sha256", "departure_unix", "from_berth", "to_berth", "phases")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     PROVENANCE_FIELD_NUMBER: _ClassVar[int]
     VESSEL_FIELD_NUMBER: _ClassVar[int]
@@ -271,6 +281,9 @@ class Trajectory(_message.Message):
     FORECAST_FIELD_NUMBER: _ClassVar[int]
     VESSEL_SHA256_FIELD_NUMBER: _ClassVar[int]
     DEPARTURE_UNIX_FIELD_NUMBER: _ClassVar[int]
+    FROM_BERTH_FIELD_NUMBER: _ClassVar[int]
+    TO_BERTH_FIELD_NUMBER: _ClassVar[int]
+    PHASES_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     provenance: Provenance
     vessel: VesselInfo
@@ -288,7 +301,10 @@ class Trajectory(_message.Message):
     forecast: Forecast
     vessel_sha256: str
     departure_unix: float
-    def __init__(self, schema_version: _Optional[int] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., vessel: _Optional[_Union[VesselInfo, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., method: _Optional[str] = ..., t: _Optional[_Iterable[float]] = ..., states: _Optional[_Iterable[_Union[State, _Mapping]]] = ..., inputs: _Optional[_Iterable[_Union[Input, _Mapping]]] = ..., astar_path: _Optional[_Iterable[_Union[Point2, _Mapping]]] = ..., solver: _Optional[_Union[SolverReport, _Mapping]] = ..., verification: _Optional[_Union[VerificationReport, _Mapping]] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., energy: _Optional[float] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., vessel_sha256: _Optional[str] = ..., departure_unix: _Optional[float] = ...) -> None: ...
+    from_berth: str
+    to_berth: str
+    phases: _containers.RepeatedCompositeFieldContainer[Phase]
+    def __init__(self, schema_version: _Optional[int] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., vessel: _Optional[_Union[VesselInfo, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., method: _Optional[str] = ..., t: _Optional[_Iterable[float]] = ..., states: _Optional[_Iterable[_Union[State, _Mapping]]] = ..., inputs: _Optional[_Iterable[_Union[Input, _Mapping]]] = ..., astar_path: _Optional[_Iterable[_Union[Point2, _Mapping]]] = ..., solver: _Optional[_Union[SolverReport, _Mapping]] = ..., verification: _Optional[_Union[VerificationReport, _Mapping]] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., energy: _Optional[float] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., vessel_sha256: _Optional[str] = ..., departure_unix: _Optional[float] = ..., from_berth: _Optional[str] = ..., to_berth: _Optional[str] = ..., phases: _Optional[_Iterable[_Union[Phase, _Mapping]]] = ...) -> None: ...
 
 class PlanResponse(_message.Message):
     __slots__ = ("trajectory", "ok", "reason", "request_id", "summary_json", "summary")
@@ -307,7 +323,7 @@ class PlanResponse(_message.Message):
     def __init__(self, trajectory: _Optional[_Union[Trajectory, _Mapping]] = ..., ok: _Optional[bool] = ..., reason: _Optional[str] = ..., request_id: _Optional[str] = ..., summary_json: _Optional[str] = ..., summary: _Optional[_Union[PlanSummary, _Mapping]] = ...) -> None: ...
 
 class PlanSummary(_message.Message):
-    __slots__ = ("status", "converged", "safe", "duration_s", "n_steps", "energy", "min_clearance_m", "astar_time_s", "solve_time_s", "build_time_s", "total_time_s", "iterations", "rounds", "attempts", "ok", "reason")
+    __slots__ = ("status", "converged", "safe", "duration_s", "n_steps", "energy", "min_clearance_m", "astar_time_s", "solve_time_s", "build_time_s", "total_time_s", "iterations", "rounds", "attempts", "ok", "reason", "max_near_quay_speed_mps", "phases")
     STATUS_FIELD_NUMBER: _ClassVar[int]
     CONVERGED_FIELD_NUMBER: _ClassVar[int]
     SAFE_FIELD_NUMBER: _ClassVar[int]
@@ -324,6 +340,8 @@ class PlanSummary(_message.Message):
     ATTEMPTS_FIELD_NUMBER: _ClassVar[int]
     OK_FIELD_NUMBER: _ClassVar[int]
     REASON_FIELD_NUMBER: _ClassVar[int]
+    MAX_NEAR_QUAY_SPEED_MPS_FIELD_NUMBER: _ClassVar[int]
+    PHASES_FIELD_NUMBER: _ClassVar[int]
     status: str
     converged: bool
     safe: bool
@@ -340,7 +358,19 @@ class PlanSummary(_message.Message):
     attempts: int
     ok: bool
     reason: str
-    def __init__(self, status: _Optional[str] = ..., converged: _Optional[bool] = ..., safe: _Optional[bool] = ..., duration_s: _Optional[float] = ..., n_steps: _Optional[int] = ..., energy: _Optional[float] = ..., min_clearance_m: _Optional[float] = ..., astar_time_s: _Optional[float] = ..., solve_time_s: _Optional[float] = ..., build_time_s: _Optional[float] = ..., total_time_s: _Optional[float] = ..., iterations: _Optional[int] = ..., rounds: _Optional[int] = ..., attempts: _Optional[int] = ..., ok: _Optional[bool] = ..., reason: _Optional[str] = ...) -> None: ...
+    max_near_quay_speed_mps: float
+    phases: _containers.RepeatedCompositeFieldContainer[Phase]
+    def __init__(self, status: _Optional[str] = ..., converged: _Optional[bool] = ..., safe: _Optional[bool] = ..., duration_s: _Optional[float] = ..., n_steps: _Optional[int] = ..., energy: _Optional[float] = ..., min_clearance_m: _Optional[float] = ..., astar_time_s: _Optional[float] = ..., solve_time_s: _Optional[float] = ..., build_time_s: _Optional[float] = ..., total_time_s: _Optional[float] = ..., iterations: _Optional[int] = ..., rounds: _Optional[int] = ..., attempts: _Optional[int] = ..., ok: _Optional[bool] = ..., reason: _Optional[str] = ..., max_near_quay_speed_mps: _Optional[float] = ..., phases: _Optional[_Iterable[_Union[Phase, _Mapping]]] = ...) -> None: ...
+
+class Phase(_message.Message):
+    __slots__ = ("name", "t0_s", "t1_s")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    T0_S_FIELD_NUMBER: _ClassVar[int]
+    T1_S_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    t0_s: float
+    t1_s: float
+    def __init__(self, name: _Optional[str] = ..., t0_s: _Optional[float] = ..., t1_s: _Optional[float] = ...) -> None: ...
 
 class Queued(_message.Message):
     __slots__ = ("position",)
