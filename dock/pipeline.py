@@ -81,13 +81,52 @@ def plan_scenario(
 # --- flying ------------------------------------------------------------------------------------
 
 
-def land_contact(params: VesselParams, harbour, track=None):
+def land_contact(params: VesselParams, harbour, track=None, berths=()):
     """The contact checks against a map's land, clipped to 100 m around `track` ((K, 2) [north,
-    east]: the plan, or start and goal) when given."""
+    east]: the plan, or start and goal) when given; `berths` (sim.berth.BerthGeometry) add their
+    fenders (a strip fender_m thick along the quay edge, with the land's contact law and friction)."""
     from sim.contact import LandContact, around_track
 
     region = around_track(np.asarray(track, dtype=float)) if track is not None else None
-    return LandContact(params, [p.vertices for p in harbour.polygons], region=region)
+    fenders = [g.fender_polygon() for g in berths if g is not None and g.fender_m > 0]
+    return LandContact(params, [p.vertices for p in harbour.polygons] + fenders, region=region)
+
+
+def crossing_berths(harbour, msg) -> tuple:
+    """(start, goal) sim.berth.BerthGeometry of a crossing's trajectory message (None for an end
+    that is not a berth, or without a map)."""
+    from planner_service.berths import find_berth
+
+    if harbour is None:
+        return None, None
+    ends = (msg.from_berth, msg.to_berth)
+    return tuple(find_berth(harbour, b, "the plan's berth").geometry if b else None for b in ends)
+
+
+def berth_rig(params: VesselParams, harbour, msg, cfg: SimConfig, berth_cfg):
+    """The berth phase of a crossing's flight (sim.berth), or None when the plan ends at no berth."""
+    from planner_service.berths import find_berth
+    from sim.berth import BerthController, BerthRig, hold_force_for, mean_load_at_berth, side_sensors
+
+    start, goal = crossing_berths(harbour, msg)
+    if goal is None:
+        return None
+    berth = find_berth(harbour, msg.to_berth, "the plan's to_berth")
+    hold = berth_cfg.hold_force_n
+    if hold is None:
+        hold = hold_force_for(params, goal, cfg.forecast, berth_cfg.friction)
+    phases = [(p.name, p.t0_s, p.t1_s) for p in msg.phases]
+    t_berth = next((t0 for n, t0, _ in phases if n == "berth"), float(msg.t[-1]))
+    away = max(mean_load_at_berth(goal, cfg.forecast)[0], 0.0)
+    controller = BerthController(params, goal, side_sensors(params, berth.side), berth_cfg, t_berth, hold, away)
+    import shapely
+
+    near = harbour.polygons_near(shapely.Point(*goal.moored[:2]).buffer(1.0), 30.0)
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, BERTH_SENSOR_STREAM]))
+    return BerthRig(controller, [p.shape.exterior for p in near], rng, phases, start)
+
+
+BERTH_SENSOR_STREAM = 33  # the range sensors draw from their own generator (seeded with the run's seed)
 
 
 def fly(
@@ -102,14 +141,19 @@ def fly(
     replan_every: float | None = None,
     progress: Progress | None = None,
     observer=None,
+    berth=None,
 ) -> SimLog:
     """Fly the plan (t, x, u) in sim's closed loop with contact checks against `harbour`; with
-    `replan_every`, re-solve the OCP (with `options`) from the measured state that often."""
+    `replan_every`, re-solve the OCP (with `options`) from the measured state that often; `berth`
+    (sim.berth.BerthRig): a crossing's berth phase and its fenders."""
     from sim.loop import simulate
 
-    land = land_contact(params, harbour, x[:2].T)
+    fenders = () if berth is None else (berth.start_geometry, berth.controller.geometry)
+    land = land_contact(params, harbour, x[:2].T, fenders)
     if replan_every is None:
-        return simulate(params, t, x, cfg, progress=progress, observer=observer, land=land)
+        return simulate(params, t, x, cfg, progress=progress, observer=observer, land=land, berth=berth)
+    if berth is not None:
+        raise InputError("--replan-every: re-planning a crossing is not supported yet (fly it without)")
     from dock.closed_loop import fly_with_replanning
 
     return fly_with_replanning(
@@ -195,8 +239,10 @@ def fly_checked(
     replan_every: float | None = None,
     progress: Progress | None = None,
     observer=None,
+    berth_cfg=None,
 ) -> tuple[Flight, dict]:
-    """Fly a checked plan (its forecast fed forward); the flight and its provenance record."""
+    """Fly a checked plan (its forecast fed forward; a crossing's berth phase with `berth_cfg`,
+    sim.berth.BerthConfig); the flight and its provenance record."""
     from planner_service.messages import options_from_msg
 
     traj, msg = plan.trajectory, plan.trajectory.message
@@ -205,6 +251,10 @@ def fly_checked(
         raise InputError(f"--replan-every re-solves the OCP; {plan.path} was planned with {method!r}")
     cfg = dataclasses.replace(cfg, forecast=plan.forecast, start_time_ns=departure_ns(msg, cfg.start_time_ns))
     options = options_from_msg(msg.provenance.request.options) if replan_every is not None else None
+    from sim.berth import BerthConfig
+
+    berth_cfg = berth_cfg or BerthConfig()
+    rig = berth_rig(plan.params or load_vessel(), plan.harbour, msg, cfg, berth_cfg)
     log = fly(
         plan.params or load_vessel(),
         plan.harbour,
@@ -216,6 +266,7 @@ def fly_checked(
         replan_every=replan_every,
         progress=progress,
         observer=observer,
+        berth=rig,
     )
     record = log_record(
         "dock simulate",
@@ -232,6 +283,7 @@ def fly_checked(
             "replan_every_s": str(replan_every or ""),
             "unsafe_flown": json.dumps(plan.problems),
             **vessel_record(plan.params or load_vessel()),
+            **({"berth": json.dumps(dataclasses.asdict(berth_cfg)), "berth_id": msg.to_berth} if rig else {}),
         },
     )
     return Flight(log, plan.path.name, problems=plan.problems, warnings=plan.warnings), record
@@ -260,10 +312,13 @@ def fly_trajectory_file(
     observer=None,
     vessel: VesselParams | None = None,
     strict_vessel: bool = False,
+    berth_cfg=None,
 ) -> tuple[Flight, dict]:
     """Read, re-verify and fly a trajectory file; returns the flight and its provenance record."""
     plan = check_trajectory_file(trajectory, map_file, force_map, allow_unsafe, vessel, strict_vessel)
-    return fly_checked(plan, cfg, replan_every=replan_every, progress=progress, observer=observer)
+    return fly_checked(
+        plan, cfg, replan_every=replan_every, progress=progress, observer=observer, berth_cfg=berth_cfg
+    )
 
 
 def fly_mpc(

@@ -70,6 +70,13 @@ def simulate_command(
         "--navigation",
         help="What the log's pose and twist report: ideal (every tick) or milliampere (3.7 Hz, noise).",
     ),
+    hold: float = typer.Option(60.0, "--hold", help="A crossing: seconds held against the fenders at the berth."),
+    contact_speed: float = typer.Option(
+        0.05, "--contact-speed", help="A crossing: the berthing controller's speed \\[m/s] towards the quay."
+    ),
+    hold_force: float = typer.Option(
+        None, "--hold-force", help="A crossing: the push \\[N] against the fenders (default: from the forecast)."
+    ),
 ) -> None:
     """Simulate the closed loop (publisher, DP with feed-forward, NSCA, thrusters, wind) on a plan.
 
@@ -80,9 +87,12 @@ def simulate_command(
       dock simulate s3-wind.traj.json -o s3.mcap --wind 6@315 --replan-every 10 --json
       dock simulate --method mpc --scenario scenarios/s1.toml -o s1-mpc.mcap
       dock simulate s2.traj.json -o s2.mcap --vessel identified.toml --navigation milliampere
+      dock simulate crossing.traj.json -o crossing.mcap --wind 6@315 --hold 60 --json
 
     The hull is checked against the map's land at every physics step near land; a touch is a
-    contact (fender spring-damper reaction, logged on /sim/contact, counted in the summary).
+    contact (fender spring-damper reaction, logged on /sim/contact, counted in the summary). A
+    crossing (dock plan --to-berth) ends with the berth phase: contact at --contact-speed, then a
+    push against the fenders for --hold seconds (friction holds it along the quay).
     """
     from analytics.pipeline import record_views
     from analytics.views import LiveView
@@ -106,6 +116,7 @@ def simulate_command(
         feedforward=feedforward,
     )
     cfg.validate()
+    berth_cfg = _berth_config(hold, contact_speed, hold_force)
     params = load_vessel(vessel)
     with progress_bar() as progress:
         if method == "mpc":
@@ -123,6 +134,7 @@ def simulate_command(
                 observer=live,
                 vessel=params,
                 strict_vessel=strict_vessel,
+                berth_cfg=berth_cfg,
             )
         measure_navigation(flight, sensor, seed)
         mode = "mpc" if method == "mpc" else f"{record['method']}-tp"
@@ -134,6 +146,21 @@ def simulate_command(
     if rrd or spawn:
         record_views(output, rrd=rrd, spawn=spawn)
     print_flight(flight, as_json)
+
+
+def _berth_config(hold: float, contact_speed: float, hold_force: float | None):
+    """sim.berth.BerthConfig from the options, checked (exit 2 naming the option)."""
+    import math
+
+    from sim.berth import BerthConfig
+
+    if not (math.isfinite(hold) and 0.0 <= hold <= 3600.0):
+        raise InputError(f"--hold {hold:g}: must be in [0, 3600] s")
+    if not (math.isfinite(contact_speed) and 0.005 <= contact_speed <= 0.3):
+        raise InputError(f"--contact-speed {contact_speed:g}: must be in [0.005, 0.3] m/s")
+    if hold_force is not None and not (math.isfinite(hold_force) and 0.0 <= hold_force <= 5000.0):
+        raise InputError(f"--hold-force {hold_force:g}: must be in [0, 5000] N")
+    return BerthConfig(contact_speed_mps=contact_speed, hold_s=hold, hold_force_n=hold_force)
 
 
 def check_options(method, trajectory, scenario, log_format, extra_time, seed, replan_every) -> None:
@@ -185,7 +212,8 @@ def print_flight(flight, as_json: bool) -> None:
     log = flight.log
     from sim.vessel import load_vessel
 
-    summary = log.summary(np.array([t.max_rpm for t in load_vessel().thrusters]))
+    params = load_vessel()
+    summary = log.summary(np.array([t.max_rpm for t in params.thrusters]), params)
     summary.update(messages=flight.messages, output=str(flight.output))
     if as_json:
         typer.echo(dumps(summary))

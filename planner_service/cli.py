@@ -144,12 +144,17 @@ def map_import(
     frame: str = typer.Option("piren", help="Name of the NED frame."),
     crop: str = typer.Option(None, help="Crop N_MIN,N_MAX,E_MIN,E_MAX \\[m]; polygons are clipped to it."),
     name: str = typer.Option(None, help="Map name (default: output stem)."),
+    berths: Path = typer.Option(
+        None, "--berths", help="Keep the berths of this map JSON (checked against the new polygons)."
+    ),
 ) -> None:
     """Convert a GeoJSON of land polygons to the project's NED map JSON.
 
-    Example: dock map import trondheim.geojson -o maps/trondheim.json --crop=-1500,1500,-1500,2500
+    Examples:
+      dock map import trondheim.geojson -o maps/trondheim.json --crop=-1500,1500,-1500,2500
+      dock map import trondheim.geojson -o new.json --crop=-1500,1500,-1500,2500 --berths maps/trondheim.json
     """
-    from planner_service.maps import from_geojson, load_map, parse_origin, save_map
+    from planner_service.maps import from_geojson, load_map, parse_origin, save_map, with_berths
 
     box = None
     if crop:
@@ -166,9 +171,14 @@ def map_import(
     )
     harbour.provenance["source_sha256"] = sha256_file(geojson)
     harbour.provenance["converted_with"] = "dock map import (pymap3d geodetic2ned, height 0)"
+    if berths is not None:
+        kept = load_map(berths).berths
+        harbour = with_berths(harbour, [b.to_json() for b in kept], f"--berths {berths}")
     save_map(harbour, output)
     info = load_map(output).info()
-    typer.echo(f"wrote {output}: {info['polygons']} polygons, {info['vertices']} vertices")
+    typer.echo(
+        f"wrote {output}: {info['polygons']} polygons, {info['vertices']} vertices, {len(info['berths'])} berths"
+    )
 
 
 def plan(

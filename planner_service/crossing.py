@@ -19,10 +19,11 @@ import numpy as np
 
 from planner_service.berths import Berth, check_for_vessel
 from planner_service.errors import PlanLimitUnmet
+from sim.berth import fender_gap
 from planner_service.zones import in_any_zone, in_zone, speed_zone_row
 from sim.errors import InputError
 
-BERTH_PHASE_M = 1.0  # the berth phase: the hull within this of the fenders' face (the range sensors' reach)
+BERTH_PHASE_M = 2.0  # the berth phase: the hull within this of the fenders' face (twice the range sensors' reach)
 SPEED_TOLERANCE_MPS = 0.01  # the verification's slack on the near-quay limit (the NLP's tolerance)
 ZONE_MARGIN_M = 1.0  # the OCP limits the speed this much beyond the zone (its nodes are 2 s apart)
 CRAWL_SLACK_M = 1.0  # the guess crawls this much farther still
@@ -127,8 +128,9 @@ def check_speed_zones(times: np.ndarray, fine: np.ndarray, zones: np.ndarray) ->
     return worst, problems
 
 
-def phases(t: np.ndarray, x: np.ndarray, crossing: Crossing, zones: np.ndarray, half_beam: float) -> list:
-    """[(name, t0_s, t1_s), ...] of a crossing's plan (module docstring), on the plan's times."""
+def phases(t: np.ndarray, x: np.ndarray, crossing: Crossing, zones: np.ndarray, params) -> list:
+    """[(name, t0_s, t1_s), ...] of a crossing's plan (module docstring), on the plan's times; the
+    berth phase from the first node whose hull (any vertex) is within BERTH_PHASE_M of the fenders."""
     if not crossing:
         return []
     t_end = float(t[-1])
@@ -142,9 +144,12 @@ def phases(t: np.ndarray, x: np.ndarray, crossing: Crossing, zones: np.ndarray, 
         inside = in_zone(zone, x[:2].T)
         outside = np.flatnonzero(~inside)
         t_approach = float(t[outside[-1] + 1]) if len(outside) and outside[-1] + 1 < len(t) else float(t[0])
-        off = (x[:2].T - zone[0:2]) @ zone[4:6] - half_beam - crossing.goal.fender_m
-        far = np.flatnonzero(off > BERTH_PHASE_M)
+        g = crossing.goal.geometry
+        along, _ = g.along_and_off(x[:2].T)
+        beside = (along >= -params.length_m) & (along <= g.length_m + params.length_m)
+        far = np.flatnonzero((fender_gap(g, params, x) > BERTH_PHASE_M) | ~beside)
         t_berth = float(t[far[-1] + 1]) if len(far) and far[-1] + 1 < len(t) else float(t[0])
+        t_berth = max(t_berth, t_undock)
         t_approach = max(min(t_approach, t_berth), t_undock)
     out = []
     for name, t0, t1 in (

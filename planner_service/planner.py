@@ -208,6 +208,7 @@ LONG_TRIP_MAX_STEP_S = (
 # long pairs; the mean wind's load stiffens the model, and a 2 km plan in 6 m/s wind and 0.3 m/s
 # current re-integrated 0.34 m off with 5 s steps, so a forecast keeps them at 2.5 s
 MIN_STEPS = 5  # the fewest time steps of a plan
+FENDER_FACE_SLACK_M = 0.02  # a crossing's hull keeps at least the fenders' thickness less this off their quay
 RK4_MAX_SUBSTEP_S = 5.0
 RK4_FORECAST_SUBSTEP_S = 2.5
 
@@ -480,6 +481,7 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
             guess_u,
             req.deadline,
             speed_zones(req.params, req.crossing, options, margin_m=ZONE_MARGIN_M),
+            min((b.fender_m for b in req.crossing.berths), default=0.0),
         )
         rounds, iterations = rounds + n_rounds, iterations + n_iter
         solved = _Solved(result, guess_x, h, n_steps, ocp_opts, attempts, rounds, iterations, n_pairs)
@@ -525,7 +527,7 @@ def _verified_result(req: _Request, obstacles: ObstacleSet, waypoints, solved: _
         n_obstacle_constraints=solved.n_pairs,
         energy=energy(result.u, solved.h, solved.ocp_opts.cost_epsilon_n),
         notes=req.notes,
-        phases=phases(t, result.x, req.crossing, req.zones, 0.5 * req.params.beam_m),
+        phases=phases(t, result.x, req.crossing, req.zones, req.params),
         max_near_quay_speed_mps=report.max_near_quay_speed_mps if req.crossing else None,
     )
 
@@ -708,6 +710,7 @@ def _solve_lazily(
     guess_u=None,
     deadline=math.inf,
     speed_zones=None,
+    fender_m: float = 0.0,
 ):
     """Solve, add the (node, rectangle) pairs the exact check finds violated, re-solve; returns the
     last result, the number of pairs, solve rounds and IPOPT iterations summed over the rounds."""
@@ -723,9 +726,10 @@ def _solve_lazily(
             distance_to_rects(goal_hull, np.array(ns)[:, None], np.array(es)[:, None]).min()
             for ns, es in (hull_points_ned(hull_body, float(x[0]), float(x[1]), float(x[2])) for x in ends)
         )
-        berth = berth_rectangles(
-            obstacles, goal, options.length_padding_m, min(options.berth_margin_m, 0.5 * dist)
-        )
+        margin = min(options.berth_margin_m, 0.5 * dist)
+        if fender_m > 0:  # a crossing: the hull keeps off the fenders' face but at its ends
+            margin = max(margin, min(fender_m, dist) - FENDER_FACE_SLACK_M)
+        berth = berth_rectangles(obstacles, goal, options.length_padding_m, margin)
     hull_pairs = _berth_pairs_near(berth, guess_x, BERTH_ACTIVATION_M)
     result, iterations, rounds = None, 0, 0
     for round_ in range(options.max_constraint_rounds):

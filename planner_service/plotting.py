@@ -23,6 +23,11 @@ def draw_map(ax, harbour: HarbourMap, around=None, radius=None, labels=False) ->
             c = p.shape.representative_point()
             if around is None or np.hypot(c.x - around[0], c.y - around[1]) < radius:
                 ax.text(c.y, c.x, p.id, fontsize=6, ha="center")
+    for b in harbour.berths:  # the fenders along the quay edge and the berth's name at the moored pose
+        f = b.geometry.fender_polygon()
+        ax.fill(f[:, 1], f[:, 0], color="#d62728", lw=0)
+        ax.plot(b.east, b.north, marker="o", ms=3, color="#d62728")
+        ax.text(b.east, b.north, f" {b.id}", fontsize=7, color="#d62728")
     if around is not None and radius is not None:
         ax.set_xlim(around[1] - radius, around[1] + radius)
         ax.set_ylim(around[0] - radius, around[0] + radius)

@@ -23,13 +23,20 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-CONTACT_TOLERANCE_M = 0.03
+CONTACT_TOLERANCE_M = 0.02
+CONTACT_CONFIRM_S = 0.5  # the readings stay at the face this long
+HOLD_DAMPING = 5.0  # 1/s: the hold push gives way to speed towards the quay beyond the contact speed
 CONTACT_STALL_S = 1.5  # speed towards the quay below STALL_SPEED_MPS this long: stopped at the fenders
 STALL_SPEED_MPS = 0.01
 HOLD_RAMP_S = 2.0
 HOLD_MIN_N = 200.0
 HOLD_SAFETY = 2.0  # on the tangential load over the friction coefficient
 APPROACH_GAIN = 1.0  # 1/s: speed error to acceleration, normal to the quay
+STANDOFF_M = 0.5  # the berth phase first aligns this far off the moored pose ...
+ALIGN_ALONG_M = 0.15  # ... until along the quay within this,
+ALIGN_HEADING_DEG = 1.5  # the heading within this
+ALIGN_SPEED_MPS = 0.05  # and slower than this (or for at most ALIGN_MAX_S)
+ALIGN_MAX_S = 40.0
 PHASES = ("undock", "transit", "approach", "berth", "hold")
 
 
@@ -147,21 +154,51 @@ class BerthController:
     hold_force_n: float
     normal_load_n: float = 0.0  # the forecast's mean load away from the quay
     phase: str = "transit"
+    closing: bool = False  # aligned off the fenders: now closing in at the contact speed
+    t_berth: float | None = None
     t_contact: float | None = None
     t_hold: float | None = None
     stalled_s: float = 0.0
+    at_face_s: float = 0.0
     last_valid_m: float = math.inf
 
     def wants(self, t: float) -> bool:
         return t >= self.berth_t0_s or self.phase in ("berth", "hold")
 
-    def reference_pose(self) -> np.ndarray:
-        return self.geometry.moored[:3]
+    def reference(self, plan_ref):
+        """The DP's reference in the berth phase: until aligned, the plan's, kept STANDOFF_M off the
+        moored pose (its motion towards the quay stopped there); then the moored pose (only its
+        along-quay and heading parts count: the normal is flown at the contact speed)."""
+        from sim.publisher import Reference
+
+        g = self.geometry
+        if self.closing or self.phase == "hold":
+            return Reference(g.moored[:3].copy(), np.zeros(3), np.zeros(3))
+        pose, vel, acc = plan_ref.pose.copy(), plan_ref.velocity.copy(), plan_ref.acceleration.copy()
+        short = STANDOFF_M - float((pose[:2] - g.moored[:2]) @ g.normal)
+        if short > 0:
+            pose[:2] += short * g.normal
+            vel[:2] -= float(vel[:2] @ g.normal) * g.normal
+            acc[:2] -= float(acc[:2] @ g.normal) * g.normal
+        return Reference(pose, vel, acc)
+
+    def _aligned(self, t: float, state) -> bool:
+        """Along the quay and in heading at the moored pose, slow: time to close in (or ALIGN_MAX_S on)."""
+        along, _ = self.geometry.along_and_off(np.asarray(state[:2], dtype=float))
+        along_m, _ = self.geometry.along_and_off(self.geometry.moored[:2])
+        heading = abs(math.remainder(float(state[2]) - float(self.geometry.moored[2]), 2 * math.pi))
+        slow = math.hypot(float(state[3]), float(state[4])) < ALIGN_SPEED_MPS
+        ok = abs(along - along_m) < ALIGN_ALONG_M and heading < math.radians(ALIGN_HEADING_DEG) and slow
+        return ok or t - self.t_berth >= ALIGN_MAX_S
 
     def update(self, t: float, state, tau_dp: np.ndarray, ranges, dt: float) -> tuple[np.ndarray, float]:
         """(tau, hold force [N]) for this tick: tau_dp is the DP's command towards the moored pose."""
         if self.phase not in ("berth", "hold"):
-            self.phase = "berth"
+            self.phase, self.t_berth = "berth", t
+        if self.phase == "berth" and not self.closing:
+            self.closing = self._aligned(t, state)
+            if not self.closing:
+                return tau_dp, 0.0  # the DP brings it to the standoff pose
         psi = float(state[2])
         c, s = math.cos(psi), math.sin(psi)
         n_body = np.array([c * self.geometry.normal[0] + s * self.geometry.normal[1],
@@ -170,22 +207,160 @@ class BerthController:
         towards = -float(v_ned @ self.geometry.normal)  # speed towards the quay
         if self.phase == "berth" and self._contact(ranges, towards, dt):
             self.phase, self.t_contact, self.t_hold = "hold", t, t
+        mass = float(self.params.M[1, 1])
         if self.phase == "hold":
+            # the push ramps up; faster than the contact speed towards the quay it is damped (a
+            # contact detected a little early must not become an impact)
             push = min((t - self.t_hold) / HOLD_RAMP_S, 1.0) * self.hold_force_n
+            push = max(push - mass * HOLD_DAMPING * max(towards - self.cfg.contact_speed_mps, 0.0), 0.0)
             return np.array([-push * n_body[0], -push * n_body[1], tau_dp[2]]), push
         # the approach: the DP along the quay, the contact speed normal to it (the mean load offset)
-        mass = float(self.params.M[1, 1])
         push = mass * APPROACH_GAIN * (self.cfg.contact_speed_mps - towards) + self.normal_load_n
         tangential = tau_dp[:2] - float(tau_dp[:2] @ n_body) * n_body
         tau_xy = tangential - push * n_body
         return np.array([tau_xy[0], tau_xy[1], tau_dp[2]]), 0.0
 
     def _contact(self, ranges, towards: float, dt: float) -> bool:
+        """Every valid range reading at the fenders' face for CONTACT_CONFIRM_S, or stopped against
+        them (slow for CONTACT_STALL_S with the last reading at the face)."""
         valid = [r for r in ranges if math.isfinite(r)]
         if valid:
             self.last_valid_m = min(valid)
         face = self.geometry.fender_m + CONTACT_TOLERANCE_M
-        if valid and all(r <= face for r in valid):
+        if valid:
+            self.at_face_s = self.at_face_s + dt if all(r <= face for r in valid) else 0.0
+        if self.at_face_s >= CONTACT_CONFIRM_S:
             return True
         self.stalled_s = self.stalled_s + dt if towards < STALL_SPEED_MPS else 0.0
-        return self.stalled_s >= CONTACT_STALL_S and self.last_valid_m <= face + 0.1
+        return self.stalled_s >= CONTACT_STALL_S and self.last_valid_m <= face
+
+
+@dataclass
+class BerthRig:
+    """The berth phase's part of the closed loop: the controller, its range sensors and what they
+    see, and what the log records of them (one row per log tick; phase changes as events)."""
+
+    controller: BerthController
+    walls: list  # shapely lines of the quays the sensors can see
+    rng: np.random.Generator
+    plan_phases: list  # the plan's [(name, t0_s, t1_s)]
+    start_geometry: BerthGeometry | None = None  # the berth the crossing left (its undock metrics)
+    sensing_radius_m: float = 15.0  # the sensors are read within this of the moored pose
+    ranges: tuple = ()
+    hold_force: np.ndarray = None
+    rows: list = None
+    phase_events: list = None
+
+    def __post_init__(self):
+        self.ranges = tuple(math.nan for _ in self.controller.sensors)
+        self.hold_force = np.zeros(3)
+        self.rows, self.phase_events = [], []
+
+
+    def phase_at(self, t: float) -> str:
+        if self.controller.phase in ("berth", "hold"):
+            return self.controller.phase
+        name = self.plan_phases[0][0] if self.plan_phases else "transit"
+        for n, t0, _ in self.plan_phases:
+            if t >= t0 - 1e-9:
+                name = n
+        return "approach" if name == "berth" else name  # the plan's berth phase starts the controller's
+
+    def step(self, t: float, state, tau: np.ndarray, dt: float) -> np.ndarray:
+        """Read the sensors; in the berth phase, the controller's tau instead of the DP's."""
+        near = np.hypot(*(state[:2] - self.controller.geometry.moored[:2])) < self.sensing_radius_m
+        self.ranges = tuple(
+            s.read(state, self.walls, self.rng) if near else math.nan for s in self.controller.sensors
+        )
+        self.hold_force = np.zeros(3)
+        if self.controller.wants(t):
+            tau, push = self.controller.update(t, state, tau, self.ranges, dt)
+            if push > 0:
+                self.hold_force = np.array([tau[0], tau[1], 0.0])
+        phase = self.phase_at(t)
+        if not self.phase_events or self.phase_events[-1][1] != phase:
+            self.phase_events.append((t, phase))
+        return tau
+
+    def record(self) -> None:
+        self.rows.append(np.r_[self.ranges, self.hold_force])
+
+    def done(self, t: float) -> bool:
+        c = self.controller
+        return c.t_hold is not None and t - c.t_hold >= c.cfg.hold_s
+
+
+# --- metrics of a crossing's closed loop (DESIGN §9; docs/simulator.md "Berthing") ----------------------
+
+ALONGSIDE_M = 0.1  # a touch of the start berth's fenders before the hull first gets this far off is the departure
+STEADY_SPEED_MPS = 0.02  # the hold is steady once the speed stays below this ...
+STEADY_FOR_S = 5.0  # ... this long
+UNDOCK_WINDOW_S = 10.0
+
+
+def fender_gap(geometry: BerthGeometry, params, states: np.ndarray) -> np.ndarray:
+    """The hull's distance off the fenders' face [m] at each state (6, K) (< 0: compressed)."""
+    from sim.vessel import hull_outline
+
+    body = hull_outline(params)
+    c, s = np.cos(states[2])[:, None], np.sin(states[2])[:, None]
+    n = states[0][:, None] + c * body[None, :, 0] - s * body[None, :, 1]
+    e = states[1][:, None] + s * body[None, :, 0] + c * body[None, :, 1]
+    off = (n - geometry.a[0]) * geometry.normal[0] + (e - geometry.a[1]) * geometry.normal[1]
+    return off.min(axis=1) - geometry.fender_m
+
+
+def _phase_start(events, name: str) -> float | None:
+    return next((t for t, n in events or () if n == name), None)
+
+
+def berth_metrics(log, params, start: BerthGeometry | None, goal: BerthGeometry | None) -> dict:
+    """contacts_outside_berth, berth_impact_speed_mps, hold_slide_m, hold_force_n, hold_energy_kj,
+    time_to_steady_hold_s, undock_clearance_gain_m of a simulated crossing (None where the run
+    has no such phase)."""
+    t, x = log.t, log.state
+    t_berth = _phase_start(log.phase_events, "berth")
+    t_hold = _phase_start(log.phase_events, "hold")
+    departed = 0.0
+    out = dict.fromkeys(
+        ("berth_impact_speed_mps", "hold_slide_m", "hold_force_n", "hold_energy_kj", "time_to_steady_hold_s",
+         "undock_clearance_gain_m"),
+    )  # fmt: skip
+    if start is not None:
+        gap = fender_gap(start, params, x)
+        away = np.flatnonzero(gap > ALONGSIDE_M)
+        departed = float(t[away[0]]) if len(away) else float(t[-1])
+        k10 = int(np.searchsorted(t, UNDOCK_WINDOW_S))
+        out["undock_clearance_gain_m"] = float(gap[min(k10, len(t) - 1)] - gap[0])
+    end_of_transit = t_berth if t_berth is not None else math.inf
+    outside = [c for c in log.contacts if departed <= c.t_start < end_of_transit]
+    out["contacts_outside_berth"] = len(outside)
+    at_berth = [c for c in log.contacts if t_berth is not None and c.t_start >= t_berth]
+    if at_berth:
+        out["berth_impact_speed_mps"] = float(at_berth[0].impact_speed)
+    if t_hold is not None and goal is not None and log.hold_force is not None:
+        hold = t >= t_hold
+        along, _ = goal.along_and_off(x[:2, hold].T)
+        out["hold_slide_m"] = float(np.abs(along - along[0]).max())
+        push = np.hypot(log.hold_force[0, hold], log.hold_force[1, hold])
+        out["hold_force_n"] = float(push[t[hold] >= t_hold + HOLD_RAMP_S].mean()) if push.size else 0.0
+        p = log.power.sum(axis=0)[hold]
+        th = t[hold]
+        out["hold_energy_kj"] = float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(th))) / 1000.0
+        first = at_berth[0].t_start if at_berth else t_hold
+        out["time_to_steady_hold_s"] = _steady_after(t, x, first)
+    return out
+
+
+def _steady_after(t: np.ndarray, x: np.ndarray, t0: float) -> float | None:
+    """Seconds from t0 until the speed over ground stays below STEADY_SPEED_MPS for STEADY_FOR_S."""
+    speed = np.hypot(x[3], x[4])
+    calm_since = None
+    for k in np.flatnonzero(t >= t0):
+        if speed[k] < STEADY_SPEED_MPS:
+            calm_since = t[k] if calm_since is None else calm_since
+            if t[k] - calm_since >= STEADY_FOR_S:
+                return float(calm_since - t0)
+        else:
+            calm_since = None
+    return None

@@ -91,6 +91,13 @@ class SimLog:
     # true state at every tick
     nav_ticks: np.ndarray | None = None
     nav_state: np.ndarray | None = None
+    # a crossing's berth phase (sim.berth): range readings by sensor name, the hold push (3, K) body
+    # frame, phase changes [(t, name)] and the berth's id
+    ranges: dict | None = None
+    hold_force: np.ndarray | None = None
+    phase_events: list | None = None
+    berth_id: str = ""
+    berth_geometries: tuple = ()  # (the start berth's, the goal berth's) sim.berth.BerthGeometry or None
     # fields that are not one row per log tick
     NOT_SAMPLED = (
         "goal",
@@ -100,9 +107,14 @@ class SimLog:
         "replans",
         "nav_ticks",
         "nav_state",
+        "ranges",
+        "hold_force",
+        "phase_events",
+        "berth_id",
+        "berth_geometries",
     )
 
-    def summary(self, max_rpm: np.ndarray) -> dict:
+    def summary(self, max_rpm: np.ndarray, params: VesselParams | None = None) -> dict:
         dt = np.diff(self.t)
         err = np.hypot(self.state[0] - self.ref_pose[0], self.state[1] - self.ref_pose[1])
         p_mech = mech_power_index(self.rpm, max_rpm)
@@ -122,7 +134,15 @@ class SimLog:
             "replans": sum(r.status == "ok" for r in self.replans),
             "replan_failures": sum(r.status != "ok" for r in self.replans),
             "replan_time_max_s": max((r.solve_time_s for r in self.replans), default=0.0),
+            **self._berth_summary(params),
         }
+
+    def _berth_summary(self, params) -> dict:
+        if not self.berth_geometries or params is None:
+            return {}
+        from sim.berth import berth_metrics
+
+        return berth_metrics(self, params, *self.berth_geometries)
 
 
 def row_fields(m: int) -> list[tuple[str, int]]:
@@ -161,8 +181,10 @@ class ClosedLoop:
         observer=None,
         land: LandContact | None = None,
         plant_params: VesselParams | None = None,
+        berth=None,
     ):
         cfg.validate()
+        self.berth = berth  # sim.berth.BerthRig: a crossing's berth phase
         self.params, self.cfg, self.observer, self.land = params, cfg, observer, land
         # the vessel the physics integrates; `params` is the one the controller and allocation believe
         plant_params = plant_params or params
@@ -215,8 +237,12 @@ class ClosedLoop:
             k, t = self.k, self.k * self.dt
             j = k - k0
             ref = Reference(poses[:, j], vels[:, j], accs[:, j])
+            if self.berth is not None and self.berth.controller.wants(t):
+                ref = self.berth.controller.reference(ref)  # the berth controller flies the rest
             tau_env = self.wind.load(z[:6])
             tau = self.controller.update(z[:6], ref, self.dt, tau_env)
+            if self.berth is not None:
+                tau = self.berth.step(t, z[:6], tau, self.dt)
             alloc = self.allocator.allocate(tau, azimuth_now=z[6 + m :])
             if k % self.log_every == 0 and (not self.rows or self.rows[-1][0] < t):
                 # t, state (6), ref pose/vel/acc (3 each), tau (3), rpm, azimuth, their commands (m each),
@@ -236,6 +262,8 @@ class ClosedLoop:
                         )
                     )
                 )
+                if self.berth is not None:
+                    self.berth.record()
                 if progress and k % 100 == 0:
                     progress(k / max(n_end, 1))
                 if self.observer:
@@ -266,6 +294,17 @@ class ClosedLoop:
             z = self.plant_step(z, cmd, tau_env + load, self.current)[0].copy()
         return z
 
+    def _berth_fields(self) -> dict:
+        rows = np.array(self.berth.rows).T
+        names = [s.name for s in self.berth.controller.sensors]
+        return {
+            "ranges": {name: rows[i] for i, name in enumerate(names)},
+            "hold_force": rows[len(names) :],
+            "phase_events": list(self.berth.phase_events),
+            "berth_id": self.berth.controller.geometry.id,
+            "berth_geometries": (self.berth.start_geometry, self.berth.controller.geometry),
+        }
+
     def log(self) -> SimLog:
         table = np.array(self.rows).T
         arrays, at = {}, 0
@@ -279,6 +318,8 @@ class ClosedLoop:
         clearance = self.land.min_clearance(arrays["state"]) if self.land is not None else None
         if self.contact.events:
             clearance = 0.0
+        if self.berth is not None:
+            arrays.update(self._berth_fields())
         return SimLog(
             **arrays,
             goal=self.goal,
@@ -298,14 +339,25 @@ def simulate(
     observer=None,
     land: LandContact | None = None,
     plant_params: VesselParams | None = None,
+    berth=None,
 ) -> SimLog:
     """Fly a planned trajectory (times (N+1,), states (6, N+1)) in closed loop; return the log.
 
     `progress(fraction)` is called now and then; `observer(t, state, ref_pose, tau)` at every log
     tick (live displays use it); `land` adds contact with the land (sim.contact); `plant_params`:
-    the vessel the physics integrates when it is not the one the controller believes (`params`).
+    the vessel the physics integrates when it is not the one the controller believes (`params`);
+    `berth` (sim.berth.BerthRig): a crossing's berth phase, flown until the hold has lasted its
+    time (at most BERTH_OVERTIME_S past the plan's end and the extra time).
     """
     t_plan = np.asarray(t_plan, dtype=float)
-    loop = ClosedLoop(params, t_plan - t_plan[0], x_plan, cfg, observer, land, plant_params)
-    loop.run_until(float(t_plan[-1] - t_plan[0]) + cfg.extra_time_s, progress)
+    loop = ClosedLoop(params, t_plan - t_plan[0], x_plan, cfg, observer, land, plant_params, berth)
+    t_end = float(t_plan[-1] - t_plan[0]) + cfg.extra_time_s
+    loop.run_until(t_end, progress)
+    if berth is not None:
+        limit = t_end + BERTH_OVERTIME_S + berth.controller.cfg.hold_s
+        while not berth.done(loop.t) and loop.t < limit:
+            loop.run_until(loop.t + 1.0)
     return loop.log()
+
+
+BERTH_OVERTIME_S = 120.0  # the berth phase may run this long past the plan's end before the hold
