@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analytics import metrics as M
-from analytics.berthing import berthing_metrics, gentle
+from analytics.berthing import berthing_metrics, crossing_track_metrics, gentle
+from sim.berth import CROSSING_KEYS
 from analytics.electrical import (
     PLAUSIBILITY_FACTOR,
     RANGES,
@@ -44,6 +45,13 @@ UNITS = {
     "contacts": "events",
     "impact_speed_max_mps": "m/s",
     "berthing_speed_mps": "m/s",
+    "contacts_outside_berth": "events",
+    "berth_impact_speed_mps": "m/s",
+    "hold_slide_m": "m",
+    "hold_force_n": "N",
+    "hold_energy_kj": "kJ",
+    "time_to_steady_hold_s": "s",
+    "undock_clearance_gain_m": "m",
 }
 BERTHING_KEYS = ("contacts", "impact_speed_max_mps", "berthing_speed_mps")
 
@@ -197,6 +205,7 @@ def analyze_signals(
     _comfort_and_wear(x)
     _tracking_metrics(x, window)
     _obstacle_metrics(x, params, harbour, harbour_reason)
+    x.e_elec = None
     if keep_series:
         if x.pose_ok and all(x.get(k) is not None for k in ("tau_x", "tau_y", "tau_n")):
             x.a.series["tau"] = np.vstack([x.get(k) for k in ("tau_x", "tau_y", "tau_n")])
@@ -391,7 +400,6 @@ def _tracking_metrics(x: _RunSignals, window: Window) -> None:
         )
         unavailable("IAE", reason)
         unavailable("IAEW", reason)
-    x.e_elec = None
 
 
 def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> None:
@@ -419,14 +427,36 @@ def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> N
         berth, why, a.contacts = berthing_metrics(params, harbour, t, states, clear)
         a.metrics.update(berth)
         a.unavailable.update(why)
+        _crossing_metrics(x, params, harbour, states, clear)
         if a.metrics.get("berthing_speed_mps") is not None:
             a.notes.append(
                 f"berthing speed {a.metrics['berthing_speed_mps']:.3f} m/s: {gentle(a.metrics['berthing_speed_mps'])}"
             )
     else:
         reason = x.pose_reason if not x.pose_ok else harbour_reason or "no map"
-        for key in ("DNO_min_m", "clearance_min_m", *BERTHING_KEYS):
+        for key in ("DNO_min_m", "clearance_min_m", *BERTHING_KEYS, *CROSSING_KEYS):
             unavailable(key, reason)
+
+
+HOLD_FORCE = ("/dynamic_positioning/hold_force", ("wrench.force.x", "wrench.force.y"))  # DESIGN §9
+
+
+def _crossing_metrics(x: _RunSignals, params, harbour, states, clearance) -> None:
+    """The crossing metrics (analytics.berthing.crossing_track_metrics) of a run that ends at a berth."""
+    from analytics.topicmap import SignalSpec
+
+    push = []
+    for field_path in HOLD_FORCE[1]:
+        series, _ = fetch_series(x.fetch, SignalSpec(HOLD_FORCE[0], field_path, "N"))
+        push.append(None if series is None else _interp(x.t_ns, series))
+    hold = None if any(p is None for p in push) else np.vstack(push)
+    power = None if x.e_elec is None else np.gradient(x.e_elec * 1000.0, x.t) if len(x.t) > 1 else None
+    metrics, why = crossing_track_metrics(params, harbour, x.t, states, clearance, power, hold)
+    if not metrics:
+        why = dict.fromkeys(CROSSING_KEYS, "the run does not end at a berth of the map")
+        metrics = dict.fromkeys(CROSSING_KEYS)
+    x.a.metrics.update(metrics)
+    x.a.unavailable.update(why)
 
 
 def _comfort_and_wear(x: _RunSignals) -> None:

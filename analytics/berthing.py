@@ -93,3 +93,64 @@ def gentle(speed: float | None) -> str:
         return ""
     verdict = "gentle" if speed <= BERTHING_SPEED_LIMIT_MPS else "HARD"
     return f"{verdict} (limit {BERTHING_SPEED_LIMIT_MPS:g} m/s, PIANC WG33 2002)"
+
+
+# --- a crossing's metrics from a log (DESIGN §9; the one implementation is sim.berth's) --------------
+
+
+def _beside(geometry, params, states: np.ndarray) -> np.ndarray:
+    along, _ = geometry.along_and_off(states[:2].T)
+    return (along >= -params.length_m) & (along <= geometry.length_m + params.length_m)
+
+
+def crossing_track_metrics(
+    params: VesselParams, harbour: HarbourMap, t, states, clearance, power_w=None, hold_force=None
+) -> tuple[dict, dict]:
+    """(metrics, unavailable) of the crossing metrics for a run that ends at one of the map's
+    berths (nothing for a run that does not): the berths found from the first and last poses, the
+    contacts against the land and the berths' fenders, the berth phase from the hull's distance to
+    the goal berth's fenders (planner_service.crossing's rule), the hold from the first touch in it."""
+    from planner_service.crossing import BERTH_PHASE_M
+    from sim.berth import ALONGSIDE_M, CROSSING_KEYS, CrossingTrack, crossing_metrics, fender_gap
+
+    gaps = {b.id: (b.geometry, fender_gap(b.geometry, params, states)) for b in harbour.berths}
+    gaps = {k: (g, np.where(_beside(g, params, states), gap, np.inf)) for k, (g, gap) in gaps.items()}
+    goal = next((k for k, (_, gap) in gaps.items() if gap[-1] <= BERTH_PHASE_M), None)
+    if goal is None:
+        return {}, {}
+    start = next((k for k, (_, gap) in gaps.items() if k != goal and gap[0] <= ALONGSIDE_M), None)
+    surfaces = [goal] + ([start] if start else [])
+    touching = np.minimum.reduce([clearance] + [gaps[k][1] for k in surfaces])
+    touches = []
+    for k in contact_onsets(t, touching):
+        before = states[:, max(k - 1, 0)]
+        berth = next((b for b in surfaces if gaps[b][1][k] <= 0.0), None)
+        if berth is None:
+            speed = approach_speed(params, harbour, before)
+        else:
+            c, s = math.cos(before[2]), math.sin(before[2])
+            v_ned = np.array([c * before[3] - s * before[4], s * before[3] + c * before[4]])
+            speed = -float(v_ned @ gaps[berth][0].normal)
+        touches.append((float(t[k]), max(speed, 0.0)))
+    far = np.flatnonzero(gaps[goal][1] > BERTH_PHASE_M)
+    t_berth = float(t[far[-1] + 1]) if len(far) and far[-1] + 1 < len(t) else float(t[0])
+    t_hold = next((t0 for t0, _ in touches if t0 >= t_berth), None)
+    track = CrossingTrack(t, states, touches, t_berth, t_hold, hold_force, power_w)
+    metrics = crossing_metrics(track, params, gaps[start][0] if start else None, gaps[goal][0])
+    unavailable = {}
+    for key in CROSSING_KEYS:
+        if metrics[key] is None:
+            unavailable[key] = _why_missing(key, start, t_hold, hold_force, power_w)
+    return metrics, unavailable
+
+
+def _why_missing(key: str, start, t_hold, hold_force, power_w) -> str:
+    if key == "undock_clearance_gain_m" and start is None:
+        return "the run does not start at a berth"
+    if t_hold is None and key != "undock_clearance_gain_m":
+        return "no contact in the berth phase (no hold)"
+    if key == "hold_force_n" and hold_force is None:
+        return "needs /dynamic_positioning/hold_force (the berth controller's push)"
+    if key == "hold_energy_kj" and power_w is None:
+        return "needs the electrical power (E_elec)"
+    return "no such phase in the run"

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from analytics.tables import BERTH_COLUMNS, COLUMNS, format_metric
+from analytics.tables import BERTH_COLUMNS, COLUMNS, CROSSING_COLUMNS, format_metric
 from analytics.tables import console as wide_console
 from sim.errors import InputError
 from sim.jsonout import dumps
@@ -257,6 +257,8 @@ def print_run(out: Console, result, options, plots: Path | None, figures: list) 
     t.add_row(escape(label), *(format_metric(analysis.metrics.get(k)) for k, _ in COLUMNS))
     out.print(t)
     out.print(berthing_table(analysis.metrics, label))
+    if analysis.metrics.get("contacts_outside_berth") is not None:
+        out.print(crossing_table(analysis.metrics, label))
     for topic, reason in ingested.skipped_topics.items():
         out.print(f"skipped topic {escape(topic)}: {escape(reason)}")
     for topic, a in ingested.time_anomalies.items():
@@ -292,6 +294,23 @@ def print_run(out: Console, result, options, plots: Path | None, figures: list) 
         out.print(f"wrote the metrics' signals to {result.csv_file}")
     if plots:
         out.print(f"wrote {len(figures)} figures to {plots}")
+
+
+def crossing_table(metrics: dict, label: str) -> Table:
+    """A crossing's metrics (DESIGN §9): contacts outside the berth phase, impact, hold."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    t = Table(title="crossing: berth phase and hold")
+    t.add_column("run")
+    for _, title in CROSSING_COLUMNS:
+        t.add_column(escape(title), justify="right")
+    cells = [
+        f"{int(v)}" if k == "contacts_outside_berth" and v is not None else format_metric(v)
+        for k, v in ((k, metrics.get(k)) for k, _ in CROSSING_COLUMNS)
+    ]
+    t.add_row(escape(label), *cells)
+    return t
 
 
 def berthing_table(metrics: dict, label: str) -> Table:

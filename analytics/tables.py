@@ -17,6 +17,14 @@ METRIC_KEYS = (  # every metric of analyze, in its order (sweeps store one colum
     "contacts",
     "impact_speed_max_mps",
     "berthing_speed_mps",
+    # a crossing's (DESIGN §9; unavailable for a run that does not end at a berth of the map)
+    "contacts_outside_berth",
+    "berth_impact_speed_mps",
+    "hold_slide_m",
+    "hold_force_n",
+    "hold_energy_kj",
+    "time_to_steady_hold_s",
+    "undock_clearance_gain_m",
 )
 # the thesis's indices integrate a dimensionless rate over time, so they are in seconds: E_mech of
 # full-speed thrusters (sum_i (|n_i|/n_max)^3), IAE of the normalised error, C of the normalised
@@ -33,6 +41,13 @@ METRIC_UNITS = {
     "contacts": "",
     "impact_speed_max_mps": "m/s",
     "berthing_speed_mps": "m/s",
+    "contacts_outside_berth": "",
+    "berth_impact_speed_mps": "m/s",
+    "hold_slide_m": "m",
+    "hold_force_n": "N",
+    "hold_energy_kj": "kJ",
+    "time_to_steady_hold_s": "s",
+    "undock_clearance_gain_m": "m",
 }
 COLUMNS = (
     ("E_elec_kJ", "E_elec [kJ]"),
@@ -51,6 +66,17 @@ BERTH_COLUMNS = (
 )
 
 
+CROSSING_COLUMNS = (
+    ("contacts_outside_berth", "contacts outside berth"),
+    ("berth_impact_speed_mps", "berth impact [m/s]"),
+    ("hold_slide_m", "hold slide [m]"),
+    ("hold_force_n", "hold force [N]"),
+    ("hold_energy_kj", "hold energy [kJ]"),
+    ("time_to_steady_hold_s", "to steady hold [s]"),
+    ("undock_clearance_gain_m", "undock gain 10 s [m]"),
+)
+
+
 def format_metric(v, digits: int = 2) -> str:
     """A metric for a table cell: `digits` decimals, or "–" when it is missing or not finite."""
     return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}f}"
@@ -60,7 +86,7 @@ def column_name(key: str) -> str:
     """A metric's exported column name, its unit in the name (IAE -> IAE_s, E_elec_kJ stays)."""
     unit = METRIC_UNITS.get(key, "")
     suffix = "_" + unit.replace(" ", "_").replace("/", "p")
-    return key if not unit or key.endswith(suffix) or key.endswith(("_m", "_mps", "_kJ")) else key + suffix
+    return key if not unit or key.endswith(suffix) or key.endswith(("_m", "_mps", "_kJ", "_kj", "_n")) else key + suffix
 
 
 def console(stderr: bool = False):

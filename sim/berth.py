@@ -26,12 +26,16 @@ import shapely
 CONTACT_TOLERANCE_M = 0.02
 CONTACT_CONFIRM_S = 0.5  # the readings stay at the face this long
 HOLD_DAMPING = 5.0  # 1/s: the hold push gives way to speed towards the quay beyond the contact speed
+HOLD_LOST_M = 0.05  # the readings this far off the fenders' face ...
+HOLD_LOST_S = 1.0  # ... this long: the hold is lost, the controller closes in again
 CONTACT_STALL_S = 1.5  # speed towards the quay below STALL_SPEED_MPS this long: stopped at the fenders
 STALL_SPEED_MPS = 0.01
 HOLD_RAMP_S = 2.0
 HOLD_MIN_N = 200.0
 HOLD_SAFETY = 2.0  # on the tangential load over the friction coefficient
-APPROACH_GAIN = 1.0  # 1/s: speed error to acceleration, normal to the quay
+APPROACH_GAIN = 3.0  # 1/s: speed error to acceleration, normal to the quay
+ALIGN_GAIN = 0.2  # 1/s: distance from the standoff to speed, while aligning ...
+ALIGN_RETREAT_MPS = 0.1  # ... backing off at most this fast
 STANDOFF_M = 0.5  # the berth phase first aligns this far off the moored pose ...
 ALIGN_ALONG_M = 0.15  # ... until along the quay within this,
 ALIGN_HEADING_DEG = 1.5  # the heading within this
@@ -160,6 +164,7 @@ class BerthController:
     t_hold: float | None = None
     stalled_s: float = 0.0
     at_face_s: float = 0.0
+    off_face_s: float = 0.0
     last_valid_m: float = math.inf
 
     def wants(self, t: float) -> bool:
@@ -197,28 +202,42 @@ class BerthController:
             self.phase, self.t_berth = "berth", t
         if self.phase == "berth" and not self.closing:
             self.closing = self._aligned(t, state)
-            if not self.closing:
-                return tau_dp, 0.0  # the DP brings it to the standoff pose
         psi = float(state[2])
         c, s = math.cos(psi), math.sin(psi)
         n_body = np.array([c * self.geometry.normal[0] + s * self.geometry.normal[1],
                            -s * self.geometry.normal[0] + c * self.geometry.normal[1]])
         v_ned = np.array([c * state[3] - s * state[4], s * state[3] + c * state[4]])
         towards = -float(v_ned @ self.geometry.normal)  # speed towards the quay
-        if self.phase == "berth" and self._contact(ranges, towards, dt):
+        if self.phase == "berth" and self.closing and self._contact(ranges, towards, dt):
             self.phase, self.t_contact, self.t_hold = "hold", t, t
         mass = float(self.params.M[1, 1])
+        if self.phase == "hold" and self._lost(ranges, dt):
+            self.phase, self.at_face_s = "berth", 0.0  # blown off the fenders: close in again
         if self.phase == "hold":
             # the push ramps up; faster than the contact speed towards the quay it is damped (a
             # contact detected a little early must not become an impact)
             push = min((t - self.t_hold) / HOLD_RAMP_S, 1.0) * self.hold_force_n
             push = max(push - mass * HOLD_DAMPING * max(towards - self.cfg.contact_speed_mps, 0.0), 0.0)
             return np.array([-push * n_body[0], -push * n_body[1], tau_dp[2]]), push
-        # the approach: the DP along the quay, the contact speed normal to it (the mean load offset)
-        push = mass * APPROACH_GAIN * (self.cfg.contact_speed_mps - towards) + self.normal_load_n
+        # the DP along the quay and in yaw; normal to it a speed: towards the standoff while aligning
+        # (never faster than the contact speed towards the quay), then the contact speed; the mean
+        # load away from the quay offset
+        v_wanted = self.cfg.contact_speed_mps
+        if not self.closing:
+            off = float((np.asarray(state[:2], dtype=float) - self.geometry.moored[:2]) @ self.geometry.normal)
+            v_wanted = min(max(ALIGN_GAIN * (off - STANDOFF_M), -ALIGN_RETREAT_MPS), v_wanted)
+        push = mass * APPROACH_GAIN * (v_wanted - towards) + self.normal_load_n
         tangential = tau_dp[:2] - float(tau_dp[:2] @ n_body) * n_body
         tau_xy = tangential - push * n_body
         return np.array([tau_xy[0], tau_xy[1], tau_dp[2]]), 0.0
+
+    def _lost(self, ranges, dt: float) -> bool:
+        """Every valid reading HOLD_LOST_M or more off the fenders' face for HOLD_LOST_S."""
+        valid = [r for r in ranges if math.isfinite(r)]
+        off = self.geometry.fender_m + HOLD_LOST_M
+        if valid:
+            self.off_face_s = self.off_face_s + dt if all(r >= off for r in valid) else 0.0
+        return self.off_face_s >= HOLD_LOST_S
 
     def _contact(self, ranges, towards: float, dt: float) -> bool:
         """Every valid range reading at the fenders' face for CONTACT_CONFIRM_S, or stopped against
@@ -315,40 +334,72 @@ def _phase_start(events, name: str) -> float | None:
 
 
 def berth_metrics(log, params, start: BerthGeometry | None, goal: BerthGeometry | None) -> dict:
-    """contacts_outside_berth, berth_impact_speed_mps, hold_slide_m, hold_force_n, hold_energy_kj,
-    time_to_steady_hold_s, undock_clearance_gain_m of a simulated crossing (None where the run
-    has no such phase)."""
-    t, x = log.t, log.state
-    t_berth = _phase_start(log.phase_events, "berth")
-    t_hold = _phase_start(log.phase_events, "hold")
+    """The crossing metrics (`crossing_metrics`) of a simulated run: its contact events and the
+    phases its berth controller logged."""
+    touches = [(c.t_start, c.impact_speed) for c in log.contacts]
+    track = CrossingTrack(log.t, log.state, touches, _phase_start(log.phase_events, "berth"),
+                          _phase_start(log.phase_events, "hold"), log.hold_force, log.power.sum(axis=0))  # fmt: skip
+    return crossing_metrics(track, params, start, goal)
+
+
+@dataclass
+class CrossingTrack:
+    """What the crossing metrics read, from a simulated log or a real one (analytics.berthing)."""
+
+    t: np.ndarray  # s
+    states: np.ndarray  # (6, K)
+    touches: list  # (t_start [s], impact speed [m/s]) of each contact event
+    t_berth: float | None  # the berth phase starts
+    t_hold: float | None  # the hold starts
+    hold_force: np.ndarray | None  # (2+, K) the push, body frame [N]; None: not logged
+    power_w: np.ndarray | None  # electrical power [W] at t; None: not logged
+
+
+CROSSING_KEYS = (
+    "contacts_outside_berth",
+    "berth_impact_speed_mps",
+    "hold_slide_m",
+    "hold_force_n",
+    "hold_energy_kj",
+    "time_to_steady_hold_s",
+    "undock_clearance_gain_m",
+)
+
+
+def crossing_metrics(track: CrossingTrack, params, start: BerthGeometry | None, goal: BerthGeometry | None) -> dict:
+    """contacts_outside_berth (after the hull first got ALONGSIDE_M off the start berth's fenders and
+    before the berth phase), berth_impact_speed_mps (the first contact in the berth phase),
+    hold_slide_m (the largest along-quay displacement during the hold), hold_force_n (the mean
+    push after its ramp), hold_energy_kj, time_to_steady_hold_s (first berth contact to a steady
+    hold), undock_clearance_gain_m (the gap off the start berth's fenders gained in the first
+    UNDOCK_WINDOW_S); None where the run has no such phase or signal."""
+    t, x = track.t, track.states
+    out = dict.fromkeys(CROSSING_KEYS)
     departed = 0.0
-    out = dict.fromkeys(
-        ("berth_impact_speed_mps", "hold_slide_m", "hold_force_n", "hold_energy_kj", "time_to_steady_hold_s",
-         "undock_clearance_gain_m"),
-    )  # fmt: skip
     if start is not None:
         gap = fender_gap(start, params, x)
         away = np.flatnonzero(gap > ALONGSIDE_M)
         departed = float(t[away[0]]) if len(away) else float(t[-1])
         k10 = int(np.searchsorted(t, UNDOCK_WINDOW_S))
         out["undock_clearance_gain_m"] = float(gap[min(k10, len(t) - 1)] - gap[0])
-    end_of_transit = t_berth if t_berth is not None else math.inf
-    outside = [c for c in log.contacts if departed <= c.t_start < end_of_transit]
-    out["contacts_outside_berth"] = len(outside)
-    at_berth = [c for c in log.contacts if t_berth is not None and c.t_start >= t_berth]
+    end_of_transit = track.t_berth if track.t_berth is not None else math.inf
+    out["contacts_outside_berth"] = sum(departed <= t0 < end_of_transit for t0, _ in track.touches)
+    at_berth = [(t0, v) for t0, v in track.touches if track.t_berth is not None and t0 >= track.t_berth]
     if at_berth:
-        out["berth_impact_speed_mps"] = float(at_berth[0].impact_speed)
-    if t_hold is not None and goal is not None and log.hold_force is not None:
-        hold = t >= t_hold
-        along, _ = goal.along_and_off(x[:2, hold].T)
-        out["hold_slide_m"] = float(np.abs(along - along[0]).max())
-        push = np.hypot(log.hold_force[0, hold], log.hold_force[1, hold])
-        out["hold_force_n"] = float(push[t[hold] >= t_hold + HOLD_RAMP_S].mean()) if push.size else 0.0
-        p = log.power.sum(axis=0)[hold]
-        th = t[hold]
+        out["berth_impact_speed_mps"] = float(at_berth[0][1])
+    if track.t_hold is None or goal is None:
+        return out
+    hold = t >= track.t_hold
+    along, _ = goal.along_and_off(x[:2, hold].T)
+    out["hold_slide_m"] = float(np.abs(along - along[0]).max())
+    if track.hold_force is not None:
+        push = np.hypot(track.hold_force[0, hold], track.hold_force[1, hold])
+        ramped = t[hold] >= track.t_hold + HOLD_RAMP_S
+        out["hold_force_n"] = float(push[ramped].mean()) if ramped.any() else 0.0
+    if track.power_w is not None:
+        p, th = track.power_w[hold], t[hold]
         out["hold_energy_kj"] = float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(th))) / 1000.0
-        first = at_berth[0].t_start if at_berth else t_hold
-        out["time_to_steady_hold_s"] = _steady_after(t, x, first)
+    out["time_to_steady_hold_s"] = _steady_after(t, x, at_berth[0][0] if at_berth else track.t_hold)
     return out
 
 

@@ -82,7 +82,30 @@ def topics(n_thrusters: int, contact: bool = False, replan: bool = False) -> dic
 
 
 def log_topics(log: SimLog) -> dict[str, str]:
-    return topics(log.rpm.shape[0], contact=log.min_clearance_m is not None, replan=bool(log.replans))
+    out = topics(log.rpm.shape[0], contact=log.min_clearance_m is not None, replan=bool(log.replans))
+    if log.phase_events:  # a crossing's berth phase (DESIGN §9)
+        out["/guidance/phase"] = "std_msgs/msg/String"
+        out["/dynamic_positioning/hold_force"] = "geometry_msgs/msg/WrenchStamped"
+        out.update({f"/sim/range/{name}": "sensor_msgs/msg/Range" for name in log.ranges})
+    return out
+
+
+RANGE_SENSOR = {"radiation_type": 0, "field_of_view": 0.26, "min_range": 0.1, "max_range": 1.0}  # ULTRASOUND, 15 deg
+
+
+def berth_events(log: SimLog) -> list:
+    """A crossing's berth topics as (t, topic, type, fields): the phase at each change, the hold push
+    and every range reading at each log tick (NaN: no echo or a dropout)."""
+    if not log.phase_events:
+        return []
+    out = [(t, "/guidance/phase", "std_msgs/msg/String", {"data": name}) for t, name in log.phase_events]
+    fx, fy, n = log.hold_force
+    for k, t in enumerate(log.t.tolist()):
+        out.append((t, "/dynamic_positioning/hold_force", "geometry_msgs/msg/WrenchStamped",
+                    {"X": float(fx[k]), "Y": float(fy[k]), "N": float(n[k])}))  # fmt: skip
+        for name, values in log.ranges.items():
+            out.append((t, f"/sim/range/{name}", "sensor_msgs/msg/Range", {**RANGE_SENSOR, "range": float(values[k])}))
+    return out
 
 
 # --- message construction ------------------------------------------------------------------------
@@ -123,6 +146,11 @@ class MessageFactory:
             return T[msgtype](header=self.header(f), **{k: f[k] for k in MOTOR_FIELDS})
         if msgtype == "geometry_msgs/msg/Wrench":
             return T[msgtype](force=self.vec(f["X"], f["Y"], 0.0), torque=self.vec(0.0, 0.0, f["N"]))
+        if msgtype == "geometry_msgs/msg/WrenchStamped":
+            return T[msgtype](header=self.header(f), wrench=self.build("geometry_msgs/msg/Wrench", f))
+        if msgtype == "sensor_msgs/msg/Range":
+            fields = {k: f[k] for k in ("field_of_view", "min_range", "max_range", "range")}
+            return T[msgtype](header=self.header(f), radiation_type=np.uint8(f["radiation_type"]), **fields)
         if msgtype == "dock_msgs/msg/Contact":
             return T[msgtype](header=self.header(f), **{k: f[k] for k in CONTACT_FIELDS})
         if msgtype == "dock_msgs/msg/Replan":
@@ -301,6 +329,7 @@ def encoded_messages(
                 {"solve_time_s": r.solve_time_s, "status": r.status},
             )
         )
+    events += berth_events(log)
     seqs: dict[str, int] = {}
     for t, topic, msgtype, fields in events:
         ns = log.start_time_ns + int(round(t * 1e9))

@@ -201,3 +201,36 @@ def test_without_a_push_the_ferry_slides_along_the_quay(crossing_files):
     _, loose = _fly(path, f"6@{along:.1f}", seed=2, hold_s=40.0, hold_force_n=0.0)
     assert held["hold_slide_m"] < 0.2
     assert loose["hold_slide_m"] > 2 * held["hold_slide_m"] + 0.3
+
+
+def test_analyze_computes_the_crossing_metrics_from_the_log(crossing_files, tmp_path, run_cli):
+    """The written log gives analyze the same crossing as the simulator's own summary: it finds the
+    berths from the poses and the map, the berth phase from the geometry, the push from its topic."""
+    path, _, _ = crossing_files[("ravnkloa", "canal-north")]
+    log_file = tmp_path / "crossing.mcap"
+    code, out, err = run_cli("simulate", path, "-o", log_file, "--wind", "6@315", "--seed", "1", "--json")
+    assert code == 0, err
+    sim = json.loads(out)
+    code, out, err = run_cli("analyze", log_file, "--db", tmp_path / "t.duckdb", "--json")
+    assert code == 0, err
+    got = json.loads(out)["metrics"]
+    assert got["contacts_outside_berth"] == sim["contacts_outside_berth"] == 0
+    assert got["berth_impact_speed_mps"] < 0.1
+    assert got["hold_force_n"] == pytest.approx(sim["hold_force_n"], rel=0.05)
+    assert got["hold_slide_m"] < 0.2
+    assert got["undock_clearance_gain_m"] == pytest.approx(sim["undock_clearance_gain_m"], abs=0.05)
+    from mcap.reader import make_reader
+
+    with open(log_file, "rb") as f:
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert {"/guidance/phase", "/dynamic_positioning/hold_force", "/sim/range/port_fore"} <= topics
+
+
+def test_a_run_that_ends_at_no_berth_has_the_crossing_metrics_unavailable(harbour, params):
+    from analytics.berthing import crossing_track_metrics
+
+    t = np.arange(0.0, 10.0, 0.1)
+    states = np.zeros((6, len(t)))
+    states[0], states[1] = -436.0, -226.0  # mid-canal (scenario S3's start)
+    metrics, why = crossing_track_metrics(params, harbour, t, states, np.full(len(t), 5.0))
+    assert metrics == {} and why == {}
