@@ -98,6 +98,17 @@ def gentle(speed: float | None) -> str:
 # --- a crossing's metrics from a log (DESIGN §9; the one implementation is sim.berth's) --------------
 
 
+def _on_fenders(params, geometry, states: np.ndarray, gap: np.ndarray) -> np.ndarray:
+    """`gap`, with the states whose hull does not overlap the fender strip itself set to +inf."""
+    strip = shapely.Polygon(geometry.fender_polygon())
+    out = gap.copy()
+    for k in np.flatnonzero(gap <= 0.0):
+        hull = shapely.Polygon(hull_in_ned(params, *states[:3, k]))
+        if not hull.intersects(strip):
+            out[k] = np.inf
+    return out
+
+
 def _beside(geometry, params, states: np.ndarray) -> np.ndarray:
     along, _ = geometry.along_and_off(states[:2].T)
     return (along >= -params.length_m) & (along <= geometry.length_m + params.length_m)
@@ -110,8 +121,15 @@ def crossing_track_metrics(
     berths (nothing for a run that does not): the berths found from the first and last poses, the
     contacts against the land and the berths' fenders, the berth phase from the hull's distance to
     the goal berth's fenders (planner_service.crossing's rule), the hold from the first touch in it."""
-    from planner_service.crossing import BERTH_PHASE_M
-    from sim.berth import ALONGSIDE_M, CROSSING_KEYS, CrossingTrack, crossing_metrics, fender_gap
+    from sim.berth import (
+        ALONGSIDE_M,
+        BERTH_PHASE_M,
+        CROSSING_KEYS,
+        CrossingTrack,
+        berth_phase_start,
+        crossing_metrics,
+        fender_gap,
+    )
 
     gaps = {b.id: (b.geometry, fender_gap(b.geometry, params, states)) for b in harbour.berths}
     gaps = {k: (g, np.where(_beside(g, params, states), gap, np.inf)) for k, (g, gap) in gaps.items()}
@@ -120,6 +138,8 @@ def crossing_track_metrics(
         return {}, {}
     start = next((k for k, (_, gap) in gaps.items() if k != goal and gap[0] <= ALONGSIDE_M), None)
     surfaces = [goal] + ([start] if start else [])
+    for k in surfaces:  # the fenders span the quay edge only: a hull past its end does not touch them
+        gaps[k] = (gaps[k][0], _on_fenders(params, gaps[k][0], states, gaps[k][1]))
     touching = np.minimum.reduce([clearance] + [gaps[k][1] for k in surfaces])
     touches = []
     for k in contact_onsets(t, touching):
@@ -132,9 +152,14 @@ def crossing_track_metrics(
             v_ned = np.array([c * before[3] - s * before[4], s * before[3] + c * before[4]])
             speed = -float(v_ned @ gaps[berth][0].normal)
         touches.append((float(t[k]), max(speed, 0.0)))
-    far = np.flatnonzero(gaps[goal][1] > BERTH_PHASE_M)
-    t_berth = float(t[far[-1] + 1]) if len(far) and far[-1] + 1 < len(t) else float(t[0])
+    t_berth = berth_phase_start(t, gaps[goal][0], params, states)
     t_hold = next((t0 for t0, _ in touches if t0 >= t_berth), None)
+    if hold_force is not None:  # the berth controller's push says when the hold began
+        pushing = np.flatnonzero(np.hypot(hold_force[0], hold_force[1]) > 0.0)
+        t_hold = float(t[pushing[0]]) if len(pushing) else None
+        touches_before = [(t0, v) for t0, v in touches if t_hold is not None and t_berth <= t0 <= t_hold]
+        if touches_before:  # the berthing impact: the touch the hold began from
+            touches = [tv for tv in touches if tv[0] < t_berth] + touches_before[-1:]
     track = CrossingTrack(t, states, touches, t_berth, t_hold, hold_force, power_w)
     metrics = crossing_metrics(track, params, gaps[start][0] if start else None, gaps[goal][0])
     unavailable = {}

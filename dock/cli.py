@@ -213,6 +213,7 @@ def demo(
         result = analyze_log(flight.output, out_dir / "trials.duckdb", options)
         print_run(console, result, options, None, [])
         record_analysis_views(result, rrd=out_dir / f"{name}.rrd")
+    failed += demo_crossing(console, out_dir)
     logs = [out_dir / f"{name}.mcap" for name in scenarios if (out_dir / f"{name}.mcap").exists()]
     if len(logs) >= 2:
         demo_identification(console, logs, out_dir / "identified.toml")
@@ -220,6 +221,44 @@ def demo(
         for f in failed:
             typer.echo(f"dock demo: {f}", err=True)
         raise typer.Exit(3)
+
+
+DEMO_CROSSING = ("ravnkloa", "canal-north")
+
+
+def demo_crossing(console, out_dir: Path) -> list[str]:
+    """One crossing of the bundled map, quay to quay (dock plan --from-berth/--to-berth, then dock
+    simulate with the berth phase and a 60 s hold, then analyze); returns what failed."""
+    from analytics.cli import print_run
+    from analytics.pipeline import AnalyzeOptions, analyze_log
+    from dock.pipeline import fly_trajectory_file, write_log
+    from dock.simulate import print_flight
+    from planner_service import DEFAULT_MAP
+    from planner_service.berths import find_berth
+    from planner_service.cli import write_plan_outputs
+    from planner_service.crossing import Crossing
+    from planner_service.maps import load_map
+    from planner_service.messages import plan_trajectory
+    from planner_service.planner import PlanOptions
+    from sim.loop import SimConfig
+    from sim.vessel import load_vessel
+
+    a, b = DEMO_CROSSING
+    console.rule(f"a crossing: moored at {a} to moored at {b}")
+    harbour = load_map(DEFAULT_MAP)
+    crossing = Crossing(find_berth(harbour, a, "berth"), find_berth(harbour, b, "berth"))
+    traj, result = plan_trajectory(load_vessel(), harbour, None, None, PlanOptions(), crossing=crossing)
+    path = out_dir / "crossing.traj.json"
+    summary = write_plan_outputs(traj, result.summary(), path, harbour, out_dir / "crossing.plan.png", "crossing")
+    phases = ", ".join(f"{p['name']} {p['t0_s']:.0f}-{p['t1_s']:.0f} s" for p in summary.get("phases", []))
+    console.print(f"crossing: {summary['status']}, safe {summary['safe']}, planned in {summary['total_time_s']:.2f} s; {phases}")
+    if not result.ok:
+        return [f"crossing: {result.reason}"]
+    flight, record = fly_trajectory_file(path, SimConfig())
+    print_flight(write_log(flight, out_dir / "crossing.mcap", record, mode="ocp-tp"), as_json=False)
+    options = AnalyzeOptions(scenario="crossing", method="ocp")
+    print_run(console, analyze_log(flight.output, out_dir / "trials.duckdb", options), options, None, [])
+    return []
 
 
 def demo_identification(console, logs: list[Path], output: Path) -> None:

@@ -234,6 +234,13 @@ def print_flight(flight, as_json: bool) -> None:
         ("replans", "re-plans (ok)", "{}"),
         ("replan_failures", "re-plans kept back", "{}"),
         ("replan_time_max_s", "longest re-plan", "{:.3f} s"),
+        ("contacts_outside_berth", "contacts outside the berth phase", "{}"),
+        ("berth_impact_speed_mps", "berthing impact speed", "{:.3f} m/s"),
+        ("hold_force_n", "hold force", "{:.0f} N"),
+        ("hold_slide_m", "slide during the hold", "{:.3f} m"),
+        ("hold_energy_kj", "hold energy", "{:.1f} kJ"),
+        ("time_to_steady_hold_s", "first contact to a steady hold", "{:.1f} s"),
+        ("undock_clearance_gain_m", "clearance gained in 10 s of undocking", "{:.2f} m"),
         ("messages", "messages", "{}"),
         ("output", "written", "{}"),
     ):

@@ -19,13 +19,13 @@ import numpy as np
 
 from planner_service.berths import Berth, check_for_vessel
 from planner_service.errors import PlanLimitUnmet
-from sim.berth import fender_gap
+from sim.berth import BERTH_PHASE_M, berth_phase_start  # noqa: F401 - BERTH_PHASE_M: the crossing's API
 from planner_service.zones import in_any_zone, in_zone, speed_zone_row
 from sim.errors import InputError
 
-BERTH_PHASE_M = 2.0  # the berth phase: the hull within this of the fenders' face (twice the range sensors' reach)
 SPEED_TOLERANCE_MPS = 0.01  # the verification's slack on the near-quay limit (the NLP's tolerance)
-ZONE_MARGIN_M = 1.0  # the OCP limits the speed this much beyond the zone (its nodes are 2 s apart)
+ZONE_MARGIN_M = 1.0  # the OCP limits the speed this much beyond the zone (its nodes are 2 s apart) ...
+OCP_LIMIT_FACTOR = 0.97  # ... to this fraction of the limit
 CRAWL_SLACK_M = 1.0  # the guess crawls this much farther still
 
 
@@ -63,7 +63,9 @@ def check_crossing(params, harbour, crossing: Crossing, options) -> None:
 
 def speed_zones(params, crossing: Crossing, options, margin_m: float = 0.0) -> np.ndarray:
     """The zone rows (planner_service.ocp.speed_zone_row): the verification's exactly, the OCP's
-    `margin_m` deeper (ZONE_MARGIN_M: its nodes are 2 s apart, the verification samples 0.1 s)."""
+    `margin_m` deeper and OCP_LIMIT_FACTOR slower (ZONE_MARGIN_M: its nodes are 2 s apart, the
+    verification samples 0.1 s, and the speed between nodes may exceed the nodes')."""
+    limit = options.near_quay_speed_mps * (OCP_LIMIT_FACTOR if margin_m > 0 else 1.0)
     rows = [
         speed_zone_row(
             g.a,
@@ -71,7 +73,7 @@ def speed_zones(params, crossing: Crossing, options, margin_m: float = 0.0) -> n
             g.normal,
             g.length_m,
             options.near_quay_distance_m + margin_m,
-            options.near_quay_speed_mps,
+            limit,
             0.5 * params.beam_m,
         )
         for g in (b.geometry for b in crossing.berths)
@@ -144,12 +146,7 @@ def phases(t: np.ndarray, x: np.ndarray, crossing: Crossing, zones: np.ndarray, 
         inside = in_zone(zone, x[:2].T)
         outside = np.flatnonzero(~inside)
         t_approach = float(t[outside[-1] + 1]) if len(outside) and outside[-1] + 1 < len(t) else float(t[0])
-        g = crossing.goal.geometry
-        along, _ = g.along_and_off(x[:2].T)
-        beside = (along >= -params.length_m) & (along <= g.length_m + params.length_m)
-        far = np.flatnonzero((fender_gap(g, params, x) > BERTH_PHASE_M) | ~beside)
-        t_berth = float(t[far[-1] + 1]) if len(far) and far[-1] + 1 < len(t) else float(t[0])
-        t_berth = max(t_berth, t_undock)
+        t_berth = max(berth_phase_start(t, crossing.goal.geometry, params, x), t_undock)
         t_approach = max(min(t_approach, t_berth), t_undock)
     out = []
     for name, t0, t1 in (

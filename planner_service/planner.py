@@ -689,6 +689,27 @@ def _berth_pairs_near(berth: np.ndarray, x: np.ndarray, distance: float) -> set[
     return set(zip((k + 1).tolist(), j.tolist()))
 
 
+KEEP_OFF_M = 0.5  # a crossing's hull keeps this off its berths' fenders ...
+ALONGSIDE_WINDOW_S = 30.0  # ... but in this long at the start (undocking) and the end (berthing)
+
+
+def _all_pairs(pairs: set) -> set:
+    return pairs
+
+
+def _alongside_window(n_near: int, n_steps: int, window: int):
+    """A filter of (node, berth rectangle) pairs: the first `n_near` rectangles (alongside) only at
+    the nodes of the first and last `window` steps, the others (kept off) only between them."""
+
+    def keep(pairs: set) -> set:
+        def alongside(k: int) -> bool:
+            return k <= window or k >= n_steps - window
+
+        return {(k, j) for k, j in pairs if (j < n_near) == alongside(k)}
+
+    return keep
+
+
 BERTH_ACTIVATION_M = (
     8.0  # nodes this close to a berth rectangle get the hull-vertex constraints from the start
 )
@@ -730,7 +751,12 @@ def _solve_lazily(
         if fender_m > 0:  # a crossing: the hull keeps off the fenders' face but at its ends
             margin = max(margin, min(fender_m, dist) - FENDER_FACE_SLACK_M)
         berth = berth_rectangles(obstacles, goal, options.length_padding_m, margin)
-    hull_pairs = _berth_pairs_near(berth, guess_x, BERTH_ACTIVATION_M)
+    keep = _all_pairs
+    if fender_m > 0 and len(berth):  # ... and KEEP_OFF_M off them but in the first and last nodes
+        far = berth_rectangles(obstacles, goal, options.length_padding_m, fender_m + KEEP_OFF_M)
+        keep = _alongside_window(len(berth), n_steps, math.ceil(ALONGSIDE_WINDOW_S / ocp_opts.time_step_s))
+        berth = np.vstack([berth, far])
+    hull_pairs = keep(_berth_pairs_near(berth, guess_x, BERTH_ACTIVATION_M))
     result, iterations, rounds = None, 0, 0
     for round_ in range(options.max_constraint_rounds):
         if round_ and time.perf_counter() > deadline:
@@ -775,10 +801,10 @@ def _solve_lazily(
             },
         )
         missing = _violated_pairs(obstacles, result.x) - pairs
-        missing_hull = _berth_violations(hull_body, berth, result.x) - hull_pairs
+        missing_hull = keep(_berth_violations(hull_body, berth, result.x)) - hull_pairs
         if not (missing or missing_hull) or not result.converged:
             break
         pairs |= missing | _pairs_near(obstacles, result.x, options.activation_distance_m)
-        hull_pairs |= missing_hull | _berth_pairs_near(berth, result.x, BERTH_ACTIVATION_M)
+        hull_pairs |= missing_hull | keep(_berth_pairs_near(berth, result.x, BERTH_ACTIVATION_M))
         guess_x, guess_u = result.x, result.u
     return result, len(pairs) + len(hull_pairs), rounds, iterations

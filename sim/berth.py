@@ -329,6 +329,22 @@ def fender_gap(geometry: BerthGeometry, params, states: np.ndarray) -> np.ndarra
     return off.min(axis=1) - geometry.fender_m
 
 
+BERTH_PHASE_M = 2.0  # the berth phase: the hull within this of the fenders' face, near the moored pose
+
+
+def berth_phase_start(t: np.ndarray, geometry: BerthGeometry, params, states: np.ndarray) -> float:
+    """When the berth phase of a run (or a plan) ending at this berth starts: from the last time the
+    hull came within BERTH_PHASE_M of the fenders' face with its centre within BERTH_PHASE_M plus
+    half the length of the moored pose along the quay (the planner's phases and analyze's rule)."""
+    along, _ = geometry.along_and_off(states[:2].T)
+    moored_along, _ = geometry.along_and_off(geometry.moored[:2])
+    near = (fender_gap(geometry, params, states) <= BERTH_PHASE_M) & (
+        np.abs(along - moored_along) <= BERTH_PHASE_M + 0.5 * params.length_m
+    )
+    far = np.flatnonzero(~near)
+    return float(t[far[-1] + 1]) if len(far) and far[-1] + 1 < len(t) else float(t[0])
+
+
 def _phase_start(events, name: str) -> float | None:
     return next((t for t, n in events or () if n == name), None)
 
