@@ -154,8 +154,20 @@ def _plan_job(vessels, maps, raw: bytes, max_solve, should_stop, events, job_id)
         should_stop=should_stop,
         forecast=forecast_from_msg(req.forecast) if req.HasField("forecast") else Forecast(),
         departure_unix=req.departure_unix,
+        crossing=request_crossing(req, harbour),
     )
     return "result", (traj.SerializeToString(), result.ok, result.reason, result.summary())
+
+
+def request_crossing(req: pb.PlanRequest, harbour):
+    """The berths a request leaves and reaches, on its map (INVALID_ARGUMENT for an unknown one)."""
+    from planner_service.berths import find_berth
+    from planner_service.crossing import Crossing
+
+    return Crossing(
+        find_berth(harbour, req.from_berth, "from_berth") if req.from_berth else None,
+        find_berth(harbour, req.to_berth, "to_berth") if req.to_berth else None,
+    )
 
 
 # --- the service -----------------------------------------------------------------------------------

@@ -422,3 +422,19 @@ def test_every_request_logs_one_line_when_it_ends(stub, scenarios, harbour, capl
     done = [r.getMessage() for r in caplog.records if ": done: " in r.getMessage()]
     assert any(resp.request_id in m and "OK" in m for m in done), done
     assert any("NOT_FOUND" in m for m in done), done
+
+
+@pytest.mark.slow
+def test_a_crossing_planned_on_the_server_equals_the_in_process_one(server, run_cli, tmp_path):
+    remote, local = tmp_path / "remote.traj.json", tmp_path / "local.traj.json"
+    args = ("--from-berth", "ravnkloa", "--to-berth", "canal-north", "--depart", "1800000000")
+    code, _, err = run_cli("plan", "--server", f"127.0.0.1:{server.port}", *args, "-o", remote)
+    assert code == 0, err
+    code, _, err = run_cli("plan", *args, "-o", local)
+    assert code == 0, err
+    r, l = json.loads(remote.read_text()), json.loads(local.read_text())
+    assert r["from_berth"] == "ravnkloa" and r["to_berth"] == "canal-north"
+    assert r["phases"] == l["phases"] and r["states"] == l["states"]
+    code, _, err = run_cli("plan", "--server", f"127.0.0.1:{server.port}", "--from-berth", "nowhere",
+                           "--to-berth", "ravnkloa", "-o", tmp_path / "x.json")  # fmt: skip
+    assert code == 2 and "no such berth" in err
