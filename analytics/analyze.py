@@ -439,6 +439,7 @@ def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> N
 
 
 HOLD_FORCE = ("/dynamic_positioning/hold_force", ("wrench.force.x", "wrench.force.y"))  # DESIGN §9
+RANGE_SENSORS = ("port_fore", "port_aft", "starboard_fore", "starboard_aft")  # sim.berth.side_sensors' names
 
 
 def _crossing_metrics(x: _RunSignals, params, harbour, states, clearance) -> None:
@@ -451,7 +452,13 @@ def _crossing_metrics(x: _RunSignals, params, harbour, states, clearance) -> Non
         push.append(None if series is None else _interp(x.t_ns, series))
     hold = None if any(p is None for p in push) else np.vstack(push)
     power = None if x.e_elec is None else np.gradient(x.e_elec * 1000.0, x.t) if len(x.t) > 1 else None
-    metrics, why = crossing_track_metrics(params, harbour, x.t, states, clearance, power, hold)
+    metrics, why, phases = crossing_track_metrics(params, harbour, x.t, states, clearance, power, hold)
+    if phases:  # the views draw the phases and the range sensors (DESIGN §9 topics)
+        x.a.series["berth_phases"] = phases
+        for name in RANGE_SENSORS:
+            series, _ = fetch_series(x.fetch, SignalSpec(f"/sim/range/{name}", "range", "m"))
+            if series is not None:
+                x.keep(**{f"range_{name}_m": _interp(x.t_ns, series)})
     if not metrics:
         why = dict.fromkeys(CROSSING_KEYS, "the run does not end at a berth of the map")
         metrics = dict.fromkeys(CROSSING_KEYS)

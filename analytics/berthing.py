@@ -116,11 +116,12 @@ def _beside(geometry, params, states: np.ndarray) -> np.ndarray:
 
 def crossing_track_metrics(
     params: VesselParams, harbour: HarbourMap, t, states, clearance, power_w=None, hold_force=None
-) -> tuple[dict, dict]:
-    """(metrics, unavailable) of the crossing metrics for a run that ends at one of the map's
-    berths (nothing for a run that does not): the berths found from the first and last poses, the
-    contacts against the land and the berths' fenders, the berth phase from the hull's distance to
-    the goal berth's fenders (planner_service.crossing's rule), the hold from the first touch in it."""
+) -> tuple[dict, dict, list]:
+    """(metrics, unavailable, [(t_s, "berth"), (t_s, "hold")]) of the crossing metrics for a run
+    that ends at one of the map's berths (nothing for a run that does not): the berths found from
+    the first and last poses, the contacts against the land and the berths' fenders, the berth
+    phase from the hull's distance to the goal berth's fenders (sim.berth.berth_phase_start), the
+    hold from the first push on the hold-force topic, else the first touch in the berth phase."""
     from sim.berth import (
         ALONGSIDE_M,
         BERTH_PHASE_M,
@@ -135,7 +136,7 @@ def crossing_track_metrics(
     gaps = {k: (g, np.where(_beside(g, params, states), gap, np.inf)) for k, (g, gap) in gaps.items()}
     goal = next((k for k, (_, gap) in gaps.items() if gap[-1] <= BERTH_PHASE_M), None)
     if goal is None:
-        return {}, {}
+        return {}, {}, []
     start = next((k for k, (_, gap) in gaps.items() if k != goal and gap[0] <= ALONGSIDE_M), None)
     surfaces = [goal] + ([start] if start else [])
     for k in surfaces:  # the fenders span the quay edge only: a hull past its end does not touch them
@@ -166,7 +167,8 @@ def crossing_track_metrics(
     for key in CROSSING_KEYS:
         if metrics[key] is None:
             unavailable[key] = _why_missing(key, start, t_hold, hold_force, power_w)
-    return metrics, unavailable
+    phases = [(t_berth, "berth")] + ([(t_hold, "hold")] if t_hold is not None else [])
+    return metrics, unavailable, phases
 
 
 def _why_missing(key: str, start, t_hold, hold_force, power_w) -> str:

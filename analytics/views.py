@@ -52,6 +52,8 @@ class ViewData:
     wall_start_ns: int | None = None
     missing: list[str] = field(default_factory=list)
     contacts: list[dict] = field(default_factory=list)  # analytics.berthing events (t_s, north, east, ...)
+    ranges: dict[str, np.ndarray] = field(default_factory=dict)  # a crossing's range sensors [m] by name
+    phases: list = field(default_factory=list)  # a crossing's [(t_s, phase)]: berth, hold
     source_sha256: str = ""  # of the log or trajectory file: recordings of different files never merge
 
 
@@ -141,7 +143,39 @@ def log_views(
         *_log_motion(d, params, slow),
         *_log_reference_monitor(d, params, slow),
         *_log_series(d),
+        *_log_berth_phase(d),
     ]
+
+
+def _log_berth_phase(d: ViewData) -> list[str]:
+    """A crossing's range sensors (one plot) and its phases as a text log on the timeline."""
+    logged = []
+    for k, (name, values) in enumerate(d.ranges.items()):
+        _series(f"berth/range/{name}", d, values, f"range {name} [m]", SERIES_COLOURS[k % len(SERIES_COLOURS)])
+        logged.append(f"berth/range/{name}")
+    for t_s, phase in d.phases:
+        rr.set_time("time", duration=float(t_s))
+        rr.log("berth/phase", rr.TextLog(f"phase: {phase}"))
+    if d.phases:
+        logged.append("berth/phase")
+    return logged
+
+
+def _log_berths(harbour: HarbourMap, params: VesselParams, area) -> list[str]:
+    """The berths in view: their fenders (red) and the hull moored at each, named."""
+    from shapely.geometry import Point
+
+    berths = [b for b in harbour.berths if area.intersects(Point(b.north, b.east))]
+    if not berths:
+        return []
+    fenders = [np.vstack([f, f[:1]]) for f in (b.geometry.fender_polygon() for b in berths)]
+    strips = [_xy(f[:, 0], f[:, 1]) for f in fenders]
+    rr.log("map/berths/fenders", rr.LineStrips2D(strips, colors=[RED], radii=0.1), static=True)
+    poses = np.array([b.moored_state[:3] for b in berths]).T
+    rr.log("map/berths/moored", rr.LineStrips2D(_hull_strips(params, poses), colors=[GREY], radii=0.05), static=True)
+    names = rr.Points2D(_xy(poses[0], poses[1]), labels=[b.id for b in berths], colors=[RED], radii=0.2)
+    rr.log("map/berths/names", names, static=True)
+    return ["map/berths"]
 
 
 def _log_map(d: ViewData, params: VesselParams, harbour: HarbourMap | None, obstacles) -> list[str]:
@@ -164,6 +198,7 @@ def _log_map(d: ViewData, params: VesselParams, harbour: HarbourMap | None, obst
                     strips.append(_xy(ring[:, 0], ring[:, 1]))
         rr.log("map/land", rr.LineStrips2D(strips, colors=[TAN], radii=0.15), static=True)
         logged.append("map/land")
+        logged += _log_berths(harbour, params, area)
     if obstacles is not None and len(obstacles):
         from planner_service.obstacles import rect_corners
 
@@ -556,6 +591,8 @@ def from_analysis(a, params: VesselParams, name: str) -> ViewData:
         missing=missing,
         contacts=list(a.contacts),
         source_sha256=str(a.run.get("sha256") or ""),
+        ranges={k[len("range_") : -len("_m")]: v for k, v in s.items() if k.startswith("range_") and k.endswith("_m")},
+        phases=list(s.get("berth_phases", [])),
     )
 
 

@@ -75,10 +75,13 @@ class Run:
     feedforward: str = "thesis"
     forecast: bool = False  # plan for the run's wind
     replan_s: float | None = None
+    route: str = ""  # a crossing's "FROM:TO" berths (the crossing block, dock.crossing_study)
 
     @property
     def block(self) -> str:
-        """thesis (the thesis's tables), full (the same with the full feed-forward), or wind."""
+        """thesis (the thesis's tables), full (the same with the full feed-forward), wind, or crossing."""
+        if self.route:
+            return "crossing"
         if self.wind and (self.scenario, self.wind, self.feedforward, self.forecast, self.replan_s) != (
             "s3",
             S3_WIND,
@@ -91,6 +94,8 @@ class Run:
 
     @property
     def key(self) -> str:
+        if self.block == "crossing":
+            return "crossing-" + self.route.replace(":", "-") + (f"-w{self.wind.split('@')[0]}" if self.wind else "")
         if self.block == "thesis":
             return f"{self.scenario}-{self.method}" + ("-wind" if self.wind else "")
         if self.block == "full":
@@ -103,6 +108,8 @@ class Run:
 
     @property
     def label(self) -> str:
+        if self.block == "crossing":
+            return "crossing " + self.route.replace(":", " -> ") + (f" in {self.wind}" if self.wind else "")
         if self.block == "wind":
             return f"{'forecast' if self.forecast else 'calm'} plan + {self.feedforward} FF" + (
                 f" + re-plan {self.replan_s:g} s" if self.replan_s else ""
@@ -123,6 +130,10 @@ def full_matrix() -> list[Run]:
                 run = Run(sc, "ocp", f"{speed}@315", ff, forecast, replan)
                 if run.key != "s3-ocp-wind" and run not in runs:
                     runs.append(run)
+    from dock.crossing_study import CROSSING_ROUTES, CROSSING_WINDS
+
+    for route in CROSSING_ROUTES:
+        runs += [Run(route, "ocp", wind, "full", wind is not None, None, route) for wind in CROSSING_WINDS]
     return runs
 
 
@@ -186,6 +197,10 @@ def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0, vessel_file
 
     out = Path(out_dir)
     params = load_vessel(vessel_file)
+    if run.block == "crossing":
+        from dock.crossing_study import fly_crossing
+
+        return fly_crossing(run, out, seed, log_hz, params)
     scenario_path = SCENARIOS_DIR / f"{run.scenario}.toml"
     forecast = parse_forecast(run.wind, None) if run.forecast else Forecast()
     cfg = SimConfig(
@@ -354,7 +369,10 @@ def write_report(out_dir: Path, records: list[dict]) -> Path:
         lines.append("")
         figs = write_figures(out_dir, sc, rows)
         lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
+    from dock.crossing_study import crossing_section
+
     lines += deviations_section(records) + feedforward_section(records) + wind_section(records)
+    lines += crossing_section(records)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path

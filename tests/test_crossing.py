@@ -232,5 +232,30 @@ def test_a_run_that_ends_at_no_berth_has_the_crossing_metrics_unavailable(harbou
     t = np.arange(0.0, 10.0, 0.1)
     states = np.zeros((6, len(t)))
     states[0], states[1] = -436.0, -226.0  # mid-canal (scenario S3's start)
-    metrics, why = crossing_track_metrics(params, harbour, t, states, np.full(len(t), 5.0))
-    assert metrics == {} and why == {}
+    metrics, why, phases = crossing_track_metrics(params, harbour, t, states, np.full(len(t), 5.0))
+    assert metrics == {} and why == {} and phases == []
+
+
+def test_the_study_s_crossing_block_runs_and_reports(run_cli, tmp_path):
+    out = tmp_path / "study"
+    code, _, err = run_cli("study", "--only", "crossing-canal-north-ravnkloa", "--out", out, "--jobs", "1")
+    assert code == 0, err
+    report = (out / "report.md").read_text()
+    assert "## Crossing block" in report and "| canal-north → ravnkloa | 0 |" in report
+
+
+def test_the_views_draw_berths_phases_and_range_sensors(crossing_files, tmp_path, run_cli):
+    from collections import Counter
+
+    import rerun.chunk as rc
+
+    path, _, _ = crossing_files[("canal-north", "ravnkloa")]
+    log_file, rrd = tmp_path / "c.mcap", tmp_path / "c.rrd"
+    assert run_cli("simulate", path, "-o", log_file, "--hold", "20")[0] == 0
+    code, _, err = run_cli("analyze", log_file, "--db", tmp_path / "a.duckdb", "--rrd", rrd)
+    assert code == 0, err
+    rows = Counter()
+    for chunk in rc.RrdReader(rrd).store().stream():
+        rows[chunk.entity_path] += chunk.num_rows
+    for entity in ("/map/berths/fenders", "/map/berths/moored", "/berth/phase", "/berth/range/port_fore"):
+        assert rows[entity] > 0, entity
