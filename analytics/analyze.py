@@ -14,7 +14,6 @@ import numpy as np
 
 from analytics import metrics as M
 from analytics.berthing import berthing_metrics, crossing_track_metrics, gentle
-from sim.berth import CROSSING_KEYS
 from analytics.electrical import (
     PLAUSIBILITY_FACTOR,
     RANGES,
@@ -25,33 +24,21 @@ from analytics.electrical import (
 )
 from analytics.ingest import run_sql
 from analytics.sql import ident
-from analytics.tables import METRIC_KEYS  # noqa: F401 - re-exported
+from analytics.tables import METRIC_KEYS, METRIC_UNITS  # noqa: F401 - METRIC_KEYS re-exported
 from analytics.topicmap import Fetch, TopicMap, database_fetch, fetch_series, thruster_indices
 from analytics.window import Window, parse_window  # noqa: F401 - re-exported
 from planner_service.maps import HarbourMap
 from planner_service.obstacles import land_rectangles_around
 from planner_service.verify import hull_clearance
+from sim.berth import CROSSING_KEYS
 from sim.vessel import NU, VesselParams
 
-UNITS = {
-    "E_elec_kJ": "kJ",
+UNITS = {  # the metrics table's units: the tables' own, a few spelled out
+    **METRIC_UNITS,
     "E_mech": "s (full-speed equivalent)",
-    "IAE": "s",
     "IAEW": "s kJ",
-    "DNO_min_m": "m",
-    "clearance_min_m": "m",
-    "C": "s",
-    "AWT": "s",
     "contacts": "events",
-    "impact_speed_max_mps": "m/s",
-    "berthing_speed_mps": "m/s",
     "contacts_outside_berth": "events",
-    "berth_impact_speed_mps": "m/s",
-    "hold_slide_m": "m",
-    "hold_force_n": "N",
-    "hold_energy_kj": "kJ",
-    "time_to_steady_hold_s": "s",
-    "undock_clearance_gain_m": "m",
 }
 BERTHING_KEYS = ("contacts", "impact_speed_max_mps", "berthing_speed_mps")
 

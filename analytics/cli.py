@@ -296,40 +296,34 @@ def print_run(out: Console, result, options, plots: Path | None, figures: list) 
         out.print(f"wrote {len(figures)} figures to {plots}")
 
 
-def crossing_table(metrics: dict, label: str) -> Table:
-    """A crossing's metrics (DESIGN §9): contacts outside the berth phase, impact, hold."""
+def _one_row_table(title: str, columns, metrics: dict, label: str) -> Table:
+    """A run's metrics of `columns` ((key, title) pairs) as a one-row table; counts as integers."""
     from rich.markup import escape
     from rich.table import Table
 
-    t = Table(title="crossing: berth phase and hold")
+    t = Table(title=title)
     t.add_column("run")
-    for _, title in CROSSING_COLUMNS:
-        t.add_column(escape(title), justify="right")
+    for _, heading in columns:
+        t.add_column(escape(heading), justify="right")
     cells = [
-        f"{int(v)}" if k == "contacts_outside_berth" and v is not None else format_metric(v)
-        for k, v in ((k, metrics.get(k)) for k, _ in CROSSING_COLUMNS)
+        f"{int(v)}" if k.startswith("contacts") and v is not None else format_metric(v)
+        for k, v in ((k, metrics.get(k)) for k, _ in columns)
     ]
     t.add_row(escape(label), *cells)
     return t
+
+
+def crossing_table(metrics: dict, label: str) -> Table:
+    """A crossing's metrics (DESIGN §9): contacts outside the berth phase, impact, hold."""
+    return _one_row_table("crossing: berth phase and hold", CROSSING_COLUMNS, metrics, label)
 
 
 def berthing_table(metrics: dict, label: str) -> Table:
     """Contacts, impact and berthing speed (DESIGN §7b), with the threshold they are judged by."""
-    from rich.markup import escape
-    from rich.table import Table
-
     from analytics.berthing import BERTHING_SPEED_LIMIT_MPS
 
-    t = Table(title=f"berthing (gentle below {BERTHING_SPEED_LIMIT_MPS:g} m/s, PIANC WG33 2002)")
-    t.add_column("run")
-    for _, title in BERTH_COLUMNS:
-        t.add_column(escape(title), justify="right")
-    cells = [
-        f"{int(v)}" if k == "contacts" and v is not None else format_metric(v)
-        for k, v in ((k, metrics.get(k)) for k, _ in BERTH_COLUMNS)
-    ]
-    t.add_row(escape(label), *cells)
-    return t
+    title = f"berthing (gentle below {BERTHING_SPEED_LIMIT_MPS:g} m/s, PIANC WG33 2002)"
+    return _one_row_table(title, BERTH_COLUMNS, metrics, label)
 
 
 def compare(

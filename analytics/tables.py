@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 
+from sim.names import CROSSING_KEYS
+
 METRIC_KEYS = (  # every metric of analyze, in its order (sweeps store one column each)
     "E_elec_kJ",
     "E_mech",
@@ -17,14 +19,7 @@ METRIC_KEYS = (  # every metric of analyze, in its order (sweeps store one colum
     "contacts",
     "impact_speed_max_mps",
     "berthing_speed_mps",
-    # a crossing's (DESIGN §9; unavailable for a run that does not end at a berth of the map)
-    "contacts_outside_berth",
-    "berth_impact_speed_mps",
-    "hold_slide_m",
-    "hold_force_n",
-    "hold_energy_kj",
-    "time_to_steady_hold_s",
-    "undock_clearance_gain_m",
+    *CROSSING_KEYS,  # a crossing's (DESIGN §9; unavailable for a run that does not end at a berth)
 )
 # the thesis's indices integrate a dimensionless rate over time, so they are in seconds: E_mech of
 # full-speed thrusters (sum_i (|n_i|/n_max)^3), IAE of the normalised error, C of the normalised
@@ -86,7 +81,11 @@ def column_name(key: str) -> str:
     """A metric's exported column name, its unit in the name (IAE -> IAE_s, E_elec_kJ stays)."""
     unit = METRIC_UNITS.get(key, "")
     suffix = "_" + unit.replace(" ", "_").replace("/", "p")
-    return key if not unit or key.endswith(suffix) or key.endswith(("_m", "_mps", "_kJ", "_kj", "_n")) else key + suffix
+    return (
+        key
+        if not unit or key.endswith(suffix) or key.endswith(("_m", "_mps", "_kJ", "_kj", "_n"))
+        else key + suffix
+    )
 
 
 def console(stderr: bool = False):

@@ -151,7 +151,9 @@ def _log_berth_phase(d: ViewData) -> list[str]:
     """A crossing's range sensors (one plot) and its phases as a text log on the timeline."""
     logged = []
     for k, (name, values) in enumerate(d.ranges.items()):
-        _series(f"berth/range/{name}", d, values, f"range {name} [m]", SERIES_COLOURS[k % len(SERIES_COLOURS)])
+        _series(
+            f"berth/range/{name}", d, values, f"range {name} [m]", SERIES_COLOURS[k % len(SERIES_COLOURS)]
+        )
         logged.append(f"berth/range/{name}")
     for t_s, phase in d.phases:
         rr.set_time("time", duration=float(t_s))
@@ -172,7 +174,11 @@ def _log_berths(harbour: HarbourMap, params: VesselParams, area) -> list[str]:
     strips = [_xy(f[:, 0], f[:, 1]) for f in fenders]
     rr.log("map/berths/fenders", rr.LineStrips2D(strips, colors=[RED], radii=0.1), static=True)
     poses = np.array([b.moored_state[:3] for b in berths]).T
-    rr.log("map/berths/moored", rr.LineStrips2D(_hull_strips(params, poses), colors=[GREY], radii=0.05), static=True)
+    rr.log(
+        "map/berths/moored",
+        rr.LineStrips2D(_hull_strips(params, poses), colors=[GREY], radii=0.05),
+        static=True,
+    )
     names = rr.Points2D(_xy(poses[0], poses[1]), labels=[b.id for b in berths], colors=[RED], radii=0.2)
     rr.log("map/berths/names", names, static=True)
     return ["map/berths"]
@@ -591,7 +597,11 @@ def from_analysis(a, params: VesselParams, name: str) -> ViewData:
         missing=missing,
         contacts=list(a.contacts),
         source_sha256=str(a.run.get("sha256") or ""),
-        ranges={k[len("range_") : -len("_m")]: v for k, v in s.items() if k.startswith("range_") and k.endswith("_m")},
+        ranges={
+            k[len("range_") : -len("_m")]: v
+            for k, v in s.items()
+            if k.startswith("range_") and k.endswith("_m")
+        },
         phases=list(s.get("berth_phases", [])),
     )
 

@@ -14,9 +14,9 @@ from __future__ import annotations
 import argparse
 import statistics
 import tempfile
-import time
 from pathlib import Path
 
+from benchmarks.sysid_bench import timed
 from dock.pipeline import fly_trajectory_file
 from planner_service import DEFAULT_MAP
 from planner_service.berths import find_berth
@@ -34,15 +34,6 @@ from sim.vessel import load_vessel
 DIRECTIONS = (("ravnkloa", "canal-north"), ("canal-north", "ravnkloa"))
 
 
-def plan_time(fn, runs: int = 3) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
@@ -53,26 +44,37 @@ def main() -> None:
     warm_up(params)
     s3 = load_scenario("s3")
     tmp = Path(tempfile.mkdtemp())
-    t_s3, _ = plan_time(lambda: plan_trajectory(params, harbour, s3.start, s3.goal, PlanOptions(max_time_s=306.0)))
+    t_s3, _ = timed(
+        lambda: plan_trajectory(params, harbour, s3.start, s3.goal, PlanOptions(max_time_s=306.0)), 3
+    )
     print(f"S3 plan: {t_s3:.3f} s")
-    print("| wind [m/s] | crossing | plan [s] | ok | contacts outside berth | impact max / median [m/s] | slide max [m] | hold force [N] | hold energy [kJ] | runs |")
+    print(
+        "| wind [m/s] | crossing | plan [s] | ok | contacts outside berth | impact max / median [m/s] | slide max [m] | hold force [N] | hold energy [kJ] | runs |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for wind in (float(w) for w in args.winds.split(",")):
         wcfg = WindConfig(speed_mps=wind, from_deg=315.0)
         for a, b in DIRECTIONS:
             crossing = Crossing(find_berth(harbour, a, "a"), find_berth(harbour, b, "b"))
             forecast = Forecast(wind=wcfg)
-            t_plan, (traj, result) = plan_time(
-                lambda c=crossing, f=forecast: plan_trajectory(params, harbour, None, None, PlanOptions(), forecast=f, crossing=c)
+            t_plan, (traj, result) = timed(
+                lambda c=crossing, f=forecast: plan_trajectory(
+                    params, harbour, None, None, PlanOptions(), forecast=f, crossing=c
+                ),
+                3,
             )
             path = tmp / f"{a}-{b}-{wind:g}.traj.json"
             write_trajectory(traj, path)
             if not result.ok:
-                print(f"| {wind:g} | {a} -> {b} | {t_plan:.3f} | False: {result.reason[:80]} | not flown |  |  |  |  |  |")
+                print(
+                    f"| {wind:g} | {a} -> {b} | {t_plan:.3f} | False: {result.reason[:80]} | not flown |  |  |  |  |  |"
+                )
                 continue
             rows = []
             for seed in range(args.seeds):
-                flight, _ = fly_trajectory_file(path, SimConfig(seed=seed, wind=wcfg), berth_cfg=BerthConfig(hold_s=60.0))
+                flight, _ = fly_trajectory_file(
+                    path, SimConfig(seed=seed, wind=wcfg), berth_cfg=BerthConfig(hold_s=60.0)
+                )
                 rows.append(flight.log.summary(_max_rpm(params), params))
             impacts = [r["berth_impact_speed_mps"] for r in rows if r["berth_impact_speed_mps"] is not None]
             slides = [r["hold_slide_m"] for r in rows if r["hold_slide_m"] is not None]

@@ -249,9 +249,13 @@ def demo_crossing(console, out_dir: Path) -> list[str]:
     crossing = Crossing(find_berth(harbour, a, "berth"), find_berth(harbour, b, "berth"))
     traj, result = plan_trajectory(load_vessel(), harbour, None, None, PlanOptions(), crossing=crossing)
     path = out_dir / "crossing.traj.json"
-    summary = write_plan_outputs(traj, result.summary(), path, harbour, out_dir / "crossing.plan.png", "crossing")
+    summary = write_plan_outputs(
+        traj, result.summary(), path, harbour, out_dir / "crossing.plan.png", "crossing"
+    )
     phases = ", ".join(f"{p['name']} {p['t0_s']:.0f}-{p['t1_s']:.0f} s" for p in summary.get("phases", []))
-    console.print(f"crossing: {summary['status']}, safe {summary['safe']}, planned in {summary['total_time_s']:.2f} s; {phases}")
+    console.print(
+        f"crossing: {summary['status']}, safe {summary['safe']}, planned in {summary['total_time_s']:.2f} s; {phases}"
+    )
     if not result.ok:
         return [f"crossing: {result.reason}"]
     flight, record = fly_trajectory_file(path, SimConfig())

@@ -33,7 +33,9 @@ def fly_crossing(run, out: Path, seed: int, log_hz: float, params) -> dict:
     a, b = run.route.split(":")
     crossing = Crossing(find_berth(harbour, a, "route"), find_berth(harbour, b, "route"))
     forecast = parse_forecast(run.wind, None) if run.wind else Forecast()
-    traj, result = plan_trajectory(params, harbour, None, None, PlanOptions(), forecast=forecast, crossing=crossing)
+    traj, result = plan_trajectory(
+        params, harbour, None, None, PlanOptions(), forecast=forecast, crossing=crossing
+    )
     info = {"run": run.__dict__, "log": str(out / f"{run.key}.mcap")}
     if not result.ok:
         return {**info, "error": f"plan failed: {result.reason}"}

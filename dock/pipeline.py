@@ -118,7 +118,9 @@ def berth_rig(params: VesselParams, harbour, msg, cfg: SimConfig, berth_cfg):
     phases = [(p.name, p.t0_s, p.t1_s) for p in msg.phases]
     t_berth = next((t0 for n, t0, _ in phases if n == "berth"), float(msg.t[-1]))
     away = max(mean_load_at_berth(goal, cfg.forecast)[0], 0.0)
-    controller = BerthController(params, goal, side_sensors(params, berth.side), berth_cfg, t_berth, hold, away)
+    controller = BerthController(
+        params, goal, side_sensors(params, berth.side), berth_cfg, t_berth, hold, away
+    )
     import shapely
 
     near = harbour.polygons_near(shapely.Point(*goal.moored[:2]).buffer(1.0), 30.0)

@@ -70,12 +70,16 @@ def simulate_command(
         "--navigation",
         help="What the log's pose and twist report: ideal (every tick) or milliampere (3.7 Hz, noise).",
     ),
-    hold: float = typer.Option(60.0, "--hold", help="A crossing: seconds held against the fenders at the berth."),
+    hold: float = typer.Option(
+        60.0, "--hold", help="A crossing: seconds held against the fenders at the berth."
+    ),
     contact_speed: float = typer.Option(
         0.05, "--contact-speed", help="A crossing: the berthing controller's speed \\[m/s] towards the quay."
     ),
     hold_force: float = typer.Option(
-        None, "--hold-force", help="A crossing: the push \\[N] against the fenders (default: from the forecast)."
+        None,
+        "--hold-force",
+        help="A crossing: the push \\[N] against the fenders (default: from the forecast).",
     ),
 ) -> None:
     """Simulate the closed loop (publisher, DP with feed-forward, NSCA, thrusters, wind) on a plan.

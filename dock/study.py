@@ -95,7 +95,11 @@ class Run:
     @property
     def key(self) -> str:
         if self.block == "crossing":
-            return "crossing-" + self.route.replace(":", "-") + (f"-w{self.wind.split('@')[0]}" if self.wind else "")
+            return (
+                "crossing-"
+                + self.route.replace(":", "-")
+                + (f"-w{self.wind.split('@')[0]}" if self.wind else "")
+            )
         if self.block == "thesis":
             return f"{self.scenario}-{self.method}" + ("-wind" if self.wind else "")
         if self.block == "full":

@@ -54,7 +54,12 @@ class Berth:
     @property
     def geometry(self) -> BerthGeometry:
         return BerthGeometry(
-            self.id, np.array(self.a), np.array(self.b), np.array(self.normal), self.fender_m, self.moored_state
+            self.id,
+            np.array(self.a),
+            np.array(self.b),
+            np.array(self.normal),
+            self.fender_m,
+            self.moored_state,
         )
 
     def to_json(self) -> dict:
@@ -121,11 +126,15 @@ def _parse_berth(item: dict, bid: str, polygons: dict, where: str) -> Berth:
         raise InputError(f"{where}: polygon {item['polygon']!r} is not in the map")
     edge = item["edge"]
     n = len(poly.vertices)
-    if not (isinstance(edge, list) and len(edge) == 2 and all(isinstance(i, int) and 0 <= i < n for i in edge)):
+    if not (
+        isinstance(edge, list) and len(edge) == 2 and all(isinstance(i, int) and 0 <= i < n for i in edge)
+    ):
         raise InputError(f"{where}: edge must be two vertex indices of polygon {poly.id} (0..{n - 1})")
     i, j = edge
     if (j - i) % n not in (1, n - 1):
-        raise InputError(f"{where}: edge [{i}, {j}] is not an edge of polygon {poly.id} (vertices not adjacent)")
+        raise InputError(
+            f"{where}: edge [{i}, {j}] is not an edge of polygon {poly.id} (vertices not adjacent)"
+        )
     if item["side"] not in SIDES:
         raise InputError(f"{where}: side {item['side']!r} must be port or starboard")
     moored = item["moored"]
@@ -155,7 +164,9 @@ def _check_alongside(berth: Berth, poly, where: str) -> None:
     g = berth.geometry
     p = np.array([berth.north, berth.east])
     if poly.shape.contains(shapely.Point(*p)):
-        raise InputError(f"{where}: the moored pose ({berth.north:.2f}, {berth.east:.2f}) lies on land (polygon {poly.id})")
+        raise InputError(
+            f"{where}: the moored pose ({berth.north:.2f}, {berth.east:.2f}) lies on land (polygon {poly.id})"
+        )
     along, off = g.along_and_off(p)
     if not (0.0 <= along <= g.length_m) or not (0.0 < off <= MAX_OFF_EDGE_M):
         raise InputError(
@@ -167,7 +178,9 @@ def _check_alongside(berth: Berth, poly, where: str) -> None:
     if abs(float(fwd @ g.tangent)) < math.cos(math.radians(PARALLEL_TOLERANCE_DEG)):
         raise InputError(f"{where}: the moored heading {berth.heading_deg:g} deg is not along the quay edge")
     if _quay_to_port(fwd, g.normal) != (berth.side == "port"):
-        raise InputError(f"{where}: with heading {berth.heading_deg:g} deg the quay is not on the {berth.side} side")
+        raise InputError(
+            f"{where}: with heading {berth.heading_deg:g} deg the quay is not on the {berth.side} side"
+        )
 
 
 def check_for_vessel(params: VesselParams, harbour, berth: Berth) -> None:

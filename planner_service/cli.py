@@ -243,7 +243,9 @@ def plan(
     from_berth: str = typer.Option(
         None, "--from-berth", help="Start moored at this berth of the map (instead of --start)."
     ),
-    to_berth: str = typer.Option(None, "--to-berth", help="End moored at this berth of the map (instead of --goal)."),
+    to_berth: str = typer.Option(
+        None, "--to-berth", help="End moored at this berth of the map (instead of --goal)."
+    ),
     near_quay_speed: float = typer.Option(
         0.3, "--near-quay-speed", help="A crossing's speed limit \\[m/s] near its berths' quays."
     ),
@@ -282,7 +284,9 @@ def plan(
         raise InputError(f"--timeout {timeout:g}: must be in [0.1, 86400] s")
     sc = load_scenario(scenario) if scenario else None
     if sc is None and ((start is None and from_berth is None) or (goal is None and to_berth is None)):
-        raise InputError("give --scenario, or --start (or --from-berth) and --goal (or --to-berth), with --map")
+        raise InputError(
+            "give --scenario, or --start (or --from-berth) and --goal (or --to-berth), with --map"
+        )
     harbour = load_map(map_file or (sc.map_path if sc else DEFAULT_MAP))
     crossing = _crossing(harbour, from_berth, to_berth, start, goal)
     x0 = parse_state(start, "--start") if start is not None else (sc.start if sc else None)

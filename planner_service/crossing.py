@@ -19,8 +19,8 @@ import numpy as np
 
 from planner_service.berths import Berth, check_for_vessel
 from planner_service.errors import PlanLimitUnmet
-from sim.berth import BERTH_PHASE_M, berth_phase_start  # noqa: F401 - BERTH_PHASE_M: the crossing's API
 from planner_service.zones import in_any_zone, in_zone, speed_zone_row
+from sim.berth import BERTH_PHASE_M, berth_phase_start  # noqa: F401 - BERTH_PHASE_M: the crossing's API
 from sim.errors import InputError
 
 SPEED_TOLERANCE_MPS = 0.01  # the verification's slack on the near-quay limit (the NLP's tolerance)
@@ -49,7 +49,9 @@ def check_crossing(params, harbour, crossing: Crossing, options) -> None:
     lies off its edge. Exit 3 (PlanLimitUnmet) when the near-quay speed limit cannot be met within
     the plan's time limit."""
     if crossing.start is not None and crossing.goal is not None and crossing.start.id == crossing.goal.id:
-        raise InputError(f"--from-berth and --to-berth are both {crossing.start.id!r}: a crossing needs two berths")
+        raise InputError(
+            f"--from-berth and --to-berth are both {crossing.start.id!r}: a crossing needs two berths"
+        )
     for b in crossing.berths:
         check_for_vessel(params, harbour, b)
     need = len(crossing.berths) * options.near_quay_distance_m / options.near_quay_speed_mps
@@ -105,7 +107,9 @@ def crawl_guess(zones: np.ndarray, options):
 
     if not len(zones):
         return GuessOptions()
-    return GuessOptions(crawl_zones=tuple(map(tuple, zones)), crawl_speed_mps=0.9 * options.near_quay_speed_mps)
+    return GuessOptions(
+        crawl_zones=tuple(map(tuple, zones)), crawl_speed_mps=0.9 * options.near_quay_speed_mps
+    )
 
 
 def check_speed_zones(times: np.ndarray, fine: np.ndarray, zones: np.ndarray) -> tuple[float, list]:

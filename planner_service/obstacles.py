@@ -168,7 +168,9 @@ class ObstacleSet:
     polygon_ids: list[str]  # per rectangle; FENCE_ID for the four sector walls
     sector: tuple[float, float, float, float]  # north_min, north_max, east_min, east_max
     relaxed: list[int]  # indices of rectangles relaxed for docking
-    relaxed_for: list = field(default_factory=list)  # per relaxed rectangle: the berth [north, east] it serves
+    relaxed_for: list = field(
+        default_factory=list
+    )  # per relaxed rectangle: the berth [north, east] it serves
 
     @property
     def n(self) -> int:

@@ -300,7 +300,9 @@ _STAGE_FUNCTIONS: dict = {}  # model variant -> (params, StageFunctions), oldest
 STAGE_VARIANTS = 16
 
 
-def _stage_sources(params: VesselParams, opts: OcpOptions, forecast: Forecast, hull, speed: bool = False) -> dict:
+def _stage_sources(
+    params: VesselParams, opts: OcpOptions, forecast: Forecast, hull, speed: bool = False
+) -> dict:
     """StageFunctions' fields as (SX function, derivatives to compile with it)."""
     nu, fmax = 2 * params.n_thrusters, float(params.max_thrust.max())
     sources = {
@@ -322,7 +324,11 @@ def _stage_sources(params: VesselParams, opts: OcpOptions, forecast: Forecast, h
 
 
 def stage_functions(
-    params: VesselParams, opts: OcpOptions, forecast: Forecast = Forecast(), hull_body=None, speed: bool = False
+    params: VesselParams,
+    opts: OcpOptions,
+    forecast: Forecast = Forecast(),
+    hull_body=None,
+    speed: bool = False,
 ) -> StageFunctions:
     """The StageFunctions of a model variant, built once per process (building and hashing their
     expressions took 20-40 ms a solve): the libraries not in the cache compile in parallel."""
@@ -527,7 +533,11 @@ def solve_ocp(
     # --- dynamics: multiple shooting with RK4 on the shared vessel model, smooth |.|
     hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
     fns = stage_functions(
-        params, opts, prob.forecast, prob.hull_body if len(hull_pairs) else None, speed=len(prob.speed_zones) > 0
+        params,
+        opts,
+        prob.forecast,
+        prob.hull_body if len(hull_pairs) else None,
+        speed=len(prob.speed_zones) > 0,
     )
     g_dyn = shooting_gaps(params, X, U, h, opts, prob.forecast, step=fns.step)
 
@@ -553,9 +563,7 @@ def solve_ocp(
     if iteration_hook is not None:
         solver_opts["iteration_callback"] = _IterationHook(w.shape[0], lbg, ubg, fmax**1.5, iteration_hook)
     if opts.derivatives == "stagewise" and opts.symbolic == "MX":
-        solver_opts.update(
-            stagewise_derivatives(fns, opts, prob, X, U, w, g, path)
-        )
+        solver_opts.update(stagewise_derivatives(fns, opts, prob, X, U, w, g, path))
     solver = ca.nlpsol("ocp", "ipopt", {"x": w, "f": J, "g": g}, solver_opts)
     build_time = time.perf_counter() - t_build
     t0 = time.perf_counter()

@@ -91,7 +91,9 @@ class PlanOptions:
     lazy_constraints: bool = True  # False: every node carries every rectangle (the dense configuration)
     berth_margin_m: float = 0.2  # hull vertices keep this off a docking quay's edge line (at most half the
     # goal hull's own clearance), so the hull stays clear between the nodes too
-    near_quay_speed_mps: float = 0.3  # a crossing's speed limit near its berths' quays (planner_service.crossing)
+    near_quay_speed_mps: float = (
+        0.3  # a crossing's speed limit near its berths' quays (planner_service.crossing)
+    )
     near_quay_distance_m: float = 5.0
 
     def validate(self) -> None:
@@ -169,7 +171,11 @@ class PlanResult:
             "attempts": self.attempts,
             "ok": self.ok,
             "reason": self.reason,
-            **({"phases": [{"name": n, "t0_s": a, "t1_s": b} for n, a, b in self.phases]} if self.phases else {}),
+            **(
+                {"phases": [{"name": n, "t0_s": a, "t1_s": b} for n, a, b in self.phases]}
+                if self.phases
+                else {}
+            ),
             **(
                 {"max_near_quay_speed_mps": self.max_near_quay_speed_mps}
                 if self.max_near_quay_speed_mps is not None
@@ -270,7 +276,9 @@ def prepare(
         notes.append(f"map simplified at {SIMPLIFY_TOLERANCE_M:g} m: {removed} edge(s) removed")
 
     def endpoint_checks(obstacles):
-        _check_endpoints(params, harbour, simple, start, goal, options, obstacles, start_in_band_ok or moored_start)
+        _check_endpoints(
+            params, harbour, simple, start, goal, options, obstacles, start_in_band_ok or moored_start
+        )
 
     request = SectorRequest(
         harbour, simple, start, goal, options, endpoint_checks, checkpoint, (start,) if moored_start else ()
@@ -451,7 +459,9 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
     while the time limit and N's cap allow (never for a re-plan with its warm start)."""
     options, forecast = req.options, req.forecast
     slow_zones = guess_zones(req.params, req.crossing, options)
-    h, n_steps, n_cap = _horizon(options, length, warm_start, req.notes, crawl_time(slow_zones, options, guide))
+    h, n_steps, n_cap = _horizon(
+        options, length, warm_start, req.notes, crawl_time(slow_zones, options, guide)
+    )
     attempts, rounds, iterations = 0, 0, 0
     while True:
         attempts += 1
@@ -560,7 +570,9 @@ def _horizon(
     return h, n_steps, n_cap
 
 
-def _initial_guess(params, options: PlanOptions, guide, start, goal, n_steps: int, h: float, warm_start, zones):
+def _initial_guess(
+    params, options: PlanOptions, guide, start, goal, n_steps: int, h: float, warm_start, zones
+):
     """(states (6, N+1), inputs (2m, N) or None): the warm start (re-planning), the thesis guess
     (3.28) or the drift-aware guess (planner_service.warm_start)."""
     if warm_start is not None:

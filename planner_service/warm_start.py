@@ -112,7 +112,9 @@ def _crawl_profile(t: np.ndarray, shape: np.ndarray, length: float, opts: GuessO
     def run(v_cruise):
         s, speeds = np.zeros(len(fine)), np.zeros(len(fine))
         for k in range(len(fine)):
-            crawl = slow_grid[min(int(s[k] / length * (len(grid) - 1)), len(grid) - 1)] if length > 0 else False
+            crawl = (
+                slow_grid[min(int(s[k] / length * (len(grid) - 1)), len(grid) - 1)] if length > 0 else False
+            )
             speeds[k] = min(v_cruise * f_shape[k], opts.crawl_speed_mps if crawl else np.inf)
             if k + 1 < len(fine):
                 s[k + 1] = s[k] + speeds[k] * dt
@@ -165,7 +167,11 @@ def drift_guess(
     final heading may differ from the goal's by whole turns (the OCP keeps those turns).
     """
     length = float(np.hypot(*np.diff(waypoints, axis=0).T).sum())
-    slow = (lambda s: in_any_zone(np.array(opts.crawl_zones), _along(waypoints, s))) if opts.crawl_zones else None
+    slow = (
+        (lambda s: in_any_zone(np.array(opts.crawl_zones), _along(waypoints, s)))
+        if opts.crawl_zones
+        else None
+    )
     s, speed = _speed_profile(n_steps, h, length, opts, slow)
     pos = _along(waypoints, s)
     t = h * np.arange(n_steps + 1)

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
+from sim.names import CROSSING_KEYS
+
 CONTACT_TOLERANCE_M = 0.02
 CONTACT_CONFIRM_S = 0.5  # the readings stay at the face this long
 HOLD_DAMPING = 5.0  # 1/s: the hold push gives way to speed towards the quay beyond the contact speed
@@ -204,8 +206,12 @@ class BerthController:
             self.closing = self._aligned(t, state)
         psi = float(state[2])
         c, s = math.cos(psi), math.sin(psi)
-        n_body = np.array([c * self.geometry.normal[0] + s * self.geometry.normal[1],
-                           -s * self.geometry.normal[0] + c * self.geometry.normal[1]])
+        n_body = np.array(
+            [
+                c * self.geometry.normal[0] + s * self.geometry.normal[1],
+                -s * self.geometry.normal[0] + c * self.geometry.normal[1],
+            ]
+        )
         v_ned = np.array([c * state[3] - s * state[4], s * state[3] + c * state[4]])
         towards = -float(v_ned @ self.geometry.normal)  # speed towards the quay
         if self.phase == "berth" and self.closing and self._contact(ranges, towards, dt):
@@ -224,7 +230,9 @@ class BerthController:
         # load away from the quay offset
         v_wanted = self.cfg.contact_speed_mps
         if not self.closing:
-            off = float((np.asarray(state[:2], dtype=float) - self.geometry.moored[:2]) @ self.geometry.normal)
+            off = float(
+                (np.asarray(state[:2], dtype=float) - self.geometry.moored[:2]) @ self.geometry.normal
+            )
             v_wanted = min(max(ALIGN_GAIN * (off - STANDOFF_M), -ALIGN_RETREAT_MPS), v_wanted)
         push = mass * APPROACH_GAIN * (v_wanted - towards) + self.normal_load_n
         tangential = tau_dp[:2] - float(tau_dp[:2] @ n_body) * n_body
@@ -275,7 +283,6 @@ class BerthRig:
         self.hold_force = np.zeros(3)
         self.rows, self.phase_events = [], []
 
-
     def phase_at(self, t: float) -> str:
         if self.controller.phase in ("berth", "hold"):
             return self.controller.phase
@@ -311,7 +318,9 @@ class BerthRig:
 
 # --- metrics of a crossing's closed loop (DESIGN §9; docs/simulator.md "Berthing") ----------------------
 
-ALONGSIDE_M = 0.1  # a touch of the start berth's fenders before the hull first gets this far off is the departure
+ALONGSIDE_M = (
+    0.1  # a touch of the start berth's fenders before the hull first gets this far off is the departure
+)
 STEADY_SPEED_MPS = 0.02  # the hold is steady once the speed stays below this ...
 STEADY_FOR_S = 5.0  # ... this long
 UNDOCK_WINDOW_S = 10.0
@@ -371,18 +380,9 @@ class CrossingTrack:
     power_w: np.ndarray | None  # electrical power [W] at t; None: not logged
 
 
-CROSSING_KEYS = (
-    "contacts_outside_berth",
-    "berth_impact_speed_mps",
-    "hold_slide_m",
-    "hold_force_n",
-    "hold_energy_kj",
-    "time_to_steady_hold_s",
-    "undock_clearance_gain_m",
-)
-
-
-def crossing_metrics(track: CrossingTrack, params, start: BerthGeometry | None, goal: BerthGeometry | None) -> dict:
+def crossing_metrics(
+    track: CrossingTrack, params, start: BerthGeometry | None, goal: BerthGeometry | None
+) -> dict:
     """contacts_outside_berth (after the hull first got ALONGSIDE_M off the start berth's fenders and
     before the berth phase), berth_impact_speed_mps (the first contact in the berth phase),
     hold_slide_m (the largest along-quay displacement during the hold), hold_force_n (the mean

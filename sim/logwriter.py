@@ -90,7 +90,12 @@ def log_topics(log: SimLog) -> dict[str, str]:
     return out
 
 
-RANGE_SENSOR = {"radiation_type": 0, "field_of_view": 0.26, "min_range": 0.1, "max_range": 1.0}  # ULTRASOUND, 15 deg
+RANGE_SENSOR = {
+    "radiation_type": 0,
+    "field_of_view": 0.26,
+    "min_range": 0.1,
+    "max_range": 1.0,
+}  # ULTRASOUND, 15 deg
 
 
 def berth_events(log: SimLog) -> list:
@@ -104,7 +109,14 @@ def berth_events(log: SimLog) -> list:
         out.append((t, "/dynamic_positioning/hold_force", "geometry_msgs/msg/WrenchStamped",
                     {"X": float(fx[k]), "Y": float(fy[k]), "N": float(n[k])}))  # fmt: skip
         for name, values in log.ranges.items():
-            out.append((t, f"/sim/range/{name}", "sensor_msgs/msg/Range", {**RANGE_SENSOR, "range": float(values[k])}))
+            out.append(
+                (
+                    t,
+                    f"/sim/range/{name}",
+                    "sensor_msgs/msg/Range",
+                    {**RANGE_SENSOR, "range": float(values[k])},
+                )
+            )
     return out
 
 

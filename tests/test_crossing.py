@@ -31,7 +31,9 @@ def crossing_files(params, harbour, tmp_path_factory):
     for a, b in DIRECTIONS:
         crossing = Crossing(find_berth(harbour, a, "a"), find_berth(harbour, b, "b"))
         forecast = Forecast(wind=WindConfig(speed_mps=6.0, from_deg=315.0))
-        traj, result = plan_trajectory(params, harbour, None, None, PlanOptions(), forecast=forecast, crossing=crossing)
+        traj, result = plan_trajectory(
+            params, harbour, None, None, PlanOptions(), forecast=forecast, crossing=crossing
+        )
         path = tmp_path_factory.mktemp("crossing") / f"{a}-{b}.traj.json"
         write_trajectory(traj, path)
         out[(a, b)] = (path, result, crossing)
@@ -46,7 +48,9 @@ def test_crossing_plan_is_verified_moored_to_moored_within_the_speed_limit(param
     assert result.ok, result.reason
     np.testing.assert_allclose(result.x[:3, 0], crossing.start.moored_state[:3], atol=1e-6)
     np.testing.assert_allclose(result.x[:2, -1], crossing.goal.moored_state[:2], atol=0.05)
-    assert abs(math.remainder(result.x[2, -1] - crossing.goal.moored_state[2], 2 * math.pi)) < math.radians(0.5)
+    assert abs(math.remainder(result.x[2, -1] - crossing.goal.moored_state[2], 2 * math.pi)) < math.radians(
+        0.5
+    )
     # the speed limit near both quays, on the plan's nodes and on the verification's fine samples
     zones = speed_zones(params, crossing, options)
     speed = np.hypot(result.x[3], result.x[4])
@@ -74,9 +78,13 @@ def test_bad_crossings_exit_2_or_3(run_cli, tmp_path):
     assert code == 2 and "ravnkloa, canal-north" in err and "nowhere" in err
     code, _, err = run_cli("plan", "--from-berth", "ravnkloa", "--to-berth", "ravnkloa", "-o", out)
     assert code == 2 and "two berths" in err
-    code, _, err = run_cli("plan", "--from-berth", "ravnkloa", "--start=-430,-300,0", "--to-berth", "canal-north", "-o", out)
+    code, _, err = run_cli(
+        "plan", "--from-berth", "ravnkloa", "--start=-430,-300,0", "--to-berth", "canal-north", "-o", out
+    )
     assert code == 2 and "give one" in err
-    code, _, err = run_cli("plan", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "--max-time", "20", "-o", out)
+    code, _, err = run_cli(
+        "plan", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "--max-time", "20", "-o", out
+    )
     assert code == 3 and "near-quay speed limit" in err
     assert not out.exists()
 
@@ -122,10 +130,18 @@ def test_a_moored_pose_that_overlaps_land_for_the_vessel_exits_2(params, harbour
     from planner_service.berths import check_for_vessel
 
     berth = find_berth(harbour, "ravnkloa", "x")
-    close = replace(berth, north=berth.north - 0.9 * berth.geometry.normal[0], east=berth.east - 0.9 * berth.geometry.normal[1])
+    close = replace(
+        berth,
+        north=berth.north - 0.9 * berth.geometry.normal[0],
+        east=berth.east - 0.9 * berth.geometry.normal[1],
+    )
     with pytest.raises(InputError, match="overlaps land"):
         check_for_vessel(params, harbour, close)
-    far = replace(berth, north=berth.north + 2 * berth.geometry.normal[0], east=berth.east + 2 * berth.geometry.normal[1])
+    far = replace(
+        berth,
+        north=berth.north + 2 * berth.geometry.normal[0],
+        east=berth.east + 2 * berth.geometry.normal[1],
+    )
     with pytest.raises(InputError, match="off its quay edge"):
         check_for_vessel(params, harbour, far)
 
@@ -135,7 +151,9 @@ def test_maps_with_berths_round_trip_through_import_info_and_show(run_cli, harbo
     out = tmp_path / "again.json"
     from planner_service import DEFAULT_MAP
 
-    code, stdout, err = run_cli("map", "import", src, "-o", out, "--crop=-1500,1500,-1500,2500", "--berths", DEFAULT_MAP)
+    code, stdout, err = run_cli(
+        "map", "import", src, "-o", out, "--crop=-1500,1500,-1500,2500", "--berths", DEFAULT_MAP
+    )
     assert code == 0, err
     again = load_map(out)
     assert [b.to_json() for b in again.berths] == [b.to_json() for b in harbour.berths]
@@ -146,7 +164,9 @@ def test_maps_with_berths_round_trip_through_import_info_and_show(run_cli, harbo
     info = json.loads(stdout)
     assert {b["id"] for b in info["berths"]} == {"ravnkloa", "canal-north"}
     assert {"id", "name", "north", "east", "heading_deg"} <= set(info["berths"][0])
-    code, _, err = run_cli("map", "show", out, "-o", tmp_path / "m.png", "--around=-425,-315", "--radius", "40")
+    code, _, err = run_cli(
+        "map", "show", out, "-o", tmp_path / "m.png", "--around=-425,-315", "--radius", "40"
+    )
     assert code == 0, err and (tmp_path / "m.png").stat().st_size > 1000
 
 
@@ -177,7 +197,9 @@ def _fly(path, wind: str, seed: int, **berth):
     from sim.vessel import load_vessel
 
     params = load_vessel()
-    flight, _ = fly_trajectory_file(path, SimConfig(seed=seed, wind=parse_wind(wind)), berth_cfg=BerthConfig(**berth))
+    flight, _ = fly_trajectory_file(
+        path, SimConfig(seed=seed, wind=parse_wind(wind)), berth_cfg=BerthConfig(**berth)
+    )
     return flight.log, flight.log.summary(np.array([t.max_rpm for t in params.thrusters]), params)
 
 

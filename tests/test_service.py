@@ -432,9 +432,9 @@ def test_a_crossing_planned_on_the_server_equals_the_in_process_one(server, run_
     assert code == 0, err
     code, _, err = run_cli("plan", *args, "-o", local)
     assert code == 0, err
-    r, l = json.loads(remote.read_text()), json.loads(local.read_text())
+    r, loc = json.loads(remote.read_text()), json.loads(local.read_text())
     assert r["from_berth"] == "ravnkloa" and r["to_berth"] == "canal-north"
-    assert r["phases"] == l["phases"] and r["states"] == l["states"]
+    assert r["phases"] == loc["phases"] and r["states"] == loc["states"]
     code, _, err = run_cli("plan", "--server", f"127.0.0.1:{server.port}", "--from-berth", "nowhere",
                            "--to-berth", "ravnkloa", "-o", tmp_path / "x.json")  # fmt: skip
     assert code == 2 and "no such berth" in err
