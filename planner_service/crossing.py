@@ -7,8 +7,9 @@ the near-quay speed zones, the trajectory file the phases.
   side's distance off the edge line (the centre's less half the beam), over the edge's span
   extended by that distance at each end: the box a ferry lying or berthing alongside sweeps.
 - **Phases** (DESIGN §9): `undock` until the hull leaves the start berth's zone, `approach` from
-  entering the goal berth's zone, `berth` for the last BERTH_PHASE_M off the fenders, `transit`
-  between. A plan without a berth has no phases.
+  entering the goal berth's zone, `berth` once the hull is within 2 m of the goal berth's fenders
+  near the moored pose (sim.berth.berth_phase_start), `transit` between. A plan without a berth has
+  no phases.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 from planner_service.berths import Berth, check_for_vessel
 from planner_service.errors import PlanLimitUnmet
 from planner_service.zones import in_any_zone, in_zone, speed_zone_row
-from sim.berth import BERTH_PHASE_M, berth_phase_start  # noqa: F401 - BERTH_PHASE_M: the crossing's API
+from sim.berth import berth_phase_start
 from sim.errors import InputError
 
 SPEED_TOLERANCE_MPS = 0.01  # the verification's slack on the near-quay limit (the NLP's tolerance)
@@ -135,8 +136,8 @@ def check_speed_zones(times: np.ndarray, fine: np.ndarray, zones: np.ndarray) ->
 
 
 def phases(t: np.ndarray, x: np.ndarray, crossing: Crossing, zones: np.ndarray, params) -> list:
-    """[(name, t0_s, t1_s), ...] of a crossing's plan (module docstring), on the plan's times; the
-    berth phase from the first node whose hull (any vertex) is within BERTH_PHASE_M of the fenders."""
+    """[(name, t0_s, t1_s), ...] of a crossing's plan (module docstring), on the plan's times; an
+    empty phase is left out."""
     if not crossing:
         return []
     t_end = float(t[-1])

@@ -7,12 +7,16 @@ controller and the geometry of a berth, as the closed loop sees them (sim never 
 - `RangeSensor`: ultrasonic-like, 0.1-1.0 m, Gaussian noise sigma 0.01 m, dropouts 2 % of readings
   (NaN), nothing beyond 1 m (NaN). It sees the quay wall, not the fenders (they are sparse pads):
   moored, it reads fender_m.
-- `BerthController`: from the plan's berth phase on, the DP holds the moored pose along the quay and
-  the heading while the normal direction is flown at the commanded contact speed (default 0.05 m/s);
-  contact is detected when every valid range reading is within CONTACT_TOLERANCE_M of the fenders'
-  face, or when the hull has stopped against them for CONTACT_STALL_S; then it holds: a push
-  towards the quay (ramped over HOLD_RAMP_S), no thrust along the quay (friction at the fenders
-  holds it there), the DP's yaw moment keeps it parallel.
+- `BerthController`: from the plan's berth phase on, the DP follows the plan along the quay and in
+  yaw, its reference stopped STANDOFF_M off the moored pose, while the normal direction is flown as
+  a speed (never faster than the contact speed towards the quay); aligned, it closes in at the
+  contact speed (default 0.05 m/s); contact is every valid range reading within
+  CONTACT_TOLERANCE_M of the fenders' face for CONTACT_CONFIRM_S, or the hull stopped against them
+  for CONTACT_STALL_S; then it holds: a push towards the quay (ramped over HOLD_RAMP_S), no thrust
+  along the quay (friction at the fenders holds it there), the DP's yaw moment keeps it parallel;
+  blown off the fenders, it closes in again.
+- `BerthRig`: the controller, its sensors and their walls in the closed loop (sim.loop), and what
+  the log records of them; `crossing_metrics`: the crossing's metrics, for sim and analytics alike.
 """
 
 from __future__ import annotations
@@ -43,7 +47,7 @@ ALIGN_ALONG_M = 0.15  # ... until along the quay within this,
 ALIGN_HEADING_DEG = 1.5  # the heading within this
 ALIGN_SPEED_MPS = 0.05  # and slower than this (or for at most ALIGN_MAX_S)
 ALIGN_MAX_S = 40.0
-PHASES = ("undock", "transit", "approach", "berth", "hold")
+PHASES = ("undock", "transit", "approach", "berth", "hold")  # /guidance/phase's values (DESIGN §9)
 
 
 @dataclass(frozen=True)
@@ -162,7 +166,6 @@ class BerthController:
     phase: str = "transit"
     closing: bool = False  # aligned off the fenders: now closing in at the contact speed
     t_berth: float | None = None
-    t_contact: float | None = None
     t_hold: float | None = None
     stalled_s: float = 0.0
     at_face_s: float = 0.0
@@ -215,7 +218,7 @@ class BerthController:
         v_ned = np.array([c * state[3] - s * state[4], s * state[3] + c * state[4]])
         towards = -float(v_ned @ self.geometry.normal)  # speed towards the quay
         if self.phase == "berth" and self.closing and self._contact(ranges, towards, dt):
-            self.phase, self.t_contact, self.t_hold = "hold", t, t
+            self.phase, self.t_hold = "hold", t
         mass = float(self.params.M[1, 1])
         if self.phase == "hold" and self._lost(ranges, dt):
             self.phase, self.at_face_s = "berth", 0.0  # blown off the fenders: close in again
