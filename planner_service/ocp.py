@@ -106,6 +106,10 @@ class OcpProblem:
     )  # (node k, berth rect j)
     hull_body: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # hull vertices, body frame
     speed_zones: np.ndarray = field(default_factory=lambda: np.zeros((0, ZONE_WIDTH)))  # speed_zone_row
+    # a crossing: the first and the last this many nodes keep the heading within heading_hold_rad of
+    # the start's and the goal's (alongside a quay the ferry turns off it, not at it)
+    heading_hold_nodes: tuple[int, int] = (0, 0)
+    heading_hold_rad: float = 0.0
 
 
 @dataclass
@@ -642,6 +646,17 @@ def _boundary_conditions(params: VesselParams, prob: OcpProblem, N: int, nu: int
     xf[2] = goal_heading_near(xf[2], float(prob.guess_x[2, -1] - prob.guess_x[2, 0] + x0[2]))
     lbx_x[:, 0] = ubx_x[:, 0] = x0
     lbx_x[:, N] = ubx_x[:, N] = xf
+    first, last = prob.heading_hold_nodes
+    if first:
+        lbx_x[2, 1 : first + 1], ubx_x[2, 1 : first + 1] = (
+            x0[2] - prob.heading_hold_rad,
+            x0[2] + prob.heading_hold_rad,
+        )
+    if last:
+        lbx_x[2, N - last : N], ubx_x[2, N - last : N] = (
+            xf[2] - prob.heading_hold_rad,
+            xf[2] + prob.heading_hold_rad,
+        )
     lbu, ubu = -np.ones((nu, N)), np.ones((nu, N))
     return interleave(lbx_x, lbu), interleave(ubx_x, ubu), x0
 

@@ -492,6 +492,7 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
             req.deadline,
             speed_zones(req.params, req.crossing, options, margin_m=ZONE_MARGIN_M),
             min((b.fender_m for b in req.crossing.berths), default=0.0),
+            (req.crossing.start is not None, req.crossing.goal is not None),
         )
         rounds, iterations = rounds + n_rounds, iterations + n_iter
         solved = _Solved(result, guess_x, h, n_steps, ocp_opts, attempts, rounds, iterations, n_pairs)
@@ -702,7 +703,8 @@ def _berth_pairs_near(berth: np.ndarray, x: np.ndarray, distance: float) -> set[
 
 
 KEEP_OFF_M = 0.5  # a crossing's hull keeps this off its berths' fenders ...
-ALONGSIDE_WINDOW_S = 30.0  # ... but in this long at the start (undocking) and the end (berthing)
+ALONGSIDE_WINDOW_S = 30.0  # ... but in this long at the start (undocking) and the end (berthing),
+ALONGSIDE_HEADING_DEG = 20.0  # ... with its heading within this of the moored one there
 
 
 def _all_pairs(pairs: set) -> set:
@@ -744,10 +746,12 @@ def _solve_lazily(
     deadline=math.inf,
     speed_zones=None,
     fender_m: float = 0.0,
+    moored_ends: tuple[bool, bool] = (False, False),
 ):
     """Solve, add the (node, rectangle) pairs the exact check finds violated, re-solve; returns the
     last result, the number of pairs, solve rounds and IPOPT iterations summed over the rounds."""
     reach = options.activation_distance_m if options.lazy_constraints else np.inf
+    moored_start, moored_goal = moored_ends
     pairs = _pairs_near(obstacles, guess_x, reach)
     hull_body = hull_outline(params)
     berth = np.zeros((0, 5))
@@ -763,11 +767,13 @@ def _solve_lazily(
         if fender_m > 0:  # a crossing: the hull keeps off the fenders' face but at its ends
             margin = max(margin, min(fender_m, dist) - FENDER_FACE_SLACK_M)
         berth = berth_rectangles(obstacles, goal, options.length_padding_m, margin)
-    keep = _all_pairs
+    keep, heading_hold = _all_pairs, (0, 0)
     if fender_m > 0 and len(berth):  # ... and KEEP_OFF_M off them but in the first and last nodes
         far = berth_rectangles(obstacles, goal, options.length_padding_m, fender_m + KEEP_OFF_M)
-        keep = _alongside_window(len(berth), n_steps, math.ceil(ALONGSIDE_WINDOW_S / ocp_opts.time_step_s))
+        window = min(math.ceil(ALONGSIDE_WINDOW_S / ocp_opts.time_step_s), n_steps // 3)
+        keep = _alongside_window(len(berth), n_steps, window)
         berth = np.vstack([berth, far])
+        heading_hold = (window if moored_start else 0, window if moored_goal else 0)
     hull_pairs = keep(_berth_pairs_near(berth, guess_x, BERTH_ACTIVATION_M))
     result, iterations, rounds = None, 0, 0
     for round_ in range(options.max_constraint_rounds):
@@ -787,6 +793,8 @@ def _solve_lazily(
             hull_pairs=np.array(sorted(hull_pairs), dtype=int).reshape(-1, 2),
             hull_body=hull_body,
             speed_zones=np.zeros((0, 10)) if speed_zones is None else speed_zones,
+            heading_hold_nodes=heading_hold,
+            heading_hold_rad=math.radians(ALONGSIDE_HEADING_DEG),
         )
 
         def hook(it, objective, violation, round_=round_):

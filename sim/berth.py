@@ -38,10 +38,14 @@ CONTACT_STALL_S = 1.5  # speed towards the quay below STALL_SPEED_MPS this long:
 STALL_SPEED_MPS = 0.01
 HOLD_RAMP_S = 2.0
 HOLD_MIN_N = 200.0
+HOLD_GUST_SIGMAS = 3.0  # the hold force covers gusts this many standard deviations above the mean wind,
+ASSUMED_GUST_INTENSITY = 0.2  # ... of this intensity (sim.environment's default) when the forecast has none
 HOLD_SAFETY = 2.0  # on the tangential load over the friction coefficient
 APPROACH_GAIN = 3.0  # 1/s: speed error to acceleration, normal to the quay
 ALIGN_GAIN = 0.2  # 1/s: distance from the standoff to speed, while aligning ...
 ALIGN_RETREAT_MPS = 0.1  # ... backing off at most this fast
+BRAKE_MPS2 = 0.03  # the approach to the standoff slows at this
+PUSH_LIMIT = 0.6  # of the thrusters' total: the normal push's bound while berthing
 STANDOFF_M = 0.5  # the berth phase first aligns this far off the moored pose ...
 ALIGN_ALONG_M = 0.15  # ... until along the quay within this,
 ALIGN_HEADING_DEG = 1.5  # the heading within this
@@ -142,12 +146,13 @@ def mean_load_at_berth(geometry: BerthGeometry, forecast) -> tuple[float, float]
 
 def hold_force_for(params, geometry: BerthGeometry, forecast, friction: float) -> float:
     """The push [N] towards the quay that holds the ferry: the forecast's mean load away from the quay
-    with its gusts (the gust intensity, twice, on a load growing with the square of the speed),
+    with its gusts (HOLD_GUST_SIGMAS gust intensities, on a load growing with the speed squared),
     plus the tangential load over the friction coefficient with a safety factor; at most 90 % of
     the thrusters' total."""
     away, along = mean_load_at_berth(geometry, forecast)
     away, along = max(away, 0.0), abs(along)
-    gusts = (1.0 + 2.0 * forecast.wind.gust_intensity) ** 2
+    intensity = max(forecast.wind.gust_intensity, ASSUMED_GUST_INTENSITY)  # a forecast states no gusts
+    gusts = (1.0 + HOLD_GUST_SIGMAS * intensity) ** 2
     force = gusts * (away + HOLD_SAFETY * along / friction) + HOLD_MIN_N
     return min(force, 0.9 * float(np.sum(params.max_thrust)))
 
@@ -229,15 +234,18 @@ class BerthController:
             push = max(push - mass * HOLD_DAMPING * max(towards - self.cfg.contact_speed_mps, 0.0), 0.0)
             return np.array([-push * n_body[0], -push * n_body[1], tau_dp[2]]), push
         # the DP along the quay and in yaw; normal to it a speed: towards the standoff while aligning
-        # (never faster than the contact speed towards the quay), then the contact speed; the mean
-        # load away from the quay offset
+        # (slowing at BRAKE_MPS2 down to the contact speed, never faster), then the contact speed;
+        # the mean load away from the quay offset; the push limited so the DP keeps its yaw authority
         v_wanted = self.cfg.contact_speed_mps
         if not self.closing:
             off = float(
                 (np.asarray(state[:2], dtype=float) - self.geometry.moored[:2]) @ self.geometry.normal
             )
-            v_wanted = min(max(ALIGN_GAIN * (off - STANDOFF_M), -ALIGN_RETREAT_MPS), v_wanted)
+            braking = math.sqrt(2.0 * BRAKE_MPS2 * max(off - STANDOFF_M, 0.0))
+            v_wanted = min(max(ALIGN_GAIN * (off - STANDOFF_M), -ALIGN_RETREAT_MPS), max(v_wanted, braking))
         push = mass * APPROACH_GAIN * (v_wanted - towards) + self.normal_load_n
+        limit = PUSH_LIMIT * float(np.sum(self.params.max_thrust))
+        push = min(max(push, -limit), limit)
         tangential = tau_dp[:2] - float(tau_dp[:2] @ n_body) * n_body
         tau_xy = tangential - push * n_body
         return np.array([tau_xy[0], tau_xy[1], tau_dp[2]]), 0.0
