@@ -13,10 +13,14 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import tempfile
 from pathlib import Path
 
-from benchmarks.sysid_bench import timed
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from sysid_bench import timed  # noqa: E402 - the benchmarks' median-of-runs timer
+
 from dock.pipeline import fly_trajectory_file
 from planner_service import DEFAULT_MAP
 from planner_service.berths import find_berth
