@@ -21,7 +21,6 @@ import shapely
 
 from sim.berth import BerthGeometry
 from sim.errors import InputError
-from sim.vessel import VesselParams, hull_in_ned
 
 SIDES = ("port", "starboard")
 MAX_FENDER_M = 2.0
@@ -183,8 +182,11 @@ def _check_alongside(berth: Berth, poly, where: str) -> None:
         )
 
 
-def check_for_vessel(params: VesselParams, harbour, berth: Berth) -> None:
-    """Exit 2 when the vessel's hull at the moored pose overlaps land or lies off its quay edge."""
+def check_for_vessel(params, harbour, berth: Berth) -> None:
+    """Exit 2 when the vessel's (sim.vessel.VesselParams) hull at the moored pose overlaps land or
+    lies off its quay edge."""
+    from sim.vessel import hull_in_ned  # here: `dock map info` reads berths without the vessel model
+
     hull = shapely.Polygon(hull_in_ned(params, berth.north, berth.east, math.radians(berth.heading_deg)))
     for p in harbour.polygons_near(hull, 0.0):
         if p.shape.intersection(hull).area > 1e-4:

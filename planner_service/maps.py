@@ -14,7 +14,6 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-import pymap3d
 import shapely
 from shapely.geometry import Point, Polygon, box
 from shapely.strtree import STRtree
@@ -278,6 +277,8 @@ def from_geojson(
     `crop` = (north_min, north_max, east_min, east_max); polygons are clipped to it, so a large land
     mass becomes the part of it inside the working area.
     """
+    from pymap3d import geodetic2ned  # here: reading a map JSON does not need it (start-up)
+
     lat0, lon0 = origin
     polys = []
     features = doc.get("features", [])
@@ -317,7 +318,7 @@ def from_geojson(
                     f"{where}: feature {pid}: latitude must be in [-90, 90] and longitude in "
                     "[-180, 180] degrees"
                 )
-            n, e, _ = pymap3d.geodetic2ned(ll[:, 1], ll[:, 0], 0.0, lat0, lon0, 0.0)
+            n, e, _ = geodetic2ned(ll[:, 1], ll[:, 0], 0.0, lat0, lon0, 0.0)
             shape = Polygon(np.c_[n, e])
             if not shape.is_valid:
                 raise InputError(f"{where}: feature {pid}: invalid geometry ({explain_validity(shape)})")
