@@ -117,7 +117,7 @@ def berth_rig(params: VesselParams, harbour, msg, cfg: SimConfig, berth_cfg):
         hold = hold_force_for(params, goal, cfg.forecast, berth_cfg.friction)
     phases = [(p.name, p.t0_s, p.t1_s) for p in msg.phases]
     t_berth = next((t0 for n, t0, _ in phases if n == "berth"), float(msg.t[-1]))
-    away = max(mean_load_at_berth(goal, cfg.forecast)[0], 0.0)
+    away = max(mean_load_at_berth(goal, cfg.forecast, params)[0], 0.0)
     controller = BerthController(
         params, goal, side_sensors(params, berth.side), berth_cfg, t_berth, hold, away
     )

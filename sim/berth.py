@@ -135,10 +135,18 @@ class BerthConfig:
     friction: float = 0.5  # static coefficient the controller assumes (sim.contact's)
 
 
-def mean_load_at_berth(geometry: BerthGeometry, forecast) -> tuple[float, float]:
-    """The forecast's mean wind load on the moored ferry [N]: (away from the quay, along it)."""
+def mean_load_at_berth(geometry: BerthGeometry, forecast, params=None) -> tuple[float, float]:
+    """The forecast's mean wind load on the moored ferry [N], and with `params` its current's drag
+    too (minus the force that would hold it still in the current): (away from the quay, along it)."""
+    from sim.vessel import required_force
+
     psi = float(geometry.moored[2])
     x, y, _ = (float(f) for f in forecast.load(psi, 0.0, 0.0))
+    if params is not None and forecast.current_ned() is not None:
+        fx, fy, _ = required_force(
+            params, psi, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), current_ned=forecast.current_ned()
+        )
+        x, y = x - float(fx), y - float(fy)
     c, s = math.cos(psi), math.sin(psi)
     load = np.array([c * x - s * y, s * x + c * y])  # NED
     return float(load @ geometry.normal), float(load @ geometry.tangent)
@@ -149,7 +157,7 @@ def hold_force_for(params, geometry: BerthGeometry, forecast, friction: float) -
     with its gusts (HOLD_GUST_SIGMAS gust intensities, on a load growing with the speed squared),
     plus the tangential load over the friction coefficient with a safety factor; at most 90 % of
     the thrusters' total."""
-    away, along = mean_load_at_berth(geometry, forecast)
+    away, along = mean_load_at_berth(geometry, forecast, params)
     away, along = max(away, 0.0), abs(along)
     intensity = max(forecast.wind.gust_intensity, ASSUMED_GUST_INTENSITY)  # a forecast states no gusts
     gusts = (1.0 + HOLD_GUST_SIGMAS * intensity) ** 2
