@@ -30,7 +30,7 @@ from analytics.window import Window, parse_window  # noqa: F401 - re-exported
 from planner_service.maps import HarbourMap
 from planner_service.obstacles import land_rectangles_around
 from planner_service.verify import hull_clearance
-from sim.berth import CROSSING_KEYS
+from sim.names import CROSSING_KEYS
 from sim.vessel import NU, VesselParams
 
 UNITS = {  # the metrics table's units: the tables' own, a few spelled out

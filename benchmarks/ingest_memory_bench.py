@@ -31,10 +31,11 @@ from heavy_log import write_heavy_log  # noqa: E402
 
 GOLDEN = ROOT / "tests" / "golden" / "s1-ocp.mcap"
 RUNNER = (
-    "import resource, sys\n"
+    # VmHWM [KiB], the process's own peak (ru_maxrss would keep the forked parent's)
+    "import sys\n"
     "from dock.cli import analyze_main\n"
     "code = analyze_main(sys.argv[1:])\n"
-    "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\n"
+    "print('MAXRSS', next(l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')), file=sys.stderr)\n"
     "sys.exit(code)\n"
 )
 

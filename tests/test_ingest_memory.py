@@ -26,10 +26,12 @@ def camera_log(tmp_path_factory) -> Path:
 @pytest.mark.slow
 def test_a_log_of_camera_frames_ingests_within_a_fixed_memory_bound(camera_log, tmp_path, run_cli):
     runner = (
-        "import resource, sys\n"
+        # the peak of this process's own memory (VmHWM [KiB]): getrusage's ru_maxrss keeps the
+        # peak of the forked image before exec, i.e. of the pytest process that starts it
+        "import sys\n"
         "from dock.cli import analyze_main\n"
         "code = analyze_main(sys.argv[1:])\n"
-        "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\n"
+        "print('MAXRSS', next(l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')), file=sys.stderr)\n"
         "sys.exit(code)\n"
     )
     proc = subprocess.run(

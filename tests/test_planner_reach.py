@@ -172,11 +172,12 @@ def test_a_rough_100k_vertex_polygon_is_refused_within_2_gb(tmp_path):
     path = tmp_path / "rough.json"
     save_map(harbour, path)
     script = (
-        "import resource, sys\n"
+        "import sys\n"
         "from dock.cli import main\n"
         f"code = main(['plan', '--map', {str(path)!r}, '--start=0,-80,0', '--goal=0,80,0', '--no-dock',"
         f" '-o', {str(tmp_path / 'x.traj.json')!r}])\n"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+        # VmHWM [KiB], the process's own peak (ru_maxrss would keep the forked pytest process's)
+        "print(next(l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')))\n"
         "sys.exit(code)\n"
     )
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
