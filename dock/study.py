@@ -17,9 +17,7 @@ It lives in the top-level app: it plans (planner_service), flies (sim, dock.clos
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -265,6 +263,9 @@ def run_study(
 
     out_dir.mkdir(parents=True, exist_ok=True)
     flown: dict[str, dict] = {}
+    import multiprocessing as mp  # here: the CLI imports this module at every start-up
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
     with ProcessPoolExecutor(max_workers=max(jobs, 1), mp_context=mp.get_context("spawn")) as pool:
         futures = {pool.submit(fly, r, str(out_dir), vessel_file=vessel_file): r for r in runs}
         for fut in as_completed(futures):
