@@ -4,6 +4,10 @@ Every layer raises `InputError` for bad input (a file, a field, an option); the 
 line on stderr and exit code 2. It lives in sim/ because sim/ is the package every other one imports.
 """
 
+import functools
+import itertools
+import re
+
 
 class InputError(ValueError):
     """Bad user input: the message says what, where and why, in one line."""
@@ -57,8 +61,26 @@ def parse_json(text: str, where: str):
         raise InputError(f"{where}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
     except RecursionError:
         raise InputError(f"{where}: nested deeper than the limit of {MAX_NESTING} levels") from None
-    check_nesting(doc, where)
+    if json_depth(text) > MAX_NESTING:
+        raise InputError(f"{where}: nested deeper than the limit of {MAX_NESTING} levels")
     return doc
+
+
+_BRACKET_STEP = {"[": 1, "{": 1, "]": -1, "}": -1}
+
+
+@functools.cache
+def _json_patterns():  # compiled on first use: this module is imported at every start-up
+    return re.compile(r'"(?:[^"\\]|\\.)*"'), re.compile(r"[^\[\]{}]+")  # a string; not a bracket
+
+
+def json_depth(text: str) -> int:
+    """How deep valid JSON text nests objects and arrays, from its brackets outside strings: at C
+    speed (regular expressions, a running sum), where walking the parsed document visited each of a
+    map's ~10 000 vertex pairs (~20 ms of `dock map info`)."""
+    strings, not_brackets = _json_patterns()
+    brackets = not_brackets.sub("", strings.sub("", text))
+    return max(itertools.accumulate(map(_BRACKET_STEP.__getitem__, brackets)), default=0)
 
 
 def check_nesting(doc, where: str) -> None:
