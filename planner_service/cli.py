@@ -252,6 +252,15 @@ def plan(
     near_quay_distance: float = typer.Option(
         5.0, "--near-quay-distance", help="... within this distance \\[m] of the quay edge."
     ),
+    traffic: Path = typer.Option(
+        None,
+        "--traffic",
+        help="Other vessels to keep clear of: a dock-traffic/1 JSON or an AIS receiver log (NMEA with tag "
+        "blocks); --depart defaults to its latest report.",
+    ),
+    safety_radius: float = typer.Option(
+        5.0, "--safety-radius", help="With --traffic: the hull-to-hull distance \\[m] kept from every vessel."
+    ),
 ) -> None:
     """Plan an energy-optimal docking trajectory (A* warm start + OCP) and verify it.
 
@@ -263,6 +272,8 @@ def plan(
       dock plan --scenario s2 --vessel identified.toml -o s2.traj.json
       dock plan --scenario s2 --check-vessel identified.toml -o s2.traj.json
       dock plan --from-berth ravnkloa --to-berth canal-north -o crossing.traj.json
+      dock plan --scenario s3-crossing-boat -o s3-boat.traj.json --json
+      dock plan --scenario s3 --traffic s3-crossing-boat.nmea -o s3-ais.traj.json
 
     A forecast (--wind, --current) puts the mean wind load and the current into the OCP's dynamics and
     its verification (no gusts); the trajectory file records it, and `dock simulate` feeds it forward.
@@ -295,6 +306,8 @@ def plan(
     xf = crossing.goal.moored_state if crossing.goal else xf
     params = load_vessel(vessel)
     departure = parse_departure(depart)
+    traffic_plan = load_traffic_plan(traffic, sc, harbour, departure, safety_radius)
+    departure = traffic_plan.departure_unix if traffic_plan and not departure else departure
     if check_vessel is not None:
         load_vessel(check_vessel)  # exit 2 naming the file and key before any planning
     options = PlanOptions(
@@ -315,7 +328,7 @@ def plan(
     try:
         summary, ok, reason, notes, traj = _plan_outcome(
             server, harbour, map_file, x0, xf, options, output, out, sc, plot, forecast, timeout, params, vessel,
-            departure, crossing,
+            departure, crossing, traffic_plan,
         )  # fmt: skip
     except PlanCancelled:  # out of time (A*, the NLP build, the solve) or a server gone quiet: no plan
         retire_earlier_plan(output)
@@ -349,8 +362,26 @@ def _crossing(harbour, from_berth, to_berth, start, goal):
     )
 
 
+def load_traffic_plan(path: Path | None, sc, harbour, departure: float, safety_radius: float):
+    """The TrafficPlan of `--traffic` (or the scenario's traffic), departing at `departure` (0: the
+    traffic's latest report); None without traffic."""
+    path = path or (sc.traffic_path if sc else None)
+    if path is None:
+        return None
+    from planner_service.traffic import TrafficPlan
+    from sim.traffic import load_traffic
+
+    departure = departure or (sc.departure_unix if sc else 0.0)
+    loaded = load_traffic(path, harbour.origin, at_unix=departure or None)
+    for note in loaded.notes:
+        typer.echo(f"dock plan: {path}: {note}", err=True)
+    tp = TrafficPlan(loaded, departure or loaded.reference_t_unix(), safety_radius)
+    tp.validate()
+    return tp
+
+
 def _plan_outcome(server, harbour, map_file, x0, xf, options, output, out, sc, plot, forecast, timeout, params,
-                  vessel, departure, crossing) -> PlanOutcome:  # fmt: skip
+                  vessel, departure, crossing, traffic=None) -> PlanOutcome:  # fmt: skip
     """Plan in-process or on a server (see `plan_to_file`, `plan_via_server`)."""
     if server:
         return plan_via_server(
@@ -369,10 +400,11 @@ def _plan_outcome(server, harbour, map_file, x0, xf, options, output, out, sc, p
             params=params if vessel is not None else None,
             departure_unix=departure,
             crossing=crossing,
+            traffic=traffic,
         )
     return plan_to_file(
         harbour, x0, xf, options, output, out, scenario=sc, plot=plot, forecast=forecast, params=params,
-        departure_unix=departure, crossing=crossing,
+        departure_unix=departure, crossing=crossing, traffic=traffic,
     )  # fmt: skip
 
 
@@ -472,6 +504,7 @@ def plan_to_file(
     params=None,
     departure_unix: float = 0.0,
     crossing=None,
+    traffic=None,
 ):
     """Plan in-process with live progress on `out` and write the outputs (see `PlanOutcome`), for
     `params` (default: the bundled vessel), departing at `departure_unix` (0 = now), leaving and
@@ -493,6 +526,7 @@ def plan_to_file(
             scenario_sha256=sha256_file(scenario.path) if scenario and scenario.path else "",
             progress=PlanProgress(out, status),
             departure_unix=departure_unix,
+            traffic=traffic,
             **({"forecast": forecast} if forecast is not None else {}),
             **({"crossing": crossing} if crossing is not None else {}),
         )
@@ -518,6 +552,7 @@ def plan_via_server(
     params=None,
     departure_unix: float = 0.0,
     crossing=None,
+    traffic=None,
 ):
     """The same as `plan_to_file`, planned by a `dock serve` at `address` with streamed progress;
     `params` (a vessel loaded from a file) travels inline with the request."""
@@ -528,7 +563,7 @@ def plan_via_server(
 
     request = plan_request_msg(
         harbour, x0, xf, options, scenario.name if scenario else "", forecast or Forecast(), departure_unix,
-        crossing or Crossing(),
+        crossing or Crossing(), traffic,
     )  # fmt: skip
     if scenario and scenario.path:
         request.scenario_sha256 = sha256_file(scenario.path)

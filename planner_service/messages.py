@@ -6,6 +6,7 @@ both go through `plan_trajectory`, so they write the same file.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, replace
 
@@ -52,6 +53,7 @@ def plan_request_msg(
     forecast: Forecast = Forecast(),
     departure_unix: float = 0.0,
     crossing: Crossing = Crossing(),
+    traffic=None,
 ) -> pb.PlanRequest:
     request = pb.PlanRequest(
         map_id=harbour.name,
@@ -65,7 +67,54 @@ def plan_request_msg(
     )
     if not forecast.calm:
         request.forecast.CopyFrom(forecast_msg(forecast))
+    if traffic is not None:
+        request.traffic.CopyFrom(traffic_msg(traffic))
     return request
+
+
+def traffic_msg(tp) -> pb.Traffic:
+    """A planner_service.traffic.TrafficPlan's vessels as the docking.v1.Traffic message."""
+    msg = pb.Traffic(sha256=tp.traffic.sha256, source=tp.traffic.source, safety_radius_m=tp.safety_radius_m)
+    for v in tp.traffic.vessels:
+        m = msg.vessels.add(id=v.id, mmsi=v.mmsi or 0, length_m=v.length_m, beam_m=v.beam_m, sigma0_m=v.sigma0_m,
+                            sigma_growth_mps=v.sigma_growth_mps, ais_class=v.ais_class)  # fmt: skip
+        if v.track is not None:
+            m.track.extend(pb.TrackPoint(t_unix=a, north=b, east=c) for a, b, c in v.track.tolist())
+        else:
+            t0, n, e, course, speed = v.state
+            m.state.CopyFrom(
+                pb.VesselReport(t_unix=t0, north=n, east=e, course_deg=math.degrees(course), speed_mps=speed)
+            )
+    return msg
+
+
+def traffic_from_msg(msg: pb.Traffic, departure_unix: float, where: str = "request.traffic"):
+    """The TrafficPlan of a docking.v1.Traffic message, checked like a traffic file (exit 2 / an
+    INVALID_ARGUMENT naming the vessel); None without vessels."""
+    from planner_service.traffic import SAFETY_RADIUS_M, TrafficPlan
+    from sim.traffic import Traffic, parse_vessel
+
+    if not msg.vessels:
+        return None
+    vessels = []
+    for i, m in enumerate(msg.vessels):
+        raw = {"id": m.id, "length_m": m.length_m, "beam_m": m.beam_m, "sigma0_m": m.sigma0_m,
+               "sigma_growth_mps": m.sigma_growth_mps, "ais_class": m.ais_class or "A"}  # fmt: skip
+        if m.mmsi:
+            raw["mmsi"] = m.mmsi
+        if m.track:
+            raw["track"] = [[p.t_unix, p.north, p.east] for p in m.track]
+        if m.HasField("state"):
+            s = m.state
+            raw["state"] = {"t_unix": s.t_unix, "north": s.north, "east": s.east, "course_deg": s.course_deg,
+                            "speed_mps": s.speed_mps}  # fmt: skip
+        vessels.append(parse_vessel(raw, f"{where}: vessel {i}"))
+    traffic = Traffic(tuple(vessels), sha256=msg.sha256, source=msg.source or "request")
+    tp = TrafficPlan(
+        traffic, departure_unix or traffic.reference_t_unix(), msg.safety_radius_m or SAFETY_RADIUS_M
+    )
+    tp.validate()
+    return tp
 
 
 def to_trajectory(
@@ -94,6 +143,8 @@ def to_trajectory(
         traj.forecast.CopyFrom(request.forecast)
     traj.from_berth, traj.to_berth = request.from_berth, request.to_berth
     traj.phases.extend(pb.Phase(name=n, t0_s=a, t1_s=b) for n, a, b in result.phases)
+    if request.HasField("traffic"):
+        traj.traffic.CopyFrom(request.traffic)
     fill_states_inputs(traj, result.t, result.x, result.u)
     traj.astar_path.extend(pb.Point2(north=p[0], east=p[1]) for p in result.astar_path)
     o = result.ocp
@@ -118,6 +169,9 @@ def to_trajectory(
     )
     v = asdict(result.verification)
     violations = v.pop("violations")
+    v["vessel_distances"] = [pb.VesselDistance(**d) for d in v["vessel_distances"]]
+    if v["min_vessel_distance_m"] is None:
+        del v["min_vessel_distance_m"]
     traj.verification.CopyFrom(pb.VerificationReport(**v, violations=[pb.Violation(**w) for w in violations]))
     return traj
 
@@ -140,15 +194,19 @@ def plan_trajectory(
     forecast: Forecast = Forecast(),
     departure_unix: float = 0.0,
     crossing: Crossing = Crossing(),
+    traffic=None,
 ):
     """Plan and build the trajectory file message: the one path for `dock plan` in-process and the
     gRPC service, so both write the same file. Returns (Trajectory, PlanResult). `departure_unix`:
-    the wall-clock time of t = 0 (0 = now); `crossing`: the berths left and reached."""
+    the wall-clock time of t = 0 (0 = now); `crossing`: the berths left and reached; `traffic`: the
+    vessels kept clear of (planner_service.traffic.TrafficPlan, its departure the same as ours)."""
     result = plan(
         params, harbour, start, goal, options, progress=progress, should_stop=should_stop, forecast=forecast,
-        crossing=crossing,
+        crossing=crossing, traffic=traffic,
     )  # fmt: skip
-    request = plan_request_msg(harbour, start, goal, options, scenario, forecast, departure_unix, crossing)
+    request = plan_request_msg(
+        harbour, start, goal, options, scenario, forecast, departure_unix, crossing, result.traffic
+    )
     request.scenario_sha256 = scenario_sha256
     return to_trajectory(result, params, harbour, request, scenario_sha256), result
 
@@ -170,7 +228,7 @@ def summary_dict(msg: pb.PlanSummary) -> dict:
                 out["phases"] = [{"name": p.name, "t0_s": p.t0_s, "t1_s": p.t1_s} for p in msg.phases]
             continue
         present = f.has_presence and not msg.HasField(f.name)
-        if f.name == "max_near_quay_speed_mps" and present:
+        if f.name in ("max_near_quay_speed_mps", "min_vessel_distance_m") and present:
             continue
         out[f.name] = None if present else getattr(msg, f.name)
     return out

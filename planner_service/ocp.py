@@ -110,6 +110,8 @@ class OcpProblem:
     # the start's and the goal's (alongside a quay the ferry turns off it, not at it)
     heading_hold_nodes: tuple[int, int] = (0, 0)
     heading_hold_rad: float = 0.0
+    # other vessels (planner_service.traffic): (N+1, slots, 3) [north, east, radius] per node and slot
+    vessel_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
 
 
 @dataclass
@@ -222,6 +224,14 @@ def speed_zone_function() -> ca.Function:
     return ca.Function("C_speed", [x, z], [g])
 
 
+def vessel_function() -> ca.Function:
+    """C_vessel(p, row) >= 0: the centre's distance to a vessel slot's disc [north, east, radius],
+    smoothed at the disc's centre (SX)."""
+    p, row = ca.SX.sym("p", 2), ca.SX.sym("vessel", 3)
+    rel = p - row[0:2]
+    return ca.Function("C_vessel", [p, row], [ca.sqrt(ca.dot(rel, rel) + 1e-6) - row[2]])
+
+
 def hull_function(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
     """C at every hull vertex of a pose against one berth rectangle (SX)."""
     pose, rc = ca.SX.sym("pose", 3), ca.SX.sym("rect", 5)
@@ -290,6 +300,7 @@ class StageFunctions:
     obstacle: ca.Function  # C(p, rect)
     hull: ca.Function | None  # C_hull(pose, rect), with berth constraints
     speed: ca.Function | None = None  # C_speed(x, zone), with near-quay speed zones
+    vessel: ca.Function | None = None  # C_vessel(p, row), with traffic
     jac_stage: ca.Function | None = None
     hess_stage: ca.Function | None = None
     jac_obstacle: ca.Function | None = None
@@ -298,6 +309,8 @@ class StageFunctions:
     hess_hull: ca.Function | None = None
     jac_speed: ca.Function | None = None
     hess_speed: ca.Function | None = None
+    jac_vessel: ca.Function | None = None
+    hess_vessel: ca.Function | None = None
 
 
 _STAGE_FUNCTIONS: dict = {}  # model variant -> (params, StageFunctions), oldest first
@@ -305,7 +318,12 @@ STAGE_VARIANTS = 16
 
 
 def _stage_sources(
-    params: VesselParams, opts: OcpOptions, forecast: Forecast, hull, speed: bool = False
+    params: VesselParams,
+    opts: OcpOptions,
+    forecast: Forecast,
+    hull,
+    speed: bool = False,
+    vessels: bool = False,
 ) -> dict:
     """StageFunctions' fields as (SX function, derivatives to compile with it)."""
     nu, fmax = 2 * params.n_thrusters, float(params.max_thrust.max())
@@ -317,10 +335,12 @@ def _stage_sources(
         sources["hull"] = (hull_function(hull, opts), NLP_DERIVATIVES)
     if speed:
         sources["speed"] = (speed_zone_function(), NLP_DERIVATIVES)
+    if vessels:
+        sources["vessel"] = (vessel_function(), NLP_DERIVATIVES)
     if opts.derivatives == "stagewise":
         sources["jac_stage"] = (stage_jacobian(params, nu, opts, forecast), ())
         sources["hess_stage"] = (stage_hessian(params, nu, opts, forecast, opts.cost_epsilon_n / fmax), ())
-        for name in ("obstacle", "hull", "speed"):
+        for name in ("obstacle", "hull", "speed", "vessel"):
             if name in sources:
                 jac, hess = constraint_derivatives(sources[name][0])
                 sources[f"jac_{name}"], sources[f"hess_{name}"] = (jac, ()), (hess, ())
@@ -333,6 +353,7 @@ def stage_functions(
     forecast: Forecast = Forecast(),
     hull_body=None,
     speed: bool = False,
+    vessels: bool = False,
 ) -> StageFunctions:
     """The StageFunctions of a model variant, built once per process (building and hashing their
     expressions took 20-40 ms a solve): the libraries not in the cache compile in parallel."""
@@ -351,12 +372,13 @@ def stage_functions(
         current,
         None if hull is None else hull.tobytes(),
         speed,
+        vessels,
         *compile_environment(),
     )
     cached = _STAGE_FUNCTIONS.get(key)
     if cached is not None and cached[0] is params:  # the entry holds params: its id is not reused
         return cached[1]
-    sources = _stage_sources(params, opts, forecast, hull, speed)
+    sources = _stage_sources(params, opts, forecast, hull, speed, vessels)
     compile_ahead(list(sources.values()), opts.max_solve_time_s)
     fns = {name: compiled(fn, d, opts.max_solve_time_s) for name, (fn, d) in sources.items()}
     result = StageFunctions(hull=None, **fns) if hull is None else StageFunctions(**fns)
@@ -452,6 +474,13 @@ def stagewise_derivatives(fns: StageFunctions, opts, prob, X, U, w, g, path) -> 
         xs, zc = X[:, speed_pairs[:, 0].tolist()], ca.DM(speed_zones.T)
         jac.add(jac_c(xs, zc), at + np.arange(m), cols)
         hess.add(hess_c(xs, zc, lam[at : at + m].T), cols, cols)
+        at += m
+    if path.vessel_pairs is not None:
+        m, cols = len(path.vessel_pairs), stride * path.vessel_pairs[:, 0]
+        jac_c, hess_c = fns.jac_vessel.map(m), fns.hess_vessel.map(m)
+        pos, vr = X[0:2, :][:, path.vessel_pairs[:, 0].tolist()], ca.DM(path.vessel_rows.T)
+        jac.add(jac_c(pos, vr), at + np.arange(m), cols)
+        hess.add(hess_c(pos, vr, lam[at : at + m].T), cols, cols)
     p = ca.MX.sym("p", 0, 1)
     return {
         "jac_g": ca.Function("nlp_jac_g", [w, p], [g, jac.matrix()], ["x", "p"], ["g", "jac_g_x"]),
@@ -542,6 +571,7 @@ def solve_ocp(
         prob.forecast,
         prob.hull_body if len(hull_pairs) else None,
         speed=len(prob.speed_zones) > 0,
+        vessels=prob.vessel_rows.size > 0,
     )
     g_dyn = shooting_gaps(params, X, U, h, opts, prob.forecast, step=fns.step)
 
@@ -604,6 +634,8 @@ class _PathConstraints:
     hull_rects: np.ndarray | None
     speed_pairs: np.ndarray | None = None  # (node, zone) of the near-quay speed limits
     speed_zones: np.ndarray | None = None  # each pair's zone relative to the origin
+    vessel_pairs: np.ndarray | None = None  # (node, slot) of the other vessels' discs
+    vessel_rows: np.ndarray | None = None  # each pair's disc relative to the origin
 
 
 def _path_constraints(fns, prob: OcpProblem, X, uu, origin) -> _PathConstraints:
@@ -629,7 +661,17 @@ def _path_constraints(fns, prob: OcpProblem, X, uu, origin) -> _PathConstraints:
         speed_zones[:, 0:2] -= origin
         sfun = fns.speed.map(len(speed_pairs))
         g_obs = ca.vertcat(g_obs, sfun(X[:, speed_pairs[:, 0].tolist()], ca.DM(speed_zones.T)).T)
-    return _PathConstraints(ca.vec(uu), g_obs, pair_rects, hull_rects, speed_pairs, speed_zones)
+    vessel_pairs = vessel_rows = None
+    if prob.vessel_rows.size:  # every inner node against every slot (fixed slots: one structure)
+        N, ns = X.shape[1] - 1, prob.vessel_rows.shape[1]
+        vessel_pairs = np.array([(k, j) for j in range(ns) for k in range(1, N)], dtype=int).reshape(-1, 2)
+        vessel_rows = prob.vessel_rows[vessel_pairs[:, 0], vessel_pairs[:, 1]].copy()
+        vessel_rows[:, 0:2] -= origin
+        vfun = fns.vessel.map(len(vessel_pairs))
+        g_obs = ca.vertcat(g_obs, vfun(X[0:2, :][:, vessel_pairs[:, 0].tolist()], ca.DM(vessel_rows.T)).T)
+    return _PathConstraints(
+        ca.vec(uu), g_obs, pair_rects, hull_rects, speed_pairs, speed_zones, vessel_pairs, vessel_rows
+    )
 
 
 def _boundary_conditions(params: VesselParams, prob: OcpProblem, N: int, nu: int, origin):

@@ -53,6 +53,7 @@ from planner_service.sector import (  # noqa: F401 - GRID_MAX_RESOLUTION_M, sect
     search_sectors,
     sector_box,
 )
+from planner_service.traffic import TrafficPlan, slot_rows, slot_vessels, wait_for_traffic
 from planner_service.verify import VerificationReport, Violation, interval_integrator, verify_plan
 from planner_service.warm_start import GUESSES, drift_guess, thesis_guess
 from sim.environment import Forecast
@@ -147,6 +148,7 @@ class PlanResult:
     iterations: int = 0  # IPOPT iterations summed over those solves
     phases: list = field(default_factory=list)  # a crossing's [(name, t0_s, t1_s)] (planner_service.crossing)
     max_near_quay_speed_mps: float | None = None
+    traffic: TrafficPlan | None = None  # what the plan keeps clear of (planner_service.traffic)
 
     @property
     def n_steps(self) -> int:
@@ -181,6 +183,7 @@ class PlanResult:
                 if self.max_near_quay_speed_mps is not None
                 else {}
             ),
+            **({"min_vessel_distance_m": v.min_vessel_distance_m if v else None} if self.traffic else {}),
         }
 
 
@@ -350,6 +353,8 @@ class _Request:
     t_all: float
     crossing: Crossing = field(default_factory=Crossing)
     zones: np.ndarray = field(default_factory=lambda: np.zeros((0, 10)))  # near-quay speed zones
+    traffic: TrafficPlan | None = None
+    vessels: list = field(default_factory=list)  # the traffic's vessels in the OCP's slots
     timing: Timing = field(default_factory=Timing)
     notes: list[str] = field(default_factory=list)
 
@@ -389,6 +394,7 @@ def plan(
     forecast: Forecast = Forecast(),
     warm_start: tuple[np.ndarray, np.ndarray] | None = None,
     crossing: Crossing = Crossing(),
+    traffic: TrafficPlan | None = None,
 ) -> PlanResult:
     """Plan an energy-optimal trajectory from `start` to rest at `goal` (SI states).
 
@@ -401,6 +407,7 @@ def plan(
     wind and current the OCP and the verification include (calm by default). `warm_start` = (states
     (6, N+1), inputs (2m, N)) re-plans in the loop: N and the initial guess come from it (a
     time-shifted previous plan), the start may lie in an obstacle band, and there is no retry.
+    `traffic`: other vessels kept clear of (planner_service.traffic); None or no vessels: none.
     """
     t_all = time.perf_counter()
     options.validate()
@@ -414,6 +421,9 @@ def plan(
         params, harbour, start, goal, options, forecast, progress or _silent, should_stop, deadline, t_all,
         crossing, speed_zones(params, crossing, options),
     )  # fmt: skip
+    if traffic is not None and traffic.traffic.vessels:
+        traffic.validate()
+        req.traffic, req.vessels = traffic, slot_vessels(traffic, start[:2], req.notes)
 
     # --- sector, obstacles and the A* warm start
     obstacles, waypoints, pts = prepare(
@@ -475,6 +485,8 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
         guess_x, guess_u = _initial_guess(
             req.params, options, guide, req.start, req.goal, n_steps, h, warm_start, slow_zones
         )
+        guess_x, guess_u, vessel_rows = _traffic_guess(req, guess_x, guess_u, h, n_cap)
+        n_steps = guess_x.shape[1] - 1
         result, n_pairs, n_rounds, n_iter = _solve_lazily(
             req.params,
             obstacles,
@@ -493,6 +505,7 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
             speed_zones(req.params, req.crossing, options, margin_m=ZONE_MARGIN_M),
             min((b.fender_m for b in req.crossing.berths), default=0.0),
             (req.crossing.start is not None, req.crossing.goal is not None),
+            vessel_rows,
         )
         rounds, iterations = rounds + n_rounds, iterations + n_iter
         solved = _Solved(result, guess_x, h, n_steps, ocp_opts, attempts, rounds, iterations, n_pairs)
@@ -508,6 +521,19 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
         n_steps = bigger
 
 
+def _traffic_guess(req: _Request, guess_x, guess_u, h: float, n_cap: int):
+    """The guess waiting at the start for the traffic to pass, and the OCP's vessel slot rows
+    (planner_service.traffic); unchanged and no rows without traffic."""
+    if req.traffic is None:
+        return guess_x, guess_u, None
+    own_radius = 0.5 * math.hypot(req.params.length_m, req.params.beam_m)
+
+    def rows_for(n_steps: int) -> np.ndarray:
+        return slot_rows(req.traffic, req.vessels, h * np.arange(n_steps + 1), own_radius, req.start[:2])
+
+    return wait_for_traffic(guess_x, guess_u, h, rows_for, n_cap, req.notes)
+
+
 def _verified_result(req: _Request, obstacles: ObstacleSet, waypoints, solved: _Solved) -> PlanResult:
     """Re-integrate and check the solution against the true land (planner_service.verify) and
     return it with the verdict."""
@@ -515,8 +541,9 @@ def _verified_result(req: _Request, obstacles: ObstacleSet, waypoints, solved: _
     t = solved.h * np.arange(solved.n_steps + 1)
     t0 = time.perf_counter()
     report = verify_plan(
-        req.params, req.harbour, t, result.x, result.u, req.goal, forecast=req.forecast, speed_zones=req.zones
-    )
+        req.params, req.harbour, t, result.x, result.u, req.goal, forecast=req.forecast, speed_zones=req.zones,
+        traffic=(req.traffic, req.vessels) if req.traffic else None,
+    )  # fmt: skip
     req.timing.verify_s = time.perf_counter() - t0
     req.timing.total_s = time.perf_counter() - req.t_all
     ok, reason = _verdict(result, report)
@@ -540,6 +567,7 @@ def _verified_result(req: _Request, obstacles: ObstacleSet, waypoints, solved: _
         notes=req.notes,
         phases=phases(t, result.x, req.crossing, req.zones, req.params),
         max_near_quay_speed_mps=report.max_near_quay_speed_mps if req.crossing else None,
+        traffic=req.traffic,
     )
 
 
@@ -747,6 +775,7 @@ def _solve_lazily(
     speed_zones=None,
     fender_m: float = 0.0,
     moored_ends: tuple[bool, bool] = (False, False),
+    vessel_rows=None,
 ):
     """Solve, add the (node, rectangle) pairs the exact check finds violated, re-solve; returns the
     last result, the number of pairs, solve rounds and IPOPT iterations summed over the rounds."""
@@ -795,6 +824,7 @@ def _solve_lazily(
             speed_zones=np.zeros((0, 10)) if speed_zones is None else speed_zones,
             heading_hold_nodes=heading_hold,
             heading_hold_rad=math.radians(ALONGSIDE_HEADING_DEG),
+            vessel_rows=np.zeros((0, 0, 3)) if vessel_rows is None else vessel_rows,
         )
 
         def hook(it, objective, violation, round_=round_):

@@ -34,6 +34,8 @@ class Scenario:
     notes: str
     path: Path | None = None
     thesis_table: str = ""
+    traffic_path: Path | None = None  # other vessels (sim.traffic), relative to the scenario in the file
+    departure_unix: float = 0.0  # the plan's t = 0 against the traffic's clock (0: now / the traffic's)
 
 
 def state_from_values(values, where: str) -> np.ndarray:
@@ -130,7 +132,18 @@ def load_scenario(path: str | Path) -> Scenario:
         notes=str(doc.get("notes", "")),
         path=path,
         thesis_table=str(doc.get("thesis_table", "")),
+        traffic_path=(path.parent / str(doc["traffic"])).resolve() if "traffic" in doc else None,
+        departure_unix=_departure(doc, where),
     )
+
+
+def _departure(doc: dict, where: str) -> float:
+    from sim.errors import check_departure
+
+    value = doc.get("depart_unix", 0.0)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{where}: depart_unix must be seconds since the Unix epoch, got {value!r}")
+    return check_departure(float(value), f"{where}: depart_unix") if value else 0.0
 
 
 def check_in_water(harbour: HarbourMap, state: np.ndarray, label: str) -> float:

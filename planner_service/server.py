@@ -120,7 +120,7 @@ def _plan_job(vessels, maps, raw: bytes, max_solve, should_stop, events, job_id)
     ("result", ...) event. `vessels` = (the default vessel, the registered ones by name)."""
     from dataclasses import replace
 
-    from planner_service.messages import options_from_msg, plan_trajectory
+    from planner_service.messages import options_from_msg, plan_trajectory, traffic_from_msg
     from planner_service.trajectory import forecast_from_msg, state_array
     from sim.environment import Forecast
 
@@ -130,6 +130,7 @@ def _plan_job(vessels, maps, raw: bytes, max_solve, should_stop, events, job_id)
         maps[req.map_id] if req.WhichOneof("map") == "map_id" else parse_map_text(req.map_json, "map_json")
     )
     options = options_from_msg(req.options)
+    traffic = traffic_from_msg(req.traffic, req.departure_unix) if req.HasField("traffic") else None
     if max_solve is not None:
         options = replace(options, max_solve_time_s=max(0.1, min(options.max_solve_time_s, max_solve)))
 
@@ -153,8 +154,9 @@ def _plan_job(vessels, maps, raw: bytes, max_solve, should_stop, events, job_id)
         progress=progress,
         should_stop=should_stop,
         forecast=forecast_from_msg(req.forecast) if req.HasField("forecast") else Forecast(),
-        departure_unix=req.departure_unix,
+        departure_unix=req.departure_unix or (traffic.departure_unix if traffic else 0.0),
         crossing=request_crossing(req, harbour),
+        traffic=traffic,
     )
     return "result", (traj.SerializeToString(), result.ok, result.reason, result.summary())
 
@@ -441,6 +443,10 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
             options_from_msg(req.options).validate()
             request_vessel(req, None, self.vessels)  # NOT_FOUND / INVALID_ARGUMENT before any queueing
             check_departure(req.departure_unix, "departure_unix")
+            if req.HasField("traffic"):
+                from planner_service.messages import traffic_from_msg
+
+                traffic_from_msg(req.traffic, req.departure_unix)  # a bad vessel: INVALID_ARGUMENT naming it
             if req.HasField("forecast"):
                 from planner_service.trajectory import forecast_from_msg
 

@@ -34,7 +34,7 @@ FAR_TRACK_TOL_M = 0.01  # a track with no land near it is measured simplified to
 
 @dataclass
 class Violation:
-    kind: str  # dynamics | bound | jump | goal | collision | solver
+    kind: str  # dynamics | bound | jump | goal | collision | speed | vessel | solver
     detail: str
     value: float
     time_s: float
@@ -58,6 +58,8 @@ class VerificationReport:
     max_allowed_dynamics_error_m: float
     violations: list[Violation] = field(default_factory=list)
     max_near_quay_speed_mps: float = 0.0  # a crossing's largest speed in its near-quay zones
+    vessel_distances: list = field(default_factory=list)  # [{id, min_distance_m, t_s}] with traffic
+    min_vessel_distance_m: float | None = None
 
 
 _INTEGRATORS: dict = {}
@@ -298,9 +300,11 @@ def verify_plan(
     goal_tolerance_m: float = 0.05,
     forecast: Forecast = Forecast(),
     speed_zones: np.ndarray | None = None,
+    traffic=None,
 ) -> VerificationReport:
     """Verify a plan in the weather it was made for (`forecast`; calm water by default); a
-    crossing's `speed_zones` (planner_service.crossing) are checked along the re-integrated motion."""
+    crossing's `speed_zones` (planner_service.crossing) are checked along the re-integrated motion,
+    and so is the distance to the vessels of `traffic` = (TrafficPlan, vessels) (planner_service.traffic)."""
     violations: list[Violation] = []
 
     # 1. dynamics: re-integrate each interval finely from its node and compare with the next node
@@ -335,8 +339,11 @@ def verify_plan(
         zone_speed, problems = check_speed_zones(times, fine, speed_zones)
         violations += [Violation("speed", *p) for p in problems]
 
+    # 6. other vessels: hull to hull, never within the safety radius
+    vessels = _check_traffic(params, traffic, times, fine, sample_dt, violations)
+
     fmag = np.hypot(u[FX], u[FY])
-    safe = not any(v.kind in ("collision", "dynamics", "bound", "goal", "jump", "speed") for v in violations)
+    safe = not any(v.kind in UNSAFE_KINDS for v in violations)
     return VerificationReport(
         safe=safe,
         min_clearance_m=float(min_clear),
@@ -354,7 +361,26 @@ def verify_plan(
         max_allowed_dynamics_error_m=max_dynamics_error_m,
         violations=violations,
         max_near_quay_speed_mps=zone_speed,
+        **vessels,
     )
+
+
+UNSAFE_KINDS = ("collision", "dynamics", "bound", "goal", "jump", "speed", "vessel")
+
+
+def _check_traffic(params, traffic, times, fine, sample_dt: float, violations: list[Violation]) -> dict:
+    """The report's vessel fields: each vessel's closest approach at `sample_dt` along the motion."""
+    if traffic is None or not traffic[1]:
+        return {}
+    from planner_service.traffic import check_vessels
+
+    step = max(int(round(sample_dt / max(float(times[1] - times[0]), 1e-9))), 1) if len(times) > 1 else 1
+    check = check_vessels(hull_outline(params), traffic[0], traffic[1], times[::step], fine[:, ::step])
+    violations += [Violation("vessel", *p) for p in check.problems]
+    rows = [
+        {"id": i, "min_distance_m": d, "t_s": check.min_time_s[i]} for i, d in check.min_distance_m.items()
+    ]
+    return {"vessel_distances": rows, "min_vessel_distance_m": min(check.min_distance_m.values())}
 
 
 def _check_bounds(params: VesselParams, t, x, u, violations: list[Violation]) -> bool:

@@ -122,7 +122,7 @@ class Forecast(_message.Message):
     def __init__(self, wind_speed_mps: _Optional[float] = ..., wind_from_deg: _Optional[float] = ..., current_speed_mps: _Optional[float] = ..., current_towards_deg: _Optional[float] = ...) -> None: ...
 
 class PlanRequest(_message.Message):
-    __slots__ = ("map_id", "map_json", "start", "goal", "options", "scenario", "scenario_sha256", "forecast", "departure_unix", "from_berth", "to_berth", "vessel_id", "vessel_toml")
+    __slots__ = ("map_id", "map_json", "start", "goal", "options", "scenario", "scenario_sha256", "forecast", "departure_unix", "from_berth", "to_berth", "traffic", "vessel_id", "vessel_toml")
     MAP_ID_FIELD_NUMBER: _ClassVar[int]
     MAP_JSON_FIELD_NUMBER: _ClassVar[int]
     START_FIELD_NUMBER: _ClassVar[int]
@@ -134,6 +134,7 @@ class PlanRequest(_message.Message):
     DEPARTURE_UNIX_FIELD_NUMBER: _ClassVar[int]
     FROM_BERTH_FIELD_NUMBER: _ClassVar[int]
     TO_BERTH_FIELD_NUMBER: _ClassVar[int]
+    TRAFFIC_FIELD_NUMBER: _ClassVar[int]
     VESSEL_ID_FIELD_NUMBER: _ClassVar[int]
     VESSEL_TOML_FIELD_NUMBER: _ClassVar[int]
     map_id: str
@@ -147,9 +148,10 @@ class PlanRequest(_message.Message):
     departure_unix: float
     from_berth: str
     to_berth: str
+    traffic: Traffic
     vessel_id: str
     vessel_toml: str
-    def __init__(self, map_id: _Optional[str] = ..., map_json: _Optional[str] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., options: _Optional[_Union[PlanOptions, _Mapping]] = ..., scenario: _Optional[str] = ..., scenario_sha256: _Optional[str] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., departure_unix: _Optional[float] = ..., from_berth: _Optional[str] = ..., to_berth: _Optional[str] = ..., vessel_id: _Optional[str] = ..., vessel_toml: _Optional[str] = ...) -> None: ...
+    def __init__(self, map_id: _Optional[str] = ..., map_json: _Optional[str] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., options: _Optional[_Union[PlanOptions, _Mapping]] = ..., scenario: _Optional[str] = ..., scenario_sha256: _Optional[str] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., departure_unix: _Optional[float] = ..., from_berth: _Optional[str] = ..., to_berth: _Optional[str] = ..., traffic: _Optional[_Union[Traffic, _Mapping]] = ..., vessel_id: _Optional[str] = ..., vessel_toml: _Optional[str] = ...) -> None: ...
 
 class Provenance(_message.Message):
     __slots__ = ("tool", "tool_version", "created_utc", "map_name", "map_sha256", "scenario", "scenario_sha256", "request", "library_versions")
@@ -227,7 +229,7 @@ class Violation(_message.Message):
     def __init__(self, kind: _Optional[str] = ..., detail: _Optional[str] = ..., value: _Optional[float] = ..., time_s: _Optional[float] = ...) -> None: ...
 
 class VerificationReport(_message.Message):
-    __slots__ = ("safe", "min_clearance_m", "nearest_polygon_id", "max_dynamics_error_m", "open_loop_drift_m", "bounds_ok", "max_speed_mps", "max_yaw_rate_dps", "max_thruster_force_n", "final_position_error_m", "final_heading_error_deg", "integrator_dt_s", "sample_dt_s", "max_allowed_dynamics_error_m", "violations", "max_near_quay_speed_mps")
+    __slots__ = ("safe", "min_clearance_m", "nearest_polygon_id", "max_dynamics_error_m", "open_loop_drift_m", "bounds_ok", "max_speed_mps", "max_yaw_rate_dps", "max_thruster_force_n", "final_position_error_m", "final_heading_error_deg", "integrator_dt_s", "sample_dt_s", "max_allowed_dynamics_error_m", "violations", "max_near_quay_speed_mps", "vessel_distances", "min_vessel_distance_m")
     SAFE_FIELD_NUMBER: _ClassVar[int]
     MIN_CLEARANCE_M_FIELD_NUMBER: _ClassVar[int]
     NEAREST_POLYGON_ID_FIELD_NUMBER: _ClassVar[int]
@@ -244,6 +246,8 @@ class VerificationReport(_message.Message):
     MAX_ALLOWED_DYNAMICS_ERROR_M_FIELD_NUMBER: _ClassVar[int]
     VIOLATIONS_FIELD_NUMBER: _ClassVar[int]
     MAX_NEAR_QUAY_SPEED_MPS_FIELD_NUMBER: _ClassVar[int]
+    VESSEL_DISTANCES_FIELD_NUMBER: _ClassVar[int]
+    MIN_VESSEL_DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
     safe: bool
     min_clearance_m: float
     nearest_polygon_id: str
@@ -260,10 +264,80 @@ class VerificationReport(_message.Message):
     max_allowed_dynamics_error_m: float
     violations: _containers.RepeatedCompositeFieldContainer[Violation]
     max_near_quay_speed_mps: float
-    def __init__(self, safe: _Optional[bool] = ..., min_clearance_m: _Optional[float] = ..., nearest_polygon_id: _Optional[str] = ..., max_dynamics_error_m: _Optional[float] = ..., open_loop_drift_m: _Optional[float] = ..., bounds_ok: _Optional[bool] = ..., max_speed_mps: _Optional[float] = ..., max_yaw_rate_dps: _Optional[float] = ..., max_thruster_force_n: _Optional[float] = ..., final_position_error_m: _Optional[float] = ..., final_heading_error_deg: _Optional[float] = ..., integrator_dt_s: _Optional[float] = ..., sample_dt_s: _Optional[float] = ..., max_allowed_dynamics_error_m: _Optional[float] = ..., violations: _Optional[_Iterable[_Union[Violation, _Mapping]]] = ..., max_near_quay_speed_mps: _Optional[float] = ...) -> None: ...
+    vessel_distances: _containers.RepeatedCompositeFieldContainer[VesselDistance]
+    min_vessel_distance_m: float
+    def __init__(self, safe: _Optional[bool] = ..., min_clearance_m: _Optional[float] = ..., nearest_polygon_id: _Optional[str] = ..., max_dynamics_error_m: _Optional[float] = ..., open_loop_drift_m: _Optional[float] = ..., bounds_ok: _Optional[bool] = ..., max_speed_mps: _Optional[float] = ..., max_yaw_rate_dps: _Optional[float] = ..., max_thruster_force_n: _Optional[float] = ..., final_position_error_m: _Optional[float] = ..., final_heading_error_deg: _Optional[float] = ..., integrator_dt_s: _Optional[float] = ..., sample_dt_s: _Optional[float] = ..., max_allowed_dynamics_error_m: _Optional[float] = ..., violations: _Optional[_Iterable[_Union[Violation, _Mapping]]] = ..., max_near_quay_speed_mps: _Optional[float] = ..., vessel_distances: _Optional[_Iterable[_Union[VesselDistance, _Mapping]]] = ..., min_vessel_distance_m: _Optional[float] = ...) -> None: ...
+
+class Traffic(_message.Message):
+    __slots__ = ("sha256", "source", "safety_radius_m", "vessels")
+    SHA256_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_FIELD_NUMBER: _ClassVar[int]
+    SAFETY_RADIUS_M_FIELD_NUMBER: _ClassVar[int]
+    VESSELS_FIELD_NUMBER: _ClassVar[int]
+    sha256: str
+    source: str
+    safety_radius_m: float
+    vessels: _containers.RepeatedCompositeFieldContainer[TrafficVessel]
+    def __init__(self, sha256: _Optional[str] = ..., source: _Optional[str] = ..., safety_radius_m: _Optional[float] = ..., vessels: _Optional[_Iterable[_Union[TrafficVessel, _Mapping]]] = ...) -> None: ...
+
+class TrafficVessel(_message.Message):
+    __slots__ = ("id", "mmsi", "length_m", "beam_m", "track", "state", "sigma0_m", "sigma_growth_mps", "ais_class")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    MMSI_FIELD_NUMBER: _ClassVar[int]
+    LENGTH_M_FIELD_NUMBER: _ClassVar[int]
+    BEAM_M_FIELD_NUMBER: _ClassVar[int]
+    TRACK_FIELD_NUMBER: _ClassVar[int]
+    STATE_FIELD_NUMBER: _ClassVar[int]
+    SIGMA0_M_FIELD_NUMBER: _ClassVar[int]
+    SIGMA_GROWTH_MPS_FIELD_NUMBER: _ClassVar[int]
+    AIS_CLASS_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    mmsi: int
+    length_m: float
+    beam_m: float
+    track: _containers.RepeatedCompositeFieldContainer[TrackPoint]
+    state: VesselReport
+    sigma0_m: float
+    sigma_growth_mps: float
+    ais_class: str
+    def __init__(self, id: _Optional[str] = ..., mmsi: _Optional[int] = ..., length_m: _Optional[float] = ..., beam_m: _Optional[float] = ..., track: _Optional[_Iterable[_Union[TrackPoint, _Mapping]]] = ..., state: _Optional[_Union[VesselReport, _Mapping]] = ..., sigma0_m: _Optional[float] = ..., sigma_growth_mps: _Optional[float] = ..., ais_class: _Optional[str] = ...) -> None: ...
+
+class TrackPoint(_message.Message):
+    __slots__ = ("t_unix", "north", "east")
+    T_UNIX_FIELD_NUMBER: _ClassVar[int]
+    NORTH_FIELD_NUMBER: _ClassVar[int]
+    EAST_FIELD_NUMBER: _ClassVar[int]
+    t_unix: float
+    north: float
+    east: float
+    def __init__(self, t_unix: _Optional[float] = ..., north: _Optional[float] = ..., east: _Optional[float] = ...) -> None: ...
+
+class VesselReport(_message.Message):
+    __slots__ = ("t_unix", "north", "east", "course_deg", "speed_mps")
+    T_UNIX_FIELD_NUMBER: _ClassVar[int]
+    NORTH_FIELD_NUMBER: _ClassVar[int]
+    EAST_FIELD_NUMBER: _ClassVar[int]
+    COURSE_DEG_FIELD_NUMBER: _ClassVar[int]
+    SPEED_MPS_FIELD_NUMBER: _ClassVar[int]
+    t_unix: float
+    north: float
+    east: float
+    course_deg: float
+    speed_mps: float
+    def __init__(self, t_unix: _Optional[float] = ..., north: _Optional[float] = ..., east: _Optional[float] = ..., course_deg: _Optional[float] = ..., speed_mps: _Optional[float] = ...) -> None: ...
+
+class VesselDistance(_message.Message):
+    __slots__ = ("id", "min_distance_m", "t_s")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    MIN_DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
+    T_S_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    min_distance_m: float
+    t_s: float
+    def __init__(self, id: _Optional[str] = ..., min_distance_m: _Optional[float] = ..., t_s: _Optional[float] = ...) -> None: ...
 
 class Trajectory(_message.Message):
-    __slots__ = ("schema_version", "provenance", "vessel", "frame", "method", "t", "states", "inputs", "astar_path", "solver", "verification", "start", "goal", "energy", "forecast", "vessel_sha256", "departure_unix", "from_berth", "to_berth", "phases")
+    __slots__ = ("schema_version", "provenance", "vessel", "frame", "method", "t", "states", "inputs", "astar_path", "solver", "verification", "start", "goal", "energy", "forecast", "vessel_sha256", "departure_unix", "from_berth", "to_berth", "phases", "traffic")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     PROVENANCE_FIELD_NUMBER: _ClassVar[int]
     VESSEL_FIELD_NUMBER: _ClassVar[int]
@@ -284,6 +358,7 @@ class Trajectory(_message.Message):
     FROM_BERTH_FIELD_NUMBER: _ClassVar[int]
     TO_BERTH_FIELD_NUMBER: _ClassVar[int]
     PHASES_FIELD_NUMBER: _ClassVar[int]
+    TRAFFIC_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     provenance: Provenance
     vessel: VesselInfo
@@ -304,7 +379,8 @@ class Trajectory(_message.Message):
     from_berth: str
     to_berth: str
     phases: _containers.RepeatedCompositeFieldContainer[Phase]
-    def __init__(self, schema_version: _Optional[int] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., vessel: _Optional[_Union[VesselInfo, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., method: _Optional[str] = ..., t: _Optional[_Iterable[float]] = ..., states: _Optional[_Iterable[_Union[State, _Mapping]]] = ..., inputs: _Optional[_Iterable[_Union[Input, _Mapping]]] = ..., astar_path: _Optional[_Iterable[_Union[Point2, _Mapping]]] = ..., solver: _Optional[_Union[SolverReport, _Mapping]] = ..., verification: _Optional[_Union[VerificationReport, _Mapping]] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., energy: _Optional[float] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., vessel_sha256: _Optional[str] = ..., departure_unix: _Optional[float] = ..., from_berth: _Optional[str] = ..., to_berth: _Optional[str] = ..., phases: _Optional[_Iterable[_Union[Phase, _Mapping]]] = ...) -> None: ...
+    traffic: Traffic
+    def __init__(self, schema_version: _Optional[int] = ..., provenance: _Optional[_Union[Provenance, _Mapping]] = ..., vessel: _Optional[_Union[VesselInfo, _Mapping]] = ..., frame: _Optional[_Union[Frame, _Mapping]] = ..., method: _Optional[str] = ..., t: _Optional[_Iterable[float]] = ..., states: _Optional[_Iterable[_Union[State, _Mapping]]] = ..., inputs: _Optional[_Iterable[_Union[Input, _Mapping]]] = ..., astar_path: _Optional[_Iterable[_Union[Point2, _Mapping]]] = ..., solver: _Optional[_Union[SolverReport, _Mapping]] = ..., verification: _Optional[_Union[VerificationReport, _Mapping]] = ..., start: _Optional[_Union[State, _Mapping]] = ..., goal: _Optional[_Union[State, _Mapping]] = ..., energy: _Optional[float] = ..., forecast: _Optional[_Union[Forecast, _Mapping]] = ..., vessel_sha256: _Optional[str] = ..., departure_unix: _Optional[float] = ..., from_berth: _Optional[str] = ..., to_berth: _Optional[str] = ..., phases: _Optional[_Iterable[_Union[Phase, _Mapping]]] = ..., traffic: _Optional[_Union[Traffic, _Mapping]] = ...) -> None: ...
 
 class PlanResponse(_message.Message):
     __slots__ = ("trajectory", "ok", "reason", "request_id", "summary_json", "summary")
@@ -323,7 +399,7 @@ class PlanResponse(_message.Message):
     def __init__(self, trajectory: _Optional[_Union[Trajectory, _Mapping]] = ..., ok: _Optional[bool] = ..., reason: _Optional[str] = ..., request_id: _Optional[str] = ..., summary_json: _Optional[str] = ..., summary: _Optional[_Union[PlanSummary, _Mapping]] = ...) -> None: ...
 
 class PlanSummary(_message.Message):
-    __slots__ = ("status", "converged", "safe", "duration_s", "n_steps", "energy", "min_clearance_m", "astar_time_s", "solve_time_s", "build_time_s", "total_time_s", "iterations", "rounds", "attempts", "ok", "reason", "max_near_quay_speed_mps", "phases")
+    __slots__ = ("status", "converged", "safe", "duration_s", "n_steps", "energy", "min_clearance_m", "astar_time_s", "solve_time_s", "build_time_s", "total_time_s", "iterations", "rounds", "attempts", "ok", "reason", "max_near_quay_speed_mps", "phases", "min_vessel_distance_m")
     STATUS_FIELD_NUMBER: _ClassVar[int]
     CONVERGED_FIELD_NUMBER: _ClassVar[int]
     SAFE_FIELD_NUMBER: _ClassVar[int]
@@ -342,6 +418,7 @@ class PlanSummary(_message.Message):
     REASON_FIELD_NUMBER: _ClassVar[int]
     MAX_NEAR_QUAY_SPEED_MPS_FIELD_NUMBER: _ClassVar[int]
     PHASES_FIELD_NUMBER: _ClassVar[int]
+    MIN_VESSEL_DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
     status: str
     converged: bool
     safe: bool
@@ -360,7 +437,8 @@ class PlanSummary(_message.Message):
     reason: str
     max_near_quay_speed_mps: float
     phases: _containers.RepeatedCompositeFieldContainer[Phase]
-    def __init__(self, status: _Optional[str] = ..., converged: _Optional[bool] = ..., safe: _Optional[bool] = ..., duration_s: _Optional[float] = ..., n_steps: _Optional[int] = ..., energy: _Optional[float] = ..., min_clearance_m: _Optional[float] = ..., astar_time_s: _Optional[float] = ..., solve_time_s: _Optional[float] = ..., build_time_s: _Optional[float] = ..., total_time_s: _Optional[float] = ..., iterations: _Optional[int] = ..., rounds: _Optional[int] = ..., attempts: _Optional[int] = ..., ok: _Optional[bool] = ..., reason: _Optional[str] = ..., max_near_quay_speed_mps: _Optional[float] = ..., phases: _Optional[_Iterable[_Union[Phase, _Mapping]]] = ...) -> None: ...
+    min_vessel_distance_m: float
+    def __init__(self, status: _Optional[str] = ..., converged: _Optional[bool] = ..., safe: _Optional[bool] = ..., duration_s: _Optional[float] = ..., n_steps: _Optional[int] = ..., energy: _Optional[float] = ..., min_clearance_m: _Optional[float] = ..., astar_time_s: _Optional[float] = ..., solve_time_s: _Optional[float] = ..., build_time_s: _Optional[float] = ..., total_time_s: _Optional[float] = ..., iterations: _Optional[int] = ..., rounds: _Optional[int] = ..., attempts: _Optional[int] = ..., ok: _Optional[bool] = ..., reason: _Optional[str] = ..., max_near_quay_speed_mps: _Optional[float] = ..., phases: _Optional[_Iterable[_Union[Phase, _Mapping]]] = ..., min_vessel_distance_m: _Optional[float] = ...) -> None: ...
 
 class Phase(_message.Message):
     __slots__ = ("name", "t0_s", "t1_s")

@@ -1,0 +1,164 @@
+"""Planning around other vessels (thesis Ch. 6, first item of further work).
+
+Each vessel's predicted hull plus a safety radius, inflated by its prediction's uncertainty, is a
+disc the ferry's centre keeps out of at every node: |p_k - c_j(t_k)| >= r_j(t_k), with
+
+    r_j(t) = R_own + R_j + safety_radius + UNCERTAINTY_SIGMAS * sigma_j(t)
+
+(R = the hulls' circumscribed circles, so the hulls themselves keep at least the safety radius
+apart at the nodes). The discs live in VESSEL_SLOTS fixed slots of (north, east, radius) rows per
+node: with fewer vessels the rest are parked far away, so the NLP has the same structure for 1
+or 10 vessels and between re-plans; with more, the nearest at the departure are kept and the
+rest named in a note. No vessels: no slots, exactly the plan without traffic.
+
+A ferry that starts inside a domain (a re-plan after a vessel came too close) may leave it at
+ESCAPE_SPEED_MPS: the radius grows from the start's distance. The warm start is traffic-aware: a
+guess that crosses a domain waits at the start (WAIT_STEP_S at a time) until the vessel has passed,
+so the solver starts behind the vessel, not through it. The verification measures the hull-to-hull
+distance to every vessel along the re-integrated motion and marks the plan unsafe within the
+safety radius.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from sim.errors import InputError
+from sim.traffic import Traffic, TrafficVessel, hull_distances
+
+VESSEL_SLOTS = 10
+SAFETY_RADIUS_M = 5.0  # hull to hull; the canal by Ravnkloa is ~40 m wide (NTNU's rlmpc: ~15 m in open water)
+UNCERTAINTY_SIGMAS = 2.0
+ESCAPE_SPEED_MPS = 1.0
+PARKED_M = 1.0e4  # an unused slot's disc sits this far north of the start, with radius 0
+WAIT_STEP_S = 5.0
+MAX_WAIT_S = 180.0
+VESSEL_ROW = 3  # north, east, radius
+
+
+@dataclass(frozen=True)
+class TrafficPlan:
+    """The traffic a plan keeps clear of, and which wall-clock moment its t = 0 is."""
+
+    traffic: Traffic
+    departure_unix: float
+    safety_radius_m: float = SAFETY_RADIUS_M
+
+    def validate(self) -> None:
+        if not (math.isfinite(self.safety_radius_m) and 0.0 <= self.safety_radius_m <= 200.0):
+            raise InputError(f"--safety-radius {self.safety_radius_m:g}: must be in [0, 200] m")
+        if not (math.isfinite(self.departure_unix) and self.departure_unix > 0):
+            raise InputError(f"departure time {self.departure_unix!r}: must be a unix time > 0")
+
+    def later(self, dt_s: float) -> TrafficPlan:
+        """The same traffic for a plan that starts `dt_s` later (a re-plan in the loop)."""
+        return replace(self, departure_unix=self.departure_unix + dt_s)
+
+    def record(self) -> dict:
+        return {**self.traffic.record(), "safety_radius_m": self.safety_radius_m}
+
+
+def slot_vessels(tp: TrafficPlan, start_xy: np.ndarray, notes: list[str]) -> list[TrafficVessel]:
+    """The vessels in the slots: all of them, or the VESSEL_SLOTS nearest the start at the
+    departure (the rest named in `notes`)."""
+    vessels = list(tp.traffic.vessels)
+    if len(vessels) <= VESSEL_SLOTS:
+        return vessels
+    dist = [float(np.hypot(*(v.position(tp.departure_unix)[0] - start_xy))) for v in vessels]
+    order = np.argsort(dist, kind="stable")
+    dropped = [vessels[i].id for i in order[VESSEL_SLOTS:]]
+    notes.append(
+        f"{len(vessels)} vessels, {VESSEL_SLOTS} slots: kept the nearest, not planned around {', '.join(dropped)}"
+    )
+    return [vessels[i] for i in sorted(order[:VESSEL_SLOTS])]
+
+
+def slot_rows(tp: TrafficPlan, vessels, times_s: np.ndarray, own_radius_m: float, start_xy) -> np.ndarray:
+    """(N+1, VESSEL_SLOTS, 3) [north, east, radius] of every slot at the nodes' times (see the
+    module docstring); unused slots parked."""
+    times_s = np.asarray(times_s, dtype=float)
+    rows = np.zeros((len(times_s), VESSEL_SLOTS, VESSEL_ROW))
+    rows[:, :, 0] = float(start_xy[0]) + PARKED_M
+    rows[:, :, 1] = float(start_xy[1])
+    t_unix = tp.departure_unix + times_s
+    for j, v in enumerate(vessels):
+        centre = v.position(t_unix)
+        radius = own_radius_m + v.radius_m + tp.safety_radius_m + UNCERTAINTY_SIGMAS * v.sigma(t_unix)
+        d0 = float(np.hypot(*(centre[0] - np.asarray(start_xy[:2], dtype=float))))
+        radius = np.minimum(radius, d0 + ESCAPE_SPEED_MPS * (times_s - times_s[0]))
+        rows[:, j, :2], rows[:, j, 2] = centre, radius
+    return rows
+
+
+def conflicts(rows: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """(N+1,) bool: the nodes of states x (6, N+1) inside any slot's disc."""
+    d = np.hypot(x[0][:, None] - rows[:, :, 0], x[1][:, None] - rows[:, :, 1])
+    return (d < rows[:, :, 2]).any(axis=1)
+
+
+def wait_for_traffic(guess_x, guess_u, h: float, rows_for, max_steps: int, notes: list[str]):
+    """The guess (states, inputs or None) delayed at the start until it crosses no domain, and the
+    rows for it: `rows_for(n_steps)` gives the slot rows of a horizon. Waits up to MAX_WAIT_S (and
+    `max_steps` in all); with no clear guess, the one with the fewest nodes in a domain."""
+    best = None
+    n0 = guess_x.shape[1] - 1
+    for wait in range(0, int(MAX_WAIT_S / WAIT_STEP_S) + 1):
+        w = int(math.ceil(wait * WAIT_STEP_S / h - 1e-9))
+        if n0 + w > max_steps:
+            break
+        gx = _delayed(guess_x, w)
+        rows = rows_for(n0 + w)
+        bad = int(conflicts(rows, gx)[1:].sum())
+        if best is None or bad < best[0]:
+            gu = None if guess_u is None else np.hstack([np.zeros((guess_u.shape[0], w)), guess_u])
+            best = (bad, gx, gu, rows, w)
+        if bad == 0:
+            break
+    _, gx, gu, rows, w = best
+    if w:
+        notes.append(f"traffic: the warm start waits {w * h:.0f} s at the start for a vessel to pass")
+    return gx, gu, rows
+
+
+def _delayed(x: np.ndarray, w: int) -> np.ndarray:
+    if w == 0:
+        return x
+    hold = np.repeat(x[:, :1], w, axis=1)
+    hold[3:, 1:] = 0.0  # held at rest; node 0 is the start itself
+    out = np.hstack([hold, x])
+    out[3:, w] = 0.0
+    return out
+
+
+@dataclass
+class VesselCheck:
+    min_distance_m: dict  # vessel id -> the smallest hull-to-hull distance [m] over the plan
+    min_time_s: dict  # vessel id -> when
+    problems: list  # (detail, value, time_s) of the vessels closer than the safety radius
+
+
+def check_vessels(hull_body, tp: TrafficPlan, vessels, times: np.ndarray, states: np.ndarray) -> VesselCheck:
+    """Hull-to-hull distances along the re-integrated motion (times (n,), states (6, n)); within the
+    safety radius is a problem unless the plan started there and leaves at ESCAPE_SPEED_MPS."""
+    if not vessels:
+        return VesselCheck({}, {}, [])
+    d = hull_distances(hull_body, states[:3], tp.departure_unix + times, vessels)
+    allowed = np.minimum(tp.safety_radius_m, d[:, :1] + ESCAPE_SPEED_MPS * (times - times[0]))
+    mins, when, problems = {}, {}, []
+    for v, dv, lim in zip(vessels, d, allowed):
+        k = int(dv.argmin())
+        mins[v.id], when[v.id] = float(dv[k]), float(times[k])
+        inside = dv < lim - 1e-6
+        if inside.any():
+            i = int(np.argmax(inside))
+            problems.append(
+                (
+                    f"within the {tp.safety_radius_m:g} m safety radius of vessel {v.id}",
+                    float(dv[inside].min()),
+                    float(times[i]),
+                )
+            )
+    return VesselCheck(mins, when, problems)

@@ -1,0 +1,312 @@
+"""Other vessels: the `dock-traffic/1` file (DESIGN §9), their motion and predictions, and the
+distance from the ferry's hull to theirs.
+
+A vessel is either a timed track (its true or planned motion, linear between the points and held
+at its ends) or a state at t0 with a constant-velocity prediction whose position uncertainty grows
+with time (sigma0_m + sigma_growth_mps * (t - t0)). Its hull is a length x beam rectangle centred
+on its position, along its course. Times are unix seconds (UTC); positions are in the map's NED
+frame [m]. AIS receiver logs become the same `Traffic` (sim.ais).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.errors import InputError, parse_json, read_text
+
+TRAFFIC_FORMAT = "dock-traffic/1"
+MAX_LENGTH_M = 400.0  # the largest ships afloat
+MAX_BEAM_M = 70.0
+MAX_SPEED_MPS = 25.0  # ~50 kn: faster than any boat in a harbour canal
+MAX_SIGMA_M = 1000.0
+MAX_SIGMA_GROWTH_MPS = 10.0
+MAX_VESSELS = 1000
+PREDICTIONS = ("constant_velocity",)
+AIS_CLASSES = ("A", "B")
+
+
+@dataclass(frozen=True)
+class TrafficVessel:
+    """One other vessel: a timed track, or a state at t0 with a constant-velocity prediction."""
+
+    id: str
+    length_m: float
+    beam_m: float
+    track: np.ndarray | None = None  # (n, 3) [t_unix, north, east], times increasing
+    state: tuple | None = None  # (t_unix, north, east, course_rad, speed_mps)
+    sigma0_m: float = 0.0
+    sigma_growth_mps: float = 0.0
+    mmsi: int | None = None
+    ais_class: str = "A"  # which AIS reporting rates it has in the simulator (sim.ais)
+
+    @property
+    def radius_m(self) -> float:
+        """The hull's circumscribed circle about its centre."""
+        return 0.5 * math.hypot(self.length_m, self.beam_m)
+
+    def position(self, t_unix) -> np.ndarray:
+        """(n, 2) north, east at the times `t_unix` (n,)."""
+        t = np.atleast_1d(np.asarray(t_unix, dtype=float))
+        if self.track is not None:
+            tr = self.track
+            return np.stack([np.interp(t, tr[:, 0], tr[:, 1]), np.interp(t, tr[:, 0], tr[:, 2])], axis=1)
+        t0, n, e, course, speed = self.state
+        dt = t - t0
+        return np.stack([n + speed * math.cos(course) * dt, e + speed * math.sin(course) * dt], axis=1)
+
+    def velocity(self, t_unix) -> np.ndarray:
+        """(n, 2) north, east velocity [m/s] (a track's: of the segment at each time, 0 off its ends)."""
+        t = np.atleast_1d(np.asarray(t_unix, dtype=float))
+        if self.track is not None:
+            tr = self.track
+            if len(tr) < 2:
+                return np.zeros((len(t), 2))
+            seg = np.diff(tr, axis=0)
+            rates = seg[:, 1:] / seg[:, :1]
+            k = np.searchsorted(tr[:, 0], t, side="right") - 1
+            inside = (k >= 0) & (k < len(seg))
+            return np.where(inside[:, None], rates[np.clip(k, 0, len(seg) - 1)], 0.0)
+        _, _, _, course, speed = self.state
+        return np.tile([speed * math.cos(course), speed * math.sin(course)], (len(t), 1))
+
+    def course(self, t_unix) -> np.ndarray:
+        """(n,) course over ground [rad]; a stopped vessel keeps the course it last had."""
+        t = np.atleast_1d(np.asarray(t_unix, dtype=float))
+        if self.state is not None:
+            return np.full(len(t), self.state[3])
+        tr = self.track
+        if len(tr) < 2:
+            return np.zeros(len(t))
+        seg = np.diff(tr[:, 1:], axis=0)
+        moving = np.hypot(seg[:, 0], seg[:, 1]) > 1e-6
+        # a stopped segment keeps the course of the last moving one before it (or the first after)
+        last = np.maximum.accumulate(np.where(moving, np.arange(len(seg)), -1))
+        last = np.where(last < 0, int(np.argmax(moving)), last)
+        k = np.clip(np.searchsorted(tr[:, 0], t, side="right") - 1, 0, len(seg) - 1)
+        return np.arctan2(seg[:, 1], seg[:, 0])[last[k]]
+
+    def sigma(self, t_unix) -> np.ndarray:
+        """(n,) the position uncertainty [m] (1 sigma) at the times."""
+        t = np.atleast_1d(np.asarray(t_unix, dtype=float))
+        t0 = self.state[0] if self.state is not None else self.track[0, 0]
+        return self.sigma0_m + self.sigma_growth_mps * np.maximum(t - t0, 0.0)
+
+    def to_json(self) -> dict:
+        out: dict = {"id": self.id, "length_m": self.length_m, "beam_m": self.beam_m}
+        if self.mmsi is not None:
+            out["mmsi"] = self.mmsi
+        if self.track is not None:
+            out["track"] = self.track.tolist()
+        else:
+            t0, n, e, course, speed = self.state
+            out["state"] = {"t_unix": t0, "north": n, "east": e, "course_deg": math.degrees(course),
+                            "speed_mps": speed}  # fmt: skip
+            out["prediction"] = "constant_velocity"
+        out.update(sigma0_m=self.sigma0_m, sigma_growth_mps=self.sigma_growth_mps, ais_class=self.ais_class)
+        return out
+
+
+@dataclass(frozen=True)
+class Traffic:
+    """The vessels of a traffic file or an AIS log, with where they came from."""
+
+    vessels: tuple[TrafficVessel, ...]
+    sha256: str = ""
+    source: str = TRAFFIC_FORMAT  # or "ais"
+    frame: str = "piren"
+    notes: tuple[str, ...] = ()  # what reading it dropped or assumed (stale tracks, skipped sentences)
+    sentences: int = 0  # an AIS log's sentences read ...
+    skipped: int = 0  # ... and skipped (bad checksum, truncated, unknown type)
+    skipped_reasons: dict = field(default_factory=dict)
+
+    def latest_t_unix(self) -> float:
+        """The latest time any vessel is known at (its last report or track point); 0 without vessels."""
+        times = [v.state[0] if v.state is not None else v.track[-1, 0] for v in self.vessels]
+        return max(times, default=0.0)
+
+    def reference_t_unix(self) -> float:
+        """A plan's default departure: the latest time a vessel's state was reported, or a track began."""
+        times = [v.state[0] if v.state is not None else v.track[0, 0] for v in self.vessels]
+        return max(times, default=0.0)
+
+    def span_unix(self) -> tuple[float, float]:
+        starts = [v.state[0] if v.state is not None else v.track[0, 0] for v in self.vessels]
+        return min(starts, default=0.0), self.latest_t_unix()
+
+    def record(self) -> dict:
+        """What a trajectory file records of the traffic it was planned against (DESIGN §9)."""
+        return {"sha256": self.sha256, "source": self.source, "vessels": [v.to_json() for v in self.vessels]}
+
+
+def _number(doc: dict, key: str, where: str, lo: float, hi: float, default=None) -> float:
+    value = doc.get(key, default)
+    if value is None:
+        raise InputError(f"{where}: missing {key}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError(f"{where}: {key} = {value!r} is not a finite number")
+    if not lo <= value <= hi:
+        raise InputError(f"{where}: {key} = {value:g} is unphysical (must be in [{lo:g}, {hi:g}])")
+    return float(value)
+
+
+def _track(raw, where: str) -> np.ndarray:
+    if not isinstance(raw, list) or not raw:
+        raise InputError(f"{where}: track must be a non-empty list of [t_unix, north, east]")
+    try:
+        track = np.array(raw, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: track must be a list of [t_unix, north, east] numbers") from None
+    if track.ndim != 2 or track.shape[1] != 3 or not np.isfinite(track).all():
+        raise InputError(f"{where}: track must be a list of finite [t_unix, north, east] triples")
+    if np.abs(track[:, 1:]).max() > 1e6 or not (0 <= track[:, 0]).all():
+        raise InputError(f"{where}: track positions must be within 1000 km and times >= 0 (unix seconds)")
+    dt = np.diff(track[:, 0])
+    if (dt <= 0).any():
+        k = int(np.argmax(dt <= 0)) + 1
+        raise InputError(
+            f"{where}: track time {track[k, 0]:.3f} at point {k} does not come after {track[k - 1, 0]:.3f}"
+        )
+    speed = np.hypot(*np.diff(track[:, 1:], axis=0).T) / dt if len(dt) else np.zeros(0)
+    if len(speed) and speed.max() > MAX_SPEED_MPS:
+        k = int(speed.argmax())
+        raise InputError(
+            f"{where}: track moves at {speed[k]:.1f} m/s between points {k} and {k + 1} "
+            f"(unphysical: > {MAX_SPEED_MPS:g} m/s)"
+        )
+    return track
+
+
+def _state(raw, where: str) -> tuple:
+    if not isinstance(raw, dict):
+        raise InputError(f"{where}: state must be an object with t_unix, north, east, course_deg, speed_mps")
+    return (
+        _number(raw, "t_unix", where + ".state", 0.0, 1e11),
+        _number(raw, "north", where + ".state", -1e6, 1e6),
+        _number(raw, "east", where + ".state", -1e6, 1e6),
+        math.radians(_number(raw, "course_deg", where + ".state", -720.0, 720.0)),
+        _number(raw, "speed_mps", where + ".state", 0.0, MAX_SPEED_MPS),
+    )
+
+
+def parse_vessel(raw, where: str) -> TrafficVessel:
+    """One vessel of a dock-traffic/1 file, checked (exit 2 naming it)."""
+    if not isinstance(raw, dict) or not isinstance(raw.get("id"), str) or not raw["id"].strip():
+        raise InputError(f"{where}: a vessel must be an object with a non-empty string id")
+    where = f"{where} {raw['id']!r}"
+    length = _number(raw, "length_m", where, 0.5, MAX_LENGTH_M)
+    beam = _number(raw, "beam_m", where, 0.3, MAX_BEAM_M)
+    if beam > length:
+        raise InputError(f"{where}: beam_m {beam:g} is larger than length_m {length:g}")
+    if ("track" in raw) == ("state" in raw):
+        raise InputError(f"{where}: give either a track or a state with a prediction")
+    if "state" in raw and raw.get("prediction", "constant_velocity") not in PREDICTIONS:
+        raise InputError(
+            f"{where}: prediction {raw.get('prediction')!r} must be one of {', '.join(PREDICTIONS)}"
+        )
+    mmsi = raw.get("mmsi")
+    if mmsi is not None and (isinstance(mmsi, bool) or not isinstance(mmsi, int) or not 0 < mmsi < 10**9):
+        raise InputError(f"{where}: mmsi {mmsi!r} must be a 9-digit integer")
+    ais_class = raw.get("ais_class", "A")
+    if ais_class not in AIS_CLASSES:
+        raise InputError(f"{where}: ais_class {ais_class!r} must be A or B")
+    return TrafficVessel(
+        id=raw["id"],
+        length_m=length,
+        beam_m=beam,
+        track=_track(raw["track"], where) if "track" in raw else None,
+        state=_state(raw["state"], where) if "state" in raw else None,
+        sigma0_m=_number(raw, "sigma0_m", where, 0.0, MAX_SIGMA_M, 0.0),
+        sigma_growth_mps=_number(raw, "sigma_growth_mps", where, 0.0, MAX_SIGMA_GROWTH_MPS, 0.0),
+        mmsi=mmsi,
+        ais_class=ais_class,
+    )
+
+
+def parse_traffic(doc, where: str, sha256: str = "") -> Traffic:
+    """A dock-traffic/1 document, checked: a vessel of unphysical size or speed, or a track whose
+    times run backwards, is an InputError naming the vessel."""
+    if not isinstance(doc, dict) or doc.get("format") != TRAFFIC_FORMAT:
+        raise InputError(f"{where}: not a {TRAFFIC_FORMAT} file (its 'format' must be {TRAFFIC_FORMAT!r})")
+    vessels = doc.get("vessels")
+    if not isinstance(vessels, list) or len(vessels) > MAX_VESSELS:
+        raise InputError(f"{where}: vessels must be a list of at most {MAX_VESSELS} vessels")
+    parsed = tuple(parse_vessel(v, f"{where}: vessel {i}") for i, v in enumerate(vessels))
+    ids = [v.id for v in parsed]
+    dup = sorted({i for i in ids if ids.count(i) > 1})
+    if dup:
+        raise InputError(f"{where}: vessel id {dup[0]!r} is used twice")
+    frame = doc.get("frame", "piren")
+    return Traffic(parsed, sha256=sha256, frame=str(frame))
+
+
+def load_traffic(path, origin: tuple[float, float] | None = None, stale_s: float | None = None,
+                 at_unix: float | None = None) -> Traffic:  # fmt: skip
+    """A traffic file: dock-traffic/1 JSON, or an AIS receiver log (one NMEA sentence a line with a
+    tag block, sim.ais) converted at the map's `origin` (lat, lon) with stale tracks dropped."""
+    from sim.provenance import sha256_bytes
+
+    text = read_text(path, "traffic file")
+    digest = sha256_bytes(text.encode())
+    if text.lstrip().startswith("{"):
+        return parse_traffic(parse_json(text, str(path)), str(path), digest)
+    from sim.ais import read_ais_text
+
+    return read_ais_text(text, str(path), origin, digest, stale_s=stale_s, at_unix=at_unix)
+
+
+# --- geometry ------------------------------------------------------------------------------------
+
+
+def vessel_polygons(vessel: TrafficVessel, t_unix: np.ndarray):
+    """The vessel's hull rectangles at the times (shapely polygons, (n,))."""
+    import shapely
+
+    pos, course = vessel.position(t_unix), vessel.course(t_unix)
+    a, b = vessel.length_m / 2.0, vessel.beam_m / 2.0
+    body = np.array([[a, -b], [a, b], [-a, b], [-a, -b]])
+    c, s = np.cos(course)[:, None], np.sin(course)[:, None]
+    north = pos[:, :1] + c * body[:, 0] - s * body[:, 1]
+    east = pos[:, 1:] + s * body[:, 0] + c * body[:, 1]
+    return shapely.polygons(np.stack([north, east], axis=2))
+
+
+def own_polygons(hull_body: np.ndarray, poses: np.ndarray):
+    """The ferry's hull polygons at poses (3, n) [north, east, heading]."""
+    import shapely
+
+    c, s = np.cos(poses[2])[:, None], np.sin(poses[2])[:, None]
+    north = poses[0][:, None] + c * hull_body[:, 0] - s * hull_body[:, 1]
+    east = poses[1][:, None] + s * hull_body[:, 0] + c * hull_body[:, 1]
+    return shapely.polygons(np.stack([north, east], axis=2))
+
+
+def hull_distances(hull_body: np.ndarray, poses: np.ndarray, t_unix: np.ndarray, vessels) -> np.ndarray:
+    """(n_vessels, n) the distance [m] from the ferry's hull to each vessel's hull (0 when they
+    touch or overlap) at the poses (3, n) and times (n,)."""
+    import shapely
+
+    own = own_polygons(hull_body, poses)
+    return np.array([shapely.distance(own, vessel_polygons(v, t_unix)) for v in vessels]).reshape(
+        len(vessels), -1
+    )
+
+
+def vessel_metrics(distances: np.ndarray, t_s: np.ndarray, safety_radius_m: float) -> dict:
+    """DESIGN §9's traffic metrics from hull distances (n_vessels, n) at times `t_s` (n,):
+    `min_vessel_distance_m` (None without vessels), `safety_domain_time_s` (time with any vessel
+    closer than the safety radius, by the sample intervals) and `vessel_contacts` (times a hull
+    came to touch another vessel's: entries into distance 0, per vessel)."""
+    if distances.size == 0:
+        return {"min_vessel_distance_m": None, "safety_domain_time_s": 0.0, "vessel_contacts": 0}
+    nearest = distances.min(axis=0)
+    dt = np.diff(t_s, append=t_s[-1]) if len(t_s) > 1 else np.zeros(1)
+    touching = distances <= 0.0
+    entries = touching & ~np.concatenate([np.zeros((len(distances), 1), bool), touching[:, :-1]], axis=1)
+    return {
+        "min_vessel_distance_m": float(nearest.min()),
+        "safety_domain_time_s": float(dt[nearest < safety_radius_m].sum()),
+        "vessel_contacts": int(entries.sum()),
+    }
