@@ -26,6 +26,7 @@ from planner_service.cli import map_app
 from planner_service.cli import plan as plan_command
 from planner_service.cli import serve as serve_command
 from planner_service.errors import PlanTimeLimit
+from planner_service.traffic_cli import traffic_app
 from sim.errors import InputError
 
 app = typer.Typer(
@@ -43,6 +44,11 @@ app.add_typer(
     map_app,
     name="map",
     short_help="Harbour maps: info, show, import.  e.g. dock map info maps/trondheim.json",
+)
+app.add_typer(
+    traffic_app,
+    name="traffic",
+    short_help="Other vessels: info.  e.g. dock traffic info s3-crossing-boat.traffic.json",
 )
 app.add_typer(
     log_app,

@@ -22,6 +22,7 @@ import numpy as np
 from planner_service.maps import HarbourMap
 from planner_service.mpc import DockingMpc, MpcOptions, convex_region, inside
 from planner_service.planner import PlanOptions, plan
+from planner_service.traffic import MAX_WAIT_S
 from sim.contact import LandContact
 from sim.environment import Forecast
 from sim.errors import InputError
@@ -29,6 +30,7 @@ from sim.loop import ClosedLoop, ReplanRecord, SimConfig, SimLog
 from sim.vessel import VesselParams
 
 MIN_REMAINING_STEPS = 3  # closer to the end than this many plan steps, the current plan is kept
+MIN_PERIOD_S = 1.0  # re-planning may run faster than the plan's step, but not faster than 1 Hz
 
 
 def shifted_plan(
@@ -54,17 +56,23 @@ def fly_with_replanning(
     land: LandContact | None = None,
     progress=None,
     observer=None,
+    traffic=None,
 ) -> SimLog:
-    """Fly a plan in closed loop and re-plan it every `period_s` seconds (see the module docstring)."""
+    """Fly a plan in closed loop and re-plan it every `period_s` seconds (see the module docstring);
+    with `traffic` (sim.traffic_world.TrafficWorld) each re-plan keeps clear of the vessels the AIS
+    receiver knows then, and may take longer than the plan it replaces (waiting for a vessel)."""
     t = np.asarray(t, dtype=float) - float(t[0])
     h = float(t[1] - t[0])
-    if not period_s > 0 or period_s < h - 1e-9:
-        raise InputError(f"--replan-every {period_s:g}: must be at least the plan's time step ({h:g} s)")
+    if not period_s > 0 or period_s < min(h, MIN_PERIOD_S) - 1e-9:
+        raise InputError(
+            f"--replan-every {period_s:g}: must be at least {min(h, MIN_PERIOD_S):g} s (the plan's step, at most 1 s)"
+        )
     loop = ClosedLoop(params, t, x, cfg, observer, land)
     goal = x[:, -1].copy()
     options = replace(options, max_solve_time_s=period_s)
     current = (t, x, u)
     t_end = float(t[-1])
+    t_limit = t_end + (MAX_WAIT_S if traffic is not None else 0.0)  # waiting for traffic: this long at most
     t_next = period_s
     while t_end - t_next >= MIN_REMAINING_STEPS * h - 1e-9:
         loop.run_until(
@@ -75,7 +83,8 @@ def fly_with_replanning(
         guess = shifted_plan(*current, times)
         started = time.perf_counter()
         try:
-            result = plan(params, harbour, loop.state, goal, options, forecast=forecast, warm_start=guess)
+            result = plan(params, harbour, loop.state, goal, replace(options, max_time_s=t_limit - t_next),
+                          forecast=forecast, warm_start=guess, traffic=_received(traffic, t_next))  # fmt: skip
             status = "ok" if result.ok else f"failed: {result.reason}"
         except InputError as exc:
             result, status = None, f"refused: {exc}"
@@ -83,12 +92,22 @@ def fly_with_replanning(
         if status == "ok" and solve_s > period_s:
             status = f"late: {solve_s:.2f} s > {period_s:g} s"
         if status == "ok":
-            current = (times, result.x, result.u)
+            times = t_next + result.t  # a re-plan around traffic may wait: a longer horizon
+            current, t_end = (times, result.x, result.u), float(times[-1])
             loop.set_trajectory(times, result.x)
         loop.replans.append(ReplanRecord(t_next, solve_s, status))
         t_next += period_s
     loop.run_until(t_end + cfg.extra_time_s, progress)
     return loop.log()
+
+
+def _received(world, t_s: float):
+    """The TrafficPlan of what the AIS receiver knows at the run's time `t_s` (None without traffic)."""
+    if world is None:
+        return None
+    from planner_service.traffic import TrafficPlan
+
+    return TrafficPlan(world.received(t_s), world.departure_unix + t_s, world.safety_radius_m)
 
 
 def run_mpc(

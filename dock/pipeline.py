@@ -144,23 +144,66 @@ def fly(
     progress: Progress | None = None,
     observer=None,
     berth=None,
+    traffic=None,
 ) -> SimLog:
     """Fly the plan (t, x, u) in sim's closed loop with contact checks against `harbour`; with
     `replan_every`, re-solve the OCP (with `options`) from the measured state that often; `berth`
-    (sim.berth.BerthRig): a crossing's berth phase and its fenders."""
+    (sim.berth.BerthRig): a crossing's berth phase and its fenders; `traffic`
+    (sim.traffic_world.TrafficWorld): other vessels, measured in the log and re-planned around."""
     from sim.loop import simulate
 
     fenders = () if berth is None else (berth.start_geometry, berth.controller.geometry)
     land = land_contact(params, harbour, x[:2].T, fenders)
     if replan_every is None:
-        return simulate(params, t, x, cfg, progress=progress, observer=observer, land=land, berth=berth)
-    if berth is not None:
+        log = simulate(params, t, x, cfg, progress=progress, observer=observer, land=land, berth=berth)
+    elif berth is not None:
         raise InputError("--replan-every: re-planning a crossing is not supported yet (fly it without)")
-    from dock.closed_loop import fly_with_replanning
+    else:
+        from dock.closed_loop import fly_with_replanning
 
-    return fly_with_replanning(
-        params, harbour, t, x, u, options, cfg, replan_every, cfg.forecast, land, progress, observer
+        log = fly_with_replanning(
+            params,
+            harbour,
+            t,
+            x,
+            u,
+            options,
+            cfg,
+            replan_every,
+            cfg.forecast,
+            land,
+            progress,
+            observer,
+            traffic,
+        )
+    log.traffic = traffic
+    return log
+
+
+def traffic_world(
+    msg, harbour, cfg: SimConfig, truth_file: Path | None, departure_unix: float, duration_s: float
+):
+    """The other vessels a plan flies among (sim.traffic_world.TrafficWorld): `truth_file`'s true
+    motion, else the traffic the plan recorded (flown as predicted); departing at `departure_unix`
+    (0: the plan's). None when neither has vessels."""
+    from planner_service.messages import traffic_from_msg
+    from planner_service.traffic import SAFETY_RADIUS_M
+    from sim.traffic import load_traffic
+    from sim.traffic_world import TrafficWorld
+
+    departure = departure_unix or msg.departure_unix
+    recorded = (
+        traffic_from_msg(msg.traffic, departure, "the plan's traffic") if msg.HasField("traffic") else None
     )
+    truth = (
+        load_traffic(truth_file, harbour.origin, at_unix=departure)
+        if truth_file
+        else (recorded and recorded.traffic)
+    )
+    if truth is None or not truth.vessels:
+        return None
+    radius = recorded.safety_radius_m if recorded else SAFETY_RADIUS_M
+    return TrafficWorld.build(truth, departure, duration_s, harbour.origin, cfg.seed, radius)
 
 
 @dataclass
@@ -242,16 +285,30 @@ def fly_checked(
     progress: Progress | None = None,
     observer=None,
     berth_cfg=None,
+    traffic_file: Path | None = None,
+    departure_unix: float = 0.0,
 ) -> tuple[Flight, dict]:
     """Fly a checked plan (its forecast fed forward; a crossing's berth phase with `berth_cfg`,
-    sim.berth.BerthConfig); the flight and its provenance record."""
+    sim.berth.BerthConfig; other vessels: `traffic_file`'s, else the plan's, see `traffic_world`);
+    the flight and its provenance record."""
     from planner_service.messages import options_from_msg
 
     traj, msg = plan.trajectory, plan.trajectory.message
     method = msg.method or "ocp"
     if replan_every is not None and method != "ocp":
         raise InputError(f"--replan-every re-solves the OCP; {plan.path} was planned with {method!r}")
-    cfg = dataclasses.replace(cfg, forecast=plan.forecast, start_time_ns=departure_ns(msg, cfg.start_time_ns))
+    start_ns = int(round(departure_unix * 1e9)) if departure_unix else departure_ns(msg, cfg.start_time_ns)
+    cfg = dataclasses.replace(cfg, forecast=plan.forecast, start_time_ns=start_ns)
+    from planner_service.traffic import MAX_WAIT_S
+
+    world = traffic_world(
+        msg,
+        plan.harbour,
+        cfg,
+        traffic_file,
+        departure_unix,
+        float(traj.t[-1]) + cfg.extra_time_s + MAX_WAIT_S,
+    )
     options = options_from_msg(msg.provenance.request.options) if replan_every is not None else None
     from sim.berth import BerthConfig
 
@@ -269,6 +326,7 @@ def fly_checked(
         progress=progress,
         observer=observer,
         berth=rig,
+        traffic=world,
     )
     record = log_record(
         "dock simulate",
@@ -286,9 +344,21 @@ def fly_checked(
             "unsafe_flown": json.dumps(plan.problems),
             **vessel_record(plan.params or load_vessel()),
             **({"berth": json.dumps(dataclasses.asdict(berth_cfg)), "berth_id": msg.to_berth} if rig else {}),
+            **(traffic_record(world, traffic_file) if world else {}),
         },
     )
     return Flight(log, plan.path.name, problems=plan.problems, warnings=plan.warnings), record
+
+
+def traffic_record(world, traffic_file: Path | None) -> dict:
+    """The provenance of a run's traffic: its file's hash (or the plan's), the AIS sentences sent."""
+    return {
+        "traffic_file": str(traffic_file or ""),
+        "traffic_sha256": world.truth.sha256,
+        "traffic_vessels": ",".join(v.id for v in world.truth.vessels),
+        "safety_radius_m": str(world.safety_radius_m),
+        "ais_sentences": str(len(world.lines)),
+    }
 
 
 def departure_ns(msg, default_ns: int) -> int:
@@ -315,12 +385,15 @@ def fly_trajectory_file(
     vessel: VesselParams | None = None,
     strict_vessel: bool = False,
     berth_cfg=None,
+    traffic_file: Path | None = None,
+    departure_unix: float = 0.0,
 ) -> tuple[Flight, dict]:
     """Read, re-verify and fly a trajectory file; returns the flight and its provenance record."""
     plan = check_trajectory_file(trajectory, map_file, force_map, allow_unsafe, vessel, strict_vessel)
     return fly_checked(
-        plan, cfg, replan_every=replan_every, progress=progress, observer=observer, berth_cfg=berth_cfg
-    )
+        plan, cfg, replan_every=replan_every, progress=progress, observer=observer, berth_cfg=berth_cfg,
+        traffic_file=traffic_file, departure_unix=departure_unix,
+    )  # fmt: skip
 
 
 def fly_mpc(
@@ -390,7 +463,10 @@ def log_record(tool: str, cfg: SimConfig, scenario: str, method: str, extra: dic
 def reverify(params, harbour, traj, forecast) -> list[str]:
     """Why a trajectory file must not be flown, trusting nothing in it: the solver's own status, an
     independent re-run of the verification (hull against the map between nodes, jumps, bounds, end
-    state, dynamics for OCP plans) and the file's safe flag. Empty when it may fly."""
+    state, dynamics for OCP plans, the distance to the traffic it was planned against) and the
+    file's safe flag. Empty when it may fly."""
+    from planner_service.messages import traffic_from_msg
+    from planner_service.traffic import slot_vessels
     from planner_service.trajectory import state_array
     from planner_service.verify import verify_plan
 
@@ -402,6 +478,11 @@ def reverify(params, harbour, traj, forecast) -> list[str]:
         )
     ocp = (msg.method or "ocp") == "ocp"
     goal = state_array(msg.goal) if msg.HasField("goal") else traj.x[:, -1]
+    planned = (
+        traffic_from_msg(msg.traffic, msg.departure_unix, "the plan's traffic")
+        if msg.HasField("traffic")
+        else None
+    )
     report = verify_plan(
         params,
         harbour,
@@ -411,6 +492,7 @@ def reverify(params, harbour, traj, forecast) -> list[str]:
         goal,
         forecast=forecast,
         max_dynamics_error_m=0.1 if ocp else float("inf"),
+        traffic=(planned, slot_vessels(planned, traj.x[:2, 0], [])) if planned else None,
     )
     problems += [f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations]
     if not msg.verification.safe:

@@ -81,6 +81,15 @@ def simulate_command(
         "--hold-force",
         help="A crossing: the push \\[N] against the fenders (default: from the forecast).",
     ),
+    traffic: Path = typer.Option(
+        None,
+        "--traffic",
+        help="Other vessels' true motion (dock-traffic/1 JSON or an AIS log; default: the traffic the plan "
+        "recorded, flown as predicted).",
+    ),
+    depart: str = typer.Option(
+        None, "--depart", help="The run's t = 0: UNIX seconds or ISO-8601 (default: the plan's departure)."
+    ),
 ) -> None:
     """Simulate the closed loop (publisher, DP with feed-forward, NSCA, thrusters, wind) on a plan.
 
@@ -92,6 +101,7 @@ def simulate_command(
       dock simulate --method mpc --scenario scenarios/s1.toml -o s1-mpc.mcap
       dock simulate s2.traj.json -o s2.mcap --vessel identified.toml --navigation milliampere
       dock simulate crossing.traj.json -o crossing.mcap --wind 6@315 --hold 60 --json
+      dock simulate s3-stop.traj.json -o s3-stop.mcap --traffic s3-stopping-boat.truth.json --replan-every 1
 
     The hull is checked against the map's land at every physics step near land; a touch is a
     contact (fender spring-damper reaction, logged on /sim/contact, counted in the summary). A
@@ -121,6 +131,10 @@ def simulate_command(
     )
     cfg.validate()
     berth_cfg = _berth_config(hold, contact_speed, hold_force)
+    departure = _traffic_options(traffic, depart, method)
+    from planner_service.scenarios import resolve_traffic
+
+    traffic = resolve_traffic(traffic)
     params = load_vessel(vessel)
     with progress_bar() as progress:
         if method == "mpc":
@@ -139,6 +153,8 @@ def simulate_command(
                 vessel=params,
                 strict_vessel=strict_vessel,
                 berth_cfg=berth_cfg,
+                traffic_file=traffic,
+                departure_unix=departure,
             )
         measure_navigation(flight, sensor, seed)
         mode = "mpc" if method == "mpc" else f"{record['method']}-tp"
@@ -165,6 +181,15 @@ def _berth_config(hold: float, contact_speed: float, hold_force: float | None):
     if hold_force is not None and not (math.isfinite(hold_force) and 0.0 <= hold_force <= 5000.0):
         raise InputError(f"--hold-force {hold_force:g}: must be in [0, 5000] N")
     return BerthConfig(contact_speed_mps=contact_speed, hold_s=hold, hold_force_n=hold_force)
+
+
+def _traffic_options(traffic: Path | None, depart: str | None, method: str) -> float:
+    """--depart as unix seconds (0: the plan's), with --traffic/--depart refused for the MPC."""
+    from sim.errors import parse_departure
+
+    if method == "mpc" and (traffic is not None or depart is not None):
+        raise InputError("--traffic and --depart fly a trajectory file; the MPC plans without traffic")
+    return parse_departure(depart)
 
 
 def check_options(method, trajectory, scenario, log_format, extra_time, seed, replan_every) -> None:

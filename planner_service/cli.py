@@ -365,7 +365,9 @@ def _crossing(harbour, from_berth, to_berth, start, goal):
 def load_traffic_plan(path: Path | None, sc, harbour, departure: float, safety_radius: float):
     """The TrafficPlan of `--traffic` (or the scenario's traffic), departing at `departure` (0: the
     traffic's latest report); None without traffic."""
-    path = path or (sc.traffic_path if sc else None)
+    from planner_service.scenarios import resolve_traffic
+
+    path = resolve_traffic(path) or (sc.traffic_path if sc else None)
     if path is None:
         return None
     from planner_service.traffic import TrafficPlan

@@ -36,6 +36,7 @@ class Scenario:
     thesis_table: str = ""
     traffic_path: Path | None = None  # other vessels (sim.traffic), relative to the scenario in the file
     departure_unix: float = 0.0  # the plan's t = 0 against the traffic's clock (0: now / the traffic's)
+    true_traffic_path: Path | None = None  # how the vessels really move (the simulator's truth)
 
 
 def state_from_values(values, where: str) -> np.ndarray:
@@ -104,6 +105,20 @@ def resolve_scenario(path: str | Path) -> Path:
     return bundled.get(path.name) or bundled.get(f"{path.name}.toml") or path
 
 
+def resolve_traffic(path: str | Path | None) -> Path | None:
+    """`path`, or the bundled traffic file it names (a scenario's `.traffic.json`, `.truth.json` or
+    `.nmea`, by file name only) when there is no such file here."""
+    if path is None:
+        return None
+    path = Path(path)
+    if path.exists() or path.parent != Path("."):
+        return path
+    from planner_service import SCENARIOS_DIR
+
+    bundled = {f.name: f for f in SCENARIOS_DIR.iterdir() if f.suffix in (".json", ".nmea")}
+    return bundled.get(path.name, path)
+
+
 def load_scenario(path: str | Path) -> Scenario:
     path = resolve_scenario(path)
     if not path.exists():
@@ -134,6 +149,9 @@ def load_scenario(path: str | Path) -> Scenario:
         thesis_table=str(doc.get("thesis_table", "")),
         traffic_path=(path.parent / str(doc["traffic"])).resolve() if "traffic" in doc else None,
         departure_unix=_departure(doc, where),
+        true_traffic_path=(path.parent / str(doc["true_traffic"])).resolve()
+        if "true_traffic" in doc
+        else None,
     )
 
 

@@ -13,8 +13,10 @@ rest named in a note. No vessels: no slots, exactly the plan without traffic.
 
 A ferry that starts inside a domain (a re-plan after a vessel came too close) may leave it at
 ESCAPE_SPEED_MPS: the radius grows from the start's distance. The warm start is traffic-aware: a
-guess that crosses a domain waits at the start (WAIT_STEP_S at a time) until the vessel has passed,
-so the solver starts behind the vessel, not through it. The verification measures the hull-to-hull
+guess that crosses a domain is slowed down along its path (WAIT_STEP_S more at a time) until it
+reaches the crossing after the vessel has passed, so the solver starts behind the vessel, not
+through it (slowing rather than stopping keeps the guess close to the dynamics, which a re-plan's
+one-second budget needs). The verification measures the hull-to-hull
 distance to every vessel along the re-integrated motion and marks the plan unsafe within the
 safety radius.
 """
@@ -34,8 +36,8 @@ SAFETY_RADIUS_M = 5.0  # hull to hull; the canal by Ravnkloa is ~40 m wide (NTNU
 UNCERTAINTY_SIGMAS = 2.0
 ESCAPE_SPEED_MPS = 1.0
 PARKED_M = 1.0e4  # an unused slot's disc sits this far north of the start, with radius 0
-WAIT_STEP_S = 5.0
-MAX_WAIT_S = 180.0
+WAIT_STEP_S = 5.0  # the warm start is slowed down by this much at a time ...
+MAX_WAIT_S = 180.0  # ... up to this much
 VESSEL_ROW = 3  # north, east, radius
 
 
@@ -100,37 +102,43 @@ def conflicts(rows: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def wait_for_traffic(guess_x, guess_u, h: float, rows_for, max_steps: int, notes: list[str]):
-    """The guess (states, inputs or None) delayed at the start until it crosses no domain, and the
-    rows for it: `rows_for(n_steps)` gives the slot rows of a horizon. Waits up to MAX_WAIT_S (and
+    """The guess (states, inputs or None) slowed down until it crosses no domain, and the rows for
+    it: `rows_for(n_steps)` gives the slot rows of a horizon. Up to MAX_WAIT_S more (and
     `max_steps` in all); with no clear guess, the one with the fewest nodes in a domain."""
     best = None
     n0 = guess_x.shape[1] - 1
     for wait in range(0, int(MAX_WAIT_S / WAIT_STEP_S) + 1):
         w = int(math.ceil(wait * WAIT_STEP_S / h - 1e-9))
-        if n0 + w > max_steps:
+        if w and n0 + w > max_steps:
             break
-        gx = _delayed(guess_x, w)
+        gx, gu = _slowed(guess_x, guess_u, n0 + w)
         rows = rows_for(n0 + w)
         bad = int(conflicts(rows, gx)[1:].sum())
         if best is None or bad < best[0]:
-            gu = None if guess_u is None else np.hstack([np.zeros((guess_u.shape[0], w)), guess_u])
             best = (bad, gx, gu, rows, w)
         if bad == 0:
             break
     _, gx, gu, rows, w = best
     if w:
-        notes.append(f"traffic: the warm start waits {w * h:.0f} s at the start for a vessel to pass")
+        notes.append(f"traffic: the warm start slowed by {w * h:.0f} s to pass behind a vessel")
     return gx, gu, rows
 
 
-def _delayed(x: np.ndarray, w: int) -> np.ndarray:
-    if w == 0:
-        return x
-    hold = np.repeat(x[:, :1], w, axis=1)
-    hold[3:, 1:] = 0.0  # held at rest; node 0 is the start itself
-    out = np.hstack([hold, x])
-    out[3:, w] = 0.0
-    return out
+def _slowed(x: np.ndarray, u, n_steps: int):
+    """The guess along the same path in `n_steps` instead of its own: velocities and (for drag
+    about quadratic in speed) forces scaled; the start state kept exactly."""
+    n0 = x.shape[1] - 1
+    if n_steps == n0:
+        return x, u
+    ratio = n0 / n_steps
+    s = np.linspace(0.0, n0, n_steps + 1)
+    out = np.stack([np.interp(s, np.arange(n0 + 1), xi) for xi in x])
+    out[3:, 1:] *= ratio
+    out[:, 0] = x[:, 0]
+    if u is None:
+        return out, None
+    su = np.clip(np.floor(s[:-1]).astype(int), 0, u.shape[1] - 1)
+    return out, u[:, su] * ratio**2
 
 
 @dataclass
@@ -162,3 +170,44 @@ def check_vessels(hull_body, tp: TrafficPlan, vessels, times: np.ndarray, states
                 )
             )
     return VesselCheck(mins, when, problems)
+
+
+def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_body=None) -> dict:
+    """`dock traffic info`'s summary: the vessels, the time span, what reading dropped, and with a
+    plan (planner_service.trajectory.LoadedTrajectory, departing at its departure_unix unless
+    `departure_unix` is given) each vessel's closest approach to it, hull to hull, at 0.5 s."""
+    t0, t1 = traffic.span_unix()
+    at = (
+        departure_unix
+        or (plan.message.departure_unix if plan is not None else 0.0)
+        or traffic.reference_t_unix()
+    )
+    rows = []
+    for v in traffic.vessels:
+        pos, vel = v.position(at)[0], v.velocity(at)[0]
+        rows.append({
+            "id": v.id, "mmsi": v.mmsi, "length_m": v.length_m, "beam_m": v.beam_m,
+            "kind": "track" if v.track is not None else "constant_velocity", "ais_class": v.ais_class,
+            "north_m": float(pos[0]), "east_m": float(pos[1]), "speed_mps": float(np.hypot(*vel)),
+            "course_deg": float(np.degrees(v.course(at)[0])) % 360.0, "sigma_m": float(v.sigma(at)[0]),
+        })  # fmt: skip
+    info = {
+        "source": traffic.source,
+        "sha256": traffic.sha256,
+        "vessels": rows,
+        "t_first_unix": t0,
+        "t_last_unix": t1,
+        "at_unix": at,
+        "sentences": traffic.sentences,
+        "skipped_sentences": traffic.skipped,
+        "skipped_reasons": traffic.skipped_reasons,
+        "notes": list(traffic.notes),
+    }
+    if plan is not None:
+        times = np.arange(plan.t[0], plan.t[-1] + 1e-9, 0.5)
+        poses = np.stack([np.interp(times, plan.t, plan.x[i]) for i in range(3)])
+        d = hull_distances(hull_body, poses, at + times - plan.t[0], traffic.vessels)
+        for row, dv in zip(rows, d):
+            k = int(dv.argmin())
+            row["closest_approach_m"], row["closest_approach_t_s"] = float(dv[k]), float(times[k] - plan.t[0])
+    return info

@@ -26,8 +26,8 @@ CLASS_B_TYPES = (18, 19, 24)
 STALE_AFTER_S = 180.0  # class A at anchor and class B below 2 kn report every 3 min (ITU-R M.1371)
 DEFAULT_SIZE_M = (10.0, 3.5)  # length, beam of a vessel without static data: a leisure boat
 KNOT_MPS = 1852.0 / 3600.0
-SIGMA0_M = (2.0, 5.0)  # the position's 1-sigma with the accuracy flag set (DGNSS, < 10 m) / not
-SIGMA_GROWTH_MPS = 0.3  # a constant-velocity prediction drifts this much per second of its age
+SIGMA0_M = (3.0, 5.0)  # the position's 1-sigma with the accuracy flag set (< 10 m, 95 %) / not
+SIGMA_GROWTH_MPS = 0.05  # a constant-velocity prediction drifts this much per second of its age
 _TAG = re.compile(r"^\\(?P<body>[^\\*]*)\*(?P<cs>[0-9A-Fa-f]{2})\\(?P<sentence>.*)$")
 
 
@@ -188,7 +188,17 @@ def read_ais_text(text: str, where: str, origin, sha256: str = "", stale_s: floa
         reasons = ", ".join(f"{n} {r}" for r, n in skipped.items()) or "no sentences"
         raise InputError(f"{where}: no AIS position report could be read ({n_lines} lines: {reasons})")
     latest = max(r.t_unix for reps in reports.values() for r in reps)
-    at = latest if at_unix is None else at_unix
+    vessels, notes = vessels_at(reports, sizes, latest if at_unix is None else at_unix, origin, stale_s)
+    if skipped:
+        notes.append(f"skipped {sum(skipped.values())} of {n_lines} sentences: "
+                     + ", ".join(f"{n} {r}" for r, n in sorted(skipped.items())))  # fmt: skip
+    return Traffic(tuple(vessels), sha256=sha256, source="ais", notes=tuple(notes), sentences=n_lines,
+                   skipped=sum(skipped.values()), skipped_reasons=skipped)  # fmt: skip
+
+
+def vessels_at(reports: dict, sizes: dict, at: float, origin, stale_s: float = STALE_AFTER_S):
+    """(vessels, notes): each vessel's last report at or before `at` as a constant-velocity
+    prediction, unless older than `stale_s` (decode_ais's reports and sizes)."""
     vessels, notes = [], []
     for mmsi, reps in sorted(reports.items()):
         known = [r for r in reps if r.t_unix <= at + 1e-6]
@@ -206,11 +216,7 @@ def read_ais_text(text: str, where: str, origin, sha256: str = "", stale_s: floa
                 f"vessel {mmsi}: no static data: assumed {DEFAULT_SIZE_M[0]:g} x {DEFAULT_SIZE_M[1]:g} m"
             )
         vessels.append(_vessel(mmsi, last, sizes.get(mmsi), origin))
-    if skipped:
-        notes.append(f"skipped {sum(skipped.values())} of {n_lines} sentences: "
-                     + ", ".join(f"{n} {r}" for r, n in sorted(skipped.items())))  # fmt: skip
-    return Traffic(tuple(vessels), sha256=sha256, source="ais", notes=tuple(notes), sentences=n_lines,
-                   skipped=sum(skipped.values()), skipped_reasons=skipped)  # fmt: skip
+    return vessels, notes
 
 
 # --- writing: the simulator's AIS transmitters ---------------------------------------------------

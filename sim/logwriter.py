@@ -17,6 +17,11 @@ Custom message types (package `dock_msgs`, definitions included in the files):
   Contact:          std_msgs/Header header (stamp = first touch), float64 north, float64 east,
                     float64 impact_speed [m/s], float64 penetration [m], float64 duration [s]
   Replan:           std_msgs/Header header, float64 solve_time_s, string status
+  VesselState:      string id, float64 north, east [m], course [rad], speed [m/s], length, beam [m]
+  VesselArray:      std_msgs/Header header, VesselState[] vessels
+and nmea_msgs/Sentence (std_msgs/Header header, string sentence), as the nmea_msgs package has it.
+A log with traffic (sim.traffic_world) has /sim/traffic (the true vessels, 2 Hz), /perception/vessels
+(what the AIS receiver knows, at each report) and /sensors/ais/nmea (every sentence as received).
 `/sim/contact` is in a log simulated with contact checks (a map), with one message per event (none
 when the hull never touched); `/guidance/replan` is in a log simulated with re-planning.
 Actuator topics are numbered from 1 in the vessel file's thruster order; azimuths are in degrees.
@@ -43,6 +48,11 @@ CUSTOM_MSGS = {
         "float64 duration\n"
     ),
     "dock_msgs/msg/Replan": "std_msgs/Header header\nfloat64 solve_time_s\nstring status\n",
+    "dock_msgs/msg/VesselState": (
+        "string id\nfloat64 north\nfloat64 east\nfloat64 course\nfloat64 speed\nfloat64 length\nfloat64 beam\n"
+    ),
+    "dock_msgs/msg/VesselArray": "std_msgs/Header header\ndock_msgs/VesselState[] vessels\n",
+    "nmea_msgs/msg/Sentence": "std_msgs/Header header\nstring sentence\n",
 }
 CONTACT_FIELDS = ("north", "east", "impact_speed", "penetration", "duration")
 FRAME_ID = "piren"
@@ -87,6 +97,33 @@ def log_topics(log: SimLog) -> dict[str, str]:
         out["/guidance/phase"] = "std_msgs/msg/String"
         out["/dynamic_positioning/hold_force"] = "geometry_msgs/msg/WrenchStamped"
         out.update({f"/sim/range/{name}": "sensor_msgs/msg/Range" for name in log.ranges})
+    if log.traffic is not None:  # other vessels (DESIGN §9)
+        out["/sim/traffic"] = out["/perception/vessels"] = "dock_msgs/msg/VesselArray"
+        out["/sensors/ais/nmea"] = "nmea_msgs/msg/Sentence"
+    return out
+
+
+def traffic_events(log: SimLog) -> list:
+    """A run's traffic topics as (t, topic, type, fields): the true vessels at TRUTH_RATE_HZ, the
+    receiver's vessels at every report and each NMEA line, within the log's time."""
+    world = log.traffic
+    if world is None:
+        return []
+    from sim.traffic_world import TRUTH_RATE_HZ
+
+    t_end = float(log.t[-1])
+    ticks = np.arange(0.0, t_end + 1e-9, 1.0 / TRUTH_RATE_HZ)
+    array = "dock_msgs/msg/VesselArray"
+    out = [
+        (float(t), "/sim/traffic", array, {"vessels": vs}) for t, vs in zip(ticks, world.true_states(ticks))
+    ]
+    out += [
+        (t, "/perception/vessels", array, {"vessels": vs}) for t, vs in world.perceived() if 0 <= t <= t_end
+    ]
+    for t_unix, line in world.lines:
+        t = t_unix - world.departure_unix
+        if 0.0 <= t <= t_end:
+            out.append((t, "/sensors/ais/nmea", "nmea_msgs/msg/Sentence", {"sentence": line}))
     return out
 
 
@@ -167,6 +204,11 @@ class MessageFactory:
             return T[msgtype](header=self.header(f), **{k: f[k] for k in CONTACT_FIELDS})
         if msgtype == "dock_msgs/msg/Replan":
             return T[msgtype](header=self.header(f), solve_time_s=f["solve_time_s"], status=f["status"])
+        if msgtype == "dock_msgs/msg/VesselArray":
+            state = T["dock_msgs/msg/VesselState"]
+            return T[msgtype](header=self.header(f), vessels=[state(**v) for v in f["vessels"]])
+        if msgtype == "nmea_msgs/msg/Sentence":
+            return T[msgtype](header=self.header(f), sentence=f["sentence"])
         if msgtype == "std_msgs/msg/Float64":
             return T[msgtype](data=f["data"])
         if msgtype == "std_msgs/msg/String":
@@ -342,6 +384,7 @@ def encoded_messages(
             )
         )
     events += berth_events(log)
+    events += traffic_events(log)
     seqs: dict[str, int] = {}
     for t, topic, msgtype, fields in events:
         ns = log.start_time_ns + int(round(t * 1e9))

@@ -98,6 +98,7 @@ class SimLog:
     phase_events: list | None = None
     berth_id: str = ""
     berth_geometries: tuple = ()  # (the start berth's, the goal berth's) sim.berth.BerthGeometry or None
+    traffic: object = None  # other vessels (sim.traffic_world.TrafficWorld): truth, AIS, what was received
     # fields that are not one row per log tick
     NOT_SAMPLED = (
         "goal",
@@ -112,6 +113,7 @@ class SimLog:
         "phase_events",
         "berth_id",
         "berth_geometries",
+        "traffic",
     )
 
     def summary(self, max_rpm: np.ndarray, params: VesselParams | None = None) -> dict:
@@ -135,7 +137,16 @@ class SimLog:
             "replan_failures": sum(r.status != "ok" for r in self.replans),
             "replan_time_max_s": max((r.solve_time_s for r in self.replans), default=0.0),
             **self._berth_summary(params),
+            **self._traffic_summary(params),
         }
+
+    def _traffic_summary(self, params) -> dict:
+        """DESIGN §9's vessel metrics against the true traffic, at the log ticks."""
+        if self.traffic is None:
+            return {}
+        from sim.vessel import hull_outline, load_vessel
+
+        return self.traffic.metrics(hull_outline(params or load_vessel()), self.t, self.state[:3])
 
     def _berth_summary(self, params) -> dict:
         if not self.berth_geometries or params is None:

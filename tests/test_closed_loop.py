@@ -157,7 +157,7 @@ def test_simulate_json_reports_contacts_and_replans(run_cli, s1_traj_file, tmp_p
     "args, message",
     [
         (["--replan-every", "0"], "--replan-every 0: must be > 0 s"),
-        (["--replan-every", "1"], "must be at least the plan's time step (2 s)"),
+        (["--replan-every", "0.5"], "--replan-every 0.5: must be at least 1 s"),
         (["--feedforward", "magic"], "--feedforward 'magic': must be one of"),
         (["--wind", "5@"], "--wind '5@': expected SPEED@DEGREES"),
         (["--seed", "-1"], "--seed -1: must be >= 0"),
