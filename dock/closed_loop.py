@@ -76,7 +76,8 @@ def fly_with_replanning(
     t_next = period_s
     while t_end - t_next >= MIN_REMAINING_STEPS * h - 1e-9:
         loop.run_until(
-            t_next, progress and (lambda f, tn=t_next: progress(f * tn / (t_end + cfg.extra_time_s)))
+            t_next,
+            progress and (lambda f, tn=t_next, te=t_end: progress(f * tn / (te + cfg.extra_time_s))),
         )
         n_steps = int(round((t_end - t_next) / h))
         times = t_next + h * np.arange(n_steps + 1)
