@@ -192,6 +192,7 @@ def analyze_signals(
     _comfort_and_wear(x)
     _tracking_metrics(x, window)
     _obstacle_metrics(x, params, harbour, harbour_reason)
+    _traffic_metrics(x, fetch, tmap, params)
     x.e_elec = None
     if keep_series:
         if x.pose_ok and all(x.get(k) is not None for k in ("tau_x", "tau_y", "tau_n")):
@@ -451,6 +452,41 @@ def _crossing_metrics(x: _RunSignals, params, harbour, states, clearance) -> Non
         metrics = dict.fromkeys(CROSSING_KEYS)
     x.a.metrics.update(metrics)
     x.a.unavailable.update(why)
+
+
+def _traffic_metrics(x: _RunSignals, fetch: Fetch, tmap: TopicMap, params) -> None:
+    """DESIGN §9's vessel metrics from the first tracked-vessels topic of the topic map's [vessels]
+    the log has (the simulator's truth, else what the ferry's AIS receiver or tracker published)."""
+    from sim.names import TRAFFIC_KEYS
+
+    got, reason = None, x.pose_reason
+    if x.pose_ok:
+        reason = f"no tracked-vessels topic ({', '.join(tmap.vessel_topics)}) in the log"
+        for topic in tmap.vessel_topics if hasattr(fetch, "messages") else ():
+            found = fetch.messages(topic, tmap.vessel_field)
+            if not isinstance(found, str):
+                got = found
+                break
+    if got is None:
+        for key in TRAFFIC_KEYS:
+            x.unavailable(key, reason)
+        return
+    from sim.traffic import tracked_metrics
+    from sim.vessel import hull_outline
+
+    t_ns, msgs = got
+    t_msg = x.t[0] + (t_ns - x.t_ns[0]) / 1e9
+    poses = np.vstack([x.north, x.east, x.heading])
+    messages = list(zip(t_msg.tolist(), msgs))
+    metrics = tracked_metrics(hull_outline(params), x.t, poses, messages, tmap.safety_radius_m)
+    x.a.metrics.update(metrics)
+    if x.keep_series:  # the views draw them
+        from sim.traffic import observed_vessels
+
+        x.a.series["vessels"] = observed_vessels(messages)
+        x.a.series["vessel_safety_radius_m"] = tmap.safety_radius_m
+    if metrics["min_vessel_distance_m"] is None:
+        x.unavailable("min_vessel_distance_m", "no tracked vessel while the run had a pose")
 
 
 def _comfort_and_wear(x: _RunSignals) -> None:

@@ -9,7 +9,14 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from analytics.tables import BERTH_COLUMNS, COLUMNS, CROSSING_COLUMNS, format_metric
+from analytics.tables import (
+    BERTH_COLUMNS,
+    COLUMNS,
+    COUNT_KEYS,
+    CROSSING_COLUMNS,
+    TRAFFIC_COLUMNS,
+    format_metric,
+)
 from analytics.tables import console as wide_console
 from sim.errors import InputError
 from sim.jsonout import dumps
@@ -259,6 +266,10 @@ def print_run(out: Console, result, options, plots: Path | None, figures: list) 
     out.print(berthing_table(analysis.metrics, label))
     if analysis.metrics.get("contacts_outside_berth") is not None:
         out.print(crossing_table(analysis.metrics, label))
+    if analysis.metrics.get("safety_domain_time_s") is not None:
+        out.print(
+            _one_row_table("traffic: other vessels (hull to hull)", TRAFFIC_COLUMNS, analysis.metrics, label)
+        )
     for topic, reason in ingested.skipped_topics.items():
         out.print(f"skipped topic {escape(topic)}: {escape(reason)}")
     for topic, a in ingested.time_anomalies.items():
@@ -306,7 +317,7 @@ def _one_row_table(title: str, columns, metrics: dict, label: str) -> Table:
     for _, heading in columns:
         t.add_column(escape(heading), justify="right")
     cells = [
-        f"{int(v)}" if k.startswith("contacts") and v is not None else format_metric(v)
+        f"{int(v)}" if k in COUNT_KEYS and v is not None else format_metric(v)
         for k, v in ((k, metrics.get(k)) for k, _ in columns)
     ]
     t.add_row(escape(label), *cells)

@@ -264,7 +264,9 @@ def _cell(name: str, value) -> str:
     """A CSV cell: empty when missing, counts as integers, the rest at full precision."""
     if value is None:
         return ""
-    return str(int(value)) if name == "contacts" else repr(float(value))
+    from analytics.tables import COUNT_KEYS
+
+    return str(int(value)) if name in COUNT_KEYS else repr(float(value))
 
 
 def analyze_simulated(

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from sim.names import CROSSING_KEYS
+from sim.names import CROSSING_KEYS, TRAFFIC_KEYS
 
 METRIC_KEYS = (  # every metric of analyze, in its order (sweeps store one column each)
     "E_elec_kJ",
@@ -20,6 +20,7 @@ METRIC_KEYS = (  # every metric of analyze, in its order (sweeps store one colum
     "impact_speed_max_mps",
     "berthing_speed_mps",
     *CROSSING_KEYS,  # a crossing's (DESIGN §9; unavailable for a run that does not end at a berth)
+    *TRAFFIC_KEYS,  # other vessels' (DESIGN §9; unavailable without a tracked-vessels topic)
 )
 # the thesis's indices integrate a dimensionless rate over time, so they are in seconds: E_mech of
 # full-speed thrusters (sum_i (|n_i|/n_max)^3), IAE of the normalised error, C of the normalised
@@ -43,6 +44,9 @@ METRIC_UNITS = {
     "hold_energy_kj": "kJ",
     "time_to_steady_hold_s": "s",
     "undock_clearance_gain_m": "m",
+    "min_vessel_distance_m": "m",
+    "safety_domain_time_s": "s",
+    "vessel_contacts": "",
 }
 COLUMNS = (
     ("E_elec_kJ", "E_elec [kJ]"),
@@ -69,6 +73,14 @@ CROSSING_COLUMNS = (
     ("hold_energy_kj", "hold energy [kJ]"),
     ("time_to_steady_hold_s", "to steady hold [s]"),
     ("undock_clearance_gain_m", "undock gain 10 s [m]"),
+)
+
+
+COUNT_KEYS = ("contacts", "contacts_outside_berth", "vessel_contacts")  # shown and exported as integers
+TRAFFIC_COLUMNS = (
+    ("min_vessel_distance_m", "min vessel distance [m]"),
+    ("safety_domain_time_s", "in safety domain [s]"),
+    ("vessel_contacts", "vessel contacts"),
 )
 
 

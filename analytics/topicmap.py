@@ -10,6 +10,7 @@ in the run's `time_anomalies`.
 
 from __future__ import annotations
 
+import json
 import re
 import tomllib
 import weakref
@@ -48,6 +49,10 @@ class TopicMap:
     thruster_count: str | int
     max_rpm: float
     source: str
+    # tracked vessels (DESIGN §9 dock_msgs/VesselArray): the first of these topics in a log is read
+    vessel_topics: tuple[str, ...] = ("/sim/traffic", "/perception/vessels")
+    vessel_field: str = "vessels"
+    safety_radius_m: float = 5.0
 
 
 # quaternion_yaw: <field>.x/.y/.z/.w -> yaw about the down axis. geodetic_north / geodetic_east:
@@ -85,12 +90,13 @@ def load_topic_map(override: str | Path | None = None) -> TopicMap:
     if override is not None:
         path = Path(override)
         extra = read_toml(path, "topic map")
-        unknown = set(extra) - {"signals", "thrusters"}
+        unknown = set(extra) - {"signals", "thrusters", "vessels"}
         if unknown:
             raise InputError(
-                f"{path}: unknown table(s) {', '.join(sorted(unknown))} (expected [signals], [thrusters])"
+                f"{path}: unknown table(s) {', '.join(sorted(unknown))} (expected [signals], [thrusters], [vessels])"
             )
-        for table in ("signals", "thrusters"):
+        doc.setdefault("vessels", {})
+        for table in ("signals", "thrusters", "vessels"):
             value = extra.get(table, {})
             if not isinstance(value, dict):
                 raise InputError(f"{path}: [{table}] must be a table, got {type(value).__name__}")
@@ -106,7 +112,20 @@ def load_topic_map(override: str | Path | None = None) -> TopicMap:
     if count != "auto" and not (isinstance(count, int) and 0 <= count <= 16):
         raise InputError("topic map [thrusters].count must be 'auto' or a number of thrusters (0-16)")
     thr = {k: _spec(v, f"topic map [thrusters].{k}") for k, v in th.items()}
-    return TopicMap(signals, thr, count, max_rpm, source)
+    return TopicMap(signals, thr, count, max_rpm, source, *_vessels(doc.get("vessels", {})))
+
+
+def _vessels(table) -> tuple:
+    """The [vessels] table: topics (tried in order), field, safety_radius_m."""
+    if not isinstance(table, dict) or set(table) - {"topics", "field", "safety_radius_m"}:
+        raise InputError("topic map [vessels]: a table of topics (a list), field and safety_radius_m")
+    topics = table.get("topics", ["/sim/traffic", "/perception/vessels"])
+    if not isinstance(topics, list) or not all(isinstance(t, str) and t for t in topics):
+        raise InputError("topic map [vessels].topics must be a list of topic names")
+    radius = table.get("safety_radius_m", 5.0)
+    if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not 0.0 <= radius <= 200.0:
+        raise InputError(f"topic map [vessels].safety_radius_m {radius!r}: must be a number in [0, 200] m")
+    return tuple(topics), str(table.get("field", "vessels")), float(radius)
 
 
 def thruster_indices(tmap: TopicMap, topics: set[str]) -> list[int]:
@@ -188,8 +207,26 @@ def database_fetch(con, run_id: int) -> Fetch:
         times[spec.topic] = t
         return t, [np.asarray(rows[k], dtype=float) for k in keys[1:]]
 
+    def messages(topic: str, field_name: str):
+        """(t_ns, [decoded value]) of a field holding a sequence of messages (ingest stores it as
+        JSON text), or why not."""
+        found = run_sql(con, "SELECT table_name FROM topics WHERE run_id = ? AND topic = ?", [run_id, topic])
+        if not found:
+            return f"topic {topic} not in the log"
+        cols = _columns(con, found[0][0])
+        if field_name not in cols:
+            return f"topic {topic} has no field {field_name}"
+        rows = con.execute(
+            f"SELECT log_time_ns, {ident(field_name)} FROM {ident(found[0][0])} WHERE run_id = ? ORDER BY log_time_ns",
+            [run_id],
+        ).fetchall()
+        return np.array([r[0] for r in rows], dtype=np.int64), [
+            json.loads(r[1]) if r[1] else [] for r in rows
+        ]
+
     # one time array per topic while any of its fields is held; freed with the last of them
     times: weakref.WeakValueDictionary[str, np.ndarray] = weakref.WeakValueDictionary()
+    fetch.messages = messages
     return fetch
 
 
@@ -210,6 +247,12 @@ def columns_fetch(topics: dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]) -
             return f"topic {spec.topic} has no field {missing[0]}"
         return np.asarray(t_ns, dtype=np.int64), [np.asarray(cols[c], dtype=float) for c in need]
 
+    def messages(topic: str, field_name: str):
+        if topic not in topics or field_name not in topics[topic][1]:
+            return f"topic {topic} not in the log"
+        return np.asarray(topics[topic][0], dtype=np.int64), list(topics[topic][1][field_name])
+
+    fetch.messages = messages
     return fetch
 
 

@@ -55,6 +55,11 @@ class ViewData:
     ranges: dict[str, np.ndarray] = field(default_factory=dict)  # a crossing's range sensors [m] by name
     phases: list = field(default_factory=list)  # a crossing's [(t_s, phase)]: berth, hold
     source_sha256: str = ""  # of the log or trajectory file: recordings of different files never merge
+    # other vessels (sim.traffic.TrafficVessel), their motion on the clock t + vessel_clock_s, and the
+    # safety radius [m] their domains add (a plan's also add 2 sigma of the prediction)
+    vessels: list = field(default_factory=list)
+    vessel_clock_s: float = 0.0
+    safety_radius_m: float = 0.0
 
 
 def _xy(north, east) -> np.ndarray:
@@ -144,7 +149,51 @@ def log_views(
         *_log_reference_monitor(d, params, slow),
         *_log_series(d),
         *_log_berth_phase(d),
+        *_log_vessels(d, slow),
     ]
+
+
+VESSEL_COLOUR, DOMAIN_COLOUR = (230, 120, 20), (230, 120, 20, 90)
+
+
+def _log_vessels(d: ViewData, slow: np.ndarray) -> list[str]:
+    """Other vessels: their hulls and safety domains over time (~1 Hz), their (predicted) paths and ids."""
+    if not d.vessels or not len(slow):
+        return []
+    t = d.t[slow]
+    ring = np.linspace(0.0, 2.0 * np.pi, 33)
+    for i, v in enumerate(d.vessels):
+        clock = d.vessel_clock_s + t
+        pos, course = v.position(clock), v.course(clock)
+        a, b = v.length_m / 2.0, v.beam_m / 2.0
+        body = np.array([[a, -b], [a, b], [-a, b], [-a, -b], [a, -b]])
+        c, s = np.cos(course)[:, None], np.sin(course)[:, None]
+        hulls = np.stack(
+            [pos[:, 1:] + s * body[:, 0] + c * body[:, 1], -(pos[:, :1] + c * body[:, 0] - s * body[:, 1])],
+            axis=-1,
+        )
+        radius = (
+            v.radius_m
+            + d.safety_radius_m
+            + (2.0 * v.sigma(clock) if v.state is not None else np.zeros(len(clock)))
+        )
+        domains = np.stack(
+            [pos[:, 1:] + radius[:, None] * np.sin(ring), -(pos[:, :1] + radius[:, None] * np.cos(ring))],
+            axis=-1,
+        )
+        _strips_over_time(f"traffic/vessel_{i}/hull", d, list(hulls), 1, slow, VESSEL_COLOUR)
+        _strips_over_time(f"traffic/vessel_{i}/domain", d, list(domains), 1, slow, DOMAIN_COLOUR)
+        rr.log(
+            f"traffic/vessel_{i}/path",
+            rr.LineStrips2D([_xy(pos[:, 0], pos[:, 1])], colors=[VESSEL_COLOUR], radii=0.05),
+            static=True,
+        )
+        rr.log(
+            f"traffic/vessel_{i}/id",
+            rr.Points2D(_xy(pos[:1, 0], pos[:1, 1]), labels=[v.id], colors=[VESSEL_COLOUR]),
+            static=True,
+        )
+    return ["traffic"]
 
 
 def _log_berth_phase(d: ViewData) -> list[str]:
@@ -563,7 +612,24 @@ def from_trajectory(loaded, params: VesselParams, name: str) -> ViewData:
         astar=astar,
         missing=["measured pose (a plan shows the planned one)", "electrical power"],
         source_sha256=getattr(loaded, "sha256", ""),
+        **_planned_traffic(msg),
     )
+
+
+def _planned_traffic(msg) -> dict:
+    """ViewData's vessel fields for the traffic a plan recorded (its predictions)."""
+    if not msg.HasField("traffic"):
+        return {}
+    from planner_service.messages import traffic_from_msg
+
+    tp = traffic_from_msg(msg.traffic, msg.departure_unix, "the plan's traffic")
+    if tp is None:
+        return {}
+    return {
+        "vessels": list(tp.traffic.vessels),
+        "vessel_clock_s": tp.departure_unix,
+        "safety_radius_m": tp.safety_radius_m,
+    }
 
 
 def from_analysis(a, params: VesselParams, name: str) -> ViewData:
@@ -603,6 +669,8 @@ def from_analysis(a, params: VesselParams, name: str) -> ViewData:
             if k.startswith("range_") and k.endswith("_m")
         },
         phases=list(s.get("berth_phases", [])),
+        vessels=[v for v, _ in s.get("vessels", [])],
+        safety_radius_m=float(s.get("vessel_safety_radius_m", 0.0)),
     )
 
 

@@ -71,20 +71,22 @@ def fly_with_replanning(
     goal = x[:, -1].copy()
     options = replace(options, max_solve_time_s=period_s)
     current = (t, x, u)
-    t_end = float(t[-1])
+    t_end = t_goal = float(t[-1])  # t_goal: the intended arrival; each re-plan's N is rounded to it
     t_limit = t_end + (MAX_WAIT_S if traffic is not None else 0.0)  # waiting for traffic: this long at most
     t_next = period_s
+    iterate = None  # a re-plan that ran out of time: the next one starts from where it got to
     while t_end - t_next >= MIN_REMAINING_STEPS * h - 1e-9:
         loop.run_until(
             t_next,
             progress and (lambda f, tn=t_next, te=t_end: progress(f * tn / (te + cfg.extra_time_s))),
         )
-        n_steps = int(round((t_end - t_next) / h))
+        n_steps = max(int(round((t_goal - t_next) / h)), MIN_REMAINING_STEPS)
         times = t_next + h * np.arange(n_steps + 1)
-        guess = shifted_plan(*current, times)
+        guess = shifted_plan(*(iterate or current), times)
         started = time.perf_counter()
         try:
-            result = plan(params, harbour, loop.state, goal, replace(options, max_time_s=t_limit - t_next),
+            limit = max(t_limit - t_next, (n_steps + 1) * h)
+            result = plan(params, harbour, loop.state, goal, replace(options, max_time_s=limit),
                           forecast=forecast, warm_start=guess, traffic=_received(traffic, t_next))  # fmt: skip
             status = "ok" if result.ok else f"failed: {result.reason}"
         except InputError as exc:
@@ -92,10 +94,14 @@ def fly_with_replanning(
         solve_s = time.perf_counter() - started
         if status == "ok" and solve_s > period_s:
             status = f"late: {solve_s:.2f} s > {period_s:g} s"
+        iterate = None
         if status == "ok":
-            times = t_next + result.t  # a re-plan around traffic may wait: a longer horizon
+            t_goal += (len(result.t) - 1 - n_steps) * h  # a re-plan around traffic may wait: later
+            times = t_next + result.t
             current, t_end = (times, result.x, result.u), float(times[-1])
             loop.set_trajectory(times, result.x)
+        elif result is not None and traffic is not None and result.ocp is not None:
+            iterate = (t_next + result.t, result.x, result.u)  # unsafe to fly, a better guess
         loop.replans.append(ReplanRecord(t_next, solve_s, status))
         t_next += period_s
     loop.run_until(t_end + cfg.extra_time_s, progress)

@@ -55,8 +55,8 @@ def plan_scenario(
     scenario_path: Path, method: str = "ocp", forecast=None, progress=None, vessel: VesselParams | None = None
 ) -> PlannedScenario:
     """Load a scenario (start and goal checked in water) and plan it with `method` for `forecast`
-    (calm by default), with the scenario's time limit and docking flag, for `vessel` (default: the
-    bundled milliAmpere)."""
+    (calm by default), with the scenario's time limit, docking flag and traffic (its prediction,
+    at its departure), for `vessel` (default: the bundled milliAmpere)."""
     from planner_service.messages import plan_trajectory
     from planner_service.planner import PlanOptions
     from planner_service.scenarios import load_checked
@@ -64,6 +64,13 @@ def plan_scenario(
 
     sc, harbour, clearance = load_checked(scenario_path)
     options = PlanOptions(method=method, max_time_s=sc.max_time_s, docking=sc.docking)
+    traffic = None
+    if sc.traffic_path is not None:
+        from planner_service.traffic import TrafficPlan
+        from sim.traffic import load_traffic
+
+        loaded = load_traffic(sc.traffic_path, harbour.origin, at_unix=sc.departure_unix or None)
+        traffic = TrafficPlan(loaded, sc.departure_unix or loaded.reference_t_unix())
     traj, result = plan_trajectory(
         vessel or load_vessel(),
         harbour,
@@ -74,6 +81,8 @@ def plan_scenario(
         scenario_sha256=sha256_file(scenario_path),
         progress=progress,
         forecast=forecast or Forecast(),
+        departure_unix=traffic.departure_unix if traffic else 0.0,
+        traffic=traffic,
     )
     return PlannedScenario(sc, harbour, clearance, traj, result, options)
 

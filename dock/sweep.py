@@ -281,7 +281,9 @@ def run_task(task: Task, plan_path: str, out_dir: str, logs: str = "failures", f
         )
         row.update({k: analysis.metrics.get(k) for k in METRICS})
         row["duration_s"] = float(flight.log.t[-1] - flight.log.t[0])
-        if logs == "all" or (logs == "failures" and (row["contacts"] or 0) > 0):
+        if logs == "all" or (
+            logs == "failures" and (row["contacts"] or 0) + (row["vessel_contacts"] or 0) > 0
+        ):
             row["log"] = _write_log(flight, record, task, out_dir)
     except Exception as exc:  # noqa: BLE001 - the task's error is its result; the sweep goes on
         row.update(
@@ -311,14 +313,17 @@ def sim_config(task: Task):
 def _fly(task: Task, plan_path: str):
     from dock.pipeline import fly_checked, fly_mpc
     from planner_service import SCENARIOS_DIR
-    from planner_service.scenarios import load_checked
+    from planner_service.scenarios import load_checked, load_scenario
 
     cfg = sim_config(task)
     if task.plan.method == "mpc":
         flight, record = fly_mpc(SCENARIOS_DIR / f"{task.plan.scenario}.toml", cfg, vessel=task.plan.vessel())
         return flight, record, load_checked(SCENARIOS_DIR / f"{task.plan.scenario}.toml")[1]
     plan = _checked_plan(plan_path, task.plan.vessel_toml)
-    flight, record = fly_checked(plan, cfg)
+    truth = load_scenario(
+        SCENARIOS_DIR / f"{task.plan.scenario}.toml"
+    ).true_traffic_path  # a traffic scenario's
+    flight, record = fly_checked(plan, cfg, traffic_file=truth)
     return flight, record, plan.harbour
 
 

@@ -112,6 +112,7 @@ class OcpProblem:
     heading_hold_rad: float = 0.0
     # other vessels (planner_service.traffic): (N+1, slots, 3) [north, east, radius] per node and slot
     vessel_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+    vessel_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=int))  # (node k, slot j)
 
 
 @dataclass
@@ -571,7 +572,7 @@ def solve_ocp(
         prob.forecast,
         prob.hull_body if len(hull_pairs) else None,
         speed=len(prob.speed_zones) > 0,
-        vessels=prob.vessel_rows.size > 0,
+        vessels=len(prob.vessel_pairs) > 0,
     )
     g_dyn = shooting_gaps(params, X, U, h, opts, prob.forecast, step=fns.step)
 
@@ -662,9 +663,8 @@ def _path_constraints(fns, prob: OcpProblem, X, uu, origin) -> _PathConstraints:
         sfun = fns.speed.map(len(speed_pairs))
         g_obs = ca.vertcat(g_obs, sfun(X[:, speed_pairs[:, 0].tolist()], ca.DM(speed_zones.T)).T)
     vessel_pairs = vessel_rows = None
-    if prob.vessel_rows.size:  # every inner node against every slot (fixed slots: one structure)
-        N, ns = X.shape[1] - 1, prob.vessel_rows.shape[1]
-        vessel_pairs = np.array([(k, j) for j in range(ns) for k in range(1, N)], dtype=int).reshape(-1, 2)
+    if len(prob.vessel_pairs):  # (node, slot) pairs of the fixed slots' rows
+        vessel_pairs = np.asarray(prob.vessel_pairs, dtype=int).reshape(-1, 2)
         vessel_rows = prob.vessel_rows[vessel_pairs[:, 0], vessel_pairs[:, 1]].copy()
         vessel_rows[:, 0:2] -= origin
         vfun = fns.vessel.map(len(vessel_pairs))

@@ -53,7 +53,14 @@ from planner_service.sector import (  # noqa: F401 - GRID_MAX_RESOLUTION_M, sect
     search_sectors,
     sector_box,
 )
-from planner_service.traffic import TrafficPlan, slot_rows, slot_vessels, wait_for_traffic
+from planner_service.traffic import (
+    VESSEL_ACTIVATION_M,
+    TrafficPlan,
+    pairs_near,
+    slot_rows,
+    slot_vessels,
+    wait_for_traffic,
+)
 from planner_service.verify import VerificationReport, Violation, interval_integrator, verify_plan
 from planner_service.warm_start import GUESSES, drift_guess, thesis_guess
 from sim.environment import Forecast
@@ -531,7 +538,15 @@ def _traffic_guess(req: _Request, guess_x, guess_u, h: float, n_cap: int):
     def rows_for(n_steps: int) -> np.ndarray:
         return slot_rows(req.traffic, req.vessels, h * np.arange(n_steps + 1), own_radius, req.start[:2])
 
-    return wait_for_traffic(guess_x, guess_u, h, rows_for, n_cap, req.notes)
+    from shapely.geometry import Point
+
+    room = req.options.obstacle_half_width_m + 0.5 * req.params.beam_m  # the OCP keeps the hull this far off
+
+    def in_water(points: np.ndarray) -> np.ndarray:  # with room for the hull outside the obstacle band
+        return np.array([req.harbour.polygon_at(float(n), float(e)) is None
+                         and req.harbour.clearance(Point(float(n), float(e)))[0] >= room for n, e in points])  # fmt: skip
+
+    return wait_for_traffic(guess_x, guess_u, h, rows_for, n_cap, req.notes, in_water)
 
 
 def _verified_result(req: _Request, obstacles: ObstacleSet, waypoints, solved: _Solved) -> PlanResult:
@@ -804,6 +819,7 @@ def _solve_lazily(
         berth = np.vstack([berth, far])
         heading_hold = (window if moored_start else 0, window if moored_goal else 0)
     hull_pairs = keep(_berth_pairs_near(berth, guess_x, BERTH_ACTIVATION_M))
+    vessel_pairs = pairs_near(vessel_rows, guess_x, VESSEL_ACTIVATION_M)
     result, iterations, rounds = None, 0, 0
     for round_ in range(options.max_constraint_rounds):
         if round_ and time.perf_counter() > deadline:
@@ -825,6 +841,7 @@ def _solve_lazily(
             heading_hold_nodes=heading_hold,
             heading_hold_rad=math.radians(ALONGSIDE_HEADING_DEG),
             vessel_rows=np.zeros((0, 0, 3)) if vessel_rows is None else vessel_rows,
+            vessel_pairs=np.array(sorted(vessel_pairs), dtype=int).reshape(-1, 2),
         )
 
         def hook(it, objective, violation, round_=round_):
@@ -852,9 +869,11 @@ def _solve_lazily(
         )
         missing = _violated_pairs(obstacles, result.x) - pairs
         missing_hull = keep(_berth_violations(hull_body, berth, result.x)) - hull_pairs
-        if not (missing or missing_hull) or not result.converged:
+        missing_vessel = pairs_near(vessel_rows, result.x, 0.0) - vessel_pairs
+        if not (missing or missing_hull or missing_vessel) or not result.converged:
             break
         pairs |= missing | _pairs_near(obstacles, result.x, options.activation_distance_m)
         hull_pairs |= missing_hull | keep(_berth_pairs_near(berth, result.x, BERTH_ACTIVATION_M))
+        vessel_pairs |= missing_vessel | pairs_near(vessel_rows, result.x, VESSEL_ACTIVATION_M)
         guess_x, guess_u = result.x, result.u
-    return result, len(pairs) + len(hull_pairs), rounds, iterations
+    return result, len(pairs) + len(hull_pairs) + len(vessel_pairs), rounds, iterations

@@ -13,10 +13,10 @@ rest named in a note. No vessels: no slots, exactly the plan without traffic.
 
 A ferry that starts inside a domain (a re-plan after a vessel came too close) may leave it at
 ESCAPE_SPEED_MPS: the radius grows from the start's distance. The warm start is traffic-aware: a
-guess that crosses a domain is slowed down along its path (WAIT_STEP_S more at a time) until it
-reaches the crossing after the vessel has passed, so the solver starts behind the vessel, not
-through it (slowing rather than stopping keeps the guess close to the dynamics, which a re-plan's
-one-second budget needs). The verification measures the hull-to-hull
+guess that crosses a domain is slowed down along its path, or held at the start (WAIT_STEP_S more at
+a time), until it reaches the crossing after the vessel has passed, so the solver starts behind
+the vessel, not through it; where waiting does not clear it (a vessel that stays in the path),
+the guess goes round the domain on the side with water. The verification measures the hull-to-hull
 distance to every vessel along the re-integrated motion and marks the plan unsafe within the
 safety radius.
 """
@@ -101,27 +101,83 @@ def conflicts(rows: np.ndarray, x: np.ndarray) -> np.ndarray:
     return (d < rows[:, :, 2]).any(axis=1)
 
 
-def wait_for_traffic(guess_x, guess_u, h: float, rows_for, max_steps: int, notes: list[str]):
+def wait_for_traffic(guess_x, guess_u, h: float, rows_for, max_steps: int, notes: list[str], in_water=None):
     """The guess (states, inputs or None) slowed down until it crosses no domain, and the rows for
     it: `rows_for(n_steps)` gives the slot rows of a horizon. Up to MAX_WAIT_S more (and
-    `max_steps` in all); with no clear guess, the one with the fewest nodes in a domain."""
+    `max_steps` in all); where slowing does not clear it (a vessel that stays in the path), the
+    guess goes round the domains (`detour`, on the side `in_water(points)` finds water). Of
+    several, the one with the fewest nodes in a domain, then the least wait."""
     best = None
     n0 = guess_x.shape[1] - 1
     for wait in range(0, int(MAX_WAIT_S / WAIT_STEP_S) + 1):
         w = int(math.ceil(wait * WAIT_STEP_S / h - 1e-9))
         if w and n0 + w > max_steps:
             break
-        gx, gu = _slowed(guess_x, guess_u, n0 + w)
         rows = rows_for(n0 + w)
-        bad = int(conflicts(rows, gx)[1:].sum())
-        if best is None or bad < best[0]:
-            best = (bad, gx, gu, rows, w)
-        if bad == 0:
+        for gx, gu in (_slowed(guess_x, guess_u, n0 + w), _delayed(guess_x, guess_u, w)):
+            bad = int(conflicts(rows, gx)[1:].sum())
+            if best is None or bad < best[0]:
+                best = (bad, gx, gu, rows, w)
+        if best[0] == 0:
             break
+    if best[0]:  # slowing down does not clear the path: round the vessel from the unslowed guess
+        rows = rows_for(n0)
+        around = detour(guess_x, rows, in_water)
+        bad = int(conflicts(rows, around)[1:].sum())
+        if bad < best[0]:
+            best = (bad, around, guess_u, rows, 0)
+            notes.append("traffic: the warm start goes round a vessel's domain")
     _, gx, gu, rows, w = best
     if w:
-        notes.append(f"traffic: the warm start slowed by {w * h:.0f} s to pass behind a vessel")
+        notes.append(f"traffic: the warm start takes {w * h:.0f} s longer to pass behind a vessel")
     return gx, gu, rows
+
+
+def _delayed(x: np.ndarray, u, w: int):
+    """The guess held at the start for `w` steps (brought to rest), then as it was."""
+    if w == 0:
+        return x, u
+    hold = np.repeat(x[:, :1], w, axis=1)
+    hold[3:, 1:] = 0.0  # node 0 is the start itself
+    out = np.hstack([hold, x])
+    out[3:, w] = 0.0
+    return out, None if u is None else np.hstack([np.zeros((u.shape[0], w)), u])
+
+
+DETOUR_MARGIN_M = 1.0
+DETOUR_SMOOTHING = 6  # nodes either side over which a push out of a domain is blended in
+
+
+def detour(x: np.ndarray, rows: np.ndarray, in_water=None) -> np.ndarray:
+    """The guess with its nodes inside a slot's disc pushed across the path to the disc's rim (plus
+    DETOUR_MARGIN_M), all to one side (the one whose pushed points `in_water` finds more of in
+    water, else the side the nodes already lie on), the push blended into the neighbouring nodes."""
+    pos = x[:2].T
+    tangent = np.gradient(pos, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    best = None
+    for side in (1.0, -1.0):
+        push = np.zeros(len(pos))
+        for j in range(rows.shape[1]):
+            rel = pos - rows[:, j, :2]
+            along = np.einsum("ij,ij->i", rel, tangent)
+            off = side * np.einsum("ij,ij->i", rel, normal)
+            reach = rows[:, j, 2] + DETOUR_MARGIN_M
+            inside = np.hypot(along, off) < reach
+            need = np.sqrt(np.maximum(reach**2 - along**2, 0.0)) - off
+            push = np.maximum(push, np.where(inside, need, 0.0))
+        width = 2 * DETOUR_SMOOTHING + 1  # widened (a running max), then smoothed (a running mean)
+        push = np.max(np.lib.stride_tricks.sliding_window_view(np.pad(push, DETOUR_SMOOTHING), width), axis=1)
+        push = np.convolve(np.pad(push, DETOUR_SMOOTHING, mode="edge"), np.ones(width) / width, mode="valid")
+        push[0] = push[-1] = 0.0  # start and goal stay
+        out = x.copy()
+        out[:2] += (side * push[:, None] * normal).T
+        wet = int(np.sum(in_water(out[:2].T))) if in_water is not None else 0
+        score = (wet, -float(np.abs(push).sum()))
+        if best is None or score > best[0]:
+            best = (score, out)
+    return best[1]
 
 
 def _slowed(x: np.ndarray, u, n_steps: int):
@@ -141,6 +197,26 @@ def _slowed(x: np.ndarray, u, n_steps: int):
     return out, u[:, su] * ratio**2
 
 
+def _hull_distances_where_close(hull_body, tp: TrafficPlan, vessels, times, states) -> np.ndarray:
+    """Hull distances (n_vessels, n) exact where they matter: the hulls' outer circles bound them
+    below and their inner ones (half the beams) above, so a sample whose lower bound exceeds both the
+    safety radius and the smallest upper bound keeps the bound (most samples of a long plan)."""
+    t_unix = tp.departure_unix + times
+    own_r = float(np.hypot(hull_body[:, 0], hull_body[:, 1]).max())
+    own_in = float(np.abs(hull_body[:, 1]).max())
+    out = np.empty((len(vessels), len(times)))
+    for i, v in enumerate(vessels):
+        centre = np.hypot(*(states[:2] - v.position(t_unix).T))
+        bound = centre - own_r - v.radius_m
+        upper = (centre - own_in - 0.5 * v.beam_m).min()
+        exact = (bound <= upper) | (bound < tp.safety_radius_m + 1.0)
+        exact[0] = True  # the start's distance sets the escape allowance
+        out[i] = np.maximum(bound, 0.0)
+        if exact.any():
+            out[i, exact] = hull_distances(hull_body, states[:3, exact], t_unix[exact], [v])[0]
+    return out
+
+
 @dataclass
 class VesselCheck:
     min_distance_m: dict  # vessel id -> the smallest hull-to-hull distance [m] over the plan
@@ -153,7 +229,7 @@ def check_vessels(hull_body, tp: TrafficPlan, vessels, times: np.ndarray, states
     safety radius is a problem unless the plan started there and leaves at ESCAPE_SPEED_MPS."""
     if not vessels:
         return VesselCheck({}, {}, [])
-    d = hull_distances(hull_body, states[:3], tp.departure_unix + times, vessels)
+    d = _hull_distances_where_close(hull_body, tp, vessels, times, states)
     allowed = np.minimum(tp.safety_radius_m, d[:, :1] + ESCAPE_SPEED_MPS * (times - times[0]))
     mins, when, problems = {}, {}, []
     for v, dv, lim in zip(vessels, d, allowed):
@@ -211,3 +287,19 @@ def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_
             k = int(dv.argmin())
             row["closest_approach_m"], row["closest_approach_t_s"] = float(dv[k]), float(times[k] - plan.t[0])
     return info
+
+
+VESSEL_ACTIVATION_M = 15.0  # a node within this of a slot's disc carries its constraint from the start
+
+
+def pairs_near(rows: np.ndarray, x: np.ndarray, margin_m: float) -> set[tuple[int, int]]:
+    """(node, slot) pairs of the inner nodes of x (6, N+1) within `margin_m` of a slot's disc (0: inside it).
+
+    The planner gives the OCP only these (and adds the violated ones after a solve, as it does for
+    the obstacles): a disc far from the path costs IPOPT as much as a near one (1 500 more
+    constraints doubled S3's time per iteration), and does nothing."""
+    if rows is None or not rows.size:
+        return set()
+    d = np.hypot(x[0][:, None] - rows[:, :, 0], x[1][:, None] - rows[:, :, 1]) - rows[:, :, 2]
+    k, j = np.nonzero(d[1:-1] < margin_m)
+    return set(zip((k + 1).tolist(), j.tolist()))

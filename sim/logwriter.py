@@ -103,6 +103,9 @@ def log_topics(log: SimLog) -> dict[str, str]:
     return out
 
 
+AIS_SLOT_S = 60.0 / 2250  # one TDMA slot of the AIS channel
+
+
 def traffic_events(log: SimLog) -> list:
     """A run's traffic topics as (t, topic, type, fields): the true vessels at TRUTH_RATE_HZ, the
     receiver's vessels at every report and each NMEA line, within the log's time."""
@@ -120,8 +123,10 @@ def traffic_events(log: SimLog) -> list:
     out += [
         (t, "/perception/vessels", array, {"vessels": vs}) for t, vs in world.perceived() if 0 <= t <= t_end
     ]
-    for t_unix, line in world.lines:
-        t = t_unix - world.departure_unix
+    same_second: dict[float, int] = {}
+    for t_unix, line in world.lines:  # sentences of one second in successive AIS slots (26.7 ms)
+        slot = same_second[t_unix] = same_second.get(t_unix, -1) + 1
+        t = t_unix - world.departure_unix + AIS_SLOT_S * slot
         if 0.0 <= t <= t_end:
             out.append((t, "/sensors/ais/nmea", "nmea_msgs/msg/Sentence", {"sentence": line}))
     return out
@@ -300,6 +305,11 @@ def log_columns(log: SimLog) -> dict[str, tuple[np.ndarray, dict[str, np.ndarray
         for name, value in _numeric_leaves(factory.build(msgtype, SAMPLE)):
             cols.setdefault(name, np.full(len(idx), float(value)))
         out[topic] = (stamps[idx], cols)
+    for t, topic, _, fields in traffic_events(log):  # sequences of messages: a list per message
+        if topic == "/sim/traffic":
+            t_ns, cols = out.setdefault(topic, ([], {"vessels": []}))
+            t_ns.append(log.start_time_ns + int(round(t * 1e9)))
+            cols["vessels"].append(fields["vessels"])
     return out
 
 

@@ -10,3 +10,5 @@ CROSSING_KEYS = (
     "time_to_steady_hold_s",
     "undock_clearance_gain_m",
 )
+# the traffic metrics (DESIGN §9; sim.traffic computes them from the true or the tracked vessels)
+TRAFFIC_KEYS = ("min_vessel_distance_m", "safety_domain_time_s", "vessel_contacts")

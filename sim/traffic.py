@@ -41,6 +41,7 @@ class TrafficVessel:
     sigma_growth_mps: float = 0.0
     mmsi: int | None = None
     ais_class: str = "A"  # which AIS reporting rates it has in the simulator (sim.ais)
+    track_course: np.ndarray | None = None  # (n,) a tracked vessel's course at its track points [rad]
 
     @property
     def radius_m(self) -> float:
@@ -78,6 +79,8 @@ class TrafficVessel:
         if self.state is not None:
             return np.full(len(t), self.state[3])
         tr = self.track
+        if self.track_course is not None:
+            return np.interp(t, tr[:, 0], np.unwrap(self.track_course))
         if len(tr) < 2:
             return np.zeros(len(t))
         seg = np.diff(tr[:, 1:], axis=0)
@@ -310,3 +313,53 @@ def vessel_metrics(distances: np.ndarray, t_s: np.ndarray, safety_radius_m: floa
         "safety_domain_time_s": float(dt[nearest < safety_radius_m].sum()),
         "vessel_contacts": int(entries.sum()),
     }
+
+
+def observed_vessels(messages) -> list[tuple[TrafficVessel, np.ndarray]]:
+    """Vessels seen on a tracked-vessels topic (DESIGN §9 VesselArray: `id`, `north`, `east`,
+    `course`, `length`, `beam`): [(vessel, its samples' times (n,) [s])] from `messages` =
+    [(t_s, [vessel dicts])]; each as a track of its positions and courses (size as last seen)."""
+    by_id: dict[str, list] = {}
+    for t, vessels in messages:
+        for v in vessels:
+            by_id.setdefault(str(v["id"]), []).append((float(t), v))
+    out = []
+    for vid, samples in by_id.items():
+        samples.sort(key=lambda s: s[0])
+        times = np.array([s[0] for s in samples])
+        keep = np.r_[True, np.diff(times) > 0]  # one sample per time
+        track = np.array([[t, s["north"], s["east"]] for (t, s) in samples])[keep]
+        last = samples[-1][1]
+        length, beam = max(float(last["length"]), 0.5), max(float(last["beam"]), 0.3)
+        course = np.array([float(s["course"]) for _, s in samples])[keep]
+        out.append(
+            (TrafficVessel(vid, length, min(beam, length), track=track, track_course=course), times[keep])
+        )
+    return out
+
+
+def seen_mask(sample_times: np.ndarray, t_s: np.ndarray, max_gap_s: float = 200.0) -> np.ndarray:
+    """(n,) bool: the times `t_s` within `max_gap_s` of the nearest sample, inside the samples' span."""
+    k = np.clip(np.searchsorted(sample_times, t_s), 1, max(len(sample_times) - 1, 1))
+    near = np.minimum(
+        np.abs(t_s - sample_times[k - 1]), np.abs(sample_times[np.minimum(k, len(sample_times) - 1)] - t_s)
+    )
+    return (t_s >= sample_times[0] - 1e-9) & (t_s <= sample_times[-1] + 1e-9) & (near <= max_gap_s)
+
+
+def tracked_metrics(hull_body, t_s: np.ndarray, poses: np.ndarray, messages, safety_radius_m: float,
+                    max_gap_s: float = 200.0) -> dict:  # fmt: skip
+    """The traffic metrics (`vessel_metrics`) of a run from a tracked-vessels topic's `messages`
+    [(t_s, [VesselState dicts])] on the poses' clock: each vessel counts where it was seen within
+    `max_gap_s` (a track that ends, or a stale one, is not extrapolated)."""
+    rows = []
+    for vessel, times in observed_vessels(messages):
+        d = np.full(len(t_s), np.inf)
+        seen = seen_mask(times, t_s, max_gap_s)
+        if seen.any():
+            d[seen] = hull_distances(hull_body, poses[:, seen], t_s[seen], [vessel])[0]
+        rows.append(d)
+    out = vessel_metrics(np.array(rows).reshape(len(rows), len(t_s)), t_s, safety_radius_m)
+    if out["min_vessel_distance_m"] is not None and not math.isfinite(out["min_vessel_distance_m"]):
+        out["min_vessel_distance_m"] = None  # vessels on the topic, none while the run had a pose
+    return out

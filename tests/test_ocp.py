@@ -84,7 +84,7 @@ def test_the_stagewise_derivatives_are_casadis(params, open_water, monkeypatch):
     """IPOPT gets the constraint Jacobian and the Hessian of the Lagrangian assembled from compiled
     stage blocks; they must be the matrices CasADi's AD of the whole NLP gives, with every kind of
     constraint present: dynamics in wind and current, thruster discs, obstacle pairs (several per
-    node) and berth hull pairs."""
+    node), berth hull pairs and other vessels' discs (planner_service.traffic's slots)."""
     from planner_service import ocp
     from sim.environment import CurrentConfig, Forecast, WindConfig
     from sim.vessel import hull_outline
@@ -105,6 +105,13 @@ def test_the_stagewise_derivatives_are_casadis(params, open_water, monkeypatch):
         berth_rects=np.array([[0.5, -0.5, 1.0, 4.0, 0.1]]),
         hull_pairs=np.array([[k, 0] for k in range(n - 5, n + 1)]),
         hull_body=hull_outline(params),
+        vessel_pairs=np.array([[k, j] for k in range(1, n) for j in range(2)]),
+        vessel_rows=np.stack(
+            [
+                np.tile([[10.0, 3.0, 6.0], [20.0, -4.0, 5.0]], (1, 1)) + [0.1 * k, 0.0, 0.0]
+                for k in range(n + 1)
+            ]
+        ),
     )
     solvers = []
     nlpsol = ca.nlpsol

@@ -83,6 +83,7 @@ def test_a_bundled_scenario_is_found_by_name_from_any_folder(tmp_path, monkeypat
     assert load_scenario("s2.toml").path.resolve() == (tmp_path / "s2.toml").resolve()
     for bad in ("nosuch", "sub/s1", "../s1"):
         with pytest.raises(
-            InputError, match=r"scenario file not found \(or name a bundled one: s1, s2, s3\)"
+            InputError,
+            match=r"scenario file not found \(or name a bundled one: s1, s2, s3, s3-crossing-boat, s3-overtaking-boat, s3-stopping-boat\)",
         ):
             load_scenario(bad)

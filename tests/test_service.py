@@ -438,3 +438,25 @@ def test_a_crossing_planned_on_the_server_equals_the_in_process_one(server, run_
     code, _, err = run_cli("plan", "--server", f"127.0.0.1:{server.port}", "--from-berth", "nowhere",
                            "--to-berth", "ravnkloa", "-o", tmp_path / "x.json")  # fmt: skip
     assert code == 2 and "no such berth" in err
+
+
+def test_a_plan_around_traffic_on_the_server_equals_the_in_process_one(server, run_cli, tmp_path):
+    """The request carries the vessels (docking.v1.Traffic) and the departure; the file records them."""
+    remote, local = tmp_path / "remote.traj.json", tmp_path / "local.traj.json"
+    args = ("--scenario", "s3-crossing-boat", "--json")
+    code, out, err = run_cli("plan", "--server", f"127.0.0.1:{server.port}", *args, "-o", remote)
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["min_vessel_distance_m"] >= 5.0
+    code, _, err = run_cli("plan", *args, "-o", local)
+    assert code == 0, err
+    r, loc = json.loads(remote.read_text()), json.loads(local.read_text())
+    assert r["states"] == loc["states"] and r["traffic"] == loc["traffic"]
+    assert r["traffic"]["vessels"][0]["id"] == "crosser" and r["departure_unix"] == 1798761600.0
+    assert r["verification"]["min_vessel_distance_m"] == summary["min_vessel_distance_m"]
+    bad = tmp_path / "bad.traffic.json"
+    bad.write_text(json.dumps({"format": "dock-traffic/1", "vessels": [
+        {"id": "huge", "length_m": 900.0, "beam_m": 3.0, "track": [[1798761600, -430, -260]]}]}))  # fmt: skip
+    code, _, err = run_cli("plan", "--server", f"127.0.0.1:{server.port}", "--scenario", "s3", "--traffic", bad,
+                           "-o", tmp_path / "x.json")  # fmt: skip
+    assert code == 2 and "'huge'" in err
