@@ -24,9 +24,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from sysid_bench import timed  # noqa: E402 - the benchmarks' median-of-runs timer
-
 import numpy as np  # noqa: E402
+from sysid_bench import timed  # noqa: E402 - the benchmarks' median-of-runs timer
 
 from dock.pipeline import fly_trajectory_file  # noqa: E402
 from planner_service import DEFAULT_MAP, PIREN_ORIGIN, SCENARIOS_DIR  # noqa: E402

@@ -492,7 +492,9 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
         guess_x, guess_u = _initial_guess(
             req.params, options, guide, req.start, req.goal, n_steps, h, warm_start, slow_zones
         )
-        guess_x, guess_u, vessel_rows = _traffic_guess(req, guess_x, guess_u, h, n_cap)
+        guess_x, guess_u, vessel_rows = _traffic_guess(
+            req, guess_x, guess_u, h, n_cap, warm_start is not None
+        )
         n_steps = guess_x.shape[1] - 1
         result, n_pairs, n_rounds, n_iter = _solve_lazily(
             req.params,
@@ -528,7 +530,7 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
         n_steps = bigger
 
 
-def _traffic_guess(req: _Request, guess_x, guess_u, h: float, n_cap: int):
+def _traffic_guess(req: _Request, guess_x, guess_u, h: float, n_cap: int, replan: bool = False):
     """The guess waiting at the start for the traffic to pass, and the OCP's vessel slot rows
     (planner_service.traffic); unchanged and no rows without traffic."""
     if req.traffic is None:
@@ -546,7 +548,7 @@ def _traffic_guess(req: _Request, guess_x, guess_u, h: float, n_cap: int):
         return np.array([req.harbour.polygon_at(float(n), float(e)) is None
                          and req.harbour.clearance(Point(float(n), float(e)))[0] >= room for n, e in points])  # fmt: skip
 
-    return wait_for_traffic(guess_x, guess_u, h, rows_for, n_cap, req.notes, in_water)
+    return wait_for_traffic(guess_x, guess_u, h, rows_for, n_cap, req.notes, in_water, hold=not replan)
 
 
 def _verified_result(req: _Request, obstacles: ObstacleSet, waypoints, solved: _Solved) -> PlanResult:

@@ -3,7 +3,7 @@
 Each vessel's predicted hull plus a safety radius, inflated by its prediction's uncertainty, is a
 disc the ferry's centre keeps out of at every node: |p_k - c_j(t_k)| >= r_j(t_k), with
 
-    r_j(t) = R_own + R_j + safety_radius + UNCERTAINTY_SIGMAS * sigma_j(t)
+    r_j(t) = R_own + R_j + safety_radius + min(UNCERTAINTY_SIGMAS * sigma_j(t), UNCERTAINTY_CAP_M)
 
 (R = the hulls' circumscribed circles, so the hulls themselves keep at least the safety radius
 apart at the nodes). The discs live in VESSEL_SLOTS fixed slots of (north, east, radius) rows per
@@ -12,7 +12,7 @@ or 10 vessels and between re-plans; with more, the nearest at the departure are 
 rest named in a note. No vessels: no slots, exactly the plan without traffic.
 
 A ferry that starts inside a domain (a re-plan after a vessel came too close) may leave it at
-ESCAPE_SPEED_MPS: the radius grows from the start's distance. The warm start is traffic-aware: a
+ESCAPE_SPEED_MPS after braking (`escape_allowance`). The warm start is traffic-aware: a
 guess that crosses a domain is slowed down along its path, or held at the start (WAIT_STEP_S more at
 a time), until it reaches the crossing after the vessel has passed, so the solver starts behind
 the vessel, not through it; where waiting does not clear it (a vessel that stays in the path),
@@ -34,7 +34,11 @@ from sim.traffic import Traffic, TrafficVessel, hull_distances
 VESSEL_SLOTS = 10
 SAFETY_RADIUS_M = 5.0  # hull to hull; the canal by Ravnkloa is ~40 m wide (NTNU's rlmpc: ~15 m in open water)
 UNCERTAINTY_SIGMAS = 2.0
-ESCAPE_SPEED_MPS = 1.0
+UNCERTAINTY_CAP_M = 6.0  # the inflation's cap: a long horizon's 2 sigma would close the canal (a stopped
+# boat's report 6 min ahead: +40 m), and what lies that far ahead is re-planned long before
+ESCAPE_SPEED_MPS = 0.5  # a start inside a domain: after ESCAPE_DELAY_S (braking) the radius grows at this
+ESCAPE_DELAY_S = 6.0
+ESCAPE_SLACK_M = 2.0  # ... from the start's distance less this (the ferry's momentum carries it closer)
 PARKED_M = 1.0e4  # an unused slot's disc sits this far north of the start, with radius 0
 WAIT_STEP_S = 5.0  # the warm start is slowed down by this much at a time ...
 MAX_WAIT_S = 180.0  # ... up to this much
@@ -88,11 +92,23 @@ def slot_rows(tp: TrafficPlan, vessels, times_s: np.ndarray, own_radius_m: float
     t_unix = tp.departure_unix + times_s
     for j, v in enumerate(vessels):
         centre = v.position(t_unix)
-        radius = own_radius_m + v.radius_m + tp.safety_radius_m + UNCERTAINTY_SIGMAS * v.sigma(t_unix)
+        radius = own_radius_m + domain_radius(v, t_unix, tp.safety_radius_m)
         d0 = float(np.hypot(*(centre[0] - np.asarray(start_xy[:2], dtype=float))))
-        radius = np.minimum(radius, d0 + ESCAPE_SPEED_MPS * (times_s - times_s[0]))
+        radius = np.minimum(radius, escape_allowance(d0, times_s - times_s[0]))
         rows[:, j, :2], rows[:, j, 2] = centre, radius
     return rows
+
+
+def domain_radius(v: TrafficVessel, t_unix: np.ndarray, safety_radius_m: float) -> np.ndarray:
+    """(n,) the radius [m] of a vessel's safety domain about its centre at the times: its hull's
+    circle, the safety radius and its prediction's uncertainty (2 sigma, capped)."""
+    return v.radius_m + safety_radius_m + np.minimum(UNCERTAINTY_SIGMAS * v.sigma(t_unix), UNCERTAINTY_CAP_M)
+
+
+def escape_allowance(d0, t_s: np.ndarray) -> np.ndarray:
+    """The distance a plan that starts `d0` from a vessel (inside its domain) must keep at times
+    `t_s` from its start: a little closer while it brakes, then opening at ESCAPE_SPEED_MPS."""
+    return np.maximum(d0 - ESCAPE_SLACK_M, 0.0) + ESCAPE_SPEED_MPS * np.maximum(t_s - ESCAPE_DELAY_S, 0.0)
 
 
 def conflicts(rows: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -101,10 +117,11 @@ def conflicts(rows: np.ndarray, x: np.ndarray) -> np.ndarray:
     return (d < rows[:, :, 2]).any(axis=1)
 
 
-def wait_for_traffic(guess_x, guess_u, h: float, rows_for, max_steps: int, notes: list[str], in_water=None):
+def wait_for_traffic(guess_x, guess_u, h: float, rows_for, max_steps: int, notes: list[str], in_water=None,
+                     hold: bool = True):  # fmt: skip
     """The guess (states, inputs or None) slowed down until it crosses no domain, and the rows for
     it: `rows_for(n_steps)` gives the slot rows of a horizon. Up to MAX_WAIT_S more (and
-    `max_steps` in all); where slowing does not clear it (a vessel that stays in the path), the
+    `max_steps` in all; held at the start only with `hold`: a re-plan under way slows); where slowing does not clear it (a vessel that stays in the path), the
     guess goes round the domains (`detour`, on the side `in_water(points)` finds water). Of
     several, the one with the fewest nodes in a domain, then the least wait."""
     best = None
@@ -114,7 +131,10 @@ def wait_for_traffic(guess_x, guess_u, h: float, rows_for, max_steps: int, notes
         if w and n0 + w > max_steps:
             break
         rows = rows_for(n0 + w)
-        for gx, gu in (_slowed(guess_x, guess_u, n0 + w), _delayed(guess_x, guess_u, w)):
+        for gx, gu in (
+            _slowed(guess_x, guess_u, n0 + w),
+            *((_delayed(guess_x, guess_u, w),) if hold else ()),
+        ):
             bad = int(conflicts(rows, gx)[1:].sum())
             if best is None or bad < best[0]:
                 best = (bad, gx, gu, rows, w)
@@ -226,11 +246,11 @@ class VesselCheck:
 
 def check_vessels(hull_body, tp: TrafficPlan, vessels, times: np.ndarray, states: np.ndarray) -> VesselCheck:
     """Hull-to-hull distances along the re-integrated motion (times (n,), states (6, n)); within the
-    safety radius is a problem unless the plan started there and leaves at ESCAPE_SPEED_MPS."""
+    safety radius is a problem unless the plan started there and leaves it (`escape_allowance`)."""
     if not vessels:
         return VesselCheck({}, {}, [])
     d = _hull_distances_where_close(hull_body, tp, vessels, times, states)
-    allowed = np.minimum(tp.safety_radius_m, d[:, :1] + ESCAPE_SPEED_MPS * (times - times[0]))
+    allowed = np.minimum(tp.safety_radius_m, escape_allowance(d[:, :1], times - times[0]))
     mins, when, problems = {}, {}, []
     for v, dv, lim in zip(vessels, d, allowed):
         k = int(dv.argmin())

@@ -26,8 +26,10 @@ CLASS_B_TYPES = (18, 19, 24)
 STALE_AFTER_S = 180.0  # class A at anchor and class B below 2 kn report every 3 min (ITU-R M.1371)
 DEFAULT_SIZE_M = (10.0, 3.5)  # length, beam of a vessel without static data: a leisure boat
 KNOT_MPS = 1852.0 / 3600.0
-SIGMA0_M = (3.0, 5.0)  # the position's 1-sigma with the accuracy flag set (< 10 m, 95 %) / not
-SIGMA_GROWTH_MPS = 0.05  # a constant-velocity prediction drifts this much per second of its age
+SIGMA0_M = (1.5, 5.0)  # the position's 1-sigma with the accuracy flag set (GNSS, ~3 m at 95 %) / not (> 10 m)
+# a constant-velocity prediction drifts this much per second of its age: a floor, and a part of the
+# speed (a stopped boat stays about where it is; a moving one may turn or slow)
+SIGMA_GROWTH_MPS, SIGMA_GROWTH_PER_SPEED = 0.02, 0.1
 _TAG = re.compile(r"^\\(?P<body>[^\\*]*)\*(?P<cs>[0-9A-Fa-f]{2})\\(?P<sentence>.*)$")
 
 
@@ -171,7 +173,7 @@ def _vessel(mmsi: int, rep: _Report, dims, origin) -> TrafficVessel:
         beam_m=min(max(beam, 0.3), max(length, 0.5)),
         state=(rep.t_unix, float(n), float(e), course, rep.sog_mps or 0.0),
         sigma0_m=SIGMA0_M[0] if rep.accurate else SIGMA0_M[1],
-        sigma_growth_mps=SIGMA_GROWTH_MPS,
+        sigma_growth_mps=SIGMA_GROWTH_MPS + SIGMA_GROWTH_PER_SPEED * (rep.sog_mps or 0.0),
         mmsi=mmsi,
         ais_class="B" if rep.msg_type in CLASS_B_TYPES else "A",
     )
@@ -271,7 +273,7 @@ def mmsi_of(index: int, vessel: TrafficVessel) -> int:
 
 
 def simulated_reports(vessels, t0_unix: float, t1_unix: float, origin, rng: np.random.Generator,
-                      noise_m: float = 3.0) -> list[tuple[float, str]]:  # fmt: skip
+                      noise_m: float = 1.5) -> list[tuple[float, str]]:  # fmt: skip
     """(receive time [unix s], logged line) of every AIS sentence the vessels' true motion sends
     between the times, at their class's rates, on whole seconds, positions with `noise_m` noise."""
     from dataclasses import replace
