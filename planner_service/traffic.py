@@ -144,7 +144,8 @@ def wait_for_traffic(guess_x, guess_u, h: float, rows_for, max_steps: int, notes
         rows = rows_for(n0)
         around = detour(guess_x, rows, in_water)
         bad = int(conflicts(rows, around)[1:].sum())
-        if bad < best[0]:
+        wet = in_water is None or bool(np.all(in_water(around[:2].T)))  # never a guess pushed ashore
+        if bad < best[0] and wet:
             best = (bad, around, guess_u, rows, 0)
             notes.append("traffic: the warm start goes round a vessel's domain")
     _, gx, gu, rows, w = best

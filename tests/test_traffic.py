@@ -193,3 +193,33 @@ def test_bundled_traffic_scenarios_read():
             assert parse_traffic(doc, str(path)).vessels
     with pytest.raises(InputError, match="not a dock-traffic/1 file"):
         parse_traffic({"vessels": []}, "x.json")
+
+
+@pytest.mark.slow
+def test_a_boat_that_stops_in_the_path_is_avoided_by_replanning_at_1_s(run_cli, tmp_path):
+    """The plan predicts the workboat crossing; it stops in the ferry's path instead. Flown as
+    planned, the ferry enters its safety domain; re-planning every second from the received AIS
+    reports goes round it (fixed seed)."""
+    plan = tmp_path / "stop.traj.json"
+    code, out, err = run_cli("plan", "--scenario", "s3-stopping-boat", "-o", plan, "--json")
+    assert code == 0, err
+    assert json.loads(out)["min_vessel_distance_m"] >= SAFETY_RADIUS_M  # safe against the prediction
+    truth = SCENARIOS_DIR / "s3-stopping-boat.truth.json"
+    runs = {}
+    for name, extra in (("static", ()), ("replanned", ("--replan-every", "1"))):
+        code, out, err = run_cli("simulate", plan, "-o", tmp_path / f"{name}.mcap", "--traffic", truth,
+                                 "--seed", "3", "--json", *extra)  # fmt: skip
+        assert code == 0, err
+        runs[name] = json.loads(out)
+    assert runs["static"]["safety_domain_time_s"] > 5.0 and runs["static"]["min_vessel_distance_m"] < 1.0
+    assert runs["replanned"]["safety_domain_time_s"] == 0.0, runs["replanned"]
+    assert runs["replanned"]["vessel_contacts"] == 0 and runs["replanned"]["contacts"] == 0
+    assert runs["replanned"]["min_vessel_distance_m"] >= SAFETY_RADIUS_M
+    # the log carries the truth, the receiver's vessels and the raw NMEA (DESIGN §9), readable by mcap
+    from mcap.reader import make_reader
+
+    with open(tmp_path / "replanned.mcap", "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+    assert topics["/sim/traffic"] == topics["/perception/vessels"] == "dock_msgs/msg/VesselArray"
+    assert topics["/sensors/ais/nmea"] == "nmea_msgs/msg/Sentence"
