@@ -134,7 +134,7 @@ def sweep_part(params, harbour, tmp: Path, seeds: int) -> None:
             for seed in range(seeds):
                 flight, _ = fly_trajectory_file(plan, SimConfig(seed=seed), replan_every=replan, traffic_file=sc.true_traffic_path,
                                                 departure_unix=sc.departure_unix)  # fmt: skip
-                rows.append(flight.log.summary(params.max_rpm, params))
+                rows.append(flight.log.summary(np.array([th.max_rpm for th in params.thrusters]), params))
             contacts = [r["vessel_contacts"] for r in rows]
             dist = [r["min_vessel_distance_m"] for r in rows]
             inside = [r["safety_domain_time_s"] for r in rows]

@@ -774,6 +774,24 @@ BERTH_ACTIVATION_M = (
 )
 
 
+def _berth_rects(obstacles, start, goal, options, hull_body, fender_m: float) -> np.ndarray:
+    """The one-sided rectangles behind a docking quay that every hull vertex keeps out of (none
+    without the docking relaxation), `margin` off its edge line: at most half the clearance of the
+    hull at either end (a moored start's too); a crossing's keep off the fenders' face."""
+    if not obstacles.relaxed:
+        return np.zeros((0, 5))
+    ends = [goal] + ([start] if obstacles.relaxed_for and len(set(obstacles.relaxed_for)) > 1 else [])
+    goal_hull = berth_rectangles(obstacles, goal, options.length_padding_m, 0.0)
+    dist = min(
+        distance_to_rects(goal_hull, np.array(ns)[:, None], np.array(es)[:, None]).min()
+        for ns, es in (hull_points_ned(hull_body, float(x[0]), float(x[1]), float(x[2])) for x in ends)
+    )
+    margin = min(options.berth_margin_m, 0.5 * dist)
+    if fender_m > 0:  # a crossing: the hull keeps off the fenders' face but at its ends
+        margin = max(margin, min(fender_m, dist) - FENDER_FACE_SLACK_M)
+    return berth_rectangles(obstacles, goal, options.length_padding_m, margin)
+
+
 def _solve_lazily(
     params,
     obstacles,
@@ -800,19 +818,7 @@ def _solve_lazily(
     moored_start, moored_goal = moored_ends
     pairs = _pairs_near(obstacles, guess_x, reach)
     hull_body = hull_outline(params)
-    berth = np.zeros((0, 5))
-    if obstacles.relaxed:
-        # the margin: at most half the clearance of the hull at either end (a moored start's too)
-        ends = [goal] + ([start] if obstacles.relaxed_for and len(set(obstacles.relaxed_for)) > 1 else [])
-        goal_hull = berth_rectangles(obstacles, goal, options.length_padding_m, 0.0)
-        dist = min(
-            distance_to_rects(goal_hull, np.array(ns)[:, None], np.array(es)[:, None]).min()
-            for ns, es in (hull_points_ned(hull_body, float(x[0]), float(x[1]), float(x[2])) for x in ends)
-        )
-        margin = min(options.berth_margin_m, 0.5 * dist)
-        if fender_m > 0:  # a crossing: the hull keeps off the fenders' face but at its ends
-            margin = max(margin, min(fender_m, dist) - FENDER_FACE_SLACK_M)
-        berth = berth_rectangles(obstacles, goal, options.length_padding_m, margin)
+    berth = _berth_rects(obstacles, start, goal, options, hull_body, fender_m)
     keep, heading_hold = _all_pairs, (0, 0)
     if fender_m > 0 and len(berth):  # ... and KEEP_OFF_M off them but in the first and last nodes
         far = berth_rectangles(obstacles, goal, options.length_padding_m, fender_m + KEEP_OFF_M)

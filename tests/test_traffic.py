@@ -223,3 +223,37 @@ def test_a_boat_that_stops_in_the_path_is_avoided_by_replanning_at_1_s(run_cli, 
     topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
     assert topics["/sim/traffic"] == topics["/perception/vessels"] == "dock_msgs/msg/VesselArray"
     assert topics["/sensors/ais/nmea"] == "nmea_msgs/msg/Sentence"
+
+
+def test_traffic_info_on_the_bundled_ais_sample(run_cli):
+    code, out, err = run_cli(
+        "traffic", "info", "s3-crossing-boat.nmea", "--depart", "2027-01-01T00:00:00Z", "--json"
+    )
+    assert code == 0, err
+    info = json.loads(out)
+    assert info["source"] == "ais" and info["at_unix"] == T0
+    assert sorted(v["id"] for v in info["vessels"]) == ["257123450", "257123460"]
+    assert info["skipped_sentences"] == 2 and info["skipped_reasons"] == {
+        "bad checksum": 1,
+        "malformed sentence": 1,
+    }
+    assert any("257123461" in n and "stale" in n for n in info["notes"])
+    moored = next(v for v in info["vessels"] if v["id"] == "257123460")
+    assert (moored["length_m"], moored["beam_m"], moored["speed_mps"]) == (12.0, 4.0, 0.0)  # from its type 5
+
+
+def test_a_plan_records_its_traffic_and_departs_at_the_latest_report(run_cli, tmp_path):
+    out_file = tmp_path / "ais.traj.json"
+    code, out, err = run_cli(
+        "plan", "--scenario", "s3", "--traffic", "s3-crossing-boat.nmea", "-o", out_file, "--json"
+    )
+    assert code == 0, err
+    doc = json.loads(out_file.read_text())
+    from sim.provenance import sha256_file
+
+    assert doc["traffic"]["sha256"] == sha256_file(SCENARIOS_DIR / "s3-crossing-boat.nmea")
+    assert doc["traffic"]["source"] == "ais" and doc["traffic"]["safety_radius_m"] == SAFETY_RADIUS_M
+    latest = max(v["state"]["t_unix"] for v in doc["traffic"]["vessels"])
+    assert doc["departure_unix"] == latest  # no --depart: the latest report
+    assert "stale" in err  # the dropped vessel is named on stderr
+    assert json.loads(out)["min_vessel_distance_m"] == doc["verification"]["min_vessel_distance_m"]
