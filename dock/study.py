@@ -8,8 +8,10 @@ states, per scenario, whether OCP-TP used the least energy and by how much.
 Beside the thesis matrix (flown with the thesis's feed-forward (3.30), for its tables) the study
 flies every calm run again with the full feed-forward, and a wind block: S1 and S3 in 6 and 10 m/s
 from 315° with a calm plan + thesis FF, a calm plan + full FF, a forecast-aware plan + full FF, the
-same re-planned every 10 s, and a forecast-aware plan + anemometer FF. Every run is checked for
-contact with the land (sim.contact) and gets the berthing metrics.
+same re-planned every 10 s, and a forecast-aware plan + anemometer FF; a crossing block
+(dock.crossing_study) and a traffic block (dock.traffic_study: the three traffic scenarios on the
+blind plan, the plan around the predicted traffic and that plan re-planned every second). Every
+run is checked for contact with the land (sim.contact) and gets the berthing metrics.
 
 It lives in the top-level app: it plans (planner_service), flies (sim, dock.closed_loop) and analyses
 (analytics), which only the app may all import (DESIGN §2).
@@ -74,12 +76,15 @@ class Run:
     forecast: bool = False  # plan for the run's wind
     replan_s: float | None = None
     route: str = ""  # a crossing's "FROM:TO" berths (the crossing block, dock.crossing_study)
+    traffic: str = ""  # the traffic block's plan, blind or planned (dock.traffic_study)
 
     @property
     def block(self) -> str:
-        """thesis (the thesis's tables), full (the same with the full feed-forward), wind, or crossing."""
+        """thesis (the thesis's tables), full (the same with the full feed-forward), wind, crossing or traffic."""
         if self.route:
             return "crossing"
+        if self.traffic:
+            return "traffic"
         if self.wind and (self.scenario, self.wind, self.feedforward, self.forecast, self.replan_s) != (
             "s3",
             S3_WIND,
@@ -92,6 +97,10 @@ class Run:
 
     @property
     def key(self) -> str:
+        if self.block == "traffic":
+            return f"traffic-{self.scenario}-{self.traffic}" + (
+                f"-replan{self.replan_s:g}" if self.replan_s else ""
+            )
         if self.block == "crossing":
             return (
                 "crossing-"
@@ -110,6 +119,8 @@ class Run:
 
     @property
     def label(self) -> str:
+        if self.block == "traffic":
+            return f"{self.traffic} plan" + (f" + re-plan {self.replan_s:g} s" if self.replan_s else "")
         if self.block == "crossing":
             return "crossing " + self.route.replace(":", " -> ") + (f" in {self.wind}" if self.wind else "")
         if self.block == "wind":
@@ -136,6 +147,10 @@ def full_matrix() -> list[Run]:
 
     for route in CROSSING_ROUTES:
         runs += [Run(route, "ocp", wind, "full", wind is not None, None, route) for wind in CROSSING_WINDS]
+    from dock.traffic_study import TRAFFIC_SCENARIOS, TRAFFIC_VARIANTS
+
+    for sc in TRAFFIC_SCENARIOS:
+        runs += [Run(sc, "ocp", None, "full", False, replan, "", plan) for plan, replan in TRAFFIC_VARIANTS]
     return runs
 
 
@@ -203,6 +218,10 @@ def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0, vessel_file
         from dock.crossing_study import fly_crossing
 
         return fly_crossing(run, out, seed, log_hz, params)
+    if run.block == "traffic":
+        from dock.traffic_study import fly_traffic
+
+        return fly_traffic(run, out, seed, log_hz, params)
     scenario_path = SCENARIOS_DIR / f"{run.scenario}.toml"
     forecast = parse_forecast(run.wind, None) if run.forecast else Forecast()
     cfg = SimConfig(
@@ -287,6 +306,7 @@ def run_study(
             "feedforward": r.feedforward,
             "forecast": r.forecast,
             "replan_s": r.replan_s,
+            "traffic": r.traffic,
         }
         if "error" in info:
             rec.update(error=info["error"], metrics={})
@@ -375,9 +395,10 @@ def write_report(out_dir: Path, records: list[dict]) -> Path:
         figs = write_figures(out_dir, sc, rows)
         lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
     from dock.crossing_study import crossing_section
+    from dock.traffic_study import traffic_section
 
     lines += deviations_section(records) + feedforward_section(records) + wind_section(records)
-    lines += crossing_section(records)
+    lines += crossing_section(records) + traffic_section(records)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -639,6 +660,7 @@ RECORD_KEYS = (
     "feedforward",
     "forecast",
     "replan_s",
+    "traffic",
     "window",
     "metrics",
     "unavailable",

@@ -257,3 +257,14 @@ def test_a_plan_records_its_traffic_and_departs_at_the_latest_report(run_cli, tm
     assert doc["departure_unix"] == latest  # no --depart: the latest report
     assert "stale" in err  # the dropped vessel is named on stderr
     assert json.loads(out)["min_vessel_distance_m"] == doc["verification"]["min_vessel_distance_m"]
+
+
+def test_the_study_has_a_traffic_block(run_cli, tmp_path):
+    out = tmp_path / "study"
+    code, _, err = run_cli("study", "--only", "traffic-s3-crossing-boat-planned", "--out", out, "--jobs", "1")
+    assert code == 0, err
+    report = (out / "report.md").read_text()
+    assert "## Traffic block" in report
+    row = next(line for line in report.splitlines() if line.startswith("| s3-crossing-boat | plan around"))
+    distance = float(row.split("|")[3])
+    assert distance >= SAFETY_RADIUS_M
