@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from planner_service import SCENARIOS_DIR
-from sim.names import CROSSING_KEYS
+from sim.names import CROSSING_KEYS, TRAFFIC_KEYS
 
 APPLIES = [
     ("s1", "trf"),
@@ -124,8 +124,9 @@ def test_reduced_study_runs_and_reports(run_cli, tmp_path):
             "impact_speed_max_mps",
             "berthing_speed_mps",
             *CROSSING_KEYS,  # unavailable here: S1 does not end at a berth
+            *TRAFFIC_KEYS,  # unavailable here: no other vessels in the log
         }
-        assert all(r["metrics"][k] is None and r["unavailable"][k] for k in CROSSING_KEYS)
+        assert all(r["metrics"][k] is None and r["unavailable"][k] for k in CROSSING_KEYS + TRAFFIC_KEYS)
     report = (tmp_path / "report" / "report.md").read_text()
     assert "| OCP-TP |" in report and "0.56 (1.00)" in report and "**Finding**" in report
     assert (tmp_path / "report" / "s1_trajectories.png").exists()
