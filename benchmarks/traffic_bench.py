@@ -1,6 +1,7 @@
 """Traffic (issue 34): planning around 0-10 vessels, re-planning at 1 Hz, AIS decoding, scenarios.
 
-    python benchmarks/traffic_bench.py [--seeds 100] [--parts plan,decode,replan,sweep]
+    python benchmarks/traffic_bench.py [--seeds 100] [--first-seed 0] [--parts plan,decode,replan,sweep]
+                                       [--scenarios crossing,stopping,overtaking]
 
 plan: S3 with 0, 1, 5 and 10 vessels (the crossing boat, then boats moving slowly along the canal's
 banks, clear of the route), the median of 3 plans each, side by side in one run: the time ratio to
@@ -120,18 +121,18 @@ def replan_part(params, harbour, tmp: Path) -> None:
     )
 
 
-def sweep_part(params, harbour, tmp: Path, seeds: int) -> None:
+def sweep_part(params, harbour, tmp: Path, seeds: range, scenarios=SCENARIOS) -> None:
     print(
         "| scenario | flown | vessel contacts (runs with any) | min distance min / median [m] | in safety domain median [s] | runs |"
     )
     print("| --- | --- | --- | --- | --- | --- |")
-    for name in SCENARIOS:
+    for name in scenarios:
         sc = load_scenario(SCENARIOS_DIR / f"s3-{name}-boat.toml")
         plans = _plans(params, harbour, tmp, name)
         for label, plan, replan in (("blind plan", plans["blind"], None), ("traffic plan", plans["traffic"], None),
                                     ("traffic plan + re-plan 1 s", plans["traffic"], 1.0)):  # fmt: skip
             rows = []
-            for seed in range(seeds):
+            for seed in seeds:
                 flight, _ = fly_trajectory_file(plan, SimConfig(seed=seed), replan_every=replan, traffic_file=sc.true_traffic_path,
                                                 departure_unix=sc.departure_unix)  # fmt: skip
                 rows.append(flight.log.summary(np.array([th.max_rpm for th in params.thrusters]), params))
@@ -139,13 +140,15 @@ def sweep_part(params, harbour, tmp: Path, seeds: int) -> None:
             dist = [r["min_vessel_distance_m"] for r in rows]
             inside = [r["safety_domain_time_s"] for r in rows]
             print(f"| {name} | {label} | {sum(contacts)} ({sum(c > 0 for c in contacts)}) | {min(dist):.1f} / "
-                  f"{statistics.median(dist):.1f} | {statistics.median(inside):.1f} | {seeds} |")  # fmt: skip
+                  f"{statistics.median(dist):.1f} | {statistics.median(inside):.1f} | {len(seeds)} |")  # fmt: skip
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=100)
+    ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--parts", default="plan,decode,replan,sweep")
+    ap.add_argument("--scenarios", default=",".join(SCENARIOS))
     args = ap.parse_args()
     parts = args.parts.split(",")
     keep_freed_memory()
@@ -160,7 +163,8 @@ def main() -> None:
     if "replan" in parts:
         replan_part(params, harbour, tmp)
     if "sweep" in parts:
-        sweep_part(params, harbour, tmp, args.seeds)
+        seeds = range(args.first_seed, args.first_seed + args.seeds)
+        sweep_part(params, harbour, tmp, seeds, args.scenarios.split(","))
     print(f"benchmark wall time {time.perf_counter() - started:.0f} s")
 
 
