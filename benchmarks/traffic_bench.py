@@ -16,6 +16,7 @@ flown as it is and the traffic plan re-planned every 1 s (target 0 contacts with
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import statistics
 import sys
@@ -121,7 +122,9 @@ def replan_part(params, harbour, tmp: Path) -> None:
     )
 
 
-def sweep_part(params, harbour, tmp: Path, seeds: range, scenarios=SCENARIOS) -> None:
+def sweep_part(
+    params, harbour, tmp: Path, seeds: range, scenarios=SCENARIOS, runs_out: Path | None = None
+) -> None:
     print(
         "| scenario | flown | vessel contacts (runs with any) | min distance min / median [m] | in safety domain median [s] | runs |"
     )
@@ -136,6 +139,26 @@ def sweep_part(params, harbour, tmp: Path, seeds: range, scenarios=SCENARIOS) ->
                 flight, _ = fly_trajectory_file(plan, SimConfig(seed=seed), replan_every=replan, traffic_file=sc.true_traffic_path,
                                                 departure_unix=sc.departure_unix)  # fmt: skip
                 rows.append(flight.log.summary(np.array([th.max_rpm for th in params.thrusters]), params))
+                if runs_out is not None:  # one JSON line per run, to merge runs split over processes
+                    keys = (
+                        "vessel_contacts",
+                        "min_vessel_distance_m",
+                        "safety_domain_time_s",
+                        "replans",
+                        "replan_failures",
+                    )
+                    with open(runs_out, "a") as fh:
+                        fh.write(
+                            json.dumps(
+                                {
+                                    "scenario": name,
+                                    "flown": label,
+                                    "seed": seed,
+                                    **{k: rows[-1][k] for k in keys},
+                                }
+                            )
+                            + "\n"
+                        )
             contacts = [r["vessel_contacts"] for r in rows]
             dist = [r["min_vessel_distance_m"] for r in rows]
             inside = [r["safety_domain_time_s"] for r in rows]
@@ -149,6 +172,9 @@ def main() -> None:
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--parts", default="plan,decode,replan,sweep")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
+    ap.add_argument(
+        "--runs-out", type=Path, default=None, help="Append one JSON line per flown run to this file."
+    )
     args = ap.parse_args()
     parts = args.parts.split(",")
     keep_freed_memory()
@@ -164,7 +190,7 @@ def main() -> None:
         replan_part(params, harbour, tmp)
     if "sweep" in parts:
         seeds = range(args.first_seed, args.first_seed + args.seeds)
-        sweep_part(params, harbour, tmp, seeds, args.scenarios.split(","))
+        sweep_part(params, harbour, tmp, seeds, args.scenarios.split(","), args.runs_out)
     print(f"benchmark wall time {time.perf_counter() - started:.0f} s")
 
 
