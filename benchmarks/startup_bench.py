@@ -1,9 +1,17 @@
 """Start-up of the CLI's light commands, beside `python -c pass` and a bare Typer app with rich help
-(the floor any Typer CLI pays), measured in the same run: the median of --runs fresh processes each.
+(the floor any Typer CLI pays), measured in the same run: the median of --runs fresh processes each,
+in two installations side by side:
 
-    python benchmarks/startup_bench.py [--runs 7]
+- `editable`: this checkout's development install (`pip install -e`), whose import hook (setuptools'
+  editable finder) every import passes through;
+- `wheel`: the tool as a user installs it, a wheel built from this checkout (`pip wheel --no-deps`)
+  installed into a fresh venv whose dependencies are the development venv's (a path entry in a .pth,
+  so nothing is downloaded and the libraries imported are the same files).
 
-Target (issue 36): `dock --help`, `dock version`, `dock map info` and `analyze --help` <= 0.3 s.
+    python benchmarks/startup_bench.py [--runs 7] [--no-wheel]
+
+Target (issue 36): `dock --help`, `dock version`, `dock map info` and `analyze --help` <= 0.3 s in a
+user's installation (the wheel column).
 """
 
 from __future__ import annotations
@@ -13,29 +21,54 @@ import os
 import statistics
 import subprocess
 import sys
+import sysconfig
+import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
+sys.path.insert(0, str(ROOT))
+from benchmarks.plan_bench import host_loop_ms  # noqa: E402
+
 TYPER_FLOOR = (
     "import typer\napp = typer.Typer()\n@app.command()\ndef main(x: int = 1):\n    'A bare app.'\n"
     "app(['--help'], standalone_mode=False)\n"
 )
+# name -> (program in the installation's bin folder, arguments)
 COMMANDS = {
-    "python -c pass": [sys.executable, "-c", "pass"],
-    "bare Typer app --help": [sys.executable, "-c", TYPER_FLOOR],
-    "dock --help": [str(BIN / "dock"), "--help"],
-    "dock version": [str(BIN / "dock"), "version"],
-    "dock map info": [str(BIN / "dock"), "map", "info", str(ROOT / "maps" / "trondheim.json")],
-    "analyze --help": [str(BIN / "analyze"), "--help"],
-    "dock plan --help": [str(BIN / "dock"), "plan", "--help"],
+    "python -c pass": ("python", ["-c", "pass"]),
+    "bare Typer app --help": ("python", ["-c", TYPER_FLOOR]),
+    "dock --help": ("dock", ["--help"]),
+    "dock version": ("dock", ["version"]),
+    "dock map info": ("dock", ["map", "info", str(ROOT / "maps" / "trondheim.json")]),
+    "analyze --help": ("analyze", ["--help"]),
+    "dock plan --help": ("dock", ["plan", "--help"]),
 }
-
+LIGHT = ("dock --help", "dock version", "dock map info", "analyze --help")
+TARGET_S = 0.3
 
 # as a user's installation runs: the modules' compiled bytecode cached (an environment that sets
 # PYTHONDONTWRITEBYTECODE recompiles every module of the tool at every start: ~0.1 s more here)
 ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
+def wheel_install(workdir: Path) -> Path:
+    """A venv holding this checkout's wheel, its dependencies the development venv's; its bin folder."""
+    venv = workdir / "venv"
+    quiet = {"check": True, "capture_output": True}
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", workdir, ROOT], **quiet)
+    subprocess.run([sys.executable, "-m", "venv", venv], **quiet)
+    wheel = next(workdir.glob("ferry_dock-*.whl"))
+    subprocess.run([venv / "bin" / "python", "-m", "pip", "install", "-q", "--no-deps", wheel], **quiet)
+    site = subprocess.run(
+        [venv / "bin" / "python", "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
+    # a plain path entry: the development venv's .pth files (its editable hook) are not run
+    Path(site, "_dev_dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    return venv / "bin"
 
 
 def median_start(cmd: list[str], runs: int) -> float:
@@ -50,16 +83,32 @@ def median_start(cmd: list[str], runs: int) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=7)
+    ap.add_argument("--no-wheel", action="store_true", help="Measure the editable install only.")
     args = ap.parse_args()
-    for cmd in COMMANDS.values():  # warm the file cache and the .pyc files
-        subprocess.run(cmd, capture_output=True, check=True, env=ENV)
-    print("| command | median start-up [s] | target |")
-    print("|---|---|---|")
-    for name, cmd in COMMANDS.items():
-        t = median_start(cmd, args.runs)
-        light = name in ("dock --help", "dock version", "dock map info", "analyze --help")
-        verdict = ("met" if t <= 0.3 else "missed") if light else ""
-        print(f"| {name} | {t:.3f} | {'<= 0.3 s ' + verdict if light else ''} |", flush=True)
+    print(f"# host speed: a Python loop of 10^6 additions took {host_loop_ms():.0f} ms (the fastest of 5)")
+    with tempfile.TemporaryDirectory() as tmp:
+        installs = {"editable": Path(sys.executable).parent}
+        if not args.no_wheel:
+            installs["wheel"] = wheel_install(Path(tmp))
+        cmds = {
+            (name, inst): [str(b / prog), *argv]
+            for name, (prog, argv) in COMMANDS.items()
+            for inst, b in installs.items()
+        }
+        for cmd in cmds.values():  # warm the file cache and the .pyc files
+            subprocess.run(cmd, capture_output=True, check=True, env=ENV)
+        user = list(installs)[-1]
+        print("| command | " + " | ".join(f"{i} [s]" for i in installs) + f" | target ({user}) |")
+        print("|---|" + "---|" * len(installs) + "---|")
+        for name in COMMANDS:
+            times = {inst: median_start(cmds[name, inst], args.runs) for inst in installs}
+            verdict = (
+                f"<= {TARGET_S} s: {'met' if times[user] <= TARGET_S else 'missed'}" if name in LIGHT else ""
+            )
+            print(
+                f"| {name} | " + " | ".join(f"{t:.3f}" for t in times.values()) + f" | {verdict} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":
