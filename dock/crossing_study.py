@@ -15,16 +15,13 @@ HOLD_S = 60.0
 
 def fly_crossing(run, out: Path, seed: int, log_hz: float, params) -> dict:
     """Plan the run's crossing for its wind, fly it with the berth phase, write plan and log."""
-    import numpy as np
-
-    from dock.pipeline import fly_trajectory_file, write_log
+    from dock.pipeline import fly_plan_to_files
     from planner_service import DEFAULT_MAP
     from planner_service.berths import find_berth
     from planner_service.crossing import Crossing
     from planner_service.maps import load_map
     from planner_service.messages import plan_trajectory
     from planner_service.planner import PlanOptions
-    from planner_service.trajectory import write_trajectory
     from sim.berth import BerthConfig
     from sim.environment import Forecast, WindConfig, parse_forecast, parse_wind
     from sim.loop import SimConfig
@@ -36,18 +33,9 @@ def fly_crossing(run, out: Path, seed: int, log_hz: float, params) -> dict:
     traj, result = plan_trajectory(
         params, harbour, None, None, PlanOptions(), forecast=forecast, crossing=crossing
     )
-    info = {"run": run.__dict__, "log": str(out / f"{run.key}.mcap")}
-    if not result.ok:
-        return {**info, "error": f"plan failed: {result.reason}"}
-    path = out / f"{run.key}.traj.json"
-    write_trajectory(traj, path)
-    info.update(plan=result.summary(), trajectory=str(path))
     cfg = SimConfig(seed=seed, wind=parse_wind(run.wind) if run.wind else WindConfig(), log_hz=log_hz)
-    flight, record = fly_trajectory_file(path, cfg, vessel=params, berth_cfg=BerthConfig(hold_s=HOLD_S))
-    record.update(tool="dock study")
-    write_log(flight, Path(info["log"]), record, mode="ocp")
-    info["sim"] = flight.log.summary(np.array([t.max_rpm for t in params.thrusters]), params)
-    return info
+    flown = fly_plan_to_files(traj, result, run.key, out, cfg, params, berth_cfg=BerthConfig(hold_s=HOLD_S))
+    return {"run": run.__dict__, **flown}
 
 
 def crossing_section(records: list[dict]) -> list[str]:

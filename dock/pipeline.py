@@ -405,6 +405,27 @@ def fly_trajectory_file(
     )  # fmt: skip
 
 
+def fly_plan_to_files(
+    traj, result, key: str, out: Path, cfg: SimConfig, params: VesselParams, **fly_kw
+) -> dict:
+    """A study run's plan kept and flown: its trajectory file and MCAP log written in `out` under
+    `key`, and what the study tabulates (the plan's and the simulator's summaries), or the plan's
+    failure. `fly_kw` go to fly_trajectory_file (berth_cfg, replan_every, traffic_file)."""
+    from planner_service.trajectory import write_trajectory
+
+    info = {"log": str(out / f"{key}.mcap")}
+    if not result.ok:
+        return {**info, "error": f"plan failed: {result.reason}"}
+    path = out / f"{key}.traj.json"
+    write_trajectory(traj, path)
+    info.update(plan=result.summary(), trajectory=str(path))
+    flight, record = fly_trajectory_file(path, cfg, vessel=params, **fly_kw)
+    record.update(tool="dock study")
+    write_log(flight, Path(info["log"]), record, mode="ocp")
+    info["sim"] = flight.log.summary(np.array([t.max_rpm for t in params.thrusters]), params)
+    return info
+
+
 def fly_mpc(
     scenario_path: Path, cfg: SimConfig, progress: Progress | None = None, vessel: VesselParams | None = None
 ) -> tuple[Flight, dict]:

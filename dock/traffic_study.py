@@ -16,16 +16,13 @@ VARIANT_LABELS = {"blind": "traffic-blind plan", "planned": "plan around the pre
 def fly_traffic(run, out: Path, seed: int, log_hz: float, params) -> dict:
     """Plan the run's scenario (with or without its predicted traffic), fly it among the true
     traffic (re-planned every run.replan_s), write plan and log."""
-    import numpy as np
-
-    from dock.pipeline import fly_trajectory_file, write_log
+    from dock.pipeline import fly_plan_to_files
     from planner_service import SCENARIOS_DIR
     from planner_service.maps import load_map
     from planner_service.messages import plan_trajectory
     from planner_service.planner import PlanOptions
     from planner_service.scenarios import load_scenario
     from planner_service.traffic import TrafficPlan
-    from planner_service.trajectory import write_trajectory
     from sim.loop import SimConfig
     from sim.traffic import load_traffic
 
@@ -37,19 +34,10 @@ def fly_traffic(run, out: Path, seed: int, log_hz: float, params) -> dict:
     options = PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking)
     traj, result = plan_trajectory(params, harbour, sc.start, sc.goal, options, scenario=sc.name,
                                    departure_unix=sc.departure_unix, traffic=traffic)  # fmt: skip
-    info = {"run": run.__dict__, "log": str(out / f"{run.key}.mcap")}
-    if not result.ok:
-        return {**info, "error": f"plan failed: {result.reason}"}
-    path = out / f"{run.key}.traj.json"
-    write_trajectory(traj, path)
-    info.update(plan=result.summary(), trajectory=str(path))
     cfg = SimConfig(seed=seed, log_hz=log_hz)
-    flight, record = fly_trajectory_file(path, cfg, vessel=params, replan_every=run.replan_s,
-                                         traffic_file=sc.true_traffic_path)  # fmt: skip
-    record.update(tool="dock study")
-    write_log(flight, Path(info["log"]), record, mode="ocp")
-    info["sim"] = flight.log.summary(np.array([t.max_rpm for t in params.thrusters]), params)
-    return info
+    flown = fly_plan_to_files(traj, result, run.key, out, cfg, params, replan_every=run.replan_s,
+                              traffic_file=sc.true_traffic_path)  # fmt: skip
+    return {"run": run.__dict__, **flown}
 
 
 def traffic_section(records: list[dict]) -> list[str]:
