@@ -1,7 +1,8 @@
 """Traffic (issue 34): planning around 0-10 vessels, re-planning at 1 Hz, AIS decoding, scenarios.
 
     python benchmarks/traffic_bench.py [--seeds 100] [--first-seed 0] [--parts plan,decode,replan,sweep]
-                                       [--scenarios crossing,stopping,overtaking]
+                                       [--scenarios crossing,stopping,overtaking] [--flown blind,traffic,replan]
+                                       [--runs-out runs.jsonl]
 
 plan: S3 with 0, 1, 5 and 10 vessels (the crossing boat, then boats moving slowly along the canal's
 banks, clear of the route), the median of 3 plans each, side by side in one run: the time ratio to
@@ -122,8 +123,25 @@ def replan_part(params, harbour, tmp: Path) -> None:
     )
 
 
+RUN_KEYS = ("vessel_contacts", "min_vessel_distance_m", "safety_domain_time_s", "replans", "replan_failures")
+FLOWN = {"blind": "blind plan", "traffic": "traffic plan", "replan": "traffic plan + re-plan 1 s"}
+
+
+def _append_run(runs_out: Path, name: str, label: str, seed: int, summary: dict) -> None:
+    """One JSON line per run, to merge runs split over processes."""
+    with open(runs_out, "a") as fh:
+        row = {"scenario": name, "flown": label, "seed": seed, **{k: summary[k] for k in RUN_KEYS}}
+        fh.write(json.dumps(row) + "\n")
+
+
 def sweep_part(
-    params, harbour, tmp: Path, seeds: range, scenarios=SCENARIOS, runs_out: Path | None = None
+    params,
+    harbour,
+    tmp: Path,
+    seeds: range,
+    scenarios=SCENARIOS,
+    runs_out: Path | None = None,
+    flown=tuple(FLOWN),
 ) -> None:
     print(
         "| scenario | flown | vessel contacts (runs with any) | min distance min / median [m] | in safety domain median [s] | runs |"
@@ -132,33 +150,20 @@ def sweep_part(
     for name in scenarios:
         sc = load_scenario(SCENARIOS_DIR / f"s3-{name}-boat.toml")
         plans = _plans(params, harbour, tmp, name)
-        for label, plan, replan in (("blind plan", plans["blind"], None), ("traffic plan", plans["traffic"], None),
-                                    ("traffic plan + re-plan 1 s", plans["traffic"], 1.0)):  # fmt: skip
+        variants = {
+            "blind": (plans["blind"], None),
+            "traffic": (plans["traffic"], None),
+            "replan": (plans["traffic"], 1.0),
+        }
+        for key in flown:
+            (plan, replan), label = variants[key], FLOWN[key]
             rows = []
             for seed in seeds:
                 flight, _ = fly_trajectory_file(plan, SimConfig(seed=seed), replan_every=replan, traffic_file=sc.true_traffic_path,
                                                 departure_unix=sc.departure_unix)  # fmt: skip
                 rows.append(flight.log.summary(np.array([th.max_rpm for th in params.thrusters]), params))
-                if runs_out is not None:  # one JSON line per run, to merge runs split over processes
-                    keys = (
-                        "vessel_contacts",
-                        "min_vessel_distance_m",
-                        "safety_domain_time_s",
-                        "replans",
-                        "replan_failures",
-                    )
-                    with open(runs_out, "a") as fh:
-                        fh.write(
-                            json.dumps(
-                                {
-                                    "scenario": name,
-                                    "flown": label,
-                                    "seed": seed,
-                                    **{k: rows[-1][k] for k in keys},
-                                }
-                            )
-                            + "\n"
-                        )
+                if runs_out is not None:
+                    _append_run(runs_out, name, label, seed, rows[-1])
             contacts = [r["vessel_contacts"] for r in rows]
             dist = [r["min_vessel_distance_m"] for r in rows]
             inside = [r["safety_domain_time_s"] for r in rows]
@@ -172,6 +177,7 @@ def main() -> None:
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--parts", default="plan,decode,replan,sweep")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
+    ap.add_argument("--flown", default=",".join(FLOWN), help="Variants to fly: blind,traffic,replan.")
     ap.add_argument(
         "--runs-out", type=Path, default=None, help="Append one JSON line per flown run to this file."
     )
@@ -190,7 +196,10 @@ def main() -> None:
         replan_part(params, harbour, tmp)
     if "sweep" in parts:
         seeds = range(args.first_seed, args.first_seed + args.seeds)
-        sweep_part(params, harbour, tmp, seeds, args.scenarios.split(","), args.runs_out)
+        flown = args.flown.split(",")
+        if unknown := set(flown) - set(FLOWN):
+            ap.error(f"--flown {args.flown}: unknown variant(s) {', '.join(sorted(unknown))}")
+        sweep_part(params, harbour, tmp, seeds, args.scenarios.split(","), args.runs_out, flown)
     print(f"benchmark wall time {time.perf_counter() - started:.0f} s")
 
 
