@@ -78,29 +78,8 @@ def main() -> None:
     ap.add_argument("--requests", type=int, default=25)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "dock",
-            "serve",
-            "--port",
-            "0",
-            "--workers",
-            str(args.workers),
-            "--queue",
-            str(args.clients),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-        env=env,
-    )
+    proc, address = start_server(args.workers, args.clients)
     try:
-        line = proc.stdout.readline()
-        port = int(line.split("127.0.0.1:")[1].split()[0])
-        address = f"127.0.0.1:{port}"
         requests = random_requests(args.clients * args.requests)
         with grpc.insecure_channel(address) as ch:  # warm-up: each worker's first solve loads its libraries
             stub = pb_grpc.DockingPlannerStub(ch)
@@ -108,31 +87,7 @@ def main() -> None:
                 stub.Plan(r, timeout=120)
         time.sleep(0.5)
         mem_before = rss_mb(proc.pid)
-        latencies, errors, not_ok = [], [], 0
-        lock = threading.Lock()
-
-        def client(k: int) -> None:
-            nonlocal not_ok
-            with grpc.insecure_channel(address) as ch:
-                stub = pb_grpc.DockingPlannerStub(ch)
-                for r in requests[k * args.requests : (k + 1) * args.requests]:
-                    t0 = time.perf_counter()
-                    try:
-                        resp = stub.Plan(r, timeout=120)
-                        with lock:
-                            latencies.append(time.perf_counter() - t0)
-                            not_ok += not resp.ok
-                    except grpc.RpcError as exc:
-                        with lock:
-                            errors.append(exc.code().name)
-
-        t0 = time.perf_counter()
-        threads = [threading.Thread(target=client, args=(k,)) for k in range(args.clients)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-        wall = time.perf_counter() - t0
+        latencies, errors, not_ok, wall = run_clients(address, requests, args.clients, args.requests)
         mem_after = rss_mb(proc.pid)
     finally:
         proc.terminate()
@@ -155,6 +110,57 @@ def main() -> None:
         f"| server memory before / after (process + workers) | {mem_before:.0f} / {mem_after:.0f} MB "
         f"({mem_after - mem_before:+.0f} MB; bound: +50 MB) |"
     )
+
+
+def start_server(workers: int, queue: int) -> tuple[subprocess.Popen, str]:
+    """`dock serve` on a free port of 127.0.0.1, and its address (from its first line)."""
+    cmd = [
+        sys.executable,
+        "-m",
+        "dock",
+        "serve",
+        "--port",
+        "0",
+        "--workers",
+        str(workers),
+        "--queue",
+        str(queue),
+    ]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
+    line = proc.stdout.readline()
+    port = int(line.split("127.0.0.1:")[1].split()[0])
+    return proc, f"127.0.0.1:{port}"
+
+
+def run_clients(address: str, requests: list, clients: int, per_client: int):
+    """`clients` threads, each sending its `per_client` requests in turn: latencies [s], error codes,
+    plans not ok, wall time [s]."""
+    latencies, errors, not_ok = [], [], 0
+    lock = threading.Lock()
+
+    def client(k: int) -> None:
+        nonlocal not_ok
+        with grpc.insecure_channel(address) as ch:
+            stub = pb_grpc.DockingPlannerStub(ch)
+            for r in requests[k * per_client : (k + 1) * per_client]:
+                t0 = time.perf_counter()
+                try:
+                    resp = stub.Plan(r, timeout=120)
+                    with lock:
+                        latencies.append(time.perf_counter() - t0)
+                        not_ok += not resp.ok
+                except grpc.RpcError as exc:
+                    with lock:
+                        errors.append(exc.code().name)
+
+    t0 = time.perf_counter()
+    threads = [threading.Thread(target=client, args=(k,)) for k in range(clients)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return latencies, errors, not_ok, time.perf_counter() - t0
 
 
 if __name__ == "__main__":
