@@ -57,7 +57,7 @@ def simulate_command(
     replan_every: float = typer.Option(
         None,
         "--replan-every",
-        help="Re-solve the OCP from the measured state every SECONDS (>= the plan's step).",
+        help="Re-solve the OCP from the measured state every SECONDS (>= 1 s, or the plan's step if shorter).",
     ),
     vessel: Path = typer.Option(
         None, "--vessel", help="Vessel TOML flown (default: the bundled milliAmpere)."
