@@ -3,6 +3,7 @@
     python benchmarks/traffic_bench.py [--seeds 100] [--first-seed 0] [--parts plan,decode,replan,sweep]
                                        [--scenarios crossing,stopping,overtaking] [--flown blind,traffic,replan]
                                        [--runs-out runs.jsonl]
+    python benchmarks/traffic_bench.py --merge runs-a.jsonl runs-b.jsonl
 
 plan: S3 with 0, 1, 5 and 10 vessels (the crossing boat, then boats moving slowly along the canal's
 banks, clear of the route), the median of 3 plans each, side by side in one run: the time ratio to
@@ -143,10 +144,7 @@ def sweep_part(
     runs_out: Path | None = None,
     flown=tuple(FLOWN),
 ) -> None:
-    print(
-        "| scenario | flown | vessel contacts (runs with any) | min distance min / median [m] | in safety domain median [s] | runs |"
-    )
-    print("| --- | --- | --- | --- | --- | --- |")
+    _table_head()
     for name in scenarios:
         sc = load_scenario(SCENARIOS_DIR / f"s3-{name}-boat.toml")
         plans = _plans(params, harbour, tmp, name)
@@ -164,11 +162,39 @@ def sweep_part(
                 rows.append(flight.log.summary(np.array([th.max_rpm for th in params.thrusters]), params))
                 if runs_out is not None:
                     _append_run(runs_out, name, label, seed, rows[-1])
-            contacts = [r["vessel_contacts"] for r in rows]
-            dist = [r["min_vessel_distance_m"] for r in rows]
-            inside = [r["safety_domain_time_s"] for r in rows]
-            print(f"| {name} | {label} | {sum(contacts)} ({sum(c > 0 for c in contacts)}) | {min(dist):.1f} / "
-                  f"{statistics.median(dist):.1f} | {statistics.median(inside):.1f} | {len(seeds)} |")  # fmt: skip
+            _table_row(name, label, rows)
+
+
+def _table_head() -> None:
+    print(
+        "| scenario | flown | vessel contacts (runs with any) | min distance min / median [m] "
+        "| in safety domain: runs with any, median [s] | re-plans ok | runs |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+
+
+def _table_row(name: str, label: str, rows: list[dict], runs: str = "") -> None:
+    contacts = [r["vessel_contacts"] for r in rows]
+    dist = [r["min_vessel_distance_m"] for r in rows]
+    inside = [r["safety_domain_time_s"] for r in rows]
+    replans = sum(r["replans"] for r in rows)
+    tried = replans + sum(r["replan_failures"] for r in rows)
+    print(f"| {name} | {label} | {sum(contacts)} ({sum(c > 0 for c in contacts)}) | {min(dist):.1f} / "
+          f"{statistics.median(dist):.1f} | {sum(t > 0 for t in inside)}, {statistics.median(inside):.1f} | "
+          f"{replans}/{tried} | {runs or len(rows)} |")  # fmt: skip
+
+
+def merge_runs(files: list[Path]) -> None:
+    """The sweep's table from --runs-out files (a sweep split over processes or sessions)."""
+    groups: dict[tuple[str, str], dict[int, dict]] = {}
+    for f in files:
+        for line in f.read_text().splitlines():
+            run = json.loads(line)
+            groups.setdefault((run["scenario"], run["flown"]), {})[run["seed"]] = run  # a seed once
+    _table_head()
+    for (name, label), runs in groups.items():
+        seeds = sorted(runs)
+        _table_row(name, label, list(runs.values()), f"{len(seeds)} (seeds {seeds[0]}-{seeds[-1]})")
 
 
 def main() -> None:
@@ -177,11 +203,16 @@ def main() -> None:
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--parts", default="plan,decode,replan,sweep")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
+    ap.add_argument(
+        "--merge", nargs="+", type=Path, help="Only print the sweep's table from --runs-out files."
+    )
     ap.add_argument("--flown", default=",".join(FLOWN), help="Variants to fly: blind,traffic,replan.")
     ap.add_argument(
         "--runs-out", type=Path, default=None, help="Append one JSON line per flown run to this file."
     )
     args = ap.parse_args()
+    if args.merge:
+        return merge_runs(args.merge)
     parts = args.parts.split(",")
     keep_freed_memory()
     params, harbour = load_vessel(), load_map(DEFAULT_MAP)
