@@ -20,9 +20,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from planner_service.obstacles import EC, NC, hull_points_ned, obstacle_function
+from planner_service.constraints import BerthHull, LandRectangles, PathConstraint
 from planner_service.warm_start import goal_heading_near
-from planner_service.zones import ZONE_WIDTH
 from sim.environment import Forecast
 from sim.fastcall import NLP_DERIVATIVES, can_compile, compile_ahead, compile_environment, compiled
 from sim.vessel import (
@@ -95,24 +94,20 @@ class OcpProblem:
     x0: np.ndarray  # (6,) initial state, fixed
     xf: np.ndarray  # (6,) final state, fixed (at rest at the goal)
     n_steps: int
-    rects: np.ndarray  # (n, 5) obstacle rectangles
-    pairs: np.ndarray  # (m, 2) int: (node k, rectangle j) obstacle constraints
     guess_x: np.ndarray  # (6, N+1)
     guess_u: np.ndarray | None = None  # (2 n_thr, N) [N]
     forecast: Forecast = field(default_factory=Forecast)  # mean wind and current in the dynamics
-    berth_rects: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))  # obstacles.berth_rectangles
-    hull_pairs: np.ndarray = field(
-        default_factory=lambda: np.zeros((0, 2), dtype=int)
-    )  # (node k, berth rect j)
-    hull_body: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # hull vertices, body frame
-    speed_zones: np.ndarray = field(default_factory=lambda: np.zeros((0, ZONE_WIDTH)))  # speed_zone_row
+    # path constraints: each type (planner_service.constraints) with its (node k, j) pairs (m, 2)
+    constraints: list[tuple[PathConstraint, np.ndarray]] = field(default_factory=list)
     # a crossing: the first and the last this many nodes keep the heading within heading_hold_rad of
     # the start's and the goal's (alongside a quay the ferry turns off it, not at it)
     heading_hold_nodes: tuple[int, int] = (0, 0)
     heading_hold_rad: float = 0.0
-    # other vessels (planner_service.traffic): (N+1, slots, 3) [north, east, radius] per node and slot
-    vessel_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
-    vessel_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=int))  # (node k, slot j)
+
+    def active_constraints(self) -> list[tuple[PathConstraint, np.ndarray]]:
+        """The types with at least one pair, each pair array (m, 2) of ints."""
+        out = [(kind, np.asarray(pairs, dtype=int).reshape(-1, 2)) for kind, pairs in self.constraints]
+        return [(kind, pairs) for kind, pairs in out if len(pairs)]
 
 
 @dataclass
@@ -127,14 +122,6 @@ class OcpResult:
     u: np.ndarray  # (2 n_thr, N) body-frame forces [N]
     max_violation: float  # largest violation of dynamics, thruster and obstacle constraints
     worst: list[str] = field(default_factory=list)  # what is violated most at the returned iterate
-
-
-def _relative(rects: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """Rectangles with their centres relative to `origin` (the NLP works relative to the start)."""
-    rects = rects.copy()
-    rects[:, NC] -= origin[0]
-    rects[:, EC] -= origin[1]
-    return rects
 
 
 def energy(u: np.ndarray, h: float, epsilon: float = 1.0) -> float:
@@ -200,49 +187,6 @@ def shooting_gaps(
     return ca.vec(X[:, 1:] - step.map(N)(X[:, :-1], U, ca.repmat(pval, 1, N)))
 
 
-def obstacle_constraint(opts: OcpOptions) -> ca.Function:
-    """C(p, rect) of (3.13) at one position, with the conservative smooth |.| (SX)."""
-    p, rc = ca.SX.sym("p", 2), ca.SX.sym("rect", 5)
-    return ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], opts.obstacle_abs_smoothing)])
-
-
-SPEED_ZONE_GAIN = 10.0  # 1/s^2: outside the zone the allowed speed^2 grows by this per m^2 of distance
-
-
-def speed_zone_function() -> ca.Function:
-    """C_speed(x, zone) >= 0: limit^2 + K excess^2 - u^2 - v^2, excess the hull's distance outside
-    the zone's box (the hull's side ~ the centre's distance less half the beam) through a smooth
-    max(0, .): inside the zone the speed is limited, a metre outside it is free (K = SPEED_ZONE_GAIN)."""
-    x, z = ca.SX.sym("x", 6), ca.SX.sym("zone", ZONE_WIDTH)
-    rel = x[0:2] - z[0:2]
-    along, off = ca.dot(rel, z[2:4]), ca.dot(rel, z[4:6]) - z[9]
-
-    def relu2(v):
-        return (0.5 * (v + ca.sqrt(v * v + 1e-4))) ** 2
-
-    excess = relu2(off - z[7]) + relu2(-z[7] - along) + relu2(along - z[6] - z[7])
-    g = z[8] ** 2 + SPEED_ZONE_GAIN * excess - (x[3] ** 2 + x[4] ** 2)
-    return ca.Function("C_speed", [x, z], [g])
-
-
-def vessel_function() -> ca.Function:
-    """C_vessel(p, row) >= 0: the centre's distance to a vessel slot's disc [north, east, radius],
-    smoothed at the disc's centre (SX)."""
-    p, row = ca.SX.sym("p", 2), ca.SX.sym("vessel", 3)
-    rel = p - row[0:2]
-    return ca.Function("C_vessel", [p, row], [ca.sqrt(ca.dot(rel, rel) + 1e-6) - row[2]])
-
-
-def hull_function(hull_body: np.ndarray, opts: OcpOptions) -> ca.Function:
-    """C at every hull vertex of a pose against one berth rectangle (SX)."""
-    pose, rc = ca.SX.sym("pose", 3), ca.SX.sym("rect", 5)
-    ns, es = hull_points_ned(hull_body, pose[0], pose[1], pose[2])
-    d = opts.obstacle_abs_smoothing
-    return ca.Function(
-        "C_hull", [pose, rc], [ca.vertcat(*[obstacle_function(rc, n, e, d) for n, e in zip(ns, es)])]
-    )
-
-
 # --- derivatives, stage by stage -------------------------------------------------------------------
 # CasADi differentiates the MX NLP through the mapped stage functions one direction at a time: at
 # N = 1031 its Hessian of the Lagrangian took 24.5 ms (20.7 for the dynamics) and its constraint
@@ -290,6 +234,16 @@ def constraint_derivatives(fn: ca.Function) -> tuple[ca.Function, ca.Function]:
 
 
 @dataclass(frozen=True)
+class ConstraintFunctions:
+    """One path constraint type's compiled C(z, row) and, with the stage-wise derivatives, its
+    dC/dz and the upper triangle of d2(mu' C)/dz2."""
+
+    value: ca.Function
+    jac: ca.Function | None = None
+    hess: ca.Function | None = None
+
+
+@dataclass(frozen=True)
 class StageFunctions:
     """The compiled stage functions one solve evaluates (mapped over nodes or pairs). Compiled,
     the solve's function evaluations run ~3x faster than in CasADi's VM (S3's solve 0.69 -> 0.20 s
@@ -298,91 +252,65 @@ class StageFunctions:
     derivatives are None with OcpOptions.derivatives = "casadi"."""
 
     step: ca.Function  # the RK4 step, with the derivatives CasADi's AD asks of it
-    obstacle: ca.Function  # C(p, rect)
-    hull: ca.Function | None  # C_hull(pose, rect), with berth constraints
-    speed: ca.Function | None = None  # C_speed(x, zone), with near-quay speed zones
-    vessel: ca.Function | None = None  # C_vessel(p, row), with traffic
     jac_stage: ca.Function | None = None
     hess_stage: ca.Function | None = None
-    jac_obstacle: ca.Function | None = None
-    hess_obstacle: ca.Function | None = None
-    jac_hull: ca.Function | None = None
-    hess_hull: ca.Function | None = None
-    jac_speed: ca.Function | None = None
-    hess_speed: ca.Function | None = None
-    jac_vessel: ca.Function | None = None
-    hess_vessel: ca.Function | None = None
+    constraints: dict = field(default_factory=dict)  # PathConstraint.cache_key -> ConstraintFunctions
 
 
 _STAGE_FUNCTIONS: dict = {}  # model variant -> (params, StageFunctions), oldest first
 STAGE_VARIANTS = 16
 
 
-def _stage_sources(
-    params: VesselParams,
-    opts: OcpOptions,
-    forecast: Forecast,
-    hull,
-    speed: bool = False,
-    vessels: bool = False,
-) -> dict:
-    """StageFunctions' fields as (SX function, derivatives to compile with it)."""
+def _stage_sources(params: VesselParams, opts: OcpOptions, forecast: Forecast, kinds=()) -> dict:
+    """The stage functions' sources as {name: (SX function, derivatives to compile with it)}: the
+    step (and its closed-form blocks), then each constraint type's C as (key, "value"|"jac"|"hess")."""
     nu, fmax = 2 * params.n_thrusters, float(params.max_thrust.max())
-    sources = {
-        "step": (step_function(params, nu, opts, forecast), NLP_DERIVATIVES),
-        "obstacle": (obstacle_constraint(opts), NLP_DERIVATIVES),
-    }
-    if hull is not None:
-        sources["hull"] = (hull_function(hull, opts), NLP_DERIVATIVES)
-    if speed:
-        sources["speed"] = (speed_zone_function(), NLP_DERIVATIVES)
-    if vessels:
-        sources["vessel"] = (vessel_function(), NLP_DERIVATIVES)
+    sources: dict = {"step": (step_function(params, nu, opts, forecast), NLP_DERIVATIVES)}
     if opts.derivatives == "stagewise":
         sources["jac_stage"] = (stage_jacobian(params, nu, opts, forecast), ())
         sources["hess_stage"] = (stage_hessian(params, nu, opts, forecast, opts.cost_epsilon_n / fmax), ())
-        for name in ("obstacle", "hull", "speed", "vessel"):
-            if name in sources:
-                jac, hess = constraint_derivatives(sources[name][0])
-                sources[f"jac_{name}"], sources[f"hess_{name}"] = (jac, ()), (hess, ())
+    for kind in kinds:
+        key = kind.cache_key(opts)
+        fn = kind.function(opts)
+        sources[(key, "value")] = (fn, NLP_DERIVATIVES)
+        if opts.derivatives == "stagewise":
+            jac, hess = constraint_derivatives(fn)
+            sources[(key, "jac")], sources[(key, "hess")] = (jac, ()), (hess, ())
     return sources
 
 
 def stage_functions(
-    params: VesselParams,
-    opts: OcpOptions,
-    forecast: Forecast = Forecast(),
-    hull_body=None,
-    speed: bool = False,
-    vessels: bool = False,
+    params: VesselParams, opts: OcpOptions, forecast: Forecast = Forecast(), kinds=()
 ) -> StageFunctions:
-    """The StageFunctions of a model variant, built once per process (building and hashing their
-    expressions took 20-40 ms a solve): the libraries not in the cache compile in parallel."""
+    """The StageFunctions of a model variant and the constraint types `kinds`, built once per
+    process (building and hashing their expressions took 20-40 ms a solve): the libraries not in
+    the cache compile in parallel."""
     import dataclasses
 
     windy, current = forecast.wind.speed_mps > 0.0, forecast.current_ned() is not None
-    hull = None if hull_body is None or not len(hull_body) else np.asarray(hull_body, dtype=float)
+    kinds = list({kind.cache_key(opts): kind for kind in kinds}.values())  # one of each compiled function
     key = (
         id(params),
         opts.rk4_substeps,
         opts.damping_abs_smoothing,
-        opts.obstacle_abs_smoothing,
         opts.cost_epsilon_n,
         opts.derivatives,
         dataclasses.replace(forecast.wind, speed_mps=0.0, from_deg=0.0) if windy else None,  # its areas
         current,
-        None if hull is None else hull.tobytes(),
-        speed,
-        vessels,
+        tuple(kind.cache_key(opts) for kind in kinds),
         *compile_environment(),
     )
     cached = _STAGE_FUNCTIONS.get(key)
     if cached is not None and cached[0] is params:  # the entry holds params: its id is not reused
         return cached[1]
-    sources = _stage_sources(params, opts, forecast, hull, speed, vessels)
+    sources = _stage_sources(params, opts, forecast, kinds)
     compile_ahead(list(sources.values()), opts.max_solve_time_s)
     fns = {name: compiled(fn, d, opts.max_solve_time_s) for name, (fn, d) in sources.items()}
-    result = StageFunctions(hull=None, **fns) if hull is None else StageFunctions(**fns)
+    by_kind = {
+        kind.cache_key(opts): ConstraintFunctions(*(fns.get((kind.cache_key(opts), part)) for part in ("value", "jac", "hess")))
+        for kind in kinds
+    }  # fmt: skip
+    result = StageFunctions(fns["step"], fns.get("jac_stage"), fns.get("hess_stage"), by_kind)
     # kept unless a compile was cut off (the VM stands in; a later request may have the time)
     if not can_compile() or all(f.class_name() == "External" for f in fns.values()):
         _STAGE_FUNCTIONS[key] = (params, result)
@@ -418,25 +346,55 @@ class SparseBlocks:
 
 def compile_stage_functions(params: VesselParams, substeps=(1,)) -> None:
     """Compile, or load from the cache, the stage functions of calm-water plans with each number of
-    RK4 substeps (calm-water plans take one up to h = 5 s), all in one parallel compile. A service
-    worker calls this before it reports ready, so no request pays a compile or, under a short
-    deadline, falls back to the VM."""
-    hull = hull_outline(params)
+    RK4 substeps (calm-water plans take one up to h = 5 s) and the land and berth constraints, all
+    in one parallel compile. A service worker calls this before it reports ready, so no request
+    pays a compile or, under a short deadline, falls back to the VM."""
+    kinds = [LandRectangles(np.zeros((0, 5))), BerthHull(np.zeros((0, 5)), hull_outline(params))]
     variants = [OcpOptions(rk4_substeps=n) for n in substeps]
     compile_ahead(
-        [src for opts in variants for src in _stage_sources(params, opts, Forecast(), hull).values()]
+        [src for opts in variants for src in _stage_sources(params, opts, Forecast(), kinds).values()]
     )
     for opts in variants:
-        stage_functions(params, opts, Forecast(), hull)
+        stage_functions(params, opts, Forecast(), kinds)
 
 
-def stagewise_derivatives(fns: StageFunctions, opts, prob, X, U, w, g, path) -> dict:
+@dataclass
+class _Block:
+    """One path constraint type's rows of g in one solve, from row `offset` on."""
+
+    kind: PathConstraint
+    pairs: np.ndarray  # (m, 2) (node k, j)
+    z: object  # the pairs' x_k[:state_size] or u_k, (size, m)
+    rows: object  # the pairs' parameter rows relative to the origin, DM (width, m)
+    fns: ConstraintFunctions
+    offset: int
+    g: object  # (rows_per_pair * m, 1), pair by pair
+
+    @property
+    def size(self) -> int:
+        return len(self.pairs) * self.kind.rows_per_pair
+
+
+def _path_constraints(fns: StageFunctions, prob: OcpProblem, X, U, origin, opts, offset: int) -> list[_Block]:
+    """Each constraint type's C(z_k, row_j) >= 0 at its (node, j) pairs, stacked from row `offset`;
+    z_k is x_k[:state_size], or the scaled inputs u_k for a type that reads the inputs."""
+    blocks = []
+    for kind, pairs in prob.active_constraints():
+        cf = fns.constraints[kind.cache_key(opts)]
+        source = U if kind.reads == "input" else X[: kind.state_size, :]
+        z = source[:, pairs[:, 0].tolist()]
+        rows = ca.DM(np.asarray(kind.rows(pairs, origin), dtype=float).T)
+        g = ca.vec(cf.value.map(len(pairs))(z, rows))
+        blocks.append(_Block(kind, pairs, z, rows, cf, offset, g))
+        offset += g.shape[0]
+    return blocks
+
+
+def stagewise_derivatives(fns: StageFunctions, opts, prob, X, U, w, g, blocks: list[_Block]) -> dict:
     """IPOPT's nlp_jac_g (g and its Jacobian) and nlp_hess_l (upper triangle of the Hessian of
     sigma J + lam_g' g) assembled from the stage blocks, as solver options. g = [dynamics gaps
-    (6, N), thruster discs (n_thr, N), obstacle pairs, hull pairs (vertices, pairs)] as solve_ocp
-    builds it. Equal to CasADi's own to rounding (tests/test_ocp)."""
-    pair_rects, hull_rects = path.pair_rects, path.hull_rects
-    speed_pairs, speed_zones = path.speed_pairs, path.speed_zones
+    (6, N), thruster discs (n_thr, N), then each path constraint block] as solve_ocp builds it.
+    Equal to CasADi's own to rounding (tests/test_ocp)."""
     nu, N = U.shape
     nthr, stride, nw, ng = nu // 2, 6 + nu, w.shape[0], g.shape[0]
     nd, nt = 6 * N, nthr * N
@@ -450,38 +408,12 @@ def stagewise_derivatives(fns: StageFunctions, opts, prob, X, U, w, g, path) -> 
     hs = fns.hess_stage.map(N)
     lam_x, lam_t = ca.reshape(lam[:nd], 6, N), ca.reshape(lam[nd : nd + nt], nthr, N)
     hess.add(hs(X[:, :-1], U, pval, lam_x, lam_t, ca.repmat(sigma, 1, N)), stages, stages)
-    at = nd + nt
-    pairs = np.asarray(prob.pairs, dtype=int).reshape(-1, 2)
-    if len(pairs):
-        m, cols = len(pairs), stride * pairs[:, 0]
-        jac_c, hess_c = fns.jac_obstacle.map(m), fns.hess_obstacle.map(m)
-        pos, rc = X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(pair_rects.T)
-        d_c, h_c = jac_c(pos, rc), hess_c(pos, rc, lam[at : at + m].T)
-        jac.add(d_c, at + np.arange(m), cols)
-        hess.add(h_c, cols, cols)
-        at += m
-    hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
-    if len(hull_pairs):
-        m, nv, cols = len(hull_pairs), len(prob.hull_body), stride * hull_pairs[:, 0]
-        jac_c, hess_c = fns.jac_hull.map(m), fns.hess_hull.map(m)
-        pose, rc = X[0:3, :][:, hull_pairs[:, 0].tolist()], ca.DM(hull_rects.T)
-        d_c, h_c = jac_c(pose, rc), hess_c(pose, rc, ca.reshape(lam[at : at + nv * m], nv, m))
-        jac.add(d_c, at + nv * np.arange(m), cols)
-        hess.add(h_c, cols, cols)
-        at += nv * m
-    if speed_pairs is not None:
-        m, cols = len(speed_pairs), stride * speed_pairs[:, 0]
-        jac_c, hess_c = fns.jac_speed.map(m), fns.hess_speed.map(m)
-        xs, zc = X[:, speed_pairs[:, 0].tolist()], ca.DM(speed_zones.T)
-        jac.add(jac_c(xs, zc), at + np.arange(m), cols)
-        hess.add(hess_c(xs, zc, lam[at : at + m].T), cols, cols)
-        at += m
-    if path.vessel_pairs is not None:
-        m, cols = len(path.vessel_pairs), stride * path.vessel_pairs[:, 0]
-        jac_c, hess_c = fns.jac_vessel.map(m), fns.hess_vessel.map(m)
-        pos, vr = X[0:2, :][:, path.vessel_pairs[:, 0].tolist()], ca.DM(path.vessel_rows.T)
-        jac.add(jac_c(pos, vr), at + np.arange(m), cols)
-        hess.add(hess_c(pos, vr, lam[at : at + m].T), cols, cols)
+    for b in blocks:  # x_k starts at stride * k in w, u_k 6 after it
+        m, per = len(b.pairs), b.kind.rows_per_pair
+        cols = stride * b.pairs[:, 0] + (6 if b.kind.reads == "input" else 0)
+        jac.add(b.fns.jac.map(m)(b.z, b.rows), b.offset + per * np.arange(m), cols)
+        mu = ca.reshape(lam[b.offset : b.offset + b.size], per, m)
+        hess.add(b.fns.hess.map(m)(b.z, b.rows, mu), cols, cols)
     p = ca.MX.sym("p", 0, 1)
     return {
         "jac_g": ca.Function("nlp_jac_g", [w, p], [g, jac.matrix()], ["x", "p"], ["g", "jac_g_x"]),
@@ -565,21 +497,17 @@ def solve_ocp(
     J = h * ca.sum1(ca.sum2(energy_rate(uu, opts.cost_epsilon_n / fmax)))
 
     # --- dynamics: multiple shooting with RK4 on the shared vessel model, smooth |.|
-    hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
-    fns = stage_functions(
-        params,
-        opts,
-        prob.forecast,
-        prob.hull_body if len(hull_pairs) else None,
-        speed=len(prob.speed_zones) > 0,
-        vessels=len(prob.vessel_pairs) > 0,
-    )
+    kinds = [kind for kind, _ in prob.active_constraints()]
+    fns = stage_functions(params, opts, prob.forecast, kinds)
     g_dyn = shooting_gaps(params, X, U, h, opts, prob.forecast, step=fns.step)
 
-    # --- path constraints: thruster discs, obstacles (3.13-3.14), hull vertices off a docking quay
-    path = _path_constraints(fns, prob, X, uu, origin)
-    g = ca.vertcat(g_dyn, path.g_thr, path.g_obs)
-    nd, nt, no = g_dyn.shape[0], path.g_thr.shape[0], path.g_obs.shape[0]
+    # --- path constraints: thruster discs |F_i| <= F_max, then each constraint type's pairs >= 0
+    # (obstacles 3.13-3.14, hull vertices off a docking quay, speed zones, other vessels)
+    g_thr = ca.vec(uu)
+    nd, nt = g_dyn.shape[0], g_thr.shape[0]
+    blocks = _path_constraints(fns, prob, X, U, origin, opts, nd + nt)
+    g = ca.vertcat(g_dyn, g_thr, *[b.g for b in blocks])
+    no = sum(b.size for b in blocks)
     lbg = np.r_[np.zeros(nd), np.full(nt, -np.inf), np.zeros(no)]
     ubg = np.r_[np.zeros(nd), np.ones(nt), np.full(no, np.inf)]
 
@@ -598,7 +526,7 @@ def solve_ocp(
     if iteration_hook is not None:
         solver_opts["iteration_callback"] = _IterationHook(w.shape[0], lbg, ubg, fmax**1.5, iteration_hook)
     if opts.derivatives == "stagewise" and opts.symbolic == "MX":
-        solver_opts.update(stagewise_derivatives(fns, opts, prob, X, U, w, g, path))
+        solver_opts.update(stagewise_derivatives(fns, opts, prob, X, U, w, g, blocks))
     solver = ca.nlpsol("ocp", "ipopt", {"x": w, "f": J, "g": g}, solver_opts)
     build_time = time.perf_counter() - t_build
     t0 = time.perf_counter()
@@ -623,54 +551,7 @@ def solve_ocp(
         x=xo,
         u=uo,
         max_violation=float(viol.max()) if len(viol) else 0.0,
-        worst=_worst_violations(viol, nd, nt),
-    )
-
-
-@dataclass
-class _PathConstraints:
-    g_thr: object  # |F_i|^2 / F_max^2 <= 1 at every stage
-    g_obs: object  # obstacle pairs (3.13-3.14), then hull-vertex berth pairs, each >= 0
-    pair_rects: np.ndarray | None  # the pairs' rectangles relative to the origin (stage-wise derivatives)
-    hull_rects: np.ndarray | None
-    speed_pairs: np.ndarray | None = None  # (node, zone) of the near-quay speed limits
-    speed_zones: np.ndarray | None = None  # each pair's zone relative to the origin
-    vessel_pairs: np.ndarray | None = None  # (node, slot) of the other vessels' discs
-    vessel_rows: np.ndarray | None = None  # each pair's disc relative to the origin
-
-
-def _path_constraints(fns, prob: OcpProblem, X, uu, origin) -> _PathConstraints:
-    """Thruster discs |F_i| <= F_max, obstacles C(x_k, rect_j) >= 0 for the (node, rectangle) pairs,
-    and every hull vertex outside the one-sided rectangles behind a docking quay."""
-    pairs = np.asarray(prob.pairs, dtype=int).reshape(-1, 2)
-    hull_pairs = np.asarray(prob.hull_pairs, dtype=int).reshape(-1, 2)
-    pair_rects = _relative(prob.rects[pairs[:, 1]], origin) if len(pairs) else None
-    hull_rects = _relative(prob.berth_rects[hull_pairs[:, 1]], origin) if len(hull_pairs) else None
-    if len(pairs):
-        cfun = fns.obstacle.map(len(pairs))
-        g_obs = cfun(X[0:2, :][:, pairs[:, 0].tolist()], ca.DM(pair_rects.T)).T
-    else:
-        g_obs = type(X)(0, 1)
-    if len(hull_pairs):
-        hfun = fns.hull.map(len(hull_pairs))
-        g_obs = ca.vertcat(g_obs, ca.vec(hfun(X[0:3, :][:, hull_pairs[:, 0].tolist()], ca.DM(hull_rects.T))))
-    speed_pairs = speed_zones = None
-    if len(prob.speed_zones):  # every node against every zone: a handful of zones, N nodes
-        nz, N = len(prob.speed_zones), X.shape[1] - 1
-        speed_pairs = np.array([(k, j) for j in range(nz) for k in range(1, N)], dtype=int).reshape(-1, 2)
-        speed_zones = np.asarray(prob.speed_zones, dtype=float)[speed_pairs[:, 1]].copy()
-        speed_zones[:, 0:2] -= origin
-        sfun = fns.speed.map(len(speed_pairs))
-        g_obs = ca.vertcat(g_obs, sfun(X[:, speed_pairs[:, 0].tolist()], ca.DM(speed_zones.T)).T)
-    vessel_pairs = vessel_rows = None
-    if len(prob.vessel_pairs):  # (node, slot) pairs of the fixed slots' rows
-        vessel_pairs = np.asarray(prob.vessel_pairs, dtype=int).reshape(-1, 2)
-        vessel_rows = prob.vessel_rows[vessel_pairs[:, 0], vessel_pairs[:, 1]].copy()
-        vessel_rows[:, 0:2] -= origin
-        vfun = fns.vessel.map(len(vessel_pairs))
-        g_obs = ca.vertcat(g_obs, vfun(X[0:2, :][:, vessel_pairs[:, 0].tolist()], ca.DM(vessel_rows.T)).T)
-    return _PathConstraints(
-        ca.vec(uu), g_obs, pair_rects, hull_rects, speed_pairs, speed_zones, vessel_pairs, vessel_rows
+        worst=_worst_violations(viol, nd, nt, blocks),
     )
 
 
@@ -703,12 +584,9 @@ def _boundary_conditions(params: VesselParams, prob: OcpProblem, N: int, nu: int
     return interleave(lbx_x, lbu), interleave(ubx_x, ubu), x0
 
 
-def _worst_violations(viol: np.ndarray, nd: int, nt: int) -> list[str]:
-    groups = [
-        ("dynamics gap", viol[:nd]),
-        ("thruster force disc", viol[nd : nd + nt]),
-        ("obstacle", viol[nd + nt :]),
-    ]
+def _worst_violations(viol: np.ndarray, nd: int, nt: int, blocks: list[_Block]) -> list[str]:
+    groups = [("dynamics gap", viol[:nd]), ("thruster force disc", viol[nd : nd + nt])]
+    groups += [(b.kind.label, viol[b.offset : b.offset + b.size]) for b in blocks]
     return [
         f"{name}: max violation {v.max():.3g} ({int((v > 1e-6).sum())} constraints)"
         for name, v in groups

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from planner_service.astar import path_length, reduce_waypoints, refine_corners
+from planner_service.constraints import BerthHull, LandRectangles, SpeedZones, VesselDiscs
 from planner_service.crossing import (
     ZONE_MARGIN_M,
     Crossing,
@@ -41,7 +42,6 @@ from planner_service.obstacles import (
     constraint_value,
     distance_to_rects,
     hull_points_ned,
-    pairs_within,
 )
 from planner_service.ocp import OcpOptions, OcpProblem, OcpResult, compile_stage_functions, energy, solve_ocp
 from planner_service.scenarios import check_in_water
@@ -56,7 +56,6 @@ from planner_service.sector import (  # noqa: F401 - GRID_MAX_RESOLUTION_M, sect
 from planner_service.traffic import (
     VESSEL_ACTIVATION_M,
     TrafficPlan,
-    pairs_near,
     slot_rows,
     slot_vessels,
     wait_for_traffic,
@@ -496,26 +495,8 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
             req, guess_x, guess_u, h, n_cap, warm_start is not None
         )
         n_steps = guess_x.shape[1] - 1
-        result, n_pairs, n_rounds, n_iter = _solve_lazily(
-            req.params,
-            obstacles,
-            req.start,
-            req.goal,
-            n_steps,
-            guess_x,
-            ocp_opts,
-            options,
-            req.timing,
-            req.notify,
-            req.should_stop,
-            forecast,
-            guess_u,
-            req.deadline,
-            speed_zones(req.params, req.crossing, options, margin_m=ZONE_MARGIN_M),
-            min((b.fender_m for b in req.crossing.berths), default=0.0),
-            (req.crossing.start is not None, req.crossing.goal is not None),
-            vessel_rows,
-        )
+        lazy = _solve_lazily(req, obstacles, ocp_opts, (guess_x, guess_u), vessel_rows)
+        result, n_pairs, n_rounds, n_iter = lazy.result, lazy.n_pairs, lazy.rounds, lazy.iterations
         rounds, iterations = rounds + n_rounds, iterations + n_iter
         solved = _Solved(result, guess_x, h, n_steps, ocp_opts, attempts, rounds, iterations, n_pairs)
         if result.converged or attempts >= 2 or warm_start is not None or req.stopped():
@@ -711,49 +692,12 @@ def progress_wanted(notify) -> bool:
     return getattr(notify, "wants_iterations", True)
 
 
-def _pairs_near(obstacles: ObstacleSet, positions: np.ndarray, distance: float) -> set[tuple[int, int]]:
-    """(node, rectangle) pairs with the node within `distance` of the rectangle; nodes 1..N-1."""
-    n, e = positions[0, 1:-1], positions[1, 1:-1]
-    k, j = pairs_within(obstacles.rects, n, e, distance)
-    near = distance_to_rects(obstacles.rects[j], n[k], e[k]) <= distance
-    return set(zip((k[near] + 1).tolist(), j[near].tolist()))
-
-
-def _violated_pairs(obstacles: ObstacleSet, x: np.ndarray) -> set[tuple[int, int]]:
-    """(node, rectangle) pairs where the node is inside the rectangle (3.13 below 0); nodes 1..N-1.
-    The exact check of every rectangle at every node: only the rectangles whose bounding box holds
-    a node can be violated there (pairs_within), so only those are evaluated."""
-    n, e = x[0, 1:-1], x[1, 1:-1]
-    k, j = pairs_within(obstacles.rects, n, e, 0.0)
-    inside = constraint_value(obstacles.rects[j], n[k], e[k]) < -1e-6
-    return set(zip((k[inside] + 1).tolist(), j[inside].tolist()))
-
-
-def _berth_violations(hull_body, berth: np.ndarray, x: np.ndarray) -> set[tuple[int, int]]:
-    """(node, berth rectangle) pairs where a hull vertex is inside the rectangle; nodes 1..N-1."""
-    if not len(berth):
-        return set()
-    ns, es = hull_points_ned(hull_body, x[0, 1:-1, None], x[1, 1:-1, None], x[2, 1:-1, None])
-    worst = np.min([constraint_value(berth, n, e) for n, e in zip(ns, es)], axis=0)  # (N-1, nb)
-    k, j = np.nonzero(worst < -1e-6)
-    return set(zip((k + 1).tolist(), j.tolist()))
-
-
-def _berth_pairs_near(berth: np.ndarray, x: np.ndarray, distance: float) -> set[tuple[int, int]]:
-    if not len(berth):
-        return set()
-    d = distance_to_rects(berth, x[0, 1:-1, None], x[1, 1:-1, None])
-    k, j = np.nonzero(d <= distance)
-    return set(zip((k + 1).tolist(), j.tolist()))
-
-
 KEEP_OFF_M = 0.5  # a crossing's hull keeps this off its berths' fenders ...
 ALONGSIDE_WINDOW_S = 30.0  # ... but in this long at the start (undocking) and the end (berthing),
 ALONGSIDE_HEADING_DEG = 20.0  # ... with its heading within this of the moored one there
-
-
-def _all_pairs(pairs: set) -> set:
-    return pairs
+BERTH_ACTIVATION_M = (
+    8.0  # nodes this close to a berth rectangle get the hull-vertex constraints from the start
+)
 
 
 def _alongside_window(n_near: int, n_steps: int, window: int):
@@ -767,11 +711,6 @@ def _alongside_window(n_near: int, n_steps: int, window: int):
         return {(k, j) for k, j in pairs if (j < n_near) == alongside(k)}
 
     return keep
-
-
-BERTH_ACTIVATION_M = (
-    8.0  # nodes this close to a berth rectangle get the hull-vertex constraints from the start
-)
 
 
 def _berth_rects(obstacles, start, goal, options, hull_body, fender_m: float) -> np.ndarray:
@@ -792,96 +731,99 @@ def _berth_rects(obstacles, start, goal, options, hull_body, fender_m: float) ->
     return berth_rectangles(obstacles, goal, options.length_padding_m, margin)
 
 
-def _solve_lazily(
-    params,
-    obstacles,
-    start,
-    goal,
-    n_steps,
-    guess_x,
-    ocp_opts,
-    options,
-    timing,
-    notify,
-    should_stop,
-    forecast: Forecast,
-    guess_u=None,
-    deadline=math.inf,
-    speed_zones=None,
-    fender_m: float = 0.0,
-    moored_ends: tuple[bool, bool] = (False, False),
-    vessel_rows=None,
-):
-    """Solve, add the (node, rectangle) pairs the exact check finds violated, re-solve; returns the
-    last result, the number of pairs, solve rounds and IPOPT iterations summed over the rounds."""
-    reach = options.activation_distance_m if options.lazy_constraints else np.inf
-    moored_start, moored_goal = moored_ends
-    pairs = _pairs_near(obstacles, guess_x, reach)
+@dataclass
+class _Constraints:
+    """The path constraint types of one solve (planner_service.constraints) and the heading hold
+    of a crossing's ends."""
+
+    kinds: list
+    heading_hold: tuple[int, int] = (0, 0)
+
+
+def _constraint_types(
+    req: _Request, obstacles: ObstacleSet, n_steps: int, h: float, vessel_rows
+) -> _Constraints:
+    """Land rectangles, the berth's hull-vertex rectangles (a crossing's fenders: alongside only
+    near its ends, kept off between), its near-quay speed zones and the other vessels' discs."""
+    options, params, crossing = req.options, req.params, req.crossing
     hull_body = hull_outline(params)
-    berth = _berth_rects(obstacles, start, goal, options, hull_body, fender_m)
-    keep, heading_hold = _all_pairs, (0, 0)
+    fender_m = min((b.fender_m for b in crossing.berths), default=0.0)
+    berth = _berth_rects(obstacles, req.start, req.goal, options, hull_body, fender_m)
+    keep, heading_hold = None, (0, 0)
     if fender_m > 0 and len(berth):  # ... and KEEP_OFF_M off them but in the first and last nodes
-        far = berth_rectangles(obstacles, goal, options.length_padding_m, fender_m + KEEP_OFF_M)
-        window = min(math.ceil(ALONGSIDE_WINDOW_S / ocp_opts.time_step_s), n_steps // 3)
+        far = berth_rectangles(obstacles, req.goal, options.length_padding_m, fender_m + KEEP_OFF_M)
+        window = min(math.ceil(ALONGSIDE_WINDOW_S / h), n_steps // 3)
         keep = _alongside_window(len(berth), n_steps, window)
         berth = np.vstack([berth, far])
-        heading_hold = (window if moored_start else 0, window if moored_goal else 0)
-    hull_pairs = keep(_berth_pairs_near(berth, guess_x, BERTH_ACTIVATION_M))
-    vessel_pairs = pairs_near(vessel_rows, guess_x, VESSEL_ACTIVATION_M)
+        heading_hold = (
+            window if crossing.start is not None else 0,
+            window if crossing.goal is not None else 0,
+        )
+    kinds = [
+        LandRectangles(obstacles.rects, options.activation_distance_m, dense=not options.lazy_constraints),
+        BerthHull(berth, hull_body, keep, BERTH_ACTIVATION_M),
+        SpeedZones(speed_zones(params, crossing, options, margin_m=ZONE_MARGIN_M)),
+    ]
+    if vessel_rows is not None:
+        kinds.append(VesselDiscs(vessel_rows, VESSEL_ACTIVATION_M))
+    return _Constraints(kinds, heading_hold)
+
+
+@dataclass
+class _Lazy:
+    """What the lazy solve returns: the last result, the lazily chosen pairs, solve rounds and IPOPT
+    iterations summed over the rounds."""
+
+    result: OcpResult
+    n_pairs: int
+    rounds: int
+    iterations: int
+
+
+def _solve_lazily(req: _Request, obstacles: ObstacleSet, ocp_opts: OcpOptions, guess, vessel_rows) -> _Lazy:
+    """Solve, add the (node, j) pairs each constraint type's exact check finds violated (and those
+    near the new solution), re-solve; at most options.max_constraint_rounds solves."""
+    guess_x, guess_u = guess
+    n_steps = guess_x.shape[1] - 1
+    cons = _constraint_types(req, obstacles, n_steps, ocp_opts.time_step_s, vessel_rows)
+    pairs = [kind.initial_pairs(guess_x) for kind in cons.kinds]
     result, iterations, rounds = None, 0, 0
-    for round_ in range(options.max_constraint_rounds):
-        if round_ and time.perf_counter() > deadline:
+    for round_ in range(req.options.max_constraint_rounds):
+        if round_ and time.perf_counter() > req.deadline:
             break  # the last round's iterate is returned: its violations make it unconverged below
-        ocp_opts = replace(ocp_opts, max_solve_time_s=max(deadline - time.perf_counter(), 0.05))
+        ocp_opts = replace(ocp_opts, max_solve_time_s=max(req.deadline - time.perf_counter(), 0.05))
         prob = OcpProblem(
-            x0=start,
-            xf=goal,
-            n_steps=n_steps,
-            rects=obstacles.rects,
-            pairs=np.array(sorted(pairs), dtype=int).reshape(-1, 2),
-            guess_x=guess_x,
-            guess_u=guess_u,
-            forecast=forecast,
-            berth_rects=berth,
-            hull_pairs=np.array(sorted(hull_pairs), dtype=int).reshape(-1, 2),
-            hull_body=hull_body,
-            speed_zones=np.zeros((0, 10)) if speed_zones is None else speed_zones,
-            heading_hold_nodes=heading_hold,
-            heading_hold_rad=math.radians(ALONGSIDE_HEADING_DEG),
-            vessel_rows=np.zeros((0, 0, 3)) if vessel_rows is None else vessel_rows,
-            vessel_pairs=np.array(sorted(vessel_pairs), dtype=int).reshape(-1, 2),
-        )
-
-        def hook(it, objective, violation, round_=round_):
-            notify(
-                "iteration",
-                {"round": round_, "iteration": it, "objective": objective, "violation": violation},
-            )
-            return bool(should_stop and should_stop())
-
-        result = solve_ocp(
-            params, prob, ocp_opts, iteration_hook=hook if (progress_wanted(notify) or should_stop) else None
-        )
-        timing.build_s += result.build_time_s
-        timing.solve_s += result.solve_time_s
+            x0=req.start, xf=req.goal, n_steps=n_steps, guess_x=guess_x, guess_u=guess_u, forecast=req.forecast,
+            constraints=[(kind, kind.pair_array(p)) for kind, p in zip(cons.kinds, pairs)],
+            heading_hold_nodes=cons.heading_hold, heading_hold_rad=math.radians(ALONGSIDE_HEADING_DEG),
+        )  # fmt: skip
+        result = _solve_round(req, prob, ocp_opts, round_, sum(len(p) for p in pairs))
         rounds, iterations = rounds + 1, iterations + max(result.iterations, 0)
-        notify(
-            "solve",
-            {
-                "round": round_,
-                "status": result.status,
-                "iterations": result.iterations,
-                "objective": result.objective,
-                "pairs": len(pairs),
-            },
-        )
-        missing = _violated_pairs(obstacles, result.x) - pairs
-        missing_hull = keep(_berth_violations(hull_body, berth, result.x)) - hull_pairs
-        missing_vessel = pairs_near(vessel_rows, result.x, 0.0) - vessel_pairs
-        if not (missing or missing_hull or missing_vessel) or not result.converged:
+        missing = [kind.violated(result.x) - p for kind, p in zip(cons.kinds, pairs)]
+        if not any(missing) or not result.converged:
             break
-        pairs |= missing | _pairs_near(obstacles, result.x, options.activation_distance_m)
-        hull_pairs |= missing_hull | keep(_berth_pairs_near(berth, result.x, BERTH_ACTIVATION_M))
-        vessel_pairs |= missing_vessel | pairs_near(vessel_rows, result.x, VESSEL_ACTIVATION_M)
+        for kind, p, more in zip(cons.kinds, pairs, missing):
+            p |= more | kind.near(result.x, kind.activation_m)
         guess_x, guess_u = result.x, result.u
-    return result, len(pairs) + len(hull_pairs) + len(vessel_pairs), rounds, iterations
+    n_lazy = sum(len(p) for kind, p in zip(cons.kinds, pairs) if kind.lazy)
+    return _Lazy(result, n_lazy, rounds, iterations)
+
+
+def _solve_round(
+    req: _Request, prob: OcpProblem, ocp_opts: OcpOptions, round_: int, n_pairs: int
+) -> OcpResult:
+    """One OCP solve with the request's progress events and cancellation."""
+
+    def hook(it, objective, violation):
+        req.notify(
+            "iteration", {"round": round_, "iteration": it, "objective": objective, "violation": violation}
+        )
+        return req.stopped()
+
+    wants_hook = progress_wanted(req.notify) or req.should_stop
+    result = solve_ocp(req.params, prob, ocp_opts, iteration_hook=hook if wants_hook else None)
+    req.timing.build_s += result.build_time_s
+    req.timing.solve_s += result.solve_time_s
+    notice = {"round": round_, "status": result.status, "iterations": result.iterations}
+    req.notify("solve", {**notice, "objective": result.objective, "pairs": n_pairs})
+    return result

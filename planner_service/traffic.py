@@ -313,14 +313,3 @@ def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_
 VESSEL_ACTIVATION_M = 15.0  # a node within this of a slot's disc carries its constraint from the start
 
 
-def pairs_near(rows: np.ndarray, x: np.ndarray, margin_m: float) -> set[tuple[int, int]]:
-    """(node, slot) pairs of the inner nodes of x (6, N+1) within `margin_m` of a slot's disc (0: inside it).
-
-    The planner gives the OCP only these (and adds the violated ones after a solve, as it does for
-    the obstacles): a disc far from the path costs IPOPT as much as a near one (1 500 more
-    constraints doubled S3's time per iteration), and does nothing."""
-    if rows is None or not rows.size:
-        return set()
-    d = np.hypot(x[0][:, None] - rows[:, :, 0], x[1][:, None] - rows[:, :, 1]) - rows[:, :, 2]
-    k, j = np.nonzero(d[1:-1] < margin_m)
-    return set(zip((k + 1).tolist(), j.tolist()))

@@ -234,13 +234,13 @@ def test_pairs_within_holds_every_point_near_or_inside_each_rectangle():
     k, j = pairs_within(rects, n, e, 0.0)
     assert inside and inside <= set(zip(k.tolist(), j.tolist()))
     # the planner's two uses give exactly what evaluating every pair gives (nodes 1..N-1)
-    from planner_service import planner
+    from planner_service.constraints import LandRectangles
 
-    obs = ObstacleSet(rects, ["r"] * len(rects), (-20.0, 220.0, -20.0, 220.0), [])
+    land = LandRectangles(rects)
     x = np.zeros((6, 502))
     x[0, 1:-1], x[1, 1:-1] = n, e
-    assert planner._pairs_near(obs, x, 15.0) == {(k + 1, j) for k, j in zip(*np.nonzero(d <= 15.0))}
-    assert planner._violated_pairs(obs, x) == {
+    assert land.near(x, 15.0) == {(k + 1, j) for k, j in zip(*np.nonzero(d <= 15.0))}
+    assert land.violated(x) == {
         (k + 1, j) for k, j in inside if constraint_value(rects[j : j + 1], n[k], e[k])[0] < -1e-6
     }
 

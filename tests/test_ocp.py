@@ -12,6 +12,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from planner_service.constraints import LandRectangles
 from planner_service.obstacles import constraint_value, obstacle_function
 from planner_service.ocp import OcpOptions, OcpProblem, energy, solve_ocp
 from sim.vessel import dynamics, energy_rate, rk4_step, tau_from_forces
@@ -33,14 +34,7 @@ def open_water(params):
     x0 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     xf = np.array([30.0, 10.0, np.radians(20.0), 0.0, 0.0, 0.0])
     n = 40
-    prob = OcpProblem(
-        x0=x0,
-        xf=xf,
-        n_steps=n,
-        rects=np.zeros((0, 5)),
-        pairs=np.zeros((0, 2), dtype=int),
-        guess_x=_straight_guess(x0, xf, n),
-    )
+    prob = OcpProblem(x0=x0, xf=xf, n_steps=n, guess_x=_straight_guess(x0, xf, n))
     return prob, solve_ocp(params, prob, OcpOptions(time_step_s=2.0, max_solve_time_s=120.0))
 
 
@@ -69,7 +63,13 @@ def test_an_obstacle_across_the_line_is_avoided_at_every_node(params, open_water
     pairs = np.array([[k, 0] for k in range(prob.n_steps + 1)])
     guess = free.x.copy()
     guess[1] += 8.0 * np.sin(np.linspace(0.0, np.pi, prob.n_steps + 1))  # around it, to one side
-    blocked = OcpProblem(x0=prob.x0, xf=prob.xf, n_steps=prob.n_steps, rects=rect, pairs=pairs, guess_x=guess)
+    blocked = OcpProblem(
+        x0=prob.x0,
+        xf=prob.xf,
+        n_steps=prob.n_steps,
+        guess_x=guess,
+        constraints=[(LandRectangles(rect), pairs)],
+    )
     res = solve_ocp(params, blocked, OcpOptions(time_step_s=2.0, max_solve_time_s=120.0))
     assert res.converged, res.status
     c = constraint_value(rect, res.x[0][:, None], res.x[1][:, None])
@@ -84,34 +84,38 @@ def test_the_stagewise_derivatives_are_casadis(params, open_water, monkeypatch):
     """IPOPT gets the constraint Jacobian and the Hessian of the Lagrangian assembled from compiled
     stage blocks; they must be the matrices CasADi's AD of the whole NLP gives, with every kind of
     constraint present: dynamics in wind and current, thruster discs, obstacle pairs (several per
-    node), berth hull pairs and other vessels' discs (planner_service.traffic's slots)."""
+    node), berth hull pairs, a near-quay speed zone and other vessels' discs (planner_service.traffic's
+    slots)."""
     from planner_service import ocp
+    from planner_service.constraints import BerthHull, SpeedZones, VesselDiscs
+    from planner_service.zones import speed_zone_row
     from sim.environment import CurrentConfig, Forecast, WindConfig
     from sim.vessel import hull_outline
 
     prob, free = open_water
     n = prob.n_steps
     rects = np.array([[1.0, 0.5, 3.0, 3.0, 0.3], [-0.5, 1.0, 2.0, 5.0, -0.2]])  # near the test point
+    vessel_rows = np.stack(
+        [np.array([[10.0, 3.0, 6.0], [20.0, -4.0, 5.0]]) + [0.1 * k, 0.0, 0.0] for k in range(n + 1)]
+    )
+    zone = speed_zone_row([5.0, 2.0], [1.0, 0.0], [0.0, 1.0], 10.0, 5.0, 0.3, 1.4)
     problem = OcpProblem(
         x0=prob.x0,
         xf=prob.xf,
         n_steps=n,
-        rects=rects,
-        pairs=np.array([[k, j] for k in range(n + 1) for j in range(2)]),
         guess_x=free.x,
         forecast=Forecast(
             WindConfig(speed_mps=6.0, from_deg=40.0), CurrentConfig(speed_mps=0.3, to_deg=100.0)
         ),
-        berth_rects=np.array([[0.5, -0.5, 1.0, 4.0, 0.1]]),
-        hull_pairs=np.array([[k, 0] for k in range(n - 5, n + 1)]),
-        hull_body=hull_outline(params),
-        vessel_pairs=np.array([[k, j] for k in range(1, n) for j in range(2)]),
-        vessel_rows=np.stack(
-            [
-                np.tile([[10.0, 3.0, 6.0], [20.0, -4.0, 5.0]], (1, 1)) + [0.1 * k, 0.0, 0.0]
-                for k in range(n + 1)
-            ]
-        ),
+        constraints=[
+            (LandRectangles(rects), np.array([[k, j] for k in range(n + 1) for j in range(2)])),
+            (
+                BerthHull(np.array([[0.5, -0.5, 1.0, 4.0, 0.1]]), hull_outline(params)),
+                np.array([[k, 0] for k in range(n - 5, n + 1)]),
+            ),
+            (SpeedZones(zone[None, :]), np.array([[k, 0] for k in range(1, n)])),
+            (VesselDiscs(vessel_rows), np.array([[k, j] for k in range(1, n) for j in range(2)])),
+        ],
     )
     solvers = []
     nlpsol = ca.nlpsol

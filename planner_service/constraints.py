@@ -1,0 +1,251 @@
+"""The OCP's path constraints, one class per type.
+
+A path constraint type holds its data (rectangles, zones, vessel discs, ...) and answers every
+question the OCP and the lazy solve ask of it:
+
+- `reads`, `state_size`: its function reads x_k[:state_size] (2 the position, 3 the pose, 6 the whole
+  state), or with reads = "input" the scaled inputs u_k (nodes 0..N-1);
+- `function(opts)`: the SX function C(z, row) >= 0 of one (node, j) pair, `rows_per_pair` values;
+- `cache_key(opts)`: what the compiled function depends on beyond its expression's inputs;
+- `rows(pairs, origin)`: each pair's parameter row, positions relative to the NLP's origin;
+- `near(x, distance)` / `violated(x)`: the (node, j) pairs a trajectory x (6, N+1) needs or breaks;
+- `label`: its name in the solver's and the verification's reports.
+
+planner_service.ocp builds, differentiates (stage by stage) and reports any list of them;
+planner_service.planner adds their pairs lazily. A new kind of constraint (the azimuth sectors, the
+rules of the road) is one new class here: neither of those modules changes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from planner_service.obstacles import (
+    EC,
+    NC,
+    constraint_value,
+    distance_to_rects,
+    hull_points_ned,
+    obstacle_function,
+    pairs_within,
+)
+from planner_service.zones import ZONE_WIDTH
+
+Pairs = set[tuple[int, int]]  # (node k, index j) of one constraint type
+
+
+def inner_nodes(x: np.ndarray) -> np.ndarray:
+    """The nodes 1..N-1 of x (6, N+1): the ends are fixed by the boundary conditions."""
+    return np.arange(1, x.shape[1] - 1)
+
+
+def relative_rects(rects: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    """Rectangles with their centres relative to `origin` (the NLP works relative to the start)."""
+    rects = np.array(rects, dtype=float, copy=True).reshape(-1, 5)
+    rects[:, NC] -= origin[0]
+    rects[:, EC] -= origin[1]
+    return rects
+
+
+class PathConstraint:
+    """One type of the OCP's path constraints C(x_k[:state_size], row_j) >= 0 (see the module)."""
+
+    label = "path constraint"
+    reads = "state"  # or "input"
+    state_size = 2
+    rows_per_pair = 1
+    activation_m = 15.0  # a node this close to the constraint carries it from the first solve
+    lazy = True  # pairs are chosen near the trajectory and added when violated (else all from the start)
+
+    def function(self, opts) -> ca.Function:
+        raise NotImplementedError
+
+    def cache_key(self, opts) -> tuple:
+        return (type(self).__name__,)
+
+    def rows(self, pairs: np.ndarray, origin: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def near(self, x: np.ndarray, distance: float) -> Pairs:
+        raise NotImplementedError
+
+    def violated(self, x: np.ndarray) -> Pairs:
+        raise NotImplementedError
+
+    def initial_pairs(self, x: np.ndarray) -> Pairs:
+        return self.near(x, self.activation_m)
+
+    def pair_array(self, pairs: Pairs) -> np.ndarray:
+        """The pairs in the NLP's row order."""
+        return np.array(sorted(pairs), dtype=int).reshape(-1, 2)
+
+
+def _conservative(opts) -> float:
+    return opts.obstacle_abs_smoothing
+
+
+@dataclass(eq=False)
+class LandRectangles(PathConstraint):
+    """The thesis's obstacles (3.13)-(3.14): the centre outside each edge rectangle [nc, ec, a, b,
+    alpha], with the conservative smooth |.| (planner_service.obstacles)."""
+
+    rects: np.ndarray
+    activation_m: float = 15.0
+    dense: bool = False  # every node against every rectangle (the dense benchmark configuration)
+    label = "land obstacle"
+
+    def function(self, opts) -> ca.Function:
+        p, rc = ca.SX.sym("p", 2), ca.SX.sym("rect", 5)
+        return ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], _conservative(opts))])
+
+    def cache_key(self, opts) -> tuple:
+        return ("land", _conservative(opts))
+
+    def rows(self, pairs, origin):
+        return relative_rects(self.rects[pairs[:, 1]], origin)
+
+    def initial_pairs(self, x):
+        return self.near(x, np.inf if self.dense else self.activation_m)
+
+    def near(self, x, distance):
+        n, e = x[0, 1:-1], x[1, 1:-1]
+        k, j = pairs_within(self.rects, n, e, distance)
+        close = distance_to_rects(self.rects[j], n[k], e[k]) <= distance
+        return set(zip((k[close] + 1).tolist(), j[close].tolist()))
+
+    def violated(self, x):
+        """Only the rectangles whose bounding box holds a node can be violated there (pairs_within),
+        so only those are evaluated: the exact check of every rectangle at every node."""
+        n, e = x[0, 1:-1], x[1, 1:-1]
+        k, j = pairs_within(self.rects, n, e, 0.0)
+        inside = constraint_value(self.rects[j], n[k], e[k]) < -1e-6
+        return set(zip((k[inside] + 1).tolist(), j[inside].tolist()))
+
+
+@dataclass(eq=False)
+class BerthHull(PathConstraint):
+    """Every hull vertex outside the one-sided rectangles behind a docking quay
+    (planner_service.obstacles.berth_rectangles). `keep` filters the pairs a crossing allows (the
+    alongside rectangles only near its ends, planner_service.planner)."""
+
+    rects: np.ndarray
+    hull_body: np.ndarray  # (P, 2) hull vertices, body frame
+    keep: object = None  # Pairs -> Pairs, or None for all
+    activation_m: float = 8.0
+    label = "berth hull vertex"
+    state_size = 3
+
+    @property
+    def rows_per_pair(self) -> int:
+        return len(self.hull_body)
+
+    def _kept(self, pairs: Pairs) -> Pairs:
+        return pairs if self.keep is None else self.keep(pairs)
+
+    def function(self, opts) -> ca.Function:
+        pose, rc = ca.SX.sym("pose", 3), ca.SX.sym("rect", 5)
+        ns, es = hull_points_ned(self.hull_body, pose[0], pose[1], pose[2])
+        d = _conservative(opts)
+        values = ca.vertcat(*[obstacle_function(rc, n, e, d) for n, e in zip(ns, es)])
+        return ca.Function("C_hull", [pose, rc], [values])
+
+    def cache_key(self, opts) -> tuple:
+        return ("berth_hull", _conservative(opts), np.asarray(self.hull_body, dtype=float).tobytes())
+
+    def rows(self, pairs, origin):
+        return relative_rects(self.rects[pairs[:, 1]], origin)
+
+    def near(self, x, distance):
+        if not len(self.rects):
+            return set()
+        d = distance_to_rects(self.rects, x[0, 1:-1, None], x[1, 1:-1, None])
+        k, j = np.nonzero(d <= distance)
+        return self._kept(set(zip((k + 1).tolist(), j.tolist())))
+
+    def violated(self, x):
+        if not len(self.rects):
+            return set()
+        ns, es = hull_points_ned(self.hull_body, x[0, 1:-1, None], x[1, 1:-1, None], x[2, 1:-1, None])
+        worst = np.min([constraint_value(self.rects, n, e) for n, e in zip(ns, es)], axis=0)  # (N-1, nb)
+        k, j = np.nonzero(worst < -1e-6)
+        return self._kept(set(zip((k + 1).tolist(), j.tolist())))
+
+
+SPEED_ZONE_GAIN = 10.0  # 1/s^2: outside the zone the allowed speed^2 grows by this per m^2 of distance
+
+
+@dataclass(eq=False)
+class SpeedZones(PathConstraint):
+    """A crossing's near-quay speed limits (planner_service.zones rows): every inner node against
+    every zone (a handful of zones), C_speed = limit^2 + K excess^2 - u^2 - v^2 >= 0, excess the
+    hull's distance outside the zone's box (the hull's side ~ the centre's distance less half the
+    beam) through a smooth max(0, .): inside the zone the speed is limited, a metre outside it is
+    free (K = SPEED_ZONE_GAIN)."""
+
+    zones: np.ndarray  # (n, ZONE_WIDTH)
+    label = "near-quay speed zone"
+    state_size = 6
+    lazy = False
+
+    def function(self, opts) -> ca.Function:
+        x, z = ca.SX.sym("x", 6), ca.SX.sym("zone", ZONE_WIDTH)
+        rel = x[0:2] - z[0:2]
+        along, off = ca.dot(rel, z[2:4]), ca.dot(rel, z[4:6]) - z[9]
+
+        def relu2(v):
+            return (0.5 * (v + ca.sqrt(v * v + 1e-4))) ** 2
+
+        excess = relu2(off - z[7]) + relu2(-z[7] - along) + relu2(along - z[6] - z[7])
+        g = z[8] ** 2 + SPEED_ZONE_GAIN * excess - (x[3] ** 2 + x[4] ** 2)
+        return ca.Function("C_speed", [x, z], [g])
+
+    def rows(self, pairs, origin):
+        zones = np.asarray(self.zones, dtype=float)[pairs[:, 1]].copy()
+        zones[:, 0:2] -= origin
+        return zones
+
+    def near(self, x, distance):
+        return {(int(k), j) for j in range(len(self.zones)) for k in inner_nodes(x)}
+
+    def violated(self, x):
+        return set()  # every pair is in the NLP from the start
+
+    def pair_array(self, pairs):
+        return np.array(sorted(pairs, key=lambda p: (p[1], p[0])), dtype=int).reshape(-1, 2)
+
+
+@dataclass(eq=False)
+class VesselDiscs(PathConstraint):
+    """Other vessels (planner_service.traffic): the centre's distance to each slot's disc [north,
+    east, radius] at node k, smoothed at the disc's centre, is >= 0."""
+
+    slot_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))  # (N+1, slots, 3)
+    activation_m: float = 15.0
+    label = "vessel safety domain"
+
+    def function(self, opts) -> ca.Function:
+        p, row = ca.SX.sym("p", 2), ca.SX.sym("vessel", 3)
+        rel = p - row[0:2]
+        return ca.Function("C_vessel", [p, row], [ca.sqrt(ca.dot(rel, rel) + 1e-6) - row[2]])
+
+    def rows(self, pairs, origin):
+        rows = self.slot_rows[pairs[:, 0], pairs[:, 1]].copy()
+        rows[:, 0:2] -= origin
+        return rows
+
+    def near(self, x, distance):
+        """The planner gives the OCP only these (and adds the violated ones after a solve): a disc far
+        from the path costs IPOPT as much as a near one (1 500 more constraints doubled S3's time
+        per iteration), and does nothing."""
+        rows = self.slot_rows
+        if rows is None or not rows.size:
+            return set()
+        d = np.hypot(x[0][:, None] - rows[:, :, 0], x[1][:, None] - rows[:, :, 1]) - rows[:, :, 2]
+        k, j = np.nonzero(d[1:-1] < distance)
+        return set(zip((k + 1).tolist(), j.tolist()))
+
+    def violated(self, x):
+        return self.near(x, 0.0)
