@@ -645,6 +645,30 @@ def register_vessels(files: list[Path]) -> dict[str, str]:
     return out or default_vessels()
 
 
+def _port_error(host: str, port: int) -> InputError:
+    return InputError(f"cannot listen on {host}:{port} (address not valid here, or the port is in use)")
+
+
+def check_port_free(host: str, port: int) -> None:
+    """InputError if `host:port` cannot be bound now (gRPC's own bind after the workers are ready
+    stays the final word). Port 0 picks a free port and is not checked."""
+    import socket
+
+    if port == 0:
+        return
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (OSError, UnicodeError):
+        raise _port_error(host, port) from None
+    family, _, _, _, address = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as gRPC binds: TIME_WAIT is no obstacle
+        try:
+            probe.bind(address)
+        except OSError:
+            raise _port_error(host, port) from None
+
+
 def start_server(
     host: str, port: int, maps_dir: Path, workers: int, queue_size: int, vessel_files: list[Path] = ()
 ) -> RunningServer:
@@ -652,6 +676,7 @@ def start_server(
 
     map_paths = discover_maps(maps_dir)
     maps = {k: load_map(p) for k, p in map_paths.items()}
+    check_port_free(host, port)  # before the workers start: a taken port is refused in milliseconds
     vessel_paths = register_vessels(list(vessel_files))
     vessels = {k: load_vessel(p) for k, p in vessel_paths.items()}
     health_servicer = Health()
@@ -690,6 +715,6 @@ def start_server(
         bound = 0
     if bound == 0:
         pool.close()
-        raise InputError(f"cannot listen on {host}:{port} (address not valid here, or the port is in use)")
+        raise _port_error(host, port)
     server.start()
     return RunningServer(server, bound, pool, health_servicer)

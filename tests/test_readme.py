@@ -1,4 +1,5 @@
-"""The README's two Quickstart commands work on a fresh clone (slow: real pip installs)."""
+"""The README's two Quickstart commands work on a fresh clone (slow: real pip installs); the test
+command installs and collects the whole suite there (CI runs it for real)."""
 
 from __future__ import annotations
 
@@ -40,9 +41,13 @@ def test_quickstart_on_a_fresh_clone(tmp_path):
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     for name in ("s1", "s2", "s3"):
         assert (clone / "out" / f"{name}.traj.json").exists()
+    # the test command itself, collecting the suite without running it a second time: CI is this
+    # command on a fresh clone already (.ci/run); here it must install and find every test
+    env["PYTEST_ADDOPTS"] = "--collect-only -n 0"
     run = subprocess.run(["bash", "-c", tests], cwd=clone, env=env, capture_output=True, text=True)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
-    assert " passed" in run.stdout
+    collected = re.search(r"(\d+) tests? collected", run.stdout)
+    assert collected and int(collected.group(1)) > 400, run.stdout[-3000:]
 
 
 @pytest.mark.slow
