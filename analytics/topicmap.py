@@ -23,6 +23,7 @@ import numpy as np
 
 from analytics.ingest import run_sql
 from analytics.sql import ident
+from sim.defaults import SAFETY_RADIUS_M
 from sim.errors import InputError, read_toml
 
 
@@ -52,7 +53,7 @@ class TopicMap:
     # tracked vessels (DESIGN §9 dock_msgs/VesselArray): the first of these topics in a log is read
     vessel_topics: tuple[str, ...] = ("/sim/traffic", "/perception/vessels")
     vessel_field: str = "vessels"
-    safety_radius_m: float = 5.0
+    safety_radius_m: float = SAFETY_RADIUS_M
 
 
 # quaternion_yaw: <field>.x/.y/.z/.w -> yaw about the down axis. geodetic_north / geodetic_east:
@@ -122,7 +123,7 @@ def _vessels(table) -> tuple:
     topics = table.get("topics", ["/sim/traffic", "/perception/vessels"])
     if not isinstance(topics, list) or not all(isinstance(t, str) and t for t in topics):
         raise InputError("topic map [vessels].topics must be a list of topic names")
-    radius = table.get("safety_radius_m", 5.0)
+    radius = table.get("safety_radius_m", SAFETY_RADIUS_M)
     if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not 0.0 <= radius <= 200.0:
         raise InputError(f"topic map [vessels].safety_radius_m {radius!r}: must be a number in [0, 200] m")
     return tuple(topics), str(table.get("field", "vessels")), float(radius)

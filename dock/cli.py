@@ -14,7 +14,6 @@ from pathlib import Path
 
 import typer
 
-import planner_service.cli as planner_cli
 import sim
 from analytics.cli import analyze, compare, export_command, log_app, view
 from analytics.sysid_cli import identify_command, replay_command
@@ -90,14 +89,6 @@ def with_views(command):
     wrapper.__signature__ = sig.replace(parameters=[*sig.parameters.values(), *extra])
     return wrapper
 
-
-def _check_on_vessel(trajectory: Path, vessel_file: Path) -> dict:
-    from dock.pipeline import check_on_vessel
-
-    return check_on_vessel(trajectory, vessel_file)
-
-
-planner_cli.VESSEL_CHECK = _check_on_vessel  # dock plan --check-vessel flies the closed loop (dock.pipeline)
 
 app.command(
     "plan",

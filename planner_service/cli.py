@@ -13,15 +13,12 @@ from rich.markup import escape
 from rich.table import Table
 
 from planner_service import DEFAULT_MAP, PIREN_ORIGIN, SECTOR_MARGIN_M
+from sim.defaults import SAFETY_RADIUS_M
 from sim.errors import InputError, output_path, parse_departure, parse_json, read_text
 from sim.jsonout import dumps
 from sim.provenance import sha256_file
 
 console = Console(width=None if sys.stdout.isatty() else 200)  # piped: no names cut short
-
-# `dock plan --check-vessel` flies the plan in the closed loop, which is the top-level app's (planner_service
-# never imports it): dock.cli sets this to a function (trajectory file, vessel file) -> report dict
-VESSEL_CHECK = None
 
 map_app = typer.Typer(
     help="Harbour maps: statistics, drawings, GeoJSON import.\n\nExample: dock map info maps/trondheim.json",
@@ -259,7 +256,7 @@ def plan(
         "blocks); --depart defaults to its latest report.",
     ),
     safety_radius: float = typer.Option(
-        5.0, "--safety-radius", help="With --traffic: the hull-to-hull distance \\[m] kept from every vessel."
+        SAFETY_RADIUS_M, "--safety-radius", help="With --traffic: the hull-to-hull distance \\[m] kept from every vessel."
     ),
 ) -> None:
     """Plan an energy-optimal docking trajectory (A* warm start + OCP) and verify it.
@@ -334,7 +331,9 @@ def plan(
         retire_earlier_plan(output)
         raise
     if check_vessel is not None and ok:
-        summary["check_vessel"] = VESSEL_CHECK(output, check_vessel)
+        from planner_service.checked import check_on_vessel
+
+        summary["check_vessel"] = check_on_vessel(output, check_vessel)
     if as_json:
         typer.echo(dumps(summary))
     else:

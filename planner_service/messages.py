@@ -111,7 +111,9 @@ def traffic_from_msg(msg: pb.Traffic, departure_unix: float, where: str = "reque
         vessels.append(parse_vessel(raw, f"{where}: vessel {i}"))
     traffic = Traffic(tuple(vessels), sha256=msg.sha256, source=msg.source or "request")
     tp = TrafficPlan(
-        traffic, departure_unix or traffic.reference_t_unix(), msg.safety_radius_m or SAFETY_RADIUS_M
+        traffic,
+        departure_unix or traffic.reference_t_unix(),
+        msg.safety_radius_m if msg.HasField("safety_radius_m") else SAFETY_RADIUS_M,  # 0 is a radius too
     )
     tp.validate()
     return tp

@@ -72,7 +72,7 @@ class OcpOptions:
     def ipopt(self) -> dict:
         return {
             "ipopt.max_iter": self.max_iter,
-            "ipopt.max_cpu_time": self.max_solve_time_s,
+            "ipopt.max_wall_time": self.max_solve_time_s,  # wall clock: a loaded host does not stretch a deadline
             "ipopt.tol": self.tol,
             "ipopt.constr_viol_tol": self.constr_viol_tol,
             "ipopt.acceptable_tol": self.acceptable_tol,

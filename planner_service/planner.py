@@ -540,7 +540,7 @@ def _verified_result(req: _Request, obstacles: ObstacleSet, waypoints, solved: _
     t0 = time.perf_counter()
     report = verify_plan(
         req.params, req.harbour, t, result.x, result.u, req.goal, forecast=req.forecast, speed_zones=req.zones,
-        traffic=(req.traffic, req.vessels) if req.traffic else None,
+        traffic=(req.traffic, list(req.traffic.traffic.vessels)) if req.traffic else None,  # all, slotted or not
     )  # fmt: skip
     req.timing.verify_s = time.perf_counter() - t0
     req.timing.total_s = time.perf_counter() - req.t_all

@@ -29,10 +29,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sim.errors import InputError
-from sim.traffic import Traffic, TrafficVessel, hull_distances
+from sim.traffic import SAFETY_RADIUS_M, Traffic, TrafficVessel, hull_distances
 
 VESSEL_SLOTS = 10
-SAFETY_RADIUS_M = 5.0  # hull to hull; the canal by Ravnkloa is ~40 m wide (NTNU's rlmpc: ~15 m in open water)
 UNCERTAINTY_SIGMAS = 2.0
 UNCERTAINTY_CAP_M = 6.0  # the inflation's cap: a long horizon's 2 sigma would close the canal (a stopped
 # boat's report 6 min ahead: +40 m), and what lies that far ahead is re-planned long before

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.defaults import SAFETY_RADIUS_M  # noqa: F401 - the traffic's default, defined in sim.defaults
 from sim.errors import InputError, parse_json, read_text
 
 TRAFFIC_FORMAT = "dock-traffic/1"

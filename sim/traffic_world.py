@@ -18,11 +18,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.ais import decode_ais, simulated_reports, vessels_at
-from sim.traffic import Traffic, hull_distances, vessel_metrics
+from sim.traffic import SAFETY_RADIUS_M, Traffic, hull_distances, vessel_metrics
 
 AIS_NOISE_M = 1.5  # 1-sigma horizontal position noise of a report (GNSS; sim.ais.SIGMA0_M assumes it)
 TRUTH_RATE_HZ = 2.0  # /sim/traffic's rate in the log
-SAFETY_RADIUS_M = 5.0  # the metrics' safety domain (planner_service.traffic's default)
 
 
 @dataclass

@@ -272,3 +272,28 @@ def test_stage_functions_are_built_once_per_variant_unless_the_vm_stood_in(param
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     vm = stage_functions(params, OcpOptions())
     assert vm.step.class_name() != "External" and stage_functions(params, OcpOptions()) is not vm
+
+
+def test_a_solve_stops_at_its_wall_clock_deadline_on_a_loaded_host(params, open_water):
+    """A loaded host gives the solver less CPU per second: here each iteration waits 50 ms without
+    using the CPU (as a descheduled process does). The deadline is wall-clock time (IPOPT's
+    max_wall_time): the solve stops near 0.3 s, where a CPU-time limit would let it run on."""
+    import time
+
+    prob, _ = open_water
+    waits = []
+
+    def loaded(it, objective, violation):
+        time.sleep(0.05)
+        waits.append(it)
+        return False
+
+    t0 = time.perf_counter()
+    res = solve_ocp(
+        params, prob, OcpOptions(time_step_s=2.0, max_solve_time_s=0.3, tol=1e-14), iteration_hook=loaded
+    )
+    elapsed = time.perf_counter() - t0
+    assert not res.converged and "WallTime" in res.status, res.status
+    assert (
+        len(waits) >= 3 and elapsed < 0.3 + 2.0
+    )  # stopped at the deadline (plus one iteration and the build)

@@ -268,3 +268,49 @@ def test_the_study_has_a_traffic_block(run_cli, tmp_path):
     row = next(line for line in report.splitlines() if line.startswith("| s3-crossing-boat | plan around"))
     distance = float(row.split("|")[3])
     assert distance >= SAFETY_RADIUS_M
+
+
+@pytest.mark.parametrize("radius_m", [0.0, 2.5, SAFETY_RADIUS_M])
+def test_a_safety_radius_round_trips_through_a_file_and_a_grpc_request(radius_m):
+    """The traffic block's radius is an optional field: 0 (which validation accepts) comes back as 0
+    from the trajectory file's JSON and from a serialized gRPC request, not as the default."""
+    from google.protobuf import json_format
+
+    from planner_service.messages import traffic_from_msg, traffic_msg
+    from planner_service.proto import docking_pb2 as pb
+
+    boat = TrafficVessel("boat", 6.0, 2.0, state=(T0, 100.0, 0.0, 0.0, 0.5))
+    sent = traffic_msg(TrafficPlan(Traffic((boat,)), T0, radius_m))
+    as_file = json_format.Parse(json_format.MessageToJson(sent), pb.Traffic())
+    request = pb.PlanRequest.FromString(pb.PlanRequest(traffic=sent).SerializeToString())
+    for msg in (as_file, request.traffic):
+        assert traffic_from_msg(msg, T0).safety_radius_m == radius_m
+    unset = pb.Traffic(vessels=sent.vessels)  # a client that does not say: the default
+    assert traffic_from_msg(unset, T0).safety_radius_m == SAFETY_RADIUS_M
+
+
+def test_the_safety_radius_default_is_defined_once():
+    """sim.defaults holds it; every layer's default is that object, and no module writes 5.0 for it."""
+    import inspect
+    import re
+
+    import analytics.topicmap
+    import planner_service.cli
+    import planner_service.traffic
+    import sim.traffic
+    import sim.traffic_world
+    from sim.defaults import SAFETY_RADIUS_M as default
+
+    assert planner_service.traffic.TrafficPlan.safety_radius_m == default
+    assert sim.traffic_world.TrafficWorld.safety_radius_m == default
+    assert analytics.topicmap.TopicMap.__dataclass_fields__["safety_radius_m"].default == default
+    for module in (
+        analytics.topicmap,
+        planner_service.cli,
+        planner_service.traffic,
+        sim.traffic,
+        sim.traffic_world,
+    ):
+        assert not re.search(r"safety_radius\w*\W+(float\s*=\s*)?5\.0", inspect.getsource(module)), (
+            module.__name__
+        )

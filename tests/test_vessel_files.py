@@ -100,3 +100,40 @@ def test_check_vessel_reports_the_plan_on_the_second_vessel_beside_its_own(heavy
     # the plan's inputs do not fly the heavier, weaker vessel where they fly the model
     assert other["verification_open_loop_drift_m"] > 3 * own["verification_open_loop_drift_m"]
     assert other["peak_thrust_demand_n"] > own["peak_thrust_demand_n"]
+
+
+def test_check_vessel_works_without_the_top_level_cli_loaded(heavy_file, tmp_path):
+    """planner_service's plan command on its own (a fresh interpreter, dock.cli never imported):
+    --check-vessel flies the plan through planner_service.checked, not a hook dock.cli installs."""
+    import subprocess
+    import sys
+
+    script = (
+        "import sys, typer\n"
+        "from planner_service.cli import plan as plan_command\n"
+        "app = typer.Typer()\n"
+        "app.command()(plan_command)\n"
+        "try:\n"
+        "    app(sys.argv[1:], standalone_mode=False)\n"
+        "finally:\n"
+        "    assert 'dock.cli' not in sys.modules and 'dock.pipeline' not in sys.modules\n"
+    )
+    out = tmp_path / "s1.traj.json"
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            script,
+            "--scenario",
+            "s1",
+            "-o",
+            str(out),
+            "--check-vessel",
+            str(heavy_file),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert json.loads(run.stdout)["check_vessel"]["vessel_sha256"] == load_vessel(heavy_file).sha256
