@@ -426,7 +426,7 @@ def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> N
             unavailable(key, reason)
 
 
-HOLD_FORCE = ("/dynamic_positioning/hold_force", ("wrench.force.x", "wrench.force.y"))  # DESIGN §9
+HOLD_FORCE = ("/dynamic_positioning/hold_force", ("wrench.force.x", "wrench.force.y"))  # docs/design.md §9
 RANGE_SENSORS = ("port_fore", "port_aft", "starboard_fore", "starboard_aft")  # sim.berth.side_sensors' names
 
 
@@ -441,7 +441,7 @@ def _crossing_metrics(x: _RunSignals, params, harbour, states, clearance) -> Non
     hold = None if any(p is None for p in push) else np.vstack(push)
     power = None if x.e_elec is None else np.gradient(x.e_elec * 1000.0, x.t) if len(x.t) > 1 else None
     metrics, why, phases = crossing_track_metrics(params, harbour, x.t, states, clearance, power, hold)
-    if phases:  # the views draw the phases and the range sensors (DESIGN §9 topics)
+    if phases:  # the views draw the phases and the range sensors (docs/design.md §9 topics)
         x.a.series["berth_phases"] = phases
         for name in RANGE_SENSORS:
             series, _ = fetch_series(x.fetch, SignalSpec(f"/sim/range/{name}", "range", "m"))
@@ -455,7 +455,7 @@ def _crossing_metrics(x: _RunSignals, params, harbour, states, clearance) -> Non
 
 
 def _traffic_metrics(x: _RunSignals, fetch: Fetch, tmap: TopicMap, params) -> None:
-    """DESIGN §9's vessel metrics from the first tracked-vessels topic of the topic map's [vessels]
+    """docs/design.md §9's vessel metrics from the first tracked-vessels topic of the topic map's [vessels]
     the log has (the simulator's truth, else what the ferry's AIS receiver or tracker published)."""
     from sim.names import TRAFFIC_KEYS
 

@@ -1,4 +1,4 @@
-"""Berthing metrics (DESIGN §7b) from pose, body velocity and the map, so real logs get them too.
+"""Berthing metrics (docs/design.md §7b) from pose, body velocity and the map, so real logs get them too.
 
 - `contacts`: events where the hull outline touches a land polygon (clearance 0), a new event after
   at least sim.contact.CONTACT_MERGE_S clear (the simulator counts its /sim/contact events alike).
@@ -95,7 +95,7 @@ def gentle(speed: float | None) -> str:
     return f"{verdict} (limit {BERTHING_SPEED_LIMIT_MPS:g} m/s, PIANC WG33 2002)"
 
 
-# --- a crossing's metrics from a log (DESIGN §9; the one implementation is sim.berth's) --------------
+# --- a crossing's metrics from a log (docs/design.md §9; the one implementation is sim.berth's) --------------
 
 
 def _on_fenders(params, geometry, states: np.ndarray, gap: np.ndarray) -> np.ndarray:

@@ -325,12 +325,12 @@ def _one_row_table(title: str, columns, metrics: dict, label: str) -> Table:
 
 
 def crossing_table(metrics: dict, label: str) -> Table:
-    """A crossing's metrics (DESIGN §9): contacts outside the berth phase, impact, hold."""
+    """A crossing's metrics (docs/design.md §9): contacts outside the berth phase, impact, hold."""
     return _one_row_table("crossing: berth phase and hold", CROSSING_COLUMNS, metrics, label)
 
 
 def berthing_table(metrics: dict, label: str) -> Table:
-    """Contacts, impact and berthing speed (DESIGN §7b), with the threshold they are judged by."""
+    """Contacts, impact and berthing speed (docs/design.md §7b), with the threshold they are judged by."""
     from analytics.berthing import BERTHING_SPEED_LIMIT_MPS
 
     title = f"berthing (gentle below {BERTHING_SPEED_LIMIT_MPS:g} m/s, PIANC WG33 2002)"

@@ -7,7 +7,7 @@ A dead channel is reported with its reason and the next field is tried; the App.
 counts only the wild points of the channel it uses.
 
 Power of thruster i, first that is available:
-  1. V_i * I_i (DESIGN §7: the thesis's P_elec), V and I from their first live channels;
+  1. V_i * I_i (docs/design.md §7: the thesis's P_elec), V and I from their first live channels;
   2. the `power` channel (motor_power) when it is live;
   3. `--nominal-voltage` * I_i, labelled assumed.
 The source used is reported per thruster (`signals.electrical` in the JSON, under the table) and

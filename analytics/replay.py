@@ -248,7 +248,7 @@ def window_errors(trial: TrialLog, windows: Windows, grid: np.ndarray, pred: np.
 
 
 def error_summary(errors: np.ndarray) -> dict:
-    """{dof: {"median": x, "p90": y}} over windows (the `--json` shape of DESIGN §9)."""
+    """{dof: {"median": x, "p90": y}} over windows (the `--json` shape of docs/design.md §9)."""
     out = {}
     for d, key in enumerate(DOF_KEYS):
         e = errors[d][np.isfinite(errors[d])]

@@ -19,8 +19,8 @@ METRIC_KEYS = (  # every metric of analyze, in its order (sweeps store one colum
     "contacts",
     "impact_speed_max_mps",
     "berthing_speed_mps",
-    *CROSSING_KEYS,  # a crossing's (DESIGN §9; unavailable for a run that does not end at a berth)
-    *TRAFFIC_KEYS,  # other vessels' (DESIGN §9; unavailable without a tracked-vessels topic)
+    *CROSSING_KEYS,  # a crossing's (docs/design.md §9; unavailable for a run that does not end at a berth)
+    *TRAFFIC_KEYS,  # other vessels' (docs/design.md §9; unavailable without a tracked-vessels topic)
 )
 # the thesis's indices integrate a dimensionless rate over time, so they are in seconds: E_mech of
 # full-speed thrusters (sum_i (|n_i|/n_max)^3), IAE of the normalised error, C of the normalised

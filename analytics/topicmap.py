@@ -50,7 +50,7 @@ class TopicMap:
     thruster_count: str | int
     max_rpm: float
     source: str
-    # tracked vessels (DESIGN §9 dock_msgs/VesselArray): the first of these topics in a log is read
+    # tracked vessels (docs/design.md §9 dock_msgs/VesselArray): the first of these topics in a log is read
     vessel_topics: tuple[str, ...] = ("/sim/traffic", "/perception/vessels")
     vessel_field: str = "vessels"
     safety_radius_m: float = SAFETY_RADIUS_M

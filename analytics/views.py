@@ -56,7 +56,7 @@ class ViewData:
     phases: list = field(default_factory=list)  # a crossing's [(t_s, phase)]: berth, hold
     source_sha256: str = ""  # of the log or trajectory file: recordings of different files never merge
     # other vessels (sim.traffic.TrafficVessel), their motion on the clock t + vessel_clock_s, and the
-    # safety radius [m] their domains add (a plan's also add 2 sigma of the prediction)
+    # safety radius [m] their domains add (planner_service.traffic.domain_radius: a plan's add its prediction's 2 sigma, capped)
     vessels: list = field(default_factory=list)
     vessel_clock_s: float = 0.0
     safety_radius_m: float = 0.0
@@ -158,6 +158,8 @@ VESSEL_COLOUR, DOMAIN_COLOUR = (230, 120, 20), (230, 120, 20, 90)
 
 def _log_vessels(d: ViewData, slow: np.ndarray) -> list[str]:
     """Other vessels: their hulls and safety domains over time (~1 Hz), their (predicted) paths and ids."""
+    from planner_service.traffic import domain_radius
+
     if not d.vessels or not len(slow):
         return []
     t = d.t[slow]
@@ -172,11 +174,7 @@ def _log_vessels(d: ViewData, slow: np.ndarray) -> list[str]:
             [pos[:, 1:] + s * body[:, 0] + c * body[:, 1], -(pos[:, :1] + c * body[:, 0] - s * body[:, 1])],
             axis=-1,
         )
-        radius = (
-            v.radius_m
-            + d.safety_radius_m
-            + (2.0 * v.sigma(clock) if v.state is not None else np.zeros(len(clock)))
-        )
+        radius = domain_radius(v, clock, d.safety_radius_m) * np.ones(len(clock))  # the planner's domain
         domains = np.stack(
             [pos[:, 1:] + radius[:, None] * np.sin(ring), -(pos[:, :1] + radius[:, None] * np.cos(ring))],
             axis=-1,

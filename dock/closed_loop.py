@@ -9,7 +9,7 @@ most the tracking error at that moment. A re-plan that fails, is refused or take
 period keeps the current plan; it is counted and logged (/guidance/replan), and the run goes on.
 
 These drivers live in the top-level app: it uses planner_service (the planner) and sim (the loop),
-which never import each other that way round (DESIGN §2).
+which never import each other that way round (docs/design.md §2).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 `dock simulate`, `dock demo`, `dock study` and the tests call these; the commands only parse and
 print. They live in the top-level app because they cross packages: plans come from planner_service
-(trajectory files are read with its reader) and sim/ only ever sees arrays (shared/DESIGN.md §2).
+(trajectory files are read with its reader) and sim/ only ever sees arrays (shared/docs/design.md §2).
 """
 
 from __future__ import annotations

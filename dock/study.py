@@ -14,7 +14,7 @@ blind plan, the plan around the predicted traffic and that plan re-planned every
 run is checked for contact with the land (sim.contact) and gets the berthing metrics.
 
 It lives in the top-level app: it plans (planner_service), flies (sim, dock.closed_loop) and analyses
-(analytics), which only the app may all import (DESIGN §2).
+(analytics), which only the app may all import (docs/design.md §2).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from planner_service import METHOD_NAMES
 from sim.errors import InputError
 from sim.jsonout import dumps
 
-THESIS = {  # DESIGN §8: thesis Tables 5.10-5.12 (simulation end values)
+THESIS = {  # docs/design.md §8: thesis Tables 5.10-5.12 (simulation end values)
     ("s1", "ocp"): (0.56, 9.5),
     ("s1", "trf"): (0.68, 6.6),
     ("s1", "app"): (1.16, 13.7),
@@ -349,7 +349,7 @@ def write_report(out_dir: Path, records: list[dict]) -> Path:
         "Thesis §5.3-5.4 on the bundled Trondheim harbour (scenarios in `scenarios/`). Every run was planned,",
         "simulated in closed loop (DP with feed-forward, NSCA, thruster dynamics, sensor faults) and analysed",
         "from its MCAP log like a sea trial. E_mech = ∫Σ(|n_i|/n_max)³ dt; the thesis's E_mech is in its own",
-        "units, so compare ratios, not absolute values (DESIGN §8).",
+        "units, so compare ratios, not absolute values (docs/design.md §8).",
         f"IAE window, the same for every run: {IAE_WINDOW.describe()} (`analyze --window 0:arrival`);",
         "the other metrics cover the whole run (plan + 30 s).",
         "",

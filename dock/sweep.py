@@ -12,7 +12,7 @@ Dask retries the tasks of a worker that dies. Runs on a LocalCluster by default,
 Dask scheduler (`--scheduler tcp://HOST:8786`), e.g. one that dask-jobqueue started on Slurm.
 
 The sweep lives in the top-level app: it plans (planner_service), flies (sim, dock.pipeline) and
-analyses (analytics), which only the app may all import (DESIGN §2).
+analyses (analytics), which only the app may all import (docs/design.md §2).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Berths in dock-map/1 (DESIGN §9, docs/planner.md "Crossings"): where a ferry lies alongside a quay.
+"""Berths in dock-map/1 (docs/design.md §9, docs/planner.md "Crossings"): where a ferry lies alongside a quay.
 
 A berth names a quay polygon and one of its edges (vertex indices [i, j], adjacent), the side of the
 ferry that lies alongside (port or starboard), the fenders' thickness and the moored pose: the hull

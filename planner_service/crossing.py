@@ -6,7 +6,7 @@ the near-quay speed zones, the trajectory file the phases.
   hull keeps its speed at or below `near_quay_speed_mps` (default 0.3 m/s). "Within" is the hull
   side's distance off the edge line (the centre's less half the beam), over the edge's span
   extended by that distance at each end: the box a ferry lying or berthing alongside sweeps.
-- **Phases** (DESIGN §9): `undock` until the hull leaves the start berth's zone, `approach` from
+- **Phases** (docs/design.md §9): `undock` until the hull leaves the start berth's zone, `approach` from
   entering the goal berth's zone, `berth` once the hull is within 2 m of the goal berth's fenders
   near the moored pose (sim.berth.berth_phase_start), `transit` between. A plan without a berth has
   no phases.

@@ -1,4 +1,4 @@
-"""Harbour maps: land polygons in a local NED frame (shared/DESIGN.md §3, §5).
+"""Harbour maps: land polygons in a local NED frame (shared/docs/design.md §3, §5).
 
 Two inputs are read, detected by content: the project's map JSON (polygons of [north, east]
 vertices) and GeoJSON in lon/lat, converted to NED at a given origin with pymap3d (the tangent
@@ -56,7 +56,7 @@ class HarbourMap:
     polygons: tuple[LandPolygon, ...]
     provenance: dict = field(default_factory=dict, compare=False)
     sha256: str = field(default="", compare=False)
-    berths: tuple = ()  # planner_service.berths.Berth, DESIGN §9
+    berths: tuple = ()  # planner_service.berths.Berth, docs/design.md §9
 
     @cached_property
     def _tree(self) -> STRtree:

@@ -43,7 +43,7 @@ class OcpOptions:
 
     time_step_s: float = 2.0  # h, thesis §3.3
     rk4_substeps: int = 1  # RK4 steps per shooting interval
-    damping_abs_smoothing: float = 0.01  # d in sqrt(z^2 + d^2) for |u|, |v|, |r| (DESIGN §4)
+    damping_abs_smoothing: float = 0.01  # d in sqrt(z^2 + d^2) for |u|, |v|, |r| (docs/design.md §4)
     cost_epsilon_n: float = 1.0  # epsilon of the cost (3.12) [N]
     obstacle_abs_smoothing: float = 1e-3  # conservative smoothing of the |.| in (3.13)
     max_iter: int = 1500

@@ -1,6 +1,6 @@
 """Docking scenarios (scenarios/*.toml): a map, a start state, a goal state and a time limit.
 
-Files state headings in degrees and yaw rates in deg/s (a user-facing edge, DESIGN §3); the
+Files state headings in degrees and yaw rates in deg/s (a user-facing edge, docs/design.md §3); the
 `Scenario` holds SI states [north, east, heading(rad), u, v, r(rad/s)].
 """
 

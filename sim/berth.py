@@ -51,7 +51,7 @@ ALIGN_ALONG_M = 0.15  # ... until along the quay within this,
 ALIGN_HEADING_DEG = 1.5  # the heading within this
 ALIGN_SPEED_MPS = 0.05  # and slower than this (or for at most ALIGN_MAX_S)
 ALIGN_MAX_S = 40.0
-PHASES = ("undock", "transit", "approach", "berth", "hold")  # /guidance/phase's values (DESIGN §9)
+PHASES = ("undock", "transit", "approach", "berth", "hold")  # /guidance/phase's values (docs/design.md §9)
 
 
 @dataclass(frozen=True)
@@ -335,7 +335,7 @@ class BerthRig:
         return c.t_hold is not None and t - c.t_hold >= c.cfg.hold_s
 
 
-# --- metrics of a crossing's closed loop (DESIGN §9; docs/simulator.md "Berthing") ----------------------
+# --- metrics of a crossing's closed loop (docs/design.md §9; docs/simulator.md "Berthing") ----------------------
 
 ALONGSIDE_M = (
     0.1  # a touch of the start berth's fenders before the hull first gets this far off is the departure

@@ -2,7 +2,7 @@
 
     tau   = tau_ff + tau_fb
     tau_ff = M nu_dot_d + D(nu_d) nu_d                          (feedforward="thesis", 3.30 as printed)
-    tau_ff = M nu_dot_d + C(nu_r) nu_r + D(nu_r) nu_r - tau_wind  (feedforward="full", DESIGN §7b)
+    tau_ff = M nu_dot_d + C(nu_r) nu_r + D(nu_r) nu_r - tau_wind  (feedforward="full", docs/design.md §7b)
     feedforward="anemometer": "full" with tau_wind from the measured wind (lagged), not the forecast
     tau_fb = -R(psi)^T (K_p eta_err + K_i int(eta_err) + K_d eta_err_dot)
 

@@ -121,7 +121,7 @@ def _symbolic(x) -> bool:
 
 @dataclass(frozen=True)
 class Forecast:
-    """The weather a plan is made for: mean wind and current, no gusts (DESIGN §7b).
+    """The weather a plan is made for: mean wind and current, no gusts (docs/design.md §7b).
 
     The planner puts `load(psi, u, v)` and `current` into the OCP's dynamics and its verification;
     the DP controller's full feed-forward adds the same mean load.
@@ -191,7 +191,7 @@ class Forecast:
 
 
 # The forecast a plan may be made for: the wind-load coefficients are for a small craft at moderate
-# wind, and the vessel (2 x 500 N) cannot hold station much beyond these (DESIGN §4 validity).
+# wind, and the vessel (2 x 500 N) cannot hold station much beyond these (docs/design.md §4 validity).
 FORECAST_MAX_WIND_MPS = 20.0
 FORECAST_MAX_CURRENT_MPS = 1.0
 

@@ -1,4 +1,4 @@
-"""Write a simulation log like a milliAmpere sea-trial log (shared/DESIGN.md §6).
+"""Write a simulation log like a milliAmpere sea-trial log (shared/docs/design.md §6).
 
 ROS 2 MCAP (default): one .mcap file (foxglove-sdk's writer), zstd-compressed chunks, summary with statistics and chunk and
 message indexes, schemas as ros2msg text with their dependencies, CDR messages, and MCAP metadata
@@ -69,7 +69,7 @@ def make_typestore(ros_version: int):
 
 
 def topics(n_thrusters: int, contact: bool = False, replan: bool = False) -> dict[str, str]:
-    """Topic -> message type of a log (DESIGN §6); `contact`/`replan`: the simulator's event topics."""
+    """Topic -> message type of a log (docs/design.md §6); `contact`/`replan`: the simulator's event topics."""
     out = {
         "/navigation/pose": "geometry_msgs/msg/PoseStamped",
         "/navigation/twist_body": "geometry_msgs/msg/TwistStamped",
@@ -93,11 +93,11 @@ def topics(n_thrusters: int, contact: bool = False, replan: bool = False) -> dic
 
 def log_topics(log: SimLog) -> dict[str, str]:
     out = topics(log.rpm.shape[0], contact=log.min_clearance_m is not None, replan=bool(log.replans))
-    if log.phase_events:  # a crossing's berth phase (DESIGN §9)
+    if log.phase_events:  # a crossing's berth phase (docs/design.md §9)
         out["/guidance/phase"] = "std_msgs/msg/String"
         out["/dynamic_positioning/hold_force"] = "geometry_msgs/msg/WrenchStamped"
         out.update({f"/sim/range/{name}": "sensor_msgs/msg/Range" for name in log.ranges})
-    if log.traffic is not None:  # other vessels (DESIGN §9)
+    if log.traffic is not None:  # other vessels (docs/design.md §9)
         out["/sim/traffic"] = out["/perception/vessels"] = "dock_msgs/msg/VesselArray"
         out["/sensors/ais/nmea"] = "nmea_msgs/msg/Sentence"
     return out

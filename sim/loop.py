@@ -141,7 +141,7 @@ class SimLog:
         }
 
     def _traffic_summary(self, params) -> dict:
-        """DESIGN §9's vessel metrics against the true traffic, at the log ticks."""
+        """docs/design.md §9's vessel metrics against the true traffic, at the log ticks."""
         if self.traffic is None:
             return {}
         from sim.vessel import hull_outline, load_vessel

@@ -1,6 +1,6 @@
 """Names shared by the simulator and the analytics, light enough for any command's start-up."""
 
-# a crossing's metrics (DESIGN §9; sim.berth computes them, analyze and sweeps store them)
+# a crossing's metrics (docs/design.md §9; sim.berth computes them, analyze and sweeps store them)
 CROSSING_KEYS = (
     "contacts_outside_berth",
     "berth_impact_speed_mps",
@@ -10,5 +10,5 @@ CROSSING_KEYS = (
     "time_to_steady_hold_s",
     "undock_clearance_gain_m",
 )
-# the traffic metrics (DESIGN §9; sim.traffic computes them from the true or the tracked vessels)
+# the traffic metrics (docs/design.md §9; sim.traffic computes them from the true or the tracked vessels)
 TRAFFIC_KEYS = ("min_vessel_distance_m", "safety_domain_time_s", "vessel_contacts")

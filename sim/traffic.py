@@ -1,4 +1,4 @@
-"""Other vessels: the `dock-traffic/1` file (DESIGN §9), their motion and predictions, and the
+"""Other vessels: the `dock-traffic/1` file (docs/design.md §9), their motion and predictions, and the
 distance from the ferry's hull to theirs.
 
 A vessel is either a timed track (its true or planned motion, linear between the points and held
@@ -141,7 +141,7 @@ class Traffic:
         return min(starts, default=0.0), self.latest_t_unix()
 
     def record(self) -> dict:
-        """What a trajectory file records of the traffic it was planned against (DESIGN §9)."""
+        """What a trajectory file records of the traffic it was planned against (docs/design.md §9)."""
         return {"sha256": self.sha256, "source": self.source, "vessels": [v.to_json() for v in self.vessels]}
 
 
@@ -299,7 +299,7 @@ def hull_distances(hull_body: np.ndarray, poses: np.ndarray, t_unix: np.ndarray,
 
 
 def vessel_metrics(distances: np.ndarray, t_s: np.ndarray, safety_radius_m: float) -> dict:
-    """DESIGN §9's traffic metrics from hull distances (n_vessels, n) at times `t_s` (n,):
+    """docs/design.md §9's traffic metrics from hull distances (n_vessels, n) at times `t_s` (n,):
     `min_vessel_distance_m` (None without vessels), `safety_domain_time_s` (time with any vessel
     closer than the safety radius, by the sample intervals) and `vessel_contacts` (times a hull
     came to touch another vessel's: entries into distance 0, per vessel)."""
@@ -317,7 +317,7 @@ def vessel_metrics(distances: np.ndarray, t_s: np.ndarray, safety_radius_m: floa
 
 
 def observed_vessels(messages) -> list[tuple[TrafficVessel, np.ndarray]]:
-    """Vessels seen on a tracked-vessels topic (DESIGN §9 VesselArray: `id`, `north`, `east`,
+    """Vessels seen on a tracked-vessels topic (docs/design.md §9 VesselArray: `id`, `north`, `east`,
     `course`, `length`, `beam`): [(vessel, its samples' times (n,) [s])] from `messages` =
     [(t_s, [vessel dicts])]; each as a track of its positions and courses (size as last seen)."""
     by_id: dict[str, list] = {}

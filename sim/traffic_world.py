@@ -7,7 +7,7 @@ class's ITU-R M.1371 rate (class A every 10 s under way, class B every 30 s, bot
 stopped) on whole seconds, with GNSS-like position noise, and static data every 6 min; the
 receiver decodes them (sim.ais) and predicts each vessel at constant velocity from its last
 report, as `dock plan --traffic` does with a receiver's log. The world records all three for the
-log (DESIGN §9: /sim/traffic, /sensors/ais/nmea, /perception/vessels) and measures the hull
+log (docs/design.md §9: /sim/traffic, /sensors/ais/nmea, /perception/vessels) and measures the hull
 distances of the metrics (sim.traffic.vessel_metrics).
 """
 

@@ -344,7 +344,7 @@ def _stack(parts, like):
 
 
 def make_abs(smoothing: float = 0.0):
-    """|z|, or the smooth sqrt(z^2 + d^2) when smoothing d > 0 (the OCP needs it: DESIGN §4)."""
+    """|z|, or the smooth sqrt(z^2 + d^2) when smoothing d > 0 (the OCP needs it: docs/design.md §4)."""
     if smoothing <= 0.0:
         return abs
     d2 = smoothing**2

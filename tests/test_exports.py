@@ -139,7 +139,7 @@ def test_a_plan_and_the_log_of_its_flight_share_one_clock_in_tum_by_default(s1_t
     assert code == 2 and "--t0 'yesterday'" in err and not (tmp_path / "x.tum").exists()
 
 
-UNITS = ("_m", "_s", "_rad", "_deg", "_mps", "_kJ", "_W", "_n", "_kj")  # DESIGN §9 spells N and kJ lower case
+UNITS = ("_m", "_s", "_rad", "_deg", "_mps", "_kJ", "_W", "_n", "_kj")  # docs/design.md §9 spells N and kJ lower case
 UNITLESS = {"scenario", "method", "run_id", "contacts", "contacts_outside_berth", "vessel_contacts"}  # labels and counts
 
 

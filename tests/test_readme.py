@@ -83,3 +83,23 @@ def test_the_tool_works_from_a_wheel_in_an_empty_folder(tmp_path):
     assert str(REPO_ROOT) not in info.stdout
     plan = dock("plan", "--scenario", "s2", "-o", "s2.traj.json")
     assert plan.returncode == 0 and (empty / "s2.traj.json").exists(), plan.stderr[-3000:]
+
+
+def test_every_design_reference_points_to_a_section_of_docs_design():
+    """Code and docs cite the contracts as "docs/design.md §N": the file is in the repository and
+    has each section cited; nothing cites a design document outside it."""
+    import subprocess as sp
+
+    design = (REPO_ROOT / "docs" / "design.md").read_text()
+    sections = set(re.findall(r"^## (\d+b?)\. ", design, flags=re.M))
+    files = sp.run(["git", "ls-files"], cwd=REPO_ROOT, capture_output=True, text=True).stdout.split()
+    if not files:
+        pytest.skip("not a git checkout")
+    cited = {}
+    for name in files:
+        if name.endswith((".py", ".md", ".toml", ".proto")) and not name.startswith("benchmarks/RESULTS"):
+            text = (REPO_ROOT / name).read_text()
+            assert not re.search(r"\bDESIGN(\.md)? §", text), f"{name} cites a design document outside the repo"
+            for section in re.findall(r"docs/design\.md §(\d+b?)", text):
+                cited.setdefault(section, name)
+    assert cited and set(cited) <= sections, {s: f for s, f in cited.items() if s not in sections}

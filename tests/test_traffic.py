@@ -215,7 +215,7 @@ def test_a_boat_that_stops_in_the_path_is_avoided_by_replanning_at_1_s(run_cli, 
     assert runs["replanned"]["safety_domain_time_s"] == 0.0, runs["replanned"]
     assert runs["replanned"]["vessel_contacts"] == 0 and runs["replanned"]["contacts"] == 0
     assert runs["replanned"]["min_vessel_distance_m"] >= SAFETY_RADIUS_M
-    # the log carries the truth, the receiver's vessels and the raw NMEA (DESIGN §9), readable by mcap
+    # the log carries the truth, the receiver's vessels and the raw NMEA (docs/design.md §9), readable by mcap
     from mcap.reader import make_reader
 
     with open(tmp_path / "replanned.mcap", "rb") as fh:

@@ -204,3 +204,30 @@ def test_a_long_series_is_drawn_as_its_envelope_with_every_extreme():
     assert ye.max() == y.max() and ye.min() == y.min() and te[0] == t[0]
     short = np.arange(10.0)
     assert envelope(short, short)[1] is short
+
+
+def test_the_view_draws_the_safety_domain_the_planner_keeps(monkeypatch):
+    """The Rerun view's vessel domains are planner_service.traffic.domain_radius (hull circle + safety
+    radius + 2 sigma, capped at 6 m): a predicted boat 10 min ahead is drawn capped, as planned."""
+    import numpy as np
+
+    from analytics import views
+    from planner_service.traffic import UNCERTAINTY_CAP_M, domain_radius
+    from sim.traffic import TrafficVessel
+
+    drawn = {}
+    monkeypatch.setattr(
+        views, "_strips_over_time", lambda entity, d, strips, *a: drawn.setdefault(entity, strips)
+    )
+    monkeypatch.setattr(views.rr, "log", lambda *a, **k: None)
+    boat = TrafficVessel(
+        "boat", 6.0, 2.0, state=(1000.0, 50.0, 0.0, 0.0, 0.5), sigma0_m=1.0, sigma_growth_mps=0.2
+    )
+    t = np.arange(0.0, 600.0, 1.0)
+    d = views.ViewData("plan", t, vessels=[boat], vessel_clock_s=1000.0, safety_radius_m=3.0)
+    views._log_vessels(d, np.arange(0, len(t), 60))
+    ring = np.asarray(drawn["traffic/vessel_0/domain"])  # (k, 33, 2) [east, -north]
+    centre = boat.position(1000.0 + t[::60])
+    radius = np.hypot(ring[:, 0, 0] - centre[:, 1], -ring[:, 0, 1] - centre[:, 0])
+    np.testing.assert_allclose(radius, domain_radius(boat, 1000.0 + t[::60], 3.0), rtol=1e-9)
+    assert radius.max() == pytest.approx(boat.radius_m + 3.0 + UNCERTAINTY_CAP_M)
