@@ -16,9 +16,9 @@ from sim.errors import InputError
 PROTO_DIR = REPO_ROOT / "planner_service" / "proto"
 
 
-def test_round_trip(s1_traj_file, plans):
+def test_round_trip(s1_traj_file, s1_plan):
     loaded = read_trajectory(s1_traj_file)
-    r = plans["s1"]
+    r = s1_plan
     np.testing.assert_array_equal(loaded.t, r.t)
     np.testing.assert_array_equal(loaded.x, r.x)
     np.testing.assert_array_equal(loaded.u, r.u)
@@ -28,8 +28,8 @@ def test_round_trip(s1_traj_file, plans):
     assert msg.provenance.request.scenario == "s1"
 
 
-def test_json_keeps_proto_field_names(s1_traj_file):
-    doc = json.loads(s1_traj_file.read_text())
+def test_json_keeps_proto_field_names(synthetic_traj_file):
+    doc = json.loads(synthetic_traj_file.read_text())
     for key in (
         "schema_version",
         "provenance",
@@ -69,13 +69,13 @@ def _mutated(path, fn):
         (lambda d: d.update(bogus=1), "does not match the Trajectory schema"),
     ],
 )
-def test_reader_rejects_broken_files(s1_traj_file, mutate, message):
+def test_reader_rejects_broken_files(synthetic_traj_file, mutate, message):
     with pytest.raises(InputError, match=message.replace("[", r"\[").replace("]", r"\]")):
-        parse_trajectory(_mutated(s1_traj_file, mutate), "x.traj.json")
+        parse_trajectory(_mutated(synthetic_traj_file, mutate), "x.traj.json")
 
 
-def test_writer_is_atomic(s1_traj_file, tmp_path):
-    loaded = read_trajectory(s1_traj_file)
+def test_writer_is_atomic(synthetic_traj_file, tmp_path):
+    loaded = read_trajectory(synthetic_traj_file)
     target = tmp_path / "t.traj.json"
     write_trajectory(loaded.message, target)
     assert target.read_text() == to_json(loaded.message) + "\n"
