@@ -7,7 +7,6 @@ is the last sample. Normalising constants are those of thesis Tables 5.1-5.3.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from planner_service.obstacles import rect_corners
 from sim.electrical import mech_power_index
@@ -118,5 +117,10 @@ def dno(north: np.ndarray, east: np.ndarray, points: np.ndarray) -> np.ndarray:
     """DNO(t): distance from the vessel position to the nearest obstacle point (thesis 5.15)."""
     if len(points) == 0:
         return np.full(len(north), np.inf)
-    d, _ = cKDTree(points).query(np.c_[north, east])
-    return d
+    import shapely  # loaded with the map already; scipy's KD-tree cost ~0.5 s of import for this one query
+
+    tree = shapely.STRtree(shapely.points(np.asarray(points, dtype=float)))
+    (which, _), d = tree.query_nearest(shapely.points(np.c_[north, east]), return_distance=True, all_matches=False)
+    out = np.full(len(north), np.nan)  # a NaN position has no nearest point
+    out[which] = d
+    return out

@@ -108,8 +108,6 @@ def simulate_command(
     crossing (dock plan --to-berth) ends with the berth phase: contact at --contact-speed, then a
     push against the fenders for --hold seconds (friction holds it along the quay).
     """
-    from analytics.pipeline import record_views
-    from analytics.views import LiveView
     from dock.pipeline import fly_mpc, fly_trajectory_file, measure_navigation, write_log
     from sim.electrical import ElectricalConfig
     from sim.environment import CurrentConfig, WindConfig, parse_current, parse_wind
@@ -140,7 +138,7 @@ def simulate_command(
         if method == "mpc":
             flight, record = fly_mpc(scenario, cfg, progress, vessel=params)
         else:
-            live = LiveView(params, trajectory.name) if spawn else None
+            live = _live_view(params, trajectory.name) if spawn else None
             flight, record = fly_trajectory_file(
                 trajectory,
                 cfg,
@@ -163,9 +161,17 @@ def simulate_command(
         typer.echo(f"dock simulate: warning: flying an unsafe plan: {p}", err=True)
     for w in flight.warnings:
         typer.echo(f"dock simulate: warning: {w}", err=True)
-    if rrd or spawn:
+    if rrd or spawn:  # Rerun (and the analytics behind the views) only when asked for
+        from analytics.pipeline import record_views
+
         record_views(output, rrd=rrd, spawn=spawn)
     print_flight(flight, as_json)
+
+
+def _live_view(params, name: str):
+    from analytics.views import LiveView
+
+    return LiveView(params, name)
 
 
 def _berth_config(hold: float, contact_speed: float, hold_force: float | None):

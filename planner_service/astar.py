@@ -15,9 +15,6 @@ import heapq
 import math
 
 import numpy as np
-import scipy.sparse
-from scipy.ndimage import binary_dilation
-from scipy.sparse.csgraph import dijkstra
 
 from planner_service.obstacles import IllegalGrid
 
@@ -143,6 +140,8 @@ def grid_path(grid: IllegalGrid, start: tuple[int, int], goal: tuple[int, int], 
         if route is not None:
             band = np.zeros(blocks.shape, dtype=bool)
             band[tuple(np.array(route).T)] = True
+            from scipy.ndimage import binary_dilation  # here: a command that never plans never loads scipy
+
             band = binary_dilation(band, np.ones((3, 3), dtype=bool), iterations=CORRIDOR_BLOCKS)
             corridor = np.repeat(np.repeat(band, c, axis=0), c, axis=1)[: free.shape[0], : free.shape[1]]
             path = least_cost_path(free & corridor, start, goal)
@@ -170,6 +169,9 @@ def least_cost_path(free: np.ndarray, start: tuple[int, int], goal: tuple[int, i
     True, as a list of (i, j), or None if unreachable: a CSR matrix of 16 entries per free cell (a
     move that is not allowed is a self-loop, which no shortest path takes), built with numpy and
     searched by scipy's Dijkstra."""
+    import scipy.sparse  # here: a command that never plans never loads scipy
+    from scipy.sparse.csgraph import dijkstra
+
     height, width = free.shape
     if not (free[start] and free[goal]):
         return None
