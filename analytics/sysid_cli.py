@@ -37,7 +37,7 @@ def replay_command(
     input_name: str = typer.Option(
         "commanded", "--input", help="commanded (the DP's control action) or thrusters (rpm and azimuth)."
     ),
-    horizon: float = typer.Option(10.0, "--horizon", help="Prediction horizon of each window [s]."),
+    horizon: float = typer.Option(10.0, "--horizon", help="Prediction horizon of each window \\[s]."),
     step: float = typer.Option(5.0, "--step", help="A window starts every this many seconds."),
     topic_map: Path = typer.Option(None, "--topic-map", help="Topic-map TOML (as for analyze)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
@@ -92,7 +92,7 @@ def identify_command(
     validate: list[Path] = typer.Option(
         [], "--validate", help="Logs held out of the fit, replayed after it."
     ),
-    horizon: float = typer.Option(10.0, "--horizon", help="Length of the fit's windows [s]."),
+    horizon: float = typer.Option(10.0, "--horizon", help="Length of the fit's windows \\[s]."),
     topic_map: Path = typer.Option(None, "--topic-map", help="Topic-map TOML (as for analyze)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:

@@ -77,6 +77,10 @@ def with_views(command):
 
     @functools.wraps(command)
     def wrapper(*args, rrd: Path | None = None, spawn: bool = False, **kwargs):
+        if rrd is not None:  # checked like every output before any work is done
+            from sim.errors import output_path
+
+            rrd = output_path(rrd, "--rrd")
         try:
             command(*args, **kwargs)
         finally:  # an unsafe plan (exit 3) is written too, and worth looking at

@@ -686,7 +686,7 @@ def serve(
     vessel: list[Path] = typer.Option(
         [],
         "--vessel",
-        help="Vessel TOML registered by its [vessel] name (repeatable; the first is the default).",
+        help="Vessel TOML registered by its \\[vessel] name (repeatable; the first is the default).",
     ),
 ) -> None:
     """Serve the planner over gRPC (docking.v1.DockingPlanner, health, reflection).

@@ -35,10 +35,25 @@ def _cases(tmp):
         (["sweep", "--out", ""], "needs a folder name"),
         (["sweep", "--out", str(a_file)], "exists and is not a folder"),
         (["replay", str(GOLDEN), "--plots", str(a_file)], "exists and is not a folder"),
+        (["plan", "--scenario", "s1", "-o", str(tmp / "p.traj.json"), "--rrd", str(folder)], "is a folder"),
+        (
+            [
+                "simulate",
+                "--method",
+                "mpc",
+                "--scenario",
+                "s1",
+                "-o",
+                str(tmp / "s.mcap"),
+                "--rrd",
+                str(folder),
+            ],
+            "is a folder",
+        ),
     ]
 
 
-@pytest.mark.parametrize("k", range(12))
+@pytest.mark.parametrize("k", range(14))
 def test_an_output_the_os_would_refuse_is_refused_before_any_work(run_cli, tmp_path, k):
     args, message = _cases(tmp_path)[k]
     before = sorted(p.name for p in tmp_path.rglob("*"))

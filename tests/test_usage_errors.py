@@ -26,3 +26,19 @@ def test_an_unparsable_option_is_one_line_and_exit_2(run_cli, tmp_path, args, na
     assert len(lines) == 1 and names in lines[0] and "--help" in lines[0], err
     assert "╭" not in err and "Traceback" not in err
     assert not list(tmp_path.iterdir())
+
+
+def test_no_help_text_loses_a_unit_to_rich_markup():
+    """Rich reads "[s]" or "[vessel]" as a style tag and drops it ("Length of the fit's windows ."):
+    every bracket that starts with a lower-case letter in a help text is escaped (\\[s])."""
+    import re
+
+    from planner_service import REPO_ROOT
+
+    lost = []
+    for package in ("sim", "planner_service", "analytics", "dock"):
+        for path in sorted((REPO_ROOT / package).rglob("*.py")):
+            for m in re.finditer(r'help="((?:[^"\\]|\\.)*)"', path.read_text()):
+                if re.search(r"(?<!\\\\)\[[a-z#/@][^\[\]]*\]", m.group(1)):
+                    lost.append(f"{path.name}: {m.group(1)[:60]}")
+    assert not lost, lost
