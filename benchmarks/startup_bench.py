@@ -12,6 +12,11 @@ in two installations side by side:
 
 Target (issue 36): `dock --help`, `dock version`, `dock map info` and `analyze --help` <= 0.3 s in a
 user's installation (the wheel column).
+
+Then the commands that work (issue 45), whole process beside the in-process work of the same
+command (its second call in one process: imports and compiled functions warm) and the target
+min(limit, start-up + 1.5 x in-process), start-up being `dock version`'s: `dock plan --scenario s1`
+<= 0.6 s, `dock simulate` of the S3 plan <= 0.6 s, `analyze` of the S1 log <= 0.8 s.
 """
 
 from __future__ import annotations
@@ -80,10 +85,65 @@ def median_start(cmd: list[str], runs: int) -> float:
     return statistics.median(times)
 
 
+IN_PROCESS = (
+    "import sys, time, contextlib, io\nfrom dock.cli import main\nargs = sys.argv[1:]\n"
+    "with contextlib.redirect_stdout(io.StringIO()):\n    main(args)\n    t0 = time.perf_counter()\n"
+    "    main(args)\nprint(time.perf_counter() - t0)\n"
+)
+
+
+def work_commands(tmp: Path, bin_dir: Path) -> dict:
+    """name -> (arguments of `dock`, limit [s]); makes the S1 and S3 plans and the S1 log they read."""
+    dock = str(bin_dir / "dock")
+    for name in ("s1", "s3"):
+        subprocess.run(
+            [dock, "plan", "--scenario", name, "-o", tmp / f"{name}.traj.json"],
+            check=True,
+            capture_output=True,
+        )
+    subprocess.run(
+        [dock, "simulate", tmp / "s1.traj.json", "-o", tmp / "s1.mcap"], check=True, capture_output=True
+    )
+    return {
+        "dock plan --scenario s1": (["plan", "--scenario", "s1", "-o", str(tmp / "p.traj.json")], 0.6),
+        "dock simulate s3.traj.json": (
+            ["simulate", str(tmp / "s3.traj.json"), "-o", str(tmp / "s.mcap")],
+            0.6,
+        ),
+        "analyze s1.mcap": (["analyze", str(tmp / "s1.mcap"), "--db", str(tmp / "a.duckdb")], 0.8),
+    }
+
+
+def measure_work(tmp: Path, installs: dict, runs: int, user: str) -> None:
+    """The work commands' table: whole process per installation, in process, and the verdict."""
+    start = median_start([str(installs[user] / "dock"), "version"], runs)
+    work = work_commands(tmp, installs[user])
+    print(
+        "\n| command | "
+        + " | ".join(f"{i}, whole process [s]" for i in installs)
+        + " | in process [s] | target [s] | verdict |"
+    )
+    print("|---|" + "---|" * len(installs) + "---|---|---|")
+    for name, (argv, limit) in work.items():
+        whole = {inst: median_start([str(b / "dock"), *argv], runs) for inst, b in installs.items()}
+        inner = statistics.median(
+            float(subprocess.run([str(installs[user] / "python"), "-c", IN_PROCESS, *argv], check=True,
+                                 capture_output=True, text=True, env=ENV).stdout.split()[-1])
+            for _ in range(max(3, runs // 2))
+        )  # fmt: skip
+        target = min(limit, start + 1.5 * inner)
+        verdict = "met" if whole[user] <= target else "missed"
+        print(f"| {name} | " + " | ".join(f"{t:.3f}" for t in whole.values())
+              + f" | {inner:.3f} | {target:.2f} (start-up {start:.2f} + 1.5 x, <= {limit}) | {verdict} |", flush=True)  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=7)
     ap.add_argument("--no-wheel", action="store_true", help="Measure the editable install only.")
+    ap.add_argument(
+        "--no-work", action="store_true", help="Only the light commands, not plan/simulate/analyze."
+    )
     args = ap.parse_args()
     print(f"# host speed: a Python loop of 10^6 additions took {host_loop_ms():.0f} ms (the fastest of 5)")
     with tempfile.TemporaryDirectory() as tmp:
@@ -109,6 +169,8 @@ def main() -> None:
                 f"| {name} | " + " | ".join(f"{t:.3f}" for t in times.values()) + f" | {verdict} |",
                 flush=True,
             )
+        if not args.no_work:
+            measure_work(Path(tmp), installs, args.runs, user)
 
 
 if __name__ == "__main__":

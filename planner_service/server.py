@@ -613,6 +613,7 @@ def enable_reflection(server) -> None:
     under its own service name."""
     from grpc_reflection.v1alpha import reflection_pb2 as rpb
 
+    _register_reflection_v1(rpb)  # so v1 describes itself (grpcurl describe asks for every service listed)
     names = (SERVICE, health.SERVICE_NAME, reflection.SERVICE_NAME, REFLECTION_V1)
     servicer = reflection.ReflectionServicer(names)
     reflection.enable_server_reflection(names, server)
@@ -624,6 +625,31 @@ def enable_reflection(server) -> None:
     server.add_generic_rpc_handlers(
         (grpc.method_handlers_generic_handler(REFLECTION_V1, {"ServerReflectionInfo": handler}),)
     )
+
+
+def _register_reflection_v1(rpb) -> None:
+    """grpc/reflection/v1/reflection.proto in the default descriptor pool, made from v1alpha's (the
+    same messages under the v1 package), so reflection can answer for the v1 service's own symbols."""
+    from google.protobuf import descriptor_pb2, descriptor_pool
+
+    pool = descriptor_pool.Default()
+    try:
+        pool.FindFileByName("grpc/reflection/v1/reflection.proto")
+        return
+    except KeyError:
+        pass
+    fdp = descriptor_pb2.FileDescriptorProto()
+    rpb.DESCRIPTOR.CopyToProto(fdp)
+    fdp.name, fdp.package = "grpc/reflection/v1/reflection.proto", "grpc.reflection.v1"
+    old, new = ".grpc.reflection.v1alpha.", ".grpc.reflection.v1."
+    for message in fdp.message_type:
+        for f in message.field:
+            if f.type_name.startswith(old):  # only message fields have one (setting "" would mark it set)
+                f.type_name = new + f.type_name[len(old) :]
+    for service in fdp.service:
+        for m in service.method:
+            m.input_type, m.output_type = m.input_type.replace(old, new), m.output_type.replace(old, new)
+    pool.Add(fdp)
 
 
 def default_vessels() -> dict[str, str]:

@@ -399,12 +399,35 @@ def _reflection_services(port: int, version: str) -> list[str]:
     return sorted(s.name for s in responses[0].list_services_response.service)
 
 
+def _describe(port: int, version: str, symbol: str):
+    """A reflection file_containing_symbol answer: what `grpcurl describe` asks for each service."""
+    from google.protobuf import descriptor_pb2
+    from grpc_reflection.v1alpha import reflection_pb2 as rpb
+
+    method = f"/grpc.reflection.{version}.ServerReflection/ServerReflectionInfo"
+    with grpc.insecure_channel(f"127.0.0.1:{port}") as ch:
+        call = ch.stream_stream(
+            method,
+            request_serializer=rpb.ServerReflectionRequest.SerializeToString,
+            response_deserializer=rpb.ServerReflectionResponse.FromString,
+        )
+        (resp,) = list(call(iter([rpb.ServerReflectionRequest(file_containing_symbol=symbol)]), timeout=10))
+    assert not resp.HasField("error_response"), (version, symbol, resp.error_response.error_message)
+    files = [
+        descriptor_pb2.FileDescriptorProto.FromString(b)
+        for b in resp.file_descriptor_response.file_descriptor_proto
+    ]
+    return {f.package for f in files}
+
+
 def test_reflection_answers_v1_and_v1alpha_and_health_lists_the_services(server):
     for version in ("v1", "v1alpha"):
         names = _reflection_services(server.port, version)
         assert "docking.v1.DockingPlanner" in names and "grpc.reflection.v1.ServerReflection" in names, (
             version
         )
+        for symbol in names:  # grpcurl describe (no symbol): every listed service describes itself
+            assert symbol.rsplit(".", 1)[0] in _describe(server.port, version, symbol), symbol
     with grpc.insecure_channel(f"127.0.0.1:{server.port}") as ch:
         listed = health_pb2_grpc.HealthStub(ch).List(health_pb2.HealthListRequest(), timeout=10)
     assert listed.statuses["docking.v1.DockingPlanner"].status == health_pb2.HealthCheckResponse.SERVING
