@@ -384,8 +384,8 @@ def test_the_typed_plan_summary_round_trips_every_field_of_dock_plan_json(stub, 
     assert unit.startswith("rad")  # the unit a reflection client sees
 
 
-def _reflection_services(port: int, version: str) -> list[str]:
-    """What a grpcurl-like client lists through reflection (the v1 protocol is v1alpha's messages)."""
+def _reflection(port: int, version: str, request) -> list:
+    """One reflection request on the v1 or v1alpha protocol (the v1 protocol is v1alpha's messages)."""
     from grpc_reflection.v1alpha import reflection_pb2 as rpb
 
     method = f"/grpc.reflection.{version}.ServerReflection/ServerReflectionInfo"
@@ -395,29 +395,23 @@ def _reflection_services(port: int, version: str) -> list[str]:
             request_serializer=rpb.ServerReflectionRequest.SerializeToString,
             response_deserializer=rpb.ServerReflectionResponse.FromString,
         )
-        responses = list(call(iter([rpb.ServerReflectionRequest(list_services="")]), timeout=10))
+        return list(call(iter([rpb.ServerReflectionRequest(**request)]), timeout=10))
+
+
+def _reflection_services(port: int, version: str) -> list[str]:
+    """What a grpcurl-like client lists through reflection."""
+    responses = _reflection(port, version, {"list_services": ""})
     return sorted(s.name for s in responses[0].list_services_response.service)
 
 
 def _describe(port: int, version: str, symbol: str):
-    """A reflection file_containing_symbol answer: what `grpcurl describe` asks for each service."""
+    """The packages of a file_containing_symbol answer: what `grpcurl describe` asks for each service."""
     from google.protobuf import descriptor_pb2
-    from grpc_reflection.v1alpha import reflection_pb2 as rpb
 
-    method = f"/grpc.reflection.{version}.ServerReflection/ServerReflectionInfo"
-    with grpc.insecure_channel(f"127.0.0.1:{port}") as ch:
-        call = ch.stream_stream(
-            method,
-            request_serializer=rpb.ServerReflectionRequest.SerializeToString,
-            response_deserializer=rpb.ServerReflectionResponse.FromString,
-        )
-        (resp,) = list(call(iter([rpb.ServerReflectionRequest(file_containing_symbol=symbol)]), timeout=10))
+    (resp,) = _reflection(port, version, {"file_containing_symbol": symbol})
     assert not resp.HasField("error_response"), (version, symbol, resp.error_response.error_message)
-    files = [
-        descriptor_pb2.FileDescriptorProto.FromString(b)
-        for b in resp.file_descriptor_response.file_descriptor_proto
-    ]
-    return {f.package for f in files}
+    protos = resp.file_descriptor_response.file_descriptor_proto
+    return {descriptor_pb2.FileDescriptorProto.FromString(b).package for b in protos}
 
 
 def test_reflection_answers_v1_and_v1alpha_and_health_lists_the_services(server):
