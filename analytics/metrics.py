@@ -1,4 +1,4 @@
-"""The docking metrics of thesis §5.2 (shared/docs/design.md §7) as pure functions on numpy arrays.
+"""The docking metrics of thesis §5.2 (docs/design.md §7) as pure functions on numpy arrays.
 
 Every metric is a cumulative time series over t (seconds from the start of the run); its end value
 is the last sample. Normalising constants are those of thesis Tables 5.1-5.3.

@@ -22,8 +22,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from dock.closed_loop import fly_with_replanning  # noqa: E402
-from dock.pipeline import land_contact  # noqa: E402
 from planner_service import SCENARIOS_DIR  # noqa: E402
+from planner_service.checked import land_contact  # noqa: E402
 from planner_service.planner import PlanOptions, plan  # noqa: E402
 from planner_service.scenarios import load_checked  # noqa: E402
 from sim.logwriter import write_bag, write_mcap  # noqa: E402

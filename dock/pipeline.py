@@ -2,7 +2,7 @@
 
 `dock simulate`, `dock demo`, `dock study` and the tests call these; the commands only parse and
 print. They live in the top-level app because they cross packages: plans come from planner_service
-(trajectory files are read with its reader) and sim/ only ever sees arrays (shared/docs/design.md §2).
+(trajectory files are read with its reader) and sim/ only ever sees arrays (docs/design.md §2).
 """
 
 from __future__ import annotations
@@ -15,16 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner_service.checked import (  # noqa: F401 - checked plans are dock's API too
-    CheckedPlan,
-    check_on_vessel,
-    check_trajectory_file,
-    land_contact,
-    plan_forecast,
-    resolve_map,
-    reverify,
-    vessel_mismatch,
-)
+from planner_service.checked import CheckedPlan, check_trajectory_file, land_contact
 from sim.errors import InputError
 from sim.loop import SimConfig, SimLog
 from sim.provenance import provenance_record, sha256_file

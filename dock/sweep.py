@@ -330,7 +330,7 @@ def _fly(task: Task, plan_path: str):
 @functools.lru_cache(maxsize=64)
 def _checked_plan(plan_path: str, vessel_toml: str = ""):
     """A plan read and re-verified once per worker process, then flown by every task that shares it."""
-    from dock.pipeline import check_trajectory_file
+    from planner_service.checked import check_trajectory_file
     from sim.vessel import parse_vessel
 
     vessel = parse_vessel(vessel_toml, "--vessel") if vessel_toml else None

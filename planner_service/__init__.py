@@ -1,6 +1,6 @@
 """planner_service: maps, obstacles, A*, the OCP planner, trajectory files, verification, gRPC.
 
-Depends on sim (the vessel model) only (shared/docs/design.md §2). Library entry points:
+Depends on sim (the vessel model) only (docs/design.md §2). Library entry points:
 `planner.plan` (arrays in, a PlanResult out), `messages.plan_trajectory` (the same, as the
 trajectory-file message: what `dock plan` and the service write), `trajectory.read_trajectory`.
 """

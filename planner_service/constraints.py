@@ -36,6 +36,11 @@ from planner_service.zones import ZONE_WIDTH
 
 Pairs = set[tuple[int, int]]  # (node k, index j) of one constraint type
 
+# a node this close to a constraint carries it from the first solve (the rest are added when violated)
+LAND_ACTIVATION_M = 15.0  # PlanOptions.activation_distance_m's default
+BERTH_ACTIVATION_M = 8.0
+VESSEL_ACTIVATION_M = 15.0
+
 
 def inner_nodes(x: np.ndarray) -> np.ndarray:
     """The nodes 1..N-1 of x (6, N+1): the ends are fixed by the boundary conditions."""
@@ -57,7 +62,7 @@ class PathConstraint:
     reads = "state"  # or "input"
     state_size = 2
     rows_per_pair = 1
-    activation_m = 15.0  # a node this close to the constraint carries it from the first solve
+    activation_m = 0.0  # a node this close to the constraint carries it from the first solve (a subclass's)
     lazy = True  # pairs are chosen near the trajectory and added when violated (else all from the start)
 
     def function(self, opts) -> ca.Function:
@@ -83,26 +88,22 @@ class PathConstraint:
         return np.array(sorted(pairs), dtype=int).reshape(-1, 2)
 
 
-def _conservative(opts) -> float:
-    return opts.obstacle_abs_smoothing
-
-
 @dataclass(eq=False)
 class LandRectangles(PathConstraint):
     """The thesis's obstacles (3.13)-(3.14): the centre outside each edge rectangle [nc, ec, a, b,
     alpha], with the conservative smooth |.| (planner_service.obstacles)."""
 
     rects: np.ndarray
-    activation_m: float = 15.0
+    activation_m: float = LAND_ACTIVATION_M
     dense: bool = False  # every node against every rectangle (the dense benchmark configuration)
     label = "land obstacle"
 
     def function(self, opts) -> ca.Function:
         p, rc = ca.SX.sym("p", 2), ca.SX.sym("rect", 5)
-        return ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], _conservative(opts))])
+        return ca.Function("C", [p, rc], [obstacle_function(rc, p[0], p[1], opts.obstacle_abs_smoothing)])
 
     def cache_key(self, opts) -> tuple:
-        return ("land", _conservative(opts))
+        return ("land", opts.obstacle_abs_smoothing)
 
     def rows(self, pairs, origin):
         return relative_rects(self.rects[pairs[:, 1]], origin)
@@ -134,7 +135,7 @@ class BerthHull(PathConstraint):
     rects: np.ndarray
     hull_body: np.ndarray  # (P, 2) hull vertices, body frame
     keep: object = None  # Pairs -> Pairs, or None for all
-    activation_m: float = 8.0
+    activation_m: float = BERTH_ACTIVATION_M
     label = "berth hull vertex"
     state_size = 3
 
@@ -148,12 +149,12 @@ class BerthHull(PathConstraint):
     def function(self, opts) -> ca.Function:
         pose, rc = ca.SX.sym("pose", 3), ca.SX.sym("rect", 5)
         ns, es = hull_points_ned(self.hull_body, pose[0], pose[1], pose[2])
-        d = _conservative(opts)
+        d = opts.obstacle_abs_smoothing
         values = ca.vertcat(*[obstacle_function(rc, n, e, d) for n, e in zip(ns, es)])
         return ca.Function("C_hull", [pose, rc], [values])
 
     def cache_key(self, opts) -> tuple:
-        return ("berth_hull", _conservative(opts), np.asarray(self.hull_body, dtype=float).tobytes())
+        return ("berth_hull", opts.obstacle_abs_smoothing, np.asarray(self.hull_body, dtype=float).tobytes())
 
     def rows(self, pairs, origin):
         return relative_rects(self.rects[pairs[:, 1]], origin)
@@ -223,7 +224,7 @@ class VesselDiscs(PathConstraint):
     east, radius] at node k, smoothed at the disc's centre, is >= 0."""
 
     slot_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))  # (N+1, slots, 3)
-    activation_m: float = 15.0
+    activation_m: float = VESSEL_ACTIVATION_M
     label = "vessel safety domain"
 
     def function(self, opts) -> ca.Function:

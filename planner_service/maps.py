@@ -1,4 +1,4 @@
-"""Harbour maps: land polygons in a local NED frame (shared/docs/design.md §3, §5).
+"""Harbour maps: land polygons in a local NED frame (docs/design.md §3, §5).
 
 Two inputs are read, detected by content: the project's map JSON (polygons of [north, east]
 vertices) and GeoJSON in lon/lat, converted to NED at a given origin with pymap3d (the tangent

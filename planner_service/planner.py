@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from planner_service.astar import path_length, reduce_waypoints, refine_corners
-from planner_service.constraints import BerthHull, LandRectangles, SpeedZones, VesselDiscs
+from planner_service.constraints import LAND_ACTIVATION_M, BerthHull, LandRectangles, SpeedZones, VesselDiscs
 from planner_service.crossing import (
     ZONE_MARGIN_M,
     Crossing,
@@ -54,7 +54,6 @@ from planner_service.sector import (  # noqa: F401 - GRID_MAX_RESOLUTION_M, sect
     sector_box,
 )
 from planner_service.traffic import (
-    VESSEL_ACTIVATION_M,
     TrafficPlan,
     slot_rows,
     slot_vessels,
@@ -86,7 +85,7 @@ class PlanOptions:
     sector_margin_m: float = SECTOR_MARGIN_M
     docking: bool = True  # allow the docking relaxation at the goal
     docking_clearance_m: float = 0.3  # the goal's distance to the relaxed rectangles
-    activation_distance_m: float = 15.0
+    activation_distance_m: float = LAND_ACTIVATION_M
     max_constraint_rounds: int = 4
     max_solve_time_s: float = 60.0
     max_time_s: float = 0.0  # 0 = no limit on t_f
@@ -695,9 +694,6 @@ def progress_wanted(notify) -> bool:
 KEEP_OFF_M = 0.5  # a crossing's hull keeps this off its berths' fenders ...
 ALONGSIDE_WINDOW_S = 30.0  # ... but in this long at the start (undocking) and the end (berthing),
 ALONGSIDE_HEADING_DEG = 20.0  # ... with its heading within this of the moored one there
-BERTH_ACTIVATION_M = (
-    8.0  # nodes this close to a berth rectangle get the hull-vertex constraints from the start
-)
 
 
 def _alongside_window(n_near: int, n_steps: int, window: int):
@@ -761,11 +757,11 @@ def _constraint_types(
         )
     kinds = [
         LandRectangles(obstacles.rects, options.activation_distance_m, dense=not options.lazy_constraints),
-        BerthHull(berth, hull_body, keep, BERTH_ACTIVATION_M),
+        BerthHull(berth, hull_body, keep),
         SpeedZones(speed_zones(params, crossing, options, margin_m=ZONE_MARGIN_M)),
     ]
     if vessel_rows is not None:
-        kinds.append(VesselDiscs(vessel_rows, VESSEL_ACTIVATION_M))
+        kinds.append(VesselDiscs(vessel_rows))
     return _Constraints(kinds, heading_hold)
 
 

@@ -307,8 +307,3 @@ def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_
             k = int(dv.argmin())
             row["closest_approach_m"], row["closest_approach_t_s"] = float(dv[k]), float(times[k] - plan.t[0])
     return info
-
-
-VESSEL_ACTIVATION_M = 15.0  # a node within this of a slot's disc carries its constraint from the start
-
-

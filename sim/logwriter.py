@@ -1,4 +1,4 @@
-"""Write a simulation log like a milliAmpere sea-trial log (shared/docs/design.md §6).
+"""Write a simulation log like a milliAmpere sea-trial log (docs/design.md §6).
 
 ROS 2 MCAP (default): one .mcap file (foxglove-sdk's writer), zstd-compressed chunks, summary with statistics and chunk and
 message indexes, schemas as ros2msg text with their dependencies, CDR messages, and MCAP metadata

@@ -11,7 +11,7 @@ import pytest
 
 from analytics import metrics as M
 from dock.closed_loop import fly_with_replanning
-from dock.pipeline import land_contact
+from planner_service.checked import land_contact
 from planner_service.planner import PlanOptions, plan
 from sim.contact import penetration_bound
 from sim.environment import parse_forecast, parse_wind
@@ -207,8 +207,8 @@ def test_plan_forecast_bad_input(run_cli, tmp_path, args, message):
 
 
 def test_forecast_travels_in_the_trajectory_file_and_into_the_feedforward(run_cli, tmp_path):
-    from dock.pipeline import plan_forecast
     from planner_service import SCENARIOS_DIR
+    from planner_service.checked import plan_forecast
     from planner_service.trajectory import read_trajectory
 
     out = tmp_path / "w.traj.json"
