@@ -13,9 +13,9 @@ from sim.errors import InputError, output_path
 def _vessel(path: Path | None, option: str = "--vessel"):
     from sim.vessel import load_vessel
 
-    if path is not None and not path.is_file():
-        raise InputError(f"{option} {path}: no such file")
-    return load_vessel(path)
+    if path is not None and path.is_dir():
+        raise InputError(f"{option} {path}: a folder, not a vessel file")
+    return load_vessel(path)  # a file, or a bundled vessel's name
 
 
 def _check_logs(logs: list[Path], option: str = "LOG") -> None:
@@ -32,7 +32,9 @@ def _dumps(obj) -> str:
 
 def replay_command(
     logs: list[Path] = typer.Argument(..., help="Sea-trial logs (any format analyze reads)."),
-    vessel: Path = typer.Option(None, "--vessel", help="Vessel TOML (default: the bundled milliAmpere)."),
+    vessel: Path = typer.Option(
+        None, "--vessel", help="Vessel TOML or bundled name (milliampere-4az; default: milliampere)."
+    ),
     compare: Path = typer.Option(None, "--compare", help="A second vessel file, replayed beside it."),
     input_name: str = typer.Option(
         "commanded", "--input", help="commanded (the DP's control action) or thrusters (rpm and azimuth)."

@@ -35,6 +35,7 @@ class Flight:
     problems: list[str] = field(default_factory=list)  # why the plan should not have flown (--allow-unsafe)
     report: dict = field(default_factory=dict)  # the MPC's re-plans
     warnings: list[str] = field(default_factory=list)  # e.g. planned for another vessel file
+    params: VesselParams | None = None  # the vessel flown (None: the bundled default)
 
 
 @dataclass
@@ -241,9 +242,10 @@ def fly_checked(
     from sim.berth import BerthConfig
 
     berth_cfg = berth_cfg or BerthConfig()
-    rig = berth_rig(plan.params or load_vessel(), plan.harbour, msg, cfg, berth_cfg)
+    params = plan.params or load_vessel()
+    rig = berth_rig(params, plan.harbour, msg, cfg, berth_cfg)
     log = fly(
-        plan.params or load_vessel(),
+        params,
         plan.harbour,
         traj.t,
         traj.x,
@@ -270,12 +272,12 @@ def fly_checked(
             "contact_map_sha256": plan.harbour.sha256 if plan.harbour else "",
             "replan_every_s": str(replan_every or ""),
             "unsafe_flown": json.dumps(plan.problems),
-            **vessel_record(plan.params or load_vessel()),
+            **vessel_record(params),
             **({"berth": json.dumps(dataclasses.asdict(berth_cfg)), "berth_id": msg.to_berth} if rig else {}),
             **(traffic_record(world, traffic_file) if world else {}),
         },
     )
-    return Flight(log, plan.path.name, problems=plan.problems, warnings=plan.warnings), record
+    return Flight(log, plan.path.name, problems=plan.problems, warnings=plan.warnings, params=params), record
 
 
 def traffic_record(world, traffic_file: Path | None) -> dict:
@@ -374,7 +376,7 @@ def fly_mpc(
             **vessel_record(params),
         },
     )
-    return Flight(log, f"{sc.name} (MPC)", report=report), record
+    return Flight(log, f"{sc.name} (MPC)", report=report, params=params), record
 
 
 def write_log(flight: Flight, output: Path, record: dict, mode: str, log_format: str = "mcap") -> Flight:
@@ -426,7 +428,7 @@ def fly_excitation(
     from sim.loop import simulate
 
     t, x = excitation_trajectory(duration_s, cfg.seed, dofs or DOFS)
-    flight = Flight(simulate(model, t, x, cfg, plant_params=plant), name)
+    flight = Flight(simulate(model, t, x, cfg, plant_params=plant), name, params=plant or model)
     if navigation is not None:
         measure_navigation(flight, navigation, cfg.seed)
     return flight

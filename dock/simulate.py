@@ -60,7 +60,7 @@ def simulate_command(
         help="Re-solve the OCP from the measured state every SECONDS (>= 1 s, or the plan's step if shorter).",
     ),
     vessel: Path = typer.Option(
-        None, "--vessel", help="Vessel TOML flown (default: the bundled milliAmpere)."
+        None, "--vessel", help="Vessel TOML or bundled name flown (default: the plan's bundled vessel, else milliampere)."
     ),
     strict_vessel: bool = typer.Option(
         False, "--strict-vessel", help="Refuse a plan made for another vessel file (default: a warning)."
@@ -133,12 +133,12 @@ def simulate_command(
     from planner_service.scenarios import resolve_traffic
 
     traffic = resolve_traffic(traffic)
-    params = load_vessel(vessel)
+    params = load_vessel(vessel) if vessel is not None else None  # None: the plan's bundled vessel
     with progress_bar() as progress:
         if method == "mpc":
             flight, record = fly_mpc(scenario, cfg, progress, vessel=params)
         else:
-            live = _live_view(params, trajectory.name) if spawn else None
+            live = _live_view(params or load_vessel(), trajectory.name) if spawn else None
             flight, record = fly_trajectory_file(
                 trajectory,
                 cfg,
@@ -247,7 +247,7 @@ def print_flight(flight, as_json: bool) -> None:
     log = flight.log
     from sim.vessel import load_vessel
 
-    params = load_vessel()
+    params = flight.params or load_vessel()
     summary = log.summary(np.array([t.max_rpm for t in params.thrusters]), params)
     summary.update(messages=flight.messages, output=str(flight.output))
     if as_json:

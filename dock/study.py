@@ -697,7 +697,7 @@ def study_command(
     only: str = typer.Option(None, "--only", help="A part of the matrix, e.g. s1:ocp,s1:trf or s3:ocp:wind."),
     as_json: bool = typer.Option(False, "--json", help='Print {"runs": [...]} as one JSON object.'),
     vessel: Path = typer.Option(
-        None, "--vessel", help="Vessel TOML planned for and flown (default: bundled)."
+        None, "--vessel", help="Vessel TOML or bundled name (milliampere-4az) planned for and flown (default: milliampere)."
     ),
 ) -> None:
     """Run the thesis's simulation study (S1 OCP-TP/TRF/A-PP/MPC, S2 OCP-TP/A-PP, S3 OCP-TP/A-PP and

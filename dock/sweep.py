@@ -214,10 +214,10 @@ def _vessel_text(path: Path | None) -> str:
     if path is None:
         return ""
     from sim.errors import read_text
-    from sim.vessel import load_vessel
+    from sim.vessel import load_vessel, vessel_path
 
     load_vessel(path)
-    return read_text(path, "vessel file")
+    return read_text(vessel_path(path), "vessel file")  # a file, or a bundled vessel's name
 
 
 def make_plan(plan: PlanKey, plans_dir: str) -> str:
@@ -752,7 +752,7 @@ def sweep_command(
     ),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON summary."),
     vessel: Path = typer.Option(
-        None, "--vessel", help="Vessel TOML planned for and flown (default: bundled)."
+        None, "--vessel", help="Vessel TOML or bundled name (milliampere-4az) planned for and flown (default: milliampere)."
     ),
 ) -> None:
     """Monte-Carlo robustness campaign on Dask: every condition x seed flown in closed loop, metrics

@@ -13,7 +13,7 @@ import numpy as np
 
 from sim.errors import InputError
 from sim.loop import SimConfig, SimLog
-from sim.vessel import VesselParams, load_vessel
+from sim.vessel import VesselParams, bundled_vessel_with, load_vessel
 
 
 def land_contact(params: VesselParams, harbour, track=None, berths=()):
@@ -55,9 +55,10 @@ def check_trajectory_file(
     hashes (`strict_vessel`: refused)."""
     from planner_service.trajectory import read_trajectory
 
-    params = vessel or load_vessel()
     traj = read_trajectory(trajectory)
     msg = traj.message
+    # without --vessel: the bundled vessel the plan was made for, else the default
+    params = vessel or bundled_vessel_with(msg.vessel_sha256 or msg.vessel.config_sha256) or load_vessel()
     if traj.u.shape[0] != 2 * params.n_thrusters:
         raise InputError(
             f"{trajectory}: its inputs are for {traj.u.shape[0] // 2} thrusters, vessel {params.name} has "

@@ -225,7 +225,7 @@ def plan(
         None, "--current", help="Forecast current SPEED@TO_DEG \\[m/s, deg] (<= 1 m/s) the plan is made for."
     ),
     vessel: Path = typer.Option(
-        None, "--vessel", help="Vessel TOML planned for (default: the bundled milliAmpere)."
+        None, "--vessel", help="Vessel TOML or bundled name (milliampere-4az) planned for (default: milliampere)."
     ),
     depart: str = typer.Option(
         None,

@@ -250,3 +250,46 @@ class VesselDiscs(PathConstraint):
 
     def violated(self, x):
         return self.near(x, 0.0)
+
+
+@dataclass(eq=False)
+class AzimuthSectors(PathConstraint):
+    """Each thruster with a sector (sim.vessel.Thruster.sector_deg) pushes inside it: its force f_i
+    between the sector's edge directions a_i and b_i (at most 180 degrees apart), a x f_i >= 0 and
+    f_i x b_i >= 0 — two linear constraints per thruster and interval, on every interval. With the
+    force discs, the force lies in the sector's slice of the disc."""
+
+    thrusters: tuple  # the vessel's, in input order
+    label = "thruster azimuth sector"
+    reads = "input"
+    lazy = False
+
+    @property
+    def rows_per_pair(self) -> int:
+        return 2 * len(self._sectored())
+
+    def _sectored(self) -> list[int]:
+        return [i for i, t in enumerate(self.thrusters) if t.sector_deg is not None]
+
+    def function(self, opts) -> ca.Function:
+        u, row = ca.SX.sym("u", 2 * len(self.thrusters)), ca.SX.sym("row", 1)
+        values = []
+        for i in self._sectored():
+            lo, hi = self.thrusters[i].sector_rad
+            fx, fy = u[2 * i], u[2 * i + 1]
+            values += [np.cos(lo) * fy - np.sin(lo) * fx, fx * np.sin(hi) - fy * np.cos(hi)]
+        return ca.Function("C_sector", [u, row], [row[0] * ca.vertcat(*values)])
+
+    def cache_key(self, opts) -> tuple:
+        return ("sector", tuple(t.sector_deg for t in self.thrusters))
+
+    def rows(self, pairs, origin):
+        return np.ones((len(pairs), 1))
+
+    def near(self, x, distance):
+        if not self._sectored():
+            return set()
+        return {(k, 0) for k in range(x.shape[1] - 1)}  # every interval's inputs
+
+    def violated(self, x):
+        return set()  # every pair is in the NLP from the start

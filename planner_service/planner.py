@@ -21,7 +21,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from planner_service.astar import path_length, reduce_waypoints, refine_corners
-from planner_service.constraints import LAND_ACTIVATION_M, BerthHull, LandRectangles, SpeedZones, VesselDiscs
+from planner_service.constraints import (
+    LAND_ACTIVATION_M,
+    AzimuthSectors,
+    BerthHull,
+    LandRectangles,
+    SpeedZones,
+    VesselDiscs,
+)
 from planner_service.crossing import (
     ZONE_MARGIN_M,
     Crossing,
@@ -762,6 +769,8 @@ def _constraint_types(
     ]
     if vessel_rows is not None:
         kinds.append(VesselDiscs(vessel_rows))
+    if any(t.sector_deg is not None for t in params.thrusters):
+        kinds.append(AzimuthSectors(params.thrusters))
     return _Constraints(kinds, heading_hold)
 
 

@@ -664,10 +664,10 @@ def register_vessels(files: list[Path]) -> dict[str, str]:
 
     out: dict[str, str] = {}
     for f in files:
-        params = load_vessel(f)  # InputError naming the file and key
+        params = load_vessel(f)  # InputError naming the file and key (a bundled vessel's name takes it)
         if params.name in out:
             raise InputError(f"--vessel {f}: a vessel named {params.name!r} is registered already")
-        out[params.name] = str(f)
+        out[params.name] = params.source
     return out or default_vessels()
 
 

@@ -400,6 +400,34 @@ def _check_bounds(params: VesselParams, t, x, u, violations: list[Violation]) ->
         if values[k] > limit * (1 + BOUND_TOL) + 1e-9:
             ok = False
             violations.append(Violation("bound", f"{name} exceeds {limit:g}", float(values[k]), float(tt[k])))
+    return _check_sectors(params, t, u, fmag, violations) and ok
+
+
+SECTOR_TOL_DEG = 1.0  # a force this far outside its sector is a violation (the OCP keeps it inside)
+SECTOR_MIN_FORCE_N = 1.0  # a smaller force has no direction worth checking
+
+
+def _check_sectors(params: VesselParams, t, u, fmag, violations: list[Violation]) -> bool:
+    """Every thruster with a sector pushes inside it (sim.vessel.Thruster.sector_deg)."""
+    ok = True
+    for i, thr in enumerate(params.thrusters):
+        if thr.sector_deg is None:
+            continue
+        angle = np.arctan2(u[2 * i + 1], u[2 * i])
+        outside = ~thr.in_sector(angle, np.radians(SECTOR_TOL_DEG)) & (fmag[i] > SECTOR_MIN_FORCE_N)
+        if outside.any():
+            k = int(np.argmax(outside))
+            ok = False
+            lo, hi = thr.sector_deg
+            violations.append(
+                Violation(
+                    "bound",
+                    f"thruster {thr.name} pushes at {np.degrees(angle[k]):.1f} deg, outside its sector "
+                    f"[{lo:g}, {hi:g}] deg ({int(outside.sum())} intervals)",
+                    float(fmag[i][k]),
+                    float(t[k]),
+                )
+            )
     return ok
 
 

@@ -52,7 +52,12 @@ def thesis_guess(waypoints: np.ndarray, heading0: float, heading_goal: float, n_
 
 
 def allocate(params: VesselParams, tau: np.ndarray) -> np.ndarray:
-    """Least-squares thruster forces (2n, K) for body forces tau (3, K), each clipped to its disc."""
+    """Least-squares thruster forces (2n, K) for body forces tau (3, K), each clipped to its disc
+    (and inside its sector, for thrusters with one: sim.allocation.sector_forces)."""
+    if any(t.sector_deg is not None for t in params.thrusters):
+        from sim.allocation import sector_forces
+
+        return sector_forces(params, tau)
     f = np.linalg.pinv(configuration_matrix(params)) @ tau
     fmax = params.max_thrust
     for i in range(params.n_thrusters):

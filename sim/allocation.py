@@ -29,7 +29,7 @@ import numpy as np
 
 from sim.errors import InputError
 from sim.fastcall import FastFunction, compiled
-from sim.vessel import VesselParams
+from sim.vessel import VesselParams, configuration_matrix
 
 _COMPILED: dict = {}  # (vessel, weights) -> the compiled allocation function
 
@@ -165,3 +165,179 @@ def _first_argmin_weights(J):
         weights.append(w)
         taken = taken + w
     return ca.vertcat(*weights)
+
+
+def make_allocator(params: VesselParams, weights: AllocationWeights = AllocationWeights(), period_s: float = 0.1):
+    """The allocation a vessel needs: NSCA for the thesis's fore/aft pair that turns all the way
+    round, the sector allocation for any other layout (milliAmpere's four azimuths in sectors)."""
+    sectors = any(t.sector_deg is not None for t in params.thrusters)
+    try:
+        if not sectors:
+            return NscaAllocator(params, weights)
+    except InputError:
+        pass
+    return SectorAllocator(params, period_s)
+
+
+# The sector allocation's weights on the force error: the yaw moment first (per m of the longest
+# lever, as a force), then sway, then surge (the saturation order NSCA documents), and a small
+# least-norm term that spreads the load over the thrusters.
+TAU_WEIGHTS = (1.0, 2.0, 4.0)
+LEAST_NORM_WEIGHT = 1e-3
+ITERATIONS = 100  # accelerated projected-gradient steps of each stage per control period (warm-started)
+
+
+class SectorAllocator:
+    """Allocation for any number of azimuths, each pushing forward inside its sector and turning
+    at most its slew rate per control period (vessel file: sector_deg, max_azimuth_rate_dps).
+
+    Per period, two small convex problems, each an accelerated projected gradient (FISTA) of a fixed
+    number of steps, warm-started, in one compiled CasADi function:
+    1. the target forces: min_f 1/2 |T f - tau|_W^2 + 1/2 lambda |f|^2 with each f_i in its sector's
+       cone (at most 180 degrees: convex) and its disc (projection onto the cone, then the disc, is
+       the projection onto both), whose directions are where the azimuths should go;
+    2. the azimuth commands: each moves towards its target direction by at most rate * period
+       inside the sector (a thruster with almost no target force keeps its angle), and the thrusts
+       s_i in [0, F_max,i] along those commands solve the same least squares (projection: a clip).
+    Deciding the angles before the forces keeps a thruster turning towards where it is needed even
+    while it gives no force (a force-only problem in the slew-limited cone stalls it). Speeds
+    follow from the thrust curve and rpm_gain."""
+
+    def __init__(self, params: VesselParams, period_s: float = 0.1):
+        self.params = params
+        self.m = m = params.n_thrusters
+        self.home = np.radians([t.home_azimuth_deg for t in params.thrusters])
+        self.previous = self.home.copy()
+        self.target = np.zeros(2 * m)
+        key = ("sector", params, round(period_s, 12))
+        if key not in _COMPILED:
+            _COMPILED[key] = self._build(period_s)
+        self._fused = FastFunction(_COMPILED[key])
+
+    def allocate(self, tau, azimuth_now=None) -> Allocation:
+        """Allocate tau = [X, Y, N]; the slew limit counts from the previous command (`azimuth_now`,
+        the measured angles, lag it by the actuators' dead time and are not used)."""
+        f, rpm, az, tau_ach, saturated, target = self._fused(
+            np.asarray(tau, dtype=float), self.previous, self.target
+        )
+        self.previous, self.target = az.copy(), target.copy()
+        return Allocation(f.reshape(self.m, 2).copy(), rpm.copy(), az.copy(), tau_ach.copy(), bool(saturated[0]))
+
+    def _build(self, period_s: float) -> ca.Function:
+        m, params = self.m, self.params
+        T = configuration_matrix(params)
+        lever = max(max(abs(t.x_m), abs(t.y_m)) for t in params.thrusters)
+        W = np.diag([TAU_WEIGHTS[0], TAU_WEIGHTS[1], TAU_WEIGHTS[2] / lever**2])
+        fmax = [t.max_thrust_n for t in params.thrusters]
+        tau, prev, f0 = ca.SX.sym("tau", 3), ca.SX.sym("prev", m), ca.SX.sym("f0", 2 * m)
+        # --- 1. target forces in the sectors' cones and discs
+        edges = []
+        for i, t in enumerate(params.thrusters):
+            lo, hi = t.sector_rad or (prev[i] - np.pi / 2, prev[i] + np.pi / 2)
+            edges += [ca.cos(lo), ca.sin(lo), ca.cos(hi), ca.sin(hi)]
+        edges = ca.vertcat(*edges)
+
+        def to_cones(f, e):
+            return ca.vertcat(*[_project(f[2 * i : 2 * i + 2], e[4 * i : 4 * i + 4], fmax[i]) for i in range(m)])
+
+        target = _fista(T, W, tau, to_cones, edges, to_cones(f0, edges))
+        # --- 2. azimuth commands: towards the targets, rate limited, inside the sectors
+        az, dirs = [], []
+        for i, t in enumerate(params.thrusters):
+            fx, fy = target[2 * i], target[2 * i + 1]
+            wanted = ca.if_else(fx**2 + fy**2 > 1.0, ca.atan2(fy, fx), prev[i])
+            turn = _wrap(wanted - prev[i])
+            limit = np.radians(t.max_azimuth_rate_dps) * period_s
+            a = _wrap(prev[i] + ca.fmin(ca.fmax(turn, -limit), limit))
+            az.append(a)
+            dirs.append(ca.vertcat(ca.cos(a), ca.sin(a)))
+        # ... and the thrusts along them: s in [0, F_max]
+        D = ca.diagcat(*dirs)  # (2m, m): s -> f
+        clip = lambda s, _: ca.fmin(ca.fmax(s, 0.0), ca.DM(fmax))  # noqa: E731
+        s0 = clip(ca.mtimes(D.T, target), None)
+        thrust = _fista(ca.mtimes(ca.DM(T), D), W, tau, clip, ca.DM.zeros(1), s0)
+        forces = ca.mtimes(D, thrust)
+        # --- post-processing: speed commands, the force achieved
+        rpm = ca.vertcat(*[ca.sqrt(thrust[i] / t.k_forward) / t.rpm_gain for i, t in enumerate(params.thrusters)])
+        tau_ach = ca.mtimes(ca.DM(T), forces)
+        saturated = ca.norm_2((tau_ach - tau) / ca.DM([1.0, 1.0, lever])) > 1.0  # over 1 N short
+        out = [forces, rpm, ca.vertcat(*az), tau_ach, saturated, target]
+        return compiled(ca.Function("sector_allocation", [tau, prev, f0], out, {"cse": True}))
+
+
+def _wrap(a):
+    """To [-pi, pi) by arithmetic (CasADi)."""
+    return a - 2.0 * np.pi * ca.floor((a + np.pi) / (2.0 * np.pi))
+
+
+def _fista(A, W, tau, project, data, start):
+    """ITERATIONS accelerated projected-gradient steps on 1/2 |A z - tau|_W^2 + 1/2 lambda |z|^2 from
+    `start`, z kept in the set `project(z, data)` projects onto (CasADi; A constant or symbolic)."""
+    n = start.shape[0]
+    H = ca.mtimes([A.T, ca.DM(W), A]) + LEAST_NORM_WEIGHT * ca.DM.eye(n)
+    lin = -ca.mtimes([A.T, ca.DM(W), tau])
+    # the step 1/L, L >= the largest eigenvalue of H (its Frobenius norm bounds it)
+    step = 1.0 / ca.sqrt(ca.sumsqr(H))
+    z, y, tk = ca.SX.sym("z", n), ca.SX.sym("y", n), ca.SX.sym("t")
+    h_sym, lin_sym, d_sym = ca.SX.sym("H", n, n), ca.SX.sym("lin", n), ca.SX.sym("data", data.shape[0])
+    step_sym = ca.SX.sym("step")
+    zn = project(y - step_sym * (ca.mtimes(h_sym, y) + lin_sym), d_sym)
+    tn = 0.5 * (1 + ca.sqrt(1 + 4 * tk**2))
+    yn = zn + ((tk - 1) / tn) * (zn - z)
+    one = ca.Function("fista_step", [ca.vertcat(z, y, tk), ca.vertcat(ca.vec(h_sym), lin_sym, d_sym, step_sym)],
+                      [ca.vertcat(zn, yn, tn)])  # fmt: skip
+    args = ca.vertcat(ca.vec(H), lin, data, step)
+    final = one.fold(ITERATIONS)(ca.vertcat(start, start, 1.0), ca.repmat(args, 1, ITERATIONS))
+    return final[:n, -1]
+
+
+def _project(f, e, radius: float):
+    """f projected onto the cone between the unit edges e = [a_x, a_y, b_x, b_y] (at most 180 deg
+    wide, a to b counter-clockwise in the x-y plane), then onto the disc |f| <= radius."""
+    ax, ay, bx, by = e[0], e[1], e[2], e[3]
+    inside = ca.logic_and(ax * f[1] - ay * f[0] >= 0, f[0] * by - f[1] * bx >= 0)
+    pa = ca.fmax(ax * f[0] + ay * f[1], 0.0)
+    pb = ca.fmax(bx * f[0] + by * f[1], 0.0)
+    # the nearer ray: the larger projection is the smaller distance (|f|^2 - p^2)
+    px = ca.if_else(inside, f[0], ca.if_else(pa >= pb, pa * ax, pb * bx))
+    py = ca.if_else(inside, f[1], ca.if_else(pa >= pb, pa * ay, pb * by))
+    norm = ca.sqrt(px**2 + py**2 + 1e-12)
+    scale = ca.fmin(1.0, radius / norm)
+    return ca.vertcat(px * scale, py * scale)
+
+
+def sector_forces(params: VesselParams, tau: np.ndarray, iterations: int = 300) -> np.ndarray:
+    """Forces (2m, K) for body forces tau (3, K) with each thruster inside its sector and disc: the
+    first stage of SectorAllocator in numpy, for many columns at once (the planner's warm start)."""
+    T = configuration_matrix(params)
+    lever = max(max(abs(t.x_m), abs(t.y_m)) for t in params.thrusters)
+    W = np.diag([TAU_WEIGHTS[0], TAU_WEIGHTS[1], TAU_WEIGHTS[2] / lever**2])
+    H = T.T @ W @ T + LEAST_NORM_WEIGHT * np.eye(T.shape[1])
+    step = 1.0 / np.linalg.eigvalsh(H).max()
+    lin = -(T.T @ W) @ np.asarray(tau, dtype=float).reshape(3, -1)
+    z = y = project_to_sectors(params, np.linalg.pinv(T) @ np.asarray(tau, dtype=float).reshape(3, -1))
+    tk = 1.0
+    for _ in range(iterations):
+        zn = project_to_sectors(params, y - step * (H @ y + lin))
+        tn = 0.5 * (1 + np.sqrt(1 + 4 * tk * tk))
+        y, z, tk = zn + ((tk - 1) / tn) * (zn - z), zn, tn
+    return z
+
+
+def project_to_sectors(params: VesselParams, f: np.ndarray) -> np.ndarray:
+    """Forces (2m, K) projected onto each thruster's sector (if it has one) and disc (numpy)."""
+    out = np.array(f, dtype=float, copy=True)
+    for i, t in enumerate(params.thrusters):
+        fx, fy = out[2 * i], out[2 * i + 1]
+        if t.sector_deg is not None:
+            lo, hi = t.sector_rad
+            ax, ay, bx, by = np.cos(lo), np.sin(lo), np.cos(hi), np.sin(hi)
+            inside = (ax * fy - ay * fx >= 0) & (fx * by - fy * bx >= 0)
+            pa, pb = np.maximum(ax * fx + ay * fy, 0.0), np.maximum(bx * fx + by * fy, 0.0)
+            fx, fy = (
+                np.where(inside, fx, np.where(pa >= pb, pa * ax, pb * bx)),
+                np.where(inside, fy, np.where(pa >= pb, pa * ay, pb * by)),
+            )
+        scale = np.minimum(1.0, t.max_thrust_n / np.maximum(np.hypot(fx, fy), 1e-12))
+        out[2 * i], out[2 * i + 1] = fx * scale, fy * scale
+    return out

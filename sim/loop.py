@@ -12,14 +12,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.allocation import AllocationWeights, NscaAllocator
+from sim.allocation import AllocationWeights, make_allocator
 from sim.contact import ContactEvent, ContactRecorder, LandContact
 from sim.controller import FEEDFORWARDS, DpController, DpGains
 from sim.electrical import ElectricalConfig, MotorSensors, mech_power_index
 from sim.environment import CurrentConfig, Forecast, Wind, WindConfig
 from sim.errors import InputError
 from sim.fastcall import FastFunction
-from sim.physics import build_plant
+from sim.physics import CommandDelay, build_plant
 from sim.publisher import Reference, TrajectoryPublisher
 from sim.vessel import VesselParams, wrap_angle
 
@@ -215,12 +215,14 @@ class ClosedLoop:
         self.safe_distance = 0.0
         self.replans: list[ReplanRecord] = []
         self.controller = DpController(params, cfg.gains, cfg.feedforward, cfg.forecast)
-        self.allocator = NscaAllocator(params, cfg.allocation)
+        self.allocator = make_allocator(params, cfg.allocation, self.dt)
         wind_rng, sensor_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(2))
         self.wind = Wind(cfg.wind, wind_rng, self.dt)
         self.sensor_rng = sensor_rng
         self.current = cfg.current.ned
-        self.z = np.r_[x_plan[:, 0], np.zeros(m), np.radians([t.home_azimuth_deg for t in params.thrusters])]
+        home = np.radians([t.home_azimuth_deg for t in plant_params.thrusters])
+        self.z = np.r_[x_plan[:, 0], np.zeros(m), home]
+        self.delay = CommandDelay(plant_params, self.dt, np.r_[np.zeros(m), home])
         self.log_every = int(round(cfg.control_hz / cfg.log_hz))
         self.k = 0
         self.rows: list[np.ndarray] = []  # one flat row per log tick, split into columns by log()
@@ -281,7 +283,7 @@ class ClosedLoop:
                     self.observer(t, z[:6].copy(), ref.pose, tau)
             if k >= n_end:
                 break
-            cmd = np.concatenate([alloc.rpm, alloc.azimuth])
+            cmd = self.delay(np.concatenate([alloc.rpm, alloc.azimuth]))
             if self.land is not None and self._may_touch(z):
                 z = self._step_with_contact(z, cmd, tau_env, t)
             else:

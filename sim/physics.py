@@ -2,7 +2,9 @@
 
 State z = [north, east, heading, u, v, r, n_1..n_m (rpm), alpha_1..alpha_m (rad)].
 Each thruster's propeller speed and azimuth follow first-order lags towards their commands, rate
-limited (rpm/s, deg/s) and saturated (|n| <= max_rpm). Thrust T = k n|n| with the forward or reverse
+limited (rpm/s, deg/s) and saturated (|n| <= max_rpm); the speed settles at rpm_gain times its
+command, and both start to follow their commands a dead time late (`CommandDelay`, whole control
+periods). Thrust T = k n|n| with the forward or reverse
 coefficient; the force acts along the azimuth in the body frame. The whole control period (e.g.
 0.1 s of 100 Hz RK4 steps) is one compiled CasADi function, built from the shared vessel model,
 so the Python loop runs once per control period, not once per physics step.
@@ -36,6 +38,27 @@ def thruster_forces(params: VesselParams, rpm, azimuth):
     return out
 
 
+class CommandDelay:
+    """The actuators' dead times: each thruster's speed and azimuth commands reach the plant this
+    many control periods late (the vessel file's rpm_dead_time_s, azimuth_dead_time_s, rounded).
+    Until then the plant keeps what it had at the start."""
+
+    def __init__(self, params: VesselParams, period_s: float, initial_cmd: np.ndarray):
+        m = params.n_thrusters
+        delays = [t.rpm_dead_time_s for t in params.thrusters] + [t.azimuth_dead_time_s for t in params.thrusters]
+        self.ticks = np.rint(np.asarray(delays) / period_s).astype(int)  # (2m,)
+        self.history = np.tile(np.asarray(initial_cmd, dtype=float)[:, None], (1, int(self.ticks.max()) + 1))
+        self.m = m
+
+    def __call__(self, cmd: np.ndarray) -> np.ndarray:
+        """Push this period's command; return the one each actuator acts on now."""
+        if not self.ticks.any():
+            return cmd
+        self.history = np.roll(self.history, 1, axis=1)
+        self.history[:, 0] = cmd
+        return self.history[np.arange(len(cmd)), self.ticks]
+
+
 _PLANTS: dict = {}
 
 
@@ -66,7 +89,7 @@ def make_plant(params: VesselParams, period_s: float, steps: int) -> ca.Function
         xdot = dynamics(params, x, tau_from_forces(params, forces), tau_env=tau_env, current_ned=cur)
         ndot, adot = [], []
         for i, t in enumerate(params.thrusters):
-            n_cmd = _clip(cmd[i], -t.max_rpm, t.max_rpm)
+            n_cmd = t.rpm_gain * _clip(cmd[i], -t.max_rpm, t.max_rpm)
             ndot.append(_clip((n_cmd - n[i]) / t.rpm_time_constant_s, -t.max_rpm_rate, t.max_rpm_rate))
             err = ca.atan2(ca.sin(cmd[m + i] - a[i]), ca.cos(cmd[m + i] - a[i]))
             rate = np.radians(t.max_azimuth_rate_dps)

@@ -9,6 +9,7 @@ State x = [north, east, heading, u, v, r] (NED, SI units, heading in rad clockwi
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
@@ -43,6 +44,37 @@ class Thruster:
     k_reverse: float  # N/rpm^2, for n < 0
     k_power: float  # W/rpm^3, P_mech = k_power |n|^3 (thesis 3.9b)
     home_azimuth_deg: float = 0.0
+    # the azimuth's sector [from, to] in degrees (body frame, clockwise from forward, to - from in
+    # (0, 180]: wider, it would overlap its own reverse), or None: it turns all the way round.
+    # A thruster with a sector pushes forward only (its force inside the sector): the planner's and
+    # the allocation's constraints are then linear, and the sectors together cover every direction.
+    sector_deg: tuple[float, float] | None = None
+    rpm_dead_time_s: float = 0.0  # the speed starts to follow its reference this late
+    azimuth_dead_time_s: float = 0.0  # ... the azimuth its reference
+    rpm_gain: float = 1.0  # steady-state measured speed / speed reference
+
+    @property
+    def sector_rad(self) -> tuple[float, float] | None:
+        return None if self.sector_deg is None else tuple(math.radians(a) for a in self.sector_deg)
+
+    def in_sector(self, azimuth_rad, tol_rad: float = 1e-6):
+        """Whether azimuths (numpy) lie in the sector (always, without one)."""
+        a = np.asarray(azimuth_rad, dtype=float)
+        if self.sector_deg is None:
+            return np.ones(a.shape, dtype=bool)
+        lo, hi = self.sector_rad
+        return np.mod(a - lo + tol_rad, 2.0 * np.pi) <= hi - lo + 2.0 * tol_rad
+
+    def clip_to_sector(self, azimuth_rad):
+        """Azimuths (numpy) moved to the nearer end of the sector where they lie outside it."""
+        a = np.asarray(azimuth_rad, dtype=float)
+        if self.sector_deg is None:
+            return a
+        lo, hi = self.sector_rad
+        off = np.mod(a - lo, 2.0 * np.pi)  # from lo, in [0, 2 pi)
+        inside = off <= hi - lo
+        to_hi, to_lo = off - (hi - lo), 2.0 * np.pi - off
+        return wrap_angle(np.where(inside, lo + off, np.where(to_hi <= to_lo, hi, lo)))
 
     def thrust(self, rpm):
         """Thrust [N] from propeller speed [rpm]: T = k n|n| (numpy)."""
@@ -173,14 +205,44 @@ def default_vessel_path() -> Path:
     return Path(str(resources.files("sim") / "data" / "milliampere.toml"))
 
 
+def bundled_vessels() -> dict[str, Path]:
+    """The vessel files shipped with the tool, by name (the file's stem): `--vessel NAME` takes them."""
+    folder = Path(str(resources.files("sim") / "data"))
+    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+
+
+def vessel_path(path: str | Path | None) -> Path:
+    """A vessel file's path: `path` itself when it is a file, else the bundled vessel of that name
+    (the default: milliampere); InputError naming both choices otherwise."""
+    if path is None:
+        return default_vessel_path()
+    path = Path(path)
+    bundled = bundled_vessels()
+    if not path.is_file() and str(path) in bundled:
+        return bundled[str(path)]
+    if not path.exists():
+        raise InputError(f"{path}: vessel file not found (bundled vessels: {', '.join(bundled)})")
+    return path
+
+
+def bundled_vessel_with(sha256: str) -> VesselParams | None:
+    """The bundled vessel whose file has this SHA-256 (what a trajectory file records), or None."""
+    import hashlib
+
+    for p in bundled_vessels().values():
+        if sha256 and hashlib.sha256(p.read_bytes()).hexdigest() == sha256:
+            return load_vessel(p)
+    return None
+
+
 def load_vessel(path: str | Path | None = None) -> VesselParams:
-    """Load a vessel TOML file (default: the bundled milliAmpere) into `VesselParams`; missing or
-    unphysical values are InputError naming the key."""
+    """Load a vessel TOML file (default: the bundled milliAmpere; a bundled vessel's name takes it)
+    into `VesselParams`; missing or unphysical values are InputError naming the key."""
     import hashlib
 
     from sim.errors import read_text
 
-    path = Path(path) if path is not None else default_vessel_path()
+    path = vessel_path(path)
     text = read_text(path, "vessel file")
     return parse_vessel(text, str(path), hashlib.sha256(path.read_bytes()).hexdigest())
 
@@ -218,10 +280,7 @@ def parse_vessel(text: str, where: str, sha256: str | None = None) -> VesselPara
     if not isinstance(vessel, dict) or not isinstance(raw.get("thrusters", []), list):
         raise InputError(f"{path}: [vessel] must be a table and [[thrusters]] an array of tables")
     for k, t in enumerate(raw.get("thrusters", [])):
-        try:
-            thrusters.append(Thruster(**{key: (v if key == "name" else float(v)) for key, v in t.items()}))
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"{path}: thruster {k}: {exc}") from None
+        thrusters.append(_thruster(t, f"{path}: [[thrusters]] {k + 1}"))
     if not thrusters:
         raise InputError(f"{path}: no [[thrusters]] defined")
     rigid = None
@@ -245,6 +304,29 @@ def parse_vessel(text: str, where: str, sha256: str | None = None) -> VesselPara
     if problem:
         raise InputError(f"{path}: {problem}")
     return params
+
+
+def _thruster(table, where: str) -> Thruster:
+    """One [[thrusters]] table as a Thruster (InputError naming the key)."""
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: must be a table")
+    values = {}
+    for key, v in table.items():
+        try:
+            if key == "name":
+                values[key] = str(v)
+            elif key == "sector_deg":
+                if not isinstance(v, list) or len(v) != 2:
+                    raise ValueError("must be [from, to] in degrees")
+                values[key] = (float(v[0]), float(v[1]))
+            else:
+                values[key] = float(v)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{where}: {key}: {exc}") from None
+    try:
+        return Thruster(**values)
+    except TypeError as exc:
+        raise InputError(f"{where}: {exc}") from None
 
 
 def vessel_toml(params: VesselParams, extra: str = "") -> str:
@@ -275,11 +357,16 @@ def vessel_toml(params: VesselParams, extra: str = "") -> str:
         {k: getattr(params, k) for k in ("nominal_voltage_v", "internal_resistance_ohm", "drive_efficiency")},
     )
     for t in params.thrusters:
-        out += table("[thrusters]", {f.name: getattr(t, f.name) for f in fields(Thruster)})
+        values = {f.name: getattr(t, f.name) for f in fields(Thruster)}
+        if t.sector_deg is None:
+            del values["sector_deg"]
+        out += table("[thrusters]", values)
     return out + extra
 
 
 def _toml_value(v) -> str:
+    if isinstance(v, tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, bool):
@@ -320,9 +407,34 @@ def unphysical(params: VesselParams) -> str:
                 return f"[[thrusters]] {t.name}: {key} = {getattr(t, key):g}: must be > 0"
         if t.k_power < 0:
             return f"[[thrusters]] {t.name}: k_power must be >= 0"
+        for key in ("rpm_dead_time_s", "azimuth_dead_time_s"):
+            if not 0 <= getattr(t, key) <= 10:
+                return f"[[thrusters]] {t.name}: {key} = {getattr(t, key):g}: must be in [0, 10] s"
+        if not 0 < t.rpm_gain <= 2:
+            return f"[[thrusters]] {t.name}: rpm_gain = {t.rpm_gain:g}: must be in (0, 2]"
+        problem = _sector_problem(t)
+        if problem:
+            return f"[[thrusters]] {t.name}: sector_deg = {list(t.sector_deg)}: {problem}"
     rb = params.rigid_body
     if rb is not None and not (0 < rb.mass_kg <= min(i.m11, i.m22) and 0 < rb.yaw_inertia_kgm2 <= i.m33):
         return "[rigid_body] mass_kg and yaw_inertia_kgm2 must be > 0 and at most m11, m22 and m33"
+    return ""
+
+
+def _sector_problem(t: Thruster) -> str:
+    if t.sector_deg is None:
+        return ""
+    lo, hi = t.sector_deg
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "must be finite"
+    if hi <= lo:
+        return "empty (its 'to' must exceed its 'from', in degrees clockwise)"
+    if hi - lo > 360:
+        return f"{hi - lo:g} deg wide, more than 360"
+    if hi - lo > 180:
+        return f"{hi - lo:g} deg wide: more than 180 overlaps the thruster's own reverse (omit the key for a full turn)"
+    if not t.in_sector(math.radians(t.home_azimuth_deg)):
+        return f"home_azimuth_deg = {t.home_azimuth_deg:g} lies outside it"
     return ""
 
 
