@@ -19,7 +19,7 @@ the first use on a machine costs; every figure after it is with the cache filled
     search the grown sectors use (grid_path), on the same graph, and the whole warm start
 
 Usage: .venv/bin/python benchmarks/plan_bench.py [--runs 5] [--configs default,vm,thesis,naive,dense]
-       [--sections scenarios,pairs,openwater,wholemap] [--pairs 40] [--pair-configs drift,thesis]
+       [--sections scenarios,pairs,openwater,wholemap,vessels] [--pairs 40] [--pair-configs drift,thesis]
        [--pair-runs 3]
 Prints Markdown tables (for benchmarks/RESULTS.md) and one JSON line per cell.
 """
@@ -91,6 +91,8 @@ def main() -> None:
         open_water(params)
     if "wholemap" in sections:
         whole_map(params)
+    if "vessels" in sections:
+        vessels(args)
 
 
 def host_loop_ms(runs: int = 5) -> float:
@@ -359,6 +361,38 @@ def scenarios(args, params) -> None:
             f"| {cell['total_s']:.3f} | {ratio:.1f} | {cell['iterations']} | {cell['constraints']} "
             f"| {'yes' if cell['ok'] else 'no (' + cell['status'] + ')'} | ≤ {target} s {met} |"
         )
+
+
+FOUR_AZIMUTH_TARGET = 2.0  # S3 on the four-azimuth vessel: at most this times the two-thruster plan
+
+
+def vessels(args) -> None:
+    """Each scenario planned for the thesis's two thrusters and for the four azimuths in sectors,
+    the two alternating run by run (side by side on this noisy machine); the median of each."""
+    fleet = {name: load_vessel(name) for name in ("milliampere", "milliampere-4az")}
+    for params in fleet.values():
+        warm_up(params)
+    print("\n| scenario | vessel | total [s] | × two thrusters | iterations | energy [N^1.5 s] | ok | target |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in args.scenarios.split(","):
+        sc, harbour, _ = load_checked(SCENARIOS_DIR / f"{name}.toml")
+        opts = PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking)
+        cells = {v: [] for v in fleet}
+        for _ in range(args.runs):
+            for v, params in fleet.items():
+                cells[v].append(_timed_plan(params, harbour, sc.start, sc.goal, opts))
+        base = statistics.median(c["total_s"] for c in cells["milliampere"])
+        for v, runs in cells.items():
+            med = statistics.median(c["total_s"] for c in runs)
+            ratio = med / base
+            target = ""
+            if v != "milliampere" and name == "s3":
+                target = f"≤ {FOUR_AZIMUTH_TARGET:g}× {'met' if ratio <= FOUR_AZIMUTH_TARGET else 'missed'}"
+            print(
+                f"| {name} | {v} | {med:.3f} | {ratio:.2f} | {runs[-1]['iterations']} | {runs[-1]['energy']:.0f} "
+                f"| {sum(c['ok'] for c in runs)}/{len(runs)} | {target} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -215,6 +215,7 @@ def demo(
         print_run(console, result, options, None, [])
         record_analysis_views(result, rrd=out_dir / f"{name}.rrd")
     failed += demo_crossing(console, out_dir)
+    failed += demo_four_azimuth(console, out_dir)
     logs = [out_dir / f"{name}.mcap" for name in scenarios if (out_dir / f"{name}.mcap").exists()]
     if len(logs) >= 2:
         demo_identification(console, logs, out_dir / "identified.toml")
@@ -263,6 +264,33 @@ def demo_crossing(console, out_dir: Path) -> list[str]:
     print_flight(write_log(flight, out_dir / "crossing.mcap", record, mode="ocp-tp"), as_json=False)
     options = AnalyzeOptions(scenario="crossing", method="ocp")
     print_run(console, analyze_log(flight.output, out_dir / "trials.duckdb", options), options, None, [])
+    return []
+
+
+def demo_four_azimuth(console, out_dir: Path, name: str = "s3") -> list[str]:
+    """A scenario on milliAmpere as she sails today (four azimuths in sectors, slow actuators):
+    planned, flown and summarised; returns what failed."""
+    from dock.pipeline import fly_trajectory_file, plan_scenario, write_log
+    from dock.simulate import print_flight
+    from planner_service import SCENARIOS_DIR
+    from planner_service.cli import write_plan_outputs
+    from sim.loop import SimConfig
+    from sim.vessel import load_vessel
+
+    console.rule(f"{name} on today's ferry: four azimuths in sectors, slow actuators (--vessel milliampere-4az)")
+    planned = plan_scenario(SCENARIOS_DIR / f"{name}.toml", vessel=load_vessel("milliampere-4az"))
+    path = out_dir / f"{name}-4az.traj.json"
+    summary = write_plan_outputs(
+        planned.trajectory, planned.result.summary(), path, planned.harbour, out_dir / f"{name}-4az.plan.png", name
+    )
+    console.print(
+        f"{name} (4 azimuths): {summary['status']}, safe {summary['safe']}, energy {summary['energy']:.0f}, "
+        f"planned in {summary['total_time_s']:.2f} s -> {summary['output']}"
+    )
+    if not planned.result.ok:
+        return [f"{name} (4 azimuths): {planned.result.reason}"]
+    flight, record = fly_trajectory_file(path, SimConfig())  # the plan's bundled vessel
+    print_flight(write_log(flight, out_dir / f"{name}-4az.mcap", record, mode="ocp-tp"), as_json=False)
     return []
 
 

@@ -54,16 +54,32 @@ def thesis_guess(waypoints: np.ndarray, heading0: float, heading_goal: float, n_
 def allocate(params: VesselParams, tau: np.ndarray) -> np.ndarray:
     """Least-squares thruster forces (2n, K) for body forces tau (3, K), each clipped to its disc
     (and inside its sector, for thrusters with one: sim.allocation.sector_forces)."""
-    if any(t.sector_deg is not None for t in params.thrusters):
-        from sim.allocation import sector_forces
-
-        return sector_forces(params, tau)
     f = np.linalg.pinv(configuration_matrix(params)) @ tau
+    if any(t.sector_deg is not None for t in params.thrusters):
+        return _inside_sectors(params, f)
     fmax = params.max_thrust
     for i in range(params.n_thrusters):
         mag = np.hypot(f[2 * i], f[2 * i + 1])
         scale = np.minimum(1.0, fmax[i] / np.maximum(mag, 1e-12))
         f[2 * i : 2 * i + 2] *= scale
+    return f
+
+
+# a guess this far inside its sector (towards the sector's middle): IPOPT, an interior point method,
+# took 43 iterations for S3 from guesses on the sectors' edges, 36 from this and 56 from 30 N inside
+SECTOR_GUESS_INSET_N = 2.0
+
+
+def _inside_sectors(params: VesselParams, f: np.ndarray) -> np.ndarray:
+    """Least-squares forces (2n, K) moved into each thruster's sector and disc, then a little inside."""
+    from sim.allocation import project_to_sectors
+
+    f = project_to_sectors(params, f)
+    for i, t in enumerate(params.thrusters):
+        if t.sector_deg is not None:
+            middle = 0.5 * sum(t.sector_rad)
+            f[2 * i] += SECTOR_GUESS_INSET_N * np.cos(middle)
+            f[2 * i + 1] += SECTOR_GUESS_INSET_N * np.sin(middle)
     return f
 
 

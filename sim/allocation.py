@@ -306,26 +306,9 @@ def _project(f, e, radius: float):
     return ca.vertcat(px * scale, py * scale)
 
 
-def sector_forces(params: VesselParams, tau: np.ndarray, iterations: int = 300) -> np.ndarray:
-    """Forces (2m, K) for body forces tau (3, K) with each thruster inside its sector and disc: the
-    first stage of SectorAllocator in numpy, for many columns at once (the planner's warm start)."""
-    T = configuration_matrix(params)
-    lever = max(max(abs(t.x_m), abs(t.y_m)) for t in params.thrusters)
-    W = np.diag([TAU_WEIGHTS[0], TAU_WEIGHTS[1], TAU_WEIGHTS[2] / lever**2])
-    H = T.T @ W @ T + LEAST_NORM_WEIGHT * np.eye(T.shape[1])
-    step = 1.0 / np.linalg.eigvalsh(H).max()
-    lin = -(T.T @ W) @ np.asarray(tau, dtype=float).reshape(3, -1)
-    z = y = project_to_sectors(params, np.linalg.pinv(T) @ np.asarray(tau, dtype=float).reshape(3, -1))
-    tk = 1.0
-    for _ in range(iterations):
-        zn = project_to_sectors(params, y - step * (H @ y + lin))
-        tn = 0.5 * (1 + np.sqrt(1 + 4 * tk * tk))
-        y, z, tk = zn + ((tk - 1) / tn) * (zn - z), zn, tn
-    return z
-
-
 def project_to_sectors(params: VesselParams, f: np.ndarray) -> np.ndarray:
-    """Forces (2m, K) projected onto each thruster's sector (if it has one) and disc (numpy)."""
+    """Forces (2m, K) projected onto each thruster's sector (if it has one) and disc (numpy; the
+    planner's warm start)."""
     out = np.array(f, dtype=float, copy=True)
     for i, t in enumerate(params.thrusters):
         fx, fy = out[2 * i], out[2 * i + 1]

@@ -239,7 +239,8 @@ class BerthController:
             # the push ramps up; faster than the contact speed towards the quay it is damped (a
             # contact detected a little early must not become an impact)
             push = min((t - self.t_hold) / HOLD_RAMP_S, 1.0) * self.hold_force_n
-            push = max(push - mass * HOLD_DAMPING * max(towards - self.cfg.contact_speed_mps, 0.0), 0.0)
+            damping = _delay_limited(HOLD_DAMPING, self.params)
+            push = max(push - mass * damping * max(towards - self.cfg.contact_speed_mps, 0.0), 0.0)
             return np.array([-push * n_body[0], -push * n_body[1], tau_dp[2]]), push
         # the DP along the quay and in yaw; normal to it a speed: towards the standoff while aligning
         # (slowing at BRAKE_MPS2 down to the contact speed, never faster), then the contact speed;
@@ -251,7 +252,7 @@ class BerthController:
             )
             braking = math.sqrt(2.0 * BRAKE_MPS2 * max(off - STANDOFF_M, 0.0))
             v_wanted = min(max(ALIGN_GAIN * (off - STANDOFF_M), -ALIGN_RETREAT_MPS), max(v_wanted, braking))
-        push = mass * APPROACH_GAIN * (v_wanted - towards) + self.normal_load_n
+        push = mass * _delay_limited(APPROACH_GAIN, self.params) * (v_wanted - towards) + self.normal_load_n
         limit = PUSH_LIMIT * float(np.sum(self.params.max_thrust))
         push = min(max(push, -limit), limit)
         tangential = tau_dp[:2] - float(tau_dp[:2] @ n_body) * n_body
@@ -279,6 +280,14 @@ class BerthController:
             return True
         self.stalled_s = self.stalled_s + dt if towards < STALL_SPEED_MPS else 0.0
         return self.stalled_s >= CONTACT_STALL_S and self.last_valid_m <= face
+
+
+def _delay_limited(gain: float, params) -> float:
+    """A speed-loop gain [1/s] no faster than the actuators' dead time allows: 1/(2 dead time)
+    keeps the loop's phase lag at its crossover under half a radian (a 1.2 s dead time and the
+    approach's 3/s made the four-azimuth ferry hit the fenders at 0.45 m/s)."""
+    dead = getattr(params, "dead_time_s", 0.0)
+    return gain if dead <= 0 else min(gain, 1.0 / (2.0 * dead))
 
 
 @dataclass

@@ -70,10 +70,17 @@ class DpController:
         return self.ki * np.array(self.integral)
 
     def update(
-        self, state: np.ndarray, ref: Reference, dt: float, wind_load: np.ndarray | None = None
+        self,
+        state: np.ndarray,
+        ref: Reference,
+        dt: float,
+        wind_load: np.ndarray | None = None,
+        ahead: Reference | None = None,
     ) -> np.ndarray:
         """tau for this control period; `wind_load` is the wind's load now (what an anemometer and the
-        wind model give; used by feedforward="anemometer" only)."""
+        wind model give; used by feedforward="anemometer" only); `ahead`, the reference one actuator
+        dead time later, is what the feed-forward is computed from when given (the force commanded
+        now acts then)."""
         # Python floats on purpose: this runs at 10 Hz in every simulated second, and small numpy
         # arrays cost more to make than the arithmetic they hold
         n, e, psi, u, v, r = state.tolist()
@@ -95,6 +102,9 @@ class DpController:
         )
         tau_fb = np.array([-(c * pn + s * pe), -(-s * pn + c * pe), -pr])
         # feed-forward at the reference heading, in the body frame
+        if ahead is not None:
+            psi_ref = float(ahead.pose[2])
+            (vn, ve, rd), (an, ae, rdot) = ahead.velocity.tolist(), ahead.acceleration.tolist()
         cd, sd = math.cos(psi_ref), math.sin(psi_ref)
         u_d, v_d = cd * vn + sd * ve, -sd * vn + cd * ve
         udot_d = cd * an + sd * ae + rd * v_d  # d/dt (R^T v) = R^T a + r [v_b, -u_b]

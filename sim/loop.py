@@ -245,15 +245,20 @@ class ClosedLoop:
         m, z = self.m, self.z
         n_end = int(round(t_end / self.dt))
         k0 = self.k  # the references of the whole segment at once (one vectorised sample)
-        poses, vels, accs = self.publisher.sample(np.arange(k0, max(n_end, k0) + 1) * self.dt)
+        times = np.arange(k0, max(n_end, k0) + 1) * self.dt
+        poses, vels, accs = self.publisher.sample(times)
+        # with actuator dead time, the feed-forward flies the reference that far ahead
+        lead = self.params.dead_time_s
+        ahead = self.publisher.sample(times + lead) if lead > 0 else None
         while True:
             k, t = self.k, self.k * self.dt
             j = k - k0
             ref = Reference(poses[:, j], vels[:, j], accs[:, j])
+            preview = None if ahead is None else Reference(ahead[0][:, j], ahead[1][:, j], ahead[2][:, j])
             if self.berth is not None and self.berth.controller.wants(t):
-                ref = self.berth.controller.reference(ref)  # the berth controller flies the rest
+                ref, preview = self.berth.controller.reference(ref), None  # the berth controller flies the rest
             tau_env = self.wind.load(z[:6])
-            tau = self.controller.update(z[:6], ref, self.dt, tau_env)
+            tau = self.controller.update(z[:6], ref, self.dt, tau_env, ahead=preview)
             if self.berth is not None:
                 tau = self.berth.step(t, z[:6], tau, self.dt)
             alloc = self.allocator.allocate(tau, azimuth_now=z[6 + m :])

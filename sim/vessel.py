@@ -196,6 +196,11 @@ class VesselParams:
     def max_thrust(self) -> np.ndarray:
         return np.array([t.max_thrust_n for t in self.thrusters])
 
+    @property
+    def dead_time_s(self) -> float:
+        """The longest actuator dead time: a force commanded now acts this much later."""
+        return max(max(t.rpm_dead_time_s, t.azimuth_dead_time_s) for t in self.thrusters)
+
 
 _INERTIA_KEYS = tuple(f.name for f in fields(Inertia))
 _DAMPING_KEYS = tuple(f.name for f in fields(Damping))

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.allocation import SectorAllocator, make_allocator, sector_forces
+from sim.allocation import SectorAllocator, make_allocator
 from sim.errors import InputError
 from sim.physics import CommandDelay
 from sim.vessel import configuration_matrix, load_vessel, parse_vessel, vessel_toml
@@ -109,10 +109,6 @@ def test_a_demand_inside_the_sectors_is_met_once_the_azimuths_have_turned(four):
         for _ in range(60):
             a = alloc.allocate(tau)
         assert np.allclose(a.tau_achieved, tau, atol=2.0) and not a.saturated, tau
-    # the planner's warm start: the same problem for many columns at once, inside the sectors
-    taus = np.array([[300.0, 0.0, -400.0], [0.0, 300.0, 100.0], [0.0, 1500.0, -300.0]])
-    f = sector_forces(four, taus)
-    assert np.allclose(configuration_matrix(four) @ f, taus, atol=2.0)
 
 
 def test_the_actuators_act_a_dead_time_late(four):
@@ -134,3 +130,22 @@ def test_s1_plans_and_flies_on_the_four_azimuth_vessel(four, harbour, s1_four):
     assert np.all(np.abs(log.rpm) <= 0.7 * 1000.0 + 1e-6)
     for i, t in enumerate(four.thrusters):
         assert t.in_sector(log.azimuth_cmd[i], 1e-6).all()
+
+
+def test_a_crossing_plans_and_berths_on_the_four_azimuth_vessel(four, harbour, tmp_path, run_cli):
+    """Quay to quay with the slow actuators: the feed-forward flies the plan a dead time ahead and the
+    berth's speed loops are no faster than the dead time allows (at the thesis's gains the ferry hit
+    the fenders at 0.45 m/s)."""
+    import json
+
+    plan_file = tmp_path / "crossing.traj.json"
+    code, out, err = run_cli(
+        "plan", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "--vessel", "milliampere-4az",
+        "-o", plan_file, "--json",
+    )  # fmt: skip
+    assert code == 0, err
+    code, out, err = run_cli("simulate", plan_file, "-o", tmp_path / "c.mcap", "--json")  # the plan's vessel
+    assert code == 0, err
+    sim = json.loads(out)
+    assert sim["contacts_outside_berth"] == 0
+    assert sim["berth_impact_speed_mps"] < 0.1 and sim["hold_slide_m"] < 0.2
