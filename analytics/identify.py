@@ -112,14 +112,15 @@ class FitData:
     windows: int
     skipped: int
     rms: dict = field(default_factory=dict)  # "u", "v", "r" RMS over the nodes
+    skipped_mode: int = 0  # of `skipped`: in a mode the input does not drive
 
 
 def fit_data(base: VesselParams, trials: list[TrialLog], input_name: str, horizon_s: float) -> FitData:
     """Non-overlapping windows of every log (each a chain of nodes at its twist samples)."""
-    ys, dts, taus, firsts, n_win, skipped, offset = [], [], [], [], 0, 0, 0
+    ys, dts, taus, firsts, n_win, skipped, offset, by_mode = [], [], [], [], 0, 0, 0, 0
     for trial in trials:
         win = make_windows(trial, input_name, horizon_s, horizon_s)
-        skipped += win.skipped
+        skipped, by_mode = skipped + win.skipped, by_mode + win.skipped_mode
         for k in win.start:
             t = trial.t_nav
             idx = np.flatnonzero((t >= t[k]) & (t <= t[k] + horizon_s + 1e-9))
@@ -136,11 +137,12 @@ def fit_data(base: VesselParams, trials: list[TrialLog], input_name: str, horizo
             n_win += 1
     if not n_win:
         return FitData(
-            np.zeros((3, 0)), np.zeros(0), np.zeros((3 * SUBSTEPS, 0)), np.zeros(0, int), 0, skipped
-        )
+            np.zeros((3, 0)), np.zeros(0), np.zeros((3 * SUBSTEPS, 0)), np.zeros(0, int), 0, skipped,
+            skipped_mode=by_mode,
+        )  # fmt: skip
     y = np.hstack(ys)
     rms = {k: float(np.sqrt(np.mean(y[d] ** 2))) for d, k in enumerate("uvr")}
-    return FitData(y, np.concatenate(dts), np.hstack(taus), np.concatenate(firsts), n_win, skipped, rms)
+    return FitData(y, np.concatenate(dts), np.hstack(taus), np.concatenate(firsts), n_win, skipped, rms, by_mode)
 
 
 def excited(data: FitData, names: tuple[str, ...]) -> tuple[tuple[str, ...], dict[str, str]]:
@@ -168,8 +170,12 @@ class Fit:
     objective: float
 
 
-def fit_factors(base: VesselParams, data: FitData, names: tuple[str, ...], max_iter: int = 200) -> Fit:
-    """Multiple-shooting least squares over the nodes; the factors of `names` free, the rest 1."""
+def fit_factors(
+    base: VesselParams, data: FitData, names: tuple[str, ...], max_iter: int = 200, prior_weight: float = 0.0
+) -> Fit:
+    """Multiple-shooting least squares over the nodes; the factors of `names` free, the rest 1.
+    `prior_weight` adds prior_weight * sum (factor - 1)^2 to the objective (whose scale is one
+    WEIGHT_SCALE error per node: a weight of 1 costs a factor of 2 as much as a 1-unit mean error)."""
     import casadi as ca
 
     from sim.fastcall import compiled
@@ -190,6 +196,8 @@ def fit_factors(base: VesselParams, data: FitData, names: tuple[str, ...], max_i
     g = ca.vec(V[:, 1:] - nxt)[rows.tolist()]
     w = ca.DM(1.0 / WEIGHT_SCALE)
     J = ca.sumsqr((V - ca.DM(data.y)) * ca.repmat(w, 1, n_nodes)) / n_nodes
+    if prior_weight > 0:
+        J = J + prior_weight * ca.sumsqr(p - 1.0)
     lbp = [BOUNDS[n][0] for n in names]
     ubp = [BOUNDS[n][1] for n in names]
     x = ca.veccat(V, p)
@@ -198,8 +206,9 @@ def fit_factors(base: VesselParams, data: FitData, names: tuple[str, ...], max_i
         "ipopt",
         {"x": x, "f": J, "g": g},
         {
-            "hess_lag": _gauss_newton_hessian(x.shape[0], g.shape[0], n_nodes, len(names)),
+            "hess_lag": _gauss_newton_hessian(x.shape[0], g.shape[0], n_nodes, len(names), prior_weight),
             "ipopt.print_level": 0,
+            "ipopt.sb": "yes",  # no banner: `--json` stdout is one JSON object
             "ipopt.max_iter": max_iter,
             "ipopt.tol": 1e-8,
             "ipopt.linear_solver": "mumps",
@@ -221,14 +230,14 @@ def fit_factors(base: VesselParams, data: FitData, names: tuple[str, ...], max_i
     )
 
 
-def _gauss_newton_hessian(nx: int, ng: int, n_nodes: int, n_p: int):
+def _gauss_newton_hessian(nx: int, ng: int, n_nodes: int, n_p: int, prior_weight: float = 0.0):
     """The Hessian of the Lagrangian as the objective's own (constant, diagonal in the node states):
     the Gauss-Newton step of multiple-shooting least squares. CasADi's exact Hessian of the mapped
     intervals took 9.6 s to build and 0.13 s an evaluation on a 10-minute log; the fit reaches the
     same factors (to 1e-3) in about as many iterations."""
     import casadi as ca
 
-    diag = np.r_[np.tile(2.0 / WEIGHT_SCALE**2, n_nodes) / n_nodes, np.zeros(n_p)]
+    diag = np.r_[np.tile(2.0 / WEIGHT_SCALE**2, n_nodes) / n_nodes, np.full(n_p, 2.0 * prior_weight)]
     x, p, lam_f, lam_g = ca.MX.sym("x", nx), ca.MX.sym("p", 0), ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
     hess = lam_f * ca.DM(ca.Sparsity.diag(nx), diag)
     return ca.Function(
@@ -263,12 +272,13 @@ def _interval_function(base: VesselParams, names: tuple[str, ...]):
 
 def standard_errors(
     base: VesselParams, trials, windows: list[Windows], input_name: str, fit: Fit
-) -> dict[str, float]:
+) -> tuple[dict[str, float], list[tuple[str, str, float]]]:
     """Gauss-Newton standard errors of the factors: the Jacobian of the windows' weighted twist
-    residuals (replay's integrator) by central differences, sigma^2 from the residuals."""
+    residuals (replay's integrator) by central differences, sigma^2 from the residuals; and the
+    pairs of factors whose estimates correlate beyond CORRELATED (the data cannot tell them apart)."""
     names = list(fit.factors)
     if not names:
-        return {}
+        return {}, []
 
     def residuals(values) -> np.ndarray:
         return _residuals(base, trials, windows, input_name, dict(zip(names, values)))
@@ -286,8 +296,16 @@ def standard_errors(
     try:
         cov = sigma2 * np.linalg.inv(jac.T @ jac)
     except np.linalg.LinAlgError:
-        return {n: float("nan") for n in names}
-    return {n: float(np.sqrt(max(cov[k, k], 0.0))) for k, n in enumerate(names)}
+        return {n: float("nan") for n in names}, []
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    corr = cov / np.maximum(np.outer(sd, sd), 1e-300)
+    pairs = [(names[a], names[b], float(corr[a, b])) for a in range(len(names)) for b in range(a + 1, len(names))
+             if abs(corr[a, b]) > CORRELATED]  # fmt: skip
+    return {n: float(sd[k]) for k, n in enumerate(names)}, pairs
+
+
+CORRELATED = 0.9  # |correlation| of two factors' estimates beyond which the report names the pair
+AT_BOUND_REL = 1e-3  # a factor this close (relative) to its bound ended on it
 
 
 def _residuals(base, trials, windows, input_name, factors) -> np.ndarray:
@@ -315,6 +333,15 @@ class FitFailed(Exception):
     exit_code = 3
 
 
+class FitWorse(FitFailed):
+    """The identified vessel replays its own training windows worse than the base vessel: nothing is
+    written (exit 3) unless the user forces it."""
+
+    def __init__(self, message: str, result: Identification):
+        super().__init__(message)
+        self.result = result
+
+
 @dataclass
 class Identification:
     vessel: VesselParams  # the identified vessel (complete)
@@ -325,20 +352,24 @@ class Identification:
     skipped: int
     warnings: list[str]
     logs: list[dict]  # path, sha256, role
+    correlated: list = field(default_factory=list)  # (name, name, correlation) beyond CORRELATED
+    worse_than_base: list = field(default_factory=list)  # the DOFs the fit replays its training worse in
+    skipped_for: dict = field(default_factory=dict)  # "gaps", "mode": training windows left out and why
 
 
 def identify(
     base: VesselParams,
     train: list[TrialLog],
     names: tuple[str, ...],
-    input_name: str = "commanded",
+    input_name: str = "auto",
     horizon_s: float = 10.0,
     validate: list[TrialLog] | None = None,
+    prior_weight: float = 0.0,
+    force: bool = False,
 ) -> Identification:
     """Fit `names` on the training logs' windows, report the replay errors on them (and on the
-    validation logs) beside the base vessel and constant velocity."""
-    from analytics.replay import replay
-
+    validation logs) beside the base vessel and constant velocity. A fit that replays its own
+    training windows worse than the base in any DOF raises FitWorse unless `force`."""
     if "added_mass" in _groups_of(names) and base.rigid_body is None:
         raise InputError(
             f"{base.source or base.name}: fitting the added mass needs the rigid-body part of M, "
@@ -348,18 +379,58 @@ def identify(
     free, held = excited(data, names)
     if data.windows < max(len(free), 1):
         raise InputError(
-            f"too little data: {data.windows} window(s) of {horizon_s:g} s ({data.skipped} skipped for gaps) "
-            f"for {len(free)} parameter(s); the fit needs at least one window per parameter"
+            f"too little data: {data.windows} window(s) of {horizon_s:g} s ({data.skipped - data.skipped_mode} "
+            f"skipped for gaps, {data.skipped_mode} for the control mode) for {len(free)} parameter(s); the fit "
+            "needs at least one window per parameter"
         )
-    fit = fit_factors(base, data, free) if free else Fit({}, True, "nothing to fit", 0, 0.0)
+    fit = fit_factors(base, data, free, prior_weight=prior_weight) if free else Fit({}, True, "nothing to fit", 0, 0.0)
     if not fit.converged:
         raise FitFailed(f"the fit did not converge ({fit.status} after {fit.iterations} iterations)")
     windows = [make_windows(t, input_name, horizon_s, horizon_s) for t in train]
-    stderr = standard_errors(base, train, windows, input_name, fit)
+    stderr, correlated = standard_errors(base, train, windows, input_name, fit)
     vessel = with_thrust_gain(apply_factors(base, fit.factors), fit.factors.get("thrust_gain", 1.0))
     vessel = dataclasses.replace(vessel, name=f"{base.name} (identified)")
+    errors = _replay_errors(vessel, base, input_name, horizon_s, train, validate or [])
+    parameters = {name: _parameter_entry(name, fit, stderr, held) for name in names}
+    warnings = [note for t in train for note in t.notes]
+    if data.skipped_mode:
+        warnings.append(f"{data.skipped_mode} training window(s) left out: the DP's control action did not "
+                        "drive the thrusters (/supervisor/mode direct_actuator_control)")  # fmt: skip
+    warnings += [f"{name} keeps its base value: {why}" for name, why in held.items()]
+    warnings += [f"{name} ended on its bound {e['value']:g}: the data push it beyond what is allowed"
+                 for name, e in parameters.items() if e.get("at_bound")]  # fmt: skip
+    warnings += [f"{a} and {b} correlate ({rho:+.2f}): the logs cannot tell them apart" for a, b, rho in correlated]
+    logs = [{"path": str(t.path), "sha256": t.sha256, "role": "train"} for t in train]
+    logs += [{"path": str(t.path), "sha256": t.sha256, "role": "validate"} for t in validate or []]
+    result = Identification(vessel, parameters, errors, fit, data.windows, data.skipped, warnings, logs, correlated)
+    result.worse_than_base = _worse_than_base(errors["train"])
+    result.skipped_for = {"gaps": data.skipped - data.skipped_mode, "mode": data.skipped_mode}
+    if result.worse_than_base and not force:
+        raise FitWorse(
+            "the identified vessel replays its own training windows worse than the base vessel in "
+            + ", ".join(result.worse_than_base),
+            result,
+        )
+    return result
+
+
+def _parameter_entry(name: str, fit: Fit, stderr: dict, held: dict) -> dict:
+    """One parameter's report: value, base, stderr, fitted, at_bound (and held_because)."""
+    value = fit.factors.get(name, 1.0)
+    lo, hi = BOUNDS[name]
+    entry = {"value": value, "base": 1.0, "stderr": stderr.get(name), "fitted": name in fit.factors}
+    entry["at_bound"] = entry["fitted"] and min(abs(value - lo) / lo, abs(hi - value) / hi) < AT_BOUND_REL
+    if name in held:
+        entry["held_because"] = held[name]
+    return entry
+
+
+def _replay_errors(vessel, base, input_name: str, horizon_s: float, train, validate) -> dict:
+    """{"train", "validate"?: {"model", "base", "constant_velocity"}} replay error summaries."""
+    from analytics.replay import replay
+
     errors = {}
-    for role, logs in (("train", train), ("validate", validate or [])):
+    for role, logs in (("train", train), ("validate", validate)):
         if logs:
             r = replay([], vessel, input_name, horizon_s, horizon_s / 2, compare=base, trials=logs)
             errors[role] = {
@@ -367,21 +438,22 @@ def identify(
                 "base": r.errors["compare"],
                 "constant_velocity": r.errors["constant_velocity"],
             }
-    parameters = {}
-    for name in names:
-        entry = {
-            "value": fit.factors.get(name, 1.0),
-            "base": 1.0,
-            "stderr": stderr.get(name),
-            "fitted": name in fit.factors,
-        }
-        if name in held:
-            entry["held_because"] = held[name]
-        parameters[name] = entry
-    warnings = [f"{name} keeps its base value: {why}" for name, why in held.items()]
-    logs = [{"path": str(t.path), "sha256": t.sha256, "role": "train"} for t in train]
-    logs += [{"path": str(t.path), "sha256": t.sha256, "role": "validate"} for t in validate or []]
-    return Identification(vessel, parameters, errors, fit, data.windows, data.skipped, warnings, logs)
+    return errors
+
+
+WORSE_TOLERANCE = 0.05  # relative: a median error this much above the base's is worse (not noise)
+
+
+def _worse_than_base(train_errors: dict) -> list[str]:
+    """The DOFs whose median replay error on the training windows exceeds the base vessel's."""
+    model, base = train_errors["model"], train_errors["base"]
+    return [
+        dof
+        for dof in model
+        if model[dof]["median"] is not None
+        and base[dof]["median"] is not None
+        and model[dof]["median"] > base[dof]["median"] * (1 + WORSE_TOLERANCE)
+    ]
 
 
 def _groups_of(names) -> set[str]:

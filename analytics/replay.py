@@ -3,9 +3,10 @@ of each window, integrate the model over the horizon driven by the log's inputs,
 what the ferry did, beside constant velocity (nu held from the window's start) and, optionally, a
 second vessel file.
 
-Inputs: `commanded` = the DP's control action (tau_x, tau_y, tau_n; zero-order hold); `thrusters` =
+Inputs: `commanded` = the DP's control action (tau_x, tau_y, tau_n; zero-order hold), used only
+where the DP drives the thrusters (/supervisor/mode not `direct_actuator_control`); `thrusters` =
 the logged propeller speeds and azimuths through the vessel file's thruster model (T = k n|n| along
-the azimuth). The model is sim.vessel's (the one definition of the equations), integrated with RK4
+the azimuth); `auto` (the default) = thrusters where a log has them, commanded otherwise. The model is sim.vessel's (the one definition of the equations), integrated with RK4
 at DT_S, every window at once (a column each).
 
 Errors per DOF: each window's RMSE over the measurement samples inside it, then the median and the
@@ -22,7 +23,8 @@ import numpy as np
 from sim.errors import InputError
 from sim.vessel import VesselParams, dynamics, tau_from_forces, wrap_angle
 
-INPUTS = ("commanded", "thrusters")
+INPUTS = ("auto", "commanded", "thrusters")
+DIRECT_MODES = ("direct_actuator_control",)  # /supervisor/mode values in which the DP does not drive
 DOF_KEYS = ("u", "v", "r", "north", "east", "heading")
 DT_S = 0.05  # RK4 step of the replay
 MAX_NAV_GAP_S = 1.5  # a window with a longer gap in the pose or twist is skipped
@@ -41,8 +43,25 @@ class TrialLog:
     inputs: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     # input name -> (t (J,), values): commanded (3, J) tau; thrusters (2m, J) rpm then azimuth [rad]
     missing: dict[str, str] = field(default_factory=dict)  # input name -> what the log lacks
+    mode: tuple[np.ndarray, list[str]] | None = None  # /supervisor/mode: (t (M,), values), or None
+    notes: list[str] = field(default_factory=list)
+
+    def resolve(self, name: str) -> str:
+        """The input `name` means in this log: auto is thrusters where the log has them."""
+        if name == "auto":
+            return "thrusters" if "thrusters" in self.inputs else "commanded"
+        return name
+
+    def direct_spans(self) -> np.ndarray:
+        """(K, 2) [start, end) times in a mode where the DP's control action does not drive."""
+        if self.mode is None:
+            return np.zeros((0, 2))
+        t, values = self.mode
+        ends = np.r_[t[1:], np.inf]
+        return np.array([(a, b) for a, b, v in zip(t, ends, values) if v in DIRECT_MODES]).reshape(-1, 2)
 
     def require(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        name = self.resolve(name)
         if name in self.inputs:
             return self.inputs[name]
         other = [k for k in self.inputs]
@@ -69,12 +88,18 @@ def load_trial(path: Path, topic_map=None) -> TrialLog:
             for key in ("speed", "azimuth"):
                 name = f"{key}_{i}"
                 series[name], why[name] = fetch_series(fetch, tmap.thruster_signals[key].for_thruster(i))
+        mode = fetch.texts(tmap.signals["mode"]) if "mode" in tmap.signals else "no mode signal in the topic map"
     finally:
         con.close()
     lacking = [f"{k} ({why[k]})" for k in ("north", "east", "heading", "u", "v", "r") if series[k] is None]
     if lacking:
         raise InputError(f"{path}: the replay needs the pose and the body twist: no {'; no '.join(lacking)}")
-    return _trial(path, run.sha256, series, why, thr)
+    trial = _trial(path, run.sha256, series, why, thr)
+    if isinstance(mode, str) or not len(mode[0]):
+        trial.notes.append(f"{path}: no control mode in the log ({mode or 'no messages'}): every window used")
+    else:
+        trial.mode = ((mode[0] - trial.t0_ns) * 1e-9, mode[1])
+    return trial
 
 
 def _trial(path, sha256, series, why, thr) -> TrialLog:
@@ -127,14 +152,19 @@ class Windows:
     start: np.ndarray  # (W,) indices into the log's t_nav
     skipped: int
     horizon_s: float
+    skipped_mode: int = 0  # of `skipped`: the DP's control action did not drive the thrusters
+    input_name: str = ""  # the input they are driven by (auto resolved)
 
 
 def make_windows(trial: TrialLog, input_name: str, horizon_s: float, step_s: float) -> Windows:
-    """A window every `step_s` s; one with a gap in the navigation or the input is skipped."""
+    """A window every `step_s` s; one with a gap in the navigation or the input is skipped, and so
+    is one the commanded input does not drive (a direct actuator control mode in it)."""
+    input_name = trial.resolve(input_name)
     t_in, _ = trial.require(input_name)
+    direct = trial.direct_spans() if input_name == "commanded" else np.zeros((0, 2))
     t = trial.t_nav
     first, last = max(t[0], t_in[0]), min(t[-1], t_in[-1]) - horizon_s
-    starts, skipped = [], 0
+    starts, skipped, by_mode = [], 0, 0
     for t_s in np.arange(first, last + 1e-9, step_s):
         k = int(np.searchsorted(t, t_s))
         if k >= len(t) or t[k] > t_s + MAX_NAV_GAP_S:
@@ -144,8 +174,11 @@ def make_windows(trial: TrialLog, input_name: str, horizon_s: float, step_s: flo
         if _gap(t, t[k], t_end) > MAX_NAV_GAP_S or _gap(t_in, t[k], t_end) > MAX_INPUT_GAP_S:
             skipped += 1
             continue
+        if np.any((direct[:, 0] < t_end) & (direct[:, 1] > t[k])):
+            skipped, by_mode = skipped + 1, by_mode + 1
+            continue
         starts.append(k)
-    return Windows(np.array(starts, dtype=int), skipped, horizon_s)
+    return Windows(np.array(starts, dtype=int), skipped, horizon_s, by_mode, input_name)
 
 
 def _gap(times: np.ndarray, t0: float, t1: float) -> float:
@@ -162,18 +195,31 @@ def input_forces(params: VesselParams, trial: TrialLog, input_name: str, times: 
     DP holds it; zero-order hold); propeller speeds and azimuths are measured states of the
     thrusters, interpolated linearly between their samples."""
     t_in, vals = trial.require(input_name)
-    if input_name == "commanded":
+    if trial.resolve(input_name) == "commanded":
         k = np.clip(np.searchsorted(t_in, times, side="right") - 1, 0, len(t_in) - 1)
         return vals[:, k]
+    check_thruster_count(params, trial)
     held = np.stack([np.interp(times, t_in, row) for row in vals])
     m = params.n_thrusters
-    if held.shape[0] != 2 * m:
-        raise InputError(
-            f"{trial.path}: the log has {held.shape[0] // 2} thrusters, vessel {params.name} has {m}: "
-            "use a vessel file with the log's thrusters, or --input commanded"
-        )
     forces = _thruster_forces(params, held[:m], held[m:])
     return np.stack(tau_from_forces(params, forces))
+
+
+def check_thruster_count(params: VesselParams, trial: TrialLog) -> None:
+    """InputError naming both counts (and the bundled vessel that matches) when the log's thrusters
+    are not the vessel's."""
+    from sim.vessel import bundled_vessels, load_vessel
+
+    if "thrusters" not in trial.inputs:
+        return
+    n_log, m = trial.inputs["thrusters"][1].shape[0] // 2, params.n_thrusters
+    if n_log == m:
+        return
+    match = [name for name, p in bundled_vessels().items() if load_vessel(p).n_thrusters == n_log]
+    hint = f"--vessel {match[0]} has {n_log}" if match else "no bundled vessel has as many"
+    raise InputError(
+        f"{trial.path}: the log has {n_log} thrusters, vessel {params.name} has {m} ({hint}; or --input commanded)"
+    )
 
 
 def _thruster_forces(params: VesselParams, rpm, azimuth) -> list:
@@ -267,20 +313,26 @@ class ReplayResult:
     errors: dict  # "model", "constant_velocity", optionally "compare": error_summary shapes
     per_window: dict  # the same keys: (6, W) arrays
     series: list  # per log: (trial, windows, {"model": (grid, pred), ...}) for figures and views
+    skipped_for: dict = field(default_factory=dict)  # "gaps", "mode": windows left out and why
+    inputs: dict = field(default_factory=dict)  # log path -> the input that drove it (auto resolved)
+    notes: list = field(default_factory=list)
 
     def to_json(self) -> dict:
         return {
             "windows": self.windows,
             "skipped": self.skipped,
+            "skipped_for": self.skipped_for,
             "horizon_s": self.horizon_s,
+            "inputs": self.inputs,
             "errors": self.errors,
+            "notes": self.notes,
         }
 
 
 def replay(
     logs: list[Path],
     params: VesselParams,
-    input_name: str = "commanded",
+    input_name: str = "auto",
     horizon_s: float = 10.0,
     step_s: float = 5.0,
     compare: VesselParams | None = None,
@@ -292,10 +344,11 @@ def replay(
     trials = trials or [load_trial(p, topic_map) for p in logs]
     models = {"model": params, "constant_velocity": None} | ({"compare": compare} if compare else {})
     per = {k: [] for k in models}
-    series, n, skipped = [], 0, 0
+    series, n, skipped, by_mode, inputs = [], 0, 0, 0, {}
     for trial in trials:
         win = make_windows(trial, input_name, horizon_s, step_s)
-        skipped += win.skipped
+        skipped, by_mode = skipped + win.skipped, by_mode + win.skipped_mode
+        inputs[str(trial.path)] = win.input_name
         if not len(win.start):
             continue
         n += len(win.start)
@@ -307,12 +360,14 @@ def replay(
     if n == 0:
         raise InputError(
             f"no replay window of {horizon_s:g} s fits in {', '.join(str(t.path) for t in trials)} "
-            f"({skipped} skipped for gaps in the navigation or the input)"
+            f"({skipped} skipped: {skipped - by_mode} for gaps in the navigation or the input, {by_mode} in a "
+            "mode where the DP's control action does not drive the thrusters)"
         )
     stacked = {k: np.hstack(v) for k, v in per.items()}
     return ReplayResult(
-        n, skipped, horizon_s, {k: error_summary(v) for k, v in stacked.items()}, stacked, series
-    )
+        n, skipped, horizon_s, {k: error_summary(v) for k, v in stacked.items()}, stacked, series,
+        {"gaps": skipped - by_mode, "mode": by_mode}, inputs, [note for t in trials for note in t.notes],
+    )  # fmt: skip
 
 
 def check_replay_options(input_name: str, horizon_s: float, step_s: float) -> None:

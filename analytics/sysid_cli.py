@@ -37,7 +37,10 @@ def replay_command(
     ),
     compare: Path = typer.Option(None, "--compare", help="A second vessel file, replayed beside it."),
     input_name: str = typer.Option(
-        "commanded", "--input", help="commanded (the DP's control action) or thrusters (rpm and azimuth)."
+        "auto",
+        "--input",
+        help="auto (thrusters where logged, else commanded), commanded (the DP's control action, in dp "
+        "mode only) or thrusters (rpm and azimuth).",
     ),
     horizon: float = typer.Option(10.0, "--horizon", help="Prediction horizon of each window \\[s]."),
     step: float = typer.Option(5.0, "--step", help="A window starts every this many seconds."),
@@ -69,11 +72,16 @@ def replay_command(
     figures = write_figures(result, plots) if plots else []
     if rrd:
         record_rerun(result, rrd)
+    for note in result.notes:
+        typer.echo(f"note: {note}", err=True)
     if as_json:
         typer.echo(_dumps(result.to_json()))
         return
     out = wide_console()
-    title = f"replay of {len(logs)} log(s): {result.windows} windows of {horizon:g} s ({result.skipped} skipped), --input {input_name}"
+    why = ", ".join(f"{n} for {k}" for k, n in result.skipped_for.items() if n)
+    used = ", ".join(sorted(set(result.inputs.values())))
+    title = (f"replay of {len(logs)} log(s): {result.windows} windows of {horizon:g} s ({result.skipped} skipped"
+             f"{': ' + why if why else ''}), --input {input_name} ({used})")  # fmt: skip
     out.print(error_table(result.errors, title))
     for f in figures:
         out.print(f"figure: {f}")
@@ -89,12 +97,18 @@ def identify_command(
         "damping,thrust,added_mass", "--fit", help="Groups (damping, thrust, added_mass) or parameter names."
     ),
     input_name: str = typer.Option(
-        "commanded", "--input", help="commanded or thrusters (as for dock replay)."
+        "auto", "--input", help="auto, commanded or thrusters (as for dock replay)."
     ),
     validate: list[Path] = typer.Option(
         [], "--validate", help="Logs held out of the fit, replayed after it."
     ),
     horizon: float = typer.Option(10.0, "--horizon", help="Length of the fit's windows \\[s]."),
+    prior: float = typer.Option(
+        0.0, "--prior", help="Weight of a prior pulling every factor towards 1 (the base): w * sum (f - 1)^2."
+    ),
+    force: bool = typer.Option(
+        False, "--force", help="Write the vessel even if it replays its training windows worse than the base."
+    ),
     topic_map: Path = typer.Option(None, "--topic-map", help="Topic-map TOML (as for analyze)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
@@ -104,11 +118,15 @@ def identify_command(
     Example: dock identify trial1.mcap trial2.mcap -o identified.toml --input thrusters --validate trial3.mcap
     """
 
-    from analytics.identify import FitFailed, identified_toml, identify, parse_fit
+    import numpy as np
+
+    from analytics.identify import FitFailed, FitWorse, identified_toml, identify, parse_fit
     from analytics.replay import check_replay_options, load_trial
     from analytics.topicmap import load_topic_map
 
     check_replay_options(input_name, horizon, horizon)
+    if not (np.isfinite(prior) and 0.0 <= prior <= 1e6):
+        raise InputError(f"--prior {prior:g}: must be in [0, 1e6]")
     names = parse_fit(fit)
     out_path = output_path(output, "-o")
     _check_logs([*logs, *validate])
@@ -117,13 +135,18 @@ def identify_command(
     train = [load_trial(p, tmap) for p in logs]
     held_out = [load_trial(p, tmap) for p in validate]
     try:
-        result = identify(base, train, names, input_name, horizon, held_out)
+        result = identify(base, train, names, input_name, horizon, held_out, prior_weight=prior, force=force)
     except FitFailed as exc:
-        typer.echo(f"dock identify: {exc}; nothing written to {output}", err=True)
+        hint = " (pass --force to write it anyway)" if isinstance(exc, FitWorse) else ""
+        typer.echo(f"dock identify: {exc}; nothing written to {output}{hint}", err=True)
         raise typer.Exit(3) from None
-    write_atomic(out_path, identified_toml(result, identify_options(names, input_name, horizon, base)))
+    options = identify_options(names, input_name, horizon, base) | {"prior_weight": prior, "forced": force}
+    write_atomic(out_path, identified_toml(result, options))
     if as_json:
         payload = {"output": str(output), "parameters": result.parameters, "errors": result.errors}
+        payload |= {"correlated": [{"parameters": [a, b], "correlation": rho} for a, b, rho in result.correlated],
+                    "worse_than_base": result.worse_than_base, "prior_weight": prior,
+                    "skipped": result.skipped, "skipped_for": result.skipped_for}  # fmt: skip
         typer.echo(_dumps(payload | {"warnings": result.warnings, "windows": result.windows}))
         return
     print_identification(wide_console(), result, output)
@@ -142,11 +165,12 @@ def print_identification(out, result, output: Path) -> None:
     from analytics.replay_report import error_table
 
     t = Table(title=f"identified {result.vessel.name}: {result.windows} windows, IPOPT {result.fit.status}")
-    for col in ("parameter (factor x base)", "value", "stderr", "fitted"):
+    for col in ("parameter (factor x base)", "value", "stderr", "fitted", "at bound"):
         t.add_column(col, justify="right" if col != "parameter (factor x base)" else "left")
     for name, e in result.parameters.items():
         err = "–" if e["stderr"] is None else f"{e['stderr']:.3g}"
-        t.add_row(name, f"{e['value']:.4g}", err, "yes" if e["fitted"] else "held (not excited)")
+        fitted = "yes" if e["fitted"] else "held (not excited)"
+        t.add_row(name, f"{e['value']:.4g}", err, fitted, "[bold red]yes[/]" if e.get("at_bound") else "")
     out.print(t)
     for role, errors in result.errors.items():
         out.print(error_table(errors, f"replay error on the {role} logs"))

@@ -225,9 +225,24 @@ def database_fetch(con, run_id: int) -> Fetch:
             json.loads(r[1]) if r[1] else [] for r in rows
         ]
 
+    def texts(spec: SignalSpec):
+        """(t_ns, [str]) of a text field (e.g. /supervisor/mode's data), in log time, or why not."""
+        found = run_sql(con, "SELECT table_name FROM topics WHERE run_id = ? AND topic = ?", [run_id, spec.topic])
+        if not found:
+            return f"topic {spec.topic} not in the log"
+        if spec.field not in _columns(con, found[0][0]):
+            return f"topic {spec.topic} has no field {spec.field}"
+        rows = con.execute(
+            f"SELECT log_time_ns, CAST({ident(spec.field)} AS VARCHAR) FROM {ident(found[0][0])} "
+            "WHERE run_id = ? ORDER BY log_time_ns",
+            [run_id],
+        ).fetchall()
+        return np.array([r[0] for r in rows], dtype=np.int64), [r[1] or "" for r in rows]
+
     # one time array per topic while any of its fields is held; freed with the last of them
     times: weakref.WeakValueDictionary[str, np.ndarray] = weakref.WeakValueDictionary()
     fetch.messages = messages
+    fetch.texts = texts
     return fetch
 
 

@@ -120,8 +120,10 @@ def test_a_log_without_the_control_action_and_the_thrusters_exits_2_naming_them(
     assert code == 2 and "/actuators/actuator_<i>" in err and not (tmp_path / "v.toml").exists()
     # one input present: the message names the other that would work
     no_dp = _without_topics(log, tmp_path / "nodp.mcap", ("/dynamic_positioning",))
-    code, out, err = run_cli("replay", str(no_dp))
+    code, out, err = run_cli("replay", str(no_dp), "--input", "commanded")
     assert code == 2 and "--input thrusters would work" in err
+    code, out, err = run_cli("replay", str(no_dp), "--json")  # auto: the thrusters, which it has
+    assert code == 0 and set(json.loads(out)["inputs"].values()) == {"thrusters"}, err
 
 
 def test_too_little_data_exits_2_with_the_counts(tmp_path, run_cli):
@@ -156,7 +158,7 @@ def test_dock_identify_writes_a_complete_vessel_file_with_provenance_and_replay_
                                 "--input", "thrusters", "--json")  # fmt: skip
     assert code == 0, err
     replayed = json.loads(stdout)
-    assert set(replayed) == {"windows", "skipped", "horizon_s", "errors"}
+    assert set(replayed) == {"windows", "skipped", "skipped_for", "horizon_s", "inputs", "errors", "notes"}
     assert set(replayed["errors"]) == {"model", "constant_velocity", "compare"}
     assert set(replayed["errors"]["model"]) == {"u", "v", "r", "north", "east", "heading"}
     assert replayed["errors"]["model"]["u"]["median"] < replayed["errors"]["compare"]["u"]["median"]
@@ -189,7 +191,7 @@ def test_a_fit_that_does_not_converge_exits_3_and_writes_nothing(tmp_path, run_c
 
     log = _log(tmp_path / "trial.mcap", load_vessel(), None, 9, 120.0)
     real = ident.fit_factors
-    monkeypatch.setattr(ident, "fit_factors", lambda base, data, names: real(base, data, names, max_iter=1))
+    monkeypatch.setattr(ident, "fit_factors", lambda base, data, names, **kw: real(base, data, names, max_iter=1))
     out = tmp_path / "v.toml"
     code, stdout, err = run_cli(
         "identify", str(log), "-o", str(out), "--input", "thrusters", "--fit", "damping"
