@@ -61,19 +61,26 @@ SUBSTEPS = 4  # RK4 substeps between two twist samples
 SMOOTH_ABS = 1e-3  # |.| smoothed at this [m/s, rad/s] (IPOPT needs it; the replay uses plain |.|)
 
 
+ACTUATORS = "actuators"  # --fit's group for the thrusters' actuators (analytics.actuators), not a factor
+
+
 def parse_fit(text: str) -> tuple[str, ...]:
-    """`damping,thrust,added_mass` (groups) or parameter names, in PARAMETERS' order."""
+    """`damping,thrust,added_mass,actuators` (groups) or parameter names, in PARAMETERS' order
+    (ACTUATORS last)."""
     names = []
     for item in (s.strip() for s in text.split(",")):
-        if item in GROUPS:
+        if item == ACTUATORS:
+            names.append(item)
+        elif item in GROUPS:
             names += GROUPS[item]
         elif item in PARAMETERS:
             names.append(item)
         else:
             raise InputError(
-                f"--fit {item!r}: must be a group ({', '.join(GROUPS)}) or a parameter ({', '.join(PARAMETERS)})"
+                f"--fit {item!r}: must be a group ({', '.join((*GROUPS, ACTUATORS))}) or a parameter "
+                f"({', '.join(PARAMETERS)})"
             )
-    return tuple(p for p in PARAMETERS if p in names)
+    return tuple(p for p in PARAMETERS if p in names) + ((ACTUATORS,) if ACTUATORS in names else ())
 
 
 def apply_factors(base: VesselParams, factors: dict) -> VesselParams:
@@ -353,6 +360,7 @@ class Identification:
     warnings: list[str]
     logs: list[dict]  # path, sha256, role
     correlated: list = field(default_factory=list)  # (name, name, correlation) beyond CORRELATED
+    actuators: list = field(default_factory=list)  # analytics.actuators.ActuatorFit per thruster (--fit actuators)
     worse_than_base: list = field(default_factory=list)  # the DOFs the fit replays its training worse in
     skipped_for: dict = field(default_factory=dict)  # "gaps", "mode": training windows left out and why
 
@@ -369,7 +377,14 @@ def identify(
 ) -> Identification:
     """Fit `names` on the training logs' windows, report the replay errors on them (and on the
     validation logs) beside the base vessel and constant velocity. A fit that replays its own
-    training windows worse than the base in any DOF raises FitWorse unless `force`."""
+    training windows worse than the base in any DOF raises FitWorse unless `force`. With ACTUATORS
+    in `names`, each thruster's actuator is fitted first (analytics.actuators) and kept in the vessel."""
+    actuators = []
+    if ACTUATORS in names:
+        from analytics.actuators import fit_actuators
+
+        names = tuple(n for n in names if n != ACTUATORS)
+        actuators = fit_actuators(base, train)
     if "added_mass" in _groups_of(names) and base.rigid_body is None:
         raise InputError(
             f"{base.source or base.name}: fitting the added mass needs the rigid-body part of M, "
@@ -390,6 +405,10 @@ def identify(
     stderr, correlated = standard_errors(base, train, windows, input_name, fit)
     vessel = with_thrust_gain(apply_factors(base, fit.factors), fit.factors.get("thrust_gain", 1.0))
     vessel = dataclasses.replace(vessel, name=f"{base.name} (identified)")
+    if actuators:
+        from analytics.actuators import with_actuators
+
+        vessel = with_actuators(vessel, actuators)
     errors = _replay_errors(vessel, base, input_name, horizon_s, train, validate or [])
     parameters = {name: _parameter_entry(name, fit, stderr, held) for name in names}
     warnings = [note for t in train for note in t.notes]
@@ -402,7 +421,9 @@ def identify(
     warnings += [f"{a} and {b} correlate ({rho:+.2f}): the logs cannot tell them apart" for a, b, rho in correlated]
     logs = [{"path": str(t.path), "sha256": t.sha256, "role": "train"} for t in train]
     logs += [{"path": str(t.path), "sha256": t.sha256, "role": "validate"} for t in validate or []]
-    result = Identification(vessel, parameters, errors, fit, data.windows, data.skipped, warnings, logs, correlated)
+    warnings += [f"actuator {a.name}: {key} ended on its search bound" for a in actuators for key in a.at_bound]
+    result = Identification(vessel, parameters, errors, fit, data.windows, data.skipped, warnings, logs, correlated,
+                            actuators)  # fmt: skip
     result.worse_than_base = _worse_than_base(errors["train"])
     result.skipped_for = {"gaps": data.skipped - data.skipped_mode, "mode": data.skipped_mode}
     if result.worse_than_base and not force:

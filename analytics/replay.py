@@ -6,7 +6,9 @@ second vessel file.
 Inputs: `commanded` = the DP's control action (tau_x, tau_y, tau_n; zero-order hold), used only
 where the DP drives the thrusters (/supervisor/mode not `direct_actuator_control`); `thrusters` =
 the logged propeller speeds and azimuths through the vessel file's thruster model (T = k n|n| along
-the azimuth); `auto` (the default) = thrusters where a log has them, commanded otherwise. The model is sim.vessel's (the one definition of the equations), integrated with RK4
+the azimuth); `references` = the thrusters' speed and angle references (/actuator_ref_<i>) through
+the vessel file's actuator dynamics (dead time, time constant, rate limit, rpm_gain: the chain the
+closed loop flies); `auto` (the default) = thrusters where a log has them, commanded otherwise. The model is sim.vessel's (the one definition of the equations), integrated with RK4
 at DT_S, every window at once (a column each).
 
 Errors per DOF: each window's RMSE over the measurement samples inside it, then the median and the
@@ -21,10 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from sim.errors import InputError
+from sim.excitation import DIRECT_MODE
 from sim.vessel import VesselParams, dynamics, tau_from_forces, wrap_angle
 
-INPUTS = ("auto", "commanded", "thrusters")
-DIRECT_MODES = ("direct_actuator_control",)  # /supervisor/mode values in which the DP does not drive
+INPUTS = ("auto", "commanded", "thrusters", "references")
+DIRECT_MODES = (DIRECT_MODE,)  # /supervisor/mode values in which the DP does not drive the thrusters
 DOF_KEYS = ("u", "v", "r", "north", "east", "heading")
 DT_S = 0.05  # RK4 step of the replay
 MAX_NAV_GAP_S = 1.5  # a window with a longer gap in the pose or twist is skipped
@@ -41,7 +44,8 @@ class TrialLog:
     t_nav: np.ndarray  # (K,) the twist's stamps
     state: np.ndarray  # (6, K) pose (interpolated to the twist's stamps) and twist
     inputs: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
-    # input name -> (t (J,), values): commanded (3, J) tau; thrusters (2m, J) rpm then azimuth [rad]
+    # input name -> (t (J,), values): commanded (3, J) tau; thrusters (2m, J) rpm then azimuth [rad];
+    # references (2m, J) throttle [% of full] then angle [rad]
     missing: dict[str, str] = field(default_factory=dict)  # input name -> what the log lacks
     mode: tuple[np.ndarray, list[str]] | None = None  # /supervisor/mode: (t (M,), values), or None
     notes: list[str] = field(default_factory=list)
@@ -69,6 +73,10 @@ class TrialLog:
         raise InputError(f"{self.path}: --input {name} needs {self.missing[name]}{hint}")
 
 
+THRUSTER_KEYS = ("speed", "azimuth")  # the topic map's per-thruster signals of each input
+REFERENCE_KEYS = ("throttle_reference", "angle_reference")
+
+
 def load_trial(path: Path, topic_map=None) -> TrialLog:
     """Read a log (any format analytics reads) into memory (an in-memory DuckDB) and fetch the
     pose, twist, control action and thruster signals by the topic map (analytics.topicmap)."""
@@ -85,9 +93,12 @@ def load_trial(path: Path, topic_map=None) -> TrialLog:
             series[key], why[key] = fetch_series(fetch, tmap.signals[key])
         thr = thruster_indices(tmap, set(run.topic_counts))
         for i in thr:
-            for key in ("speed", "azimuth"):
+            for key in REFERENCE_KEYS + THRUSTER_KEYS:
                 name = f"{key}_{i}"
-                series[name], why[name] = fetch_series(fetch, tmap.thruster_signals[key].for_thruster(i))
+                spec = tmap.thruster_signals.get(key)
+                series[name], why[name] = (None, f"no {key} in the topic map") if spec is None else fetch_series(
+                    fetch, spec.for_thruster(i)
+                )
         mode = fetch.texts(tmap.signals["mode"]) if "mode" in tmap.signals else "no mode signal in the topic map"
     finally:
         con.close()
@@ -126,19 +137,20 @@ def _trial(path, sha256, series, why, thr) -> TrialLog:
         trial.missing["commanded"] = "the control action: " + "; ".join(
             why[k] for k in tau_keys if series[k] is None
         )
-    names = [f"{k}_{i}" for k in ("speed", "azimuth") for i in thr]
-    if thr and all(series[n] is not None for n in names):
-        tt = sec(series[f"speed_{thr[0]}"])
-        # azimuths unwrapped before any interpolation (a thruster turning through 180 deg)
-        unwrap = lambda n: np.unwrap(series[n].values) if n.startswith("azimuth") else series[n].values  # noqa: E731
-        vals = np.vstack([np.interp(tt, sec(series[n]), unwrap(n)) for n in names])
-        trial.inputs["thrusters"] = (tt, vals)
-    else:
-        trial.missing["thrusters"] = "the thruster speeds and azimuths: " + (
-            "; ".join(why[n] for n in names if series[n] is None)
-            if thr
-            else "no /actuators/actuator_<i> topics"
-        )
+    for input_name, keys, what, topics in (
+        ("thrusters", THRUSTER_KEYS, "the thruster speeds and azimuths", "/actuators/actuator_<i>"),
+        ("references", REFERENCE_KEYS, "the thruster references", "/actuator_ref_<i>"),
+    ):
+        names = [f"{k}_{i}" for k in keys for i in thr]
+        if thr and all(series[n] is not None for n in names):
+            tt = sec(series[names[0]])
+            # angles unwrapped before any interpolation (a thruster turning through 180 deg)
+            values = lambda n: np.unwrap(series[n].values) if n.startswith(("azimuth", "angle")) else series[n].values  # noqa: E731
+            trial.inputs[input_name] = (tt, np.vstack([np.interp(tt, sec(series[n]), values(n)) for n in names]))
+        else:
+            trial.missing[input_name] = f"{what}: " + (
+                "; ".join(why[n] for n in names if series[n] is None) if thr else f"no {topics} topics"
+            )
     return trial
 
 
@@ -198,21 +210,48 @@ def input_forces(params: VesselParams, trial: TrialLog, input_name: str, times: 
     if trial.resolve(input_name) == "commanded":
         k = np.clip(np.searchsorted(t_in, times, side="right") - 1, 0, len(t_in) - 1)
         return vals[:, k]
-    check_thruster_count(params, trial)
+    check_thruster_count(params, trial, trial.resolve(input_name))
+    if trial.resolve(input_name) == "references":
+        t_in, vals = actuator_states(params, trial)
     held = np.stack([np.interp(times, t_in, row) for row in vals])
     m = params.n_thrusters
     forces = _thruster_forces(params, held[:m], held[m:])
     return np.stack(tau_from_forces(params, forces))
 
 
-def check_thruster_count(params: VesselParams, trial: TrialLog) -> None:
+def actuator_states(params: VesselParams, trial: TrialLog) -> tuple[np.ndarray, np.ndarray]:
+    """(t, [rpm (m); azimuth (m)]) the vessel file's actuators make of the log's references
+    (sim.physics.actuator_response), each started at its first measured value where the log has
+    one; cached on the trial per vessel (a fit asks for them once per window)."""
+    from sim.physics import actuator_response
+
+    cache = trial.__dict__.setdefault("_actuators", {})
+    if params.thrusters in cache:
+        return cache[params.thrusters]
+    t_ref, refs = trial.inputs["references"]
+    measured = trial.inputs.get("thrusters")
+    m, rows = params.n_thrusters, []
+    for i, th in enumerate(params.thrusters):
+        start = None if measured is None else measured[1][i, 0]
+        rpm_ref = np.clip(refs[i] / 100.0 * th.max_rpm, -th.max_rpm, th.max_rpm)
+        rows.append(actuator_response(t_ref, rpm_ref, t_ref, th.rpm_dead_time_s, th.rpm_time_constant_s,
+                                      th.max_rpm_rate, th.rpm_gain, start=start))  # fmt: skip
+    for i, th in enumerate(params.thrusters):
+        start = None if measured is None else measured[1][m + i, 0]
+        rows.append(actuator_response(t_ref, refs[m + i], t_ref, th.azimuth_dead_time_s, th.azimuth_time_constant_s,
+                                      np.radians(th.max_azimuth_rate_dps), 1.0, start=start, angle=True))  # fmt: skip
+    cache[params.thrusters] = (t_ref, np.vstack(rows))
+    return cache[params.thrusters]
+
+
+def check_thruster_count(params: VesselParams, trial: TrialLog, input_name: str = "thrusters") -> None:
     """InputError naming both counts (and the bundled vessel that matches) when the log's thrusters
     are not the vessel's."""
     from sim.vessel import bundled_vessels, load_vessel
 
-    if "thrusters" not in trial.inputs:
+    if input_name not in trial.inputs:
         return
-    n_log, m = trial.inputs["thrusters"][1].shape[0] // 2, params.n_thrusters
+    n_log, m = trial.inputs[input_name][1].shape[0] // 2, params.n_thrusters
     if n_log == m:
         return
     match = [name for name, p in bundled_vessels().items() if load_vessel(p).n_thrusters == n_log]

@@ -40,7 +40,8 @@ def replay_command(
         "auto",
         "--input",
         help="auto (thrusters where logged, else commanded), commanded (the DP's control action, in dp "
-        "mode only) or thrusters (rpm and azimuth).",
+        "mode only), thrusters (measured rpm and azimuth) or references (the thrusters' references "
+        "through the vessel's actuator dynamics).",
     ),
     horizon: float = typer.Option(10.0, "--horizon", help="Prediction horizon of each window \\[s]."),
     step: float = typer.Option(5.0, "--step", help="A window starts every this many seconds."),
@@ -94,10 +95,13 @@ def identify_command(
         None, "--vessel", help="Base vessel TOML (default: the bundled milliAmpere)."
     ),
     fit: str = typer.Option(
-        "damping,thrust,added_mass", "--fit", help="Groups (damping, thrust, added_mass) or parameter names."
+        "damping,thrust,added_mass",
+        "--fit",
+        help="Groups (damping, thrust, added_mass, actuators: each thruster's dead times, time constants, "
+        "slew limit and speed gain from its references) or parameter names.",
     ),
     input_name: str = typer.Option(
-        "auto", "--input", help="auto, commanded or thrusters (as for dock replay)."
+        "auto", "--input", help="auto, commanded, thrusters or references (as for dock replay)."
     ),
     validate: list[Path] = typer.Option(
         [], "--validate", help="Logs held out of the fit, replayed after it."
@@ -115,7 +119,7 @@ def identify_command(
     """Fit the vessel model to sea-trial logs by simulation error over windows (multiple shooting,
     CasADi + IPOPT) and write a complete vessel file with provenance and standard errors.
 
-    Example: dock identify trial1.mcap trial2.mcap -o identified.toml --input thrusters --validate trial3.mcap
+    Example: dock identify trial1.mcap trial2.mcap -o identified.toml --vessel milliampere-4az --fit actuators,damping,thrust --validate trial3.mcap
     """
 
     import numpy as np
@@ -146,7 +150,8 @@ def identify_command(
         payload = {"output": str(output), "parameters": result.parameters, "errors": result.errors}
         payload |= {"correlated": [{"parameters": [a, b], "correlation": rho} for a, b, rho in result.correlated],
                     "worse_than_base": result.worse_than_base, "prior_weight": prior,
-                    "skipped": result.skipped, "skipped_for": result.skipped_for}  # fmt: skip
+                    "skipped": result.skipped, "skipped_for": result.skipped_for,
+                    "actuators": [a.to_json() for a in result.actuators]}  # fmt: skip
         typer.echo(_dumps(payload | {"warnings": result.warnings, "windows": result.windows}))
         return
     print_identification(wide_console(), result, output)
@@ -172,9 +177,28 @@ def print_identification(out, result, output: Path) -> None:
         fitted = "yes" if e["fitted"] else "held (not excited)"
         t.add_row(name, f"{e['value']:.4g}", err, fitted, "[bold red]yes[/]" if e.get("at_bound") else "")
     out.print(t)
+    if result.actuators:
+        out.print(actuator_table(result.actuators))
     for role, errors in result.errors.items():
         out.print(error_table(errors, f"replay error on the {role} logs"))
     out.print(f"written: {output}")
+
+
+def actuator_table(fits):
+    """Each thruster's identified actuator (dock identify --fit actuators)."""
+    from rich.table import Table
+
+    t = Table(title="actuators identified from their references (dead time, time constant, limit, gain)")
+    cols = ("thruster", "speed dead time [s]", "speed time constant [s]", "speed gain", "azimuth dead time [s]",
+            "azimuth time constant [s]", "azimuth slew [deg/s]", "RMS speed error [rpm]", "RMS azimuth error [deg]",
+            "on a search bound")  # fmt: skip
+    for c in cols:
+        t.add_column(c, justify="left" if c in ("thruster", "on a search bound") else "right")
+    for f in fits:
+        t.add_row(f.name, f"{f.rpm_dead_time_s:.2f}", f"{f.rpm_time_constant_s:.2f}", f"{f.rpm_gain:.3f}",
+                  f"{f.azimuth_dead_time_s:.2f}", f"{f.azimuth_time_constant_s:.2f}", f"{f.max_azimuth_rate_dps:.1f}",
+                  f"{f.rms_speed_error_rpm:.1f}", f"{f.rms_azimuth_error_deg:.2f}", ", ".join(f.at_bound))  # fmt: skip
+    return t
 
 
 def write_atomic(path: Path, text: str) -> None:

@@ -420,18 +420,33 @@ def fly_excitation(
     dofs=None,
     navigation=None,
     name: str = "excitation",
+    direct_every_s: tuple[float, float] | None = None,
 ) -> Flight:
     """Fly sim.excitation's manoeuvre (surge, sway and yaw steps, or only `dofs`) in open water with
     the DP believing `model` while the physics integrates `plant` (default: the same vessel), and
-    record what `navigation` (sim.navigation; default every tick, exact) reports."""
-    from sim.excitation import DOFS, excitation_trajectory
+    record what `navigation` (sim.navigation; default every tick, exact) reports. With
+    `direct_every_s`, the modes alternate every (min, max) s between the DP and an operator flying
+    the thrusters directly (sim.excitation.DirectControl), as in the real sea-trial logs."""
+    from sim.excitation import DOFS, DirectControl, excitation_trajectory, mode_spans
     from sim.loop import simulate
 
     t, x = excitation_trajectory(duration_s, cfg.seed, dofs or DOFS)
-    flight = Flight(simulate(model, t, x, cfg, plant_params=plant), name, params=plant or model)
+    direct = None
+    if direct_every_s is not None:
+        direct = DirectControl(plant or model, mode_spans(duration_s, cfg.seed, direct_every_s), cfg.seed)
+    flight = Flight(simulate(model, t, x, cfg, plant_params=plant, direct=direct), name, params=plant or model)
     if navigation is not None:
         measure_navigation(flight, navigation, cfg.seed)
     return flight
+
+
+def measure_actuators(flight: Flight, rpm_sigma: float, azimuth_sigma_deg: float, seed: int) -> None:
+    """White noise on the logged propeller speeds [rpm] and azimuths [deg], as a real log's
+    measurements carry (the noise from its own stream of the seed)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x616374]))  # "act"
+    log = flight.log
+    log.rpm = log.rpm + rng.normal(0.0, rpm_sigma, log.rpm.shape)
+    log.azimuth = log.azimuth + rng.normal(0.0, np.radians(azimuth_sigma_deg), log.azimuth.shape)
 
 
 def measure_navigation(flight: Flight, sensor, seed: int) -> None:

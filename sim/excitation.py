@@ -57,3 +57,50 @@ def _smooth_steps(rng, t: np.ndarray, low: float, high: float) -> np.ndarray:
         w = min((tj - start) / 3.0, 1.0)
         out[j] = prev + (level - prev) * 0.5 * (1.0 - np.cos(np.pi * w))
     return out
+
+
+# an operator flying the thrusters directly: throttle within this fraction of full, held 3-8 s
+DIRECT_THROTTLE = (0.0, 0.45)
+DIRECT_HOLD_S = (3.0, 8.0)
+DIRECT_MODE, DP_MODE = "direct_actuator_control", "dp"  # /supervisor/mode's values (real logs')
+
+
+def mode_spans(duration_s: float, seed: int, every_s=(30.0, 90.0)) -> np.ndarray:
+    """(K, 2) [start, end) spans of direct actuator control: the modes alternate, dp first, each
+    lasting a random `every_s` interval (the real logs switch every 30-90 s)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x6D6F6465]))  # "mode"
+    spans, t, direct = [], 0.0, False
+    while t < duration_s:
+        length = rng.uniform(*every_s)
+        if direct:
+            spans.append((t, min(t + length, duration_s)))
+        t, direct = t + length, not direct
+    return np.array(spans, dtype=float).reshape(-1, 2)
+
+
+class DirectControl:
+    """The thrusters driven directly (the DP's control action ignored) in `spans`: every thruster's
+    speed and azimuth reference a random level, each held DIRECT_HOLD_S, the azimuth inside its
+    sector (within 60 degrees of home without one)."""
+
+    def __init__(self, params, spans: np.ndarray, seed: int):
+        self.spans = np.asarray(spans, dtype=float).reshape(-1, 2)
+        self.rng = np.random.default_rng(np.random.SeedSequence([seed, 0x646972]))  # "dir"
+        self.params = params
+        self.until = -np.inf
+        self.command = (np.zeros(params.n_thrusters), np.zeros(params.n_thrusters))
+
+    def active(self, t: float) -> bool:
+        return bool(np.any((self.spans[:, 0] <= t) & (t < self.spans[:, 1])))
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(rpm references (m,), azimuth references (m,) [rad]) at t in a direct span."""
+        if t >= self.until:
+            rpm, az = [], []
+            for th in self.params.thrusters:
+                rpm.append(th.max_rpm * self.rng.uniform(*DIRECT_THROTTLE))
+                lo, hi = th.sector_rad or (np.radians(th.home_azimuth_deg - 60), np.radians(th.home_azimuth_deg + 60))
+                az.append(float(np.angle(np.exp(1j * self.rng.uniform(lo, hi)))))
+            self.command = (np.array(rpm), np.array(az))
+            self.until = t + self.rng.uniform(*DIRECT_HOLD_S)
+        return self.command

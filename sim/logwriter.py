@@ -53,6 +53,8 @@ CUSTOM_MSGS = {
     ),
     "dock_msgs/msg/VesselArray": "std_msgs/Header header\ndock_msgs/VesselState[] vessels\n",
     "nmea_msgs/msg/Sentence": "std_msgs/Header header\nstring sentence\n",
+    # a thruster's references as milliAmpere logs them: throttle [% of full], angle [deg]
+    "dock_msgs/msg/ActuatorReference": "std_msgs/Header header\nfloat64 throttle_reference\nfloat64 angle_reference\n",
 }
 CONTACT_FIELDS = ("north", "east", "impact_speed", "penetration", "duration")
 FRAME_ID = "piren"
@@ -84,6 +86,7 @@ def topics(n_thrusters: int, contact: bool = False, replan: bool = False) -> dic
     for i in range(1, n_thrusters + 1):
         out[f"/actuators/actuator_{i}/azimuth_angle"] = "std_msgs/msg/Float64"
         out[f"/actuators/actuator_{i}/thruster/motor_state"] = "dock_msgs/msg/MotorState"
+        out[f"/actuator_ref_{i}"] = "dock_msgs/msg/ActuatorReference"
     if contact:
         out["/sim/contact"] = "dock_msgs/msg/Contact"
     if replan:
@@ -198,6 +201,8 @@ class MessageFactory:
             return T[msgtype](header=self.header(f), north=f["north"], east=f["east"], heading=f["heading"])
         if msgtype == "dock_msgs/msg/MotorState":
             return T[msgtype](header=self.header(f), **{k: f[k] for k in MOTOR_FIELDS})
+        if msgtype == "dock_msgs/msg/ActuatorReference":
+            return T[msgtype](header=self.header(f), **{k: f[k] for k in REFERENCE_FIELDS})
         if msgtype == "geometry_msgs/msg/Wrench":
             return T[msgtype](force=self.vec(f["X"], f["Y"], 0.0), torque=self.vec(0.0, 0.0, f["N"]))
         if msgtype == "geometry_msgs/msg/WrenchStamped":
@@ -222,6 +227,17 @@ class MessageFactory:
 
 
 MOTOR_FIELDS = ("motor_voltage", "motor_current", "motor_power", "motor_speed")
+REFERENCE_FIELDS = ("throttle_reference", "angle_reference")
+
+
+def tick_modes(log: SimLog, mode: str) -> list[str]:
+    """/supervisor/mode at every log tick: `mode`, or DIRECT_MODE inside the log's direct spans."""
+    from sim.excitation import DIRECT_MODE
+    spans = log.direct_spans if log.direct_spans is not None else np.zeros((0, 2))
+    inside = np.zeros(len(log.t), dtype=bool)
+    for a, b in spans:
+        inside |= (log.t >= a) & (log.t < b)
+    return [DIRECT_MODE if d else mode for d in inside]
 
 
 def _columns(log: SimLog) -> list[tuple[str, str, dict[str, np.ndarray], np.ndarray]]:
@@ -261,6 +277,7 @@ def _columns(log: SimLog) -> list[tuple[str, str, dict[str, np.ndarray], np.ndar
             ticks,
         )
     )
+    max_rpm = log.max_rpm if log.max_rpm is not None else np.full(log.rpm.shape[0], 1000.0)
     for i in range(log.rpm.shape[0]):
         out.append(
             (
@@ -274,6 +291,11 @@ def _columns(log: SimLog) -> list[tuple[str, str, dict[str, np.ndarray], np.ndar
         out.append(
             (f"/actuators/actuator_{i + 1}/thruster/motor_state", "dock_msgs/msg/MotorState", motor, ticks)
         )
+        refs = {
+            "throttle_reference": 100.0 * log.rpm_cmd[i] / max_rpm[i],
+            "angle_reference": np.degrees(log.azimuth_cmd[i]),
+        }
+        out.append((f"/actuator_ref_{i + 1}", "dock_msgs/msg/ActuatorReference", refs, ticks))
     slow = ticks[::10]  # 1 Hz
     g = log.goal
     out.append(
@@ -343,6 +365,7 @@ SAMPLE = {
     "N": 0.0,
     "data": 0.0,
     **dict.fromkeys(MOTOR_FIELDS, 0.0),
+    **dict.fromkeys(REFERENCE_FIELDS, 0.0),
 }
 
 
@@ -361,13 +384,14 @@ def encoded_messages(
             per_tick[k].append((topic, data))
     string = "std_msgs/msg/String"
     prov = bytes(serialize(factory.build(string, {"data": json.dumps(provenance, sort_keys=True)}), string))
-    mode_msg = bytes(serialize(factory.build(string, {"data": mode}), string))
+    modes = tick_modes(log, mode)
+    mode_msgs = {m: bytes(serialize(factory.build(string, {"data": m}), string)) for m in set(modes)}
     out = [(int(stamps[0]), "/dock/provenance", prov)]
     for k, msgs in enumerate(per_tick):
         ns = int(stamps[k])
         out += [(ns, topic, data) for topic, data in msgs]
-        if k % 10 == 0:
-            out.append((ns, "/supervisor/mode", mode_msg))
+        if k % 10 == 0 or modes[k] != modes[k - 1]:  # at 1 Hz, and at every switch
+            out.append((ns, "/supervisor/mode", mode_msgs[modes[k]]))
     events = []  # sparse, timed between ticks: serialised one by one, then merged in time order
     for c in log.contacts:
         events.append(

@@ -99,6 +99,8 @@ class SimLog:
     berth_id: str = ""
     berth_geometries: tuple = ()  # (the start berth's, the goal berth's) sim.berth.BerthGeometry or None
     traffic: object = None  # other vessels (sim.traffic_world.TrafficWorld): truth, AIS, what was received
+    direct_spans: np.ndarray | None = None  # (K, 2) [start, end) of direct actuator control (sim.excitation)
+    max_rpm: np.ndarray | None = None  # (m,) full throttle per thruster (the references' 100 %); None: 1000
     # fields that are not one row per log tick
     NOT_SAMPLED = (
         "goal",
@@ -114,6 +116,8 @@ class SimLog:
         "berth_id",
         "berth_geometries",
         "traffic",
+        "direct_spans",
+        "max_rpm",
     )
 
     def summary(self, max_rpm: np.ndarray, params: VesselParams | None = None) -> dict:
@@ -196,6 +200,7 @@ class ClosedLoop:
     ):
         cfg.validate()
         self.berth = berth  # sim.berth.BerthRig: a crossing's berth phase
+        self.direct = None  # sim.excitation.DirectControl: spans in which the thrusters are flown directly
         self.params, self.cfg, self.observer, self.land = params, cfg, observer, land
         # the vessel the physics integrates; `params` is the one the controller and allocation believe
         plant_params = plant_params or params
@@ -262,6 +267,9 @@ class ClosedLoop:
             if self.berth is not None:
                 tau = self.berth.step(t, z[:6], tau, self.dt)
             alloc = self.allocator.allocate(tau, azimuth_now=z[6 + m :])
+            if self.direct is not None and self.direct.active(t):  # the DP's tau does not drive
+                alloc.rpm, alloc.azimuth = self.direct(t)
+                self.allocator.previous = alloc.azimuth.copy()  # its slew counts from what is commanded
             if k % self.log_every == 0 and (not self.rows or self.rows[-1][0] < t):
                 # t, state (6), ref pose/vel/acc (3 each), tau (3), rpm, azimuth, their commands (m each),
                 # wind load (3): the layout ROW_FIELDS names
@@ -340,6 +348,8 @@ class ClosedLoop:
             arrays.update(self._berth_fields())
         return SimLog(
             **arrays,
+            direct_spans=None if self.direct is None else self.direct.spans,
+            max_rpm=np.array([t.max_rpm for t in self.params.thrusters]),
             goal=self.goal,
             start_time_ns=self.cfg.start_time_ns,
             contacts=list(self.contact.events),
@@ -358,6 +368,7 @@ def simulate(
     land: LandContact | None = None,
     plant_params: VesselParams | None = None,
     berth=None,
+    direct=None,
 ) -> SimLog:
     """Fly a planned trajectory (times (N+1,), states (6, N+1)) in closed loop; return the log.
 
@@ -365,10 +376,12 @@ def simulate(
     tick (live displays use it); `land` adds contact with the land (sim.contact); `plant_params`:
     the vessel the physics integrates when it is not the one the controller believes (`params`);
     `berth` (sim.berth.BerthRig): a crossing's berth phase, flown until the hold has lasted its
-    time (at most BERTH_OVERTIME_S past the plan's end and the extra time).
+    time (at most BERTH_OVERTIME_S past the plan's end and the extra time); `direct`
+    (sim.excitation.DirectControl): spans in which an operator drives the thrusters, not the DP.
     """
     t_plan = np.asarray(t_plan, dtype=float)
     loop = ClosedLoop(params, t_plan - t_plan[0], x_plan, cfg, observer, land, plant_params, berth)
+    loop.direct = direct  # sim.excitation.DirectControl, or None: the DP drives throughout
     t_end = float(t_plan[-1] - t_plan[0]) + cfg.extra_time_s
     loop.run_until(t_end, progress)
     if berth is not None:

@@ -22,11 +22,19 @@ class NavigationSensor:
     heading_sigma_deg: float = 0.0
     velocity_sigma_mps: float = 0.0
     yaw_rate_sigma_dps: float = 0.0
+    dropout: float = 0.0  # fraction of reports lost at random
+    outages_per_hour: float = 0.0  # outages in which nothing is reported ...
+    outage_s: float = 0.0  # ... each this long
 
 
 IDEAL = NavigationSensor()
 MILLIAMPERE = NavigationSensor(3.7, 0.02, 0.1, 0.01, 0.05)
-SENSORS = {"ideal": IDEAL, "milliampere": MILLIAMPERE}
+# as the 2025 sea-trial logs: ~1 Hz and ~8.5 Hz in two of the three, reports lost now and then
+# (dropout and outage figures assumed)
+MILLIAMPERE_1HZ = NavigationSensor(1.0, 0.02, 0.1, 0.01, 0.05, dropout=0.02, outages_per_hour=6.0, outage_s=4.0)
+MILLIAMPERE_8HZ = NavigationSensor(8.5, 0.02, 0.1, 0.01, 0.05, dropout=0.02, outages_per_hour=6.0, outage_s=4.0)
+SENSORS = {"ideal": IDEAL, "milliampere": MILLIAMPERE, "milliampere-1hz": MILLIAMPERE_1HZ,
+           "milliampere-8hz": MILLIAMPERE_8HZ}  # fmt: skip
 
 
 def parse_navigation(name: str) -> NavigationSensor:
@@ -45,6 +53,7 @@ def sample_navigation(
     else:
         period = np.floor(np.asarray(t) * sensor.rate_hz + 1e-9)
         ticks = np.flatnonzero(np.r_[True, period[1:] > period[:-1]])
+    ticks = _lost(np.asarray(t), ticks, sensor, rng)
     x = state[:, ticks].copy()
     sigma = [
         sensor.position_sigma_m,
@@ -58,3 +67,15 @@ def sample_navigation(
         if s > 0:
             x[k] += rng.normal(0.0, s, x.shape[1])
     return ticks, x
+
+
+def _lost(t: np.ndarray, ticks: np.ndarray, sensor: NavigationSensor, rng) -> np.ndarray:
+    """The ticks that survive the sensor's random dropouts and outages (the first is always kept)."""
+    if sensor.dropout <= 0 and sensor.outages_per_hour <= 0:
+        return ticks
+    keep = rng.random(len(ticks)) >= sensor.dropout
+    n_out = rng.poisson(sensor.outages_per_hour * (t[-1] - t[0]) / 3600.0)
+    for start in rng.uniform(t[0], t[-1], n_out):
+        keep &= ~((t[ticks] >= start) & (t[ticks] < start + sensor.outage_s))
+    keep[0] = True
+    return ticks[keep]

@@ -105,3 +105,38 @@ def make_plant(params: VesselParams, period_s: float, steps: int) -> ca.Function
     # keep azimuths in (-pi, pi]
     zn = ca.vertcat(zn[: 6 + m], ca.atan2(ca.sin(zn[6 + m :]), ca.cos(zn[6 + m :])))
     return ca.Function("plant", [z, cmd, tau_env, cur], [zn], {"cse": True})
+
+
+def actuator_response(
+    t_ref: np.ndarray,
+    reference: np.ndarray,
+    times: np.ndarray,
+    dead_time_s,
+    time_constant_s,
+    rate_limit,
+    gain=1.0,
+    start: float | None = None,
+    angle: bool = False,
+    dt: float = 0.05,
+) -> np.ndarray:
+    """What an actuator does with its reference (numpy): the plant's model above — the reference
+    (held from each sample) acts `dead_time_s` late, scaled by `gain`, followed in first order with
+    `time_constant_s` at most `rate_limit` per second (an azimuth's error wrapped with `angle`).
+    The parameters may be arrays (C,) of candidates, simulated at once; the result is (C, len(times))
+    (or (len(times),) for scalars), starting from `start` (default: the first target)."""
+    dead, tau, rate, g = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float))
+                                               for v in (dead_time_s, time_constant_s, rate_limit, gain)))  # fmt: skip
+    grid = np.arange(t_ref[0], max(float(np.max(times)), t_ref[0]) + dt, dt)
+    values = np.unwrap(reference) if angle else np.asarray(reference, dtype=float)
+    # the target of each candidate at each grid step: the reference sample held from dead time ago
+    k = np.clip(np.searchsorted(t_ref, grid[None, :] - dead[:, None], side="right") - 1, 0, len(t_ref) - 1)
+    target = g[:, None] * values[k]
+    x = np.empty_like(target)
+    x[:, 0] = target[:, 0] if start is None else start
+    step = rate * dt
+    alpha = 1.0 - np.exp(-dt / np.maximum(tau, 1e-6))  # exact first order over dt, then the rate limit
+    for j in range(1, len(grid)):
+        err = target[:, j - 1] - x[:, j - 1]
+        x[:, j] = x[:, j - 1] + np.clip(alpha * err, -step, step)
+    out = np.stack([np.interp(times, grid, row) for row in x])
+    return out[0] if np.ndim(dead_time_s) == 0 and np.ndim(time_constant_s) == 0 and np.ndim(rate_limit) == 0 else out

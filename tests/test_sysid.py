@@ -112,7 +112,7 @@ def _without_topics(src: Path, dst: Path, prefixes: tuple[str, ...]) -> Path:
 
 def test_a_log_without_the_control_action_and_the_thrusters_exits_2_naming_them(tmp_path, run_cli):
     log = _log(tmp_path / "full.mcap", load_vessel(), None, 7, 60.0)
-    bare = _without_topics(log, tmp_path / "bare.mcap", ("/dynamic_positioning", "/actuators"))
+    bare = _without_topics(log, tmp_path / "bare.mcap", ("/dynamic_positioning", "/actuators", "/actuator_ref"))
     code, out, err = run_cli("replay", str(bare), "--input", "commanded")
     assert code == 2 and len(err.strip().splitlines()) == 1, err
     assert "/dynamic_positioning/control_action" in err and "neither input is in the log" in err
