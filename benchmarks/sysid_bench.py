@@ -7,6 +7,11 @@ thrust 0.6, surge added mass x1.2), milliAmpere's navigation (3.7 Hz, noise), wr
 Each step is timed from the file (reading included), the median of --runs; identification's first
 use compiles its interval function (cached after), shown on its own line.
 Targets (issue 32): identify <= 30 s, replay <= 2 s.
+
+--four-azimuth: the 2025 ferry instead (issue 42): two real-like 8-minute logs of the four-azimuth
+vessel (its slow actuators, modes switching every 30-90 s, navigation at 1 Hz and 8.5 Hz with
+dropouts, noisy actuator measurements) and `identify --fit actuators,damping,thrust` on both, whole
+process (the command as a user runs it). Target: <= 60 s.
 """
 
 from __future__ import annotations
@@ -46,7 +51,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--four-azimuth", action="store_true", help="the four-azimuth ferry's logs instead")
     args = ap.parse_args()
+    if args.four_azimuth:
+        four_azimuth(args.runs)
+        return
     base = load_vessel()
     truth = with_thrust_gain(apply_factors(base, TRUTH), 0.6)
     with tempfile.TemporaryDirectory() as tmp:
@@ -90,6 +99,42 @@ def main() -> None:
     for name, t, target in rows:
         print(f"| {name} | {t:.2f} | {t / t_ingest:.1f} | {target} |")
     print("factors:", {k: round(v["value"], 3) for k, v in result.parameters.items()})
+
+
+FOUR_AZIMUTH_TARGET_S = 60.0
+
+
+def four_azimuth(runs: int) -> None:
+    import subprocess
+    import sys
+
+    from dock.pipeline import measure_actuators
+    from sim.navigation import MILLIAMPERE_1HZ, MILLIAMPERE_8HZ
+
+    base = load_vessel("milliampere-4az")
+    truth = with_thrust_gain(apply_factors(base, {k: 1.3 for k in TRUTH if k.startswith("damping")}), 0.8)
+    with tempfile.TemporaryDirectory() as tmp:
+        logs = []
+        for seed, nav in ((31, MILLIAMPERE_1HZ), (32, MILLIAMPERE_8HZ)):
+            flight = fly_excitation(base, 480.0, SimConfig(seed=seed, extra_time_s=0.0), plant=truth,
+                                    navigation=nav, direct_every_s=(30.0, 90.0))  # fmt: skip
+            measure_actuators(flight, 5.0, 0.3, seed)
+            logs.append(Path(tmp) / f"trial{seed}.mcap")
+            write_log(flight, logs[-1], {}, "dp")
+        cmd = [sys.executable, "-m", "dock", "identify", *map(str, logs), "-o", str(Path(tmp) / "id.toml"),
+               "--vessel", "milliampere-4az", "--fit", "actuators,damping,thrust", "--json"]  # fmt: skip
+
+        def run():
+            subprocess.run(cmd, check=True, capture_output=True)
+
+        t_first, _ = timed(run, 1)
+        t, _ = timed(run, runs)
+    met = "met" if t <= FOUR_AZIMUTH_TARGET_S else "missed"
+    print("| step | wall [s] | target |")
+    print("|---|---|---|")
+    print(f"| identify --fit actuators,damping,thrust, two 8-minute logs, first use (compiles) | {t_first:.1f} | |")
+    print(f"| identify --fit actuators,damping,thrust, two 8-minute logs (median of {runs}) | {t:.1f} | "
+          f"<= {FOUR_AZIMUTH_TARGET_S:g} s {met} |")  # fmt: skip
 
 
 if __name__ == "__main__":
