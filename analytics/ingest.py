@@ -31,7 +31,7 @@ import pyarrow as pa
 import sim
 from analytics.reader import LogReader
 from analytics.sql import ident, literal
-from sim.errors import InputError, parse_json
+from sim.errors import InputError, check_regular, parse_json
 from sim.fixedlayout import FixedLayout
 
 CATALOG = """
@@ -73,6 +73,7 @@ def connect(db: str | Path, read_only: bool = False) -> duckdb.DuckDBPyConnectio
     otherwise try to download a reader extension for it (e.g. SQLite) from the network."""
     path = Path(db)
     stored = ""
+    check_regular(path, "DuckDB database")
     if path.is_file() and path.stat().st_size > 0:
         with path.open("rb") as f:
             head = f.read(20)

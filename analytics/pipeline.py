@@ -227,6 +227,13 @@ def compared_runs(
         raise InputError(f"{db}: no such database (run `analyze LOG --db {db}` first)")
     con = connect(db, read_only=True)
     try:
+        tables = {r[0] for r in run_sql(con, "SELECT table_name FROM information_schema.tables", [])}
+        missing = sorted({"runs", "metrics"} - tables)
+        if missing:
+            raise InputError(
+                f"{db}: a DuckDB database without analyze's table(s) {', '.join(missing)}: not made by "
+                f"`analyze LOG --db {db}`"
+            )
         rows = run_sql(
             con,
             """

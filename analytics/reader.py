@@ -27,7 +27,7 @@ from pathlib import Path
 
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
-from sim.errors import InputError
+from sim.errors import InputError, check_regular, special_kind
 from sim.provenance import sha256_files
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -75,7 +75,9 @@ class LogContents:
 
 
 def sniff(path: Path) -> str:
-    """'mcap', 'bag', 'sqlite' or 'unknown' from the first bytes of a file."""
+    """'mcap', 'bag', 'sqlite' or 'unknown' from the first bytes of a file (InputError for a named
+    pipe or a device: it is refused at once, never waited on)."""
+    check_regular(path, "log")
     with open(path, "rb") as fh:
         head = fh.read(16)
     if head.startswith(MCAP_MAGIC):
@@ -134,21 +136,35 @@ def expand_logs(paths: list[Path], recursive: bool = False, skipped: list | None
     return out
 
 
-def _logs_in(folder: Path, recursive: bool, skipped: list) -> list[Path]:
+def _logs_in(folder: Path, recursive: bool, skipped: list, seen: set | None = None) -> list[Path]:
+    """The logs in `folder` (and its subfolders with `recursive`), each real folder visited once: a
+    symlink loop, or two links to one folder, never yields a log twice."""
+    seen = set() if seen is None else seen
+    seen.add(folder.resolve())
     found = []
     for p in sorted(folder.iterdir()):
-        if p.is_file():
+        if special_kind(p):
+            skipped.append((p, f"{special_kind(p)}, not a log file"))
+        elif p.is_file():
             if sniff(p) != "unknown":
                 found.append(p)
             elif p.name != "metadata.yaml":
                 skipped.append((p, "not a log (neither MCAP, ROS 1 bag, nor sqlite3 rosbag2 storage)"))
         elif p.is_dir() and is_recording(p):
             found.append(p)
+        elif p.is_dir() and recursive and p.resolve() in seen:
+            skipped.append((p, f"already visited as {p.resolve()} (a symlink)"))
         elif p.is_dir() and recursive:
-            found += _logs_in(p, True, skipped)
+            found += _logs_in(p, True, skipped, seen)
         elif p.is_dir():
             skipped.append((p, "a subfolder (--recursive looks in it)"))
-    return sorted(found)
+    unique = {}
+    for p in found:  # two names (symlinks) for one log file: read once
+        unique.setdefault(p.resolve(), p)
+    for p in found:
+        if unique[p.resolve()] is not p:
+            skipped.append((p, f"the same file as {unique[p.resolve()]}"))
+    return sorted(unique.values())
 
 
 def locate(path: Path) -> tuple[str, list[Path]]:

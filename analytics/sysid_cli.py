@@ -92,7 +92,7 @@ def identify_command(
     logs: list[Path] = typer.Argument(..., help="Training logs."),
     output: Path = typer.Option(..., "-o", "--output", help="The identified vessel TOML to write."),
     vessel: Path = typer.Option(
-        None, "--vessel", help="Base vessel TOML (default: the bundled milliAmpere)."
+        None, "--vessel", help="Base vessel TOML or bundled name (milliampere-4az; default: milliampere)."
     ),
     fit: str = typer.Option(
         "damping,thrust,added_mass",

@@ -70,6 +70,9 @@ def map_info(
     console.print(t)
 
 
+MIN_VIEW_RADIUS_M = 1.0  # a smaller view than the ferry's beam shows nothing (and overflows the drawing)
+
+
 @map_app.command(
     "show",
     short_help="Draw a map to PNG.  e.g. dock map show maps/trondheim.json -o map.png --around -460,-330 --radius 80",
@@ -106,12 +109,10 @@ def map_show(
     else:
         harbour = load_map(map_file)
     centre = _parse_pair(around, "--around") if around else None
-    if radius is not None and not (math.isfinite(radius) and 0 < radius <= 100_000):
-        raise InputError(f"--radius {radius:g}: must be in (0, 100000] m")
+    if radius is not None and not (math.isfinite(radius) and MIN_VIEW_RADIUS_M <= radius <= 100_000):
+        raise InputError(f"--radius {radius:g}: must be in [{MIN_VIEW_RADIUS_M:g}, 100000] m")
     if (centre is None) != (radius is None):
         raise InputError("--around and --radius go together")
-    if radius is not None and not radius > 0:
-        raise InputError(f"--radius {radius}: must be > 0")
     fig, ax = new_figure()
     draw_map(ax, harbour, centre, radius, labels=labels)
     ax.set_title(f"{harbour.name} ({harbour.frame} NED frame)")

@@ -15,11 +15,38 @@ class InputError(ValueError):
     exit_code = 2
 
 
+def special_kind(path) -> str:
+    """'a named pipe', 'a socket', 'a character device' or 'a block device' when `path` is one
+    (following symlinks), else "" (a regular file, a folder, or nothing there)."""
+    import os
+    import stat
+
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):
+        return ""
+    for test, name in ((stat.S_ISFIFO, "a named pipe"), (stat.S_ISSOCK, "a socket"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device")):  # fmt: skip
+        if test(mode):
+            return name
+    return ""
+
+
+def check_regular(path, what: str) -> None:
+    """InputError at once for a named pipe or a device given as a file (opening a pipe without a
+    writer waits forever, and the readers seek and read files more than once)."""
+    kind = special_kind(path)
+    if kind:
+        raise InputError(f"{path}: {kind}, not a regular file: a {what} is read with seeks (copy it to a file first)")
+
+
 def read_text(path, what: str) -> str:
-    """A user's text file, or an `InputError` naming it: not found, a folder, or not text."""
+    """A user's text file, or an `InputError` naming it: not found, a folder, a pipe or device, or
+    not text."""
     from pathlib import Path
 
     path = Path(path)
+    check_regular(path, what)
     try:
         return path.read_text()
     except FileNotFoundError:

@@ -149,3 +149,12 @@ def test_a_crossing_plans_and_berths_on_the_four_azimuth_vessel(four, harbour, t
     sim = json.loads(out)
     assert sim["contacts_outside_berth"] == 0
     assert sim["berth_impact_speed_mps"] < 0.1 and sim["hold_slide_m"] < 0.2
+
+
+@pytest.mark.parametrize("name", ["s2", "s3"])
+def test_s2_and_s3_plan_verified_on_the_four_azimuth_vessel(four, harbour, scenarios, name):
+    from planner_service.planner import PlanOptions, plan
+
+    sc = scenarios[name]
+    result = plan(four, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking))
+    assert result.ok and result.verification.safe and result.verification.bounds_ok, result.reason

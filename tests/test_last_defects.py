@@ -1,0 +1,91 @@
+"""The last hostile-input defects (issue 47): each ends as documented, at once, in one line."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import threading
+from pathlib import Path
+
+import pytest
+
+GOLDEN = Path(__file__).parent / "golden"
+
+
+def test_compare_on_a_duckdb_file_without_the_tools_tables_exits_2(run_cli, tmp_path):
+    import duckdb
+
+    db = tmp_path / "empty.duckdb"
+    duckdb.connect(str(db)).close()
+    code, out, err = run_cli("compare", "--db", db)
+    assert code == 2 and "without analyze's table(s) metrics, runs" in err and len(err.strip().splitlines()) == 1
+    code, out, err = run_cli("compare", "--db", db, "--json")
+    assert code == 2 and out == ""  # nothing on stdout under a failure
+
+
+@pytest.mark.parametrize("radius", ["1e-9", "0.5", "0"])
+def test_map_show_refuses_a_view_smaller_than_a_metre(run_cli, tmp_path, radius):
+    code, out, err = run_cli("map", "show", "--around=-460,-330", "--radius", radius, "-o", tmp_path / "m.png")
+    assert code == 2 and "--radius" in err and "[1, 100000] m" in err and not (tmp_path / "m.png").exists()
+
+
+def test_plan_rrd_onto_a_folder_exits_2(run_cli, tmp_path):
+    (tmp_path / "views").mkdir()
+    code, out, err = run_cli("plan", "--scenario", "s1", "-o", tmp_path / "p.json", "--rrd", tmp_path / "views")
+    assert code == 2 and "--rrd" in err and "folder" in err and not (tmp_path / "p.json").exists()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("analyze", "{fifo}", "--db", "{tmp}/a.duckdb"),
+        ("log", "info", "{fifo}"),
+        ("replay", "{fifo}"),
+        ("compare", "--db", "{fifo}"),
+        ("plan", "--scenario", "s1", "--vessel", "{fifo}", "-o", "{tmp}/p.json"),
+        ("simulate", "{fifo}", "-o", "{tmp}/s.mcap"),
+        ("traffic", "info", "{fifo}"),
+    ],
+)
+def test_a_named_pipe_as_an_input_is_refused_at_once(run_cli, tmp_path, argv):
+    """Opening a pipe without a writer waits forever: the tool refuses it before opening it."""
+    fifo = tmp_path / "log.mcap"
+    os.mkfifo(fifo)
+    args = [a.format(fifo=fifo, tmp=tmp_path) for a in argv]
+    result = {}
+    worker = threading.Thread(target=lambda: result.update(zip(("code", "out", "err"), run_cli(*args))), daemon=True)
+    worker.start()
+    worker.join(timeout=30)
+    if worker.is_alive():  # unblock the open so the thread can end, then fail
+        with open(fifo, "wb"):
+            pass
+        pytest.fail(f"{' '.join(args)} waited on the named pipe")
+    assert result["code"] == 2 and "a named pipe, not a regular file" in result["err"], result
+
+
+def test_folder_walks_visit_each_real_path_once_and_say_what_they_skipped(tmp_path):
+    from analytics.reader import expand_logs
+
+    tree = tmp_path / "trials"
+    (tree / "day1").mkdir(parents=True)
+    shutil.copy(GOLDEN / "s1-ocp.mcap", tree / "a.mcap")
+    (tree / "day1" / "loop").symlink_to(tree)  # a symlink loop
+    (tree / "day1" / "same.mcap").symlink_to(tree / "a.mcap")  # a second name for one log
+    os.mkfifo(tree / "day1" / "pipe.mcap")
+    skipped: list = []
+    found = expand_logs([tree], recursive=True, skipped=skipped)
+    assert [p.name for p in found] == ["a.mcap"]
+    why = {p.name: reason for p, reason in skipped}
+    assert "already visited" in why["loop"] and "the same file as" in why["same.mcap"]
+    assert "named pipe" in why["pipe.mcap"]
+
+
+def test_analyze_reads_a_tree_with_a_loop_once(run_cli, tmp_path):
+    tree = tmp_path / "t"
+    tree.mkdir()
+    shutil.copy(GOLDEN / "s1-ocp.mcap", tree / "a.mcap")
+    (tree / "back").symlink_to(tree)
+    code, out, err = run_cli("analyze", tree, "--recursive", "--db", tmp_path / "r.duckdb", "--json")
+    assert code == 0, err
+    assert json.loads(out)["run"]["file"].endswith("a.mcap") and "already visited" in err
