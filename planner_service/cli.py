@@ -253,8 +253,13 @@ def plan(
     traffic: Path = typer.Option(
         None,
         "--traffic",
-        help="Other vessels to keep clear of: a dock-traffic/1 JSON or an AIS receiver log (NMEA with tag "
-        "blocks); --depart defaults to its latest report.",
+        help="Other vessels to keep clear of: a dock-traffic/1 JSON or an AIS receiver log (NMEA; times "
+        "from tag blocks, a leading time, $PGHP or type 4 reports); --depart defaults to its latest report.",
+    ),
+    ais_time: str = typer.Option(
+        None,
+        "--ais-time",
+        help="With an AIS log whose sentences carry no time: the moment they were received (UNIX or ISO-8601).",
     ),
     safety_radius: float = typer.Option(
         SAFETY_RADIUS_M, "--safety-radius", help="With --traffic: the hull-to-hull distance \\[m] kept from every vessel."
@@ -304,7 +309,7 @@ def plan(
     xf = crossing.goal.moored_state if crossing.goal else xf
     params = load_vessel(vessel)
     departure = parse_departure(depart)
-    traffic_plan = load_traffic_plan(traffic, sc, harbour, departure, safety_radius)
+    traffic_plan = load_traffic_plan(traffic, sc, harbour, departure, safety_radius, parse_departure(ais_time, "--ais-time"))
     departure = traffic_plan.departure_unix if traffic_plan and not departure else departure
     if check_vessel is not None:
         load_vessel(check_vessel)  # exit 2 naming the file and key before any planning
@@ -362,9 +367,10 @@ def _crossing(harbour, from_berth, to_berth, start, goal):
     )
 
 
-def load_traffic_plan(path: Path | None, sc, harbour, departure: float, safety_radius: float):
+def load_traffic_plan(path: Path | None, sc, harbour, departure: float, safety_radius: float, ais_time: float = 0.0):
     """The TrafficPlan of `--traffic` (or the scenario's traffic), departing at `departure` (0: the
-    traffic's latest report); None without traffic."""
+    traffic's latest report; `ais_time`: the receive time of AIS sentences without one); None
+    without traffic."""
     from planner_service.scenarios import resolve_traffic
 
     path = resolve_traffic(path) or (sc.traffic_path if sc else None)
@@ -374,7 +380,7 @@ def load_traffic_plan(path: Path | None, sc, harbour, departure: float, safety_r
     from sim.traffic import load_traffic
 
     departure = departure or (sc.departure_unix if sc else 0.0)
-    loaded = load_traffic(path, harbour.origin, at_unix=departure or None)
+    loaded = load_traffic(path, harbour.origin, at_unix=departure or None, ais_time=ais_time or None)
     for note in loaded.notes:
         typer.echo(f"dock plan: {path}: {note}", err=True)
     tp = TrafficPlan(loaded, departure or loaded.reference_t_unix(), safety_radius)

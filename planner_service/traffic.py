@@ -66,10 +66,19 @@ class TrafficPlan:
         return {**self.traffic.record(), "safety_radius_m": self.safety_radius_m}
 
 
+FAR_VESSEL_M = 20_000.0  # a vessel this far from the start at the departure is outside the map's area
+
+
 def slot_vessels(tp: TrafficPlan, start_xy: np.ndarray, notes: list[str]) -> list[TrafficVessel]:
     """The vessels in the slots: all of them, or the VESSEL_SLOTS nearest the start at the
-    departure (the rest named in `notes`)."""
+    departure (the rest named in `notes`); those more than FAR_VESSEL_M away are ignored, counted
+    in `notes`."""
     vessels = list(tp.traffic.vessels)
+    far = [v for v in vessels if float(np.hypot(*(v.position(tp.departure_unix)[0] - start_xy))) > FAR_VESSEL_M]
+    if far:
+        notes.append(f"ignored {len(far)} vessel(s) more than {FAR_VESSEL_M / 1000:g} km from the start "
+                     f"(outside the map's area): {', '.join(v.id for v in far[:5])}{', ...' if len(far) > 5 else ''}")  # fmt: skip
+        vessels = [v for v in vessels if v not in far]
     if len(vessels) <= VESSEL_SLOTS:
         return vessels
     dist = [float(np.hypot(*(v.position(tp.departure_unix)[0] - start_xy))) for v in vessels]
@@ -268,9 +277,10 @@ def check_vessels(hull_body, tp: TrafficPlan, vessels, times: np.ndarray, states
     return VesselCheck(mins, when, problems)
 
 
-def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_body=None) -> dict:
-    """`dock traffic info`'s summary: the vessels, the time span, what reading dropped, and with a
-    plan (planner_service.trajectory.LoadedTrajectory, departing at its departure_unix unless
+def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_body=None, extent=None) -> dict:
+    """`dock traffic info`'s summary: the vessels, the time span, what reading dropped, how far
+    each vessel is outside the map's `extent` (n0, n1, e0, e1) and with a plan
+    (planner_service.trajectory.LoadedTrajectory, departing at its departure_unix unless
     `departure_unix` is given) each vessel's closest approach to it, hull to hull, at 0.5 s."""
     t0, t1 = traffic.span_unix()
     at = (
@@ -286,6 +296,7 @@ def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_
             "kind": "track" if v.track is not None else "constant_velocity", "ais_class": v.ais_class,
             "north_m": float(pos[0]), "east_m": float(pos[1]), "speed_mps": float(np.hypot(*vel)),
             "course_deg": float(np.degrees(v.course(at)[0])) % 360.0, "sigma_m": float(v.sigma(at)[0]),
+            "outside_map_m": _outside(pos, extent),
         })  # fmt: skip
     info = {
         "source": traffic.source,
@@ -298,6 +309,8 @@ def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_
         "skipped_sentences": traffic.skipped,
         "skipped_reasons": traffic.skipped_reasons,
         "notes": list(traffic.notes),
+        "time_sources": dict(traffic.time_sources),
+        "far_outside_map": sum(1 for r in rows if r["outside_map_m"] > FAR_VESSEL_M),
     }
     if plan is not None:
         times = np.arange(plan.t[0], plan.t[-1] + 1e-9, 0.5)
@@ -307,3 +320,13 @@ def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_
             k = int(dv.argmin())
             row["closest_approach_m"], row["closest_approach_t_s"] = float(dv[k]), float(times[k] - plan.t[0])
     return info
+
+
+def _outside(pos: np.ndarray, extent) -> float:
+    """How far [m] a position lies outside the map's extent (n0, n1, e0, e1); 0 inside or without one."""
+    if extent is None:
+        return 0.0
+    n0, n1, e0, e1 = extent
+    dn = max(n0 - pos[0], 0.0, pos[0] - n1)
+    de = max(e0 - pos[1], 0.0, pos[1] - e1)
+    return float(np.hypot(dn, de))

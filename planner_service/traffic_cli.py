@@ -20,7 +20,7 @@ traffic_app = typer.Typer(
 )
 def traffic_info_command(
     traffic_file: Path = typer.Argument(
-        ..., help="dock-traffic/1 JSON or an AIS log (NMEA with tag blocks)."
+        ..., help="dock-traffic/1 JSON or an AIS log (NMEA: tag blocks, leading times, $PGHP, type 4 or --ais-time)."
     ),
     plan: Path = typer.Option(
         None, "--plan", help="A trajectory file: each vessel's closest approach to it."
@@ -33,6 +33,11 @@ def traffic_info_command(
         "--depart",
         help="The moment shown: UNIX seconds or ISO-8601 (default: the plan's, else the latest report).",
     ),
+    ais_time: str = typer.Option(
+        None,
+        "--ais-time",
+        help="With an AIS log whose sentences carry no time: the moment they were received (UNIX or ISO-8601).",
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Summarize a traffic file: each vessel's size, position, speed and course at the departure,
@@ -41,6 +46,7 @@ def traffic_info_command(
     Examples:
       dock traffic info s3-crossing-boat.traffic.json
       dock traffic info s3-crossing-boat.nmea --plan s3.traj.json --json
+      dock traffic info receiver.nmea --ais-time 2025-06-01T12:00:00Z
     """
     from rich.console import Console
     from rich.markup import escape
@@ -55,6 +61,7 @@ def traffic_info_command(
     from sim.vessel import hull_outline, load_vessel
 
     departure = parse_departure(depart)
+    received = parse_departure(ais_time, "--ais-time")
     loaded_plan = None
     if plan is not None:
         from planner_service.trajectory import read_trajectory
@@ -62,8 +69,8 @@ def traffic_info_command(
         loaded_plan = read_trajectory(plan)
     harbour = load_map(map_file or DEFAULT_MAP)
     at = departure or (loaded_plan.message.departure_unix if loaded_plan else 0.0)
-    traffic = load_traffic(resolve_traffic(traffic_file), harbour.origin, at_unix=at or None)
-    info = traffic_info(traffic, departure, loaded_plan, hull_outline(load_vessel()))
+    traffic = load_traffic(resolve_traffic(traffic_file), harbour.origin, at_unix=at or None, ais_time=received or None)
+    info = traffic_info(traffic, departure, loaded_plan, hull_outline(load_vessel()), harbour.extent)
     if as_json:
         typer.echo(dumps(info))
         return
@@ -72,7 +79,8 @@ def traffic_info_command(
     table = Table(title=escape(title))
     cols = [("id", "id", "{}"), ("kind", "kind", "{}"), ("length_m", "length \\[m]", "{:.1f}"),
             ("beam_m", "beam \\[m]", "{:.1f}"), ("north_m", "north \\[m]", "{:.1f}"), ("east_m", "east \\[m]", "{:.1f}"),
-            ("speed_mps", "speed \\[m/s]", "{:.2f}"), ("course_deg", "course \\[deg]", "{:.0f}")]  # fmt: skip
+            ("speed_mps", "speed \\[m/s]", "{:.2f}"), ("course_deg", "course \\[deg]", "{:.0f}"),
+            ("outside_map_m", "outside the map \\[km]", "{:.1f}")]  # fmt: skip
     if loaded_plan is not None:
         cols += [
             ("closest_approach_m", "closest \\[m]", "{:.1f}"),
@@ -81,7 +89,7 @@ def traffic_info_command(
     for _, header, _ in cols:
         table.add_column(header)
     for row in info["vessels"]:
-        table.add_row(*(escape(fmt.format(row[key])) for key, _, fmt in cols))
+        table.add_row(*(escape(fmt.format(row[key] / 1000 if key == "outside_map_m" else row[key])) for key, _, fmt in cols))
     console.print(table)
     console.print(
         f"span {info['t_first_unix']:.0f} .. {info['t_last_unix']:.0f} (unix s); sha256 {info['sha256']}"

@@ -1,6 +1,10 @@
-"""AIS as receivers log it: one NMEA sentence a line, each behind an NMEA 4.10 tag block holding its
-receive time (`\\c:<unix seconds>*hh\\!AIVDM,...`). Reading decodes them with pyais into
-`sim.traffic.Traffic` in the map's frame (pymap3d); the simulator writes them (`report_lines`).
+"""AIS as receivers log it: one NMEA sentence a line. Its receive time comes, in this order, from an
+NMEA 4.10 tag block (`\\c:<unix seconds>*hh\\!AIVDM,...`, what the simulator writes), a leading
+time on the line (Unix seconds or ISO 8601, then a space, comma or semicolon: gpsd/aisdecoder-style
+logs and CSV exports), the last Gatehouse `$PGHP` time sentence before it, the last type 4
+base-station UTC report before it, or the time the user gives (`ais_time`, `--ais-time`); a sentence
+with none of these is skipped. Which sources were used is counted (`Traffic.time_sources`).
+Reading decodes them with pyais into `sim.traffic.Traffic` in the map's frame (pymap3d).
 
 Position reports are types 1-3 (class A), 18 and 19 (class B); static data types 5 (class A, two
 sentences) and 24 (class B) give the size. A sentence that cannot be read (no or a bad tag block,
@@ -31,6 +35,13 @@ SIGMA0_M = (1.5, 5.0)  # the position's 1-sigma with the accuracy flag set (GNSS
 # speed (a stopped boat stays about where it is; a moving one may turn or slow)
 SIGMA_GROWTH_MPS, SIGMA_GROWTH_PER_SPEED = 0.02, 0.1
 _TAG = re.compile(r"^\\(?P<body>[^\\*]*)\*(?P<cs>[0-9A-Fa-f]{2})\\(?P<sentence>.*)$")
+# a time before the sentence: Unix seconds, or ISO 8601 (date T or space time, optional zone; no zone = UTC)
+_LEADING = re.compile(
+    r"^\s*(?P<t>\d{9,11}(?:\.\d+)?|\d{4}-\d{2}-\d{2}[T ]\d{2}:\d{2}:\d{2}(?:\.\d+)?(?:Z|[+-]\d{2}:?\d{2})?)"
+    r"\s*[,; \t]\s*(?P<sentence>[!\\$].*)$"
+)
+TIME_SOURCES = ("tag block", "leading time", "Gatehouse $PGHP", "type 4 base station", "--ais-time")
+OUTLIER_S = 86400.0  # a receive time this far from the log's median is a clock error (skipped)
 
 
 def nmea_checksum(body: str) -> str:
@@ -73,16 +84,87 @@ class _Report:
     msg_type: int
 
 
-def _messages(lines, skipped: dict):
-    """(receive time, decoded pyais message) of each readable message; multi-part messages joined."""
+@dataclass
+class Decoded:
+    """What an AIS log's lines hold: reports {mmsi: [_Report]}, sizes {mmsi: (to_bow, to_stern,
+    to_port, to_starboard)}, skipped {reason: count}, the AIS sentences read, the receive times'
+    sources {source: count} and notes (e.g. a vessel reporting two sizes)."""
+
+    reports: dict
+    sizes: dict
+    skipped: dict
+    sentences: int
+    sources: dict
+    notes: list
+
+
+@dataclass
+class _Clock:
+    """The receive time for the sentences that carry none themselves."""
+
+    ais_time: float | None = None  # the user's (--ais-time)
+    gatehouse: float | None = None  # the last $PGHP time sentence's
+    base_station: float | None = None  # the last type 4 report's UTC
+
+
+def _leading_time(text: str) -> float:
+    """Unix seconds, or an ISO 8601 time (UTC without a zone), as Unix seconds."""
+    import datetime as dt
+
+    if text[0:4].isdigit() and "-" in text:
+        t = dt.datetime.fromisoformat(text.replace(" ", "T"))
+        return (t if t.tzinfo else t.replace(tzinfo=dt.timezone.utc)).timestamp()
+    return float(text)
+
+
+def _split_line(line: str, clock: _Clock) -> tuple[float | None, str, str | None, str | None]:
+    """(receive time or None, its source, the sentence, why unreadable) of one AIS line. A tag block
+    without a receive time (or one this reader cannot parse) leaves the time to the other sources."""
+    t, source = None, ""
+    m = _LEADING.match(line)
+    if m:
+        try:
+            t, source, line = _leading_time(m["t"]), "leading time", m["sentence"]
+        except ValueError:
+            return None, "", line, "bad leading time"
+    if line.startswith("\\"):
+        tagged, sentence, problem = split_tag_block(line)
+        if problem is None:
+            return tagged, "tag block", sentence, None
+        if problem == "bad tag block checksum":
+            return None, "", sentence, problem
+        line = sentence if problem != "no tag block" else line.split("\\", 2)[-1]
+    if t is None and clock.gatehouse is not None:
+        t, source = clock.gatehouse, "Gatehouse $PGHP"
+    return t, source, line, None
+
+
+def _gatehouse(line: str) -> float | None:
+    """The time of a Gatehouse `$PGHP,1,<year>,<month>,<day>,<h>,<min>,<s>,<ms>,...` sentence (UTC)."""
+    import datetime as dt
+
+    from pyais.messages import GatehouseSentence
+
+    try:
+        return GatehouseSentence(line.encode()).timestamp.replace(tzinfo=dt.timezone.utc).timestamp()
+    except Exception:  # pyais's InvalidNMEAMessageException and anything a bad line makes it raise
+        return None
+
+
+def _messages(lines, skipped: dict, clock: _Clock):
+    """(receive time or None, its source, decoded pyais message) of each readable message;
+    multi-part messages joined; $PGHP lines set the clock, comments (#) and blank lines are ignored."""
     from pyais import NMEAMessage
 
     parts: dict = {}
     for line in lines:
         line = line.strip()
-        if not line:
+        if not line or line.startswith("#"):
             continue
-        t, sentence, problem = split_tag_block(line)
+        if line.startswith("$PGHP"):
+            clock.gatehouse = _gatehouse(line) or clock.gatehouse
+            continue
+        t, source, sentence, problem = _split_line(line, clock)
         try:
             msg = NMEAMessage(sentence.encode()) if problem is None else None
         except Exception:  # pyais raises its own and ValueError/IndexError on truncated input
@@ -105,13 +187,27 @@ def _messages(lines, skipped: dict):
                 continue
             msg = NMEAMessage.assemble_from_iterable(group)
         try:
-            yield t, msg.decode()
+            yield t, source, msg.decode()
         except Exception:  # an unknown type or a payload pyais cannot decode
             _count(skipped, "unknown or undecodable message")
+    if parts:
+        _count(skipped, "multi-part message with a part missing", len(parts))
 
 
-def _count(skipped: dict, reason: str) -> None:
-    skipped[reason] = skipped.get(reason, 0) + 1
+def _count(skipped: dict, reason: str, n: int = 1) -> None:
+    skipped[reason] = skipped.get(reason, 0) + n
+
+
+def _base_station_utc(d) -> float | None:
+    """A type 4 report's UTC as Unix seconds, or None where it says "not available"."""
+    import datetime as dt
+
+    try:
+        t = dt.datetime(int(d.year), int(d.month), int(d.day), int(d.hour), int(d.minute), int(d.second),
+                        tzinfo=dt.timezone.utc)  # fmt: skip
+    except (TypeError, ValueError):  # year 0, month 0, hour 24, second 60: not available
+        return None
+    return t.timestamp()
 
 
 def _position(d, t: float) -> _Report | None:
@@ -126,30 +222,72 @@ def _position(d, t: float) -> _Report | None:
     )
 
 
-def decode_ais(lines) -> tuple[dict, dict, dict, int]:
-    """(reports {mmsi: [_Report]}, sizes {mmsi: (to_bow, to_stern, to_port, to_starboard)},
-    skipped {reason: count}, sentences read) of an AIS receiver log's lines."""
-    reports: dict[int, list[_Report]] = {}
-    sizes: dict[int, tuple] = {}
-    skipped: dict[str, int] = {}
+NO_TIME = "no receive time (no tag block, leading time, $PGHP or type 4 report before it: give --ais-time)"
+
+
+def decode_ais(lines, ais_time: float | None = None) -> Decoded:
+    """What an AIS receiver log's lines hold (Decoded); `ais_time` [unix s] is the receive time of
+    the sentences that carry none (and no $PGHP or type 4 report comes before them)."""
+    out = Decoded({}, {}, {}, 0, {}, [])
+    clock = _Clock(ais_time)
     lines = list(lines)
-    for t, d in _messages(lines, skipped):
+    for t, source, d in _messages(lines, out.skipped, clock):
         kind = int(d.msg_type)
+        if kind == 4:
+            clock.base_station = _base_station_utc(d) or clock.base_station
+        if t is None and clock.base_station is not None:
+            t, source = clock.base_station, "type 4 base station"
+        elif t is None and clock.ais_time is not None:
+            t, source = clock.ais_time, "--ais-time"
+        if t is None:
+            _count(out.skipped, NO_TIME)
+            continue
+        _count(out.sources, source)
         if kind in POSITION_TYPES:
             rep = _position(d, t)
             if rep is None:
-                _count(skipped, "position not available")
+                _count(out.skipped, "position not available")
                 continue
-            reports.setdefault(int(d.mmsi), []).append(rep)
+            out.reports.setdefault(int(d.mmsi), []).append(rep)
         if kind in (5, 19) or (kind == 24 and getattr(d, "partno", 0) == 1):
-            dims = tuple(
-                int(getattr(d, k, 0) or 0) for k in ("to_bow", "to_stern", "to_port", "to_starboard")
-            )
-            if dims[0] + dims[1] > 0 and dims[2] + dims[3] > 0:
-                sizes[int(d.mmsi)] = dims
-        elif kind not in POSITION_TYPES + STATIC_TYPES:
-            _count(skipped, "unknown message type")
-    return reports, sizes, skipped, sum(1 for line in lines if line.strip())
+            _size(out, int(d.mmsi), tuple(int(getattr(d, k, 0) or 0) for k in ("to_bow", "to_stern", "to_port", "to_starboard")))
+        elif kind not in POSITION_TYPES + STATIC_TYPES + (4,):
+            _count(out.skipped, "unknown message type")
+    out.sentences = sum(1 for line in lines if line.strip() and not line.lstrip().startswith(("#", "$PGHP")))
+    _drop_outliers(out)
+    return out
+
+
+def _size(out: Decoded, mmsi: int, dims: tuple) -> None:
+    """A vessel's size from its static data; a second, different one is noted and the last kept."""
+    if not (dims[0] + dims[1] > 0 and dims[2] + dims[3] > 0):
+        return
+    old = out.sizes.get(mmsi)
+    if old is not None and old != dims:
+        out.notes.append(f"vessel {mmsi}: reports two sizes ({old[0] + old[1]} x {old[2] + old[3]} m and "
+                         f"{dims[0] + dims[1]} x {dims[2] + dims[3]} m): the last is used")  # fmt: skip
+    out.sizes[mmsi] = dims
+
+
+def _drop_outliers(out: Decoded) -> None:
+    """Keep the reports whose receive times lie within OUTLIER_S of the densest day of the log (the
+    later one on a tie); the rest — a receiver clock that jumped years ahead or back, two clocks
+    that disagree — are skipped and counted."""
+    times = np.sort([r.t_unix for reps in out.reports.values() for r in reps])
+    if not len(times):
+        return
+    ends = np.searchsorted(times, times + OUTLIER_S, side="right")
+    counts = ends - np.arange(len(times))
+    k = len(counts) - 1 - int(np.argmax(counts[::-1]))  # the last of the densest windows
+    lo, hi = times[k], times[k] + OUTLIER_S
+    for mmsi in list(out.reports):
+        kept = [r for r in out.reports[mmsi] if lo <= r.t_unix <= hi]
+        if len(kept) < len(out.reports[mmsi]):
+            _count(out.skipped, "receive time more than a day from the rest of the log", len(out.reports[mmsi]) - len(kept))
+        if kept:
+            out.reports[mmsi] = kept
+        else:
+            del out.reports[mmsi]
 
 
 def _vessel(mmsi: int, rep: _Report, dims, origin) -> TrafficVessel:
@@ -180,22 +318,25 @@ def _vessel(mmsi: int, rep: _Report, dims, origin) -> TrafficVessel:
 
 
 def read_ais_text(text: str, where: str, origin, sha256: str = "", stale_s: float | None = None,
-                  at_unix: float | None = None) -> Traffic:  # fmt: skip
+                  at_unix: float | None = None, ais_time: float | None = None) -> Traffic:  # fmt: skip
     """The traffic an AIS receiver log shows at `at_unix` (default: its latest report): each
     vessel's last report at or before then, unless older than `stale_s` (default STALE_AFTER_S);
-    positions in the NED frame at `origin` (lat, lon [deg], the map's)."""
+    positions in the NED frame at `origin` (lat, lon [deg], the map's). `ais_time`: the receive
+    time of sentences that carry none (decode_ais)."""
     stale_s = STALE_AFTER_S if stale_s is None else stale_s
-    reports, sizes, skipped, n_lines = decode_ais(text.splitlines())
-    if not reports:
+    got = decode_ais(text.splitlines(), ais_time)
+    n_lines, skipped = got.sentences, got.skipped
+    if not got.reports:
         reasons = ", ".join(f"{n} {r}" for r, n in skipped.items()) or "no sentences"
         raise InputError(f"{where}: no AIS position report could be read ({n_lines} lines: {reasons})")
-    latest = max(r.t_unix for reps in reports.values() for r in reps)
-    vessels, notes = vessels_at(reports, sizes, latest if at_unix is None else at_unix, origin, stale_s)
+    latest = max(r.t_unix for reps in got.reports.values() for r in reps)
+    vessels, notes = vessels_at(got.reports, got.sizes, latest if at_unix is None else at_unix, origin, stale_s)
+    notes = [", ".join(f"{n} {s}" for s, n in got.sources.items()).join(("receive times: ", ""))] + got.notes + notes
     if skipped:
         notes.append(f"skipped {sum(skipped.values())} of {n_lines} sentences: "
                      + ", ".join(f"{n} {r}" for r, n in sorted(skipped.items())))  # fmt: skip
     return Traffic(tuple(vessels), sha256=sha256, source="ais", notes=tuple(notes), sentences=n_lines,
-                   skipped=sum(skipped.values()), skipped_reasons=skipped)  # fmt: skip
+                   skipped=sum(skipped.values()), skipped_reasons=skipped, time_sources=dict(got.sources))  # fmt: skip
 
 
 def vessels_at(reports: dict, sizes: dict, at: float, origin, stale_s: float = STALE_AFTER_S):

@@ -125,6 +125,7 @@ class Traffic:
     sentences: int = 0  # an AIS log's sentences read ...
     skipped: int = 0  # ... and skipped (bad checksum, truncated, unknown type)
     skipped_reasons: dict = field(default_factory=dict)
+    time_sources: dict = field(default_factory=dict)  # an AIS log's receive times: {source: sentences}
 
     def latest_t_unix(self) -> float:
         """The latest time any vessel is known at (its last report or track point); 0 without vessels."""
@@ -247,9 +248,10 @@ def parse_traffic(doc, where: str, sha256: str = "") -> Traffic:
 
 
 def load_traffic(path, origin: tuple[float, float] | None = None, stale_s: float | None = None,
-                 at_unix: float | None = None) -> Traffic:  # fmt: skip
-    """A traffic file: dock-traffic/1 JSON, or an AIS receiver log (one NMEA sentence a line with a
-    tag block, sim.ais) converted at the map's `origin` (lat, lon) with stale tracks dropped."""
+                 at_unix: float | None = None, ais_time: float | None = None) -> Traffic:  # fmt: skip
+    """A traffic file: dock-traffic/1 JSON, or an AIS receiver log (one NMEA sentence a line, its
+    receive time from a tag block, a leading time, $PGHP, type 4 or `ais_time`: sim.ais) converted
+    at the map's `origin` (lat, lon) with stale tracks dropped."""
     from sim.provenance import sha256_bytes
 
     text = read_text(path, "traffic file")
@@ -258,7 +260,7 @@ def load_traffic(path, origin: tuple[float, float] | None = None, stale_s: float
         return parse_traffic(parse_json(text, str(path)), str(path), digest)
     from sim.ais import read_ais_text
 
-    return read_ais_text(text, str(path), origin, digest, stale_s=stale_s, at_unix=at_unix)
+    return read_ais_text(text, str(path), origin, digest, stale_s=stale_s, at_unix=at_unix, ais_time=ais_time)
 
 
 # --- geometry ------------------------------------------------------------------------------------

@@ -42,7 +42,8 @@ class TrafficWorld:
         lines = simulated_reports(
             truth.vessels, departure_unix, departure_unix + duration_s, origin, rng, AIS_NOISE_M
         )
-        reports, sizes, _, _ = decode_ais(line for _, line in lines)
+        got = decode_ais(line for _, line in lines)
+        reports, sizes = got.reports, got.sizes
         return cls(truth, departure_unix, tuple(origin), safety_radius_m, lines, reports, sizes)
 
     def received(self, t_s: float) -> Traffic:

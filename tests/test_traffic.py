@@ -16,7 +16,7 @@ from pyais import encode_dict
 
 from planner_service import PIREN_ORIGIN, SCENARIOS_DIR
 from planner_service.traffic import SAFETY_RADIUS_M, VESSEL_SLOTS, TrafficPlan
-from sim.ais import nmea_checksum, read_ais_text, tag_block
+from sim.ais import NO_TIME, nmea_checksum, read_ais_text, tag_block
 from sim.errors import InputError
 from sim.traffic import Traffic, TrafficVessel, hull_distances, parse_traffic, vessel_metrics
 from sim.vessel import hull_outline, load_vessel
@@ -60,12 +60,12 @@ def test_nmea_decoding_real_sentences_to_the_piren_frame():
         _line(T0, bad),  # bad checksum
         _line(T0, pos[:20]),  # truncated
         "\\c:1798761600*00\\" + pos,  # bad tag block checksum
-        pos,  # no tag block: no receive time
+        pos,  # no tag block, nothing before it gives a time: no receive time
     ]
     traffic = read_ais_text("\n".join(lines), "sample.nmea", PIREN_ORIGIN)
     assert traffic.skipped == 4 and traffic.sentences == 7
     assert traffic.skipped_reasons == {
-        "bad checksum": 1, "malformed sentence": 1, "bad tag block checksum": 1, "no tag block": 1,
+        "bad checksum": 1, "malformed sentence": 1, "bad tag block checksum": 1, NO_TIME: 1,
     }  # fmt: skip
     (v,) = traffic.vessels
     assert (v.id, v.mmsi, v.length_m, v.beam_m, v.ais_class) == ("351759000", 351759000, 295.0, 32.0, "A")
