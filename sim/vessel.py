@@ -288,6 +288,11 @@ def parse_vessel(text: str, where: str, sha256: str | None = None) -> VesselPara
         thrusters.append(_thruster(t, f"{path}: [[thrusters]] {k + 1}"))
     if not thrusters:
         raise InputError(f"{path}: no [[thrusters]] defined")
+    if len(thrusters) > MAX_THRUSTERS:
+        raise InputError(f"{path}: {len(thrusters)} [[thrusters]], more than {MAX_THRUSTERS}")
+    names = [t.name for t in thrusters]
+    if len(set(names)) < len(names):
+        raise InputError(f"{path}: [[thrusters]] names repeat ({', '.join(sorted({n for n in names if names.count(n) > 1}))})")
     rigid = None
     if "rigid_body" in raw:
         rigid = RigidBody(**section("rigid_body", ("mass_kg", "yaw_inertia_kgm2")))
@@ -332,6 +337,9 @@ def _thruster(table, where: str) -> Thruster:
         return Thruster(**values)
     except TypeError as exc:
         raise InputError(f"{where}: {exc}") from None
+
+
+MAX_THRUSTERS = 16  # the logs' thruster topics are numbered up to this (analytics.topicmap)
 
 
 def vessel_toml(params: VesselParams, extra: str = "") -> str:

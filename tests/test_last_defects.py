@@ -89,3 +89,51 @@ def test_analyze_reads_a_tree_with_a_loop_once(run_cli, tmp_path):
     code, out, err = run_cli("analyze", tree, "--recursive", "--db", tmp_path / "r.duckdb", "--json")
     assert code == 0, err
     assert json.loads(out)["run"]["file"].endswith("a.mcap") and "already visited" in err
+
+
+def _vessel_text(**changes) -> str:
+    from sim.vessel import load_vessel, vessel_toml
+
+    text = vessel_toml(load_vessel("milliampere-4az"))
+    for old, new in changes.items():
+        text = text.replace(old.replace("__", " = "), new)
+    return text
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (lambda: _vessel_text().replace('name = "stern_port"', 'name = "stern_port"\nspeed_limit = 3'), "speed_limit"),
+        (lambda: _vessel_text().replace('name = "bow_starboard"', 'name = "bow_port"'), "names repeat (bow_port)"),
+        (lambda: _vessel_text() + "".join(f'\n[[thrusters]]\nname = "t{k}"\nx_m = 0.0\ny_m = 0.0\nmax_thrust_n = 1.0\n'
+                                          "max_rpm = 1.0\nmax_rpm_rate = 1.0\nmax_azimuth_rate_dps = 1.0\n"
+                                          "rpm_time_constant_s = 1.0\nazimuth_time_constant_s = 1.0\n"
+                                          "k_forward = 1.0\nk_reverse = 1.0\nk_power = 0.0\n" for k in range(13)),
+         "17 [[thrusters]], more than 16"),
+        (lambda: _vessel_text(rpm_gain__="rpm_gain = 0.0 #"), "rpm_gain = 0: must be in (0, 2]"),
+        (lambda: _vessel_text() + "\n[deep]\n" + "x = " + "[" * 80 + "]" * 80 + "\n", "nested deeper"),
+    ],
+)  # fmt: skip
+def test_hostile_vessel_files_exit_2_naming_the_key(run_cli, tmp_path, text, message):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text())
+    code, out, err = run_cli("plan", "--scenario", "s1", "--vessel", bad, "-o", tmp_path / "p.json", "--json")
+    assert code == 2 and message in err and out == "" and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("replay", "{missing}", "--json"),
+        ("identify", "{missing}", "-o", "{tmp}/v.toml", "--json"),
+        ("traffic", "info", "{missing}", "--json"),
+        ("plan", "--scenario", "s9", "-o", "{tmp}/p.json", "--json"),
+        ("simulate", "{missing}", "-o", "{tmp}/s.mcap", "--json"),
+        ("analyze", "{missing}", "--json"),
+        ("compare", "--db", "{missing}", "--json"),
+    ],
+)
+def test_json_commands_print_nothing_on_stdout_when_they_fail(run_cli, tmp_path, argv):
+    args = [a.format(missing=tmp_path / "missing.mcap", tmp=tmp_path) for a in argv]
+    code, out, err = run_cli(*args)
+    assert code == 2 and out == "" and err.strip(), (code, out, err)
