@@ -427,6 +427,7 @@ def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> N
 
 
 HOLD_FORCE = ("/dynamic_positioning/hold_force", ("wrench.force.x", "wrench.force.y"))  # docs/design.md §9
+HOLD_DEMAND = ("/dynamic_positioning/hold_demand", "data")  # the push the hold wanted [N] (§10)
 RANGE_SENSORS = ("port_fore", "port_aft", "starboard_fore", "starboard_aft")  # sim.berth.side_sensors' names
 
 
@@ -439,6 +440,9 @@ def _crossing_metrics(x: _RunSignals, params, harbour, states, clearance) -> Non
         series, _ = fetch_series(x.fetch, SignalSpec(HOLD_FORCE[0], field_path, "N"))
         push.append(None if series is None else _interp(x.t_ns, series))
     hold = None if any(p is None for p in push) else np.vstack(push)
+    demand, _ = fetch_series(x.fetch, SignalSpec(HOLD_DEMAND[0], HOLD_DEMAND[1], "N"))
+    if hold is not None and demand is not None:  # rows: X, Y, 0, the demand (as the simulator's)
+        hold = np.vstack([hold, np.zeros(len(x.t)), _interp(x.t_ns, demand)])
     power = None if x.e_elec is None else np.gradient(x.e_elec * 1000.0, x.t) if len(x.t) > 1 else None
     metrics, why, phases = crossing_track_metrics(params, harbour, x.t, states, clearance, power, hold)
     if phases:  # the views draw the phases and the range sensors (docs/design.md §9 topics)

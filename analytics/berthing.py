@@ -178,6 +178,8 @@ def _why_missing(key: str, start, t_hold, hold_force, power_w) -> str:
         return "no contact in the berth phase (no hold)"
     if key == "hold_force_n" and hold_force is None:
         return "needs /dynamic_positioning/hold_force (the berth controller's push)"
+    if key in ("hold_missing_force_n", "hold_saturated_s") and (hold_force is None or len(hold_force) < 4):
+        return "needs /dynamic_positioning/hold_demand (the push the hold wanted)"
     if key == "hold_energy_kj" and power_w is None:
         return "needs the electrical power (E_elec)"
     return "no such phase in the run"

@@ -462,19 +462,20 @@ def _replay_errors(vessel, base, input_name: str, horizon_s: float, train, valid
     return errors
 
 
-WORSE_TOLERANCE = 0.05  # relative: a median error this much above the base's is worse (not noise)
+WORSE_TOLERANCE = 0.05  # relative: a median error this much above the base's is worse (not noise) ...
+# ... and by at least this much (the report's units): two near-perfect fits are not "worse"
+WORSE_FLOOR = {"u": 0.002, "v": 0.002, "r": 0.02, "north": 0.01, "east": 0.01, "heading": 0.05}
 
 
 def _worse_than_base(train_errors: dict) -> list[str]:
     """The DOFs whose median replay error on the training windows exceeds the base vessel's."""
     model, base = train_errors["model"], train_errors["base"]
-    return [
-        dof
-        for dof in model
-        if model[dof]["median"] is not None
-        and base[dof]["median"] is not None
-        and model[dof]["median"] > base[dof]["median"] * (1 + WORSE_TOLERANCE)
-    ]
+    worse = []
+    for dof in model:
+        m, b = model[dof]["median"], base[dof]["median"]
+        if m is not None and b is not None and m > b * (1 + WORSE_TOLERANCE) + WORSE_FLOOR[dof]:
+            worse.append(dof)
+    return worse
 
 
 def _groups_of(names) -> set[str]:

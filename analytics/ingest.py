@@ -137,7 +137,10 @@ def completing(con, result: IngestResult):
         yield
         con.commit()
     except BaseException:
-        con.rollback()
+        try:
+            con.rollback()
+        except duckdb.TransactionException:  # the block's own transaction already ended: keep its error
+            pass
         if result.new:
             discard_run(con, result.run_id, table_names(con))
         raise

@@ -44,6 +44,8 @@ METRIC_UNITS = {
     "hold_energy_kj": "kJ",
     "time_to_steady_hold_s": "s",
     "undock_clearance_gain_m": "m",
+    "hold_missing_force_n": "N",
+    "hold_saturated_s": "s",
     "min_vessel_distance_m": "m",
     "safety_domain_time_s": "s",
     "vessel_contacts": "",
@@ -73,6 +75,8 @@ CROSSING_COLUMNS = (
     ("hold_energy_kj", "hold energy [kJ]"),
     ("time_to_steady_hold_s", "to steady hold [s]"),
     ("undock_clearance_gain_m", "undock gain 10 s [m]"),
+    ("hold_missing_force_n", "hold short by [N]"),
+    ("hold_saturated_s", "hold saturated [s]"),
 )
 
 

@@ -297,7 +297,7 @@ def demo_four_azimuth(console, out_dir: Path, name: str = "s3") -> list[str]:
 def demo_identification(console, logs: list[Path], output: Path) -> None:
     """The sim-to-real workflow on the demo's logs: identify the damping and the thrust from all but
     the last log, validate on the last (dock identify), and show the replay table."""
-    from analytics.identify import identified_toml, identify, parse_fit
+    from analytics.identify import FitFailed, identified_toml, identify, parse_fit
     from analytics.replay import load_trial
     from analytics.sysid_cli import identify_options, print_identification, write_atomic
     from sim.vessel import load_vessel
@@ -306,7 +306,11 @@ def demo_identification(console, logs: list[Path], output: Path) -> None:
     base = load_vessel()
     names = parse_fit("damping,thrust")
     train, validate = [load_trial(p) for p in logs[:-1]], [load_trial(logs[-1])]
-    result = identify(base, train, names, "thrusters", 10.0, validate)
+    try:
+        result = identify(base, train, names, "thrusters", 10.0, validate)
+    except FitFailed as exc:  # the demo goes on; dock identify would exit 3
+        console.print(f"identification: {exc}; nothing written")
+        return
     write_atomic(output, identified_toml(result, identify_options(names, "thrusters", 10.0, base)))
     print_identification(console, result, output)
     for w in result.warnings:

@@ -79,7 +79,12 @@ def simulate_command(
     hold_force: float = typer.Option(
         None,
         "--hold-force",
-        help="A crossing: the push \\[N] against the fenders (default: from the forecast).",
+        help="A crossing: the push \\[N] against the fenders to start from (default: from the forecast).",
+    ),
+    fixed_hold: bool = typer.Option(
+        False,
+        "--fixed-hold",
+        help="A crossing: hold with that push alone, not on what the hold measures (slide, gap, anemometer).",
     ),
     traffic: Path = typer.Option(
         None,
@@ -128,7 +133,7 @@ def simulate_command(
         feedforward=feedforward,
     )
     cfg.validate()
-    berth_cfg = _berth_config(hold, contact_speed, hold_force)
+    berth_cfg = _berth_config(hold, contact_speed, hold_force, not fixed_hold)
     departure = _traffic_options(traffic, depart, method)
     from planner_service.scenarios import resolve_traffic
 
@@ -174,7 +179,7 @@ def _live_view(params, name: str):
     return LiveView(params, name)
 
 
-def _berth_config(hold: float, contact_speed: float, hold_force: float | None):
+def _berth_config(hold: float, contact_speed: float, hold_force: float | None, measured: bool = True):
     """sim.berth.BerthConfig from the options, checked (exit 2 naming the option)."""
     import math
 
@@ -186,7 +191,7 @@ def _berth_config(hold: float, contact_speed: float, hold_force: float | None):
         raise InputError(f"--contact-speed {contact_speed:g}: must be in [0.005, 0.3] m/s")
     if hold_force is not None and not (math.isfinite(hold_force) and 0.0 <= hold_force <= 5000.0):
         raise InputError(f"--hold-force {hold_force:g}: must be in [0, 5000] N")
-    return BerthConfig(contact_speed_mps=contact_speed, hold_s=hold, hold_force_n=hold_force)
+    return BerthConfig(contact_speed_mps=contact_speed, hold_s=hold, hold_force_n=hold_force, measured=measured)
 
 
 def _traffic_options(traffic: Path | None, depart: str | None, method: str) -> float:
@@ -274,6 +279,8 @@ def print_flight(flight, as_json: bool) -> None:
         ("hold_force_n", "hold force", "{:.0f} N"),
         ("hold_slide_m", "slide during the hold", "{:.3f} m"),
         ("hold_energy_kj", "hold energy", "{:.1f} kJ"),
+        ("hold_missing_force_n", "hold short of its demand by (at most)", "{:.0f} N"),
+        ("hold_saturated_s", "hold saturated for", "{:.1f} s"),
         ("time_to_steady_hold_s", "first contact to a steady hold", "{:.1f} s"),
         ("undock_clearance_gain_m", "clearance gained in 10 s of undocking", "{:.2f} m"),
         ("messages", "messages", "{}"),

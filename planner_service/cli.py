@@ -264,6 +264,11 @@ def plan(
     safety_radius: float = typer.Option(
         SAFETY_RADIUS_M, "--safety-radius", help="With --traffic: the hull-to-hull distance \\[m] kept from every vessel."
     ),
+    allow_outside_envelope: bool = typer.Option(
+        False,
+        "--allow-outside-envelope",
+        help="Plan a crossing even if its forecast needs more hold force than the thrusters give (a warning).",
+    ),
 ) -> None:
     """Plan an energy-optimal docking trajectory (A* warm start + OCP) and verify it.
 
@@ -281,8 +286,12 @@ def plan(
     A forecast (--wind, --current) puts the mean wind load and the current into the OCP's dynamics and
     its verification (no gusts); the trajectory file records it, and `dock simulate` feeds it forward.
 
-    Exit codes: 0 planned and verified safe; 2 bad input; 3 not converged, unsafe or out of time (the
-    report says why).
+    A crossing with a forecast is checked against the vessel's limits first: the hold force the
+    forecast needs at the goal berth (mean load and gusts) against what the thrusters give towards
+    the quay; beyond it, exit 3 naming both (--allow-outside-envelope: a warning).
+
+    Exit codes: 0 planned and verified safe; 2 bad input; 3 not converged, unsafe, out of time or
+    outside the vessel's envelope (the report says why).
     """
     from planner_service.maps import load_map
     from planner_service.planner import PlanOptions
@@ -308,6 +317,7 @@ def plan(
     x0 = crossing.start.moored_state if crossing.start else x0
     xf = crossing.goal.moored_state if crossing.goal else xf
     params = load_vessel(vessel)
+    _check_envelope(params, crossing, forecast, allow_outside_envelope)
     departure = parse_departure(depart)
     traffic_plan = load_traffic_plan(traffic, sc, harbour, departure, safety_radius, parse_departure(ais_time, "--ais-time"))
     departure = traffic_plan.departure_unix if traffic_plan and not departure else departure
@@ -365,6 +375,27 @@ def _crossing(harbour, from_berth, to_berth, start, goal):
         find_berth(harbour, from_berth, "--from-berth") if from_berth is not None else None,
         find_berth(harbour, to_berth, "--to-berth") if to_berth is not None else None,
     )
+
+
+def _check_envelope(params, crossing, forecast, allow: bool) -> None:
+    """Exit 3 (or warn, with `allow`) when a crossing's forecast needs more hold force at the goal
+    berth than the thrusters give towards its quay (sim.berth.hold_capacity)."""
+    from sim.berth import BerthConfig, hold_capacity
+
+    if crossing.goal is None or forecast.wind.speed_mps <= 0.0:
+        return
+    need, capacity = hold_capacity(params, crossing.goal.geometry, forecast, BerthConfig().friction)
+    if need <= capacity:
+        return
+    text = (
+        f"the hold at {crossing.goal.id} needs {need:.0f} N in the forecast {forecast.wind.speed_mps:g} m/s "
+        f"from {forecast.wind.from_deg:g} deg; {params.name}'s thrusters give {capacity:.0f} N towards the quay"
+    )
+    if allow:
+        typer.echo(f"dock plan: warning: {text} (--allow-outside-envelope)", err=True)
+        return
+    typer.echo(f"dock plan: {text}: outside the vessel's envelope (--allow-outside-envelope plans it anyway)", err=True)
+    raise typer.Exit(3)
 
 
 def load_traffic_plan(path: Path | None, sc, harbour, departure: float, safety_radius: float, ais_time: float = 0.0):

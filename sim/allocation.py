@@ -324,3 +324,16 @@ def project_to_sectors(params: VesselParams, f: np.ndarray) -> np.ndarray:
         scale = np.minimum(1.0, t.max_thrust_n / np.maximum(np.hypot(fx, fy), 1e-12))
         out[2 * i], out[2 * i + 1] = fx * scale, fy * scale
     return out
+
+
+def capacity_along(params: VesselParams, direction_body) -> float:
+    """The force [N] the thrusters can give along a body-frame direction: each thruster's full
+    thrust times the cosine to the nearest direction it can push (inside its sector, forward; any
+    direction without one), never negative. The moment is not balanced: an upper estimate."""
+    d = np.asarray(direction_body, dtype=float)
+    angle = float(np.arctan2(d[1], d[0]))
+    total = 0.0
+    for t in params.thrusters:
+        nearest = angle if t.sector_deg is None else float(t.clip_to_sector(angle))
+        total += t.max_thrust_n * max(0.0, float(np.cos(angle - nearest)))
+    return total

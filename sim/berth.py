@@ -47,6 +47,15 @@ ALIGN_RETREAT_MPS = 0.1  # ... backing off at most this fast
 BRAKE_MPS2 = 0.03  # the approach to the standoff slows at this
 PUSH_LIMIT = 0.6  # of the thrusters' total: the normal push's bound while berthing
 STANDOFF_M = 0.5  # the berth phase first aligns this far off the moored pose ...
+# the hold on measurements: along the quay a PID on the slide (position since the hold began), its
+# integral the disturbance estimate the push must overcome by friction; off the fenders' face (the
+# range sensors) an integral raises the push; both bounded by what the thrusters give that way
+SLIDE_KP = 150.0  # N/m
+SLIDE_KD = 0.6  # 1/s of the sway mass: N s/m per kg (held below 1/(2 dead time))
+SLIDE_KI = 20.0  # N/(m s)
+SLIDE_INTEGRAL_MAX = 50.0  # m s: the estimate's bound (anti-windup)
+GAP_KI = 2000.0  # N/(m s): the push grows this fast per metre off the fenders' face
+SATURATED_N = 1.0  # the hold is saturated when the push falls this far short of its demand
 ALIGN_ALONG_M = 0.15  # ... until along the quay within this,
 ALIGN_HEADING_DEG = 1.5  # the heading within this
 ALIGN_SPEED_MPS = 0.05  # and slower than this (or for at most ALIGN_MAX_S)
@@ -133,6 +142,7 @@ class BerthConfig:
     hold_s: float = 60.0
     hold_force_n: float | None = None  # None: chosen from the forecast (hold_force_for)
     friction: float = 0.5  # static coefficient the controller assumes (sim.contact's)
+    measured: bool = True  # the hold reacts to what it measures; False: the fixed push alone (as before)
 
 
 def mean_load_at_berth(geometry: BerthGeometry, forecast, params=None) -> tuple[float, float]:
@@ -152,17 +162,30 @@ def mean_load_at_berth(geometry: BerthGeometry, forecast, params=None) -> tuple[
     return float(load @ geometry.normal), float(load @ geometry.tangent)
 
 
-def hold_force_for(params, geometry: BerthGeometry, forecast, friction: float) -> float:
+def hold_force_needed(params, geometry: BerthGeometry, forecast, friction: float) -> float:
     """The push [N] towards the quay that holds the ferry: the forecast's mean load away from the quay
     with its gusts (HOLD_GUST_SIGMAS gust intensities, on a load growing with the speed squared),
-    plus the tangential load over the friction coefficient with a safety factor; at most 90 % of
-    the thrusters' total."""
+    plus the tangential load over the friction coefficient with a safety factor."""
     away, along = mean_load_at_berth(geometry, forecast, params)
     away, along = max(away, 0.0), abs(along)
     intensity = max(forecast.wind.gust_intensity, ASSUMED_GUST_INTENSITY)  # a forecast states no gusts
     gusts = (1.0 + HOLD_GUST_SIGMAS * intensity) ** 2
-    force = gusts * (away + HOLD_SAFETY * along / friction) + HOLD_MIN_N
-    return min(force, 0.9 * float(np.sum(params.max_thrust)))
+    return gusts * (away + HOLD_SAFETY * along / friction) + HOLD_MIN_N
+
+
+def hold_force_for(params, geometry: BerthGeometry, forecast, friction: float) -> float:
+    """hold_force_needed, at most 90 % of the thrusters' total (the hold's starting push)."""
+    return min(hold_force_needed(params, geometry, forecast, friction), 0.9 * float(np.sum(params.max_thrust)))
+
+
+def hold_capacity(params, geometry: BerthGeometry, forecast, friction: float) -> tuple[float, float]:
+    """(the push the forecast needs at the berth, what the thrusters give towards the quay) [N], moored."""
+    from sim.allocation import capacity_along
+
+    psi = float(geometry.moored[2])
+    c, s = math.cos(psi), math.sin(psi)
+    towards = -np.array([c * geometry.normal[0] + s * geometry.normal[1], -s * geometry.normal[0] + c * geometry.normal[1]])
+    return hold_force_needed(params, geometry, forecast, friction), capacity_along(params, towards)
 
 
 @dataclass
@@ -184,6 +207,12 @@ class BerthController:
     at_face_s: float = 0.0
     off_face_s: float = 0.0
     last_valid_m: float = math.inf
+    hold_along_m: float | None = None  # along the quay where the hold began
+    slide_integral: float = 0.0  # m s
+    gap_integral: float = 0.0  # m s
+    demand_n: float = 0.0  # the push the hold wants now (ramped, damped) ...
+    missing_n: float = 0.0  # ... and how much of it the thrusters cannot give
+    wind_measured: np.ndarray | None = None  # the anemometer's load (body frame), where the vessel has one
 
     def wants(self, t: float) -> bool:
         return t >= self.berth_t0_s or self.phase in ("berth", "hold")
@@ -232,16 +261,11 @@ class BerthController:
         towards = -float(v_ned @ self.geometry.normal)  # speed towards the quay
         if self.phase == "berth" and self.closing and self._contact(ranges, towards, dt):
             self.phase, self.t_hold = "hold", t
-        mass = float(self.params.M[1, 1])
         if self.phase == "hold" and self._lost(ranges, dt):
             self.phase, self.at_face_s = "berth", 0.0  # blown off the fenders: close in again
-        if self.phase == "hold":
-            # the push ramps up; faster than the contact speed towards the quay it is damped (a
-            # contact detected a little early must not become an impact)
-            push = min((t - self.t_hold) / HOLD_RAMP_S, 1.0) * self.hold_force_n
-            damping = _delay_limited(HOLD_DAMPING, self.params)
-            push = max(push - mass * damping * max(towards - self.cfg.contact_speed_mps, 0.0), 0.0)
-            return np.array([-push * n_body[0], -push * n_body[1], tau_dp[2]]), push
+        if self.phase == "hold":  # faster than the contact speed towards the quay the push is damped
+            return self._hold(t, state, tau_dp, ranges, n_body, v_ned, towards, dt)
+        self.hold_along_m, self.slide_integral, self.gap_integral = None, 0.0, 0.0
         # the DP along the quay and in yaw; normal to it a speed: towards the standoff while aligning
         # (slowing at BRAKE_MPS2 down to the contact speed, never faster), then the contact speed;
         # the mean load away from the quay offset; the push limited so the DP keeps its yaw authority
@@ -252,12 +276,58 @@ class BerthController:
             )
             braking = math.sqrt(2.0 * BRAKE_MPS2 * max(off - STANDOFF_M, 0.0))
             v_wanted = min(max(ALIGN_GAIN * (off - STANDOFF_M), -ALIGN_RETREAT_MPS), max(v_wanted, braking))
+        mass = float(self.params.M[1, 1])
         push = mass * _delay_limited(APPROACH_GAIN, self.params) * (v_wanted - towards) + self.normal_load_n
         limit = PUSH_LIMIT * float(np.sum(self.params.max_thrust))
         push = min(max(push, -limit), limit)
         tangential = tau_dp[:2] - float(tau_dp[:2] @ n_body) * n_body
         tau_xy = tangential - push * n_body
         return np.array([tau_xy[0], tau_xy[1], tau_dp[2]]), 0.0
+
+    def _hold(self, t, state, tau_dp, ranges, n_body, v_ned, towards, dt) -> tuple[np.ndarray, float]:
+        """The hold on what it measures: a PID along the quay on the slide; the push towards the quay
+        at least the forecast's, raised to what the measured disturbance needs (the slide integral's
+        load along the quay over the friction, the anemometer's load off the quay, an integral of
+        the gap off the fenders' face), ramped over HOLD_RAMP_S, damped when closing faster than the
+        contact speed, and bounded by the thrusters' capacity that way (the rest: `missing_n`)."""
+        g, mass = self.geometry, float(self.params.M[1, 1])
+        along = float((np.asarray(state[:2], dtype=float) - g.moored[:2]) @ g.tangent)
+        if self.hold_along_m is None:
+            self.hold_along_m = along
+        slide, v_along = along - self.hold_along_m, float(v_ned @ g.tangent)
+        self.slide_integral = min(max(self.slide_integral + slide * dt, -SLIDE_INTEGRAL_MAX), SLIDE_INTEGRAL_MAX)
+        kd = mass * _delay_limited(SLIDE_KD, self.params)
+        f_along = -(SLIDE_KP * slide + kd * v_along + SLIDE_KI * self.slide_integral)  # NED, along the tangent
+        valid = [r for r in ranges if math.isfinite(r)]
+        gap = max(valid) - g.fender_m - CONTACT_TOLERANCE_M if valid else 0.0
+        self.gap_integral = max(self.gap_integral + max(gap, 0.0) * dt - 0.1 * self.gap_integral * dt, 0.0)
+        wind_along, wind_away = self._measured_wind(state)
+        disturbance = abs(SLIDE_KI * self.slide_integral) + abs(wind_along)
+        demand = max(self.hold_force_n, HOLD_SAFETY * disturbance / self.cfg.friction + max(wind_away, 0.0)
+                     + HOLD_MIN_N) + GAP_KI * self.gap_integral  # fmt: skip
+        if not self.cfg.measured:  # the fixed push of the forecast (or --hold-force), nothing along the quay
+            demand, f_along = self.hold_force_n, 0.0
+        c, s = math.cos(float(state[2])), math.sin(float(state[2]))
+        t_body = np.array([c * g.tangent[0] + s * g.tangent[1], -s * g.tangent[0] + c * g.tangent[1]])
+        from sim.allocation import capacity_along
+
+        capacity = max(capacity_along(self.params, -n_body) - abs(f_along), 0.0)
+        wanted = min((t - self.t_hold) / HOLD_RAMP_S, 1.0) * demand
+        closing = max(towards - self.cfg.contact_speed_mps, 0.0)
+        wanted = max(wanted - mass * _delay_limited(HOLD_DAMPING, self.params) * closing, 0.0)
+        push = min(wanted, capacity)
+        self.demand_n, self.missing_n = wanted, wanted - push
+        tau_xy = -push * n_body + f_along * t_body
+        return np.array([tau_xy[0], tau_xy[1], tau_dp[2]]), push
+
+    def _measured_wind(self, state) -> tuple[float, float]:
+        """The anemometer's wind load (along the quay, away from it) [N], or zeros without one."""
+        if self.wind_measured is None:
+            return 0.0, 0.0
+        c, s = math.cos(float(state[2])), math.sin(float(state[2]))
+        x, y = float(self.wind_measured[0]), float(self.wind_measured[1])
+        ned = np.array([c * x - s * y, s * x + c * y])
+        return float(ned @ self.geometry.tangent), float(ned @ self.geometry.normal)
 
     def _lost(self, ranges, dt: float) -> bool:
         """Every valid reading HOLD_LOST_M or more off the fenders' face for HOLD_LOST_S."""
@@ -302,14 +372,15 @@ class BerthRig:
     start_geometry: BerthGeometry | None = None  # the berth the crossing left (its undock metrics)
     sensing_radius_m: float = 15.0  # the sensors are read within this of the moored pose
     ranges: tuple = ()
-    hold_force: np.ndarray = None
+    hold_force: np.ndarray = None  # [X, Y, 0] the push (body frame), then the push demanded [N]
     rows: list = None
     phase_events: list = None
+    hold_events: list = None  # (t, text): the hold saturating and recovering
 
     def __post_init__(self):
         self.ranges = tuple(math.nan for _ in self.controller.sensors)
-        self.hold_force = np.zeros(3)
-        self.rows, self.phase_events = [], []
+        self.hold_force = np.zeros(4)
+        self.rows, self.phase_events, self.hold_events = [], [], []
 
     def phase_at(self, t: float) -> str:
         if self.controller.phase in ("berth", "hold"):
@@ -320,21 +391,34 @@ class BerthRig:
                 name = n
         return "approach" if name == "berth" else name  # the plan's berth phase starts the controller's
 
-    def step(self, t: float, state, tau: np.ndarray, dt: float) -> np.ndarray:
-        """Read the sensors; in the berth phase, the controller's tau instead of the DP's."""
-        near = np.hypot(*(state[:2] - self.controller.geometry.moored[:2])) < self.sensing_radius_m
-        self.ranges = tuple(
-            s.read(state, self.walls, self.rng) if near else math.nan for s in self.controller.sensors
-        )
-        self.hold_force = np.zeros(3)
-        if self.controller.wants(t):
-            tau, push = self.controller.update(t, state, tau, self.ranges, dt)
+    def step(self, t: float, state, tau: np.ndarray, dt: float, wind_measured=None) -> np.ndarray:
+        """Read the sensors; in the berth phase, the controller's tau instead of the DP's.
+        `wind_measured`: the anemometer's load (body frame) where the vessel has one."""
+        c = self.controller
+        near = np.hypot(*(state[:2] - c.geometry.moored[:2])) < self.sensing_radius_m
+        self.ranges = tuple(s.read(state, self.walls, self.rng) if near else math.nan for s in c.sensors)
+        self.hold_force = np.zeros(4)
+        if c.wants(t):
+            c.wind_measured = wind_measured
+            was_short = c.phase == "hold" and c.missing_n > SATURATED_N
+            tau, push = c.update(t, state, tau, self.ranges, dt)
             if push > 0:
-                self.hold_force = np.array([tau[0], tau[1], 0.0])
+                self.hold_force = np.array([*self._push_vector(state, push), 0.0, c.demand_n])
+            short = c.phase == "hold" and c.missing_n > SATURATED_N
+            if short != was_short:
+                self.hold_events.append((t, f"hold saturated: {c.missing_n:.0f} N short of {c.demand_n:.0f} N"
+                                         if short else "hold unsaturated"))  # fmt: skip
         phase = self.phase_at(t)
         if not self.phase_events or self.phase_events[-1][1] != phase:
             self.phase_events.append((t, phase))
         return tau
+
+    def _push_vector(self, state, push: float) -> np.ndarray:
+        """The push towards the quay in the body frame."""
+        g = self.controller.geometry
+        c, s = math.cos(float(state[2])), math.sin(float(state[2]))
+        n_body = np.array([c * g.normal[0] + s * g.normal[1], -s * g.normal[0] + c * g.normal[1]])
+        return -push * n_body
 
     def record(self) -> None:
         self.rows.append(np.r_[self.ranges, self.hold_force])
@@ -404,7 +488,7 @@ class CrossingTrack:
     touches: list  # (t_start [s], impact speed [m/s]) of each contact event
     t_berth: float | None  # the berth phase starts
     t_hold: float | None  # the hold starts
-    hold_force: np.ndarray | None  # (2+, K) the push, body frame [N]; None: not logged
+    hold_force: np.ndarray | None  # (2+, K) the push, body frame [N] (row 3: the push demanded); None: not logged
     power_w: np.ndarray | None  # electrical power [W] at t; None: not logged
 
 
@@ -414,7 +498,8 @@ def crossing_metrics(
     """contacts_outside_berth (after the hull first got ALONGSIDE_M off the start berth's fenders and
     before the berth phase), berth_impact_speed_mps (the first contact in the berth phase),
     hold_slide_m (the largest along-quay displacement during the hold), hold_force_n (the mean
-    push after its ramp), hold_energy_kj, time_to_steady_hold_s (first berth contact to a steady
+    push after its ramp), hold_missing_force_n and hold_saturated_s (the largest shortfall of the
+    push against what the hold demanded, and how long it fell short), hold_energy_kj, time_to_steady_hold_s (first berth contact to a steady
     hold), undock_clearance_gain_m (the gap off the start berth's fenders gained in the first
     UNDOCK_WINDOW_S); None where the run has no such phase or signal."""
     t, x = track.t, track.states
@@ -440,6 +525,11 @@ def crossing_metrics(
         push = np.hypot(track.hold_force[0, hold], track.hold_force[1, hold])
         ramped = t[hold] >= track.t_hold + HOLD_RAMP_S
         out["hold_force_n"] = float(push[ramped].mean()) if ramped.any() else 0.0
+        if len(track.hold_force) > 3 and ramped.any():  # the push demanded: what was missing of it
+            missing = np.maximum(track.hold_force[3, hold] - push - 1e-6, 0.0)[ramped]  # 1e-6: rounding
+            out["hold_missing_force_n"] = float(missing.max())
+            short = missing > SATURATED_N
+            out["hold_saturated_s"] = float(np.sum(np.diff(t[hold][ramped], append=t[hold][ramped][-1])[short]))
     if track.power_w is not None:
         p, th = track.power_w[hold], t[hold]
         out["hold_energy_kj"] = float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(th))) / 1000.0

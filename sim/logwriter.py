@@ -99,6 +99,8 @@ def log_topics(log: SimLog) -> dict[str, str]:
     if log.phase_events:  # a crossing's berth phase (docs/design.md §9)
         out["/guidance/phase"] = "std_msgs/msg/String"
         out["/dynamic_positioning/hold_force"] = "geometry_msgs/msg/WrenchStamped"
+        out["/dynamic_positioning/hold_demand"] = "std_msgs/msg/Float64"  # the push the hold wanted [N]
+        out["/dynamic_positioning/hold_event"] = "std_msgs/msg/String"  # saturated / unsaturated
         out.update({f"/sim/range/{name}": "sensor_msgs/msg/Range" for name in log.ranges})
     if log.traffic is not None:  # other vessels (docs/design.md §9)
         out["/sim/traffic"] = out["/perception/vessels"] = "dock_msgs/msg/VesselArray"
@@ -149,10 +151,15 @@ def berth_events(log: SimLog) -> list:
     if not log.phase_events:
         return []
     out = [(t, "/guidance/phase", "std_msgs/msg/String", {"data": name}) for t, name in log.phase_events]
-    fx, fy, n = log.hold_force
+    out += [(t, "/dynamic_positioning/hold_event", "std_msgs/msg/String", {"data": text})
+            for t, text in log.hold_events or ()]  # fmt: skip
+    fx, fy, n = log.hold_force[:3]
+    demand = log.hold_force[3] if len(log.hold_force) > 3 else None
     for k, t in enumerate(log.t.tolist()):
         out.append((t, "/dynamic_positioning/hold_force", "geometry_msgs/msg/WrenchStamped",
                     {"X": float(fx[k]), "Y": float(fy[k]), "N": float(n[k])}))  # fmt: skip
+        if demand is not None and demand[k] > 0:
+            out.append((t, "/dynamic_positioning/hold_demand", "std_msgs/msg/Float64", {"data": float(demand[k])}))
         for name, values in log.ranges.items():
             out.append(
                 (

@@ -94,7 +94,8 @@ class SimLog:
     # a crossing's berth phase (sim.berth): range readings by sensor name, the hold push (3, K) body
     # frame, phase changes [(t, name)] and the berth's id
     ranges: dict | None = None
-    hold_force: np.ndarray | None = None
+    hold_force: np.ndarray | None = None  # (4, K): the push X, Y (body frame), 0, the push demanded [N]
+    hold_events: list | None = None  # [(t, text)]: the hold saturating and recovering
     phase_events: list | None = None
     berth_id: str = ""
     berth_geometries: tuple = ()  # (the start berth's, the goal berth's) sim.berth.BerthGeometry or None
@@ -112,6 +113,7 @@ class SimLog:
         "nav_state",
         "ranges",
         "hold_force",
+        "hold_events",
         "phase_events",
         "berth_id",
         "berth_geometries",
@@ -265,7 +267,8 @@ class ClosedLoop:
             tau_env = self.wind.load(z[:6])
             tau = self.controller.update(z[:6], ref, self.dt, tau_env, ahead=preview)
             if self.berth is not None:
-                tau = self.berth.step(t, z[:6], tau, self.dt)
+                anemometer = self.controller.wind_measured if self.cfg.feedforward == "anemometer" else None
+                tau = self.berth.step(t, z[:6], tau, self.dt, anemometer)
             alloc = self.allocator.allocate(tau, azimuth_now=z[6 + m :])
             if self.direct is not None and self.direct.active(t):  # the DP's tau does not drive
                 alloc.rpm, alloc.azimuth = self.direct(t)
@@ -326,6 +329,7 @@ class ClosedLoop:
         return {
             "ranges": {name: rows[i] for i, name in enumerate(names)},
             "hold_force": rows[len(names) :],
+            "hold_events": list(self.berth.hold_events),
             "phase_events": list(self.berth.phase_events),
             "berth_id": self.berth.controller.geometry.id,
             "berth_geometries": (self.berth.start_geometry, self.berth.controller.geometry),

@@ -216,11 +216,11 @@ def test_a_crossing_flown_in_gusty_wind_berths_gently_and_holds(crossing_files):
 
 def test_without_a_push_the_ferry_slides_along_the_quay(crossing_files):
     """Wind along the quay (from astern of the moored ferry): pushed against the fenders, friction holds
-    it; with no push there is no friction, and it slides."""
+    it; with no push there is no friction, and it slides (the fixed hold, which does not react)."""
     path, _, crossing = crossing_files[("ravnkloa", "canal-north")]
     along = (math.degrees(crossing.goal.moored_state[2]) + 180.0) % 360.0
-    _, held = _fly(path, f"6@{along:.1f}", seed=2, hold_s=40.0)
-    _, loose = _fly(path, f"6@{along:.1f}", seed=2, hold_s=40.0, hold_force_n=0.0)
+    _, held = _fly(path, f"6@{along:.1f}", seed=2, hold_s=40.0, measured=False)
+    _, loose = _fly(path, f"6@{along:.1f}", seed=2, hold_s=40.0, hold_force_n=0.0, measured=False)
     assert held["hold_slide_m"] < 0.2
     assert loose["hold_slide_m"] > 2 * held["hold_slide_m"] + 0.3
 
@@ -281,3 +281,58 @@ def test_the_views_draw_berths_phases_and_range_sensors(crossing_files, tmp_path
         rows[chunk.entity_path] += chunk.num_rows
     for entity in ("/map/berths/fenders", "/map/berths/moored", "/berth/phase", "/berth/range/port_fore"):
         assert rows[entity] > 0, entity
+
+
+@pytest.fixture(scope="module")
+def calm_crossing(params, harbour, tmp_path_factory):
+    """ravnkloa -> canal-north planned without a forecast."""
+    from planner_service.messages import plan_trajectory
+    from planner_service.trajectory import write_trajectory
+
+    crossing = Crossing(find_berth(harbour, "ravnkloa", "a"), find_berth(harbour, "canal-north", "b"))
+    traj, result = plan_trajectory(params, harbour, None, None, PlanOptions(), crossing=crossing)
+    assert result.ok, result.reason
+    path = tmp_path_factory.mktemp("calm") / "calm.traj.json"
+    write_trajectory(traj, path)
+    return path
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_calm_plan_in_6_mps_holds_on_what_it_measures(calm_crossing, seed):
+    """The forecast said calm; 6 m/s from 315 blows. The fixed hold (the calm figure, ~200 N) slid
+    0.44 and 2.0 m in these seeds; the hold that reacts to its slide raises the push and stays put."""
+    _, fixed = _fly(calm_crossing, "6@315", seed=seed, measured=False)
+    log, held = _fly(calm_crossing, "6@315", seed=seed)
+    assert held["contacts_outside_berth"] == 0
+    assert held["hold_slide_m"] <= 0.2 < fixed["hold_slide_m"]
+    assert held["hold_force_n"] > fixed["hold_force_n"]
+    assert held["hold_missing_force_n"] == 0.0 and held["hold_saturated_s"] == 0.0  # within what it can give
+
+
+def test_a_hold_beyond_the_thrusters_is_saturated_and_the_log_says_so(tmp_path, run_cli):
+    plan_file, log_file = tmp_path / "storm.traj.json", tmp_path / "storm.mcap"
+    code, out, err = run_cli("plan", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "--wind", "10@315",
+                             "--allow-outside-envelope", "-o", plan_file)  # fmt: skip
+    assert code == 0 and "needs 1561 N" in err, err
+    code, out, err = run_cli("simulate", plan_file, "-o", log_file, "--wind", "10@315", "--seed", "0", "--json")
+    assert code == 0, err
+    sim = json.loads(out)
+    assert sim["hold_saturated_s"] > 0 and sim["hold_missing_force_n"] > 100
+    code, out, err = run_cli("analyze", log_file, "--db", tmp_path / "s.duckdb", "--json")
+    got = json.loads(out)["metrics"]
+    assert got["hold_missing_force_n"] == pytest.approx(sim["hold_missing_force_n"], rel=0.05)
+    from mcap.reader import make_reader
+
+    with open(log_file, "rb") as fh:
+        events = [m.data for _, ch, m in make_reader(fh).iter_messages(topics=["/dynamic_positioning/hold_event"])]
+    assert any(b"hold saturated" in e for e in events)
+
+
+def test_a_forecast_beyond_the_hold_exits_3_naming_both_forces(run_cli, tmp_path):
+    out = tmp_path / "storm.traj.json"
+    code, stdout, err = run_cli("plan", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "--wind", "12@315",
+                                "-o", out, "--json")  # fmt: skip
+    assert code == 3 and "needs 2160 N" in err and "give 1000 N towards the quay" in err and not out.exists()
+    code, stdout, err = run_cli("plan", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "--wind", "12@315",
+                                "-o", out, "--json", "--allow-outside-envelope")  # fmt: skip
+    assert code in (0, 3) and "warning" in err and "outside" not in stdout
