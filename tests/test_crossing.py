@@ -297,6 +297,7 @@ def calm_crossing(params, harbour, tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [1, 2])
 def test_a_calm_plan_in_6_mps_holds_on_what_it_measures(calm_crossing, seed):
     """The forecast said calm; 6 m/s from 315 blows. The fixed hold (the calm figure, ~200 N) slid
@@ -309,6 +310,7 @@ def test_a_calm_plan_in_6_mps_holds_on_what_it_measures(calm_crossing, seed):
     assert held["hold_missing_force_n"] == 0.0 and held["hold_saturated_s"] == 0.0  # within what it can give
 
 
+@pytest.mark.slow
 def test_a_hold_beyond_the_thrusters_is_saturated_and_the_log_says_so(tmp_path, run_cli):
     plan_file, log_file = tmp_path / "storm.traj.json", tmp_path / "storm.mcap"
     code, out, err = run_cli("plan", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "--wind", "10@315",

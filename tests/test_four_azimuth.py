@@ -132,6 +132,7 @@ def test_s1_plans_and_flies_on_the_four_azimuth_vessel(four, harbour, s1_four):
         assert t.in_sector(log.azimuth_cmd[i], 1e-6).all()
 
 
+@pytest.mark.slow
 def test_a_crossing_plans_and_berths_on_the_four_azimuth_vessel(four, harbour, tmp_path, run_cli):
     """Quay to quay with the slow actuators: the feed-forward flies the plan a dead time ahead and the
     berth's speed loops are no faster than the dead time allows (at the thesis's gains the ferry hit

@@ -21,6 +21,8 @@ from sim.loop import SimConfig
 from sim.navigation import MILLIAMPERE_1HZ, MILLIAMPERE_8HZ
 from sim.vessel import load_vessel
 
+pytestmark = pytest.mark.slow  # end to end: real-like logs flown, written, read back and fitted
+
 TRUTH = {"damping_surge": 1.3, "damping_sway": 1.3, "damping_yaw": 1.3, "damping_cross": 1.3}
 TRUE_GAIN = 0.8
 
