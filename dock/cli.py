@@ -20,6 +20,7 @@ from analytics.sysid_cli import identify_command, replay_command
 from analytics.tables import console as wide_console
 from dock.simulate import simulate_command
 from dock.study import study_command
+from dock.envelope import envelope_command
 from dock.sweep import sweep_command
 from planner_service.cli import map_app
 from planner_service.cli import plan as plan_command
@@ -115,6 +116,11 @@ app.command(
     "sweep",
     short_help="Monte-Carlo campaign on Dask: winds x seeds.  e.g. dock sweep --wind 0,4 --seeds 2 --out sw",
 )(sweep_command)
+app.command(
+    "envelope",
+    short_help="A crossing's operating envelope: the wind it is safe in, per direction.  e.g. dock envelope "
+    "--from-berth ravnkloa --to-berth canal-north --out env",
+)(envelope_command)
 app.command("view", short_help="Rerun views of a plan or a log.  e.g. dock view out/s2.mcap --rrd s2.rrd")(
     view
 )

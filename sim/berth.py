@@ -54,7 +54,7 @@ SLIDE_KP = 150.0  # N/m
 SLIDE_KD = 0.6  # 1/s of the sway mass: N s/m per kg (held below 1/(2 dead time))
 SLIDE_KI = 20.0  # N/(m s)
 SLIDE_INTEGRAL_MAX = 50.0  # m s: the estimate's bound (anti-windup)
-GAP_KI = 2000.0  # N/(m s): the push grows this fast per metre off the fenders' face
+GAP_KI = 1000.0  # N/(m s): the push grows this fast per metre off the fenders' face (at every sensor)
 SATURATED_N = 1.0  # the hold is saturated when the push falls this far short of its demand
 ALIGN_ALONG_M = 0.15  # ... until along the quay within this,
 ALIGN_HEADING_DEG = 1.5  # the heading within this
@@ -285,38 +285,44 @@ class BerthController:
         return np.array([tau_xy[0], tau_xy[1], tau_dp[2]]), 0.0
 
     def _hold(self, t, state, tau_dp, ranges, n_body, v_ned, towards, dt) -> tuple[np.ndarray, float]:
-        """The hold on what it measures: a PID along the quay on the slide; the push towards the quay
-        at least the forecast's, raised to what the measured disturbance needs (the slide integral's
-        load along the quay over the friction, the anemometer's load off the quay, an integral of
-        the gap off the fenders' face), ramped over HOLD_RAMP_S, damped when closing faster than the
-        contact speed, and bounded by the thrusters' capacity that way (the rest: `missing_n`)."""
+        """The hold on what it measures: the push towards the quay at least the forecast's, raised to
+        what the measured disturbance needs (the slide integral's load along the quay over the
+        friction, the anemometer's load off the quay, an integral of the gap off the fenders' face),
+        ramped over HOLD_RAMP_S, damped when closing faster than the contact speed and bounded by the
+        thrusters' capacity that way (the rest: `missing_n`); then a PID along the quay on the slide
+        with what capacity the push leaves (its integral held while the hold is saturated)."""
+        from sim.allocation import capacity_along
+
         g, mass = self.geometry, float(self.params.M[1, 1])
         along = float((np.asarray(state[:2], dtype=float) - g.moored[:2]) @ g.tangent)
         if self.hold_along_m is None:
             self.hold_along_m = along
         slide, v_along = along - self.hold_along_m, float(v_ned @ g.tangent)
-        self.slide_integral = min(max(self.slide_integral + slide * dt, -SLIDE_INTEGRAL_MAX), SLIDE_INTEGRAL_MAX)
-        kd = mass * _delay_limited(SLIDE_KD, self.params)
-        f_along = -(SLIDE_KP * slide + kd * v_along + SLIDE_KI * self.slide_integral)  # NED, along the tangent
         valid = [r for r in ranges if math.isfinite(r)]
-        gap = max(valid) - g.fender_m - CONTACT_TOLERANCE_M if valid else 0.0
+        gap = min(valid) - g.fender_m - CONTACT_TOLERANCE_M if valid else 0.0  # off at every sensor
         self.gap_integral = max(self.gap_integral + max(gap, 0.0) * dt - 0.1 * self.gap_integral * dt, 0.0)
         wind_along, wind_away = self._measured_wind(state)
         disturbance = abs(SLIDE_KI * self.slide_integral) + abs(wind_along)
         demand = max(self.hold_force_n, HOLD_SAFETY * disturbance / self.cfg.friction + max(wind_away, 0.0)
                      + HOLD_MIN_N) + GAP_KI * self.gap_integral  # fmt: skip
         if not self.cfg.measured:  # the fixed push of the forecast (or --hold-force), nothing along the quay
-            demand, f_along = self.hold_force_n, 0.0
+            demand = self.hold_force_n
         c, s = math.cos(float(state[2])), math.sin(float(state[2]))
         t_body = np.array([c * g.tangent[0] + s * g.tangent[1], -s * g.tangent[0] + c * g.tangent[1]])
-        from sim.allocation import capacity_along
-
-        capacity = max(capacity_along(self.params, -n_body) - abs(f_along), 0.0)
+        capacity = capacity_along(self.params, -n_body)
         wanted = min((t - self.t_hold) / HOLD_RAMP_S, 1.0) * demand
         closing = max(towards - self.cfg.contact_speed_mps, 0.0)
         wanted = max(wanted - mass * _delay_limited(HOLD_DAMPING, self.params) * closing, 0.0)
         push = min(wanted, capacity)
         self.demand_n, self.missing_n = wanted, wanted - push
+        f_along = 0.0
+        if self.cfg.measured:  # the push first; along the quay what it leaves
+            room = capacity_along(self.params, -math.copysign(1.0, slide) * t_body) * max(1.0 - push / max(capacity, 1e-9), 0.0)
+            if self.missing_n <= SATURATED_N:  # conditional integration: no windup while saturated
+                self.slide_integral = min(max(self.slide_integral + slide * dt, -SLIDE_INTEGRAL_MAX), SLIDE_INTEGRAL_MAX)
+            kd = mass * _delay_limited(SLIDE_KD, self.params)
+            f_along = -(SLIDE_KP * slide + kd * v_along + SLIDE_KI * self.slide_integral)
+            f_along = min(max(f_along, -room), room)
         tau_xy = -push * n_body + f_along * t_body
         return np.array([tau_xy[0], tau_xy[1], tau_dp[2]]), push
 

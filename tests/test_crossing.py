@@ -319,7 +319,7 @@ def test_a_hold_beyond_the_thrusters_is_saturated_and_the_log_says_so(tmp_path, 
     code, out, err = run_cli("simulate", plan_file, "-o", log_file, "--wind", "10@315", "--seed", "0", "--json")
     assert code == 0, err
     sim = json.loads(out)
-    assert sim["hold_saturated_s"] > 0 and sim["hold_missing_force_n"] > 100
+    assert sim["hold_saturated_s"] > 0 and sim["hold_missing_force_n"] > 1.0
     code, out, err = run_cli("analyze", log_file, "--db", tmp_path / "s.duckdb", "--json")
     got = json.loads(out)["metrics"]
     assert got["hold_missing_force_n"] == pytest.approx(sim["hold_missing_force_n"], rel=0.05)
@@ -338,3 +338,52 @@ def test_a_forecast_beyond_the_hold_exits_3_naming_both_forces(run_cli, tmp_path
     code, stdout, err = run_cli("plan", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "--wind", "12@315",
                                 "-o", out, "--json", "--allow-outside-envelope")  # fmt: skip
     assert code in (0, 3) and "warning" in err and "outside" not in stdout
+
+
+@pytest.mark.slow
+def test_the_envelope_of_a_small_grid_has_the_expected_shape(tmp_path, run_cli):
+    """Calm is safe; 12 m/s from 315 deg is beyond the thrusters (the hold fails); a second run does
+    only what is missing; the JSON, envelope.json and the polar plot are written."""
+    out = tmp_path / "env"
+    args = ("envelope", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "--wind", "0,12", "--wind-from", "315",
+            "--seeds", "1", "--out", out, "--workers", "1", "--json")  # fmt: skip
+    code, stdout, err = run_cli(*args)
+    assert code == 0, err
+    got = json.loads(stdout)
+    (direction,) = got["directions"]
+    calm, storm = direction["cells"]
+    assert (calm["wind_mps"], calm["ok_runs"], calm["runs"]) == (0.0, 1, 1)
+    assert storm["ok_runs"] == 0 and "hold" in storm["failed"]
+    assert direction["max_wind_mps"] == 0.0
+    assert json.loads((out / "envelope.json").read_text())["directions"] == got["directions"]
+    assert (out / "envelope.png").stat().st_size > 10_000
+    code, stdout, err = run_cli(*args)
+    assert code == 0 and json.loads(stdout)["ran_now"] == 0
+
+
+@pytest.mark.parametrize(
+    "flag, value, message",
+    [
+        ("--wind", "0,nan", "speeds must be in [0, 30] m/s"),
+        ("--wind", "0,-1", "speeds must be in [0, 30] m/s"),
+        ("--wind", "0,31", "speeds must be in [0, 30] m/s"),
+        ("--wind", "4,4", "a speed repeats"),
+        ("--wind-from", "0,360", "the same direction as 0"),
+        ("--wind-from", "0,inf", "directions must be finite"),
+        ("--seeds", "0", "--seeds 0"),
+    ],
+)
+def test_bad_envelope_grids_exit_2_naming_the_value(tmp_path, run_cli, flag, value, message):
+    args = {"--wind": "0,6", "--wind-from": "0", "--seeds": "1"} | {flag: value}
+    code, out, err = run_cli("envelope", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "--out", tmp_path / "e",
+                             *[x for kv in args.items() for x in kv])  # fmt: skip
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "e").exists()
+
+
+def test_an_envelope_of_a_million_runs_is_refused_with_the_count(tmp_path, run_cli):
+    winds = ",".join(f"{0.01 * k:g}" for k in range(1000))
+    dirs = ",".join(f"{0.3 * k:g}" for k in range(1000))
+    code, out, err = run_cli("envelope", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "--wind", winds,
+                             "--wind-from", dirs, "--seeds", "1", "--out", tmp_path / "e")  # fmt: skip
+    assert code == 2 and "1,000,000 runs" in err
