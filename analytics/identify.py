@@ -28,7 +28,7 @@ import numpy as np
 
 from analytics.replay import TrialLog, Windows, input_forces, make_windows
 from sim.errors import InputError
-from sim.vessel import Damping, Inertia, VesselParams, body_acceleration, make_abs
+from sim.vessel import Damping, Inertia, VesselParams, body_acceleration, make_abs, rk4_step
 
 DAMPING_GROUPS = {
     "damping_surge": ("X_u", "X_absu_u", "X_uuu"),
@@ -268,12 +268,7 @@ def _interval_function(base: VesselParams, names: tuple[str, ...]):
     h = dt / SUBSTEPS
     x = nu
     for s in range(SUBSTEPS):
-        t = tau[3 * s : 3 * s + 3]
-        k1 = f(x, t)
-        k2 = f(x + 0.5 * h * k1, t)
-        k3 = f(x + 0.5 * h * k2, t)
-        k4 = f(x + h * k3, t)
-        x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = rk4_step(f, x, tau[3 * s : 3 * s + 3], h)
     return ca.Function("interval", [nu, tau, dt, p], [x])
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from sim.errors import InputError
 from sim.excitation import DIRECT_MODE
-from sim.vessel import VesselParams, dynamics, tau_from_forces, wrap_angle
+from sim.vessel import VesselParams, dynamics, rk4_step, tau_from_forces, wrap_angle
 
 INPUTS = ("auto", "commanded", "thrusters", "references")
 DIRECT_MODES = (DIRECT_MODE,)  # /supervisor/mode values in which the DP does not drive the thrusters
@@ -284,12 +284,7 @@ def predict(
     out[:, :, 0] = x
     f = lambda xx, tt: dynamics(params, xx, tt)  # noqa: E731
     for j in range(steps):
-        a, b, c = stage[0][:, j], stage[1][:, j], stage[2][:, j]
-        k1 = f(x, a)
-        k2 = f(x + 0.5 * DT_S * k1, b)
-        k3 = f(x + 0.5 * DT_S * k2, b)
-        k4 = f(x + DT_S * k3, c)
-        x = x + (DT_S / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = rk4_step(f, x, stage[0][:, j], DT_S, stage[1][:, j], stage[2][:, j])
         out[:, :, j + 1] = x
     return grid, out
 

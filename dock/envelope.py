@@ -25,6 +25,7 @@ from pathlib import Path
 
 import typer
 
+from planner_service.envelope import ENVELOPE_FORMAT
 from sim.errors import InputError
 from sim.provenance import sha256_bytes
 
@@ -34,7 +35,6 @@ SLIDE_MAX_M = 0.2
 HOLD_KEPT_S = 60.0
 MAX_CELLS = 20_000  # runs: a grid larger than this is a typo in a list, not an envelope
 MAX_WIND_MPS = 30.0
-ENVELOPE_FORMAT = "dock-envelope/1"
 
 
 @dataclass(frozen=True)
@@ -258,8 +258,13 @@ def summarize(grid: EnvelopeGrid, rows: list[dict], ran: int = 0) -> dict:
                 break
             entry["max_wind_mps"] = cell["wind_mps"]
         out.append(entry)
+    from planner_service import DEFAULT_MAP
+    from sim.vessel import load_vessel
+
     spec = {k: v for k, v in asdict(grid).items() if k != "vessel_toml"}
-    return {"format": ENVELOPE_FORMAT, **spec, **grid.identity(), "runs": len(rows), "ran_now": ran,
+    vessel_sha = grid.identity()["vessel_sha256"] or load_vessel().sha256
+    return {"format": ENVELOPE_FORMAT, **spec, **grid.identity(), "vessel_sha256": vessel_sha,
+            "map_sha256": sha256_bytes(DEFAULT_MAP.read_bytes()), "runs": len(rows), "ran_now": ran,
             "directions": out}  # fmt: skip
 
 
@@ -374,3 +379,4 @@ def envelope_table(summary: dict):
         top = "none" if d["max_wind_mps"] is None else f"{d['max_wind_mps']:g}"
         t.add_row(f"{d['wind_from_deg']:g}", top, *cells)
     return t
+

@@ -386,10 +386,14 @@ def open_results(out_dir: Path, grid: SweepGrid, resume: bool):
     """DIR/sweep.duckdb with its `sweep_runs` table; a database made for another grid is refused
     unless `resume` (its rows are kept, the new grid's missing tasks added)."""
     from analytics.ingest import connect, run_sql
+    from analytics.sql import ident
 
     con = connect(out_dir / DB_NAME)
     cols = ", ".join(f"{name} {kind}" for name, kind in COLUMNS.items())
     run_sql(con, f"CREATE TABLE IF NOT EXISTS sweep_runs ({cols})")
+    for name, kind in COLUMNS.items():  # a sweep made before a metric existed gains its column
+        if "PRIMARY" not in kind:
+            run_sql(con, f"ALTER TABLE sweep_runs ADD COLUMN IF NOT EXISTS {ident(name)} {kind}")
     run_sql(
         con, "CREATE TABLE IF NOT EXISTS sweep_meta (grid VARCHAR, grid_sha256 VARCHAR, provenance VARCHAR)"
     )

@@ -269,6 +269,9 @@ def plan(
         "--allow-outside-envelope",
         help="Plan a crossing even if its forecast needs more hold force than the thrusters give (a warning).",
     ),
+    envelope: Path = typer.Option(
+        None, "--envelope", help="A crossing: the measured envelope (dock envelope's DIR/envelope.json) instead of the estimate."
+    ),
 ) -> None:
     """Plan an energy-optimal docking trajectory (A* warm start + OCP) and verify it.
 
@@ -317,7 +320,7 @@ def plan(
     x0 = crossing.start.moored_state if crossing.start else x0
     xf = crossing.goal.moored_state if crossing.goal else xf
     params = load_vessel(vessel)
-    _check_envelope(params, crossing, forecast, allow_outside_envelope)
+    _check_envelope(params, crossing, forecast, allow_outside_envelope, envelope, harbour)
     departure = parse_departure(depart)
     traffic_plan = load_traffic_plan(traffic, sc, harbour, departure, safety_radius, parse_departure(ais_time, "--ais-time"))
     departure = traffic_plan.departure_unix if traffic_plan and not departure else departure
@@ -377,20 +380,30 @@ def _crossing(harbour, from_berth, to_berth, start, goal):
     )
 
 
-def _check_envelope(params, crossing, forecast, allow: bool) -> None:
-    """Exit 3 (or warn, with `allow`) when a crossing's forecast needs more hold force at the goal
-    berth than the thrusters give towards its quay (sim.berth.hold_capacity)."""
+def _check_envelope(params, crossing, forecast, allow: bool, envelope_file=None, harbour=None) -> None:
+    """Exit 3 (or warn, with `allow`) when a crossing's forecast lies outside the vessel's envelope:
+    the measured one of `envelope_file` (dock envelope), else the estimate: the hold force the
+    forecast needs at the goal berth against what the thrusters give towards its quay
+    (sim.berth.hold_capacity)."""
     from sim.berth import BerthConfig, hold_capacity
 
-    if crossing.goal is None or forecast.wind.speed_mps <= 0.0:
+    wind = forecast.wind
+    if envelope_file is not None:
+        from planner_service.envelope import envelope_limit
+
+        _, outside = envelope_limit(envelope_file, params, harbour, crossing)  # exit 2 for another vessel or map
+        text = outside(wind.speed_mps, wind.from_deg)
+        text = text and f"the forecast {wind.speed_mps:g} m/s from {wind.from_deg:g} deg: {text}"
+    elif crossing.goal is None or wind.speed_mps <= 0.0:
         return
-    need, capacity = hold_capacity(params, crossing.goal.geometry, forecast, BerthConfig().friction)
-    if need <= capacity:
+    else:
+        need, capacity = hold_capacity(params, crossing.goal.geometry, forecast, BerthConfig().friction)
+        text = "" if need <= capacity else (
+            f"the hold at {crossing.goal.id} needs {need:.0f} N in the forecast {wind.speed_mps:g} m/s "
+            f"from {wind.from_deg:g} deg; {params.name}'s thrusters give {capacity:.0f} N towards the quay"
+        )
+    if not text:
         return
-    text = (
-        f"the hold at {crossing.goal.id} needs {need:.0f} N in the forecast {forecast.wind.speed_mps:g} m/s "
-        f"from {forecast.wind.from_deg:g} deg; {params.name}'s thrusters give {capacity:.0f} N towards the quay"
-    )
     if allow:
         typer.echo(f"dock plan: warning: {text} (--allow-outside-envelope)", err=True)
         return

@@ -590,12 +590,16 @@ def energy_rate(force_squared, epsilon: float = 1.0):
     return (force_squared + epsilon**2) ** 0.75
 
 
-def rk4_step(f, x, u, h):
-    """One classic Runge-Kutta 4 step of x_dot = f(x, u) (numpy or CasADi)."""
+def rk4_step(f, x, u, h, u_mid=None, u_end=None):
+    """One classic Runge-Kutta 4 step of x_dot = f(x, u) (numpy or CasADi): the one integrator of
+    the project (plant, OCP, verification, replay, identification). An input that changes within
+    the step is given at its middle and end too (`u_mid`, `u_end`; default: held)."""
+    u_mid = u if u_mid is None else u_mid
+    u_end = u if u_end is None else u_end
     k1 = f(x, u)
-    k2 = f(x + 0.5 * h * k1, u)
-    k3 = f(x + 0.5 * h * k2, u)
-    k4 = f(x + h * k3, u)
+    k2 = f(x + 0.5 * h * k1, u_mid)
+    k3 = f(x + 0.5 * h * k2, u_mid)
+    k4 = f(x + h * k3, u_end)
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 

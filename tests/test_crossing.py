@@ -359,6 +359,13 @@ def test_the_envelope_of_a_small_grid_has_the_expected_shape(tmp_path, run_cli):
     assert (out / "envelope.png").stat().st_size > 10_000
     code, stdout, err = run_cli(*args)
     assert code == 0 and json.loads(stdout)["ran_now"] == 0
+    # the planner reads the measured envelope: 4 m/s from 315 deg is beyond it (safe only calm here)
+    plan = ("plan", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "-o", tmp_path / "p.json",
+            "--envelope", out / "envelope.json")  # fmt: skip
+    code, stdout, err = run_cli(*plan, "--wind", "4@300")
+    assert code == 3 and "the measured envelope" in err and "allows 0 m/s" in err, err
+    code, stdout, err = run_cli(*plan, "--wind", "4@300", "--vessel", "milliampere-4az")
+    assert code == 2 and "the envelope of vessel sha256" in err, err
 
 
 @pytest.mark.parametrize(

@@ -137,3 +137,22 @@ def test_json_commands_print_nothing_on_stdout_when_they_fail(run_cli, tmp_path,
     args = [a.format(missing=tmp_path / "missing.mcap", tmp=tmp_path) for a in argv]
     code, out, err = run_cli(*args)
     assert code == 2 and out == "" and err.strip(), (code, out, err)
+
+
+def test_a_sweep_database_from_before_a_new_metric_gains_its_column(tmp_path):
+    """A sweep folder made before hold_missing_force_n existed resumes (its rows kept)."""
+    from analytics.ingest import connect, run_sql
+    from dock.sweep import COLUMNS, DB_NAME, SweepGrid, open_results
+
+    old = {k: v for k, v in COLUMNS.items() if k not in ("hold_missing_force_n", "hold_saturated_s")}
+    con = connect(tmp_path / DB_NAME)
+    run_sql(con, f"CREATE TABLE sweep_runs ({', '.join(f'{k} {v}' for k, v in old.items())})")
+    run_sql(con, "INSERT INTO sweep_runs (key, status) VALUES ('k1', 'ok')")
+    con.close()
+    con = open_results(tmp_path, SweepGrid(), resume=True)
+    try:
+        names = {r[0] for r in run_sql(con, "SELECT column_name FROM information_schema.columns WHERE table_name = 'sweep_runs'")}
+        assert {"hold_missing_force_n", "hold_saturated_s"} <= names
+        assert run_sql(con, "SELECT key FROM sweep_runs") == [("k1",)]
+    finally:
+        con.close()
