@@ -258,6 +258,10 @@ def fly_checked(
         berth=rig,
         traffic=world,
     )
+    if msg.traffic.encounters:  # the plan's COLREGs encounters, published in the log (sim.colregs)
+        from google.protobuf.json_format import MessageToDict
+
+        log.encounters = [MessageToDict(e, preserving_proto_field_name=True) for e in msg.traffic.encounters]
     record = log_record(
         "dock simulate",
         cfg,

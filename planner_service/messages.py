@@ -78,6 +78,9 @@ def traffic_msg(tp) -> pb.Traffic:
     for v in tp.traffic.vessels:
         m = msg.vessels.add(id=v.id, mmsi=v.mmsi or 0, length_m=v.length_m, beam_m=v.beam_m, sigma0_m=v.sigma0_m,
                             sigma_growth_mps=v.sigma_growth_mps, ais_class=v.ais_class)  # fmt: skip
+        for key in ("nav_status", "ship_type"):
+            if getattr(v, key) is not None:
+                setattr(m, key, getattr(v, key))
         if v.track is not None:
             m.track.extend(pb.TrackPoint(t_unix=a, north=b, east=c) for a, b, c in v.track.tolist())
         else:
@@ -102,6 +105,7 @@ def traffic_from_msg(msg: pb.Traffic, departure_unix: float, where: str = "reque
                "sigma_growth_mps": m.sigma_growth_mps, "ais_class": m.ais_class or "A"}  # fmt: skip
         if m.mmsi:
             raw["mmsi"] = m.mmsi
+        raw.update({k: getattr(m, k) for k in ("nav_status", "ship_type") if m.HasField(k)})
         if m.track:
             raw["track"] = [[p.t_unix, p.north, p.east] for p in m.track]
         if m.HasField("state"):
@@ -147,6 +151,11 @@ def to_trajectory(
     traj.phases.extend(pb.Phase(name=n, t0_s=a, t1_s=b) for n, a, b in result.phases)
     if request.HasField("traffic"):
         traj.traffic.CopyFrom(request.traffic)
+        if result.traffic is not None:  # each vessel's encounter along this plan (sim.colregs)
+            from planner_service.traffic import plan_encounters
+
+            for e in plan_encounters(result.traffic.traffic.vessels, result.t - result.t[0], traj.departure_unix, result.x):
+                traj.traffic.encounters.add(**{k: v for k, v in e.to_json().items() if v is not None})
     fill_states_inputs(traj, result.t, result.x, result.u)
     traj.astar_path.extend(pb.Point2(north=p[0], east=p[1]) for p in result.astar_path)
     o = result.ocp

@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from sim.colregs import encounters, status_of
 from sim.errors import InputError
 from sim.traffic import SAFETY_RADIUS_M, Traffic, TrafficVessel, hull_distances
 
@@ -297,6 +298,7 @@ def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_
             "north_m": float(pos[0]), "east_m": float(pos[1]), "speed_mps": float(np.hypot(*vel)),
             "course_deg": float(np.degrees(v.course(at)[0])) % 360.0, "sigma_m": float(v.sigma(at)[0]),
             "outside_map_m": _outside(pos, extent),
+            "nav_status": status_of(v.nav_status, v.ship_type)[0],
         })  # fmt: skip
     info = {
         "source": traffic.source,
@@ -319,7 +321,16 @@ def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_
         for row, dv in zip(rows, d):
             k = int(dv.argmin())
             row["closest_approach_m"], row["closest_approach_t_s"] = float(dv[k]), float(times[k] - plan.t[0])
+        states = np.stack([np.interp(times, plan.t, plan.x[i]) for i in range(6)])
+        for row, enc in zip(rows, plan_encounters(traffic.vessels, times - plan.t[0], at, states)):
+            row["encounter"] = enc.to_json()
     return info
+
+
+def plan_encounters(vessels, times_s: np.ndarray, departure_unix: float, states: np.ndarray):
+    """Each vessel's COLREGs encounter with the ferry along a plan (sim.colregs): at the plan's
+    states (6, K) at `times_s` from its departure."""
+    return encounters(vessels, times_s, departure_unix, states)
 
 
 def _outside(pos: np.ndarray, extent) -> float:

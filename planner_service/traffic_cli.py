@@ -85,7 +85,12 @@ def traffic_info_command(
         cols += [
             ("closest_approach_m", "closest \\[m]", "{:.1f}"),
             ("closest_approach_t_s", "at t \\[s]", "{:.1f}"),
+            ("encounter_text", "encounter (ferry's duty, rule)", "{}"),
         ]
+        for row in info["vessels"]:
+            e = row["encounter"]
+            row["encounter_text"] = e["type"] if e["type"] == "none" else f"{e['type']} ({e['ferry_role']}, rule {e['rule']})"
+    cols.insert(2, ("nav_status", "AIS status", "{}"))
     for _, header, _ in cols:
         table.add_column(header)
     for row in info["vessels"]:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -82,6 +82,7 @@ class _Report:
     heading_deg: float | None
     accurate: bool
     msg_type: int
+    nav_status: int | None = None  # types 1-3 carry it
 
 
 @dataclass
@@ -96,6 +97,7 @@ class Decoded:
     sentences: int
     sources: dict
     notes: list
+    ship_types: dict = field(default_factory=dict)  # {mmsi: AIS ship type} from static data
 
 
 @dataclass
@@ -217,8 +219,10 @@ def _position(d, t: float) -> _Report | None:
     sog = float(d.speed) if d.speed is not None and float(d.speed) < 102.2 else None
     cog = float(d.course) if d.course is not None and float(d.course) < 360.0 else None
     hdg = float(d.heading) if d.heading is not None and int(d.heading) < 360 else None
+    status = getattr(d, "status", None)
+    status = int(status) if status is not None and 0 <= int(status) <= 15 else None
     return _Report(
-        t, lat, lon, None if sog is None else sog * KNOT_MPS, cog, hdg, bool(d.accuracy), int(d.msg_type)
+        t, lat, lon, None if sog is None else sog * KNOT_MPS, cog, hdg, bool(d.accuracy), int(d.msg_type), status
     )
 
 
@@ -249,6 +253,9 @@ def decode_ais(lines, ais_time: float | None = None) -> Decoded:
                 _count(out.skipped, "position not available")
                 continue
             out.reports.setdefault(int(d.mmsi), []).append(rep)
+        ship_type = getattr(d, "ship_type", None) if kind in (5, 19, 24) else None
+        if ship_type is not None and 0 < int(ship_type) <= 99:
+            out.ship_types[int(d.mmsi)] = int(ship_type)
         if kind in (5, 19) or (kind == 24 and getattr(d, "partno", 0) == 1):
             _size(out, int(d.mmsi), tuple(int(getattr(d, k, 0) or 0) for k in ("to_bow", "to_stern", "to_port", "to_starboard")))
         elif kind not in POSITION_TYPES + STATIC_TYPES + (4,):
@@ -290,13 +297,19 @@ def _drop_outliers(out: Decoded) -> None:
             del out.reports[mmsi]
 
 
-def _vessel(mmsi: int, rep: _Report, dims, origin) -> TrafficVessel:
+def _vessel(mmsi: int, rep: _Report, dims, origin, ship_type=None, notes=None) -> TrafficVessel:
     """A constant-velocity vessel from its last report: the antenna's position moved to the hull's
     centre (by the static data's offsets), in the map frame."""
     from pymap3d import geodetic2ned
 
     n, e, _ = geodetic2ned(rep.lat, rep.lon, 0.0, origin[0], origin[1], 0.0)
     course = math.radians(rep.cog_deg if rep.cog_deg is not None else (rep.heading_deg or 0.0))
+    moving = (rep.sog_mps or 0.0) > 0.5
+    if notes is not None and moving and None not in (rep.cog_deg, rep.heading_deg):
+        off = abs((rep.heading_deg - rep.cog_deg + 180.0) % 360.0 - 180.0)
+        if off > 90.0:
+            notes.append(f"vessel {mmsi}: heading {rep.heading_deg:.0f} deg and course {rep.cog_deg:.0f} deg "
+                         f"contradict ({off:.0f} deg apart): the course is used")  # fmt: skip
     length, beam = DEFAULT_SIZE_M
     if dims is not None:
         bow, stern, port, stbd = dims
@@ -314,6 +327,8 @@ def _vessel(mmsi: int, rep: _Report, dims, origin) -> TrafficVessel:
         sigma_growth_mps=SIGMA_GROWTH_MPS + SIGMA_GROWTH_PER_SPEED * (rep.sog_mps or 0.0),
         mmsi=mmsi,
         ais_class="B" if rep.msg_type in CLASS_B_TYPES else "A",
+        nav_status=rep.nav_status,
+        ship_type=ship_type,
     )
 
 
@@ -330,7 +345,8 @@ def read_ais_text(text: str, where: str, origin, sha256: str = "", stale_s: floa
         reasons = ", ".join(f"{n} {r}" for r, n in skipped.items()) or "no sentences"
         raise InputError(f"{where}: no AIS position report could be read ({n_lines} lines: {reasons})")
     latest = max(r.t_unix for reps in got.reports.values() for r in reps)
-    vessels, notes = vessels_at(got.reports, got.sizes, latest if at_unix is None else at_unix, origin, stale_s)
+    vessels, notes = vessels_at(got.reports, got.sizes, latest if at_unix is None else at_unix, origin, stale_s,
+                                got.ship_types)  # fmt: skip
     notes = [", ".join(f"{n} {s}" for s, n in got.sources.items()).join(("receive times: ", ""))] + got.notes + notes
     if skipped:
         notes.append(f"skipped {sum(skipped.values())} of {n_lines} sentences: "
@@ -339,7 +355,7 @@ def read_ais_text(text: str, where: str, origin, sha256: str = "", stale_s: floa
                    skipped=sum(skipped.values()), skipped_reasons=skipped, time_sources=dict(got.sources))  # fmt: skip
 
 
-def vessels_at(reports: dict, sizes: dict, at: float, origin, stale_s: float = STALE_AFTER_S):
+def vessels_at(reports: dict, sizes: dict, at: float, origin, stale_s: float = STALE_AFTER_S, ship_types=None):
     """(vessels, notes): each vessel's last report at or before `at` as a constant-velocity
     prediction, unless older than `stale_s` (decode_ais's reports and sizes)."""
     vessels, notes = [], []
@@ -358,7 +374,7 @@ def vessels_at(reports: dict, sizes: dict, at: float, origin, stale_s: float = S
             notes.append(
                 f"vessel {mmsi}: no static data: assumed {DEFAULT_SIZE_M[0]:g} x {DEFAULT_SIZE_M[1]:g} m"
             )
-        vessels.append(_vessel(mmsi, last, sizes.get(mmsi), origin))
+        vessels.append(_vessel(mmsi, last, sizes.get(mmsi), origin, (ship_types or {}).get(mmsi), notes))
     return vessels, notes
 
 

@@ -102,6 +102,8 @@ def log_topics(log: SimLog) -> dict[str, str]:
         out["/dynamic_positioning/hold_demand"] = "std_msgs/msg/Float64"  # the push the hold wanted [N]
         out["/dynamic_positioning/hold_event"] = "std_msgs/msg/String"  # saturated / unsaturated
         out.update({f"/sim/range/{name}": "sensor_msgs/msg/Range" for name in log.ranges})
+    if log.encounters:  # the plan's COLREGs encounters, one JSON object each (docs/design.md §10)
+        out["/guidance/encounter"] = "std_msgs/msg/String"
     if log.traffic is not None:  # other vessels (docs/design.md §9)
         out["/sim/traffic"] = out["/perception/vessels"] = "dock_msgs/msg/VesselArray"
         out["/sensors/ais/nmea"] = "nmea_msgs/msg/Sentence"
@@ -426,6 +428,8 @@ def encoded_messages(
         )
     events += berth_events(log)
     events += traffic_events(log)
+    events += [(0.0, "/guidance/encounter", "std_msgs/msg/String", {"data": json.dumps(e, sort_keys=True)})
+               for e in log.encounters or ()]  # fmt: skip
     seqs: dict[str, int] = {}
     for t, topic, msgtype, fields in events:
         ns = log.start_time_ns + int(round(t * 1e9))

@@ -102,6 +102,7 @@ class SimLog:
     traffic: object = None  # other vessels (sim.traffic_world.TrafficWorld): truth, AIS, what was received
     direct_spans: np.ndarray | None = None  # (K, 2) [start, end) of direct actuator control (sim.excitation)
     max_rpm: np.ndarray | None = None  # (m,) full throttle per thruster (the references' 100 %); None: 1000
+    encounters: list | None = None  # the plan's COLREGs encounters (sim.colregs.Encounter dicts)
     # fields that are not one row per log tick
     NOT_SAMPLED = (
         "goal",
@@ -120,6 +121,7 @@ class SimLog:
         "traffic",
         "direct_spans",
         "max_rpm",
+        "encounters",
     )
 
     def summary(self, max_rpm: np.ndarray, params: VesselParams | None = None) -> dict:

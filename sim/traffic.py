@@ -43,6 +43,8 @@ class TrafficVessel:
     mmsi: int | None = None
     ais_class: str = "A"  # which AIS reporting rates it has in the simulator (sim.ais)
     track_course: np.ndarray | None = None  # (n,) a tracked vessel's course at its track points [rad]
+    nav_status: int | None = None  # AIS navigational status 0-15 (sim.colregs.NAV_STATUS); None: unknown
+    ship_type: int | None = None  # AIS ship type 0-99; None: unknown
 
     @property
     def radius_m(self) -> float:
@@ -110,6 +112,7 @@ class TrafficVessel:
                             "speed_mps": speed}  # fmt: skip
             out["prediction"] = "constant_velocity"
         out.update(sigma0_m=self.sigma0_m, sigma_growth_mps=self.sigma_growth_mps, ais_class=self.ais_class)
+        out.update({k: getattr(self, k) for k in ("nav_status", "ship_type") if getattr(self, k) is not None})
         return out
 
 
@@ -217,6 +220,7 @@ def parse_vessel(raw, where: str) -> TrafficVessel:
     ais_class = raw.get("ais_class", "A")
     if ais_class not in AIS_CLASSES:
         raise InputError(f"{where}: ais_class {ais_class!r} must be A or B")
+    codes = {key: ais_code(raw.get(key), top) for key, top in (("nav_status", 15), ("ship_type", 99))}
     return TrafficVessel(
         id=raw["id"],
         length_m=length,
@@ -227,7 +231,16 @@ def parse_vessel(raw, where: str) -> TrafficVessel:
         sigma_growth_mps=_number(raw, "sigma_growth_mps", where, 0.0, MAX_SIGMA_GROWTH_MPS, 0.0),
         mmsi=mmsi,
         ais_class=ais_class,
+        **codes,
     )
+
+
+def ais_code(value, top: int) -> int | None:
+    """An AIS navigational status (0-15) or ship type (0-99); anything else is unknown (None): the
+    vessel is kept, its status shown as unknown (sim.colregs)."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= top:
+        return None
+    return value
 
 
 def parse_traffic(doc, where: str, sha256: str = "") -> Traffic:
@@ -244,7 +257,12 @@ def parse_traffic(doc, where: str, sha256: str = "") -> Traffic:
     if dup:
         raise InputError(f"{where}: vessel id {dup[0]!r} is used twice")
     frame = doc.get("frame", "piren")
-    return Traffic(parsed, sha256=sha256, frame=str(frame))
+    notes = tuple(
+        f"vessel {raw.get('id')!r}: {key} {raw[key]!r} is not an AIS code (0-{top}): shown as unknown"
+        for raw in vessels for key, top in (("nav_status", 15), ("ship_type", 99))
+        if key in raw and ais_code(raw[key], top) is None
+    )  # fmt: skip
+    return Traffic(parsed, sha256=sha256, frame=str(frame), notes=notes)
 
 
 def load_traffic(path, origin: tuple[float, float] | None = None, stale_s: float | None = None,

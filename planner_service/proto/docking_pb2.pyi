@@ -269,19 +269,47 @@ class VerificationReport(_message.Message):
     def __init__(self, safe: _Optional[bool] = ..., min_clearance_m: _Optional[float] = ..., nearest_polygon_id: _Optional[str] = ..., max_dynamics_error_m: _Optional[float] = ..., open_loop_drift_m: _Optional[float] = ..., bounds_ok: _Optional[bool] = ..., max_speed_mps: _Optional[float] = ..., max_yaw_rate_dps: _Optional[float] = ..., max_thruster_force_n: _Optional[float] = ..., final_position_error_m: _Optional[float] = ..., final_heading_error_deg: _Optional[float] = ..., integrator_dt_s: _Optional[float] = ..., sample_dt_s: _Optional[float] = ..., max_allowed_dynamics_error_m: _Optional[float] = ..., violations: _Optional[_Iterable[_Union[Violation, _Mapping]]] = ..., max_near_quay_speed_mps: _Optional[float] = ..., vessel_distances: _Optional[_Iterable[_Union[VesselDistance, _Mapping]]] = ..., min_vessel_distance_m: _Optional[float] = ...) -> None: ...
 
 class Traffic(_message.Message):
-    __slots__ = ("sha256", "source", "safety_radius_m", "vessels")
+    __slots__ = ("sha256", "source", "safety_radius_m", "vessels", "encounters")
     SHA256_FIELD_NUMBER: _ClassVar[int]
     SOURCE_FIELD_NUMBER: _ClassVar[int]
     SAFETY_RADIUS_M_FIELD_NUMBER: _ClassVar[int]
     VESSELS_FIELD_NUMBER: _ClassVar[int]
+    ENCOUNTERS_FIELD_NUMBER: _ClassVar[int]
     sha256: str
     source: str
     safety_radius_m: float
     vessels: _containers.RepeatedCompositeFieldContainer[TrafficVessel]
-    def __init__(self, sha256: _Optional[str] = ..., source: _Optional[str] = ..., safety_radius_m: _Optional[float] = ..., vessels: _Optional[_Iterable[_Union[TrafficVessel, _Mapping]]] = ...) -> None: ...
+    encounters: _containers.RepeatedCompositeFieldContainer[Encounter]
+    def __init__(self, sha256: _Optional[str] = ..., source: _Optional[str] = ..., safety_radius_m: _Optional[float] = ..., vessels: _Optional[_Iterable[_Union[TrafficVessel, _Mapping]]] = ..., encounters: _Optional[_Iterable[_Union[Encounter, _Mapping]]] = ...) -> None: ...
+
+class Encounter(_message.Message):
+    __slots__ = ("vessel_id", "type", "ferry_role", "rule", "cpa_m", "tcpa_s", "onset_s", "relative_bearing_deg", "course_difference_deg", "nav_status", "reason")
+    VESSEL_ID_FIELD_NUMBER: _ClassVar[int]
+    TYPE_FIELD_NUMBER: _ClassVar[int]
+    FERRY_ROLE_FIELD_NUMBER: _ClassVar[int]
+    RULE_FIELD_NUMBER: _ClassVar[int]
+    CPA_M_FIELD_NUMBER: _ClassVar[int]
+    TCPA_S_FIELD_NUMBER: _ClassVar[int]
+    ONSET_S_FIELD_NUMBER: _ClassVar[int]
+    RELATIVE_BEARING_DEG_FIELD_NUMBER: _ClassVar[int]
+    COURSE_DIFFERENCE_DEG_FIELD_NUMBER: _ClassVar[int]
+    NAV_STATUS_FIELD_NUMBER: _ClassVar[int]
+    REASON_FIELD_NUMBER: _ClassVar[int]
+    vessel_id: str
+    type: str
+    ferry_role: str
+    rule: str
+    cpa_m: float
+    tcpa_s: float
+    onset_s: float
+    relative_bearing_deg: float
+    course_difference_deg: float
+    nav_status: str
+    reason: str
+    def __init__(self, vessel_id: _Optional[str] = ..., type: _Optional[str] = ..., ferry_role: _Optional[str] = ..., rule: _Optional[str] = ..., cpa_m: _Optional[float] = ..., tcpa_s: _Optional[float] = ..., onset_s: _Optional[float] = ..., relative_bearing_deg: _Optional[float] = ..., course_difference_deg: _Optional[float] = ..., nav_status: _Optional[str] = ..., reason: _Optional[str] = ...) -> None: ...
 
 class TrafficVessel(_message.Message):
-    __slots__ = ("id", "mmsi", "length_m", "beam_m", "track", "state", "sigma0_m", "sigma_growth_mps", "ais_class")
+    __slots__ = ("id", "mmsi", "length_m", "beam_m", "track", "state", "sigma0_m", "sigma_growth_mps", "ais_class", "nav_status", "ship_type")
     ID_FIELD_NUMBER: _ClassVar[int]
     MMSI_FIELD_NUMBER: _ClassVar[int]
     LENGTH_M_FIELD_NUMBER: _ClassVar[int]
@@ -291,6 +319,8 @@ class TrafficVessel(_message.Message):
     SIGMA0_M_FIELD_NUMBER: _ClassVar[int]
     SIGMA_GROWTH_MPS_FIELD_NUMBER: _ClassVar[int]
     AIS_CLASS_FIELD_NUMBER: _ClassVar[int]
+    NAV_STATUS_FIELD_NUMBER: _ClassVar[int]
+    SHIP_TYPE_FIELD_NUMBER: _ClassVar[int]
     id: str
     mmsi: int
     length_m: float
@@ -300,7 +330,9 @@ class TrafficVessel(_message.Message):
     sigma0_m: float
     sigma_growth_mps: float
     ais_class: str
-    def __init__(self, id: _Optional[str] = ..., mmsi: _Optional[int] = ..., length_m: _Optional[float] = ..., beam_m: _Optional[float] = ..., track: _Optional[_Iterable[_Union[TrackPoint, _Mapping]]] = ..., state: _Optional[_Union[VesselReport, _Mapping]] = ..., sigma0_m: _Optional[float] = ..., sigma_growth_mps: _Optional[float] = ..., ais_class: _Optional[str] = ...) -> None: ...
+    nav_status: int
+    ship_type: int
+    def __init__(self, id: _Optional[str] = ..., mmsi: _Optional[int] = ..., length_m: _Optional[float] = ..., beam_m: _Optional[float] = ..., track: _Optional[_Iterable[_Union[TrackPoint, _Mapping]]] = ..., state: _Optional[_Union[VesselReport, _Mapping]] = ..., sigma0_m: _Optional[float] = ..., sigma_growth_mps: _Optional[float] = ..., ais_class: _Optional[str] = ..., nav_status: _Optional[int] = ..., ship_type: _Optional[int] = ...) -> None: ...
 
 class TrackPoint(_message.Message):
     __slots__ = ("t_unix", "north", "east")

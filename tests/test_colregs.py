@@ -1,0 +1,120 @@
+"""Rules of the road (issue 44, deliverable 1): the ferry's encounter with each vessel — type, duty,
+rule — from relative bearing, course difference, CPA and TCPA, and rule 18's order from AIS."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from pyais import encode_dict
+
+from sim.colregs import classify_geometry, encounter
+from sim.traffic import TrafficVessel, parse_traffic
+
+T0 = 1798761600.0
+
+
+def _ferry(n: int = 121, speed: float = 1.0):
+    """The ferry sailing north at `speed` from the origin, states (6, n) at 1 s."""
+    t = np.arange(n, dtype=float)
+    x = np.zeros((6, n))
+    x[0], x[3] = speed * t, speed
+    return t, x
+
+
+def _boat(north: float, east: float, course_deg: float, speed: float, **extra) -> TrafficVessel:
+    return TrafficVessel("boat", 8.0, 3.0, state=(T0, north, east, math.radians(course_deg), speed), **extra)
+
+
+@pytest.mark.parametrize(
+    "boat, kind, role, rule",
+    [
+        (_boat(120.0, 0.0, 180.0, 1.0), "head-on", "give-way", "14"),
+        (_boat(60.0, 60.0, 270.0, 1.0), "crossing", "give-way", "15"),  # from starboard
+        (_boat(60.0, -60.0, 90.0, 1.0), "crossing", "stand-on", "17"),  # from port
+        (_boat(30.0, 0.0, 0.0, 0.3), "overtaking", "give-way", "13"),  # the ferry comes up from astern
+        (_boat(-30.0, 0.0, 0.0, 1.6), "being overtaken", "stand-on", "17"),
+    ],
+)
+def test_each_encounter_type_on_open_water(boat, kind, role, rule):
+    t, x = _ferry()
+    e = encounter(boat, t, T0, x)
+    assert (e.type, e.ferry_role, e.rule) == (kind, role, rule), e
+    assert e.cpa_m < 10.0 and e.onset_s is not None
+
+
+def test_rule_18_the_ferry_gives_way_to_a_vessel_restricted_in_her_ability_to_manoeuvre():
+    t, x = _ferry()
+    e = encounter(_boat(60.0, -60.0, 90.0, 1.0, nav_status=3), t, T0, x)  # crossing from port
+    assert (e.type, e.ferry_role, e.rule) == ("crossing", "give-way", "18")
+    assert "restricted in her ability to manoeuvre" in e.reason
+    sailing = encounter(_boat(60.0, -60.0, 90.0, 1.0, ship_type=36), t, T0, x)
+    assert sailing.rule == "18" and "sailing" in sailing.reason
+    # rule 13 binds the overtaker whatever her status: being overtaken, the ferry stands on
+    e = encounter(_boat(-30.0, 0.0, 0.0, 1.6, nav_status=7), t, T0, x)
+    assert (e.type, e.ferry_role) == ("being overtaken", "stand-on")
+
+
+def test_no_encounter_for_a_distant_or_a_stationary_vessel():
+    t, x = _ferry()
+    far = encounter(_boat(0.0, 400.0, 0.0, 1.0), t, T0, x)
+    assert far.type == "none" and "no CPA within 50 m" in far.reason
+    still = encounter(_boat(60.0, 2.0, 0.0, 0.0), t, T0, x)
+    assert still.type == "none" and "stationary" in still.reason
+
+
+def test_the_thresholds_of_the_geometry():
+    # head-on within 13 deg of the bow and of opposite courses; just outside it a crossing
+    assert classify_geometry(12.0, 180.0, 0.0, 1.0, 1.0)[0] == "head-on"
+    assert classify_geometry(14.0, 200.0, 350.0, 1.0, 1.0)[:2] == ("crossing", "give-way")
+    # overtaking: the ferry more than 22.5 deg abaft the other's beam (112.5-247.5 from her bow)
+    assert classify_geometry(0.0, 0.0, 113.0, 2.0, 1.0)[0] == "overtaking"
+    assert classify_geometry(0.0, 0.0, 111.0, 2.0, 1.0)[0] != "overtaking"
+
+
+def test_bad_ais_codes_are_kept_as_unknown_with_a_note():
+    doc = {"format": "dock-traffic/1", "vessels": [
+        {"id": "a", "length_m": 8, "beam_m": 3, "state": {"t_unix": T0, "north": 0, "east": 0, "course_deg": 0,
+         "speed_mps": 1}, "nav_status": 42, "ship_type": "fishing"}]}  # fmt: skip
+    traffic = parse_traffic(doc, "t.json")
+    (v,) = traffic.vessels
+    assert v.nav_status is None and v.ship_type is None
+    assert any("nav_status 42" in n for n in traffic.notes) and any("ship_type 'fishing'" in n for n in traffic.notes)
+
+
+def test_ais_status_and_a_contradictory_heading():
+    from planner_service.maps import PIREN_ORIGIN
+    from sim.ais import read_ais_text, tag_block
+
+    pos = encode_dict({"type": 1, "mmsi": 257000009, "lat": 63.436, "lon": 10.395, "speed": 3.0, "course": 90.0,
+                       "heading": 270, "status": 7, "accuracy": True}, talker_id="AI", sentence_type="VDM")[0]  # fmt: skip
+    traffic = read_ais_text(tag_block(T0) + pos, "s.nmea", PIREN_ORIGIN)
+    (v,) = traffic.vessels
+    assert v.nav_status == 7 and math.degrees(v.state[3]) == pytest.approx(90.0)
+    assert any("heading 270 deg and course 90 deg contradict" in n for n in traffic.notes)
+
+
+def test_the_encounter_is_shown_recorded_and_published(run_cli, tmp_path):
+    """The bundled crossing boat comes from the ferry's port side: the ferry stands on (rule 17)."""
+    plan = tmp_path / "s3-boat.traj.json"
+    code, out, err = run_cli("plan", "--scenario", "s3-crossing-boat", "-o", plan, "--json")
+    assert code == 0, err
+    (rec,) = json.loads(plan.read_text())["traffic"]["encounters"]
+    assert (rec["type"], rec["ferry_role"], rec["rule"]) == ("crossing", "stand-on", "17")
+    from planner_service import SCENARIOS_DIR
+
+    code, out, err = run_cli("traffic", "info", SCENARIOS_DIR / "s3-crossing-boat.traffic.json", "--plan", plan, "--json")
+    assert code == 0, err
+    assert json.loads(out)["vessels"][0]["encounter"]["ferry_role"] == "stand-on"
+    log = tmp_path / "boat.mcap"
+    code, out, err = run_cli("simulate", plan, "-o", log, "--extra-time", "0")
+    assert code == 0, err
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with open(log, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        got = [json.loads(d.data) for _, _, _, d in reader.iter_decoded_messages(topics=["/guidance/encounter"])]
+    assert got and got[0]["type"] == "crossing"
