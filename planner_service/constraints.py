@@ -18,6 +18,7 @@ rules of the road) is one new class here: neither of those modules changes.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -293,3 +294,64 @@ class AzimuthSectors(PathConstraint):
 
     def violated(self, x):
         return set()  # every pair is in the NLP from the start
+
+
+# rule 8's readily apparent aspect and rule 17's stand-on duty, as the OCP keeps them in an encounter
+MAX_DRIFT_DEG = 30.0  # the heading within this of the course over ground while making way ...
+DRIFT_FREE_MPS = 0.2  # ... (a ferry slower than this may crab)
+MAX_PORT_TURN_DEG = 10.0  # a stand-on ferry turns at most this to port (it slows or turns to starboard)
+ENCOUNTER_BEFORE_S, ENCOUNTER_AFTER_S = 40.0, 10.0  # the window around the CPA the rules hold in
+
+
+@dataclass(eq=False)
+class EncounterRules(PathConstraint):
+    """The rules of the road at the nodes of each encounter's window (ENCOUNTER_BEFORE_S before its
+    CPA to ENCOUNTER_AFTER_S after, sim.colregs, along the trajectory at hand: the guess first, then
+    each solution): the drift angle within MAX_DRIFT_DEG while making way, tan(30 deg) (u +
+    DRIFT_FREE_MPS) - sqrt(v^2 + eps) >= 0 (the other skipper reads the ferry's bow as its course:
+    rule 8; no crabbing, no going astern), and for a stand-on ferry (rule 17) its heading at most
+    MAX_PORT_TURN_DEG to port of where it was when the encounter began. Pairs (node, vessel); row =
+    [heading floor [rad], stand-on 1/0] per vessel, fixed by the first classification."""
+
+    vessels: list  # the slotted vessels (sim.traffic.TrafficVessel)
+    departure_unix: float
+    h: float  # node spacing [s]
+    duties: dict = field(default_factory=dict)  # vessel index -> (heading floor [rad], stand-on 1/0)
+    label = "rules of the road (drift, stand-on turn)"
+    state_size = 6
+    rows_per_pair = 2
+    lazy = False
+
+    def function(self, opts) -> ca.Function:
+        x, row = ca.SX.sym("x", 6), ca.SX.sym("rule", 2)
+        k = math.tan(math.radians(MAX_DRIFT_DEG))
+        drift = k * (x[3] + DRIFT_FREE_MPS) - ca.sqrt(x[4] ** 2 + 1e-4)
+        port = row[1] * (x[2] - row[0])
+        return ca.Function("C_rules", [x, row], [ca.vertcat(drift, port)])
+
+    def rows(self, pairs, origin):
+        return np.array([self.duties[j] for _, j in pairs], dtype=float).reshape(-1, 2)
+
+    def classify(self, x: np.ndarray) -> list:
+        """The encounters along x (6, N+1); the duties fixed the first time."""
+        from sim.colregs import encounters
+
+        found = encounters(self.vessels, np.arange(x.shape[1]) * self.h, self.departure_unix, x)
+        for j, e in enumerate(found):
+            if e.type != "none" and j not in self.duties:
+                onset = int(np.clip(round((e.onset_s or 0.0) / self.h), 0, x.shape[1] - 1))
+                self.duties[j] = (float(x[2, onset]) - math.radians(MAX_PORT_TURN_DEG), 1.0 if e.ferry_role == "stand-on" else 0.0)
+        return found
+
+    def near(self, x, distance):
+        n, out = x.shape[1] - 1, set()
+        for j, e in enumerate(self.classify(x)):
+            if j in self.duties and e.type != "none":
+                a = max(int(math.floor((e.tcpa_s - ENCOUNTER_BEFORE_S) / self.h)), 1)
+                b = min(int(math.ceil((e.tcpa_s + ENCOUNTER_AFTER_S) / self.h)), n - 1)
+                out |= {(k, j) for k in range(a, b + 1)}
+        return out
+
+    def violated(self, x):
+        """The window's nodes along a new solution (its CPA may have moved): the next round holds them too."""
+        return self.near(x, 0.0)

@@ -24,6 +24,7 @@ from planner_service.astar import path_length, reduce_waypoints, refine_corners
 from planner_service.constraints import (
     LAND_ACTIVATION_M,
     AzimuthSectors,
+    EncounterRules,
     BerthHull,
     LandRectangles,
     SpeedZones,
@@ -108,6 +109,8 @@ class PlanOptions:
         0.3  # a crossing's speed limit near its berths' quays (planner_service.crossing)
     )
     near_quay_distance_m: float = 5.0
+    # with traffic: each encounter's rules in the OCP (planner_service.constraints.EncounterRules)
+    rules_of_the_road: bool = True
 
     def validate(self) -> None:
         checks = [
@@ -785,12 +788,24 @@ class _Lazy:
     iterations: int
 
 
+def _encounter_rules(req: _Request, guess_x: np.ndarray, h: float) -> EncounterRules:
+    """The rules of the road of the encounters the guess has with the slotted vessels (sim.colregs)."""
+    rules = EncounterRules(list(req.vessels), req.traffic.departure_unix, h)
+    for e in rules.classify(guess_x):
+        if e.type != "none":
+            req.notes.append(f"vessel {e.vessel_id}: {e.type}, the ferry {e.ferry_role} (rule {e.rule}): "
+                             "the OCP keeps its drift within 30 deg and, standing on, turns at most 10 deg to port")  # fmt: skip
+    return rules
+
+
 def _solve_lazily(req: _Request, obstacles: ObstacleSet, ocp_opts: OcpOptions, guess, vessel_rows) -> _Lazy:
     """Solve, add the (node, j) pairs each constraint type's exact check finds violated (and those
     near the new solution), re-solve; at most options.max_constraint_rounds solves."""
     guess_x, guess_u = guess
     n_steps = guess_x.shape[1] - 1
     cons = _constraint_types(req, obstacles, n_steps, ocp_opts.time_step_s, vessel_rows)
+    if vessel_rows is not None and req.options.rules_of_the_road:
+        cons.kinds.append(_encounter_rules(req, guess_x, ocp_opts.time_step_s))
     pairs = [kind.initial_pairs(guess_x) for kind in cons.kinds]
     result, iterations, rounds = None, 0, 0
     for round_ in range(req.options.max_constraint_rounds):

@@ -118,3 +118,28 @@ def test_the_encounter_is_shown_recorded_and_published(run_cli, tmp_path):
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
         got = [json.loads(d.data) for _, _, _, d in reader.iter_decoded_messages(topics=["/guidance/encounter"])]
     assert got and got[0]["type"] == "crossing"
+
+
+def test_the_stand_on_ferry_does_not_swing_to_port_nor_crab_past_the_crossing_boat():
+    """Issue 44's measured case: the traffic-aware S3 plan swung its heading ~100 deg to port (-90 ->
+    -189 deg) in the 40 s before the crossing boat passed. With the encounter's rules in the OCP the
+    stand-on ferry turns at most 10 deg to port, keeps its heading within 30 deg of its course while
+    making way, and still keeps the safety radius."""
+    from dock.pipeline import plan_scenario
+    from planner_service import SCENARIOS_DIR
+    from planner_service.constraints import DRIFT_FREE_MPS, MAX_DRIFT_DEG, MAX_PORT_TURN_DEG
+
+    planned = plan_scenario(SCENARIOS_DIR / "s3-crossing-boat.toml")
+    r = planned.result
+    assert r.ok, r.reason
+    x, t = r.x, r.t - r.t[0]
+    (e,) = encounter_list = [encounter(v, t, r.traffic.departure_unix, x) for v in r.traffic.traffic.vessels]
+    assert (e.type, e.ferry_role) == ("crossing", "stand-on"), encounter_list
+    window = (t >= e.tcpa_s - 40.0) & (t <= e.tcpa_s + 10.0)
+    heading = np.degrees(np.unwrap(x[2]))
+    onset = heading[int(round(e.onset_s / (t[1] - t[0])))]
+    assert heading[window].min() >= onset - MAX_PORT_TURN_DEG - 1.0
+    making_way = window & (np.hypot(x[3], x[4]) > DRIFT_FREE_MPS + 0.01)
+    drift = np.degrees(np.abs(np.arctan2(x[4], x[3])))
+    assert (drift[making_way] <= MAX_DRIFT_DEG + 1.0).all()
+    assert r.summary()["min_vessel_distance_m"] >= 5.0 - 0.05
