@@ -65,19 +65,30 @@ def vessels(n: int) -> tuple[TrafficVessel, ...]:
 
 
 def plan_part(params, harbour) -> None:
+    """S3 with 0-10 vessels, the encounters classified and their rules in the OCP (issue 44) beside
+    the same plans without the rules (issue 34's traffic-aware plan), side by side."""
+    import dataclasses
+
     s3 = load_scenario("s3")
     opts = PlanOptions(max_time_s=s3.max_time_s)
-    print("| vessels | plan [s] | ratio to 0 | ok | min vessel distance [m] |")
-    print("| --- | --- | --- | --- | --- |")
+    print("| vessels | plan with the rules [s] | without [s] | rules / without | ratio to 0 | ok | min vessel distance [m] |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     base = None
     for n in (0, 1, 5, 10):
         tp = TrafficPlan(Traffic(vessels(n)), T0) if n else None
-        t, (_, result) = timed(
-            lambda tp=tp: plan_trajectory(params, harbour, s3.start, s3.goal, opts, traffic=tp), 3
-        )
+        times = {}
+        for rules in (True, False):
+            o = dataclasses.replace(opts, rules_of_the_road=rules)
+            times[rules], (_, result) = timed(
+                lambda tp=tp, o=o: plan_trajectory(params, harbour, s3.start, s3.goal, o, traffic=tp), 3
+            )
+            if rules:
+                ruled = result
+        t = times[True]
         base = base or t
-        dist = result.verification.min_vessel_distance_m
-        print(f"| {n} | {t:.3f} | {t / base:.2f} | {result.ok} | {'–' if dist is None else f'{dist:.1f}'} |")
+        dist = ruled.verification.min_vessel_distance_m
+        print(f"| {n} | {t:.3f} | {times[False]:.3f} | {t / times[False]:.2f} | {t / base:.2f} | {ruled.ok} | "
+              f"{'–' if dist is None else f'{dist:.1f}'} |")  # fmt: skip
 
 
 def decode_part() -> None:

@@ -353,5 +353,12 @@ class EncounterRules(PathConstraint):
         return out
 
     def violated(self, x):
-        """The window's nodes along a new solution (its CPA may have moved): the next round holds them too."""
-        return self.near(x, 0.0)
+        """The nodes of the windows along a new solution (its CPA may have moved) where a rule is broken."""
+        k = math.tan(math.radians(MAX_DRIFT_DEG))
+        out = set()
+        for node, j in self.near(x, 0.0):
+            floor, stand_on = self.duties[j]
+            drift = k * (x[3, node] + DRIFT_FREE_MPS) - math.sqrt(x[4, node] ** 2 + 1e-4)
+            if drift < -1e-6 or stand_on * (x[2, node] - floor) < -1e-6:
+                out.add((node, j))
+        return out
