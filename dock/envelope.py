@@ -62,7 +62,7 @@ class EnvelopeGrid:
             seen[d % 360.0] = d
         if not 1 <= self.seeds <= 1000:
             raise InputError(f"--seeds {self.seeds}: must be in [1, 1000]")
-        n = len(self.tasks())
+        n = len(self.wind_mps) * len(self.wind_from_deg) * self.seeds  # counted before they are built
         if not self.wind_mps or not self.wind_from_deg or not 0 < n <= MAX_CELLS:
             raise InputError(f"the envelope has {n:,} runs: it needs 1 to {MAX_CELLS:,}")
 

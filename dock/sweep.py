@@ -95,8 +95,9 @@ class SweepGrid:
             raise InputError(f"--feedforward {self.feedforward!r}: must be one of {', '.join(FEEDFORWARDS)}")
         if self.forecast_aware and "mpc" in self.methods:
             raise InputError("--forecast-aware plans for the wind; the MPC plans as it goes (leave out mpc)")
-        if len(self.tasks()) > MAX_TASKS:
-            raise InputError(f"the grid has {len(self.tasks()):,} runs, more than {MAX_TASKS:,}")
+        n = len(self.scenarios) * len(self.methods) * len(set(self.conditions())) * self.seeds  # before building them
+        if n > MAX_TASKS:
+            raise InputError(f"the grid has {n:,} runs, more than {MAX_TASKS:,}")
 
     def conditions(self) -> list[Condition]:
         return [

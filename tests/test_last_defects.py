@@ -156,3 +156,22 @@ def test_a_sweep_database_from_before_a_new_metric_gains_its_column(tmp_path):
         assert run_sql(con, "SELECT key FROM sweep_runs") == [("k1",)]
     finally:
         con.close()
+
+
+def test_a_sweep_grid_of_a_million_runs_is_refused_with_the_count(run_cli, tmp_path):
+    winds = ",".join(f"{0.01 * k:g}" for k in range(1000))
+    dirs = ",".join(f"{0.3 * k:g}" for k in range(1000))
+    code, out, err = run_cli("sweep", "--wind", winds, "--wind-from", dirs, "--out", tmp_path / "s")
+    assert code == 2 and "999,001 runs, more than 100,000" in err and not (tmp_path / "s").exists()
+
+
+def test_a_berth_on_a_renamed_polygon_names_the_berth_the_polygon_and_the_map(run_cli, tmp_path):
+    from planner_service import DEFAULT_MAP
+
+    doc = json.loads(DEFAULT_MAP.read_text())
+    doc["berths"][0]["polygon"] = "renamed-quay"
+    bad = tmp_path / "renamed.json"
+    bad.write_text(json.dumps(doc))
+    code, out, err = run_cli("plan", "--map", bad, "--from-berth", "ravnkloa", "--to-berth", "canal-north", "-o",
+                             tmp_path / "p.json")  # fmt: skip
+    assert code == 2 and str(bad) in err and "berth ravnkloa" in err and "'renamed-quay'" in err
