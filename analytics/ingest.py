@@ -743,9 +743,9 @@ def export_parquet(con, run_id: int, out_dir: str | Path, topic_map=None) -> lis
         for name, order in [(table, "log_time_ns")] + [(p, "arrival, field, piece") for (p,) in pieces]:
             target = out / name[2:] / f"run_uuid={run_uuid}" / "data.parquet"
             target.parent.mkdir(parents=True, exist_ok=True)
-            units = _field_units(tmap, topic) if name == table else {}
             cols = [c for (c,) in run_sql(con, "SELECT column_name FROM information_schema.columns "
                                           "WHERE table_name = ? ORDER BY ordinal_position", [name]) if c != "run_id"]  # fmt: skip
+            units = _field_units(tmap, topic, cols) if name == table else {}
             select = ", ".join(
                 f"{ident(c)} AS {ident(c + '_' + units[c])}" if c in units else ident(c) for c in cols
             )
@@ -759,12 +759,37 @@ def export_parquet(con, run_id: int, out_dir: str | Path, topic_map=None) -> lis
 
 
 UNIT_SLUGS = {"m": "m", "rad": "rad", "deg": "deg", "m/s": "mps", "rad/s": "radps", "N": "N", "N m": "Nm",
-              "V": "V", "A": "A", "W": "W", "rpm": "rpm"}  # fmt: skip
+              "V": "V", "A": "A", "W": "W", "rpm": "rpm", "%": "pct"}  # fmt: skip
+# the SI units of standard ROS message fields (REP 103), by the field path's ending, for the fields no
+# topic map entry names: every linear and angular part of a twist, every force and torque of a wrench
+STANDARD_FIELDS = (("twist.linear.", "mps"), ("twist.angular.", "radps"), ("force.", "N"), ("torque.", "Nm"),
+                   ("pose.position.", "m"))  # fmt: skip
+# the project's own NorthEastHeading topics (docs/design.md §6): north, east and heading per topic
+NORTH_EAST_HEADING = {
+    "/guidance/reference/velocity": ("mps", "radps"),
+    "/guidance/reference/acceleration": ("mps2", "radps2"),
+    "/guidance/reference/pose": ("m", "rad"),
+    "/guidance/waypoint": ("m", "rad"),
+}
 
 
-def _field_units(tmap, topic: str) -> dict[str, str]:
-    """Field path -> unit slug of the topic's fields that the topic map names with a unit (a
-    transformed field, such as a quaternion, keeps its message name)."""
+def _field_units(tmap, topic: str, columns=()) -> dict[str, str]:
+    """Field path -> unit slug of the topic's fields: those the topic map names with a unit (a
+    transformed field, such as a quaternion, keeps its message name), then the standard ROS fields
+    (STANDARD_FIELDS) and the project's north/east/heading topics among `columns`."""
+    units = _mapped_units(tmap, topic)
+    for c in columns:
+        if c in units:
+            continue
+        for start, slug in STANDARD_FIELDS:
+            if start in c and c.rsplit(".", 1)[-1] in ("x", "y", "z"):
+                units[c] = slug
+        if topic in NORTH_EAST_HEADING and c in ("north", "east", "heading"):
+            units[c] = NORTH_EAST_HEADING[topic][1 if c == "heading" else 0]
+    return units
+
+
+def _mapped_units(tmap, topic: str) -> dict[str, str]:
     specs = list(tmap.signals.values())
     specs += [s.for_thruster(i) for s in tmap.thruster_signals.values() for i in range(17)]
     units = {}

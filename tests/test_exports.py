@@ -187,3 +187,24 @@ def test_parquet_exports_name_the_unit_of_every_field_the_topic_map_knows(tmp_pa
     assert {"motor_speed_rpm", "motor_current_A", "motor_voltage_V"} <= set(
         names("actuators_actuator_1_thruster_motor_state")
     )
+
+
+def test_every_numeric_parquet_column_of_a_simulated_log_names_its_unit(tmp_path, run_cli):
+    """Issue 45: the reference velocity and acceleration (north, east, heading), the twist's and the
+    wrench's unused components carried no unit."""
+    import pyarrow.parquet as pq
+
+    log = Path(__file__).parent / "golden" / "s1-ocp.mcap"
+    out = tmp_path / "pq"
+    code, _, err = run_cli("analyze", log, "--db", tmp_path / "u.duckdb", "--export-parquet", out)
+    assert code == 0, err
+    unitless = ("header.stamp.", "header.frame_id", "pose.orientation.", "log_time_ns", "arrival", "publish_time_ns",
+                "sequence", "data", "run_uuid")  # fmt: skip
+    for f in out.glob("*/*/data.parquet"):
+        schema = pq.read_schema(f)
+        for field in schema:
+            if field.name.startswith(unitless) or field.name == "data" or str(field.type) in ("string", "large_string"):
+                continue
+            assert "_" in field.name.rsplit(".", 1)[-1], (f.parent.parent.name, field.name)
+    cols = pq.read_schema(next(out.glob("guidance_reference_velocity/*/data.parquet"))).names
+    assert {"north_mps", "east_mps", "heading_radps"} <= set(cols)
