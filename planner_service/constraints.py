@@ -296,41 +296,71 @@ class AzimuthSectors(PathConstraint):
         return set()  # every pair is in the NLP from the start
 
 
-# rule 8's readily apparent aspect and rule 17's stand-on duty, as the OCP keeps them in an encounter
+# rule 8's readily apparent aspect and the duties of rules 14, 15, 17 and 18, as the OCP keeps them
 MAX_DRIFT_DEG = 30.0  # the heading within this of the course over ground while making way ...
 DRIFT_FREE_MPS = 0.2  # ... (a ferry slower than this may crab)
 MAX_PORT_TURN_DEG = 10.0  # a stand-on ferry turns at most this to port (it slows or turns to starboard)
 ENCOUNTER_BEFORE_S, ENCOUNTER_AFTER_S = 40.0, 10.0  # the window around the CPA the rules hold in
+BOW_ZONE_S, BOW_ZONE_LENGTHS = 30.0, 3.0  # giving way, the ferry stays out of this far ahead of her bow ...
+BOW_ZONE_MARGIN_M = 3.0  # ... and this wide beyond the hulls' half-beams and the safety radius
+RULE_ROW = 14  # [floor, stand_on, bow rect nc ec a b alpha, bow_on, her north east, her starboard n e, margin, side_on]
 
 
 @dataclass(eq=False)
 class EncounterRules(PathConstraint):
     """The rules of the road at the nodes of each encounter's window (ENCOUNTER_BEFORE_S before its
     CPA to ENCOUNTER_AFTER_S after, sim.colregs, along the trajectory at hand: the guess first, then
-    each solution): the drift angle within MAX_DRIFT_DEG while making way, tan(30 deg) (u +
-    DRIFT_FREE_MPS) - sqrt(v^2 + eps) >= 0 (the other skipper reads the ferry's bow as its course:
-    rule 8; no crabbing, no going astern), and for a stand-on ferry (rule 17) its heading at most
-    MAX_PORT_TURN_DEG to port of where it was when the encounter began. Pairs (node, vessel); row =
-    [heading floor [rad], stand-on 1/0] per vessel, fixed by the first classification."""
+    each solution). Per (node, vessel), four rows:
+    1. rule 8: the drift within MAX_DRIFT_DEG while making way, tan(30 deg) u + slack - |v| >= 0, the
+       slack tan(30 deg) DRIFT_FREE_MPS at rest and none from DRIFT_FREE_MPS up (the other skipper
+       reads the ferry's bow as its course: no crabbing, no going astern faster than that);
+    2. rule 17, stand-on: the heading at most MAX_PORT_TURN_DEG to port of where it was at the onset;
+    3. rules 15 and 18, give-way: the centre outside a rectangle ahead of her bow (BOW_ZONE_S of her
+       speed or BOW_ZONE_LENGTHS of her length; the thesis obstacle function): the ferry passes astern;
+    4. rule 14, head-on: the centre on her port side by the safety radius and both half-beams (port to
+       port). A row a duty does not ask for is held at 1 (always met). The duties are fixed by the
+    first classification; the geometry follows the vessel's prediction at each node."""
 
     vessels: list  # the slotted vessels (sim.traffic.TrafficVessel)
     departure_unix: float
     h: float  # node spacing [s]
-    duties: dict = field(default_factory=dict)  # vessel index -> (heading floor [rad], stand-on 1/0)
-    label = "rules of the road (drift, stand-on turn)"
+    safety_radius_m: float = 5.0
+    own_half_beam_m: float = 1.4
+    duties: dict = field(default_factory=dict)  # vessel index -> (heading floor [rad], stand_on, bow_on, side_on)
+    label = "rules of the road (drift, stand-on turn, astern, port to port)"
     state_size = 6
-    rows_per_pair = 2
+    rows_per_pair = 4
     lazy = False
 
     def function(self, opts) -> ca.Function:
-        x, row = ca.SX.sym("x", 6), ca.SX.sym("rule", 2)
+        x, r = ca.SX.sym("x", 6), ca.SX.sym("rule", RULE_ROW)
         k = math.tan(math.radians(MAX_DRIFT_DEG))
-        drift = k * (x[3] + DRIFT_FREE_MPS) - ca.sqrt(x[4] ** 2 + 1e-4)
-        port = row[1] * (x[2] - row[0])
-        return ca.Function("C_rules", [x, row], [ca.vertcat(drift, port)])
+        # slack for a slow ferry: k DRIFT_FREE_MPS at rest, none from DRIFT_FREE_MPS up (a smooth max(0, .))
+        z = 1.0 - (x[3] ** 2 + x[4] ** 2) / DRIFT_FREE_MPS**2
+        slack = k * DRIFT_FREE_MPS * 0.5 * (z + ca.sqrt(z * z + 1e-4))
+        drift = k * x[3] + slack - ca.sqrt(x[4] ** 2 + 1e-6)
+        port = r[1] * (x[2] - r[0])
+        bow = r[7] * obstacle_function(r[2:7], x[0], x[1], opts.obstacle_abs_smoothing) + (1 - r[7])
+        side = r[13] * (-((x[0] - r[8]) * r[10] + (x[1] - r[9]) * r[11]) - r[12]) + (1 - r[13])
+        return ca.Function("C_rules", [x, r], [ca.vertcat(drift, port, bow, side)])
+
+    def cache_key(self, opts) -> tuple:
+        return ("rules", opts.obstacle_abs_smoothing)
 
     def rows(self, pairs, origin):
-        return np.array([self.duties[j] for _, j in pairs], dtype=float).reshape(-1, 2)
+        out = np.zeros((len(pairs), RULE_ROW))
+        for i, (k, j) in enumerate(pairs):
+            v, (floor, stand_on, bow_on, side_on) = self.vessels[j], self.duties[j]
+            t = self.departure_unix + k * self.h
+            pos, course = v.position(t)[0] - origin, float(v.course(t)[0])
+            c, s = math.cos(course), math.sin(course)
+            reach = max(BOW_ZONE_S * float(np.hypot(*v.velocity(t)[0])), BOW_ZONE_LENGTHS * v.length_m)
+            half_width = 0.5 * v.beam_m + self.safety_radius_m + self.own_half_beam_m + BOW_ZONE_MARGIN_M
+            centre = pos + (0.5 * v.length_m + 0.5 * reach) * np.array([c, s])
+            margin = 0.5 * v.beam_m + self.safety_radius_m + self.own_half_beam_m
+            out[i] = [floor, stand_on, centre[0], centre[1], 0.5 * reach, half_width, course, bow_on,
+                      pos[0], pos[1], -s, c, margin, side_on]  # fmt: skip
+        return out
 
     def classify(self, x: np.ndarray) -> list:
         """The encounters along x (6, N+1); the duties fixed the first time."""
@@ -340,7 +370,9 @@ class EncounterRules(PathConstraint):
         for j, e in enumerate(found):
             if e.type != "none" and j not in self.duties:
                 onset = int(np.clip(round((e.onset_s or 0.0) / self.h), 0, x.shape[1] - 1))
-                self.duties[j] = (float(x[2, onset]) - math.radians(MAX_PORT_TURN_DEG), 1.0 if e.ferry_role == "stand-on" else 0.0)
+                floor = float(x[2, onset]) - math.radians(MAX_PORT_TURN_DEG)
+                self.duties[j] = (floor, float(e.ferry_role == "stand-on"), float(e.rule in ("15", "18")),
+                                  float(e.rule == "14"))  # fmt: skip
         return found
 
     def near(self, x, distance):
@@ -354,11 +386,18 @@ class EncounterRules(PathConstraint):
 
     def violated(self, x):
         """The nodes of the windows along a new solution (its CPA may have moved) where a rule is broken."""
-        k = math.tan(math.radians(MAX_DRIFT_DEG))
+        pairs = sorted(self.near(x, 0.0))
+        if not pairs:
+            return set()
+        fn = self.function(_NumericOpts())
+        rows = self.rows(np.array(pairs), np.zeros(2))
         out = set()
-        for node, j in self.near(x, 0.0):
-            floor, stand_on = self.duties[j]
-            drift = k * (x[3, node] + DRIFT_FREE_MPS) - math.sqrt(x[4, node] ** 2 + 1e-4)
-            if drift < -1e-6 or stand_on * (x[2, node] - floor) < -1e-6:
+        for (node, j), row in zip(pairs, rows):
+            if float(np.min(np.asarray(fn(x[:, node], row)))) < -1e-6:
                 out.add((node, j))
         return out
+
+
+@dataclass(frozen=True)
+class _NumericOpts:
+    obstacle_abs_smoothing: float = 0.0

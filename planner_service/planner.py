@@ -788,13 +788,22 @@ class _Lazy:
     iterations: int
 
 
+RULE_ACTIONS = {
+    "13": "keeps clear (its heading within 30 deg of its course)",
+    "14": "passes port to port (its heading within 30 deg of its course)",
+    "15": "passes astern of her (its heading within 30 deg of its course)",
+    "17": "stands on: turns at most 10 deg to port, its heading within 30 deg of its course",
+    "18": "keeps out of her way, passing astern (its heading within 30 deg of its course)",
+}
+
+
 def _encounter_rules(req: _Request, guess_x: np.ndarray, h: float) -> EncounterRules:
     """The rules of the road of the encounters the guess has with the slotted vessels (sim.colregs)."""
-    rules = EncounterRules(list(req.vessels), req.traffic.departure_unix, h)
+    half_beam = 0.5 * req.params.beam_m
+    rules = EncounterRules(list(req.vessels), req.traffic.departure_unix, h, req.traffic.safety_radius_m, half_beam)
     for e in rules.classify(guess_x):
         if e.type != "none":
-            req.notes.append(f"vessel {e.vessel_id}: {e.type}, the ferry {e.ferry_role} (rule {e.rule}): "
-                             "the OCP keeps its drift within 30 deg and, standing on, turns at most 10 deg to port")  # fmt: skip
+            req.notes.append(f"vessel {e.vessel_id}: {e.type}, the ferry {e.ferry_role} (rule {e.rule}): {RULE_ACTIONS[e.rule]}")
     return rules
 
 

@@ -143,3 +143,63 @@ def test_the_stand_on_ferry_does_not_swing_to_port_nor_crab_past_the_crossing_bo
     drift = np.degrees(np.abs(np.arctan2(x[4], x[3])))
     assert (drift[making_way] <= MAX_DRIFT_DEG + 1.0).all()
     assert r.summary()["min_vessel_distance_m"] >= 5.0 - 0.05
+
+
+def _open_sea():
+    from planner_service.maps import PIREN_ORIGIN, HarbourMap, make_polygon
+
+    a = 10.0
+    buoys = [make_polygon(pid, "land", [[n - a, e - a], [n - a, e + a], [n + a, e + a], [n + a, e - a]], "test")
+             for pid, n, e in (("sw", -1500.0, -1500.0), ("ne", 1500.0, 2500.0))]  # fmt: skip
+    return HarbourMap("open-water", "piren", PIREN_ORIGIN, tuple(buoys))
+
+
+def _open_water_plan(boat: TrafficVessel | None, rules: bool = True):
+    """200 m north on open water (at rest at both ends), with the boat."""
+    from planner_service.planner import PlanOptions, plan
+    from planner_service.traffic import TrafficPlan
+    from sim.traffic import Traffic
+    from sim.vessel import load_vessel
+
+    start, goal = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), np.array([200.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    tp = TrafficPlan(Traffic((boat,)), T0) if boat is not None else None
+    return plan(load_vessel(), _open_sea(), start, goal, PlanOptions(docking=False, rules_of_the_road=rules), traffic=tp)
+
+
+def _side_and_astern(boat, r):
+    """(the boat's bearing from the ferry's bow at the CPA [deg], where along her track the ferry
+    crossed it [m], None if it did not)."""
+    t, x = r.t - r.t[0], r.x
+    pos = boat.position(T0 + t)
+    k = int(np.argmin(np.hypot(*(pos - x[:2].T).T)))
+    bearing = math.degrees(math.atan2(pos[k, 1] - x[1, k], pos[k, 0] - x[0, k]) - x[2, k]) % 360.0
+    c, s = math.cos(boat.state[3]), math.sin(boat.state[3])
+    rel = x[:2].T - pos
+    along, cross = rel @ np.array([c, s]), rel @ np.array([-s, c])
+    flips = np.flatnonzero(np.diff(np.sign(cross)))
+    return bearing, (float(along[flips[0]]) if len(flips) else None)
+
+
+@pytest.mark.slow
+def test_open_water_head_on_passes_port_to_port_and_a_crossing_from_starboard_astern():
+    blind = _open_water_plan(None)
+    t, x = blind.t - blind.t[0], blind.x
+    mid = len(t) // 2
+    # head-on: a boat on the blind plan's own track, coming the other way, meeting it halfway
+    speed = 0.8
+    head_on = TrafficVessel("oncoming", 8.0, 3.0, state=(T0, x[0, mid] + speed * t[mid], x[1, mid] + 0.5, math.pi, speed))
+    r = _open_water_plan(head_on)
+    assert r.ok, r.reason
+    e = encounter(head_on, r.t - r.t[0], T0, r.x)
+    assert (e.type, e.rule) == ("head-on", "14")
+    bearing, _ = _side_and_astern(head_on, r)
+    assert 180.0 < bearing < 360.0, bearing  # she passes on the ferry's port side
+    # crossing from starboard: she would pass the blind plan's midpoint at its time, from the east
+    crossing = TrafficVessel("from-starboard", 8.0, 3.0, state=(T0, x[0, mid], x[1, mid] + speed * t[mid], -math.pi / 2, speed))
+    r = _open_water_plan(crossing)
+    assert r.ok, r.reason
+    e = encounter(crossing, r.t - r.t[0], T0, r.x)
+    assert (e.type, e.ferry_role, e.rule) == ("crossing", "give-way", "15")
+    _, along = _side_and_astern(crossing, r)
+    assert along is not None and along < 0.0, along  # the ferry crosses her track astern of her
+    assert r.summary()["min_vessel_distance_m"] >= 5.0 - 0.05
