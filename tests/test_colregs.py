@@ -203,3 +203,27 @@ def test_open_water_head_on_passes_port_to_port_and_a_crossing_from_starboard_as
     _, along = _side_and_astern(crossing, r)
     assert along is not None and along < 0.0, along  # the ferry crosses her track astern of her
     assert r.summary()["min_vessel_distance_m"] >= 5.0 - 0.05
+
+
+@pytest.mark.slow
+def test_the_crossing_boat_restricted_in_her_ability_to_manoeuvre_is_given_way_and_passed_astern(harbour):
+    import dataclasses
+
+    from planner_service import SCENARIOS_DIR
+    from planner_service.planner import PlanOptions, plan
+    from planner_service.scenarios import load_scenario
+    from planner_service.traffic import TrafficPlan
+    from sim.traffic import load_traffic
+    from sim.vessel import load_vessel
+
+    sc = load_scenario(SCENARIOS_DIR / "s3.toml")
+    base = load_traffic(SCENARIOS_DIR / "s3-crossing-boat.traffic.json", harbour.origin)
+    boat = dataclasses.replace(base.vessels[0], nav_status=3)
+    tp = TrafficPlan(dataclasses.replace(base, vessels=(boat,)), T0)
+    r = plan(load_vessel(), harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s), traffic=tp)
+    assert r.ok, r.reason
+    e = encounter(boat, r.t - r.t[0], T0, r.x)
+    assert (e.ferry_role, e.rule) == ("give-way", "18") and "restricted" in e.reason
+    _, along = _side_and_astern(boat, r)
+    assert along is not None and along < 0.0  # across her track astern of her
+    assert any("keeps out of her way, passing astern" in n for n in r.notes)
