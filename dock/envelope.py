@@ -188,7 +188,7 @@ def run_envelope(grid: EnvelopeGrid, out_dir: Path, workers: int = 2, scheduler:
     from distributed import as_completed
 
     from analytics.ingest import connect, run_sql
-    from dock.sweep import connect_cluster
+    from dock.sweep import cluster_client
 
     grid.validate()
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -200,8 +200,7 @@ def run_envelope(grid: EnvelopeGrid, out_dir: Path, workers: int = 2, scheduler:
         tasks = grid.tasks()
         todo = [t for t in tasks if t.key not in done]
         if todo:
-            client, cluster = connect_cluster(scheduler, workers)
-            try:
+            with cluster_client(scheduler, workers) as (client, _):
                 plans = {t.plan_key: t for t in todo}
                 planned = {k: client.submit(make_plan, t, str(out_dir / "plans"), key=f"plan-{k}", pure=False)
                            for k, t in plans.items()}  # fmt: skip
@@ -216,10 +215,6 @@ def run_envelope(grid: EnvelopeGrid, out_dir: Path, workers: int = 2, scheduler:
                     _store(con, row)
                     if progress:
                         progress(n, len(futures))
-            finally:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
         keys = [t.key for t in tasks]
         rows = run_sql(con, f"SELECT {', '.join(COLUMNS)} FROM envelope_runs", [])
         rows = [dict(zip(COLUMNS, r)) for r in rows if r[0] in set(keys)]

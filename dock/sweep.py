@@ -25,6 +25,7 @@ import sys
 import time
 import traceback
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -503,6 +504,18 @@ def connect_cluster(scheduler: str | None, workers: int):
     return Client(cluster), cluster
 
 
+@contextmanager
+def cluster_client(scheduler: str | None, workers: int):
+    """connect_cluster's (client, local cluster or None), closed when the block ends."""
+    client, cluster = connect_cluster(scheduler, workers)
+    try:
+        yield client, cluster
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
 def dashboard_of(client, local: bool) -> str:
     """The scheduler's dashboard address, or "" when there is none: a local one serves its pages
     only with bokeh installed (`pip install bokeh`); a remote scheduler's is its own business."""
@@ -546,8 +559,7 @@ def run_sweep(
         todo = [t for t in tasks if t.key not in done]
         result = SweepResult(out_dir, len(tasks), len(todo), 0)
         if todo:
-            client, cluster = connect_cluster(scheduler, workers)
-            try:
+            with cluster_client(scheduler, workers) as (client, cluster):
                 result.dashboard = dashboard_of(client, local=cluster is not None)
                 if on_client:
                     on_client(client)
@@ -583,10 +595,6 @@ def run_sweep(
                     result.rows.append(row)
                     if progress:
                         progress(n, len(futures))
-            finally:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
         from analytics.ingest import run_sql
 
         result.failed = run_sql(con, "SELECT count(*) FROM sweep_runs WHERE status <> 'ok'")[0][0]
