@@ -227,3 +227,28 @@ def test_the_crossing_boat_restricted_in_her_ability_to_manoeuvre_is_given_way_a
     _, along = _side_and_astern(boat, r)
     assert along is not None and along < 0.0  # across her track astern of her
     assert any("keeps out of her way, passing astern" in n for n in r.notes)
+
+
+@pytest.mark.slow
+def test_two_boats_at_once_a_head_on_and_a_crossing_from_starboard_both_rules_kept():
+    from planner_service.planner import PlanOptions, plan
+    from planner_service.traffic import TrafficPlan
+    from sim.traffic import Traffic
+    from sim.vessel import load_vessel
+
+    blind = _open_water_plan(None)
+    t, x = blind.t - blind.t[0], blind.x
+    mid, speed = len(t) // 2, 0.8
+    head_on = TrafficVessel("oncoming", 8.0, 3.0, state=(T0, x[0, mid] + speed * t[mid], x[1, mid] + 0.5, math.pi, speed))
+    crossing = TrafficVessel("from-starboard", 8.0, 3.0,
+                             state=(T0, x[0, mid] + 30.0, x[1, mid] + speed * (t[mid] + 30.0), -math.pi / 2, speed))  # fmt: skip
+    start, goal = np.zeros(6), np.array([200.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    r = plan(load_vessel(), _open_sea(), start, goal, PlanOptions(docking=False),
+             traffic=TrafficPlan(Traffic((head_on, crossing)), T0))  # fmt: skip
+    assert r.ok, r.reason
+    assert r.summary()["min_vessel_distance_m"] >= 5.0 - 0.05
+    assert encounter(head_on, r.t - r.t[0], T0, r.x).rule == "14"
+    assert 180.0 < _side_and_astern(head_on, r)[0] < 360.0  # port to port
+    assert encounter(crossing, r.t - r.t[0], T0, r.x).rule == "15"
+    along = _side_and_astern(crossing, r)[1]
+    assert along is not None and along < 0.0  # astern of her
