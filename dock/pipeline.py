@@ -108,6 +108,7 @@ def berth_rig(params: VesselParams, harbour, msg, cfg: SimConfig, berth_cfg):
     from planner_service.berths import find_berth
     from sim.berth import BerthController, BerthRig, hold_force_for, mean_load_at_berth, side_sensors
 
+    berth_cfg.validate()  # wherever it was built (a command, the study, a sweep, the envelope)
     start, goal = crossing_berths(harbour, msg)
     if goal is None:
         return None

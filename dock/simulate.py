@@ -181,17 +181,11 @@ def _live_view(params, name: str):
 
 def _berth_config(hold: float, contact_speed: float, hold_force: float | None, measured: bool = True):
     """sim.berth.BerthConfig from the options, checked (exit 2 naming the option)."""
-    import math
-
     from sim.berth import BerthConfig
 
-    if not (math.isfinite(hold) and 0.0 <= hold <= 3600.0):
-        raise InputError(f"--hold {hold:g}: must be in [0, 3600] s")
-    if not (math.isfinite(contact_speed) and 0.005 <= contact_speed <= 0.3):
-        raise InputError(f"--contact-speed {contact_speed:g}: must be in [0.005, 0.3] m/s")
-    if hold_force is not None and not (math.isfinite(hold_force) and 0.0 <= hold_force <= 5000.0):
-        raise InputError(f"--hold-force {hold_force:g}: must be in [0, 5000] N")
-    return BerthConfig(contact_speed_mps=contact_speed, hold_s=hold, hold_force_n=hold_force, measured=measured)
+    cfg = BerthConfig(contact_speed_mps=contact_speed, hold_s=hold, hold_force_n=hold_force, measured=measured)
+    cfg.validate()
+    return cfg
 
 
 def _traffic_options(traffic: Path | None, depart: str | None, method: str) -> float:

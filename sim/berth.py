@@ -144,6 +144,20 @@ class BerthConfig:
     friction: float = 0.5  # static coefficient the controller assumes (sim.contact's)
     measured: bool = True  # the hold reacts to what it measures; False: the fixed push alone (as before)
 
+    def validate(self) -> None:
+        """InputError naming the setting (where it is built: a command, the study, a sweep, the envelope)."""
+        from sim.errors import InputError
+
+        if not (math.isfinite(self.hold_s) and 0.0 <= self.hold_s <= 3600.0):
+            raise InputError(f"--hold {self.hold_s:g}: must be in [0, 3600] s")
+        if not (math.isfinite(self.contact_speed_mps) and 0.005 <= self.contact_speed_mps <= 0.3):
+            raise InputError(f"--contact-speed {self.contact_speed_mps:g}: must be in [0.005, 0.3] m/s")
+        f = self.hold_force_n
+        if f is not None and not (math.isfinite(f) and 0.0 <= f <= 5000.0):
+            raise InputError(f"--hold-force {f:g}: must be in [0, 5000] N")
+        if not (math.isfinite(self.friction) and 0.0 < self.friction <= 2.0):
+            raise InputError(f"berth friction {self.friction:g}: must be in (0, 2]")
+
 
 def mean_load_at_berth(geometry: BerthGeometry, forecast, params=None) -> tuple[float, float]:
     """The forecast's mean wind load on the moored ferry [N], and with `params` its current's drag
