@@ -50,7 +50,6 @@ def traffic_info_command(
     """
     from rich.console import Console
     from rich.markup import escape
-    from rich.table import Table
 
     from planner_service import DEFAULT_MAP
     from planner_service.maps import load_map
@@ -75,27 +74,7 @@ def traffic_info_command(
         typer.echo(dumps(info))
         return
     console = Console(width=None if typer.get_text_stream("stdout").isatty() else 200)
-    title = f"traffic {traffic_file} ({info['source']}): {len(info['vessels'])} vessels at t = {info['at_unix']:.0f} (unix s)"
-    table = Table(title=escape(title))
-    cols = [("id", "id", "{}"), ("kind", "kind", "{}"), ("length_m", "length \\[m]", "{:.1f}"),
-            ("beam_m", "beam \\[m]", "{:.1f}"), ("north_m", "north \\[m]", "{:.1f}"), ("east_m", "east \\[m]", "{:.1f}"),
-            ("speed_mps", "speed \\[m/s]", "{:.2f}"), ("course_deg", "course \\[deg]", "{:.0f}"),
-            ("outside_map_m", "outside the map \\[km]", "{:.1f}")]  # fmt: skip
-    if loaded_plan is not None:
-        cols += [
-            ("closest_approach_m", "closest \\[m]", "{:.1f}"),
-            ("closest_approach_t_s", "at t \\[s]", "{:.1f}"),
-            ("encounter_text", "encounter (ferry's duty, rule)", "{}"),
-        ]
-        for row in info["vessels"]:
-            e = row["encounter"]
-            row["encounter_text"] = e["type"] if e["type"] == "none" else f"{e['type']} ({e['ferry_role']}, rule {e['rule']})"
-    cols.insert(2, ("nav_status", "AIS status", "{}"))
-    for _, header, _ in cols:
-        table.add_column(header)
-    for row in info["vessels"]:
-        table.add_row(*(escape(fmt.format(row[key] / 1000 if key == "outside_map_m" else row[key])) for key, _, fmt in cols))
-    console.print(table)
+    console.print(traffic_table(info, traffic_file, with_plan=loaded_plan is not None))
     console.print(
         f"span {info['t_first_unix']:.0f} .. {info['t_last_unix']:.0f} (unix s); sha256 {info['sha256']}"
     )
@@ -103,3 +82,27 @@ def traffic_info_command(
         console.print(f"{info['sentences']} sentences, {info['skipped_sentences']} skipped")
     for note in info["notes"]:
         console.print(escape(f"note: {note}"))
+
+
+def traffic_table(info: dict, traffic_file, with_plan: bool):
+    """`dock traffic info`'s table of the vessels (with a plan: the closest approach and the encounter)."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    title = f"traffic {traffic_file} ({info['source']}): {len(info['vessels'])} vessels at t = {info['at_unix']:.0f} (unix s)"
+    table = Table(title=escape(title))
+    cols = [("id", "id", "{}"), ("kind", "kind", "{}"), ("nav_status", "AIS status", "{}"), ("length_m", "length \\[m]", "{:.1f}"),
+            ("beam_m", "beam \\[m]", "{:.1f}"), ("north_m", "north \\[m]", "{:.1f}"), ("east_m", "east \\[m]", "{:.1f}"),
+            ("speed_mps", "speed \\[m/s]", "{:.2f}"), ("course_deg", "course \\[deg]", "{:.0f}"),
+            ("outside_map_m", "outside the map \\[km]", "{:.1f}")]  # fmt: skip
+    if with_plan:
+        cols += [("closest_approach_m", "closest \\[m]", "{:.1f}"), ("closest_approach_t_s", "at t \\[s]", "{:.1f}"),
+                 ("encounter_text", "encounter (ferry's duty, rule)", "{}")]  # fmt: skip
+        for row in info["vessels"]:
+            e = row["encounter"]
+            row["encounter_text"] = e["type"] if e["type"] == "none" else f"{e['type']} ({e['ferry_role']}, rule {e['rule']})"
+    for _, header, _ in cols:
+        table.add_column(header)
+    for row in info["vessels"]:
+        table.add_row(*(escape(fmt.format(row[key] / 1000 if key == "outside_map_m" else row[key])) for key, _, fmt in cols))
+    return table
