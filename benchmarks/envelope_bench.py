@@ -44,7 +44,7 @@ def main() -> None:
         summary = run_envelope(grid, Path(tmp) / "env", workers=args.workers)
         wall = time.perf_counter() - t0
     n = summary["runs"]
-    print(f"| what | wall [s] | runs/s | x one crossing |\n|---|---|---|---|")
+    print("| what | wall [s] | runs/s | x one crossing |\n|---|---|---|---|")
     print(f"| one crossing, in process (6 m/s, 60 s hold) | {single:.2f} | {1 / single:.2f} | 1.0 |")
     print(f"| envelope, {n} runs, {args.workers} workers (plans included) | {wall:.1f} | {n / wall:.2f} | {wall / single:.1f} |")
     from rich.console import Console

@@ -18,9 +18,9 @@ import sim
 from analytics.cli import analyze, compare, export_command, log_app, view
 from analytics.sysid_cli import identify_command, replay_command
 from analytics.tables import console as wide_console
+from dock.envelope import envelope_command
 from dock.simulate import simulate_command
 from dock.study import study_command
-from dock.envelope import envelope_command
 from dock.sweep import sweep_command
 from planner_service.cli import map_app
 from planner_service.cli import plan as plan_command

@@ -24,8 +24,8 @@ from planner_service.astar import path_length, reduce_waypoints, refine_corners
 from planner_service.constraints import (
     LAND_ACTIVATION_M,
     AzimuthSectors,
-    EncounterRules,
     BerthHull,
+    EncounterRules,
     LandRectangles,
     SpeedZones,
     VesselDiscs,

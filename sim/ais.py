@@ -115,7 +115,7 @@ def _leading_time(text: str) -> float:
 
     if text[0:4].isdigit() and "-" in text:
         t = dt.datetime.fromisoformat(text.replace(" ", "T"))
-        return (t if t.tzinfo else t.replace(tzinfo=dt.timezone.utc)).timestamp()
+        return (t if t.tzinfo else t.replace(tzinfo=dt.UTC)).timestamp()
     return float(text)
 
 
@@ -148,7 +148,7 @@ def _gatehouse(line: str) -> float | None:
     from pyais.messages import GatehouseSentence
 
     try:
-        return GatehouseSentence(line.encode()).timestamp.replace(tzinfo=dt.timezone.utc).timestamp()
+        return GatehouseSentence(line.encode()).timestamp.replace(tzinfo=dt.UTC).timestamp()
     except Exception:  # pyais's InvalidNMEAMessageException and anything a bad line makes it raise
         return None
 
@@ -206,7 +206,7 @@ def _base_station_utc(d) -> float | None:
 
     try:
         t = dt.datetime(int(d.year), int(d.month), int(d.day), int(d.hour), int(d.minute), int(d.second),
-                        tzinfo=dt.timezone.utc)  # fmt: skip
+                        tzinfo=dt.UTC)  # fmt: skip
     except (TypeError, ValueError):  # year 0, month 0, hour 24, second 60: not available
         return None
     return t.timestamp()

@@ -37,7 +37,7 @@ def test_a_gatehouse_log_is_read_with_its_pghp_times(run_cli):
     assert code == 0, err
     info = json.loads(out)
     assert info["time_sources"] == {"Gatehouse $PGHP": 4} and len(info["vessels"]) == 2
-    assert info["at_unix"] == dt.datetime(2009, 5, 9, 0, 0, 0, 10000, tzinfo=dt.timezone.utc).timestamp()
+    assert info["at_unix"] == dt.datetime(2009, 5, 9, 0, 0, 0, 10000, tzinfo=dt.UTC).timestamp()
     # the log's two clocks (2008 and 2009): the reports a year off the rest are skipped and counted
     assert info["skipped_reasons"] == {"receive time more than a day from the rest of the log": 2}
     assert info["far_outside_map"] == 2  # pyais's sample vessels are thousands of km from Trondheim
@@ -68,9 +68,9 @@ def test_the_aishub_capture_is_read_with_a_given_time(run_cli):
 
 @pytest.mark.parametrize(
     "stamp",
-    [lambda t: f"{t:.3f} ", lambda t: f"{t:.0f},", dt_iso := (lambda t: dt.datetime.fromtimestamp(t, dt.timezone.utc).isoformat()
+    [lambda t: f"{t:.3f} ", lambda t: f"{t:.0f},", (lambda t: dt.datetime.fromtimestamp(t, dt.UTC).isoformat()
                                                               .replace("+00:00", "Z") + ";"),
-     lambda t: dt.datetime.fromtimestamp(t, dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S ")],
+     lambda t: dt.datetime.fromtimestamp(t, dt.UTC).strftime("%Y-%m-%d %H:%M:%S ")],
 )  # fmt: skip
 def test_a_leading_time_per_line_unix_or_iso(stamp):
     lines = [stamp(T0 - 10) + _position(257000001, speed=1.0), stamp(T0) + _position(257000001)]
