@@ -56,6 +56,7 @@ class RunAnalysis:
     contacts: list[dict] = field(default_factory=list)  # analytics.berthing events
     window: dict = field(default_factory=dict)  # the IAE window actually used
     t0_unix_s: float = 0.0  # the log time of t = 0 (the first pose) [s since the Unix epoch]
+    encounters: list[dict] = field(default_factory=list)  # each tracked vessel's, judged (sim.colregs)
 
     def to_json(self) -> dict:
         """Standard JSON: a metric that is not finite (no land within DNO's or the clearance's reach
@@ -76,6 +77,7 @@ class RunAnalysis:
             "metrics": metrics,
             "contacts": self.contacts,
             "window": self.window,
+            "encounters": self.encounters,
             "unavailable": unavailable,
             "filter": self.filter,
             "signals": self.signals,
@@ -458,6 +460,21 @@ def _crossing_metrics(x: _RunSignals, params, harbour, states, clearance) -> Non
     x.a.unavailable.update(why)
 
 
+def _judged_encounters(x: _RunSignals, messages) -> list[dict]:
+    """Each tracked vessel's COLREGs encounter with the ferry's logged motion, and what the ferry did
+    in it (sim.colregs.encounter, judge): the type, the CPA, the passing side, a verdict per rule."""
+    from sim.colregs import encounter, judge
+    from sim.traffic import observed_vessels
+
+    twist = [x.get(k) for k in ("u", "v", "r")]
+    states = np.vstack([x.north, x.east, x.heading, *[np.zeros(len(x.t)) if s is None else s for s in twist]])
+    out = []
+    for vessel, _ in observed_vessels(messages):
+        e = encounter(vessel, x.t, 0.0, states)
+        out.append(e.to_json() | judge(vessel, e, x.t, 0.0, states))
+    return out
+
+
 def _traffic_metrics(x: _RunSignals, fetch: Fetch, tmap: TopicMap, params) -> None:
     """docs/design.md §9's vessel metrics from the first tracked-vessels topic of the topic map's [vessels]
     the log has (the simulator's truth, else what the ferry's AIS receiver or tracker published)."""
@@ -484,6 +501,7 @@ def _traffic_metrics(x: _RunSignals, fetch: Fetch, tmap: TopicMap, params) -> No
     messages = list(zip(t_msg.tolist(), msgs))
     metrics = tracked_metrics(hull_outline(params), x.t, poses, messages, tmap.safety_radius_m)
     x.a.metrics.update(metrics)
+    x.a.encounters = _judged_encounters(x, messages)
     if x.keep_series:  # the views draw them
         from sim.traffic import observed_vessels
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from sim.colregs import encounters, status_of
+from sim.colregs import encounters, judge, status_of
 from sim.errors import InputError
 from sim.traffic import SAFETY_RADIUS_M, Traffic, TrafficVessel, hull_distances
 
@@ -322,8 +322,8 @@ def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_
             k = int(dv.argmin())
             row["closest_approach_m"], row["closest_approach_t_s"] = float(dv[k]), float(times[k] - plan.t[0])
         states = np.stack([np.interp(times, plan.t, plan.x[i]) for i in range(6)])
-        for row, enc in zip(rows, plan_encounters(traffic.vessels, times - plan.t[0], at, states)):
-            row["encounter"] = enc.to_json()
+        for row, v, enc in zip(rows, traffic.vessels, plan_encounters(traffic.vessels, times - plan.t[0], at, states)):
+            row["encounter"] = enc.to_json() | judge(v, enc, times - plan.t[0], at, states)
     return info
 
 

@@ -128,3 +128,55 @@ def encounter(vessel, times_s: np.ndarray, departure_unix: float, ferry_states: 
 
 def encounters(vessels, times_s: np.ndarray, departure_unix: float, ferry_states: np.ndarray) -> list[Encounter]:
     return [encounter(v, times_s, departure_unix, ferry_states) for v in vessels]
+
+
+# the independent judgement of an encounter (`judge`): over the rules' window around the CPA
+JUDGE_BEFORE_S, JUDGE_AFTER_S = 40.0, 10.0
+JUDGE_MAX_DRIFT_DEG, JUDGE_MAKING_WAY_MPS = 30.0, 0.2
+JUDGE_MAX_PORT_TURN_DEG = 10.0
+ACTION_TURN_DEG, ACTION_SPEED_FRACTION = 10.0, 0.25  # a change this large is an action (rule 8)
+
+
+def judge(vessel, e: Encounter, times_s: np.ndarray, departure_unix: float, states: np.ndarray) -> dict:
+    """What the ferry did in the encounter `e`, judged from its motion alone: the side it passed the
+    vessel on, whether it crossed her track ahead of her bow, the largest turn to port from its
+    heading at the onset, when its action began (a turn of ACTION_TURN_DEG or a speed change of
+    ACTION_SPEED_FRACTION), the largest drift while making way, and a verdict per rule it owed."""
+    out = {"passing_side": None, "crossed_ahead": None, "max_port_turn_deg": None, "action_s": None,
+           "max_drift_deg": None, "verdicts": {}}  # fmt: skip
+    if e.type == "none":
+        return out
+    t = np.asarray(times_s, dtype=float)
+    pos = vessel.position(departure_unix + t)
+    rel = pos - states[:2].T
+    k = int(np.argmin(np.hypot(*rel.T)))
+    bearing = (math.degrees(math.atan2(rel[k, 1], rel[k, 0]) - states[2, k])) % 360.0
+    out["passing_side"] = "starboard" if 0.0 < bearing < 180.0 else "port"
+    course = vessel.course(departure_unix + t)
+    c, s = np.cos(course), np.sin(course)
+    along = (states[0] - pos[:, 0]) * c + (states[1] - pos[:, 1]) * s
+    cross = -(states[0] - pos[:, 0]) * s + (states[1] - pos[:, 1]) * c
+    flips = np.flatnonzero(np.diff(np.sign(cross)) != 0)
+    out["crossed_ahead"] = bool(len(flips) and (along[flips] > 0.0).any())
+    window = (t >= e.tcpa_s - JUDGE_BEFORE_S) & (t <= e.tcpa_s + JUDGE_AFTER_S)
+    onset = int(np.searchsorted(t, e.onset_s or 0.0))
+    heading = np.unwrap(states[2])
+    turn = np.degrees(heading - heading[onset])
+    out["max_port_turn_deg"] = float(max(-turn[window].min(), 0.0)) if window.any() else 0.0
+    speed = np.hypot(states[3], states[4])
+    moved = (np.abs(turn) >= ACTION_TURN_DEG) | (np.abs(speed - speed[onset]) >= ACTION_SPEED_FRACTION * max(speed[onset], 0.2))
+    acted = np.flatnonzero(moved & (t >= t[onset]))
+    out["action_s"] = float(t[acted[0]]) if len(acted) else None
+    way = window & (speed > JUDGE_MAKING_WAY_MPS)
+    drift = np.degrees(np.abs(np.arctan2(states[4], states[3])))
+    out["max_drift_deg"] = float(drift[way].max()) if way.any() else 0.0
+    v = out["verdicts"]
+    v["8"] = "kept" if out["max_drift_deg"] <= JUDGE_MAX_DRIFT_DEG + 1.0 else f"broken: drift {out['max_drift_deg']:.0f} deg"
+    if e.rule == "14":
+        v["14"] = "kept" if out["passing_side"] == "port" else "broken: passed starboard to starboard"
+    if e.rule in ("15", "18"):
+        v[e.rule] = "broken: crossed ahead of her" if out["crossed_ahead"] else "kept"
+    if e.ferry_role == "stand-on":
+        turned = out["max_port_turn_deg"]
+        v["17"] = "kept" if turned <= JUDGE_MAX_PORT_TURN_DEG + 1.0 else f"broken: turned {turned:.0f} deg to port"
+    return out

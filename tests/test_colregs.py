@@ -252,3 +252,47 @@ def test_two_boats_at_once_a_head_on_and_a_crossing_from_starboard_both_rules_ke
     assert encounter(crossing, r.t - r.t[0], T0, r.x).rule == "15"
     along = _side_and_astern(crossing, r)[1]
     assert along is not None and along < 0.0  # astern of her
+
+
+@pytest.mark.slow
+def test_the_encounter_is_judged_from_the_motion_in_the_plan_and_in_the_log(run_cli, tmp_path):
+    """Without the rules, the S3 crossing-boat plan backs away from the boat (its heading 170 deg off
+    its course): rule 8 broken; with them, every rule it owes kept — in traffic info and in analyze."""
+    from planner_service import SCENARIOS_DIR
+
+    traffic = SCENARIOS_DIR / "s3-crossing-boat.traffic.json"
+    judged = {}
+    for rules in (True, False):
+        plan = tmp_path / f"plan-{rules}.traj.json"
+        from planner_service.planner import PlanOptions
+        from planner_service.trajectory import write_trajectory
+
+        code, out, err = run_cli("plan", "--scenario", "s3-crossing-boat", "-o", plan)
+        assert code == 0, err
+        if not rules:  # the same plan with the rules off, in process
+            from planner_service.cli import load_traffic_plan
+            from planner_service.maps import load_map
+            from planner_service.messages import plan_trajectory
+            from planner_service.scenarios import load_scenario
+            from sim.vessel import load_vessel
+
+            sc = load_scenario(SCENARIOS_DIR / "s3-crossing-boat.toml")
+            harbour = load_map(sc.map_path)
+            tp = load_traffic_plan(None, sc, harbour, 0.0, 5.0)
+            traj, result = plan_trajectory(load_vessel(), harbour, sc.start, sc.goal,
+                                           PlanOptions(max_time_s=sc.max_time_s, rules_of_the_road=False),
+                                           departure_unix=tp.departure_unix, traffic=tp)  # fmt: skip
+            write_trajectory(traj, plan)
+        code, out, err = run_cli("traffic", "info", traffic, "--plan", plan, "--json")
+        assert code == 0, err
+        judged[rules] = json.loads(out)["vessels"][0]["encounter"]
+    assert judged[True]["verdicts"] == {"8": "kept", "17": "kept"}
+    assert judged[False]["verdicts"]["8"].startswith("broken: drift")
+    log = tmp_path / "boat.mcap"
+    code, out, err = run_cli("simulate", tmp_path / "plan-True.traj.json", "-o", log, "--traffic",
+                             SCENARIOS_DIR / "s3-crossing-boat.truth.json")  # fmt: skip
+    assert code == 0, err
+    code, out, err = run_cli("analyze", log, "--db", tmp_path / "a.duckdb", "--json")
+    (flown,) = json.loads(out)["encounters"]
+    assert (flown["type"], flown["ferry_role"]) == ("crossing", "stand-on")
+    assert flown["verdicts"]["17"] == "kept" and flown["passing_side"] in ("port", "starboard")
