@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analytics import metrics as M
-from analytics.berthing import berthing_metrics, crossing_track_metrics, gentle
+from analytics.berthing import berthing_metrics, gentle, logged_crossing_metrics
 from analytics.electrical import (
     PLAUSIBILITY_FACTOR,
     RANGES,
@@ -417,7 +417,7 @@ def _obstacle_metrics(x: _RunSignals, params, harbour, harbour_reason: str) -> N
         berth, why, a.contacts = berthing_metrics(params, harbour, t, states, clear)
         a.metrics.update(berth)
         a.unavailable.update(why)
-        _crossing_metrics(x, params, harbour, states, clear)
+        _crossing_section(x, params, harbour, states, clear)
         if a.metrics.get("berthing_speed_mps") is not None:
             a.notes.append(
                 f"berthing speed {a.metrics['berthing_speed_mps']:.3f} m/s: {gentle(a.metrics['berthing_speed_mps'])}"
@@ -433,8 +433,8 @@ HOLD_DEMAND = ("/dynamic_positioning/hold_demand", "data")  # the push the hold 
 RANGE_SENSORS = ("port_fore", "port_aft", "starboard_fore", "starboard_aft")  # sim.berth.side_sensors' names
 
 
-def _crossing_metrics(x: _RunSignals, params, harbour, states, clearance) -> None:
-    """The crossing metrics (analytics.berthing.crossing_track_metrics) of a run that ends at a berth."""
+def _crossing_section(x: _RunSignals, params, harbour, states, clearance) -> None:
+    """The crossing metrics (analytics.berthing.logged_crossing_metrics) of a run that ends at a berth."""
     from analytics.topicmap import SignalSpec
 
     push = []
@@ -446,7 +446,7 @@ def _crossing_metrics(x: _RunSignals, params, harbour, states, clearance) -> Non
     if hold is not None and demand is not None:  # rows: X, Y, 0, the demand (as the simulator's)
         hold = np.vstack([hold, np.zeros(len(x.t)), _interp(x.t_ns, demand)])
     power = None if x.e_elec is None else np.gradient(x.e_elec * 1000.0, x.t) if len(x.t) > 1 else None
-    metrics, why, phases = crossing_track_metrics(params, harbour, x.t, states, clearance, power, hold)
+    metrics, why, phases = logged_crossing_metrics(params, harbour, x.t, states, clearance, power, hold)
     if phases:  # the views draw the phases and the range sensors (docs/design.md §9 topics)
         x.a.series["berth_phases"] = phases
         for name in RANGE_SENSORS:

@@ -114,7 +114,7 @@ def _beside(geometry, params, states: np.ndarray) -> np.ndarray:
     return (along >= -params.length_m) & (along <= geometry.length_m + params.length_m)
 
 
-def crossing_track_metrics(
+def logged_crossing_metrics(
     params: VesselParams, harbour: HarbourMap, t, states, clearance, power_w=None, hold_force=None
 ) -> tuple[dict, dict, list]:
     """(metrics, unavailable, [(t_s, "berth"), (t_s, "hold")]) of the crossing metrics for a run

@@ -490,7 +490,7 @@ def _phase_start(events, name: str) -> float | None:
     return next((t for t, n in events or () if n == name), None)
 
 
-def berth_metrics(log, params, start: BerthGeometry | None, goal: BerthGeometry | None) -> dict:
+def simulated_crossing_metrics(log, params, start: BerthGeometry | None, goal: BerthGeometry | None) -> dict:
     """The crossing metrics (`crossing_metrics`) of a simulated run: its contact events and the
     phases its berth controller logged."""
     touches = [(c.t_start, c.impact_speed) for c in log.contacts]

@@ -159,9 +159,9 @@ class SimLog:
     def _berth_summary(self, params) -> dict:
         if not self.berth_geometries or params is None:
             return {}
-        from sim.berth import berth_metrics
+        from sim.berth import simulated_crossing_metrics
 
-        return berth_metrics(self, params, *self.berth_geometries)
+        return simulated_crossing_metrics(self, params, *self.berth_geometries)
 
 
 def row_fields(m: int) -> list[tuple[str, int]]:

@@ -249,12 +249,12 @@ def test_analyze_computes_the_crossing_metrics_from_the_log(crossing_files, tmp_
 
 
 def test_a_run_that_ends_at_no_berth_has_the_crossing_metrics_unavailable(harbour, params):
-    from analytics.berthing import crossing_track_metrics
+    from analytics.berthing import logged_crossing_metrics
 
     t = np.arange(0.0, 10.0, 0.1)
     states = np.zeros((6, len(t)))
     states[0], states[1] = -436.0, -226.0  # mid-canal (scenario S3's start)
-    metrics, why, phases = crossing_track_metrics(params, harbour, t, states, np.full(len(t), 5.0))
+    metrics, why, phases = logged_crossing_metrics(params, harbour, t, states, np.full(len(t), 5.0))
     assert metrics == {} and why == {} and phases == []
 
 
