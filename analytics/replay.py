@@ -49,6 +49,8 @@ class TrialLog:
     missing: dict[str, str] = field(default_factory=dict)  # input name -> what the log lacks
     mode: tuple[np.ndarray, list[str]] | None = None  # /supervisor/mode: (t (M,), values), or None
     notes: list[str] = field(default_factory=list)
+    # the actuator states the references make, per vessel's thrusters (actuator_states' cache)
+    actuator_cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def resolve(self, name: str) -> str:
         """The input `name` means in this log: auto is thrusters where the log has them."""
@@ -225,7 +227,7 @@ def actuator_states(params: VesselParams, trial: TrialLog) -> tuple[np.ndarray, 
     one; cached on the trial per vessel (a fit asks for them once per window)."""
     from sim.physics import actuator_response
 
-    cache = trial.__dict__.setdefault("_actuators", {})
+    cache = trial.actuator_cache
     if params.thrusters in cache:
         return cache[params.thrusters]
     t_ref, refs = trial.inputs["references"]

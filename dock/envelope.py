@@ -324,7 +324,7 @@ def envelope_command(
 
     Example: dock envelope --from-berth ravnkloa --to-berth canal-north --wind 0,6,10 --wind-from 0,90,180,270 --seeds 2 --out env
     """
-    from dock.sweep import _vessel_text, parse_numbers
+    from dock.sweep import parse_numbers, vessel_text
     from planner_service import DEFAULT_MAP
     from planner_service.berths import find_berth
     from planner_service.maps import load_map
@@ -338,7 +338,7 @@ def envelope_command(
 
         parse_current(current)
     grid = EnvelopeGrid(from_berth, to_berth, parse_numbers(wind, "--wind"), parse_numbers(wind_from, "--wind-from"),
-                        seeds, current or "", _vessel_text(vessel))  # fmt: skip
+                        seeds, current or "", vessel_text(vessel))  # fmt: skip
     grid.validate()
     out = output_path(out, "--out", "folder")
     from rich.progress import Progress

@@ -211,7 +211,7 @@ def _digest(doc: dict) -> str:
 # --- the work of one task (runs in a Dask worker) ------------------------------------------------
 
 
-def _vessel_text(path: Path | None) -> str:
+def vessel_text(path: Path | None) -> str:
     """The vessel file's text, checked (exit 2 naming the key), to travel with the tasks."""
     if path is None:
         return ""
@@ -791,7 +791,7 @@ def sweep_command(
         seeds,
         feedforward,
         forecast_aware,
-        _vessel_text(vessel),
+        vessel_text(vessel),
     )
     from sim.errors import output_path
 

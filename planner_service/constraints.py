@@ -327,6 +327,7 @@ class EncounterRules(PathConstraint):
     safety_radius_m: float = 5.0
     own_half_beam_m: float = 1.4
     duties: dict = field(default_factory=dict)  # vessel index -> (heading floor [rad], stand_on, bow_on, side_on)
+    _numeric: ca.Function | None = field(default=None, repr=False)
     label = "rules of the road (drift, stand-on turn, astern, port to port)"
     state_size = 6
     rows_per_pair = 4
@@ -389,7 +390,9 @@ class EncounterRules(PathConstraint):
         pairs = sorted(self.near(x, 0.0))
         if not pairs:
             return set()
-        fn = self.function(_NumericOpts())
+        if self._numeric is None:  # built once: the rounds ask again
+            self._numeric = self.function(_NumericOpts())
+        fn = self._numeric
         rows = self.rows(np.array(pairs), np.zeros(2))
         out = set()
         for (node, j), row in zip(pairs, rows):

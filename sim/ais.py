@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.errors import InputError
+from sim.errors import InputError, parse_departure
 from sim.traffic import Traffic, TrafficVessel
 
 POSITION_TYPES = (1, 2, 3, 18, 19)
@@ -109,25 +109,15 @@ class _Clock:
     base_station: float | None = None  # the last type 4 report's UTC
 
 
-def _leading_time(text: str) -> float:
-    """Unix seconds, or an ISO 8601 time (UTC without a zone), as Unix seconds."""
-    import datetime as dt
-
-    if text[0:4].isdigit() and "-" in text:
-        t = dt.datetime.fromisoformat(text.replace(" ", "T"))
-        return (t if t.tzinfo else t.replace(tzinfo=dt.UTC)).timestamp()
-    return float(text)
-
-
 def _split_line(line: str, clock: _Clock) -> tuple[float | None, str, str | None, str | None]:
     """(receive time or None, its source, the sentence, why unreadable) of one AIS line. A tag block
     without a receive time (or one this reader cannot parse) leaves the time to the other sources."""
     t, source = None, ""
     m = _LEADING.match(line)
     if m:
-        try:
-            t, source, line = _leading_time(m["t"]), "leading time", m["sentence"]
-        except ValueError:
+        try:  # Unix seconds or ISO 8601, as --depart takes them
+            t, source, line = parse_departure(m["t"], "leading time"), "leading time", m["sentence"]
+        except InputError:
             return None, "", line, "bad leading time"
     if line.startswith("\\"):
         tagged, sentence, problem = split_tag_block(line)

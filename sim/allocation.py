@@ -139,8 +139,7 @@ class NscaAllocator:
 
     def _candidates(self, f1x, X, fys, prev):
         """For a vector of F1x values: the cost J and each thruster's azimuth and signed thrust."""
-        # to [-pi, pi) by arithmetic: atan2(sin, cos) here was most of the allocation's cost
-        wrap = lambda a: a - 2.0 * np.pi * ca.floor((a + np.pi) / (2.0 * np.pi))  # noqa: E731
+        wrap = _wrap
         J, az, thrust = 0.0, [], []
         for i, fx in enumerate((f1x, X - f1x)):
             fy = fys[i] * ca.DM.ones(f1x.shape[0])
@@ -266,7 +265,7 @@ class SectorAllocator:
 
 
 def _wrap(a):
-    """To [-pi, pi) by arithmetic (CasADi)."""
+    """To [-pi, pi) by arithmetic (CasADi): atan2(sin, cos) was most of NSCA's cost."""
     return a - 2.0 * np.pi * ca.floor((a + np.pi) / (2.0 * np.pi))
 
 

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from sim import jsonout
 from sim.fixedlayout import FixedLayout
 from sim.loop import SimLog
 
@@ -428,7 +429,7 @@ def encoded_messages(
         )
     events += berth_events(log)
     events += traffic_events(log)
-    events += [(0.0, "/guidance/encounter", "std_msgs/msg/String", {"data": json.dumps(e, sort_keys=True)})
+    events += [(0.0, "/guidance/encounter", "std_msgs/msg/String", {"data": jsonout.dumps(e, sort_keys=True)})
                for e in log.encounters or ()]  # fmt: skip
     seqs: dict[str, int] = {}
     for t, topic, msgtype, fields in events:
