@@ -56,7 +56,7 @@ class RunAnalysis:
     contacts: list[dict] = field(default_factory=list)  # analytics.berthing events
     window: dict = field(default_factory=dict)  # the IAE window actually used
     t0_unix_s: float = 0.0  # the log time of t = 0 (the first pose) [s since the Unix epoch]
-    encounters: list[dict] = field(default_factory=list)  # each tracked vessel's, judged (sim.colregs)
+    encounters: list[dict] = field(default_factory=list)  # each tracked vessel's, judged (sim.traffic.colregs)
 
     def to_json(self) -> dict:
         """Standard JSON: a metric that is not finite (no land within DNO's or the clearance's reach
@@ -121,8 +121,9 @@ def body_velocity_from_pose(
     if len(t) < 2:
         return np.zeros((3, len(t)))
     vn, ve, r = (np.gradient(x, t) for x in (north, east, heading))
-    c, s = np.cos(heading), np.sin(heading)
-    return np.vstack([c * vn + s * ve, -s * vn + c * ve, r])
+    from sim.frames import to_body
+
+    return np.vstack([*to_body(vn, ve, heading), r])
 
 
 ARRIVAL_M, ARRIVAL_DEG = 0.5, 5.0  # the IAE window's "arrival": within 0.5 m and 5 deg of the goal
@@ -462,9 +463,9 @@ def _crossing_section(x: _RunSignals, params, harbour, states, clearance) -> Non
 
 def _judged_encounters(x: _RunSignals, messages) -> list[dict]:
     """Each tracked vessel's COLREGs encounter with the ferry's logged motion, and what the ferry did
-    in it (sim.colregs.encounter, judge): the type, the CPA, the passing side, a verdict per rule."""
-    from sim.colregs import encounter, judge
-    from sim.traffic import observed_vessels
+    in it (sim.traffic.colregs.encounter, judge): the type, the CPA, the passing side, a verdict per rule."""
+    from sim.traffic.clearance import observed_vessels
+    from sim.traffic.colregs import encounter, judge
 
     twist = [x.get(k) for k in ("u", "v", "r")]
     states = np.vstack([x.north, x.east, x.heading, *[np.zeros(len(x.t)) if s is None else s for s in twist]])
@@ -492,7 +493,7 @@ def _traffic_metrics(x: _RunSignals, fetch: Fetch, tmap: TopicMap, params) -> No
         for key in TRAFFIC_KEYS:
             x.unavailable(key, reason)
         return
-    from sim.traffic import tracked_metrics
+    from sim.traffic.clearance import tracked_metrics
     from sim.vessel import hull_outline
 
     t_ns, msgs = got
@@ -503,7 +504,7 @@ def _traffic_metrics(x: _RunSignals, fetch: Fetch, tmap: TopicMap, params) -> No
     x.a.metrics.update(metrics)
     x.a.encounters = _judged_encounters(x, messages)
     if x.keep_series:  # the views draw them
-        from sim.traffic import observed_vessels
+        from sim.traffic.clearance import observed_vessels
 
         x.a.series["vessels"] = observed_vessels(messages)
         x.a.series["vessel_safety_radius_m"] = tmap.safety_radius_m

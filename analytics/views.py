@@ -17,6 +17,7 @@ import rerun.blueprint as rrb
 
 from analytics.analyze import UNITS as METRIC_UNITS
 from planner_service.maps import HarbourMap
+from sim.frames import body_to_ned
 from sim.vessel import FX, FY, POSE, VesselParams, hull_outline
 
 BLUE, RED, GREEN, GREY, TAN, LIGHT = (
@@ -55,8 +56,8 @@ class ViewData:
     ranges: dict[str, np.ndarray] = field(default_factory=dict)  # a crossing's range sensors [m] by name
     phases: list = field(default_factory=list)  # a crossing's [(t_s, phase)]: berth, hold
     source_sha256: str = ""  # of the log or trajectory file: recordings of different files never merge
-    # other vessels (sim.traffic.TrafficVessel), their motion on the clock t + vessel_clock_s, and the
-    # safety radius [m] their domains add (planner_service.traffic.domain_radius: a plan's add its prediction's 2 sigma, capped)
+    # other vessels (sim.traffic.vessels.TrafficVessel), their motion on the clock t + vessel_clock_s, and the
+    # safety radius [m] their domains add (sim.traffic.clearance.domain_radius: a plan's add its prediction's 2 sigma, capped)
     vessels: list = field(default_factory=list)
     vessel_clock_s: float = 0.0
     safety_radius_m: float = 0.0
@@ -71,13 +72,10 @@ def _hull_strips(params: VesselParams, pose: np.ndarray) -> list[np.ndarray]:
     body = hull_outline(params)
     a, b = params.length_m / 2, params.beam_m / 2
     tri = np.array([[a - 0.2, 0.0], [a - 1.4, -0.5 * b], [a - 1.4, 0.5 * b]])
-    n, e, psi = (np.asarray(v, dtype=float)[:, None] for v in pose)
-    c, s = np.cos(psi), np.sin(psi)
+    n, e, psi = (np.asarray(v, dtype=float) for v in pose)
     rings = []
     for shape in (body, tri):
-        ring = np.vstack([shape, shape[:1]])
-        rn = n + c * ring[:, 0] - s * ring[:, 1]
-        re = e + s * ring[:, 0] + c * ring[:, 1]
+        rn, re = body_to_ned(np.vstack([shape, shape[:1]]), n, e, psi)
         rings.append(np.stack([re, -rn], axis=-1))  # (K, points, 2) in view coordinates
     return [r for pair in zip(rings[0], rings[1]) for r in pair]
 
@@ -158,7 +156,7 @@ VESSEL_COLOUR, DOMAIN_COLOUR = (230, 120, 20), (230, 120, 20, 90)
 
 def _log_vessels(d: ViewData, slow: np.ndarray) -> list[str]:
     """Other vessels: their hulls and safety domains over time (~1 Hz), their (predicted) paths and ids."""
-    from planner_service.traffic import domain_radius
+    from sim.traffic.clearance import domain_radius
 
     if not d.vessels or not len(slow):
         return []

@@ -5,7 +5,7 @@ s3-crossing-boat scenario's departure (2027-01-01T00:00:00Z): the crossing boat 
 constant-velocity state of s3-crossing-boat.traffic.json run backwards), a class A workboat moored
 in the canal north of the route (static data as a two-part type 5), a vessel whose last report is
 six minutes old (stale: dropped) and two damaged lines (a bad checksum, a truncated sentence).
-Written by sim.ais.simulated_reports with seed 34; run `python -m benchmarks.ais_sample` to
+Written by sim.traffic.ais.simulated_reports with seed 34; run `python -m benchmarks.ais_sample` to
 write it again.
 """
 
@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.ais import simulated_reports
-from sim.traffic import TrafficVessel, load_traffic
+from sim.traffic.ais import simulated_reports
+from sim.traffic.vessels import TrafficVessel, load_traffic
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "scenarios" / "s3-crossing-boat.nmea"

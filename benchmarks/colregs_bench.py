@@ -1,4 +1,4 @@
-"""Classifying encounters (sim.colregs): 100 vessel tracks against one plan's motion (S3's 135
+"""Classifying encounters (sim.traffic.colregs): 100 vessel tracks against one plan's motion (S3's 135
 nodes at 2 s), the median of --runs.
 
     python benchmarks/colregs_bench.py [--runs 20]
@@ -15,8 +15,8 @@ import time
 
 import numpy as np
 
-from sim.colregs import encounters
-from sim.traffic import TrafficVessel
+from sim.traffic.colregs import encounters
+from sim.traffic.vessels import TrafficVessel
 
 TARGET_MS = 10.0
 

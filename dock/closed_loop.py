@@ -19,10 +19,10 @@ from dataclasses import replace
 
 import numpy as np
 
+from planner_service.avoidance import MAX_WAIT_S
 from planner_service.maps import HarbourMap
 from planner_service.mpc import DockingMpc, MpcOptions, convex_region, inside
 from planner_service.planner import PlanOptions, plan
-from planner_service.traffic import MAX_WAIT_S
 from sim.contact import LandContact
 from sim.environment import Forecast
 from sim.errors import InputError
@@ -59,7 +59,7 @@ def fly_with_replanning(
     traffic=None,
 ) -> SimLog:
     """Fly a plan in closed loop and re-plan it every `period_s` seconds (see the module docstring);
-    with `traffic` (sim.traffic_world.TrafficWorld) each re-plan keeps clear of the vessels the AIS
+    with `traffic` (sim.traffic.world.TrafficWorld) each re-plan keeps clear of the vessels the AIS
     receiver knows then, and may take longer than the plan it replaces (waiting for a vessel)."""
     t = np.asarray(t, dtype=float) - float(t[0])
     h = float(t[1] - t[0])
@@ -112,7 +112,7 @@ def _received(world, t_s: float):
     """The TrafficPlan of what the AIS receiver knows at the run's time `t_s` (None without traffic)."""
     if world is None:
         return None
-    from planner_service.traffic import TrafficPlan
+    from planner_service.avoidance import TrafficPlan
 
     return TrafficPlan(world.received(t_s), world.departure_unix + t_s, world.safety_radius_m)
 

@@ -68,8 +68,8 @@ def plan_scenario(
     options = PlanOptions(method=method, max_time_s=sc.max_time_s, docking=sc.docking)
     traffic = None
     if sc.traffic_path is not None:
-        from planner_service.traffic import TrafficPlan
-        from sim.traffic import load_traffic
+        from planner_service.avoidance import TrafficPlan
+        from sim.traffic.vessels import load_traffic
 
         loaded = load_traffic(sc.traffic_path, harbour.origin, at_unix=sc.departure_unix or None)
         traffic = TrafficPlan(loaded, sc.departure_unix or loaded.reference_t_unix())
@@ -150,7 +150,7 @@ def fly(
     """Fly the plan (t, x, u) in sim's closed loop with contact checks against `harbour`; with
     `replan_every`, re-solve the OCP (with `options`) from the measured state that often; `berth`
     (sim.berth.BerthRig): a crossing's berth phase and its fenders; `traffic`
-    (sim.traffic_world.TrafficWorld): other vessels, measured in the log and re-planned around."""
+    (sim.traffic.world.TrafficWorld): other vessels, measured in the log and re-planned around."""
     from sim.loop import simulate
 
     fenders = () if berth is None else (berth.start_geometry, berth.controller.geometry)
@@ -184,13 +184,13 @@ def fly(
 def traffic_world(
     msg, harbour, cfg: SimConfig, truth_file: Path | None, departure_unix: float, duration_s: float
 ):
-    """The other vessels a plan flies among (sim.traffic_world.TrafficWorld): `truth_file`'s true
+    """The other vessels a plan flies among (sim.traffic.world.TrafficWorld): `truth_file`'s true
     motion, else the traffic the plan recorded (flown as predicted); departing at `departure_unix`
     (0: the plan's). None when neither has vessels."""
     from planner_service.messages import traffic_from_msg
-    from planner_service.traffic import SAFETY_RADIUS_M
-    from sim.traffic import load_traffic
-    from sim.traffic_world import TrafficWorld
+    from sim.defaults import SAFETY_RADIUS_M
+    from sim.traffic.vessels import load_traffic
+    from sim.traffic.world import TrafficWorld
 
     departure = departure_unix or msg.departure_unix
     recorded = (
@@ -229,7 +229,7 @@ def fly_checked(
         raise InputError(f"--replan-every re-solves the OCP; {plan.path} was planned with {method!r}")
     start_ns = int(round(departure_unix * 1e9)) if departure_unix else departure_ns(msg, cfg.start_time_ns)
     cfg = dataclasses.replace(cfg, forecast=plan.forecast, start_time_ns=start_ns)
-    from planner_service.traffic import MAX_WAIT_S
+    from planner_service.avoidance import MAX_WAIT_S
 
     world = traffic_world(
         msg,
@@ -259,7 +259,7 @@ def fly_checked(
         berth=rig,
         traffic=world,
     )
-    if msg.traffic.encounters:  # the plan's COLREGs encounters, published in the log (sim.colregs)
+    if msg.traffic.encounters:  # the plan's COLREGs encounters, published in the log (sim.traffic.colregs)
         from google.protobuf.json_format import MessageToDict
 
         log.encounters = [MessageToDict(e, preserving_proto_field_name=True) for e in msg.traffic.encounters]

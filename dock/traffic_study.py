@@ -1,6 +1,6 @@
 """The study's traffic block (`dock study`): the three traffic scenarios, each flown among its true
 traffic on the traffic-blind S3 plan, on the plan made around the predicted traffic, and on that
-plan re-planned every second from the received AIS reports (sim.traffic_world)."""
+plan re-planned every second from the received AIS reports (sim.traffic.world)."""
 
 from __future__ import annotations
 
@@ -18,13 +18,13 @@ def fly_traffic(run, out: Path, seed: int, log_hz: float, params) -> dict:
     traffic (re-planned every run.replan_s), write plan and log."""
     from dock.pipeline import fly_plan_to_files
     from planner_service import SCENARIOS_DIR
+    from planner_service.avoidance import TrafficPlan
     from planner_service.maps import load_map
     from planner_service.messages import plan_trajectory
     from planner_service.planner import PlanOptions
     from planner_service.scenarios import load_scenario
-    from planner_service.traffic import TrafficPlan
     from sim.loop import SimConfig
-    from sim.traffic import load_traffic
+    from sim.traffic.vessels import load_traffic
 
     sc = load_scenario(SCENARIOS_DIR / f"{run.scenario}.toml")
     harbour = load_map(sc.map_path)

@@ -420,8 +420,8 @@ def load_traffic_plan(path: Path | None, sc, harbour, departure: float, safety_r
     path = resolve_traffic(path) or (sc.traffic_path if sc else None)
     if path is None:
         return None
-    from planner_service.traffic import TrafficPlan
-    from sim.traffic import load_traffic
+    from planner_service.avoidance import TrafficPlan
+    from sim.traffic.vessels import load_traffic
 
     departure = departure or (sc.departure_unix if sc else 0.0)
     loaded = load_traffic(path, harbour.origin, at_unix=departure or None, ais_time=ais_time or None)

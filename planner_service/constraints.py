@@ -221,7 +221,7 @@ class SpeedZones(PathConstraint):
 
 @dataclass(eq=False)
 class VesselDiscs(PathConstraint):
-    """Other vessels (planner_service.traffic): the centre's distance to each slot's disc [north,
+    """Other vessels (planner_service.avoidance): the centre's distance to each slot's disc [north,
     east, radius] at node k, smoothed at the disc's centre, is >= 0."""
 
     slot_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))  # (N+1, slots, 3)
@@ -309,7 +309,7 @@ RULE_ROW = 14  # [floor, stand_on, bow rect nc ec a b alpha, bow_on, her north e
 @dataclass(eq=False)
 class EncounterRules(PathConstraint):
     """The rules of the road at the nodes of each encounter's window (ENCOUNTER_BEFORE_S before its
-    CPA to ENCOUNTER_AFTER_S after, sim.colregs, along the trajectory at hand: the guess first, then
+    CPA to ENCOUNTER_AFTER_S after, sim.traffic.colregs, along the trajectory at hand: the guess first, then
     each solution). Per (node, vessel), four rows:
     1. rule 8: the drift within MAX_DRIFT_DEG while making way, tan(30 deg) u + slack - |v| >= 0, the
        slack tan(30 deg) DRIFT_FREE_MPS at rest and none from DRIFT_FREE_MPS up (the other skipper
@@ -321,7 +321,7 @@ class EncounterRules(PathConstraint):
        port). A row a duty does not ask for is held at 1 (always met). The duties are fixed by the
     first classification; the geometry follows the vessel's prediction at each node."""
 
-    vessels: list  # the slotted vessels (sim.traffic.TrafficVessel)
+    vessels: list  # the slotted vessels (sim.traffic.vessels.TrafficVessel)
     departure_unix: float
     h: float  # node spacing [s]
     safety_radius_m: float = 5.0
@@ -365,7 +365,7 @@ class EncounterRules(PathConstraint):
 
     def classify(self, x: np.ndarray) -> list:
         """The encounters along x (6, N+1); the duties fixed the first time."""
-        from sim.colregs import encounters
+        from sim.traffic.colregs import encounters
 
         found = encounters(self.vessels, np.arange(x.shape[1]) * self.h, self.departure_unix, x)
         for j, e in enumerate(found):

@@ -73,7 +73,7 @@ def plan_request_msg(
 
 
 def traffic_msg(tp) -> pb.Traffic:
-    """A planner_service.traffic.TrafficPlan's vessels as the docking.v1.Traffic message."""
+    """A planner_service.avoidance.TrafficPlan's vessels as the docking.v1.Traffic message."""
     msg = pb.Traffic(sha256=tp.traffic.sha256, source=tp.traffic.source, safety_radius_m=tp.safety_radius_m)
     for v in tp.traffic.vessels:
         m = msg.vessels.add(id=v.id, mmsi=v.mmsi or 0, length_m=v.length_m, beam_m=v.beam_m, sigma0_m=v.sigma0_m,
@@ -94,8 +94,9 @@ def traffic_msg(tp) -> pb.Traffic:
 def traffic_from_msg(msg: pb.Traffic, departure_unix: float, where: str = "request.traffic"):
     """The TrafficPlan of a docking.v1.Traffic message, checked like a traffic file (exit 2 / an
     INVALID_ARGUMENT naming the vessel); None without vessels."""
-    from planner_service.traffic import SAFETY_RADIUS_M, TrafficPlan
-    from sim.traffic import Traffic, parse_vessel
+    from planner_service.avoidance import TrafficPlan
+    from sim.defaults import SAFETY_RADIUS_M
+    from sim.traffic.vessels import Traffic, parse_traffic_vessel
 
     if not msg.vessels:
         return None
@@ -112,7 +113,7 @@ def traffic_from_msg(msg: pb.Traffic, departure_unix: float, where: str = "reque
             s = m.state
             raw["state"] = {"t_unix": s.t_unix, "north": s.north, "east": s.east, "course_deg": s.course_deg,
                             "speed_mps": s.speed_mps}  # fmt: skip
-        vessels.append(parse_vessel(raw, f"{where}: vessel {i}"))
+        vessels.append(parse_traffic_vessel(raw, f"{where}: vessel {i}"))
     traffic = Traffic(tuple(vessels), sha256=msg.sha256, source=msg.source or "request")
     tp = TrafficPlan(
         traffic,
@@ -151,8 +152,8 @@ def to_trajectory(
     traj.phases.extend(pb.Phase(name=n, t0_s=a, t1_s=b) for n, a, b in result.phases)
     if request.HasField("traffic"):
         traj.traffic.CopyFrom(request.traffic)
-        if result.traffic is not None:  # each vessel's encounter along this plan (sim.colregs)
-            from planner_service.traffic import plan_encounters
+        if result.traffic is not None:  # each vessel's encounter along this plan (sim.traffic.colregs)
+            from planner_service.avoidance import plan_encounters
 
             for e in plan_encounters(result.traffic.traffic.vessels, result.t - result.t[0], traj.departure_unix, result.x):
                 traj.traffic.encounters.add(**{k: v for k, v in e.to_json().items() if v is not None})
@@ -210,7 +211,7 @@ def plan_trajectory(
     """Plan and build the trajectory file message: the one path for `dock plan` in-process and the
     gRPC service, so both write the same file. Returns (Trajectory, PlanResult). `departure_unix`:
     the wall-clock time of t = 0 (0 = now); `crossing`: the berths left and reached; `traffic`: the
-    vessels kept clear of (planner_service.traffic.TrafficPlan, its departure the same as ours)."""
+    vessels kept clear of (planner_service.avoidance.TrafficPlan, its departure the same as ours)."""
     result = plan(
         params, harbour, start, goal, options, progress=progress, should_stop=should_stop, forecast=forecast,
         crossing=crossing, traffic=traffic,

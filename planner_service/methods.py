@@ -25,6 +25,7 @@ from planner_service import METHOD_NAMES, METHODS  # noqa: F401 - re-exported
 from planner_service.obstacles import ObstacleSet, constraint_value
 from sim.environment import Forecast
 from sim.errors import InputError
+from sim.frames import to_body
 from sim.vessel import NU, POSE, VesselParams, configuration_matrix, required_force
 
 
@@ -57,8 +58,7 @@ class AppOptions:
 def body_velocities(t: np.ndarray, pose: np.ndarray, nu0: np.ndarray) -> np.ndarray:
     """Body velocities (3, K) of a pose history by central differences; the first is nu0, the last rest."""
     eta_dot = np.gradient(pose, t, axis=1)
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    nu = np.stack([c * eta_dot[0] + s * eta_dot[1], -s * eta_dot[0] + c * eta_dot[1], eta_dot[2]])
+    nu = np.stack([*to_body(eta_dot[0], eta_dot[1], pose[2]), eta_dot[2]])
     nu[:, 0], nu[:, -1] = nu0, 0.0
     return nu
 
@@ -144,8 +144,7 @@ def trf(
                 raise InputError(f"TRF: the reference filter did not settle at the goal within {limit:.0f} s")
     pose, ned = np.array(poses).T, np.array(vels).T
     pose[:, -1], ned[:, -1] = target, 0.0  # the last sample is the goal itself, at rest
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    nu = np.vstack([c * ned[0] + s * ned[1], -s * ned[0] + c * ned[1], ned[2]])  # the filter's own velocities
+    nu = np.vstack([*to_body(ned[0], ned[1], pose[2]), ned[2]])  # the filter's own velocities
     return np.array(times), np.vstack([pose, nu])
 
 

@@ -22,6 +22,7 @@ from shapely.geometry import box
 
 from planner_service import SECTOR_MARGIN_M  # noqa: F401 - the planner's default
 from planner_service.maps import HarbourMap
+from sim.frames import body_to_ned
 
 # Columns of a rectangle array (n, 5).
 NC, EC, A, B, ALPHA = range(5)
@@ -85,14 +86,9 @@ def hull_points_ned(hull_body: np.ndarray, north, east, heading):
     """Hull vertices (body frame (P, 2)) at a pose, as lists of north and east values (numpy or
     CasADi): what the berth constraints check."""
     if isinstance(heading, (float, np.ndarray)):
-        c, s = np.cos(heading), np.sin(heading)
-    else:
-        import casadi as ca
-
-        c, s = ca.cos(heading), ca.sin(heading)
-    ns = [north + c * bx - s * by for bx, by in hull_body]
-    es = [east + s * bx + c * by for bx, by in hull_body]
-    return ns, es
+        ns, es = body_to_ned(hull_body, north, east, heading)
+        return list(np.moveaxis(ns, -1, 0)), list(np.moveaxis(es, -1, 0))
+    return body_to_ned(hull_body, north, east, heading)
 
 
 def berth_rectangles(

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from planner_service.astar import path_length, reduce_waypoints, refine_corners
+from planner_service.avoidance import TrafficPlan, slot_rows, slot_vessels, wait_for_traffic
 from planner_service.constraints import (
     LAND_ACTIVATION_M,
     AzimuthSectors,
@@ -60,12 +61,6 @@ from planner_service.sector import (  # noqa: F401 - GRID_MAX_RESOLUTION_M, sect
     _water_joins,
     search_sectors,
     sector_box,
-)
-from planner_service.traffic import (
-    TrafficPlan,
-    slot_rows,
-    slot_vessels,
-    wait_for_traffic,
 )
 from planner_service.verify import VerificationReport, Violation, interval_integrator, verify_plan
 from planner_service.warm_start import GUESSES, drift_guess, thesis_guess
@@ -163,7 +158,7 @@ class PlanResult:
     iterations: int = 0  # IPOPT iterations summed over those solves
     phases: list = field(default_factory=list)  # a crossing's [(name, t0_s, t1_s)] (planner_service.crossing)
     max_near_quay_speed_mps: float | None = None
-    traffic: TrafficPlan | None = None  # what the plan keeps clear of (planner_service.traffic)
+    traffic: TrafficPlan | None = None  # what the plan keeps clear of (planner_service.avoidance)
 
     @property
     def n_steps(self) -> int:
@@ -422,7 +417,7 @@ def plan(
     wind and current the OCP and the verification include (calm by default). `warm_start` = (states
     (6, N+1), inputs (2m, N)) re-plans in the loop: N and the initial guess come from it (a
     time-shifted previous plan), the start may lie in an obstacle band, and there is no retry.
-    `traffic`: other vessels kept clear of (planner_service.traffic); None or no vessels: none.
+    `traffic`: other vessels kept clear of (planner_service.avoidance); None or no vessels: none.
     """
     t_all = time.perf_counter()
     options.validate()
@@ -522,7 +517,7 @@ def _solve_with_retry(req: _Request, obstacles: ObstacleSet, guide, length: floa
 
 def _traffic_guess(req: _Request, guess_x, guess_u, h: float, n_cap: int, replan: bool = False):
     """The guess waiting at the start for the traffic to pass, and the OCP's vessel slot rows
-    (planner_service.traffic); unchanged and no rows without traffic."""
+    (planner_service.avoidance); unchanged and no rows without traffic."""
     if req.traffic is None:
         return guess_x, guess_u, None
     own_radius = 0.5 * math.hypot(req.params.length_m, req.params.beam_m)
@@ -798,7 +793,7 @@ RULE_ACTIONS = {
 
 
 def _encounter_rules(req: _Request, guess_x: np.ndarray, h: float) -> EncounterRules:
-    """The rules of the road of the encounters the guess has with the slotted vessels (sim.colregs)."""
+    """The rules of the road of the encounters the guess has with the slotted vessels (sim.traffic.colregs)."""
     half_beam = 0.5 * req.params.beam_m
     rules = EncounterRules(list(req.vessels), req.traffic.departure_unix, h, req.traffic.safety_radius_m, half_beam)
     for e in rules.classify(guess_x):

@@ -52,11 +52,11 @@ def traffic_info_command(
     from rich.markup import escape
 
     from planner_service import DEFAULT_MAP
+    from planner_service.avoidance import traffic_info
     from planner_service.maps import load_map
     from planner_service.scenarios import resolve_traffic
-    from planner_service.traffic import traffic_info
     from sim.errors import parse_departure
-    from sim.traffic import load_traffic
+    from sim.traffic.vessels import load_traffic
     from sim.vessel import hull_outline, load_vessel
 
     departure = parse_departure(depart)

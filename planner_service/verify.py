@@ -17,6 +17,7 @@ from shapely.geometry import LineString
 
 from planner_service.crossing import check_speed_zones
 from planner_service.maps import HarbourMap
+from sim import frames
 from sim.environment import Forecast
 from sim.errors import InputError
 from sim.fastcall import FastFunction, compile_environment, compiled
@@ -138,11 +139,7 @@ def reintegrate(
 
 def hull_polygons(params: VesselParams, states: np.ndarray):
     """Shapely hull octagons (x = north, y = east) for states (6, K)."""
-    body = hull_outline(params)
-    c, s = np.cos(states[2])[:, None], np.sin(states[2])[:, None]
-    n = states[0][:, None] + c * body[None, :, 0] - s * body[None, :, 1]
-    e = states[1][:, None] + s * body[None, :, 0] + c * body[None, :, 1]
-    return shapely.polygons(np.stack([n, e], axis=-1))
+    return frames.hull_polygons(hull_outline(params), states[0], states[1], states[2])
 
 
 def _corridor(points: np.ndarray, width: float, tol: float = 1.0):
@@ -304,7 +301,7 @@ def verify_plan(
 ) -> VerificationReport:
     """Verify a plan in the weather it was made for (`forecast`; calm water by default); a
     crossing's `speed_zones` (planner_service.crossing) are checked along the re-integrated motion,
-    and so is the distance to the vessels of `traffic` = (TrafficPlan, vessels) (planner_service.traffic)."""
+    and so is the distance to the vessels of `traffic` = (TrafficPlan, vessels) (planner_service.avoidance)."""
     violations: list[Violation] = []
 
     # 1. dynamics: re-integrate each interval finely from its node and compare with the next node
@@ -372,7 +369,7 @@ def _check_traffic(params, traffic, times, fine, sample_dt: float, violations: l
     """The report's vessel fields: each vessel's closest approach at `sample_dt` along the motion."""
     if traffic is None or not traffic[1]:
         return {}
-    from planner_service.traffic import check_vessels
+    from planner_service.avoidance import check_vessels
 
     step = max(int(round(sample_dt / max(float(times[1] - times[0]), 1e-9))), 1) if len(times) > 1 else 1
     check = check_vessels(hull_outline(params), traffic[0], traffic[1], times[::step], fine[:, ::step])

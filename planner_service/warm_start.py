@@ -20,6 +20,7 @@ import numpy as np
 
 from planner_service.astar import resample
 from planner_service.zones import in_any_zone
+from sim.frames import to_body
 from sim.vessel import FX, FY, NU, VesselParams, configuration_matrix, energy_rate, required_force, wrap_angle
 
 GUESSES = ("drift", "thesis")
@@ -219,11 +220,9 @@ def drift_guess(
     norm = np.hypot(d[:, 0], d[:, 1])
     tangent = d / np.maximum(norm, 1e-12)[:, None]
     vn, ve = speed * tangent[:, 0], speed * tangent[:, 1]
-    c, sn = np.cos(psi), np.sin(psi)
     x = np.zeros((6, n_steps + 1))
     x[0], x[1], x[2] = pos[:, 0], pos[:, 1], psi
-    x[3] = c * vn + sn * ve
-    x[4] = -sn * vn + c * ve
+    x[3], x[4] = to_body(vn, ve, psi)
     x[5] = np.gradient(psi, t)
     x[NU, 0] = start[NU]
     x[NU, -1] = 0.0

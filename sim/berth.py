@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
+from sim.frames import to_body, to_ned
 from sim.names import CROSSING_KEYS
 
 CONTACT_TOLERANCE_M = 0.02
@@ -171,8 +172,7 @@ def mean_load_at_berth(geometry: BerthGeometry, forecast, params=None) -> tuple[
             params, psi, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), current_ned=forecast.current_ned()
         )
         x, y = x - float(fx), y - float(fy)
-    c, s = math.cos(psi), math.sin(psi)
-    load = np.array([c * x - s * y, s * x + c * y])  # NED
+    load = np.array(to_ned(x, y, psi))  # NED
     return float(load @ geometry.normal), float(load @ geometry.tangent)
 
 
@@ -197,8 +197,7 @@ def hold_capacity(params, geometry: BerthGeometry, forecast, friction: float) ->
     from sim.allocation import capacity_along
 
     psi = float(geometry.moored[2])
-    c, s = math.cos(psi), math.sin(psi)
-    towards = -np.array([c * geometry.normal[0] + s * geometry.normal[1], -s * geometry.normal[0] + c * geometry.normal[1]])
+    towards = -np.array(to_body(geometry.normal[0], geometry.normal[1], psi))
     return hold_force_needed(params, geometry, forecast, friction), capacity_along(params, towards)
 
 
@@ -264,14 +263,8 @@ class BerthController:
         if self.phase == "berth" and not self.closing:
             self.closing = self._aligned(t, state)
         psi = float(state[2])
-        c, s = math.cos(psi), math.sin(psi)
-        n_body = np.array(
-            [
-                c * self.geometry.normal[0] + s * self.geometry.normal[1],
-                -s * self.geometry.normal[0] + c * self.geometry.normal[1],
-            ]
-        )
-        v_ned = np.array([c * state[3] - s * state[4], s * state[3] + c * state[4]])
+        n_body = np.array(to_body(self.geometry.normal[0], self.geometry.normal[1], psi))
+        v_ned = np.array(to_ned(state[3], state[4], psi))
         towards = -float(v_ned @ self.geometry.normal)  # speed towards the quay
         if self.phase == "berth" and self.closing and self._contact(ranges, towards, dt):
             self.phase, self.t_hold = "hold", t
@@ -460,12 +453,10 @@ UNDOCK_WINDOW_S = 10.0
 
 def fender_gap(geometry: BerthGeometry, params, states: np.ndarray) -> np.ndarray:
     """The hull's distance off the fenders' face [m] at each state (6, K) (< 0: compressed)."""
+    from sim.frames import body_to_ned
     from sim.vessel import hull_outline
 
-    body = hull_outline(params)
-    c, s = np.cos(states[2])[:, None], np.sin(states[2])[:, None]
-    n = states[0][:, None] + c * body[None, :, 0] - s * body[None, :, 1]
-    e = states[1][:, None] + s * body[None, :, 0] + c * body[None, :, 1]
+    n, e = body_to_ned(hull_outline(params), states[0], states[1], states[2])
     off = (n - geometry.a[0]) * geometry.normal[0] + (e - geometry.a[1]) * geometry.normal[1]
     return off.min(axis=1) - geometry.fender_m
 

@@ -42,6 +42,7 @@ import numpy as np
 import shapely
 from shapely.strtree import STRtree
 
+from sim.frames import body_to_ned, hull_polygons
 from sim.vessel import VesselParams, hull_outline
 
 CONTACT_MERGE_S = 1.0  # touches closer in time than this are one event (simulator and analytics)
@@ -125,9 +126,7 @@ class LandContact:
     # --- geometry ------------------------------------------------------------------------------
 
     def hull(self, state) -> np.ndarray:
-        c, s = math.cos(state[2]), math.sin(state[2])
-        b = self.body
-        return np.c_[state[0] + c * b[:, 0] - s * b[:, 1], state[1] + s * b[:, 0] + c * b[:, 1]]
+        return np.c_[body_to_ned(self.body, float(state[0]), float(state[1]), float(state[2]))]
 
     def clearance(self, state) -> float:
         """Distance [m] from the hull at `state` to the nearest land (0 when touching)."""
@@ -141,11 +140,7 @@ class LandContact:
         """Hull clearance at each state (6, K) (the simulation summary's min_clearance_m)."""
         if not self.shapes:
             return np.full(states.shape[1], np.inf)
-        c, s = np.cos(states[2])[:, None], np.sin(states[2])[:, None]
-        b = self.body
-        n = states[0][:, None] + c * b[None, :, 0] - s * b[None, :, 1]
-        e = states[1][:, None] + s * b[None, :, 0] + c * b[None, :, 1]
-        hulls = shapely.polygons(np.stack([n, e], axis=-1))
+        hulls = hull_polygons(self.body, states[0], states[1], states[2])
         (i_hull, _), dist = self.tree.query_nearest(hulls, return_distance=True, all_matches=False)
         out = np.full(states.shape[1], np.inf)
         np.minimum.at(out, i_hull, dist)

@@ -20,7 +20,7 @@ Custom message types (package `dock_msgs`, definitions included in the files):
   VesselState:      string id, float64 north, east [m], course [rad], speed [m/s], length, beam [m]
   VesselArray:      std_msgs/Header header, VesselState[] vessels
 and nmea_msgs/Sentence (std_msgs/Header header, string sentence), as the nmea_msgs package has it.
-A log with traffic (sim.traffic_world) has /sim/traffic (the true vessels, 2 Hz), /perception/vessels
+A log with traffic (sim.traffic.world) has /sim/traffic (the true vessels, 2 Hz), /perception/vessels
 (what the AIS receiver knows, at each report) and /sensors/ais/nmea (every sentence as received).
 `/sim/contact` is in a log simulated with contact checks (a map), with one message per event (none
 when the hull never touched); `/guidance/replan` is in a log simulated with re-planning.
@@ -120,7 +120,7 @@ def traffic_events(log: SimLog) -> list:
     world = log.traffic
     if world is None:
         return []
-    from sim.traffic_world import TRUTH_RATE_HZ
+    from sim.traffic.world import TRUTH_RATE_HZ
 
     t_end = float(log.t[-1])
     ticks = np.arange(0.0, t_end + 1e-9, 1.0 / TRUTH_RATE_HZ)

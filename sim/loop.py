@@ -99,10 +99,10 @@ class SimLog:
     phase_events: list | None = None
     berth_id: str = ""
     berth_geometries: tuple = ()  # (the start berth's, the goal berth's) sim.berth.BerthGeometry or None
-    traffic: object = None  # other vessels (sim.traffic_world.TrafficWorld): truth, AIS, what was received
+    traffic: object = None  # other vessels (sim.traffic.world.TrafficWorld): truth, AIS, what was received
     direct_spans: np.ndarray | None = None  # (K, 2) [start, end) of direct actuator control (sim.excitation)
     max_rpm: np.ndarray | None = None  # (m,) full throttle per thruster (the references' 100 %); None: 1000
-    encounters: list | None = None  # the plan's COLREGs encounters (sim.colregs.Encounter dicts)
+    encounters: list | None = None  # the plan's COLREGs encounters (sim.traffic.colregs.Encounter dicts)
     # fields that are not one row per log tick
     NOT_SAMPLED = (
         "goal",

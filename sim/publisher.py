@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.frames import to_ned
+
 
 @dataclass
 class Reference:
@@ -25,10 +27,9 @@ class TrajectoryPublisher:
         self.t = np.asarray(t, dtype=float)
         x = np.asarray(x, dtype=float)
         heading = np.unwrap(x[2])
-        c, s = np.cos(x[2]), np.sin(x[2])
         # body velocities of the plan -> NED rates (eta_dot = R(psi) nu)
         self.pose = np.vstack([x[0], x[1], heading])
-        self.vel = np.vstack([c * x[3] - s * x[4], s * x[3] + c * x[4], x[5]])
+        self.vel = np.vstack([*to_ned(x[3], x[4], x[2]), x[5]])
         self.acc = np.diff(self.vel, axis=1) / np.diff(self.t)
         self.end = float(self.t[-1])
 

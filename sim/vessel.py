@@ -629,9 +629,9 @@ def hull_outline(params: VesselParams) -> np.ndarray:
 
 def hull_in_ned(params: VesselParams, north: float, east: float, heading: float) -> np.ndarray:
     """Hull outline at a pose, (8, 2) [north, east]."""
-    body = hull_outline(params)
-    c, s = np.cos(heading), np.sin(heading)
-    return np.c_[north + c * body[:, 0] - s * body[:, 1], east + s * body[:, 0] + c * body[:, 1]]
+    from sim.frames import body_to_ned
+
+    return np.c_[body_to_ned(hull_outline(params), north, east, heading)]
 
 
 def wrap_angle(a):

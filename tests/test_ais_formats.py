@@ -14,7 +14,7 @@ import pytest
 from pyais import encode_dict
 
 from planner_service.maps import PIREN_ORIGIN
-from sim.ais import NO_TIME, decode_ais, read_ais_text, tag_block
+from sim.traffic.ais import NO_TIME, decode_ais, read_ais_text, tag_block
 
 AIS = Path(__file__).parent / "data" / "external" / "ais"
 T0 = 1798761600.0  # 2027-01-01T00:00:00Z
@@ -106,7 +106,7 @@ def test_one_mmsi_with_two_sizes_and_a_type_5_without_its_second_part():
 
 
 def test_ten_thousand_vessels_are_read_and_the_planner_keeps_the_nearest(harbour):
-    from planner_service.traffic import VESSEL_SLOTS, TrafficPlan, slot_vessels
+    from planner_service.avoidance import VESSEL_SLOTS, TrafficPlan, slot_vessels
 
     lines = []
     for k in range(10_000):

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from pyais import encode_dict
 
-from sim.colregs import classify_geometry, encounter
-from sim.traffic import TrafficVessel, parse_traffic
+from sim.traffic.colregs import classify_geometry, encounter
+from sim.traffic.vessels import TrafficVessel, parse_traffic
 
 T0 = 1798761600.0
 
@@ -86,7 +86,7 @@ def test_bad_ais_codes_are_kept_as_unknown_with_a_note():
 
 def test_ais_status_and_a_contradictory_heading():
     from planner_service.maps import PIREN_ORIGIN
-    from sim.ais import read_ais_text, tag_block
+    from sim.traffic.ais import read_ais_text, tag_block
 
     pos = encode_dict({"type": 1, "mmsi": 257000009, "lat": 63.436, "lon": 10.395, "speed": 3.0, "course": 90.0,
                        "heading": 270, "status": 7, "accuracy": True}, talker_id="AI", sentence_type="VDM")[0]  # fmt: skip
@@ -156,9 +156,9 @@ def _open_sea():
 
 def _open_water_plan(boat: TrafficVessel | None, rules: bool = True):
     """200 m north on open water (at rest at both ends), with the boat."""
+    from planner_service.avoidance import TrafficPlan
     from planner_service.planner import PlanOptions, plan
-    from planner_service.traffic import TrafficPlan
-    from sim.traffic import Traffic
+    from sim.traffic.vessels import Traffic
     from sim.vessel import load_vessel
 
     start, goal = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), np.array([200.0, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -210,10 +210,10 @@ def test_the_crossing_boat_restricted_in_her_ability_to_manoeuvre_is_given_way_a
     import dataclasses
 
     from planner_service import SCENARIOS_DIR
+    from planner_service.avoidance import TrafficPlan
     from planner_service.planner import PlanOptions, plan
     from planner_service.scenarios import load_scenario
-    from planner_service.traffic import TrafficPlan
-    from sim.traffic import load_traffic
+    from sim.traffic.vessels import load_traffic
     from sim.vessel import load_vessel
 
     sc = load_scenario(SCENARIOS_DIR / "s3.toml")
@@ -231,9 +231,9 @@ def test_the_crossing_boat_restricted_in_her_ability_to_manoeuvre_is_given_way_a
 
 @pytest.mark.slow
 def test_two_boats_at_once_a_head_on_and_a_crossing_from_starboard_both_rules_kept():
+    from planner_service.avoidance import TrafficPlan
     from planner_service.planner import PlanOptions, plan
-    from planner_service.traffic import TrafficPlan
-    from sim.traffic import Traffic
+    from sim.traffic.vessels import Traffic
     from sim.vessel import load_vessel
 
     blind = _open_water_plan(None)

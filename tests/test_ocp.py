@@ -84,7 +84,7 @@ def test_the_stagewise_derivatives_are_casadis(params, open_water, monkeypatch):
     """IPOPT gets the constraint Jacobian and the Hessian of the Lagrangian assembled from compiled
     stage blocks; they must be the matrices CasADi's AD of the whole NLP gives, with every kind of
     constraint present: dynamics in wind and current, thruster discs, obstacle pairs (several per
-    node), berth hull pairs, a near-quay speed zone and other vessels' discs (planner_service.traffic's
+    node), berth hull pairs, a near-quay speed zone and other vessels' discs (planner_service.avoidance's
     slots)."""
     from planner_service import ocp
     from planner_service.constraints import BerthHull, SpeedZones, VesselDiscs

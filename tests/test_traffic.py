@@ -15,10 +15,12 @@ import pytest
 from pyais import encode_dict
 
 from planner_service import PIREN_ORIGIN, SCENARIOS_DIR
-from planner_service.traffic import SAFETY_RADIUS_M, VESSEL_SLOTS, TrafficPlan
-from sim.ais import NO_TIME, nmea_checksum, read_ais_text, tag_block
+from planner_service.avoidance import VESSEL_SLOTS, TrafficPlan
+from sim.defaults import SAFETY_RADIUS_M
 from sim.errors import InputError
-from sim.traffic import Traffic, TrafficVessel, hull_distances, parse_traffic, vessel_metrics
+from sim.traffic.ais import NO_TIME, nmea_checksum, read_ais_text, tag_block
+from sim.traffic.clearance import hull_distances, traffic_metrics
+from sim.traffic.vessels import Traffic, TrafficVessel, parse_traffic
 from sim.vessel import hull_outline, load_vessel
 
 T0 = 1798761600.0
@@ -150,7 +152,7 @@ def test_crossing_vessel_kept_at_the_safety_radius_and_no_vessels_is_the_old_pla
 
 
 def test_more_vessels_than_slots_keeps_the_nearest():
-    from planner_service.traffic import slot_vessels
+    from planner_service.avoidance import slot_vessels
 
     vessels = tuple(
         TrafficVessel(f"v{i}", 5.0, 2.0, state=(T0, 100.0 + 10 * i, 0.0, 0.0, 0.0))
@@ -173,14 +175,14 @@ def test_min_distance_metric_equals_the_closed_form():
     d = hull_distances(hull, poses, T0 + t, [boat])
     gap = 20.0 - 0.1 * t - 4.0 - params.length_m / 2.0
     np.testing.assert_allclose(d[0], gap, atol=1e-9)
-    m = vessel_metrics(d, t, 5.0)
+    m = traffic_metrics(d, t, 5.0)
     assert m["min_vessel_distance_m"] == pytest.approx(gap[-1])
     # gap < 5 m once 0.1 t > 11 - L/2
     inside = t > (11.0 - params.length_m / 2.0) / 0.1 + 1e-9
     assert m["safety_domain_time_s"] == pytest.approx(0.1 * inside[:-1].sum(), abs=1e-9)
     assert m["vessel_contacts"] == 0
     closer = TrafficVessel("closer", 8.0, 3.0, state=(T0, 10.0, 0.0, 0.0, 0.0))
-    assert vessel_metrics(hull_distances(hull, poses, T0 + t, [closer]), t, 5.0)["vessel_contacts"] == 1
+    assert traffic_metrics(hull_distances(hull, poses, T0 + t, [closer]), t, 5.0)["vessel_contacts"] == 1
 
 
 def test_bundled_traffic_scenarios_read():
@@ -295,21 +297,21 @@ def test_the_safety_radius_default_is_defined_once():
     import re
 
     import analytics.topicmap
+    import planner_service.avoidance
     import planner_service.cli
-    import planner_service.traffic
-    import sim.traffic
-    import sim.traffic_world
+    import sim.traffic.vessels
+    import sim.traffic.world
     from sim.defaults import SAFETY_RADIUS_M as default
 
-    assert planner_service.traffic.TrafficPlan.safety_radius_m == default
-    assert sim.traffic_world.TrafficWorld.safety_radius_m == default
+    assert planner_service.avoidance.TrafficPlan.safety_radius_m == default
+    assert sim.traffic.world.TrafficWorld.safety_radius_m == default
     assert analytics.topicmap.TopicMap.__dataclass_fields__["safety_radius_m"].default == default
     for module in (
         analytics.topicmap,
         planner_service.cli,
-        planner_service.traffic,
-        sim.traffic,
-        sim.traffic_world,
+        planner_service.avoidance,
+        sim.traffic.vessels,
+        sim.traffic.world,
     ):
         assert not re.search(r"safety_radius\w*\W+(float\s*=\s*)?5\.0", inspect.getsource(module)), (
             module.__name__

@@ -207,13 +207,13 @@ def test_a_long_series_is_drawn_as_its_envelope_with_every_extreme():
 
 
 def test_the_view_draws_the_safety_domain_the_planner_keeps(monkeypatch):
-    """The Rerun view's vessel domains are planner_service.traffic.domain_radius (hull circle + safety
+    """The Rerun view's vessel domains are sim.traffic.clearance.domain_radius (hull circle + safety
     radius + 2 sigma, capped at 6 m): a predicted boat 10 min ahead is drawn capped, as planned."""
     import numpy as np
 
     from analytics import views
-    from planner_service.traffic import UNCERTAINTY_CAP_M, domain_radius
-    from sim.traffic import TrafficVessel
+    from sim.traffic.clearance import UNCERTAINTY_CAP_M, domain_radius
+    from sim.traffic.vessels import TrafficVessel
 
     drawn = {}
     monkeypatch.setattr(

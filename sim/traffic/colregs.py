@@ -87,7 +87,7 @@ def classify_geometry(bearing_deg: float, course_diff_deg: float, bearing_from_o
 
 
 def encounter(vessel, times_s: np.ndarray, departure_unix: float, ferry_states: np.ndarray) -> Encounter:
-    """The ferry's encounter with `vessel` (sim.traffic.TrafficVessel) along its motion: states
+    """The ferry's encounter with `vessel` (sim.traffic.vessels.TrafficVessel) along its motion: states
     (6, K) [north, east, heading, u, v, r] at `times_s` (K,) from the departure."""
     t_unix = departure_unix + np.asarray(times_s, dtype=float)
     pos_o, pos_t, vel_t = ferry_states[:2].T, vessel.position(t_unix), vessel.velocity(t_unix)

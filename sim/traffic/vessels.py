@@ -1,11 +1,11 @@
-"""Other vessels: the `dock-traffic/1` file (docs/design.md §9), their motion and predictions, and the
-distance from the ferry's hull to theirs.
+"""Other vessels: the `dock-traffic/1` file (docs/design.md §9), their motion and predictions (their
+distances from the ferry: sim.traffic.clearance).
 
 A vessel is either a timed track (its true or planned motion, linear between the points and held
 at its ends) or a state at t0 with a constant-velocity prediction whose position uncertainty grows
 with time (sigma0_m + sigma_growth_mps * (t - t0)). Its hull is a length x beam rectangle centred
 on its position, along its course. Times are unix seconds (UTC); positions are in the map's NED
-frame [m]. AIS receiver logs become the same `Traffic` (sim.ais).
+frame [m]. AIS receiver logs become the same `Traffic` (sim.traffic.ais).
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.defaults import SAFETY_RADIUS_M  # noqa: F401 - the traffic's default, defined in sim.defaults
 from sim.errors import InputError, parse_json, read_text
 
 TRAFFIC_FORMAT = "dock-traffic/1"
@@ -41,9 +40,9 @@ class TrafficVessel:
     sigma0_m: float = 0.0
     sigma_growth_mps: float = 0.0
     mmsi: int | None = None
-    ais_class: str = "A"  # which AIS reporting rates it has in the simulator (sim.ais)
+    ais_class: str = "A"  # which AIS reporting rates it has in the simulator (sim.traffic.ais)
     track_course: np.ndarray | None = None  # (n,) a tracked vessel's course at its track points [rad]
-    nav_status: int | None = None  # AIS navigational status 0-15 (sim.colregs.NAV_STATUS); None: unknown
+    nav_status: int | None = None  # AIS navigational status 0-15 (sim.traffic.colregs.NAV_STATUS); None: unknown
     ship_type: int | None = None  # AIS ship type 0-99; None: unknown
 
     @property
@@ -199,7 +198,7 @@ def _state(raw, where: str) -> tuple:
     )
 
 
-def parse_vessel(raw, where: str) -> TrafficVessel:
+def parse_traffic_vessel(raw, where: str) -> TrafficVessel:
     """One vessel of a dock-traffic/1 file, checked (exit 2 naming it)."""
     if not isinstance(raw, dict) or not isinstance(raw.get("id"), str) or not raw["id"].strip():
         raise InputError(f"{where}: a vessel must be an object with a non-empty string id")
@@ -237,7 +236,7 @@ def parse_vessel(raw, where: str) -> TrafficVessel:
 
 def ais_code(value, top: int) -> int | None:
     """An AIS navigational status (0-15) or ship type (0-99); anything else is unknown (None): the
-    vessel is kept, its status shown as unknown (sim.colregs)."""
+    vessel is kept, its status shown as unknown (sim.traffic.colregs)."""
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= top:
         return None
     return value
@@ -251,7 +250,7 @@ def parse_traffic(doc, where: str, sha256: str = "") -> Traffic:
     vessels = doc.get("vessels")
     if not isinstance(vessels, list) or len(vessels) > MAX_VESSELS:
         raise InputError(f"{where}: vessels must be a list of at most {MAX_VESSELS} vessels")
-    parsed = tuple(parse_vessel(v, f"{where}: vessel {i}") for i, v in enumerate(vessels))
+    parsed = tuple(parse_traffic_vessel(v, f"{where}: vessel {i}") for i, v in enumerate(vessels))
     ids = [v.id for v in parsed]
     dup = sorted({i for i in ids if ids.count(i) > 1})
     if dup:
@@ -268,7 +267,7 @@ def parse_traffic(doc, where: str, sha256: str = "") -> Traffic:
 def load_traffic(path, origin: tuple[float, float] | None = None, stale_s: float | None = None,
                  at_unix: float | None = None, ais_time: float | None = None) -> Traffic:  # fmt: skip
     """A traffic file: dock-traffic/1 JSON, or an AIS receiver log (one NMEA sentence a line, its
-    receive time from a tag block, a leading time, $PGHP, type 4 or `ais_time`: sim.ais) converted
+    receive time from a tag block, a leading time, $PGHP, type 4 or `ais_time`: sim.traffic.ais) converted
     at the map's `origin` (lat, lon) with stale tracks dropped."""
     from sim.provenance import sha256_bytes
 
@@ -276,111 +275,6 @@ def load_traffic(path, origin: tuple[float, float] | None = None, stale_s: float
     digest = sha256_bytes(text.encode())
     if text.lstrip().startswith("{"):
         return parse_traffic(parse_json(text, str(path)), str(path), digest)
-    from sim.ais import read_ais_text
+    from sim.traffic.ais import read_ais_text
 
     return read_ais_text(text, str(path), origin, digest, stale_s=stale_s, at_unix=at_unix, ais_time=ais_time)
-
-
-# --- geometry ------------------------------------------------------------------------------------
-
-
-def vessel_polygons(vessel: TrafficVessel, t_unix: np.ndarray):
-    """The vessel's hull rectangles at the times (shapely polygons, (n,))."""
-    import shapely
-
-    pos, course = vessel.position(t_unix), vessel.course(t_unix)
-    a, b = vessel.length_m / 2.0, vessel.beam_m / 2.0
-    body = np.array([[a, -b], [a, b], [-a, b], [-a, -b]])
-    c, s = np.cos(course)[:, None], np.sin(course)[:, None]
-    north = pos[:, :1] + c * body[:, 0] - s * body[:, 1]
-    east = pos[:, 1:] + s * body[:, 0] + c * body[:, 1]
-    return shapely.polygons(np.stack([north, east], axis=2))
-
-
-def own_polygons(hull_body: np.ndarray, poses: np.ndarray):
-    """The ferry's hull polygons at poses (3, n) [north, east, heading]."""
-    import shapely
-
-    c, s = np.cos(poses[2])[:, None], np.sin(poses[2])[:, None]
-    north = poses[0][:, None] + c * hull_body[:, 0] - s * hull_body[:, 1]
-    east = poses[1][:, None] + s * hull_body[:, 0] + c * hull_body[:, 1]
-    return shapely.polygons(np.stack([north, east], axis=2))
-
-
-def hull_distances(hull_body: np.ndarray, poses: np.ndarray, t_unix: np.ndarray, vessels) -> np.ndarray:
-    """(n_vessels, n) the distance [m] from the ferry's hull to each vessel's hull (0 when they
-    touch or overlap) at the poses (3, n) and times (n,)."""
-    import shapely
-
-    own = own_polygons(hull_body, poses)
-    return np.array([shapely.distance(own, vessel_polygons(v, t_unix)) for v in vessels]).reshape(
-        len(vessels), -1
-    )
-
-
-def vessel_metrics(distances: np.ndarray, t_s: np.ndarray, safety_radius_m: float) -> dict:
-    """docs/design.md §9's traffic metrics from hull distances (n_vessels, n) at times `t_s` (n,):
-    `min_vessel_distance_m` (None without vessels), `safety_domain_time_s` (time with any vessel
-    closer than the safety radius, by the sample intervals) and `vessel_contacts` (times a hull
-    came to touch another vessel's: entries into distance 0, per vessel)."""
-    if distances.size == 0:
-        return {"min_vessel_distance_m": None, "safety_domain_time_s": 0.0, "vessel_contacts": 0}
-    nearest = distances.min(axis=0)
-    dt = np.diff(t_s, append=t_s[-1]) if len(t_s) > 1 else np.zeros(1)
-    touching = distances <= 0.0
-    entries = touching & ~np.concatenate([np.zeros((len(distances), 1), bool), touching[:, :-1]], axis=1)
-    return {
-        "min_vessel_distance_m": float(nearest.min()),
-        "safety_domain_time_s": float(dt[nearest < safety_radius_m].sum()),
-        "vessel_contacts": int(entries.sum()),
-    }
-
-
-def observed_vessels(messages) -> list[tuple[TrafficVessel, np.ndarray]]:
-    """Vessels seen on a tracked-vessels topic (docs/design.md §9 VesselArray: `id`, `north`, `east`,
-    `course`, `length`, `beam`): [(vessel, its samples' times (n,) [s])] from `messages` =
-    [(t_s, [vessel dicts])]; each as a track of its positions and courses (size as last seen)."""
-    by_id: dict[str, list] = {}
-    for t, vessels in messages:
-        for v in vessels:
-            by_id.setdefault(str(v["id"]), []).append((float(t), v))
-    out = []
-    for vid, samples in by_id.items():
-        samples.sort(key=lambda s: s[0])
-        times = np.array([s[0] for s in samples])
-        keep = np.r_[True, np.diff(times) > 0]  # one sample per time
-        track = np.array([[t, s["north"], s["east"]] for (t, s) in samples])[keep]
-        last = samples[-1][1]
-        length, beam = max(float(last["length"]), 0.5), max(float(last["beam"]), 0.3)
-        course = np.array([float(s["course"]) for _, s in samples])[keep]
-        out.append(
-            (TrafficVessel(vid, length, min(beam, length), track=track, track_course=course), times[keep])
-        )
-    return out
-
-
-def seen_mask(sample_times: np.ndarray, t_s: np.ndarray, max_gap_s: float = 200.0) -> np.ndarray:
-    """(n,) bool: the times `t_s` within `max_gap_s` of the nearest sample, inside the samples' span."""
-    k = np.clip(np.searchsorted(sample_times, t_s), 1, max(len(sample_times) - 1, 1))
-    near = np.minimum(
-        np.abs(t_s - sample_times[k - 1]), np.abs(sample_times[np.minimum(k, len(sample_times) - 1)] - t_s)
-    )
-    return (t_s >= sample_times[0] - 1e-9) & (t_s <= sample_times[-1] + 1e-9) & (near <= max_gap_s)
-
-
-def tracked_metrics(hull_body, t_s: np.ndarray, poses: np.ndarray, messages, safety_radius_m: float,
-                    max_gap_s: float = 200.0) -> dict:  # fmt: skip
-    """The traffic metrics (`vessel_metrics`) of a run from a tracked-vessels topic's `messages`
-    [(t_s, [VesselState dicts])] on the poses' clock: each vessel counts where it was seen within
-    `max_gap_s` (a track that ends, or a stale one, is not extrapolated)."""
-    rows = []
-    for vessel, times in observed_vessels(messages):
-        d = np.full(len(t_s), np.inf)
-        seen = seen_mask(times, t_s, max_gap_s)
-        if seen.any():
-            d[seen] = hull_distances(hull_body, poses[:, seen], t_s[seen], [vessel])[0]
-        rows.append(d)
-    out = vessel_metrics(np.array(rows).reshape(len(rows), len(t_s)), t_s, safety_radius_m)
-    if out["min_vessel_distance_m"] is not None and not math.isfinite(out["min_vessel_distance_m"]):
-        out["min_vessel_distance_m"] = None  # vessels on the topic, none while the run had a pose
-    return out

@@ -5,10 +5,10 @@ The vessels move along their true tracks (a traffic file's tracks, or its consta
 flown as such), which may differ from what a plan predicted. Each sends position reports at its
 class's ITU-R M.1371 rate (class A every 10 s under way, class B every 30 s, both every 3 min when
 stopped) on whole seconds, with GNSS-like position noise, and static data every 6 min; the
-receiver decodes them (sim.ais) and predicts each vessel at constant velocity from its last
+receiver decodes them (sim.traffic.ais) and predicts each vessel at constant velocity from its last
 report, as `dock plan --traffic` does with a receiver's log. The world records all three for the
 log (docs/design.md §9: /sim/traffic, /sensors/ais/nmea, /perception/vessels) and measures the hull
-distances of the metrics (sim.traffic.vessel_metrics).
+distances of the metrics (sim.traffic.clearance.traffic_metrics).
 """
 
 from __future__ import annotations
@@ -17,10 +17,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.ais import decode_ais, simulated_reports, vessels_at
-from sim.traffic import SAFETY_RADIUS_M, Traffic, hull_distances, vessel_metrics
+from sim.defaults import SAFETY_RADIUS_M
+from sim.traffic.ais import decode_ais, simulated_reports, vessels_at
+from sim.traffic.clearance import hull_distances, traffic_metrics
+from sim.traffic.vessels import Traffic
 
-AIS_NOISE_M = 1.5  # 1-sigma horizontal position noise of a report (GNSS; sim.ais.SIGMA0_M assumes it)
+AIS_NOISE_M = 1.5  # 1-sigma horizontal position noise of a report (GNSS; sim.traffic.ais.SIGMA0_M assumes it)
 TRUTH_RATE_HZ = 2.0  # /sim/traffic's rate in the log
 
 
@@ -84,7 +86,7 @@ class TrafficWorld:
         return hull_distances(hull_body, poses, self.departure_unix + np.asarray(t_s), self.truth.vessels)
 
     def metrics(self, hull_body: np.ndarray, t_s: np.ndarray, poses: np.ndarray) -> dict:
-        return vessel_metrics(self.distances(hull_body, t_s, poses), np.asarray(t_s), self.safety_radius_m)
+        return traffic_metrics(self.distances(hull_body, t_s, poses), np.asarray(t_s), self.safety_radius_m)
 
 
 def _state(vid: str, pos, speed: float, course: float, v) -> dict:

@@ -4,7 +4,7 @@ time on the line (Unix seconds or ISO 8601, then a space, comma or semicolon: gp
 logs and CSV exports), the last Gatehouse `$PGHP` time sentence before it, the last type 4
 base-station UTC report before it, or the time the user gives (`ais_time`, `--ais-time`); a sentence
 with none of these is skipped. Which sources were used is counted (`Traffic.time_sources`).
-Reading decodes them with pyais into `sim.traffic.Traffic` in the map's frame (pymap3d).
+Reading decodes them with pyais into `sim.traffic.vessels.Traffic` in the map's frame (pymap3d).
 
 Position reports are types 1-3 (class A), 18 and 19 (class B); static data types 5 (class A, two
 sentences) and 24 (class B) give the size. A sentence that cannot be read (no or a bad tag block,
@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.errors import InputError, parse_departure
-from sim.traffic import Traffic, TrafficVessel
+from sim.traffic.vessels import Traffic, TrafficVessel
 
 POSITION_TYPES = (1, 2, 3, 18, 19)
 STATIC_TYPES = (5, 24)

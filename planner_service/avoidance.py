@@ -3,7 +3,7 @@
 Each vessel's predicted hull plus a safety radius, inflated by its prediction's uncertainty, is a
 disc the ferry's centre keeps out of at every node: |p_k - c_j(t_k)| >= r_j(t_k), with
 
-    r_j(t) = R_own + R_j + safety_radius + min(UNCERTAINTY_SIGMAS * sigma_j(t), UNCERTAINTY_CAP_M)
+    r_j(t) = R_own + R_j + safety_radius + min(UNCERTAINTY_SIGMAS * sigma_j(t), UNCERTAINTY_CAP_M)  (sim.traffic.clearance)
 
 (R = the hulls' circumscribed circles, so the hulls themselves keep at least the safety radius
 apart at the nodes). The discs live in VESSEL_SLOTS fixed slots of (north, east, radius) rows per
@@ -28,14 +28,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from sim.colregs import encounters, judge, status_of
+from sim.defaults import SAFETY_RADIUS_M
 from sim.errors import InputError
-from sim.traffic import SAFETY_RADIUS_M, Traffic, TrafficVessel, hull_distances
+from sim.traffic.clearance import domain_radius, hull_distances
+from sim.traffic.colregs import encounters, judge, status_of
+from sim.traffic.vessels import Traffic, TrafficVessel
 
 VESSEL_SLOTS = 10
-UNCERTAINTY_SIGMAS = 2.0
-UNCERTAINTY_CAP_M = 6.0  # the inflation's cap: a long horizon's 2 sigma would close the canal (a stopped
-# boat's report 6 min ahead: +40 m), and what lies that far ahead is re-planned long before
 ESCAPE_SPEED_MPS = 0.5  # a start inside a domain: after ESCAPE_DELAY_S (braking) the radius grows at this
 ESCAPE_DELAY_S = 6.0
 ESCAPE_SLACK_M = 2.0  # ... from the start's distance less this (the ferry's momentum carries it closer)
@@ -106,12 +105,6 @@ def slot_rows(tp: TrafficPlan, vessels, times_s: np.ndarray, own_radius_m: float
         radius = np.minimum(radius, escape_allowance(d0, times_s - times_s[0]))
         rows[:, j, :2], rows[:, j, 2] = centre, radius
     return rows
-
-
-def domain_radius(v: TrafficVessel, t_unix: np.ndarray, safety_radius_m: float) -> np.ndarray:
-    """(n,) the radius [m] of a vessel's safety domain about its centre at the times: its hull's
-    circle, the safety radius and its prediction's uncertainty (2 sigma, capped)."""
-    return v.radius_m + safety_radius_m + np.minimum(UNCERTAINTY_SIGMAS * v.sigma(t_unix), UNCERTAINTY_CAP_M)
 
 
 def escape_allowance(d0, t_s: np.ndarray) -> np.ndarray:
@@ -328,7 +321,7 @@ def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_
 
 
 def plan_encounters(vessels, times_s: np.ndarray, departure_unix: float, states: np.ndarray):
-    """Each vessel's COLREGs encounter with the ferry along a plan (sim.colregs): at the plan's
+    """Each vessel's COLREGs encounter with the ferry along a plan (sim.traffic.colregs): at the plan's
     states (6, K) at `times_s` from its departure."""
     return encounters(vessels, times_s, departure_unix, states)
 
