@@ -21,13 +21,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from sysid_bench import timed  # noqa: E402 - the benchmarks' median-of-runs timer
 
-from dock.pipeline import fly_trajectory_file
+from dock.pipeline import FlightOptions, fly_trajectory_file
 from planner_service import DEFAULT_MAP
 from planner_service.berths import find_berth
 from planner_service.crossing import Crossing
 from planner_service.maps import load_map
 from planner_service.messages import plan_trajectory
-from planner_service.planner import PlanOptions, keep_freed_memory, warm_up
+from planner_service.planner import Conditions, PlanOptions, keep_freed_memory, warm_up
 from planner_service.scenarios import load_scenario
 from planner_service.trajectory import write_trajectory
 from sim.berth import BerthConfig
@@ -63,7 +63,7 @@ def main() -> None:
             forecast = Forecast(wind=wcfg)
             t_plan, (traj, result) = timed(
                 lambda c=crossing, f=forecast: plan_trajectory(
-                    params, harbour, None, None, PlanOptions(), forecast=f, crossing=c
+                    params, harbour, None, None, PlanOptions(), conditions=Conditions(forecast=f, crossing=c)
                 ),
                 3,
             )
@@ -77,7 +77,9 @@ def main() -> None:
             rows = []
             for seed in range(args.seeds):
                 flight, _ = fly_trajectory_file(
-                    path, SimConfig(seed=seed, wind=wcfg), berth_cfg=BerthConfig(hold_s=60.0)
+                    path,
+                    SimConfig(seed=seed, wind=wcfg),
+                    flight=FlightOptions(berth_cfg=BerthConfig(hold_s=60.0)),
                 )
                 rows.append(flight.log.summary(_max_rpm(params), params))
             impacts = [r["berth_impact_speed_mps"] for r in rows if r["berth_impact_speed_mps"] is not None]

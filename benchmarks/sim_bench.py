@@ -22,6 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from dock.closed_loop import fly_with_replanning  # noqa: E402
+from dock.pipeline import FlightOptions
 from planner_service import SCENARIOS_DIR  # noqa: E402
 from planner_service.checked import land_contact  # noqa: E402
 from planner_service.planner import PlanOptions, plan  # noqa: E402
@@ -65,7 +66,15 @@ def measure(params, harbour, sc, r, cfg, land, runs: int, tmp: Path):
         times["contact"].append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         rlog = fly_with_replanning(
-            params, harbour, r.t, r.x, r.u, PlanOptions(max_time_s=sc.max_time_s), cfg, 10.0, land=land
+            params,
+            harbour,
+            r.t,
+            r.x,
+            r.u,
+            PlanOptions(max_time_s=sc.max_time_s),
+            cfg,
+            FlightOptions(replan_every=10.0),
+            land=land,
         )
         times["replan"].append(time.perf_counter() - t0)
         times["solves"] += [rec.solve_time_s for rec in rlog.replans]

@@ -31,12 +31,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
 from sysid_bench import timed  # noqa: E402 - the benchmarks' median-of-runs timer
 
-from dock.pipeline import fly_trajectory_file  # noqa: E402
+from dock.pipeline import (
+    FlightOptions,
+    fly_trajectory_file,  # noqa: E402
+)
 from planner_service import DEFAULT_MAP, PIREN_ORIGIN, SCENARIOS_DIR  # noqa: E402
 from planner_service.avoidance import TrafficPlan
 from planner_service.maps import load_map  # noqa: E402
 from planner_service.messages import plan_trajectory  # noqa: E402
-from planner_service.planner import PlanOptions, keep_freed_memory, warm_up  # noqa: E402
+from planner_service.planner import Conditions, PlanOptions, keep_freed_memory, warm_up  # noqa: E402
 from planner_service.scenarios import load_scenario  # noqa: E402
 from planner_service.trajectory import write_trajectory  # noqa: E402
 from sim.loop import SimConfig  # noqa: E402
@@ -80,7 +83,10 @@ def plan_part(params, harbour) -> None:
         for rules in (True, False):
             o = dataclasses.replace(opts, rules_of_the_road=rules)
             times[rules], (_, result) = timed(
-                lambda tp=tp, o=o: plan_trajectory(params, harbour, s3.start, s3.goal, o, traffic=tp), 3
+                lambda tp=tp, o=o: plan_trajectory(
+                    params, harbour, s3.start, s3.goal, o, conditions=Conditions(traffic=tp)
+                ),
+                3,
             )
             if rules:
                 ruled = result
@@ -114,7 +120,13 @@ def _plans(params, harbour, tmp: Path, name: str) -> dict[str, Path]:
     for label, traffic in (("blind", None), ("traffic", load_traffic(sc.traffic_path))):
         tp = TrafficPlan(traffic, sc.departure_unix) if traffic else None
         traj, result = plan_trajectory(
-            params, harbour, sc.start, sc.goal, opts, departure_unix=sc.departure_unix, traffic=tp
+            params,
+            harbour,
+            sc.start,
+            sc.goal,
+            opts,
+            departure_unix=sc.departure_unix,
+            conditions=Conditions(traffic=tp),
         )
         out[label] = tmp / f"{name}-{label}.traj.json"
         write_trajectory(traj, out[label])
@@ -125,7 +137,7 @@ def replan_part(params, harbour, tmp: Path) -> None:
     sc = load_scenario(SCENARIOS_DIR / "s3-stopping-boat.toml")
     plan = _plans(params, harbour, tmp, "stopping")["traffic"]
     flight, _ = fly_trajectory_file(
-        plan, SimConfig(seed=0), replan_every=1.0, traffic_file=sc.true_traffic_path
+        plan, SimConfig(seed=0), flight=FlightOptions(replan_every=1.0, traffic_file=sc.true_traffic_path)
     )
     solves = [r.solve_time_s for r in flight.log.replans]
     ok = sum(r.status == "ok" for r in flight.log.replans)
@@ -168,8 +180,15 @@ def sweep_part(
             (plan, replan), label = variants[key], FLOWN[key]
             rows = []
             for seed in seeds:
-                flight, _ = fly_trajectory_file(plan, SimConfig(seed=seed), replan_every=replan, traffic_file=sc.true_traffic_path,
-                                                departure_unix=sc.departure_unix)  # fmt: skip
+                flight, _ = fly_trajectory_file(
+                    plan,
+                    SimConfig(seed=seed),
+                    flight=FlightOptions(
+                        replan_every=replan,
+                        traffic_file=sc.true_traffic_path,
+                        departure_unix=sc.departure_unix,
+                    ),
+                )
                 rows.append(flight.log.summary(np.array([th.max_rpm for th in params.thrusters]), params))
                 if runs_out is not None:
                     _append_run(runs_out, name, label, seed, rows[-1])

@@ -247,7 +247,7 @@ def demo_crossing(console, out_dir: Path) -> list[str]:
     from planner_service.crossing import Crossing
     from planner_service.maps import load_map
     from planner_service.messages import plan_trajectory
-    from planner_service.planner import PlanOptions
+    from planner_service.planner import Conditions, PlanOptions
     from sim.loop import SimConfig
     from sim.vessel import load_vessel
 
@@ -255,7 +255,9 @@ def demo_crossing(console, out_dir: Path) -> list[str]:
     console.rule(f"a crossing: moored at {a} to moored at {b}")
     harbour = load_map(DEFAULT_MAP)
     crossing = Crossing(find_berth(harbour, a, "berth"), find_berth(harbour, b, "berth"))
-    traj, result = plan_trajectory(load_vessel(), harbour, None, None, PlanOptions(), crossing=crossing)
+    traj, result = plan_trajectory(
+        load_vessel(), harbour, None, None, PlanOptions(), conditions=Conditions(crossing=crossing)
+    )
     path = out_dir / "crossing.traj.json"
     summary = write_plan_outputs(
         traj, result.summary(), path, harbour, out_dir / "crossing.plan.png", "crossing"
@@ -283,11 +285,18 @@ def demo_four_azimuth(console, out_dir: Path, name: str = "s3") -> list[str]:
     from sim.loop import SimConfig
     from sim.vessel import load_vessel
 
-    console.rule(f"{name} on today's ferry: four azimuths in sectors, slow actuators (--vessel milliampere-4az)")
+    console.rule(
+        f"{name} on today's ferry: four azimuths in sectors, slow actuators (--vessel milliampere-4az)"
+    )
     planned = plan_scenario(SCENARIOS_DIR / f"{name}.toml", vessel=load_vessel("milliampere-4az"))
     path = out_dir / f"{name}-4az.traj.json"
     summary = write_plan_outputs(
-        planned.trajectory, planned.result.summary(), path, planned.harbour, out_dir / f"{name}-4az.plan.png", name
+        planned.trajectory,
+        planned.result.summary(),
+        path,
+        planned.harbour,
+        out_dir / f"{name}-4az.plan.png",
+        name,
     )
     console.print(
         f"{name} (4 azimuths): {summary['status']}, safe {summary['safe']}, energy {summary['energy']:.0f}, "

@@ -19,12 +19,12 @@ from dataclasses import replace
 
 import numpy as np
 
+from dock.pipeline import FlightOptions
 from planner_service.avoidance import MAX_WAIT_S
 from planner_service.maps import HarbourMap
 from planner_service.mpc import DockingMpc, MpcOptions, convex_region, inside
-from planner_service.planner import PlanOptions, plan
+from planner_service.planner import Conditions, PlanOptions, plan
 from sim.contact import LandContact
-from sim.environment import Forecast
 from sim.errors import InputError
 from sim.loop import ClosedLoop, ReplanRecord, SimConfig, SimLog
 from sim.vessel import VesselParams
@@ -51,23 +51,22 @@ def fly_with_replanning(
     u: np.ndarray,
     options: PlanOptions,
     cfg: SimConfig,
-    period_s: float,
-    forecast: Forecast = Forecast(),
+    flight: FlightOptions,
     land: LandContact | None = None,
-    progress=None,
-    observer=None,
     traffic=None,
 ) -> SimLog:
-    """Fly a plan in closed loop and re-plan it every `period_s` seconds (see the module docstring);
-    with `traffic` (sim.traffic.world.TrafficWorld) each re-plan keeps clear of the vessels the AIS
-    receiver knows then, and may take longer than the plan it replaces (waiting for a vessel)."""
+    """Fly a plan in closed loop and re-plan it every `flight.replan_every` seconds in the
+    config's forecast (see the module docstring); with `traffic` (sim.traffic.world.TrafficWorld)
+    each re-plan keeps clear of the vessels the AIS receiver knows then, and may take longer than
+    the plan it replaces (waiting for a vessel)."""
+    period_s, progress, forecast = flight.replan_every, flight.progress, cfg.forecast
     t = np.asarray(t, dtype=float) - float(t[0])
     h = float(t[1] - t[0])
     if not period_s > 0 or period_s < min(h, MIN_PERIOD_S) - 1e-9:
         raise InputError(
             f"--replan-every {period_s:g}: must be at least {min(h, MIN_PERIOD_S):g} s (the plan's step, at most 1 s)"
         )
-    loop = ClosedLoop(params, t, x, cfg, observer, land)
+    loop = ClosedLoop(params, t, x, cfg, flight.observer, land)
     goal = x[:, -1].copy()
     options = replace(options, max_solve_time_s=period_s)
     current = (t, x, u)
@@ -86,8 +85,15 @@ def fly_with_replanning(
         started = time.perf_counter()
         try:
             limit = max(t_limit - t_next, (n_steps + 1) * h)
-            result = plan(params, harbour, loop.state, goal, replace(options, max_time_s=limit),
-                          forecast=forecast, warm_start=guess, traffic=_received(traffic, t_next))  # fmt: skip
+            result = plan(
+                params,
+                harbour,
+                loop.state,
+                goal,
+                replace(options, max_time_s=limit),
+                warm_start=guess,
+                conditions=Conditions(forecast=forecast, traffic=_received(traffic, t_next)),
+            )
             status = "ok" if result.ok else f"failed: {result.reason}"
         except InputError as exc:
             result, status = None, f"refused: {exc}"

@@ -15,13 +15,13 @@ HOLD_S = 60.0
 
 def fly_crossing(run, out: Path, seed: int, log_hz: float, params) -> dict:
     """Plan the run's crossing for its wind, fly it with the berth phase, write plan and log."""
-    from dock.pipeline import fly_plan_to_files
+    from dock.pipeline import FlightOptions, fly_plan_to_files
     from planner_service import DEFAULT_MAP
     from planner_service.berths import find_berth
     from planner_service.crossing import Crossing
     from planner_service.maps import load_map
     from planner_service.messages import plan_trajectory
-    from planner_service.planner import PlanOptions
+    from planner_service.planner import Conditions, PlanOptions
     from sim.berth import BerthConfig
     from sim.environment import Forecast, WindConfig, parse_forecast, parse_wind
     from sim.loop import SimConfig
@@ -31,10 +31,17 @@ def fly_crossing(run, out: Path, seed: int, log_hz: float, params) -> dict:
     crossing = Crossing(find_berth(harbour, a, "route"), find_berth(harbour, b, "route"))
     forecast = parse_forecast(run.wind, None) if run.wind else Forecast()
     traj, result = plan_trajectory(
-        params, harbour, None, None, PlanOptions(), forecast=forecast, crossing=crossing
+        params,
+        harbour,
+        None,
+        None,
+        PlanOptions(),
+        conditions=Conditions(forecast=forecast, crossing=crossing),
     )
     cfg = SimConfig(seed=seed, wind=parse_wind(run.wind) if run.wind else WindConfig(), log_hz=log_hz)
-    flown = fly_plan_to_files(traj, result, run.key, out, cfg, params, berth_cfg=BerthConfig(hold_s=HOLD_S))
+    flown = fly_plan_to_files(
+        traj, result, run.key, out, cfg, params, flight=FlightOptions(berth_cfg=BerthConfig(hold_s=HOLD_S))
+    )
     return {"run": run.__dict__, **flown}
 
 

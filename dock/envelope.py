@@ -106,7 +106,7 @@ def make_plan(task: EnvelopeTask, plans_dir: str) -> str:
     from planner_service.crossing import Crossing
     from planner_service.maps import load_map
     from planner_service.messages import plan_trajectory
-    from planner_service.planner import PlanOptions
+    from planner_service.planner import Conditions, PlanOptions
     from planner_service.trajectory import write_trajectory
     from sim.environment import parse_forecast
     from sim.vessel import load_vessel, parse_vessel
@@ -119,8 +119,14 @@ def make_plan(task: EnvelopeTask, plans_dir: str) -> str:
     crossing = Crossing(find_berth(harbour, g.from_berth, "--from-berth"), find_berth(harbour, g.to_berth, "--to-berth"))
     wind = f"{task.wind_mps:g}@{task.wind_from_deg:g}" if task.wind_mps else None
     params = parse_vessel(g.vessel_toml, "--vessel") if g.vessel_toml else load_vessel()
-    traj, result = plan_trajectory(params, harbour, None, None, PlanOptions(), forecast=parse_forecast(wind, g.current or None),
-                                   crossing=crossing)  # fmt: skip
+    traj, result = plan_trajectory(
+        params,
+        harbour,
+        None,
+        None,
+        PlanOptions(),
+        conditions=Conditions(forecast=parse_forecast(wind, g.current or None), crossing=crossing),
+    )
     if not result.ok:
         raise RuntimeError(f"plan for {wind or 'calm'} failed: {result.reason}")
     tmp = path.with_name(path.name + ".tmp")
@@ -131,7 +137,7 @@ def make_plan(task: EnvelopeTask, plans_dir: str) -> str:
 
 def run_task(task: EnvelopeTask, plan_path: str) -> dict:
     """Fly one run; its criteria. Never raises: a failure is a result."""
-    from dock.pipeline import fly_trajectory_file
+    from dock.pipeline import FlightOptions, fly_trajectory_file
     from sim.berth import BerthConfig
     from sim.environment import parse_current, parse_wind
     from sim.loop import SimConfig
@@ -145,8 +151,13 @@ def run_task(task: EnvelopeTask, plan_path: str) -> dict:
         cfg = SimConfig(seed=task.seed, wind=parse_wind(f"{task.wind_mps:g}@{task.wind_from_deg:g}"),
                         **({"current": parse_current(g.current)} if g.current else {}))  # fmt: skip
         vessel = parse_vessel(g.vessel_toml, "--vessel") if g.vessel_toml else None
-        flight, _ = fly_trajectory_file(Path(plan_path), cfg, vessel=vessel, berth_cfg=BerthConfig(hold_s=HOLD_KEPT_S),
-                                        allow_unsafe=True)  # fmt: skip
+        flight, _ = fly_trajectory_file(
+            Path(plan_path),
+            cfg,
+            flight=FlightOptions(berth_cfg=BerthConfig(hold_s=HOLD_KEPT_S)),
+            vessel=vessel,
+            allow_unsafe=True,
+        )
         row.update(judge(flight.log, flight.params))
     except Exception as exc:  # noqa: BLE001 - the run's error is its result
         row.update(status="failed", error=f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:300])
@@ -183,7 +194,9 @@ COLUMNS = {"key": "VARCHAR PRIMARY KEY", "wind_mps": "DOUBLE", "wind_from_deg": 
            "hold_kept_s": "DOUBLE", "elapsed_s": "DOUBLE"}  # fmt: skip
 
 
-def run_envelope(grid: EnvelopeGrid, out_dir: Path, workers: int = 2, scheduler: str | None = None, progress=None) -> dict:
+def run_envelope(
+    grid: EnvelopeGrid, out_dir: Path, workers: int = 2, scheduler: str | None = None, progress=None
+) -> dict:
     """Fly the grid's missing runs on Dask, store each as it arrives; the envelope (`summarize`)."""
     from distributed import as_completed
 
@@ -195,7 +208,12 @@ def run_envelope(grid: EnvelopeGrid, out_dir: Path, workers: int = 2, scheduler:
     (out_dir / "plans").mkdir(exist_ok=True)
     con = connect(out_dir / "envelope.duckdb")
     try:
-        run_sql(con, "CREATE TABLE IF NOT EXISTS envelope_runs (" + ", ".join(f"{k} {v}" for k, v in COLUMNS.items()) + ")")
+        run_sql(
+            con,
+            "CREATE TABLE IF NOT EXISTS envelope_runs ("
+            + ", ".join(f"{k} {v}" for k, v in COLUMNS.items())
+            + ")",
+        )
         done = {r[0] for r in run_sql(con, "SELECT key FROM envelope_runs WHERE status = 'ok'", [])}
         tasks = grid.tasks()
         todo = [t for t in tasks if t.key not in done]
@@ -204,7 +222,10 @@ def run_envelope(grid: EnvelopeGrid, out_dir: Path, workers: int = 2, scheduler:
                 plans = {t.plan_key: t for t in todo}
                 planned = {k: client.submit(make_plan, t, str(out_dir / "plans"), key=f"plan-{k}", pure=False)
                            for k, t in plans.items()}  # fmt: skip
-                futures = {client.submit(run_task, t, planned[t.plan_key], key=f"run-{t.key}", pure=False): t for t in todo}
+                futures = {
+                    client.submit(run_task, t, planned[t.plan_key], key=f"run-{t.key}", pure=False): t
+                    for t in todo
+                }
                 for n, fut in enumerate(as_completed(futures), start=1):
                     try:
                         row = fut.result()
@@ -240,7 +261,11 @@ def summarize(grid: EnvelopeGrid, rows: list[dict], ran: int = 0) -> dict:
             runs = [r for r in rows if r["wind_from_deg"] == d and r["wind_mps"] == w]
             failed: dict = {}
             for r in runs:
-                for c in ([r["failed"] or "run"] if r["status"] != "ok" else [c for c in (r["failed"] or "").split(",") if c]):
+                for c in (
+                    [r["failed"] or "run"]
+                    if r["status"] != "ok"
+                    else [c for c in (r["failed"] or "").split(",") if c]
+                ):
                     failed[c] = failed.get(c, 0) + 1
             ok = sum(1 for r in runs if r["status"] == "ok" and not r["failed"])
             cells.append({"wind_mps": w, "runs": len(runs), "ok_runs": ok, "failed": failed})
@@ -295,7 +320,9 @@ def envelope_figure(summary: dict, path: Path) -> Path:
                            label=None if worst in shown else f"fails: {worst}")  # fmt: skip
                 shown.add(worst)
     ax.set_rlim(0, max(max(summary["wind_mps"]), 1.0) * 1.05)
-    ax.set_title(f"operating envelope {summary['from_berth']} -> {summary['to_berth']}\nwind speed [m/s] by the direction it comes from")
+    ax.set_title(
+        f"operating envelope {summary['from_berth']} -> {summary['to_berth']}\nwind speed [m/s] by the direction it comes from"
+    )
     ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize=8)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
@@ -306,16 +333,28 @@ def envelope_figure(summary: dict, path: Path) -> Path:
 
 
 def envelope_command(
-    from_berth: str = typer.Option(..., "--from-berth", help="The berth the crossing leaves (a berth id of the map)."),
+    from_berth: str = typer.Option(
+        ..., "--from-berth", help="The berth the crossing leaves (a berth id of the map)."
+    ),
     to_berth: str = typer.Option(..., "--to-berth", help="The berth it goes to."),
     vessel: Path = typer.Option(None, "--vessel", help="Vessel TOML or bundled name (default: milliampere)."),
-    wind: str = typer.Option("0,4,6,8,10,12", "--wind", help="Mean wind speeds \\[m/s], comma-separated (with gusts)."),
-    wind_from: str = typer.Option("0,45,90,135,180,225,270,315", "--wind-from", help="Directions the wind comes from \\[deg]."),
-    current: str = typer.Option(None, "--current", help="One current for every run: SPEED@TO_DEG \\[m/s, deg]."),
+    wind: str = typer.Option(
+        "0,4,6,8,10,12", "--wind", help="Mean wind speeds \\[m/s], comma-separated (with gusts)."
+    ),
+    wind_from: str = typer.Option(
+        "0,45,90,135,180,225,270,315", "--wind-from", help="Directions the wind comes from \\[deg]."
+    ),
+    current: str = typer.Option(
+        None, "--current", help="One current for every run: SPEED@TO_DEG \\[m/s, deg]."
+    ),
     seeds: int = typer.Option(3, "--seeds", help="Seeds (gusts, sensor noise) per cell: 0..N-1."),
-    out: Path = typer.Option(..., "--out", help="Folder: envelope.duckdb, envelope.json, envelope.png, plans/."),
+    out: Path = typer.Option(
+        ..., "--out", help="Folder: envelope.duckdb, envelope.json, envelope.png, plans/."
+    ),
     workers: int = typer.Option(2, "--workers", help="Worker processes of the local Dask cluster."),
-    scheduler: str = typer.Option(None, "--scheduler", help="A running Dask scheduler, e.g. tcp://10.0.0.5:8786."),
+    scheduler: str = typer.Option(
+        None, "--scheduler", help="A running Dask scheduler, e.g. tcp://10.0.0.5:8786."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """A crossing's operating envelope: every wind speed x direction x seed flown in closed loop on Dask
@@ -345,7 +384,9 @@ def envelope_command(
 
     with Progress(transient=True, console=_console(stderr=True)) as bar:
         job = bar.add_task("envelope", total=len(grid.tasks()))
-        summary = run_envelope(grid, out, workers, scheduler, lambda n, total: bar.update(job, completed=n, total=total))
+        summary = run_envelope(
+            grid, out, workers, scheduler, lambda n, total: bar.update(job, completed=n, total=total)
+        )
     (out / "envelope.json").write_text(dumps(summary) + "\n")
     envelope_figure(summary, out / "envelope.png")
     if as_json:
@@ -364,14 +405,18 @@ def _console(stderr: bool = False):
 def envelope_table(summary: dict):
     from rich.table import Table
 
-    t = Table(title=f"operating envelope {summary['from_berth']} -> {summary['to_berth']} ({summary['runs']} runs)")
+    t = Table(
+        title=f"operating envelope {summary['from_berth']} -> {summary['to_berth']} ({summary['runs']} runs)"
+    )
     t.add_column("wind from [deg]", justify="right")
     t.add_column("safe up to [m/s]", justify="right")
     for w in summary["wind_mps"]:
         t.add_column(f"{w:g} m/s: ok / runs", justify="right")
     for d in summary["directions"]:
-        cells = [f"{c['ok_runs']}/{c['runs']}" + (f" ({', '.join(c['failed'])})" if c["failed"] else "") for c in d["cells"]]
+        cells = [
+            f"{c['ok_runs']}/{c['runs']}" + (f" ({', '.join(c['failed'])})" if c["failed"] else "")
+            for c in d["cells"]
+        ]
         top = "none" if d["max_wind_mps"] is None else f"{d['max_wind_mps']:g}"
         t.add_row(f"{d['wind_from_deg']:g}", top, *cells)
     return t
-

@@ -24,6 +24,21 @@ from sim.vessel import VesselParams, load_vessel
 Progress = Callable[[float], None]  # fraction of the run simulated, 0..1
 
 
+@dataclass(frozen=True)
+class FlightOptions:
+    """How a plan is flown, beyond the simulator's SimConfig: re-planned every `replan_every`
+    seconds (None: not), a crossing's berth phase with `berth_cfg` (sim.berth.BerthConfig), among
+    `traffic_file`'s vessels (else the plan's), departing at `departure_unix` (0: the plan's), with
+    `progress(fraction)` and a live `observer` (the Rerun view) watching."""
+
+    replan_every: float | None = None
+    berth_cfg: object = None
+    traffic_file: Path | None = None
+    departure_unix: float = 0.0
+    progress: Progress | None = None
+    observer: object = None
+
+
 @dataclass
 class Flight:
     """One closed-loop run: the simulated log and what was written."""
@@ -60,7 +75,7 @@ def plan_scenario(
     (calm by default), with the scenario's time limit, docking flag and traffic (its prediction,
     at its departure), for `vessel` (default: the bundled milliAmpere)."""
     from planner_service.messages import plan_trajectory
-    from planner_service.planner import PlanOptions
+    from planner_service.planner import Conditions, Hooks, PlanOptions
     from planner_service.scenarios import load_checked
     from sim.environment import Forecast
 
@@ -81,10 +96,9 @@ def plan_scenario(
         options,
         scenario=sc.name,
         scenario_sha256=sha256_file(scenario_path),
-        progress=progress,
-        forecast=forecast or Forecast(),
         departure_unix=traffic.departure_unix if traffic else 0.0,
-        traffic=traffic,
+        conditions=Conditions(forecast=forecast or Forecast(), traffic=traffic),
+        hooks=Hooks(progress=progress),
     )
     return PlannedScenario(sc, harbour, clearance, traj, result, options)
 
@@ -139,44 +153,30 @@ def fly(
     x,
     u,
     cfg: SimConfig,
+    flight: FlightOptions = FlightOptions(),
     *,
     options=None,
-    replan_every: float | None = None,
-    progress: Progress | None = None,
-    observer=None,
     berth=None,
     traffic=None,
 ) -> SimLog:
     """Fly the plan (t, x, u) in sim's closed loop with contact checks against `harbour`; with
-    `replan_every`, re-solve the OCP (with `options`) from the measured state that often; `berth`
+    `flight.replan_every`, re-solve the OCP (with `options`) from the measured state that often; `berth`
     (sim.berth.BerthRig): a crossing's berth phase and its fenders; `traffic`
     (sim.traffic.world.TrafficWorld): other vessels, measured in the log and re-planned around."""
     from sim.loop import simulate
 
     fenders = () if berth is None else (berth.start_geometry, berth.controller.geometry)
     land = land_contact(params, harbour, x[:2].T, fenders)
-    if replan_every is None:
-        log = simulate(params, t, x, cfg, progress=progress, observer=observer, land=land, berth=berth)
+    if flight.replan_every is None:
+        log = simulate(
+            params, t, x, cfg, progress=flight.progress, observer=flight.observer, land=land, berth=berth
+        )
     elif berth is not None:
         raise InputError("--replan-every: re-planning a crossing is not supported yet (fly it without)")
     else:
         from dock.closed_loop import fly_with_replanning
 
-        log = fly_with_replanning(
-            params,
-            harbour,
-            t,
-            x,
-            u,
-            options,
-            cfg,
-            replan_every,
-            cfg.forecast,
-            land,
-            progress,
-            observer,
-            traffic,
-        )
+        log = fly_with_replanning(params, harbour, t, x, u, options, cfg, flight, land=land, traffic=traffic)
     log.traffic = traffic
     return log
 
@@ -210,17 +210,15 @@ def traffic_world(
 def fly_checked(
     plan: CheckedPlan,
     cfg: SimConfig,
-    *,
-    replan_every: float | None = None,
-    progress: Progress | None = None,
-    observer=None,
-    berth_cfg=None,
-    traffic_file: Path | None = None,
-    departure_unix: float = 0.0,
+    flight: FlightOptions = FlightOptions(),
 ) -> tuple[Flight, dict]:
-    """Fly a checked plan (its forecast fed forward; a crossing's berth phase with `berth_cfg`,
-    sim.berth.BerthConfig; other vessels: `traffic_file`'s, else the plan's, see `traffic_world`);
-    the flight and its provenance record."""
+    """Fly a checked plan as `flight` says (its forecast fed forward; other vessels: the
+    traffic file's, else the plan's, see `traffic_world`); the flight and its provenance record."""
+    replan_every, traffic_file, departure_unix = (
+        flight.replan_every,
+        flight.traffic_file,
+        flight.departure_unix,
+    )
     from planner_service.messages import options_from_msg
 
     traj, msg = plan.trajectory, plan.trajectory.message
@@ -242,22 +240,11 @@ def fly_checked(
     options = options_from_msg(msg.provenance.request.options) if replan_every is not None else None
     from sim.berth import BerthConfig
 
-    berth_cfg = berth_cfg or BerthConfig()
+    berth_cfg = flight.berth_cfg or BerthConfig()
     params = plan.params or load_vessel()
     rig = berth_rig(params, plan.harbour, msg, cfg, berth_cfg)
     log = fly(
-        params,
-        plan.harbour,
-        traj.t,
-        traj.x,
-        traj.u,
-        cfg,
-        options=options,
-        replan_every=replan_every,
-        progress=progress,
-        observer=observer,
-        berth=rig,
-        traffic=world,
+        params, plan.harbour, traj.t, traj.x, traj.u, cfg, flight, options=options, berth=rig, traffic=world
     )
     if msg.traffic.encounters:  # the plan's COLREGs encounters, published in the log (sim.traffic.colregs)
         from google.protobuf.json_format import MessageToDict
@@ -310,33 +297,32 @@ def vessel_record(params: VesselParams) -> dict:
 def fly_trajectory_file(
     trajectory: Path,
     cfg: SimConfig,
+    flight: FlightOptions = FlightOptions(),
     *,
     map_file: Path | None = None,
     force_map: bool = False,
     allow_unsafe: bool = False,
-    replan_every: float | None = None,
-    progress: Progress | None = None,
-    observer=None,
     vessel: VesselParams | None = None,
     strict_vessel: bool = False,
-    berth_cfg=None,
-    traffic_file: Path | None = None,
-    departure_unix: float = 0.0,
 ) -> tuple[Flight, dict]:
-    """Read, re-verify and fly a trajectory file; returns the flight and its provenance record."""
+    """Read, re-verify (planner_service.checked) and fly a trajectory file (see `fly_checked`);
+    returns the flight and its provenance record."""
     plan = check_trajectory_file(trajectory, map_file, force_map, allow_unsafe, vessel, strict_vessel)
-    return fly_checked(
-        plan, cfg, replan_every=replan_every, progress=progress, observer=observer, berth_cfg=berth_cfg,
-        traffic_file=traffic_file, departure_unix=departure_unix,
-    )  # fmt: skip
+    return fly_checked(plan, cfg, flight)
 
 
 def fly_plan_to_files(
-    traj, result, key: str, out: Path, cfg: SimConfig, params: VesselParams, **fly_kw
+    traj,
+    result,
+    key: str,
+    out: Path,
+    cfg: SimConfig,
+    params: VesselParams,
+    flight: FlightOptions = FlightOptions(),
 ) -> dict:
     """A study run's plan kept and flown: its trajectory file and MCAP log written in `out` under
     `key`, and what the study tabulates (the plan's and the simulator's summaries), or the plan's
-    failure. `fly_kw` go to fly_trajectory_file (berth_cfg, replan_every, traffic_file)."""
+    failure."""
     from planner_service.trajectory import write_trajectory
 
     info = {"log": str(out / f"{key}.mcap")}
@@ -345,7 +331,7 @@ def fly_plan_to_files(
     path = out / f"{key}.traj.json"
     write_trajectory(traj, path)
     info.update(plan=result.summary(), trajectory=str(path))
-    flight, record = fly_trajectory_file(path, cfg, vessel=params, **fly_kw)
+    flight, record = fly_trajectory_file(path, cfg, flight, vessel=params)
     record.update(tool="dock study")
     write_log(flight, Path(info["log"]), record, mode="ocp")
     info["sim"] = flight.log.summary(np.array([t.max_rpm for t in params.thrusters]), params)
@@ -439,7 +425,9 @@ def fly_excitation(
     direct = None
     if direct_every_s is not None:
         direct = DirectControl(plant or model, mode_spans(duration_s, cfg.seed, direct_every_s), cfg.seed)
-    flight = Flight(simulate(model, t, x, cfg, plant_params=plant, direct=direct), name, params=plant or model)
+    flight = Flight(
+        simulate(model, t, x, cfg, plant_params=plant, direct=direct), name, params=plant or model
+    )
     if navigation is not None:
         measure_navigation(flight, navigation, cfg.seed)
     return flight
@@ -464,6 +452,3 @@ def measure_navigation(flight: Flight, sensor, seed: int) -> None:
         flight.log.nav_ticks, flight.log.nav_state = sample_navigation(
             flight.log.t, flight.log.state, sensor, rng
         )
-
-
-

@@ -113,7 +113,7 @@ def simulate_command(
     crossing (dock plan --to-berth) ends with the berth phase: contact at --contact-speed, then a
     push against the fenders for --hold seconds (friction holds it along the quay).
     """
-    from dock.pipeline import fly_mpc, fly_trajectory_file, measure_navigation, write_log
+    from dock.pipeline import FlightOptions, fly_mpc, fly_trajectory_file, measure_navigation, write_log
     from sim.electrical import ElectricalConfig
     from sim.environment import CurrentConfig, WindConfig, parse_current, parse_wind
     from sim.loop import SimConfig
@@ -147,17 +147,19 @@ def simulate_command(
             flight, record = fly_trajectory_file(
                 trajectory,
                 cfg,
+                flight=FlightOptions(
+                    replan_every=replan_every,
+                    berth_cfg=berth_cfg,
+                    traffic_file=traffic,
+                    departure_unix=departure,
+                    progress=progress,
+                    observer=live,
+                ),
                 map_file=map_file,
                 force_map=force_map,
                 allow_unsafe=allow_unsafe,
-                replan_every=replan_every,
-                progress=progress,
-                observer=live,
                 vessel=params,
                 strict_vessel=strict_vessel,
-                berth_cfg=berth_cfg,
-                traffic_file=traffic,
-                departure_unix=departure,
             )
         measure_navigation(flight, sensor, seed)
         mode = "mpc" if method == "mpc" else f"{record['method']}-tp"
@@ -183,7 +185,9 @@ def _berth_config(hold: float, contact_speed: float, hold_force: float | None, m
     """sim.berth.BerthConfig from the options, checked (exit 2 naming the option)."""
     from sim.berth import BerthConfig
 
-    cfg = BerthConfig(contact_speed_mps=contact_speed, hold_s=hold, hold_force_n=hold_force, measured=measured)
+    cfg = BerthConfig(
+        contact_speed_mps=contact_speed, hold_s=hold, hold_force_n=hold_force, measured=measured
+    )
     cfg.validate()
     return cfg
 

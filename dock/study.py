@@ -198,6 +198,7 @@ def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0, vessel_file
 
     from dock.pipeline import (
         Flight,
+        FlightOptions,
         departure_ns,
         fly,
         fly_mpc,
@@ -250,8 +251,8 @@ def fly(run: Run, out_dir: str, seed: int = 0, log_hz: float = 10.0, vessel_file
             result.x,
             result.u,
             cfg,
+            flight=FlightOptions(replan_every=run.replan_s),
             options=planned.options,
-            replan_every=run.replan_s,
         )
         flight = Flight(log, run.key)
         record = log_record(
@@ -697,7 +698,9 @@ def study_command(
     only: str = typer.Option(None, "--only", help="A part of the matrix, e.g. s1:ocp,s1:trf or s3:ocp:wind."),
     as_json: bool = typer.Option(False, "--json", help='Print {"runs": [...]} as one JSON object.'),
     vessel: Path = typer.Option(
-        None, "--vessel", help="Vessel TOML or bundled name (milliampere-4az) planned for and flown (default: milliampere)."
+        None,
+        "--vessel",
+        help="Vessel TOML or bundled name (milliampere-4az) planned for and flown (default: milliampere).",
     ),
 ) -> None:
     """Run the thesis's simulation study (S1 OCP-TP/TRF/A-PP/MPC, S2 OCP-TP/A-PP, S3 OCP-TP/A-PP and

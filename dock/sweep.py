@@ -313,7 +313,7 @@ def sim_config(task: Task):
 
 
 def _fly(task: Task, plan_path: str):
-    from dock.pipeline import fly_checked, fly_mpc
+    from dock.pipeline import FlightOptions, fly_checked, fly_mpc
     from planner_service import SCENARIOS_DIR
     from planner_service.scenarios import load_checked, load_scenario
 
@@ -325,7 +325,7 @@ def _fly(task: Task, plan_path: str):
     truth = load_scenario(
         SCENARIOS_DIR / f"{task.plan.scenario}.toml"
     ).true_traffic_path  # a traffic scenario's
-    flight, record = fly_checked(plan, cfg, traffic_file=truth)
+    flight, record = fly_checked(plan, cfg, flight=FlightOptions(traffic_file=truth))
     return flight, record, plan.harbour
 
 

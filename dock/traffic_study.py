@@ -16,12 +16,12 @@ VARIANT_LABELS = {"blind": "traffic-blind plan", "planned": "plan around the pre
 def fly_traffic(run, out: Path, seed: int, log_hz: float, params) -> dict:
     """Plan the run's scenario (with or without its predicted traffic), fly it among the true
     traffic (re-planned every run.replan_s), write plan and log."""
-    from dock.pipeline import fly_plan_to_files
+    from dock.pipeline import FlightOptions, fly_plan_to_files
     from planner_service import SCENARIOS_DIR
     from planner_service.avoidance import TrafficPlan
     from planner_service.maps import load_map
     from planner_service.messages import plan_trajectory
-    from planner_service.planner import PlanOptions
+    from planner_service.planner import Conditions, PlanOptions
     from planner_service.scenarios import load_scenario
     from sim.loop import SimConfig
     from sim.traffic.vessels import load_traffic
@@ -32,11 +32,26 @@ def fly_traffic(run, out: Path, seed: int, log_hz: float, params) -> dict:
     if run.traffic == "planned":
         traffic = TrafficPlan(load_traffic(sc.traffic_path, harbour.origin), sc.departure_unix)
     options = PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking)
-    traj, result = plan_trajectory(params, harbour, sc.start, sc.goal, options, scenario=sc.name,
-                                   departure_unix=sc.departure_unix, traffic=traffic)  # fmt: skip
+    traj, result = plan_trajectory(
+        params,
+        harbour,
+        sc.start,
+        sc.goal,
+        options,
+        scenario=sc.name,
+        departure_unix=sc.departure_unix,
+        conditions=Conditions(traffic=traffic),
+    )
     cfg = SimConfig(seed=seed, log_hz=log_hz)
-    flown = fly_plan_to_files(traj, result, run.key, out, cfg, params, replan_every=run.replan_s,
-                              traffic_file=sc.true_traffic_path)  # fmt: skip
+    flown = fly_plan_to_files(
+        traj,
+        result,
+        run.key,
+        out,
+        cfg,
+        params,
+        flight=FlightOptions(replan_every=run.replan_s, traffic_file=sc.true_traffic_path),
+    )
     return {"run": run.__dict__, **flown}
 
 

@@ -106,7 +106,7 @@ def reverify(params, harbour, traj, forecast) -> list[str]:
     file's safe flag. Empty when it may fly."""
     from planner_service.messages import traffic_from_msg
     from planner_service.trajectory import state_array
-    from planner_service.verify import verify_plan
+    from planner_service.verify import Tolerances, verify_plan
 
     msg = traj.message
     problems = []
@@ -128,8 +128,8 @@ def reverify(params, harbour, traj, forecast) -> list[str]:
         traj.x,
         traj.u,
         goal,
+        Tolerances(max_dynamics_error_m=0.1 if ocp else float("inf")),
         forecast=forecast,
-        max_dynamics_error_m=0.1 if ocp else float("inf"),
         traffic=(planned, list(planned.traffic.vessels)) if planned else None,  # every vessel, slotted or not
     )
     problems += [f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
@@ -342,10 +343,9 @@ def plan(
     from planner_service.errors import PlanCancelled
 
     try:
-        summary, ok, reason, notes, traj = _plan_outcome(
-            server, harbour, map_file, x0, xf, options, output, out, sc, plot, forecast, timeout, params, vessel,
-            departure, crossing, traffic_plan,
-        )  # fmt: skip
+        job = PlanJob(harbour, x0, xf, options, sc, map_file, params if vessel is not None else None, forecast,
+                      departure, crossing, traffic_plan)  # fmt: skip
+        summary, ok, reason, notes, traj = _plan_outcome(server, job, output, out, plot, timeout)
     except PlanCancelled:  # out of time (A*, the NLP build, the solve) or a server gone quiet: no plan
         retire_earlier_plan(output)
         raise
@@ -432,32 +432,40 @@ def load_traffic_plan(path: Path | None, sc, harbour, departure: float, safety_r
     return tp
 
 
-def _plan_outcome(server, harbour, map_file, x0, xf, options, output, out, sc, plot, forecast, timeout, params,
-                  vessel, departure, crossing, traffic=None) -> PlanOutcome:  # fmt: skip
+@dataclass(frozen=True)
+class PlanJob:
+    """One plan request as `dock plan` built it, planned in-process or on a server."""
+
+    harbour: object  # the HarbourMap
+    start: object  # SI states, or None for a crossing's moored start
+    goal: object
+    options: object  # PlanOptions
+    scenario: object = None  # the Scenario that named it, if any
+    map_file: Path | None = None  # an explicit map: travels with a remote request
+    params: object = None  # an explicit vessel (None: the bundled one): travels too
+    forecast: object = None  # Forecast (None: calm)
+    departure_unix: float = 0.0  # 0 = now
+    crossing: object = None  # Crossing: the berths left and reached
+    traffic: object = None  # TrafficPlan
+
+    @property
+    def title(self) -> str:
+        return self.scenario.name if self.scenario else "plan"
+
+    def conditions(self):
+        from planner_service.crossing import Crossing
+        from planner_service.planner import Conditions
+        from sim.environment import Forecast
+
+        return Conditions(self.forecast or Forecast(), self.crossing or Crossing(), self.traffic)
+
+
+def _plan_outcome(server: str | None, job: PlanJob, output: Path, out: Console, plot: Path | None,
+                  timeout: float | None) -> PlanOutcome:  # fmt: skip
     """Plan in-process or on a server (see `plan_to_file`, `plan_via_server`)."""
     if server:
-        return plan_via_server(
-            server,
-            harbour,
-            map_file,
-            x0,
-            xf,
-            options,
-            output,
-            out,
-            scenario=sc,
-            plot=plot,
-            forecast=forecast,
-            timeout=timeout,
-            params=params if vessel is not None else None,
-            departure_unix=departure,
-            crossing=crossing,
-            traffic=traffic,
-        )
-    return plan_to_file(
-        harbour, x0, xf, options, output, out, scenario=sc, plot=plot, forecast=forecast, params=params,
-        departure_unix=departure, crossing=crossing, traffic=traffic,
-    )  # fmt: skip
+        return plan_via_server(server, job, output, out, plot=plot, timeout=timeout)
+    return plan_to_file(job, output, out, plot=plot)
 
 
 class PlanProgress:
@@ -543,86 +551,42 @@ class PlanOutcome(NamedTuple):
     trajectory: object  # the docking.v1.Trajectory message
 
 
-def plan_to_file(
-    harbour,
-    x0,
-    xf,
-    options,
-    output: Path,
-    out: Console,
-    scenario=None,
-    plot: Path | None = None,
-    forecast=None,
-    params=None,
-    departure_unix: float = 0.0,
-    crossing=None,
-    traffic=None,
-):
-    """Plan in-process with live progress on `out` and write the outputs (see `PlanOutcome`), for
-    `params` (default: the bundled vessel), departing at `departure_unix` (0 = now), leaving and
-    reaching the berths of `crossing` (planner_service.crossing)."""
+def plan_to_file(job: PlanJob, output: Path, out: Console, plot: Path | None = None) -> PlanOutcome:
+    """Plan in-process with live progress on `out` and write the outputs (see `PlanOutcome`)."""
     from planner_service.messages import plan_trajectory
-    from planner_service.planner import keep_freed_memory
+    from planner_service.planner import Hooks, keep_freed_memory
     from sim.vessel import load_vessel
 
     keep_freed_memory()
-
+    sc = job.scenario
     with out.status("planning: A* warm start ...") as status:
         traj, result = plan_trajectory(
-            params or load_vessel(),
-            harbour,
-            x0,
-            xf,
-            options,
-            scenario=scenario.name if scenario else "",
-            scenario_sha256=sha256_file(scenario.path) if scenario and scenario.path else "",
-            progress=PlanProgress(out, status),
-            departure_unix=departure_unix,
-            traffic=traffic,
-            **({"forecast": forecast} if forecast is not None else {}),
-            **({"crossing": crossing} if crossing is not None else {}),
-        )
-    summary = write_plan_outputs(
-        traj, result.summary(), output, harbour, plot, scenario.name if scenario else "plan", params
-    )
+            job.params or load_vessel(), job.harbour, job.start, job.goal, job.options, job.conditions(),
+            Hooks(progress=PlanProgress(out, status)), scenario=sc.name if sc else "",
+            scenario_sha256=sha256_file(sc.path) if sc and sc.path else "", departure_unix=job.departure_unix,
+        )  # fmt: skip
+    summary = write_plan_outputs(traj, result.summary(), output, job.harbour, plot, job.title, job.params)
     return PlanOutcome(summary, result.ok, result.reason, result.notes, traj)
 
 
-def plan_via_server(
-    address: str,
-    harbour,
-    map_file: Path | None,
-    x0,
-    xf,
-    options,
-    output: Path,
-    out: Console,
-    scenario=None,
-    plot: Path | None = None,
-    timeout: float | None = None,
-    forecast=None,
-    params=None,
-    departure_unix: float = 0.0,
-    crossing=None,
-    traffic=None,
-):
+def plan_via_server(address: str, job: PlanJob, output: Path, out: Console, plot: Path | None = None,
+                    timeout: float | None = None) -> PlanOutcome:  # fmt: skip
     """The same as `plan_to_file`, planned by a `dock serve` at `address` with streamed progress;
-    `params` (a vessel loaded from a file) travels inline with the request."""
+    an explicit map and vessel travel inline with the request."""
     from planner_service.client import ServiceError, plan_remote
-    from planner_service.crossing import Crossing
     from planner_service.messages import plan_request_msg, summary_dict
-    from sim.environment import Forecast
 
+    c = job.conditions()
     request = plan_request_msg(
-        harbour, x0, xf, options, scenario.name if scenario else "", forecast or Forecast(), departure_unix,
-        crossing or Crossing(), traffic,
+        job.harbour, job.start, job.goal, job.options, job.scenario.name if job.scenario else "", c.forecast,
+        job.departure_unix, c.crossing, c.traffic,
     )  # fmt: skip
-    if scenario and scenario.path:
-        request.scenario_sha256 = sha256_file(scenario.path)
-    if map_file is not None:
-        request.map_json = Path(map_file).read_text()  # an explicit map travels with the request
-    if params is not None:
-        request.vessel_toml = Path(params.source).read_text()  # so does an explicit vessel
+    if job.scenario and job.scenario.path:
+        request.scenario_sha256 = sha256_file(job.scenario.path)
+    if job.map_file is not None:
+        request.map_json = Path(job.map_file).read_text()
+    if job.params is not None:
+        request.vessel_toml = Path(job.params.source).read_text()
     with out.status(f"planning on {address}: queued ...") as status:
         progress = PlanProgress(out, status)
 
@@ -658,13 +622,7 @@ def plan_via_server(
                 raise PlanTimeLimit(f"server {address}: no plan within --timeout {timeout:g} s") from None
             raise RuntimeError(f"server {address}: {exc}") from None
     summary = write_plan_outputs(
-        response.trajectory,
-        summary_dict(response.summary),
-        output,
-        harbour,
-        plot,
-        scenario.name if scenario else "plan",
-        params,
+        response.trajectory, summary_dict(response.summary), output, job.harbour, plot, job.title, job.params
     )
     return PlanOutcome(
         summary, response.ok, response.reason, list(response.trajectory.solver.notes), response.trajectory

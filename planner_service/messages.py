@@ -12,7 +12,7 @@ from dataclasses import asdict, replace
 
 from planner_service.crossing import Crossing
 from planner_service.maps import HarbourMap
-from planner_service.planner import PlanOptions, PlanResult, plan
+from planner_service.planner import Conditions, Hooks, PlanOptions, PlanResult, plan
 from planner_service.proto import docking_pb2 as pb
 from planner_service.trajectory import (
     SCHEMA_VERSION,
@@ -199,26 +199,21 @@ def plan_trajectory(
     start,
     goal,
     options: PlanOptions,
+    conditions: Conditions = Conditions(),
+    hooks: Hooks = Hooks(),
     scenario: str = "",
     scenario_sha256: str = "",
-    progress=None,
-    should_stop=None,
-    forecast: Forecast = Forecast(),
     departure_unix: float = 0.0,
-    crossing: Crossing = Crossing(),
-    traffic=None,
 ):
-    """Plan and build the trajectory file message: the one path for `dock plan` in-process and the
-    gRPC service, so both write the same file. Returns (Trajectory, PlanResult). `departure_unix`:
-    the wall-clock time of t = 0 (0 = now); `crossing`: the berths left and reached; `traffic`: the
-    vessels kept clear of (planner_service.avoidance.TrafficPlan, its departure the same as ours)."""
-    result = plan(
-        params, harbour, start, goal, options, progress=progress, should_stop=should_stop, forecast=forecast,
-        crossing=crossing, traffic=traffic,
-    )  # fmt: skip
+    """Plan (planner.plan in `conditions`, followed by `hooks`) and build the trajectory file
+    message: the one path for `dock plan` in-process and the gRPC service, so both write the same
+    file. Returns (Trajectory, PlanResult). `departure_unix`: the wall-clock time of t = 0 (0 =
+    now; a traffic plan's departure is the same as ours)."""
+    result = plan(params, harbour, start, goal, options, conditions, hooks)
     request = plan_request_msg(
-        harbour, start, goal, options, scenario, forecast, departure_unix, crossing, result.traffic
-    )
+        harbour, start, goal, options, scenario, conditions.forecast, departure_unix, conditions.crossing,
+        result.traffic,
+    )  # fmt: skip
     request.scenario_sha256 = scenario_sha256
     return to_trajectory(result, params, harbour, request, scenario_sha256), result
 

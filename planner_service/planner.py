@@ -62,7 +62,7 @@ from planner_service.sector import (  # noqa: F401 - GRID_MAX_RESOLUTION_M, sect
     search_sectors,
     sector_box,
 )
-from planner_service.verify import VerificationReport, Violation, interval_integrator, verify_plan
+from planner_service.verify import Tolerances, VerificationReport, Violation, interval_integrator, verify_plan
 from planner_service.warm_start import GUESSES, drift_guess, thesis_guess
 from sim.environment import Forecast
 from sim.errors import InputError
@@ -347,6 +347,28 @@ def warm_up(params: VesselParams) -> None:
     interval_integrator(params, 1)
 
 
+@dataclass(frozen=True)
+class Conditions:
+    """What a plan meets besides the harbour: the mean wind and current the OCP and the
+    verification include (calm by default), the berths a crossing leaves and reaches
+    (planner_service.crossing: start and goal are then their moored poses), and the other vessels
+    kept clear of (planner_service.avoidance; None or no vessels: none)."""
+
+    forecast: Forecast = field(default_factory=Forecast)
+    crossing: Crossing = field(default_factory=Crossing)
+    traffic: TrafficPlan | None = None
+
+
+@dataclass(frozen=True)
+class Hooks:
+    """How a caller follows a plan: `progress(stage, info)` hears "astar", "iteration" and "solve"
+    events; `should_stop()` returning True stops IPOPT at its next iteration (the result is then not
+    converged)."""
+
+    progress: object = None
+    should_stop: object = None
+
+
 @dataclass
 class _Request:
     """One planning request while it runs: what every stage after the search reads."""
@@ -399,26 +421,18 @@ def plan(
     start: np.ndarray,
     goal: np.ndarray,
     options: PlanOptions = PlanOptions(),
-    progress=None,
-    should_stop=None,
-    forecast: Forecast = Forecast(),
+    conditions: Conditions = Conditions(),
+    hooks: Hooks = Hooks(),
     warm_start: tuple[np.ndarray, np.ndarray] | None = None,
-    crossing: Crossing = Crossing(),
-    traffic: TrafficPlan | None = None,
 ) -> PlanResult:
-    """Plan an energy-optimal trajectory from `start` to rest at `goal` (SI states).
+    """Plan an energy-optimal trajectory from `start` to rest at `goal` (SI states) in the
+    `conditions` (weather, a crossing's berths, traffic), followed through `hooks`.
 
-    `crossing` names the berths the plan leaves and reaches (planner_service.crossing): start and
-    goal are then their moored poses, the speed is limited near their quays and the result has
-    phases.
-
-    `progress(stage, info)` hears "astar", "iteration" and "solve" events; `should_stop()` returning
-    True stops IPOPT at its next iteration (the result is then not converged). `forecast`: the mean
-    wind and current the OCP and the verification include (calm by default). `warm_start` = (states
+    A crossing's speed is limited near its quays and its result has phases. `warm_start` = (states
     (6, N+1), inputs (2m, N)) re-plans in the loop: N and the initial guess come from it (a
     time-shifted previous plan), the start may lie in an obstacle band, and there is no retry.
-    `traffic`: other vessels kept clear of (planner_service.avoidance); None or no vessels: none.
     """
+    forecast, crossing, traffic = conditions.forecast, conditions.crossing, conditions.traffic
     t_all = time.perf_counter()
     options.validate()
     forecast.validate()
@@ -428,7 +442,7 @@ def plan(
     check_crossing(params, harbour, crossing, options)
     deadline = t_all + options.max_solve_time_s  # bounds the whole request, not just IPOPT
     req = _Request(
-        params, harbour, start, goal, options, forecast, progress or _silent, should_stop, deadline, t_all,
+        params, harbour, start, goal, options, forecast, hooks.progress or _silent, hooks.should_stop, deadline, t_all,
         crossing, speed_zones(params, crossing, options),
     )  # fmt: skip
     if traffic is not None and traffic.traffic.vessels:
@@ -450,19 +464,7 @@ def plan(
     )
     req.notify("astar", {"waypoints": waypoints, "time_s": req.timing.astar_s})
     if options.method != "ocp":
-        return _reference_method(
-            params,
-            harbour,
-            start,
-            goal,
-            options,
-            obstacles,
-            waypoints,
-            req.timing,
-            req.notes,
-            t_all,
-            forecast,
-        )
+        return _reference_method(req, obstacles, waypoints)
 
     # --- the OCP, with lazily added obstacle constraints and the retry policy
     guide = waypoints if options.warm_start == "astar" else pts
@@ -632,13 +634,13 @@ def _verdict(result: OcpResult, report: VerificationReport) -> tuple[bool, str]:
     return True, ""
 
 
-def _reference_method(
-    params, harbour, start, goal, options, obstacles, waypoints, timing, notes, t_all, forecast: Forecast
-):
+def _reference_method(req: _Request, obstacles: ObstacleSet, waypoints):
     """TRF or A-PP: a reference trajectory, its inverse-dynamics forces, and the same verification
     (the interval re-integration is reported, not enforced: these methods do not plan inputs)."""
     from planner_service import methods
 
+    params, start, goal, options, forecast = req.params, req.start, req.goal, req.options, req.forecast
+    timing, notes, t_all = req.timing, req.notes, req.t_all
     t0 = time.perf_counter()
     if options.method == "trf":
         t, x = methods.trf(params, start, goal, obstacles, options.max_time_s)
@@ -665,7 +667,8 @@ def _reference_method(
         max_violation=0.0,
     )
     t0 = time.perf_counter()
-    report = verify_plan(params, harbour, t, x, u, goal, max_dynamics_error_m=float("inf"), forecast=forecast)
+    report = verify_plan(params, req.harbour, t, x, u, goal, Tolerances(max_dynamics_error_m=float("inf")),
+                         forecast=forecast)  # fmt: skip
     timing.verify_s = time.perf_counter() - t0
     timing.total_s = time.perf_counter() - t_all
     ok, reason = report.safe, ""
@@ -795,10 +798,14 @@ RULE_ACTIONS = {
 def _encounter_rules(req: _Request, guess_x: np.ndarray, h: float) -> EncounterRules:
     """The rules of the road of the encounters the guess has with the slotted vessels (sim.traffic.colregs)."""
     half_beam = 0.5 * req.params.beam_m
-    rules = EncounterRules(list(req.vessels), req.traffic.departure_unix, h, req.traffic.safety_radius_m, half_beam)
+    rules = EncounterRules(
+        list(req.vessels), req.traffic.departure_unix, h, req.traffic.safety_radius_m, half_beam
+    )
     for e in rules.classify(guess_x):
         if e.type != "none":
-            req.notes.append(f"vessel {e.vessel_id}: {e.type}, the ferry {e.ferry_role} (rule {e.rule}): {RULE_ACTIONS[e.rule]}")
+            req.notes.append(
+                f"vessel {e.vessel_id}: {e.type}, the ferry {e.ferry_role} (rule {e.rule}): {RULE_ACTIONS[e.rule]}"
+            )
     return rules
 
 

@@ -121,6 +121,7 @@ def _plan_job(vessels, maps, raw: bytes, max_solve, should_stop, events, job_id)
     from dataclasses import replace
 
     from planner_service.messages import options_from_msg, plan_trajectory, traffic_from_msg
+    from planner_service.planner import Conditions, Hooks
     from planner_service.trajectory import forecast_from_msg, state_array
     from sim.environment import Forecast
 
@@ -151,12 +152,13 @@ def _plan_job(vessels, maps, raw: bytes, max_solve, should_stop, events, job_id)
         options,
         scenario=req.scenario,
         scenario_sha256=req.scenario_sha256,
-        progress=progress,
-        should_stop=should_stop,
-        forecast=forecast_from_msg(req.forecast) if req.HasField("forecast") else Forecast(),
         departure_unix=req.departure_unix or (traffic.departure_unix if traffic else 0.0),
-        crossing=request_crossing(req, harbour),
-        traffic=traffic,
+        conditions=Conditions(
+            forecast=forecast_from_msg(req.forecast) if req.HasField("forecast") else Forecast(),
+            crossing=request_crossing(req, harbour),
+            traffic=traffic,
+        ),
+        hooks=Hooks(progress=progress, should_stop=should_stop),
     )
     return "result", (traj.SerializeToString(), result.ok, result.reason, result.summary())
 

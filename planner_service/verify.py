@@ -284,6 +284,19 @@ def hull_clearance(
     return best, ids
 
 
+@dataclass(frozen=True)
+class Tolerances:
+    """How finely a plan is re-checked and what it may deviate: RK4 at `integrator_dt_s` (0.05 s
+    changes no report by more than 4e-8 m, docs/planner.md), the hull swept at `sample_dt_s`, each
+    interval's re-integration within `max_dynamics_error_m` of the next node (inf: a reference
+    method, whose inputs are not planned), the end within `goal_tolerance_m` of the goal."""
+
+    integrator_dt_s: float = 0.1
+    sample_dt_s: float = 0.1
+    max_dynamics_error_m: float = 0.1
+    goal_tolerance_m: float = 0.05
+
+
 def verify_plan(
     params: VesselParams,
     harbour: HarbourMap,
@@ -291,10 +304,7 @@ def verify_plan(
     x: np.ndarray,
     u: np.ndarray,
     goal: np.ndarray,
-    integrator_dt: float = 0.1,  # RK4 at 0.05 s changes no report by more than 4e-8 m (docs/planner.md)
-    sample_dt: float = 0.1,
-    max_dynamics_error_m: float = 0.1,
-    goal_tolerance_m: float = 0.05,
+    tolerances: Tolerances = Tolerances(),
     forecast: Forecast = Forecast(),
     speed_zones: np.ndarray | None = None,
     traffic=None,
@@ -303,6 +313,8 @@ def verify_plan(
     crossing's `speed_zones` (planner_service.crossing) are checked along the re-integrated motion,
     and so is the distance to the vessels of `traffic` = (TrafficPlan, vessels) (planner_service.avoidance)."""
     violations: list[Violation] = []
+    integrator_dt, sample_dt = tolerances.integrator_dt_s, tolerances.sample_dt_s
+    max_dynamics_error_m, goal_tolerance_m = tolerances.max_dynamics_error_m, tolerances.goal_tolerance_m
 
     # 1. dynamics: re-integrate each interval finely from its node and compare with the next node
     times, fine = reintegrate(params, t, x, u, integrator_dt, from_nodes=True, forecast=forecast)

@@ -11,8 +11,9 @@ import pytest
 
 from analytics import metrics as M
 from dock.closed_loop import fly_with_replanning
+from dock.pipeline import FlightOptions
 from planner_service.checked import land_contact
-from planner_service.planner import PlanOptions, plan
+from planner_service.planner import Conditions, PlanOptions, plan
 from sim.contact import penetration_bound
 from sim.environment import parse_forecast, parse_wind
 from sim.loop import SimConfig, simulate
@@ -95,7 +96,7 @@ def test_forecast_aware_plan_holds_station_against_the_mean_wind(params, harbour
     """A plan from rest to rest at the same point in steady wind: its thrust balances the wind load."""
     goal = scenarios["s1"].goal.copy()
     forecast = parse_forecast("6@315", None)
-    r = plan(params, harbour, goal, goal, PlanOptions(), forecast=forecast)
+    r = plan(params, harbour, goal, goal, PlanOptions(), conditions=Conditions(forecast=forecast))
     assert r.ok, r.reason
     for k in (0, r.u.shape[1] // 2, -1):
         tau = np.array(tau_from_forces(params, r.u[:, k]))
@@ -108,7 +109,7 @@ def test_replanning_in_calm_water_reproduces_the_plan(plans, params, harbour):
     cfg = SimConfig(seed=1)
     plain = simulate(params, r.t, r.x, cfg)
     options = PlanOptions(max_time_s=float(r.t[-1]))
-    log = fly_with_replanning(params, harbour, r.t, r.x, r.u, options, cfg, 10.0)
+    log = fly_with_replanning(params, harbour, r.t, r.x, r.u, options, cfg, FlightOptions(replan_every=10.0))
     assert log.replans and all(rec.status == "ok" for rec in log.replans), [rec.status for rec in log.replans]
     # no reference jump beyond what the reference moves in a tick plus the tracking error then
     step = np.hypot(*np.diff(log.ref_pose[:2], axis=1))
@@ -133,7 +134,7 @@ def test_s3_in_6_mps_wind_forecast_plan_with_anemometer_feedforward_has_no_conta
         sc.start,
         sc.goal,
         PlanOptions(max_time_s=sc.max_time_s, docking=sc.docking),
-        forecast=forecast,
+        conditions=Conditions(forecast=forecast),
     )
     assert r.ok, r.reason
     cfg = SimConfig(seed=0, wind=parse_wind("6@315"), feedforward="anemometer", forecast=forecast)

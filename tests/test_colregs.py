@@ -157,13 +157,20 @@ def _open_sea():
 def _open_water_plan(boat: TrafficVessel | None, rules: bool = True):
     """200 m north on open water (at rest at both ends), with the boat."""
     from planner_service.avoidance import TrafficPlan
-    from planner_service.planner import PlanOptions, plan
+    from planner_service.planner import Conditions, PlanOptions, plan
     from sim.traffic.vessels import Traffic
     from sim.vessel import load_vessel
 
     start, goal = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), np.array([200.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     tp = TrafficPlan(Traffic((boat,)), T0) if boat is not None else None
-    return plan(load_vessel(), _open_sea(), start, goal, PlanOptions(docking=False, rules_of_the_road=rules), traffic=tp)
+    return plan(
+        load_vessel(),
+        _open_sea(),
+        start,
+        goal,
+        PlanOptions(docking=False, rules_of_the_road=rules),
+        conditions=Conditions(traffic=tp),
+    )
 
 
 def _side_and_astern(boat, r):
@@ -187,7 +194,9 @@ def test_open_water_head_on_passes_port_to_port_and_a_crossing_from_starboard_as
     mid = len(t) // 2
     # head-on: a boat on the blind plan's own track, coming the other way, meeting it halfway
     speed = 0.8
-    head_on = TrafficVessel("oncoming", 8.0, 3.0, state=(T0, x[0, mid] + speed * t[mid], x[1, mid] + 0.5, math.pi, speed))
+    head_on = TrafficVessel(
+        "oncoming", 8.0, 3.0, state=(T0, x[0, mid] + speed * t[mid], x[1, mid] + 0.5, math.pi, speed)
+    )
     r = _open_water_plan(head_on)
     assert r.ok, r.reason
     e = encounter(head_on, r.t - r.t[0], T0, r.x)
@@ -195,7 +204,9 @@ def test_open_water_head_on_passes_port_to_port_and_a_crossing_from_starboard_as
     bearing, _ = _side_and_astern(head_on, r)
     assert 180.0 < bearing < 360.0, bearing  # she passes on the ferry's port side
     # crossing from starboard: she would pass the blind plan's midpoint at its time, from the east
-    crossing = TrafficVessel("from-starboard", 8.0, 3.0, state=(T0, x[0, mid], x[1, mid] + speed * t[mid], -math.pi / 2, speed))
+    crossing = TrafficVessel(
+        "from-starboard", 8.0, 3.0, state=(T0, x[0, mid], x[1, mid] + speed * t[mid], -math.pi / 2, speed)
+    )
     r = _open_water_plan(crossing)
     assert r.ok, r.reason
     e = encounter(crossing, r.t - r.t[0], T0, r.x)
@@ -211,7 +222,7 @@ def test_the_crossing_boat_restricted_in_her_ability_to_manoeuvre_is_given_way_a
 
     from planner_service import SCENARIOS_DIR
     from planner_service.avoidance import TrafficPlan
-    from planner_service.planner import PlanOptions, plan
+    from planner_service.planner import Conditions, PlanOptions, plan
     from planner_service.scenarios import load_scenario
     from sim.traffic.vessels import load_traffic
     from sim.vessel import load_vessel
@@ -220,7 +231,14 @@ def test_the_crossing_boat_restricted_in_her_ability_to_manoeuvre_is_given_way_a
     base = load_traffic(SCENARIOS_DIR / "s3-crossing-boat.traffic.json", harbour.origin)
     boat = dataclasses.replace(base.vessels[0], nav_status=3)
     tp = TrafficPlan(dataclasses.replace(base, vessels=(boat,)), T0)
-    r = plan(load_vessel(), harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s), traffic=tp)
+    r = plan(
+        load_vessel(),
+        harbour,
+        sc.start,
+        sc.goal,
+        PlanOptions(max_time_s=sc.max_time_s),
+        conditions=Conditions(traffic=tp),
+    )
     assert r.ok, r.reason
     e = encounter(boat, r.t - r.t[0], T0, r.x)
     assert (e.ferry_role, e.rule) == ("give-way", "18") and "restricted" in e.reason
@@ -232,19 +250,27 @@ def test_the_crossing_boat_restricted_in_her_ability_to_manoeuvre_is_given_way_a
 @pytest.mark.slow
 def test_two_boats_at_once_a_head_on_and_a_crossing_from_starboard_both_rules_kept():
     from planner_service.avoidance import TrafficPlan
-    from planner_service.planner import PlanOptions, plan
+    from planner_service.planner import Conditions, PlanOptions, plan
     from sim.traffic.vessels import Traffic
     from sim.vessel import load_vessel
 
     blind = _open_water_plan(None)
     t, x = blind.t - blind.t[0], blind.x
     mid, speed = len(t) // 2, 0.8
-    head_on = TrafficVessel("oncoming", 8.0, 3.0, state=(T0, x[0, mid] + speed * t[mid], x[1, mid] + 0.5, math.pi, speed))
+    head_on = TrafficVessel(
+        "oncoming", 8.0, 3.0, state=(T0, x[0, mid] + speed * t[mid], x[1, mid] + 0.5, math.pi, speed)
+    )
     crossing = TrafficVessel("from-starboard", 8.0, 3.0,
                              state=(T0, x[0, mid] + 30.0, x[1, mid] + speed * (t[mid] + 30.0), -math.pi / 2, speed))  # fmt: skip
     start, goal = np.zeros(6), np.array([200.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-    r = plan(load_vessel(), _open_sea(), start, goal, PlanOptions(docking=False),
-             traffic=TrafficPlan(Traffic((head_on, crossing)), T0))  # fmt: skip
+    r = plan(
+        load_vessel(),
+        _open_sea(),
+        start,
+        goal,
+        PlanOptions(docking=False),
+        conditions=Conditions(traffic=TrafficPlan(Traffic((head_on, crossing)), T0)),
+    )
     assert r.ok, r.reason
     assert r.summary()["min_vessel_distance_m"] >= 5.0 - 0.05
     assert encounter(head_on, r.t - r.t[0], T0, r.x).rule == "14"
@@ -273,15 +299,22 @@ def test_the_encounter_is_judged_from_the_motion_in_the_plan_and_in_the_log(run_
             from planner_service.cli import load_traffic_plan
             from planner_service.maps import load_map
             from planner_service.messages import plan_trajectory
+            from planner_service.planner import Conditions
             from planner_service.scenarios import load_scenario
             from sim.vessel import load_vessel
 
             sc = load_scenario(SCENARIOS_DIR / "s3-crossing-boat.toml")
             harbour = load_map(sc.map_path)
             tp = load_traffic_plan(None, sc, harbour, 0.0, 5.0)
-            traj, result = plan_trajectory(load_vessel(), harbour, sc.start, sc.goal,
-                                           PlanOptions(max_time_s=sc.max_time_s, rules_of_the_road=False),
-                                           departure_unix=tp.departure_unix, traffic=tp)  # fmt: skip
+            traj, result = plan_trajectory(
+                load_vessel(),
+                harbour,
+                sc.start,
+                sc.goal,
+                PlanOptions(max_time_s=sc.max_time_s, rules_of_the_road=False),
+                departure_unix=tp.departure_unix,
+                conditions=Conditions(traffic=tp),
+            )
             write_trajectory(traj, plan)
         code, out, err = run_cli("traffic", "info", traffic, "--plan", plan, "--json")
         assert code == 0, err

@@ -12,7 +12,7 @@ from conftest import shared_path
 from planner_service.berths import find_berth
 from planner_service.crossing import Crossing, speed_zones
 from planner_service.maps import load_map, map_to_json, parse_map_text, save_map
-from planner_service.planner import PlanOptions, plan
+from planner_service.planner import Conditions, PlanOptions, plan
 from planner_service.zones import in_zone
 from sim.berth import RangeSensor
 from sim.errors import InputError
@@ -24,6 +24,7 @@ DIRECTIONS = [("ravnkloa", "canal-north"), ("canal-north", "ravnkloa")]
 def crossing_files(params, harbour, tmp_path_factory):
     """Both directions planned for 6 m/s from 315 deg, written as trajectory files."""
     from planner_service.messages import plan_trajectory
+    from planner_service.planner import Conditions
     from planner_service.trajectory import write_trajectory
     from sim.environment import Forecast, WindConfig
 
@@ -32,7 +33,12 @@ def crossing_files(params, harbour, tmp_path_factory):
         crossing = Crossing(find_berth(harbour, a, "a"), find_berth(harbour, b, "b"))
         forecast = Forecast(wind=WindConfig(speed_mps=6.0, from_deg=315.0))
         traj, result = plan_trajectory(
-            params, harbour, None, None, PlanOptions(), forecast=forecast, crossing=crossing
+            params,
+            harbour,
+            None,
+            None,
+            PlanOptions(),
+            conditions=Conditions(forecast=forecast, crossing=crossing),
         )
         path = tmp_path_factory.mktemp("crossing") / f"{a}-{b}.traj.json"
         write_trajectory(traj, path)
@@ -44,7 +50,7 @@ def crossing_files(params, harbour, tmp_path_factory):
 def test_crossing_plan_is_verified_moored_to_moored_within_the_speed_limit(params, harbour, a, b):
     crossing = Crossing(find_berth(harbour, a, "a"), find_berth(harbour, b, "b"))
     options = PlanOptions()
-    result = plan(params, harbour, None, None, options, crossing=crossing)
+    result = plan(params, harbour, None, None, options, conditions=Conditions(crossing=crossing))
     assert result.ok, result.reason
     np.testing.assert_allclose(result.x[:3, 0], crossing.start.moored_state[:3], atol=1e-6)
     np.testing.assert_allclose(result.x[:2, -1], crossing.goal.moored_state[:2], atol=0.05)
@@ -190,7 +196,7 @@ def test_the_range_sensor_reads_the_true_distance_within_its_noise_and_drops_out
 
 
 def _fly(path, wind: str, seed: int, **berth):
-    from dock.pipeline import fly_trajectory_file
+    from dock.pipeline import FlightOptions, fly_trajectory_file
     from sim.berth import BerthConfig
     from sim.environment import parse_wind
     from sim.loop import SimConfig
@@ -198,7 +204,9 @@ def _fly(path, wind: str, seed: int, **berth):
 
     params = load_vessel()
     flight, _ = fly_trajectory_file(
-        path, SimConfig(seed=seed, wind=parse_wind(wind)), berth_cfg=BerthConfig(**berth)
+        path,
+        SimConfig(seed=seed, wind=parse_wind(wind)),
+        flight=FlightOptions(berth_cfg=BerthConfig(**berth)),
     )
     return flight.log, flight.log.summary(np.array([t.max_rpm for t in params.thrusters]), params)
 
@@ -287,10 +295,13 @@ def test_the_views_draw_berths_phases_and_range_sensors(crossing_files, tmp_path
 def calm_crossing(params, harbour, tmp_path_factory):
     """ravnkloa -> canal-north planned without a forecast."""
     from planner_service.messages import plan_trajectory
+    from planner_service.planner import Conditions
     from planner_service.trajectory import write_trajectory
 
     crossing = Crossing(find_berth(harbour, "ravnkloa", "a"), find_berth(harbour, "canal-north", "b"))
-    traj, result = plan_trajectory(params, harbour, None, None, PlanOptions(), crossing=crossing)
+    traj, result = plan_trajectory(
+        params, harbour, None, None, PlanOptions(), conditions=Conditions(crossing=crossing)
+    )
     assert result.ok, result.reason
     path = tmp_path_factory.mktemp("calm") / "calm.traj.json"
     write_trajectory(traj, path)
@@ -316,7 +327,9 @@ def test_a_hold_beyond_the_thrusters_is_saturated_and_the_log_says_so(tmp_path, 
     code, out, err = run_cli("plan", "--from-berth", "ravnkloa", "--to-berth", "canal-north", "--wind", "10@315",
                              "--allow-outside-envelope", "-o", plan_file)  # fmt: skip
     assert code == 0 and "needs 1561 N" in err, err
-    code, out, err = run_cli("simulate", plan_file, "-o", log_file, "--wind", "10@315", "--seed", "0", "--json")
+    code, out, err = run_cli(
+        "simulate", plan_file, "-o", log_file, "--wind", "10@315", "--seed", "0", "--json"
+    )
     assert code == 0, err
     sim = json.loads(out)
     assert sim["hold_saturated_s"] > 0 and sim["hold_missing_force_n"] > 1.0
@@ -326,7 +339,9 @@ def test_a_hold_beyond_the_thrusters_is_saturated_and_the_log_says_so(tmp_path, 
     from mcap.reader import make_reader
 
     with open(log_file, "rb") as fh:
-        events = [m.data for _, ch, m in make_reader(fh).iter_messages(topics=["/dynamic_positioning/hold_event"])]
+        events = [
+            m.data for _, ch, m in make_reader(fh).iter_messages(topics=["/dynamic_positioning/hold_event"])
+        ]
     assert any(b"hold saturated" in e for e in events)
 
 

@@ -179,10 +179,12 @@ def test_a_berth_on_a_renamed_polygon_names_the_berth_the_polygon_and_the_map(ru
 
 def test_a_berth_config_is_checked_where_it_is_flown_not_only_by_dock_simulate(s1_traj_file):
     """BerthConfig.validate runs in berth_rig: the study, sweeps and the envelope get the checks too."""
-    from dock.pipeline import fly_trajectory_file
+    from dock.pipeline import FlightOptions, fly_trajectory_file
     from sim.berth import BerthConfig
     from sim.errors import InputError
     from sim.loop import SimConfig
 
     with pytest.raises(InputError, match="--contact-speed 5: must be in"):
-        fly_trajectory_file(s1_traj_file, SimConfig(), berth_cfg=BerthConfig(contact_speed_mps=5.0))
+        fly_trajectory_file(
+            s1_traj_file, SimConfig(), flight=FlightOptions(berth_cfg=BerthConfig(contact_speed_mps=5.0))
+        )

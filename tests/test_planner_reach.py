@@ -14,7 +14,7 @@ import pytest
 import planner_service.planner as planner
 from planner_service import DEFAULT_MAP
 from planner_service.maps import HarbourMap, make_polygon
-from planner_service.planner import PlanCancelled, PlanOptions, PlanTimeLimit, plan
+from planner_service.planner import Hooks, PlanCancelled, PlanOptions, PlanTimeLimit, plan
 from sim.errors import InputError
 
 # pair 17 of benchmarks/harbour_pairs.py (seed 20201): a berth behind a pier, 220 m from the start;
@@ -208,7 +208,14 @@ def test_the_time_limit_stops_a_request_that_is_still_building_its_nlp(
             jump["s"] = 1e6
 
     with pytest.raises(PlanTimeLimit, match="NLP build"):
-        plan(params, harbour, sc.start, sc.goal, PlanOptions(max_time_s=sc.max_time_s), progress=progress)
+        plan(
+            params,
+            harbour,
+            sc.start,
+            sc.goal,
+            PlanOptions(max_time_s=sc.max_time_s),
+            hooks=Hooks(progress=progress),
+        )
     assert stages == ["astar"]  # never solved
     assert issubclass(PlanTimeLimit, PlanCancelled)
 

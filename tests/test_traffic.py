@@ -126,12 +126,14 @@ def test_bad_traffic_file_exits_2_naming_the_vessel(tmp_path, run_cli, vessel, m
 
 
 def test_crossing_vessel_kept_at_the_safety_radius_and_no_vessels_is_the_old_plan(scenarios, harbour):
-    from planner_service.planner import PlanOptions, plan
+    from planner_service.planner import Conditions, PlanOptions, plan
 
     sc, params = scenarios["s3"], load_vessel()
     opts = PlanOptions(max_time_s=sc.max_time_s)
     before = plan(params, harbour, sc.start, sc.goal, opts)
-    empty = plan(params, harbour, sc.start, sc.goal, opts, traffic=TrafficPlan(Traffic(()), T0))
+    empty = plan(
+        params, harbour, sc.start, sc.goal, opts, conditions=Conditions(traffic=TrafficPlan(Traffic(()), T0))
+    )
     np.testing.assert_array_equal(before.x, empty.x)
     np.testing.assert_array_equal(before.u, empty.u)
     # a boat crossing the straight route where the plan passes at t = 80 s, at 0.8 m/s
@@ -142,7 +144,14 @@ def test_crossing_vessel_kept_at_the_safety_radius_and_no_vessels_is_the_old_pla
     assert (
         hull_distances(hull, before.x[:3], t_unix, [crossing]).min() < SAFETY_RADIUS_M
     )  # the old plan hits it
-    around = plan(params, harbour, sc.start, sc.goal, opts, traffic=TrafficPlan(Traffic((crossing,)), T0))
+    around = plan(
+        params,
+        harbour,
+        sc.start,
+        sc.goal,
+        opts,
+        conditions=Conditions(traffic=TrafficPlan(Traffic((crossing,)), T0)),
+    )
     assert around.ok, around.reason
     assert around.verification.min_vessel_distance_m >= SAFETY_RADIUS_M
     assert around.summary()["min_vessel_distance_m"] >= SAFETY_RADIUS_M
