@@ -18,6 +18,7 @@ from analytics.tables import (
     format_metric,
 )
 from analytics.tables import console as wide_console
+from sim.cli_flags import cli_message
 from sim.errors import InputError
 from sim.jsonout import dumps
 
@@ -182,7 +183,7 @@ def analyze_each(logs, db, options, out: Console, plots, rrd, spawn, quiet: bool
         except InputError as exc:
             if len(logs) == 1:
                 raise
-            failed.append({"log": str(log), "error": " ".join(str(exc).split())})
+            failed.append({"log": str(log), "error": cli_message(exc)})
             typer.echo(f"analyze: error: {failed[-1]['error']}", err=True)
             continue
         figures = plots / f"run-{k + 1}" if plots and len(logs) > 1 else plots
@@ -482,7 +483,7 @@ def log_info_command(
         try:
             info = log_info(path)
         except InputError as exc:
-            failed.append(" ".join(str(exc).split()))
+            failed.append(cli_message(exc))
             typer.echo(f"dock log info: error: {failed[-1]}", err=True)
             continue
         docs.append(info.to_json())

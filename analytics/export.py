@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from analytics.tables import column_name
-from sim.errors import InputError
+from sim.errors import InputError, field_error
 
 FORMATS = ("tum", "csv", "mcap")
 
@@ -89,7 +89,8 @@ def on_clock(track: Track, t0: str) -> Track:
     if t0 == "log":
         if track.what == "plan" and track.t0_unix_s <= 0:
             raise InputError(
-                "--t0 log: the plan records no departure time (planned before departures were); use --t0 zero"
+                "t0 log: the plan records no departure time (planned before departures were); use t0 zero",
+                ("t0",),
             )
         return dataclasses.replace(track, t=track.t + track.t0_unix_s, time_base="t_unix_s")
     if t0 == "zero":
@@ -97,9 +98,9 @@ def on_clock(track: Track, t0: str) -> Track:
     try:
         origin = float(t0)
     except ValueError:
-        raise InputError(f"--t0 {t0!r}: must be log, zero or seconds since the Unix epoch") from None
+        raise field_error("t0", f"{t0!r}: must be log, zero or seconds since the Unix epoch") from None
     if not np.isfinite(origin):
-        raise InputError(f"--t0 {t0!r}: must be finite")
+        raise field_error("t0", f"{t0!r}: must be finite")
     return dataclasses.replace(
         track, t=track.t + track.t0_unix_s - origin, time_base=f"t_since_{origin:.0f}_s"
     )
@@ -233,11 +234,11 @@ def _atomic(out: Path, write, binary: bool = False) -> None:
 
 def export(path: str | Path, fmt: str, out: Path, topic_map=None, harbour=None, t0: str = "log") -> Track:
     if fmt not in FORMATS:
-        raise InputError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")
+        raise field_error("format", f"{fmt!r}: must be one of {', '.join(FORMATS)}")
     track = on_clock(track_of(path, topic_map), t0)
     if fmt == "mcap" and track.t.min() < 0:
-        raise InputError(
-            f"--t0 {t0}: the track starts {-track.t.min():.3f} s before it; MCAP times cannot be negative"
+        raise field_error(
+            "t0", f"{t0}: the track starts {-track.t.min():.3f} s before it; MCAP times cannot be negative"
         )
     if len(track.t) < 2 or not np.isfinite(np.c_[track.t, track.north, track.east, track.heading]).all():
         raise InputError(f"{path}: the track has {len(track.t)} samples or non-finite values")

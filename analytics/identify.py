@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analytics.replay import TrialLog, Windows, input_forces, make_windows
-from sim.errors import InputError
+from sim.errors import InputError, field_error
 from sim.vessel import Damping, Inertia, VesselParams, body_acceleration, make_abs, rk4_step
 
 DAMPING_GROUPS = {
@@ -76,8 +76,8 @@ def parse_fit(text: str) -> tuple[str, ...]:
         elif item in PARAMETERS:
             names.append(item)
         else:
-            raise InputError(
-                f"--fit {item!r}: must be a group ({', '.join((*GROUPS, ACTUATORS))}) or a parameter "
+            raise field_error(
+                "fit", f"{item!r}: must be a group ({', '.join((*GROUPS, ACTUATORS))}) or a parameter "
                 f"({', '.join(PARAMETERS)})"
             )
     return tuple(p for p in PARAMETERS if p in names) + ((ACTUATORS,) if ACTUATORS in names else ())

@@ -18,7 +18,7 @@ from analytics.analyze import RunAnalysis, Window, analyze_run, metadata_frame, 
 from analytics.ingest import IngestResult, TopicFilter, completing, connect, ingest, run_sql
 from analytics.topicmap import TopicMap, load_topic_map
 from planner_service.maps import HarbourMap
-from sim.errors import InputError
+from sim.errors import InputError, field_error
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class AnalyzeOptions:
 
     def validate(self) -> None:
         if self.nominal_voltage is not None and not (0.0 < self.nominal_voltage < 1000.0):
-            raise InputError(f"--nominal-voltage {self.nominal_voltage}: must be in (0, 1000) V")
+            raise field_error("nominal_voltage", f"{self.nominal_voltage}: must be in (0, 1000) V")
 
 
 @dataclass
@@ -187,7 +187,7 @@ def record_views(
     from sim.vessel import load_vessel
 
     if not rrd and not spawn:
-        raise InputError("give --rrd FILE and/or --spawn")
+        raise InputError("give rrd FILE and/or spawn", ("rrd", "spawn"))
     if not file.exists():
         raise InputError(f"{file}: no such file or directory")
     params = load_vessel()

@@ -274,7 +274,8 @@ class LogReader:
                             if not self.salvage:
                                 raise InputError(
                                     f"{path}: corrupt data, CRC check failed: {what}; "
-                                    "--salvage skips corrupt chunks"
+                                    "salvage skips corrupt chunks",
+                                    ("salvage",),
                                 ) from None
                             corrupt.append(what)
                             continue

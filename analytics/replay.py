@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.errors import InputError
+from sim.errors import InputError, field_error
 from sim.excitation import DIRECT_MODE
 from sim.vessel import VesselParams, dynamics, rk4_step, tau_from_forces, wrap_angle
 
@@ -257,9 +257,10 @@ def check_thruster_count(params: VesselParams, trial: TrialLog, input_name: str 
     if n_log == m:
         return
     match = [name for name, p in bundled_vessels().items() if load_vessel(p).n_thrusters == n_log]
-    hint = f"--vessel {match[0]} has {n_log}" if match else "no bundled vessel has as many"
+    hint = f"vessel {match[0]} has {n_log}" if match else "no bundled vessel has as many"
     raise InputError(
-        f"{trial.path}: the log has {n_log} thrusters, vessel {params.name} has {m} ({hint}; or --input commanded)"
+        f"{trial.path}: the log has {n_log} thrusters, {params.name} has {m} ({hint}; or input commanded)",
+        ("vessel", "input") if match else ("input",),
     )
 
 
@@ -408,8 +409,8 @@ def replay(
 
 def check_replay_options(input_name: str, horizon_s: float, step_s: float) -> None:
     if input_name not in INPUTS:
-        raise InputError(f"--input {input_name!r}: must be one of {', '.join(INPUTS)}")
+        raise field_error("input", f"{input_name!r}: must be one of {', '.join(INPUTS)}")
     if not (np.isfinite(horizon_s) and 1.0 <= horizon_s <= 120.0):
-        raise InputError(f"--horizon {horizon_s:g}: must be in [1, 120] s")
+        raise field_error("horizon_s", f"{horizon_s:g}: must be in [1, 120] s")
     if not (np.isfinite(step_s) and 0.5 <= step_s <= 600.0):
-        raise InputError(f"--step {step_s:g}: must be in [0.5, 600] s")
+        raise field_error("step_s", f"{step_s:g}: must be in [0.5, 600] s")

@@ -166,12 +166,8 @@ def _log_vessels(d: ViewData, slow: np.ndarray) -> list[str]:
         clock = d.vessel_clock_s + t
         pos, course = v.position(clock), v.course(clock)
         a, b = v.length_m / 2.0, v.beam_m / 2.0
-        body = np.array([[a, -b], [a, b], [-a, b], [-a, -b], [a, -b]])
-        c, s = np.cos(course)[:, None], np.sin(course)[:, None]
-        hulls = np.stack(
-            [pos[:, 1:] + s * body[:, 0] + c * body[:, 1], -(pos[:, :1] + c * body[:, 0] - s * body[:, 1])],
-            axis=-1,
-        )
+        north, east = body_to_ned([[a, -b], [a, b], [-a, b], [-a, -b], [a, -b]], pos[:, 0], pos[:, 1], course)
+        hulls = np.stack([east, -north], axis=-1)  # view coordinates
         radius = domain_radius(v, clock, d.safety_radius_m) * np.ones(len(clock))  # the planner's domain
         domains = np.stack(
             [pos[:, 1:] + radius[:, None] * np.sin(ring), -(pos[:, :1] + radius[:, None] * np.cos(ring))],

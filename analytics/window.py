@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sim.errors import InputError
+from sim.errors import field_error
 
 
 @dataclass(frozen=True)
@@ -34,13 +34,13 @@ def parse_window(text: str) -> Window:
         start = float(start_s) if start_s.strip() else 0.0
         end = None if end_s.strip() in ("", "arrival") else float(end_s)
     except ValueError:
-        raise InputError(
-            f"--window {text!r}: expected START:END in seconds, END a number, 'arrival' or empty"
+        raise field_error(
+            "window", f"{text!r}: expected START:END in seconds, END a number, 'arrival' or empty"
         ) from None
     if (
         not math.isfinite(start)
         or start < 0
         or (end is not None and not (math.isfinite(end) and end > start))
     ):
-        raise InputError(f"--window {text!r}: needs 0 <= START < END, both finite")
+        raise field_error("window", f"{text!r}: needs 0 <= START < END, both finite")
     return Window(start, end, end_s.strip() == "arrival")

@@ -27,6 +27,7 @@ from planner_service.cli import plan as plan_command
 from planner_service.cli import serve as serve_command
 from planner_service.errors import PlanTimeLimit
 from planner_service.traffic_cli import traffic_app
+from sim.cli_flags import cli_message
 from sim.errors import InputError
 
 app = typer.Typer(
@@ -348,7 +349,7 @@ def _run(argv: list[str], prog: str, application=None) -> int:
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except InputError as exc:
-        typer.echo(f"{prog}: error: {' '.join(str(exc).split())}", err=True)  # one line, always
+        typer.echo(f"{prog}: error: {cli_message(exc)}", err=True)  # one line, always, in the CLI's flags
         return InputError.exit_code
     except PlanTimeLimit as exc:
         typer.echo(f"{prog}: {exc}", err=True)

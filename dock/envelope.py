@@ -26,7 +26,7 @@ from pathlib import Path
 import typer
 
 from planner_service.envelope import ENVELOPE_FORMAT
-from sim.errors import InputError
+from sim.errors import InputError, field_error
 from sim.provenance import sha256_bytes
 
 CRITERIA = ("contact", "impact", "slide", "hold")
@@ -50,18 +50,18 @@ class EnvelopeGrid:
     def validate(self) -> None:
         for v in self.wind_mps:
             if not (math.isfinite(v) and 0.0 <= v <= MAX_WIND_MPS):
-                raise InputError(f"--wind {v:g}: speeds must be in [0, {MAX_WIND_MPS:g}] m/s")
+                raise field_error("wind_mps", f"{v:g}: speeds must be in [0, {MAX_WIND_MPS:g}] m/s")
         if len(set(self.wind_mps)) < len(self.wind_mps):
-            raise InputError(f"--wind: a speed repeats ({', '.join(f'{v:g}' for v in self.wind_mps)})")
+            raise InputError(f"wind_mps: a speed repeats ({', '.join(f'{v:g}' for v in self.wind_mps)})", ("wind_mps",))
         seen = {}
         for d in self.wind_from_deg:
             if not math.isfinite(d):
-                raise InputError(f"--wind-from {d}: directions must be finite degrees")
+                raise field_error("wind_from_deg", f"{d}: directions must be finite degrees")
             if d % 360.0 in seen:
-                raise InputError(f"--wind-from {d:g}: the same direction as {seen[d % 360.0]:g}")
+                raise field_error("wind_from_deg", f"{d:g}: the same direction as {seen[d % 360.0]:g}")
             seen[d % 360.0] = d
         if not 1 <= self.seeds <= 1000:
-            raise InputError(f"--seeds {self.seeds}: must be in [1, 1000]")
+            raise field_error("seeds", f"{self.seeds}: must be in [1, 1000]")
         n = len(self.wind_mps) * len(self.wind_from_deg) * self.seeds  # counted before they are built
         if not self.wind_mps or not self.wind_from_deg or not 0 < n <= MAX_CELLS:
             raise InputError(f"the envelope has {n:,} runs: it needs 1 to {MAX_CELLS:,}")

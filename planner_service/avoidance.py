@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sim.defaults import SAFETY_RADIUS_M
-from sim.errors import InputError
+from sim.errors import InputError, field_error
 from sim.traffic.clearance import domain_radius, hull_distances
 from sim.traffic.colregs import encounters, judge, status_of
 from sim.traffic.vessels import Traffic, TrafficVessel
@@ -54,7 +54,7 @@ class TrafficPlan:
 
     def validate(self) -> None:
         if not (math.isfinite(self.safety_radius_m) and 0.0 <= self.safety_radius_m <= 200.0):
-            raise InputError(f"--safety-radius {self.safety_radius_m:g}: must be in [0, 200] m")
+            raise field_error("safety_radius_m", f"{self.safety_radius_m:g}: must be in [0, 200] m")
         if not (math.isfinite(self.departure_unix) and self.departure_unix > 0):
             raise InputError(f"departure time {self.departure_unix!r}: must be a unix time > 0")
 

@@ -71,7 +71,8 @@ def check_trajectory_file(
         kinds = ", ".join(dict.fromkeys(p.split(" ")[0] for p in problems))
         raise InputError(
             f"{trajectory}: refused ({len(problems)} problem(s): {kinds}): {problems[0]}; pass "
-            "--allow-unsafe to fly it anyway"
+            "allow_unsafe to fly it anyway",
+            ("allow_unsafe",),
         )
     planned = [t.name for t in msg.vessel.thrusters]
     if planned not in ([], [t.name for t in params.thrusters]):
@@ -149,8 +150,9 @@ def resolve_map(msg, map_file: Path | None, force: bool, where: Path):
         harbour = load_map(map_file)
         if want and harbour.sha256 != want and not force:
             raise InputError(
-                f"--map {map_file}: its SHA-256 {harbour.sha256[:12]}... differs from the map {where} was "
-                f"planned on ({want[:12]}...); pass --force-map to use it anyway"
+                f"map_file {map_file}: its SHA-256 {harbour.sha256[:12]}... differs from the map {where} was "
+                f"planned on ({want[:12]}...); pass force_map to use it anyway",
+                ("map_file", "force_map"),
             )
         return harbour
     bundled = sorted(MAPS_DIR.glob("*.json"))
@@ -188,7 +190,8 @@ def check_on_vessel(trajectory: Path, other_file: Path, cfg: SimConfig | None = 
     own = plan.params
     if other.n_thrusters != own.n_thrusters:
         raise InputError(
-            f"--check-vessel {other_file}: {other.n_thrusters} thrusters, the plan's vessel {own.n_thrusters}"
+            f"check_vessel {other_file}: {other.n_thrusters} thrusters, the plan's vessel {own.n_thrusters}",
+            ("check_vessel",),
         )
     traj, msg = plan.trajectory, plan.trajectory.message
     cfg = dataclasses.replace(cfg or SimConfig(), forecast=plan.forecast)

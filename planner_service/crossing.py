@@ -51,7 +51,8 @@ def check_crossing(params, harbour, crossing: Crossing, options) -> None:
     the plan's time limit."""
     if crossing.start is not None and crossing.goal is not None and crossing.start.id == crossing.goal.id:
         raise InputError(
-            f"--from-berth and --to-berth are both {crossing.start.id!r}: a crossing needs two berths"
+            f"from_berth and to_berth are both {crossing.start.id!r}: a crossing needs two berths",
+            ("from_berth", "to_berth"),
         )
     for b in crossing.berths:
         check_for_vessel(params, harbour, b)

@@ -21,7 +21,7 @@ from shapely.validation import explain_validity
 
 from planner_service import PIREN_ORIGIN  # noqa: F401 - the maps' default frame
 from planner_service.berths import parse_berths
-from sim.errors import InputError, parse_json, read_text
+from sim.errors import InputError, field_error, parse_json, read_text
 from sim.provenance import sha256_bytes
 
 MAP_FORMAT = "dock-map/1"
@@ -378,7 +378,7 @@ def parse_origin(text: str) -> tuple[float, float]:
     try:
         lat, lon = (float(x) for x in text.split(","))
     except ValueError:
-        raise InputError(f"--origin {text!r}: expected LAT,LON in degrees") from None
+        raise field_error("origin", f"{text!r}: expected LAT,LON in degrees") from None
     if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180):
-        raise InputError(f"--origin {text!r}: latitude must be in [-90, 90], longitude in [-180, 180]")
+        raise field_error("origin", f"{text!r}: latitude must be in [-90, 90], longitude in [-180, 180]")
     return lat, lon

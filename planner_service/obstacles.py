@@ -22,7 +22,7 @@ from shapely.geometry import box
 
 from planner_service import SECTOR_MARGIN_M  # noqa: F401 - the planner's default
 from planner_service.maps import HarbourMap
-from sim.frames import body_to_ned
+from sim.frames import body_to_ned, to_ned
 
 # Columns of a rectangle array (n, 5).
 NC, EC, A, B, ALPHA = range(5)
@@ -149,8 +149,8 @@ def rect_corners(rects: np.ndarray) -> np.ndarray:
     sy = np.array([1, 1, -1, -1])
     x = sx[None, :] * rects[:, A, None]
     y = sy[None, :] * rects[:, B, None]
-    c, s = np.cos(rects[:, ALPHA])[:, None], np.sin(rects[:, ALPHA])[:, None]
-    return np.stack([rects[:, NC, None] + c * x - s * y, rects[:, EC, None] + s * x + c * y], axis=-1)
+    n, e = to_ned(x, y, rects[:, ALPHA, None])
+    return np.stack([rects[:, NC, None] + n, rects[:, EC, None] + e], axis=-1)
 
 
 FENCE_ID = "fence"  # the polygon id of the four rectangles walling the sector in

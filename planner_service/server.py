@@ -38,7 +38,7 @@ from grpc_reflection.v1alpha import reflection
 from planner_service.maps import HarbourMap, load_map, parse_map_text
 from planner_service.proto import docking_pb2 as pb
 from planner_service.proto import docking_pb2_grpc as pb_grpc
-from sim.errors import InputError, check_departure
+from sim.errors import InputError, check_departure, field_error
 from sim.jsonout import dumps
 
 log = logging.getLogger("dock.serve")
@@ -575,10 +575,10 @@ class DockingPlannerService(pb_grpc.DockingPlannerServicer):
 def discover_maps(folder: Path) -> dict[str, str]:
     """Map id (file stem) -> path for every map JSON in a folder."""
     if not folder.is_dir():
-        raise InputError(f"--maps {folder}: not a folder")
+        raise field_error("maps", f"{folder}: not a folder")
     found = {p.stem: str(p) for p in sorted(folder.glob("*.json"))}
     if not found:
-        raise InputError(f"--maps {folder}: no map JSON files")
+        raise field_error("maps", f"{folder}: no map JSON files")
     return found
 
 
@@ -668,7 +668,7 @@ def register_vessels(files: list[Path]) -> dict[str, str]:
     for f in files:
         params = load_vessel(f)  # InputError naming the file and key (a bundled vessel's name takes it)
         if params.name in out:
-            raise InputError(f"--vessel {f}: a vessel named {params.name!r} is registered already")
+            raise field_error("vessel", f"{f}: a vessel named {params.name!r} is registered already")
         out[params.name] = params.source
     return out or default_vessels()
 

@@ -147,15 +147,15 @@ class BerthConfig:
 
     def validate(self) -> None:
         """InputError naming the setting (where it is built: a command, the study, a sweep, the envelope)."""
-        from sim.errors import InputError
+        from sim.errors import InputError, field_error
 
         if not (math.isfinite(self.hold_s) and 0.0 <= self.hold_s <= 3600.0):
-            raise InputError(f"--hold {self.hold_s:g}: must be in [0, 3600] s")
+            raise field_error("hold_s", f"{self.hold_s:g}: must be in [0, 3600] s")
         if not (math.isfinite(self.contact_speed_mps) and 0.005 <= self.contact_speed_mps <= 0.3):
-            raise InputError(f"--contact-speed {self.contact_speed_mps:g}: must be in [0.005, 0.3] m/s")
+            raise field_error("contact_speed_mps", f"{self.contact_speed_mps:g}: must be in [0.005, 0.3] m/s")
         f = self.hold_force_n
         if f is not None and not (math.isfinite(f) and 0.0 <= f <= 5000.0):
-            raise InputError(f"--hold-force {f:g}: must be in [0, 5000] N")
+            raise field_error("hold_force_n", f"{f:g}: must be in [0, 5000] N")
         if not (math.isfinite(self.friction) and 0.0 < self.friction <= 2.0):
             raise InputError(f"berth friction {self.friction:g}: must be in (0, 2]")
 

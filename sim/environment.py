@@ -197,20 +197,20 @@ FORECAST_MAX_CURRENT_MPS = 1.0
 
 
 def _parse_speed_at(text: str, option: str) -> tuple[float, float]:
-    from sim.errors import InputError
+    from sim.errors import field_error
 
     try:
         speed, deg = (float(x) for x in str(text).split("@"))
     except ValueError:
-        raise InputError(f"{option} {text!r}: expected SPEED@DEGREES, e.g. 5@270") from None
+        raise field_error(option, f"{text!r}: expected SPEED@DEGREES, e.g. 5@270") from None
     if not (math.isfinite(speed) and math.isfinite(deg)) or not 0.0 <= speed <= 30.0:
-        raise InputError(f"{option} {text!r}: speed must be finite and in [0, 30] m/s, the angle finite")
+        raise field_error(option, f"{text!r}: speed must be finite and in [0, 30] m/s, the angle finite")
     return speed, deg % 360.0
 
 
 def parse_wind(text: str) -> WindConfig:
     """`SPEED@FROM_DEG`: mean wind speed [m/s] and the direction it blows from [deg]."""
-    speed, from_deg = _parse_speed_at(text, "--wind")
+    speed, from_deg = _parse_speed_at(text, "wind")
     return WindConfig(speed_mps=speed, from_deg=from_deg)
 
 
@@ -224,15 +224,15 @@ def parse_forecast(wind: str | None, current: str | None) -> Forecast:
         ),
         current=c,
     )
-    forecast.validate("--wind/--current")
+    forecast.validate("wind/current")
     return forecast
 
 
 def parse_current(text: str) -> CurrentConfig:
     """`SPEED@TO_DEG`: current speed [m/s] and the direction it flows towards [deg]."""
-    speed, to_deg = _parse_speed_at(text, "--current")
+    speed, to_deg = _parse_speed_at(text, "current")
     if speed > 3.0:
-        from sim.errors import InputError
+        from sim.errors import field_error
 
-        raise InputError(f"--current {text!r}: speed must be <= 3 m/s")
+        raise field_error("current", f"{text!r}: speed must be <= 3 m/s")
     return CurrentConfig(speed_mps=speed, to_deg=to_deg)

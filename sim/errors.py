@@ -10,9 +10,22 @@ import re
 
 
 class InputError(ValueError):
-    """Bad user input: the message says what, where and why, in one line."""
+    """Bad user input: the message says what, where and why, in one line.
+
+    A library speaks of its own fields (`hold_s`, `safety_radius_m`: what a gRPC client or a caller
+    of the library set); `fields` lists the ones the message names, so the CLI can say its flag
+    instead (dock.cli.CLI_FLAGS: `--hold`, `--safety-radius`)."""
 
     exit_code = 2
+
+    def __init__(self, message: str = "", fields: tuple[str, ...] = ()):
+        super().__init__(message)
+        self.fields = tuple(fields)
+
+
+def field_error(field: str, detail: str) -> InputError:
+    """An `InputError` about one field: "<field> <detail>", e.g. "hold_s 4000: must be in [0, 3600] s"."""
+    return InputError(f"{field} {detail}", (field,))
 
 
 def special_kind(path) -> str:

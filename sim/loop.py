@@ -17,7 +17,7 @@ from sim.contact import ContactEvent, ContactRecorder, LandContact
 from sim.controller import FEEDFORWARDS, DpController, DpGains
 from sim.electrical import ElectricalConfig, MotorSensors, mech_power_index
 from sim.environment import CurrentConfig, Forecast, Wind, WindConfig
-from sim.errors import InputError
+from sim.errors import InputError, field_error
 from sim.fastcall import FastFunction
 from sim.physics import CommandDelay, build_plant
 from sim.publisher import Reference, TrajectoryPublisher
@@ -52,7 +52,7 @@ class SimConfig:
         if self.extra_time_s < 0:
             raise InputError("simulation: extra_time_s must be >= 0")
         if self.feedforward not in FEEDFORWARDS:
-            raise InputError(f"--feedforward {self.feedforward!r}: must be one of {', '.join(FEEDFORWARDS)}")
+            raise field_error("feedforward", f"{self.feedforward!r}: must be one of {', '.join(FEEDFORWARDS)}")
 
 
 @dataclass

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.errors import InputError
+from sim.errors import field_error
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,7 @@ SENSORS = {"ideal": IDEAL, "milliampere": MILLIAMPERE, "milliampere-1hz": MILLIA
 
 def parse_navigation(name: str) -> NavigationSensor:
     if name not in SENSORS:
-        raise InputError(f"--navigation {name!r}: must be one of {', '.join(SENSORS)}")
+        raise field_error("navigation", f"{name!r}: must be one of {', '.join(SENSORS)}")
     return SENSORS[name]
 
 

@@ -184,7 +184,7 @@ def test_a_berth_config_is_checked_where_it_is_flown_not_only_by_dock_simulate(s
     from sim.errors import InputError
     from sim.loop import SimConfig
 
-    with pytest.raises(InputError, match="--contact-speed 5: must be in"):
+    with pytest.raises(InputError, match="contact_speed_mps 5: must be in"):
         fly_trajectory_file(
             s1_traj_file, SimConfig(), flight=FlightOptions(berth_cfg=BerthConfig(contact_speed_mps=5.0))
         )

@@ -78,7 +78,7 @@ def test_a_log_in_another_frame_gets_no_map_and_says_why(tmp_path):
 
 
 def test_bad_options_are_input_errors_before_anything_is_stored(tmp_path):
-    with pytest.raises(InputError, match="nominal-voltage"):
+    with pytest.raises(InputError, match="nominal_voltage"):
         analyze_log(tmp_path / "none.mcap", tmp_path / "c.duckdb", AnalyzeOptions(nominal_voltage=-1.0))
     assert not (tmp_path / "c.duckdb").exists()
 

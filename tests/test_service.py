@@ -214,6 +214,11 @@ def test_cancellation_stops_the_solve(server, stub, scenarios, harbour):
             grpc.StatusCode.INVALID_ARGUMENT,
             "vessel_toml: [limits] lacks max_surge_mps",
         ),
+          (  # the library's field, not `dock plan`'s flag (--safety-radius)
+            lambda r: _far_boat(r, safety_radius_m=300.0),
+            grpc.StatusCode.INVALID_ARGUMENT,
+            "safety_radius_m 300: must be in [0, 200] m",
+        ),
     ],
 )
 def test_bad_requests(stub, scenarios, harbour, edit, code, message):
@@ -225,6 +230,13 @@ def test_bad_requests(stub, scenarios, harbour, edit, code, message):
     assert err.value.code() == code
     assert message in err.value.details()
     assert "Traceback" not in (err.value.details() or "")
+    assert "--" not in (err.value.details() or "")  # a gRPC client set fields, not command-line flags
+
+
+def _far_boat(req, safety_radius_m: float) -> None:
+    req.traffic.safety_radius_m = safety_radius_m
+    boat = req.traffic.vessels.add(id="boat", length_m=6.0, beam_m=2.0, ais_class="A")
+    boat.state.t_unix, boat.state.north, boat.state.east = 1.8e9, 0.0, 0.0
 
 
 def test_planner_errors_reach_the_client_as_invalid_argument(stub, scenarios, harbour):
