@@ -182,6 +182,7 @@ def to_trajectory(
     v = asdict(result.verification)
     violations = v.pop("violations")
     v["vessel_distances"] = [pb.VesselDistance(**d) for d in v["vessel_distances"]]
+    v["encounters"] = [pb.JudgedEncounter(**{k: x for k, x in e.items() if x is not None}) for e in v["encounters"]]
     if v["min_vessel_distance_m"] is None:
         del v["min_vessel_distance_m"]
     traj.verification.CopyFrom(pb.VerificationReport(**v, violations=[pb.Violation(**w) for w in violations]))

@@ -431,7 +431,29 @@ def plan(
     A crossing's speed is limited near its quays and its result has phases. `warm_start` = (states
     (6, N+1), inputs (2m, N)) re-plans in the loop: N and the initial guess come from it (a
     time-shifted previous plan), the start may lie in an obstacle band, and there is no retry.
+
+    Where the rules of the road and the safety radius cannot all be met (a narrow canal), the plan
+    that keeps the radius is returned with a note, and its verification names each rule it relaxed.
     """
+    t_all = time.perf_counter()
+    result = _plan(params, harbour, start, goal, options, conditions, hooks, warm_start)
+    vessels = conditions.traffic is not None and conditions.traffic.traffic.vessels
+    left = options.max_solve_time_s - (time.perf_counter() - t_all)
+    if result.ok or not (vessels and options.rules_of_the_road and options.method == "ocp") or warm_start is not None:
+        return result
+    if left < 1.0 or (hooks.should_stop and hooks.should_stop()):
+        return result
+    blind = replace(options, rules_of_the_road=False, max_solve_time_s=left)
+    relaxed = _plan(params, harbour, start, goal, blind, conditions, hooks, warm_start)
+    if not relaxed.ok:
+        return result
+    relaxed.notes.insert(0, f"the rules of the road relaxed: with them no plan ({result.reason}); this plan keeps "
+                            "the safety radius, and its verification names each rule it does not keep")  # fmt: skip
+    return relaxed
+
+
+def _plan(params, harbour, start, goal, options: PlanOptions, conditions: Conditions, hooks: Hooks, warm_start):
+    """`plan` with the rules of the road as `options` say."""
     forecast, crossing, traffic = conditions.forecast, conditions.crossing, conditions.traffic
     t_all = time.perf_counter()
     options.validate()

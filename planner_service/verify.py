@@ -61,6 +61,7 @@ class VerificationReport:
     max_near_quay_speed_mps: float = 0.0  # a crossing's largest speed in its near-quay zones
     vessel_distances: list = field(default_factory=list)  # [{id, min_distance_m, t_s}] with traffic
     min_vessel_distance_m: float | None = None
+    encounters: list = field(default_factory=list)  # with traffic: each vessel's judged encounter (JudgedEncounter)
 
 
 _INTEGRATORS: dict = {}
@@ -389,7 +390,30 @@ def _check_traffic(params, traffic, times, fine, sample_dt: float, violations: l
     rows = [
         {"id": i, "min_distance_m": d, "t_s": check.min_time_s[i]} for i, d in check.min_distance_m.items()
     ]
-    return {"vessel_distances": rows, "min_vessel_distance_m": min(check.min_distance_m.values())}
+    judged = judged_encounters(traffic[0], traffic[1], times[::step] - times[0], fine[:, ::step])
+    for e in judged:
+        for rule, verdict in e["verdicts"].items():
+            if verdict != "kept":  # relaxed where the rules and the safety radius could not all be met
+                at = e["action_s"] if e["action_s"] is not None else e["tcpa_s"]
+                violations.append(Violation("rule", f"rule {rule} relaxed for vessel {e['vessel_id']} ({e['type']}): {verdict}", 0.0, at))
+    return {"vessel_distances": rows, "min_vessel_distance_m": min(check.min_distance_m.values()),
+            "encounters": judged}  # fmt: skip
+
+
+def judged_encounters(tp, vessels, times_s: np.ndarray, states: np.ndarray) -> list[dict]:
+    """Each vessel's encounter along the motion (states (6, K) at `times_s` from the departure),
+    classified and judged from that motion alone (sim.traffic.colregs): the JudgedEncounter fields."""
+    from sim.traffic.colregs import encounter, judge
+
+    out = []
+    for v in vessels:
+        e = encounter(v, times_s, tp.departure_unix, states)
+        j = judge(v, e, times_s, tp.departure_unix, states)
+        out.append({"vessel_id": e.vessel_id, "type": e.type, "ferry_role": e.ferry_role, "rule": e.rule,
+                    "cpa_m": e.cpa_m, "tcpa_s": e.tcpa_s, "passing_side": j["passing_side"] or "", **{
+                    k: j[k] for k in ("crossed_ahead", "max_port_turn_deg", "action_s", "max_drift_deg")},
+                    "verdicts": dict(j["verdicts"])})  # fmt: skip
+    return out
 
 
 def _check_bounds(params: VesselParams, t, x, u, violations: list[Violation]) -> bool:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -319,8 +320,16 @@ def test_the_encounter_is_judged_from_the_motion_in_the_plan_and_in_the_log(run_
         code, out, err = run_cli("traffic", "info", traffic, "--plan", plan, "--json")
         assert code == 0, err
         judged[rules] = json.loads(out)["vessels"][0]["encounter"]
+        from planner_service.trajectory import read_trajectory
+
+        verification = read_trajectory(plan).message.verification  # judged in the file too
+        (inside,) = verification.encounters
+        assert dict(inside.verdicts).keys() == judged[rules]["verdicts"].keys()
+        relaxed = [v.detail for v in verification.violations if v.kind == "rule"]
+        assert verification.safe and bool(relaxed) == (not rules), relaxed
     assert judged[True]["verdicts"] == {"8": "kept", "17": "kept"}
     assert judged[False]["verdicts"]["8"].startswith("broken: drift")
+    assert any("rule 8 relaxed for vessel" in d for d in relaxed)
     log = tmp_path / "boat.mcap"
     code, out, err = run_cli("simulate", tmp_path / "plan-True.traj.json", "-o", log, "--traffic",
                              SCENARIOS_DIR / "s3-crossing-boat.truth.json")  # fmt: skip
@@ -329,3 +338,29 @@ def test_the_encounter_is_judged_from_the_motion_in_the_plan_and_in_the_log(run_
     (flown,) = json.loads(out)["encounters"]
     assert (flown["type"], flown["ferry_role"]) == ("crossing", "stand-on")
     assert flown["verdicts"]["17"] == "kept" and flown["passing_side"] in ("port", "starboard")
+
+
+@pytest.mark.slow
+def test_where_the_rules_cannot_be_met_the_plan_names_the_rule_it_relaxed(monkeypatch):
+    """A head-on boat in a canal whose starboard side is a quay wall: passing port to port would take
+    the ferry into the wall, so the rule-aware OCP is infeasible; the plan keeps the safety radius,
+    passes starboard to starboard, says so in a note and names rule 14 in its verification (exit 0)."""
+    from planner_service.maps import HarbourMap, make_polygon
+
+    blind = _open_water_plan(None)
+    t, x = blind.t - blind.t[0], blind.x
+    mid, speed = len(t) // 2, 0.8
+    head_on = TrafficVessel(
+        "oncoming", 8.0, 3.0, state=(T0, x[0, mid] + speed * t[mid], x[1, mid] + 0.5, math.pi, speed)
+    )
+    sea = _open_sea()
+    wall = make_polygon("wall", "land", [[-60.0, 11.0], [-60.0, 40.0], [260.0, 40.0], [260.0, 11.0]], "test")
+    monkeypatch.setattr(sys.modules[__name__], "_open_sea",
+                        lambda: HarbourMap(sea.name, sea.frame, sea.origin, sea.polygons + (wall,)))  # fmt: skip
+    r = _open_water_plan(head_on)
+    assert r.ok and r.verification.safe, r.reason
+    assert r.notes[0].startswith("the rules of the road relaxed: with them no plan"), r.notes
+    relaxed = [v.detail for v in r.verification.violations if v.kind == "rule"]
+    assert relaxed == ["rule 14 relaxed for vessel oncoming (head-on): broken: passed starboard to starboard"]
+    assert r.summary()["min_vessel_distance_m"] >= 5.0 - 0.05
+    assert 0.0 < _side_and_astern(head_on, r)[0] < 180.0  # she passed on the ferry's starboard side

@@ -229,7 +229,7 @@ class Violation(_message.Message):
     def __init__(self, kind: _Optional[str] = ..., detail: _Optional[str] = ..., value: _Optional[float] = ..., time_s: _Optional[float] = ...) -> None: ...
 
 class VerificationReport(_message.Message):
-    __slots__ = ("safe", "min_clearance_m", "nearest_polygon_id", "max_dynamics_error_m", "open_loop_drift_m", "bounds_ok", "max_speed_mps", "max_yaw_rate_dps", "max_thruster_force_n", "final_position_error_m", "final_heading_error_deg", "integrator_dt_s", "sample_dt_s", "max_allowed_dynamics_error_m", "violations", "max_near_quay_speed_mps", "vessel_distances", "min_vessel_distance_m")
+    __slots__ = ("safe", "min_clearance_m", "nearest_polygon_id", "max_dynamics_error_m", "open_loop_drift_m", "bounds_ok", "max_speed_mps", "max_yaw_rate_dps", "max_thruster_force_n", "final_position_error_m", "final_heading_error_deg", "integrator_dt_s", "sample_dt_s", "max_allowed_dynamics_error_m", "violations", "max_near_quay_speed_mps", "vessel_distances", "min_vessel_distance_m", "encounters")
     SAFE_FIELD_NUMBER: _ClassVar[int]
     MIN_CLEARANCE_M_FIELD_NUMBER: _ClassVar[int]
     NEAREST_POLYGON_ID_FIELD_NUMBER: _ClassVar[int]
@@ -248,6 +248,7 @@ class VerificationReport(_message.Message):
     MAX_NEAR_QUAY_SPEED_MPS_FIELD_NUMBER: _ClassVar[int]
     VESSEL_DISTANCES_FIELD_NUMBER: _ClassVar[int]
     MIN_VESSEL_DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
+    ENCOUNTERS_FIELD_NUMBER: _ClassVar[int]
     safe: bool
     min_clearance_m: float
     nearest_polygon_id: str
@@ -266,7 +267,43 @@ class VerificationReport(_message.Message):
     max_near_quay_speed_mps: float
     vessel_distances: _containers.RepeatedCompositeFieldContainer[VesselDistance]
     min_vessel_distance_m: float
-    def __init__(self, safe: _Optional[bool] = ..., min_clearance_m: _Optional[float] = ..., nearest_polygon_id: _Optional[str] = ..., max_dynamics_error_m: _Optional[float] = ..., open_loop_drift_m: _Optional[float] = ..., bounds_ok: _Optional[bool] = ..., max_speed_mps: _Optional[float] = ..., max_yaw_rate_dps: _Optional[float] = ..., max_thruster_force_n: _Optional[float] = ..., final_position_error_m: _Optional[float] = ..., final_heading_error_deg: _Optional[float] = ..., integrator_dt_s: _Optional[float] = ..., sample_dt_s: _Optional[float] = ..., max_allowed_dynamics_error_m: _Optional[float] = ..., violations: _Optional[_Iterable[_Union[Violation, _Mapping]]] = ..., max_near_quay_speed_mps: _Optional[float] = ..., vessel_distances: _Optional[_Iterable[_Union[VesselDistance, _Mapping]]] = ..., min_vessel_distance_m: _Optional[float] = ...) -> None: ...
+    encounters: _containers.RepeatedCompositeFieldContainer[JudgedEncounter]
+    def __init__(self, safe: _Optional[bool] = ..., min_clearance_m: _Optional[float] = ..., nearest_polygon_id: _Optional[str] = ..., max_dynamics_error_m: _Optional[float] = ..., open_loop_drift_m: _Optional[float] = ..., bounds_ok: _Optional[bool] = ..., max_speed_mps: _Optional[float] = ..., max_yaw_rate_dps: _Optional[float] = ..., max_thruster_force_n: _Optional[float] = ..., final_position_error_m: _Optional[float] = ..., final_heading_error_deg: _Optional[float] = ..., integrator_dt_s: _Optional[float] = ..., sample_dt_s: _Optional[float] = ..., max_allowed_dynamics_error_m: _Optional[float] = ..., violations: _Optional[_Iterable[_Union[Violation, _Mapping]]] = ..., max_near_quay_speed_mps: _Optional[float] = ..., vessel_distances: _Optional[_Iterable[_Union[VesselDistance, _Mapping]]] = ..., min_vessel_distance_m: _Optional[float] = ..., encounters: _Optional[_Iterable[_Union[JudgedEncounter, _Mapping]]] = ...) -> None: ...
+
+class JudgedEncounter(_message.Message):
+    __slots__ = ("vessel_id", "type", "ferry_role", "rule", "cpa_m", "tcpa_s", "passing_side", "crossed_ahead", "max_port_turn_deg", "action_s", "max_drift_deg", "verdicts")
+    class VerdictsEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: str
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[str] = ...) -> None: ...
+    VESSEL_ID_FIELD_NUMBER: _ClassVar[int]
+    TYPE_FIELD_NUMBER: _ClassVar[int]
+    FERRY_ROLE_FIELD_NUMBER: _ClassVar[int]
+    RULE_FIELD_NUMBER: _ClassVar[int]
+    CPA_M_FIELD_NUMBER: _ClassVar[int]
+    TCPA_S_FIELD_NUMBER: _ClassVar[int]
+    PASSING_SIDE_FIELD_NUMBER: _ClassVar[int]
+    CROSSED_AHEAD_FIELD_NUMBER: _ClassVar[int]
+    MAX_PORT_TURN_DEG_FIELD_NUMBER: _ClassVar[int]
+    ACTION_S_FIELD_NUMBER: _ClassVar[int]
+    MAX_DRIFT_DEG_FIELD_NUMBER: _ClassVar[int]
+    VERDICTS_FIELD_NUMBER: _ClassVar[int]
+    vessel_id: str
+    type: str
+    ferry_role: str
+    rule: str
+    cpa_m: float
+    tcpa_s: float
+    passing_side: str
+    crossed_ahead: bool
+    max_port_turn_deg: float
+    action_s: float
+    max_drift_deg: float
+    verdicts: _containers.ScalarMap[str, str]
+    def __init__(self, vessel_id: _Optional[str] = ..., type: _Optional[str] = ..., ferry_role: _Optional[str] = ..., rule: _Optional[str] = ..., cpa_m: _Optional[float] = ..., tcpa_s: _Optional[float] = ..., passing_side: _Optional[str] = ..., crossed_ahead: _Optional[bool] = ..., max_port_turn_deg: _Optional[float] = ..., action_s: _Optional[float] = ..., max_drift_deg: _Optional[float] = ..., verdicts: _Optional[_Mapping[str, str]] = ...) -> None: ...
 
 class Traffic(_message.Message):
     __slots__ = ("sha256", "source", "safety_radius_m", "vessels", "encounters")
