@@ -503,6 +503,8 @@ def _traffic_metrics(x: _RunSignals, fetch: Fetch, tmap: TopicMap, params) -> No
     metrics = tracked_metrics(hull_outline(params), x.t, poses, messages, tmap.safety_radius_m)
     x.a.metrics.update(metrics)
     x.a.encounters = _judged_encounters(x, messages)
+    # every verdict not kept, over the encounters: what sweeps and the study tabulate per run
+    x.a.metrics["rules_broken"] = sum(v != "kept" for e in x.a.encounters for v in e["verdicts"].values())
     if x.keep_series:  # the views draw them
         from sim.traffic.clearance import observed_vessels
 

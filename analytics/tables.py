@@ -49,6 +49,7 @@ METRIC_UNITS = {
     "min_vessel_distance_m": "m",
     "safety_domain_time_s": "s",
     "vessel_contacts": "",
+    "rules_broken": "",
 }
 COLUMNS = (
     ("E_elec_kJ", "E_elec [kJ]"),
@@ -80,11 +81,12 @@ CROSSING_COLUMNS = (
 )
 
 
-COUNT_KEYS = ("contacts", "contacts_outside_berth", "vessel_contacts")  # shown and exported as integers
+COUNT_KEYS = ("contacts", "contacts_outside_berth", "vessel_contacts", "rules_broken")  # shown and exported as integers
 TRAFFIC_COLUMNS = (
     ("min_vessel_distance_m", "min vessel distance [m]"),
     ("safety_domain_time_s", "in safety domain [s]"),
     ("vessel_contacts", "vessel contacts"),
+    ("rules_broken", "COLREGs rules broken"),
 )
 
 

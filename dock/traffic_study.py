@@ -67,15 +67,15 @@ def traffic_section(records: list[dict]) -> list[str]:
         "the ferry flies the S3 plan made without it, the plan made around its predicted motion, and that plan "
         "re-planned every second from the received reports. Seed 0; `benchmarks/traffic_bench.py` flies more.",
         "",
-        "| scenario | flown | min vessel distance [m] | in safety domain [s] | vessel contacts | re-plans ok | E_elec [kJ] |",
-        "|---|---|---|---|---|---|---|",
+        "| scenario | flown | min vessel distance [m] | in safety domain [s] | vessel contacts | COLREGs rules broken | re-plans ok | E_elec [kJ] |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         flown = VARIANT_LABELS.get(r.get("traffic"), "") + (
             f" + re-plan {r['replan_s']:g} s" if r["replan_s"] else ""
         )
         if r.get("error"):
-            lines.append(f"| {r['scenario']} | {flown} | {r['error']} |" + " |" * 4)
+            lines.append(f"| {r['scenario']} | {flown} | {r['error']} |" + " |" * 5)
             continue
         m, s = r.get("metrics") or {}, r.get("sim") or {}
         replans = (
@@ -86,6 +86,6 @@ def traffic_section(records: list[dict]) -> list[str]:
         lines.append(
             f"| {r['scenario']} | {flown} | {format_metric(m.get('min_vessel_distance_m'), 1)} | "
             f"{format_metric(m.get('safety_domain_time_s'), 1)} | {format_metric(m.get('vessel_contacts'), 0)} | "
-            f"{replans} | {format_metric(m.get('E_elec_kJ'))} |"
+            f"{format_metric(m.get('rules_broken'), 0)} | {replans} | {format_metric(m.get('E_elec_kJ'))} |"
         )
     return lines + [""]

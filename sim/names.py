@@ -13,4 +13,4 @@ CROSSING_KEYS = (
     "hold_saturated_s",
 )
 # the traffic metrics (docs/design.md §9; sim.traffic computes them from the true or the tracked vessels)
-TRAFFIC_KEYS = ("min_vessel_distance_m", "safety_domain_time_s", "vessel_contacts")
+TRAFFIC_KEYS = ("min_vessel_distance_m", "safety_domain_time_s", "vessel_contacts", "rules_broken")

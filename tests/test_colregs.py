@@ -338,6 +338,8 @@ def test_the_encounter_is_judged_from_the_motion_in_the_plan_and_in_the_log(run_
     (flown,) = json.loads(out)["encounters"]
     assert (flown["type"], flown["ferry_role"]) == ("crossing", "stand-on")
     assert flown["verdicts"]["17"] == "kept" and flown["passing_side"] in ("port", "starboard")
+    broken = sum(v != "kept" for v in flown["verdicts"].values())
+    assert json.loads(out)["metrics"]["rules_broken"] == broken  # the metric sweeps and the study carry
 
 
 @pytest.mark.slow
