@@ -61,6 +61,9 @@ class ViewData:
     vessels: list = field(default_factory=list)
     vessel_clock_s: float = 0.0
     safety_radius_m: float = 0.0
+    # each vessel's COLREGs encounter, judged (sim.traffic.colregs: vessel_id, type, ferry_role, rule,
+    # tcpa_s on the clock t, passing_side, verdicts): drawn at the CPA
+    encounters: list = field(default_factory=list)
 
 
 def _xy(north, east) -> np.ndarray:
@@ -185,7 +188,28 @@ def _log_vessels(d: ViewData, slow: np.ndarray) -> list[str]:
             rr.Points2D(_xy(pos[:1, 0], pos[:1, 1]), labels=[v.id], colors=[VESSEL_COLOUR]),
             static=True,
         )
+        for e in (e for e in d.encounters if e.get("vessel_id") == v.id and e.get("type") != "none"):
+            _log_encounter(f"traffic/vessel_{i}/encounter", d, v, e)
     return ["traffic"]
+
+
+def encounter_label(e: dict) -> str:
+    """One line for an encounter: its type, the ferry's duty, the side she passed on, the verdicts."""
+    verdicts = ", ".join(f"rule {k} {v}" for k, v in sorted(e.get("verdicts", {}).items()))
+    side = f", passed on the ferry's {e['passing_side']}" if e.get("passing_side") else ""
+    duty = f"the ferry {e.get('ferry_role', 'none')} (rule {e.get('rule', '')})"
+    return f"{e.get('type', 'none')}: {duty}{side}" + (f"; {verdicts}" if verdicts else "")
+
+
+def _log_encounter(path: str, d: ViewData, vessel, e: dict) -> None:
+    """The encounter at its CPA: the line from the ferry to her, labelled with its type and side."""
+    if d.pose is None or not len(d.t):
+        return
+    k = int(np.clip(np.searchsorted(d.t, float(e.get("tcpa_s", 0.0))), 0, len(d.t) - 1))
+    her = vessel.position(np.array([d.vessel_clock_s + d.t[k]]))[0]
+    ends = np.vstack([_xy(d.pose[0, k], d.pose[1, k]), _xy(her[0], her[1])])
+    colour = (200, 40, 40) if any(v != "kept" for v in e.get("verdicts", {}).values()) else (40, 160, 60)
+    rr.log(path, rr.LineStrips2D([ends], colors=[colour], radii=0.15, labels=[encounter_label(e)]), static=True)
 
 
 def _log_berth_phase(d: ViewData) -> list[str]:
@@ -617,10 +641,13 @@ def _planned_traffic(msg) -> dict:
     tp = traffic_from_msg(msg.traffic, msg.departure_unix, "the plan's traffic")
     if tp is None:
         return {}
+    from google.protobuf.json_format import MessageToDict
+
     return {
         "vessels": list(tp.traffic.vessels),
         "vessel_clock_s": tp.departure_unix,
         "safety_radius_m": tp.safety_radius_m,
+        "encounters": [MessageToDict(e, preserving_proto_field_name=True) for e in msg.verification.encounters],
     }
 
 
@@ -663,6 +690,7 @@ def from_analysis(a, params: VesselParams, name: str) -> ViewData:
         phases=list(s.get("berth_phases", [])),
         vessels=[v for v, _ in s.get("vessels", [])],
         safety_radius_m=float(s.get("vessel_safety_radius_m", 0.0)),
+        encounters=list(a.encounters),
     )
 
 

@@ -74,6 +74,7 @@ def fly_with_replanning(
     t_limit = t_end + (MAX_WAIT_S if traffic is not None else 0.0)  # waiting for traffic: this long at most
     t_next = period_s
     iterate = None  # a re-plan that ran out of time: the next one starts from where it got to
+    duties, encounter_log = {}, []  # the rule each encounter was given, kept across re-plans (and why not)
     while t_end - t_next >= MIN_REMAINING_STEPS * h - 1e-9:
         loop.run_until(
             t_next,
@@ -83,6 +84,8 @@ def fly_with_replanning(
         times = t_next + h * np.arange(n_steps + 1)
         guess = shifted_plan(*(iterate or current), times)
         started = time.perf_counter()
+        received = _received(traffic, t_next)
+        duties = _review_duties(duties, received, t_next, loop.state, encounter_log)
         try:
             limit = max(t_limit - t_next, (n_steps + 1) * h)
             result = plan(
@@ -92,7 +95,7 @@ def fly_with_replanning(
                 goal,
                 replace(options, max_time_s=limit),
                 warm_start=guess,
-                conditions=Conditions(forecast=forecast, traffic=_received(traffic, t_next)),
+                conditions=Conditions(forecast=forecast, traffic=received, duties=duties),
             )
             status = "ok" if result.ok else f"failed: {result.reason}"
         except InputError as exc:
@@ -106,12 +109,38 @@ def fly_with_replanning(
             times = t_next + result.t
             current, t_end = (times, result.x, result.u), float(times[-1])
             loop.set_trajectory(times, result.x)
+            encounter_log += [{"t_s": t_next, **d.to_json(), "change": "chosen"}
+                              for vid, d in result.duties.items() if vid not in duties]  # fmt: skip
+            duties = dict(result.duties)
         elif result is not None and traffic is not None and result.ocp is not None:
             iterate = (t_next + result.t, result.x, result.u)  # unsafe to fly, a better guess
         loop.replans.append(ReplanRecord(t_next, solve_s, status))
         t_next += period_s
     loop.run_until(t_end + cfg.extra_time_s, progress)
-    return loop.log()
+    log = loop.log()
+    log.encounters = encounter_log
+    return log
+
+
+def _review_duties(duties: dict, received, t_s: float, state, encounter_log: list) -> dict:
+    """The duties a re-plan at the run's time `t_s` keeps (sim.traffic.colregs.review_duty: a vessel
+    that altered course or speed is classified again, a give-way vessel that has not acted turns the
+    ferry's stand-on duty into rule 17(b)); each change appended to `encounter_log`."""
+    if received is None:
+        return {}
+    from sim.traffic.colregs import review_duty
+
+    by_id = {v.id: v for v in received.traffic.vessels}
+    kept = {}
+    for vid, duty in duties.items():
+        if vid not in by_id:
+            continue  # no longer received: its duty lapses with it
+        new, why = review_duty(duty, by_id[vid], received.departure_unix, np.asarray(state, dtype=float))
+        if why:
+            encounter_log.append({"t_s": t_s, **duty.to_json(), **({"rule": new.rule} if new else {}), "change": why})
+        if new is not None:
+            kept[vid] = new
+    return kept
 
 
 def _received(world, t_s: float):

@@ -249,7 +249,8 @@ def fly_checked(
     if msg.traffic.encounters:  # the plan's COLREGs encounters, published in the log (sim.traffic.colregs)
         from google.protobuf.json_format import MessageToDict
 
-        log.encounters = [MessageToDict(e, preserving_proto_field_name=True) for e in msg.traffic.encounters]
+        planned = [MessageToDict(e, preserving_proto_field_name=True) for e in msg.traffic.encounters]
+        log.encounters = planned + (log.encounters or [])  # then the re-planning loop's duty changes
     record = log_record(
         "dock simulate",
         cfg,

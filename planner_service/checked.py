@@ -107,7 +107,7 @@ def reverify(params, harbour, traj, forecast) -> list[str]:
     file's safe flag. Empty when it may fly."""
     from planner_service.messages import traffic_from_msg
     from planner_service.trajectory import state_array
-    from planner_service.verify import Tolerances, verify_plan
+    from planner_service.verify import UNSAFE_KINDS, Tolerances, verify_plan
 
     msg = traj.message
     problems = []
@@ -133,7 +133,8 @@ def reverify(params, harbour, traj, forecast) -> list[str]:
         forecast=forecast,
         traffic=(planned, list(planned.traffic.vessels)) if planned else None,  # every vessel, slotted or not
     )
-    problems += [f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations]
+    problems += [f"{v.kind} at t={v.time_s:.1f} s: {v.detail} ({v.value:.3g})" for v in report.violations
+                 if v.kind in UNSAFE_KINDS]  # a relaxed rule of the road is reported in the plan, not refused
     if not msg.verification.safe:
         problems.append("flag: the plan's verification marked it unsafe")
     return problems

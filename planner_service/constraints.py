@@ -34,6 +34,7 @@ from planner_service.obstacles import (
     pairs_within,
 )
 from planner_service.zones import ZONE_WIDTH
+from sim.traffic.colregs import KEEP_COURSE_DEG, KEEP_SPEED_FRACTION
 
 Pairs = set[tuple[int, int]]  # (node k, index j) of one constraint type
 
@@ -303,7 +304,8 @@ MAX_PORT_TURN_DEG = 10.0  # a stand-on ferry turns at most this to port (it slow
 ENCOUNTER_BEFORE_S, ENCOUNTER_AFTER_S = 40.0, 10.0  # the window around the CPA the rules hold in
 BOW_ZONE_S, BOW_ZONE_LENGTHS = 30.0, 3.0  # giving way, the ferry stays out of this far ahead of her bow ...
 BOW_ZONE_MARGIN_M = 3.0  # ... and this wide beyond the hulls' half-beams and the safety radius
-RULE_ROW = 14  # [floor, stand_on, bow rect nc ec a b alpha, bow_on, her north east, her starboard n e, margin, side_on]
+RULE_ROW = 17  # [floor, stand_on, bow rect nc ec a b alpha, bow_on, her north east, her starboard n e, margin,
+#                side_on, keep, heading ceiling, surge floor]
 
 
 @dataclass(eq=False)
@@ -318,19 +320,26 @@ class EncounterRules(PathConstraint):
     3. rules 15 and 18, give-way: the centre outside a rectangle ahead of her bow (BOW_ZONE_S of her
        speed or BOW_ZONE_LENGTHS of her length; the thesis obstacle function): the ferry passes astern;
     4. rule 14, head-on: the centre on her port side by the safety radius and both half-beams (port to
-       port). A row a duty does not ask for is held at 1 (always met). The duties are fixed by the
-    first classification; the geometry follows the vessel's prediction at each node."""
+       port);
+    5-6. rule 17(a), stand-on and making way at the onset: course and speed kept (the heading within
+       KEEP_COURSE_DEG to starboard, row 2 holding port; the surge at least KEEP_SPEED_FRACTION of the
+       onset's) until STAND_ON_KEEP_S before the CPA, while the give-way vessel can still act; then
+       the ferry acts (rule 17(b)) by slowing or turning to starboard.
+    A row a duty does not ask for is held at 1 (always met). The duties (sim.traffic.colregs.Duty)
+    are fixed by the first classification, or `given` by the re-planning loop (kept across re-plans);
+    the geometry follows the vessel's prediction at each node."""
 
     vessels: list  # the slotted vessels (sim.traffic.vessels.TrafficVessel)
     departure_unix: float
     h: float  # node spacing [s]
     safety_radius_m: float = 5.0
     own_half_beam_m: float = 1.4
-    duties: dict = field(default_factory=dict)  # vessel index -> (heading floor [rad], stand_on, bow_on, side_on)
+    given: dict = field(default_factory=dict)  # vessel id -> Duty, kept from earlier plans (the loop's)
+    chosen: dict = field(default_factory=dict)  # vessel index -> Duty, this plan's
     _numeric: ca.Function | None = field(default=None, repr=False)
-    label = "rules of the road (drift, stand-on turn, astern, port to port)"
+    label = "rules of the road (drift, stand-on turn, astern, port to port, course and speed kept)"
     state_size = 6
-    rows_per_pair = 4
+    rows_per_pair = 6
     lazy = False
 
     def function(self, opts) -> ca.Function:
@@ -343,7 +352,9 @@ class EncounterRules(PathConstraint):
         port = r[1] * (x[2] - r[0])
         bow = r[7] * obstacle_function(r[2:7], x[0], x[1], opts.obstacle_abs_smoothing) + (1 - r[7])
         side = r[13] * (-((x[0] - r[8]) * r[10] + (x[1] - r[9]) * r[11]) - r[12]) + (1 - r[13])
-        return ca.Function("C_rules", [x, r], [ca.vertcat(drift, port, bow, side)])
+        starboard = r[14] * (r[15] - x[2]) + (1 - r[14])
+        surge = r[14] * (x[3] - r[16]) + (1 - r[14])
+        return ca.Function("C_rules", [x, r], [ca.vertcat(drift, port, bow, side, starboard, surge)])
 
     def cache_key(self, opts) -> tuple:
         return ("rules", opts.obstacle_abs_smoothing)
@@ -351,8 +362,11 @@ class EncounterRules(PathConstraint):
     def rows(self, pairs, origin):
         out = np.zeros((len(pairs), RULE_ROW))
         for i, (k, j) in enumerate(pairs):
-            v, (floor, stand_on, bow_on, side_on) = self.vessels[j], self.duties[j]
+            v, d = self.vessels[j], self.chosen[j]
+            floor, stand_on = d.heading_rad - math.radians(MAX_PORT_TURN_DEG), float(d.ferry_role == "stand-on")
+            bow_on, side_on = float(d.rule in ("15", "18")), float(d.rule == "14")
             t = self.departure_unix + k * self.h
+            keep = float(d.rule == "17" and t <= d.keep_until_unix)
             pos, course = v.position(t)[0] - origin, float(v.course(t)[0])
             c, s = math.cos(course), math.sin(course)
             reach = max(BOW_ZONE_S * float(np.hypot(*v.velocity(t)[0])), BOW_ZONE_LENGTHS * v.length_m)
@@ -360,29 +374,40 @@ class EncounterRules(PathConstraint):
             centre = pos + (0.5 * v.length_m + 0.5 * reach) * np.array([c, s])
             margin = 0.5 * v.beam_m + self.safety_radius_m + self.own_half_beam_m
             out[i] = [floor, stand_on, centre[0], centre[1], 0.5 * reach, half_width, course, bow_on,
-                      pos[0], pos[1], -s, c, margin, side_on]  # fmt: skip
+                      pos[0], pos[1], -s, c, margin, side_on, keep, d.heading_rad + math.radians(KEEP_COURSE_DEG),
+                      KEEP_SPEED_FRACTION * d.surge_mps]  # fmt: skip
         return out
 
     def classify(self, x: np.ndarray) -> list:
-        """The encounters along x (6, N+1); the duties fixed the first time."""
-        from sim.traffic.colregs import encounters
+        """The encounters along x (6, N+1); each vessel's duty fixed the first time (or given)."""
+        from sim.traffic.colregs import Duty, encounters
 
         found = encounters(self.vessels, np.arange(x.shape[1]) * self.h, self.departure_unix, x)
         for j, e in enumerate(found):
-            if e.type != "none" and j not in self.duties:
-                onset = int(np.clip(round((e.onset_s or 0.0) / self.h), 0, x.shape[1] - 1))
-                floor = float(x[2, onset]) - math.radians(MAX_PORT_TURN_DEG)
-                self.duties[j] = (floor, float(e.ferry_role == "stand-on"), float(e.rule in ("15", "18")),
-                                  float(e.rule == "14"))  # fmt: skip
+            if j in self.chosen:
+                continue
+            if e.vessel_id in self.given:
+                self.chosen[j] = self.given[e.vessel_id]
+            elif e.type != "none":
+                self.chosen[j] = Duty.of(e, self.vessels[j], self.departure_unix, x, self.h)
         return found
+
+    def duties_by_id(self) -> dict:
+        """This plan's duties by vessel id (what the re-planning loop keeps)."""
+        return {d.vessel_id: d for d in self.chosen.values()}
 
     def near(self, x, distance):
         n, out = x.shape[1] - 1, set()
         for j, e in enumerate(self.classify(x)):
-            if j in self.duties and e.type != "none":
-                a = max(int(math.floor((e.tcpa_s - ENCOUNTER_BEFORE_S) / self.h)), 1)
-                b = min(int(math.ceil((e.tcpa_s + ENCOUNTER_AFTER_S) / self.h)), n - 1)
-                out |= {(k, j) for k in range(a, b + 1)}
+            d = self.chosen.get(j)
+            if d is None or e.type == "none":
+                continue
+            a = max(int(math.floor((e.tcpa_s - ENCOUNTER_BEFORE_S) / self.h)), 1)
+            b = min(int(math.ceil((e.tcpa_s + ENCOUNTER_AFTER_S) / self.h)), n - 1)
+            out |= {(k, j) for k in range(a, b + 1)}
+            if d.rule == "17" and d.keep_until_unix > self.departure_unix:  # 17(a): from now to the keep's end
+                keep_to = min(int(math.floor((d.keep_until_unix - self.departure_unix) / self.h)), n - 1)
+                out |= {(k, j) for k in range(1, keep_to + 1)}
         return out
 
     def violated(self, x):

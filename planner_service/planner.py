@@ -159,6 +159,7 @@ class PlanResult:
     phases: list = field(default_factory=list)  # a crossing's [(name, t0_s, t1_s)] (planner_service.crossing)
     max_near_quay_speed_mps: float | None = None
     traffic: TrafficPlan | None = None  # what the plan keeps clear of (planner_service.avoidance)
+    duties: dict = field(default_factory=dict)  # vessel id -> sim.traffic.colregs.Duty, the rules it planned by
 
     @property
     def n_steps(self) -> int:
@@ -352,11 +353,14 @@ class Conditions:
     """What a plan meets besides the harbour: the mean wind and current the OCP and the
     verification include (calm by default), the berths a crossing leaves and reaches
     (planner_service.crossing: start and goal are then their moored poses), and the other vessels
-    kept clear of (planner_service.avoidance; None or no vessels: none)."""
+    kept clear of (planner_service.avoidance; None or no vessels: none). `duties`: the rule each
+    vessel's encounter was given earlier (vessel id -> sim.traffic.colregs.Duty: a re-plan keeps
+    them; the others are classified along the guess)."""
 
     forecast: Forecast = field(default_factory=Forecast)
     crossing: Crossing = field(default_factory=Crossing)
     traffic: TrafficPlan | None = None
+    duties: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -387,6 +391,8 @@ class _Request:
     zones: np.ndarray = field(default_factory=lambda: np.zeros((0, 10)))  # near-quay speed zones
     traffic: TrafficPlan | None = None
     vessels: list = field(default_factory=list)  # the traffic's vessels in the OCP's slots
+    duties: dict = field(default_factory=dict)  # given duties by vessel id (Conditions.duties)
+    rules: EncounterRules | None = None  # the last solve's rules of the road, with the duties it chose
     timing: Timing = field(default_factory=Timing)
     notes: list[str] = field(default_factory=list)
 
@@ -470,6 +476,7 @@ def _plan(params, harbour, start, goal, options: PlanOptions, conditions: Condit
     if traffic is not None and traffic.traffic.vessels:
         traffic.validate()
         req.traffic, req.vessels = traffic, slot_vessels(traffic, start[:2], req.notes)
+        req.duties = dict(conditions.duties)
 
     # --- sector, obstacles and the A* warm start
     obstacles, waypoints, pts = prepare(
@@ -594,6 +601,7 @@ def _verified_result(req: _Request, obstacles: ObstacleSet, waypoints, solved: _
         phases=phases(t, result.x, req.crossing, req.zones, req.params),
         max_near_quay_speed_mps=report.max_near_quay_speed_mps if req.crossing else None,
         traffic=req.traffic,
+        duties=req.rules.duties_by_id() if req.rules is not None else {},
     )
 
 
@@ -812,7 +820,9 @@ RULE_ACTIONS = {
     "13": "keeps clear (its heading within 30 deg of its course)",
     "14": "passes port to port (its heading within 30 deg of its course)",
     "15": "passes astern of her (its heading within 30 deg of its course)",
-    "17": "stands on: turns at most 10 deg to port, its heading within 30 deg of its course",
+    "17": "stands on: keeps course and speed until 60 s before the CPA when making way, turns at most 10 deg "
+    "to port, its heading within 30 deg of its course",
+    "17b": "acts to avoid her as she does not give way: slows or turns to starboard, never to port",
     "18": "keeps out of her way, passing astern (its heading within 30 deg of its course)",
 }
 
@@ -821,13 +831,14 @@ def _encounter_rules(req: _Request, guess_x: np.ndarray, h: float) -> EncounterR
     """The rules of the road of the encounters the guess has with the slotted vessels (sim.traffic.colregs)."""
     half_beam = 0.5 * req.params.beam_m
     rules = EncounterRules(
-        list(req.vessels), req.traffic.departure_unix, h, req.traffic.safety_radius_m, half_beam
+        list(req.vessels), req.traffic.departure_unix, h, req.traffic.safety_radius_m, half_beam, dict(req.duties)
     )
-    for e in rules.classify(guess_x):
-        if e.type != "none":
-            req.notes.append(
-                f"vessel {e.vessel_id}: {e.type}, the ferry {e.ferry_role} (rule {e.rule}): {RULE_ACTIONS[e.rule]}"
-            )
+    rules.classify(guess_x)
+    for d in rules.chosen.values():
+        kept = " (kept from the earlier plan)" if d.vessel_id in req.duties else ""
+        req.notes.append(f"vessel {d.vessel_id}: {d.type}, the ferry {d.ferry_role} (rule {d.rule}): "
+                         f"{RULE_ACTIONS[d.rule]}{kept}")  # fmt: skip
+    req.rules = rules
     return rules
 
 

@@ -350,7 +350,7 @@ def verify_plan(
         violations += [Violation("speed", *p) for p in problems]
 
     # 6. other vessels: hull to hull, never within the safety radius
-    vessels = _check_traffic(params, traffic, times, fine, sample_dt, violations)
+    vessels = _check_traffic(params, traffic, times, fine, sample_dt, violations, t)
 
     fmag = np.hypot(u[FX], u[FY])
     safe = not any(v.kind in UNSAFE_KINDS for v in violations)
@@ -378,7 +378,7 @@ def verify_plan(
 UNSAFE_KINDS = ("collision", "dynamics", "bound", "goal", "jump", "speed", "vessel")
 
 
-def _check_traffic(params, traffic, times, fine, sample_dt: float, violations: list[Violation]) -> dict:
+def _check_traffic(params, traffic, times, fine, sample_dt: float, violations: list[Violation], node_times) -> dict:
     """The report's vessel fields: each vessel's closest approach at `sample_dt` along the motion."""
     if traffic is None or not traffic[1]:
         return {}
@@ -390,7 +390,10 @@ def _check_traffic(params, traffic, times, fine, sample_dt: float, violations: l
     rows = [
         {"id": i, "min_distance_m": d, "t_s": check.min_time_s[i]} for i, d in check.min_distance_m.items()
     ]
-    judged = judged_encounters(traffic[0], traffic[1], times[::step] - times[0], fine[:, ::step])
+    # judged at the plan's nodes, on the re-integrated motion: what the OCP keeps (between nodes a
+    # degree of drift more is the discretisation, not a rule relaxed)
+    nodes = np.searchsorted(times, node_times - 1e-9)
+    judged = judged_encounters(traffic[0], traffic[1], times[nodes] - times[0], fine[:, nodes])
     for e in judged:
         for rule, verdict in e["verdicts"].items():
             if verdict != "kept":  # relaxed where the rules and the safety radius could not all be met

@@ -429,8 +429,8 @@ def encoded_messages(
         )
     events += berth_events(log)
     events += traffic_events(log)
-    events += [(0.0, "/guidance/encounter", "std_msgs/msg/String", {"data": jsonout.dumps(e, sort_keys=True)})
-               for e in log.encounters or ()]  # fmt: skip
+    events += [(float(e.get("t_s", 0.0)), "/guidance/encounter", "std_msgs/msg/String",
+                {"data": jsonout.dumps(e, sort_keys=True)}) for e in log.encounters or ()]  # fmt: skip
     seqs: dict[str, int] = {}
     for t, topic, msgtype, fields in events:
         ns = log.start_time_ns + int(round(t * 1e9))

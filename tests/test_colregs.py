@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pyais import encode_dict
 
-from sim.traffic.colregs import classify_geometry, encounter
+from sim.traffic.colregs import classify_geometry, encounter, judge
 from sim.traffic.vessels import TrafficVessel, parse_traffic
 
 T0 = 1798761600.0
@@ -366,3 +366,83 @@ def test_where_the_rules_cannot_be_met_the_plan_names_the_rule_it_relaxed(monkey
     assert relaxed == ["rule 14 relaxed for vessel oncoming (head-on): broken: passed starboard to starboard"]
     assert r.summary()["min_vessel_distance_m"] >= 5.0 - 0.05
     assert 0.0 < _side_and_astern(head_on, r)[0] < 180.0  # she passed on the ferry's starboard side
+
+
+def _fly_among(boat_plan: TrafficVessel, truth: TrafficVessel, period_s: float, tmp_path):
+    """The rule-aware open-water plan around `boat_plan` (her prediction), flown re-planning every
+    `period_s` among her true motion `truth` (AIS received); the log and its /guidance/encounter."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from dock.closed_loop import fly_with_replanning
+    from dock.pipeline import FlightOptions
+    from planner_service import PIREN_ORIGIN
+    from planner_service.planner import PlanOptions
+    from sim.logwriter import write_mcap
+    from sim.loop import SimConfig
+    from sim.traffic.vessels import Traffic
+    from sim.traffic.world import TrafficWorld
+    from sim.vessel import load_vessel
+
+    r = _open_water_plan(boat_plan)
+    assert r.ok, r.reason
+    world = TrafficWorld.build(Traffic((truth,)), T0, float(r.t[-1]) + 200.0, PIREN_ORIGIN, seed=0)
+    options = PlanOptions(docking=False, max_time_s=float(r.t[-1]) + 60.0)
+    log = fly_with_replanning(load_vessel(), _open_sea(), r.t, r.x, r.u, options, SimConfig(seed=0),
+                              FlightOptions(replan_every=period_s), traffic=world)  # fmt: skip
+    log.traffic = world
+    write_mcap(tmp_path / "run.mcap", log, {"dock": {"test": "duties"}})
+    with open(tmp_path / "run.mcap", "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        logged = [json.loads(d.data) for _, _, _, d in reader.iter_decoded_messages(topics=["/guidance/encounter"])]
+    return log, logged
+
+
+def _crossing_from_port():
+    blind = _open_water_plan(None)
+    t, x = blind.t - blind.t[0], blind.x
+    mid, speed = len(t) // 2, 0.8  # she would pass the blind plan's midpoint at its time, from the west
+    return TrafficVessel("crosser", 8.0, 3.0, state=(T0, x[0, mid], x[1, mid] - speed * t[mid], math.pi / 2, speed))
+
+
+@pytest.mark.slow
+def test_re_planning_keeps_the_stand_on_duty_until_the_give_way_boat_fails_to_act(tmp_path):
+    """Re-planning at 1 Hz keeps rule 17 for a boat crossing from port (the ferry stands on); she
+    holds her course, so 60 s before the CPA the duty becomes rule 17(b): the ferry acts, never
+    turning to port, and keeps the safety radius. The log says when and why."""
+    from sim.traffic.clearance import hull_distances
+    from sim.vessel import hull_outline, load_vessel
+
+    boat = _crossing_from_port()
+    log, logged = _fly_among(boat, boat, 1.0, tmp_path)
+    assert all(rec.status == "ok" for rec in log.replans[:5]), [rec.status for rec in log.replans[:5]]
+    changes = [(e["rule"], e["change"]) for e in log.encounters]
+    assert changes[0] == ("17", "chosen") and ("17b" in dict(changes)), changes
+    assert len(changes) == 2, changes  # kept in every other re-plan: no flip-flopping
+    assert dict(changes)["17b"].startswith("she has not given way")
+    assert logged == log.encounters  # on /guidance/encounter, each at its time
+    verdict = judge(boat, encounter(boat, log.t, T0, log.state), log.t, T0, log.state)
+    assert verdict["verdicts"].get("17") == "kept" and verdict["max_port_turn_deg"] <= 10.0 + 1.0, verdict
+    distance = hull_distances(hull_outline(load_vessel()), log.state[:3], T0 + log.t, [boat])
+    assert distance.min() >= 5.0 - 0.5, distance.min()
+
+
+@pytest.mark.slow
+def test_a_boat_that_alters_course_is_classified_again_and_the_log_says_why(tmp_path):
+    """The same boat gives way: 60 s in she turns 60 deg to starboard. The re-plan after her turn drops
+    the kept duty ("she altered course ..."), classifies the encounter again, and the ferry is never
+    told to act under rule 17(b)."""
+    planned = _crossing_from_port()
+    n0, e0 = planned.position(np.array([T0]))[0]
+    turn_at, speed, course = 60.0, 0.8, math.radians(150.0)
+    n1, e1 = n0, e0 + speed * turn_at
+    end = 600.0
+    track = [[T0, n0, e0], [T0 + turn_at, n1, e1],
+             [T0 + end, n1 + speed * (end - turn_at) * math.cos(course), e1 + speed * (end - turn_at) * math.sin(course)]]  # fmt: skip
+    truth = TrafficVessel("crosser", 8.0, 3.0, track=np.array(track))
+    log, logged = _fly_among(planned, truth, 2.0, tmp_path)
+    changes = [(e["t_s"], e["rule"], e["change"]) for e in log.encounters]
+    altered = [c for c in changes if c[2].startswith("she altered course")]
+    assert altered and turn_at <= altered[0][0] <= turn_at + 20.0, changes  # AIS reports every 10 s underway
+    assert not any(rule == "17b" for _, rule, _ in changes), changes
+    assert logged == log.encounters

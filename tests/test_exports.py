@@ -140,7 +140,7 @@ def test_a_plan_and_the_log_of_its_flight_share_one_clock_in_tum_by_default(s1_t
 
 
 UNITS = ("_m", "_s", "_rad", "_deg", "_mps", "_kJ", "_W", "_n", "_kj")  # docs/design.md §9 spells N and kJ lower case
-UNITLESS = {"scenario", "method", "run_id", "contacts", "contacts_outside_berth", "vessel_contacts"}  # labels and counts
+UNITLESS = {"scenario", "method", "run_id", "contacts", "contacts_outside_berth", "vessel_contacts", "rules_broken"}  # labels and counts
 
 
 def _has_unit(name: str) -> bool:

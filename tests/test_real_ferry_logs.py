@@ -104,7 +104,7 @@ def test_a_log_with_other_thrusters_than_the_vessel_exits_2_naming_both_and_the_
     _, train, _ = real_like
     code, out, err = run_cli("replay", train, "--input", "thrusters")  # the default two-thruster vessel
     assert code == 2 and len(err.strip().splitlines()) == 1, err
-    assert "the log has 4 thrusters, vessel milliAmpere has 2" in err and "--vessel milliampere-4az" in err
+    assert "the log has 4 thrusters, milliAmpere has 2" in err and "--vessel milliampere-4az" in err
 
 
 def test_a_fit_on_a_bound_is_flagged(tmp_path):

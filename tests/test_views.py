@@ -231,3 +231,31 @@ def test_the_view_draws_the_safety_domain_the_planner_keeps(monkeypatch):
     radius = np.hypot(ring[:, 0, 0] - centre[:, 1], -ring[:, 0, 1] - centre[:, 0])
     np.testing.assert_allclose(radius, domain_radius(boat, 1000.0 + t[::60], 3.0), rtol=1e-9)
     assert radius.max() == pytest.approx(boat.radius_m + 3.0 + UNCERTAINTY_CAP_M)
+
+
+def test_the_view_draws_each_encounter_at_its_cpa_with_its_type_and_passing_side(monkeypatch):
+    """An encounter is a line from the ferry to the vessel at the CPA, labelled with its type, the
+    ferry's duty, the side she passed on and the verdicts; red when a rule was broken."""
+    import numpy as np
+
+    from analytics import views
+    from sim.traffic.vessels import TrafficVessel
+
+    logged = {}
+    monkeypatch.setattr(views, "_strips_over_time", lambda *a: None)
+    monkeypatch.setattr(views.rr, "log", lambda entity, value, **k: logged.setdefault(entity, value))
+    boat = TrafficVessel("boat", 6.0, 2.0, state=(0.0, 50.0, -40.0, np.pi / 2, 0.5))
+    t = np.arange(0.0, 120.0, 1.0)
+    pose = np.vstack([0.5 * t, np.zeros_like(t), np.zeros_like(t)])
+    judged = {"vessel_id": "boat", "type": "crossing", "ferry_role": "stand-on", "rule": "17", "tcpa_s": 80.0,
+              "passing_side": "port", "verdicts": {"8": "kept", "17": "broken: turned 25 deg to port"}}  # fmt: skip
+    d = views.ViewData("log", t, pose=pose, vessels=[boat], encounters=[judged])
+    views._log_vessels(d, np.arange(0, len(t), 10))
+    line = logged["traffic/vessel_0/encounter"]
+    label = line.labels.as_arrow_array().to_pylist()[0]  # rerun's component batch
+    assert label.startswith("crossing: the ferry stand-on (rule 17), passed on the ferry's port")
+    assert "rule 17 broken: turned 25 deg to port" in label
+    ends = np.array(line.strips.as_arrow_array().to_pylist()[0])
+    np.testing.assert_allclose(ends[0], [0.0, -40.0])  # the ferry at t = 80 s: north 40 m (view: east, -north)
+    np.testing.assert_allclose(ends[1], boat.position(np.array([80.0]))[0][[1, 0]] * [1, -1])
+    assert views.encounter_label({"type": "none"}).startswith("none")

@@ -180,3 +180,80 @@ def judge(vessel, e: Encounter, times_s: np.ndarray, departure_unix: float, stat
         turned = out["max_port_turn_deg"]
         v["17"] = "kept" if turned <= JUDGE_MAX_PORT_TURN_DEG + 1.0 else f"broken: turned {turned:.0f} deg to port"
     return out
+
+
+# --- duties kept across re-plans ---------------------------------------------------------------------
+
+STAND_ON_KEEP_S = 60.0  # rule 17(a): a stand-on ferry keeps course and speed until this long before the CPA ...
+KEEP_COURSE_DEG, KEEP_SPEED_FRACTION = 10.0, 0.75  # ... its heading within this, its surge at least this of it
+KEEPS_WAY_MPS = 0.2  # ... when it is making way at the onset (a ferry leaving the quay has no speed to keep)
+VESSEL_ACTION_DEG, VESSEL_ACTION_FRACTION = 10.0, 0.25  # the other vessel acted: course or speed changed this much
+
+
+@dataclass(frozen=True)
+class Duty:
+    """The ferry's duty in one encounter as it was chosen, kept across re-plans until the other
+    vessel's behaviour changes it (`review_duty`): the encounter's type, the ferry's role and the rule
+    ("17b": a stand-on ferry acting because the give-way vessel does not), the ferry's heading and
+    surge when chosen (rule 17's port-turn floor; 17(a)'s course and speed, kept until
+    `keep_until_unix`, 0: none), and the vessel's course and speed then."""
+
+    vessel_id: str
+    type: str
+    ferry_role: str
+    rule: str
+    heading_rad: float
+    surge_mps: float
+    keep_until_unix: float
+    vessel_course_rad: float
+    vessel_speed_mps: float
+    chosen_unix: float
+
+    @classmethod
+    def of(cls, e: Encounter, vessel, departure_unix: float, states: np.ndarray, h: float) -> Duty:
+        """The duty of encounter `e` along states (6, N+1) at nodes `h` apart from the departure."""
+        k = int(np.clip(round((e.onset_s or 0.0) / h), 0, states.shape[1] - 1))
+        at = departure_unix + k * h
+        keep = e.ferry_role == "stand-on" and states[3, k] >= KEEPS_WAY_MPS
+        velocity = vessel.velocity(np.array([at]))[0]
+        return cls(e.vessel_id, e.type, e.ferry_role, e.rule, float(states[2, k]), float(states[3, k]),
+                   departure_unix + e.tcpa_s - STAND_ON_KEEP_S if keep else 0.0,
+                   math.atan2(velocity[1], velocity[0]), float(np.hypot(*velocity)), at)  # fmt: skip
+
+    def to_json(self) -> dict:
+        return {"vessel_id": self.vessel_id, "type": self.type, "ferry_role": self.ferry_role, "rule": self.rule}
+
+
+def review_duty(duty: Duty, vessel, t_unix: float, ferry_state: np.ndarray) -> tuple[Duty | None, str]:
+    """The duty at a re-plan at `t_unix`, and why it changed ("" when kept): None when the vessel has
+    altered course or speed since it was chosen (her behaviour changed the encounter: classify it
+    again); rule 17(b) when a give-way vessel has not acted by STAND_ON_KEEP_S before the CPA."""
+    velocity = vessel.velocity(np.array([t_unix]))[0]
+    speed = float(np.hypot(*velocity))
+    turned = abs(math.degrees(math.remainder(math.atan2(velocity[1], velocity[0]) - duty.vessel_course_rad, 2 * math.pi)))
+    changed = abs(speed - duty.vessel_speed_mps) / max(duty.vessel_speed_mps, 0.2)
+    if duty.vessel_speed_mps >= STATIONARY_MPS and (turned >= VESSEL_ACTION_DEG or changed >= VESSEL_ACTION_FRACTION):
+        return None, (f"she altered course by {turned:.0f} deg and speed by {100 * changed:.0f} %: the encounter "
+                      "is classified again")  # fmt: skip
+    if duty.rule == "17" and duty.ferry_role == "stand-on" and t_unix > duty.chosen_unix:
+        cpa_m, tcpa_s = _cpa(vessel.position(np.array([t_unix]))[0] - ferry_state[:2], velocity - _ned_velocity(ferry_state))
+        if t_unix >= duty.keep_until_unix and 0.0 < tcpa_s <= STAND_ON_KEEP_S and cpa_m < ENCOUNTER_CPA_M:
+            from dataclasses import replace
+
+            return replace(duty, rule="17b", keep_until_unix=0.0), (
+                f"she has not given way (a CPA of {cpa_m:.1f} m in {tcpa_s:.0f} s): the ferry acts to avoid her, "
+                "never turning to port (rule 17(b), (c))")  # fmt: skip
+    return duty, ""
+
+
+def _ned_velocity(state: np.ndarray) -> np.ndarray:
+    from sim.frames import to_ned
+
+    return np.array(to_ned(state[3], state[4], state[2]))
+
+
+def _cpa(rel: np.ndarray, rel_velocity: np.ndarray) -> tuple[float, float]:
+    """(the distance at the closest point of approach [m], the time to it [s]) of a relative motion."""
+    vv = float(rel_velocity @ rel_velocity)
+    tcpa = -float(rel @ rel_velocity) / vv if vv > 1e-12 else 0.0
+    return float(np.hypot(*(rel + rel_velocity * tcpa))), tcpa
