@@ -304,8 +304,7 @@ MAX_PORT_TURN_DEG = 10.0  # a stand-on ferry turns at most this to port (it slow
 ENCOUNTER_BEFORE_S, ENCOUNTER_AFTER_S = 40.0, 10.0  # the window around the CPA the rules hold in
 BOW_ZONE_S, BOW_ZONE_LENGTHS = 30.0, 3.0  # giving way, the ferry stays out of this far ahead of her bow ...
 BOW_ZONE_MARGIN_M = 3.0  # ... and this wide beyond the hulls' half-beams and the safety radius
-RULE_ROW = 17  # [floor, stand_on, bow rect nc ec a b alpha, bow_on, her north east, her starboard n e, margin,
-#                side_on, keep, heading ceiling, surge floor]
+RULE_ROW = 14  # [floor, stand_on, bow rect nc ec a b alpha, bow_on, her north east, her starboard n e, margin, side_on]
 
 
 @dataclass(eq=False)
@@ -320,12 +319,9 @@ class EncounterRules(PathConstraint):
     3. rules 15 and 18, give-way: the centre outside a rectangle ahead of her bow (BOW_ZONE_S of her
        speed or BOW_ZONE_LENGTHS of her length; the thesis obstacle function): the ferry passes astern;
     4. rule 14, head-on: the centre on her port side by the safety radius and both half-beams (port to
-       port);
-    5-6. rule 17(a), stand-on and making way at the onset: course and speed kept (the heading within
-       KEEP_COURSE_DEG to starboard, row 2 holding port; the surge at least KEEP_SPEED_FRACTION of the
-       onset's) until STAND_ON_KEEP_S before the CPA, while the give-way vessel can still act; then
-       the ferry acts (rule 17(b)) by slowing or turning to starboard.
-    A row a duty does not ask for is held at 1 (always met). The duties (sim.traffic.colregs.Duty)
+       port).
+    Rule 17(a)'s course and speed are `CourseAndSpeedKept`'s (its own type: a row held at 1 costs
+    IPOPT iterations). A row a duty does not ask for is held at 1 (always met). The duties (sim.traffic.colregs.Duty)
     are fixed by the first classification, or `given` by the re-planning loop (kept across re-plans);
     the geometry follows the vessel's prediction at each node."""
 
@@ -336,10 +332,11 @@ class EncounterRules(PathConstraint):
     own_half_beam_m: float = 1.4
     given: dict = field(default_factory=dict)  # vessel id -> Duty, kept from earlier plans (the loop's)
     chosen: dict = field(default_factory=dict)  # vessel index -> Duty, this plan's
+    keeps_course: bool = False  # rule 17(a) for a stand-on ferry making way: a re-plan's (see CourseAndSpeedKept)
     _numeric: ca.Function | None = field(default=None, repr=False)
-    label = "rules of the road (drift, stand-on turn, astern, port to port, course and speed kept)"
+    label = "rules of the road (drift, stand-on turn, astern, port to port)"
     state_size = 6
-    rows_per_pair = 6
+    rows_per_pair = 4
     lazy = False
 
     def function(self, opts) -> ca.Function:
@@ -352,9 +349,7 @@ class EncounterRules(PathConstraint):
         port = r[1] * (x[2] - r[0])
         bow = r[7] * obstacle_function(r[2:7], x[0], x[1], opts.obstacle_abs_smoothing) + (1 - r[7])
         side = r[13] * (-((x[0] - r[8]) * r[10] + (x[1] - r[9]) * r[11]) - r[12]) + (1 - r[13])
-        starboard = r[14] * (r[15] - x[2]) + (1 - r[14])
-        surge = r[14] * (x[3] - r[16]) + (1 - r[14])
-        return ca.Function("C_rules", [x, r], [ca.vertcat(drift, port, bow, side, starboard, surge)])
+        return ca.Function("C_rules", [x, r], [ca.vertcat(drift, port, bow, side)])
 
     def cache_key(self, opts) -> tuple:
         return ("rules", opts.obstacle_abs_smoothing)
@@ -366,7 +361,6 @@ class EncounterRules(PathConstraint):
             floor, stand_on = d.heading_rad - math.radians(MAX_PORT_TURN_DEG), float(d.ferry_role == "stand-on")
             bow_on, side_on = float(d.rule in ("15", "18")), float(d.rule == "14")
             t = self.departure_unix + k * self.h
-            keep = float(d.rule == "17" and t <= d.keep_until_unix)
             pos, course = v.position(t)[0] - origin, float(v.course(t)[0])
             c, s = math.cos(course), math.sin(course)
             reach = max(BOW_ZONE_S * float(np.hypot(*v.velocity(t)[0])), BOW_ZONE_LENGTHS * v.length_m)
@@ -374,8 +368,7 @@ class EncounterRules(PathConstraint):
             centre = pos + (0.5 * v.length_m + 0.5 * reach) * np.array([c, s])
             margin = 0.5 * v.beam_m + self.safety_radius_m + self.own_half_beam_m
             out[i] = [floor, stand_on, centre[0], centre[1], 0.5 * reach, half_width, course, bow_on,
-                      pos[0], pos[1], -s, c, margin, side_on, keep, d.heading_rad + math.radians(KEEP_COURSE_DEG),
-                      KEEP_SPEED_FRACTION * d.surge_mps]  # fmt: skip
+                      pos[0], pos[1], -s, c, margin, side_on]  # fmt: skip
         return out
 
     def classify(self, x: np.ndarray) -> list:
@@ -389,7 +382,7 @@ class EncounterRules(PathConstraint):
             if e.vessel_id in self.given:
                 self.chosen[j] = self.given[e.vessel_id]
             elif e.type != "none":
-                self.chosen[j] = Duty.of(e, self.vessels[j], self.departure_unix, x, self.h)
+                self.chosen[j] = Duty.of(e, self.vessels[j], self.departure_unix, x, self.h, self.keeps_course)
         return found
 
     def duties_by_id(self) -> dict:
@@ -405,9 +398,6 @@ class EncounterRules(PathConstraint):
             a = max(int(math.floor((e.tcpa_s - ENCOUNTER_BEFORE_S) / self.h)), 1)
             b = min(int(math.ceil((e.tcpa_s + ENCOUNTER_AFTER_S) / self.h)), n - 1)
             out |= {(k, j) for k in range(a, b + 1)}
-            if d.rule == "17" and d.keep_until_unix > self.departure_unix:  # 17(a): from now to the keep's end
-                keep_to = min(int(math.floor((d.keep_until_unix - self.departure_unix) / self.h)), n - 1)
-                out |= {(k, j) for k in range(1, keep_to + 1)}
         return out
 
     def violated(self, x):
@@ -424,6 +414,49 @@ class EncounterRules(PathConstraint):
             if float(np.min(np.asarray(fn(x[:, node], row)))) < -1e-6:
                 out.add((node, j))
         return out
+
+
+@dataclass(eq=False)
+class CourseAndSpeedKept(PathConstraint):
+    """Rule 17(a): a stand-on ferry already making way as the encounter begins at a re-plan keeps its
+    course and speed — the heading within KEEP_COURSE_DEG either side of the one it
+    had, its surge at least KEEP_SPEED_FRACTION of it — until STAND_ON_KEEP_S before the CPA, while
+    the give-way vessel can still act (sim.traffic.colregs.Duty.keep_until_unix); after that it acts
+    (rule 17(b)). The duties are `rules`' (EncounterRules classifies first); three rows per pair.
+    Only in the loop's re-plans: their guess is the plan being flown, so the CPA the keep ends before
+    is the one ahead; a plan's first guess (a crawl to let a vessel pass) puts it anywhere."""
+
+    rules: EncounterRules
+    label = "rule 17(a): course and speed kept"
+    state_size = 6
+    rows_per_pair = 3
+    lazy = False
+
+    def function(self, opts) -> ca.Function:
+        x, r = ca.SX.sym("x", 6), ca.SX.sym("keep", 3)  # [heading floor, heading ceiling, surge floor]
+        return ca.Function("C_keep", [x, r], [ca.vertcat(x[2] - r[0], r[1] - x[2], x[3] - r[2])])
+
+    def cache_key(self, opts) -> tuple:
+        return ("keep",)
+
+    def rows(self, pairs, origin):
+        out = np.zeros((len(pairs), 3))
+        for i, (_, j) in enumerate(pairs):
+            d, band = self.rules.chosen[j], math.radians(KEEP_COURSE_DEG)
+            out[i] = [d.heading_rad - band, d.heading_rad + band, KEEP_SPEED_FRACTION * d.surge_mps]
+        return out
+
+    def near(self, x, distance):
+        self.rules.classify(x)
+        n, out = x.shape[1] - 1, set()
+        for j, d in self.rules.chosen.items():
+            if d.rule == "17" and d.keep_until_unix > self.rules.departure_unix:
+                last = min(int(math.floor((d.keep_until_unix - self.rules.departure_unix) / self.rules.h)), n - 1)
+                out |= {(k, j) for k in range(1, last + 1)}
+        return out
+
+    def violated(self, x):
+        return set()  # every pair is in the NLP from the start
 
 
 @dataclass(frozen=True)

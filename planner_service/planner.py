@@ -26,6 +26,7 @@ from planner_service.constraints import (
     LAND_ACTIVATION_M,
     AzimuthSectors,
     BerthHull,
+    CourseAndSpeedKept,
     EncounterRules,
     LandRectangles,
     SpeedZones,
@@ -393,6 +394,7 @@ class _Request:
     vessels: list = field(default_factory=list)  # the traffic's vessels in the OCP's slots
     duties: dict = field(default_factory=dict)  # given duties by vessel id (Conditions.duties)
     rules: EncounterRules | None = None  # the last solve's rules of the road, with the duties it chose
+    replanning: bool = False  # warm-started by the loop's previous plan (rule 17(a) binds its course and speed)
     timing: Timing = field(default_factory=Timing)
     notes: list[str] = field(default_factory=list)
 
@@ -497,6 +499,7 @@ def _plan(params, harbour, start, goal, options: PlanOptions, conditions: Condit
 
     # --- the OCP, with lazily added obstacle constraints and the retry policy
     guide = waypoints if options.warm_start == "astar" else pts
+    req.replanning = warm_start is not None
     solved = _solve_with_retry(req, obstacles, guide, path_length(waypoints), warm_start)
     if req.stopped():
         raise PlanCancelled()  # free the worker now: a cancelled plan is never verified or written
@@ -831,7 +834,8 @@ def _encounter_rules(req: _Request, guess_x: np.ndarray, h: float) -> EncounterR
     """The rules of the road of the encounters the guess has with the slotted vessels (sim.traffic.colregs)."""
     half_beam = 0.5 * req.params.beam_m
     rules = EncounterRules(
-        list(req.vessels), req.traffic.departure_unix, h, req.traffic.safety_radius_m, half_beam, dict(req.duties)
+        list(req.vessels), req.traffic.departure_unix, h, req.traffic.safety_radius_m, half_beam, dict(req.duties),
+        keeps_course=req.replanning,
     )
     rules.classify(guess_x)
     for d in rules.chosen.values():
@@ -849,7 +853,10 @@ def _solve_lazily(req: _Request, obstacles: ObstacleSet, ocp_opts: OcpOptions, g
     n_steps = guess_x.shape[1] - 1
     cons = _constraint_types(req, obstacles, n_steps, ocp_opts.time_step_s, vessel_rows)
     if vessel_rows is not None and req.options.rules_of_the_road:
-        cons.kinds.append(_encounter_rules(req, guess_x, ocp_opts.time_step_s))
+        rules = _encounter_rules(req, guess_x, ocp_opts.time_step_s)
+        cons.kinds.append(rules)
+        if any(d.keep_until_unix > 0 for d in rules.chosen.values()):  # a stand-on ferry making way
+            cons.kinds.append(CourseAndSpeedKept(rules))
     pairs = [kind.initial_pairs(guess_x) for kind in cons.kinds]
     result, iterations, rounds = None, 0, 0
     for round_ in range(req.options.max_constraint_rounds):

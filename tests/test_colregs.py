@@ -446,3 +446,34 @@ def test_a_boat_that_alters_course_is_classified_again_and_the_log_says_why(tmp_
     assert altered and turn_at <= altered[0][0] <= turn_at + 20.0, changes  # AIS reports every 10 s underway
     assert not any(rule == "17b" for _, rule, _ in changes), changes
     assert logged == log.encounters
+
+
+@pytest.mark.slow
+def test_a_re_plan_underway_keeps_course_and_speed_until_the_give_way_boat_can_no_longer_act():
+    """Rule 17(a) in a re-plan: the ferry making way (the loop's warm start, the plan being flown),
+    a boat crossing from port 120 s ahead. Until 60 s before the CPA the ferry keeps its heading within
+    10 deg and its surge at least 75 % of what it had; then it may act (and keeps the safety radius)."""
+    from planner_service.avoidance import TrafficPlan
+    from planner_service.planner import Conditions, PlanOptions, plan
+    from sim.traffic.colregs import KEEP_COURSE_DEG, KEEP_SPEED_FRACTION, STAND_ON_KEEP_S
+    from sim.traffic.vessels import Traffic
+    from sim.vessel import load_vessel
+
+    blind = _open_water_plan(None)
+    t, x = blind.t - blind.t[0], blind.x
+    m = int(np.searchsorted(t, 100.0))  # underway, halfway to its top speed
+    q = int(np.searchsorted(t, t[m] + 120.0))  # where she would cross the ferry's track
+    speed = 0.8
+    departure = T0 + t[m]
+    boat = TrafficVessel("crosser", 8.0, 3.0, state=(departure, x[0, q], x[1, q] - speed * (t[q] - t[m]), math.pi / 2, speed))
+    r = plan(load_vessel(), _open_sea(), x[:, m], x[:, -1], PlanOptions(docking=False, max_time_s=float(t[-1] - t[m]) + 60.0),
+             Conditions(traffic=TrafficPlan(Traffic((boat,)), departure)), warm_start=(x[:, m:], blind.u[:, m:]))  # fmt: skip
+    assert r.ok, r.reason
+    duty = r.duties["crosser"]
+    assert (duty.ferry_role, duty.rule) == ("stand-on", "17") and duty.keep_until_unix > departure, duty
+    kept = (r.t - r.t[0]) <= duty.keep_until_unix - departure
+    assert kept.sum() >= 10 and 20.0 <= duty.keep_until_unix - departure <= 120.0 + 30.0 - STAND_ON_KEEP_S
+    turn = np.degrees(np.abs(r.x[2, kept] - x[2, m]))
+    assert turn.max() <= KEEP_COURSE_DEG + 0.3, turn.max()  # 11 deg without rule 17(a)
+    assert r.x[3, kept].min() >= KEEP_SPEED_FRACTION * x[3, m] - 0.02
+    assert r.summary()["min_vessel_distance_m"] >= 5.0 - 0.05

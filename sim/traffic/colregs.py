@@ -186,7 +186,7 @@ def judge(vessel, e: Encounter, times_s: np.ndarray, departure_unix: float, stat
 
 STAND_ON_KEEP_S = 60.0  # rule 17(a): a stand-on ferry keeps course and speed until this long before the CPA ...
 KEEP_COURSE_DEG, KEEP_SPEED_FRACTION = 10.0, 0.75  # ... its heading within this, its surge at least this of it
-KEEPS_WAY_MPS = 0.2  # ... when it is making way at the onset (a ferry leaving the quay has no speed to keep)
+KEEPS_WAY_MPS = 0.2  # ... when it is making way as the encounter begins, at the plan's start
 VESSEL_ACTION_DEG, VESSEL_ACTION_FRACTION = 10.0, 0.25  # the other vessel acted: course or speed changed this much
 
 
@@ -210,11 +210,14 @@ class Duty:
     chosen_unix: float
 
     @classmethod
-    def of(cls, e: Encounter, vessel, departure_unix: float, states: np.ndarray, h: float) -> Duty:
-        """The duty of encounter `e` along states (6, N+1) at nodes `h` apart from the departure."""
+    def of(cls, e: Encounter, vessel, departure_unix: float, states: np.ndarray, h: float, keeps: bool = False) -> Duty:
+        """The duty of encounter `e` along states (6, N+1) at nodes `h` apart from the departure;
+        `keeps`: rule 17(a) may bind (a re-plan along the plan being flown)."""
         k = int(np.clip(round((e.onset_s or 0.0) / h), 0, states.shape[1] - 1))
         at = departure_unix + k * h
-        keep = e.ferry_role == "stand-on" and states[3, k] >= KEEPS_WAY_MPS
+        # 17(a) binds a course and speed the ferry has: an encounter already on as a re-plan starts,
+        # not one a plan meets later (its speed there is the plan's own choice)
+        keep = keeps and e.ferry_role == "stand-on" and k == 0 and states[3, 0] >= KEEPS_WAY_MPS
         velocity = vessel.velocity(np.array([at]))[0]
         return cls(e.vessel_id, e.type, e.ferry_role, e.rule, float(states[2, k]), float(states[3, k]),
                    departure_unix + e.tcpa_s - STAND_ON_KEEP_S if keep else 0.0,
