@@ -437,29 +437,55 @@ class LogReader:
         that does not parse or does not resolve is left out (its topic is then skipped, with the
         reason in `broken`), so one bad definition never stops the rest of the log."""
         if self._typestore is None:
-            store = get_typestore(Stores.EMPTY)  # the log's own definitions win over the defaults
-            known = dict(get_typestore(Stores.ROS2_HUMBLE).fielddefs)
-            own: dict = {}
-            self.broken: dict[str, str] = {}
-            for c in self.contents.connections.values():
-                if not c.msgdef or c.msgtype in own:
-                    continue
-                try:
-                    types = (
-                        get_types_from_idl(c.msgdef)
-                        if c.msgdef_format == "idl"
-                        else get_types_from_msg(c.msgdef, c.msgtype)
-                    )
-                    get_typestore(Stores.EMPTY).register(types)  # generates code? (per type: alone is enough)
-                except Exception as exc:  # noqa: BLE001 - a broken definition: skip it, say why
-                    self.broken[c.msgtype] = (
-                        f"its message definition does not parse ({type(exc).__name__}: {exc})"
-                    )
-                    continue
-                own.update(types)
-            store.register({**known, **own})
-            self._typestore = store
+            self._typestore = self._typestore_of_the_log() or self._typestore_checked()
         return self._typestore
+
+    def _typestore_of_the_log(self):
+        """The quick path: every definition parses and resolves together (a log that carries its
+        schemas, as MCAP does, needs nothing of rosbags' ROS 2 store: its ~250 message classes cost
+        0.2-0.3 s to make); None when one does not, for `_typestore_checked` to find which."""
+        own: dict = {}
+        try:
+            for c in self.contents.connections.values():
+                if c.msgdef and c.msgtype not in own:
+                    own.update(get_types_from_idl(c.msgdef) if c.msgdef_format == "idl"
+                               else get_types_from_msg(c.msgdef, c.msgtype))  # fmt: skip
+            wanted = {c.msgtype for c in self.contents.connections.values()}
+            missing = (wanted | _referenced(own)) - set(own)
+            if missing:  # a log without (some of) its definitions: ROS 2's defaults for those
+                known = get_typestore(Stores.ROS2_HUMBLE).fielddefs
+                own.update(_closure(known, {m for m in missing if m in known}))
+            store = get_typestore(Stores.EMPTY)
+            store.register(own)
+        except Exception:  # noqa: BLE001 - some definition is broken: the checked path names it
+            return None
+        self.broken = {}
+        return store
+
+    def _typestore_checked(self):
+        """Each definition on its own, a broken one left out with its reason in `broken`."""
+        store = get_typestore(Stores.EMPTY)  # the log's own definitions win over the defaults
+        known = dict(get_typestore(Stores.ROS2_HUMBLE).fielddefs)
+        own: dict = {}
+        self.broken: dict[str, str] = {}
+        for c in self.contents.connections.values():
+            if not c.msgdef or c.msgtype in own:
+                continue
+            try:
+                types = (
+                    get_types_from_idl(c.msgdef)
+                    if c.msgdef_format == "idl"
+                    else get_types_from_msg(c.msgdef, c.msgtype)
+                )
+                get_typestore(Stores.EMPTY).register(types)  # generates code? (per type: alone is enough)
+            except Exception as exc:  # noqa: BLE001 - a broken definition: skip it, say why
+                self.broken[c.msgtype] = (
+                    f"its message definition does not parse ({type(exc).__name__}: {exc})"
+                )
+                continue
+            own.update(types)
+        store.register({**known, **own})
+        return store
 
     def decoder(self, conn: Connection):
         """A function raw bytes -> message object for this connection."""
@@ -473,6 +499,31 @@ class LogReader:
         if conn.encoding == "ros1":
             return lambda raw: store.deserialize_ros1(raw, conn.msgtype)
         return lambda raw: store.deserialize_cdr(raw, conn.msgtype)
+
+
+def _referenced(fielddefs: dict) -> set[str]:
+    """The message types the definitions' fields name (nested, arrays and sequences included)."""
+    out = set()
+    for _, fields in fielddefs.values():
+        for _, (node, desc) in fields:
+            while node in (3, 4):  # ARRAY, SEQUENCE: (element, length)
+                (node, desc), _ = desc
+            if node == 2:  # NAME
+                out.add(desc)
+    return out
+
+
+def _closure(fielddefs: dict, names: set[str]) -> dict:
+    """The definitions of `names` and of every type they use, from `fielddefs`."""
+    out: dict = {}
+    todo = set(names)
+    while todo:
+        name = todo.pop()
+        if name in out or name not in fielddefs:
+            continue
+        out[name] = fielddefs[name]
+        todo |= _referenced({name: fielddefs[name]}) - set(out)
+    return out
 
 
 def chunk_records(chunk):

@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, replace
+from typing import TYPE_CHECKING
 
 from planner_service.crossing import Crossing
 from planner_service.maps import HarbourMap
-from planner_service.planner import Conditions, Hooks, PlanOptions, PlanResult, plan
 from planner_service.proto import docking_pb2 as pb
 from planner_service.trajectory import (
     SCHEMA_VERSION,
@@ -24,6 +24,9 @@ from planner_service.trajectory import (
 )
 from sim.environment import Forecast
 from sim.vessel import VesselParams
+
+if TYPE_CHECKING:  # the planner (CasADi's OCP, A*) loads where a plan is made, not to read or fly one
+    from planner_service.planner import Conditions, Hooks, PlanOptions, PlanResult
 
 PROTO_OPTION_FIELDS = (
     "method",
@@ -189,9 +192,11 @@ def to_trajectory(
     return traj
 
 
-def options_from_msg(msg: pb.PlanOptions, base: PlanOptions = PlanOptions()) -> PlanOptions:
-    """Proto options over the defaults; unset fields keep the defaults."""
-    return replace(base, **{k: getattr(msg, k) for k in PROTO_OPTION_FIELDS if msg.HasField(k)})
+def options_from_msg(msg: pb.PlanOptions, base: PlanOptions | None = None) -> PlanOptions:
+    """Proto options over `base` (the defaults); unset fields keep them."""
+    from planner_service.planner import PlanOptions
+
+    return replace(base or PlanOptions(), **{k: getattr(msg, k) for k in PROTO_OPTION_FIELDS if msg.HasField(k)})
 
 
 def plan_trajectory(
@@ -200,8 +205,8 @@ def plan_trajectory(
     start,
     goal,
     options: PlanOptions,
-    conditions: Conditions = Conditions(),
-    hooks: Hooks = Hooks(),
+    conditions: Conditions | None = None,
+    hooks: Hooks | None = None,
     scenario: str = "",
     scenario_sha256: str = "",
     departure_unix: float = 0.0,
@@ -210,7 +215,10 @@ def plan_trajectory(
     message: the one path for `dock plan` in-process and the gRPC service, so both write the same
     file. Returns (Trajectory, PlanResult). `departure_unix`: the wall-clock time of t = 0 (0 =
     now; a traffic plan's departure is the same as ours)."""
-    result = plan(params, harbour, start, goal, options, conditions, hooks)
+    from planner_service.planner import Conditions, Hooks, plan
+
+    conditions = conditions or Conditions()
+    result = plan(params, harbour, start, goal, options, conditions, hooks or Hooks())
     request = plan_request_msg(
         harbour, start, goal, options, scenario, conditions.forecast, departure_unix, conditions.crossing,
         result.traffic,

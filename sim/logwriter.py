@@ -57,15 +57,40 @@ CUSTOM_MSGS = {
     # a thruster's references as milliAmpere logs them: throttle [% of full], angle [deg]
     "dock_msgs/msg/ActuatorReference": "std_msgs/Header header\nfloat64 throttle_reference\nfloat64 angle_reference\n",
 }
+# the standard messages the logs use, as ROS 2 Humble defines them (rosbags' ros2_humble store,
+# Apache-2.0): registered into an empty typestore, they spare every `dock simulate` the import of
+# rosbags' full stores (~250 message classes, 0.1-0.2 s); tests/test_simulator.py holds them against it
+ROS2_STANDARD_MSGS = {
+    "builtin_interfaces/msg/Time": "int32 sec\nuint32 nanosec\n",
+    "std_msgs/msg/Header": "builtin_interfaces/Time stamp\nstring frame_id\n",
+    "std_msgs/msg/String": "string data\n",
+    "std_msgs/msg/Float64": "float64 data\n",
+    "geometry_msgs/msg/Point": "float64 x\nfloat64 y\nfloat64 z\n",
+    "geometry_msgs/msg/Quaternion": "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n",
+    "geometry_msgs/msg/Vector3": "float64 x\nfloat64 y\nfloat64 z\n",
+    "geometry_msgs/msg/Pose": "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n",
+    "geometry_msgs/msg/PoseStamped": "std_msgs/Header header\ngeometry_msgs/Pose pose\n",
+    "geometry_msgs/msg/Twist": "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n",
+    "geometry_msgs/msg/TwistStamped": "std_msgs/Header header\ngeometry_msgs/Twist twist\n",
+    "geometry_msgs/msg/Wrench": "geometry_msgs/Vector3 force\ngeometry_msgs/Vector3 torque\n",
+    "geometry_msgs/msg/WrenchStamped": "std_msgs/Header header\ngeometry_msgs/Wrench wrench\n",
+    "sensor_msgs/msg/Range": (
+        "uint8 ULTRASOUND=0\nuint8 INFRARED=1\nstd_msgs/Header header\nuint8 radiation_type\nfloat32 field_of_view\n"
+        "float32 min_range\nfloat32 max_range\nfloat32 range\n"
+    ),
+}
 CONTACT_FIELDS = ("north", "east", "impact_speed", "penetration", "duration")
 FRAME_ID = "piren"
 LOG_FORMATS = ("mcap", "bag")
 
 
 def make_typestore(ros_version: int):
-    store = get_typestore(Stores.ROS2_HUMBLE if ros_version == 2 else Stores.ROS1_NOETIC)
+    """The typestore the logs are written with: ROS 2's standard messages the logs use (from their
+    definitions, not rosbags' whole Humble store) or ROS 1 Noetic's store, plus dock_msgs."""
+    ros2 = ros_version == 2
+    store = get_typestore(Stores.EMPTY if ros2 else Stores.ROS1_NOETIC)
     types = {}
-    for name, text in CUSTOM_MSGS.items():
+    for name, text in {**(ROS2_STANDARD_MSGS if ros2 else {}), **CUSTOM_MSGS}.items():
         types.update(get_types_from_msg(text, name))
     store.register(types)
     return store

@@ -7,11 +7,13 @@ import numpy as np
 
 from analytics.ingest import TimeOrder, TopicFilter, connect, ingest, make_flattener, run_sql, time_anomalies
 from helpers import META, synthetic_log
-from sim.logwriter import make_typestore, topics, write_mcap
+from sim.logwriter import topics, write_mcap
 
 
 def test_the_flattener_names_nested_fields_and_keeps_arrays_and_lists():
-    store = make_typestore(2)
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)  # any ROS 2 message, not only the simulator's
     Pose = store.types["geometry_msgs/msg/PoseStamped"]
     Header, Time = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
     Point, Quat = store.types["geometry_msgs/msg/Point"], store.types["geometry_msgs/msg/Quaternion"]

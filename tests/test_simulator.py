@@ -307,3 +307,29 @@ def test_ros1_bags_number_header_seq_per_topic(flights, tmp_path):
     assert len(seqs) > 5
     for topic, values in seqs.items():
         assert values == list(range(1, len(values) + 1)), topic
+
+
+def test_the_light_ros2_typestore_defines_each_message_as_ros2_humble_does():
+    """make_typestore(2) registers only the standard messages the logs use: each must be exactly
+    rosbags' Humble definition (fields, constants, the schema written into MCAP), or readers would
+    decode the logs wrongly; and every topic's type must be in it."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    from sim.logwriter import CUSTOM_MSGS, ROS2_STANDARD_MSGS
+
+    light = make_typestore(2)
+    full = get_typestore(Stores.ROS2_HUMBLE)
+    custom = {}
+    for name, text in CUSTOM_MSGS.items():
+        custom.update(get_types_from_msg(text, name))
+    full.register(custom)
+    for name in [*ROS2_STANDARD_MSGS, *CUSTOM_MSGS]:
+        assert light.fielddefs[name] == full.fielddefs[name], name
+        assert light.generate_msgdef(name, ros_version=2) == full.generate_msgdef(name, ros_version=2), name
+    every = topics(4, contact=True, replan=True).values()
+    assert set(every) <= set(light.fielddefs)
+    Time, Header = light.types["builtin_interfaces/msg/Time"], light.types["std_msgs/msg/Header"]
+    msg = light.types["std_msgs/msg/String"]("x")
+    assert bytes(light.serialize_cdr(msg, "std_msgs/msg/String")) == bytes(full.serialize_cdr(
+        full.types["std_msgs/msg/String"]("x"), "std_msgs/msg/String"))  # fmt: skip
+    assert Header(Time(1, 2), "piren").stamp.nanosec == 2
