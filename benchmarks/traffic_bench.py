@@ -31,12 +31,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
 from sysid_bench import timed  # noqa: E402 - the benchmarks' median-of-runs timer
 
-from dock.pipeline import (
-    FlightOptions,
-    fly_trajectory_file,  # noqa: E402
-)
+from dock.pipeline import FlightOptions, fly_trajectory_file  # noqa: E402
 from planner_service import DEFAULT_MAP, PIREN_ORIGIN, SCENARIOS_DIR  # noqa: E402
-from planner_service.avoidance import TrafficPlan
+from planner_service.avoidance import TrafficPlan  # noqa: E402
 from planner_service.maps import load_map  # noqa: E402
 from planner_service.messages import plan_trajectory  # noqa: E402
 from planner_service.planner import Conditions, PlanOptions, keep_freed_memory, warm_up  # noqa: E402
@@ -44,7 +41,7 @@ from planner_service.scenarios import load_scenario  # noqa: E402
 from planner_service.trajectory import write_trajectory  # noqa: E402
 from sim.loop import SimConfig  # noqa: E402
 from sim.traffic.ais import read_ais_text, simulated_reports  # noqa: E402
-from sim.traffic.vessels import Traffic, TrafficVessel, load_traffic
+from sim.traffic.vessels import Traffic, TrafficVessel, load_traffic  # noqa: E402
 from sim.vessel import load_vessel  # noqa: E402
 
 T0 = 1798761600.0

@@ -30,14 +30,7 @@ def fly_crossing(run, out: Path, seed: int, log_hz: float, params) -> dict:
     a, b = run.route.split(":")
     crossing = Crossing(find_berth(harbour, a, "route"), find_berth(harbour, b, "route"))
     forecast = parse_forecast(run.wind, None) if run.wind else Forecast()
-    traj, result = plan_trajectory(
-        params,
-        harbour,
-        None,
-        None,
-        PlanOptions(),
-        conditions=Conditions(forecast=forecast, crossing=crossing),
-    )
+    traj, result = plan_trajectory(params, harbour, None, None, PlanOptions(), Conditions(forecast=forecast, crossing=crossing))
     cfg = SimConfig(seed=seed, wind=parse_wind(run.wind) if run.wind else WindConfig(), log_hz=log_hz)
     flown = fly_plan_to_files(
         traj, result, run.key, out, cfg, params, flight=FlightOptions(berth_cfg=BerthConfig(hold_s=HOLD_S))

@@ -119,14 +119,7 @@ def make_plan(task: EnvelopeTask, plans_dir: str) -> str:
     crossing = Crossing(find_berth(harbour, g.from_berth, "--from-berth"), find_berth(harbour, g.to_berth, "--to-berth"))
     wind = f"{task.wind_mps:g}@{task.wind_from_deg:g}" if task.wind_mps else None
     params = parse_vessel(g.vessel_toml, "--vessel") if g.vessel_toml else load_vessel()
-    traj, result = plan_trajectory(
-        params,
-        harbour,
-        None,
-        None,
-        PlanOptions(),
-        conditions=Conditions(forecast=parse_forecast(wind, g.current or None), crossing=crossing),
-    )
+    traj, result = plan_trajectory(params, harbour, None, None, PlanOptions(), Conditions(forecast=parse_forecast(wind, g.current or None), crossing=crossing))
     if not result.ok:
         raise RuntimeError(f"plan for {wind or 'calm'} failed: {result.reason}")
     tmp = path.with_name(path.name + ".tmp")

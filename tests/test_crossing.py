@@ -32,14 +32,7 @@ def crossing_files(params, harbour, tmp_path_factory):
     for a, b in DIRECTIONS:
         crossing = Crossing(find_berth(harbour, a, "a"), find_berth(harbour, b, "b"))
         forecast = Forecast(wind=WindConfig(speed_mps=6.0, from_deg=315.0))
-        traj, result = plan_trajectory(
-            params,
-            harbour,
-            None,
-            None,
-            PlanOptions(),
-            conditions=Conditions(forecast=forecast, crossing=crossing),
-        )
+        traj, result = plan_trajectory(params, harbour, None, None, PlanOptions(), Conditions(forecast=forecast, crossing=crossing))
         path = tmp_path_factory.mktemp("crossing") / f"{a}-{b}.traj.json"
         write_trajectory(traj, path)
         out[(a, b)] = (path, result, crossing)
