@@ -28,10 +28,11 @@ import casadi as ca
 import numpy as np
 
 from sim.errors import InputError
-from sim.fastcall import FastFunction, compiled
+from sim.fastcall import FastFunction, compiled_from
 from sim.vessel import VesselParams, configuration_matrix
 
 _COMPILED: dict = {}  # (vessel, weights) -> the compiled allocation function
+BUILT_BY = ("sim.allocation", "sim.vessel")  # the modules whose code builds it (sim.fastcall.compiled_from)
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,7 @@ class NscaAllocator:
         self.previous = self.home.copy()
         key = (params, weights)
         if key not in _COMPILED:  # build and compile once per vessel and weights (by value)
-            _COMPILED[key] = self._build()
+            _COMPILED[key] = compiled_from("nsca", key, BUILT_BY, self._build)
         self._fused = FastFunction(_COMPILED[key])
 
     def allocate(self, tau, azimuth_now=None) -> Allocation:
@@ -134,8 +135,7 @@ class NscaAllocator:
         rpm = ca.sign(thrust) * ca.sqrt(ca.fabs(thrust) / k)
         fx, fy = ca.vertcat(f1x, X - f1x), ca.vertcat(f1y, f2y)
         tau_ach = ca.vertcat(fx[0] + fx[1], fy[0] + fy[1], L * (fy[0] - fy[1]))
-        fn = ca.Function("nsca", [tau, prev], [fx, fy, rpm, az, tau_ach, saturated], {"cse": True})
-        return compiled(fn)
+        return ca.Function("nsca", [tau, prev], [fx, fy, rpm, az, tau_ach, saturated], {"cse": True})
 
     def _candidates(self, f1x, X, fys, prev):
         """For a vector of F1x values: the cost J and each thruster's azimuth and signed thrust."""
@@ -210,7 +210,7 @@ class SectorAllocator:
         self.target = np.zeros(2 * m)
         key = ("sector", params, round(period_s, 12))
         if key not in _COMPILED:
-            _COMPILED[key] = self._build(period_s)
+            _COMPILED[key] = compiled_from("sector_allocation", key, BUILT_BY, lambda: self._build(period_s))
         self._fused = FastFunction(_COMPILED[key])
 
     def allocate(self, tau, azimuth_now=None) -> Allocation:
@@ -261,7 +261,7 @@ class SectorAllocator:
         tau_ach = ca.mtimes(ca.DM(T), forces)
         saturated = ca.norm_2((tau_ach - tau) / ca.DM([1.0, 1.0, lever])) > 1.0  # over 1 N short
         out = [forces, rpm, ca.vertcat(*az), tau_ach, saturated, target]
-        return compiled(ca.Function("sector_allocation", [tau, prev, f0], out, {"cse": True}))
+        return ca.Function("sector_allocation", [tau, prev, f0], out, {"cse": True})
 
 
 def _wrap(a):

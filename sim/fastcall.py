@@ -96,15 +96,12 @@ def can_compile() -> bool:
 def _library(fn: ca.Function, derivatives: tuple[str, ...], compiler: tuple[str, list[str]]):
     """The cache path of fn's library (see `compiled`)."""
     import hashlib
-    import os
     import platform
-    from pathlib import Path
 
     cc, flags = compiler
     where = [platform.machine(), platform.system(), cc]  # a home shared by other machines keeps theirs apart
     key = "\n".join([*where, ca.__version__, " ".join(flags), ",".join(derivatives), fn.serialize()])
-    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ferry-dock"
-    return cache / f"{fn.name()}-{hashlib.sha256(key.encode()).hexdigest()[:16]}.so"
+    return _library_home() / f"{fn.name()}-{hashlib.sha256(key.encode()).hexdigest()[:16]}.so"
 
 
 def _build(todo: list, compiler: tuple[str, list[str]], timeout_s: float) -> list[bool]:
@@ -164,6 +161,56 @@ def compile_ahead(items: list[tuple[ca.Function, tuple[str, ...]]], timeout_s: f
         _build(list({lib: (fn, d, lib) for fn, d, lib in todo}.values()), compiler, timeout_s)
     except (OSError, RuntimeError):
         pass
+
+
+def compiled_from(name: str, recipe: tuple, sources: tuple[str, ...], build, timeout_s: float = 120.0) -> ca.Function:
+    """`compiled(build())`, found at a later start without building the expression graph: the
+    library is looked up by `recipe` (the values the function is built from, with a deterministic
+    repr) and the SHA-256 of the `sources` (the modules whose code builds it), beside `compiled`'s
+    own key (CasADi, the compiler, the machine). A changed value or module builds it anew; `build()`
+    must return a function named `name`. What building a model costs at every `dock simulate`
+    (~0.1 s for the plant and the allocation) is paid once per machine."""
+    import hashlib
+    import importlib.util
+    import os
+    from pathlib import Path
+
+    compiler = _compiler()
+    if compiler is None:
+        return build()
+    code = []
+    for module in sources:
+        spec = importlib.util.find_spec(module)
+        code.append(Path(spec.origin).read_bytes() if spec and spec.origin else module.encode())
+    import platform
+
+    where = (platform.machine(), platform.system(), *compiler[:1], *compiler[1], ca.__version__)
+    key = hashlib.sha256(repr((where, recipe)).encode() + b"\0".join(code)).hexdigest()[:16]
+    alias = _library_home() / f"{name}-from-{key}.so"
+    if alias.exists():
+        try:
+            return ca.external(name, str(alias))
+        except (OSError, RuntimeError):
+            pass  # a damaged alias: build it again
+    fn = build()
+    out = compiled(fn, (), timeout_s)
+    lib = _library(fn, (), compiler)
+    if out.class_name() == "External" and lib.exists():
+        tmp = alias.with_name(f"{alias.name}.{os.getpid()}.tmp")
+        try:
+            tmp.unlink(missing_ok=True)
+            os.link(lib, tmp)  # the same file under a second name, put in place atomically
+            os.replace(tmp, alias)
+        except OSError:
+            pass  # a read-only or cross-device cache: found by the expression's key next time
+    return out
+
+
+def _library_home():
+    import os
+    from pathlib import Path
+
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ferry-dock"
 
 
 def compiled(fn: ca.Function, derivatives: tuple[str, ...] = (), timeout_s: float = 120.0) -> ca.Function:

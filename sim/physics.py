@@ -15,7 +15,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from sim.fastcall import compiled
+from sim.fastcall import compiled_from
 from sim.vessel import VesselParams, dynamics, rk4_step, tau_from_forces
 
 
@@ -67,7 +67,8 @@ def build_plant(params: VesselParams, period_s: float, steps: int) -> ca.Functio
     vessel file shares it) and step: building and compiling cost more than a short simulation."""
     key = (params, round(period_s, 12), steps)
     if key not in _PLANTS:
-        _PLANTS[key] = compiled(make_plant(params, period_s, steps))
+        _PLANTS[key] = compiled_from("plant", key, ("sim.physics", "sim.vessel"),
+                                     lambda: make_plant(params, period_s, steps))  # fmt: skip
     return _PLANTS[key]
 
 

@@ -297,3 +297,29 @@ def test_a_solve_stops_at_its_wall_clock_deadline_on_a_loaded_host(params, open_
     assert (
         len(waits) >= 3 and elapsed < 0.3 + 2.0
     )  # stopped at the deadline (plus one iteration and the build)
+
+
+def test_a_model_compiled_once_is_found_by_its_recipe_without_building_it(tmp_path, monkeypatch):
+    """sim.fastcall.compiled_from: the first start builds and compiles; the next finds the library by
+    the recipe and its modules' code (what `dock simulate` would rebuild at every start); another
+    recipe or changed module code builds anew, and the library computes what the built function does."""
+    from sim.fastcall import can_compile, compiled_from
+
+    if not can_compile():
+        pytest.skip("no C compiler here")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    builds = []
+
+    def build(gain=2.0):
+        builds.append(gain)
+        x = ca.SX.sym("x", 2)
+        return ca.Function("toy", [x], [gain * ca.sin(x)])
+
+    first = compiled_from("toy", ("toy", 2.0), ("sim.fastcall",), build)
+    again = compiled_from("toy", ("toy", 2.0), ("sim.fastcall",), build)
+    assert builds == [2.0] and again.class_name() == "External"
+    np.testing.assert_allclose(np.asarray(again([0.3, -1.0])).ravel(), 2.0 * np.sin([0.3, -1.0]), rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(first([0.3, -1.0])), np.asarray(again([0.3, -1.0])))
+    compiled_from("toy", ("toy", 3.0), ("sim.fastcall",), lambda: build(3.0))
+    compiled_from("toy", ("toy", 2.0), ("sim.fastcall", "sim.frames"), build)  # other code: built again
+    assert builds == [2.0, 3.0, 2.0]
