@@ -33,15 +33,49 @@ LIBRARIES = (
 
 @functools.cache
 def library_versions() -> dict[str, str]:
-    """{distribution: version} for LIBRARIES ("not installed" for a missing one)."""
-    from importlib import metadata
-
+    """{distribution: version} for LIBRARIES ("not installed" for a missing one): from the
+    installed distributions' `<name>-<version>.dist-info` folder names on sys.path (one listing per
+    folder; importlib.metadata's per-name search cost ~50 ms a plan), importlib.metadata for any
+    not found that way."""
+    found = _dist_info_versions()
     out = {}
     for name in LIBRARIES:
+        key = _normalized(name)
+        if key in found:
+            out[name] = found[key]
+            continue
+        from importlib import metadata  # ~15 ms to import: only for what the listing did not find
+
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
+    return out
+
+
+def _normalized(name: str) -> str:
+    import re
+
+    return re.sub(r"[-_.]+", "_", name).lower()
+
+
+def _dist_info_versions() -> dict[str, str]:
+    """{normalized name: version} of the `*.dist-info` folders on sys.path, the first of a name
+    winning (as the import system's order does)."""
+    import os
+    import sys
+
+    out: dict[str, str] = {}
+    for folder in sys.path:
+        try:
+            entries = os.listdir(folder or ".")
+        except OSError:
+            continue
+        for entry in entries:
+            stem = entry[: -len(".dist-info")] if entry.endswith(".dist-info") else ""
+            if stem.count("-") == 1:  # name-version (both escaped to be free of '-')
+                name, version = stem.split("-")
+                out.setdefault(_normalized(name), version)
     return out
 
 
