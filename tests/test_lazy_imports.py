@@ -23,9 +23,10 @@ print(json.dumps({"code": code, "loaded": [h for h in heavy if any(m == h or m.s
 """
 
 
-def _loaded(args: list[str], cwd) -> list[str]:
+def _loaded(args: list[str], cwd, heavy=HEAVY) -> list[str]:
+    """Which of `heavy` (module names) the command `args` leaves in sys.modules, in a fresh interpreter."""
     run = subprocess.run(
-        [sys.executable, "-c", RUNNER, json.dumps(HEAVY), *map(str, args)],
+        [sys.executable, "-c", RUNNER, json.dumps(heavy), *map(str, args)],
         cwd=cwd,
         capture_output=True,
         text=True,
@@ -66,21 +67,11 @@ def test_flying_a_plan_loads_neither_the_planner_nor_rosbags_full_typestores(fil
     """`dock simulate` reads, re-verifies and flies a plan: the planner (CasADi's OCP, the A*
     search) and rosbags' ~250 ROS 2 message classes are not what it needs (0.1-0.2 s each)."""
     heavy = ("planner_service.planner", "planner_service.ocp", "rosbags.typesys.stores.ros2_humble")
-    run = subprocess.run(
-        [sys.executable, "-c", RUNNER, json.dumps(heavy), "simulate", str(files / "s1.traj.json"), "-o", "s.mcap"],
-        cwd=tmp_path, capture_output=True, text=True,
-    )  # fmt: skip
-    assert run.returncode == 0, run.stderr[-2000:]
-    assert json.loads(run.stdout.strip().splitlines()[-1])["loaded"] == []
+    assert _loaded(["simulate", files / "s1.traj.json", "-o", "s.mcap"], tmp_path, heavy) == []
 
 
 def test_analyzing_a_log_that_carries_its_schemas_makes_no_ros2_default_types(files, tmp_path):
     """An MCAP log carries every definition it uses: analyze builds its typestore from those alone,
     not from rosbags' ROS 2 store (~250 message classes made at 0.2-0.3 s)."""
     heavy = ("rosbags.typesys.stores.ros2_humble", "planner_service.planner")
-    run = subprocess.run(
-        [sys.executable, "-c", RUNNER, json.dumps(heavy), "analyze", str(files / "s1.mcap"), "--db", "a.duckdb"],
-        cwd=tmp_path, capture_output=True, text=True,
-    )  # fmt: skip
-    assert run.returncode == 0, run.stderr[-2000:]
-    assert json.loads(run.stdout.strip().splitlines()[-1])["loaded"] == []
+    assert _loaded(["analyze", files / "s1.mcap", "--db", "a.duckdb"], tmp_path, heavy) == []
