@@ -465,15 +465,11 @@ def _judged_encounters(x: _RunSignals, messages) -> list[dict]:
     """Each tracked vessel's COLREGs encounter with the ferry's logged motion, and what the ferry did
     in it (sim.traffic.colregs.encounter, judge): the type, the CPA, the passing side, a verdict per rule."""
     from sim.traffic.clearance import observed_vessels
-    from sim.traffic.colregs import encounter, judge
+    from sim.traffic.colregs import judged_encounter
 
     twist = [x.get(k) for k in ("u", "v", "r")]
     states = np.vstack([x.north, x.east, x.heading, *[np.zeros(len(x.t)) if s is None else s for s in twist]])
-    out = []
-    for vessel, _ in observed_vessels(messages):
-        e = encounter(vessel, x.t, 0.0, states)
-        out.append(e.to_json() | judge(vessel, e, x.t, 0.0, states))
-    return out
+    return [judged_encounter(vessel, x.t, 0.0, states) for vessel, _ in observed_vessels(messages)]
 
 
 def _traffic_metrics(x: _RunSignals, fetch: Fetch, tmap: TopicMap, params) -> None:

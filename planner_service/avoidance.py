@@ -31,7 +31,7 @@ import numpy as np
 from sim.defaults import SAFETY_RADIUS_M
 from sim.errors import InputError, field_error
 from sim.traffic.clearance import domain_radius, hull_distances
-from sim.traffic.colregs import encounters, judge, status_of
+from sim.traffic.colregs import encounters, judged_encounter, status_of
 from sim.traffic.vessels import Traffic, TrafficVessel
 
 VESSEL_SLOTS = 10
@@ -315,8 +315,8 @@ def traffic_info(traffic: Traffic, departure_unix: float = 0.0, plan=None, hull_
             k = int(dv.argmin())
             row["closest_approach_m"], row["closest_approach_t_s"] = float(dv[k]), float(times[k] - plan.t[0])
         states = np.stack([np.interp(times, plan.t, plan.x[i]) for i in range(6)])
-        for row, v, enc in zip(rows, traffic.vessels, plan_encounters(traffic.vessels, times - plan.t[0], at, states)):
-            row["encounter"] = enc.to_json() | judge(v, enc, times - plan.t[0], at, states)
+        for row, v in zip(rows, traffic.vessels):
+            row["encounter"] = judged_encounter(v, times - plan.t[0], at, states)
     return info
 
 

@@ -320,8 +320,8 @@ class EncounterRules(PathConstraint):
        speed or BOW_ZONE_LENGTHS of her length; the thesis obstacle function): the ferry passes astern;
     4. rule 14, head-on: the centre on her port side by the safety radius and both half-beams (port to
        port).
-    Rule 17(a)'s course and speed are `CourseAndSpeedKept`'s (its own type: a row held at 1 costs
-    IPOPT iterations). A row a duty does not ask for is held at 1 (always met). The duties (sim.traffic.colregs.Duty)
+    Rule 17(a)'s course and speed are `CourseAndSpeedKept`'s, a type of their own: as two more rows
+    here, held at 1 in every plan that does not need them, they tripled IPOPT's iterations. A row a duty does not ask for is held at 1 (always met). The duties (sim.traffic.colregs.Duty)
     are fixed by the first classification, or `given` by the re-planning loop (kept across re-plans);
     the geometry follows the vessel's prediction at each node."""
 

@@ -406,17 +406,18 @@ def _check_traffic(params, traffic, times, fine, sample_dt: float, violations: l
 def judged_encounters(tp, vessels, times_s: np.ndarray, states: np.ndarray) -> list[dict]:
     """Each vessel's encounter along the motion (states (6, K) at `times_s` from the departure),
     classified and judged from that motion alone (sim.traffic.colregs): the JudgedEncounter fields."""
-    from sim.traffic.colregs import encounter, judge
+    from sim.traffic.colregs import judged_encounter
 
     out = []
     for v in vessels:
-        e = encounter(v, times_s, tp.departure_unix, states)
-        j = judge(v, e, times_s, tp.departure_unix, states)
-        out.append({"vessel_id": e.vessel_id, "type": e.type, "ferry_role": e.ferry_role, "rule": e.rule,
-                    "cpa_m": e.cpa_m, "tcpa_s": e.tcpa_s, "passing_side": j["passing_side"] or "", **{
-                    k: j[k] for k in ("crossed_ahead", "max_port_turn_deg", "action_s", "max_drift_deg")},
-                    "verdicts": dict(j["verdicts"])})  # fmt: skip
+        j = judged_encounter(v, times_s, tp.departure_unix, states)
+        out.append({k: j[k] for k in JUDGED_FIELDS} | {"passing_side": j["passing_side"] or ""})
     return out
+
+
+# docking.v1.JudgedEncounter's fields, of sim.traffic.colregs.judged_encounter's
+JUDGED_FIELDS = ("vessel_id", "type", "ferry_role", "rule", "cpa_m", "tcpa_s", "passing_side", "crossed_ahead",
+                 "max_port_turn_deg", "action_s", "max_drift_deg", "verdicts")  # fmt: skip
 
 
 def _check_bounds(params: VesselParams, t, x, u, violations: list[Violation]) -> bool:

@@ -17,9 +17,11 @@ STATIONARY_MPS has no course: no encounter, an obstacle.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
+
+from sim.frames import to_ned
 
 HEAD_ON_DEG = 13.0
 OVERTAKING_SECTOR_DEG = (112.5, 247.5)  # relative bearing from the overtaken vessel's bow
@@ -92,8 +94,7 @@ def encounter(vessel, times_s: np.ndarray, departure_unix: float, ferry_states: 
     t_unix = departure_unix + np.asarray(times_s, dtype=float)
     pos_o, pos_t, vel_t = ferry_states[:2].T, vessel.position(t_unix), vessel.velocity(t_unix)
     psi = ferry_states[2]
-    c, s = np.cos(psi), np.sin(psi)
-    vel_o = np.stack([c * ferry_states[3] - s * ferry_states[4], s * ferry_states[3] + c * ferry_states[4]], axis=1)
+    vel_o = np.stack(to_ned(ferry_states[3], ferry_states[4], psi), axis=1)
     dist = np.hypot(*(pos_t - pos_o).T)
     k_cpa = int(np.argmin(dist))
     status, rule18 = status_of(getattr(vessel, "nav_status", None), getattr(vessel, "ship_type", None))
@@ -128,6 +129,13 @@ def encounter(vessel, times_s: np.ndarray, departure_unix: float, ferry_states: 
 
 def encounters(vessels, times_s: np.ndarray, departure_unix: float, ferry_states: np.ndarray) -> list[Encounter]:
     return [encounter(v, times_s, departure_unix, ferry_states) for v in vessels]
+
+
+def judged_encounter(vessel, times_s: np.ndarray, departure_unix: float, states: np.ndarray) -> dict:
+    """The encounter with `vessel` along the motion and what the ferry did in it (`encounter`'s
+    fields and `judge`'s), as the verification, `dock traffic info --plan` and `analyze` report it."""
+    e = encounter(vessel, times_s, departure_unix, states)
+    return e.to_json() | judge(vessel, e, times_s, departure_unix, states)
 
 
 # the independent judgement of an encounter (`judge`): over the rules' window around the CPA
@@ -241,8 +249,6 @@ def review_duty(duty: Duty, vessel, t_unix: float, ferry_state: np.ndarray) -> t
     if duty.rule == "17" and duty.ferry_role == "stand-on" and t_unix > duty.chosen_unix:
         cpa_m, tcpa_s = _cpa(vessel.position(np.array([t_unix]))[0] - ferry_state[:2], velocity - _ned_velocity(ferry_state))
         if t_unix >= duty.keep_until_unix and 0.0 < tcpa_s <= STAND_ON_KEEP_S and cpa_m < ENCOUNTER_CPA_M:
-            from dataclasses import replace
-
             return replace(duty, rule="17b", keep_until_unix=0.0), (
                 f"she has not given way (a CPA of {cpa_m:.1f} m in {tcpa_s:.0f} s): the ferry acts to avoid her, "
                 "never turning to port (rule 17(b), (c))")  # fmt: skip
@@ -250,8 +256,6 @@ def review_duty(duty: Duty, vessel, t_unix: float, ferry_state: np.ndarray) -> t
 
 
 def _ned_velocity(state: np.ndarray) -> np.ndarray:
-    from sim.frames import to_ned
-
     return np.array(to_ned(state[3], state[4], state[2]))
 
 
